@@ -12,15 +12,19 @@ from fastapi.openapi.utils import get_openapi
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
+from service.datasets.routes import router as datasets_router
 from service.db.engine import Database
 from service.errors import install_error_handlers
 from service.health.routes import router as health_router
+from service.jobs.routes import router as jobs_router
+from service.jobs.service import Enqueue
 from service.keys import service as keys_service
 from service.keys.routes import router as keys_router
 from service.kinematics.batching import IKBatcher
 from service.kinematics.routes import router as kinematics_router
 from service.limits import BodyLimitMiddleware
 from service.metrics import MetricsMiddleware
+from service.models.routes import router as models_router
 from service.responses import FastJSONResponse
 from service.robots.routes import router as robots_router
 from service.robots.service import RobotCache
@@ -76,8 +80,18 @@ def _custom_openapi(app: FastAPI) -> dict[str, Any]:
     return app.openapi_schema
 
 
-def create_app(settings: Settings | None = None, *, database: Database | None = None) -> FastAPI:
-    """Build the service. Migrations are not run here (``cdpr-sag serve`` runs them first)."""
+def _default_enqueue(settings: Settings) -> Enqueue:
+    from workers.tasks import make_enqueue  # the composition root: the API only enqueues
+
+    return make_enqueue(settings)
+
+
+def create_app(settings: Settings | None = None, *, database: Database | None = None,
+               enqueue: Enqueue | None = None) -> FastAPI:
+    """Build the service. Migrations are not run here (``cdpr-sag serve`` runs them first).
+
+    ``enqueue(job_id)`` puts a job on the queue (default: the huey queue of ``settings``).
+    """
     settings = settings if settings is not None else Settings()
     db = database if database is not None else Database.from_settings(settings)
 
@@ -106,6 +120,7 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
     app.state.principal_cache = PrincipalCache(settings.auth_cache_seconds)
     app.state.robot_cache = RobotCache()
     app.state.ik_batcher = IKBatcher()
+    app.state.enqueue = enqueue if enqueue is not None else _default_enqueue(settings)
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_body_bytes=settings.max_body_bytes)
     app.add_middleware(MetricsMiddleware)
@@ -113,6 +128,9 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
     app.include_router(kinematics_router)
     app.include_router(robots_router)
     app.include_router(trajectories_router)
+    app.include_router(datasets_router)
+    app.include_router(models_router)
+    app.include_router(jobs_router)
     app.include_router(keys_router)
     app.include_router(health_router)
     app.openapi = lambda: _custom_openapi(app)  # type: ignore[method-assign]

@@ -166,18 +166,26 @@ def _redact(url: str) -> str:
 def worker(
     threads: Annotated[int, typer.Option(min=1, help="Worker threads")] = 2,
 ) -> None:
-    """Run one background worker (huey consumer) until SIGINT/SIGTERM."""
-    import importlib
-    import importlib.util
-
-    from workers.queue import create_consumer, get_huey
+    """Run one background worker (huey consumer and a reaper) until SIGINT/SIGTERM."""
+    from workers.queue import build_huey, create_consumer
+    from workers.reaper import Reaper
+    from workers.tasks import bind, make_enqueue
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
-    huey = get_huey()
-    # Task modules register themselves on the huey instance when imported.
-    if importlib.util.find_spec("workers.tasks") is not None:
-        importlib.import_module("workers.tasks")
-    create_consumer(huey, threads=threads).run()
+    # One BLAS thread per job thread: the worker's threads are the parallelism.
+    for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(variable, "1")
+    settings = Settings()
+    db = _database(settings)
+    huey = build_huey(settings)
+    bind(huey, settings, db)
+    reaper = Reaper(db, settings, make_enqueue(settings, huey))
+    reaper.start()
+    try:
+        create_consumer(huey, threads=threads).run()
+    finally:
+        reaper.stop()
+        db.dispose()
 
 
 Scope = Literal["read", "write", "admin"]

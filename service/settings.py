@@ -39,6 +39,18 @@ class Settings(BaseSettings):
         default=32 * 1024 * 1024, ge=1024, description="Request body limit in bytes; 413 beyond."
     )
     sqlite_busy_timeout_ms: int = Field(default=5000, ge=0)
+    job_heartbeat_seconds: float = Field(
+        default=2.0, gt=0, description="How often a worker writes a running job's heartbeat.")
+    job_stale_seconds: float = Field(
+        default=30.0, gt=0,
+        description="A running job whose heartbeat is older than this lost its worker: the "
+                    "reaper re-enqueues it (or fails it after `job_max_attempts`).")
+    job_max_attempts: int = Field(default=3, ge=1, description="Claims per job before `failed`.")
+    job_requeue_seconds: float = Field(
+        default=60.0, gt=0,
+        description="A job queued this long without a claim is enqueued again (a lost message).")
+    reaper_interval_seconds: float = Field(
+        default=5.0, gt=0, description="How often each worker's reaper looks for stale jobs.")
     db_pool_size: int = Field(default=5, ge=1)
 
     @cached_property

@@ -90,16 +90,46 @@ def make_settings(database_url: str, data_dir: Path) -> Callable[..., Settings]:
     return build
 
 
+class JobQueue:
+    """The queue of the in-process apps: records enqueued job ids; :meth:`run` executes them
+    here, with the same runner a worker uses (no worker process: fast, deterministic)."""
+
+    def __init__(self, database: Database, settings: Settings) -> None:
+        self.database = database
+        self.settings = settings
+        self.pending: list[str] = []
+
+    def enqueue(self, job_id: str) -> None:
+        self.pending.append(job_id)
+
+    def run(self) -> dict[str, str]:
+        """Run every pending job (and any they enqueue) to its end: {job id: outcome}."""
+        from workers import runner
+
+        outcomes: dict[str, str] = {}
+        while self.pending:
+            job_id = self.pending.pop(0)
+            outcomes[job_id] = runner.execute(self.database, self.settings, job_id)
+        return outcomes
+
+
 @pytest.fixture
-def make_client(make_settings: Callable[..., Settings],
-                database: Database) -> Iterator[Callable[..., TestClient]]:
-    """``make_client(**settings)``: a client of a fresh app (lifespan run) on the test database."""
+def job_queue(make_settings: Callable[..., Settings], database: Database) -> JobQueue:
+    return JobQueue(database, make_settings(job_heartbeat_seconds=0.2))
+
+
+@pytest.fixture
+def make_client(make_settings: Callable[..., Settings], database: Database,
+                job_queue: JobQueue) -> Iterator[Callable[..., TestClient]]:
+    """``make_client(**settings)``: a client of a fresh app (lifespan run) on the test database;
+    its jobs go to ``job_queue`` (``job_queue.run()`` executes them)."""
     from starlette.testclient import TestClient
 
     clients: list[TestClient] = []
 
     def build(**overrides: Any) -> TestClient:
-        app = create_app(make_settings(**overrides), database=database)
+        app = create_app(make_settings(**overrides), database=database,
+                         enqueue=job_queue.enqueue)
         client = TestClient(app, raise_server_exceptions=False)
         client.__enter__()
         clients.append(client)

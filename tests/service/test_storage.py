@@ -6,6 +6,7 @@ import sqlite3
 from pathlib import Path
 
 import pytest
+from alembic.script import ScriptDirectory
 from sqlalchemy import inspect, text
 
 from service.db import migrate
@@ -16,14 +17,17 @@ def test_migrations_upgrade_downgrade_upgrade(tmp_path: Path) -> None:
     db = Database(make_engine(f"sqlite:///{tmp_path / 'm.sqlite3'}"))
     try:
         migrate.upgrade(db.engine)
-        assert {"teams", "api_keys", "robots"} <= set(inspect(db.engine).get_table_names())
+        assert {"teams", "api_keys", "robots", "jobs", "datasets", "dataset_chunks", "models",
+                "model_versions", "model_aliases", "job_artifacts"} <= set(
+                    inspect(db.engine).get_table_names())
         migrate.downgrade(db.engine, "base")
         assert "robots" not in inspect(db.engine).get_table_names()
         migrate.upgrade(db.engine)
         migrate.upgrade(db.engine)  # idempotent
         with db.engine.connect() as connection:
             version = connection.execute(text("SELECT version_num FROM alembic_version")).scalar()
-        assert version == "0001"
+        script = ScriptDirectory.from_config(migrate.alembic_config())
+        assert version == script.get_current_head()
     finally:
         db.dispose()
 

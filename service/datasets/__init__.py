@@ -1,0 +1,1 @@
+"""Datasets: see routes.py, service.py and jobs.py."""

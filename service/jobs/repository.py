@@ -1,0 +1,196 @@
+"""Every state change of a job is one conditional UPDATE, so concurrent workers, reapers and
+cancel requests can never both win.
+
+- ``claim``: ``queued`` -> ``running`` with a fresh lease (the one worker that matched wins);
+- ``heartbeat`` / ``finish`` / ``fail`` / ``stop``: only while ``running`` under that lease;
+- ``reap``: a ``running`` job with a stale heartbeat goes back to ``queued`` (new attempt), or
+  ``failed`` after ``max_attempts``, or ``cancelled`` if a cancel was requested;
+- ``request_cancel``: ``queued`` -> ``cancelled`` at once; ``running`` gets ``cancel_requested``
+  and its worker stops at its next check.
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime, timedelta
+from typing import Any, Literal
+
+from sqlalchemy import ColumnElement, and_, func, or_, select, update
+from sqlalchemy.orm import Session
+
+from service.db.engine import Database
+from service.db.models import Job, utc_now
+from service.jobs.context import Commit
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A job this worker now runs, under ``lease``."""
+
+    job_id: str
+    team_id: str
+    kind: str
+    params: dict[str, Any]
+    attempt: int
+    lease: str
+
+
+def create(session: Session, *, team_id: str, kind: str, params: dict[str, Any],
+           submitted_by: str | None, max_attempts: int) -> Job:
+    now = utc_now()
+    job = Job(team_id=team_id, kind=kind, status="queued", params=params, attempts=0,
+              max_attempts=max_attempts, cancel_requested=False, submitted_by=submitted_by,
+              created_at=now, enqueued_at=now)
+    session.add(job)
+    session.flush()
+    return job
+
+
+def by_id(session: Session, *, team_id: str, job_id: str) -> Job | None:
+    return session.scalars(
+        select(Job).where(Job.id == job_id, Job.team_id == team_id)).one_or_none()
+
+
+def page(session: Session, *, team_id: str, status: str | None, kind: str | None,
+         limit: int, offset: int) -> tuple[Sequence[Job], int]:
+    """Newest first."""
+    condition: ColumnElement[bool] = Job.team_id == team_id
+    if status is not None:
+        condition = and_(condition, Job.status == status)
+    if kind is not None:
+        condition = and_(condition, Job.kind == kind)
+    total = session.scalar(select(func.count()).select_from(Job).where(condition))
+    rows = session.scalars(select(Job).where(condition)
+                           .order_by(Job.created_at.desc(), Job.id).limit(limit)
+                           .offset(offset)).all()
+    return rows, int(total or 0)
+
+
+def claim(db: Database, job_id: str, worker: str) -> Claim | None:
+    lease = str(uuid.uuid4())
+    now = utc_now()
+    with db.write() as session:
+        result = session.execute(
+            update(Job)
+            .where(Job.id == job_id, Job.status == "queued", Job.cancel_requested.is_(False),
+                   Job.attempts < Job.max_attempts)
+            .values(status="running", lease=lease, worker=worker[:128],
+                    attempts=Job.attempts + 1, heartbeat_at=now,
+                    started_at=func.coalesce(Job.started_at, now))
+            .execution_options(synchronize_session=False))
+        if _rowcount(result) != 1:
+            return None
+        job = session.scalars(select(Job).where(Job.id == job_id)).one()
+        return Claim(job_id=job.id, team_id=job.team_id, kind=job.kind, params=dict(job.params),
+                     attempt=job.attempts, lease=lease)
+
+
+def _held(job_id: str, lease: str) -> ColumnElement[bool]:
+    return and_(Job.id == job_id, Job.lease == lease, Job.status == "running")
+
+
+def heartbeat(db: Database, job_id: str, lease: str,
+              progress: dict[str, Any] | None = None) -> Literal["ok", "cancelled", "lost"]:
+    """Refresh the heartbeat (and progress, if given); says whether to go on."""
+    values: dict[str, Any] = {"heartbeat_at": utc_now()}
+    if progress is not None:
+        values["progress"] = progress
+    with db.write() as session:
+        result = session.execute(update(Job).where(_held(job_id, lease)).values(**values)
+                                 .execution_options(synchronize_session=False))
+        if _rowcount(result) != 1:
+            return "lost"
+        cancel = session.scalar(select(Job.cancel_requested).where(Job.id == job_id))
+    return "cancelled" if cancel else "ok"
+
+
+def finish(db: Database, job_id: str, lease: str, commit: Commit) -> bool:
+    """Mark succeeded and run ``commit`` in one transaction; False (nothing written) if the
+    lease was lost or a cancel was requested meanwhile."""
+    with db.write() as session:
+        result = session.execute(
+            update(Job).where(_held(job_id, lease), Job.cancel_requested.is_(False))
+            .values(status="succeeded", finished_at=utc_now(), heartbeat_at=utc_now(),
+                    error=None)
+            .execution_options(synchronize_session=False))
+        if _rowcount(result) != 1:
+            session.rollback()
+            return False
+        outcome = commit(session)
+        session.execute(update(Job).where(Job.id == job_id).values(result=outcome)
+                        .execution_options(synchronize_session=False))
+    return True
+
+
+def end(db: Database, job_id: str, lease: str, status: Literal["failed", "cancelled"],
+        error: str | None = None) -> bool:
+    with db.write() as session:
+        result = session.execute(
+            update(Job).where(_held(job_id, lease))
+            .values(status=status, error=error, finished_at=utc_now())
+            .execution_options(synchronize_session=False))
+        return _rowcount(result) == 1
+
+
+def request_cancel(session: Session, job: Job) -> Job:
+    """Cancel now if queued; ask the worker to stop if running; terminal jobs are unchanged."""
+    now = utc_now()
+    if job.status == "queued":
+        session.execute(update(Job).where(Job.id == job.id, Job.status == "queued")
+                        .values(status="cancelled", cancel_requested=True, finished_at=now)
+                        .execution_options(synchronize_session=False))
+    if job.status in ("queued", "running"):
+        session.execute(update(Job).where(Job.id == job.id,
+                                          Job.status.in_(("queued", "running")))
+                        .values(cancel_requested=True)
+                        .execution_options(synchronize_session=False))
+    session.flush()
+    session.refresh(job)
+    return job
+
+
+def reap(db: Database, *, stale_seconds: float, requeue_seconds: float,
+         now: datetime | None = None) -> list[str]:
+    """Recover jobs whose worker is gone; the ids returned must be enqueued (again)."""
+    now = now if now is not None else utc_now()
+    stale_before = now - timedelta(seconds=stale_seconds)
+    requeue_before = now - timedelta(seconds=requeue_seconds)
+    to_enqueue: list[str] = []
+    with db.write() as session:
+        stale = session.execute(
+            select(Job.id, Job.lease, Job.attempts, Job.max_attempts, Job.cancel_requested)
+            .where(Job.status == "running", Job.heartbeat_at < stale_before)).all()
+        for job_id, lease, attempts, max_attempts, cancel in stale:
+            held = and_(Job.id == job_id, Job.lease == lease, Job.status == "running")
+            values: dict[str, Any]
+            if cancel:
+                values = {"status": "cancelled", "finished_at": now}
+            elif attempts >= max_attempts:
+                values = {"status": "failed", "finished_at": now,
+                          "error": f"its worker was lost {attempts} times (no heartbeat for "
+                                   f"{stale_seconds:g} s); gave up after {max_attempts} attempts"}
+            else:
+                values = {"status": "queued", "lease": None, "worker": None,
+                          "enqueued_at": now}
+            result = session.execute(update(Job).where(held).values(**values)
+                                     .execution_options(synchronize_session=False))
+            if _rowcount(result) == 1 and values["status"] == "queued":
+                to_enqueue.append(job_id)
+        # Queued but never claimed for a long time: its message may be lost (queue flushed,
+        # the API died between commit and enqueue). A second message is harmless: one claim wins.
+        lost = session.scalars(
+            select(Job.id).where(Job.status == "queued", Job.cancel_requested.is_(False),
+                                 or_(Job.enqueued_at.is_(None),
+                                     Job.enqueued_at < requeue_before))).all()
+        if lost:
+            session.execute(update(Job).where(Job.id.in_(lost), Job.status == "queued")
+                            .values(enqueued_at=now)
+                            .execution_options(synchronize_session=False))
+            to_enqueue.extend(lost)
+    return to_enqueue
+
+
+def _rowcount(result: Any) -> int:
+    return int(result.rowcount)

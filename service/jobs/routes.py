@@ -1,0 +1,50 @@
+"""HTTP routes of the jobs table: list, read, cancel."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Path, Query
+
+from service.deps import ReadPrincipal, SessionDep, WritePrincipal, WriteSessionDep
+from service.jobs import repository, service
+from service.jobs.schemas import JOB_ID_PATTERN, JobKind, JobList, JobPublic, JobStatus
+from service.responses import FastJSONResponse, problem_responses
+from service.routing import FastJSONRoute
+
+router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"], route_class=FastJSONRoute)
+JobId = Annotated[str, Path(pattern=JOB_ID_PATTERN, description="The job's id")]
+
+
+@router.get("", response_model=JobList, responses=problem_responses(401, 403, 422))
+def list_jobs(
+    principal: ReadPrincipal,
+    session: SessionDep,
+    status: Annotated[JobStatus | None, Query(description="Only jobs in this status")] = None,
+    kind: Annotated[JobKind | None, Query(description="Only jobs of this kind")] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> FastJSONResponse:
+    """The team's jobs, newest first."""
+    rows, total = repository.page(session, team_id=principal.team_id, status=status, kind=kind,
+                                  limit=limit, offset=offset)
+    return FastJSONResponse({"items": [service.to_public(row) for row in rows], "total": total,
+                             "limit": limit, "offset": offset})
+
+
+@router.get("/{job_id}", response_model=JobPublic,
+            responses=problem_responses(401, 403, 404, 422))
+def get_job(job_id: JobId, principal: ReadPrincipal, session: SessionDep) -> FastJSONResponse:
+    """Status, progress, error and result of one job."""
+    return FastJSONResponse(service.to_public(service.get(session, principal, job_id)))
+
+
+@router.post("/{job_id}/cancel", status_code=202, response_model=JobPublic,
+             responses={**problem_responses(401, 403, 404, 422),
+                        409: {"description": "The job already ended (problem+json)"}})
+def cancel_job(job_id: JobId, principal: WritePrincipal,
+               session: WriteSessionDep) -> FastJSONResponse:
+    """A queued job is cancelled at once; a running one stops at its next check (training:
+    the next epoch) and then reads `cancelled`."""
+    job = service.cancel(session, principal, job_id)
+    return FastJSONResponse(service.to_public(job), status_code=202)

@@ -1,0 +1,79 @@
+"""Submitting jobs, reading and cancelling them (the HTTP side of the jobs table)."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from service.db.engine import Database
+from service.db.models import Job, aware
+from service.errors import Conflict, NotFound
+from service.jobs import repository
+from service.security import Principal
+from service.settings import Settings
+
+logger = logging.getLogger("service.jobs")
+Enqueue = Callable[[str], None]
+Prepare = Callable[[Session, Job], dict[str, Any] | None]
+
+
+def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal, *,
+           kind: str, params: dict[str, Any], prepare: Prepare | None = None,
+           ) -> tuple[Job, dict[str, Any]]:
+    """Store a ``queued`` job (and whatever ``prepare`` adds in the same transaction, e.g. the
+    dataset row it will fill), then enqueue its id.
+
+    If the queue is unreachable the job is still stored: a worker's reaper enqueues jobs that
+    stayed queued for ``job_requeue_seconds``, so nothing is lost.
+    """
+    with db.write() as session:
+        job = repository.create(session, team_id=principal.team_id, kind=kind, params=params,
+                                submitted_by=principal.key_id,
+                                max_attempts=settings.job_max_attempts)
+        extra = prepare(session, job) if prepare is not None else None
+    try:
+        enqueue(job.id)
+    except Exception:  # the queue is down: the reaper will enqueue it
+        logger.exception("could not enqueue job %s; the reaper will retry", job.id)
+    return job, dict(extra or {})
+
+
+def get(session: Session, principal: Principal, job_id: str) -> Job:
+    job = repository.by_id(session, team_id=principal.team_id, job_id=job_id)
+    if job is None:
+        raise NotFound(f"no job {job_id!r} in team {principal.team_name!r}")
+    return job
+
+
+def cancel(session: Session, principal: Principal, job_id: str) -> Job:
+    job = get(session, principal, job_id)
+    if job.status in ("succeeded", "failed", "cancelled"):
+        raise Conflict(f"job {job_id!r} already ended: it is {job.status}")
+    job = repository.request_cancel(session, job)
+    session.commit()
+    return job
+
+
+def to_public(job: Job) -> dict[str, Any]:
+    created, started = aware(job.created_at), aware(job.started_at)
+    finished, beat = aware(job.finished_at), aware(job.heartbeat_at)
+    return {
+        "id": job.id,
+        "kind": job.kind,
+        "status": job.status,
+        "progress": job.progress,
+        "error": job.error,
+        "result": job.result,
+        "params": job.params,
+        "attempts": job.attempts,
+        "max_attempts": job.max_attempts,
+        "cancel_requested": job.cancel_requested,
+        "submitted_by": job.submitted_by,
+        "created_at": created.isoformat() if created else None,
+        "started_at": started.isoformat() if started else None,
+        "heartbeat_at": beat.isoformat() if beat else None,
+        "finished_at": finished.isoformat() if finished else None,
+    }

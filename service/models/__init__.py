@@ -1,0 +1,1 @@
+"""Models: see routes.py, service.py and jobs.py."""

@@ -1,0 +1,139 @@
+"""Runs one claimed job: heartbeat thread, progress, cancel checks, and the final commit."""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import threading
+import time
+from typing import Any, Literal
+
+from sqlalchemy import select
+
+from service.db.engine import Database
+from service.db.models import Job
+from service.jobs import kinds, repository
+from service.jobs.context import JobFailed, JobStopped
+from service.settings import Settings
+
+logger = logging.getLogger("workers.runner")
+Outcome = Literal["succeeded", "failed", "cancelled", "lost", "skipped"]
+PROGRESS_INTERVAL = 0.25  # s between progress writes (the last one is always written)
+
+
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}:{threading.current_thread().name}"
+
+
+class RunningJob:
+    """The :class:`~service.jobs.context.JobContext` of a job this worker holds."""
+
+    def __init__(self, db: Database, settings: Settings, claim: repository.Claim) -> None:
+        self.db = db
+        self.settings = settings
+        self.job_id = claim.job_id
+        self.team_id = claim.team_id
+        self.kind = claim.kind
+        self.params = claim.params
+        self.attempt = claim.attempt
+        self.lease = claim.lease
+        self._stopped: Literal["cancelled", "lost"] | None = None
+        self._lock = threading.Lock()
+        self._pending: dict[str, Any] | None = None
+        self._last_write = 0.0
+        self._done = threading.Event()
+        self._beater = threading.Thread(target=self._beat, name=f"heartbeat-{self.job_id[:8]}",
+                                        daemon=True)
+
+    # -- JobContext ------------------------------------------------------------------------
+    def check(self) -> None:
+        if self._stopped is not None:
+            raise JobStopped(self._stopped)
+
+    def progress(self, **fields: Any) -> None:
+        self.check()
+        now = time.monotonic()
+        with self._lock:
+            self._pending = fields
+            due = now - self._last_write >= PROGRESS_INTERVAL
+        if due:
+            self._write()
+        self.check()
+
+    # -- heartbeat ---------------------------------------------------------------------------
+    def _write(self) -> None:
+        with self._lock:
+            pending, self._pending = self._pending, None
+            self._last_write = time.monotonic()
+        try:
+            state = repository.heartbeat(self.db, self.job_id, self.lease, pending)
+        except Exception:  # a database hiccup: try again at the next beat
+            logger.exception("heartbeat of job %s failed", self.job_id)
+            with self._lock:
+                if self._pending is None:
+                    self._pending = pending
+            return
+        if state != "ok":
+            self._stopped = state
+
+    def _beat(self) -> None:
+        while not self._done.wait(self.settings.job_heartbeat_seconds):
+            self._write()
+
+    def start(self) -> None:
+        self._beater.start()
+
+    def stop(self) -> None:
+        self._done.set()
+        self._beater.join(timeout=5.0)
+        if self._pending is not None and self._stopped is None:
+            self._write()
+
+
+def execute(db: Database, settings: Settings, job_id: str, worker: str | None = None) -> Outcome:
+    """Claim ``job_id`` and run it to an end; ``skipped`` if another worker holds it or it is
+    no longer queued (a duplicate message)."""
+    claim = repository.claim(db, job_id, worker or worker_name())
+    if claim is None:
+        return "skipped"
+    job = RunningJob(db, settings, claim)
+    logger.info("job %s (%s) attempt %d started", job_id, claim.kind, claim.attempt)
+    job.start()
+    try:
+        try:
+            commit = kinds.handler(claim.kind)(job)
+            job.check()
+        finally:
+            job.stop()
+        if repository.finish(db, job_id, claim.lease, commit):
+            logger.info("job %s succeeded", job_id)
+            return "succeeded"
+        return _after_stop(db, job)
+    except JobStopped:
+        return _after_stop(db, job)
+    except (JobFailed, ValueError) as error:
+        repository.end(db, job_id, claim.lease, "failed", str(error))
+        logger.info("job %s failed: %s", job_id, error)
+        return "failed"
+    except Exception as error:
+        logger.exception("job %s crashed", job_id)
+        repository.end(db, job_id, claim.lease, "failed",
+                       f"internal error ({type(error).__name__}): {error}")
+        return "failed"
+
+
+def _after_stop(db: Database, job: RunningJob) -> Outcome:
+    """The handler stopped, or finish() refused: a requested cancel ends the job (if this
+    worker still holds it); otherwise the lease went to another attempt."""
+    if _cancel_asked(db, job.job_id) and repository.end(db, job.job_id, job.lease, "cancelled"):
+        logger.info("job %s cancelled", job.job_id)
+        return "cancelled"
+    logger.warning("job %s: lease lost (reaped after a stale heartbeat); result dropped",
+                   job.job_id)
+    return "lost"
+
+
+def _cancel_asked(db: Database, job_id: str) -> bool:
+    with db.read_session() as session:
+        return bool(session.scalar(select(Job.cancel_requested).where(Job.id == job_id)))
