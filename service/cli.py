@@ -93,8 +93,11 @@ def serve(
     worker_threads: Annotated[int, typer.Option(min=1, help="Threads of the job worker")] = 2,
     log_level: Annotated[str, typer.Option(help="uvicorn log level")] = "info",
     access_log: Annotated[bool, typer.Option(help="Log every request")] = False,
+    worker: Annotated[bool, typer.Option(
+        help="Also run a background worker (--no-worker: workers run elsewhere, "
+             "`cdpr-sag worker`)")] = True,
 ) -> None:
-    """Migrate, then run the API and one background worker until Ctrl-C."""
+    """Migrate, then run the API and (unless --no-worker) one background worker until Ctrl-C."""
     from service import server
     from service.bootstrap import prepare
 
@@ -111,14 +114,16 @@ def serve(
         os.environ["PROMETHEUS_MULTIPROC_DIR"] = str(metrics_dir.resolve())
     _banner(settings, host=host, port=port, prepared_token=prepared.generated_token,
             paper_robot_id=prepared.paper_robot_id)
-    worker = _WorkerProcess(worker_threads)
-    worker.start()
+    background = _WorkerProcess(worker_threads) if worker else None
+    if background is not None:
+        background.start()
     try:
         server.run(host=host, port=port, processes=workers, log_level=log_level,
                    access_log=access_log)
     finally:
-        worker.stop()
-        typer.echo("stopped API and worker")
+        if background is not None:
+            background.stop()
+        typer.echo("stopped API and worker" if background is not None else "stopped API")
 
 
 def _banner(settings: Settings, *, host: str, port: int, prepared_token: str | None,
