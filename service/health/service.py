@@ -35,6 +35,14 @@ def check_queue(settings: Settings) -> str:
                 client.ping()
             finally:
                 client.close()
+        elif url.startswith(("postgresql://", "postgresql+psycopg://", "postgres://")):
+            from workers.queue import postgres_database
+
+            database = postgres_database(url)
+            try:
+                database.execute_sql("SELECT 1")
+            finally:
+                database.close()
         else:
             return "unsupported queue URL"
     except Exception as error:  # any client error means "not ready"

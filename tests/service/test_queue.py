@@ -12,7 +12,7 @@ from huey import RedisHuey, SqliteHuey
 from starlette.testclient import TestClient
 
 from service.settings import Settings
-from tests.service.conftest import REDIS_URL
+from tests.service.conftest import POSTGRES_URL, REDIS_URL, _fresh_postgres_database
 from workers.queue import build_huey
 
 
@@ -68,3 +68,25 @@ def test_redis_huey_round_trip_and_readiness(
             connection.delete(*leftovers)
         assert not list(connection.scan_iter(match=f"*{name}*"))
         connection.close()
+
+
+@pytest.mark.postgres
+@pytest.mark.skipif(POSTGRES_URL is None, reason="needs CDPR_TEST_POSTGRES_URL")
+def test_postgres_huey_round_trip_and_readiness(
+        tmp_path: Path, make_client: Callable[..., TestClient]) -> None:
+    from huey.contrib.sql_huey import SqlStorage
+
+    assert POSTGRES_URL is not None
+    url, drop = _fresh_postgres_database(POSTGRES_URL)
+    try:
+        settings = Settings(data_dir=tmp_path, queue_url=url, queue_name="cdpr-test")
+        huey = build_huey(settings)
+        assert isinstance(huey.storage, SqlStorage)
+        try:
+            _round_trip(huey)
+            client = make_client(queue_url=url, queue_name="cdpr-test")
+            assert client.get("/readyz").json()["checks"]["queue"] == "ok"
+        finally:
+            huey.storage.database.close()
+    finally:
+        drop()
