@@ -40,6 +40,12 @@ def aware(moment: datetime | None) -> datetime | None:
     return moment if moment.tzinfo is not None else moment.replace(tzinfo=UTC)
 
 
+def iso(moment: datetime | None) -> str | None:
+    """ISO 8601 with the UTC offset, for JSON (None stays None)."""
+    value = aware(moment)
+    return None if value is None else value.isoformat()
+
+
 class Base(DeclarativeBase):
     type_annotation_map: ClassVar[dict[Any, Any]] = {datetime: DateTime(timezone=True)}
 

@@ -9,7 +9,7 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from service.db.engine import Database
-from service.db.models import Job, aware
+from service.db.models import Job, iso
 from service.errors import Conflict, NotFound
 from service.jobs import repository
 from service.security import Principal
@@ -58,8 +58,6 @@ def cancel(session: Session, principal: Principal, job_id: str) -> Job:
 
 
 def to_public(job: Job) -> dict[str, Any]:
-    created, started = aware(job.created_at), aware(job.started_at)
-    finished, beat = aware(job.finished_at), aware(job.heartbeat_at)
     return {
         "id": job.id,
         "kind": job.kind,
@@ -72,8 +70,8 @@ def to_public(job: Job) -> dict[str, Any]:
         "max_attempts": job.max_attempts,
         "cancel_requested": job.cancel_requested,
         "submitted_by": job.submitted_by,
-        "created_at": created.isoformat() if created else None,
-        "started_at": started.isoformat() if started else None,
-        "heartbeat_at": beat.isoformat() if beat else None,
-        "finished_at": finished.isoformat() if finished else None,
+        "created_at": iso(job.created_at),
+        "started_at": iso(job.started_at),
+        "heartbeat_at": iso(job.heartbeat_at),
+        "finished_at": iso(job.finished_at),
     }

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Request
 
-from service.db.models import ApiKey
+from service.db.models import ApiKey, iso
 from service.deps import AdminPrincipal, ReadPrincipal, SessionDep, WriteSessionDep
 from service.keys import service
 from service.keys.schemas import KeyCreate, KeyCreated, KeyPublic, Me
@@ -18,15 +17,9 @@ from service.security import Principal
 router = APIRouter(prefix="/api/v1", tags=["auth"], route_class=FastJSONRoute)
 
 
-def _aware(moment: datetime | None) -> str | None:
-    if moment is None:
-        return None
-    return (moment if moment.tzinfo else moment.replace(tzinfo=UTC)).isoformat()
-
-
 def _public(key: ApiKey, principal: Principal) -> dict[str, Any]:
     return {"id": key.id, "team": principal.team_name, "scope": key.scope, "label": key.label,
-            "created_at": _aware(key.created_at), "revoked_at": _aware(key.revoked_at)}
+            "created_at": iso(key.created_at), "revoked_at": iso(key.revoked_at)}
 
 
 @router.get("/me", response_model=Me, responses=problem_responses(401))

@@ -6,7 +6,6 @@ import re
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
-from datetime import UTC
 from typing import Any
 
 from sqlalchemy.exc import IntegrityError
@@ -16,7 +15,7 @@ from starlette.concurrency import run_in_threadpool
 from cdpr import presets
 from cdpr.robot import Robot
 from service.db.engine import Database
-from service.db.models import RobotRevision
+from service.db.models import RobotRevision, iso
 from service.errors import NotFound, invalid_from_value_error
 from service.robots import repository
 from service.robots.schemas import RobotCreate
@@ -63,11 +62,10 @@ def create_revision(session: Session, principal: Principal, robot: Robot) -> Rob
 
 
 def to_public(row: RobotRevision) -> dict[str, Any]:
-    created = row.created_at if row.created_at.tzinfo else row.created_at.replace(tzinfo=UTC)
     config = dict(row.config)
     config.pop("name", None)
     return {"id": row.id, "revision": row.revision, "name": row.name,
-            "created_at": created.isoformat(), **config}
+            "created_at": iso(row.created_at), **config}
 
 
 def resolve(session: Session, principal: Principal, reference: str) -> RobotRevision:
