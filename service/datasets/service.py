@@ -1,0 +1,421 @@
+"""Datasets: submit a generation job, store arrays in chunks, read them back (arrays or CSV),
+and take uploaded measurements (CSV checked row by row, stored in one transaction).
+
+Stored layout: each split (``train``, ``check``) is cut into chunks of at most
+:data:`CHUNK_ROWS` rows; a chunk holds the inputs (rows x 3) and the targets (rows x cables) as
+float64 little-endian C-order bytes. The checksum is the SHA-256 of every chunk's inputs then
+targets bytes, train chunks before check chunks, each split in row order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import secrets
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import orjson
+from sqlalchemy.orm import Session
+
+from cdpr.robot import Robot
+from service.datasets import repository
+from service.datasets.schemas import MAX_VALUES, DatasetCreate
+from service.db.engine import Database
+from service.db.models import Dataset, Job, RobotRevision, aware, new_id, utc_now
+from service.errors import Conflict, InvalidInput, NotFound
+from service.jobs import service as jobs
+from service.security import Principal
+from service.settings import Settings
+
+CHUNK_ROWS = 100_000
+FLOAT = np.dtype("<f8")
+Box = tuple[np.ndarray, np.ndarray] | None
+
+
+@dataclass(frozen=True)
+class Arrays:
+    """Inputs (n, 3) m and targets (n, cables) m of both splits."""
+
+    X_train: np.ndarray
+    Y_train: np.ndarray
+    X_check: np.ndarray
+    Y_check: np.ndarray
+
+
+def invalid(loc: list[str | int], field: str, message: str) -> InvalidInput:
+    return InvalidInput(message, errors=[{"loc": loc, "field": field, "message": message,
+                                          "type": "value_error"}])
+
+
+# -- generation -------------------------------------------------------------------------------
+def sampling_box(robot: Robot, body: DatasetCreate) -> tuple[list[float], list[float]]:
+    """The box to sample: the request's override or the robot's, checked min < max."""
+    if body.workspace_box is not None:
+        low, high = body.workspace_box.min, body.workspace_box.max
+        if any(a >= b for a, b in zip(low, high, strict=True)):
+            raise invalid(["body", "workspace_box", "min"], "workspace_box.min",
+                          "`workspace_box.min` must be < `workspace_box.max` on every axis")
+        return list(low), list(high)
+    if robot.workspace_box is None:
+        raise invalid(["body", "workspace_box"], "workspace_box",
+                      "`workspace_box` is required: the robot has none to sample from")
+    return robot.workspace_box[0].tolist(), robot.workspace_box[1].tolist()
+
+
+def submit_generation(db: Database, settings: Settings, enqueue: jobs.Enqueue,
+                      principal: Principal, *, robot_row: RobotRevision,
+                      body: DatasetCreate) -> tuple[str, str]:
+    """Store the pending dataset and its queued job in one transaction: (job_id, dataset_id)."""
+    robot = Robot.from_dict(robot_row.config)
+    total = body.n_train + body.n_check
+    if total * (3 + robot.n_cables) > MAX_VALUES:
+        raise invalid(["body", "n_train"], "n_train",
+                      f"`n_train` + `n_check` = {total} points of {robot.n_cables} cables is "
+                      f"{total * (3 + robot.n_cables)} values; the limit is {MAX_VALUES}")
+    low, high = sampling_box(robot, body)
+    seed = body.seed if body.seed is not None else secrets.randbits(63)
+    spec = {"n_train": body.n_train, "n_check": body.n_check, "sampling": body.sampling,
+            "seed": seed, "workspace_box": {"min": low, "max": high},
+            "cable_model": body.cable_model, "tension_method": body.tension_method,
+            "statics": body.statics, "target": "sag_length"}
+    dataset_id = new_id()
+    name = body.name or f"{body.sampling}-{body.n_train}+{body.n_check}-seed{seed}"
+
+    def prepare(session: Session, job: Job) -> dict[str, Any]:
+        repository.add(session, Dataset(
+            id=dataset_id, team_id=principal.team_id, robot_id=robot_row.id, name=name,
+            source="generated", spec=spec, n_cables=robot.n_cables, n_train=body.n_train,
+            n_check=body.n_check, job_id=job.id, created_at=utc_now()))
+        return {"dataset_id": dataset_id}
+
+    job, _ = jobs.submit(db, settings, enqueue, principal, kind="dataset",
+                         params={"dataset_id": dataset_id, **spec}, prepare=prepare)
+    return job.id, dataset_id
+
+
+# -- storing ----------------------------------------------------------------------------------
+def _split_summary(inputs: np.ndarray, targets: np.ndarray, box: Box) -> dict[str, Any]:
+    outside = None
+    if box is not None:
+        outside = int(np.count_nonzero(np.any((inputs < box[0]) | (inputs > box[1]), axis=1)))
+    if inputs.shape[0] == 0:
+        return {"n": 0, "inputs": None, "sag": None, "outside_workspace_box": outside}
+    low, high, mean = inputs.min(axis=0), inputs.max(axis=0), inputs.mean(axis=0)
+    sag = [{"cable": j + 1, "min": float(column.min()), "max": float(column.max()),
+            "mean": float(column.mean()), "std": float(column.std())}
+           for j, column in enumerate(targets.T)]
+    return {"n": int(inputs.shape[0]),
+            "inputs": {axis: {"min": float(low[i]), "max": float(high[i]),
+                              "mean": float(mean[i])} for i, axis in enumerate("xyz")},
+            "sag": sag, "outside_workspace_box": outside}
+
+
+def store(session: Session, dataset: Dataset, arrays: Arrays, *, robot: Robot,
+          sampling: dict[str, Any] | None = None) -> None:
+    """Write the chunks, summary and checksum and mark the dataset ready (the caller's
+    transaction: all of it or nothing)."""
+    digest = hashlib.sha256()
+    splits = (("train", arrays.X_train, arrays.Y_train), ("check", arrays.X_check, arrays.Y_check))
+    for split, inputs, targets in splits:
+        for start in range(0, inputs.shape[0], CHUNK_ROWS):
+            stop = min(start + CHUNK_ROWS, inputs.shape[0])
+            x = np.ascontiguousarray(inputs[start:stop], dtype=FLOAT).tobytes()
+            y = np.ascontiguousarray(targets[start:stop], dtype=FLOAT).tobytes()
+            digest.update(x)
+            digest.update(y)
+            repository.add_chunk(session, dataset_id=dataset.id, split=split, start=start,
+                                 n_rows=stop - start, inputs=x, targets=y)
+    summary: dict[str, Any] = {split: _split_summary(inputs, targets, robot.workspace_box)
+                               for split, inputs, targets in splits}
+    if sampling is not None:
+        summary["sampling"] = sampling
+    dataset.n_train, dataset.n_check = int(arrays.X_train.shape[0]), int(arrays.X_check.shape[0])
+    dataset.summary = summary
+    dataset.checksum = digest.hexdigest()
+    dataset.ready_at = utc_now()
+    session.flush()
+
+
+# -- reading ----------------------------------------------------------------------------------
+def status(view: repository.DatasetView) -> str:
+    if view.dataset.ready_at is not None:
+        return "ready"
+    if view.job_status in ("queued", "running", "failed", "cancelled"):
+        return view.job_status
+    return "failed"  # its job is gone, or succeeded without data (neither should happen)
+
+
+def to_public(view: repository.DatasetView) -> dict[str, Any]:
+    row = view.dataset
+    created, ready = aware(row.created_at), aware(row.ready_at)
+    state = status(view)
+    return {"id": row.id, "name": row.name, "robot_id": row.robot_id,
+            "robot_name": view.robot_name, "robot_revision": view.robot_revision,
+            "source": row.source, "spec": row.spec, "n_cables": row.n_cables,
+            "n_train": row.n_train, "n_check": row.n_check, "status": state,
+            "error": view.job_error if state == "failed" else None, "job_id": row.job_id,
+            "summary": row.summary, "checksum": row.checksum,
+            "created_at": created.isoformat() if created else None,
+            "ready_at": ready.isoformat() if ready else None}
+
+
+def get(session: Session, principal: Principal, dataset_id: str) -> repository.DatasetView:
+    view = repository.view(session, team_id=principal.team_id, dataset_id=dataset_id.lower())
+    if view is None:
+        raise NotFound(f"no dataset {dataset_id!r} in team {principal.team_name!r}")
+    return view
+
+
+def get_ready(session: Session, team_id: str, dataset_id: str) -> Dataset:
+    """The team's dataset if its data are complete; NotFound (also another team's), Conflict."""
+    view = repository.view(session, team_id=team_id, dataset_id=dataset_id.lower())
+    if view is None:
+        raise NotFound(f"no dataset {dataset_id!r}")
+    if view.dataset.ready_at is None:
+        raise Conflict(f"dataset {dataset_id!r} is not ready: it is {status(view)}")
+    return view.dataset
+
+
+def _split_arrays(session: Session, dataset: Dataset, split: str) -> tuple[np.ndarray, np.ndarray]:
+    inputs, targets = [], []
+    for n_rows, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):
+        inputs.append(np.frombuffer(x, dtype=FLOAT).reshape(n_rows, 3))
+        targets.append(np.frombuffer(y, dtype=FLOAT).reshape(n_rows, dataset.n_cables))
+    if not inputs:
+        return np.empty((0, 3)), np.empty((0, dataset.n_cables))
+    return (np.concatenate(inputs).astype(np.float64, copy=False),
+            np.concatenate(targets).astype(np.float64, copy=False))
+
+
+def load_arrays(session: Session,
+                dataset_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(X_train, Y_train, X_check, Y_check)`` of a ready dataset, float64: X (n, 3) m,
+    Y (n, cables) sag in m; the check arrays may have 0 rows. (No team check: call
+    :func:`get_ready` first.)"""
+    dataset = repository.by_id(session, dataset_id)
+    if dataset is None:
+        raise NotFound(f"no dataset {dataset_id!r}")
+    if dataset.ready_at is None:
+        raise Conflict(f"dataset {dataset_id!r} is not ready")
+    X_train, Y_train = _split_arrays(session, dataset, "train")
+    X_check, Y_check = _split_arrays(session, dataset, "check")
+    return X_train, Y_train, X_check, Y_check
+
+
+def csv_header(n_cables: int) -> bytes:
+    return (",".join(["split", "x", "y", "z"] + [f"sag_{j + 1}" for j in range(n_cables)])
+            + "\n").encode()
+
+
+def csv_rows(split: str, inputs: np.ndarray, targets: np.ndarray) -> bytes:
+    """CSV lines ``split,x,y,z,sag_1..`` with the shortest text that reads back to the same
+    float64 (orjson's float formatting, about 5x faster than a Python loop)."""
+    if inputs.shape[0] == 0:
+        return b""
+    matrix = orjson.dumps(np.hstack([inputs, targets]), option=orjson.OPT_SERIALIZE_NUMPY)
+    prefix = split.encode() + b","
+    return prefix + matrix[2:-2].replace(b"],[", b"\n" + prefix) + b"\n"
+
+
+def csv_stream(db: Database, dataset: Dataset, splits: tuple[str, ...]) -> Iterator[bytes]:
+    """The CSV, one chunk at a time, from a session of its own (the response outlives the
+    request's)."""
+    yield csv_header(dataset.n_cables)
+    with db.read_session() as session:
+        for split in splits:
+            for n_rows, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):
+                yield csv_rows(split, np.frombuffer(x, dtype=FLOAT).reshape(n_rows, 3),
+                               np.frombuffer(y, dtype=FLOAT).reshape(n_rows, dataset.n_cables))
+
+
+def list_page(session: Session, principal: Principal, *, robot_id: str | None,
+              source: str | None, limit: int, offset: int) -> tuple[list[dict[str, Any]], int]:
+    views, total = repository.page(session, team_id=principal.team_id, robot_id=robot_id,
+                                   source=source, limit=limit, offset=offset)
+    return [to_public(view) for view in views], total
+
+
+# -- upload -----------------------------------------------------------------------------------
+MAX_REPORTED_ROWS = 100
+MAX_UPLOAD_ROWS = 5_000_000
+MAX_VALUE = 1e5  # m, as every coordinate of the API (service.schemas.MAX_COORDINATE)
+SPLITS = {"train": False, "check": True}
+
+
+@dataclass(frozen=True)
+class Table:
+    """A parsed CSV: inputs (n, 3), targets (n, cables), which rows are ``check`` (None
+    without a ``split`` column), the header as written and the line number of every row."""
+
+    columns: list[str]
+    inputs: np.ndarray
+    targets: np.ndarray
+    is_check: np.ndarray | None
+    lines: np.ndarray
+
+
+def _cells(line: str) -> list[str]:
+    cells = [cell.strip() for cell in line.split(",")]
+    return [cell[1:-1].strip() if len(cell) >= 2 and cell[0] == cell[-1] == '"' else cell
+            for cell in cells] if '"' in line else cells
+
+
+def _header(lines: list[str], n_cables: int) -> tuple[int, list[str], bool]:
+    """(index of the header line, its cells, whether it starts with a ``split`` column)."""
+    index = next((i for i, line in enumerate(lines) if line.strip()), None)
+    if index is None:
+        raise invalid(["body"], "body", "the CSV is empty: it needs a header line "
+                      "`x,y,z,sag_1,…` and at least 2 rows")
+    columns = _cells(lines[index])
+    has_split = bool(columns) and columns[0].lower() == "split"
+    names = [name.lower() for name in (columns[1:] if has_split else columns)]
+    expected = f"`x,y,z` and then one sag column per cable ({n_cables} cables), optionally " \
+               f"after a first column `split`"
+    problem = None
+    if names[:3] != ["x", "y", "z"]:
+        problem = f"line {index + 1}: the header must name the columns: {expected}; got " \
+                  f"{','.join(columns)[:200]!r}"
+    elif len(names) - 3 != n_cables:
+        problem = f"line {index + 1}: the robot has {n_cables} cables but the header has " \
+                  f"{len(names) - 3} sag columns; expected {expected}"
+    elif len(set(names)) != len(names):
+        problem = f"line {index + 1}: the header names a column twice"
+    if problem is not None:
+        raise InvalidInput(problem, errors=[{"loc": ["body", "header"], "field": "header",
+                                             "message": problem, "type": "csv_header",
+                                             "line": index + 1}])
+    return index, columns, has_split
+
+
+def _bad_cells(names: list[str], cells: list[str]) -> str:
+    problems = []
+    for name, cell in zip(names, cells, strict=True):
+        try:
+            if "_" in cell:
+                raise ValueError
+            value = float(cell)
+        except ValueError:
+            problems.append(f"`{name}` is not a number: {cell[:40]!r}")
+            continue
+        if not np.isfinite(value):
+            problems.append(f"`{name}` is not finite: {cell[:40]!r}")
+        elif abs(value) > MAX_VALUE:
+            problems.append(f"`{name}` is beyond ±{MAX_VALUE:g} m: {cell[:40]!r}")
+    return "; ".join(problems)
+
+
+def _floats(cells: list[str], line: str) -> list[float] | None:
+    if "_" in line:  # float() would take "1_0" for 10
+        return None
+    try:
+        return [float(cell) for cell in cells]
+    except ValueError:
+        return None
+
+
+def parse_csv(data: bytes, *, n_cables: int) -> Table:
+    """Check every row; all bad rows are reported (the first :data:`MAX_REPORTED_ROWS` listed)
+    in one 422 whose errors carry the line numbers (the header is line 1)."""
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise invalid(["body"], "body",
+                      f"the CSV is not UTF-8 text (byte {error.start})") from None
+    lines = text.split("\n")
+    index, columns, has_split = _header(lines, n_cables)
+    names = columns[1:] if has_split else columns
+    width = len(columns)
+    values: list[list[float]] = []
+    checks: list[bool] = []
+    numbers: list[int] = []
+    errors: list[tuple[int, str]] = []
+    for number, line in enumerate(lines[index + 1:], start=index + 2):
+        if not line.strip():
+            continue
+        cells = _cells(line)
+        if len(cells) != width:
+            errors.append((number, f"expected {width} columns, got {len(cells)}"))
+            continue
+        problem, split = "", False
+        if has_split:
+            known = SPLITS.get(cells[0].lower())
+            if known is None:
+                problem = f"`split` must be `train` or `check`: {cells[0][:40]!r}"
+            split, cells = bool(known), cells[1:]
+        row = _floats(cells, line)
+        if row is None:
+            problem = "; ".join(p for p in (problem, _bad_cells(names, cells)) if p)
+        if problem or row is None:
+            errors.append((number, problem or "not a row of numbers"))
+            continue
+        values.append(row)
+        checks.append(split)
+        numbers.append(number)
+        if len(values) > MAX_UPLOAD_ROWS:
+            raise invalid(["body"], "body", f"more than {MAX_UPLOAD_ROWS} rows")
+    table = np.asarray(values, dtype=np.float64).reshape(-1, 3 + n_cables)
+    lines_of = np.asarray(numbers, dtype=np.int64)
+    finite = np.isfinite(table).all(axis=1) & (np.abs(table) <= MAX_VALUE).all(axis=1)
+    for row_index in np.flatnonzero(~finite):
+        cells = [repr(v) for v in table[row_index].tolist()]
+        errors.append((int(lines_of[row_index]), _bad_cells(names, cells)))
+    if errors:
+        errors.sort()
+        listed = [{"loc": ["body", "lines", number], "field": f"lines[{number}]",
+                   "message": f"line {number}: {message}", "type": "csv_row", "line": number}
+                  for number, message in errors[:MAX_REPORTED_ROWS]]
+        shown = "" if len(errors) <= MAX_REPORTED_ROWS else \
+            f" (the first {MAX_REPORTED_ROWS} are listed)"
+        raise InvalidInput(f"{len(errors)} bad rows in the CSV{shown}; nothing was stored",
+                           errors=listed)
+    is_check = np.asarray(checks, dtype=bool) if has_split else None
+    return Table(columns=columns, inputs=table[:, :3], targets=table[:, 3:],
+                 is_check=is_check, lines=lines_of)
+
+
+def split_upload(table: Table, check_fraction: float,
+                 check_fraction_loc: list[str | int]) -> Arrays:
+    """Train and check rows: by the ``split`` column, else every k-th row goes to check so that
+    ``round(check_fraction * n)`` check rows are spread evenly over the file."""
+    n = table.inputs.shape[0]
+    if table.is_check is not None:
+        if check_fraction > 0:
+            raise invalid(check_fraction_loc, "check_fraction",
+                          "`check_fraction` must be 0 when the CSV has a `split` column")
+        is_check = table.is_check
+    else:
+        n_check = round(check_fraction * n)
+        is_check = np.zeros(n, dtype=bool)
+        if n_check:
+            is_check[((np.arange(n_check) + 0.5) * n / n_check).astype(np.int64)] = True
+    if n - int(is_check.sum()) < 2:
+        raise invalid(["body"], "body", f"the CSV needs at least 2 training rows; it has "
+                      f"{n - int(is_check.sum())} (of {n} rows)")
+    return Arrays(X_train=table.inputs[~is_check], Y_train=table.targets[~is_check],
+                  X_check=table.inputs[is_check], Y_check=table.targets[is_check])
+
+
+def create_upload(db: Database, principal: Principal, *, robot_row: RobotRevision, data: bytes,
+                  name: str | None, check_fraction: float,
+                  check_fraction_loc: list[str | int], filename: str | None,
+                  media_type: str) -> dict[str, Any]:
+    """Validate the CSV, then store the dataset and all its chunks in one transaction."""
+    robot = Robot.from_dict(robot_row.config)
+    table = parse_csv(data, n_cables=robot.n_cables)
+    arrays = split_upload(table, check_fraction, check_fraction_loc)
+    spec = {"format": "csv", "filename": filename, "media_type": media_type,
+            "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest(),
+            "columns": table.columns, "split_column": table.is_check is not None,
+            "check_fraction": check_fraction, "rows": int(table.inputs.shape[0]),
+            "target": "sag_length"}
+    with db.write() as session:
+        dataset = repository.add(session, Dataset(
+            id=new_id(), team_id=principal.team_id, robot_id=robot_row.id,
+            name=name or filename or "upload", source="uploaded", spec=spec,
+            n_cables=robot.n_cables, created_at=utc_now()))
+        store(session, dataset, arrays, robot=robot)
+        view = repository.view(session, team_id=principal.team_id, dataset_id=dataset.id)
+        assert view is not None
+        return to_public(view)
