@@ -20,7 +20,6 @@ from service.datasets.schemas import (
     DatasetSubmitted,
     Source,
 )
-from service.db.engine import Database
 from service.deps import ReadPrincipal, SessionDep, WritePrincipal
 from service.errors import UnsupportedMediaType
 from service.responses import FastJSONResponse, problem_responses
@@ -104,6 +103,8 @@ async def upload_dataset(
 ) -> FastJSONResponse:
     """Measured positions and sags as CSV (`text/csv` body or multipart `file`); every row is
     checked and bad rows are listed by line number (422, nothing stored); see docs/api.md."""
+    state = request.app.state
+    loaded = await robots.load_for_request(state.db, state.robot_cache, principal, robot_id)
     content_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
     form = None
     filename: str | None = None
@@ -128,15 +129,12 @@ async def upload_dataset(
     fraction = _check_fraction(fraction_value, fraction_loc)
     if filename is not None:
         filename = filename[-128:]
-    db: Database = request.app.state.db
 
     def store() -> dict[str, Any]:
-        with db.read_session() as session:
-            robot_row = robots.resolve(session, principal, robot_id)
-        return service.create_upload(db, principal, robot_row=robot_row, data=data,
-                                     name=name_value, check_fraction=fraction,
-                                     check_fraction_loc=fraction_loc, filename=filename,
-                                     media_type=content_type)
+        return service.create_upload(state.db, principal, robot_id=loaded.id,
+                                     robot=loaded.robot, data=data, name=name_value,
+                                     check_fraction=fraction, check_fraction_loc=fraction_loc,
+                                     filename=filename, media_type=content_type)
 
     return FastJSONResponse(await run_in_threadpool(store), status_code=201)
 

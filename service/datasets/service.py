@@ -368,7 +368,8 @@ def parse_csv(data: bytes, *, n_cables: int) -> Table:
                   for number, message in errors[:MAX_REPORTED_ROWS]]
         shown = "" if len(errors) <= MAX_REPORTED_ROWS else \
             f" (the first {MAX_REPORTED_ROWS} are listed)"
-        raise InvalidInput(f"{len(errors)} bad rows in the CSV{shown}; nothing was stored",
+        rows = "1 bad row" if len(errors) == 1 else f"{len(errors)} bad rows"
+        raise InvalidInput(f"{rows} in the CSV{shown}; nothing was stored",
                            errors=listed)
     is_check = np.asarray(checks, dtype=bool) if has_split else None
     return Table(columns=columns, inputs=table[:, :3], targets=table[:, 3:],
@@ -397,12 +398,11 @@ def split_upload(table: Table, check_fraction: float,
                   X_check=table.inputs[is_check], Y_check=table.targets[is_check])
 
 
-def create_upload(db: Database, principal: Principal, *, robot_row: RobotRevision, data: bytes,
-                  name: str | None, check_fraction: float,
+def create_upload(db: Database, principal: Principal, *, robot_id: str, robot: Robot,
+                  data: bytes, name: str | None, check_fraction: float,
                   check_fraction_loc: list[str | int], filename: str | None,
                   media_type: str) -> dict[str, Any]:
     """Validate the CSV, then store the dataset and all its chunks in one transaction."""
-    robot = Robot.from_dict(robot_row.config)
     table = parse_csv(data, n_cables=robot.n_cables)
     arrays = split_upload(table, check_fraction, check_fraction_loc)
     spec = {"format": "csv", "filename": filename, "media_type": media_type,
@@ -412,7 +412,7 @@ def create_upload(db: Database, principal: Principal, *, robot_row: RobotRevisio
             "target": "sag_length"}
     with db.write() as session:
         dataset = repository.add(session, Dataset(
-            id=new_id(), team_id=principal.team_id, robot_id=robot_row.id,
+            id=new_id(), team_id=principal.team_id, robot_id=robot_id,
             name=name or filename or "upload", source="uploaded", spec=spec,
             n_cables=robot.n_cables, created_at=utc_now()))
         store(session, dataset, arrays, robot=robot)

@@ -16,9 +16,11 @@ from starlette.testclient import TestClient
 from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
 from service.datasets import service as datasets
+from service.datasets.jobs import generate
 from service.db.engine import Database
-from service.db.models import Dataset, DatasetChunk, RobotRevision
+from service.db.models import Dataset, DatasetChunk, Job, RobotRevision
 from service.errors import Conflict, NotFound
+from service.jobs.context import JobStopped
 from tests.service.conftest import JobQueue, Team, assert_problem
 
 GENERATE = "/api/v1/robots/{}/datasets"
@@ -119,7 +121,7 @@ def test_generated_points_are_feasible_and_targets_are_the_core_sag(
 @pytest.mark.parametrize("sampling", ["uniform", "sobol", "grid"])
 def test_same_seed_same_bytes_another_seed_other_data(
         client: TestClient, team: Team, robot: dict[str, Any], job_queue: JobQueue,
-        sampling: str) -> None:
+        database: Database, sampling: str) -> None:
     # A box reaching past the wrench-feasible workspace: infeasible candidates must be re-drawn.
     box = {"min": [-3.9, -3.9, 0.05], "max": [3.9, 3.9, 3.9]}
     ids = [_generate(client, team, robot["id"], sampling=sampling, seed=seed, workspace_box=box,
@@ -129,8 +131,11 @@ def test_same_seed_same_bytes_another_seed_other_data(
     assert {first["status"], again["status"], other["status"]} == {"ready"}
     assert first["checksum"] == again["checksum"]
     assert first["summary"]["sampling"]["acceptance"] < 1.0
-    _, inputs, _ = _download(client, team, ids[0])
+    _, inputs, targets = _download(client, team, ids[0])
     assert inputs.shape == (38, 3)
+    exact = inverse_kinematics(_core_robot(database, robot["id"]), inputs)
+    assert exact.ok.all()
+    assert_allclose(targets, exact.sag_length, rtol=0, atol=0)
     if sampling == "grid":  # the seed only picks the checking nodes of the same grid
         _, other_inputs, _ = _download(client, team, ids[2])
         assert sorted(map(tuple, inputs)) == sorted(map(tuple, other_inputs))
@@ -149,6 +154,38 @@ def test_cancel_of_a_queued_generation(client: TestClient, team: Team, robot: di
     assert _stored(database, robot["id"]) == (1, 0)
     assert_problem(client.get(f"/api/v1/datasets/{submitted['dataset_id']}/data",
                               headers=team.headers("read")), 409)
+
+
+def test_a_cancel_seen_at_a_progress_report_stops_the_generation(
+        client: TestClient, team: Team, robot: dict[str, Any], database: Database,
+        make_settings: Any) -> None:
+    submitted = _generate(client, team, robot["id"], n_train=200_000, n_check=0)
+    with database.read_session() as session:
+        job = session.get(Job, submitted["job_id"])
+        assert job is not None
+        params, team_id = dict(job.params), job.team_id
+    reports: list[dict[str, Any]] = []
+
+    class CancelledContext:
+        job_id, kind, attempt = submitted["job_id"], "dataset", 1
+        db, settings = database, make_settings()
+
+        def __init__(self) -> None:
+            self.params, self.team_id = params, team_id
+
+        def progress(self, **fields: Any) -> None:
+            reports.append(fields)
+            if len(reports) == 2:  # the first batch is done: now the job reads cancelled
+                raise JobStopped("cancelled")
+
+        def check(self) -> None:
+            pass
+
+    with pytest.raises(JobStopped):
+        generate(CancelledContext())
+    assert reports[0] == {"fraction": 0.0, "points_done": 0, "points_total": 200_000}
+    assert 0 < reports[1]["points_done"] < 200_000
+    assert _stored(database, robot["id"]) == (1, 0)
 
 
 def test_not_ready_download_is_409_and_get_ready_raises(
