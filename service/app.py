@@ -12,6 +12,7 @@ from fastapi.openapi.utils import get_openapi
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
+from service.dashboard.routes import router as dashboard_router
 from service.datasets.routes import router as datasets_router
 from service.db.engine import Database
 from service.errors import install_error_handlers
@@ -30,6 +31,7 @@ from service.robots.routes import router as robots_router
 from service.robots.service import RobotCache
 from service.security import PrincipalCache
 from service.settings import Settings
+from service.trajectories.batch_routes import router as trajectory_batches_router
 from service.trajectories.routes import router as trajectories_router
 
 API_VERSION = "1.0.0"
@@ -128,10 +130,12 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
     app.include_router(kinematics_router)
     app.include_router(robots_router)
     app.include_router(trajectories_router)
+    app.include_router(trajectory_batches_router)
     app.include_router(datasets_router)
     app.include_router(models_router)
     app.include_router(jobs_router)
     app.include_router(keys_router)
     app.include_router(health_router)
+    app.include_router(dashboard_router)
     app.openapi = lambda: _custom_openapi(app)  # type: ignore[method-assign]
     return app

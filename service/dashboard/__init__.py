@@ -1,0 +1,1 @@
+"""The web dashboard: one page at ``/`` and its static assets, using only the public API."""

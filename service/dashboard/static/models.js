@@ -1,0 +1,318 @@
+// Models: the registry. Versions side by side with their metrics, aliases (moving
+// `production` asks for confirmation), training curves and error histogram, exports, and a
+// form that starts a training job.
+
+import * as api from "./api.js";
+import {
+  busy, confirmDialog, definitions, empty, fill, formValues, h, slot, table,
+} from "./dom.js";
+import { num, shortId, when } from "./format.js";
+
+const PRODUCTION = "production";
+const MAX_SIDE_BY_SIDE = 6;
+const MEASURES = [["rmse", "RMSE (m)"], ["mae", "MAE (m)"], ["max_abs_error", "max |error| (m)"],
+  ["r", "r"]];
+const PLOTS = [["training_curves", "Training curves"], ["error_histogram", "Error histogram"]];
+
+const modelPath = (name) => `/models/${encodeURIComponent(name)}`;
+const versionPath = (name, version) => `${modelPath(name)}/versions/${version}`;
+
+function mean(values) {
+  const finite = (values || []).filter((v) => typeof v === "number" && Number.isFinite(v));
+  return finite.length ? finite.reduce((a, b) => a + b, 0) / finite.length : null;
+}
+
+/** One metric of one version: the mean over cables, and each cable underneath. */
+function metricCell(metrics, split, measure) {
+  const values = metrics?.[split]?.[measure];
+  if (!Array.isArray(values)) return "–";
+  return h("span", { class: "metric" },
+    h("strong", {}, num(mean(values))),
+    h("span", { class: "small muted" }, values.map((v, i) => `${i + 1}: ${num(v, 3)}`).join("  ")));
+}
+
+export class ModelsView {
+  constructor(root, ctx) {
+    this.root = root;
+    this.ctx = ctx;
+    this.selected = null; // model name
+    this.version = null; // selected version number
+    this.imageUrls = [];
+    this.form = slot(root, "train-form");
+    this.form.addEventListener("submit", (event) => {
+      event.preventDefault();
+      busy(this.form, () => this.train());
+    });
+    this.form.elements.robot_id.addEventListener("change", () => this.fillDatasets());
+    ctx.on("robots-changed", () => this.active && this.fillForm());
+    ctx.on("datasets-changed", () => this.active && this.fillDatasets());
+  }
+
+  show() {
+    this.active = true;
+    this.fillForm();
+    this.refresh();
+  }
+
+  hide() {
+    this.active = false;
+  }
+
+  async fillForm() {
+    try {
+      await this.ctx.fillRobotSelects(this.form);
+    } catch (error) {
+      this.ctx.notify(error.message, "error");
+    }
+    await this.fillDatasets();
+  }
+
+  /** Ready datasets of the chosen robot's name, newest first. */
+  async fillDatasets() {
+    const select = this.form.elements.dataset_id;
+    const robot = this.form.elements.robot_id.value;
+    let datasets = [];
+    try {
+      datasets = await api.listAll("/datasets");
+    } catch {
+      datasets = [];
+    }
+    const usable = datasets.filter((d) => d.status === "ready" && (!robot || d.robot_name === robot));
+    const previous = select.value;
+    fill(select, ...(usable.length
+      ? usable.map((d) => h("option", { value: d.id },
+        `${d.name} (${d.n_train} + ${d.n_check} points, ${shortId(d.id)})`))
+      : [h("option", { value: "" }, "no ready dataset of this robot")]));
+    if (usable.some((d) => d.id === previous)) select.value = previous;
+  }
+
+  async train() {
+    const values = formValues(this.form);
+    if (!values.dataset_id) {
+      this.ctx.notify("Generate a dataset of this robot first (Datasets).", "error");
+      return;
+    }
+    const anfis = { epochs: Number(values.epochs), mfs_per_input: Number(values.mfs_per_input) };
+    if (values.mf_type) anfis.mf_type = values.mf_type;
+    if (values.method) anfis.method = values.method;
+    let submitted;
+    try {
+      submitted = await api.post("/models", {
+        name: values.name.trim(), robot_id: values.robot_id, dataset_id: values.dataset_id, anfis,
+      });
+    } catch (error) {
+      this.ctx.notify(`Could not start the training: ${error.message}`, "error");
+      return;
+    }
+    this.ctx.notify(`Training of ${submitted.name} started.`);
+    this.ctx.track(submitted.job_id, `Training ${submitted.name}`, (job) => {
+      if (job.status === "succeeded") {
+        const version = job.result?.version;
+        this.ctx.notify(`${submitted.name} version ${version} is registered.`);
+        this.selected = submitted.name;
+        this.version = version ?? null;
+      } else {
+        this.ctx.notify(`Training of ${submitted.name} ${job.status}` +
+          (job.error ? `: ${job.error}` : "."), "error");
+      }
+      this.ctx.emit("models-changed");
+      if (this.active) this.refresh();
+    });
+  }
+
+  async refresh() {
+    const list = slot(this.root, "list");
+    let models;
+    try {
+      models = await api.listAll("/models");
+    } catch (error) {
+      fill(list, h("p", { class: "error" }, error.message));
+      return;
+    }
+    if (!models.length) {
+      fill(list, empty("No models yet: train one with the form."));
+      slot(this.root, "detail").hidden = true;
+      return;
+    }
+    fill(list, table(["Name", "Robot", "Versions", "Aliases"], models.map((model) => [
+      h("button", { type: "button", class: "link", onclick: () => this.select(model.name),
+        "aria-pressed": String(model.name === this.selected) }, model.name),
+      model.robot_name,
+      model.n_versions,
+      Object.entries(model.aliases || {}).map(([alias, v]) =>
+        h("span", { class: "chip" }, `${alias} → ${v}`)),
+    ]), { numeric: [2] }));
+    const chosen = models.some((m) => m.name === this.selected) ? this.selected : models[0].name;
+    await this.select(chosen, this.version);
+  }
+
+  async select(name, version = null) {
+    if (name !== this.selected) version = null;
+    this.selected = name;
+    for (const button of slot(this.root, "list").querySelectorAll("button.link")) {
+      button.setAttribute("aria-pressed", String(button.textContent === name));
+    }
+    const detail = slot(this.root, "detail");
+    detail.hidden = false;
+    let model;
+    let versions;
+    try {
+      [model, versions] = await Promise.all([
+        api.get(modelPath(name)),
+        api.listAll(`${modelPath(name)}/versions`),
+      ]);
+    } catch (error) {
+      fill(detail, h("p", { class: "error" }, error.message));
+      return;
+    }
+    versions.sort((a, b) => b.version - a.version);
+    const aliases = model.aliases || {};
+    if (!versions.some((v) => v.version === version)) {
+      version = aliases[PRODUCTION] ?? versions[0]?.version ?? null;
+    }
+    this.version = version;
+    fill(detail,
+      h("h2", {}, model.name, " ", h("span", { class: "muted" }, `for ${model.robot_name}`)),
+      model.description ? h("p", { class: "description" }, model.description) : null,
+      versions.length ? this.sideBySide(model, versions.slice(0, MAX_SIDE_BY_SIDE))
+        : empty("No versions yet."),
+      h("div", { dataset: { slot: "version" } }));
+    if (version !== null) await this.showVersion(model, version);
+  }
+
+  sideBySide(model, versions) {
+    const aliases = model.aliases || {};
+    const production = aliases[PRODUCTION];
+    const header = ["", ...versions.map((v) => h("button", {
+      type: "button", class: "link", "aria-pressed": String(v.version === this.version),
+      onclick: () => this.showVersion(model, v.version),
+      "aria-label": `Show version ${v.version}`,
+    }, `Version ${v.version}`))];
+    const rows = [
+      ["Created", ...versions.map((v) => when(v.created_at))],
+      ["Aliases", ...versions.map((v) => h("span", { class: "chips" },
+        (v.aliases || []).map((alias) => h("span", {
+          class: alias === PRODUCTION ? "chip production" : "chip" }, alias))))],
+      ["", ...versions.map((v) => (v.version === production
+        ? h("span", { class: "small muted" }, "in production")
+        : h("button", {
+          type: "button", class: "small", dataset: { testid: `promote-${v.version}` },
+          onclick: () => this.moveAlias(model, PRODUCTION, v.version),
+        }, "Make production")))],
+      ["Description", ...versions.map((v) => v.description || "–")],
+      ["Tags", ...versions.map((v) => (v.tags || []).map((tag) => h("span", { class: "chip" }, tag)))],
+    ];
+    for (const split of ["check", "train"]) {
+      rows.push([h("strong", {}, `${split === "check" ? "Checking" : "Training"} data`),
+        ...versions.map((v) => (v.metrics?.[split] ? `${v.metrics[split].n} points` : "–"))]);
+      for (const [measure, label] of MEASURES) {
+        rows.push([label, ...versions.map((v) => metricCell(v.metrics, split, measure))]);
+      }
+    }
+    return h("section", { class: "subsection" },
+      h("h3", {}, "Versions side by side"),
+      h("p", { class: "small muted" }, "Each metric: the mean over cables, then per cable."),
+      table(header, rows, { caption: `Metrics of ${model.name}` }));
+  }
+
+  async moveAlias(model, alias, version) {
+    let from;
+    try {
+      from = (await api.get(modelPath(model.name))).aliases?.[alias];
+    } catch (error) {
+      this.ctx.notify(error.message, "error");
+      return;
+    }
+    if (from === version) {
+      this.ctx.notify(`${model.name}@${alias} is already version ${version}.`);
+      return;
+    }
+    const moving = from === undefined ? `Point ${alias} of ${model.name} at version ${version}?`
+      : `Move ${alias} of ${model.name} from version ${from} to version ${version}?`;
+    if (!(await confirmDialog(moving, `Set ${alias}`))) return;
+    try {
+      await api.put(`${modelPath(model.name)}/aliases/${encodeURIComponent(alias)}`, { version });
+    } catch (error) {
+      this.ctx.notify(`Could not set ${alias}: ${error.message}`, "error");
+      return;
+    }
+    this.ctx.emit("models-changed");
+    await this.refresh();
+    this.ctx.notify(`${model.name}@${alias} is now version ${version}.`);
+  }
+
+  async showVersion(model, version) {
+    this.version = version;
+    const panel = slot(this.root, "version");
+    if (!panel) return;
+    for (const button of this.root.querySelectorAll("th button.link")) {
+      button.setAttribute("aria-pressed", String(button.textContent === `Version ${version}`));
+    }
+    let detail;
+    try {
+      detail = await api.get(versionPath(model.name, version));
+    } catch (error) {
+      fill(panel, h("p", { class: "error" }, error.message));
+      return;
+    }
+    for (const url of this.imageUrls) URL.revokeObjectURL(url);
+    this.imageUrls = [];
+    const settings = detail.settings || {};
+    const aliasForm = h("form", { class: "inline-form" },
+      h("div", { class: "field" }, h("label", { for: "alias-name" }, "Alias"),
+        h("input", { id: "alias-name", name: "alias", required: true, value: "staging",
+          pattern: "[A-Za-z][A-Za-z0-9._\\-]{0,63}" })),
+      h("button", { type: "submit" }, `Point it at version ${version}`));
+    aliasForm.addEventListener("submit", (event) => {
+      event.preventDefault();
+      const alias = aliasForm.elements.alias.value.trim();
+      busy(aliasForm, () => this.moveAlias(model, alias, version));
+    });
+    const figures = PLOTS.map(([kind, title]) => {
+      const img = h("img", { alt: `${title} of ${model.name} version ${version}`,
+        dataset: { plot: kind } });
+      const figure = h("figure", { class: "plot" }, img, h("figcaption", {}, title));
+      this.loadPlot(model.name, version, kind, img, figure);
+      return figure;
+    });
+    fill(panel, h("section", { class: "subsection" },
+      h("h3", {}, `Version ${version}`),
+      definitions([
+        ["Source", detail.source],
+        ["Training", Object.entries(settings).filter(([, v]) => typeof v !== "object")
+          .map(([k, v]) => `${k} = ${v}`).join(", ") || "–"],
+        ["Dataset", detail.lineage?.dataset_id ? h("code", {}, detail.lineage.dataset_id) : "–"],
+        ["Robot revision", h("code", {}, detail.lineage?.robot_id ?? "–")],
+        ["Job", detail.lineage?.job_id ? h("code", {}, detail.lineage.job_id) : "–"],
+        ["Checksum", h("code", { class: "small" }, detail.checksum)],
+      ]),
+      h("div", { class: "actions" },
+        h("button", { type: "button", class: "secondary",
+          onclick: () => this.export(model.name, version, "fis", "zip") }, "Download FIS (zip)"),
+        h("button", { type: "button", class: "secondary",
+          onclick: () => this.export(model.name, version, "json", "json") }, "Download JSON")),
+      aliasForm,
+      h("div", { class: "plots" }, figures)));
+  }
+
+  async loadPlot(name, version, kind, img, figure) {
+    try {
+      const image = await api.blob("GET", `${versionPath(name, version)}/plots/${kind}`);
+      const url = URL.createObjectURL(image);
+      this.imageUrls.push(url);
+      img.src = url;
+    } catch (error) {
+      fill(figure, h("p", { class: "error small" }, error.message));
+    }
+  }
+
+  async export(name, version, format, extension) {
+    try {
+      const file = await api.download(`${versionPath(name, version)}/export`, { format },
+        `${name}-v${version}.${extension}`);
+      this.ctx.notify(`Downloaded ${file}.`);
+    } catch (error) {
+      this.ctx.notify(`Export failed: ${error.message}`, "error");
+    }
+  }
+}

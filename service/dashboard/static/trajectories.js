@@ -1,0 +1,143 @@
+// Trajectories: evaluate the seed's closed curve or the Table II path for a robot, optionally
+// against a registered surrogate; show the plot (PNG, fetched with the token) and the summary.
+
+import * as api from "./api.js";
+import { busy, definitions, empty, fill, formValues, h, slot } from "./dom.js";
+import { num, vector } from "./format.js";
+
+const SUMMARY_LABELS = {
+  nodes: "Nodes",
+  nodes_outside_workspace: "Nodes outside the workspace",
+  min_sag: "Smallest sag (m)",
+  max_sag: "Largest sag (m)",
+  tension_jumps: "Tension jumps (nodes)",
+  tension_jump_threshold: "Jump threshold per cable (N)",
+  max_abs_error: "Largest |surrogate − exact| (m)",
+  max_error_node: "Node of the largest error",
+  max_error_cable: "Cable of the largest error",
+  rmse: "RMSE (m)",
+  rmse_per_cable: "RMSE per cable (m)",
+};
+
+function summaryValue(key, value) {
+  if (key === "max_error_cable" && typeof value === "number") return `cable ${value + 1}`;
+  if (Array.isArray(value)) {
+    if (!value.length) return "none";
+    if (value.length > 12 && value.every(Number.isInteger)) {
+      return `${value.length}: ${value.slice(0, 12).join(", ")}, …`;
+    }
+    return value.every(Number.isInteger) ? value.join(", ") : vector(value);
+  }
+  return num(value);
+}
+
+export class TrajectoriesView {
+  constructor(root, ctx) {
+    this.root = root;
+    this.ctx = ctx;
+    this.imageUrl = null;
+    this.form = slot(root, "form");
+    this.form.addEventListener("change", (event) => {
+      if (event.target.name === "path") this.togglePathFields();
+    });
+    this.form.addEventListener("submit", (event) => {
+      event.preventDefault();
+      busy(this.form, () => this.evaluate());
+    });
+    ctx.on("robots-changed", () => this.active && ctx.fillRobotSelects(root));
+    ctx.on("models-changed", () => this.active && this.fillSurrogates());
+  }
+
+  show() {
+    this.active = true;
+    this.ctx.fillRobotSelects(this.root).catch((error) => this.ctx.notify(error.message, "error"));
+    this.fillSurrogates();
+  }
+
+  hide() {
+    this.active = false;
+  }
+
+  togglePathFields() {
+    const ellipse = this.form.elements.path.value === "ellipse";
+    slot(this.form, "ellipse-fields").hidden = !ellipse;
+    slot(this.form, "table-fields").hidden = ellipse;
+  }
+
+  /** Options "name@alias" for each alias and "name/version" for each model's latest version. */
+  async fillSurrogates() {
+    const select = this.form.elements.surrogate;
+    let models = [];
+    try {
+      models = await api.listAll("/models");
+    } catch {
+      models = []; // no registry (yet) or no access: the exact model only
+    }
+    const previous = select.value;
+    const options = [["", "none: exact model only"]];
+    for (const model of models) {
+      for (const [alias, version] of Object.entries(model.aliases || {})) {
+        options.push([`${model.name}@${alias}`, `${model.name}@${alias} (version ${version})`]);
+      }
+      if (model.latest_version) {
+        options.push([`${model.name}/${model.latest_version}`,
+          `${model.name}/${model.latest_version} (latest)`]);
+      }
+    }
+    fill(select, ...options.map(([value, text]) => h("option", { value }, text)));
+    if (options.some(([value]) => value === previous)) select.value = previous;
+  }
+
+  request() {
+    const values = formValues(this.form);
+    const path = values.path === "ellipse"
+      ? { type: "ellipse", center: [Number(values.cx), Number(values.cy), Number(values.cz)],
+        radii: [Number(values.a), Number(values.b)], nodes: Number(values.nodes) }
+      : { type: "table_ii", step: Number(values.step) };
+    const body = { path, cable_model: values.cable_model, tension_method: values.tension_method };
+    if (values.surrogate) body.surrogate = values.surrogate;
+    return { robot: values.robot, plot: values.plot, body, label: values.path };
+  }
+
+  async evaluate() {
+    const { robot, plot, body, label } = this.request();
+    if (!robot) {
+      this.ctx.notify("Create a robot first (Robots).", "error");
+      return;
+    }
+    const route = `/robots/${encodeURIComponent(robot)}/trajectories/evaluate`;
+    let answer;
+    let image;
+    try {
+      [answer, image] = await Promise.all([
+        api.post(route, body),
+        api.blob("POST", route, { body, query: { format: "png", plot } }),
+      ]);
+    } catch (error) {
+      this.ctx.notify(`Evaluation failed: ${error.message}`, "error");
+      return;
+    }
+    this.render(answer, image, plot, label, body.surrogate);
+  }
+
+  render(answer, image, plot, label, surrogate) {
+    const result = slot(this.root, "result");
+    result.hidden = false;
+    if (this.imageUrl) URL.revokeObjectURL(this.imageUrl);
+    this.imageUrl = URL.createObjectURL(image);
+    const img = slot(result, "plot");
+    const pathName = label === "ellipse" ? "closed curve" : "Table II path";
+    img.alt = `${plot} plot along the ${pathName} of ${answer.n_nodes} nodes`;
+    img.src = this.imageUrl;
+    slot(result, "caption").textContent = `${answer.n_nodes} nodes, ${answer.cable_model} cables, ` +
+      `${answer.tension_method} tensions` + (surrogate ? `, surrogate ${surrogate}` : "");
+    const summary = answer.summary || {};
+    const order = Object.keys(SUMMARY_LABELS);
+    const rank = (key) => (order.includes(key) ? order.indexOf(key) : order.length);
+    const pairs = Object.entries(summary)
+      .sort(([a], [b]) => rank(a) - rank(b))
+      .map(([key, value]) => [SUMMARY_LABELS[key] || key, summaryValue(key, value)]);
+    fill(slot(result, "summary"),
+      pairs.length ? definitions(pairs) : empty("No summary."));
+  }
+}

@@ -1,0 +1,278 @@
+"""The dashboard in a real browser: headless Chromium (Debian's ``chromium``) driven by
+Playwright, against a real API process and worker (tests/e2e/harness.py).
+
+Skipped, with the reason, where ``/usr/bin/chromium`` or the ``playwright`` package is missing
+(``.ci/run`` installs both). A screenshot of each test's last page is written under
+``test-artifacts/dashboard/`` (git-ignored; ``CDPR_TEST_ARTIFACTS`` moves it).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import zipfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pytest
+
+from tests.e2e.harness import Stack
+
+if TYPE_CHECKING:
+    from playwright.sync_api import Browser, Locator, Page
+
+CHROMIUM = Path(os.environ.get("CDPR_TEST_CHROMIUM", "/usr/bin/chromium"))
+ARTIFACTS = Path(os.environ.get("CDPR_TEST_ARTIFACTS",
+                                Path(__file__).resolve().parents[2] / "test-artifacts"))
+TIMEOUT_MS = 30_000
+# A script that would run if any of these strings were parsed as HTML anywhere on the page.
+PAYLOAD = '<img src=x onerror="window.__xss=1"><b>bold</b>'
+
+# The browser tests need one deployment only: the embedded default (SQLite + SqliteHuey).
+pytestmark = pytest.mark.parametrize("stack_env", ["sqlite"], indirect=True)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    if not CHROMIUM.exists():
+        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
+    sync_api = pytest.importorskip(
+        "playwright.sync_api", reason="the playwright package is not installed (pip install "
+        "-e '.[dev]')")
+    with sync_api.sync_playwright() as playwright:
+        # --no-sandbox: CI runs as root, where Chromium's sandbox refuses to start.
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), headless=True,
+                                             args=["--no-sandbox"])
+        yield browser
+        browser.close()
+
+
+@pytest.fixture
+def page(browser: Browser, request: pytest.FixtureRequest) -> Iterator[Page]:
+    """A fresh browser context; page errors fail the test; a screenshot is kept at the end."""
+    context = browser.new_context(viewport={"width": 1400, "height": 1000},
+                                  accept_downloads=True)
+    context.set_default_timeout(TIMEOUT_MS)
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    yield page
+    snap(page, re.sub(r"[^A-Za-z0-9_.-]+", "_", request.node.name).strip("_"))
+    context.close()
+    assert not errors, f"errors in the page: {errors}"
+
+
+def snap(page: Page, name: str) -> None:
+    """A screenshot of the whole page, kept as a test artefact."""
+    ARTIFACTS.joinpath("dashboard").mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "dashboard" / f"{name}.png"), full_page=True)
+
+
+def sign_in(page: Page, stack: Stack) -> None:
+    page.goto(stack.base_url + "/")
+    page.get_by_label("API token").fill(stack.token)
+    page.get_by_role("button", name="Sign in").click()
+    assert_text(page.get_by_test_id("who"), "team default · admin")
+
+
+def expect(locator: Locator) -> Any:
+    from playwright.sync_api import expect as playwright_expect
+
+    return playwright_expect(locator)
+
+
+def assert_text(locator: Locator, pattern: str | re.Pattern[str]) -> None:
+    expect(locator).to_contain_text(pattern, timeout=TIMEOUT_MS)
+
+
+def open_view(page: Page, name: str) -> Locator:
+    page.get_by_role("navigation", name="Sections").get_by_role("link", name=name).click()
+    view = page.locator(f"#view-{name.lower()}")
+    view.wait_for(state="visible")
+    return view
+
+
+def activity(page: Page, label: str) -> Locator:
+    return page.locator("#activity li").filter(has_text=label).first
+
+
+def wait_job_on_page(page: Page, label: str) -> Locator:
+    """The activity line of the job labelled ``label``, once it shows 100 % and succeeded."""
+    item = activity(page, label)
+    assert_text(item.get_by_test_id("job-percent"), "100 %")
+    assert_text(item.locator(".badge"), "succeeded")
+    return item
+
+
+def image_loaded(page: Page, selector: str) -> None:
+    page.wait_for_function(
+        "(s) => { const img = document.querySelector(s);"
+        " return img !== null && img.complete && img.naturalWidth > 0; }",
+        arg=selector, timeout=TIMEOUT_MS)
+
+
+def generate_dataset(page: Page, *, n_train: int, n_check: int) -> None:
+    view = open_view(page, "Datasets")
+    view.get_by_label("Robot").select_option("paper")
+    view.get_by_label("Training points").fill(str(n_train))
+    view.get_by_label("Checking points").fill(str(n_check))
+    view.get_by_label("Seed").fill("7")
+    view.get_by_role("button", name="Generate").click()
+    wait_job_on_page(page, "Dataset for paper")
+    assert_text(view.locator("table"), "ready")
+
+
+def start_training(page: Page, name: str, *, epochs: int, mfs: int) -> Locator:
+    view = open_view(page, "Models")
+    form = view.locator("form[data-slot=train-form]")
+    form.get_by_label("Model name").fill(name)
+    form.get_by_label("Robot").select_option("paper")
+    page.wait_for_function(
+        "() => document.querySelector('#tr-dataset').value !== ''", timeout=TIMEOUT_MS)
+    form.get_by_label("Epochs").fill(str(epochs))
+    form.get_by_label("Membership functions per input").fill(str(mfs))
+    form.get_by_role("button", name="Start training").click()
+    return view
+
+
+def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> None:
+    stack = make_stack(workers=1)
+    sign_in(page, stack)
+
+    # Robots: create the paper robot from its preset; its configuration and workspace show.
+    view = open_view(page, "Robots")
+    view.get_by_label("Preset").select_option("paper")
+    view.get_by_role("button", name="Create robot").click()
+    assert_text(page.locator("#status"), re.compile(r"Robot paper revision \d+ created"))
+    detail = view.locator("[data-slot=detail]")
+    assert_text(detail, "Tension limits")
+    assert_text(detail.locator("table"), "Anchors")
+    workspace = detail.get_by_role("img", name=re.compile("Workspace slice at z = 1 m"))
+    label = workspace.get_attribute("aria-label") or ""
+    feasible, total = map(int, re.findall(r"(\d+) of (\d+) poses", label)[0])
+    assert 0 < feasible < total == 41 * 41
+    snap(page, "robots")
+
+    # Datasets: generate a small one; the job is followed on the page until it ends.
+    generate_dataset(page, n_train=300, n_check=60)
+
+    # Models: train two versions, watching each job's progress reach 100 %.
+    start_training(page, "paper-sag", epochs=4, mfs=2)
+    wait_job_on_page(page, "Training paper-sag")
+    view = start_training(page, "paper-sag", epochs=8, mfs=2)
+    page.wait_for_function(
+        "() => [...document.querySelectorAll('#activity li')].filter("
+        "li => li.textContent.includes('Training paper-sag')).length === 2")
+    first = page.locator("#activity li").filter(has_text="Training paper-sag").first
+    assert_text(first.get_by_test_id("job-percent"), "100 %")
+    assert_text(first.locator(".badge"), "succeeded")
+    detail = view.locator("[data-slot=detail]")
+    assert_text(detail.locator("table"), "Version 2")
+    assert_text(detail.locator("table"), "Version 1")
+    assert_text(detail.locator("table"), "RMSE (m)")
+    image_loaded(page, "img[data-plot=training_curves]")
+    image_loaded(page, "img[data-plot=error_histogram]")
+
+    # Aliases: production on version 1, then moved to version 2 (a cancelled dialog changes
+    # nothing).
+    dialog = page.locator("dialog#confirm")
+    detail.get_by_test_id("promote-1").click()
+    assert_text(dialog, "Point production of paper-sag at version 1?")
+    dialog.get_by_role("button", name="Set production").click()
+    assert_text(page.locator("#status"), "paper-sag@production is now version 1")
+    detail.get_by_test_id("promote-2").click()
+    assert_text(dialog, "Move production of paper-sag from version 1 to version 2?")
+    dialog.get_by_role("button", name="Cancel").click()
+    assert stack.call("GET", "/api/v1/models/paper-sag").json()["aliases"] == {"production": 1}
+    detail.get_by_test_id("promote-2").click()
+    dialog.get_by_role("button", name="Set production").click()
+    assert_text(page.locator("#status"), "paper-sag@production is now version 2")
+    assert stack.call("GET", "/api/v1/models/paper-sag").json()["aliases"] == {"production": 2}
+
+    # Exports: the JSON and the FIS zip of the selected version (production: 2).
+    with page.expect_download() as download_info:
+        detail.get_by_role("button", name="Download JSON").click()
+    exported: Any = json.loads(Path(download_info.value.path()).read_text())
+    assert isinstance(exported, dict)
+    with page.expect_download() as download_info:
+        detail.get_by_role("button", name="Download FIS (zip)").click()
+    assert zipfile.is_zipfile(download_info.value.path())
+    snap(page, "models")
+
+    # Trajectories: the closed curve with the production surrogate, plot and summary.
+    view = open_view(page, "Trajectories")
+    view.get_by_label("Robot").select_option("paper")
+    view.get_by_label("Surrogate (optional)").select_option("paper-sag@production")
+    view.get_by_role("button", name="Evaluate").click()
+    image_loaded(page, "#view-trajectories img[data-slot=plot]")
+    summary = view.locator("[data-slot=summary]")
+    assert_text(summary, "Nodes")
+    assert_text(summary, "RMSE (m)")
+    assert_text(view.locator("figcaption"), "360 nodes")
+    assert_text(view.locator("figcaption"), "surrogate paper-sag@production")
+    snap(page, "trajectories")
+
+    # Table II waypoints, exact model only, the tensions plot.
+    view.get_by_label("Table II waypoints").check()
+    view.get_by_label("Surrogate (optional)").select_option("")
+    view.get_by_label("Plot").select_option("tensions")
+    view.get_by_role("button", name="Evaluate").click()
+    expect(view.get_by_role("img", name=re.compile("tensions plot along the Table II path"))
+           ).to_be_visible()
+    image_loaded(page, "#view-trajectories img[data-slot=plot]")
+
+    # Jobs: every job of the team, with its status.
+    view = open_view(page, "Jobs")
+    assert_text(view.locator("table"), "training")
+    assert_text(view.locator("table"), "dataset")
+    assert view.locator("tbody tr").filter(has_text="succeeded").count() == 3
+
+
+def test_dashboard_cancels_a_running_job(make_stack: Callable[..., Stack], page: Page) -> None:
+    stack = make_stack(workers=1)
+    sign_in(page, stack)
+    generate_dataset(page, n_train=400, n_check=50)
+    start_training(page, "slow", epochs=10_000, mfs=4)
+    item = activity(page, "Training slow")
+    assert_text(item.locator(".badge"), "running")
+    page.wait_for_function(
+        "() => { const li = [...document.querySelectorAll('#activity li')].find("
+        "li => li.textContent.includes('Training slow'));"
+        " return li && /epoch [1-9]/.test(li.textContent); }", timeout=TIMEOUT_MS)
+    item.get_by_role("button", name=re.compile("Cancel job")).click()
+    assert_text(item.locator(".badge"), "cancelled")
+    job_id = item.get_attribute("data-job-id")
+    assert stack.job(str(job_id))["status"] == "cancelled"
+    # The Jobs view shows it too, without a Cancel button.
+    view = open_view(page, "Jobs")
+    row = view.locator("tbody tr").filter(has_text="cancelled")
+    assert_text(row, "training")
+    assert row.get_by_role("button").count() == 0
+
+
+def test_dashboard_escapes_what_the_api_returns(make_stack: Callable[..., Stack],
+                                                page: Page) -> None:
+    """Names and descriptions are shown as text: markup in them creates no element."""
+    stack = make_stack(workers=1)
+    submitted = stack.call("POST", "/api/v1/robots/paper/datasets", expect=202, json={
+        "n_train": 200, "n_check": 20, "seed": 1, "name": PAYLOAD}).json()
+    stack.wait_job(submitted["job_id"], ["succeeded"])
+    training = stack.call("POST", "/api/v1/models", expect=202, json={
+        "name": "escaped", "robot_id": "paper", "dataset_id": submitted["dataset_id"],
+        "anfis": {"epochs": 2, "mfs_per_input": 2}, "description": PAYLOAD}).json()
+    stack.wait_job(training["job_id"], ["succeeded"])
+    stack.call("PATCH", "/api/v1/models/escaped", json={"description": PAYLOAD})
+
+    sign_in(page, stack)
+    view = open_view(page, "Datasets")
+    assert_text(view.get_by_test_id("dataset-name"), PAYLOAD)
+    view = open_view(page, "Models")
+    assert_text(view.locator("[data-slot=detail] .description"), PAYLOAD)
+    assert_text(view.locator("[data-slot=detail] table"), PAYLOAD)
+    assert_text(view.locator("#tr-dataset"), PAYLOAD)
+    image_loaded(page, "img[data-plot=training_curves]")
+    assert page.evaluate("() => window.__xss") is None
+    assert page.locator("img[src='x']").count() == 0
+    assert page.locator("b").count() == 0
