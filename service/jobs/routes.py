@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Query
+from sqlalchemy import func, select
+from starlette.responses import Response
 
+from service.db.models import JobArtifact
 from service.deps import ReadPrincipal, SessionDep, WritePrincipal, WriteSessionDep
+from service.errors import NotFound
 from service.jobs import repository, service
 from service.jobs.schemas import JOB_ID_PATTERN, JobKind, JobList, JobPublic, JobStatus
 from service.responses import FastJSONResponse, problem_responses
@@ -48,3 +52,33 @@ def cancel_job(job_id: JobId, principal: WritePrincipal,
     the next epoch) and then reads `cancelled`."""
     job = service.cancel(session, principal, job_id)
     return FastJSONResponse(service.to_public(job), status_code=202)
+
+
+@router.get("/{job_id}/artifacts", responses=problem_responses(401, 403, 404, 422))
+def list_artifacts(job_id: JobId, principal: ReadPrincipal,
+                   session: SessionDep) -> FastJSONResponse:
+    """The files a succeeded job stored (e.g. a trajectory batch's `results.csv`)."""
+    service.get(session, principal, job_id)
+    rows: list[Any] = session.execute(
+        select(JobArtifact.name, JobArtifact.media_type, func.length(JobArtifact.data))
+        .where(JobArtifact.job_id == job_id).order_by(JobArtifact.name)).all()  # type: ignore[assignment]
+    return FastJSONResponse({"items": [
+        {"name": name, "media_type": media_type, "bytes": int(size or 0),
+         "url": f"/api/v1/jobs/{job_id}/artifacts/{name}"} for name, media_type, size in rows]})
+
+
+@router.get("/{job_id}/artifacts/{name}",
+            responses={**problem_responses(401, 403, 404, 422),
+                       200: {"content": {"text/csv": {}, "application/json": {}},
+                             "description": "The artifact's bytes"}})
+def get_artifact(job_id: JobId,
+                 name: Annotated[str, Path(pattern=r"^[A-Za-z0-9._-]{1,64}$")],
+                 principal: ReadPrincipal, session: SessionDep) -> Response:
+    """One artifact, as stored."""
+    job = service.get(session, principal, job_id)
+    artifact = session.get(JobArtifact, (job_id, name))
+    if artifact is None:
+        raise NotFound(f"job {job_id!r} ({job.status}) has no artifact {name!r}")
+    filename = f"{job.kind}-{job_id[:8]}-{name}"
+    return Response(artifact.data, media_type=artifact.media_type,
+                    headers={"Content-Disposition": f'attachment; filename="{filename}"'})
