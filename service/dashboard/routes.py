@@ -18,7 +18,7 @@ from typing import Annotated
 from fastapi import APIRouter, Header, Path
 from starlette.responses import Response
 
-from service.errors import NotFound
+from service.errors import NotFound, Unavailable
 
 router = APIRouter(tags=["dashboard"], include_in_schema=False)
 
@@ -54,7 +54,11 @@ def _load(name: str) -> tuple[bytes, str, str]:
 
 
 def _serve(name: str, if_none_match: str | None) -> Response:
-    data, media_type, etag = _load(name)
+    try:
+        data, media_type, etag = _load(name)
+    except FileNotFoundError:
+        # An installation without the package data (docs/dashboard.md, "Installing").
+        raise Unavailable(f"the dashboard file {name!r} is not installed") from None
     headers = {**SECURITY_HEADERS, "ETag": etag}
     if if_none_match is not None and etag in {tag.strip() for tag in if_none_match.split(",")}:
         return Response(status_code=304, headers=headers)

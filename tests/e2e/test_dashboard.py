@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import httpx
 import pytest
 
 from tests.e2e.harness import Stack
@@ -276,3 +277,39 @@ def test_dashboard_escapes_what_the_api_returns(make_stack: Callable[..., Stack]
     assert page.evaluate("() => window.__xss") is None
     assert page.locator("img[src='x']").count() == 0
     assert page.locator("b").count() == 0
+
+
+def test_dashboard_files_are_served_by_the_app(make_stack: Callable[..., Stack]) -> None:
+    """Every file the page loads (links, scripts, module imports) comes from the app, with the
+    Content-Security-Policy; no CDN, no inline script, no HTML parsing of strings in the
+    scripts; the allow-list holds exactly what is loaded; unknown assets are 404."""
+    from service.dashboard.routes import ASSETS
+
+    stack = make_stack(workers=0)
+    page = httpx.get(stack.base_url + "/", timeout=30)  # the page itself needs no token
+    assert page.status_code == 200
+    assert page.headers["content-type"].startswith("text/html")
+    csp = page.headers["content-security-policy"]
+    assert "script-src 'self'" in csp and "default-src 'none'" in csp
+    html = page.text
+    assert not re.search(r"<script(?![^>]*\bsrc=)", html), "inline script"
+    assert not re.search(r"""(?:src|href)=["']?(?:https?:)?//""", html), "an external asset"
+    wanted = set(re.findall(r'"/dashboard/([^"]+)"', html))
+    seen: set[str] = set()
+    while wanted - seen:
+        name = sorted(wanted - seen)[0]
+        seen.add(name)
+        answer = stack.call("GET", f"/dashboard/{name}")
+        assert answer.headers["content-security-policy"] == csp
+        assert answer.headers["x-content-type-options"] == "nosniff"
+        if name.endswith(".js"):
+            assert answer.headers["content-type"].startswith("text/javascript")
+            assert "innerHTML" not in answer.text and "insertAdjacentHTML" not in answer.text
+            assert "//" not in "".join(re.findall(r'from\s+"([^"]+)"', answer.text))
+            wanted |= {m.removeprefix("./") for m in re.findall(r'from\s+"([^"]+)"', answer.text)}
+    assert seen == ASSETS, f"on the allow-list but never loaded: {ASSETS - seen}"
+    etag = stack.call("GET", "/dashboard/app.js").headers["etag"]
+    stack.call("GET", "/dashboard/app.js", expect=304, headers={"If-None-Match": etag})
+    for bad in ("nope.js", "..%2Fapp.py", "index.html.bak"):
+        assert stack.call("GET", f"/dashboard/{bad}", expect=404).headers[
+            "content-type"].startswith("application/problem+json")

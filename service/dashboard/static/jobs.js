@@ -185,6 +185,10 @@ export class JobsView {
   async refresh() {
     clearTimeout(this.timer);
     this.timer = null;
+    if (document.hidden) { // a background tab: look again later, without a request
+      if (this.active) this.timer = setTimeout(() => this.refresh(), POLL_MS);
+      return;
+    }
     const query = Object.fromEntries(new FormData(this.filters).entries());
     try {
       const page = await api.get("/jobs", { ...query, limit: 50 });
