@@ -110,7 +110,8 @@ def waypoints(points: ArrayLike, *, step: float | None = None,
     lengths = np.linalg.norm(np.diff(corners, axis=0), axis=1)
     if step is not None:
         size = _positive("step", step)
-        wanted = np.ceil(lengths / size - 1e-12)
+        with np.errstate(over="ignore"):  # a subnormal step: infinitely many pieces, refused
+            wanted = np.ceil(lengths / size - 1e-12)
         if not np.all(np.isfinite(wanted)) or float(np.sum(wanted)) > MAX_NODES:
             raise ValueError(f"`step` {size!r} would cut the path into more than {MAX_NODES} nodes")
         pieces = np.maximum(1, wanted).astype(int)

@@ -53,6 +53,7 @@ def test_table_ii_is_the_seed_point_to_point_path() -> None:
     dict(points=[[0, 0, 0], [1, 0, 0]], step=0.1, nodes_per_segment=3),
     dict(points=[[0, 0, 0], [1, 0, 0]], step=-1.0),
     dict(points=[[0, 0, np.nan], [1, 0, 0]], step=0.1),
+    dict(points=[[0, 0, 0], [1, 0, 0]], step=1e-310),  # a subnormal step: infinitely many nodes
 ])
 def test_bad_waypoints_are_value_errors(bad: dict) -> None:
     with pytest.raises(ValueError):
