@@ -32,7 +32,8 @@ TIMEOUT_MS = 30_000
 PAYLOAD = '<img src=x onerror="window.__xss=1"><b>bold</b>'
 
 # The browser tests need one deployment only: the embedded default (SQLite + SqliteHuey).
-pytestmark = pytest.mark.parametrize("stack_env", ["sqlite"], indirect=True)
+pytestmark = [pytest.mark.e2e,
+              pytest.mark.parametrize("stack_env", ["sqlite"], indirect=True)]
 
 
 @pytest.fixture(scope="module")
@@ -173,6 +174,9 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     assert_text(detail.locator("table"), "Version 2")
     assert_text(detail.locator("table"), "Version 1")
     assert_text(detail.locator("table"), "RMSE (m)")
+    epochs_row = detail.locator("tbody tr").filter(has_text="Epochs")
+    assert [cell.strip() for cell in epochs_row.locator("td").all_inner_texts()] == [
+        "Epochs", "8", "4"]
     image_loaded(page, "img[data-plot=training_curves]")
     image_loaded(page, "img[data-plot=error_histogram]")
 

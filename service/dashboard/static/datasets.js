@@ -50,7 +50,7 @@ export class DatasetsView {
     this.ctx.notify(`Dataset ${shortId(submitted.dataset_id)} is being generated.`);
     this.ctx.track(submitted.job_id, `Dataset for ${values.robot}`, (job) => {
       this.ctx.notify(`Dataset ${shortId(submitted.dataset_id)}: ${job.status}.`,
-        job.status === "succeeded" ? "info" : "error");
+        job.status === "failed" ? "error" : "info");
       this.ctx.emit("datasets-changed");
     });
     this.ctx.emit("datasets-changed");
@@ -75,7 +75,8 @@ export class DatasetsView {
         h("span", { title: dataset.id, dataset: { testid: "dataset-name" } }, dataset.name),
         `${dataset.robot_name} (rev. ${dataset.robot_revision})`,
         dataset.n_train, dataset.n_check, dataset.n_cables,
-        statusBadge(dataset.status),
+        dataset.error ? h("span", {}, statusBadge(dataset.status), " ",
+          h("span", { class: "error small" }, dataset.error)) : statusBadge(dataset.status),
         when(dataset.created_at),
       ]),
       { numeric: [2, 3, 4] }));

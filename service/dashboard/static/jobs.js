@@ -43,6 +43,14 @@ export function progressDetail(job) {
   return parts.join(" · ");
 }
 
+/** What a finished job made, in words ("paper-sag version 2", "dataset 1a2b3c4d"). */
+export function resultText(job) {
+  const result = job.result || {};
+  if (result.name && result.version) return `made ${result.name} version ${result.version}`;
+  if (result.dataset_id) return `made dataset ${shortId(result.dataset_id)}`;
+  return "";
+}
+
 /** A progress bar with its percentage as text (the bar alone says nothing to a reader). */
 export function progressBar(job) {
   const value = fraction(job);
@@ -214,7 +222,9 @@ export class JobsView {
       job.kind,
       statusBadge(job.status),
       progressBar(job),
-      job.error ? h("span", { class: "error" }, job.error) : progressDetail(job),
+      job.error ? h("span", { class: "error" }, job.error)
+        : [progressDetail(job), job.status === "succeeded" && resultText(job)]
+          .filter(Boolean).join(" · "),
       when(job.created_at),
       cancelButton(job, (error) => {
         if (error) this.ctx.notify(`Cancel failed: ${error.message}`, "error");

@@ -12,6 +12,8 @@ const PRODUCTION = "production";
 const MAX_SIDE_BY_SIDE = 6;
 const MEASURES = [["rmse", "RMSE (m)"], ["mae", "MAE (m)"], ["max_abs_error", "max |error| (m)"],
   ["r", "r"]];
+const SETTINGS = [["epochs", "Epochs"], ["mfs_per_input", "MFs per input"],
+  ["mf_type", "Membership function"], ["method", "Training method"]];
 const PLOTS = [["training_curves", "Training curves"], ["error_histogram", "Error histogram"]];
 
 const modelPath = (name) => `/models/${encodeURIComponent(name)}`;
@@ -20,6 +22,11 @@ const versionPath = (name, version) => `${modelPath(name)}/versions/${version}`;
 function mean(values) {
   const finite = (values || []).filter((v) => typeof v === "number" && Number.isFinite(v));
   return finite.length ? finite.reduce((a, b) => a + b, 0) / finite.length : null;
+}
+
+function settingText(value) {
+  if (value === undefined || value === null) return "–";
+  return Array.isArray(value) ? value.join(" × ") : String(value);
 }
 
 /** One metric of one version: the mean over cables, and each cable underneath. */
@@ -113,7 +120,7 @@ export class ModelsView {
         this.version = version ?? null;
       } else {
         this.ctx.notify(`Training of ${submitted.name} ${job.status}` +
-          (job.error ? `: ${job.error}` : "."), "error");
+          (job.error ? `: ${job.error}` : "."), job.status === "cancelled" ? "info" : "error");
       }
       this.ctx.emit("models-changed");
       if (this.active) this.refresh();
@@ -166,6 +173,8 @@ export class ModelsView {
       return;
     }
     versions.sort((a, b) => b.version - a.version);
+    const shown = versions.slice(0, MAX_SIDE_BY_SIDE);
+    const settings = await this.settingsOf(name, shown);
     const aliases = model.aliases || {};
     if (!versions.some((v) => v.version === version)) {
       version = aliases[PRODUCTION] ?? versions[0]?.version ?? null;
@@ -174,13 +183,23 @@ export class ModelsView {
     fill(detail,
       h("h2", {}, model.name, " ", h("span", { class: "muted" }, `for ${model.robot_name}`)),
       model.description ? h("p", { class: "description" }, model.description) : null,
-      versions.length ? this.sideBySide(model, versions.slice(0, MAX_SIDE_BY_SIDE))
-        : empty("No versions yet."),
+      versions.length ? this.sideBySide(model, shown, settings) : empty("No versions yet."),
       h("div", { dataset: { slot: "version" } }));
     if (version !== null) await this.showVersion(model, version);
   }
 
-  sideBySide(model, versions) {
+  /** The training settings of ``versions`` (one object each), by the compare route. */
+  async settingsOf(name, versions) {
+    if (versions.length < 2) return null;
+    const numbers = versions.map((v) => v.version).join(",");
+    try {
+      return (await api.get(`${modelPath(name)}/compare`, { versions: numbers })).settings;
+    } catch {
+      return null; // the metrics are shown anyway
+    }
+  }
+
+  sideBySide(model, versions, settings) {
     const aliases = model.aliases || {};
     const production = aliases[PRODUCTION];
     const header = ["", ...versions.map((v) => h("button", {
@@ -199,6 +218,8 @@ export class ModelsView {
           type: "button", class: "small", dataset: { testid: `promote-${v.version}` },
           onclick: () => this.moveAlias(model, PRODUCTION, v.version),
         }, "Make production")))],
+      ...SETTINGS.filter(() => settings).map(([key, label]) =>
+        [label, ...settings.map((setting) => settingText(setting?.[key]))]),
       ["Description", ...versions.map((v) => v.description || "–")],
       ["Tags", ...versions.map((v) => (v.tags || []).map((tag) => h("span", { class: "chip" }, tag)))],
     ];

@@ -83,6 +83,12 @@ export class RobotsView {
   }
 }
 
+function cableText(cable) {
+  return `ρ = ${num(cable.linear_density)} kg/m, ` +
+    (cable.axial_stiffness === null ? "inextensible" : `EA = ${num(cable.axial_stiffness)} N`) +
+    (cable.diameter ? `, ⌀ ${num(cable.diameter)} m` : "");
+}
+
 function configuration(robot) {
   const cable = robot.cable;
   const anchors = table(["Cable", "x (m)", "y (m)", "z (m)"],
@@ -93,14 +99,14 @@ function configuration(robot) {
     h("h2", {}, `${robot.name} `, h("span", { class: "muted" }, `revision ${robot.revision}`)),
     definitions([
       ["Id", h("code", {}, robot.id)],
-      ["Cable", `ρ = ${num(cable.linear_density)} kg/m, ` +
-        (cable.axial_stiffness === null ? "inextensible" : `EA = ${num(cable.axial_stiffness)} N`) +
-        (cable.diameter ? `, ⌀ ${num(cable.diameter)} m` : "")],
+      ["Cable", cableText(cable)],
       ["Tension limits", `${num(robot.tension_limits[0])} – ${num(robot.tension_limits[1])} N`],
       ["End-effector mass", `${num(robot.end_effector_mass)} kg`],
       ["External force", `${vector(robot.external_force)} N`],
       ["Gravity", `${num(robot.gravity)} m/s²`],
       ["Workspace box", box ? `${vector(box.min)} – ${vector(box.max)} m` : "not set"],
+      ...(robot.cable_overrides || []).map((override, i) => (override === null ? null
+        : [`Cable ${i + 1}`, cableText(override)])).filter(Boolean),
       ["Created", when(robot.created_at)],
     ]),
     anchors,
