@@ -163,6 +163,8 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     # Models: train two versions, watching each job's progress reach 100 %.
     start_training(page, "paper-sag", epochs=4, mfs=2)
     wait_job_on_page(page, "Training paper-sag")
+    # A screen reader hears the job's changes (status and quarters of progress).
+    assert_text(page.locator("#activity [aria-live=polite]"), "Training paper-sag: succeeded")
     view = start_training(page, "paper-sag", epochs=8, mfs=2)
     page.wait_for_function(
         "() => [...document.querySelectorAll('#activity li')].filter("

@@ -84,6 +84,14 @@ function showView(name) {
   views[name].show();
 }
 
+function focusView(name) {
+  const heading = document.querySelector(`#view-${name} h1`);
+  if (heading) {
+    heading.setAttribute("tabindex", "-1");
+    heading.focus();
+  }
+}
+
 function route() {
   if (api.getToken()) showView(window.location.hash.slice(1));
 }
@@ -142,7 +150,10 @@ function start() {
     }
   });
   $("sign-out").addEventListener("click", signOut);
-  window.addEventListener("hashchange", route);
+  window.addEventListener("hashchange", () => {
+    route();
+    if (current) focusView(current);
+  });
   window.addEventListener("cdpr:unauthenticated", () => {
     if (api.getToken()) {
       signOut();

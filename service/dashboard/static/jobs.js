@@ -114,9 +114,22 @@ export class JobTracker {
     this.schedule(0);
   }
 
+  /** Say a job's status changes and each quarter of its progress, not every poll. */
+  announce(entry) {
+    const job = entry.job;
+    const value = fraction(job);
+    const quarter = value === null ? null : Math.floor(value * 4);
+    const said = entry.said || {};
+    if (said.status === job.status && said.quarter === quarter) return;
+    entry.said = { status: job.status, quarter };
+    slot(this.panel, "announce").textContent = `${entry.label}: ${job.status}` +
+      (value === null || isTerminal(job) ? "" : `, ${percent(value)}`);
+  }
+
   render(jobId) {
     const entry = this.entries.get(jobId);
     const job = entry.job;
+    this.announce(entry);
     const detail = job.error ? job.error : progressDetail(job);
     fill(entry.node,
       h("div", { class: "activity-head" },

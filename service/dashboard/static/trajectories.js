@@ -39,6 +39,7 @@ export class TrajectoriesView {
     this.form = slot(root, "form");
     this.form.addEventListener("change", (event) => {
       if (event.target.name === "path") this.togglePathFields();
+      if (event.target.name === "robot") this.fillSurrogates();
     });
     this.form.addEventListener("submit", (event) => {
       event.preventDefault();
@@ -48,10 +49,14 @@ export class TrajectoriesView {
     ctx.on("models-changed", () => this.active && this.fillSurrogates());
   }
 
-  show() {
+  async show() {
     this.active = true;
-    this.ctx.fillRobotSelects(this.root).catch((error) => this.ctx.notify(error.message, "error"));
-    this.fillSurrogates();
+    try {
+      await this.ctx.fillRobotSelects(this.root);
+    } catch (error) {
+      this.ctx.notify(error.message, "error");
+    }
+    await this.fillSurrogates();
   }
 
   hide() {
@@ -64,9 +69,11 @@ export class TrajectoriesView {
     slot(this.form, "table-fields").hidden = ellipse;
   }
 
-  /** Options "name@alias" for each alias and "name/version" for each model's latest version. */
+  /** Options "name@alias" for each alias and "name/version" for each latest version, of the
+   * models of the chosen robot's name. */
   async fillSurrogates() {
     const select = this.form.elements.surrogate;
+    const robot = this.form.elements.robot.value;
     let models = [];
     try {
       models = await api.listAll("/models");
@@ -75,7 +82,7 @@ export class TrajectoriesView {
     }
     const previous = select.value;
     const options = [["", "none: exact model only"]];
-    for (const model of models) {
+    for (const model of models.filter((m) => !robot || m.robot_name === robot)) {
       for (const [alias, version] of Object.entries(model.aliases || {})) {
         options.push([`${model.name}@${alias}`, `${model.name}@${alias} (version ${version})`]);
       }
