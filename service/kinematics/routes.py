@@ -16,6 +16,8 @@ from service.robots import service as robots
 from service.robots.schemas import RobotRef
 from service.routing import FastJSONRoute
 from service.settings import Settings
+from service.surrogates import Surrogate
+from service.surrogates import load_for_request as load_surrogate
 
 router = APIRouter(prefix="/api/v1/robots", tags=["kinematics"], route_class=FastJSONRoute)
 
@@ -33,20 +35,24 @@ async def inverse_kinematics(
     principal: ReadPrincipal,
     request: Request,
 ) -> Response:
-    """Cable lengths, sag and tensions for a batch of poses, in one vectorised core call."""
+    """Cable lengths, sag and tensions for a batch of poses, in one vectorised core call;
+    with `surrogate`, also the model's predicted sag and cable length."""
     # app.state directly rather than more dependencies: this is the hot path.
     state = request.app.state
     settings: Settings = state.settings
     service.check_size(body, settings.max_poses)
-    service.check_surrogate(body)
     loaded = await robots.load_for_request(state.db, state.robot_cache, principal, robot_id)
     robot, solved_id = loaded.robot, loaded.id
     service.check_cells(body, robot, settings.max_pose_cables)
+    surrogate: Surrogate | None = None
+    if body.surrogate is not None:
+        surrogate = await load_surrogate(state.db, principal, body.surrogate, robot)
     if len(body.poses) <= INLINE_POSES:
         batcher: IKBatcher = state.ik_batcher
         result = await batcher.solve(robot, solved_id, body)
-        content = dumps(service.columns(result, solved_id, body))
+        content = dumps(service.columns(result, solved_id, body, surrogate))
     else:
-        content = await run_in_threadpool(lambda: dumps(service.solve(robot, solved_id, body)))
+        content = await run_in_threadpool(
+            lambda: dumps(service.solve(robot, solved_id, body, surrogate)))
     IK_POSES.labels(body.cable_model, body.tension_method, body.statics).inc(len(body.poses))
     return Response(content, media_type="application/json")

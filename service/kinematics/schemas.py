@@ -13,8 +13,12 @@ TensionMethod = Literal["lp", "min_norm", "closed_form"]
 Statics = Literal["decoupled", "coupled"]
 Column = Literal["chord_length", "cable_length", "sag_length", "max_deflection",
                  "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector",
-                 "residual_force"]
-SURROGATE_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}(@[A-Za-z0-9._-]{1,64}|/[1-9][0-9]{0,8})$"
+                 "residual_force", "sag_predicted", "cable_length_predicted"]
+# `name@alias` (an alias starts with a letter), `name/version`, or `name` (its latest version).
+SURROGATE_PATTERN = (r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
+                     r"(@[A-Za-z][A-Za-z0-9._-]{0,63}|/[1-9][0-9]{0,8})?$")
+SURROGATE_DESCRIPTION = ('A registered ANFIS model of this robot\'s name: `"<name>@<alias>"`, '
+                         '`"<name>/<version>"` or `"<name>"` (its highest version not archived)')
 
 
 class IKRequest(StrictModel):
@@ -26,11 +30,10 @@ class IKRequest(StrictModel):
     cable_model: CableModel = "catenary"
     tension_method: TensionMethod = "lp"
     statics: Statics = "decoupled"
-    surrogate: str | None = Field(
-        default=None, pattern=SURROGATE_PATTERN,
-        description='A registered ANFIS model, `"<name>@<alias>"` or `"<name>/<version>"`')
+    surrogate: str | None = Field(default=None, pattern=SURROGATE_PATTERN,
+                                  description=SURROGATE_DESCRIPTION)
     fields: list[Column] | None = Field(
-        default=None, min_length=1, max_length=9,
+        default=None, min_length=1, max_length=11,
         description="Only these columns in the answer (`status` always); default: all. "
         "A 100,000-pose answer with every column is about 64 MB of JSON.")
 
@@ -60,3 +63,7 @@ class IKResponse(BaseModel):
     tension_anchor: PerCable | None = None
     tension_effector: PerCable | None = None
     residual_force: list[float | None] | None = None
+    sag_predicted: PerCable | None = Field(
+        default=None, description="With `surrogate`: its sag, m (null where the pose is not ok)")
+    cable_length_predicted: PerCable | None = Field(
+        default=None, description="With `surrogate`: exact chord plus predicted sag, m")

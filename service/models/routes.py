@@ -1,9 +1,239 @@
-"""HTTP routes of the model registry."""
+"""HTTP routes of the model registry: training, versions, aliases, archive, comparison,
+export and import, plots."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from typing import Annotated, Any, Literal
 
+from fastapi import APIRouter, File, Form, Query, Request, UploadFile
+from starlette.responses import Response
+
+from service.deps import (
+    DatabaseDep,
+    ReadPrincipal,
+    SessionDep,
+    SettingsDep,
+    WritePrincipal,
+    WriteSessionDep,
+)
+from service.models import artifacts, service
+from service.models.schemas import (
+    OPTIONAL_UUID_PATTERN,
+    TEXT_PATTERN,
+    AliasPath,
+    AliasPublic,
+    AliasSet,
+    Comparison,
+    ModelCreate,
+    ModelList,
+    ModelNamePath,
+    ModelPublic,
+    ModelSubmitted,
+    ModelUpdate,
+    PlotKind,
+    Split,
+    Tag,
+    VersionList,
+    VersionPath,
+    VersionPublic,
+    VersionsQuery,
+    VersionUpdate,
+)
+from service.responses import FastJSONResponse, problem_responses
+from service.robots.schemas import NAME_PATTERN, REFERENCE_PATTERN
 from service.routing import FastJSONRoute
 
 router = APIRouter(prefix="/api/v1/models", tags=["models"], route_class=FastJSONRoute)
+
+_CONFLICT: dict[int | str, dict[str, Any]] = {409: {
+    "description": "Conflicts with the registry's state (problem+json)",
+    "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}}}
+_READ = problem_responses(401, 403, 404, 422)
+_WRITE = {**problem_responses(400, 401, 403, 404, 422), **_CONFLICT}
+Limit = Annotated[int, Query(ge=1, le=500)]
+Offset = Annotated[int, Query(ge=0, le=10**9)]
+
+
+@router.post("", status_code=202, response_model=ModelSubmitted,
+             responses={**problem_responses(400, 401, 403, 404, 413, 422), **_CONFLICT})
+def train_model(body: ModelCreate, principal: WritePrincipal, db: DatabaseDep,
+                settings: SettingsDep, request: Request) -> FastJSONResponse:
+    """Train the next version of `name` as a job. The version number is allocated when the
+    job succeeds and is then in the job's `result` (`name`, `version`, `model_version_id`)."""
+    submitted = service.submit_training(db, settings, request.app.state.enqueue, principal,
+                                        body)
+    return FastJSONResponse(submitted, status_code=202)
+
+
+@router.get("", response_model=ModelList, responses=problem_responses(401, 403, 422))
+def list_models(
+    principal: ReadPrincipal,
+    session: SessionDep,
+    robot_name: Annotated[str | None, Query(max_length=64, pattern=NAME_PATTERN,
+                                            description="Only models of this robot name")] = None,
+    limit: Limit = 100,
+    offset: Offset = 0,
+) -> FastJSONResponse:
+    """The team's models by name, each with its latest version and aliases."""
+    items, total = service.list_models(session, principal, robot_name=robot_name, limit=limit,
+                                       offset=offset)
+    return FastJSONResponse({"items": items, "total": total, "limit": limit, "offset": offset})
+
+
+@router.get("/{name}", response_model=ModelPublic, responses=_READ)
+def get_model(name: ModelNamePath, principal: ReadPrincipal,
+              session: SessionDep) -> FastJSONResponse:
+    model = service.get_model(session, principal, name)
+    return FastJSONResponse(service.model_publics(session, [model])[0])
+
+
+@router.patch("/{name}", response_model=ModelPublic, responses=_WRITE)
+def update_model(name: ModelNamePath, body: ModelUpdate, principal: WritePrincipal,
+                 session: WriteSessionDep) -> FastJSONResponse:
+    """Change the model's description."""
+    return FastJSONResponse(service.update_model(session, principal, name, body.description))
+
+
+@router.get("/{name}/versions", response_model=VersionList, responses=_READ)
+def list_versions(
+    name: ModelNamePath,
+    principal: ReadPrincipal,
+    session: SessionDep,
+    include_archived: Annotated[bool, Query(description="Archived versions too")] = False,
+    limit: Limit = 100,
+    offset: Offset = 0,
+) -> FastJSONResponse:
+    """Versions in order (1, 2, …), without their parameters, settings and history."""
+    items, total = service.list_versions(session, principal, name,
+                                         include_archived=include_archived, limit=limit,
+                                         offset=offset)
+    return FastJSONResponse({"items": items, "total": total, "limit": limit, "offset": offset})
+
+
+@router.post("/{name}/versions/import", status_code=201, response_model=VersionPublic,
+             responses={**_WRITE, **problem_responses(413)})
+def import_version(
+    name: ModelNamePath,
+    principal: WritePrincipal,
+    db: DatabaseDep,
+    files: Annotated[list[UploadFile], File(
+        min_length=1, max_length=artifacts.MAX_FIS_FILES,
+        description="MATLAB .fis files, one per cable (in the natural order of their names: "
+                    "`…_out1.fis`, `…_out2.fis`, …), or zips of them")],
+    robot_id: Annotated[str, Form(min_length=1, max_length=80, pattern=REFERENCE_PATTERN,
+                                  description="The robot revision the model is for")],
+    dataset_id: Annotated[str, Form(pattern=OPTIONAL_UUID_PATTERN, description=(
+        "Optional: a dataset of the robot to compute the version's metrics on"))] = "",
+    description: Annotated[str, Form(max_length=2000, pattern=TEXT_PATTERN)] = "",
+    tags: Annotated[list[Tag], Form(max_length=32)] = [],  # noqa: B006 (FastAPI copies it)
+) -> FastJSONResponse:
+    """Register .fis files (e.g. from MATLAB's Fuzzy Logic Toolbox) as the next version."""
+    uploads = [(upload.filename or f"file{index + 1}.fis",
+                upload.file.read(artifacts.MAX_UNZIPPED_BYTES + 1))
+               for index, upload in enumerate(files)]
+    version = artifacts.import_version(db, principal, name, robot_ref=robot_id,
+                                       uploads=uploads, dataset_id=dataset_id or None,
+                                       description=description, tags=tags)
+    return FastJSONResponse(version, status_code=201)
+
+
+@router.get("/{name}/versions/{version:int}", response_model=VersionPublic, responses=_READ)
+def get_version(name: ModelNamePath, version: VersionPath, principal: ReadPrincipal,
+                session: SessionDep) -> FastJSONResponse:
+    """Parameters, settings, metrics, lineage, checksum, aliases, tags (archived too)."""
+    model, row = service.get_version(session, principal, name, version)
+    return FastJSONResponse(service.version_public(session, model, row))
+
+
+@router.patch("/{name}/versions/{version:int}", response_model=VersionPublic, responses=_WRITE)
+def update_version(name: ModelNamePath, version: VersionPath, body: VersionUpdate,
+                   principal: WritePrincipal, session: WriteSessionDep) -> FastJSONResponse:
+    """Change the description or the tags (the parameters never change)."""
+    return FastJSONResponse(service.update_version(session, principal, name, version, body))
+
+
+@router.post("/{name}/versions/{version:int}/archive", response_model=VersionPublic,
+             responses=_WRITE)
+def archive_version(name: ModelNamePath, version: VersionPath, principal: WritePrincipal,
+                    session: WriteSessionDep) -> FastJSONResponse:
+    """Soft delete: still resolves by number, never by alias nor as the latest. 409 while an
+    alias points at it."""
+    return FastJSONResponse(service.set_archived(session, principal, name, version, True))
+
+
+@router.post("/{name}/versions/{version:int}/unarchive", response_model=VersionPublic,
+             responses=_WRITE)
+def unarchive_version(name: ModelNamePath, version: VersionPath, principal: WritePrincipal,
+                      session: WriteSessionDep) -> FastJSONResponse:
+    return FastJSONResponse(service.set_archived(session, principal, name, version, False))
+
+
+@router.get("/{name}/versions/{version:int}/export", response_class=Response,
+            responses={**_READ, 200: {"description": "`json`: the parameters document "
+                                      "(`ANFIS.from_dict` reads it); `fis`: a zip of one "
+                                      "MATLAB .fis file per cable",
+                                      "content": {"application/json": {"schema": {
+                                          "type": "object"}},
+                                          "application/zip": {}}}})
+def export_version(
+    name: ModelNamePath,
+    version: VersionPath,
+    principal: ReadPrincipal,
+    session: SessionDep,
+    format: Annotated[Literal["json", "fis"], Query(description="json or fis (zip)")] = "json",
+) -> Response:
+    _, row = service.get_version(session, principal, name, version)
+    stem = f"{name}-v{version}"
+    if format == "fis":
+        return Response(artifacts.export_fis(name, row), media_type="application/zip",
+                        headers={"Content-Disposition": f'attachment; filename="{stem}-fis.zip"'})
+    return FastJSONResponse(row.parameters,
+                            headers={"Content-Disposition": f'attachment; filename="{stem}.json"',
+                                     "X-Checksum-SHA256": row.checksum})
+
+
+@router.get("/{name}/versions/{version:int}/plots/{kind}", response_class=Response,
+            responses={**_READ, **_CONFLICT,
+                       200: {"description": "The figure", "content": {"image/png": {}}}})
+def plot_version(
+    name: ModelNamePath,
+    version: VersionPath,
+    kind: PlotKind,
+    principal: ReadPrincipal,
+    session: SessionDep,
+    cable: Annotated[int | None, Query(ge=1, le=64, description=(
+        "1-based; default every cable (the first for a response surface)"))] = None,
+    split: Annotated[Split | None, Query(description=(
+        "error_histogram: which split of the dataset (default check, else train)"))] = None,
+    z: Annotated[float | None, Query(ge=-1e5, le=1e5, allow_inf_nan=False, description=(
+        "response_surface: height of the plane, m (default mid-workspace)"))] = None,
+) -> Response:
+    """PNG: `training_curves` (RMSE per epoch), `error_histogram` (prediction minus target on
+    the version's dataset), `response_surface` (predicted sag over a horizontal plane)."""
+    image = artifacts.plot(session, principal, name, version, kind=kind, cable=cable,
+                           split=split, z=z)
+    return Response(image, media_type="image/png")
+
+
+@router.put("/{name}/aliases/{alias}", response_model=AliasPublic, responses=_WRITE)
+def set_alias(name: ModelNamePath, alias: AliasPath, body: AliasSet, principal: WritePrincipal,
+              session: WriteSessionDep) -> FastJSONResponse:
+    """Point `alias` at a version (one version per alias; moving it is one atomic update)."""
+    return FastJSONResponse(service.put_alias(session, principal, name, alias, body.version))
+
+
+@router.delete("/{name}/aliases/{alias}", status_code=204, response_class=Response,
+               responses=_WRITE)
+def delete_alias(name: ModelNamePath, alias: AliasPath, principal: WritePrincipal,
+                 session: WriteSessionDep) -> Response:
+    service.delete_alias(session, principal, name, alias)
+    return Response(status_code=204)
+
+
+@router.get("/{name}/compare", response_model=Comparison, responses=_READ)
+def compare_versions(name: ModelNamePath, versions: VersionsQuery, principal: ReadPrincipal,
+                     session: SessionDep) -> FastJSONResponse:
+    """Metrics of several versions side by side (`?versions=1,2`)."""
+    numbers = [int(part) for part in versions.split(",")]
+    return FastJSONResponse(service.compare(session, principal, name, numbers))
+

@@ -13,6 +13,8 @@ from service.responses import dumps, problem_responses
 from service.robots import service as robots
 from service.robots.schemas import RobotRef
 from service.settings import Settings
+from service.surrogates import Surrogate
+from service.surrogates import load_for_request as load_surrogate
 from service.trajectories import service
 from service.trajectories.schemas import TrajectoryRequest
 
@@ -40,10 +42,12 @@ async def evaluate_trajectory(
     """Solve every node of a path (nodes outside the workspace are flagged, not dropped)."""
     state = request.app.state
     settings: Settings = state.settings
-    service.check_surrogate(body)
     loaded = await robots.load_for_request(state.db, state.robot_cache, principal, robot_id)
+    surrogate: Surrogate | None = None
+    if body.surrogate is not None:
+        surrogate = await load_surrogate(state.db, principal, body.surrogate, loaded.robot)
     limit = MAX_PLOT_NODES if format == "png" else settings.max_poses
-    result = await run_in_threadpool(service.run, loaded.robot, body, limit)
+    result = await run_in_threadpool(service.run, loaded.robot, body, limit, surrogate)
     if format == "png":
         image = await run_in_threadpool(service.png, result, plot)
         return Response(image, media_type="image/png")

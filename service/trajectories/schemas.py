@@ -6,7 +6,13 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from service.kinematics.schemas import SURROGATE_PATTERN, CableModel, Statics, TensionMethod
+from service.kinematics.schemas import (
+    SURROGATE_DESCRIPTION,
+    SURROGATE_PATTERN,
+    CableModel,
+    Statics,
+    TensionMethod,
+)
 from service.schemas import MAX_COORDINATE, Coordinate, Point, StrictModel
 
 Length = Annotated[float, Field(allow_inf_nan=False, gt=0, le=MAX_COORDINATE)]
@@ -68,7 +74,8 @@ class TrajectoryRequest(StrictModel):
     cable_model: CableModel = "catenary"
     tension_method: TensionMethod = "lp"
     statics: Statics = "decoupled"
-    surrogate: str | None = Field(default=None, pattern=SURROGATE_PATTERN)
+    surrogate: str | None = Field(default=None, pattern=SURROGATE_PATTERN,
+                                  description=SURROGATE_DESCRIPTION)
     jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = Field(
         default=None, description="N; default: ten times each cable's median change along "
         "the path, and at least 1 % of the tension range")

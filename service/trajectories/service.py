@@ -8,10 +8,18 @@ import numpy as np
 
 from cdpr import plots
 from cdpr.robot import Robot
-from cdpr.trajectory import Path, TrajectoryEvaluation, ellipse, evaluate, explicit, table_ii
+from cdpr.trajectory import (
+    Path,
+    SagModel,
+    TrajectoryEvaluation,
+    ellipse,
+    evaluate,
+    explicit,
+    table_ii,
+)
 from cdpr.trajectory import timed as with_timing
 from cdpr.trajectory import waypoints as waypoint_path
-from service.errors import NotFound, PayloadTooLarge, invalid_from_value_error
+from service.errors import PayloadTooLarge, invalid_from_value_error
 from service.trajectories.schemas import (
     EllipsePath,
     NodesPath,
@@ -56,20 +64,13 @@ def build_path(request: TrajectoryRequest, max_nodes: int) -> Path:
     return path
 
 
-def check_surrogate(request: TrajectoryRequest) -> None:
-    if request.surrogate is not None:
-        # The model registry arrives with issue 5; until then no model exists.
-        message = f"`surrogate` names an unknown model: {request.surrogate!r}"
-        raise NotFound(message, errors=[{"loc": ["body", "surrogate"], "field": "surrogate",
-                                         "message": message, "type": "unknown_model"}])
-
-
-def run(robot: Robot, request: TrajectoryRequest, max_nodes: int) -> TrajectoryEvaluation:
+def run(robot: Robot, request: TrajectoryRequest, max_nodes: int,
+        surrogate: SagModel | None = None) -> TrajectoryEvaluation:
     path = build_path(request, max_nodes)
     with np.errstate(all="ignore"):
         return evaluate(robot, path, cable_model=request.cable_model,
                         tension_method=request.tension_method, statics=request.statics,
-                        jump_threshold=request.jump_threshold)
+                        surrogate=surrogate, jump_threshold=request.jump_threshold)
 
 
 def columns(result: TrajectoryEvaluation, robot_id: str,
@@ -95,11 +96,17 @@ def columns(result: TrajectoryEvaluation, robot_id: str,
         "tension_effector": ik.tension_effector,
         "tension_anchor": ik.tension_anchor,
         "cable_speed": result.cable_speed,
-        "sag_predicted": result.sag_predicted,
-        "error": result.error,
+        # orjson serialises C-contiguous arrays only.
+        "sag_predicted": _contiguous(result.sag_predicted),
+        "cable_length_predicted": _contiguous(result.cable_length_predicted),
+        "error": _contiguous(result.error),
         "summary": result.summary,
     }
     return out
+
+
+def _contiguous(values: np.ndarray | None) -> np.ndarray | None:
+    return None if values is None else np.ascontiguousarray(values)
 
 
 def png(result: TrajectoryEvaluation, plot: str) -> bytes:

@@ -1,0 +1,212 @@
+"""Files of a version: export (MATLAB .fis in a zip, or JSON), import of .fis files as a new
+version, and PNG plots (training curves, error histogram, response surface)."""
+
+from __future__ import annotations
+
+import io
+import re
+import zipfile
+import zlib
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from sqlalchemy.orm import Session
+
+from cdpr import plots
+from cdpr.anfis import ANFIS
+from cdpr.anfis.fis import from_fis_texts, to_fis_texts
+from cdpr.robot import Robot
+from cdpr.workspace import resolve_box
+from service.datasets import service as datasets
+from service.db.engine import Database
+from service.db.models import ModelVersion
+from service.errors import Conflict, InvalidInput, NotFound, ServiceError
+from service.models import service
+from service.robots import repository as robots_repository
+from service.robots import service as robots
+from service.security import Principal
+
+MAX_FIS_FILES = 64
+MAX_FIS_BYTES = 4 * 1024 * 1024  # one .fis file (the paper's 27-rule system is about 3 kB)
+MAX_UNZIPPED_BYTES = 32 * 1024 * 1024
+Upload = tuple[str, bytes]  # (file name, content)
+
+
+def _invalid(loc: Sequence[str], message: str) -> InvalidInput:
+    field = ".".join(loc[1:]) or loc[0]
+    return InvalidInput(message, errors=[{"loc": list(loc), "field": field, "message": message,
+                                          "type": "value_error"}])
+
+
+def rebuild(row: ModelVersion) -> ANFIS:
+    return ANFIS.from_dict(row.parameters)
+
+
+# -- export ----------------------------------------------------------------------------------
+def export_fis(name: str, row: ModelVersion) -> bytes:
+    """A zip of one MATLAB .fis file per cable: ``<name>_v<version>_out<i>.fis``."""
+    system = f"{name}_v{row.version}"
+    texts = to_fis_texts(rebuild(row), name=system)
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for index, text in enumerate(texts):
+            filename = f"{system}_out{index + 1}.fis" if len(texts) > 1 else f"{system}.fis"
+            archive.writestr(filename, text)
+    return buffer.getvalue()
+
+
+# -- import ----------------------------------------------------------------------------------
+def _natural(name: str) -> list[Any]:
+    """`a_out2.fis` before `a_out10.fis`."""
+    return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", name)]
+
+
+def _is_zip(filename: str, content: bytes) -> bool:
+    return filename.lower().endswith(".zip") or content[:4] == b"PK\x03\x04"
+
+
+def _unzip(filename: str, content: bytes) -> list[Upload]:
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(content))
+        members = [info for info in archive.infolist() if not info.is_dir()
+                   and info.filename.lower().endswith(".fis")
+                   and not info.filename.startswith("__MACOSX/")]
+        if len(members) > MAX_FIS_FILES:
+            raise _invalid(("body", "files"), f"`files`: {filename!r} holds {len(members)} "
+                           f".fis files; at most {MAX_FIS_FILES}")
+        if sum(info.file_size for info in members) > MAX_UNZIPPED_BYTES:
+            raise _invalid(("body", "files"), f"`files`: {filename!r} unpacks to more than "
+                           f"{MAX_UNZIPPED_BYTES} bytes")
+        out = []
+        for info in members:
+            with archive.open(info) as member:
+                data = member.read(MAX_FIS_BYTES + 1)  # the declared size may lie
+            if len(data) > MAX_FIS_BYTES:
+                raise _invalid(("body", "files"), f"`files`: {info.filename!r} is larger "
+                               f"than {MAX_FIS_BYTES} bytes")
+            out.append((info.filename.rsplit("/", 1)[-1], data))
+        return out
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, EOFError,
+            RuntimeError, ValueError, OSError, zlib.error) as error:
+        raise _invalid(("body", "files"), f"`files`: {filename!r} is not a readable zip "
+                       f"archive ({error})") from None
+
+
+def fis_files(uploads: Sequence[Upload]) -> list[tuple[str, str]]:
+    """(name, text) of every .fis file uploaded, directly or in zips, in natural name order."""
+    files: list[Upload] = []
+    for filename, content in uploads:
+        files.extend(_unzip(filename, content) if _is_zip(filename, content)
+                     else [(filename, content)])
+    if not files:
+        raise _invalid(("body", "files"), "`files` holds no .fis file")
+    if len(files) > MAX_FIS_FILES:
+        raise _invalid(("body", "files"), f"`files`: at most {MAX_FIS_FILES} .fis files, got "
+                       f"{len(files)}")
+    texts = []
+    for filename, content in sorted(files, key=lambda item: _natural(item[0])):
+        if len(content) > MAX_FIS_BYTES:
+            raise _invalid(("body", "files"), f"`files`: {filename!r} is larger than "
+                           f"{MAX_FIS_BYTES} bytes")
+        try:
+            text = content.decode("utf-8-sig")
+        except UnicodeDecodeError:
+            raise _invalid(("body", "files"), f"`files`: {filename!r} is not UTF-8 text"
+                           ) from None
+        if "\x00" in text:
+            raise _invalid(("body", "files"), f"`files`: {filename!r} is not a text file")
+        texts.append((filename, text))
+    return texts
+
+
+def import_version(db: Database, principal: Principal, name: str, *, robot_ref: str,
+                   uploads: Sequence[Upload], dataset_id: str | None = None,
+                   description: str = "", tags: Sequence[str] = ()) -> dict[str, Any]:
+    """Register .fis files (one per cable, in natural order of their names) as the next
+    version of ``name``, with ``source`` 'imported'; metrics if a dataset is named.
+
+    Everything is read and checked first; the write transaction only inserts.
+    """
+    with db.read_session() as session:
+        robot = robots.resolve(session, principal, robot_ref)
+        service.check_model_robot(session, principal, name, robot.name)
+        files = fis_files(uploads)
+        try:
+            model = from_fis_texts([text for _, text in files])
+        except (ValueError, KeyError, IndexError) as error:
+            message = str(error) if isinstance(error, ValueError) else f"missing {error}"
+            raise _invalid(("body", "files"), f"`files`: not a model this service can read: "
+                           f"{message}") from None
+        n_cables = len(robot.config["anchors"])
+        if model.n_features_in_ != 3 or model.n_outputs_ != n_cables:
+            raise _invalid(("body", "files"), f"`files` describe {model.n_outputs_} output(s) "
+                           f"of {model.n_features_in_} inputs; robot {robot.name!r} needs one "
+                           f".fis file per cable ({n_cables}) with the 3 inputs x, y, z")
+        metrics: dict[str, Any] = {}
+        if dataset_id is not None:
+            service.ready_dataset(session, principal, dataset_id, robot)
+            X, Y, X_check, Y_check = datasets.load_arrays(session, dataset_id)
+            metrics = service.evaluate(model, {"train": (X, Y), "check": (X_check, Y_check)})
+    with db.write() as session:
+        row = service.register_version(
+            session, team_id=principal.team_id, name=name, robot_name=robot.name,
+            robot_id=robot.id, source="imported", parameters=service.parameters_of(model),
+            settings={"format": "fis", "files": [filename for filename, _ in files]},
+            metrics=metrics, dataset_id=dataset_id, description=description, tags=tags)
+        registered = service.get_model(session, principal, name)
+        return service.version_public(session, registered, row)
+
+
+# -- plots -----------------------------------------------------------------------------------
+def _query_invalid(field: str, message: str) -> InvalidInput:
+    return _invalid(("query", field), message)
+
+
+def plot(session: Session, principal: Principal, name: str, number: int, *, kind: str,
+         cable: int | None, split: str | None, z: float | None) -> bytes:
+    """PNG of one figure of a version; ``cable`` is 1-based (None: every cable, or the first
+    for a response surface)."""
+    _, row = service.get_version(session, principal, name, number)
+    model = rebuild(row)
+    if cable is not None and cable > model.n_outputs_:
+        raise _query_invalid("cable", f"`cable` must be in [1, {model.n_outputs_}], got {cable}")
+    columns = slice(None) if cable is None else slice(cable - 1, cable)
+    if kind == "training_curves":
+        if not row.history:
+            raise Conflict(f"version {number} of {name!r} was imported: it has no training "
+                           "history")
+        train = np.asarray(row.history["train_rmse"], dtype=np.float64)[:, columns]
+        check = row.history.get("check_rmse")
+        figure = plots.training_curves(
+            train, None if check is None else np.asarray(check, dtype=np.float64)[:, columns])
+    elif kind == "error_histogram":
+        figure = plots.error_histogram(_errors(session, row, name, split)[:, columns])
+    else:
+        robot_row = robots_repository.by_id(session, team_id=principal.team_id,
+                                            robot_id=row.robot_id)
+        if robot_row is None:
+            raise NotFound(f"the robot revision of version {number} of {name!r} is gone")
+        robot = Robot.from_dict(robot_row.config)
+        low, high = resolve_box(robot, None)
+        height = float(0.5 * (low[2] + high[2])) if z is None else z
+        figure = plots.response_surface(model, robot, z=height, cable=(cable or 1) - 1)
+    return plots.to_png(figure)
+
+
+def _errors(session: Session, row: ModelVersion, name: str, split: str | None) -> np.ndarray:
+    """Prediction minus target of the version's dataset, (n, m) m."""
+    if row.dataset_id is None:
+        raise Conflict(f"version {row.version} of {name!r} has no dataset to compute errors on")
+    try:
+        X, Y, X_check, Y_check = datasets.load_arrays(session, row.dataset_id)
+    except ServiceError as error:
+        raise Conflict(f"the dataset of version {row.version} of {name!r}: {error.detail}"
+                       ) from None
+    chosen = split or ("check" if len(X_check) else "train")
+    inputs, targets = (X, Y) if chosen == "train" else (X_check, Y_check)
+    if len(inputs) == 0:
+        raise Conflict(f"the dataset of version {row.version} of {name!r} has no `{chosen}` "
+                       "rows")
+    predicted = np.asarray(rebuild(row).predict(inputs), dtype=np.float64)
+    return predicted.reshape(targets.shape) - targets

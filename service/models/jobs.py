@@ -1,0 +1,74 @@
+"""The training job: fit an ANFIS on a dataset, then register the next version in the commit.
+
+The version (and its number) is written by ``commit``, inside the transaction that marks the
+job succeeded and only while this worker holds the job's lease: a worker killed mid-training
+leaves nothing behind, and the re-run job registers exactly one version.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from sqlalchemy.orm import Session
+
+from cdpr.anfis import ANFIS, TrainingHistory
+from service.datasets import service as datasets
+from service.errors import ServiceError
+from service.jobs.context import Commit, JobContext, JobFailed
+from service.models import service
+
+
+def _mean(values: np.ndarray) -> float:
+    return float(np.mean(values))
+
+
+def train(ctx: JobContext) -> Commit:
+    params = ctx.params
+    settings: dict[str, Any] = dict(params["anfis"])
+    epochs = int(settings["epochs"])
+    ctx.progress(stage="loading", epoch=0, epochs=epochs, fraction=0.0)
+    try:
+        with ctx.db.read_session() as session:
+            X, Y, X_check, Y_check = datasets.load_arrays(session, params["dataset_id"])
+    except ServiceError as error:  # the dataset went away since the submission
+        raise JobFailed(f"dataset {params['dataset_id']!r}: {error.detail}") from None
+    has_check = X_check is not None and len(X_check) > 0
+
+    def on_epoch(epoch: int, history: TrainingHistory) -> None:
+        # ctx.progress raises JobStopped once the job is cancelled: training stops here.
+        train_rmse = history.train_rmse[-1]
+        check = history.check_rmse
+        check_rmse = None if check is None else check[-1]
+        ctx.progress(stage="training", epoch=epoch + 1, epochs=epochs,
+                     fraction=(epoch + 1) / epochs, train_rmse=train_rmse.tolist(),
+                     check_rmse=None if check_rmse is None else check_rmse.tolist(),
+                     train_rmse_mean=_mean(train_rmse),
+                     check_rmse_mean=None if check_rmse is None else _mean(check_rmse))
+
+    model = ANFIS(**settings)
+    model.fit(X, Y, X_check=X_check if has_check else None,
+              y_check=Y_check if has_check else None, callback=on_epoch)
+    splits = {"train": (X, Y)}
+    if has_check:
+        splits["check"] = (X_check, Y_check)
+    metrics = service.evaluate(model, splits)
+    history = model.history_.to_dict()
+    parameters = service.parameters_of(model)
+    # The hyper-parameters as given, and what the fit made of them.
+    version_settings = {**settings, "epochs_run": model.history_.n_epochs,
+                        "n_train": len(X), "n_check": len(X_check) if has_check else 0}
+
+    def commit(session: Session) -> dict[str, Any]:
+        try:
+            row = service.register_version(
+                session, team_id=ctx.team_id, name=params["name"],
+                robot_name=params["robot_name"], robot_id=params["robot_id"], source="trained",
+                parameters=parameters, settings=version_settings, metrics=metrics,
+                history=history, dataset_id=params["dataset_id"], job_id=ctx.job_id,
+                description=params.get("description", ""), tags=params.get("tags", []))
+        except ServiceError as error:  # the name was taken for another robot meanwhile
+            raise JobFailed(error.detail) from None
+        return {"name": params["name"], "version": row.version, "model_version_id": row.id}
+
+    return commit

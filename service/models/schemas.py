@@ -1,0 +1,230 @@
+"""Request and response bodies of the model registry."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from fastapi import Path, Query
+from pydantic import BaseModel, Field, field_validator
+
+from service.robots.schemas import NAME_PATTERN, REFERENCE_PATTERN
+from service.schemas import StrictModel
+
+# The choices of cdpr.anfis (MF_TYPES, INITS, METHODS), spelled out for the OpenAPI schema;
+# a test keeps them equal.
+MfType = Literal["gbell", "gauss", "gauss2"]
+Init = Literal["grid", "fcm"]
+Method = Literal["hybrid", "lm", "backprop"]
+Split = Literal["train", "check"]
+PlotKind = Literal["training_curves", "error_histogram", "response_surface"]
+
+# An alias starts with a letter, so that `name@3` can never be mistaken for a version number.
+ALIAS_PATTERN = r"^[A-Za-z][A-Za-z0-9._-]{0,63}$"
+TAG_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9 ._:/=+-]{0,63}$"
+UUID_PATTERN = r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$"
+OPTIONAL_UUID_PATTERN = r"^([0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-" \
+    r"[0-9a-fA-F]{12})?$"
+# No NUL (PostgreSQL text cannot hold it) nor other control characters but tab and newlines.
+TEXT_PATTERN = r"^[^\x00-\x08\x0b\x0c\x0e-\x1f\x7f]*$"
+MAX_MFS_PER_INPUT = 10
+MAX_VERSION = 10**9
+
+
+
+def _not_bool(value: Any) -> Any:
+    # JSON `true` is not a count (pydantic would read it as 1).
+    if isinstance(value, bool):
+        raise ValueError("must be an integer, not a boolean")
+    return value
+
+
+ModelName = Annotated[str, Field(
+    pattern=NAME_PATTERN, min_length=1, max_length=64,
+    description="Letters, digits, `.`, `_`, `-` (as robot names)", examples=["paper-sag"])]
+Alias = Annotated[str, Field(pattern=ALIAS_PATTERN, min_length=1, max_length=64,
+                             examples=["production"])]
+Tag = Annotated[str, Field(pattern=TAG_PATTERN, min_length=1, max_length=64)]
+Description = Annotated[str, Field(max_length=2000, pattern=TEXT_PATTERN)]
+Tags = Annotated[list[Tag], Field(max_length=32, description="Free labels, up to 32")]
+MfCount = Annotated[int, Field(ge=2, le=MAX_MFS_PER_INPUT)]
+
+# Path and query parameters.
+ModelNamePath = Annotated[str, Path(pattern=NAME_PATTERN, min_length=1, max_length=64,
+                                    description="The model's name")]
+VersionPath = Annotated[int, Path(ge=1, le=MAX_VERSION, description="The version number")]
+AliasPath = Annotated[str, Path(pattern=ALIAS_PATTERN, min_length=1, max_length=64,
+                                description="Starts with a letter, e.g. `production`")]
+VersionsQuery = Annotated[str, Query(
+    pattern=r"^[1-9][0-9]{0,8}(,[1-9][0-9]{0,8}){1,9}$",
+    description="2 to 10 version numbers, comma-separated", examples=["1,2"])]
+
+
+class AnfisSettings(StrictModel):
+    """Hyper-parameters of ``cdpr.anfis.ANFIS``, by the same names and defaults."""
+
+    mfs_per_input: MfCount | Annotated[list[MfCount], Field(min_length=3, max_length=3)] = Field(
+        default=3, description="Membership functions per input (x, y, z): one count, or three")
+    mf_type: MfType = "gbell"
+    init: Init = "grid"
+    method: Method = "hybrid"
+    epochs: int = Field(default=10, ge=1, le=10_000)
+    error_goal: float = Field(default=0.0, ge=0, le=1e3, allow_inf_nan=False,
+                              description="m; an output stops learning at this training RMSE")
+    initial_step_size: float = Field(default=0.01, gt=0, le=1e3, allow_inf_nan=False)
+    step_size_decrease_rate: float = Field(default=0.9, gt=0, le=1, allow_inf_nan=False)
+    step_size_increase_rate: float = Field(default=1.1, ge=1, le=100, allow_inf_nan=False)
+    seed: int | None = Field(default=None, ge=0, le=2**32 - 1,
+                             description="Seed of the fuzzy c-means initialisation")
+    lse_regularization: float = Field(default=1e-10, ge=0, le=1, allow_inf_nan=False)
+
+    _integers = field_validator("epochs", "seed", mode="before")(_not_bool)
+
+    @field_validator("mfs_per_input", mode="before")
+    @classmethod
+    def _one_count_or_three(cls, value: Any) -> Any:
+        """Checked here so that an error names `anfis.mfs_per_input` (not a union member)."""
+        counts = value if isinstance(value, list) else [value]
+        if isinstance(value, list) and len(value) != 3:
+            raise ValueError(f"must be one count or three (x, y, z), got {len(value)}")
+        for count in counts:
+            whole = isinstance(count, int | float) and not isinstance(count, bool) and (
+                float(count).is_integer())
+            if not whole or not 2 <= count <= MAX_MFS_PER_INPUT:
+                raise ValueError(f"each count must be an integer in [2, {MAX_MFS_PER_INPUT}], "
+                                 f"got {count!r}")
+        return value
+
+
+class ModelCreate(StrictModel):
+    """Train the next version of `name` on a dataset (a job)."""
+
+    name: ModelName
+    robot_id: str = Field(min_length=1, max_length=80, pattern=REFERENCE_PATTERN,
+                          description="The robot revision: id, name (latest) or `name@revision`")
+    dataset_id: str = Field(pattern=UUID_PATTERN, description="A ready dataset of a revision "
+                            "of the same robot name, with the robot's number of cables")
+    anfis: AnfisSettings = Field(default_factory=AnfisSettings)
+    description: Description = ""
+    tags: Tags = Field(default_factory=list)
+
+
+class ModelSubmitted(BaseModel):
+    job_id: str
+    name: str
+    version: None = Field(
+        default=None, description="Always null here: the number is allocated when the job "
+        "succeeds and is then in the job's `result` (`name`, `version`, `model_version_id`)")
+
+
+class ModelUpdate(StrictModel):
+    description: Description
+
+
+class VersionUpdate(StrictModel):
+    """Only the fields given change."""
+
+    description: Description | None = None
+    tags: Tags | None = None
+
+
+class AliasSet(StrictModel):
+    version: int = Field(ge=1, le=MAX_VERSION)
+
+    _integer = field_validator("version", mode="before")(_not_bool)
+
+
+class Histogram(BaseModel):
+    edges: list[float] = Field(description="Bin edges of surrogate minus target sag, m "
+                               "(shared by every cable)")
+    counts: list[list[int]] = Field(description="cable x bin")
+
+
+class SplitMetrics(BaseModel):
+    """Per cable: every list is indexed by cable."""
+
+    n: int = Field(description="Rows of the split")
+    rmse: list[float]
+    mae: list[float]
+    max_abs_error: list[float]
+    r: list[float | None] = Field(description="Pearson r; null where undefined (constant)")
+    histogram: Histogram
+
+
+class Lineage(BaseModel):
+    robot_id: str
+    dataset_id: str | None
+    job_id: str | None
+    code_version: str = Field(description="The installed cdpr-sag version that made it")
+
+
+class VersionSummary(BaseModel):
+    name: str
+    version: int
+    id: str
+    source: Literal["trained", "imported"]
+    created_at: datetime
+    archived: bool
+    archived_at: datetime | None
+    description: str
+    tags: list[str]
+    aliases: list[str]
+    checksum: str = Field(description="SHA-256 of the canonical JSON of `parameters`")
+    n_cables: int
+    lineage: Lineage
+    metrics: dict[str, SplitMetrics] = Field(
+        description="By split (`train`, `check`); empty for an import without a dataset")
+
+
+class VersionPublic(VersionSummary):
+    parameters: dict[str, Any] = Field(description="`cdpr.anfis.ANFIS.to_dict()` without "
+                                       "history: `ANFIS.from_dict` rebuilds the model")
+    settings: dict[str, Any] = Field(description="The training settings (`anfis`) or, for an "
+                                     "import, its files")
+    history: dict[str, Any] | None = Field(
+        description="Per epoch and cable: `train_rmse`, `check_rmse`, `step_size`; `best_epoch`")
+
+
+class VersionList(BaseModel):
+    items: list[VersionSummary]
+    total: int
+    limit: int
+    offset: int
+
+
+class ModelPublic(BaseModel):
+    name: str
+    robot_name: str
+    description: str
+    created_at: datetime
+    latest_version: int | None = Field(description="The highest version not archived")
+    n_versions: int
+    aliases: dict[str, int] = Field(description="alias -> version")
+
+
+class ModelList(BaseModel):
+    items: list[ModelPublic]
+    total: int
+    limit: int
+    offset: int
+
+
+class AliasPublic(BaseModel):
+    name: str
+    alias: str
+    version: int
+    previous_version: int | None
+
+
+class Comparison(BaseModel):
+    """Columns indexed like `versions`."""
+
+    name: str
+    versions: list[int]
+    source: list[str]
+    created_at: list[datetime]
+    settings: list[dict[str, Any]]
+    metrics: dict[str, dict[str, list[list[float | None] | None]]] = Field(
+        description="split -> measure -> one per-cable list (or null) per version")
+    mean: dict[str, dict[str, list[float | None]]] = Field(
+        description="split -> measure -> the mean over cables, one per version")

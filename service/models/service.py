@@ -1,0 +1,341 @@
+"""Model registry: training submissions, numbered versions, aliases, archive, comparison.
+
+A model (a name) belongs to one team and one robot name; its versions are numbered 1, 2, … in
+the transaction that inserts them (the model's row is locked meanwhile), so concurrent
+registrations never share or skip a number. Versions are immutable but for their description,
+tags and archive mark.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import json
+from collections.abc import Sequence
+from functools import cache
+from typing import Any
+
+import numpy as np
+from sqlalchemy.orm import Session
+
+from cdpr.anfis import ANFIS
+from cdpr.anfis import metrics as measures
+from service.datasets import service as datasets
+from service.db.engine import Database
+from service.db.models import (
+    Dataset,
+    ModelVersion,
+    RegisteredModel,
+    RobotRevision,
+    iso,
+    utc_now,
+)
+from service.errors import Conflict, InvalidInput, NotFound
+from service.jobs import service as jobs
+from service.jobs.service import Enqueue
+from service.models import repository
+from service.models.schemas import ModelCreate, VersionUpdate
+from service.robots import service as robots
+from service.security import Principal
+from service.settings import Settings
+
+HISTOGRAM_BINS = 20
+MEASURES = ("rmse", "mae", "max_abs_error", "r")
+
+
+@cache
+def code_version() -> str:
+    """The installed cdpr-sag version (the code that trains and serves)."""
+    try:
+        return importlib.metadata.version("cdpr-sag")
+    except importlib.metadata.PackageNotFoundError:  # a source tree that is not installed
+        return "unknown"
+
+
+def canonical_json(document: Any) -> bytes:
+    """Sorted keys, no spaces, shortest round-trip floats: the same document, the same bytes."""
+    return json.dumps(document, sort_keys=True, separators=(",", ":"),
+                      allow_nan=False).encode("utf-8")
+
+
+def checksum(parameters: dict[str, Any]) -> str:
+    return hashlib.sha256(canonical_json(parameters)).hexdigest()
+
+
+def parameters_of(model: ANFIS) -> dict[str, Any]:
+    """The stored parameters: ``to_dict()`` without the training history (kept apart)."""
+    document = model.to_dict()
+    document.pop("history", None)
+    return document
+
+
+def _invalid(field: str, message: str) -> InvalidInput:
+    loc = ["body", *field.split(".")]
+    return InvalidInput(message, errors=[{"loc": loc, "field": field, "message": message,
+                                          "type": "value_error"}])
+
+
+# -- metrics ---------------------------------------------------------------------------------
+def split_metrics(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, Any]:
+    """Per cable: rmse, mae, max_abs_error, r (None where undefined) and an error histogram."""
+    correlations: list[float | None] = []
+    for cable in range(y_true.shape[1]):
+        try:
+            correlations.append(float(measures.pearson_r(y_true[:, cable], y_pred[:, cable])))
+        except ValueError:  # a constant column
+            correlations.append(None)
+    counts, edges = measures.error_histogram(y_true, y_pred, bins=HISTOGRAM_BINS)
+    return {
+        "n": int(y_true.shape[0]),
+        "rmse": np.atleast_1d(measures.rmse(y_true, y_pred)).tolist(),
+        "mae": np.atleast_1d(measures.mae(y_true, y_pred)).tolist(),
+        "max_abs_error": np.atleast_1d(measures.max_abs_error(y_true, y_pred)).tolist(),
+        "r": correlations,
+        "histogram": {"edges": edges.tolist(), "counts": counts.T.tolist()},
+    }
+
+
+def evaluate(model: ANFIS, splits: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, Any]:
+    """Metrics of every non-empty split {name: (inputs (n, 3), targets (n, m))}."""
+    out = {}
+    for split, (inputs, targets) in splits.items():
+        if inputs.shape[0] > 0:
+            predicted = np.asarray(model.predict(inputs), dtype=np.float64).reshape(targets.shape)
+            out[split] = split_metrics(targets, predicted)
+    return out
+
+
+# -- registration ----------------------------------------------------------------------------
+def register_version(session: Session, *, team_id: str, name: str, robot_name: str,
+                     robot_id: str, source: str, parameters: dict[str, Any],
+                     settings: dict[str, Any], metrics: dict[str, Any],
+                     history: dict[str, Any] | None = None, dataset_id: str | None = None,
+                     job_id: str | None = None, description: str = "",
+                     tags: Sequence[str] = ()) -> ModelVersion:
+    """Insert the next version of ``name`` (creating the model) in the caller's transaction.
+
+    The caller commits; until then the model's row is locked, so the number is never taken
+    twice. Conflict if ``name`` is a model of another robot name.
+    """
+    model = repository.lock_or_create_model(session, team_id=team_id, name=name,
+                                            robot_name=robot_name)
+    if model.robot_name != robot_name:
+        raise Conflict(f"model {name!r} belongs to robot {model.robot_name!r}, not "
+                       f"{robot_name!r}; use another name")
+    return repository.add_version(
+        session, model_id=model.id, version=repository.next_version_number(session, model.id),
+        source=source, robot_id=robot_id, dataset_id=dataset_id, job_id=job_id,
+        code_version=code_version(), settings=settings, parameters=parameters,
+        checksum=checksum(parameters), metrics=metrics, history=history,
+        description=description, tags=list(dict.fromkeys(tags)), created_at=utc_now())
+
+
+def check_model_robot(session: Session, principal: Principal, name: str,
+                      robot_name: str) -> None:
+    model = repository.model_by_name(session, team_id=principal.team_id, name=name)
+    if model is not None and model.robot_name != robot_name:
+        raise Conflict(f"model {name!r} belongs to robot {model.robot_name!r}, not "
+                       f"{robot_name!r}; use another name")
+
+
+def ready_dataset(session: Session, principal: Principal, dataset_id: str,
+                  robot: RobotRevision) -> Dataset:
+    """The dataset, if it is ready and made for a revision of ``robot``'s name and cables."""
+    dataset = datasets.get_ready(session, principal.team_id, dataset_id)
+    origin = robots.repository.by_id(session, team_id=principal.team_id,
+                                     robot_id=dataset.robot_id)
+    if origin is None or origin.name != robot.name:
+        origin_name = origin.name if origin is not None else "?"
+        raise _invalid("dataset_id", f"`dataset_id` {dataset_id!r} was made for robot "
+                       f"{origin_name!r}, not {robot.name!r}")
+    n_cables = len(robot.config["anchors"])
+    if int(dataset.n_cables) != n_cables:
+        raise _invalid("dataset_id", f"`dataset_id` {dataset_id!r} has {dataset.n_cables} "
+                       f"cables; robot {robot.name!r} has {n_cables}")
+    return dataset
+
+
+def submit_training(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal,
+                    body: ModelCreate) -> dict[str, Any]:
+    """Check the request, then store and enqueue the training job."""
+    with db.read_session() as session:
+        robot = robots.resolve(session, principal, body.robot_id)
+        ready_dataset(session, principal, body.dataset_id, robot)
+        check_model_robot(session, principal, body.name, robot.name)
+    params = {"name": body.name, "robot_id": robot.id, "robot_name": robot.name,
+              "dataset_id": body.dataset_id, "anfis": body.anfis.model_dump(),
+              "description": body.description, "tags": list(body.tags)}
+    job, _ = jobs.submit(db, settings, enqueue, principal, kind="training", params=params)
+    return {"job_id": job.id, "name": body.name, "version": None}
+
+
+# -- reading ---------------------------------------------------------------------------------
+def get_model(session: Session, principal: Principal, name: str, *,
+              lock: bool = False) -> RegisteredModel:
+    model = repository.model_by_name(session, team_id=principal.team_id, name=name, lock=lock)
+    if model is None:
+        raise NotFound(f"no model {name!r} in team {principal.team_name!r}")
+    return model
+
+
+def get_version(session: Session, principal: Principal, name: str, number: int, *,
+                lock: bool = False) -> tuple[RegisteredModel, ModelVersion]:
+    model = get_model(session, principal, name, lock=lock)
+    row = repository.version(session, model_id=model.id, number=number)
+    if row is None:
+        raise NotFound(f"model {name!r} has no version {number}")
+    return model, row
+
+
+def version_summary(model: RegisteredModel, row: ModelVersion,
+                    aliases: Sequence[str]) -> dict[str, Any]:
+    return {
+        "name": model.name,
+        "version": row.version,
+        "id": row.id,
+        "source": row.source,
+        "created_at": iso(row.created_at),
+        "archived": row.archived_at is not None,
+        "archived_at": iso(row.archived_at),
+        "description": row.description,
+        "tags": list(row.tags or []),
+        "aliases": list(aliases),
+        "checksum": row.checksum,
+        "n_cables": len(row.parameters.get("consequents", [])),
+        "lineage": {"robot_id": row.robot_id, "dataset_id": row.dataset_id,
+                    "job_id": row.job_id, "code_version": row.code_version},
+        "metrics": row.metrics or {},
+    }
+
+
+def version_public(session: Session, model: RegisteredModel, row: ModelVersion) -> dict[str, Any]:
+    return {**version_summary(model, row, repository.aliases_of_version(session, row.id)),
+            "parameters": row.parameters, "settings": row.settings, "history": row.history}
+
+
+def model_publics(session: Session, models: Sequence[RegisteredModel]) -> list[dict[str, Any]]:
+    ids = [model.id for model in models]
+    counts = repository.version_counts(session, ids)
+    aliases: dict[str, dict[str, int]] = {model_id: {} for model_id in ids}
+    for model_id, alias, number, _ in repository.aliases(session, ids):
+        aliases[model_id][alias] = number
+    out = []
+    for model in models:
+        n_versions, latest = counts.get(model.id, (0, None))
+        out.append({"name": model.name, "robot_name": model.robot_name,
+                    "description": model.description, "created_at": iso(model.created_at),
+                    "latest_version": latest, "n_versions": n_versions,
+                    "aliases": aliases[model.id]})
+    return out
+
+
+def list_models(session: Session, principal: Principal, *, robot_name: str | None, limit: int,
+                offset: int) -> tuple[list[dict[str, Any]], int]:
+    rows, total = repository.models_page(session, team_id=principal.team_id,
+                                         robot_name=robot_name, limit=limit, offset=offset)
+    return model_publics(session, rows), total
+
+
+def list_versions(session: Session, principal: Principal, name: str, *, include_archived: bool,
+                  limit: int, offset: int) -> tuple[list[dict[str, Any]], int]:
+    model = get_model(session, principal, name)
+    rows, total = repository.versions_page(session, model_id=model.id,
+                                           include_archived=include_archived, limit=limit,
+                                           offset=offset)
+    by_version: dict[str, list[str]] = {}
+    for _, alias, _, version_id in repository.aliases(session, [model.id]):
+        by_version.setdefault(version_id, []).append(alias)
+    return [version_summary(model, row, by_version.get(row.id, [])) for row in rows], total
+
+
+# -- changing --------------------------------------------------------------------------------
+def update_model(session: Session, principal: Principal, name: str,
+                 description: str) -> dict[str, Any]:
+    model = get_model(session, principal, name, lock=True)
+    model.description = description
+    session.commit()
+    return model_publics(session, [model])[0]
+
+
+def update_version(session: Session, principal: Principal, name: str, number: int,
+                   changes: VersionUpdate) -> dict[str, Any]:
+    model, row = get_version(session, principal, name, number, lock=True)
+    if changes.description is not None:
+        row.description = changes.description
+    if changes.tags is not None:
+        row.tags = list(dict.fromkeys(changes.tags))
+    session.commit()
+    return version_public(session, model, row)
+
+
+def set_archived(session: Session, principal: Principal, name: str, number: int,
+                 archived: bool) -> dict[str, Any]:
+    """Archive (soft delete) or restore a version. A version an alias points at cannot be
+    archived: move or delete the alias first, so that no alias ever stops resolving unseen."""
+    model, row = get_version(session, principal, name, number, lock=True)
+    if archived and row.archived_at is None:
+        aliases = repository.aliases_of_version(session, row.id)
+        if aliases:
+            raise Conflict(f"version {number} of {name!r} is what alias(es) "
+                           f"{', '.join(aliases)} point at; move or delete them first")
+        row.archived_at = utc_now()
+    elif not archived:
+        row.archived_at = None
+    session.commit()
+    return version_public(session, model, row)
+
+
+def put_alias(session: Session, principal: Principal, name: str, alias: str,
+              number: int) -> dict[str, Any]:
+    """Point ``alias`` at version ``number`` (created, or moved in one UPDATE)."""
+    model, row = get_version(session, principal, name, number, lock=True)
+    if row.archived_at is not None:
+        raise Conflict(f"version {number} of {name!r} is archived; an alias cannot point at it")
+    existing = repository.alias(session, model_id=model.id, name=alias)
+    previous = None
+    if existing is not None:
+        before = session.get(ModelVersion, existing.version_id)
+        previous = before.version if before is not None else None
+    repository.set_alias(session, model_id=model.id, name=alias, version_id=row.id)
+    session.commit()
+    return {"name": model.name, "alias": alias, "version": row.version,
+            "previous_version": previous}
+
+
+def delete_alias(session: Session, principal: Principal, name: str, alias: str) -> None:
+    model = get_model(session, principal, name, lock=True)
+    if not repository.delete_alias(session, model_id=model.id, name=alias):
+        raise NotFound(f"model {name!r} has no alias {alias!r}")
+    session.commit()
+
+
+def compare(session: Session, principal: Principal, name: str,
+            numbers: Sequence[int]) -> dict[str, Any]:
+    """The versions' metrics side by side (lists indexed like ``numbers``)."""
+    wanted = list(dict.fromkeys(numbers))
+    model = get_model(session, principal, name)
+    rows = {row.version: row for row in repository.versions(session, model_id=model.id,
+                                                            numbers=wanted)}
+    missing = [n for n in wanted if n not in rows]
+    if missing:
+        raise NotFound(f"model {name!r} has no version {', '.join(map(str, missing))}")
+    ordered = [rows[n] for n in wanted]
+    splits = sorted({split for row in ordered for split in (row.metrics or {})})
+    metrics: dict[str, dict[str, list[Any]]] = {}
+    mean: dict[str, dict[str, list[float | None]]] = {}
+    for split in splits:
+        metrics[split], mean[split] = {}, {}
+        for measure in MEASURES:
+            columns = [(row.metrics or {}).get(split, {}).get(measure) for row in ordered]
+            metrics[split][measure] = columns
+            mean[split][measure] = [_mean(column) for column in columns]
+    return {"name": model.name, "versions": wanted,
+            "source": [row.source for row in ordered],
+            "created_at": [iso(row.created_at) for row in ordered],
+            "settings": [row.settings for row in ordered], "metrics": metrics, "mean": mean}
+
+
+def _mean(values: list[float | None] | None) -> float | None:
+    if not values or any(v is None for v in values):
+        return None
+    return float(np.mean(np.asarray(values, dtype=np.float64)))

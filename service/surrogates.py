@@ -1,0 +1,135 @@
+"""Registered models as sag surrogates of IK and trajectory requests.
+
+A reference is ``"<name>@<alias>"``, ``"<name>/<version>"`` or a bare ``"<name>"`` (its highest
+version that is not archived), resolved in the caller's team. Resolution is one small query per
+request, so an alias moved by another process is seen on the next request; the rebuilt ANFIS
+is cached per process by (team, name, version), since a version's parameters never change.
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
+
+from cdpr.anfis import ANFIS
+from cdpr.robot import Robot
+from service.db.engine import Database
+from service.errors import InvalidInput, NotFound, ServiceError
+from service.models import repository
+from service.security import Principal
+
+_REFERENCE = re.compile(r"^(?P<name>[^@/]+)(?:@(?P<alias>[^@/]+)|/(?P<version>[1-9][0-9]*))?$")
+
+
+@dataclass(frozen=True)
+class Surrogate:
+    """One version of a registered model, ready to predict the sag of every cable."""
+
+    reference: str
+    name: str
+    version: int
+    version_id: str
+    model: ANFIS
+
+    def predict(self, X: ArrayLike) -> NDArray[np.float64]:
+        """Sag per cable, (n, m) m, for positions X (n, 3) m."""
+        out = np.asarray(self.model.predict(X), dtype=np.float64)
+        return np.ascontiguousarray(out[:, None] if out.ndim == 1 else out)
+
+
+class SurrogateCache:
+    """(team, name, version) -> rebuilt model; bounded, least recently used out first."""
+
+    def __init__(self, max_entries: int = 64) -> None:
+        self.max_entries = max_entries
+        self._entries: OrderedDict[tuple[str, str, int], tuple[str, ANFIS]] = OrderedDict()
+        self._lock = threading.Lock()
+        self.loads = 0  # models rebuilt from the database (for tests)
+
+    def get(self, key: tuple[str, str, int], version_id: str) -> ANFIS | None:
+        with self._lock:
+            entry = self._entries.get(key)
+            if entry is None or entry[0] != version_id:
+                return None
+            self._entries.move_to_end(key)
+            return entry[1]
+
+    def put(self, key: tuple[str, str, int], version_id: str, model: ANFIS) -> None:
+        with self._lock:
+            self.loads += 1
+            self._entries[key] = (version_id, model)
+            self._entries.move_to_end(key)
+            while len(self._entries) > self.max_entries:
+                self._entries.popitem(last=False)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._entries.clear()
+
+
+CACHE = SurrogateCache()
+
+
+def _problem(kind: type[ServiceError], message: str, error_type: str) -> ServiceError:
+    return kind(message, errors=[{"loc": ["body", "surrogate"], "field": "surrogate",
+                                  "message": message, "type": error_type}])
+
+
+def load(session: Session, principal: Principal, reference: str, robot: Robot, *,
+         cache: SurrogateCache = CACHE) -> Surrogate:
+    """The model ``reference`` names, checked against ``robot`` (its name and cables).
+
+    NotFound (naming ``surrogate``) for an unknown model, version or alias, or another team's;
+    InvalidInput for a model of another robot name or cable count.
+    """
+    match = _REFERENCE.match(reference)
+    if match is None:
+        raise _problem(InvalidInput, f"`surrogate` must be `name@alias`, `name/version` or "
+                       f"`name`, got {reference!r}", "value_error")
+    name, alias = match["name"], match["alias"]
+    team_id = principal.team_id
+    if alias is not None:
+        found = repository.resolve_alias(session, team_id=team_id, name=name, alias_name=alias)
+    else:
+        number = int(match["version"]) if match["version"] else None
+        found = repository.resolve_number(session, team_id=team_id, name=name, number=number)
+    if found is None:
+        raise _problem(NotFound, f"`surrogate` names an unknown model, version or alias: "
+                       f"{reference!r}", "unknown_model")
+    robot_name, version_id, version = found
+    if robot_name != robot.name:
+        raise _problem(InvalidInput, f"`surrogate` {reference!r} is a model of robot "
+                       f"{robot_name!r}, not {robot.name!r}", "wrong_robot")
+    key = (team_id, name, version)
+    model = cache.get(key, version_id)
+    if model is None:
+        document = repository.parameters(session, version_id)
+        if document is None:  # deleted since the query above
+            raise _problem(NotFound, f"`surrogate` names an unknown model: {reference!r}",
+                           "unknown_model")
+        model = ANFIS.from_dict(document)
+        cache.put(key, version_id, model)
+    if model.n_features_in_ != 3 or model.n_outputs_ != robot.n_cables:
+        raise _problem(InvalidInput, f"`surrogate` {reference!r} has {model.n_features_in_} "
+                       f"inputs and {model.n_outputs_} outputs; robot {robot.name!r} needs 3 "
+                       f"inputs and {robot.n_cables} outputs (one per cable)", "wrong_shape")
+    return Surrogate(reference=reference, name=name, version=version, version_id=version_id,
+                     model=model)
+
+
+async def load_for_request(db: Database, principal: Principal, reference: str,
+                           robot: Robot) -> Surrogate:
+    """:func:`load` in the thread pool, so that the event loop keeps answering."""
+
+    def from_database() -> Surrogate:
+        with db.read_session() as session:
+            return load(session, principal, reference, robot)
+
+    return await run_in_threadpool(from_database)

@@ -1,0 +1,144 @@
+"""service.surrogates: references resolved in the caller's team with one query per request,
+models rebuilt once per process and version, an alias move seen at once."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from sqlalchemy import update
+from starlette.testclient import TestClient
+
+from cdpr import presets
+from cdpr.anfis import ANFIS
+from service import surrogates
+from service.db.engine import Database
+from service.db.models import ModelVersion, RobotRevision
+from service.errors import InvalidInput, NotFound
+from service.models import repository
+from service.models import service as models
+from service.security import Principal
+from tests.service.conftest import Team
+from tests.service.test_models import sag_data
+
+
+@cache
+def fitted(seed: int) -> ANFIS:
+    X, Y = sag_data()
+    return ANFIS(mfs_per_input=2, init="fcm", seed=seed, epochs=2).fit(X[:60], Y[:60])
+
+
+@pytest.fixture
+def principal(client: TestClient, team: Team, database: Database) -> Principal:
+    robot_id = client.post("/api/v1/robots/presets/paper",
+                           headers=team.headers("write")).json()["id"]
+    with database.read_session() as session:
+        row = session.get(RobotRevision, robot_id)
+        assert row is not None
+        return Principal(team_id=row.team_id, team_name=team.name, scope="read", key_id=robot_id)
+
+
+def register(database: Database, principal: Principal, seed: int, *, name: str = "sag") -> int:
+    assert principal.key_id is not None  # the robot's id, kept there by the fixture
+    with database.write() as session:
+        row = models.register_version(
+            session, team_id=principal.team_id, name=name, robot_name="paper",
+            robot_id=principal.key_id, source="imported",
+            parameters=models.parameters_of(fitted(seed)), settings={}, metrics={})
+        return row.version
+
+
+def alias(database: Database, principal: Principal, name: str, version: int) -> None:
+    with database.write() as session:
+        models.put_alias(session, principal, "sag", name, version)
+
+
+def load(database: Database, principal: Principal, reference: str,
+         cache: surrogates.SurrogateCache) -> surrogates.Surrogate:
+    with database.read_session() as session:
+        return surrogates.load(session, principal, reference, presets.paper(), cache=cache)
+
+
+def test_references_resolve_and_models_are_rebuilt_once(database: Database,
+                                                        principal: Principal) -> None:
+    for seed in (1, 2, 3):
+        register(database, principal, seed)
+    alias(database, principal, "production", 2)
+    cache = surrogates.SurrogateCache()
+    points = sag_data()[0][:20]
+    for reference, version in (("sag/1", 1), ("sag@production", 2), ("sag", 3), ("sag/2", 2)):
+        found = load(database, principal, reference, cache)
+        assert (found.name, found.version) == ("sag", version)
+        assert_allclose(found.predict(points), fitted(version).predict(points), rtol=0, atol=0)
+    assert cache.loads == 3  # version 2 was rebuilt once for two references
+    for _ in range(3):
+        load(database, principal, "sag@production", cache)
+    assert cache.loads == 3
+    assert found.predict(points[0]).shape == (1, 4)
+
+
+def test_an_alias_move_is_seen_by_every_process_on_its_next_request(
+        database: Database, principal: Principal) -> None:
+    for seed in (1, 2):
+        register(database, principal, seed)
+    alias(database, principal, "production", 1)
+    process_a, process_b = surrogates.SurrogateCache(), surrogates.SurrogateCache()
+    assert load(database, principal, "sag@production", process_a).version == 1
+    assert load(database, principal, "sag@production", process_b).version == 1
+    alias(database, principal, "production", 2)  # moved through "process a"
+    assert load(database, principal, "sag@production", process_b).version == 2
+    assert load(database, principal, "sag@production", process_a).version == 2
+
+
+def test_unknown_other_team_and_wrong_robot(database: Database, principal: Principal,
+                                            make_team: object) -> None:
+    register(database, principal, 1)
+    cache = surrogates.SurrogateCache()
+    for reference in ("sag/2", "sag@production", "other", "other/1"):
+        with pytest.raises(NotFound) as raised:
+            load(database, principal, reference, cache)
+        assert raised.value.errors is not None and raised.value.errors[0]["field"] == "surrogate"
+    stranger = Principal(team_id="00000000-0000-0000-0000-000000000000", team_name="x",
+                         scope="read", key_id=None)
+    with pytest.raises(NotFound):
+        load(database, stranger, "sag/1", cache)
+    with database.read_session() as session:
+        with pytest.raises(InvalidInput, match="robot 'paper', not 'site-b'"):
+            surrogates.load(session, principal, "sag/1",
+                            presets.paper().with_changes(name="site-b"), cache=cache)
+        with pytest.raises(InvalidInput, match="4 outputs"):
+            three = presets.paper().with_changes(anchors=np.array(
+                [[4.0, 4, 4], [-4, 4, 4], [0, -4, 4]]))
+            surrogates.load(session, principal, "sag/1", three, cache=cache)
+
+
+def test_an_archived_version_never_resolves_by_alias(database: Database,
+                                                     principal: Principal) -> None:
+    register(database, principal, 1)
+    alias(database, principal, "production", 1)
+    # The routes refuse to archive an aliased version; the resolution holds on its own too.
+    with database.write() as session:
+        model = repository.model_by_name(session, team_id=principal.team_id, name="sag")
+        assert model is not None
+        session.execute(update(ModelVersion).where(ModelVersion.model_id == model.id)
+                        .values(archived_at=ModelVersion.created_at))
+        assert repository.resolve_alias(session, team_id=principal.team_id, name="sag",
+                                        alias_name="production") is None
+    cache = surrogates.SurrogateCache()
+    with pytest.raises(NotFound):
+        load(database, principal, "sag@production", cache)
+    with pytest.raises(NotFound):
+        load(database, principal, "sag", cache)
+    assert load(database, principal, "sag/1", cache).version == 1
+
+
+def test_the_cache_is_bounded() -> None:
+    cache = surrogates.SurrogateCache(max_entries=2)
+    model = fitted(1)
+    for version in (1, 2, 3):
+        cache.put(("team", "sag", version), f"id-{version}", model)
+    assert cache.get(("team", "sag", 1), "id-1") is None
+    assert cache.get(("team", "sag", 3), "id-3") is model
+    assert cache.get(("team", "sag", 3), "another id") is None
