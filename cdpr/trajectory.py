@@ -158,11 +158,19 @@ def timed(path: Path, *, speed: float, acceleration: float | None = None) -> Pat
     with ``acceleration`` (m/s^2), a trapezoidal profile from rest to rest (triangular when the
     path is too short to reach ``speed``)."""
     v = _positive("speed", speed)
-    s = path.arc_length
+    a = None if acceleration is None else _positive("acceleration", acceleration)
+    with np.errstate(over="ignore", invalid="ignore"):  # subnormal rates: refused below
+        t = _timing(path.arc_length, v, a)
+    if not np.all(np.isfinite(t)):
+        rates = f"`speed` {v!r}" + ("" if a is None else f" and `acceleration` {a!r}")
+        raise ValueError(f"{rates} too small: the times along the path overflow")
+    return replace(path, time=t)
+
+
+def _timing(s: FloatArray, v: float, a: float | None) -> FloatArray:
     total = float(s[-1])
-    if acceleration is None:
-        return replace(path, time=s / v)
-    a = _positive("acceleration", acceleration)
+    if a is None:
+        return s / v
     ramp = v * v / a  # distance to accelerate and to brake, together
     if total <= ramp:  # triangular: peak speed sqrt(a total)
         half = 0.5 * total
@@ -178,7 +186,7 @@ def timed(path: Path, *, speed: float, acceleration: float | None = None) -> Pat
             np.where(s <= total - d_ramp, t_ramp + (s - d_ramp) / v,
                      2.0 * t_ramp + cruise - np.sqrt(np.maximum(2.0 * (total - s) / a, 0.0))),
         )
-    return replace(path, time=t)
+    return np.asarray(t, dtype=np.float64)
 
 
 @dataclass(frozen=True)

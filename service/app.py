@@ -31,6 +31,7 @@ from service.robots.routes import router as robots_router
 from service.robots.service import RobotCache
 from service.security import PrincipalCache
 from service.settings import Settings
+from service.trajectories.batch_routes import router as trajectory_batches_router
 from service.trajectories.routes import router as trajectories_router
 
 API_VERSION = "1.0.0"
@@ -129,6 +130,7 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
     app.include_router(kinematics_router)
     app.include_router(robots_router)
     app.include_router(trajectories_router)
+    app.include_router(trajectory_batches_router)
     app.include_router(datasets_router)
     app.include_router(models_router)
     app.include_router(jobs_router)

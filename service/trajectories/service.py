@@ -9,6 +9,7 @@ import numpy as np
 from cdpr import plots
 from cdpr.robot import Robot
 from cdpr.trajectory import (
+    TABLE_II,
     Path,
     SagModel,
     TrajectoryEvaluation,
@@ -32,15 +33,22 @@ PLOTS = {"sag": plots.trajectory_sag, "lengths": plots.trajectory_lengths,
          "tensions": plots.trajectory_tensions}
 
 
+def _refuse_many_pieces(points: Any, step: float, max_nodes: int) -> None:
+    """Count first: a tiny step must not build millions of nodes only to refuse them."""
+    lengths = np.linalg.norm(np.diff(np.asarray(points, dtype=float), axis=0), axis=1)
+    with np.errstate(over="ignore"):  # a subnormal step: infinitely many pieces
+        count = float(np.sum(np.ceil(lengths / step)))
+    if not np.isfinite(count) or count > max_nodes:
+        raise PayloadTooLarge(f"`path.step` {step!r} cuts the path into more than "
+                              f"{max_nodes} nodes, the limit per request")
+
+
 def build_path(request: TrajectoryRequest, max_nodes: int) -> Path:
     spec = request.path
     if isinstance(spec, WaypointsPath) and spec.step is not None:
-        # Count first: a tiny step must not build millions of nodes only to refuse them.
-        lengths = np.linalg.norm(np.diff(np.array(spec.points), axis=0), axis=1)
-        count = float(np.sum(np.ceil(lengths / spec.step)))
-        if not np.isfinite(count) or count > max_nodes:
-            raise PayloadTooLarge(f"`path.step` {spec.step!r} cuts the path into more than "
-                                  f"{max_nodes} nodes, the limit per request")
+        _refuse_many_pieces(spec.points, spec.step, max_nodes)
+    elif isinstance(spec, TableIIPath):
+        _refuse_many_pieces(TABLE_II, spec.step, max_nodes)
     try:
         if isinstance(spec, EllipsePath):
             path = ellipse(center=spec.center, radii=spec.radii, nodes=spec.nodes)
@@ -52,15 +60,17 @@ def build_path(request: TrajectoryRequest, max_nodes: int) -> Path:
         else:
             assert isinstance(spec, NodesPath)
             path = explicit(np.array(spec.nodes), time=spec.time)
-        if request.timing is not None:
-            path = with_timing(path, speed=request.timing.speed,
-                               acceleration=request.timing.acceleration)
     except ValueError as error:
-        raise invalid_from_value_error(error, prefix=("body", "path"), default_field=None
-                                       ) from None
+        raise invalid_from_value_error(error, prefix=("body", "path")) from None
     if path.nodes.shape[0] > max_nodes:
         raise PayloadTooLarge(f"`path` has {path.nodes.shape[0]} nodes; the limit per request "
                               f"is {max_nodes}")
+    if request.timing is not None:
+        try:
+            path = with_timing(path, speed=request.timing.speed,
+                               acceleration=request.timing.acceleration)
+        except ValueError as error:
+            raise invalid_from_value_error(error, prefix=("body", "timing")) from None
     return path
 
 

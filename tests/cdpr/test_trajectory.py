@@ -71,6 +71,10 @@ def test_bad_ellipse_and_timing_name_the_argument() -> None:
         timed(ellipse(), speed="fast")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="time"):
         explicit([[0, 0, 1], [1, 0, 1]], time=[1.0, 1.0])
+    with pytest.raises(ValueError, match="`speed` 1e-310 too small"):
+        timed(ellipse(), speed=1e-310)
+    with pytest.raises(ValueError, match="`acceleration` 1e-310 too small"):
+        timed(ellipse(), speed=1.0, acceleration=1e-310)
 
 
 def test_constant_speed_and_trapezoid_timing() -> None:

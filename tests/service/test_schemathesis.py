@@ -71,7 +71,8 @@ def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
         # Half of the valid cases address the real robot, so that the solver itself is exercised.
         case.path_parameters["robot_id"] = APP.context["robot_id"]
     excluded = []
-    trajectories = case.operation.path == "/api/v1/robots/{robot_id}/trajectories/evaluate"
+    trajectories = case.operation.path in ("/api/v1/robots/{robot_id}/trajectories/evaluate",
+                                           "/api/v1/robots/{robot_id}/trajectories/batches")
     if trajectories:
         # Nor can it say "exactly one of step and nodes_per_segment", "times increase" or how
         # many nodes a step makes (413 beyond the limit): checked in test_trajectories.py.
@@ -79,5 +80,11 @@ def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
     if case.operation.method.upper() == "POST" and case.operation.path == "/api/v1/robots":
         # A JSON schema cannot say "anchors must not coincide", "tau_min < tau_max" or "box
         # min < max": schema-valid robots can rightly be 422 (checked in test_robots.py).
+        excluded.append(positive_data_acceptance)
+    if case.operation.path in ("/api/v1/robots/{robot_id}/datasets",
+                               "/api/v1/robots/{robot_id}/datasets/upload",
+                               "/api/v1/models/{name}/versions/import"):
+        # Nor "box min < max", nor which CSV rows or .fis files are valid: checked in
+        # test_datasets.py and test_models.py.
         excluded.append(positive_data_acceptance)
     case.call_and_validate(excluded_checks=excluded)

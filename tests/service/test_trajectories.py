@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from typing import Any
 
 import numpy as np
 import pytest
@@ -99,3 +100,18 @@ def test_limits_surrogate_and_isolation(client: TestClient, team: Team, make_tea
     other = make_team()
     assert_problem(client.post(URL.format(paper_id), json={"path": {"type": "ellipse"}},
                                headers=other.headers("read")), 404)
+
+
+@pytest.mark.parametrize(("body", "status", "field"), [
+    ({"path": {"type": "table_ii"}, "timing": {"speed": 1e-310}}, 422, "timing.speed"),
+    ({"path": {"type": "table_ii"}, "timing": {"speed": 1.0, "acceleration": 1e-310}}, 422,
+     "timing.speed"),
+    ({"path": {"type": "table_ii", "step": 1e-310}}, 413, None),
+])
+def test_subnormal_steps_and_rates_are_refused(client: TestClient, team: Team,
+                                               body: dict[str, Any], status: int,
+                                               field: str | None) -> None:
+    robot = client.post("/api/v1/robots/presets/paper", headers=team.headers("write")).json()
+    response = client.post(f"/api/v1/robots/{robot['id']}/trajectories/evaluate", json=body,
+                           headers=team.headers("read"))
+    assert_problem(response, status, field=field)

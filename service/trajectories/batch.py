@@ -1,0 +1,125 @@
+"""Many paths in one job: validated at submission, evaluated by a worker, stored as CSV and
+JSON artifacts of the job (``GET /api/v1/jobs/{job_id}/artifacts/{name}``)."""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Annotated, Any
+
+import numpy as np
+from pydantic import Field
+
+from cdpr.trajectory import Path, TrajectoryEvaluation, evaluate
+from service.errors import PayloadTooLarge, field_name
+from service.kinematics.schemas import SURROGATE_PATTERN, CableModel, Statics, TensionMethod
+from service.responses import dumps
+from service.schemas import StrictModel
+from service.trajectories.schemas import PathSpec, Timing, TrajectoryRequest
+from service.trajectories.service import build_path
+
+MAX_BATCH_PATHS = 1000
+MAX_BATCH_NODES = 2_000_000
+ARTIFACTS = {"results.json": "application/json", "results.csv": "text/csv"}
+
+
+class BatchPath(StrictModel):
+    name: str | None = Field(default=None, max_length=128,
+                             description="Shown in the results (default: `path-<index>`)")
+    path: PathSpec
+    timing: Timing | None = None
+
+
+class TrajectoryBatchRequest(StrictModel):
+    """Paths evaluated with the same methods (and surrogate) in one background job."""
+
+    paths: list[BatchPath] = Field(min_length=1, max_length=MAX_BATCH_PATHS)
+    cable_model: CableModel = "catenary"
+    tension_method: TensionMethod = "lp"
+    statics: Statics = "decoupled"
+    surrogate: str | None = Field(default=None, pattern=SURROGATE_PATTERN)
+    jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = None
+
+
+def single(request: TrajectoryBatchRequest, index: int) -> TrajectoryRequest:
+    item = request.paths[index]
+    return TrajectoryRequest(path=item.path, timing=item.timing, cable_model=request.cable_model,
+                             tension_method=request.tension_method, statics=request.statics,
+                             surrogate=request.surrogate, jump_threshold=request.jump_threshold)
+
+
+def build_paths(request: TrajectoryBatchRequest) -> list[Path]:
+    """Every path, built (so bad paths are refused at submission, naming the index)."""
+    paths: list[Path] = []
+    total = 0
+    for index in range(len(request.paths)):
+        try:
+            path = build_path(single(request, index), MAX_BATCH_NODES - total)
+        except PayloadTooLarge:
+            raise PayloadTooLarge(f"the batch has more than {MAX_BATCH_NODES} nodes in all "
+                                  f"(reached at `paths[{index}]`)") from None
+        except Exception as error:
+            errors = getattr(error, "errors", None)
+            if errors is not None:  # an invalid field: say which path it is in
+                for entry in errors:
+                    loc = list(entry.get("loc", []))
+                    if loc[:2] in (["body", "path"], ["body", "timing"]):
+                        entry["loc"] = ["body", "paths", index, *loc[1:]]
+                        entry["field"] = field_name(entry["loc"])
+            raise
+        total += path.nodes.shape[0]
+        paths.append(path)
+    return paths
+
+
+def names(request: TrajectoryBatchRequest) -> list[str]:
+    return [item.name or f"path-{index}" for index, item in enumerate(request.paths)]
+
+
+def evaluate_one(robot: Any, request: TrajectoryBatchRequest, path: Path,
+                 surrogate: Any) -> TrajectoryEvaluation:
+    with np.errstate(all="ignore"):
+        return evaluate(robot, path, cable_model=request.cable_model,
+                        tension_method=request.tension_method, statics=request.statics,
+                        surrogate=surrogate, jump_threshold=request.jump_threshold)
+
+
+def _cells(values: np.ndarray | None, row: int) -> list[Any]:
+    if values is None:
+        return []
+    return [None if not np.isfinite(v) else float(v) for v in values[row]]
+
+
+def to_csv(named: list[tuple[str, TrajectoryEvaluation]], n_cables: int) -> bytes:
+    """One row per node of every path; per-cable fields as ``<field>_<cable>`` (1-based)."""
+    fields = ["chord_length", "cable_length", "sag_length", "tension_anchor",
+              "tension_effector", "sag_predicted", "error"]
+    header = ["path", "name", "node", "x", "y", "z", "time", "segment", "in_workspace",
+              "status"] + [f"{field}_{c + 1}" for field in fields for c in range(n_cables)]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    for index, (name, result) in enumerate(named):
+        ik, path = result.ik, result.path
+        status = np.asarray(ik.status)
+        columns = [ik.chord_length, ik.cable_length, ik.sag_length, ik.tension_anchor,
+                   ik.tension_effector, result.sag_predicted, result.error]
+        blank = [None] * n_cables
+        for node in range(path.nodes.shape[0]):
+            time = None if path.time is None else float(path.time[node])
+            row: list[Any] = [index, name, node, *map(float, path.nodes[node]), time,
+                              int(path.segment[node]), bool(result.in_workspace[node]),
+                              str(status[node])]
+            for values in columns:
+                row += _cells(values, node) if values is not None else blank
+            writer.writerow(["" if cell is None else cell for cell in row])
+    return buffer.getvalue().encode("utf-8")
+
+
+def to_json(robot_id: str, request: TrajectoryBatchRequest,
+            named: list[tuple[str, TrajectoryEvaluation]]) -> bytes:
+    from service.trajectories.service import columns
+
+    return dumps({"robot_id": robot_id, "paths": [
+        {"name": name, **columns(result, robot_id, single(request, index))}
+        for index, (name, result) in enumerate(named)]})

@@ -1,0 +1,68 @@
+"""The worker side of a trajectory batch: evaluate every path, store CSV and JSON."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from cdpr.robot import Robot
+from service.db.models import JobArtifact, RobotRevision
+from service.jobs.context import Commit, JobContext, JobFailed
+from service.trajectories import batch
+
+
+def evaluate_batch(ctx: JobContext) -> Commit:
+    request = batch.TrajectoryBatchRequest.model_validate(ctx.params["request"])
+    robot_id = str(ctx.params["robot_id"])
+    with ctx.db.read_session() as session:
+        row = session.scalars(select(RobotRevision).where(
+            RobotRevision.id == robot_id, RobotRevision.team_id == ctx.team_id)).one_or_none()
+        if row is None:
+            raise JobFailed(f"robot revision {robot_id} no longer exists")
+        robot = Robot.from_dict(row.config)
+        surrogate = _surrogate(session, ctx, robot)
+    paths = batch.build_paths(request)
+    names = batch.names(request)
+    total = sum(path.nodes.shape[0] for path in paths)
+    done = 0
+    named = []
+    for index, path in enumerate(paths):
+        ctx.check()
+        named.append((names[index], batch.evaluate_one(robot, request, path, surrogate)))
+        done += path.nodes.shape[0]
+        ctx.progress(fraction=done / total, paths_done=index + 1, paths_total=len(paths),
+                     nodes_done=done, nodes_total=total)
+    artifacts = {"results.csv": batch.to_csv(named, robot.n_cables),
+                 "results.json": batch.to_json(robot_id, request, named)}
+    summaries = [{"name": name, "n_nodes": int(result.path.nodes.shape[0]),
+                  "summary": result.summary} for name, result in named]
+
+    def commit(session: Session) -> dict[str, Any]:
+        for name, data in artifacts.items():
+            session.add(JobArtifact(job_id=ctx.job_id, name=name,
+                                    media_type=batch.ARTIFACTS[name], data=data))
+        return {"robot_id": robot_id, "paths": len(paths), "nodes": total,
+                "surrogate": ctx.params.get("surrogate"), "summaries": summaries,
+                "artifacts": {name: f"/api/v1/jobs/{ctx.job_id}/artifacts/{name}"
+                              for name in artifacts}}
+
+    return commit
+
+
+def _surrogate(session: Session, ctx: JobContext, robot: Robot) -> Any:
+    """The version pinned at submission (an alias moved since does not change the batch)."""
+    pinned = ctx.params.get("surrogate")
+    if pinned is None:
+        return None
+    from service import surrogates
+    from service.errors import ServiceError
+    from service.security import Principal
+
+    principal = Principal(team_id=ctx.team_id, team_name="", scope="read", key_id=None)
+    try:
+        return surrogates.load(session, principal, f"{pinned['name']}/{pinned['version']}",
+                               robot)
+    except ServiceError as error:
+        raise JobFailed(error.detail) from None
