@@ -73,5 +73,9 @@ def get_huey() -> Huey:
 
 def create_consumer(huey: Huey, *, threads: int = 2) -> Consumer:
     """A consumer with ``threads`` worker threads; ``run()`` blocks until SIGINT/SIGTERM."""
+    # An idle consumer polls the queue with exponential backoff; capped at 0.5 s (huey's default
+    # is 10 s), so a job submitted to an idle worker starts within half a second. A poll is one
+    # cheap query (Redis blocks instead of polling).
     return huey.create_consumer(workers=threads, worker_type="thread", periodic=True,
-                                check_worker_health=True)
+                                check_worker_health=True, initial_delay=0.05, backoff=1.15,
+                                max_delay=0.5)
