@@ -14,7 +14,8 @@ const MEASURES = [["rmse", "RMSE (m)"], ["mae", "MAE (m)"], ["max_abs_error", "m
   ["r", "r"]];
 const SETTINGS = [["epochs", "Epochs"], ["mfs_per_input", "MFs per input"],
   ["mf_type", "Membership function"], ["method", "Training method"]];
-const PLOTS = [["training_curves", "Training curves"], ["error_histogram", "Error histogram"]];
+const PLOTS = [["training_curves", "Training curves"], ["error_histogram", "Error histogram"],
+  ["response_surface", "Response surface (cable 1, mid-height)"]];
 
 const modelPath = (name) => `/models/${encodeURIComponent(name)}`;
 const versionPath = (name, version) => `${modelPath(name)}/versions/${version}`;

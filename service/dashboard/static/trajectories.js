@@ -2,7 +2,7 @@
 // against a registered surrogate; show the plot (PNG, fetched with the token) and the summary.
 
 import * as api from "./api.js";
-import { busy, definitions, empty, fill, formValues, h, slot } from "./dom.js";
+import { busy, empty, fill, formValues, h, slot, table } from "./dom.js";
 import { num, vector } from "./format.js";
 
 const SUMMARY_LABELS = {
@@ -145,6 +145,6 @@ export class TrajectoriesView {
       .sort(([a], [b]) => rank(a) - rank(b))
       .map(([key, value]) => [SUMMARY_LABELS[key] || key, summaryValue(key, value)]);
     fill(slot(result, "summary"),
-      pairs.length ? definitions(pairs) : empty("No summary."));
+      pairs.length ? table(["Quantity", "Value"], pairs) : empty("No summary."));
   }
 }
