@@ -117,6 +117,9 @@ def serve(
     background = _WorkerProcess(worker_threads) if worker else None
     if background is not None:
         background.start()
+    # uvicorn re-raises the SIGTERM it handled once it has shut down; with the default handler
+    # that would end this process on the spot and orphan the worker. Exit through `finally`.
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     try:
         server.run(host=host, port=port, processes=workers, log_level=log_level,
                    access_log=access_log)
@@ -124,6 +127,10 @@ def serve(
         if background is not None:
             background.stop()
         typer.echo("stopped API and worker" if background is not None else "stopped API")
+
+
+def _exit_on_sigterm(_signum: int, _frame: object) -> None:
+    raise SystemExit(0)
 
 
 def _banner(settings: Settings, *, host: str, port: int, prepared_token: str | None,

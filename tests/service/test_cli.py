@@ -85,9 +85,14 @@ def _group_alive(pgid: int) -> list[int]:
     return alive
 
 
-@pytest.mark.parametrize("api_processes", [1, 2])
-def test_serve_runs_api_and_worker_and_stops_both_on_ctrl_c(
-        database_url: str, database: Database, tmp_path: Path, api_processes: int) -> None:
+@pytest.mark.parametrize(("api_processes", "stop"), [
+    (1, "ctrl-c"),   # SIGINT to the process group, as a terminal does
+    (2, "ctrl-c"),
+    (1, "sigterm"),  # SIGTERM to serve alone, as `docker stop` and systemd do
+])
+def test_serve_runs_api_and_worker_and_stops_both(
+        database_url: str, database: Database, tmp_path: Path, api_processes: int,
+        stop: str) -> None:
     port = _free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("CDPR_")}
     env["CDPR_DATA_DIR"] = str(tmp_path / "var")
@@ -128,7 +133,10 @@ def test_serve_runs_api_and_worker_and_stops_both_on_ctrl_c(
             assert me.json()["team"] == "default" and me.json()["scope"] == "admin"
         assert len(_group_alive(process.pid)) >= 1 + api_processes  # the API and the worker
     finally:
-        os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        if stop == "ctrl-c":
+            os.killpg(process.pid, signal.SIGINT)
+        else:
+            process.send_signal(signal.SIGTERM)
         try:
             process.wait(timeout=30)
         except subprocess.TimeoutExpired:
@@ -138,7 +146,7 @@ def test_serve_runs_api_and_worker_and_stops_both_on_ctrl_c(
     deadline = time.monotonic() + 10
     while _group_alive(process.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert _group_alive(process.pid) == [], "a process of serve outlived Ctrl-C"
+    assert _group_alive(process.pid) == [], f"a process of serve outlived {stop}"
     assert process.returncode == 0
 
 
