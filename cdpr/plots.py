@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter, LogFormatter
 from numpy.typing import ArrayLike
 
 from cdpr.robot import FloatArray, Robot
@@ -204,6 +205,9 @@ def training_curves(train_rmse: ArrayLike, check_rmse: ArrayLike | None = None) 
     ax.set_xlabel("epoch")
     ax.set_ylabel("RMSE (mm)")
     ax.set_yscale("log")
+    # Plain numbers on the log axis (2, 3, 4 mm), not "3.4×10⁰": RMSEs span a decade or two.
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _position: f"{value:g}"))
+    ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
     ax.set_title("Training curves")
     ax.legend(fontsize="x-small", ncol=2)
     ax.grid(alpha=0.3, which="both")
