@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -368,6 +369,26 @@ def test_single_pose_equals_row_of_batch(cable_model: str, statics: str) -> None
             assert getattr(single, name).shape == (1, 4)
             assert_allclose(getattr(single, name)[0], getattr(batch, name)[k], rtol=1e-12,
                             atol=1e-12, equal_nan=True, err_msg=name)
+
+
+@pytest.mark.parametrize("tension_method", TENSION_METHODS)
+@pytest.mark.parametrize("statics", STATICS)
+def test_a_batch_solved_in_blocks_equals_one_block(statics: str, tension_method: str,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    from cdpr import statics as module
+
+    robot = presets.paper_elastic()
+    poses = np.vstack([paper_poses(9, seed=16), [[math.nan, 0.0, 1.0], [4.0, 4.0, 4.0]]])
+    whole = inverse_kinematics(robot, poses, statics=statics, tension_method=tension_method)
+    monkeypatch.setattr(module, "CHUNK_POSES", 4)  # blocks of 4, 4 and 3 poses
+    blocks = inverse_kinematics(robot, poses, statics=statics, tension_method=tension_method)
+    for field in dataclasses.fields(whole):
+        expected, got = getattr(whole, field.name), getattr(blocks, field.name)
+        assert got.shape == expected.shape, field.name
+        if expected.dtype.kind == "f":
+            np.testing.assert_array_equal(got, expected, err_msg=field.name)
+        else:
+            assert got.tolist() == expected.tolist(), field.name
 
 
 @pytest.mark.parametrize("statics", STATICS)
