@@ -191,7 +191,7 @@ def worker(
     db = _database(settings)
     huey = build_huey(settings)
     bind(huey, settings, db)
-    reaper = Reaper(db, settings, make_enqueue(settings, huey))
+    reaper = Reaper(db, settings, make_enqueue(settings, huey), pending=huey.pending_count)
     reaper.start()
     try:
         create_consumer(huey, threads=threads).run()

@@ -17,9 +17,17 @@ from service.settings import Settings
 logger = logging.getLogger("workers.reaper")
 
 
-def reap_once(db: Database, settings: Settings, enqueue: Callable[[str], None]) -> list[str]:
+def reap_once(db: Database, settings: Settings, enqueue: Callable[[str], None],
+              pending: Callable[[], int] | None = None) -> list[str]:
+    """One pass; ``pending()`` counts the messages waiting in the queue (None: unknown)."""
+    waiting = None
+    if pending is not None:
+        try:
+            waiting = int(pending())
+        except Exception:  # the queue is unreachable: assume messages may be missing
+            logger.exception("could not count the queue's messages")
     ids = repository.reap(db, stale_seconds=settings.job_stale_seconds,
-                          requeue_seconds=settings.job_requeue_seconds)
+                          requeue_seconds=settings.job_requeue_seconds, queue_pending=waiting)
     for job_id in ids:
         try:
             enqueue(job_id)
@@ -31,15 +39,16 @@ def reap_once(db: Database, settings: Settings, enqueue: Callable[[str], None]) 
 
 
 class Reaper:
-    def __init__(self, db: Database, settings: Settings, enqueue: Callable[[str], None]) -> None:
-        self.db, self.settings, self.enqueue = db, settings, enqueue
+    def __init__(self, db: Database, settings: Settings, enqueue: Callable[[str], None],
+                 pending: Callable[[], int] | None = None) -> None:
+        self.db, self.settings, self.enqueue, self.pending = db, settings, enqueue, pending
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="reaper", daemon=True)
 
     def _run(self) -> None:
         while True:
             try:
-                reap_once(self.db, self.settings, self.enqueue)
+                reap_once(self.db, self.settings, self.enqueue, self.pending)
             except Exception:
                 logger.exception("reaper pass failed")
             if self._stop.wait(self.settings.reaper_interval_seconds):

@@ -10,6 +10,7 @@ import time
 from typing import Any, Literal
 
 from sqlalchemy import select
+from sqlalchemy.exc import OperationalError
 
 from service.db.engine import Database
 from service.db.models import Job
@@ -87,7 +88,9 @@ class RunningJob:
     def stop(self) -> None:
         self._done.set()
         self._beater.join(timeout=5.0)
-        if self._pending is not None and self._stopped is None:
+        # The last progress, unless the heartbeat thread is still stuck in a write (a busy
+        # database): the finish must not wait behind it.
+        if self._pending is not None and self._stopped is None and not self._beater.is_alive():
             self._write()
 
 
@@ -106,7 +109,10 @@ def execute(db: Database, settings: Settings, job_id: str, worker: str | None = 
             job.check()
         finally:
             job.stop()
-        if repository.finish(db, job_id, claim.lease, commit):
+        finished = _finish(db, job_id, claim.lease, commit)
+        if finished is None:
+            return "lost"
+        if finished:
             logger.info("job %s succeeded", job_id)
             return "succeeded"
         return _after_stop(db, job)
@@ -121,6 +127,23 @@ def execute(db: Database, settings: Settings, job_id: str, worker: str | None = 
         repository.end(db, job_id, claim.lease, "failed",
                        f"internal error ({type(error).__name__}): {error}")
         return "failed"
+
+
+FINISH_RETRIES = 4
+
+
+def _finish(db: Database, job_id: str, lease: str, commit: Any) -> bool | None:
+    """repository.finish, retried when the database is momentarily unavailable (locked,
+    connection dropped); None if it stays so: the job is left `running` without heartbeat, so
+    the reaper gives it another attempt instead of failing work that was done."""
+    for attempt in range(FINISH_RETRIES):
+        try:
+            return repository.finish(db, job_id, lease, commit)
+        except OperationalError:
+            logger.warning("finishing job %s: database unavailable (try %d of %d)", job_id,
+                           attempt + 1, FINISH_RETRIES, exc_info=True)
+            time.sleep(0.5 * 2**attempt)
+    return None
 
 
 def _after_stop(db: Database, job: RunningJob) -> Outcome:

@@ -152,8 +152,13 @@ def request_cancel(session: Session, job: Job) -> Job:
 
 
 def reap(db: Database, *, stale_seconds: float, requeue_seconds: float,
-         now: datetime | None = None) -> list[str]:
-    """Recover jobs whose worker is gone; the ids returned must be enqueued (again)."""
+         now: datetime | None = None, queue_pending: int | None = None) -> list[str]:
+    """Recover jobs whose worker is gone; the ids returned must be enqueued (again).
+
+    ``queue_pending`` (messages waiting in the queue, if known): queued jobs are enqueued again
+    only when the queue holds fewer messages than there are queued jobs, i.e. when some message
+    really is missing, not merely waiting behind a backlog.
+    """
     now = now if now is not None else utc_now()
     stale_before = now - timedelta(seconds=stale_seconds)
     requeue_before = now - timedelta(seconds=requeue_seconds)
@@ -163,7 +168,9 @@ def reap(db: Database, *, stale_seconds: float, requeue_seconds: float,
             select(Job.id, Job.lease, Job.attempts, Job.max_attempts, Job.cancel_requested)
             .where(Job.status == "running", Job.heartbeat_at < stale_before)).all()
         for job_id, lease, attempts, max_attempts, cancel in stale:
-            held = and_(Job.id == job_id, Job.lease == lease, Job.status == "running")
+            # Re-checked under the UPDATE: a heartbeat that committed since the SELECT wins.
+            held = and_(Job.id == job_id, Job.lease == lease, Job.status == "running",
+                        Job.heartbeat_at < stale_before)
             values: dict[str, Any]
             if cancel:
                 values = {"status": "cancelled", "finished_at": now}
@@ -180,15 +187,23 @@ def reap(db: Database, *, stale_seconds: float, requeue_seconds: float,
                 to_enqueue.append(job_id)
         # Queued but never claimed for a long time: its message may be lost (queue flushed,
         # the API died between commit and enqueue). A second message is harmless: one claim wins.
+        waiting = or_(Job.enqueued_at.is_(None), Job.enqueued_at < requeue_before)
+        if queue_pending is not None:
+            queued = session.scalar(select(func.count()).select_from(Job).where(
+                Job.status == "queued", Job.cancel_requested.is_(False))) or 0
+            if queue_pending >= queued:
+                return to_enqueue  # every queued job still has its message
         lost = session.scalars(
             select(Job.id).where(Job.status == "queued", Job.cancel_requested.is_(False),
-                                 or_(Job.enqueued_at.is_(None),
-                                     Job.enqueued_at < requeue_before))).all()
-        if lost:
-            session.execute(update(Job).where(Job.id.in_(lost), Job.status == "queued")
-                            .values(enqueued_at=now)
-                            .execution_options(synchronize_session=False))
-            to_enqueue.extend(lost)
+                                 waiting)).all()
+        for job_id in lost:
+            # Conditional on `waiting` again, so that of two reapers only one enqueues it.
+            result = session.execute(update(Job).where(Job.id == job_id, Job.status == "queued",
+                                                       waiting)
+                                     .values(enqueued_at=now)
+                                     .execution_options(synchronize_session=False))
+            if _rowcount(result) == 1:
+                to_enqueue.append(job_id)
     return to_enqueue
 
 

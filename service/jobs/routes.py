@@ -29,10 +29,11 @@ def list_jobs(
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> FastJSONResponse:
-    """The team's jobs, newest first."""
+    """The team's jobs, newest first (without `params`: read one job for those)."""
     rows, total = repository.page(session, team_id=principal.team_id, status=status, kind=kind,
                                   limit=limit, offset=offset)
-    return FastJSONResponse({"items": [service.to_public(row) for row in rows], "total": total,
+    return FastJSONResponse({"items": [service.to_public(row, params=False) for row in rows],
+                             "total": total,
                              "limit": limit, "offset": offset})
 
 

@@ -20,7 +20,8 @@ class JobPublic(BaseModel):
                     "all kinds: `fraction` in [0, 1]")
     error: str | None
     result: dict[str, Any] | None = Field(description="What the job made (ids), on success")
-    params: dict[str, Any]
+    params: dict[str, Any] | None = Field(
+        description="What was asked (null in lists: `GET /jobs/{job_id}` has it)")
     attempts: int = Field(description="Claims so far (a lost worker's job is claimed again)")
     max_attempts: int
     cancel_requested: bool

@@ -57,7 +57,9 @@ def cancel(session: Session, principal: Principal, job_id: str) -> Job:
     return job
 
 
-def to_public(job: Job) -> dict[str, Any]:
+def to_public(job: Job, *, params: bool = True) -> dict[str, Any]:
+    """The job resource; ``params=False`` (lists) leaves out what was asked, which can be a
+    whole request body (a batch's explicit nodes)."""
     return {
         "id": job.id,
         "kind": job.kind,
@@ -65,7 +67,7 @@ def to_public(job: Job) -> dict[str, Any]:
         "progress": job.progress,
         "error": job.error,
         "result": job.result,
-        "params": job.params,
+        "params": job.params if params else None,
         "attempts": job.attempts,
         "max_attempts": job.max_attempts,
         "cancel_requested": job.cancel_requested,

@@ -271,9 +271,10 @@ def test_jobs_api_lists_reads_and_cancels(client: TestClient, database: Database
                       headers=team.headers("read")).json()
     assert page["total"] == 3 and len(page["items"]) == 2
     assert {item["status"] for item in page["items"]} == {"queued"}
+    assert all(item["params"] is None for item in page["items"])
     one = client.get(f"/api/v1/jobs/{done}", headers=team.headers("read")).json()
     assert one["status"] == "succeeded" and one["result"] == {"artifact": "quick"}
-    assert one["attempts"] == 1 and one["finished_at"] is not None
+    assert one["attempts"] == 1 and one["finished_at"] is not None and one["params"] == {}
 
     cancelled = client.post(f"/api/v1/jobs/{queued[0]}/cancel", headers=team.headers("write"))
     assert cancelled.status_code == 202 and cancelled.json()["status"] == "cancelled"
@@ -291,3 +292,44 @@ def test_jobs_api_lists_reads_and_cancels(client: TestClient, database: Database
     assert_problem(client.get("/api/v1/jobs?status=done", headers=team.headers()), 422,
                    field="status")
 
+
+
+def test_reaper_leaves_queued_jobs_alone_while_the_queue_holds_their_messages(
+        database: Database, team: Team, settings: Settings) -> None:
+    job_id = _job(database, team)
+    with database.write() as session:
+        session.execute(update(Job).where(Job.id == job_id)
+                        .values(enqueued_at=utc_now() - timedelta(seconds=600)))
+    with database.read_session() as session:
+        queued = len(session.scalars(select(Job.id).where(Job.status == "queued")).all())
+    # As many messages waiting as queued jobs: none is lost, nothing is enqueued again.
+    assert job_id not in reap_once(database, settings, lambda _id: None, lambda: queued)
+    assert job_id in reap_once(database, settings, lambda _id: None, lambda: queued - 1)
+
+
+def test_a_finish_that_meets_a_busy_database_is_retried(
+        database: Database, team: Team, settings: Settings,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from sqlalchemy.exc import OperationalError
+
+    real_finish = repository.finish
+    failures = {"left": 2}
+
+    def flaky(*args: Any) -> bool:
+        if failures["left"]:
+            failures["left"] -= 1
+            raise OperationalError("COMMIT", {}, Exception("database is locked"))
+        return real_finish(*args)
+
+    monkeypatch.setattr(runner.repository, "finish", flaky)
+    monkeypatch.setattr(runner.time, "sleep", lambda _seconds: None)
+    job_id = _job(database, team)
+    assert runner.execute(database, settings, job_id) == "succeeded"
+    assert _row(database, job_id).status == "succeeded" and _artifacts(database, job_id) == 1
+
+    # A database that stays unavailable: the job is not failed; it waits for the reaper.
+    failures["left"] = 10**6
+    job_id = _job(database, team)
+    assert runner.execute(database, settings, job_id) == "lost"
+    row = _row(database, job_id)
+    assert row.status == "running" and row.error is None and _artifacts(database, job_id) == 0
