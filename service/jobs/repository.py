@@ -12,7 +12,7 @@ cancel requests can never both win.
 from __future__ import annotations
 
 import uuid
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any, Literal
@@ -21,7 +21,7 @@ from sqlalchemy import ColumnElement, and_, func, or_, select, update
 from sqlalchemy.orm import Session
 
 from service.db.engine import Database
-from service.db.models import Job, utc_now
+from service.db.models import Job, JobArtifact, utc_now
 from service.jobs.context import Commit
 
 
@@ -205,6 +205,30 @@ def reap(db: Database, *, stale_seconds: float, requeue_seconds: float,
             if _rowcount(result) == 1:
                 to_enqueue.append(job_id)
     return to_enqueue
+
+
+def artifacts(session: Session, job_id: str,
+              name: str | None = None) -> list[tuple[str, str, int]]:
+    """(name, media type, size in bytes) of a job's artifacts (or of the one named)."""
+    query = (select(JobArtifact.name, JobArtifact.media_type, func.length(JobArtifact.data))
+             .where(JobArtifact.job_id == job_id).order_by(JobArtifact.name))
+    if name is not None:
+        query = query.where(JobArtifact.name == name)
+    return [(row[0], row[1], int(row[2] or 0)) for row in session.execute(query)]
+
+
+def artifact_bytes(db: Database, job_id: str, name: str, size: int,
+                   chunk: int = 4 * 1024 * 1024) -> Iterator[bytes]:
+    """The artifact's bytes, ``chunk`` at a time (SQL ``substr``: never the whole blob in
+    memory, on SQLite and PostgreSQL alike)."""
+    for start in range(0, size, chunk):
+        with db.read_session() as session:
+            part = session.scalar(
+                select(func.substr(JobArtifact.data, start + 1, chunk))
+                .where(JobArtifact.job_id == job_id, JobArtifact.name == name))
+        if part is None:  # deleted meanwhile
+            return
+        yield bytes(part)
 
 
 def _rowcount(result: Any) -> int:

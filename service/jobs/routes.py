@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Path, Query
-from sqlalchemy import func, select
-from starlette.responses import Response
+from starlette.responses import StreamingResponse
 
-from service.db.models import JobArtifact
-from service.deps import ReadPrincipal, SessionDep, WritePrincipal, WriteSessionDep
+from service.deps import (
+    DatabaseDep,
+    ReadPrincipal,
+    SessionDep,
+    WritePrincipal,
+    WriteSessionDep,
+)
 from service.errors import NotFound
 from service.jobs import repository, service
 from service.jobs.schemas import JOB_ID_PATTERN, JobKind, JobList, JobPublic, JobStatus
@@ -60,12 +64,10 @@ def list_artifacts(job_id: JobId, principal: ReadPrincipal,
                    session: SessionDep) -> FastJSONResponse:
     """The files a succeeded job stored (e.g. a trajectory batch's `results.csv`)."""
     service.get(session, principal, job_id)
-    rows: list[Any] = session.execute(
-        select(JobArtifact.name, JobArtifact.media_type, func.length(JobArtifact.data))
-        .where(JobArtifact.job_id == job_id).order_by(JobArtifact.name)).all()  # type: ignore[assignment]
     return FastJSONResponse({"items": [
-        {"name": name, "media_type": media_type, "bytes": int(size or 0),
-         "url": f"/api/v1/jobs/{job_id}/artifacts/{name}"} for name, media_type, size in rows]})
+        {"name": name, "media_type": media_type, "bytes": size,
+         "url": f"/api/v1/jobs/{job_id}/artifacts/{name}"}
+        for name, media_type, size in repository.artifacts(session, job_id)]})
 
 
 @router.get("/{job_id}/artifacts/{name}",
@@ -74,12 +76,16 @@ def list_artifacts(job_id: JobId, principal: ReadPrincipal,
                              "description": "The artifact's bytes"}})
 def get_artifact(job_id: JobId,
                  name: Annotated[str, Path(pattern=r"^[A-Za-z0-9._-]{1,64}$")],
-                 principal: ReadPrincipal, session: SessionDep) -> Response:
-    """One artifact, as stored."""
+                 principal: ReadPrincipal, session: SessionDep,
+                 database: DatabaseDep) -> StreamingResponse:
+    """One artifact, as stored, streamed a few MB at a time."""
     job = service.get(session, principal, job_id)
-    artifact = session.get(JobArtifact, (job_id, name))
-    if artifact is None:
+    found = repository.artifacts(session, job_id, name)
+    if not found:
         raise NotFound(f"job {job_id!r} ({job.status}) has no artifact {name!r}")
+    _name, media_type, size = found[0]
     filename = f"{job.kind}-{job_id[:8]}-{name}"
-    return Response(artifact.data, media_type=artifact.media_type,
-                    headers={"Content-Disposition": f'attachment; filename="{filename}"'})
+    return StreamingResponse(
+        repository.artifact_bytes(database, job_id, name, size), media_type=media_type,
+        headers={"Content-Disposition": f'attachment; filename="{filename}"',
+                 "Content-Length": str(size)})

@@ -19,7 +19,10 @@ from service.trajectories.schemas import PathSpec, Timing, TrajectoryRequest
 from service.trajectories.service import build_path
 
 MAX_BATCH_PATHS = 1000
-MAX_BATCH_NODES = 2_000_000
+# Results are stored as one CSV and one JSON artifact of about 120 bytes each per node and
+# cable: 2,000,000 node-cables (500,000 nodes of 4 cables) make about 0.5 GB in all.
+MAX_BATCH_NODES = 500_000
+MAX_BATCH_NODE_CABLES = 2_000_000
 ARTIFACTS = {"results.json": "application/json", "results.csv": "text/csv"}
 
 
@@ -48,16 +51,22 @@ def single(request: TrajectoryBatchRequest, index: int) -> TrajectoryRequest:
                              surrogate=request.surrogate, jump_threshold=request.jump_threshold)
 
 
-def build_paths(request: TrajectoryBatchRequest) -> list[Path]:
+def max_nodes(n_cables: int) -> int:
+    return min(MAX_BATCH_NODES, MAX_BATCH_NODE_CABLES // max(n_cables, 1))
+
+
+def build_paths(request: TrajectoryBatchRequest, n_cables: int) -> list[Path]:
     """Every path, built (so bad paths are refused at submission, naming the index)."""
     paths: list[Path] = []
     total = 0
+    limit = max_nodes(n_cables)
     for index in range(len(request.paths)):
         try:
-            path = build_path(single(request, index), MAX_BATCH_NODES - total)
+            path = build_path(single(request, index), limit - total)
         except PayloadTooLarge:
-            raise PayloadTooLarge(f"the batch has more than {MAX_BATCH_NODES} nodes in all "
-                                  f"(reached at `paths[{index}]`)") from None
+            raise PayloadTooLarge(f"the batch has more than {limit} nodes in all, the limit "
+                                  f"for a robot of {n_cables} cables (reached at "
+                                  f"`paths[{index}]`)") from None
         except Exception as error:
             errors = getattr(error, "errors", None)
             if errors is not None:  # an invalid field: say which path it is in

@@ -28,7 +28,7 @@ async def submit_batch(robot_id: RobotRef, body: batch.TrajectoryBatchRequest,
     `results.csv` and `results.json` every node."""
     state = request.app.state
     loaded = await robots.load_for_request(state.db, state.robot_cache, principal, robot_id)
-    await run_in_threadpool(batch.build_paths, body)
+    await run_in_threadpool(batch.build_paths, body, loaded.robot.n_cables)
     pinned = await run_in_threadpool(_pin_surrogate, state, principal, body, loaded)
     params: dict[str, Any] = {"robot_id": loaded.id, "request": body.model_dump(mode="json"),
                               "surrogate": pinned}

@@ -23,7 +23,7 @@ def evaluate_batch(ctx: JobContext) -> Commit:
             raise JobFailed(f"robot revision {robot_id} no longer exists")
         robot = Robot.from_dict(row.config)
         surrogate = _surrogate(session, ctx, robot)
-    paths = batch.build_paths(request)
+    paths = batch.build_paths(request, robot.n_cables)
     names = batch.names(request)
     total = sum(path.nodes.shape[0] for path in paths)
     done = 0

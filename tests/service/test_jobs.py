@@ -333,3 +333,18 @@ def test_a_finish_that_meets_a_busy_database_is_retried(
     assert runner.execute(database, settings, job_id) == "lost"
     row = _row(database, job_id)
     assert row.status == "running" and row.error is None and _artifacts(database, job_id) == 0
+
+
+def test_artifacts_are_read_back_in_chunks(database: Database, team: Team) -> None:
+    job_id = _job(database, team)
+    data = bytes(range(256)) * 41 + b"tail"
+    with database.write() as session:
+        session.add(JobArtifact(job_id=job_id, name="blob.bin", media_type="application/x",
+                                data=data))
+    with database.read_session() as session:
+        assert repository.artifacts(session, job_id) == [("blob.bin", "application/x",
+                                                          len(data))]
+    for chunk in (7, 256, len(data), 10 * len(data)):
+        parts = list(repository.artifact_bytes(database, job_id, "blob.bin", len(data), chunk))
+        assert b"".join(parts) == data
+        assert len(parts) == -(-len(data) // chunk)

@@ -88,6 +88,11 @@ def test_a_bad_path_is_refused_at_submission_naming_its_index(client: TestClient
     assert [error["field"] for error in body["errors"]] == ["paths[0].timing.speed"], body
     huge = [{"path": {"type": "waypoints", "points": [[0, 0, 1], [3, 3, 1]], "step": 1e-6}}]
     assert_problem(client.post(url, json={"paths": huge}, headers=team.headers("write")), 413)
+    # Each path within its own limit, but 600,000 nodes in all (of 4 cables) is too much.
+    many = [{"path": {"type": "ellipse", "nodes": 200_000}}] * 3
+    body = assert_problem(client.post(url, json={"paths": many},
+                                      headers=team.headers("write")), 413)
+    assert "500000 nodes in all" in body["detail"] and "paths[2]" in body["detail"]
     assert_problem(client.post(url, json={"paths": []}, headers=team.headers("write")), 422,
                    field="paths")
     assert_problem(client.post(url, json={"paths": PATHS}, headers=team.headers("read")), 403)
