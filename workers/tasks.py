@@ -36,9 +36,10 @@ def bind(huey: Huey, settings: Settings, database: Database | None = None) -> An
         return existing
 
     @huey.task(name=TASK_NAME, retries=0)
-    def run_job(job_id: str) -> str:
+    def run_job(job_id: str) -> None:
+        # Returns None: huey stores no result (the jobs table has it), one write less per job.
         db = database if database is not None else _database(settings)
-        return runner.execute(db, settings, job_id)
+        runner.execute(db, settings, job_id)
 
     huey._cdpr_run_job = run_job
     return run_job

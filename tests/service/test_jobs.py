@@ -348,3 +348,26 @@ def test_artifacts_are_read_back_in_chunks(database: Database, team: Team) -> No
         parts = list(repository.artifact_bytes(database, job_id, "blob.bin", len(data), chunk))
         assert b"".join(parts) == data
         assert len(parts) == -(-len(data) // chunk)
+
+
+def test_the_huey_task_runs_the_job_and_stores_no_result(database: Database, team: Team,
+                                                         settings: Settings,
+                                                         tmp_path: Any) -> None:
+    from huey import SqliteHuey
+
+    from workers.tasks import bind, make_enqueue
+
+    huey = SqliteHuey(name="jobs-test", filename=str(tmp_path / "queue.sqlite3"))
+    assert bind(huey, settings, database) is bind(huey, settings, database)  # idempotent
+    enqueue = make_enqueue(settings, huey)
+    job_id = _job(database, team)
+    enqueue(job_id)
+    enqueue(job_id)  # a duplicate message is harmless
+    assert huey.pending_count() == 2
+    for _ in range(2):
+        task = huey.dequeue()
+        assert task is not None
+        huey.execute(task)
+    row = _row(database, job_id)
+    assert row.status == "succeeded" and row.attempts == 1
+    assert huey.result_count() == 0
