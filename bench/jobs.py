@@ -14,7 +14,10 @@ embedded data dir (SQLite + SqliteHuey), then measures
 1 and 2 are the best of three, API and baseline alternating.
 3. job throughput: 40 dataset jobs (of 500 points: overhead-bound; of 50,000 points: compute-
    bound) queued with no worker running, then drained by one worker, and again by two workers
-   (one thread each): jobs/s from the first claim to the last finish, and the ratio.
+   (one thread each): jobs/s from the first claim to the last finish, and the ratio; on the
+   embedded default and, with --postgres-url and --redis-url (default: $CDPR_TEST_POSTGRES_URL
+   and $CDPR_TEST_REDIS_URL), again on PostgreSQL + Redis (a fresh database and key prefix,
+   removed afterwards).
 
 Run: ``.venv/bin/python bench/jobs.py`` (or ``make bench``); ``--quick`` for smaller sizes.
 """
@@ -135,9 +138,52 @@ def best_of(measured: Callable[[], float], baseline: Callable[[], float]) -> tup
     return best[0], best[1]
 
 
+def throughputs(stack: Stack, robot_id: str, n_jobs: int, label: str) -> None:
+    for points in (500, 50_000):
+        one = throughput(stack, robot_id, n_jobs, points, seed0=1000, workers=1)
+        two = throughput(stack, robot_id, n_jobs, points, seed0=2000, workers=2)
+        print(f"throughput ({label}), {n_jobs} dataset jobs of {points:,} points: 1 worker "
+              f"{one:.1f} jobs/s, 2 workers {two:.1f} jobs/s, ratio {two / one:.2f}")
+
+
+def scale_out(tmp: Path, postgres_url: str, redis_url: str, n_jobs: int) -> None:
+    """The throughput part on PostgreSQL (a fresh database, dropped after) and Redis (a fresh
+    key prefix, deleted after)."""
+    import uuid
+
+    import redis
+
+    from tests.service.conftest import _fresh_postgres_database
+
+    url, drop = _fresh_postgres_database(postgres_url)
+    name = f"cdpr-bench-{uuid.uuid4().hex[:8]}"
+    stack = Stack(tmp / "scale-out", {"CDPR_DATABASE_URL": url, "CDPR_QUEUE_URL": redis_url,
+                                      "CDPR_QUEUE_NAME": name, "CDPR_JOB_HEARTBEAT_SECONDS": "2",
+                                      "CDPR_JOB_STALE_SECONDS": "60"})
+    stack.data_dir.mkdir()
+    try:
+        stack.start_api()
+        robot_id = str(stack.call("POST", "/api/v1/robots/presets/paper",
+                                  expect=201).json()["id"])
+        throughputs(stack, robot_id, n_jobs, "PostgreSQL + Redis")
+    finally:
+        stack.stop()
+        connection = redis.Redis.from_url(redis_url)
+        keys = list(connection.scan_iter(match=f"*{name}*"))
+        if keys:
+            connection.delete(*keys)
+        connection.close()
+        drop()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="100k points, 20 jobs")
+    parser.add_argument("--postgres-url", default=os.environ.get("CDPR_TEST_POSTGRES_URL"),
+                        help="also measure throughput on PostgreSQL + Redis (default: "
+                             "$CDPR_TEST_POSTGRES_URL; a fresh database is made and dropped)")
+    parser.add_argument("--redis-url", default=os.environ.get("CDPR_TEST_REDIS_URL"),
+                        help="with --postgres-url (default: $CDPR_TEST_REDIS_URL)")
     args = parser.parse_args()
     n_points = 100_000 if args.quick else 1_000_000
     n_jobs = 20 if args.quick else 40
@@ -164,13 +210,11 @@ def main() -> None:
             print(f"training the paper's model (27 rules, hybrid, 100 epochs, 3998/1001 points):"
                   f" API + worker {api_train:.2f} s, ANFIS.fit in-process {core_train:.2f} s, "
                   f"ratio {api_train / core_train:.2f}")
-            for points in (500, 50_000):
-                one = throughput(stack, robot_id, n_jobs, points, seed0=1000, workers=1)
-                two = throughput(stack, robot_id, n_jobs, points, seed0=2000, workers=2)
-                print(f"throughput, {n_jobs} dataset jobs of {points:,} points: 1 worker "
-                      f"{one:.1f} jobs/s, 2 workers {two:.1f} jobs/s, ratio {two / one:.2f}")
+            throughputs(stack, robot_id, n_jobs, "SQLite + SqliteHuey")
         finally:
             stack.stop()
+        if args.postgres_url and args.redis_url:
+            scale_out(Path(tmp), args.postgres_url, args.redis_url, n_jobs)
 
 
 if __name__ == "__main__":
