@@ -52,6 +52,11 @@ class Settings(BaseSettings):
     reaper_interval_seconds: float = Field(
         default=5.0, gt=0, description="How often each worker's reaper looks for stale jobs.")
     db_pool_size: int = Field(default=5, ge=1)
+    max_training_bytes: int = Field(
+        default=4 * 1024**3, ge=1,
+        description="Estimated peak memory of one training job's fit (rows x rules x cables, "
+                    "see service.models.memory); a larger `POST /models` is 422. Each job "
+                    "thread of a worker may use this much at once.")
 
     @cached_property
     def resolved_database_url(self) -> str:

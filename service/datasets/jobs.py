@@ -5,8 +5,10 @@ Candidates come from one seeded stream (uniform draws or one scrambled Sobol seq
 batches of at most :data:`BATCH` poses, each batch solved in one vectorised core call; the
 feasible ones (status ``ok``) are kept in order until ``n_train + n_check`` are found: the first
 ``n_train`` are the training points, the rest the checking points. Infeasible candidates are
-dropped, never stored. Batch sizes depend only on the counts seen so far, so the same request
-and seed give byte-identical data.
+dropped, never stored. ``grid`` sampling solves regular grids of the box instead
+(:mod:`service.datasets.grid`: a thin axis gets two nodes, at most ``grid.cap(total)`` nodes),
+made batch by batch from node indices, never whole. Batch sizes and grids depend only on the
+request and the counts seen so far, so the same request and seed give byte-identical data.
 """
 
 from __future__ import annotations
@@ -21,8 +23,7 @@ from sqlalchemy.orm import Session
 
 from cdpr.robot import Robot
 from cdpr.statics import IKResult, inverse_kinematics
-from cdpr.workspace import grid_points
-from service.datasets import repository
+from service.datasets import grid, repository
 from service.datasets.service import Arrays, store
 from service.db.models import Dataset, RobotRevision
 from service.jobs.context import Commit, JobContext, JobFailed
@@ -31,6 +32,8 @@ BATCH = 65_536  # candidate poses per core call (a power of two, for Sobol's bal
 MIN_ACCEPTANCE = 1e-3  # give up on a box where fewer candidates than this are feasible ...
 MIN_TRIED = 100_000  # ... once this many have been tried
 GRID_ATTEMPTS = 12
+GRID_KEEP = 4  # a grid pass holds at most this many feasible nodes per point asked for
+GRID_MARGIN = 1.05**3  # a refined grid aims at this many times the nodes needed
 
 Solve = Callable[[np.ndarray], IKResult]
 Progress = Callable[[int, float], None]
@@ -130,28 +133,72 @@ def _stream(solve: Solve, total: int, low: np.ndarray, high: np.ndarray, samplin
 
 def _grid(solve: Solve, total: int, low: np.ndarray, high: np.ndarray,
           progress: Progress) -> tuple[np.ndarray, np.ndarray, int]:
-    """The coarsest regular grid with at least ``total`` feasible nodes, thinned evenly."""
+    """A regular grid with at least ``total`` feasible nodes, its feasible nodes thinned evenly.
+
+    The first grid has about ``total`` nodes; one with too few feasible nodes is followed by a
+    finer one sized by the feasible fraction seen, one with more than :data:`GRID_KEEP` per
+    point asked for (then abandoned: they would all be held) by a coarser one, never beyond
+    ``grid.cap(total)`` nodes. Nodes are made and solved one batch at a time.
+    """
     extent = high - low
-    per_axis = extent / np.cbrt(np.prod(extent) / total)  # about `total` nodes in all
-    tried = 0
+    limit = grid.cap(total)
+    keep = GRID_KEEP * total + BATCH
+    budget = float(total)
+    coarse, fine = 0.0, math.inf  # budgets seen to give too few, too many feasible nodes
+    tried = found = 0
+    nodes = 1
     for _ in range(GRID_ATTEMPTS):
-        shape = tuple(int(max(2, math.ceil(v))) for v in per_axis)
-        nodes = grid_points((low, high), shape)  # type: ignore[arg-type]
-        points: list[np.ndarray] = []
-        sags: list[np.ndarray] = []
-        found = 0
-        for start in range(0, nodes.shape[0], BATCH):
-            result = solve(nodes[start:start + BATCH])
-            points.append(result.poses[result.ok])
-            sags.append(result.sag_length[result.ok])
-            found += int(result.ok.sum())
-            progress(min(found, total), (start + BATCH) / nodes.shape[0])
-        tried += nodes.shape[0]
-        if found >= total:
+        shape, at_limit = grid.capped_shape(extent, budget, limit)
+        nodes = math.prod(shape)
+        kept, found, solved = _grid_pass(solve, shape, low, high, total, keep, progress)
+        tried += solved
+        if kept is not None and found >= total:
             chosen = np.round(np.linspace(0, found - 1, total)).astype(np.int64)
-            return np.concatenate(points)[chosen], np.concatenate(sags)[chosen], tried
-        if found < MIN_ACCEPTANCE * nodes.shape[0]:
-            raise _too_few(found, tried)
-        # Refine so that the feasible fraction seen would give enough nodes (and some more).
-        per_axis = per_axis * max(1.05, 1.05 * np.cbrt(total / max(found, 1)))
-    raise _too_few(found, tried)
+            return (np.concatenate(kept[0])[chosen], np.concatenate(kept[1])[chosen], tried)
+        if kept is None:  # far more feasible nodes than needed: coarser
+            fine = budget
+            wanted = budget * GRID_MARGIN * total * solved / (found * nodes)
+        else:
+            if found < MIN_ACCEPTANCE * nodes:
+                raise _too_few(found, tried)
+            if at_limit:
+                raise _grid_too_large(found, nodes, limit, tried)
+            coarse = budget
+            # Refine so that the feasible fraction seen would give enough nodes (and some more).
+            wanted = budget * GRID_MARGIN * max(1.0, total / max(found, 1))
+        if not coarse < wanted < fine:  # between two grids seen: halfway (geometrically)
+            wanted = math.sqrt(coarse * fine)
+        budget = min(wanted, float(limit))
+    raise JobFailed(f"no regular grid over the box with at least {total} feasible nodes was "
+                    f"found in {GRID_ATTEMPTS} attempts ({tried} nodes tried, {found} of the "
+                    f"last {nodes} feasible); use `sampling` `uniform` or `sobol`")
+
+
+def _grid_pass(solve: Solve, shape: grid.Shape, low: np.ndarray, high: np.ndarray, total: int,
+               keep: int, progress: Progress
+               ) -> tuple[tuple[list[np.ndarray], list[np.ndarray]] | None, int, int]:
+    """Solve the grid's nodes batch by batch: ((points, sags) of the feasible ones, or None
+    once more than ``keep`` are feasible; feasible count; nodes solved)."""
+    values = grid.axes(low, high, shape)
+    nodes = math.prod(shape)
+    points: list[np.ndarray] = []
+    sags: list[np.ndarray] = []
+    found = 0
+    for start in range(0, nodes, BATCH):
+        stop = min(start + BATCH, nodes)
+        result = solve(grid.nodes(values, shape, start, stop))
+        found += int(result.ok.sum())
+        if found > keep:
+            return None, found, stop
+        points.append(result.poses[result.ok])
+        sags.append(result.sag_length[result.ok])
+        progress(min(found, total), stop / nodes)
+    return (points, sags), found, nodes
+
+
+def _grid_too_large(found: int, nodes: int, limit: int, tried: int) -> JobFailed:
+    return JobFailed(f"a grid over the sampling box would need more than {limit} nodes (the "
+                     f"cap: {grid.MAX_NODES_PER_POINT} per point asked for): only {found} of "
+                     f"the {nodes} nodes of the largest allowed grid are feasible for this "
+                     f"robot and method ({tried} nodes tried); use `sampling` `uniform` or "
+                     f"`sobol`, or a box where more poses are feasible")

@@ -20,7 +20,8 @@ import orjson
 from sqlalchemy.orm import Session
 
 from cdpr.robot import Robot
-from service.datasets import repository
+from cdpr.statics import inverse_kinematics
+from service.datasets import grid, repository
 from service.datasets.schemas import MAX_VALUES, DatasetCreate
 from service.db.engine import Database
 from service.db.models import Dataset, Job, RobotRevision, aware, new_id, utc_now
@@ -64,6 +65,27 @@ def sampling_box(robot: Robot, body: DatasetCreate) -> tuple[list[float], list[f
     return robot.workspace_box[0].tolist(), robot.workspace_box[1].tolist()
 
 
+def check_grid(robot: Robot, body: DatasetCreate, low: np.ndarray, high: np.ndarray,
+               total: int) -> None:
+    """422 naming `sampling` if even the largest grid allowed (``grid.cap(total)`` nodes) would
+    hold fewer than ``total`` feasible nodes, judged on a probe grid of about
+    :data:`grid.PROBE_NODES` nodes (with a margin: 3 more feasible nodes than the probe found,
+    so that a small feasible pocket the probe missed is not refused)."""
+    shape = grid.shape_for(high - low, grid.PROBE_NODES)
+    probe = grid.nodes(grid.axes(low, high, shape), shape, 0, int(np.prod(shape)))
+    result = inverse_kinematics(robot, probe, cable_model=body.cable_model,
+                                tension_method=body.tension_method, statics=body.statics)
+    feasible = int(result.ok.sum())
+    limit = grid.cap(total)
+    if (feasible + 3) * limit < total * probe.shape[0]:
+        raise invalid(["body", "sampling"], "sampling",
+                      f"`sampling` \"grid\": only {feasible} of {probe.shape[0]} nodes of a "
+                      f"probe grid of the box are feasible for this robot and method, so a grid "
+                      f"with {total} feasible nodes would need more than its cap of {limit} "
+                      f"nodes ({grid.MAX_NODES_PER_POINT} per point asked for); use `uniform` "
+                      f"or `sobol` sampling, or a `workspace_box` where more poses are feasible")
+
+
 def submit_generation(db: Database, settings: Settings, enqueue: jobs.Enqueue,
                       principal: Principal, *, robot_row: RobotRevision,
                       body: DatasetCreate) -> tuple[str, str]:
@@ -75,6 +97,8 @@ def submit_generation(db: Database, settings: Settings, enqueue: jobs.Enqueue,
                       f"`n_train` + `n_check` = {total} points of {robot.n_cables} cables is "
                       f"{total * (3 + robot.n_cables)} values; the limit is {MAX_VALUES}")
     low, high = sampling_box(robot, body)
+    if body.sampling == "grid":
+        check_grid(robot, body, np.asarray(low), np.asarray(high), total)
     seed = body.seed if body.seed is not None else secrets.randbits(63)
     spec = {"n_train": body.n_train, "n_check": body.n_check, "sampling": body.sampling,
             "seed": seed, "workspace_box": {"min": low, "max": high},
@@ -189,19 +213,53 @@ def _split_arrays(session: Session, dataset: Dataset, split: str) -> tuple[np.nd
             np.concatenate(targets).astype(np.float64, copy=False))
 
 
-def load_arrays(session: Session,
-                dataset_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(X_train, Y_train, X_check, Y_check)`` of a ready dataset, float64: X (n, 3) m,
-    Y (n, cables) sag in m; the check arrays may have 0 rows. (No team check: call
-    :func:`get_ready` first.)"""
+def _ready_row(session: Session, dataset_id: str) -> Dataset:
     dataset = repository.by_id(session, dataset_id)
     if dataset is None:
         raise NotFound(f"no dataset {dataset_id!r}")
     if dataset.ready_at is None:
         raise Conflict(f"dataset {dataset_id!r} is not ready")
+    return dataset
+
+
+def load_arrays(session: Session,
+                dataset_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(X_train, Y_train, X_check, Y_check)`` of a ready dataset, float64: X (n, 3) m,
+    Y (n, cables) sag in m; the check arrays may have 0 rows. (No team check: call
+    :func:`get_ready` first.)"""
+    dataset = _ready_row(session, dataset_id)
     X_train, Y_train = _split_arrays(session, dataset, "train")
     X_check, Y_check = _split_arrays(session, dataset, "check")
     return X_train, Y_train, X_check, Y_check
+
+
+def sample_split(session: Session, dataset_id: str, split: str, *, limit: int,
+                 seed: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """At most ``limit`` rows of one split of a ready dataset, (inputs, targets, rows of the
+    split): every row if it has no more, else a uniform sample without replacement drawn with
+    ``seed`` (the same dataset, limit and seed, the same rows), in row order. Chunks are read
+    one at a time: memory is one chunk and the sample, whatever the dataset's size. (No team
+    check, as :func:`load_arrays`.)"""
+    dataset = _ready_row(session, dataset_id)
+    n_rows = int(dataset.n_train if split == "train" else dataset.n_check)
+    chosen = None
+    if n_rows > limit:
+        chosen = np.sort(np.random.default_rng(seed).choice(n_rows, size=limit, replace=False))
+    inputs, targets = [], []
+    offset = 0
+    for count, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):
+        block_x = np.frombuffer(x, dtype=FLOAT).reshape(count, 3)
+        block_y = np.frombuffer(y, dtype=FLOAT).reshape(count, dataset.n_cables)
+        if chosen is not None:
+            lo, hi = np.searchsorted(chosen, [offset, offset + count])
+            rows = chosen[lo:hi] - offset
+            block_x, block_y = block_x[rows], block_y[rows]
+        inputs.append(block_x.astype(np.float64))
+        targets.append(block_y.astype(np.float64))
+        offset += count
+    if not inputs:
+        return np.empty((0, 3)), np.empty((0, dataset.n_cables)), n_rows
+    return np.concatenate(inputs), np.concatenate(targets), n_rows
 
 
 def csv_header(n_cables: int) -> bytes:

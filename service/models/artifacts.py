@@ -18,6 +18,7 @@ from cdpr.anfis import ANFIS
 from cdpr.anfis.fis import from_fis_texts, to_fis_texts
 from cdpr.robot import Robot
 from cdpr.workspace import resolve_box
+from service.datasets import repository as datasets_repository
 from service.datasets import service as datasets
 from service.db.engine import Database
 from service.db.models import ModelVersion
@@ -30,6 +31,9 @@ from service.security import Principal
 MAX_FIS_FILES = 64
 MAX_FIS_BYTES = 4 * 1024 * 1024  # one .fis file (the paper's 27-rule system is about 3 kB)
 MAX_UNZIPPED_BYTES = 32 * 1024 * 1024
+# The error histogram is drawn from at most this many rows of a split, drawn with this seed.
+HISTOGRAM_ROWS = 100_000
+HISTOGRAM_SEED = 0
 Upload = tuple[str, bytes]  # (file name, content)
 
 
@@ -195,16 +199,19 @@ def plot(session: Session, principal: Principal, name: str, number: int, *, kind
 
 
 def _errors(session: Session, row: ModelVersion, name: str, split: str | None) -> np.ndarray:
-    """Prediction minus target of the version's dataset, (n, m) m."""
+    """Prediction minus target, (n, m) m, on the rows of a split of the version's dataset: all
+    of them up to :data:`HISTOGRAM_ROWS`, else that many drawn with a fixed seed (the same
+    version and split, the same rows and image), read chunk by chunk."""
     if row.dataset_id is None:
         raise Conflict(f"version {row.version} of {name!r} has no dataset to compute errors on")
+    dataset = datasets_repository.by_id(session, row.dataset_id)
+    chosen = split or ("check" if dataset is not None and dataset.n_check else "train")
     try:
-        X, Y, X_check, Y_check = datasets.load_arrays(session, row.dataset_id)
+        inputs, targets, _ = datasets.sample_split(session, row.dataset_id, chosen,
+                                                   limit=HISTOGRAM_ROWS, seed=HISTOGRAM_SEED)
     except ServiceError as error:
         raise Conflict(f"the dataset of version {row.version} of {name!r}: {error.detail}"
                        ) from None
-    chosen = split or ("check" if len(X_check) else "train")
-    inputs, targets = (X, Y) if chosen == "train" else (X_check, Y_check)
     if len(inputs) == 0:
         raise Conflict(f"the dataset of version {row.version} of {name!r} has no `{chosen}` "
                        "rows")

@@ -13,6 +13,7 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from cdpr.anfis import ANFIS, TrainingHistory
+from service.datasets import repository as datasets_repository
 from service.datasets import service as datasets
 from service.errors import ServiceError
 from service.jobs.context import Commit, JobContext, JobFailed
@@ -30,6 +31,16 @@ def train(ctx: JobContext) -> Commit:
     ctx.progress(stage="loading", epoch=0, epochs=epochs, fraction=0.0)
     try:
         with ctx.db.read_session() as session:
+            dataset = datasets_repository.by_id(session, params["dataset_id"])
+            if dataset is not None:
+                # Checked at submission too; again with this worker's limit (a job queued
+                # before the limit was lowered, or by an API process with another setting),
+                # before the data are loaded.
+                problem = service.memory_problem(
+                    settings, n_train=int(dataset.n_train), n_check=int(dataset.n_check),
+                    n_outputs=int(dataset.n_cables), limit=ctx.settings.max_training_bytes)
+                if problem is not None:
+                    raise JobFailed(problem)
             X, Y, X_check, Y_check = datasets.load_arrays(session, params["dataset_id"])
     except ServiceError as error:  # the dataset went away since the submission
         raise JobFailed(f"dataset {params['dataset_id']!r}: {error.detail}") from None

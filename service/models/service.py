@@ -33,8 +33,8 @@ from service.db.models import (
 from service.errors import Conflict, InvalidInput, NotFound
 from service.jobs import service as jobs
 from service.jobs.service import Enqueue
-from service.models import repository
-from service.models.schemas import ModelCreate, VersionUpdate
+from service.models import memory, repository
+from service.models.schemas import AnfisSettings, ModelCreate, VersionUpdate
 from service.robots import service as robots
 from service.security import Principal
 from service.settings import Settings
@@ -155,13 +155,48 @@ def ready_dataset(session: Session, principal: Principal, dataset_id: str,
     return dataset
 
 
+def training_memory(anfis: dict[str, Any], *, n_train: int, n_check: int,
+                    n_outputs: int) -> int:
+    """Estimated peak bytes of the fit of ``anfis`` (``AnfisSettings`` as a dict)."""
+    return memory.training_bytes(n_train=n_train, n_check=n_check, n_outputs=n_outputs,
+                                 mfs_per_input=anfis["mfs_per_input"],
+                                 mf_type=anfis["mf_type"], method=anfis["method"],
+                                 init=anfis["init"])
+
+
+def memory_problem(anfis: dict[str, Any], *, n_train: int, n_check: int, n_outputs: int,
+                   limit: int) -> str | None:
+    """Why the fit of ``anfis`` on such a dataset is refused, or None if it fits ``limit``."""
+    needed = training_memory(anfis, n_train=n_train, n_check=n_check, n_outputs=n_outputs)
+    if needed <= limit:
+        return None
+    counts = memory.mfs_of(anfis["mfs_per_input"])
+    rules = int(np.prod(counts))
+    return (f"`anfis.mfs_per_input` = {anfis['mfs_per_input']} gives {rules} rules; fitting "
+            f"them ({anfis['method']}, {anfis['mf_type']}) on {n_train:,} training + "
+            f"{n_check:,} checking rows of {n_outputs} cables needs about "
+            f"{memory.human(needed)} ({needed:,} bytes), more than the limit of "
+            f"{memory.human(limit)} ({limit:,} bytes, CDPR_MAX_TRAINING_BYTES): use fewer "
+            f"membership functions or a smaller dataset")
+
+
+def check_training_memory(settings: Settings, anfis: AnfisSettings, dataset: Dataset) -> None:
+    """422 naming `anfis.mfs_per_input` if the fit would need more than the setting allows."""
+    problem = memory_problem(anfis.model_dump(), n_train=int(dataset.n_train),
+                             n_check=int(dataset.n_check), n_outputs=int(dataset.n_cables),
+                             limit=settings.max_training_bytes)
+    if problem is not None:
+        raise _invalid("anfis.mfs_per_input", problem)
+
+
 def submit_training(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal,
                     body: ModelCreate) -> dict[str, Any]:
-    """Check the request, then store and enqueue the training job."""
+    """Check the request (its fit's estimated memory too), then store and enqueue the job."""
     with db.read_session() as session:
         robot = robots.resolve(session, principal, body.robot_id)
-        ready_dataset(session, principal, body.dataset_id, robot)
+        dataset = ready_dataset(session, principal, body.dataset_id, robot)
         check_model_robot(session, principal, body.name, robot.name)
+        check_training_memory(settings, body.anfis, dataset)
     params = {"name": body.name, "robot_id": robot.id, "robot_name": robot.name,
               "dataset_id": body.dataset_id, "anfis": body.anfis.model_dump(),
               "description": body.description, "tags": list(body.tags)}

@@ -581,3 +581,138 @@ def test_trains_on_a_generated_dataset(client: TestClient, team: Team, job_queue
     assert version["lineage"]["dataset_id"] == generated["dataset_id"]
     assert version["lineage"]["job_id"] == job["id"]
     assert (version["metrics"]["train"]["n"], version["metrics"]["check"]["n"]) == (80, 20)
+
+
+
+# -- memory of a training --------------------------------------------------------------------
+def declare_dataset(database: Database, robot_id: str, *, n_train: int, n_check: int) -> str:
+    """A ready dataset row claiming ``n_train + n_check`` rows of 4 cables, without chunks: the
+    checks at submission read only the counts."""
+    with database.write() as session:
+        robot = session.get(RobotRevision, robot_id)
+        assert robot is not None
+        dataset = Dataset(team_id=robot.team_id, robot_id=robot_id, name="declared",
+                          source="uploaded", spec={}, n_cables=4, n_train=n_train,
+                          n_check=n_check, ready_at=utc_now())
+        session.add(dataset)
+        session.flush()
+        return dataset.id
+
+
+def submit(client: TestClient, team: Team, robot_id: str, dataset_id: str,
+           anfis: dict[str, Any]) -> Any:
+    return client.post("/api/v1/models", headers=team.headers("write"), json={
+        "name": "sag", "robot_id": robot_id, "dataset_id": dataset_id, "anfis": anfis})
+
+
+@pytest.mark.parametrize("mfs", [10, [10, 10, 10], [10, 10, 9]])
+def test_a_training_too_big_for_memory_is_422_naming_mfs_per_input(
+        client: TestClient, team: Team, database: Database, job_queue: JobQueue,
+        paper_id: str, mfs: Any) -> None:
+    # 20,000 rows x 1,000 rules measured 4.3 GB at one epoch (5.1 GB at two): refused by the
+    # default limit (4 GiB), with the estimate and the limit; no job is made.
+    dataset = declare_dataset(database, paper_id, n_train=16_000, n_check=4_000)
+    problem = assert_problem(submit(client, team, paper_id, dataset, {"mfs_per_input": mfs}),
+                             422, field="anfis.mfs_per_input")
+    rules = 900 if mfs == [10, 10, 9] else 1000
+    assert f"gives {rules} rules" in problem["detail"], problem["detail"]
+    assert "16,000 training + 4,000 checking rows of 4 cables" in problem["detail"]
+    assert "GiB" in problem["detail"] and "CDPR_MAX_TRAINING_BYTES" in problem["detail"]
+    assert f"the limit of 4.0 GiB ({4 * 1024**3:,} bytes" in problem["detail"]
+    assert job_queue.pending == []
+
+
+def test_the_memory_limit_is_a_setting_and_the_paper_fits_the_default(
+        make_client: Any, team: Team, database: Database, job_queue: JobQueue) -> None:
+    default = make_client()
+    paper = default.post("/api/v1/robots/presets/paper", headers=team.headers("write")).json()
+    the_paper = declare_dataset(database, paper["id"], n_train=3998, n_check=1001)
+    for anfis in ({"mfs_per_input": 3}, {"mfs_per_input": 3, "method": "lm"},
+                  {"mfs_per_input": [4, 4, 3], "mf_type": "gauss2", "init": "fcm"}):
+        assert submit(default, team, paper["id"], the_paper, anfis).status_code == 202
+    # 216 rules on 20,000 rows (measured 1.05 GB) fit the default, not 512 MiB.
+    medium = declare_dataset(database, paper["id"], n_train=20_000, n_check=0)
+    assert submit(default, team, paper["id"], medium, {"mfs_per_input": 6}).status_code == 202
+    small = make_client(max_training_bytes=512 * 1024**2)
+    problem = assert_problem(submit(small, team, paper["id"], medium, {"mfs_per_input": 6}),
+                             422, field="anfis.mfs_per_input")
+    assert "512.0 MiB" in problem["detail"]
+    # A million rows of 27 rules measured 9.4 GB: above the default, within 16 GiB.
+    million = declare_dataset(database, paper["id"], n_train=1_000_000, n_check=0)
+    assert_problem(submit(default, team, paper["id"], million, {"mfs_per_input": 3}), 422,
+                   field="anfis.mfs_per_input")
+    large = make_client(max_training_bytes=16 * 1024**3)
+    assert submit(large, team, paper["id"], million, {"mfs_per_input": 3}).status_code == 202
+    job_queue.pending.clear()  # the declared datasets have no rows to train on
+
+
+def test_a_worker_with_a_lower_limit_fails_the_job_before_fitting(
+        client: TestClient, team: Team, database: Database, make_settings: Any,
+        paper_id: str, dataset_id: str) -> None:
+    submitted = submit(client, team, paper_id, dataset_id, FAST).json()
+    worker = JobQueue(database, make_settings(max_training_bytes=64 * 1024))
+    worker.pending.append(submitted["job_id"])
+    assert worker.run() == {submitted["job_id"]: "failed"}
+    job = client.get(f"/api/v1/jobs/{submitted['job_id']}", headers=team.headers("read")).json()
+    assert "`anfis.mfs_per_input` = 2 gives 8 rules" in job["error"], job["error"]
+    assert "64.0 KiB" in job["error"]
+    assert_problem(client.get("/api/v1/models/sag", headers=team.headers("read")), 404)
+
+
+@pytest.mark.parametrize(("n", "mfs", "method", "mf_type", "outputs"), [
+    (4000, 3, "hybrid", "gbell", 4), (4000, 3, "lm", "gauss2", 4),
+    (4000, 3, "backprop", "gauss", 4), (2000, 6, "hybrid", "gbell", 2),
+    (3000, [2, 3, 2], "lm", "gbell", 3),
+])
+def test_the_estimate_is_above_the_fits_traced_peak(n: int, mfs: Any, method: str,
+                                                    mf_type: str, outputs: int) -> None:
+    """numpy's allocations of the fit (tracemalloc) stay under the estimate, and not far under
+    (the estimate is fitted to peak RSS, which also holds BLAS workspaces)."""
+    import tracemalloc
+
+    from service.models.memory import training_bytes
+
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (n, 3))
+    Y = np.sin(X @ rng.normal(size=(3, outputs)))
+    tracemalloc.start()
+    try:
+        ANFIS(mfs_per_input=mfs, epochs=2, method=method, mf_type=mf_type).fit(X, Y)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    estimate = training_bytes(n_train=n, n_check=0, n_outputs=outputs, mfs_per_input=mfs,
+                              mf_type=mf_type, method=method)
+    assert 0.4 * estimate < peak < estimate, (peak, estimate)
+
+
+def test_the_error_histogram_is_drawn_from_a_bounded_seeded_sample(
+        client: TestClient, team: Team, job_queue: JobQueue, paper_id: str, dataset_id: str,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # A split of millions of rows was read whole and predicted inside the request; now at most
+    # HISTOGRAM_ROWS rows (100,000; 50 here) of it, drawn with a fixed seed.
+    from service.models import artifacts
+
+    train(client, team, job_queue, name="sag", robot_id=paper_id, dataset_id=dataset_id)
+    monkeypatch.setattr(artifacts, "HISTOGRAM_ROWS", 50, raising=False)
+    predicted: list[np.ndarray] = []
+    predict = ANFIS.predict
+
+    def spy(self: ANFIS, X: Any) -> Any:
+        predicted.append(np.array(X))
+        return predict(self, X)
+
+    monkeypatch.setattr(ANFIS, "predict", spy)
+    url = "/api/v1/models/sag/versions/1/plots/error_histogram"
+    images = [client.get(f"{url}?split=train", headers=team.headers("read")) for _ in range(2)]
+    assert [image.status_code for image in images] == [200, 200]
+    assert images[0].content == images[1].content
+    X, _ = sag_data()
+    assert [len(inputs) for inputs in predicted] == [50, 50]
+    np.testing.assert_array_equal(predicted[0], predicted[1])
+    rows = np.sort(np.random.default_rng(getattr(artifacts, "HISTOGRAM_SEED", 0)).choice(
+        120, size=50, replace=False))
+    np.testing.assert_array_equal(predicted[0], X[rows])
+    # A split within the bound: all of its rows (the 40 check rows, the default split).
+    assert client.get(url, headers=team.headers("read")).status_code == 200
+    np.testing.assert_array_equal(predicted[2], X[120:160])
