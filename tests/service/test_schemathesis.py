@@ -83,8 +83,10 @@ def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
         excluded.append(positive_data_acceptance)
     if case.operation.path in ("/api/v1/robots/{robot_id}/datasets",
                                "/api/v1/robots/{robot_id}/datasets/upload",
+                               "/api/v1/robots/{robot_id}/workspace",
                                "/api/v1/models/{name}/versions/import"):
-        # Nor "box min < max", nor which CSV rows or .fis files are valid: checked in
-        # test_datasets.py and test_models.py.
+        # Nor "box min < max", nor which CSV rows or .fis files are valid, nor whether the
+        # robot a case names (one schemathesis created) has a workspace box to sample or grid:
+        # checked in test_datasets.py, test_robots.py and test_models.py.
         excluded.append(positive_data_acceptance)
     case.call_and_validate(excluded_checks=excluded)
