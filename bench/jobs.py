@@ -151,9 +151,7 @@ def scale_out(tmp: Path, postgres_url: str, redis_url: str, n_jobs: int) -> None
     key prefix, deleted after)."""
     import uuid
 
-    import redis
-
-    from tests.service.conftest import _fresh_postgres_database
+    from tests.service.conftest import _fresh_postgres_database, delete_redis_keys
 
     url, drop = _fresh_postgres_database(postgres_url)
     name = f"cdpr-bench-{uuid.uuid4().hex[:8]}"
@@ -168,11 +166,7 @@ def scale_out(tmp: Path, postgres_url: str, redis_url: str, n_jobs: int) -> None
         throughputs(stack, robot_id, n_jobs, "PostgreSQL + Redis")
     finally:
         stack.stop()
-        connection = redis.Redis.from_url(redis_url)
-        keys = list(connection.scan_iter(match=f"*{name}*"))
-        if keys:
-            connection.delete(*keys)
-        connection.close()
+        delete_redis_keys(redis_url, name)
         drop()
 
 

@@ -9,7 +9,12 @@ from pathlib import Path
 import pytest
 
 from tests.e2e.harness import Stack
-from tests.service.conftest import POSTGRES_URL, REDIS_URL, _fresh_postgres_database
+from tests.service.conftest import (
+    POSTGRES_URL,
+    REDIS_URL,
+    _fresh_postgres_database,
+    delete_redis_keys,
+)
 
 BACKENDS = ["sqlite"] + ([pytest.param("postgres+redis", marks=pytest.mark.postgres)]
                          if POSTGRES_URL and REDIS_URL else [])
@@ -28,13 +33,7 @@ def stack_env(request: pytest.FixtureRequest) -> Iterator[dict[str, str]]:
     try:
         yield {"CDPR_DATABASE_URL": url, "CDPR_QUEUE_URL": REDIS_URL, "CDPR_QUEUE_NAME": name}
     finally:
-        import redis
-
-        connection = redis.Redis.from_url(REDIS_URL)
-        keys = list(connection.scan_iter(match=f"*{name}*"))
-        if keys:
-            connection.delete(*keys)
-        connection.close()
+        delete_redis_keys(REDIS_URL, name)
         drop()
 
 

@@ -53,6 +53,21 @@ def _fresh_postgres_database(base_url: str) -> tuple[str, Callable[[], None]]:
     return url.set(database=name).render_as_string(hide_password=False), drop
 
 
+def delete_redis_keys(url: str, name: str) -> int:
+    """Delete every key of the huey queue ``name`` (its keys contain the name); how many remain
+    (0 unless another process is writing)."""
+    import redis
+
+    connection = redis.Redis.from_url(url)
+    try:
+        keys = list(connection.scan_iter(match=f"*{name}*"))
+        if keys:
+            connection.delete(*keys)
+        return len(list(connection.scan_iter(match=f"*{name}*")))
+    finally:
+        connection.close()
+
+
 @pytest.fixture(scope="session", params=BACKENDS)
 def database_url(request: pytest.FixtureRequest, data_dir: Path) -> Iterator[str]:
     if request.param == "sqlite":

@@ -7,12 +7,16 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-import redis
 from huey import RedisHuey, SqliteHuey
 from starlette.testclient import TestClient
 
 from service.settings import Settings
-from tests.service.conftest import POSTGRES_URL, REDIS_URL, _fresh_postgres_database
+from tests.service.conftest import (
+    POSTGRES_URL,
+    REDIS_URL,
+    _fresh_postgres_database,
+    delete_redis_keys,
+)
 from workers.queue import build_huey
 
 
@@ -62,12 +66,7 @@ def test_redis_huey_round_trip_and_readiness(
         assert client.get("/readyz").json()["checks"]["queue"] == "ok"
     finally:
         huey.flush()
-        connection = redis.Redis.from_url(REDIS_URL)
-        leftovers = list(connection.scan_iter(match=f"*{name}*"))
-        if leftovers:
-            connection.delete(*leftovers)
-        assert not list(connection.scan_iter(match=f"*{name}*"))
-        connection.close()
+        assert delete_redis_keys(REDIS_URL, name) == 0
 
 
 @pytest.mark.postgres
