@@ -54,16 +54,20 @@ def _fresh_postgres_database(base_url: str) -> tuple[str, Callable[[], None]]:
 
 
 def delete_redis_keys(url: str, name: str) -> int:
-    """Delete every key of the huey queue ``name`` (its keys contain the name); how many remain
-    (0 unless another process is writing)."""
+    """Delete every key of the huey queue ``name``; how many remain (0 unless another process
+    is writing). RedisHuey keys carry the name without the characters outside [A-Za-z0-9_]."""
+    import re
+
     import redis
 
+    patterns = {f"*{name}*", f"*{re.sub('[^A-Za-z0-9_]', '', name)}*"}
     connection = redis.Redis.from_url(url)
     try:
-        keys = list(connection.scan_iter(match=f"*{name}*"))
-        if keys:
-            connection.delete(*keys)
-        return len(list(connection.scan_iter(match=f"*{name}*")))
+        for pattern in patterns:
+            keys = list(connection.scan_iter(match=pattern))
+            if keys:
+                connection.delete(*keys)
+        return sum(len(list(connection.scan_iter(match=pattern))) for pattern in patterns)
     finally:
         connection.close()
 
