@@ -10,7 +10,7 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import Field
 
-from cdpr.trajectory import Path, TrajectoryEvaluation, evaluate
+from cdpr.trajectory import Path, TrajectoryEvaluation
 from service.errors import PayloadTooLarge, field_name
 from service.kinematics.schemas import SURROGATE_PATTERN, CableModel, Statics, TensionMethod
 from service.responses import dumps
@@ -83,14 +83,6 @@ def build_paths(request: TrajectoryBatchRequest, n_cables: int) -> list[Path]:
 
 def names(request: TrajectoryBatchRequest) -> list[str]:
     return [item.name or f"path-{index}" for index, item in enumerate(request.paths)]
-
-
-def evaluate_one(robot: Any, request: TrajectoryBatchRequest, path: Path,
-                 surrogate: Any) -> TrajectoryEvaluation:
-    with np.errstate(all="ignore"):
-        return evaluate(robot, path, cable_model=request.cable_model,
-                        tension_method=request.tension_method, statics=request.statics,
-                        surrogate=surrogate, jump_threshold=request.jump_threshold)
 
 
 def _cells(values: np.ndarray | None, row: int) -> list[Any]:

@@ -4,21 +4,21 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from cdpr.robot import Robot
-from service.db.models import JobArtifact, RobotRevision
+from service.db.models import JobArtifact
 from service.jobs.context import Commit, JobContext, JobFailed
+from service.robots import repository as robots_repository
 from service.trajectories import batch
+from service.trajectories.service import evaluate_path
 
 
 def evaluate_batch(ctx: JobContext) -> Commit:
     request = batch.TrajectoryBatchRequest.model_validate(ctx.params["request"])
     robot_id = str(ctx.params["robot_id"])
     with ctx.db.read_session() as session:
-        row = session.scalars(select(RobotRevision).where(
-            RobotRevision.id == robot_id, RobotRevision.team_id == ctx.team_id)).one_or_none()
+        row = robots_repository.by_id(session, team_id=ctx.team_id, robot_id=robot_id)
         if row is None:
             raise JobFailed(f"robot revision {robot_id} no longer exists")
         robot = Robot.from_dict(row.config)
@@ -30,7 +30,8 @@ def evaluate_batch(ctx: JobContext) -> Commit:
     named = []
     for index, path in enumerate(paths):
         ctx.check()
-        named.append((names[index], batch.evaluate_one(robot, request, path, surrogate)))
+        named.append((names[index], evaluate_path(robot, batch.single(request, index), path,
+                                                  surrogate)))
         done += path.nodes.shape[0]
         ctx.progress(fraction=done / total, paths_done=index + 1, paths_total=len(paths),
                      nodes_done=done, nodes_total=total)

@@ -76,7 +76,12 @@ def build_path(request: TrajectoryRequest, max_nodes: int) -> Path:
 
 def run(robot: Robot, request: TrajectoryRequest, max_nodes: int,
         surrogate: SagModel | None = None) -> TrajectoryEvaluation:
-    path = build_path(request, max_nodes)
+    return evaluate_path(robot, request, build_path(request, max_nodes), surrogate)
+
+
+def evaluate_path(robot: Robot, request: TrajectoryRequest, path: Path,
+                  surrogate: SagModel | None = None) -> TrajectoryEvaluation:
+    """``path`` solved with the request's methods (and compared with ``surrogate``)."""
     with np.errstate(all="ignore"):
         return evaluate(robot, path, cable_model=request.cable_model,
                         tension_method=request.tension_method, statics=request.statics,
