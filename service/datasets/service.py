@@ -107,15 +107,14 @@ def submit_generation(db: Database, settings: Settings, enqueue: jobs.Enqueue,
     dataset_id = new_id()
     name = body.name or f"{body.sampling}-{body.n_train}+{body.n_check}-seed{seed}"
 
-    def prepare(session: Session, job: Job) -> dict[str, Any]:
+    def prepare(session: Session, job: Job) -> None:
         repository.add(session, Dataset(
             id=dataset_id, team_id=principal.team_id, robot_id=robot_row.id, name=name,
             source="generated", spec=spec, n_cables=robot.n_cables, n_train=body.n_train,
             n_check=body.n_check, job_id=job.id, created_at=utc_now()))
-        return {"dataset_id": dataset_id}
 
-    job, _ = jobs.submit(db, settings, enqueue, principal, kind="dataset",
-                         params={"dataset_id": dataset_id, **spec}, prepare=prepare)
+    job = jobs.submit(db, settings, enqueue, principal, kind="dataset",
+                      params={"dataset_id": dataset_id, **spec}, prepare=prepare)
     return job.id, dataset_id
 
 

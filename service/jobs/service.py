@@ -17,12 +17,11 @@ from service.settings import Settings
 
 logger = logging.getLogger("service.jobs")
 Enqueue = Callable[[str], None]
-Prepare = Callable[[Session, Job], dict[str, Any] | None]
+Prepare = Callable[[Session, Job], None]
 
 
 def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal, *,
-           kind: str, params: dict[str, Any], prepare: Prepare | None = None,
-           ) -> tuple[Job, dict[str, Any]]:
+           kind: str, params: dict[str, Any], prepare: Prepare | None = None) -> Job:
     """Store a ``queued`` job (and whatever ``prepare`` adds in the same transaction, e.g. the
     dataset row it will fill), then enqueue its id.
 
@@ -33,12 +32,13 @@ def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Princi
         job = repository.create(session, team_id=principal.team_id, kind=kind, params=params,
                                 submitted_by=principal.key_id,
                                 max_attempts=settings.job_max_attempts)
-        extra = prepare(session, job) if prepare is not None else None
+        if prepare is not None:
+            prepare(session, job)
     try:
         enqueue(job.id)
     except Exception:  # the queue is down: the reaper will enqueue it
         logger.exception("could not enqueue job %s; the reaper will retry", job.id)
-    return job, dict(extra or {})
+    return job
 
 
 def get(session: Session, principal: Principal, job_id: str) -> Job:

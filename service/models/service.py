@@ -200,7 +200,7 @@ def submit_training(db: Database, settings: Settings, enqueue: Enqueue, principa
     params = {"name": body.name, "robot_id": robot.id, "robot_name": robot.name,
               "dataset_id": body.dataset_id, "anfis": body.anfis.model_dump(),
               "description": body.description, "tags": list(body.tags)}
-    job, _ = jobs.submit(db, settings, enqueue, principal, kind="training", params=params)
+    job = jobs.submit(db, settings, enqueue, principal, kind="training", params=params)
     return {"job_id": job.id, "name": body.name, "version": None}
 
 

@@ -32,7 +32,7 @@ async def submit_batch(robot_id: RobotRef, body: batch.TrajectoryBatchRequest,
     pinned = await run_in_threadpool(_pin_surrogate, state, principal, body, loaded)
     params: dict[str, Any] = {"robot_id": loaded.id, "request": body.model_dump(mode="json"),
                               "surrogate": pinned}
-    job, _ = await run_in_threadpool(
+    job = await run_in_threadpool(
         lambda: jobs.submit(state.db, state.settings, state.enqueue, principal,
                             kind="trajectory_batch", params=params))
     return FastJSONResponse({"job_id": job.id}, status_code=202)
