@@ -10,6 +10,11 @@ token, the `paper` robot), then measures
 2. one 100,000-pose decoupled/lp batch end to end: JSON request built, sent, solved, answered
    and parsed by the client; the baseline is the core call alone.
 
+With ``--against DIR`` (another source tree of the project, e.g. ``git archive main`` unpacked),
+a second service is started from that tree and the single-pose load is measured on both, in
+alternating rounds (``--rounds``), so that a change can be compared with the code before it in
+one run on the same machine load; the ratio of the medians is printed.
+
 Run: ``.venv/bin/python bench/http.py`` (or ``make bench``); ``--help`` for the knobs.
 """
 
@@ -69,7 +74,8 @@ def free_port() -> int:
 class Service:
     """``cdpr-sag serve`` in a subprocess on loopback, stopped like Ctrl-C."""
 
-    def __init__(self, *, workers: int) -> None:
+    def __init__(self, *, workers: int, source: Path = ROOT) -> None:
+        self.source = source
         self.port = free_port()
         self.token = "cdpr_" + secrets.token_urlsafe(32)
         self.data_dir = tempfile.TemporaryDirectory(prefix="cdpr-bench-")
@@ -78,7 +84,8 @@ class Service:
         self.process = subprocess.Popen(
             [sys.executable, "-m", "service.cli", "serve", "--host", "127.0.0.1",
              "--port", str(self.port), "--workers", str(workers), "--log-level", "warning"],
-            cwd=ROOT, env=env, start_new_session=True,
+            # `python -m` puts the working directory first on the path: serve that tree's code.
+            cwd=source, env=env, start_new_session=True,
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         self.base = f"http://127.0.0.1:{self.port}"
         self.headers = {"Authorization": f"Bearer {self.token}"}
@@ -206,6 +213,51 @@ def batch_end_to_end(service: Service, path: str, batch: np.ndarray, *, fields: 
             "answer_mb": len(content) / 1e6}
 
 
+def single_pose_load(service: Service, poses: np.ndarray, args: argparse.Namespace
+                     ) -> tuple[float, list[float], list[int], list[int]]:
+    """(requests/s, latencies, non-200 statuses, requests per connection) of the IK load."""
+    robot = httpx.get(f"{service.base}/api/v1/robots/paper", headers=service.headers,
+                      timeout=10).json()
+    path = f"/api/v1/robots/{robot['id']}/ik"
+    requests = [request_bytes(path, orjson.dumps({"poses": [pose.tolist()]}), service.token)
+                for pose in poses]
+    latencies, errors, counts = asyncio.run(
+        load(service.port, requests, clients=args.clients, warmup=args.warmup,
+             duration=args.duration))
+    return len(latencies) / args.duration, latencies, errors, counts
+
+
+def compare(poses: np.ndarray, args: argparse.Namespace) -> None:
+    """The single-pose load on this tree and on ``--against``, in alternating rounds."""
+    services = {"this tree": Service(workers=args.workers),
+                "against": Service(workers=args.workers, source=Path(args.against).resolve())}
+    rates: dict[str, list[float]] = {name: [] for name in services}
+    p99s: dict[str, list[float]] = {name: [] for name in services}
+    try:
+        for service in services.values():
+            service.wait_ready()
+        for round_index in range(args.rounds):
+            # Alternate which goes first, so that a drift of the machine's load hits both alike.
+            order = list(services.items())
+            if round_index % 2:
+                order.reverse()
+            for name, service in order:
+                rate, latencies, errors, _ = single_pose_load(service, poses, args)
+                rates[name].append(rate)
+                p99s[name].append(1e3 * percentile(latencies, 99))
+                print(f"round {round_index + 1} {name:9} ({service.source}): {rate:,.0f} req/s, "
+                      f"p50 {1e3 * percentile(latencies, 50):.2f} ms, p99 {p99s[name][-1]:.2f} "
+                      f"ms, non-200: {len(errors)}")
+    finally:
+        for service in services.values():
+            service.stop()
+    ours, theirs = statistics.median(rates["this tree"]), statistics.median(rates["against"])
+    print(f"median of {args.rounds} rounds: this tree {ours:,.0f} req/s, p99 "
+          f"{statistics.median(p99s['this tree']):.2f} ms; against {theirs:,.0f} req/s, p99 "
+          f"{statistics.median(p99s['against']):.2f} ms; ratio this/against {ours / theirs:.3f}")
+    print("load average after (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clients", type=int, default=16)
@@ -214,31 +266,32 @@ def main() -> None:
     parser.add_argument("--warmup", type=float, default=2.0)
     parser.add_argument("--batch", type=int, default=100_000)
     parser.add_argument("--repeats", type=int, default=3, help="runs of the batch")
+    parser.add_argument("--against", metavar="DIR", help="another source tree: compare the "
+                        "single-pose load of both, in alternating rounds")
+    parser.add_argument("--rounds", type=int, default=4, help="rounds with --against")
     args = parser.parse_args()
 
     rng = np.random.default_rng(2026)
     poses = rng.uniform(BOX_LOW, BOX_HIGH, size=(1000, 3))
     print(f"machine: {machine()}")
     print("load average before (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
+    if args.against is not None:
+        compare(poses, args)
+        return
     service = Service(workers=args.workers)
     try:
         service.wait_ready()
-        robot = httpx.get(f"{service.base}/api/v1/robots/paper", headers=service.headers,
-                          timeout=10).json()
-        path = f"/api/v1/robots/{robot['id']}/ik"
-        requests = [request_bytes(path, orjson.dumps({"poses": [pose.tolist()]}), service.token)
-                    for pose in poses]
-        latencies, errors, counts = asyncio.run(
-            load(service.port, requests, clients=args.clients, warmup=args.warmup,
-                 duration=args.duration))
-        duration = args.duration
-        rate = len(latencies) / duration
+        rate, latencies, errors, counts = single_pose_load(service, poses, args)
         print(f"single-pose IK over HTTP ({args.clients} clients, {args.workers} API processes, "
-              f"{duration:.0f} s): {rate:,.0f} req/s, p50 {1e3 * percentile(latencies, 50):.2f} ms,"
+              f"{args.duration:.0f} s): {rate:,.0f} req/s, "
+              f"p50 {1e3 * percentile(latencies, 50):.2f} ms,"
               f" p90 {1e3 * percentile(latencies, 90):.2f} ms,"
               f" p99 {1e3 * percentile(latencies, 99):.2f} ms,"
               f" max {1e3 * max(latencies):.1f} ms, non-200: {len(errors)}; "
               f"requests per connection {min(counts)}..{max(counts)}")
+        robot = httpx.get(f"{service.base}/api/v1/robots/paper", headers=service.headers,
+                          timeout=10).json()
+        path = f"/api/v1/robots/{robot['id']}/ik"
 
         batch = rng.uniform(BOX_LOW, BOX_HIGH, size=(args.batch, 3))
         for label, fields in (("all columns", None), ("fields=[cable_length]", ["cable_length"])):
