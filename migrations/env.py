@@ -7,7 +7,7 @@ from sqlalchemy import Connection
 
 from service.db.engine import make_engine
 from service.db.models import Base
-from service.settings import Settings
+from service.kit.settings import Settings
 
 target_metadata = Base.metadata
 

@@ -15,7 +15,6 @@ from starlette.concurrency import run_in_threadpool
 from service.dashboard.routes import router as dashboard_router
 from service.datasets.routes import router as datasets_router
 from service.db.engine import Database
-from service.errors import install_error_handlers
 from service.health.routes import router as health_router
 from service.jobs.routes import router as jobs_router
 from service.jobs.service import Enqueue
@@ -23,14 +22,15 @@ from service.keys import service as keys_service
 from service.keys.routes import router as keys_router
 from service.kinematics.batching import IKBatcher
 from service.kinematics.routes import router as kinematics_router
-from service.limits import BodyLimitMiddleware
-from service.metrics import MetricsMiddleware
+from service.kit.errors import install_error_handlers
+from service.kit.limits import BodyLimitMiddleware
+from service.kit.prometheus import MetricsMiddleware
+from service.kit.responses import FastJSONResponse
+from service.kit.security import PrincipalCache
+from service.kit.settings import Settings
 from service.models.routes import router as models_router
-from service.responses import FastJSONResponse
 from service.robots.routes import router as robots_router
 from service.robots.service import RobotCache
-from service.security import PrincipalCache
-from service.settings import Settings
 from service.trajectories.batch_routes import router as trajectory_batches_router
 from service.trajectories.routes import router as trajectories_router
 

@@ -8,10 +8,10 @@ from cdpr import presets
 from service.db import migrate
 from service.db.engine import Database
 from service.keys import service as keys_service
+from service.kit.security import Principal
+from service.kit.settings import Settings
 from service.robots import repository as robots_repository
 from service.robots import service as robots_service
-from service.security import Principal
-from service.settings import Settings
 
 
 @dataclass(frozen=True)

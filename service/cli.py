@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Literal, cast
 
 import typer
 
-from service.settings import Settings
+from service.kit.settings import Settings
 
 if TYPE_CHECKING:
     from service.db.engine import Database
@@ -98,8 +98,8 @@ def serve(
              "`cdpr-sag worker`)")] = True,
 ) -> None:
     """Migrate, then run the API and (unless --no-worker) one background worker until Ctrl-C."""
-    from service import server
     from service.bootstrap import prepare
+    from service.kit import server
 
     settings = Settings()
     db = _database(settings)
@@ -242,7 +242,7 @@ def keys_list(
     """The team's keys (never their tokens)."""
     from service.keys import repository
     from service.keys import service as keys_service
-    from service.security import Principal
+    from service.kit.security import Principal
 
     db = _database(Settings())
     try:

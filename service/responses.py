@@ -1,37 +1,9 @@
-"""Fast JSON responses (orjson; NaN and infinities become null, numpy arrays allowed)."""
+"""Compatibility import: this module moved to :mod:`service.kit.responses` (issue 14).
 
-from __future__ import annotations
+Kept only for code being changed at the same time on another branch (``cdpr-sag ik --json``);
+delete it once nothing imports ``service.responses``.
+"""
 
-from typing import Any
+from service.kit.responses import FastJSONResponse, dumps, problem_responses
 
-import orjson
-from starlette.responses import JSONResponse
-
-_OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
-
-
-def dumps(content: Any) -> bytes:
-    return orjson.dumps(content, option=_OPTIONS)
-
-
-class FastJSONResponse(JSONResponse):
-    """A JSONResponse (so OpenAPI documents its model) rendered by orjson."""
-
-    def render(self, content: Any) -> bytes:
-        return dumps(content)
-
-
-# Problem documents every route can answer with, for the OpenAPI schema.
-def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
-    descriptions = {
-        400: "Malformed request (problem+json)",
-        401: "Missing or invalid token (problem+json)",
-        403: "Token scope too low (problem+json)",
-        404: "Not found, or another team's (problem+json)",
-        413: "Request too large (problem+json)",
-        422: "Invalid fields, each named in `errors` (problem+json)",
-    }
-    schema = {"$ref": "#/components/schemas/Problem"}
-    return {status: {"description": descriptions[status],
-                     "content": {"application/problem+json": {"schema": schema}}}
-            for status in statuses}
+__all__ = ["FastJSONResponse", "dumps", "problem_responses"]

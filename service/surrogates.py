@@ -21,9 +21,9 @@ from starlette.concurrency import run_in_threadpool
 from cdpr.anfis import ANFIS
 from cdpr.robot import Robot
 from service.db.engine import Database
-from service.errors import InvalidInput, NotFound, ServiceError
+from service.kit.errors import InvalidInput, NotFound, ServiceError
+from service.kit.security import Principal
 from service.models import repository
-from service.security import Principal
 
 _REFERENCE = re.compile(r"^(?P<name>[^@/]+)(?:@(?P<alias>[^@/]+)|/(?P<version>[1-9][0-9]*))?$")
 

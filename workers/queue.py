@@ -20,7 +20,7 @@ from typing import Any
 from huey import Huey, RedisHuey, SqliteHuey
 from huey.consumer import Consumer
 
-from service.settings import Settings
+from service.kit.settings import Settings
 
 
 def build_huey(settings: Settings) -> Huey:

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 from service.db.engine import Database
 from service.jobs import repository
-from service.settings import Settings
+from service.kit.settings import Settings
 
 logger = logging.getLogger("workers.reaper")
 

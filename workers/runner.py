@@ -16,7 +16,7 @@ from service.db.engine import Database
 from service.db.models import Job
 from service.jobs import kinds, repository
 from service.jobs.context import JobFailed, JobStopped
-from service.settings import Settings
+from service.kit.settings import Settings
 
 logger = logging.getLogger("workers.runner")
 Outcome = Literal["succeeded", "failed", "cancelled", "lost", "skipped"]

@@ -13,7 +13,7 @@ from typing import Any
 from huey import Huey
 
 from service.db.engine import Database
-from service.settings import Settings
+from service.kit.settings import Settings
 from workers import runner
 
 TASK_NAME = "cdpr.run_job"

@@ -18,7 +18,7 @@ from typing import Annotated
 from fastapi import APIRouter, Header, Path
 from starlette.responses import Response
 
-from service.errors import NotFound, Unavailable
+from service.kit.errors import NotFound, Unavailable
 
 router = APIRouter(tags=["dashboard"], include_in_schema=False)
 

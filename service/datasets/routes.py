@@ -20,12 +20,13 @@ from service.datasets.schemas import (
     DatasetSubmitted,
     Source,
 )
-from service.deps import ReadPrincipal, SessionDep, WritePrincipal
-from service.errors import UnsupportedMediaType
-from service.responses import FastJSONResponse, problem_responses
+from service.db.deps import SessionDep
+from service.keys.deps import ReadPrincipal, WritePrincipal
+from service.kit.errors import UnsupportedMediaType
+from service.kit.responses import FastJSONResponse, problem_responses
+from service.kit.routing import FastJSONRoute
 from service.robots import service as robots
 from service.robots.schemas import REFERENCE_PATTERN, RobotRef
-from service.routing import FastJSONRoute
 
 router = APIRouter(prefix="/api/v1", tags=["datasets"], route_class=FastJSONRoute)
 DatasetId = Annotated[str, Path(pattern=DATASET_ID_PATTERN, description="The dataset's id")]

@@ -7,8 +7,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, Field
 
 from service.kinematics.schemas import CableModel, Statics, TensionMethod
+from service.kit.schemas import StrictModel
 from service.robots.schemas import WorkspaceBox
-from service.schemas import StrictModel
 
 Sampling = Literal["uniform", "sobol", "grid"]
 Source = Literal["generated", "uploaded"]

@@ -25,10 +25,10 @@ from service.datasets import grid, repository
 from service.datasets.schemas import MAX_VALUES, DatasetCreate
 from service.db.engine import Database
 from service.db.models import Dataset, Job, RobotRevision, aware, new_id, utc_now
-from service.errors import Conflict, InvalidInput, NotFound
 from service.jobs import service as jobs
-from service.security import Principal
-from service.settings import Settings
+from service.kit.errors import Conflict, InvalidInput, NotFound
+from service.kit.security import Principal
+from service.kit.settings import Settings
 
 CHUNK_ROWS = 100_000
 FLOAT = np.dtype("<f8")
@@ -297,7 +297,7 @@ def list_page(session: Session, principal: Principal, *, robot_id: str | None,
 # -- upload -----------------------------------------------------------------------------------
 MAX_REPORTED_ROWS = 100
 MAX_UPLOAD_ROWS = 5_000_000
-MAX_VALUE = 1e5  # m, as every coordinate of the API (service.schemas.MAX_COORDINATE)
+MAX_VALUE = 1e5  # m, as every coordinate of the API (service.kit.schemas.MAX_COORDINATE)
 SPLITS = {"train": False, "check": True}
 
 

@@ -17,7 +17,7 @@ from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
-from service.settings import Settings
+from service.kit.settings import Settings
 
 _BEGIN_OPTION = "cdpr_sqlite_begin"
 

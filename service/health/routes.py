@@ -6,11 +6,12 @@ from fastapi import APIRouter
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
-from service.deps import DatabaseDep, SettingsDep
-from service.errors import problem_response
+from service.db.deps import DatabaseDep
 from service.health import service as checks
-from service.metrics import render
-from service.responses import FastJSONResponse
+from service.kit.deps import SettingsDep
+from service.kit.errors import problem_response
+from service.kit.prometheus import render
+from service.kit.responses import FastJSONResponse
 
 router = APIRouter(tags=["health"])
 

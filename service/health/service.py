@@ -7,7 +7,7 @@ import sqlite3
 import redis
 
 from service.db.engine import Database
-from service.settings import Settings
+from service.kit.settings import Settings
 
 
 def check_database(db: Database) -> str:

@@ -19,7 +19,7 @@ from typing import Any, Literal, Protocol
 from sqlalchemy.orm import Session
 
 from service.db.engine import Database
-from service.settings import Settings
+from service.kit.settings import Settings
 
 Commit = Callable[[Session], dict[str, Any] | None]
 

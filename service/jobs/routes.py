@@ -7,18 +7,13 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Query
 from starlette.responses import StreamingResponse
 
-from service.deps import (
-    DatabaseDep,
-    ReadPrincipal,
-    SessionDep,
-    WritePrincipal,
-    WriteSessionDep,
-)
-from service.errors import NotFound
+from service.db.deps import DatabaseDep, SessionDep, WriteSessionDep
 from service.jobs import repository, service
 from service.jobs.schemas import JOB_ID_PATTERN, JobKind, JobList, JobPublic, JobStatus
-from service.responses import FastJSONResponse, problem_responses
-from service.routing import FastJSONRoute
+from service.keys.deps import ReadPrincipal, WritePrincipal
+from service.kit.errors import NotFound
+from service.kit.responses import FastJSONResponse, problem_responses
+from service.kit.routing import FastJSONRoute
 
 router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"], route_class=FastJSONRoute)
 JobId = Annotated[str, Path(pattern=JOB_ID_PATTERN, description="The job's id")]

@@ -10,10 +10,10 @@ from sqlalchemy.orm import Session
 
 from service.db.engine import Database
 from service.db.models import Job, iso
-from service.errors import Conflict, NotFound
 from service.jobs import repository
-from service.security import Principal
-from service.settings import Settings
+from service.kit.errors import Conflict, NotFound
+from service.kit.security import Principal
+from service.kit.settings import Settings
 
 logger = logging.getLogger("service.jobs")
 Enqueue = Callable[[str], None]

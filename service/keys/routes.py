@@ -6,13 +6,14 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Request
 
+from service.db.deps import SessionDep, WriteSessionDep
 from service.db.models import ApiKey, iso
-from service.deps import AdminPrincipal, ReadPrincipal, SessionDep, WriteSessionDep
 from service.keys import service
+from service.keys.deps import AdminPrincipal, ReadPrincipal
 from service.keys.schemas import KeyCreate, KeyCreated, KeyPublic, Me
-from service.responses import FastJSONResponse, problem_responses
-from service.routing import FastJSONRoute
-from service.security import Principal
+from service.kit.responses import FastJSONResponse, problem_responses
+from service.kit.routing import FastJSONRoute
+from service.kit.security import Principal
 
 router = APIRouter(prefix="/api/v1", tags=["auth"], route_class=FastJSONRoute)
 

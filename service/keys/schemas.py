@@ -6,8 +6,8 @@ from datetime import datetime
 
 from pydantic import BaseModel, Field
 
-from service.schemas import StrictModel
-from service.security import Scope
+from service.kit.schemas import StrictModel
+from service.kit.security import Scope
 
 
 class KeyCreate(StrictModel):

@@ -10,9 +10,9 @@ from sqlalchemy.orm import Session
 
 from service.db.engine import Database
 from service.db.models import ApiKey, Team, utc_now
-from service.errors import NotFound
 from service.keys import repository
-from service.security import SCOPES, Principal, Scope, generate_token, hash_token
+from service.kit.errors import NotFound
+from service.kit.security import SCOPES, Principal, Scope, generate_token, hash_token
 
 DEFAULT_TEAM = "default"
 BOOTSTRAP_LABEL = "bootstrap (CDPR_BOOTSTRAP_TOKEN)"

@@ -6,16 +6,16 @@ from fastapi import APIRouter, Request
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
-from service.deps import ReadPrincipal
+from service.keys.deps import ReadPrincipal
 from service.kinematics import service
 from service.kinematics.batching import IKBatcher
 from service.kinematics.schemas import IKRequest, IKResponse
-from service.metrics import IK_POSES
-from service.responses import dumps, problem_responses
+from service.kit.prometheus import IK_POSES
+from service.kit.responses import dumps, problem_responses
+from service.kit.routing import FastJSONRoute
+from service.kit.settings import Settings
 from service.robots import service as robots
 from service.robots.schemas import RobotRef
-from service.routing import FastJSONRoute
-from service.settings import Settings
 from service.surrogates import Surrogate
 from service.surrogates import load_for_request as load_surrogate
 

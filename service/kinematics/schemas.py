@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
-from service.schemas import Point, StrictModel
+from service.kit.schemas import Point, StrictModel
 
 CableModel = Literal["straight", "catenary"]
 TensionMethod = Literal["lp", "min_norm", "closed_form"]

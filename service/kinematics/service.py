@@ -9,8 +9,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from cdpr.robot import Robot
 from cdpr.statics import IKResult, inverse_kinematics
-from service.errors import PayloadTooLarge, invalid_from_value_error
 from service.kinematics.schemas import IKRequest
+from service.kit.errors import PayloadTooLarge, invalid_from_value_error
 
 PER_CABLE_FIELDS = ("chord_length", "cable_length", "sag_length", "max_deflection",
                     "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector")

@@ -22,11 +22,11 @@ from service.datasets import repository as datasets_repository
 from service.datasets import service as datasets
 from service.db.engine import Database
 from service.db.models import ModelVersion
-from service.errors import Conflict, InvalidInput, NotFound, ServiceError
+from service.kit.errors import Conflict, InvalidInput, NotFound, ServiceError
+from service.kit.security import Principal
 from service.models import service
 from service.robots import repository as robots_repository
 from service.robots import service as robots
-from service.security import Principal
 
 MAX_FIS_FILES = 64
 MAX_FIS_BYTES = 4 * 1024 * 1024  # one .fis file (the paper's 27-rule system is about 3 kB)

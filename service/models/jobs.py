@@ -15,8 +15,8 @@ from sqlalchemy.orm import Session
 from cdpr.anfis import ANFIS, TrainingHistory
 from service.datasets import repository as datasets_repository
 from service.datasets import service as datasets
-from service.errors import ServiceError
 from service.jobs.context import Commit, JobContext, JobFailed
+from service.kit.errors import ServiceError
 from service.models import service
 
 

@@ -8,14 +8,11 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, File, Form, Query, Request, UploadFile
 from starlette.responses import Response
 
-from service.deps import (
-    DatabaseDep,
-    ReadPrincipal,
-    SessionDep,
-    SettingsDep,
-    WritePrincipal,
-    WriteSessionDep,
-)
+from service.db.deps import DatabaseDep, SessionDep, WriteSessionDep
+from service.keys.deps import ReadPrincipal, WritePrincipal
+from service.kit.deps import SettingsDep
+from service.kit.responses import FastJSONResponse, problem_responses
+from service.kit.routing import FastJSONRoute
 from service.models import artifacts, service
 from service.models.schemas import (
     OPTIONAL_UUID_PATTERN,
@@ -39,9 +36,7 @@ from service.models.schemas import (
     VersionsQuery,
     VersionUpdate,
 )
-from service.responses import FastJSONResponse, problem_responses
 from service.robots.schemas import NAME_PATTERN, REFERENCE_PATTERN
-from service.routing import FastJSONRoute
 
 router = APIRouter(prefix="/api/v1/models", tags=["models"], route_class=FastJSONRoute)
 

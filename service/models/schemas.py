@@ -8,8 +8,8 @@ from typing import Annotated, Any, Literal
 from fastapi import Path, Query
 from pydantic import BaseModel, Field, field_validator
 
+from service.kit.schemas import StrictModel
 from service.robots.schemas import NAME_PATTERN, REFERENCE_PATTERN
-from service.schemas import StrictModel
 
 # The choices of cdpr.anfis (MF_TYPES, INITS, METHODS), spelled out for the OpenAPI schema;
 # a test keeps them equal.

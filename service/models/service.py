@@ -30,14 +30,14 @@ from service.db.models import (
     iso,
     utc_now,
 )
-from service.errors import Conflict, InvalidInput, NotFound
 from service.jobs import service as jobs
 from service.jobs.service import Enqueue
+from service.kit.errors import Conflict, InvalidInput, NotFound
+from service.kit.security import Principal
+from service.kit.settings import Settings
 from service.models import memory, repository
 from service.models.schemas import AnfisSettings, ModelCreate, VersionUpdate
 from service.robots import service as robots
-from service.security import Principal
-from service.settings import Settings
 
 HISTOGRAM_BINS = 20
 MEASURES = ("rmse", "mae", "max_abs_error", "r")

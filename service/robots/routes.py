@@ -8,10 +8,12 @@ from fastapi import APIRouter, Path, Query, Request
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
-from service.deps import ReadPrincipal, SessionDep, WritePrincipal, WriteSessionDep
-from service.errors import InvalidInput
+from service.db.deps import SessionDep, WriteSessionDep
+from service.keys.deps import ReadPrincipal, WritePrincipal
 from service.kinematics.schemas import CableModel, Statics, TensionMethod
-from service.responses import FastJSONResponse, dumps, problem_responses
+from service.kit.errors import InvalidInput
+from service.kit.responses import FastJSONResponse, dumps, problem_responses
+from service.kit.routing import FastJSONRoute
 from service.robots import service
 from service.robots.schemas import (
     NAME_PATTERN,
@@ -21,7 +23,6 @@ from service.robots.schemas import (
     RobotPublic,
     RobotRef,
 )
-from service.routing import FastJSONRoute
 
 router = APIRouter(prefix="/api/v1/robots", tags=["robots"], route_class=FastJSONRoute)
 

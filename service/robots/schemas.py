@@ -9,7 +9,7 @@ from typing import Annotated
 from fastapi import Path
 from pydantic import AfterValidator, BaseModel, Field
 
-from service.schemas import MAX_FORCE, ForceVector, Point, StrictModel
+from service.kit.schemas import MAX_FORCE, ForceVector, Point, StrictModel
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
 # An id (UUID), a name, or name@revision: never anything a database could choke on (NUL, …).

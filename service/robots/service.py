@@ -18,10 +18,10 @@ from cdpr.robot import Robot
 from cdpr.workspace import grid_points, is_feasible, resolve_box
 from service.db.engine import Database
 from service.db.models import RobotRevision, iso
-from service.errors import InvalidInput, NotFound, invalid_from_value_error
+from service.kit.errors import InvalidInput, NotFound, invalid_from_value_error
+from service.kit.security import Principal
 from service.robots import repository
 from service.robots.schemas import RobotCreate
-from service.security import Principal
 
 _UUID = re.compile(r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$")
 _NAME_AT_REVISION = re.compile(r"^(?P<name>[^@]+)@(?P<revision>[1-9][0-9]{0,8})$")

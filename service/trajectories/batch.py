@@ -11,10 +11,10 @@ import numpy as np
 from pydantic import Field
 
 from cdpr.trajectory import Path, TrajectoryEvaluation
-from service.errors import PayloadTooLarge, field_name
 from service.kinematics.schemas import SURROGATE_PATTERN, CableModel, Statics, TensionMethod
-from service.responses import dumps
-from service.schemas import StrictModel
+from service.kit.errors import PayloadTooLarge, field_name
+from service.kit.responses import dumps
+from service.kit.schemas import StrictModel
 from service.trajectories.schemas import PathSpec, Timing, TrajectoryRequest
 from service.trajectories.service import build_path
 

@@ -7,13 +7,13 @@ from typing import Any
 from fastapi import APIRouter, Request
 from starlette.concurrency import run_in_threadpool
 
-from service.deps import WritePrincipal
 from service.jobs import service as jobs
 from service.jobs.schemas import JobSubmitted
-from service.responses import FastJSONResponse, problem_responses
+from service.keys.deps import WritePrincipal
+from service.kit.responses import FastJSONResponse, problem_responses
+from service.kit.routing import FastJSONRoute
 from service.robots import service as robots
 from service.robots.schemas import RobotRef
-from service.routing import FastJSONRoute
 from service.trajectories import batch
 
 router = APIRouter(prefix="/api/v1/robots", tags=["trajectories"], route_class=FastJSONRoute)

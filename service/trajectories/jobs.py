@@ -58,8 +58,8 @@ def _surrogate(session: Session, ctx: JobContext, robot: Robot) -> Any:
     if pinned is None:
         return None
     from service import surrogates
-    from service.errors import ServiceError
-    from service.security import Principal
+    from service.kit.errors import ServiceError
+    from service.kit.security import Principal
 
     principal = Principal(team_id=ctx.team_id, team_name="", scope="read", key_id=None)
     try:

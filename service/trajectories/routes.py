@@ -8,11 +8,11 @@ from fastapi import APIRouter, Query, Request
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
-from service.deps import ReadPrincipal
-from service.responses import dumps, problem_responses
+from service.keys.deps import ReadPrincipal
+from service.kit.responses import dumps, problem_responses
+from service.kit.settings import Settings
 from service.robots import service as robots
 from service.robots.schemas import RobotRef
-from service.settings import Settings
 from service.surrogates import Surrogate
 from service.surrogates import load_for_request as load_surrogate
 from service.trajectories import service

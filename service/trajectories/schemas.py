@@ -13,7 +13,7 @@ from service.kinematics.schemas import (
     Statics,
     TensionMethod,
 )
-from service.schemas import MAX_COORDINATE, Coordinate, Point, StrictModel
+from service.kit.schemas import MAX_COORDINATE, Coordinate, Point, StrictModel
 
 Length = Annotated[float, Field(allow_inf_nan=False, gt=0, le=MAX_COORDINATE)]
 Rate = Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)]

@@ -20,7 +20,7 @@ from cdpr.trajectory import (
 )
 from cdpr.trajectory import timed as with_timing
 from cdpr.trajectory import waypoints as waypoint_path
-from service.errors import PayloadTooLarge, invalid_from_value_error
+from service.kit.errors import PayloadTooLarge, invalid_from_value_error
 from service.trajectories.schemas import (
     EllipsePath,
     NodesPath,

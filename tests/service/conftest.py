@@ -22,7 +22,7 @@ from service.app import create_app
 from service.db import migrate
 from service.db.engine import Database, make_engine
 from service.keys import service as keys_service
-from service.settings import Settings
+from service.kit.settings import Settings
 
 if TYPE_CHECKING:
     # Imported lazily: this conftest loads before tests/conftest.py's warning filter applies.

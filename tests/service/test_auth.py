@@ -11,7 +11,7 @@ from starlette.testclient import TestClient
 
 from service.db.engine import Database
 from service.db.models import ApiKey
-from service.security import hash_token
+from service.kit.security import hash_token
 from tests.service.conftest import Team, assert_problem
 
 IK = {"poses": [[0, 0, 1]]}

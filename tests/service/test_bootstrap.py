@@ -11,10 +11,10 @@ from cdpr import presets
 from service.bootstrap import prepare
 from service.db.engine import Database
 from service.keys import service as keys_service
+from service.kit.security import Principal
+from service.kit.settings import Settings
 from service.robots import repository
 from service.robots import service as robots_service
-from service.security import Principal
-from service.settings import Settings
 from tests.service.conftest import Team
 
 

@@ -19,8 +19,8 @@ from service.datasets import service as datasets
 from service.datasets.jobs import generate
 from service.db.engine import Database
 from service.db.models import Dataset, DatasetChunk, Job, RobotRevision
-from service.errors import Conflict, NotFound
 from service.jobs.context import JobStopped
+from service.kit.errors import Conflict, NotFound
 from tests.service.conftest import JobQueue, Team, assert_problem
 
 GENERATE = "/api/v1/robots/{}/datasets"

@@ -21,7 +21,7 @@ from service.db.models import Job, JobArtifact, utc_now
 from service.jobs import kinds, repository
 from service.jobs.context import JobContext, JobFailed
 from service.keys import service as keys_service
-from service.settings import Settings
+from service.kit.settings import Settings
 from tests.service.conftest import Team, assert_problem
 from workers import runner
 from workers.reaper import reap_once

@@ -10,7 +10,7 @@ import pytest
 from huey import RedisHuey, SqliteHuey
 from starlette.testclient import TestClient
 
-from service.settings import Settings
+from service.kit.settings import Settings
 from tests.service.conftest import (
     POSTGRES_URL,
     REDIS_URL,

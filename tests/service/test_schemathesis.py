@@ -17,7 +17,7 @@ from starlette.testclient import TestClient
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from service.app import create_app
-from service.settings import Settings
+from service.kit.settings import Settings
 
 MAX_EXAMPLES = 40
 TOKEN = "cdpr_schemathesis-bootstrap-token-0123456789"

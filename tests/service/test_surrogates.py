@@ -16,10 +16,10 @@ from cdpr.anfis import ANFIS
 from service import surrogates
 from service.db.engine import Database
 from service.db.models import ModelVersion, RobotRevision
-from service.errors import InvalidInput, NotFound
+from service.kit.errors import InvalidInput, NotFound
+from service.kit.security import Principal
 from service.models import repository
 from service.models import service as models
-from service.security import Principal
 from tests.service.conftest import Team
 from tests.service.test_models import sag_data
 

@@ -21,7 +21,7 @@ from starlette.responses import Response
 from starlette.routing import Match
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
-logger = logging.getLogger("service.errors")
+logger = logging.getLogger("service.errors")  # its name from before the move into kit/
 
 
 class ServiceError(Exception):

@@ -1,64 +1,19 @@
-"""Typed dependencies shared by the routes: settings, sessions, the calling principal."""
+"""The calling principal as a typed dependency, with the scope a route needs."""
 
 from __future__ import annotations
 
-from collections.abc import Awaitable, Callable, Iterator
+from collections.abc import Awaitable, Callable
 from typing import Annotated
 
 from fastapi import Depends, Request
-from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
+from service.db.deps import database_of
 from service.db.engine import Database
-from service.errors import Forbidden, Unauthenticated
 from service.keys import service as keys_service
-from service.security import Principal, PrincipalCache, Scope, hash_token
-from service.settings import Settings
-
-
-# Cheap dependencies are `async def`: FastAPI runs plain `def` dependencies in the thread pool,
-# and a thread hop costs more than these functions.
-async def get_settings(request: Request) -> Settings:
-    settings: Settings = request.app.state.settings
-    return settings
-
-
-async def get_database(request: Request) -> Database:
-    db: Database = request.app.state.db
-    return db
-
-
-def _settings(request: Request) -> Settings:
-    settings: Settings = request.app.state.settings
-    return settings
-
-
-def _database(request: Request) -> Database:
-    db: Database = request.app.state.db
-    return db
-
-
-def get_read_session(request: Request) -> Iterator[Session]:
-    session = _database(request).read_session()
-    try:
-        yield session
-    finally:
-        session.close()
-
-
-def get_write_session(request: Request) -> Iterator[Session]:
-    """A session whose first statement begins an IMMEDIATE transaction (on SQLite)."""
-    session = _database(request).write_session()
-    try:
-        yield session
-    finally:
-        session.close()
-
-
-SettingsDep = Annotated[Settings, Depends(get_settings)]
-DatabaseDep = Annotated[Database, Depends(get_database)]
-SessionDep = Annotated[Session, Depends(get_read_session)]
-WriteSessionDep = Annotated[Session, Depends(get_write_session)]
+from service.kit.errors import Forbidden, Unauthenticated
+from service.kit.security import Principal, PrincipalCache, Scope, hash_token
+from service.kit.settings import Settings
 
 
 def _bearer_token(request: Request) -> str:
@@ -72,9 +27,14 @@ def _bearer_token(request: Request) -> str:
     return token
 
 
+def principal_cache_of(request: Request) -> PrincipalCache:
+    cache: PrincipalCache = request.app.state.principal_cache
+    return cache
+
+
 async def get_principal(request: Request) -> Principal:
-    settings = _settings(request)
-    db = _database(request)
+    settings: Settings = request.app.state.settings
+    db = database_of(request)
     if not settings.auth_enabled:
         default: Principal | None = getattr(request.app.state, "default_principal", None)
         if default is None:
@@ -83,7 +43,7 @@ async def get_principal(request: Request) -> Principal:
         return default
     token = _bearer_token(request)
     token_hash = hash_token(token)
-    cache: PrincipalCache = request.app.state.principal_cache
+    cache = principal_cache_of(request)
     principal = cache.get(token_hash)
     if principal is None:
         principal = await run_in_threadpool(_authenticate, db, token)
@@ -122,3 +82,10 @@ def require(scope: Scope) -> Callable[..., Awaitable[Principal]]:
 ReadPrincipal = Annotated[Principal, Depends(require("read"))]
 WritePrincipal = Annotated[Principal, Depends(require("write"))]
 AdminPrincipal = Annotated[Principal, Depends(require("admin"))]
+
+
+async def get_principal_cache(request: Request) -> PrincipalCache:
+    return principal_cache_of(request)
+
+
+PrincipalCacheDep = Annotated[PrincipalCache, Depends(get_principal_cache)]
