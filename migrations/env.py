@@ -6,7 +6,7 @@ from alembic import context
 from sqlalchemy import Connection
 
 from service.db.engine import make_engine
-from service.db.models import Base
+from service.db.tables import Base
 from service.kit.settings import Settings
 
 target_metadata = Base.metadata

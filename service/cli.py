@@ -268,7 +268,7 @@ def keys_revoke(
     """Revoke a key; API processes stop accepting it within CDPR_AUTH_CACHE_SECONDS."""
     from sqlalchemy import select
 
-    from service.db.models import ApiKey, utc_now
+    from service.db.tables import ApiKey, utc_now
 
     db = _database(Settings())
     try:

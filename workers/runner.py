@@ -13,7 +13,7 @@ from sqlalchemy import select
 from sqlalchemy.exc import OperationalError
 
 from service.db.engine import Database
-from service.db.models import Job
+from service.db.tables import Job
 from service.jobs import kinds, repository
 from service.jobs.context import JobFailed, JobStopped
 from service.kit.settings import Settings

@@ -9,7 +9,7 @@ from typing import Any
 from sqlalchemy import ColumnElement, and_, func, insert, select
 from sqlalchemy.orm import Session
 
-from service.db.models import Dataset, DatasetChunk, Job, RobotRevision
+from service.db.tables import Dataset, DatasetChunk, Job, RobotRevision
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from cdpr.statics import inverse_kinematics
 from service.datasets import grid, repository
 from service.datasets.schemas import MAX_VALUES, DatasetCreate
 from service.db.engine import Database
-from service.db.models import Dataset, Job, RobotRevision, aware, new_id, utc_now
+from service.db.tables import Dataset, Job, RobotRevision, aware, new_id, utc_now
 from service.jobs import service as jobs
 from service.kit.errors import Conflict, InvalidInput, NotFound
 from service.kit.security import Principal

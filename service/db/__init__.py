@@ -1,1 +1,1 @@
-"""Storage: engine, typed models, sessions and migrations."""
+"""Storage: the engine and its sessions, the ORM tables, migrations, session dependencies."""

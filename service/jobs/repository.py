@@ -21,7 +21,7 @@ from sqlalchemy import ColumnElement, and_, func, or_, select, update
 from sqlalchemy.orm import Session
 
 from service.db.engine import Database
-from service.db.models import Job, JobArtifact, utc_now
+from service.db.tables import Job, JobArtifact, utc_now
 from service.jobs.context import Commit
 
 

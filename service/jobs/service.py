@@ -9,7 +9,7 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from service.db.engine import Database
-from service.db.models import Job, iso
+from service.db.tables import Job, iso
 from service.jobs import repository
 from service.kit.errors import Conflict, NotFound
 from service.kit.security import Principal

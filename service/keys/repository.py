@@ -8,7 +8,7 @@ from datetime import datetime
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from service.db.models import ApiKey, Team
+from service.db.tables import ApiKey, Team
 
 
 def team_by_name(session: Session, name: str) -> Team | None:

@@ -7,7 +7,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Path, Request
 
 from service.db.deps import SessionDep, WriteSessionDep
-from service.db.models import ApiKey, iso
+from service.db.tables import ApiKey, iso
 from service.keys import service
 from service.keys.deps import AdminPrincipal, ReadPrincipal
 from service.keys.schemas import KeyCreate, KeyCreated, KeyPublic, Me

@@ -9,7 +9,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from service.db.engine import Database
-from service.db.models import ApiKey, Team, utc_now
+from service.db.tables import ApiKey, Team, utc_now
 from service.keys import repository
 from service.kit.errors import NotFound
 from service.kit.security import SCOPES, Principal, Scope, generate_token, hash_token

@@ -21,7 +21,7 @@ from cdpr.workspace import resolve_box
 from service.datasets import repository as datasets_repository
 from service.datasets import service as datasets
 from service.db.engine import Database
-from service.db.models import ModelVersion
+from service.db.tables import ModelVersion
 from service.kit.errors import Conflict, InvalidInput, NotFound, ServiceError
 from service.kit.security import Principal
 from service.models import service

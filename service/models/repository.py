@@ -9,7 +9,7 @@ from sqlalchemy import ColumnElement, and_, delete, func, select
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session
 
-from service.db.models import ModelAlias, ModelVersion, RegisteredModel, new_id, utc_now
+from service.db.tables import ModelAlias, ModelVersion, RegisteredModel, new_id, utc_now
 
 
 def model_by_name(session: Session, *, team_id: str, name: str,

@@ -22,7 +22,7 @@ from cdpr.anfis import ANFIS
 from cdpr.anfis import metrics as measures
 from service.datasets import service as datasets
 from service.db.engine import Database
-from service.db.models import (
+from service.db.tables import (
     Dataset,
     ModelVersion,
     RegisteredModel,

@@ -8,7 +8,7 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from service.db.models import RobotRevision, Team
+from service.db.tables import RobotRevision, Team
 
 
 def by_id(session: Session, *, team_id: str, robot_id: str) -> RobotRevision | None:

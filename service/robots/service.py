@@ -17,7 +17,7 @@ from cdpr import presets
 from cdpr.robot import Robot
 from cdpr.workspace import grid_points, is_feasible, resolve_box
 from service.db.engine import Database
-from service.db.models import RobotRevision, iso
+from service.db.tables import RobotRevision, iso
 from service.kit.errors import InvalidInput, NotFound, invalid_from_value_error
 from service.kit.security import Principal
 from service.robots import repository

@@ -7,7 +7,7 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from cdpr.robot import Robot
-from service.db.models import JobArtifact
+from service.db.tables import JobArtifact
 from service.jobs.context import Commit, JobContext, JobFailed
 from service.robots import repository as robots_repository
 from service.trajectories import batch

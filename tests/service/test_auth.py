@@ -10,7 +10,7 @@ from sqlalchemy import select
 from starlette.testclient import TestClient
 
 from service.db.engine import Database
-from service.db.models import ApiKey
+from service.db.tables import ApiKey
 from service.kit.security import hash_token
 from tests.service.conftest import Team, assert_problem
 

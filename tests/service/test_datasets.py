@@ -18,7 +18,7 @@ from cdpr.statics import inverse_kinematics
 from service.datasets import service as datasets
 from service.datasets.jobs import generate
 from service.db.engine import Database
-from service.db.models import Dataset, DatasetChunk, Job, RobotRevision
+from service.db.tables import Dataset, DatasetChunk, Job, RobotRevision
 from service.jobs.context import JobStopped
 from service.kit.errors import Conflict, NotFound
 from tests.service.conftest import JobQueue, Team, assert_problem

@@ -17,7 +17,7 @@ from sqlalchemy import select, update
 from starlette.testclient import TestClient
 
 from service.db.engine import Database
-from service.db.models import Job, JobArtifact, utc_now
+from service.db.tables import Job, JobArtifact, utc_now
 from service.jobs import kinds, repository
 from service.jobs.context import JobContext, JobFailed
 from service.keys import service as keys_service

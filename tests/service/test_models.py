@@ -22,7 +22,7 @@ from cdpr import presets
 from cdpr.anfis import ANFIS, INITS, METHODS, MF_TYPES
 from cdpr.statics import inverse_kinematics
 from service.db.engine import Database
-from service.db.models import Dataset, DatasetChunk, ModelVersion, RobotRevision, utc_now
+from service.db.tables import Dataset, DatasetChunk, ModelVersion, RobotRevision, utc_now
 from service.models import schemas
 from service.models import service as models
 from tests.service.conftest import JobQueue, Team, assert_problem

@@ -15,7 +15,7 @@ from cdpr import presets
 from cdpr.anfis import ANFIS
 from service import surrogates
 from service.db.engine import Database
-from service.db.models import ModelVersion, RobotRevision
+from service.db.tables import ModelVersion, RobotRevision
 from service.kit.errors import InvalidInput, NotFound
 from service.kit.security import Principal
 from service.models import repository
