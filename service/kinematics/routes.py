@@ -14,10 +14,10 @@ from service.kit.prometheus import IK_POSES
 from service.kit.responses import dumps, problem_responses
 from service.kit.routing import FastJSONRoute
 from service.kit.settings import Settings
+from service.models.surrogates import Surrogate
+from service.models.surrogates import load_for_request as load_surrogate
 from service.robots import service as robots
 from service.robots.schemas import RobotRef
-from service.surrogates import Surrogate
-from service.surrogates import load_for_request as load_surrogate
 
 router = APIRouter(prefix="/api/v1/robots", tags=["kinematics"], route_class=FastJSONRoute)
 

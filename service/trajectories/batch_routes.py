@@ -43,7 +43,7 @@ def _pin_surrogate(state: Any, principal: Any, body: batch.TrajectoryBatchReques
     """``name@alias`` is resolved now to a version, so the batch is reproducible."""
     if body.surrogate is None:
         return None
-    from service import surrogates
+    from service.models import surrogates
 
     with state.db.read_session() as session:
         found = surrogates.load(session, principal, body.surrogate, loaded.robot)

@@ -57,9 +57,9 @@ def _surrogate(session: Session, ctx: JobContext, robot: Robot) -> Any:
     pinned = ctx.params.get("surrogate")
     if pinned is None:
         return None
-    from service import surrogates
     from service.kit.errors import ServiceError
     from service.kit.security import Principal
+    from service.models import surrogates
 
     principal = Principal(team_id=ctx.team_id, team_name="", scope="read", key_id=None)
     try:

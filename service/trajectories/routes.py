@@ -11,10 +11,10 @@ from starlette.responses import Response
 from service.keys.deps import ReadPrincipal
 from service.kit.responses import dumps, problem_responses
 from service.kit.settings import Settings
+from service.models.surrogates import Surrogate
+from service.models.surrogates import load_for_request as load_surrogate
 from service.robots import service as robots
 from service.robots.schemas import RobotRef
-from service.surrogates import Surrogate
-from service.surrogates import load_for_request as load_surrogate
 from service.trajectories import service
 from service.trajectories.schemas import TrajectoryRequest
 

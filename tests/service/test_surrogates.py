@@ -1,4 +1,4 @@
-"""service.surrogates: references resolved in the caller's team with one query per request,
+"""service.models.surrogates: references resolved in the caller's team with one query per request,
 models rebuilt once per process and version, an alias move seen at once."""
 
 from __future__ import annotations
@@ -13,12 +13,11 @@ from starlette.testclient import TestClient
 
 from cdpr import presets
 from cdpr.anfis import ANFIS
-from service import surrogates
 from service.db.engine import Database
 from service.db.tables import ModelVersion, RobotRevision
 from service.kit.errors import InvalidInput, NotFound
 from service.kit.security import Principal
-from service.models import repository
+from service.models import repository, surrogates
 from service.models import service as models
 from tests.service.conftest import Team
 from tests.service.test_models import sag_data
