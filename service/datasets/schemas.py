@@ -6,8 +6,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
-from service.kinematics.schemas import CableModel, Statics, TensionMethod
-from service.kit.schemas import StrictModel
+from service.kit.schemas import IKMethods, StrictModel
 from service.robots.schemas import WorkspaceBox
 
 Sampling = Literal["uniform", "sobol", "grid"]
@@ -25,7 +24,7 @@ MAX_VALUES = 40_000_000  # points x (3 + cables): bounds the worker's memory for
 MAX_SEED = 2**63 - 1
 
 
-class DatasetCreate(StrictModel):
+class DatasetCreate(IKMethods, StrictModel):
     """Generate ``n_train + n_check`` feasible points and their sag by the chosen method."""
 
     n_train: int = Field(ge=2, le=MAX_TRAIN, description="Training points")
@@ -43,9 +42,6 @@ class DatasetCreate(StrictModel):
                              description="Default: made of the sampling, counts and seed")
     workspace_box: WorkspaceBox | None = Field(
         default=None, description="Sampling box, m; default: the robot's `workspace_box`")
-    cable_model: CableModel = "catenary"
-    tension_method: TensionMethod = "lp"
-    statics: Statics = "decoupled"
 
 
 class DatasetSubmitted(BaseModel):

@@ -6,32 +6,21 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
-from service.kit.schemas import Point, StrictModel
+from service.kit.schemas import CableModel, IKMethods, Point, Statics, StrictModel, TensionMethod
+from service.models.schemas import SurrogateRef
 
-CableModel = Literal["straight", "catenary"]
-TensionMethod = Literal["lp", "min_norm", "closed_form"]
-Statics = Literal["decoupled", "coupled"]
 Column = Literal["chord_length", "cable_length", "sag_length", "max_deflection",
                  "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector",
                  "residual_force", "sag_predicted", "cable_length_predicted"]
-# `name@alias` (an alias starts with a letter), `name/version`, or `name` (its latest version).
-SURROGATE_PATTERN = (r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
-                     r"(@[A-Za-z][A-Za-z0-9._-]{0,63}|/[1-9][0-9]{0,8})?$")
-SURROGATE_DESCRIPTION = ('A registered ANFIS model of this robot\'s name: `"<name>@<alias>"`, '
-                         '`"<name>/<version>"` or `"<name>"` (its highest version not archived)')
 
 
-class IKRequest(StrictModel):
+class IKRequest(IKMethods, StrictModel):
     """Poses to solve and the method; see docs/physics.md for the methods."""
 
     poses: list[Point] = Field(
         min_length=1, description="n x 3 end-effector positions P, m (n up to the server's "
         "limit, 200,000 by default; beyond it the answer is 413)")
-    cable_model: CableModel = "catenary"
-    tension_method: TensionMethod = "lp"
-    statics: Statics = "decoupled"
-    surrogate: str | None = Field(default=None, pattern=SURROGATE_PATTERN,
-                                  description=SURROGATE_DESCRIPTION)
+    surrogate: SurrogateRef | None = None
     fields: list[Column] | None = Field(
         default=None, min_length=1, max_length=11,
         description="Only these columns in the answer (`status` always); default: all. "

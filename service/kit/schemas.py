@@ -1,8 +1,10 @@
-"""Field types shared by the domains' schemas: finite, bounded SI numbers."""
+"""Field types shared by the domains' schemas: finite, bounded SI numbers, and the method
+choices of every solve (one set of names and defaults for the IK, trajectory, dataset and
+workspace requests)."""
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -21,3 +23,23 @@ class StrictModel(BaseModel):
     """Request bodies: unknown fields are errors, so a typo never passes silently."""
 
     model_config = ConfigDict(extra="forbid")
+
+
+# The choices of cdpr.statics.inverse_kinematics (CABLE_MODELS, TENSION_METHODS, STATICS),
+# spelled out for the OpenAPI schema; a test keeps them equal. docs/physics.md says what each is.
+CableModel = Literal["straight", "catenary"]
+TensionMethod = Literal["lp", "min_norm", "closed_form"]
+Statics = Literal["decoupled", "coupled"]
+
+
+class IKMethods(BaseModel):
+    """The three method choices of a solve, with their one set of defaults.
+
+    A mixin of request bodies (``class IKRequest(IKMethods, StrictModel)``) and of query models;
+    it forbids nothing itself, so that a query model built on it ignores unknown parameters as
+    every route does.
+    """
+
+    cable_model: CableModel = "catenary"
+    tension_method: TensionMethod = "lp"
+    statics: Statics = "decoupled"

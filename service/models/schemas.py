@@ -29,6 +29,13 @@ OPTIONAL_UUID_PATTERN = r"^([0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-f
 TEXT_PATTERN = r"^[^\x00-\x08\x0b\x0c\x0e-\x1f\x7f]*$"
 MAX_MFS_PER_INPUT = 10
 MAX_VERSION = 10**9
+# A registered model used as the sag surrogate of an IK or trajectory request: `name@alias` (an
+# alias starts with a letter), `name/version`, or `name` (its latest version not archived).
+SURROGATE_PATTERN = (r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
+                     r"(@[A-Za-z][A-Za-z0-9._-]{0,63}|/[1-9][0-9]{0,8})?$")
+SURROGATE_DESCRIPTION = ('A registered ANFIS model of this robot\'s name: `"<name>@<alias>"`, '
+                         '`"<name>/<version>"` or `"<name>"` (its highest version not archived)')
+SurrogateRef = Annotated[str, Field(pattern=SURROGATE_PATTERN, description=SURROGATE_DESCRIPTION)]
 
 
 

@@ -10,10 +10,10 @@ from starlette.responses import Response
 
 from service.db.deps import SessionDep, WriteSessionDep
 from service.keys.deps import ReadPrincipal, WritePrincipal
-from service.kinematics.schemas import CableModel, Statics, TensionMethod
 from service.kit.errors import InvalidInput
 from service.kit.responses import FastJSONResponse, dumps, problem_responses
 from service.kit.routing import FastJSONRoute
+from service.kit.schemas import CableModel, Statics, TensionMethod
 from service.robots import service
 from service.robots.schemas import (
     NAME_PATTERN,

@@ -11,10 +11,10 @@ import numpy as np
 from pydantic import Field
 
 from cdpr.trajectory import Path, TrajectoryEvaluation
-from service.kinematics.schemas import SURROGATE_PATTERN, CableModel, Statics, TensionMethod
 from service.kit.errors import PayloadTooLarge, field_name
 from service.kit.responses import dumps
-from service.kit.schemas import StrictModel
+from service.kit.schemas import IKMethods, StrictModel
+from service.models.schemas import SurrogateRef
 from service.trajectories.schemas import PathSpec, Timing, TrajectoryRequest
 from service.trajectories.service import build_path
 
@@ -33,14 +33,11 @@ class BatchPath(StrictModel):
     timing: Timing | None = None
 
 
-class TrajectoryBatchRequest(StrictModel):
+class TrajectoryBatchRequest(IKMethods, StrictModel):
     """Paths evaluated with the same methods (and surrogate) in one background job."""
 
     paths: list[BatchPath] = Field(min_length=1, max_length=MAX_BATCH_PATHS)
-    cable_model: CableModel = "catenary"
-    tension_method: TensionMethod = "lp"
-    statics: Statics = "decoupled"
-    surrogate: str | None = Field(default=None, pattern=SURROGATE_PATTERN)
+    surrogate: SurrogateRef | None = None
     jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = None
 
 

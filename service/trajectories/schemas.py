@@ -6,14 +6,8 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from service.kinematics.schemas import (
-    SURROGATE_DESCRIPTION,
-    SURROGATE_PATTERN,
-    CableModel,
-    Statics,
-    TensionMethod,
-)
-from service.kit.schemas import MAX_COORDINATE, Coordinate, Point, StrictModel
+from service.kit.schemas import MAX_COORDINATE, Coordinate, IKMethods, Point, StrictModel
+from service.models.schemas import SurrogateRef
 
 Length = Annotated[float, Field(allow_inf_nan=False, gt=0, le=MAX_COORDINATE)]
 Rate = Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)]
@@ -66,16 +60,12 @@ class Timing(StrictModel):
     acceleration: Rate | None = None
 
 
-class TrajectoryRequest(StrictModel):
+class TrajectoryRequest(IKMethods, StrictModel):
     """A path to evaluate exactly and, with ``surrogate``, by a registered model."""
 
     path: PathSpec
     timing: Timing | None = None
-    cable_model: CableModel = "catenary"
-    tension_method: TensionMethod = "lp"
-    statics: Statics = "decoupled"
-    surrogate: str | None = Field(default=None, pattern=SURROGATE_PATTERN,
-                                  description=SURROGATE_DESCRIPTION)
+    surrogate: SurrogateRef | None = None
     jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = Field(
         default=None, description="N; default: ten times each cable's median change along "
         "the path, and at least 1 % of the tension range")
