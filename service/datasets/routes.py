@@ -22,7 +22,7 @@ from service.datasets.schemas import (
 )
 from service.db.deps import SessionDep
 from service.keys.deps import ReadPrincipal, WritePrincipal
-from service.kit.errors import UnsupportedMediaType
+from service.kit.errors import InvalidInput, UnsupportedMediaType
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.routing import FastJSONRoute
 from service.robots import service as robots
@@ -73,7 +73,7 @@ def _form_value(form: Any, key: str, query_value: Any) -> tuple[Any, list[str | 
     if value is None:
         return query_value, ["query", key]
     if query_value is not None:
-        raise service.invalid(["body", key], key, f"give `{key}` once: in the query or the form")
+        raise InvalidInput.at(("body", key), f"give `{key}` once: in the query or the form")
     return value, ["body", key]
 
 
@@ -83,8 +83,7 @@ def _check_fraction(value: Any, loc: list[str | int]) -> float:
     except (TypeError, ValueError):
         fraction = float("nan")
     if not 0.0 <= fraction < 1.0:  # also NaN
-        raise service.invalid(loc, "check_fraction",
-                              f"`check_fraction` must be a number in [0, 1), got {value!r}")
+        raise InvalidInput.at(loc, f"`check_fraction` must be a number in [0, 1), got {value!r}")
     return fraction
 
 
@@ -113,8 +112,7 @@ async def upload_dataset(
         form = await request.form(max_files=1, max_fields=10)
         upload = form.get("file")
         if not isinstance(upload, UploadFile):
-            raise service.invalid(["body", "file"], "file",
-                                  "`file` is required: the CSV as a file field")
+            raise InvalidInput.at(("body", "file"), "`file` is required: the CSV as a file field")
         data = await upload.read()
         filename = upload.filename
     elif content_type in ("text/csv", "text/plain", "application/csv"):
@@ -124,8 +122,8 @@ async def upload_dataset(
                                    f"of a multipart/form-data body (got {content_type!r})")
     name_value, name_loc = _form_value(form, "name", name)
     if name_value is not None and not re.match(DATASET_NAME_PATTERN, str(name_value)):
-        raise service.invalid(name_loc, "name", "`name` must be 1 to 128 characters, none "
-                                                "of them a control character")
+        raise InvalidInput.at(name_loc, "`name` must be 1 to 128 characters, none of them a "
+                                        "control character")
     fraction_value, fraction_loc = _form_value(form, "check_fraction", check_fraction)
     fraction = _check_fraction(fraction_value, fraction_loc)
     if filename is not None:

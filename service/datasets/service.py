@@ -26,7 +26,7 @@ from service.datasets.schemas import MAX_VALUES, DatasetCreate
 from service.db.engine import Database
 from service.db.tables import Dataset, Job, RobotRevision, aware, new_id, utc_now
 from service.jobs import service as jobs
-from service.kit.errors import Conflict, InvalidInput, NotFound
+from service.kit.errors import Conflict, InvalidInput, NotFound, problem_entry
 from service.kit.security import Principal
 from service.kit.settings import Settings
 
@@ -46,8 +46,9 @@ class Arrays:
 
 
 def invalid(loc: list[str | int], field: str, message: str) -> InvalidInput:
-    return InvalidInput(message, errors=[{"loc": loc, "field": field, "message": message,
-                                          "type": "value_error"}])
+    """A 422 naming ``field`` at ``loc`` (kept for the generation checks below, which another
+    branch is moving into the core; new code calls ``InvalidInput.at(loc, message)``)."""
+    return InvalidInput.at(loc, message)
 
 
 # -- generation -------------------------------------------------------------------------------
@@ -93,9 +94,9 @@ def submit_generation(db: Database, settings: Settings, enqueue: jobs.Enqueue,
     robot = Robot.from_dict(robot_row.config)
     total = body.n_train + body.n_check
     if total * (3 + robot.n_cables) > MAX_VALUES:
-        raise invalid(["body", "n_train"], "n_train",
-                      f"`n_train` + `n_check` = {total} points of {robot.n_cables} cables is "
-                      f"{total * (3 + robot.n_cables)} values; the limit is {MAX_VALUES}")
+        raise InvalidInput.at(("body", "n_train"), f"`n_train` + `n_check` = {total} points of "
+                              f"{robot.n_cables} cables is {total * (3 + robot.n_cables)} "
+                              f"values; the limit is {MAX_VALUES}")
     low, high = sampling_box(robot, body)
     if body.sampling == "grid":
         check_grid(robot, body, np.asarray(low), np.asarray(high), total)
@@ -323,8 +324,8 @@ def _header(lines: list[str], n_cables: int) -> tuple[int, list[str], bool]:
     """(index of the header line, its cells, whether it starts with a ``split`` column)."""
     index = next((i for i, line in enumerate(lines) if line.strip()), None)
     if index is None:
-        raise invalid(["body"], "body", "the CSV is empty: it needs a header line "
-                      "`x,y,z,sag_1,…` and at least 2 rows")
+        raise InvalidInput.at(("body",), "the CSV is empty: it needs a header line "
+                              "`x,y,z,sag_1,…` and at least 2 rows")
     columns = _cells(lines[index])
     has_split = bool(columns) and columns[0].lower() == "split"
     names = [name.lower() for name in (columns[1:] if has_split else columns)]
@@ -340,9 +341,8 @@ def _header(lines: list[str], n_cables: int) -> tuple[int, list[str], bool]:
     elif len(set(names)) != len(names):
         problem = f"line {index + 1}: the header names a column twice"
     if problem is not None:
-        raise InvalidInput(problem, errors=[{"loc": ["body", "header"], "field": "header",
-                                             "message": problem, "type": "csv_header",
-                                             "line": index + 1}])
+        raise InvalidInput.at(("body", "header"), problem, error_type="csv_header",
+                              line=index + 1)
     return index, columns, has_split
 
 
@@ -378,8 +378,8 @@ def parse_csv(data: bytes, *, n_cables: int) -> Table:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
-        raise invalid(["body"], "body",
-                      f"the CSV is not UTF-8 text (byte {error.start})") from None
+        raise InvalidInput.at(("body",), f"the CSV is not UTF-8 text (byte {error.start})"
+                              ) from None
     lines = text.split("\n")
     index, columns, has_split = _header(lines, n_cables)
     names = columns[1:] if has_split else columns
@@ -411,7 +411,7 @@ def parse_csv(data: bytes, *, n_cables: int) -> Table:
         checks.append(split)
         numbers.append(number)
         if len(values) > MAX_UPLOAD_ROWS:
-            raise invalid(["body"], "body", f"more than {MAX_UPLOAD_ROWS} rows")
+            raise InvalidInput.at(("body",), f"more than {MAX_UPLOAD_ROWS} rows")
     table = np.asarray(values, dtype=np.float64).reshape(-1, 3 + n_cables)
     lines_of = np.asarray(numbers, dtype=np.int64)
     finite = np.isfinite(table).all(axis=1) & (np.abs(table) <= MAX_VALUE).all(axis=1)
@@ -420,8 +420,8 @@ def parse_csv(data: bytes, *, n_cables: int) -> Table:
         errors.append((int(lines_of[row_index]), _bad_cells(names, cells)))
     if errors:
         errors.sort()
-        listed = [{"loc": ["body", "lines", number], "field": f"lines[{number}]",
-                   "message": f"line {number}: {message}", "type": "csv_row", "line": number}
+        listed = [problem_entry(("body", "lines", number), f"line {number}: {message}",
+                                error_type="csv_row", line=number)
                   for number, message in errors[:MAX_REPORTED_ROWS]]
         shown = "" if len(errors) <= MAX_REPORTED_ROWS else \
             f" (the first {MAX_REPORTED_ROWS} are listed)"
@@ -440,8 +440,8 @@ def split_upload(table: Table, check_fraction: float,
     n = table.inputs.shape[0]
     if table.is_check is not None:
         if check_fraction > 0:
-            raise invalid(check_fraction_loc, "check_fraction",
-                          "`check_fraction` must be 0 when the CSV has a `split` column")
+            raise InvalidInput.at(check_fraction_loc,
+                                  "`check_fraction` must be 0 when the CSV has a `split` column")
         is_check = table.is_check
     else:
         n_check = round(check_fraction * n)
@@ -449,8 +449,8 @@ def split_upload(table: Table, check_fraction: float,
         if n_check:
             is_check[((np.arange(n_check) + 0.5) * n / n_check).astype(np.int64)] = True
     if n - int(is_check.sum()) < 2:
-        raise invalid(["body"], "body", f"the CSV needs at least 2 training rows; it has "
-                      f"{n - int(is_check.sum())} (of {n} rows)")
+        raise InvalidInput.at(("body",), f"the CSV needs at least 2 training rows; it has "
+                              f"{n - int(is_check.sum())} (of {n} rows)")
     return Arrays(X_train=table.inputs[~is_check], Y_train=table.targets[~is_check],
                   X_check=table.inputs[is_check], Y_check=table.targets[is_check])
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Self
 
 import orjson
 from fastapi import FastAPI, Request
@@ -37,6 +37,17 @@ class ServiceError(Exception):
         self.detail = detail
         self.errors = list(errors) if errors is not None else None
         self.headers = headers
+
+    @classmethod
+    def at(cls, loc: Sequence[str | int], message: str, *, error_type: str = "value_error",
+           **extra: Any) -> Self:
+        """This error with one entry in ``errors``, naming the field at ``loc``.
+
+        ``loc`` starts with where the value came from: ``("body", "workspace_box", "min")``,
+        ``("query", "nz")``, ``("path", "robot_id")``; ``extra`` adds keys to the entry (an
+        upload's ``line``).
+        """
+        return cls(message, errors=[problem_entry(loc, message, error_type=error_type, **extra)])
 
 
 class BadRequest(ServiceError):
@@ -115,8 +126,15 @@ def invalid_from_value_error(error: ValueError, *, prefix: Sequence[str | int] =
     loc: list[str | int] = list(prefix)
     if field:
         loc.extend(field.replace("[", ".").replace("]", "").split("."))
-    entry = {"loc": loc, "field": field_name(loc), "message": message, "type": "value_error"}
-    return InvalidInput(message, errors=[entry])
+    return InvalidInput.at(loc, message)
+
+
+def problem_entry(loc: Sequence[str | int], message: str, *, error_type: str = "value_error",
+                  **extra: Any) -> dict[str, Any]:
+    """One entry of a problem's ``errors``: ``loc``, the ``field`` it names, ``message``,
+    ``type`` (and any ``extra`` keys)."""
+    return {"loc": list(loc), "field": field_name(loc), "message": message, "type": error_type,
+            **extra}
 
 
 def field_name(loc: Sequence[Any]) -> str:

@@ -35,12 +35,7 @@ MAX_UNZIPPED_BYTES = 32 * 1024 * 1024
 HISTOGRAM_ROWS = 100_000
 HISTOGRAM_SEED = 0
 Upload = tuple[str, bytes]  # (file name, content)
-
-
-def _invalid(loc: Sequence[str], message: str) -> InvalidInput:
-    field = ".".join(loc[1:]) or loc[0]
-    return InvalidInput(message, errors=[{"loc": list(loc), "field": field, "message": message,
-                                          "type": "value_error"}])
+FILES = ("body", "files")  # where a bad upload is reported
 
 
 def rebuild(row: ModelVersion) -> ANFIS:
@@ -77,24 +72,24 @@ def _unzip(filename: str, content: bytes) -> list[Upload]:
                    and info.filename.lower().endswith(".fis")
                    and not info.filename.startswith("__MACOSX/")]
         if len(members) > MAX_FIS_FILES:
-            raise _invalid(("body", "files"), f"`files`: {filename!r} holds {len(members)} "
-                           f".fis files; at most {MAX_FIS_FILES}")
+            raise InvalidInput.at(FILES, f"`files`: {filename!r} holds {len(members)} "
+                                  f".fis files; at most {MAX_FIS_FILES}")
         if sum(info.file_size for info in members) > MAX_UNZIPPED_BYTES:
-            raise _invalid(("body", "files"), f"`files`: {filename!r} unpacks to more than "
-                           f"{MAX_UNZIPPED_BYTES} bytes")
+            raise InvalidInput.at(FILES, f"`files`: {filename!r} unpacks to more than "
+                                  f"{MAX_UNZIPPED_BYTES} bytes")
         out = []
         for info in members:
             with archive.open(info) as member:
                 data = member.read(MAX_FIS_BYTES + 1)  # the declared size may lie
             if len(data) > MAX_FIS_BYTES:
-                raise _invalid(("body", "files"), f"`files`: {info.filename!r} is larger "
-                               f"than {MAX_FIS_BYTES} bytes")
+                raise InvalidInput.at(FILES, f"`files`: {info.filename!r} is larger "
+                                      f"than {MAX_FIS_BYTES} bytes")
             out.append((info.filename.rsplit("/", 1)[-1], data))
         return out
     except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, EOFError,
             RuntimeError, ValueError, OSError, zlib.error) as error:
-        raise _invalid(("body", "files"), f"`files`: {filename!r} is not a readable zip "
-                       f"archive ({error})") from None
+        raise InvalidInput.at(FILES, f"`files`: {filename!r} is not a readable zip "
+                              f"archive ({error})") from None
 
 
 def fis_files(uploads: Sequence[Upload]) -> list[tuple[str, str]]:
@@ -104,22 +99,22 @@ def fis_files(uploads: Sequence[Upload]) -> list[tuple[str, str]]:
         files.extend(_unzip(filename, content) if _is_zip(filename, content)
                      else [(filename, content)])
     if not files:
-        raise _invalid(("body", "files"), "`files` holds no .fis file")
+        raise InvalidInput.at(FILES, "`files` holds no .fis file")
     if len(files) > MAX_FIS_FILES:
-        raise _invalid(("body", "files"), f"`files`: at most {MAX_FIS_FILES} .fis files, got "
-                       f"{len(files)}")
+        raise InvalidInput.at(FILES, f"`files`: at most {MAX_FIS_FILES} .fis files, got "
+                              f"{len(files)}")
     texts = []
     for filename, content in sorted(files, key=lambda item: _natural(item[0])):
         if len(content) > MAX_FIS_BYTES:
-            raise _invalid(("body", "files"), f"`files`: {filename!r} is larger than "
-                           f"{MAX_FIS_BYTES} bytes")
+            raise InvalidInput.at(FILES, f"`files`: {filename!r} is larger than "
+                                  f"{MAX_FIS_BYTES} bytes")
         try:
             text = content.decode("utf-8-sig")
         except UnicodeDecodeError:
-            raise _invalid(("body", "files"), f"`files`: {filename!r} is not UTF-8 text"
-                           ) from None
+            raise InvalidInput.at(FILES, f"`files`: {filename!r} is not UTF-8 text"
+                                  ) from None
         if "\x00" in text:
-            raise _invalid(("body", "files"), f"`files`: {filename!r} is not a text file")
+            raise InvalidInput.at(FILES, f"`files`: {filename!r} is not a text file")
         texts.append((filename, text))
     return texts
 
@@ -140,13 +135,14 @@ def import_version(db: Database, principal: Principal, name: str, *, robot_ref: 
             model = from_fis_texts([text for _, text in files])
         except (ValueError, KeyError, IndexError) as error:
             message = str(error) if isinstance(error, ValueError) else f"missing {error}"
-            raise _invalid(("body", "files"), f"`files`: not a model this service can read: "
-                           f"{message}") from None
+            raise InvalidInput.at(FILES, f"`files`: not a model this service can read: "
+                                  f"{message}") from None
         n_cables = len(robot.config["anchors"])
         if model.n_features_in_ != 3 or model.n_outputs_ != n_cables:
-            raise _invalid(("body", "files"), f"`files` describe {model.n_outputs_} output(s) "
-                           f"of {model.n_features_in_} inputs; robot {robot.name!r} needs one "
-                           f".fis file per cable ({n_cables}) with the 3 inputs x, y, z")
+            raise InvalidInput.at(FILES, f"`files` describe {model.n_outputs_} output(s) of "
+                                  f"{model.n_features_in_} inputs; robot {robot.name!r} needs "
+                                  f"one .fis file per cable ({n_cables}) with the 3 inputs x, "
+                                  f"y, z")
         metrics: dict[str, Any] = {}
         if dataset_id is not None:
             service.ready_dataset(session, principal, dataset_id, robot)
@@ -163,10 +159,6 @@ def import_version(db: Database, principal: Principal, name: str, *, robot_ref: 
 
 
 # -- plots -----------------------------------------------------------------------------------
-def _query_invalid(field: str, message: str) -> InvalidInput:
-    return _invalid(("query", field), message)
-
-
 def plot(session: Session, principal: Principal, name: str, number: int, *, kind: str,
          cable: int | None, split: str | None, z: float | None) -> bytes:
     """PNG of one figure of a version; ``cable`` is 1-based (None: every cable, or the first
@@ -174,7 +166,8 @@ def plot(session: Session, principal: Principal, name: str, number: int, *, kind
     _, row = service.get_version(session, principal, name, number)
     model = rebuild(row)
     if cable is not None and cable > model.n_outputs_:
-        raise _query_invalid("cable", f"`cable` must be in [1, {model.n_outputs_}], got {cable}")
+        raise InvalidInput.at(("query", "cable"),
+                              f"`cable` must be in [1, {model.n_outputs_}], got {cable}")
     columns = slice(None) if cable is None else slice(cable - 1, cable)
     if kind == "training_curves":
         if not row.history:

@@ -69,12 +69,6 @@ def parameters_of(model: ANFIS) -> dict[str, Any]:
     return document
 
 
-def _invalid(field: str, message: str) -> InvalidInput:
-    loc = ["body", *field.split(".")]
-    return InvalidInput(message, errors=[{"loc": loc, "field": field, "message": message,
-                                          "type": "value_error"}])
-
-
 # -- metrics ---------------------------------------------------------------------------------
 def split_metrics(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, Any]:
     """Per cable: rmse, mae, max_abs_error, r (None where undefined) and an error histogram."""
@@ -146,12 +140,12 @@ def ready_dataset(session: Session, principal: Principal, dataset_id: str,
                                      robot_id=dataset.robot_id)
     if origin is None or origin.name != robot.name:
         origin_name = origin.name if origin is not None else "?"
-        raise _invalid("dataset_id", f"`dataset_id` {dataset_id!r} was made for robot "
-                       f"{origin_name!r}, not {robot.name!r}")
+        raise InvalidInput.at(("body", "dataset_id"), f"`dataset_id` {dataset_id!r} was made "
+                              f"for robot {origin_name!r}, not {robot.name!r}")
     n_cables = len(robot.config["anchors"])
     if int(dataset.n_cables) != n_cables:
-        raise _invalid("dataset_id", f"`dataset_id` {dataset_id!r} has {dataset.n_cables} "
-                       f"cables; robot {robot.name!r} has {n_cables}")
+        raise InvalidInput.at(("body", "dataset_id"), f"`dataset_id` {dataset_id!r} has "
+                              f"{dataset.n_cables} cables; robot {robot.name!r} has {n_cables}")
     return dataset
 
 
@@ -186,7 +180,7 @@ def check_training_memory(settings: Settings, anfis: AnfisSettings, dataset: Dat
                              n_check=int(dataset.n_check), n_outputs=int(dataset.n_cables),
                              limit=settings.max_training_bytes)
     if problem is not None:
-        raise _invalid("anfis.mfs_per_input", problem)
+        raise InvalidInput.at(("body", "anfis", "mfs_per_input"), problem)
 
 
 def submit_training(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal,

@@ -78,8 +78,7 @@ CACHE = SurrogateCache()
 
 
 def _problem(kind: type[ServiceError], message: str, error_type: str) -> ServiceError:
-    return kind(message, errors=[{"loc": ["body", "surrogate"], "field": "surrogate",
-                                  "message": message, "type": error_type}])
+    return kind.at(("body", "surrogate"), message, error_type=error_type)
 
 
 def load(session: Session, principal: Principal, reference: str, robot: Robot, *,

@@ -102,8 +102,7 @@ async def robot_workspace(
     if nx * ny * nz > service.MAX_WORKSPACE_POINTS:
         message = (f"nx × ny × nz = {nx * ny * nz} points; at most "
                    f"{service.MAX_WORKSPACE_POINTS}")
-        raise InvalidInput(message, errors=[{"loc": ["query", "nz"], "field": "nz",
-                                             "message": message, "type": "value_error"}])
+        raise InvalidInput.at(("query", "nz"), message)
     methods = {"cable_model": cable_model, "tension_method": tension_method, "statics": statics}
     if format == "png":
         image = await run_in_threadpool(service.workspace_png, loaded.robot, shape, **methods)

@@ -160,9 +160,7 @@ def workspace_grid(robot: Robot, shape: tuple[int, int, int], *, cable_model: st
                    tension_method: str, statics: str) -> dict[str, Any]:
     """Which points of a grid over the robot's box are wrench-feasible (seed Fig. 3)."""
     if robot.workspace_box is None:
-        raise InvalidInput("the robot has no `workspace_box` to grid", errors=[{
-            "loc": ["path", "robot_id"], "field": "robot_id", "type": "value_error",
-            "message": "the robot has no `workspace_box` to grid"}])
+        raise InvalidInput.at(("path", "robot_id"), "the robot has no `workspace_box` to grid")
     low, high = resolve_box(robot, None)
     points = grid_points((low, high), shape)
     with np.errstate(all="ignore"):

@@ -40,3 +40,21 @@ def test_control_characters_never_reach_the_database(client: TestClient, team: T
     assert_problem(client.delete("/api/v1/keys/a%00b", headers=headers), 422, field="key_id")
     assert_problem(client.post("/api/v1/keys", json={"label": "a\x00b"}, headers=headers),
                    422, field="label")
+
+
+def test_an_error_at_a_location_names_its_field_as_validation_errors_do() -> None:
+    from service.kit.errors import InvalidInput, NotFound
+
+    error = InvalidInput.at(("body", "paths", 3, "path", "step"), "`step` must be > 0")
+    assert error.status == 422 and error.detail == "`step` must be > 0"
+    assert error.errors == [{"loc": ["body", "paths", 3, "path", "step"],
+                             "field": "paths[3].path.step", "message": "`step` must be > 0",
+                             "type": "value_error"}]
+    row = InvalidInput.at(("body", "lines", 7), "line 7: bad", error_type="csv_row", line=7)
+    assert row.errors == [{"loc": ["body", "lines", 7], "field": "lines[7]",
+                           "message": "line 7: bad", "type": "csv_row", "line": 7}]
+    missing = NotFound.at(("body", "surrogate"), "unknown", error_type="unknown_model")
+    assert missing.status == 404 and missing.errors is not None
+    assert missing.errors[0]["field"] == "surrogate"
+    assert InvalidInput.at(("body",), "empty").errors == [
+        {"loc": ["body"], "field": "body", "message": "empty", "type": "value_error"}]
