@@ -33,6 +33,7 @@ from service.robots.routes import router as robots_router
 from service.robots.service import RobotCache
 from service.trajectories.batch_routes import router as trajectory_batches_router
 from service.trajectories.routes import router as trajectories_router
+from service.workspace.routes import router as workspace_router
 
 API_VERSION = "1.0.0"
 
@@ -129,6 +130,7 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
     # The hot route first: routes are matched in order.
     app.include_router(kinematics_router)
     app.include_router(robots_router)
+    app.include_router(workspace_router)
     app.include_router(trajectories_router)
     app.include_router(trajectory_batches_router)
     app.include_router(datasets_router)

@@ -7,7 +7,7 @@ from typing import Literal
 from pydantic import BaseModel, Field
 
 from service.kit.schemas import CableModel, IKMethods, Point, Statics, StrictModel, TensionMethod
-from service.models.schemas import SurrogateRef
+from service.models.schemas import SURROGATE_DESCRIPTION, SurrogateRef
 
 Column = Literal["chord_length", "cable_length", "sag_length", "max_deflection",
                  "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector",
@@ -20,7 +20,7 @@ class IKRequest(IKMethods, StrictModel):
     poses: list[Point] = Field(
         min_length=1, description="n x 3 end-effector positions P, m (n up to the server's "
         "limit, 200,000 by default; beyond it the answer is 413)")
-    surrogate: SurrogateRef | None = None
+    surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
     fields: list[Column] | None = Field(
         default=None, min_length=1, max_length=11,
         description="Only these columns in the answer (`status` always); default: all. "

@@ -35,7 +35,7 @@ SURROGATE_PATTERN = (r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
                      r"(@[A-Za-z][A-Za-z0-9._-]{0,63}|/[1-9][0-9]{0,8})?$")
 SURROGATE_DESCRIPTION = ('A registered ANFIS model of this robot\'s name: `"<name>@<alias>"`, '
                          '`"<name>/<version>"` or `"<name>"` (its highest version not archived)')
-SurrogateRef = Annotated[str, Field(pattern=SURROGATE_PATTERN, description=SURROGATE_DESCRIPTION)]
+SurrogateRef = Annotated[str, Field(pattern=SURROGATE_PATTERN)]
 
 
 

@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
-from fastapi import APIRouter, Path, Query, Request
-from starlette.concurrency import run_in_threadpool
-from starlette.responses import Response
+from fastapi import APIRouter, Path, Query
 
 from service.db.deps import SessionDep, WriteSessionDep
 from service.keys.deps import ReadPrincipal, WritePrincipal
-from service.kit.errors import InvalidInput
-from service.kit.responses import FastJSONResponse, dumps, problem_responses
+from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.routing import FastJSONRoute
-from service.kit.schemas import CableModel, Statics, TensionMethod
 from service.robots import service
 from service.robots.schemas import (
     NAME_PATTERN,
@@ -72,40 +68,3 @@ def get_robot(robot_id: RobotRef, principal: ReadPrincipal,
     """One revision, by id, by name (latest) or by `name@revision`."""
     row = service.resolve(session, principal, robot_id)
     return FastJSONResponse(service.to_public(row))
-
-
-GridCount = Annotated[int, Query(ge=2, le=60)]
-
-
-@router.get("/{robot_id}/workspace",
-            responses={**problem_responses(401, 403, 404, 422),
-                       200: {"content": {"application/json": {}, "image/png": {}},
-                             "description": "The grid and which points are feasible, or a 3-D "
-                                            "plot of the feasible points as PNG"}})
-async def robot_workspace(
-    robot_id: RobotRef,
-    principal: ReadPrincipal,
-    request: Request,
-    format: Annotated[Literal["json", "png"], Query(description="json or a PNG plot")] = "json",
-    nx: GridCount = 25,
-    ny: GridCount = 25,
-    nz: GridCount = 12,
-    cable_model: CableModel = "straight",
-    tension_method: TensionMethod = "lp",
-    statics: Statics = "decoupled",
-) -> Response:
-    """The wrench-feasible workspace (seed Fig. 3): an nx × ny × nz grid over the robot's
-    `workspace_box`, each point solved; `feasible` is indexed like `points`."""
-    state = request.app.state
-    loaded = await service.load_for_request(state.db, state.robot_cache, principal, robot_id)
-    shape = (nx, ny, nz)
-    if nx * ny * nz > service.MAX_WORKSPACE_POINTS:
-        message = (f"nx × ny × nz = {nx * ny * nz} points; at most "
-                   f"{service.MAX_WORKSPACE_POINTS}")
-        raise InvalidInput.at(("query", "nz"), message)
-    methods = {"cable_model": cable_model, "tension_method": tension_method, "statics": statics}
-    if format == "png":
-        image = await run_in_threadpool(service.workspace_png, loaded.robot, shape, **methods)
-        return Response(image, media_type="image/png")
-    grid = await run_in_threadpool(service.workspace_grid, loaded.robot, shape, **methods)
-    return Response(dumps({"robot_id": loaded.id, **grid}), media_type="application/json")

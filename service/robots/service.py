@@ -8,17 +8,15 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
 from cdpr import presets
 from cdpr.robot import Robot
-from cdpr.workspace import grid_points, is_feasible, resolve_box
 from service.db.engine import Database
 from service.db.tables import RobotRevision, iso
-from service.kit.errors import InvalidInput, NotFound, invalid_from_value_error
+from service.kit.errors import NotFound, invalid_from_value_error
 from service.kit.security import Principal
 from service.robots import repository
 from service.robots.schemas import RobotCreate
@@ -151,31 +149,3 @@ async def load_for_request(db: Database, cache: RobotCache, principal: Principal
             return load(session, cache, principal, reference)
 
     return await run_in_threadpool(from_database)
-
-
-MAX_WORKSPACE_POINTS = 64_000
-
-
-def workspace_grid(robot: Robot, shape: tuple[int, int, int], *, cable_model: str,
-                   tension_method: str, statics: str) -> dict[str, Any]:
-    """Which points of a grid over the robot's box are wrench-feasible (seed Fig. 3)."""
-    if robot.workspace_box is None:
-        raise InvalidInput.at(("path", "robot_id"), "the robot has no `workspace_box` to grid")
-    low, high = resolve_box(robot, None)
-    points = grid_points((low, high), shape)
-    with np.errstate(all="ignore"):
-        feasible = is_feasible(robot, points, cable_model=cable_model,
-                               tension_method=tension_method, statics=statics)
-    return {"box": {"min": low.tolist(), "max": high.tolist()}, "shape": list(shape),
-            "cable_model": cable_model, "tension_method": tension_method, "statics": statics,
-            "points": points, "feasible": feasible.tolist(),
-            "fraction": float(feasible.mean())}
-
-
-def workspace_png(robot: Robot, shape: tuple[int, int, int], *, cable_model: str,
-                  tension_method: str, statics: str) -> bytes:
-    from cdpr import plots  # matplotlib: only for those who ask for a plot
-
-    with np.errstate(all="ignore"):
-        return plots.to_png(plots.workspace(robot, shape=shape, cable_model=cable_model,
-                                            tension_method=tension_method, statics=statics))

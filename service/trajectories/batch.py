@@ -14,7 +14,7 @@ from cdpr.trajectory import Path, TrajectoryEvaluation
 from service.kit.errors import PayloadTooLarge, field_name
 from service.kit.responses import dumps
 from service.kit.schemas import IKMethods, StrictModel
-from service.models.schemas import SurrogateRef
+from service.models.schemas import SURROGATE_DESCRIPTION, SurrogateRef
 from service.trajectories.schemas import PathSpec, Timing, TrajectoryRequest
 from service.trajectories.service import build_path
 
@@ -37,7 +37,7 @@ class TrajectoryBatchRequest(IKMethods, StrictModel):
     """Paths evaluated with the same methods (and surrogate) in one background job."""
 
     paths: list[BatchPath] = Field(min_length=1, max_length=MAX_BATCH_PATHS)
-    surrogate: SurrogateRef | None = None
+    surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
     jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = None
 
 

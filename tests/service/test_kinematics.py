@@ -27,6 +27,32 @@ def paper_id(client: TestClient, team: Team) -> str:
     return str(response.json()["id"])
 
 
+def test_method_choices_are_the_cores_with_one_set_of_defaults() -> None:
+    from typing import get_args
+
+    from cdpr.statics import CABLE_MODELS, STATICS
+    from cdpr.tension import TENSION_METHODS
+    from service.datasets.schemas import DatasetCreate
+    from service.kinematics.schemas import IKRequest
+    from service.kit.schemas import CableModel, IKMethods, Statics, TensionMethod
+    from service.trajectories.batch import TrajectoryBatchRequest
+    from service.trajectories.schemas import TrajectoryRequest
+    from service.workspace.schemas import WorkspaceQuery
+
+    assert set(get_args(CableModel)) == set(CABLE_MODELS)
+    assert set(get_args(TensionMethod)) == set(TENSION_METHODS)
+    assert set(get_args(Statics)) == set(STATICS)
+    defaults = {"cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"}
+    assert IKMethods().model_dump() == defaults
+    for request in (IKRequest, TrajectoryRequest, TrajectoryBatchRequest, DatasetCreate):
+        assert issubclass(request, IKMethods), request
+        assert {name: request.model_fields[name].default for name in defaults} == defaults
+    # The workspace route keeps its straight-cable default (docs/api.md).
+    assert issubclass(WorkspaceQuery, IKMethods)
+    assert WorkspaceQuery().model_dump(include=set(defaults)) == {**defaults,
+                                                                  "cable_model": "straight"}
+
+
 def _as_array(column: list[Any]) -> np.ndarray:
     return np.array([[np.nan if v is None else v for v in row] if isinstance(row, list)
                      else (np.nan if row is None else row) for row in column], dtype=float)

@@ -1,0 +1,38 @@
+"""HTTP route of the workspace: a grid over a stored robot's box, each point solved."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Request
+from starlette.concurrency import run_in_threadpool
+from starlette.responses import Response
+
+from service.keys.deps import ReadPrincipal
+from service.kit.responses import dumps, problem_responses
+from service.robots import service as robots
+from service.robots.schemas import RobotRef
+from service.workspace import service
+from service.workspace.schemas import WorkspaceQuery
+
+router = APIRouter(prefix="/api/v1/robots", tags=["robots"])
+
+
+@router.get("/{robot_id}/workspace",
+            responses={**problem_responses(401, 403, 404, 422),
+                       200: {"content": {"application/json": {}, "image/png": {}},
+                             "description": "The grid and which points are feasible, or a 3-D "
+                                            "plot of the feasible points as PNG"}})
+async def robot_workspace(robot_id: RobotRef, principal: ReadPrincipal, request: Request,
+                          query: Annotated[WorkspaceQuery, Query()]) -> Response:
+    """The wrench-feasible workspace (seed Fig. 3): an nx × ny × nz grid over the robot's
+    `workspace_box`, each point solved; `feasible` is indexed like `points`."""
+    state = request.app.state
+    loaded = await robots.load_for_request(state.db, state.robot_cache, principal, robot_id)
+    shape = service.grid_shape(query)
+    methods = query.model_dump(include={"cable_model", "tension_method", "statics"})
+    if query.format == "png":
+        image = await run_in_threadpool(service.workspace_png, loaded.robot, shape, **methods)
+        return Response(image, media_type="image/png")
+    grid = await run_in_threadpool(service.workspace_grid, loaded.robot, shape, **methods)
+    return Response(dumps({"robot_id": loaded.id, **grid}), media_type="application/json")
