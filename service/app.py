@@ -16,8 +16,8 @@ from service.dashboard.routes import router as dashboard_router
 from service.datasets.routes import router as datasets_router
 from service.db.engine import Database
 from service.health.routes import router as health_router
+from service.jobs.queue import Enqueue, make_enqueue
 from service.jobs.routes import router as jobs_router
-from service.jobs.service import Enqueue
 from service.keys import service as keys_service
 from service.keys.routes import router as keys_router
 from service.kinematics.batching import IKBatcher
@@ -83,12 +83,6 @@ def _custom_openapi(app: FastAPI) -> dict[str, Any]:
     return app.openapi_schema
 
 
-def _default_enqueue(settings: Settings) -> Enqueue:
-    from workers.tasks import make_enqueue  # the composition root: the API only enqueues
-
-    return make_enqueue(settings)
-
-
 def create_app(settings: Settings | None = None, *, database: Database | None = None,
                enqueue: Enqueue | None = None) -> FastAPI:
     """Build the service. Migrations are not run here (``cdpr-sag serve`` runs them first).
@@ -123,7 +117,7 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
     app.state.principal_cache = PrincipalCache(settings.auth_cache_seconds)
     app.state.robot_cache = RobotCache()
     app.state.ik_batcher = IKBatcher()
-    app.state.enqueue = enqueue if enqueue is not None else _default_enqueue(settings)
+    app.state.enqueue = enqueue if enqueue is not None else make_enqueue(settings)
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_body_bytes=settings.max_body_bytes)
     app.add_middleware(MetricsMiddleware)

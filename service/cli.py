@@ -179,9 +179,9 @@ def worker(
     threads: Annotated[int, typer.Option(min=1, help="Worker threads")] = 2,
 ) -> None:
     """Run one background worker (huey consumer and a reaper) until SIGINT/SIGTERM."""
-    from workers.queue import build_huey, create_consumer
+    from service.jobs.queue import build_huey, make_enqueue
     from workers.reaper import Reaper
-    from workers.tasks import bind, make_enqueue
+    from workers.tasks import bind, create_consumer
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     # One BLAS thread per job thread: the worker's threads are the parallelism.

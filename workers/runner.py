@@ -14,9 +14,10 @@ from sqlalchemy.exc import OperationalError
 
 from service.db.engine import Database
 from service.db.tables import Job
-from service.jobs import kinds, repository
+from service.jobs import repository
 from service.jobs.context import JobFailed, JobStopped
 from service.kit.settings import Settings
+from workers import kinds
 
 logger = logging.getLogger("workers.runner")
 Outcome = Literal["succeeded", "failed", "cancelled", "lost", "skipped"]

@@ -1,22 +1,23 @@
-"""The one huey task: run a job by id. Everything else lives in the jobs table.
+"""The worker's side of the queue: run the one huey task (a job by id) with the runner, and the
+huey consumer that takes its messages. Everything else lives in the jobs table.
 
-The task is registered by name (``cdpr.run_job``) on a huey instance by :func:`bind`, so the API
-(which only enqueues) and the worker (which executes) agree without sharing an instance.
+The task's name and storage come from :mod:`service.jobs.queue`, which the API enqueues with,
+so the two agree without sharing an instance.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
 from typing import Any
 
 from huey import Huey
+from huey.consumer import Consumer
 
 from service.db.engine import Database
+from service.jobs import queue
 from service.kit.settings import Settings
 from workers import runner
 
-TASK_NAME = "cdpr.run_job"
 _lock = threading.Lock()
 _databases: dict[str, Database] = {}
 
@@ -30,31 +31,20 @@ def _database(settings: Settings) -> Database:
 
 
 def bind(huey: Huey, settings: Settings, database: Database | None = None) -> Any:
-    """Register ``run_job`` on ``huey`` (idempotent per instance); returns the task."""
-    existing = getattr(huey, "_cdpr_run_job", None)
-    if existing is not None:
-        return existing
+    """Make ``huey``'s task run jobs in this process (idempotent per instance); the task."""
 
-    @huey.task(name=TASK_NAME, retries=0)
-    def run_job(job_id: str) -> None:
-        # Returns None: huey stores no result (the jobs table has it), one write less per job.
-        db = database if database is not None else _database(settings)
-        runner.execute(db, settings, job_id)
+    def run(job_id: str) -> None:
+        runner.execute(database if database is not None else _database(settings), settings,
+                       job_id)
 
-    huey._cdpr_run_job = run_job
-    return run_job
+    return queue.job_task(huey, run)
 
 
-def make_enqueue(settings: Settings, huey: Huey | None = None) -> Callable[[str], None]:
-    """A function that puts a job id on the queue of ``settings`` (built on first use)."""
-    from workers.queue import build_huey
-
-    state: dict[str, Any] = {}
-
-    def enqueue(job_id: str) -> None:
-        with _lock:
-            if "task" not in state:
-                state["task"] = bind(huey if huey is not None else build_huey(settings), settings)
-        state["task"](job_id)
-
-    return enqueue
+def create_consumer(huey: Huey, *, threads: int = 2) -> Consumer:
+    """A consumer with ``threads`` worker threads; ``run()`` blocks until SIGINT/SIGTERM."""
+    # An idle consumer polls the queue with exponential backoff; capped at 0.5 s (huey's default
+    # is 10 s), so a job submitted to an idle worker starts within half a second. A poll is one
+    # cheap query (Redis blocks instead of polling).
+    return huey.create_consumer(workers=threads, worker_type="thread", periodic=True,
+                                check_worker_health=True, initial_delay=0.05, backoff=1.15,
+                                max_delay=0.5)

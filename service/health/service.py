@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import sqlite3
-
-import redis
-
 from service.db.engine import Database
+from service.jobs import queue
 from service.kit.settings import Settings
 
 
@@ -19,32 +16,11 @@ def check_database(db: Database) -> str:
 
 
 def check_queue(settings: Settings) -> str:
-    """Reach the queue storage the workers use (same URL rules as workers/queue.py)."""
-    url = settings.queue_url
+    """Reach the queue storage the workers use (service.jobs.queue, as they do)."""
     try:
-        if url is None:
-            settings.queue_sqlite_path.parent.mkdir(parents=True, exist_ok=True)
-            connection = sqlite3.connect(settings.queue_sqlite_path, timeout=2.0)
-            try:
-                connection.execute("SELECT 1")
-            finally:
-                connection.close()
-        elif url.startswith(("redis://", "rediss://", "unix://")):
-            client = redis.Redis.from_url(url, socket_timeout=2.0, socket_connect_timeout=2.0)
-            try:
-                client.ping()
-            finally:
-                client.close()
-        elif url.startswith(("postgresql://", "postgresql+psycopg://", "postgres://")):
-            from workers.queue import postgres_database
-
-            database = postgres_database(url)
-            try:
-                database.execute_sql("SELECT 1")
-            finally:
-                database.close()
-        else:
-            return "unsupported queue URL"
+        queue.ping(settings)
+    except ValueError:
+        return "unsupported queue URL"
     except Exception as error:  # any client error means "not ready"
         return f"unreachable: {type(error).__name__}"
     return "ok"

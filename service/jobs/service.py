@@ -11,12 +11,12 @@ from sqlalchemy.orm import Session
 from service.db.engine import Database
 from service.db.tables import Job, iso
 from service.jobs import repository
+from service.jobs.queue import Enqueue
 from service.kit.errors import Conflict, NotFound
 from service.kit.security import Principal
 from service.kit.settings import Settings
 
 logger = logging.getLogger("service.jobs")
-Enqueue = Callable[[str], None]
 Prepare = Callable[[Session, Job], None]
 
 

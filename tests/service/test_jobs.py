@@ -18,12 +18,12 @@ from starlette.testclient import TestClient
 
 from service.db.engine import Database
 from service.db.tables import Job, JobArtifact, utc_now
-from service.jobs import kinds, repository
+from service.jobs import repository
 from service.jobs.context import JobContext, JobFailed
 from service.keys import service as keys_service
 from service.kit.settings import Settings
 from tests.service.conftest import Team, assert_problem
-from workers import runner
+from workers import kinds, runner
 from workers.reaper import reap_once
 
 # -- handlers of the fake kinds -----------------------------------------------------------
@@ -62,7 +62,7 @@ def crashes(ctx: JobContext) -> Callable[[Any], dict[str, Any]]:
 @pytest.fixture(autouse=True)
 def fake_kinds(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
     for name in ("quick", "slow", "refuses", "crashes"):
-        monkeypatch.setitem(kinds.HANDLERS, name, f"tests.service.test_jobs:{name}")
+        monkeypatch.setitem(kinds.HANDLERS, name, globals()[name])
     yield
 
 
@@ -355,7 +355,8 @@ def test_the_huey_task_runs_the_job_and_stores_no_result(database: Database, tea
                                                          tmp_path: Any) -> None:
     from huey import SqliteHuey
 
-    from workers.tasks import bind, make_enqueue
+    from service.jobs.queue import make_enqueue
+    from workers.tasks import bind
 
     huey = SqliteHuey(name="jobs-test", filename=str(tmp_path / "queue.sqlite3"))
     assert bind(huey, settings, database) is bind(huey, settings, database)  # idempotent

@@ -10,14 +10,15 @@ import pytest
 from huey import RedisHuey, SqliteHuey
 from starlette.testclient import TestClient
 
+from service.jobs.queue import build_huey
 from service.kit.settings import Settings
 from tests.service.conftest import (
     POSTGRES_URL,
     REDIS_URL,
     _fresh_postgres_database,
+    assert_problem,
     delete_redis_keys,
 )
-from workers.queue import build_huey
 
 
 def _round_trip(huey: object) -> None:
@@ -49,6 +50,20 @@ def test_default_is_sqlite_huey_in_the_data_dir(tmp_path: Path) -> None:
 def test_unknown_queue_url_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="CDPR_QUEUE_URL"):
         build_huey(Settings(data_dir=tmp_path, queue_url="amqp://localhost"))
+
+
+def test_readiness_probes_the_storage_the_workers_use(
+        tmp_path: Path, make_client: Callable[..., TestClient]) -> None:
+    """One module knows the URL rules: a `sqlite:///` queue is probed in its file."""
+    path = tmp_path / "elsewhere" / "queue.sqlite3"
+    client = make_client(queue_url=f"sqlite:///{path.as_posix()}")
+    response = client.get("/readyz")
+    assert response.status_code == 200, response.text
+    assert response.json()["checks"]["queue"] == "ok" and path.exists()
+    assert isinstance(build_huey(Settings(data_dir=tmp_path, queue_url=f"sqlite:///{path}")),
+                      SqliteHuey)
+    problem = assert_problem(make_client(queue_url="amqp://localhost").get("/readyz"), 503)
+    assert problem["checks"]["queue"] == "unsupported queue URL"
 
 
 @pytest.mark.redis

@@ -1,0 +1,1 @@
+"""Tests of the worker package (the huey side of the jobs)."""
