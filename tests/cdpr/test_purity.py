@@ -1,4 +1,9 @@
-"""The numerical core must not pull in the web stack (ARCHITECTURE.md)."""
+"""The numerical core must not pull in the web stack (docs/architecture.md).
+
+The import-linter contract in pyproject.toml (``make lint``) forbids such imports in the source;
+this test imports every module and looks at what was loaded, so it also catches an import made
+at run time or through a third-party package.
+"""
 
 from __future__ import annotations
 
