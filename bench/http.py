@@ -13,7 +13,10 @@ token, the `paper` robot), then measures
 With ``--against DIR`` (another source tree of the project, e.g. ``git archive main`` unpacked),
 a second service is started from that tree and the single-pose load is measured on both, in
 alternating rounds (``--rounds``), so that a change can be compared with the code before it in
-one run on the same machine load; the ratio of the medians is printed.
+one run on the same machine load; the ratio of the medians is printed. With ``--asgi`` as well,
+each round also drives each tree's app in a process of its own without any network (the ASGI
+calls alone, one request at a time) and reports its CPU time per single-pose IK request: the
+cost of the service's own code, far less sensitive to the machine's load than requests/s.
 
 Run: ``.venv/bin/python bench/http.py`` (or ``make bench``); ``--help`` for the knobs.
 """
@@ -213,6 +216,100 @@ def batch_end_to_end(service: Service, path: str, batch: np.ndarray, *, fields: 
             "answer_mb": len(content) / 1e6}
 
 
+# Run with `python -c` in a source tree (so that tree's `service` is imported): builds the app on
+# a temporary embedded database with the `paper` robot, then solves single poses through the
+# ASGI app, one request at a time, and prints the CPU time of each as JSON.
+ASGI_DRIVER = r"""
+import asyncio, gc, json, secrets, sys, tempfile, time
+import numpy as np
+try:
+    from service.kit.settings import Settings
+except ImportError:  # the layout before service/kit/
+    from service.settings import Settings
+from service.app import create_app
+from service.bootstrap import prepare
+from service.db.engine import Database
+
+count = int(sys.argv[1])
+token = "cdpr_" + secrets.token_urlsafe(32)
+directory = tempfile.TemporaryDirectory(prefix="cdpr-asgi-")
+settings = Settings(data_dir=directory.name, bootstrap_token=token)
+db = Database.from_settings(settings)
+robot_id = prepare(settings, db).paper_robot_id
+app = create_app(settings, database=db, enqueue=lambda job_id: None)
+path = f"/api/v1/robots/{robot_id}/ik"
+poses = np.random.default_rng(2026).uniform([-3.5, -3.5, 0.2], [3.5, 3.5, 3.0], (1000, 3))
+bodies = [json.dumps({"poses": [pose.tolist()]}).encode() for pose in poses]
+
+
+def scope(body):
+    return {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1",
+            "method": "POST", "scheme": "http", "path": path, "raw_path": path.encode(),
+            "query_string": b"", "root_path": "", "client": ("127.0.0.1", 1),
+            "server": ("127.0.0.1", 80), "state": {},
+            "headers": [(b"host", b"bench"), (b"authorization", f"Bearer {token}".encode()),
+                        (b"content-type", b"application/json"),
+                        (b"content-length", str(len(body)).encode())]}
+
+
+async def request(body):
+    messages = [{"type": "http.request", "body": body, "more_body": False}]
+    status = []
+
+    async def receive():
+        return messages.pop() if messages else {"type": "http.disconnect"}
+
+    async def send(message):
+        if message["type"] == "http.response.start":
+            status.append(message["status"])
+
+    await app(scope(body), receive, send)
+    return status[0]
+
+
+async def main():
+    started = asyncio.Event()
+    lifespan = [{"type": "lifespan.startup"}]
+
+    async def receive():
+        if lifespan:
+            return lifespan.pop()
+        await asyncio.Event().wait()
+
+    async def send(message):
+        if message["type"] == "lifespan.startup.complete":
+            started.set()
+
+    asyncio.get_running_loop().create_task(
+        app({"type": "lifespan", "asgi": {"version": "3.0"}, "state": {}}, receive, send))
+    await started.wait()
+    for index in range(500):  # warm-up: caches, the principal, the robot
+        assert await request(bodies[index % len(bodies)]) == 200
+    costs = []
+    for index in range(count):
+        before = time.process_time()
+        status = await request(bodies[index % len(bodies)])
+        costs.append(time.process_time() - before)
+        assert status == 200, status
+    print(json.dumps({"median_us": 1e6 * float(np.median(costs)),
+                      "mean_us": 1e6 * float(np.mean(costs)),
+                      "p99_us": 1e6 * float(np.percentile(costs, 99))}))
+
+
+asyncio.run(main())
+"""
+
+
+def asgi_cost(source: Path, requests: int) -> dict[str, float]:
+    """CPU time per single-pose IK request of the app of ``source``, driven in-process."""
+    completed = subprocess.run([sys.executable, "-c", ASGI_DRIVER, str(requests)], cwd=source,
+                               capture_output=True, text=True, timeout=600, check=False)
+    if completed.returncode != 0:
+        raise RuntimeError(f"the ASGI driver failed in {source}:\n{completed.stderr}")
+    result: dict[str, float] = orjson.loads(completed.stdout.strip().splitlines()[-1])
+    return result
+
+
 def single_pose_load(service: Service, poses: np.ndarray, args: argparse.Namespace
                      ) -> tuple[float, list[float], list[int], list[int]]:
     """(requests/s, latencies, non-200 statuses, requests per connection) of the IK load."""
@@ -233,6 +330,7 @@ def compare(poses: np.ndarray, args: argparse.Namespace) -> None:
                 "against": Service(workers=args.workers, source=Path(args.against).resolve())}
     rates: dict[str, list[float]] = {name: [] for name in services}
     p99s: dict[str, list[float]] = {name: [] for name in services}
+    cpu: dict[str, list[float]] = {name: [] for name in services}
     try:
         for service in services.values():
             service.wait_ready()
@@ -248,6 +346,12 @@ def compare(poses: np.ndarray, args: argparse.Namespace) -> None:
                 print(f"round {round_index + 1} {name:9} ({service.source}): {rate:,.0f} req/s, "
                       f"p50 {1e3 * percentile(latencies, 50):.2f} ms, p99 {p99s[name][-1]:.2f} "
                       f"ms, non-200: {len(errors)}")
+                if args.asgi:
+                    cost = asgi_cost(service.source, args.asgi)
+                    cpu[name].append(cost["median_us"])
+                    print(f"round {round_index + 1} {name:9} in-process ASGI: CPU per request "
+                          f"median {cost['median_us']:.1f} µs, mean {cost['mean_us']:.1f} µs, "
+                          f"p99 {cost['p99_us']:.1f} µs")
     finally:
         for service in services.values():
             service.stop()
@@ -255,6 +359,12 @@ def compare(poses: np.ndarray, args: argparse.Namespace) -> None:
     print(f"median of {args.rounds} rounds: this tree {ours:,.0f} req/s, p99 "
           f"{statistics.median(p99s['this tree']):.2f} ms; against {theirs:,.0f} req/s, p99 "
           f"{statistics.median(p99s['against']):.2f} ms; ratio this/against {ours / theirs:.3f}")
+    if args.asgi:
+        ours_cpu, theirs_cpu = (statistics.median(cpu["this tree"]),
+                                statistics.median(cpu["against"]))
+        print(f"in-process CPU per single-pose request, median of {args.rounds} rounds: this "
+              f"tree {ours_cpu:.1f} µs, against {theirs_cpu:.1f} µs; ratio this/against "
+              f"{ours_cpu / theirs_cpu:.3f}")
     print("load average after (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
 
 
@@ -269,6 +379,8 @@ def main() -> None:
     parser.add_argument("--against", metavar="DIR", help="another source tree: compare the "
                         "single-pose load of both, in alternating rounds")
     parser.add_argument("--rounds", type=int, default=4, help="rounds with --against")
+    parser.add_argument("--asgi", type=int, default=0, metavar="N", help="with --against: "
+                        "also N in-process ASGI requests per tree and round (CPU per request)")
     args = parser.parse_args()
 
     rng = np.random.default_rng(2026)

@@ -21,6 +21,7 @@ from service.jobs.routes import router as jobs_router
 from service.keys import service as keys_service
 from service.keys.routes import router as keys_router
 from service.kinematics.batching import IKBatcher
+from service.kinematics.deps import IKServices
 from service.kinematics.routes import router as kinematics_router
 from service.kit.errors import install_error_handlers
 from service.kit.limits import BodyLimitMiddleware
@@ -29,6 +30,7 @@ from service.kit.responses import FastJSONResponse
 from service.kit.security import PrincipalCache
 from service.kit.settings import Settings
 from service.models.routes import router as models_router
+from service.models.surrogates import Surrogates
 from service.robots.routes import router as robots_router
 from service.robots.service import RobotCache
 from service.trajectories.batch_routes import router as trajectory_batches_router
@@ -116,7 +118,9 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
     app.state.db = db
     app.state.principal_cache = PrincipalCache(settings.auth_cache_seconds)
     app.state.robot_cache = RobotCache()
-    app.state.ik_batcher = IKBatcher()
+    app.state.surrogates = Surrogates(db)
+    app.state.ik = IKServices(settings=settings, batcher=IKBatcher(),
+                              surrogates=app.state.surrogates)
     app.state.enqueue = enqueue if enqueue is not None else make_enqueue(settings)
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_body_bytes=settings.max_body_bytes)

@@ -27,7 +27,7 @@ def ensure_preset(db: Database, *, team_name: str, preset: str) -> str:
         row = robots_repository.by_name(session, team_id=team.id, name=preset)
         if row is not None:
             return row.id
-        principal = Principal(team_id=team.id, team_name=team.name, scope="admin", key_id=None)
+        principal = Principal.system(team.id, team.name)
         return robots_service.create_revision(session, principal, presets.get(preset)).id
 
 

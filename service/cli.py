@@ -251,8 +251,7 @@ def keys_list(
             if found is None:
                 typer.echo(f"no team {team!r}", err=True)
                 raise typer.Exit(1)
-            principal = Principal(team_id=found.id, team_name=found.name, scope="admin",
-                                  key_id=None)
+            principal = Principal.system(found.id, found.name)
             for key in keys_service.list_keys(session, principal):
                 state = "revoked" if key.revoked_at else "active"
                 typer.echo(f"{key.id}  {key.scope:5}  {state:7}  {key.created_at:%Y-%m-%d %H:%M}"

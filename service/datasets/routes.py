@@ -20,13 +20,16 @@ from service.datasets.schemas import (
     DatasetSubmitted,
     Source,
 )
-from service.db.deps import SessionDep
+from service.db.deps import DatabaseDep, SessionDep
+from service.jobs.deps import EnqueueDep
 from service.keys.deps import ReadPrincipal, WritePrincipal
+from service.kit.deps import SettingsDep
 from service.kit.errors import InvalidInput, UnsupportedMediaType
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.routing import FastJSONRoute
 from service.robots import service as robots
-from service.robots.schemas import REFERENCE_PATTERN, RobotRef
+from service.robots.deps import RobotDep
+from service.robots.schemas import REFERENCE_PATTERN
 
 router = APIRouter(prefix="/api/v1", tags=["datasets"], route_class=FastJSONRoute)
 DatasetId = Annotated[str, Path(pattern=DATASET_ID_PATTERN, description="The dataset's id")]
@@ -56,15 +59,13 @@ _UPLOAD_BODY = {
 
 @router.post("/robots/{robot_id}/datasets", status_code=202, response_model=DatasetSubmitted,
              responses=problem_responses(400, 401, 403, 404, 422))
-def generate_dataset(robot_id: RobotRef, body: DatasetCreate, principal: WritePrincipal,
-                     session: SessionDep, request: Request) -> FastJSONResponse:
+def generate_dataset(body: DatasetCreate, principal: WritePrincipal, loaded: RobotDep,
+                     db: DatabaseDep, settings: SettingsDep,
+                     enqueue: EnqueueDep) -> FastJSONResponse:
     """Generate feasible points and their sag as a job; poll `GET /jobs/{job_id}` or
     `GET /datasets/{dataset_id}`."""
-    state = request.app.state
-    robot_row = robots.resolve(session, principal, robot_id)
-    session.close()  # the submission writes in a transaction of its own
-    job_id, dataset_id = service.submit_generation(
-        state.db, state.settings, state.enqueue, principal, robot_row=robot_row, body=body)
+    job_id, dataset_id = service.submit_generation(db, settings, enqueue, principal,
+                                                   loaded=loaded, body=body)
     return FastJSONResponse({"job_id": job_id, "dataset_id": dataset_id}, status_code=202)
 
 
@@ -92,8 +93,9 @@ def _check_fraction(value: Any, loc: list[str | int]) -> float:
              responses={**problem_responses(400, 401, 403, 404, 413, 422),
                         **_problem(415, "Neither a text/csv nor a multipart/form-data body")})
 async def upload_dataset(
-    robot_id: RobotRef,
     principal: WritePrincipal,
+    loaded: RobotDep,
+    db: DatabaseDep,
     request: Request,
     name: Annotated[str | None, Query(pattern=DATASET_NAME_PATTERN,
                                       description="Default: the file name, or `upload`")] = None,
@@ -103,8 +105,6 @@ async def upload_dataset(
 ) -> FastJSONResponse:
     """Measured positions and sags as CSV (`text/csv` body or multipart `file`); every row is
     checked and bad rows are listed by line number (422, nothing stored); see docs/api.md."""
-    state = request.app.state
-    loaded = await robots.load_for_request(state.db, state.robot_cache, principal, robot_id)
     content_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
     form = None
     filename: str | None = None
@@ -130,7 +130,7 @@ async def upload_dataset(
         filename = filename[-128:]
 
     def store() -> dict[str, Any]:
-        return service.create_upload(state.db, principal, robot_id=loaded.id,
+        return service.create_upload(db, principal, robot_id=loaded.id,
                                      robot=loaded.robot, data=data, name=name_value,
                                      check_fraction=fraction, check_fraction_loc=fraction_loc,
                                      filename=filename, media_type=content_type)
@@ -174,7 +174,7 @@ def download_dataset(
     dataset_id: DatasetId,
     principal: ReadPrincipal,
     session: SessionDep,
-    request: Request,
+    db: DatabaseDep,
     split: Annotated[Literal["train", "check", "all"], Query(
         description="Which rows (`all`: train then check)")] = "all",
     format: Annotated[Literal["csv"], Query(description="Only `csv` so far")] = "csv",
@@ -184,6 +184,6 @@ def download_dataset(
     session.close()  # the stream reads with a session of its own
     splits = ("train", "check") if split == "all" else (split,)
     filename = f"dataset-{dataset.id}-{split}.csv"
-    return StreamingResponse(service.csv_stream(request.app.state.db, dataset, splits),
+    return StreamingResponse(service.csv_stream(db, dataset, splits),
                              media_type="text/csv; charset=utf-8",
                              headers={"Content-Disposition": f'attachment; filename="{filename}"'})

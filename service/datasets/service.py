@@ -24,11 +24,13 @@ from cdpr.statics import inverse_kinematics
 from service.datasets import grid, repository
 from service.datasets.schemas import MAX_VALUES, DatasetCreate
 from service.db.engine import Database
-from service.db.tables import Dataset, Job, RobotRevision, aware, new_id, utc_now
+from service.db.tables import Dataset, Job, aware, new_id, utc_now
 from service.jobs import service as jobs
+from service.jobs.queue import Enqueue
 from service.kit.errors import Conflict, InvalidInput, NotFound, problem_entry
 from service.kit.security import Principal
 from service.kit.settings import Settings
+from service.robots.service import LoadedRobot
 
 CHUNK_ROWS = 100_000
 FLOAT = np.dtype("<f8")
@@ -87,11 +89,12 @@ def check_grid(robot: Robot, body: DatasetCreate, low: np.ndarray, high: np.ndar
                       f"or `sobol` sampling, or a `workspace_box` where more poses are feasible")
 
 
-def submit_generation(db: Database, settings: Settings, enqueue: jobs.Enqueue,
-                      principal: Principal, *, robot_row: RobotRevision,
+def submit_generation(db: Database, settings: Settings, enqueue: Enqueue,
+                      principal: Principal, *, loaded: LoadedRobot,
                       body: DatasetCreate) -> tuple[str, str]:
-    """Store the pending dataset and its queued job in one transaction: (job_id, dataset_id)."""
-    robot = Robot.from_dict(robot_row.config)
+    """Check the request, then store the pending dataset and its queued job in one
+    transaction and enqueue the job: (job_id, dataset_id)."""
+    robot = loaded.robot
     total = body.n_train + body.n_check
     if total * (3 + robot.n_cables) > MAX_VALUES:
         raise InvalidInput.at(("body", "n_train"), f"`n_train` + `n_check` = {total} points of "
@@ -110,7 +113,7 @@ def submit_generation(db: Database, settings: Settings, enqueue: jobs.Enqueue,
 
     def prepare(session: Session, job: Job) -> None:
         repository.add(session, Dataset(
-            id=dataset_id, team_id=principal.team_id, robot_id=robot_row.id, name=name,
+            id=dataset_id, team_id=principal.team_id, robot_id=loaded.id, name=name,
             source="generated", spec=spec, n_cables=robot.n_cables, n_train=body.n_train,
             n_check=body.n_check, job_id=job.id, created_at=utc_now()))
 

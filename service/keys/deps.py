@@ -79,7 +79,8 @@ def require(scope: Scope) -> Callable[..., Awaitable[Principal]]:
     return dependency
 
 
-ReadPrincipal = Annotated[Principal, Depends(require("read"))]
+require_read = require("read")
+ReadPrincipal = Annotated[Principal, Depends(require_read)]
 WritePrincipal = Annotated[Principal, Depends(require("write"))]
 AdminPrincipal = Annotated[Principal, Depends(require("admin"))]
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Path, Request
+from fastapi import APIRouter, Path
 
 from service.db.deps import SessionDep, WriteSessionDep
 from service.db.tables import ApiKey, iso
 from service.keys import service
-from service.keys.deps import AdminPrincipal, ReadPrincipal
+from service.keys.deps import AdminPrincipal, PrincipalCacheDep, ReadPrincipal
 from service.keys.schemas import KeyCreate, KeyCreated, KeyPublic, Me
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.routing import FastJSONRoute
@@ -51,8 +51,8 @@ def list_keys(principal: AdminPrincipal, session: SessionDep) -> FastJSONRespons
                responses=problem_responses(401, 403, 404, 422))
 def revoke_key(key_id: Annotated[str, Path(max_length=64, pattern=r"^[A-Za-z0-9-]+$")],
                principal: AdminPrincipal,
-               session: WriteSessionDep, request: Request) -> FastJSONResponse:
+               session: WriteSessionDep, principals: PrincipalCacheDep) -> FastJSONResponse:
     """Revoke a key; other processes stop accepting it within CDPR_AUTH_CACHE_SECONDS."""
     key = service.revoke_key(session, principal, key_id)
-    request.app.state.principal_cache.clear()
+    principals.clear()
     return FastJSONResponse(_public(key, principal))

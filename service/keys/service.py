@@ -102,7 +102,7 @@ def default_principal(session: Session) -> Principal:
         session.rollback()
         team = ensure_team(session, DEFAULT_TEAM)
         session.commit()
-    return Principal(team_id=team.id, team_name=team.name, scope="admin", key_id=None)
+    return Principal.system(team.id, team.name)
 
 
 def list_keys(session: Session, principal: Principal) -> list[ApiKey]:

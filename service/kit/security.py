@@ -38,6 +38,12 @@ class Principal:
     scope: Scope
     key_id: str | None
 
+    @classmethod
+    def system(cls, team_id: str, team_name: str = "", *, scope: Scope = "admin") -> Principal:
+        """The team itself, for a caller inside the service that holds no token: a job, the
+        CLI, the bootstrap, every request when auth is off."""
+        return cls(team_id=team_id, team_name=team_name, scope=scope, key_id=None)
+
     def allows(self, needed: Scope) -> bool:
         return _RANK[self.scope] >= _RANK[needed]
 

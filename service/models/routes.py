@@ -5,10 +5,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, File, Form, Query, Request, UploadFile
+from fastapi import APIRouter, File, Form, Query, UploadFile
 from starlette.responses import Response
 
 from service.db.deps import DatabaseDep, SessionDep, WriteSessionDep
+from service.jobs.deps import EnqueueDep
 from service.keys.deps import ReadPrincipal, WritePrincipal
 from service.kit.deps import SettingsDep
 from service.kit.responses import FastJSONResponse, problem_responses
@@ -52,11 +53,10 @@ Offset = Annotated[int, Query(ge=0, le=10**9)]
 @router.post("", status_code=202, response_model=ModelSubmitted,
              responses={**problem_responses(400, 401, 403, 404, 413, 422), **_CONFLICT})
 def train_model(body: ModelCreate, principal: WritePrincipal, db: DatabaseDep,
-                settings: SettingsDep, request: Request) -> FastJSONResponse:
+                settings: SettingsDep, enqueue: EnqueueDep) -> FastJSONResponse:
     """Train the next version of `name` as a job. The version number is allocated when the
     job succeeds and is then in the job's `result` (`name`, `version`, `model_version_id`)."""
-    submitted = service.submit_training(db, settings, request.app.state.enqueue, principal,
-                                        body)
+    submitted = service.submit_training(db, settings, enqueue, principal, body)
     return FastJSONResponse(submitted, status_code=202)
 
 

@@ -31,7 +31,7 @@ from service.db.tables import (
     utc_now,
 )
 from service.jobs import service as jobs
-from service.jobs.service import Enqueue
+from service.jobs.queue import Enqueue
 from service.kit.errors import Conflict, InvalidInput, NotFound
 from service.kit.security import Principal
 from service.kit.settings import Settings

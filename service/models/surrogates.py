@@ -3,7 +3,9 @@
 A reference is ``"<name>@<alias>"``, ``"<name>/<version>"`` or a bare ``"<name>"`` (its highest
 version that is not archived), resolved in the caller's team. Resolution is one small query per
 request, so an alias moved by another process is seen on the next request; the rebuilt ANFIS
-is cached per process by (team, name, version), since a version's parameters never change.
+is cached by (team, name, version), since a version's parameters never change. The cache is the
+app's (:class:`Surrogates`, reached by the routes through ``models.deps.SurrogateDep``); a job
+that loads its one surrogate passes none.
 """
 
 from __future__ import annotations
@@ -74,15 +76,12 @@ class SurrogateCache:
             self._entries.clear()
 
 
-CACHE = SurrogateCache()
-
-
 def _problem(kind: type[ServiceError], message: str, error_type: str) -> ServiceError:
     return kind.at(("body", "surrogate"), message, error_type=error_type)
 
 
 def load(session: Session, principal: Principal, reference: str, robot: Robot, *,
-         cache: SurrogateCache = CACHE) -> Surrogate:
+         cache: SurrogateCache | None = None) -> Surrogate:
     """The model ``reference`` names, checked against ``robot`` (its name and cables).
 
     NotFound (naming ``surrogate``) for an unknown model, version or alias, or another team's;
@@ -107,14 +106,15 @@ def load(session: Session, principal: Principal, reference: str, robot: Robot, *
         raise _problem(InvalidInput, f"`surrogate` {reference!r} is a model of robot "
                        f"{robot_name!r}, not {robot.name!r}", "wrong_robot")
     key = (team_id, name, version)
-    model = cache.get(key, version_id)
+    model = cache.get(key, version_id) if cache is not None else None
     if model is None:
         document = repository.parameters(session, version_id)
         if document is None:  # deleted since the query above
             raise _problem(NotFound, f"`surrogate` names an unknown model: {reference!r}",
                            "unknown_model")
         model = ANFIS.from_dict(document)
-        cache.put(key, version_id, model)
+        if cache is not None:
+            cache.put(key, version_id, model)
     if model.n_features_in_ != 3 or model.n_outputs_ != robot.n_cables:
         raise _problem(InvalidInput, f"`surrogate` {reference!r} has {model.n_features_in_} "
                        f"inputs and {model.n_outputs_} outputs; robot {robot.name!r} needs 3 "
@@ -123,12 +123,25 @@ def load(session: Session, principal: Principal, reference: str, robot: Robot, *
                      model=model)
 
 
-async def load_for_request(db: Database, principal: Principal, reference: str,
-                           robot: Robot) -> Surrogate:
-    """:func:`load` in the thread pool, so that the event loop keeps answering."""
+class Surrogates:
+    """The surrogates of one app: its database and its cache of rebuilt models."""
 
-    def from_database() -> Surrogate:
-        with db.read_session() as session:
-            return load(session, principal, reference, robot)
+    def __init__(self, db: Database, cache: SurrogateCache | None = None) -> None:
+        self.db = db
+        self.cache = cache if cache is not None else SurrogateCache()
 
-    return await run_in_threadpool(from_database)
+    def load(self, session: Session, principal: Principal, reference: str,
+             robot: Robot) -> Surrogate:
+        """:func:`load` with this app's cache."""
+        return load(session, principal, reference, robot, cache=self.cache)
+
+    async def for_request(self, principal: Principal, reference: str,
+                          robot: Robot) -> Surrogate:
+        """:func:`load` in the thread pool (a session of its own), so that the event loop keeps
+        answering."""
+
+        def from_database() -> Surrogate:
+            with self.db.read_session() as session:
+                return self.load(session, principal, reference, robot)
+
+        return await run_in_threadpool(from_database)

@@ -9,12 +9,22 @@ from typing import Annotated, Any
 
 import numpy as np
 from pydantic import Field
+from sqlalchemy.orm import Session
 
+from cdpr.robot import Robot
 from cdpr.trajectory import Path, TrajectoryEvaluation
+from service.db.engine import Database
+from service.db.tables import Job
+from service.jobs import service as jobs
+from service.jobs.queue import Enqueue
 from service.kit.errors import PayloadTooLarge, field_name
 from service.kit.responses import dumps
 from service.kit.schemas import IKMethods, StrictModel
+from service.kit.security import Principal
+from service.kit.settings import Settings
 from service.models.schemas import SURROGATE_DESCRIPTION, SurrogateRef
+from service.models.surrogates import Surrogates
+from service.robots.service import LoadedRobot
 from service.trajectories.schemas import PathSpec, Timing, TrajectoryRequest
 from service.trajectories.service import build_path
 
@@ -76,6 +86,27 @@ def build_paths(request: TrajectoryBatchRequest, n_cables: int) -> list[Path]:
         total += path.nodes.shape[0]
         paths.append(path)
     return paths
+
+
+def pin_surrogate(session: Session, principal: Principal, request: TrajectoryBatchRequest,
+                  robot: Robot, surrogates: Surrogates) -> dict[str, Any] | None:
+    """``name@alias`` resolved now to a version, so that the batch is reproducible."""
+    if request.surrogate is None:
+        return None
+    found = surrogates.load(session, principal, request.surrogate, robot)
+    return {"reference": request.surrogate, "name": found.name, "version": found.version}
+
+
+def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal, *,
+           loaded: LoadedRobot, request: TrajectoryBatchRequest, surrogates: Surrogates) -> Job:
+    """Check every path and pin the surrogate (so a bad batch is refused now), then store and
+    enqueue the ``trajectory_batch`` job."""
+    build_paths(request, loaded.robot.n_cables)
+    with db.read_session() as session:
+        pinned = pin_surrogate(session, principal, request, loaded.robot, surrogates)
+    params: dict[str, Any] = {"robot_id": loaded.id, "request": request.model_dump(mode="json"),
+                              "surrogate": pinned}
+    return jobs.submit(db, settings, enqueue, principal, kind="trajectory_batch", params=params)
 
 
 def names(request: TrajectoryBatchRequest) -> list[str]:

@@ -9,6 +9,9 @@ from sqlalchemy.orm import Session
 from cdpr.robot import Robot
 from service.db.tables import JobArtifact
 from service.jobs.context import Commit, JobContext, JobFailed
+from service.kit.errors import ServiceError
+from service.kit.security import Principal
+from service.models import surrogates
 from service.robots import repository as robots_repository
 from service.trajectories import batch
 from service.trajectories.service import evaluate_path
@@ -57,11 +60,7 @@ def _surrogate(session: Session, ctx: JobContext, robot: Robot) -> Any:
     pinned = ctx.params.get("surrogate")
     if pinned is None:
         return None
-    from service.kit.errors import ServiceError
-    from service.kit.security import Principal
-    from service.models import surrogates
-
-    principal = Principal(team_id=ctx.team_id, team_name="", scope="read", key_id=None)
+    principal = Principal.system(ctx.team_id, scope="read")
     try:
         return surrogates.load(session, principal, f"{pinned['name']}/{pinned['version']}",
                                robot)

@@ -4,17 +4,16 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
 from service.keys.deps import ReadPrincipal
+from service.kit.deps import SettingsDep
 from service.kit.responses import dumps, problem_responses
-from service.kit.settings import Settings
+from service.models.deps import SurrogateDep
 from service.models.surrogates import Surrogate
-from service.models.surrogates import load_for_request as load_surrogate
-from service.robots import service as robots
-from service.robots.schemas import RobotRef
+from service.robots.deps import RobotDep
 from service.trajectories import service
 from service.trajectories.schemas import TrajectoryRequest
 
@@ -31,21 +30,19 @@ MAX_PLOT_NODES = 20_000
                      "description": "Per-node columns and a summary, or the plot as PNG"}},
 )
 async def evaluate_trajectory(
-    robot_id: RobotRef,
     body: TrajectoryRequest,
     principal: ReadPrincipal,
-    request: Request,
+    loaded: RobotDep,
+    settings: SettingsDep,
+    surrogates: SurrogateDep,
     format: Annotated[Literal["json", "png"], Query(description="json or a PNG plot")] = "json",
     plot: Annotated[Literal["sag", "lengths", "tensions"], Query(
         description="Which plot, with format=png")] = "sag",
 ) -> Response:
     """Solve every node of a path (nodes outside the workspace are flagged, not dropped)."""
-    state = request.app.state
-    settings: Settings = state.settings
-    loaded = await robots.load_for_request(state.db, state.robot_cache, principal, robot_id)
     surrogate: Surrogate | None = None
     if body.surrogate is not None:
-        surrogate = await load_surrogate(state.db, principal, body.surrogate, loaded.robot)
+        surrogate = await surrogates.for_request(principal, body.surrogate, loaded.robot)
     limit = MAX_PLOT_NODES if format == "png" else settings.max_poses
     result = await run_in_threadpool(service.run, loaded.robot, body, limit, surrogate)
     if format == "png":

@@ -4,14 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
-from service.keys.deps import ReadPrincipal
 from service.kit.responses import dumps, problem_responses
-from service.robots import service as robots
-from service.robots.schemas import RobotRef
+from service.robots.deps import RobotDep
 from service.workspace import service
 from service.workspace.schemas import WorkspaceQuery
 
@@ -23,12 +21,11 @@ router = APIRouter(prefix="/api/v1/robots", tags=["robots"])
                        200: {"content": {"application/json": {}, "image/png": {}},
                              "description": "The grid and which points are feasible, or a 3-D "
                                             "plot of the feasible points as PNG"}})
-async def robot_workspace(robot_id: RobotRef, principal: ReadPrincipal, request: Request,
+async def robot_workspace(loaded: RobotDep,
                           query: Annotated[WorkspaceQuery, Query()]) -> Response:
     """The wrench-feasible workspace (seed Fig. 3): an nx × ny × nz grid over the robot's
     `workspace_box`, each point solved; `feasible` is indexed like `points`."""
-    state = request.app.state
-    loaded = await robots.load_for_request(state.db, state.robot_cache, principal, robot_id)
+    # RobotDep asks for a read token.
     shape = service.grid_shape(query)
     methods = query.model_dump(include={"cable_model", "tension_method", "statics"})
     if query.format == "png":

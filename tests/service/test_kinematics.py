@@ -233,7 +233,7 @@ def test_concurrent_small_requests_share_core_calls_and_get_their_own_rows(
     import httpx
 
     app = client.app
-    batcher = app.state.ik_batcher  # type: ignore[attr-defined]
+    batcher = app.state.ik.batcher  # type: ignore[attr-defined]
     robot = presets.paper()
     rng = np.random.default_rng(5)
     bodies: list[dict[str, Any]] = []

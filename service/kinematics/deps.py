@@ -1,0 +1,52 @@
+"""What the IK route needs, resolved by one typed dependency.
+
+The route is the hot path, and FastAPI's resolution of each dependency costs about as much as
+a small request's own code in the service: measured with ``bench/http.py --against --asgi``,
+the principal, the robot and the app's IK objects as four dependencies cost about 5 % more CPU
+per single-pose request than before they were dependencies; as this one, no measurable cost.
+It is built from the same pieces as ``ReadPrincipal`` and ``RobotDep``, called directly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from service.keys.deps import require_read
+from service.kinematics.batching import IKBatcher
+from service.kit.security import Principal
+from service.kit.settings import Settings
+from service.models.surrogates import Surrogates
+from service.robots.deps import load_robot
+from service.robots.schemas import RobotRef
+from service.robots.service import LoadedRobot
+
+
+@dataclass(frozen=True)
+class IKServices:
+    """The app's objects of the IK route (``app.state.ik``)."""
+
+    settings: Settings  # the request limits
+    batcher: IKBatcher  # small requests that arrive together share one core call
+    surrogates: Surrogates
+
+
+@dataclass(frozen=True)
+class IKCall:
+    """Who calls (a read token), which robot revision, and the app's IK objects."""
+
+    principal: Principal
+    loaded: LoadedRobot
+    services: IKServices
+
+
+async def get_ik_call(robot_id: RobotRef, request: Request) -> IKCall:
+    principal = await require_read(request)
+    loaded = await load_robot(request, principal, robot_id)
+    services: IKServices = request.app.state.ik
+    return IKCall(principal=principal, loaded=loaded, services=services)
+
+
+IKCallDep = Annotated[IKCall, Depends(get_ik_call)]

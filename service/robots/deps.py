@@ -1,0 +1,35 @@
+"""The robot a route addresses (its ``{robot_id}`` path segment), as a typed dependency."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from service.db.deps import database_of
+from service.keys.deps import ReadPrincipal
+from service.kit.security import Principal
+from service.robots.schemas import RobotRef
+from service.robots.service import LoadedRobot, RobotCache, load_for_request
+
+
+def robot_cache_of(request: Request) -> RobotCache:
+    cache: RobotCache = request.app.state.robot_cache
+    return cache
+
+
+async def load_robot(request: Request, principal: Principal, reference: str) -> LoadedRobot:
+    """The caller's robot revision (from the app's cache, else the database); 404 if the
+    team has none of that reference."""
+    return await load_for_request(database_of(request), robot_cache_of(request), principal,
+                                  reference)
+
+
+async def get_robot(robot_id: RobotRef, principal: ReadPrincipal,
+                    request: Request) -> LoadedRobot:
+    # Every scope can read a robot: this depends on the read principal, which a read route
+    # shares instead of resolving it twice.
+    return await load_robot(request, principal, robot_id)
+
+
+RobotDep = Annotated[LoadedRobot, Depends(get_robot)]
