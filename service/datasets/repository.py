@@ -10,6 +10,7 @@ from sqlalchemy import ColumnElement, and_, func, insert, select
 from sqlalchemy.orm import Session
 
 from service.db.tables import Dataset, DatasetChunk, Job, RobotRevision
+from service.kit.pagination import PageParams, paginate
 
 
 @dataclass(frozen=True)
@@ -41,18 +42,16 @@ def view(session: Session, *, team_id: str, dataset_id: str) -> DatasetView | No
 
 
 def page(session: Session, *, team_id: str, robot_id: str | None, source: str | None,
-         limit: int, offset: int) -> tuple[list[DatasetView], int]:
+         page: PageParams) -> tuple[list[DatasetView], int]:
     """Newest first."""
     condition: ColumnElement[bool] = Dataset.team_id == team_id
     if robot_id is not None:
         condition = and_(condition, Dataset.robot_id == robot_id)
     if source is not None:
         condition = and_(condition, Dataset.source == source)
-    total = session.scalar(select(func.count()).select_from(Dataset).where(condition))
-    rows = session.execute(_view_query().where(condition)
-                           .order_by(Dataset.created_at.desc(), Dataset.id)
-                           .limit(limit).offset(offset)).all()
-    return [_view(row) for row in rows], int(total or 0)
+    rows, total = paginate(session, _view_query().where(condition)
+                           .order_by(Dataset.created_at.desc(), Dataset.id), page)
+    return [_view(row) for row in rows], total
 
 
 def by_id(session: Session, dataset_id: str) -> Dataset | None:

@@ -25,6 +25,7 @@ from service.jobs.deps import EnqueueDep
 from service.keys.deps import ReadPrincipal, WritePrincipal
 from service.kit.deps import SettingsDep
 from service.kit.errors import InvalidInput, UnsupportedMediaType
+from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.routing import FastJSONRoute
 from service.robots import service as robots
@@ -143,19 +144,17 @@ async def upload_dataset(
 def list_datasets(
     principal: ReadPrincipal,
     session: SessionDep,
+    page: Page,
     robot_id: Annotated[str | None, Query(
         min_length=1, max_length=80, pattern=REFERENCE_PATTERN,
         description="Only datasets of this robot revision (an id, `name@revision`, or a name "
                     "for its latest revision)")] = None,
     source: Annotated[Source | None, Query(description="`generated` or `uploaded`")] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 100,
-    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> FastJSONResponse:
     """The team's datasets, newest first."""
     revision = None if robot_id is None else robots.resolve(session, principal, robot_id).id
-    items, total = service.list_page(session, principal, robot_id=revision, source=source,
-                                     limit=limit, offset=offset)
-    return FastJSONResponse({"items": items, "total": total, "limit": limit, "offset": offset})
+    return FastJSONResponse(service.list_page(session, principal, robot_id=revision,
+                                              source=source, page=page))
 
 
 @router.get("/datasets/{dataset_id}", response_model=DatasetPublic,

@@ -28,6 +28,7 @@ from service.db.tables import Dataset, Job, aware, new_id, utc_now
 from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
 from service.kit.errors import Conflict, InvalidInput, NotFound, problem_entry
+from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.kit.settings import Settings
 from service.robots.service import LoadedRobot
@@ -292,10 +293,10 @@ def csv_stream(db: Database, dataset: Dataset, splits: tuple[str, ...]) -> Itera
 
 
 def list_page(session: Session, principal: Principal, *, robot_id: str | None,
-              source: str | None, limit: int, offset: int) -> tuple[list[dict[str, Any]], int]:
+              source: str | None, page: PageParams) -> dict[str, Any]:
     views, total = repository.page(session, team_id=principal.team_id, robot_id=robot_id,
-                                   source=source, limit=limit, offset=offset)
-    return [to_public(view) for view in views], total
+                                   source=source, page=page)
+    return page.answer([to_public(view) for view in views], total)
 
 
 # -- upload -----------------------------------------------------------------------------------

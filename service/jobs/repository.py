@@ -12,7 +12,7 @@ cancel requests can never both win.
 from __future__ import annotations
 
 import uuid
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any, Literal
@@ -23,6 +23,7 @@ from sqlalchemy.orm import Session
 from service.db.engine import Database
 from service.db.tables import Job, JobArtifact, utc_now
 from service.jobs.context import Commit
+from service.kit.pagination import PageParams, paginate
 
 
 @dataclass(frozen=True)
@@ -54,18 +55,15 @@ def by_id(session: Session, *, team_id: str, job_id: str) -> Job | None:
 
 
 def page(session: Session, *, team_id: str, status: str | None, kind: str | None,
-         limit: int, offset: int) -> tuple[Sequence[Job], int]:
+         page: PageParams) -> tuple[list[Job], int]:
     """Newest first."""
     condition: ColumnElement[bool] = Job.team_id == team_id
     if status is not None:
         condition = and_(condition, Job.status == status)
     if kind is not None:
         condition = and_(condition, Job.kind == kind)
-    total = session.scalar(select(func.count()).select_from(Job).where(condition))
-    rows = session.scalars(select(Job).where(condition)
-                           .order_by(Job.created_at.desc(), Job.id).limit(limit)
-                           .offset(offset)).all()
-    return rows, int(total or 0)
+    return paginate(session, select(Job).where(condition).order_by(Job.created_at.desc(), Job.id),
+                    page)
 
 
 def claim(db: Database, job_id: str, worker: str) -> Claim | None:

@@ -12,6 +12,7 @@ from service.jobs import repository, service
 from service.jobs.schemas import JOB_ID_PATTERN, JobKind, JobList, JobPublic, JobStatus
 from service.keys.deps import ReadPrincipal, WritePrincipal
 from service.kit.errors import NotFound
+from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.routing import FastJSONRoute
 
@@ -23,17 +24,15 @@ JobId = Annotated[str, Path(pattern=JOB_ID_PATTERN, description="The job's id")]
 def list_jobs(
     principal: ReadPrincipal,
     session: SessionDep,
+    page: Page,
     status: Annotated[JobStatus | None, Query(description="Only jobs in this status")] = None,
     kind: Annotated[JobKind | None, Query(description="Only jobs of this kind")] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> FastJSONResponse:
     """The team's jobs, newest first (without `params`: read one job for those)."""
     rows, total = repository.page(session, team_id=principal.team_id, status=status, kind=kind,
-                                  limit=limit, offset=offset)
-    return FastJSONResponse({"items": [service.to_public(row, params=False) for row in rows],
-                             "total": total,
-                             "limit": limit, "offset": offset})
+                                  page=page)
+    return FastJSONResponse(page.answer([service.to_public(row, params=False) for row in rows],
+                                        total))
 
 
 @router.get("/{job_id}", response_model=JobPublic,

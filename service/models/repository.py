@@ -10,6 +10,7 @@ from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session
 
 from service.db.tables import ModelAlias, ModelVersion, RegisteredModel, new_id, utc_now
+from service.kit.pagination import PageParams, paginate
 
 
 def model_by_name(session: Session, *, team_id: str, name: str,
@@ -67,17 +68,14 @@ def versions(session: Session, *, model_id: str, numbers: Sequence[int]) -> list
         ModelVersion.model_id == model_id, ModelVersion.version.in_(list(numbers)))).all())
 
 
-def versions_page(session: Session, *, model_id: str, include_archived: bool, limit: int,
-                  offset: int) -> tuple[Sequence[ModelVersion], int]:
+def versions_page(session: Session, *, model_id: str, include_archived: bool,
+                  page: PageParams) -> tuple[list[ModelVersion], int]:
     """In version order (as a robot's revisions)."""
     condition: ColumnElement[bool] = ModelVersion.model_id == model_id
     if not include_archived:
         condition = and_(condition, ModelVersion.archived_at.is_(None))
-    total = session.scalar(select(func.count()).select_from(ModelVersion).where(condition))
-    rows = session.scalars(select(ModelVersion).where(condition)
-                           .order_by(ModelVersion.version).limit(limit).offset(offset)
-                           ).all()
-    return rows, int(total or 0)
+    return paginate(session, select(ModelVersion).where(condition)
+                    .order_by(ModelVersion.version), page)
 
 
 def aliases(session: Session, model_ids: Sequence[str]) -> list[tuple[str, str, int, str]]:
@@ -125,15 +123,13 @@ def delete_alias(session: Session, *, model_id: str, name: str) -> bool:
     return int(getattr(result, "rowcount", 0)) == 1
 
 
-def models_page(session: Session, *, team_id: str, robot_name: str | None, limit: int,
-                offset: int) -> tuple[Sequence[RegisteredModel], int]:
+def models_page(session: Session, *, team_id: str, robot_name: str | None,
+                page: PageParams) -> tuple[list[RegisteredModel], int]:
     condition: ColumnElement[bool] = RegisteredModel.team_id == team_id
     if robot_name is not None:
         condition = and_(condition, RegisteredModel.robot_name == robot_name)
-    total = session.scalar(select(func.count()).select_from(RegisteredModel).where(condition))
-    rows = session.scalars(select(RegisteredModel).where(condition)
-                           .order_by(RegisteredModel.name).limit(limit).offset(offset)).all()
-    return rows, int(total or 0)
+    return paginate(session, select(RegisteredModel).where(condition)
+                    .order_by(RegisteredModel.name), page)
 
 
 def version_counts(session: Session, model_ids: Sequence[str]) -> dict[str, tuple[int, int | None]]:

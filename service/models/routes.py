@@ -12,6 +12,7 @@ from service.db.deps import DatabaseDep, SessionDep, WriteSessionDep
 from service.jobs.deps import EnqueueDep
 from service.keys.deps import ReadPrincipal, WritePrincipal
 from service.kit.deps import SettingsDep
+from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.routing import FastJSONRoute
 from service.models import artifacts, service
@@ -46,8 +47,6 @@ _CONFLICT: dict[int | str, dict[str, Any]] = {409: {
     "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}}}
 _READ = problem_responses(401, 403, 404, 422)
 _WRITE = {**problem_responses(400, 401, 403, 404, 422), **_CONFLICT}
-Limit = Annotated[int, Query(ge=1, le=500)]
-Offset = Annotated[int, Query(ge=0, le=10**9)]
 
 
 @router.post("", status_code=202, response_model=ModelSubmitted,
@@ -64,15 +63,13 @@ def train_model(body: ModelCreate, principal: WritePrincipal, db: DatabaseDep,
 def list_models(
     principal: ReadPrincipal,
     session: SessionDep,
+    page: Page,
     robot_name: Annotated[str | None, Query(max_length=64, pattern=NAME_PATTERN,
                                             description="Only models of this robot name")] = None,
-    limit: Limit = 100,
-    offset: Offset = 0,
 ) -> FastJSONResponse:
     """The team's models by name, each with its latest version and aliases."""
-    items, total = service.list_models(session, principal, robot_name=robot_name, limit=limit,
-                                       offset=offset)
-    return FastJSONResponse({"items": items, "total": total, "limit": limit, "offset": offset})
+    return FastJSONResponse(service.list_models(session, principal, robot_name=robot_name,
+                                                page=page))
 
 
 @router.get("/{name}", response_model=ModelPublic, responses=_READ)
@@ -94,15 +91,12 @@ def list_versions(
     name: ModelNamePath,
     principal: ReadPrincipal,
     session: SessionDep,
+    page: Page,
     include_archived: Annotated[bool, Query(description="Archived versions too")] = False,
-    limit: Limit = 100,
-    offset: Offset = 0,
 ) -> FastJSONResponse:
     """Versions in order (1, 2, …), without their parameters, settings and history."""
-    items, total = service.list_versions(session, principal, name,
-                                         include_archived=include_archived, limit=limit,
-                                         offset=offset)
-    return FastJSONResponse({"items": items, "total": total, "limit": limit, "offset": offset})
+    return FastJSONResponse(service.list_versions(session, principal, name,
+                                                  include_archived=include_archived, page=page))
 
 
 @router.post("/{name}/versions/import", status_code=201, response_model=VersionPublic,

@@ -33,6 +33,7 @@ from service.db.tables import (
 from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
 from service.kit.errors import Conflict, InvalidInput, NotFound
+from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.kit.settings import Settings
 from service.models import memory, repository
@@ -258,23 +259,23 @@ def model_publics(session: Session, models: Sequence[RegisteredModel]) -> list[d
     return out
 
 
-def list_models(session: Session, principal: Principal, *, robot_name: str | None, limit: int,
-                offset: int) -> tuple[list[dict[str, Any]], int]:
+def list_models(session: Session, principal: Principal, *, robot_name: str | None,
+                page: PageParams) -> dict[str, Any]:
     rows, total = repository.models_page(session, team_id=principal.team_id,
-                                         robot_name=robot_name, limit=limit, offset=offset)
-    return model_publics(session, rows), total
+                                         robot_name=robot_name, page=page)
+    return page.answer(model_publics(session, rows), total)
 
 
 def list_versions(session: Session, principal: Principal, name: str, *, include_archived: bool,
-                  limit: int, offset: int) -> tuple[list[dict[str, Any]], int]:
+                  page: PageParams) -> dict[str, Any]:
     model = get_model(session, principal, name)
     rows, total = repository.versions_page(session, model_id=model.id,
-                                           include_archived=include_archived, limit=limit,
-                                           offset=offset)
+                                           include_archived=include_archived, page=page)
     by_version: dict[str, list[str]] = {}
     for _, alias, _, version_id in repository.aliases(session, [model.id]):
         by_version.setdefault(version_id, []).append(alias)
-    return [version_summary(model, row, by_version.get(row.id, [])) for row in rows], total
+    return page.answer([version_summary(model, row, by_version.get(row.id, []))
+                        for row in rows], total)
 
 
 # -- changing --------------------------------------------------------------------------------

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from service.db.tables import RobotRevision, Team
+from service.kit.pagination import PageParams, paginate
 
 
 def by_id(session: Session, *, team_id: str, robot_id: str) -> RobotRevision | None:
@@ -51,13 +51,12 @@ def add(session: Session, *, team_id: str, name: str, revision: int,
     return row
 
 
-def page(session: Session, *, team_id: str, name: str | None, limit: int,
-         offset: int) -> tuple[Sequence[RobotRevision], int]:
+def page(session: Session, *, team_id: str, name: str | None,
+         page: PageParams) -> tuple[list[RobotRevision], int]:
     """All revisions of ``name``, or else the latest revision of every name."""
     if name is not None:
         condition = (RobotRevision.team_id == team_id) & (RobotRevision.name == name)
         query = select(RobotRevision).where(condition).order_by(RobotRevision.revision)
-        total = session.scalar(select(func.count()).select_from(RobotRevision).where(condition))
     else:
         latest = (
             select(RobotRevision.name, func.max(RobotRevision.revision).label("revision"))
@@ -72,6 +71,4 @@ def page(session: Session, *, team_id: str, name: str | None, limit: int,
             .where(RobotRevision.team_id == team_id)
             .order_by(RobotRevision.name)
         )
-        total = session.scalar(select(func.count()).select_from(latest))
-    rows = session.scalars(query.limit(limit).offset(offset)).all()
-    return rows, int(total or 0)
+    return paginate(session, query, page)

@@ -8,6 +8,7 @@ from fastapi import APIRouter, Path, Query
 
 from service.db.deps import SessionDep, WriteSessionDep
 from service.keys.deps import ReadPrincipal, WritePrincipal
+from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.routing import FastJSONRoute
 from service.robots import service
@@ -51,14 +52,12 @@ def create_from_preset(
 def list_robots(
     principal: ReadPrincipal,
     session: SessionDep,
+    page: Page,
     name: Annotated[str | None, Query(max_length=64, pattern=NAME_PATTERN,
                                       description="All revisions of this name")] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 100,
-    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> FastJSONResponse:
     """The latest revision of every robot of the team, or every revision of `name`."""
-    items, total = service.list_page(session, principal, name=name, limit=limit, offset=offset)
-    return FastJSONResponse({"items": items, "total": total, "limit": limit, "offset": offset})
+    return FastJSONResponse(service.list_page(session, principal, name=name, page=page))
 
 
 @router.get("/{robot_id}", response_model=RobotPublic,

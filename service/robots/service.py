@@ -17,6 +17,7 @@ from cdpr.robot import Robot
 from service.db.engine import Database
 from service.db.tables import RobotRevision, iso
 from service.kit.errors import NotFound, invalid_from_value_error
+from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.robots import repository
 from service.robots.schemas import RobotCreate
@@ -86,11 +87,10 @@ def resolve(session: Session, principal: Principal, reference: str) -> RobotRevi
     return row
 
 
-def list_page(session: Session, principal: Principal, *, name: str | None, limit: int,
-              offset: int) -> tuple[list[dict[str, Any]], int]:
-    rows, total = repository.page(session, team_id=principal.team_id, name=name, limit=limit,
-                                  offset=offset)
-    return [to_public(row) for row in rows], total
+def list_page(session: Session, principal: Principal, *, name: str | None,
+              page: PageParams) -> dict[str, Any]:
+    rows, total = repository.page(session, team_id=principal.team_id, name=name, page=page)
+    return page.answer([to_public(row) for row in rows], total)
 
 
 @dataclass(frozen=True)
