@@ -265,21 +265,16 @@ def keys_revoke(
     key_id: Annotated[str, typer.Argument(help="Key id (from `keys list`)")],
 ) -> None:
     """Revoke a key; API processes stop accepting it within CDPR_AUTH_CACHE_SECONDS."""
-    from sqlalchemy import select
-
-    from service.db.tables import ApiKey, utc_now
+    from service.keys import service as keys_service
 
     db = _database(Settings())
     try:
-        with db.write() as session:
-            key = session.scalars(select(ApiKey).where(ApiKey.id == key_id)).one_or_none()
-            if key is None:
-                typer.echo(f"no key {key_id!r}", err=True)
-                raise typer.Exit(1)
-            if key.revoked_at is None:
-                key.revoked_at = utc_now()
+        found = keys_service.revoke_any_key(db, key_id)
     finally:
         db.dispose()
+    if not found:
+        typer.echo(f"no key {key_id!r}", err=True)
+        raise typer.Exit(1)
     typer.echo(f"revoked {key_id}")
 
 

@@ -9,11 +9,9 @@ import threading
 import time
 from typing import Any, Literal
 
-from sqlalchemy import select
 from sqlalchemy.exc import OperationalError
 
 from service.db.engine import Database
-from service.db.tables import Job
 from service.jobs import repository
 from service.jobs.context import JobFailed, JobStopped
 from service.kit.settings import Settings
@@ -150,14 +148,10 @@ def _finish(db: Database, job_id: str, lease: str, commit: Any) -> bool | None:
 def _after_stop(db: Database, job: RunningJob) -> Outcome:
     """The handler stopped, or finish() refused: a requested cancel ends the job (if this
     worker still holds it); otherwise the lease went to another attempt."""
-    if _cancel_asked(db, job.job_id) and repository.end(db, job.job_id, job.lease, "cancelled"):
+    if (repository.cancel_requested(db, job.job_id)
+            and repository.end(db, job.job_id, job.lease, "cancelled")):
         logger.info("job %s cancelled", job.job_id)
         return "cancelled"
     logger.warning("job %s: lease lost (reaped after a stale heartbeat); result dropped",
                    job.job_id)
     return "lost"
-
-
-def _cancel_asked(db: Database, job_id: str) -> bool:
-    with db.read_session() as session:
-        return bool(session.scalar(select(Job.cancel_requested).where(Job.id == job_id)))

@@ -132,6 +132,11 @@ def end(db: Database, job_id: str, lease: str, status: Literal["failed", "cancel
         return _rowcount(result) == 1
 
 
+def cancel_requested(db: Database, job_id: str) -> bool:
+    with db.read_session() as session:
+        return bool(session.scalar(select(Job.cancel_requested).where(Job.id == job_id)))
+
+
 def request_cancel(session: Session, job: Job) -> Job:
     """Cancel now if queued; ask the worker to stop if running; terminal jobs are unchanged."""
     now = utc_now()

@@ -48,6 +48,11 @@ def keys_of_team(session: Session, team_id: str) -> Sequence[ApiKey]:
     ).all()
 
 
+def key_by_id(session: Session, key_id: str) -> ApiKey | None:
+    """Any team's key (for the operator's command line, never for a request)."""
+    return session.get(ApiKey, key_id)
+
+
 def key_of_team(session: Session, *, team_id: str, key_id: str) -> ApiKey | None:
     return session.scalars(
         select(ApiKey).where(ApiKey.team_id == team_id, ApiKey.id == key_id)

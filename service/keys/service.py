@@ -109,6 +109,18 @@ def list_keys(session: Session, principal: Principal) -> list[ApiKey]:
     return list(repository.keys_of_team(session, principal.team_id))
 
 
+def revoke_any_key(db: Database, key_id: str) -> bool:
+    """Revoke the key ``key_id`` of whichever team (the operator's ``cdpr-sag keys revoke``);
+    False if there is none. Revoking a revoked key changes nothing."""
+    with db.write() as session:
+        key = repository.key_by_id(session, key_id)
+        if key is None:
+            return False
+        if key.revoked_at is None:
+            repository.revoke(key, utc_now())
+    return True
+
+
 def revoke_key(session: Session, principal: Principal, key_id: str) -> ApiKey:
     key = repository.key_of_team(session, team_id=principal.team_id, key_id=key_id)
     if key is None:

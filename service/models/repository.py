@@ -63,6 +63,10 @@ def version(session: Session, *, model_id: str, number: int) -> ModelVersion | N
                            ).one_or_none()
 
 
+def version_by_id(session: Session, version_id: str) -> ModelVersion | None:
+    return session.get(ModelVersion, version_id)
+
+
 def versions(session: Session, *, model_id: str, numbers: Sequence[int]) -> list[ModelVersion]:
     return list(session.scalars(select(ModelVersion).where(
         ModelVersion.model_id == model_id, ModelVersion.version.in_(list(numbers)))).all())

@@ -324,7 +324,7 @@ def put_alias(session: Session, principal: Principal, name: str, alias: str,
     existing = repository.alias(session, model_id=model.id, name=alias)
     previous = None
     if existing is not None:
-        before = session.get(ModelVersion, existing.version_id)
+        before = repository.version_by_id(session, existing.version_id)
         previous = before.version if before is not None else None
     repository.set_alias(session, model_id=model.id, name=alias, version_id=row.id)
     session.commit()
