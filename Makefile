@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: install test lint bench run clean
+.PHONY: install test lint bench figures run clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,11 @@ test: lint
 
 bench: $(STAMP)
 	@for script in bench/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done
+
+# The seed paper's experiments rerun: the figures in docs/figures/ and the numbers of
+# docs/paper-reproduction.md (printed).
+figures: $(STAMP)
+	$(BIN)/python scripts/paper_figures.py --out docs/figures
 
 run: $(STAMP)
 	$(BIN)/cdpr-sag serve --host 127.0.0.1 --port 8000

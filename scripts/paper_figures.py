@@ -5,7 +5,8 @@ Trains the paper's surrogate (4 cables, 27 rules, Gaussian MFs, 3998 + 1001 poin
 curve (eq. 7, 360 nodes) and its Table II path (5 cm steps), and writes the figures to
 ``docs/figures/`` and a table of figures to stdout (copied into docs/paper-reproduction.md).
 
-Run: ``.venv/bin/python bench/paper_figures.py [--out docs/figures] [--method lm|hybrid]``.
+Run: ``make figures`` (or ``.venv/bin/python scripts/paper_figures.py [--out docs/figures]
+[--method lm|hybrid]``). It writes docs, it is not a benchmark: ``make bench`` does not run it.
 """
 
 from __future__ import annotations
