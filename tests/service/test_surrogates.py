@@ -141,3 +141,22 @@ def test_the_cache_is_bounded() -> None:
     assert cache.get(("team", "sag", 1), "id-1") is None
     assert cache.get(("team", "sag", 3), "id-3") is model
     assert cache.get(("team", "sag", 3), "another id") is None
+
+
+def test_the_cache_belongs_to_the_app_that_serves_the_request(
+        database: Database, principal: Principal, team: Team, client: TestClient,
+        make_client: object) -> None:
+    register(database, principal, 1)
+    other = make_client()  # type: ignore[operator]
+    robot_id = principal.key_id
+    body = {"poses": [[0.0, 0.0, 1.0]], "surrogate": "sag/1", "fields": ["sag_predicted"]}
+    for _ in range(2):
+        response = client.post(f"/api/v1/robots/{robot_id}/ik", json=body,
+                               headers=team.headers("read"))
+        assert response.status_code == 200, response.text
+    cache = client.app.state.surrogates.cache  # type: ignore[attr-defined]
+    assert cache.loads == 1 and other.app.state.surrogates.cache.loads == 0
+    # Without a cache (a job's one load) nothing is kept anywhere.
+    with database.read_session() as session:
+        found = surrogates.load(session, principal, "sag/1", presets.paper())
+    assert found.version == 1 and cache.loads == 1
