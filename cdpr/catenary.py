@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpr.robot import FloatArray
+from cdpr.types import FloatArray
 
 NEWTON_MAX_ITER = 50
 NEWTON_RTOL = 1e-13

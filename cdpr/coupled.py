@@ -24,7 +24,7 @@ import numpy as np
 
 from cdpr import catenary
 from cdpr.geometry import CableGeometry
-from cdpr.robot import FloatArray, Robot
+from cdpr.robot import Robot
 from cdpr.solvers import (
     STATUS_DTYPE,
     STATUS_INFEASIBLE,
@@ -36,6 +36,7 @@ from cdpr.solvers import (
     solve_bounded,
 )
 from cdpr.tension import closed_form, distribute_on
+from cdpr.types import FloatArray
 
 MAX_ITER = 40
 # Convergence: every H_i changes by less than this, relatively.

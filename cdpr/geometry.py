@@ -8,7 +8,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpr.robot import FloatArray, Robot
+from cdpr.robot import Robot
+from cdpr.types import FloatArray
 
 # A pose closer than this to an anchor has no defined cable direction.
 ANCHOR_CLEARANCE = 1e-9

@@ -23,8 +23,9 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogFormatter
 from numpy.typing import ArrayLike
 
-from cdpr.robot import FloatArray, Robot
+from cdpr.robot import Robot
 from cdpr.trajectory import SagModel, TrajectoryEvaluation
+from cdpr.types import FloatArray
 from cdpr.workspace import grid_points, is_feasible, resolve_box
 
 MM = 1000.0

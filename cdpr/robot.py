@@ -11,11 +11,13 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from cdpr.types import FloatArray
 
 STANDARD_GRAVITY = 9.80665
 
-FloatArray = NDArray[np.float64]
+__all__ = ["STANDARD_GRAVITY", "Cable", "FloatArray", "Robot", "finite_number"]
 
 
 def finite_number(name: str, value: Any, *, minimum: float | None = None,

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import linprog
 
-from cdpr.robot import FloatArray
+from cdpr.types import FloatArray
 
 STATUS_OK = "ok"
 STATUS_INFEASIBLE = "infeasible"

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cdpr.geometry import CableGeometry, cable_geometry, check_choice
-from cdpr.robot import FloatArray, Robot
+from cdpr.robot import Robot
 from cdpr.solvers import (
     STATUS_INFEASIBLE,
     STATUS_INVALID,
@@ -25,6 +25,7 @@ from cdpr.solvers import (
     solve_bounded,
     solve_redundancy_one_rows,
 )
+from cdpr.types import FloatArray
 
 TENSION_METHODS = ("lp", "min_norm", "closed_form")
 

@@ -17,8 +17,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cdpr.geometry import as_poses
-from cdpr.robot import FloatArray, Robot, finite_number
+from cdpr.robot import Robot, finite_number
 from cdpr.statics import IKResult, inverse_kinematics
+from cdpr.types import FloatArray
 
 # The seed's Table II (m), P11 = P1; PHYSICS.md corrects the misprinted second "P2" to P3.
 TABLE_II = (

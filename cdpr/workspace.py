@@ -15,8 +15,9 @@ from numpy.typing import ArrayLike
 from scipy.stats import qmc
 
 from cdpr.geometry import as_poses, check_choice
-from cdpr.robot import FloatArray, Robot
+from cdpr.robot import Robot
 from cdpr.statics import IKResult, inverse_kinematics
+from cdpr.types import FloatArray
 
 SAMPLINGS = ("uniform", "grid", "sobol")
 # Candidates are drawn in batches of at most this many poses (bounded memory).
