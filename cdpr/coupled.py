@@ -23,19 +23,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdpr import catenary
-from cdpr.geometry import CableGeometry
-from cdpr.robot import Robot
-from cdpr.solvers import (
+from cdpr.bounded import (
     STATUS_DTYPE,
     STATUS_INFEASIBLE,
     STATUS_INVALID,
     STATUS_NOT_CONVERGED,
     STATUS_OK,
     BoundedProblem,
+    closed_form,
     null_vector_3x4,
+    slsqp,
     solve_bounded,
 )
-from cdpr.tension import closed_form, distribute_on
+from cdpr.geometry import CableGeometry
+from cdpr.robot import Robot
+from cdpr.tension import distribute_on
 from cdpr.types import FloatArray
 
 MAX_ITER = 40
@@ -326,8 +328,6 @@ def _interior_minimum(problem: _Coupled, idx: np.ndarray, end_a: FloatArray,
 
 def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[FloatArray, np.ndarray]:
     """Per pose: SLSQP on the exact coupled problem, then Newton steps onto exact equilibrium."""
-    from scipy.optimize import minimize
-
     H_out = np.full_like(start, np.nan)
     ok = np.zeros(idx.size, dtype=bool)
     middle = 0.5 * (problem.low + problem.high)
@@ -385,14 +385,12 @@ def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[Float
         # (iteration limit, status 9) from a point that already balances the load.
         for _ in range(SLSQP_ROUNDS):
             try:
-                result = minimize(
-                    objective, x0, jac=gradient, method="SLSQP",
+                result = slsqp(
+                    objective, gradient, x0,
                     bounds=[(float(f), None) for f in problem.floor[p]],
-                    constraints=[
-                        {"type": "eq", "fun": equilibrium, "jac": lambda H: lin(H).matrix[0]},
-                        {"type": "ineq", "fun": limits, "jac": limits_jacobian},
-                    ],
-                    options={"ftol": 1e-13, "maxiter": SLSQP_MAX_ITER},
+                    equality=(equilibrium, lambda H: lin(H).matrix[0]),
+                    inequality=(limits, limits_jacobian),
+                    ftol=1e-13, maxiter=SLSQP_MAX_ITER,
                 )
             except (ValueError, np.linalg.LinAlgError):
                 result = None

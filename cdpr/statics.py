@@ -17,14 +17,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cdpr import catenary
-from cdpr.coupled import coupled_horizontal_forces
-from cdpr.geometry import CableGeometry, as_poses, cable_geometry, check_choice
-from cdpr.robot import Robot
-from cdpr.solvers import (
+from cdpr.bounded import (
     STATUS_DTYPE,
     STATUS_NOT_CONVERGED,
     STATUS_OK,
 )
+from cdpr.coupled import coupled_horizontal_forces
+from cdpr.geometry import CableGeometry, as_poses, cable_geometry, check_choice
+from cdpr.robot import Robot
 from cdpr.tension import TENSION_METHODS, distribute_on
 from cdpr.types import FloatArray
 
