@@ -36,6 +36,7 @@ from cdpr.bounded import (
     solve_bounded,
 )
 from cdpr.geometry import CableGeometry
+from cdpr.options import METHODS, TensionMethod
 from cdpr.robot import Robot
 from cdpr.tension import distribute_on
 from cdpr.types import FloatArray
@@ -65,7 +66,7 @@ class _Linearisation:
 
 class _Coupled:
     def __init__(self, robot: Robot, geometry: CableGeometry, rows: np.ndarray,
-                 method: str, *, relaxed: bool = False) -> None:
+                 method: TensionMethod, *, relaxed: bool = False) -> None:
         self.relaxed = relaxed
         k = rows.size
         m = robot.n_cables
@@ -124,19 +125,18 @@ class _Coupled:
                               (t_min, dt_min, t_max, dt_max))
 
     def step(self, H: FloatArray, lin: _Linearisation) -> tuple[FloatArray, np.ndarray]:
-        offset = lin.tension - lin.slope * H
-        if self.method == "closed_form":
-            offset = offset - 0.5 * (self.low + self.high)
+        # The tensions linearised in H: t = (t(H) - slope H) + slope H'.
+        linear_cost, quad_offset, quad_scale = self.method.costs(
+            lin.tension - lin.slope * H, lin.slope, 0.5 * (self.low + self.high))
         problem = BoundedProblem(
             matrix=lin.matrix, rhs=lin.rhs, lower=lin.lower, upper=lin.upper,
-            linear_cost=lin.slope if self.method == "lp" else None,
-            quad_offset=offset, quad_scale=lin.slope,
+            linear_cost=linear_cost, quad_offset=quad_offset, quad_scale=quad_scale,
         )
         return solve_bounded(problem, lin.converged)
 
 
 def _initial(robot: Robot, geometry: CableGeometry, rows: np.ndarray,
-             method: str) -> tuple[FloatArray, np.ndarray]:
+             method: TensionMethod) -> tuple[FloatArray, np.ndarray]:
     """Horizontal forces of the straight model (where it is infeasible, of a relaxed closed
     form) and the straight model's status."""
     straight = distribute_on(robot, geometry, method)
@@ -159,7 +159,7 @@ def _initial(robot: Robot, geometry: CableGeometry, rows: np.ndarray,
 
 
 def coupled_horizontal_forces(
-    robot: Robot, geometry: CableGeometry, rows: np.ndarray, method: str, *,
+    robot: Robot, geometry: CableGeometry, rows: np.ndarray, method: TensionMethod, *,
     start: FloatArray | None = None, relaxed: bool = False, retry: bool = True,
 ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
     """H, V, L0 (k, m) and status (k,) for the valid poses ``rows`` of ``geometry``.
@@ -200,7 +200,7 @@ def coupled_horizontal_forces(
         H_next = Ha + np.min(shrink, axis=1, keepdims=True) * step
         small = solved & np.all(np.abs(step) <= RTOL * (1.0 + Ha), axis=1)
         # Still jumping after a few steps: an interior optimum of lp (see the module docstring).
-        jumping = solved & ~small & (iteration >= CYCLE_AFTER) & (m == 4) & (method == "lp")
+        jumping = solved & ~small & (iteration >= CYCLE_AFTER) & (m == 4) & method.linear
         if np.any(jumping):
             # Bracket it by the two iterates farthest apart among the last three.
             j = np.flatnonzero(jumping)
@@ -231,7 +231,7 @@ def coupled_horizontal_forces(
     if retry and not relaxed and np.any(stuck):
         again = np.flatnonzero(stuck)
         H_eq, _, _, status_eq = coupled_horizontal_forces(
-            robot, geometry, rows[again], "min_norm", relaxed=True, retry=False
+            robot, geometry, rows[again], METHODS["min_norm"], relaxed=True, retry=False
         )
         balanced = status_eq == STATUS_OK
         if np.any(balanced):
@@ -346,21 +346,12 @@ def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[Float
             return cache[key]
 
         def objective(H: FloatArray) -> float:
-            t = lin(H).tension[0]
-            if problem.method == "lp":
-                return float(np.sum(t))
-            if problem.method == "min_norm":
-                return float(0.5 * t @ t)
-            return float(0.5 * np.sum((t - middle) ** 2))
+            state = lin(H)
+            return problem.method.objective(state.tension[0], state.slope[0], middle)[0]
 
         def gradient(H: FloatArray) -> FloatArray:
             state = lin(H)
-            t, dt = state.tension[0], state.slope[0]
-            if problem.method == "lp":
-                return dt
-            if problem.method == "min_norm":
-                return t * dt
-            return (t - middle) * dt
+            return problem.method.objective(state.tension[0], state.slope[0], middle)[1]
 
         def equilibrium(H: FloatArray) -> FloatArray:
             state = lin(H)

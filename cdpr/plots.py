@@ -23,6 +23,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogFormatter
 from numpy.typing import ArrayLike
 
+from cdpr.options import IKOptions
 from cdpr.robot import Robot
 from cdpr.trajectory import SagModel, TrajectoryEvaluation
 from cdpr.types import FloatArray
@@ -120,13 +121,18 @@ def trajectory_tensions(result: TrajectoryEvaluation) -> Figure:
 
 
 def workspace(robot: Robot, *, box: ArrayLike | None = None, shape: tuple[int, int, int] = (
-        25, 25, 12), cable_model: str = "straight", tension_method: str = "lp",
-        statics: str = "decoupled") -> Figure:
-    """The wrench-feasible points of a grid over the box, in 3-D, with the anchors."""
+        25, 25, 12), cable_model: str | None = None, tension_method: str | None = None,
+        statics: str | None = None, options: IKOptions | None = None) -> Figure:
+    """The wrench-feasible points of a grid over the box, in 3-D, with the anchors.
+
+    The methods are those of :func:`cdpr.workspace.is_feasible` (defaults ``catenary``,
+    ``lp``, ``decoupled``; the seed's Fig. 3 is ``cable_model="straight"``, the same points
+    for the ``paper`` robot under decoupled statics).
+    """
     low, high = resolve_box(robot, box)
     points = grid_points((low, high), shape)
     feasible = is_feasible(robot, points, cable_model=cable_model,
-                           tension_method=tension_method, statics=statics)
+                           tension_method=tension_method, statics=statics, options=options)
     figure = Figure(figsize=(6.5, 6.0), layout="constrained")
     ax = figure.add_subplot(projection="3d")
     inside = points[feasible]

@@ -23,14 +23,23 @@ from cdpr.bounded import (
     STATUS_OK,
 )
 from cdpr.coupled import coupled_horizontal_forces
-from cdpr.geometry import CableGeometry, as_poses, cable_geometry, check_choice
+from cdpr.geometry import CableGeometry, as_poses, cable_geometry
+from cdpr.options import CABLE_MODELS, STATICS, IKOptions, TensionMethod
 from cdpr.robot import Robot
-from cdpr.tension import TENSION_METHODS, distribute_on
+from cdpr.tension import distribute_on
 from cdpr.types import FloatArray
 
-CABLE_MODELS = ("straight", "catenary")
-STATICS = ("decoupled", "coupled")
 STATUSES = ("ok", "infeasible", "invalid", "not_converged")
+
+__all__ = [
+    "CABLE_MODELS",
+    "STATICS",
+    "STATUSES",
+    "IKOptions",
+    "IKResult",
+    "cable_curves",
+    "inverse_kinematics",
+]
 
 # Cables closer to vertical than this (horizontal span, m) hang straight down.
 VERTICAL_SPAN = 1e-9
@@ -110,9 +119,10 @@ def inverse_kinematics(
     robot: Robot,
     poses: ArrayLike,
     *,
-    cable_model: str = "catenary",
-    tension_method: str = "lp",
-    statics: str = "decoupled",
+    cable_model: str | None = None,
+    tension_method: str | None = None,
+    statics: str | None = None,
+    options: IKOptions | None = None,
 ) -> IKResult:
     """Cable lengths and tensions for end-effector positions.
 
@@ -120,46 +130,49 @@ def inverse_kinematics(
     ----------
     robot : Robot
     poses : (3,) or (n, 3) array, m
-    cable_model : {"catenary", "straight"}
-    tension_method : {"lp", "min_norm", "closed_form"}
-    statics : {"decoupled", "coupled"}
-        Ignored for the straight model, where both are the same.
+    cable_model : {"catenary", "straight"}, optional
+        Default ``catenary``.
+    tension_method : {"lp", "min_norm", "closed_form"}, optional
+        Default ``lp``.
+    statics : {"decoupled", "coupled"}, optional
+        Default ``decoupled``. Ignored for the straight model, where both are the same.
+    options : IKOptions, optional
+        The three choices as one value; a keyword given as well replaces its field.
 
     Returns
     -------
     IKResult
     """
-    check_choice("cable_model", cable_model, CABLE_MODELS)
-    check_choice("tension_method", tension_method, TENSION_METHODS)
-    check_choice("statics", statics, STATICS)
+    chosen = IKOptions.of(options, cable_model=cable_model, tension_method=tension_method,
+                          statics=statics)
     # The vectorised code evaluates branches everywhere and selects with np.where; values of
     # unselected branches may overflow for extreme cables. Failures are reported as statuses.
     points = as_poses(poses)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         if points.shape[0] <= CHUNK_POSES:
-            return _inverse_kinematics(robot, points, cable_model, tension_method, statics)
+            return _inverse_kinematics(robot, points, chosen)
         # Poses are independent; blocks of CHUNK_POSES keep the intermediate (n, m) arrays in
         # cache: 1.4x faster than one block at 100,000 poses, 1.6x at 1,000,000 (measured).
         return IKResult.concatenate([
-            _inverse_kinematics(robot, points[start:start + CHUNK_POSES], cable_model,
-                                tension_method, statics)
+            _inverse_kinematics(robot, points[start:start + CHUNK_POSES], chosen)
             for start in range(0, points.shape[0], CHUNK_POSES)])
 
 
-def _inverse_kinematics(robot: Robot, poses: ArrayLike, cable_model: str, tension_method: str,
-                        statics: str) -> IKResult:
+def _inverse_kinematics(robot: Robot, poses: ArrayLike, options: IKOptions) -> IKResult:
     geometry = cable_geometry(robot, poses)
-    if cable_model == "straight":
-        return _straight(robot, geometry, tension_method, stretch=False)
+    method = options.method
+    if options.cable_model == "straight":
+        return _straight(robot, geometry, method, stretch=False)
     if not np.any(robot.weight_per_length > 0):
         # Weightless cables hang straight; an elastic one is stretched by its tension.
-        return _straight(robot, geometry, tension_method, stretch=True)
-    if statics == "decoupled":
-        return _decoupled(robot, geometry, tension_method)
-    return _coupled(robot, geometry, tension_method)
+        return _straight(robot, geometry, method, stretch=True)
+    if options.statics == "decoupled":
+        return _decoupled(robot, geometry, method)
+    return _coupled(robot, geometry, method)
 
 
-def _straight(robot: Robot, geometry: CableGeometry, method: str, *, stretch: bool) -> IKResult:
+def _straight(robot: Robot, geometry: CableGeometry, method: TensionMethod, *,
+              stretch: bool) -> IKResult:
     result = distribute_on(robot, geometry, method)
     tau = result.tensions
     chord = geometry.chord_length
@@ -209,7 +222,7 @@ def _decoupled_cables(robot: Robot, geometry: CableGeometry, rows: np.ndarray, t
     return H, V, L0, converged
 
 
-def _decoupled(robot: Robot, geometry: CableGeometry, method: str) -> IKResult:
+def _decoupled(robot: Robot, geometry: CableGeometry, method: TensionMethod) -> IKResult:
     result = distribute_on(robot, geometry, method)
     status = result.status.copy()
     n, m = geometry.chord_length.shape
@@ -285,7 +298,7 @@ def _assemble(geometry: CableGeometry, status: np.ndarray, *, cable_length: Floa
     )
 
 
-def _coupled(robot: Robot, geometry: CableGeometry, method: str) -> IKResult:
+def _coupled(robot: Robot, geometry: CableGeometry, method: TensionMethod) -> IKResult:
     """Exact statics by sequential linearisation in the horizontal forces H (n, m).
 
     Each step linearises the vertical force on P, V_i - w L0_i, the end-effector tensions and

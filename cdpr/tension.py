@@ -23,11 +23,10 @@ from cdpr.bounded import (
     solve_bounded,
     solve_redundancy_one_rows,
 )
-from cdpr.geometry import CableGeometry, cable_geometry, check_choice
+from cdpr.geometry import CableGeometry, cable_geometry
+from cdpr.options import DEFAULT, TENSION_METHODS, TensionMethod, tension_method
 from cdpr.robot import Robot
 from cdpr.types import FloatArray
-
-TENSION_METHODS = ("lp", "min_norm", "closed_form")
 
 __all__ = [
     "STATUS_INFEASIBLE",
@@ -64,46 +63,43 @@ class TensionResult:
         return np.asarray(self.status == STATUS_OK)
 
 
-def distribute(robot: Robot, poses: ArrayLike, method: str = "lp") -> TensionResult:
+def distribute(robot: Robot, poses: ArrayLike, method: str | None = None) -> TensionResult:
     """Cable tensions that hold the end effector in static equilibrium.
 
     Parameters
     ----------
     robot : Robot
     poses : (3,) or (n, 3) array, m
-    method : {"lp", "min_norm", "closed_form"}
+    method : {"lp", "min_norm", "closed_form"}, optional
+        Default: :class:`~cdpr.options.IKOptions`' ``tension_method`` (``lp``).
 
     Returns
     -------
     TensionResult
     """
-    check_choice("method", method, TENSION_METHODS)
+    entry = tension_method(DEFAULT.tension_method if method is None else method, "method")
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
-        return distribute_on(robot, cable_geometry(robot, poses), method)
+        return distribute_on(robot, cable_geometry(robot, poses), entry)
 
 
-def distribute_on(robot: Robot, geometry: CableGeometry, method: str) -> TensionResult:
+def distribute_on(robot: Robot, geometry: CableGeometry, method: TensionMethod) -> TensionResult:
     """:func:`distribute` for a precomputed :class:`~cdpr.geometry.CableGeometry`."""
     n, m = geometry.chord_length.shape
-    if m == 4 and method != "closed_form":
+    if m == 4 and not method.pott_closed_form:
         return _distribute_four(robot, geometry, method)
     structure = geometry.structure_matrix
     rhs = np.broadcast_to(-robot.wrench, (n, 3))
-    lower = np.full((n, m), robot.tension_limits[0])
-    upper = np.full((n, m), robot.tension_limits[1])
-    if method == "closed_form":
+    low, high = (float(x) for x in robot.tension_limits)
+    lower = np.full((n, m), low)
+    upper = np.full((n, m), high)
+    if method.pott_closed_form:
         tensions, status = closed_form(structure, rhs, lower, upper, geometry.valid)
     else:
-        weights = np.ones((n, m))
-        problem = BoundedProblem(
-            matrix=structure,
-            rhs=rhs,
-            lower=lower,
-            upper=upper,
-            linear_cost=weights if method == "lp" else None,
-            quad_offset=np.zeros((n, m)),
-            quad_scale=weights,
-        )
+        linear_cost, quad_offset, quad_scale = method.costs(np.zeros((n, m)), np.ones((n, m)),
+                                                            0.5 * (low + high))
+        problem = BoundedProblem(matrix=structure, rhs=rhs, lower=lower, upper=upper,
+                                 linear_cost=linear_cost, quad_offset=quad_offset,
+                                 quad_scale=quad_scale)
         tensions, status = solve_bounded(problem, geometry.valid)
     # NaN rows (not ok) stay NaN.
     force = np.einsum("nij,nj->ni", structure, tensions) + robot.wrench
@@ -111,7 +107,7 @@ def distribute_on(robot: Robot, geometry: CableGeometry, method: str) -> Tension
     return TensionResult(tensions=tensions, status=status, residual=residual)
 
 
-def _distribute_four(robot: Robot, geometry: CableGeometry, method: str) -> TensionResult:
+def _distribute_four(robot: Robot, geometry: CableGeometry, method: TensionMethod) -> TensionResult:
     """Four cables: the rows-last redundancy-one solver fed straight from the geometry."""
     n = geometry.chord_length.shape[0]
     inv_chord = (1.0 / np.where(geometry.chord_length > 0, geometry.chord_length, np.inf)).T
@@ -120,11 +116,13 @@ def _distribute_four(robot: Robot, geometry: CableGeometry, method: str) -> Tens
     A[1] = geometry.dy.T * inv_chord
     A[2] = geometry.dz.T * inv_chord
     r = np.broadcast_to(-robot.wrench[:, None], (3, n))
-    low, high = robot.tension_limits
-    ones = np.ones((4, 1))
+    low, high = (float(x) for x in robot.tension_limits)
+    ones = np.ones((4, 1))  # per-cable arrays shared by all poses (rows-last layout)
+    linear_cost, quad_offset, quad_scale = method.costs(np.zeros((4, 1)), ones,
+                                                        0.5 * (low + high))
     tensions, status = solve_redundancy_one_rows(
         A, r, low * ones, high * ones,
-        linear_cost=ones if method == "lp" else None, quad_offset=0.0, quad_scale=1.0,
+        linear_cost=linear_cost, quad_offset=quad_offset, quad_scale=quad_scale,
     )
     invalid = ~geometry.valid
     if np.any(invalid):

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cdpr.geometry import as_poses
+from cdpr.options import IKOptions
 from cdpr.robot import Robot, finite_number
 from cdpr.statics import IKResult, inverse_kinematics
 from cdpr.types import FloatArray
@@ -224,16 +225,20 @@ def evaluate(
     robot: Robot,
     path: Path,
     *,
-    cable_model: str = "catenary",
-    tension_method: str = "lp",
-    statics: str = "decoupled",
+    cable_model: str | None = None,
+    tension_method: str | None = None,
+    statics: str | None = None,
     surrogate: SagModel | None = None,
     jump_threshold: float | None = None,
+    options: IKOptions | None = None,
 ) -> TrajectoryEvaluation:
     """Solve every node exactly and, with ``surrogate``, compare its sag.
 
     Parameters
     ----------
+    cable_model, tension_method, statics, options
+        As in :func:`cdpr.statics.inverse_kinematics` (defaults ``catenary``, ``lp``,
+        ``decoupled``).
     jump_threshold : float, N, optional
         A node where a cable's tension changes from the previous node by more than this is a
         tension jump. By default a change is a jump when it is larger than ten times that
@@ -241,7 +246,7 @@ def evaluate(
         tension range: steps that stand out from the path's own smooth variation.
     """
     ik = inverse_kinematics(robot, path.nodes, cable_model=cable_model,
-                            tension_method=tension_method, statics=statics)
+                            tension_method=tension_method, statics=statics, options=options)
     inside = ik.ok
     low, high = (float(x) for x in robot.tension_limits)
     threshold = None if jump_threshold is None else _positive("jump_threshold", jump_threshold)

@@ -1,29 +1,49 @@
-"""The wrench-feasible workspace: feasibility of points and sampling of training data.
+"""The wrench-feasible workspace: feasibility of points, and samples of feasible points.
 
 A point is feasible when the chosen inverse kinematics solves it with status ``ok``: tensions
 within the limits that hold the end effector (and, for ``statics="coupled"``, the catenary
-tension limits). ``sample_workspace`` draws exactly n feasible points, reproducibly for a seed:
-the seed paper's 3998 training and 1001 checking points are two such samples.
+tension limits). ``sample_workspace`` draws exactly n feasible points, reproducibly for a seed,
+with the core's one sampler (:mod:`cdpr.sampling`): the seed paper's 3998 training and 1001
+checking points are two such samples.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.stats import qmc
 
-from cdpr.geometry import as_poses, check_choice
+from cdpr import grid
+from cdpr.grid import grid_points
+from cdpr.options import IKOptions
 from cdpr.robot import Robot
+from cdpr.sampling import (
+    BATCH,
+    IK_FIELDS,
+    SAMPLINGS,
+    Progress,
+    SampleChunk,
+    feasible_chunks,
+    resolve_box,
+)
 from cdpr.statics import IKResult, inverse_kinematics
 from cdpr.types import FloatArray
 
-SAMPLINGS = ("uniform", "grid", "sobol")
-# Candidates are drawn in batches of at most this many poses (bounded memory).
-BATCH = 65_536
-# Give up when this many candidates per requested point have been tried.
-MAX_TRIES_PER_POINT = 1000
+__all__ = [
+    "BATCH",
+    "SAMPLINGS",
+    "GridProbe",
+    "SampleChunk",
+    "WorkspaceSample",
+    "feasible_chunks",
+    "grid_points",
+    "is_feasible",
+    "probe_grid",
+    "resolve_box",
+    "sample_workspace",
+]
 
 
 @dataclass(frozen=True)
@@ -37,7 +57,7 @@ class WorkspaceSample:
         All rows have status ``ok``.
     n_candidates : int
         How many candidate points were drawn up to the last one kept (for ``grid``, the nodes
-        of the grid that was thinned).
+        of every grid solved).
     """
 
     points: FloatArray
@@ -50,43 +70,17 @@ class WorkspaceSample:
         return self.points.shape[0] / max(self.n_candidates, 1)
 
 
-def is_feasible(robot: Robot, points: ArrayLike, *, cable_model: str = "straight",
-                tension_method: str = "lp", statics: str = "decoupled") -> np.ndarray:
-    """(n,) bool: which points are solved with status ``ok``."""
+def is_feasible(robot: Robot, points: ArrayLike, *, cable_model: str | None = None,
+                tension_method: str | None = None, statics: str | None = None,
+                options: IKOptions | None = None) -> np.ndarray:
+    """(n,) bool: which points are solved with status ``ok``.
+
+    The methods are those of :func:`cdpr.statics.inverse_kinematics`, with its defaults
+    (``catenary``, ``lp``, ``decoupled``): the wrench-feasible workspace of the sagging cables.
+    """
     ik = inverse_kinematics(robot, points, cable_model=cable_model,
-                            tension_method=tension_method, statics=statics)
+                            tension_method=tension_method, statics=statics, options=options)
     return ik.ok
-
-
-def resolve_box(robot: Robot, box: ArrayLike | None) -> tuple[FloatArray, FloatArray]:
-    """The sampling box: ``box`` as ((3,), (3,)) or the robot's ``workspace_box``."""
-    if box is None:
-        if robot.workspace_box is None:
-            raise ValueError("`box` is required when the robot has no `workspace_box`")
-        return robot.workspace_box
-    try:
-        low, high = (np.asarray(b, dtype=np.float64) for b in box)  # type: ignore[union-attr]
-    except (TypeError, ValueError):
-        raise ValueError("`box` must be a pair (min, max) of 3-vectors") from None
-    if low.shape != (3,) or high.shape != (3,):
-        raise ValueError("`box` must be a pair (min, max) of 3-vectors")
-    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))) or np.any(low >= high):
-        raise ValueError("`box` must be finite with min < max on every axis")
-    return low, high
-
-
-def grid_points(box: tuple[ArrayLike, ArrayLike], shape: tuple[int, int, int]) -> FloatArray:
-    """(nx ny nz, 3) points of a regular grid over the box, corners included."""
-    low, high = (np.asarray(b, dtype=np.float64) for b in box)
-    if len(shape) != 3 or any(int(s) < 1 for s in shape):
-        raise ValueError(f"`shape` must be three counts >= 1, got {shape!r}")
-    axes = [
-        np.linspace(low[i], high[i], int(shape[i])) if int(shape[i]) > 1
-        else np.array([0.5 * (low[i] + high[i])])
-        for i in range(3)
-    ]
-    mesh = np.meshgrid(*axes, indexing="ij")
-    return np.stack([m.ravel() for m in mesh], axis=1)
 
 
 def sample_workspace(
@@ -96,11 +90,15 @@ def sample_workspace(
     box: ArrayLike | None = None,
     sampling: str = "uniform",
     seed: int | None = None,
-    cable_model: str = "catenary",
-    tension_method: str = "lp",
-    statics: str = "decoupled",
+    cable_model: str | None = None,
+    tension_method: str | None = None,
+    statics: str | None = None,
+    options: IKOptions | None = None,
+    progress: Progress | None = None,
 ) -> WorkspaceSample:
     """Exactly ``n`` feasible points of the box with their inverse kinematics.
+
+    The chunks of :func:`cdpr.sampling.feasible_chunks`, collected.
 
     Parameters
     ----------
@@ -114,70 +112,69 @@ def sample_workspace(
         the coarsest regular grid with at least n feasible nodes, thinned evenly to n.
     seed : int, optional
         Same seed and arguments, same points.
-    cable_model, tension_method, statics
-        As in :func:`cdpr.statics.inverse_kinematics`.
+    cable_model, tension_method, statics, options
+        As in :func:`cdpr.statics.inverse_kinematics` (defaults ``catenary``, ``lp``,
+        ``decoupled``).
+    progress : callable, optional
+        ``progress(points_found, fraction_done)`` after every solved batch; raise from it to
+        cancel.
+
+    Raises
+    ------
+    ValueError
+        For a bad argument, naming it, or a box with too few feasible points (fewer than 1 in
+        1000 of at least 100,000 candidates, or no grid within the cap of
+        ``cdpr.grid.cap(n)`` nodes).
     """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise ValueError(f"`n` must be an integer >= 1, got {n!r}")
-    check_choice("sampling", sampling, SAMPLINGS)
+    parts: dict[str, list[np.ndarray]] = {name: [] for name in IK_FIELDS}
+    candidates = 0
+    for chunk in feasible_chunks(robot, n, box=box, sampling=sampling, seed=seed,
+                                 cable_model=cable_model, tension_method=tension_method,
+                                 statics=statics, options=options, progress=progress):
+        for name, rows in chunk.columns.items():
+            parts[name].append(rows)
+        candidates = chunk.candidates
+    result = IKResult(**{name: np.concatenate(rows) for name, rows in parts.items()})
+    return WorkspaceSample(points=result.poses, ik=result, n_candidates=candidates)
+
+
+@dataclass(frozen=True)
+class GridProbe:
+    """A probe grid of about :data:`cdpr.grid.PROBE_NODES` nodes of a box, solved.
+
+    Attributes
+    ----------
+    n : int
+        Feasible points asked for.
+    nodes, feasible : int
+        The probe's nodes, and how many are feasible.
+    cap : int
+        The most nodes a grid for n points may have (``grid.cap(n)``).
+    """
+
+    n: int
+    nodes: int
+    feasible: int
+    cap: int
+
+    @property
+    def may_suffice(self) -> bool:
+        """Whether the largest grid allowed may hold n feasible nodes, with a margin: 3 more
+        feasible nodes than the probe found, so that a small feasible pocket the probe
+        missed is not refused."""
+        return (self.feasible + 3) * self.cap >= self.n * self.nodes
+
+
+def probe_grid(robot: Robot, n: int, *, box: ArrayLike | None = None,
+               cable_model: str | None = None, tension_method: str | None = None,
+               statics: str | None = None, options: IKOptions | None = None) -> GridProbe:
+    """Solve a probe grid of the box, to judge before sampling whether ``sampling="grid"`` can
+    find n feasible points within the cap (:attr:`GridProbe.may_suffice`). Arguments as in
+    :func:`feasible_chunks`."""
     low, high = resolve_box(robot, box)
-
-    def solve(points: FloatArray) -> IKResult:
-        return inverse_kinematics(robot, points, cable_model=cable_model,
-                                  tension_method=tension_method, statics=statics)
-
-    if sampling == "grid":
-        return _grid_sample(robot, int(n), low, high, solve)
-    if sampling == "uniform":
-        rng = np.random.default_rng(seed)
-
-        def draw(count: int) -> FloatArray:
-            return rng.uniform(low, high, size=(count, 3))
-    else:
-        sobol = qmc.Sobol(d=3, scramble=True, seed=seed)
-
-        def draw(count: int) -> FloatArray:
-            # Sobol points keep their balance in blocks of a power of two.
-            return qmc.scale(sobol.random(1 << int(np.ceil(np.log2(count)))), low, high)
-
-    kept: list[IKResult] = []
-    found = 0
-    tried = 0
-    batch = min(BATCH, max(64, int(1.3 * n)))
-    while found < n:
-        if tried >= MAX_TRIES_PER_POINT * n:
-            raise ValueError(
-                f"`box` holds too few feasible points: {found} of {tried} candidates were feasible"
-            )
-        candidates = draw(batch)
-        ik = solve(candidates)
-        ok = np.flatnonzero(ik.ok)[: n - found]
-        filled = found + ok.size == n
-        # Count the candidates looked at: up to the last one kept once the sample is full.
-        tried += int(ok[-1]) + 1 if filled else candidates.shape[0]
-        if ok.size:
-            kept.append(ik.take(ok))
-            found += ok.size
-        # Aim the next batch at what is still missing, at the acceptance seen so far.
-        acceptance = max(found / tried, 1e-3)
-        batch = int(min(BATCH, max(64, 1.2 * (n - found) / acceptance)))
-    result = IKResult.concatenate(kept)
-    return WorkspaceSample(points=result.poses, ik=result, n_candidates=tried)
-
-
-def _grid_sample(robot: Robot, n: int, low: FloatArray, high: FloatArray, solve) -> WorkspaceSample:
-    extent = high - low
-    tried = 0
-    per_axis = extent / np.cbrt(np.prod(extent) / n)  # about n nodes in all
-    for _ in range(40):
-        shape = tuple(int(max(2, np.ceil(v))) for v in per_axis)
-        points = as_poses(grid_points((low, high), shape))  # type: ignore[arg-type]
-        ik = solve(points)
-        tried += points.shape[0]
-        ok = np.flatnonzero(ik.ok)
-        if ok.size >= n:
-            chosen = ok[np.round(np.linspace(0, ok.size - 1, n)).astype(int)]
-            result = ik.take(chosen)
-            return WorkspaceSample(points=result.poses, ik=result, n_candidates=tried)
-        per_axis = per_axis * 1.26  # about twice the nodes
-    raise ValueError("`box` holds too few feasible grid points")
+    shape = grid.shape_for(high - low, grid.PROBE_NODES)
+    nodes = math.prod(shape)
+    probe = grid.nodes(grid.axes(low, high, shape), shape, 0, nodes)
+    feasible = is_feasible(robot, probe, cable_model=cable_model, tension_method=tension_method,
+                           statics=statics, options=options)
+    return GridProbe(n=int(n), nodes=nodes, feasible=int(feasible.sum()), cap=grid.cap(int(n)))

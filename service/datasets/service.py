@@ -19,9 +19,10 @@ import numpy as np
 import orjson
 from sqlalchemy.orm import Session
 
+from cdpr import grid
 from cdpr.robot import Robot
-from cdpr.statics import inverse_kinematics
-from service.datasets import grid, repository
+from cdpr.workspace import probe_grid, resolve_box
+from service.datasets import repository
 from service.datasets.schemas import MAX_VALUES, DatasetCreate
 from service.db.engine import Database
 from service.db.models import Dataset, Job, RobotRevision, aware, new_id, utc_now
@@ -52,36 +53,33 @@ def invalid(loc: list[str | int], field: str, message: str) -> InvalidInput:
 
 # -- generation -------------------------------------------------------------------------------
 def sampling_box(robot: Robot, body: DatasetCreate) -> tuple[list[float], list[float]]:
-    """The box to sample: the request's override or the robot's, checked min < max."""
-    if body.workspace_box is not None:
-        low, high = body.workspace_box.min, body.workspace_box.max
-        if any(a >= b for a, b in zip(low, high, strict=True)):
+    """The box to sample: the request's override or the robot's, checked min < max (by the
+    core's ``resolve_box``)."""
+    override = body.workspace_box
+    try:
+        low, high = resolve_box(robot, None if override is None else (override.min, override.max))
+    except ValueError:
+        if override is not None:
             raise invalid(["body", "workspace_box", "min"], "workspace_box.min",
-                          "`workspace_box.min` must be < `workspace_box.max` on every axis")
-        return list(low), list(high)
-    if robot.workspace_box is None:
+                          "`workspace_box.min` must be < `workspace_box.max` on every axis"
+                          ) from None
         raise invalid(["body", "workspace_box"], "workspace_box",
-                      "`workspace_box` is required: the robot has none to sample from")
-    return robot.workspace_box[0].tolist(), robot.workspace_box[1].tolist()
+                      "`workspace_box` is required: the robot has none to sample from") from None
+    return low.tolist(), high.tolist()
 
 
 def check_grid(robot: Robot, body: DatasetCreate, low: np.ndarray, high: np.ndarray,
                total: int) -> None:
     """422 naming `sampling` if even the largest grid allowed (``grid.cap(total)`` nodes) would
-    hold fewer than ``total`` feasible nodes, judged on a probe grid of about
-    :data:`grid.PROBE_NODES` nodes (with a margin: 3 more feasible nodes than the probe found,
-    so that a small feasible pocket the probe missed is not refused)."""
-    shape = grid.shape_for(high - low, grid.PROBE_NODES)
-    probe = grid.nodes(grid.axes(low, high, shape), shape, 0, int(np.prod(shape)))
-    result = inverse_kinematics(robot, probe, cable_model=body.cable_model,
-                                tension_method=body.tension_method, statics=body.statics)
-    feasible = int(result.ok.sum())
-    limit = grid.cap(total)
-    if (feasible + 3) * limit < total * probe.shape[0]:
+    hold fewer than ``total`` feasible nodes, judged on the core's probe grid
+    (``cdpr.workspace.probe_grid``)."""
+    probe = probe_grid(robot, total, box=(low, high), cable_model=body.cable_model,
+                       tension_method=body.tension_method, statics=body.statics)
+    if not probe.may_suffice:
         raise invalid(["body", "sampling"], "sampling",
-                      f"`sampling` \"grid\": only {feasible} of {probe.shape[0]} nodes of a "
+                      f"`sampling` \"grid\": only {probe.feasible} of {probe.nodes} nodes of a "
                       f"probe grid of the box are feasible for this robot and method, so a grid "
-                      f"with {total} feasible nodes would need more than its cap of {limit} "
+                      f"with {total} feasible nodes would need more than its cap of {probe.cap} "
                       f"nodes ({grid.MAX_NODES_PER_POINT} per point asked for); use `uniform` "
                       f"or `sobol` sampling, or a `workspace_box` where more poses are feasible")
 

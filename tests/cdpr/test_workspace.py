@@ -155,7 +155,7 @@ def test_grid_points(shape: tuple[int, int, int]) -> None:
 def test_is_feasible_matches_distribute(method: str) -> None:
     robot = presets.paper()
     points = grid_points(((-3.9, -3.9, 0.0), (3.9, 3.9, 3.95)), (7, 7, 6))
-    feasible = is_feasible(robot, points, tension_method=method)
+    feasible = is_feasible(robot, points, cable_model="straight", tension_method=method)
     assert feasible.shape == (len(points),)
     assert feasible.dtype == np.bool_
     assert_array_equal(feasible, distribute(robot, points, method=method).status == "ok")

@@ -220,16 +220,16 @@ def test_a_thin_box_gets_a_grid_in_its_plane_without_millions_of_nodes(
     # for these 1,000 points; now z gets its two ends and x, y share the budget (23 x 23 x 2).
     import tracemalloc
 
-    from service.datasets import jobs
+    from cdpr import sampling
 
     calls: list[int] = []
-    solve = jobs.inverse_kinematics
+    solve = sampling.inverse_kinematics
 
     def counted(robot: Any, poses: np.ndarray, **options: Any) -> Any:
         calls.append(len(poses))
         return solve(robot, poses, **options)
 
-    monkeypatch.setattr(jobs, "inverse_kinematics", counted)
+    monkeypatch.setattr(sampling, "inverse_kinematics", counted)
     box = {"min": [-2.0, -2.0, 1.0], "max": [2.0, 2.0, 1.000001]}
     ids = [_generate(client, team, robot["id"], sampling="grid", workspace_box=box,
                      n_train=900, n_check=100, seed=seed)["dataset_id"] for seed in (5, 5)]
@@ -243,7 +243,7 @@ def test_a_thin_box_gets_a_grid_in_its_plane_without_millions_of_nodes(
     assert first["status"] == again["status"] == "ready", first["error"]
     assert first["checksum"] == again["checksum"]
     assert first["summary"]["sampling"]["candidates"] == 23 * 23 * 2
-    assert sum(calls) == 2 * 23 * 23 * 2 and max(calls) <= jobs.BATCH
+    assert sum(calls) == 2 * 23 * 23 * 2 and max(calls) <= sampling.BATCH
     assert peak < 64 * 1024**2, peak
     _, inputs, _ = _download(client, team, ids[0])
     assert inputs.shape == (1000, 3)
@@ -251,87 +251,7 @@ def test_a_thin_box_gets_a_grid_in_its_plane_without_millions_of_nodes(
     assert set(np.unique(inputs[:, 2]).tolist()) <= {1.0, 1.000001}
 
 
-def test_grid_shapes_share_the_budget_and_nodes_come_by_index() -> None:
-    from cdpr.workspace import grid_points
-    from service.datasets import grid
-
-    assert grid.shape_for(np.array([4.0, 4.0, 1e-6]), 1000) == (23, 23, 2)
-    assert grid.shape_for(np.array([4.0, 1e-9, 1e-6]), 1000) == (250, 2, 2)
-    assert grid.shape_for(np.array([1e-300, 1e-300, 1e-300]), 1000) == (10, 10, 10)
-    # A box that is not thin: the shape of before (per axis extent / cbrt(volume / budget)).
-    extent = np.array([7.0, 7.0, 2.8])
-    old = tuple(int(max(2, np.ceil(v))) for v in extent / np.cbrt(np.prod(extent) / 5000))
-    assert grid.shape_for(extent, 5000) == old
-    for budget in (10.0, 5e5, 1e12):
-        shape, at_limit = grid.capped_shape(extent, budget, 100_000)
-        assert np.prod(shape) <= 100_000 and at_limit == (budget >= 1e5)
-    low, high = np.array([-1.0, 0.0, 0.5]), np.array([1.0, 3.0, 0.75])
-    shape = (5, 1, 7)
-    values = grid.axes(low, high, shape)
-    whole = grid_points((low, high), shape)
-    np.testing.assert_array_equal(grid.nodes(values, shape, 0, 35), whole)
-    np.testing.assert_array_equal(grid.nodes(values, shape, 8, 19), whole[8:19])
-
-
-def _fake_solve(feasible: Any, calls: list[tuple[int, int, bool]]) -> Any:
-    """A solve whose status ``ok`` is ``feasible(points)``; records per call the poses, how
-    many are ok and whether it starts a grid (at the box's lower corner, 0)."""
-    from types import SimpleNamespace
-
-    def solve(points: np.ndarray) -> Any:
-        ok = np.asarray(feasible(points), dtype=bool)
-        calls.append((len(points), int(ok.sum()), not points[0].any()))
-        return SimpleNamespace(poses=points, ok=ok, sag_length=points[:, :1] * 2.0)
-
-    return solve
-
-
-def test_grid_refinement_stops_at_the_cap_with_a_clear_error() -> None:
-    # 0.2 % of the box feasible (a ball): refining by the fraction seen asked for 1.2 million
-    # nodes (total / fraction), about 600 times the points; the cap is 32 per point (at least
-    # 65,536), and then the job fails saying so.
-    from service.datasets import jobs
-    from service.jobs.context import JobFailed
-
-    centre = np.full(3, 4 / 9)  # a node of the first grid (10 x 10 x 10)
-    calls: list[tuple[int, int, bool]] = []
-    solve = _fake_solve(lambda p: np.linalg.norm(p - centre, axis=1) < 0.078, calls)
-    with pytest.raises(JobFailed, match=r"more than 65536 nodes .*32 per point"):
-        jobs._grid(solve, 1000, np.zeros(3), np.ones(3), lambda done, fraction: None)
-    assert sum(n for n, _, _ in calls) <= 1000 + 65_536
-    assert max(n for n, _, _ in calls) <= jobs.BATCH
-
-
-def test_a_grid_with_far_too_many_feasible_nodes_is_left_for_a_coarser_one(
-        monkeypatch: pytest.MonkeyPatch) -> None:
-    # Coarse grids see 1 % of the box feasible, fine ones (spacing < 0.04) 20 %: refining by
-    # the fraction seen jumps to a grid with 13 times the feasible nodes needed. A pass holds
-    # at most 4 per point (and a batch), else it is abandoned for a coarser grid.
-    from service.datasets import jobs
-
-    monkeypatch.setattr(jobs, "BATCH", 1024)
-    calls: list[tuple[int, int, bool]] = []
-
-    def feasible(points: np.ndarray) -> np.ndarray:
-        z = np.unique(points[:, 2])
-        fine = len(z) > 1 and float(np.min(np.diff(z))) < 0.04
-        if fine:
-            return np.asarray(points[:, 0] < 0.2)
-        return np.asarray((points[:, 0] < 0.01) & (points[:, 1] < 0.01))
-
-    total = 1000
-    points, sag, tried = jobs._grid(_fake_solve(feasible, calls), total, np.zeros(3),
-                                    np.ones(3), lambda done, fraction: None)
-    assert points.shape == (total, 3) and np.all(points[:, 0] < 0.2)
-    assert_allclose(sag[:, 0], 2 * points[:, 0], rtol=0, atol=0)
-    assert tried == sum(n for n, _, _ in calls)
-    # Feasible nodes of one pass held at once: 4 per point and a batch, and the batch solved.
-    held, most, passes = 0, 0, 0
-    for _, ok, start in calls:
-        held = ok if start else held + ok
-        most, passes = max(most, held), passes + start
-    assert most <= 4 * total + 2 * jobs.BATCH
-    assert passes >= 3  # coarse, too fine (abandoned), ..., the one taken
+# (The grid shapes and the grid refinement are the core's: tests/cdpr/test_sampling.py.)
 
 
 def test_a_grid_of_a_box_almost_without_feasible_poses_is_refused_at_submission(
