@@ -25,7 +25,8 @@ from numpy.typing import ArrayLike
 
 from cdpr.options import IKOptions
 from cdpr.robot import Robot
-from cdpr.trajectory import SagModel, TrajectoryEvaluation
+from cdpr.surrogate import SagModel
+from cdpr.trajectory import TrajectoryEvaluation
 from cdpr.types import FloatArray
 from cdpr.workspace import grid_points, is_feasible, resolve_box
 

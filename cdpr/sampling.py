@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Collection, Iterator
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -24,7 +24,7 @@ from cdpr import grid
 from cdpr.geometry import check_choice
 from cdpr.options import IKOptions
 from cdpr.robot import Robot
-from cdpr.statics import IKResult, inverse_kinematics
+from cdpr.statics import IK_FIELDS, IKResult, inverse_kinematics
 from cdpr.types import FloatArray
 
 SAMPLINGS = ("uniform", "grid", "sobol")
@@ -34,7 +34,6 @@ MIN_TRIED = 100_000  # ... once this many have been tried
 GRID_ATTEMPTS = 12
 GRID_KEEP = 4  # a grid pass holds at most this many feasible nodes per point asked for
 GRID_MARGIN = 1.05**3  # a refined grid aims at this many times the nodes needed
-IK_FIELDS = tuple(f.name for f in fields(IKResult))
 
 Progress = Callable[[int, float], None]
 Solve = Callable[[FloatArray], IKResult]

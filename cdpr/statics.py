@@ -10,6 +10,7 @@ problem as the straight model (one exact one-dimensional problem per pose for 4 
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -33,6 +34,8 @@ STATUSES = ("ok", "infeasible", "invalid", "not_converged")
 
 __all__ = [
     "CABLE_MODELS",
+    "IK_COLUMNS",
+    "IK_FIELDS",
     "STATICS",
     "STATUSES",
     "IKOptions",
@@ -98,19 +101,40 @@ class IKResult:
             f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(IKResult)
         })
 
-    def to_columns(self) -> dict[str, Any]:
-        """Column-oriented, JSON-ready lists (None for NaN)."""
+    def to_columns(self, fields: Iterable[str] | None = None, *,
+                   as_lists: bool = True) -> dict[str, Any]:
+        """Column-oriented output, one entry per field: the one serialiser of IK results.
+
+        Parameters
+        ----------
+        fields : iterable of str, optional
+            Names of fields, in the order wanted (default: every field in order; the HTTP
+            API's columns are ``("status", *IK_COLUMNS)``).
+        as_lists : bool
+            True: JSON-ready lists, None for NaN (for ``json.dumps``). False: ``status`` as a
+            list of str and the numbers as C-contiguous float64 arrays, for orjson with
+            ``OPT_SERIALIZE_NUMPY`` (which writes NaN as null): no Python object per number,
+            the service's fast path.
+        """
         out: dict[str, Any] = {}
-        for f in fields(self):
-            value: np.ndarray = np.asarray(getattr(self, f.name))
+        for name in (IK_FIELDS if fields is None else fields):
+            value: np.ndarray = getattr(self, name)
             if value.dtype.kind in "US":
-                out[f.name] = value.tolist()
+                out[name] = value.tolist()
+            elif not as_lists:
+                out[name] = np.ascontiguousarray(value, dtype=np.float64)
             else:
                 cleaned = value.astype(object)
                 cleaned[~np.isfinite(value)] = None
-                out[f.name] = cleaned.tolist()
+                out[name] = cleaned.tolist()
         return out
 
+
+IK_FIELDS = tuple(f.name for f in fields(IKResult))
+# The numeric columns of a result, per pose: what the HTTP API and the CLI print (with status).
+IK_COLUMNS = ("chord_length", "cable_length", "sag_length", "max_deflection",
+              "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector",
+              "residual_force")
 
 CHUNK_POSES = 16_384
 

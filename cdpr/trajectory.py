@@ -11,7 +11,7 @@ compares its predicted sag with the exact one.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -20,6 +20,7 @@ from cdpr.geometry import as_poses
 from cdpr.options import IKOptions
 from cdpr.robot import Robot, finite_number
 from cdpr.statics import IKResult, inverse_kinematics
+from cdpr.surrogate import SagModel, predict_sag
 from cdpr.types import FloatArray
 
 # The seed's Table II (m), P11 = P1; PHYSICS.md corrects the misprinted second "P2" to P3.
@@ -32,12 +33,6 @@ TABLE_II = (
 
 # Paths are evaluated in one vectorised call; beyond this many nodes, cut a path into parts.
 MAX_NODES = 10_000_000
-
-
-class SagModel(Protocol):
-    """Anything that predicts the sag of every cable: ``predict(X (n, 3)) -> (n, m)``."""
-
-    def predict(self, X: ArrayLike) -> FloatArray: ...
 
 
 @dataclass(frozen=True)
@@ -252,16 +247,9 @@ def evaluate(
     threshold = None if jump_threshold is None else _positive("jump_threshold", jump_threshold)
     predicted = error = predicted_length = None
     if surrogate is not None:
-        raw = np.asarray(surrogate.predict(path.nodes), dtype=np.float64)
-        if raw.ndim == 1:
-            raw = raw[:, None]
-        if raw.shape != ik.sag_length.shape:
-            raise ValueError(
-                f"`surrogate` predicts shape {raw.shape}, expected {ik.sag_length.shape}"
-            )
-        predicted = np.where(inside[:, None], raw, np.nan)
+        prediction = predict_sag(surrogate, ik)
+        predicted, predicted_length = prediction.sag, prediction.cable_length
         error = predicted - ik.sag_length
-        predicted_length = ik.chord_length + predicted
     speed = None
     if path.time is not None and path.nodes.shape[0] >= 2:
         speed = np.gradient(ik.cable_length, path.time, axis=0)

@@ -21,14 +21,13 @@ from cdpr.options import IKOptions
 from cdpr.robot import Robot
 from cdpr.sampling import (
     BATCH,
-    IK_FIELDS,
     SAMPLINGS,
     Progress,
     SampleChunk,
     feasible_chunks,
     resolve_box,
 )
-from cdpr.statics import IKResult, inverse_kinematics
+from cdpr.statics import IK_FIELDS, IKResult, inverse_kinematics
 from cdpr.types import FloatArray
 
 __all__ = [

@@ -300,8 +300,7 @@ def ik(
 
     from cdpr import presets
     from cdpr.robot import Robot
-    from cdpr.statics import inverse_kinematics
-    from service.kinematics.service import PER_CABLE_FIELDS
+    from cdpr.statics import IK_COLUMNS, inverse_kinematics
     from service.responses import dumps
 
     try:
@@ -320,10 +319,7 @@ def ik(
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from None
     if as_json:
-        columns = {"status": np.asarray(result.status).tolist(),
-                   **{name: getattr(result, name) for name in PER_CABLE_FIELDS},
-                   "residual_force": result.residual_force}
-        typer.echo(dumps(columns).decode())
+        typer.echo(dumps(result.to_columns(("status", *IK_COLUMNS), as_lists=False)).decode())
         return
     typer.echo(f"robot {model.name}: {cable_model}, {tension_method}, {statics}")
     for index, point in enumerate(points):

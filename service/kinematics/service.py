@@ -2,24 +2,17 @@
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
 
 from cdpr.robot import Robot
-from cdpr.statics import IKResult, inverse_kinematics
+from cdpr.statics import IK_COLUMNS, IKResult, inverse_kinematics
+from cdpr.surrogate import SagModel, predict_sag
 from service.errors import PayloadTooLarge, invalid_from_value_error
 from service.kinematics.schemas import IKRequest
 
-PER_CABLE_FIELDS = ("chord_length", "cable_length", "sag_length", "max_deflection",
-                    "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector")
-COLUMNS = (*PER_CABLE_FIELDS, "residual_force")
-PREDICTED_FIELDS = ("sag_predicted", "cable_length_predicted")
-
-
-class SagSurrogate(Protocol):
-    def predict(self, X: ArrayLike) -> NDArray[np.float64]: ...
+ALL_COLUMNS = ("status", *IK_COLUMNS)  # `status` always
 
 
 def check_size(request: IKRequest, max_poses: int) -> None:
@@ -37,7 +30,7 @@ def check_cells(request: IKRequest, robot: Robot, max_pose_cables: int) -> None:
 
 
 def solve(robot: Robot, robot_id: str, request: IKRequest,
-          surrogate: SagSurrogate | None = None) -> dict[str, Any]:
+          surrogate: SagModel | None = None) -> dict[str, Any]:
     """Columns ready for orjson (NaN -> null): numpy arrays for numbers, lists for status."""
     poses = np.asarray(request.poses, dtype=np.float64).reshape(-1, 3)
     return columns(compute(robot, poses, request), robot_id, request, surrogate)
@@ -57,7 +50,7 @@ def compute(robot: Robot, poses: np.ndarray, request: IKRequest) -> IKResult:
 
 
 def columns(result: IKResult, robot_id: str, request: IKRequest,
-            surrogate: SagSurrogate | None = None) -> dict[str, Any]:
+            surrogate: SagModel | None = None) -> dict[str, Any]:
     """The response body of a request from its rows of a core result (and, with a surrogate,
     its predicted sag and the cable length it implies)."""
     out: dict[str, Any] = {
@@ -66,20 +59,15 @@ def columns(result: IKResult, robot_id: str, request: IKRequest,
         "cable_model": request.cable_model,
         "tension_method": request.tension_method,
         "statics": request.statics,
-        "status": np.asarray(result.status).tolist(),
     }
-    wanted = (*COLUMNS, *PREDICTED_FIELDS) if request.fields is None else set(request.fields)
-    for name in COLUMNS:
-        if name in wanted:
-            out[name] = np.ascontiguousarray(getattr(result, name), dtype=np.float64)
+    wanted = None if request.fields is None else set(request.fields)
+    names = ALL_COLUMNS if wanted is None else [
+        name for name in ALL_COLUMNS if name in wanted or name == "status"]
+    out.update(result.to_columns(names, as_lists=False))
     if surrogate is not None:
-        # The surrogate replaces the catenary only: the chord is exact (docs/physics.md), and a
-        # pose the exact solve rejects gets nulls, as in every other column.
-        sag = np.asarray(surrogate.predict(result.poses), dtype=np.float64)
-        sag = np.where(np.asarray(result.ok)[:, None], sag.reshape(result.chord_length.shape),
-                       np.nan)
-        if "sag_predicted" in wanted:
-            out["sag_predicted"] = np.ascontiguousarray(sag)
-        if "cable_length_predicted" in wanted:
-            out["cable_length_predicted"] = np.ascontiguousarray(result.chord_length + sag)
+        predicted = predict_sag(surrogate, result)
+        if wanted is None or "sag_predicted" in wanted:
+            out["sag_predicted"] = predicted.sag
+        if wanted is None or "cable_length_predicted" in wanted:
+            out["cable_length_predicted"] = predicted.cable_length
     return out

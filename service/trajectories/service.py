@@ -8,10 +8,10 @@ import numpy as np
 
 from cdpr import plots
 from cdpr.robot import Robot
+from cdpr.surrogate import SagModel
 from cdpr.trajectory import (
     TABLE_II,
     Path,
-    SagModel,
     TrajectoryEvaluation,
     ellipse,
     evaluate,
@@ -103,13 +103,9 @@ def columns(result: TrajectoryEvaluation, robot_id: str,
         "segment": result.path.segment.tolist(),
         "time": result.path.time,
         "in_workspace": result.in_workspace.tolist(),
-        "status": np.asarray(ik.status).tolist(),
-        "chord_length": ik.chord_length,
-        "cable_length": ik.cable_length,
-        "sag_length": ik.sag_length,
-        "max_deflection": ik.max_deflection,
-        "tension_effector": ik.tension_effector,
-        "tension_anchor": ik.tension_anchor,
+        **ik.to_columns(("status", "chord_length", "cable_length", "sag_length",
+                         "max_deflection", "tension_effector", "tension_anchor"),
+                        as_lists=False),
         "cable_speed": result.cable_speed,
         # orjson serialises C-contiguous arrays only.
         "sag_predicted": _contiguous(result.sag_predicted),
