@@ -97,33 +97,12 @@ def sample_workspace(
 ) -> WorkspaceSample:
     """Exactly ``n`` feasible points of the box with their inverse kinematics.
 
-    The chunks of :func:`cdpr.sampling.feasible_chunks`, collected.
-
-    Parameters
-    ----------
-    robot : Robot
-    n : int
-        Number of feasible points, >= 1.
-    box : ((3,), (3,)) arrays, m, optional
-        Defaults to the robot's ``workspace_box``.
-    sampling : {"uniform", "grid", "sobol"}
-        ``uniform``: independent uniform draws; ``sobol``: a scrambled Sobol sequence; ``grid``:
-        the coarsest regular grid with at least n feasible nodes, thinned evenly to n.
-    seed : int, optional
-        Same seed and arguments, same points.
-    cable_model, tension_method, statics, options
-        As in :func:`cdpr.statics.inverse_kinematics` (defaults ``catenary``, ``lp``,
-        ``decoupled``).
-    progress : callable, optional
-        ``progress(points_found, fraction_done)`` after every solved batch; raise from it to
-        cancel.
-
-    Raises
-    ------
-    ValueError
-        For a bad argument, naming it, or a box with too few feasible points (fewer than 1 in
-        1000 of at least 100,000 candidates, or no grid within the cap of
-        ``cdpr.grid.cap(n)`` nodes).
+    The chunks of :func:`cdpr.sampling.feasible_chunks` (every IK field), collected; the
+    arguments are its arguments: the box (default the robot's ``workspace_box``), ``sampling``
+    (``uniform``, ``sobol`` or ``grid``), ``seed`` (same seed and arguments, same points), the
+    IK methods (defaults ``catenary``, ``lp``, ``decoupled``) and ``progress(found,
+    fraction)``. A ValueError names a bad argument, or says how many candidates were tried in
+    a box with too few feasible points.
     """
     parts: dict[str, list[np.ndarray]] = {name: [] for name in IK_FIELDS}
     candidates = 0
