@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, note, settings
+from hypothesis import HealthCheck, example, given, note, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from scipy.optimize import brentq
@@ -256,6 +256,7 @@ def test_profile_broadcasts_over_cables() -> None:
 # -- limiting cases ----------------------------------------------------------------------------
 @SETTINGS
 @given(spans(elastic=False), st.sampled_from([1e-16, 1e-14, 1e-13]))
+@example({"H": 4.0e6, "d": 20.0, "h": 0.0, "w": 20.0, "inv_ea": 0.0}, 1e-13)  # taut, horizontal
 def test_infinite_stiffness_gives_the_inextensible_cable(case: dict[str, float],
                                                          inv_ea: float) -> None:
     H, d, h, w = (case[k] for k in ("H", "d", "h", "w"))
@@ -267,7 +268,14 @@ def test_infinite_stiffness_gives_the_inextensible_cable(case: dict[str, float],
     bound = float(rigid.cable_length[0]) * tension * inv_ea
     assert_allclose(stiff.cable_length, rigid.cable_length, rtol=0,
                     atol=LENGTH_ATOL_ELASTIC + bound)
-    assert_allclose(stiff.vertical_force, rigid.vertical_force, rtol=1e-9, atol=FORCE_ATOL)
+    # The stretch changes V by a real amount proportional to the compliance (1e-5 N for a taut
+    # horizontal 20 m cable at inv_ea = 1e-13): measure that rate at a 1000x larger compliance,
+    # where it is still linear, and allow twice its first-order share beyond the rounding.
+    reference = 1e-10
+    loose = catenary.solve_given_horizontal(*vec(H, d, h, w, reference))
+    rate = abs(float(loose.vertical_force[0] - rigid.vertical_force[0])) / reference
+    assert_allclose(stiff.vertical_force, rigid.vertical_force, rtol=1e-9,
+                    atol=FORCE_ATOL + 2.0 * rate * inv_ea)
 
 
 @pytest.mark.parametrize("inv_ea", [0.0, 4e-7])
