@@ -295,7 +295,7 @@ def ik(
     from cdpr import presets
     from cdpr.robot import Robot
     from cdpr.statics import IK_COLUMNS, inverse_kinematics
-    from service.responses import dumps
+    from service.kit.responses import dumps
 
     try:
         points = np.array([[float(v) for v in text.split(",")] for text in poses])

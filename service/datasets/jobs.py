@@ -21,7 +21,7 @@ from cdpr.robot import Robot
 from cdpr.sampling import Progress, feasible_chunks
 from service.datasets import repository
 from service.datasets.service import Arrays, store
-from service.db.models import Dataset, RobotRevision
+from service.db.tables import Dataset, RobotRevision
 from service.jobs.context import Commit, JobContext, JobFailed
 
 

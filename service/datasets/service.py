@@ -50,12 +50,6 @@ class Arrays:
     Y_check: np.ndarray
 
 
-def invalid(loc: list[str | int], field: str, message: str) -> InvalidInput:
-    """A 422 naming ``field`` at ``loc`` (kept for the generation checks below, which another
-    branch is moving into the core; new code calls ``InvalidInput.at(loc, message)``)."""
-    return InvalidInput.at(loc, message)
-
-
 # -- generation -------------------------------------------------------------------------------
 def sampling_box(robot: Robot, body: DatasetCreate) -> tuple[list[float], list[float]]:
     """The box to sample: the request's override or the robot's, checked min < max (by the
@@ -65,11 +59,10 @@ def sampling_box(robot: Robot, body: DatasetCreate) -> tuple[list[float], list[f
         low, high = resolve_box(robot, None if override is None else (override.min, override.max))
     except ValueError:
         if override is not None:
-            raise invalid(["body", "workspace_box", "min"], "workspace_box.min",
-                          "`workspace_box.min` must be < `workspace_box.max` on every axis"
-                          ) from None
-        raise invalid(["body", "workspace_box"], "workspace_box",
-                      "`workspace_box` is required: the robot has none to sample from") from None
+            raise InvalidInput.at(("body", "workspace_box", "min"), "`workspace_box.min` must be "
+                                  "< `workspace_box.max` on every axis") from None
+        raise InvalidInput.at(("body", "workspace_box"), "`workspace_box` is required: the robot "
+                              "has none to sample from") from None
     return low.tolist(), high.tolist()
 
 
@@ -81,12 +74,13 @@ def check_grid(robot: Robot, body: DatasetCreate, low: np.ndarray, high: np.ndar
     probe = probe_grid(robot, total, box=(low, high), cable_model=body.cable_model,
                        tension_method=body.tension_method, statics=body.statics)
     if not probe.may_suffice:
-        raise invalid(["body", "sampling"], "sampling",
-                      f"`sampling` \"grid\": only {probe.feasible} of {probe.nodes} nodes of a "
-                      f"probe grid of the box are feasible for this robot and method, so a grid "
-                      f"with {total} feasible nodes would need more than its cap of {probe.cap} "
-                      f"nodes ({grid.MAX_NODES_PER_POINT} per point asked for); use `uniform` "
-                      f"or `sobol` sampling, or a `workspace_box` where more poses are feasible")
+        raise InvalidInput.at(
+            ("body", "sampling"),
+            f"`sampling` \"grid\": only {probe.feasible} of {probe.nodes} nodes of a probe grid "
+            f"of the box are feasible for this robot and method, so a grid with {total} "
+            f"feasible nodes would need more than its cap of {probe.cap} nodes "
+            f"({grid.MAX_NODES_PER_POINT} per point asked for); use `uniform` or `sobol` "
+            f"sampling, or a `workspace_box` where more poses are feasible")
 
 
 def submit_generation(db: Database, settings: Settings, enqueue: Enqueue,
