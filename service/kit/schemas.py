@@ -25,8 +25,9 @@ class StrictModel(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
-# The choices of cdpr.statics.inverse_kinematics (CABLE_MODELS, TENSION_METHODS, STATICS),
-# spelled out for the OpenAPI schema; a test keeps them equal. docs/physics.md says what each is.
+# The choices of cdpr.options (CABLE_MODELS, TENSION_METHODS, STATICS), spelled out for the
+# OpenAPI schema; a test keeps them, and IKMethods' defaults, equal to the core's (IKOptions).
+# docs/physics.md says what each is.
 CableModel = Literal["straight", "catenary"]
 TensionMethod = Literal["lp", "min_norm", "closed_form"]
 Statics = Literal["decoupled", "coupled"]

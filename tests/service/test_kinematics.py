@@ -30,8 +30,7 @@ def paper_id(client: TestClient, team: Team) -> str:
 def test_method_choices_are_the_cores_with_one_set_of_defaults() -> None:
     from typing import get_args
 
-    from cdpr.statics import CABLE_MODELS, STATICS
-    from cdpr.tension import TENSION_METHODS
+    from cdpr.options import CABLE_MODELS, STATICS, TENSION_METHODS, IKOptions
     from service.datasets.schemas import DatasetCreate
     from service.kinematics.schemas import IKRequest
     from service.kit.schemas import CableModel, IKMethods, Statics, TensionMethod
@@ -42,7 +41,10 @@ def test_method_choices_are_the_cores_with_one_set_of_defaults() -> None:
     assert set(get_args(CableModel)) == set(CABLE_MODELS)
     assert set(get_args(TensionMethod)) == set(TENSION_METHODS)
     assert set(get_args(Statics)) == set(STATICS)
-    defaults = {"cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"}
+    core = IKOptions()
+    defaults = {"cable_model": core.cable_model, "tension_method": core.tension_method,
+                "statics": core.statics}
+    assert defaults == {"cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"}
     assert IKMethods().model_dump() == defaults
     for request in (IKRequest, TrajectoryRequest, TrajectoryBatchRequest, DatasetCreate):
         assert issubclass(request, IKMethods), request
