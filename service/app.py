@@ -114,6 +114,7 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
         lifespan=lifespan,
         default_response_class=FastJSONResponse,
     )
+    # Read by the typed dependencies in each layer's deps.py; the routes never read app.state.
     app.state.settings = settings
     app.state.db = db
     app.state.principal_cache = PrincipalCache(settings.auth_cache_seconds)
