@@ -15,24 +15,27 @@ from starlette.concurrency import run_in_threadpool
 from service.dashboard.routes import router as dashboard_router
 from service.datasets.routes import router as datasets_router
 from service.db.engine import Database
-from service.errors import install_error_handlers
 from service.health.routes import router as health_router
+from service.jobs.queue import Enqueue, make_enqueue
 from service.jobs.routes import router as jobs_router
-from service.jobs.service import Enqueue
 from service.keys import service as keys_service
 from service.keys.routes import router as keys_router
 from service.kinematics.batching import IKBatcher
+from service.kinematics.deps import IKServices
 from service.kinematics.routes import router as kinematics_router
-from service.limits import BodyLimitMiddleware
-from service.metrics import MetricsMiddleware
+from service.kit.errors import install_error_handlers
+from service.kit.limits import BodyLimitMiddleware
+from service.kit.prometheus import MetricsMiddleware
+from service.kit.responses import FastJSONResponse
+from service.kit.security import PrincipalCache
+from service.kit.settings import Settings
 from service.models.routes import router as models_router
-from service.responses import FastJSONResponse
+from service.models.surrogates import Surrogates
 from service.robots.routes import router as robots_router
 from service.robots.service import RobotCache
-from service.security import PrincipalCache
-from service.settings import Settings
 from service.trajectories.batch_routes import router as trajectory_batches_router
 from service.trajectories.routes import router as trajectories_router
+from service.workspace.routes import router as workspace_router
 
 API_VERSION = "1.0.0"
 
@@ -82,12 +85,6 @@ def _custom_openapi(app: FastAPI) -> dict[str, Any]:
     return app.openapi_schema
 
 
-def _default_enqueue(settings: Settings) -> Enqueue:
-    from workers.tasks import make_enqueue  # the composition root: the API only enqueues
-
-    return make_enqueue(settings)
-
-
 def create_app(settings: Settings | None = None, *, database: Database | None = None,
                enqueue: Enqueue | None = None) -> FastAPI:
     """Build the service. Migrations are not run here (``cdpr-sag serve`` runs them first).
@@ -117,18 +114,22 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
         lifespan=lifespan,
         default_response_class=FastJSONResponse,
     )
+    # Read by the typed dependencies in each layer's deps.py; the routes never read app.state.
     app.state.settings = settings
     app.state.db = db
     app.state.principal_cache = PrincipalCache(settings.auth_cache_seconds)
     app.state.robot_cache = RobotCache()
-    app.state.ik_batcher = IKBatcher()
-    app.state.enqueue = enqueue if enqueue is not None else _default_enqueue(settings)
+    app.state.surrogates = Surrogates(db)
+    app.state.ik = IKServices(settings=settings, batcher=IKBatcher(),
+                              surrogates=app.state.surrogates)
+    app.state.enqueue = enqueue if enqueue is not None else make_enqueue(settings)
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_body_bytes=settings.max_body_bytes)
     app.add_middleware(MetricsMiddleware)
     # The hot route first: routes are matched in order.
     app.include_router(kinematics_router)
     app.include_router(robots_router)
+    app.include_router(workspace_router)
     app.include_router(trajectories_router)
     app.include_router(trajectory_batches_router)
     app.include_router(datasets_router)

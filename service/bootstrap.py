@@ -8,10 +8,10 @@ from cdpr import presets
 from service.db import migrate
 from service.db.engine import Database
 from service.keys import service as keys_service
+from service.kit.security import Principal
+from service.kit.settings import Settings
 from service.robots import repository as robots_repository
 from service.robots import service as robots_service
-from service.security import Principal
-from service.settings import Settings
 
 
 @dataclass(frozen=True)
@@ -27,7 +27,7 @@ def ensure_preset(db: Database, *, team_name: str, preset: str) -> str:
         row = robots_repository.by_name(session, team_id=team.id, name=preset)
         if row is not None:
             return row.id
-        principal = Principal(team_id=team.id, team_name=team.name, scope="admin", key_id=None)
+        principal = Principal.system(team.id, team.name)
         return robots_service.create_revision(session, principal, presets.get(preset)).id
 
 

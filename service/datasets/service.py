@@ -1,5 +1,6 @@
 """Datasets: submit a generation job, store arrays in chunks, read them back (arrays or CSV),
-and take uploaded measurements (CSV checked row by row, stored in one transaction).
+and take uploaded measurements (the CSV checked row by row by :mod:`service.datasets.upload`,
+stored in one transaction).
 
 Stored layout: each split (``train``, ``check``) is cut into chunks of at most
 :data:`CHUNK_ROWS` rows; a chunk holds the inputs (rows x 3) and the targets (rows x cables) as
@@ -22,14 +23,17 @@ from sqlalchemy.orm import Session
 from cdpr import grid
 from cdpr.robot import Robot
 from cdpr.workspace import probe_grid, resolve_box
-from service.datasets import repository
+from service.datasets import repository, upload
 from service.datasets.schemas import MAX_VALUES, DatasetCreate
 from service.db.engine import Database
-from service.db.models import Dataset, Job, RobotRevision, aware, new_id, utc_now
-from service.errors import Conflict, InvalidInput, NotFound
+from service.db.tables import Dataset, Job, aware, new_id, utc_now
 from service.jobs import service as jobs
-from service.security import Principal
-from service.settings import Settings
+from service.jobs.queue import Enqueue
+from service.kit.errors import Conflict, InvalidInput, NotFound
+from service.kit.pagination import PageParams
+from service.kit.security import Principal
+from service.kit.settings import Settings
+from service.robots.service import LoadedRobot
 
 CHUNK_ROWS = 100_000
 FLOAT = np.dtype("<f8")
@@ -46,11 +50,6 @@ class Arrays:
     Y_check: np.ndarray
 
 
-def invalid(loc: list[str | int], field: str, message: str) -> InvalidInput:
-    return InvalidInput(message, errors=[{"loc": loc, "field": field, "message": message,
-                                          "type": "value_error"}])
-
-
 # -- generation -------------------------------------------------------------------------------
 def sampling_box(robot: Robot, body: DatasetCreate) -> tuple[list[float], list[float]]:
     """The box to sample: the request's override or the robot's, checked min < max (by the
@@ -60,11 +59,10 @@ def sampling_box(robot: Robot, body: DatasetCreate) -> tuple[list[float], list[f
         low, high = resolve_box(robot, None if override is None else (override.min, override.max))
     except ValueError:
         if override is not None:
-            raise invalid(["body", "workspace_box", "min"], "workspace_box.min",
-                          "`workspace_box.min` must be < `workspace_box.max` on every axis"
-                          ) from None
-        raise invalid(["body", "workspace_box"], "workspace_box",
-                      "`workspace_box` is required: the robot has none to sample from") from None
+            raise InvalidInput.at(("body", "workspace_box", "min"), "`workspace_box.min` must be "
+                                  "< `workspace_box.max` on every axis") from None
+        raise InvalidInput.at(("body", "workspace_box"), "`workspace_box` is required: the robot "
+                              "has none to sample from") from None
     return low.tolist(), high.tolist()
 
 
@@ -76,24 +74,26 @@ def check_grid(robot: Robot, body: DatasetCreate, low: np.ndarray, high: np.ndar
     probe = probe_grid(robot, total, box=(low, high), cable_model=body.cable_model,
                        tension_method=body.tension_method, statics=body.statics)
     if not probe.may_suffice:
-        raise invalid(["body", "sampling"], "sampling",
-                      f"`sampling` \"grid\": only {probe.feasible} of {probe.nodes} nodes of a "
-                      f"probe grid of the box are feasible for this robot and method, so a grid "
-                      f"with {total} feasible nodes would need more than its cap of {probe.cap} "
-                      f"nodes ({grid.MAX_NODES_PER_POINT} per point asked for); use `uniform` "
-                      f"or `sobol` sampling, or a `workspace_box` where more poses are feasible")
+        raise InvalidInput.at(
+            ("body", "sampling"),
+            f"`sampling` \"grid\": only {probe.feasible} of {probe.nodes} nodes of a probe grid "
+            f"of the box are feasible for this robot and method, so a grid with {total} "
+            f"feasible nodes would need more than its cap of {probe.cap} nodes "
+            f"({grid.MAX_NODES_PER_POINT} per point asked for); use `uniform` or `sobol` "
+            f"sampling, or a `workspace_box` where more poses are feasible")
 
 
-def submit_generation(db: Database, settings: Settings, enqueue: jobs.Enqueue,
-                      principal: Principal, *, robot_row: RobotRevision,
+def submit_generation(db: Database, settings: Settings, enqueue: Enqueue,
+                      principal: Principal, *, loaded: LoadedRobot,
                       body: DatasetCreate) -> tuple[str, str]:
-    """Store the pending dataset and its queued job in one transaction: (job_id, dataset_id)."""
-    robot = Robot.from_dict(robot_row.config)
+    """Check the request, then store the pending dataset and its queued job in one
+    transaction and enqueue the job: (job_id, dataset_id)."""
+    robot = loaded.robot
     total = body.n_train + body.n_check
     if total * (3 + robot.n_cables) > MAX_VALUES:
-        raise invalid(["body", "n_train"], "n_train",
-                      f"`n_train` + `n_check` = {total} points of {robot.n_cables} cables is "
-                      f"{total * (3 + robot.n_cables)} values; the limit is {MAX_VALUES}")
+        raise InvalidInput.at(("body", "n_train"), f"`n_train` + `n_check` = {total} points of "
+                              f"{robot.n_cables} cables is {total * (3 + robot.n_cables)} "
+                              f"values; the limit is {MAX_VALUES}")
     low, high = sampling_box(robot, body)
     if body.sampling == "grid":
         check_grid(robot, body, np.asarray(low), np.asarray(high), total)
@@ -107,7 +107,7 @@ def submit_generation(db: Database, settings: Settings, enqueue: jobs.Enqueue,
 
     def prepare(session: Session, job: Job) -> None:
         repository.add(session, Dataset(
-            id=dataset_id, team_id=principal.team_id, robot_id=robot_row.id, name=name,
+            id=dataset_id, team_id=principal.team_id, robot_id=loaded.id, name=name,
             source="generated", spec=spec, n_cables=robot.n_cables, n_train=body.n_train,
             n_check=body.n_check, job_id=job.id, created_at=utc_now()))
 
@@ -286,160 +286,22 @@ def csv_stream(db: Database, dataset: Dataset, splits: tuple[str, ...]) -> Itera
 
 
 def list_page(session: Session, principal: Principal, *, robot_id: str | None,
-              source: str | None, limit: int, offset: int) -> tuple[list[dict[str, Any]], int]:
+              source: str | None, page: PageParams) -> dict[str, Any]:
     views, total = repository.page(session, team_id=principal.team_id, robot_id=robot_id,
-                                   source=source, limit=limit, offset=offset)
-    return [to_public(view) for view in views], total
+                                   source=source, page=page)
+    return page.answer([to_public(view) for view in views], total)
 
 
 # -- upload -----------------------------------------------------------------------------------
-MAX_REPORTED_ROWS = 100
-MAX_UPLOAD_ROWS = 5_000_000
-MAX_VALUE = 1e5  # m, as every coordinate of the API (service.schemas.MAX_COORDINATE)
-SPLITS = {"train": False, "check": True}
-
-
-@dataclass(frozen=True)
-class Table:
-    """A parsed CSV: inputs (n, 3), targets (n, cables), which rows are ``check`` (None
-    without a ``split`` column), the header as written and the line number of every row."""
-
-    columns: list[str]
-    inputs: np.ndarray
-    targets: np.ndarray
-    is_check: np.ndarray | None
-    lines: np.ndarray
-
-
-def _cells(line: str) -> list[str]:
-    cells = [cell.strip() for cell in line.split(",")]
-    return [cell[1:-1].strip() if len(cell) >= 2 and cell[0] == cell[-1] == '"' else cell
-            for cell in cells] if '"' in line else cells
-
-
-def _header(lines: list[str], n_cables: int) -> tuple[int, list[str], bool]:
-    """(index of the header line, its cells, whether it starts with a ``split`` column)."""
-    index = next((i for i, line in enumerate(lines) if line.strip()), None)
-    if index is None:
-        raise invalid(["body"], "body", "the CSV is empty: it needs a header line "
-                      "`x,y,z,sag_1,…` and at least 2 rows")
-    columns = _cells(lines[index])
-    has_split = bool(columns) and columns[0].lower() == "split"
-    names = [name.lower() for name in (columns[1:] if has_split else columns)]
-    expected = f"`x,y,z` and then one sag column per cable ({n_cables} cables), optionally " \
-               f"after a first column `split`"
-    problem = None
-    if names[:3] != ["x", "y", "z"]:
-        problem = f"line {index + 1}: the header must name the columns: {expected}; got " \
-                  f"{','.join(columns)[:200]!r}"
-    elif len(names) - 3 != n_cables:
-        problem = f"line {index + 1}: the robot has {n_cables} cables but the header has " \
-                  f"{len(names) - 3} sag columns; expected {expected}"
-    elif len(set(names)) != len(names):
-        problem = f"line {index + 1}: the header names a column twice"
-    if problem is not None:
-        raise InvalidInput(problem, errors=[{"loc": ["body", "header"], "field": "header",
-                                             "message": problem, "type": "csv_header",
-                                             "line": index + 1}])
-    return index, columns, has_split
-
-
-def _bad_cells(names: list[str], cells: list[str]) -> str:
-    problems = []
-    for name, cell in zip(names, cells, strict=True):
-        try:
-            if "_" in cell:
-                raise ValueError
-            value = float(cell)
-        except ValueError:
-            problems.append(f"`{name}` is not a number: {cell[:40]!r}")
-            continue
-        if not np.isfinite(value):
-            problems.append(f"`{name}` is not finite: {cell[:40]!r}")
-        elif abs(value) > MAX_VALUE:
-            problems.append(f"`{name}` is beyond ±{MAX_VALUE:g} m: {cell[:40]!r}")
-    return "; ".join(problems)
-
-
-def _floats(cells: list[str], line: str) -> list[float] | None:
-    if "_" in line:  # float() would take "1_0" for 10
-        return None
-    try:
-        return [float(cell) for cell in cells]
-    except ValueError:
-        return None
-
-
-def parse_csv(data: bytes, *, n_cables: int) -> Table:
-    """Check every row; all bad rows are reported (the first :data:`MAX_REPORTED_ROWS` listed)
-    in one 422 whose errors carry the line numbers (the header is line 1)."""
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as error:
-        raise invalid(["body"], "body",
-                      f"the CSV is not UTF-8 text (byte {error.start})") from None
-    lines = text.split("\n")
-    index, columns, has_split = _header(lines, n_cables)
-    names = columns[1:] if has_split else columns
-    width = len(columns)
-    values: list[list[float]] = []
-    checks: list[bool] = []
-    numbers: list[int] = []
-    errors: list[tuple[int, str]] = []
-    for number, line in enumerate(lines[index + 1:], start=index + 2):
-        if not line.strip():
-            continue
-        cells = _cells(line)
-        if len(cells) != width:
-            errors.append((number, f"expected {width} columns, got {len(cells)}"))
-            continue
-        problem, split = "", False
-        if has_split:
-            known = SPLITS.get(cells[0].lower())
-            if known is None:
-                problem = f"`split` must be `train` or `check`: {cells[0][:40]!r}"
-            split, cells = bool(known), cells[1:]
-        row = _floats(cells, line)
-        if row is None:
-            problem = "; ".join(p for p in (problem, _bad_cells(names, cells)) if p)
-        if problem or row is None:
-            errors.append((number, problem or "not a row of numbers"))
-            continue
-        values.append(row)
-        checks.append(split)
-        numbers.append(number)
-        if len(values) > MAX_UPLOAD_ROWS:
-            raise invalid(["body"], "body", f"more than {MAX_UPLOAD_ROWS} rows")
-    table = np.asarray(values, dtype=np.float64).reshape(-1, 3 + n_cables)
-    lines_of = np.asarray(numbers, dtype=np.int64)
-    finite = np.isfinite(table).all(axis=1) & (np.abs(table) <= MAX_VALUE).all(axis=1)
-    for row_index in np.flatnonzero(~finite):
-        cells = [repr(v) for v in table[row_index].tolist()]
-        errors.append((int(lines_of[row_index]), _bad_cells(names, cells)))
-    if errors:
-        errors.sort()
-        listed = [{"loc": ["body", "lines", number], "field": f"lines[{number}]",
-                   "message": f"line {number}: {message}", "type": "csv_row", "line": number}
-                  for number, message in errors[:MAX_REPORTED_ROWS]]
-        shown = "" if len(errors) <= MAX_REPORTED_ROWS else \
-            f" (the first {MAX_REPORTED_ROWS} are listed)"
-        rows = "1 bad row" if len(errors) == 1 else f"{len(errors)} bad rows"
-        raise InvalidInput(f"{rows} in the CSV{shown}; nothing was stored",
-                           errors=listed)
-    is_check = np.asarray(checks, dtype=bool) if has_split else None
-    return Table(columns=columns, inputs=table[:, :3], targets=table[:, 3:],
-                 is_check=is_check, lines=lines_of)
-
-
-def split_upload(table: Table, check_fraction: float,
+def split_upload(table: upload.Table, check_fraction: float,
                  check_fraction_loc: list[str | int]) -> Arrays:
     """Train and check rows: by the ``split`` column, else every k-th row goes to check so that
     ``round(check_fraction * n)`` check rows are spread evenly over the file."""
     n = table.inputs.shape[0]
     if table.is_check is not None:
         if check_fraction > 0:
-            raise invalid(check_fraction_loc, "check_fraction",
-                          "`check_fraction` must be 0 when the CSV has a `split` column")
+            raise InvalidInput.at(check_fraction_loc,
+                                  "`check_fraction` must be 0 when the CSV has a `split` column")
         is_check = table.is_check
     else:
         n_check = round(check_fraction * n)
@@ -447,8 +309,8 @@ def split_upload(table: Table, check_fraction: float,
         if n_check:
             is_check[((np.arange(n_check) + 0.5) * n / n_check).astype(np.int64)] = True
     if n - int(is_check.sum()) < 2:
-        raise invalid(["body"], "body", f"the CSV needs at least 2 training rows; it has "
-                      f"{n - int(is_check.sum())} (of {n} rows)")
+        raise InvalidInput.at(("body",), f"the CSV needs at least 2 training rows; it has "
+                              f"{n - int(is_check.sum())} (of {n} rows)")
     return Arrays(X_train=table.inputs[~is_check], Y_train=table.targets[~is_check],
                   X_check=table.inputs[is_check], Y_check=table.targets[is_check])
 
@@ -458,7 +320,7 @@ def create_upload(db: Database, principal: Principal, *, robot_id: str, robot: R
                   check_fraction_loc: list[str | int], filename: str | None,
                   media_type: str) -> dict[str, Any]:
     """Validate the CSV, then store the dataset and all its chunks in one transaction."""
-    table = parse_csv(data, n_cables=robot.n_cables)
+    table = upload.parse_csv(data, n_cables=robot.n_cables)
     arrays = split_upload(table, check_fraction, check_fraction_loc)
     spec = {"format": "csv", "filename": filename, "media_type": media_type,
             "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest(),

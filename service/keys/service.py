@@ -9,10 +9,10 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from service.db.engine import Database
-from service.db.models import ApiKey, Team, utc_now
-from service.errors import NotFound
+from service.db.tables import ApiKey, Team, utc_now
 from service.keys import repository
-from service.security import SCOPES, Principal, Scope, generate_token, hash_token
+from service.kit.errors import NotFound
+from service.kit.security import SCOPES, Principal, Scope, generate_token, hash_token
 
 DEFAULT_TEAM = "default"
 BOOTSTRAP_LABEL = "bootstrap (CDPR_BOOTSTRAP_TOKEN)"
@@ -102,11 +102,23 @@ def default_principal(session: Session) -> Principal:
         session.rollback()
         team = ensure_team(session, DEFAULT_TEAM)
         session.commit()
-    return Principal(team_id=team.id, team_name=team.name, scope="admin", key_id=None)
+    return Principal.system(team.id, team.name)
 
 
 def list_keys(session: Session, principal: Principal) -> list[ApiKey]:
     return list(repository.keys_of_team(session, principal.team_id))
+
+
+def revoke_any_key(db: Database, key_id: str) -> bool:
+    """Revoke the key ``key_id`` of whichever team (the operator's ``cdpr-sag keys revoke``);
+    False if there is none. Revoking a revoked key changes nothing."""
+    with db.write() as session:
+        key = repository.key_by_id(session, key_id)
+        if key is None:
+            return False
+        if key.revoked_at is None:
+            repository.revoke(key, utc_now())
+    return True
 
 
 def revoke_key(session: Session, principal: Principal, key_id: str) -> ApiKey:

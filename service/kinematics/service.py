@@ -9,8 +9,8 @@ import numpy as np
 from cdpr.robot import Robot
 from cdpr.statics import IK_COLUMNS, IKResult, inverse_kinematics
 from cdpr.surrogate import SagModel, predict_sag
-from service.errors import PayloadTooLarge, invalid_from_value_error
 from service.kinematics.schemas import IKRequest
+from service.kit.errors import PayloadTooLarge, invalid_from_value_error
 
 ALL_COLUMNS = ("status", *IK_COLUMNS)  # `status` always
 
