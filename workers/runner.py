@@ -7,6 +7,7 @@ import os
 import socket
 import threading
 import time
+from collections.abc import Callable
 from typing import Any, Literal
 
 from sqlalchemy.exc import OperationalError
@@ -93,9 +94,11 @@ class RunningJob:
             self._write()
 
 
-def execute(db: Database, settings: Settings, job_id: str, worker: str | None = None) -> Outcome:
-    """Claim ``job_id`` and run it to an end; ``skipped`` if another worker holds it or it is
-    no longer queued (a duplicate message)."""
+def execute(db: Database, settings: Settings, job_id: str, worker: str | None = None,
+            enqueue: Callable[[str], None] | None = None) -> Outcome:
+    """Claim ``job_id`` and run it to an end; ``skipped`` if another worker holds it, it is no
+    longer queued (a duplicate message) or it waits for another job. Once it succeeded, the
+    jobs that waited for it are put on the queue with ``enqueue`` (else the reaper finds them)."""
     claim = repository.claim(db, job_id, worker or worker_name())
     if claim is None:
         return "skipped"
@@ -113,6 +116,7 @@ def execute(db: Database, settings: Settings, job_id: str, worker: str | None = 
             return "lost"
         if finished:
             logger.info("job %s succeeded", job_id)
+            _release_dependents(db, job_id, enqueue)
             return "succeeded"
         return _after_stop(db, job)
     except JobStopped:
@@ -129,6 +133,16 @@ def execute(db: Database, settings: Settings, job_id: str, worker: str | None = 
 
 
 FINISH_RETRIES = 4
+
+
+def _release_dependents(db: Database, job_id: str, enqueue: Callable[[str], None] | None) -> None:
+    if enqueue is None:
+        return
+    try:
+        for dependent in repository.ready_dependents(db, job_id):
+            enqueue(dependent)
+    except Exception:  # the reaper enqueues them later
+        logger.exception("could not enqueue the jobs waiting for job %s", job_id)
 
 
 def _finish(db: Database, job_id: str, lease: str, commit: Any) -> bool | None:

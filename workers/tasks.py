@@ -35,9 +35,10 @@ def bind(huey: Huey, settings: Settings, database: Database | None = None) -> An
 
     def run(job_id: str) -> None:
         runner.execute(database if database is not None else _database(settings), settings,
-                       job_id)
+                       job_id, enqueue=lambda dependent: task(dependent))
 
-    return queue.job_task(huey, run)
+    task = queue.job_task(huey, run)
+    return task
 
 
 def create_consumer(huey: Huey, *, threads: int = 2) -> Consumer:

@@ -199,6 +199,23 @@ def get_ready(session: Session, team_id: str, dataset_id: str) -> Dataset:
     return view.dataset
 
 
+def get_for_training(session: Session, team_id: str,
+                     dataset_id: str) -> tuple[Dataset, str | None]:
+    """The team's dataset and, while its data are still being made, the id of the job making
+    them (a training waits for it); Conflict if that job failed or was cancelled."""
+    view = repository.view(session, team_id=team_id, dataset_id=dataset_id.lower())
+    if view is None:
+        raise NotFound(f"no dataset {dataset_id!r}")
+    if view.dataset.ready_at is not None:
+        return view.dataset, None
+    state = status(view)
+    if state in ("queued", "running") and view.dataset.job_id is not None:
+        return view.dataset, view.dataset.job_id
+    reason = f": {view.job_error}" if view.job_error else ""
+    raise Conflict(f"dataset {dataset_id!r} will never be ready: its job "
+                   f"{view.dataset.job_id} {state}{reason}")
+
+
 def _split_arrays(session: Session, dataset: Dataset, split: str) -> tuple[np.ndarray, np.ndarray]:
     inputs, targets = [], []
     for n_rows, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):

@@ -106,6 +106,7 @@ class Job(Base):
     __table_args__ = (
         Index("ix_jobs_team_created", "team_id", "created_at"),
         Index("ix_jobs_status_heartbeat", "status", "heartbeat_at"),
+        Index("ix_jobs_depends_on", "depends_on"),
         CheckConstraint("status IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')",
                         name="ck_jobs_status"),
     )
@@ -124,6 +125,10 @@ class Job(Base):
     worker: Mapped[str | None] = mapped_column(String(128), default=None)
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
     submitted_by: Mapped[str | None] = mapped_column(String(36), default=None)
+    # A job that waits for another (training for the dataset it is given): claimed only once
+    # that one succeeded, failed when it fails or is cancelled (service/jobs/repository.py).
+    depends_on: Mapped[str | None] = mapped_column(
+        ForeignKey("jobs.id", ondelete="SET NULL", name="fk_jobs_depends_on"), default=None)
     created_at: Mapped[datetime] = mapped_column(default=utc_now)
     enqueued_at: Mapped[datetime | None] = mapped_column(default=None)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
@@ -226,6 +231,9 @@ class ModelVersion(Base):
     checksum: Mapped[str] = mapped_column(String(64))
     metrics: Mapped[dict[str, Any]] = mapped_column(JSONType)
     history: Mapped[dict[str, Any] | None] = mapped_column(JSONType, default=None)
+    # The physics of the dataset it was fitted or measured on (cable_model, tension_method,
+    # statics, sampling, robot_id, robot_revision; null where unknown); None: no dataset.
+    physics: Mapped[dict[str, Any] | None] = mapped_column(JSONType, default=None)
     description: Mapped[str] = mapped_column(Text, default="")
     tags: Mapped[list[str]] = mapped_column(JSONType, default=list)
     created_at: Mapped[datetime] = mapped_column(default=utc_now)

@@ -7,6 +7,12 @@ cancel requests can never both win.
   ``failed`` after ``max_attempts``, or ``cancelled`` if a cancel was requested;
 - ``request_cancel``: ``queued`` -> ``cancelled`` at once; ``running`` gets ``cancel_requested``
   and its worker stops at its next check.
+
+A job may wait for another (``depends_on``: a training for the dataset it is given). It is
+claimed only once that job has ``succeeded`` (then :func:`ready_dependents` says which to
+enqueue); when that job fails or is cancelled, its queued dependents fail in the same
+transaction, saying why (:func:`fail_dependents`), and a claim that finds such a dependency
+fails the job too, so no dependent waits for ever.
 """
 
 from __future__ import annotations
@@ -17,11 +23,11 @@ from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any, Literal
 
-from sqlalchemy import ColumnElement, and_, func, or_, select, update
-from sqlalchemy.orm import Session
+from sqlalchemy import ColumnElement, and_, exists, func, or_, select, update
+from sqlalchemy.orm import Session, aliased
 
 from service.db.engine import Database
-from service.db.tables import Job, JobArtifact, utc_now
+from service.db.tables import TERMINAL_STATUSES, Job, JobArtifact, utc_now
 from service.jobs.context import Commit
 from service.kit.pagination import PageParams, paginate
 
@@ -39,11 +45,11 @@ class Claim:
 
 
 def create(session: Session, *, team_id: str, kind: str, params: dict[str, Any],
-           submitted_by: str | None, max_attempts: int) -> Job:
+           submitted_by: str | None, max_attempts: int, depends_on: str | None = None) -> Job:
     now = utc_now()
     job = Job(team_id=team_id, kind=kind, status="queued", params=params, attempts=0,
               max_attempts=max_attempts, cancel_requested=False, submitted_by=submitted_by,
-              created_at=now, enqueued_at=now)
+              depends_on=depends_on, created_at=now, enqueued_at=now)
     session.add(job)
     session.flush()
     return job
@@ -52,6 +58,14 @@ def create(session: Session, *, team_id: str, kind: str, params: dict[str, Any],
 def by_id(session: Session, *, team_id: str, job_id: str) -> Job | None:
     return session.scalars(
         select(Job).where(Job.id == job_id, Job.team_id == team_id)).one_or_none()
+
+
+def by_prefix(session: Session, *, team_id: str, prefix: str, limit: int) -> list[Job]:
+    """Up to ``limit`` jobs of the team whose id starts with ``prefix`` (hex digits and `-`,
+    so no LIKE wildcard)."""
+    return list(session.scalars(select(Job).where(Job.team_id == team_id,
+                                                  Job.id.like(prefix + "%"))
+                                .order_by(Job.id).limit(limit)).all())
 
 
 def page(session: Session, *, team_id: str, status: str | None, kind: str | None,
@@ -66,19 +80,80 @@ def page(session: Session, *, team_id: str, status: str | None, kind: str | None
                     page)
 
 
+# -- dependencies -----------------------------------------------------------------------------
+def _dependency_in(statuses: tuple[str, ...] | frozenset[str]) -> ColumnElement[bool]:
+    """The row's ``depends_on`` names a job in one of ``statuses`` (a correlated EXISTS)."""
+    dependency = aliased(Job)
+    return exists().where(dependency.id == Job.depends_on,
+                          dependency.status.in_(list(statuses)))
+
+
+def _may_run() -> ColumnElement[bool]:
+    """No dependency, or one that succeeded."""
+    return or_(Job.depends_on.is_(None), _dependency_in(("succeeded",)))
+
+
+def _not_waiting() -> ColumnElement[bool]:
+    """No dependency, or one that ended (a claim then runs or fails the job)."""
+    return or_(Job.depends_on.is_(None), _dependency_in(TERMINAL_STATUSES))
+
+
+def fail_dependents(session: Session, job_id: str, *, now: datetime | None = None) -> list[str]:
+    """Fail the queued jobs waiting for ``job_id`` (which failed or was cancelled), and theirs
+    in turn, each saying which job it waited for and how that ended; their ids."""
+    now = now if now is not None else utc_now()
+    failed: list[str] = []
+    pending = [job_id]
+    while pending:
+        ended = session.execute(select(Job.id, Job.kind, Job.status, Job.error)
+                                .where(Job.id == pending.pop())).one_or_none()
+        if ended is None or ended.status not in ("failed", "cancelled"):
+            continue
+        message = f"the {ended.kind} job {ended.id} it waited for {ended.status}"
+        if ended.error:
+            message += f": {ended.error}"
+        waiting = session.scalars(select(Job.id).where(Job.depends_on == ended.id,
+                                                       Job.status == "queued")).all()
+        for dependent in waiting:
+            result = session.execute(
+                update(Job).where(Job.id == dependent, Job.status == "queued")
+                .values(status="failed", error=message, finished_at=now)
+                .execution_options(synchronize_session=False))
+            if _rowcount(result) == 1:
+                failed.append(dependent)
+                pending.append(dependent)
+    return failed
+
+
+def ready_dependents(db: Database, job_id: str) -> list[str]:
+    """The queued jobs that waited for ``job_id`` and may now run (it succeeded): enqueue them."""
+    with db.read_session() as session:
+        return list(session.scalars(select(Job.id).where(
+            Job.depends_on == job_id, Job.status == "queued", Job.cancel_requested.is_(False),
+            _may_run())).all())
+
+
 def claim(db: Database, job_id: str, worker: str) -> Claim | None:
+    """Claim a queued job whose dependency (if any) succeeded; None if another worker won, the
+    job is no longer queued, or it still waits (its dependency's end enqueues it again). A job
+    whose dependency failed or was cancelled is failed here, saying so."""
     lease = str(uuid.uuid4())
     now = utc_now()
     with db.write() as session:
         result = session.execute(
             update(Job)
             .where(Job.id == job_id, Job.status == "queued", Job.cancel_requested.is_(False),
-                   Job.attempts < Job.max_attempts)
+                   Job.attempts < Job.max_attempts, _may_run())
             .values(status="running", lease=lease, worker=worker[:128],
                     attempts=Job.attempts + 1, heartbeat_at=now,
                     started_at=func.coalesce(Job.started_at, now))
             .execution_options(synchronize_session=False))
         if _rowcount(result) != 1:
+            dependency = session.scalar(select(Job.depends_on).where(
+                Job.id == job_id, Job.status == "queued",
+                _dependency_in(("failed", "cancelled"))))
+            if dependency is not None:  # it ended while this job was being submitted
+                fail_dependents(session, dependency, now=now)
             return None
         job = session.scalars(select(Job).where(Job.id == job_id)).one()
         return Claim(job_id=job.id, team_id=job.team_id, kind=job.kind, params=dict(job.params),
@@ -124,12 +199,16 @@ def finish(db: Database, job_id: str, lease: str, commit: Commit) -> bool:
 
 def end(db: Database, job_id: str, lease: str, status: Literal["failed", "cancelled"],
         error: str | None = None) -> bool:
+    """Fail or cancel a job this worker holds, and the jobs waiting for it."""
     with db.write() as session:
         result = session.execute(
             update(Job).where(_held(job_id, lease))
             .values(status=status, error=error, finished_at=utc_now())
             .execution_options(synchronize_session=False))
-        return _rowcount(result) == 1
+        if _rowcount(result) != 1:
+            return False
+        fail_dependents(session, job_id)
+        return True
 
 
 def cancel_requested(db: Database, job_id: str) -> bool:
@@ -149,6 +228,8 @@ def request_cancel(session: Session, job: Job) -> Job:
                                           Job.status.in_(("queued", "running")))
                         .values(cancel_requested=True)
                         .execution_options(synchronize_session=False))
+    if job.status == "queued":
+        fail_dependents(session, job.id, now=now)
     session.flush()
     session.refresh(job)
     return job
@@ -188,17 +269,20 @@ def reap(db: Database, *, stale_seconds: float, requeue_seconds: float,
                                      .execution_options(synchronize_session=False))
             if _rowcount(result) == 1 and values["status"] == "queued":
                 to_enqueue.append(job_id)
+            elif _rowcount(result) == 1:
+                fail_dependents(session, job_id, now=now)
+        # Jobs waiting for a job that has not ended have no message, and need none.
         # Queued but never claimed for a long time: its message may be lost (queue flushed,
         # the API died between commit and enqueue). A second message is harmless: one claim wins.
         waiting = or_(Job.enqueued_at.is_(None), Job.enqueued_at < requeue_before)
         if queue_pending is not None:
             queued = session.scalar(select(func.count()).select_from(Job).where(
-                Job.status == "queued", Job.cancel_requested.is_(False))) or 0
+                Job.status == "queued", Job.cancel_requested.is_(False), _not_waiting())) or 0
             if queue_pending >= queued:
                 return to_enqueue  # every queued job still has its message
         lost = session.scalars(
             select(Job.id).where(Job.status == "queued", Job.cancel_requested.is_(False),
-                                 waiting)).all()
+                                 waiting, _not_waiting())).all()
         for job_id in lost:
             # Conditional on `waiting` again, so that of two reapers only one enqueues it.
             result = session.execute(update(Job).where(Job.id == job_id, Job.status == "queued",

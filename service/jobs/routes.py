@@ -17,7 +17,8 @@ from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.routing import FastJSONRoute
 
 router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"], route_class=FastJSONRoute)
-JobId = Annotated[str, Path(pattern=JOB_ID_PATTERN, description="The job's id")]
+JobId = Annotated[str, Path(pattern=JOB_ID_PATTERN, description=(
+    "The job's id, or a unique prefix of it of at least 8 characters (as the dashboard shows)"))]
 
 
 @router.get("", response_model=JobList, responses=problem_responses(401, 403, 422))
@@ -57,11 +58,11 @@ def cancel_job(job_id: JobId, principal: WritePrincipal,
 def list_artifacts(job_id: JobId, principal: ReadPrincipal,
                    session: SessionDep) -> FastJSONResponse:
     """The files a succeeded job stored (e.g. a trajectory batch's `results.csv`)."""
-    service.get(session, principal, job_id)
+    job = service.get(session, principal, job_id)
     return FastJSONResponse({"items": [
         {"name": name, "media_type": media_type, "bytes": size,
-         "url": f"/api/v1/jobs/{job_id}/artifacts/{name}"}
-        for name, media_type, size in repository.artifacts(session, job_id)]})
+         "url": f"/api/v1/jobs/{job.id}/artifacts/{name}"}
+        for name, media_type, size in repository.artifacts(session, job.id)]})
 
 
 @router.get("/{job_id}/artifacts/{name}",
@@ -74,12 +75,12 @@ def get_artifact(job_id: JobId,
                  database: DatabaseDep) -> StreamingResponse:
     """One artifact, as stored, streamed a few MB at a time."""
     job = service.get(session, principal, job_id)
-    found = repository.artifacts(session, job_id, name)
+    found = repository.artifacts(session, job.id, name)
     if not found:
-        raise NotFound(f"job {job_id!r} ({job.status}) has no artifact {name!r}")
+        raise NotFound(f"job {job.id!r} ({job.status}) has no artifact {name!r}")
     _name, media_type, size = found[0]
-    filename = f"{job.kind}-{job_id[:8]}-{name}"
+    filename = f"{job.kind}-{job.id[:8]}-{name}"
     return StreamingResponse(
-        repository.artifact_bytes(database, job_id, name, size), media_type=media_type,
+        repository.artifact_bytes(database, job.id, name, size), media_type=media_type,
         headers={"Content-Disposition": f'attachment; filename="{filename}"',
                  "Content-Length": str(size)})

@@ -8,7 +8,10 @@ from pydantic import BaseModel, Field
 
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 JobKind = Literal["dataset", "training", "trajectory_batch"]
-JOB_ID_PATTERN = r"^[0-9a-fA-F-]{36}$"
+JOB_ID_LENGTH = 36
+MIN_PREFIX = 8
+# A full id, or a unique prefix of at least MIN_PREFIX characters (the dashboard shows 8).
+JOB_ID_PATTERN = r"^[0-9a-fA-F-]{8,36}$"
 
 
 class JobPublic(BaseModel):
@@ -26,6 +29,10 @@ class JobPublic(BaseModel):
     max_attempts: int
     cancel_requested: bool
     submitted_by: str | None = Field(description="Id of the API key that submitted it")
+    depends_on: str | None = Field(
+        default=None, description="The job this one waits for (a training waits for the "
+        "dataset job it was given): it stays `queued` until that job succeeded, and fails, "
+        "saying so, if that job fails or is cancelled")
     created_at: str
     started_at: str | None
     heartbeat_at: str | None

@@ -12,7 +12,8 @@ from service.db.engine import Database
 from service.db.tables import Job, iso
 from service.jobs import repository
 from service.jobs.queue import Enqueue
-from service.kit.errors import Conflict, NotFound
+from service.jobs.schemas import JOB_ID_LENGTH
+from service.kit.errors import Conflict, InvalidInput, NotFound
 from service.kit.security import Principal
 from service.kit.settings import Settings
 
@@ -21,9 +22,11 @@ Prepare = Callable[[Session, Job], None]
 
 
 def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal, *,
-           kind: str, params: dict[str, Any], prepare: Prepare | None = None) -> Job:
+           kind: str, params: dict[str, Any], prepare: Prepare | None = None,
+           depends_on: str | None = None) -> Job:
     """Store a ``queued`` job (and whatever ``prepare`` adds in the same transaction, e.g. the
-    dataset row it will fill), then enqueue its id.
+    dataset row it will fill), then enqueue its id. With ``depends_on`` (a job id) it runs only
+    once that job succeeded, and fails if that job fails or is cancelled.
 
     If the queue is unreachable the job is still stored: a worker's reaper enqueues jobs that
     stayed queued for ``job_requeue_seconds``, so nothing is lost.
@@ -31,7 +34,7 @@ def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Princi
     with db.write() as session:
         job = repository.create(session, team_id=principal.team_id, kind=kind, params=params,
                                 submitted_by=principal.key_id,
-                                max_attempts=settings.job_max_attempts)
+                                max_attempts=settings.job_max_attempts, depends_on=depends_on)
         if prepare is not None:
             prepare(session, job)
     try:
@@ -42,10 +45,22 @@ def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Princi
 
 
 def get(session: Session, principal: Principal, job_id: str) -> Job:
-    job = repository.by_id(session, team_id=principal.team_id, job_id=job_id)
-    if job is None:
-        raise NotFound(f"no job {job_id!r} in team {principal.team_name!r}")
-    return job
+    """The team's job ``job_id``: its full id, or a unique prefix of at least
+    :data:`~service.jobs.schemas.MIN_PREFIX` characters (as the dashboard and the CLI show)."""
+    wanted = job_id.lower()
+    if len(wanted) == JOB_ID_LENGTH:
+        job = repository.by_id(session, team_id=principal.team_id, job_id=wanted)
+        if job is None:
+            raise NotFound(f"no job {job_id!r} in team {principal.team_name!r}")
+        return job
+    found = repository.by_prefix(session, team_id=principal.team_id, prefix=wanted, limit=2)
+    if not found:
+        raise NotFound(f"no job of team {principal.team_name!r} has an id starting with "
+                       f"{job_id!r} (`GET /api/v1/jobs` lists them)")
+    if len(found) > 1:
+        raise InvalidInput.at(("path", "job_id"), f"`job_id` {job_id!r} starts the ids of "
+                              "several jobs; give more of the id (or all 36 characters)")
+    return found[0]
 
 
 def cancel(session: Session, principal: Principal, job_id: str) -> Job:
@@ -72,6 +87,7 @@ def to_public(job: Job, *, params: bool = True) -> dict[str, Any]:
         "max_attempts": job.max_attempts,
         "cancel_requested": job.cancel_requested,
         "submitted_by": job.submitted_by,
+        "depends_on": job.depends_on,
         "created_at": iso(job.created_at),
         "started_at": iso(job.started_at),
         "heartbeat_at": iso(job.heartbeat_at),

@@ -109,19 +109,24 @@ class ModelCreate(StrictModel):
     name: ModelName
     robot_id: str = Field(min_length=1, max_length=80, pattern=REFERENCE_PATTERN,
                           description="The robot revision: id, name (latest) or `name@revision`")
-    dataset_id: str = Field(pattern=UUID_PATTERN, description="A ready dataset of a revision "
-                            "of the same robot name, with the robot's number of cables")
+    dataset_id: str = Field(pattern=UUID_PATTERN, description=(
+        "A dataset of a revision of the same robot name, with the robot's number of cables: "
+        "ready, or still being generated (queued or running), in which case the training job "
+        "waits for the dataset's job and fails if that job fails or is cancelled"))
     anfis: AnfisSettings = Field(default_factory=AnfisSettings)
     description: Description = ""
     tags: Tags = Field(default_factory=list)
 
 
 class ModelSubmitted(BaseModel):
-    job_id: str
-    name: str
+    job_id: str = Field(description="The training job: poll `GET /api/v1/jobs/{job_id}`")
+    name: str = Field(description="The model's name")
     version: None = Field(
         default=None, description="Always null here: the number is allocated when the job "
         "succeeds and is then in the job's `result` (`name`, `version`, `model_version_id`)")
+    waits_for: str | None = Field(
+        default=None, description="The dataset's job when the dataset was not ready yet: the "
+        "training stays `queued` until that job succeeded (null: the dataset was ready)")
 
 
 class ModelUpdate(StrictModel):

@@ -137,6 +137,24 @@ def ready_dataset(session: Session, principal: Principal, dataset_id: str,
                   robot: RobotRevision) -> Dataset:
     """The dataset, if it is ready and made for a revision of ``robot``'s name and cables."""
     dataset = datasets.get_ready(session, principal.team_id, dataset_id)
+    check_dataset_robot(session, principal, dataset, robot)
+    return dataset
+
+
+def training_dataset(session: Session, principal: Principal, dataset_id: str,
+                     robot: RobotRevision) -> tuple[Dataset, str | None]:
+    """The dataset to train on, made for a revision of ``robot``'s name and cables, and the
+    id of the job still making its data (None once it is ready): the training waits for it."""
+    dataset, making = datasets.get_for_training(session, principal.team_id, dataset_id)
+    check_dataset_robot(session, principal, dataset, robot)
+    return dataset, making
+
+
+def check_dataset_robot(session: Session, principal: Principal, dataset: Dataset,
+                        robot: RobotRevision) -> None:
+    """422 naming `dataset_id` unless ``dataset`` is of a revision of ``robot``'s name, with
+    its number of cables."""
+    dataset_id = dataset.id
     origin = robots.repository.by_id(session, team_id=principal.team_id,
                                      robot_id=dataset.robot_id)
     if origin is None or origin.name != robot.name:
@@ -147,7 +165,6 @@ def ready_dataset(session: Session, principal: Principal, dataset_id: str,
     if int(dataset.n_cables) != n_cables:
         raise InvalidInput.at(("body", "dataset_id"), f"`dataset_id` {dataset_id!r} has "
                               f"{dataset.n_cables} cables; robot {robot.name!r} has {n_cables}")
-    return dataset
 
 
 def training_memory(anfis: dict[str, Any], *, n_train: int, n_check: int,
@@ -186,17 +203,20 @@ def check_training_memory(settings: Settings, anfis: AnfisSettings, dataset: Dat
 
 def submit_training(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal,
                     body: ModelCreate) -> dict[str, Any]:
-    """Check the request (its fit's estimated memory too), then store and enqueue the job."""
+    """Check the request (its fit's estimated memory too), then store and enqueue the job. A
+    dataset whose job is still queued or running is accepted: the training job waits for it
+    (``depends_on``) and fails, saying so, if that job fails or is cancelled."""
     with db.read_session() as session:
         robot = robots.resolve(session, principal, body.robot_id)
-        dataset = ready_dataset(session, principal, body.dataset_id, robot)
+        dataset, making = training_dataset(session, principal, body.dataset_id, robot)
         check_model_robot(session, principal, body.name, robot.name)
         check_training_memory(settings, body.anfis, dataset)
     params = {"name": body.name, "robot_id": robot.id, "robot_name": robot.name,
-              "dataset_id": body.dataset_id, "anfis": body.anfis.model_dump(),
+              "dataset_id": dataset.id, "anfis": body.anfis.model_dump(),
               "description": body.description, "tags": list(body.tags)}
-    job = jobs.submit(db, settings, enqueue, principal, kind="training", params=params)
-    return {"job_id": job.id, "name": body.name, "version": None}
+    job = jobs.submit(db, settings, enqueue, principal, kind="training", params=params,
+                      depends_on=making)
+    return {"job_id": job.id, "name": body.name, "version": None, "waits_for": making}
 
 
 # -- reading ---------------------------------------------------------------------------------

@@ -128,7 +128,8 @@ class JobQueue:
         outcomes: dict[str, str] = {}
         while self.pending:
             job_id = self.pending.pop(0)
-            outcomes[job_id] = runner.execute(self.database, self.settings, job_id)
+            outcomes[job_id] = runner.execute(self.database, self.settings, job_id,
+                                              enqueue=self.enqueue)
         return outcomes
 
 
