@@ -6,7 +6,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
-from service.kit.schemas import IKMethods, StrictModel
+from service.kit.schemas import CableModel, IKMethods, Statics, StrictModel, TensionMethod
 from service.robots.schemas import WorkspaceBox
 
 Sampling = Literal["uniform", "sobol", "grid"]
@@ -39,7 +39,9 @@ class DatasetCreate(IKMethods, StrictModel):
         description="Same request and seed, byte-identical data; default: drawn by the "
                     "server and stored in the dataset's `spec`")
     name: str | None = Field(default=None, pattern=DATASET_NAME_PATTERN,
-                             description="Default: made of the sampling, counts and seed")
+                             description="Default: made of the sampling, the tension method "
+                             "(and a cable model or statics other than the defaults), the "
+                             "counts and the seed, e.g. `sobol-min_norm-3998+1001-seed1`")
     workspace_box: WorkspaceBox | None = Field(
         default=None, description="Sampling box, m; default: the robot's `workspace_box`")
 
@@ -78,6 +80,19 @@ class DatasetSummary(BaseModel):
         default=None, description="Generated datasets: `candidates` drawn and `acceptance`")
 
 
+class Physics(BaseModel):
+    """What made the targets: the methods of a generated dataset (null for uploaded
+    measurements: unknown) and the robot revision."""
+
+    cable_model: CableModel | None = Field(description="Null: unknown (uploaded data)")
+    tension_method: TensionMethod | None = Field(description="Null: unknown (uploaded data)")
+    statics: Statics | None = Field(description="Null: unknown (uploaded data)")
+    sampling: Sampling | None = Field(description="How the points were drawn; null for "
+                                      "uploaded data")
+    robot_id: str | None = Field(description="The robot revision the data belong to")
+    robot_revision: int | None = Field(description="Its revision number")
+
+
 class DatasetPublic(BaseModel):
     id: str
     name: str
@@ -87,6 +102,8 @@ class DatasetPublic(BaseModel):
     source: Source
     spec: dict[str, Any] = Field(description="The generation request (with its seed and box) "
                                              "or what was uploaded")
+    physics: Physics = Field(description="The physics of the targets, as a model version "
+                             "trained on the dataset records it")
     n_cables: int
     n_train: int
     n_check: int

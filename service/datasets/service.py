@@ -83,6 +83,32 @@ def check_grid(robot: Robot, body: DatasetCreate, low: np.ndarray, high: np.ndar
             f"sampling, or a `workspace_box` where more poses are feasible")
 
 
+def default_name(body: DatasetCreate, seed: int) -> str:
+    """``sobol-min_norm-3998+1001-seed1``: the sampling, the tension method (and a cable model
+    or statics other than the defaults), the counts and the seed, so that a list of datasets
+    says which physics each holds."""
+    methods: list[str] = [body.tension_method]
+    if body.cable_model != "catenary":
+        methods.append(body.cable_model)
+    if body.statics != "decoupled":
+        methods.append(body.statics)
+    return f"{body.sampling}-{'-'.join(methods)}-{body.n_train}+{body.n_check}-seed{seed}"
+
+
+PHYSICS_METHODS = ("cable_model", "tension_method", "statics", "sampling")
+
+
+def physics_of(dataset: Dataset, robot_revision: int | None) -> dict[str, Any]:
+    """What is known of the physics that made a dataset's targets: for a generated dataset its
+    spec's ``cable_model``, ``tension_method``, ``statics`` and ``sampling``; for uploaded
+    measurements these are null (unknown). Both name the robot revision (``robot_id``,
+    ``robot_revision``)."""
+    spec = dataset.spec or {}
+    generated = dataset.source == "generated"
+    return {**{key: (spec.get(key) if generated else None) for key in PHYSICS_METHODS},
+            "robot_id": dataset.robot_id, "robot_revision": robot_revision}
+
+
 def submit_generation(db: Database, settings: Settings, enqueue: Enqueue,
                       principal: Principal, *, loaded: LoadedRobot,
                       body: DatasetCreate) -> tuple[str, str]:
@@ -103,7 +129,7 @@ def submit_generation(db: Database, settings: Settings, enqueue: Enqueue,
             "cable_model": body.cable_model, "tension_method": body.tension_method,
             "statics": body.statics, "target": "sag_length"}
     dataset_id = new_id()
-    name = body.name or f"{body.sampling}-{body.n_train}+{body.n_check}-seed{seed}"
+    name = body.name or default_name(body, seed)
 
     def prepare(session: Session, job: Job) -> None:
         repository.add(session, Dataset(
@@ -174,7 +200,8 @@ def to_public(view: repository.DatasetView) -> dict[str, Any]:
     state = status(view)
     return {"id": row.id, "name": row.name, "robot_id": row.robot_id,
             "robot_name": view.robot_name, "robot_revision": view.robot_revision,
-            "source": row.source, "spec": row.spec, "n_cables": row.n_cables,
+            "source": row.source, "spec": row.spec,
+            "physics": physics_of(row, view.robot_revision), "n_cables": row.n_cables,
             "n_train": row.n_train, "n_check": row.n_check, "status": state,
             "error": view.job_error if state == "failed" else None, "job_id": row.job_id,
             "summary": row.summary, "checksum": row.checksum,

@@ -12,7 +12,7 @@ from service.kinematics.schemas import IKRequest, IKResponse
 from service.kit.prometheus import IK_POSES
 from service.kit.responses import dumps, problem_responses
 from service.kit.routing import FastJSONRoute
-from service.models.surrogates import Surrogate
+from service.models.surrogates import Surrogate, with_surrogate_physics
 
 router = APIRouter(prefix="/api/v1/robots", tags=["kinematics"], route_class=FastJSONRoute)
 
@@ -26,7 +26,9 @@ INLINE_POSES = 256
              responses=problem_responses(400, 401, 403, 404, 413, 422))
 async def inverse_kinematics(body: IKRequest, call: IKCallDep) -> Response:
     """Cable lengths, sag and tensions for a batch of poses, in one vectorised core call;
-    with `surrogate`, also the model's predicted sag and cable length."""
+    with `surrogate`, also the model's predicted sag and cable length (the methods left out
+    are then the surrogate's; one set to another value is 422 unless
+    `allow_physics_mismatch`)."""
     ik, loaded = call.services, call.loaded
     settings = ik.settings
     service.check_size(body, settings.max_poses)
@@ -35,6 +37,8 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep) -> Response:
     surrogate: Surrogate | None = None
     if body.surrogate is not None:
         surrogate = await ik.surrogates.for_request(call.principal, body.surrogate, robot)
+        body = with_surrogate_physics(body, surrogate,
+                                      allow_mismatch=body.allow_physics_mismatch)
     if len(body.poses) <= INLINE_POSES:
         result = await ik.batcher.solve(robot, solved_id, body)
         content = dumps(service.columns(result, solved_id, body, surrogate))

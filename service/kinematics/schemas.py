@@ -7,7 +7,11 @@ from typing import Literal
 from pydantic import BaseModel, Field
 
 from service.kit.schemas import CableModel, IKMethods, Point, Statics, StrictModel, TensionMethod
-from service.models.schemas import SURROGATE_DESCRIPTION, SurrogateRef
+from service.models.schemas import (
+    ALLOW_PHYSICS_MISMATCH_DESCRIPTION,
+    SURROGATE_DESCRIPTION,
+    SurrogateRef,
+)
 
 Column = Literal["chord_length", "cable_length", "sag_length", "max_deflection",
                  "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector",
@@ -21,6 +25,8 @@ class IKRequest(IKMethods, StrictModel):
         min_length=1, description="n x 3 end-effector positions P, m (n up to the server's "
         "limit, 200,000 by default; beyond it the answer is 413)")
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
+    allow_physics_mismatch: bool = Field(default=False,
+                                         description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
     fields: list[Column] | None = Field(
         default=None, min_length=1, max_length=11,
         description="Only these columns in the answer (`status` always); default: all. "

@@ -144,16 +144,19 @@ def import_version(db: Database, principal: Principal, name: str, *, robot_ref: 
                                   f"one .fis file per cable ({n_cables}) with the 3 inputs x, "
                                   f"y, z")
         metrics: dict[str, Any] = {}
+        physics = None
         if dataset_id is not None:
             service.ready_dataset(session, principal, dataset_id, robot)
             X, Y, X_check, Y_check = datasets.load_arrays(session, dataset_id)
             metrics = service.evaluate(model, {"train": (X, Y), "check": (X_check, Y_check)})
+            physics = service.dataset_physics(session, dataset_id)
     with db.write() as session:
         row = service.register_version(
             session, team_id=principal.team_id, name=name, robot_name=robot.name,
             robot_id=robot.id, source="imported", parameters=service.parameters_of(model),
             settings={"format": "fis", "files": [filename for filename, _ in files]},
-            metrics=metrics, dataset_id=dataset_id, description=description, tags=tags)
+            metrics=metrics, dataset_id=dataset_id, description=description, tags=tags,
+            physics=physics)
         registered = service.get_model(session, principal, name)
         return service.version_public(session, registered, row)
 

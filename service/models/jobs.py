@@ -42,6 +42,7 @@ def train(ctx: JobContext) -> Commit:
                 if problem is not None:
                     raise JobFailed(problem)
             X, Y, X_check, Y_check = datasets.load_arrays(session, params["dataset_id"])
+            physics = service.dataset_physics(session, params["dataset_id"])
     except ServiceError as error:  # the dataset went away since the submission
         raise JobFailed(f"dataset {params['dataset_id']!r}: {error.detail}") from None
     has_check = X_check is not None and len(X_check) > 0
@@ -77,7 +78,8 @@ def train(ctx: JobContext) -> Commit:
                 robot_name=params["robot_name"], robot_id=params["robot_id"], source="trained",
                 parameters=parameters, settings=version_settings, metrics=metrics,
                 history=history, dataset_id=params["dataset_id"], job_id=ctx.job_id,
-                description=params.get("description", ""), tags=params.get("tags", []))
+                description=params.get("description", ""), tags=params.get("tags", []),
+                physics=physics)
         except ServiceError as error:  # the name was taken for another robot meanwhile
             raise JobFailed(error.detail) from None
         return {"name": params["name"], "version": row.version, "model_version_id": row.id}

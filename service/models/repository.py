@@ -149,23 +149,26 @@ def version_counts(session: Session, model_ids: Sequence[str]) -> dict[str, tupl
 
 
 # -- resolution of surrogate references (one query each) -------------------------------------
-_RESOLVED = (RegisteredModel.robot_name, ModelVersion.id, ModelVersion.version)
+_RESOLVED = (RegisteredModel.robot_name, ModelVersion.id, ModelVersion.version,
+             ModelVersion.physics)
+Resolved = tuple[str, str, int, dict[str, Any] | None]
 
 
 def resolve_alias(session: Session, *, team_id: str, name: str,
-                  alias_name: str) -> tuple[str, str, int] | None:
-    """(robot name, version id, number) of the live version ``alias_name`` points at."""
+                  alias_name: str) -> Resolved | None:
+    """(robot name, version id, number, physics) of the live version ``alias_name`` points
+    at."""
     row = session.execute(
         select(*_RESOLVED)
         .join(ModelAlias, ModelAlias.model_id == RegisteredModel.id)
         .join(ModelVersion, ModelVersion.id == ModelAlias.version_id)
         .where(RegisteredModel.team_id == team_id, RegisteredModel.name == name,
                ModelAlias.alias == alias_name, ModelVersion.archived_at.is_(None))).first()
-    return None if row is None else (row[0], row[1], int(row[2]))
+    return None if row is None else (row[0], row[1], int(row[2]), row[3])
 
 
 def resolve_number(session: Session, *, team_id: str, name: str,
-                   number: int | None) -> tuple[str, str, int] | None:
+                   number: int | None) -> Resolved | None:
     """Version ``number`` (archived or not), or with None the highest version not archived."""
     query = (select(*_RESOLVED)
              .join(ModelVersion, ModelVersion.model_id == RegisteredModel.id)
@@ -176,7 +179,7 @@ def resolve_number(session: Session, *, team_id: str, name: str,
     else:
         query = query.where(ModelVersion.version == number)
     row = session.execute(query).first()
-    return None if row is None else (row[0], row[1], int(row[2]))
+    return None if row is None else (row[0], row[1], int(row[2]), row[3])
 
 
 def parameters(session: Session, version_id: str) -> dict[str, Any] | None:

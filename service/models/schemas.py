@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal
 from fastapi import Path, Query
 from pydantic import BaseModel, Field, field_validator
 
-from service.kit.schemas import StrictModel
+from service.kit.schemas import CableModel, Statics, StrictModel, TensionMethod
 from service.robots.schemas import NAME_PATTERN, REFERENCE_PATTERN
 
 # The choices of cdpr.anfis (MF_TYPES, INITS, METHODS), spelled out for the OpenAPI schema;
@@ -36,6 +36,11 @@ SURROGATE_PATTERN = (r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
 SURROGATE_DESCRIPTION = ('A registered ANFIS model of this robot\'s name: `"<name>@<alias>"`, '
                          '`"<name>/<version>"` or `"<name>"` (its highest version not archived)')
 SurrogateRef = Annotated[str, Field(pattern=SURROGATE_PATTERN)]
+ALLOW_PHYSICS_MISMATCH_DESCRIPTION = (
+    "With `surrogate`: `cable_model`, `tension_method` and `statics` left out are the "
+    "surrogate's (those of its dataset, `physics` of the version); one set to another value is "
+    "a 422 naming it, unless this is true (then the exact solve uses the request's methods and "
+    "`error` is the difference of two physics, not the surrogate's error)")
 
 
 
@@ -170,6 +175,20 @@ class Lineage(BaseModel):
     code_version: str = Field(description="The installed cdpr-sag version that made it")
 
 
+class VersionPhysics(BaseModel):
+    """The physics of the dataset a version was fitted (or, for an import, measured) on. An
+    `ik` or trajectory request naming the version as `surrogate` uses these methods where it
+    leaves them out, and is 422 where it sets one differently (docs/api.md)."""
+
+    cable_model: CableModel | None = Field(description="Null: unknown (uploaded data)")
+    tension_method: TensionMethod | None = Field(description="Null: unknown (uploaded data)")
+    statics: Statics | None = Field(description="Null: unknown (uploaded data)")
+    sampling: str | None = Field(description="`uniform`, `sobol` or `grid`; null for uploaded "
+                                 "data")
+    robot_id: str | None = Field(description="The robot revision of the dataset")
+    robot_revision: int | None = Field(description="Its revision number")
+
+
 class VersionSummary(BaseModel):
     name: str
     version: int
@@ -184,6 +203,8 @@ class VersionSummary(BaseModel):
     checksum: str = Field(description="SHA-256 of the canonical JSON of `parameters`")
     n_cables: int
     lineage: Lineage
+    physics: VersionPhysics | None = Field(
+        description="The physics of its dataset; null for an import without a dataset")
     metrics: dict[str, SplitMetrics] = Field(
         description="By split (`train`, `check`); empty for an import without a dataset")
 
@@ -228,6 +249,15 @@ class AliasPublic(BaseModel):
     previous_version: int | None
 
 
+class TrainingCurves(BaseModel):
+    train_rmse_mean: list[float] = Field(description="Per epoch, the training RMSE's mean "
+                                         "over cables, m")
+    check_rmse_mean: list[float] | None = Field(description="The same on the checking data "
+                                                "(null without a check split), m")
+    best_epoch: list[int] | None = Field(description="Per cable, the epoch whose parameters "
+                                         "were kept (1-based)")
+
+
 class Comparison(BaseModel):
     """Columns indexed like `versions`."""
 
@@ -236,6 +266,11 @@ class Comparison(BaseModel):
     source: list[str]
     created_at: list[datetime]
     settings: list[dict[str, Any]]
+    dataset_id: list[str | None] = Field(description="The dataset of each version")
+    physics: list[VersionPhysics | None] = Field(description="The physics of each version's "
+                                                 "dataset (null: unknown)")
+    history: list[TrainingCurves | None] = Field(
+        description="Each version's training curves (null for an import)")
     metrics: dict[str, dict[str, list[list[float | None] | None]]] = Field(
         description="split -> measure -> one per-cable list (or null) per version")
     mean: dict[str, dict[str, list[float | None]]] = Field(

@@ -106,7 +106,8 @@ def register_version(session: Session, *, team_id: str, name: str, robot_name: s
                      settings: dict[str, Any], metrics: dict[str, Any],
                      history: dict[str, Any] | None = None, dataset_id: str | None = None,
                      job_id: str | None = None, description: str = "",
-                     tags: Sequence[str] = ()) -> ModelVersion:
+                     tags: Sequence[str] = (),
+                     physics: dict[str, Any] | None = None) -> ModelVersion:
     """Insert the next version of ``name`` (creating the model) in the caller's transaction.
 
     The caller commits; until then the model's row is locked, so the number is never taken
@@ -121,8 +122,20 @@ def register_version(session: Session, *, team_id: str, name: str, robot_name: s
         session, model_id=model.id, version=repository.next_version_number(session, model.id),
         source=source, robot_id=robot_id, dataset_id=dataset_id, job_id=job_id,
         code_version=code_version(), settings=settings, parameters=parameters,
-        checksum=checksum(parameters), metrics=metrics, history=history,
+        checksum=checksum(parameters), metrics=metrics, history=history, physics=physics,
         description=description, tags=list(dict.fromkeys(tags)), created_at=utc_now())
+
+
+def dataset_physics(session: Session, dataset_id: str | None) -> dict[str, Any] | None:
+    """The physics a version fitted or measured on ``dataset_id`` records (None: no dataset,
+    or it is gone)."""
+    if dataset_id is None:
+        return None
+    dataset = session.get(Dataset, dataset_id)
+    if dataset is None:
+        return None
+    revision = session.get(RobotRevision, dataset.robot_id)
+    return datasets.physics_of(dataset, None if revision is None else revision.revision)
 
 
 def check_model_robot(session: Session, principal: Principal, name: str,
@@ -254,6 +267,7 @@ def version_summary(model: RegisteredModel, row: ModelVersion,
         "n_cables": len(row.parameters.get("consequents", [])),
         "lineage": {"robot_id": row.robot_id, "dataset_id": row.dataset_id,
                     "job_id": row.job_id, "code_version": row.code_version},
+        "physics": row.physics,
         "metrics": row.metrics or {},
     }
 
@@ -382,7 +396,24 @@ def compare(session: Session, principal: Principal, name: str,
     return {"name": model.name, "versions": wanted,
             "source": [row.source for row in ordered],
             "created_at": [iso(row.created_at) for row in ordered],
+            "dataset_id": [row.dataset_id for row in ordered],
+            "physics": [row.physics for row in ordered],
+            "history": [_curves(row.history) for row in ordered],
             "settings": [row.settings for row in ordered], "metrics": metrics, "mean": mean}
+
+
+def _curves(history: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The training curves of a version: per epoch the mean over cables of the training and
+    checking RMSE, and per cable the epoch whose parameters were kept (1-based)."""
+    if not history or not history.get("train_rmse"):
+        return None
+    train = np.asarray(history["train_rmse"], dtype=np.float64)
+    check = history.get("check_rmse")
+    best = history.get("best_epoch")
+    return {"train_rmse_mean": train.reshape(len(train), -1).mean(axis=1).tolist(),
+            "check_rmse_mean": None if check is None else np.asarray(
+                check, dtype=np.float64).reshape(len(train), -1).mean(axis=1).tolist(),
+            "best_epoch": None if best is None else (np.atleast_1d(best).astype(int) + 1).tolist()}
 
 
 def _mean(values: list[float | None] | None) -> float | None:

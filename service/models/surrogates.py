@@ -14,6 +14,7 @@ import re
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,7 +24,8 @@ from starlette.concurrency import run_in_threadpool
 from cdpr.anfis import ANFIS
 from cdpr.robot import Robot
 from service.db.engine import Database
-from service.kit.errors import InvalidInput, NotFound, ServiceError
+from service.kit.errors import InvalidInput, NotFound, ServiceError, problem_entry
+from service.kit.schemas import IKMethods
 from service.kit.security import Principal
 from service.models import repository
 
@@ -39,6 +41,7 @@ class Surrogate:
     version: int
     version_id: str
     model: ANFIS
+    physics: dict[str, Any] | None = None  # of its dataset (VersionPhysics), None: unknown
 
     def predict(self, X: ArrayLike) -> NDArray[np.float64]:
         """Sag per cable, (n, m) m, for positions X (n, 3) m."""
@@ -101,7 +104,7 @@ def load(session: Session, principal: Principal, reference: str, robot: Robot, *
     if found is None:
         raise _problem(NotFound, f"`surrogate` names an unknown model, version or alias: "
                        f"{reference!r}", "unknown_model")
-    robot_name, version_id, version = found
+    robot_name, version_id, version, physics = found
     if robot_name != robot.name:
         raise _problem(InvalidInput, f"`surrogate` {reference!r} is a model of robot "
                        f"{robot_name!r}, not {robot.name!r}", "wrong_robot")
@@ -120,7 +123,46 @@ def load(session: Session, principal: Principal, reference: str, robot: Robot, *
                        f"inputs and {model.n_outputs_} outputs; robot {robot.name!r} needs 3 "
                        f"inputs and {robot.n_cables} outputs (one per cable)", "wrong_shape")
     return Surrogate(reference=reference, name=name, version=version, version_id=version_id,
-                     model=model)
+                     model=model, physics=physics)
+
+
+PHYSICS_FIELDS = ("cable_model", "tension_method", "statics")
+Request = TypeVar("Request", bound=IKMethods)
+
+
+def with_surrogate_physics(request: Request, surrogate: Surrogate, *,
+                           allow_mismatch: bool = False) -> Request:
+    """``request`` with the methods ``surrogate`` was trained with where it leaves them out.
+
+    A surrogate predicts the sag of the physics of its dataset: compared with another tension
+    method its "error" is the difference of two methods (a model of `min_norm` sag against the
+    default `lp` errs by 16.6 mm instead of 0.76 mm). So a method the request sets
+    (``model_fields_set``) to another value than the surrogate's is a 422 naming the field and
+    both values, unless ``allow_mismatch`` (the request's ``allow_physics_mismatch``). Methods
+    the version does not know (uploaded data, an import without a dataset) are left as they
+    are.
+    """
+    known = surrogate.physics or {}
+    given = request.model_fields_set
+    updates: dict[str, str] = {}
+    errors = []
+    for field in PHYSICS_FIELDS:
+        trained = known.get(field)
+        asked = getattr(request, field)
+        if trained is None or asked == trained:
+            continue
+        if field not in given:
+            updates[field] = trained
+        elif not allow_mismatch:
+            message = (f"`{field}` is {asked!r}, but surrogate {surrogate.reference!r} (version "
+                       f"{surrogate.version} of {surrogate.name!r}) was trained on {trained!r} "
+                       f"data: leave `{field}` out to use {trained!r}, or set "
+                       f"`allow_physics_mismatch` to true to compare the two anyway")
+            errors.append(problem_entry(("body", field), message,
+                                        error_type="physics_mismatch"))
+    if errors:
+        raise InvalidInput(" ".join(error["message"] for error in errors), errors=errors)
+    return request.model_copy(update=updates) if updates else request
 
 
 class Surrogates:

@@ -22,8 +22,12 @@ from service.kit.responses import dumps
 from service.kit.schemas import IKMethods, StrictModel
 from service.kit.security import Principal
 from service.kit.settings import Settings
-from service.models.schemas import SURROGATE_DESCRIPTION, SurrogateRef
-from service.models.surrogates import Surrogates
+from service.models.schemas import (
+    ALLOW_PHYSICS_MISMATCH_DESCRIPTION,
+    SURROGATE_DESCRIPTION,
+    SurrogateRef,
+)
+from service.models.surrogates import Surrogates, with_surrogate_physics
 from service.robots.service import LoadedRobot
 from service.trajectories.schemas import PathSpec, Timing, TrajectoryRequest
 from service.trajectories.service import build_path
@@ -48,6 +52,8 @@ class TrajectoryBatchRequest(IKMethods, StrictModel):
 
     paths: list[BatchPath] = Field(min_length=1, max_length=MAX_BATCH_PATHS)
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
+    allow_physics_mismatch: bool = Field(default=False,
+                                         description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
     jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = None
 
 
@@ -55,7 +61,8 @@ def single(request: TrajectoryBatchRequest, index: int) -> TrajectoryRequest:
     item = request.paths[index]
     return TrajectoryRequest(path=item.path, timing=item.timing, cable_model=request.cable_model,
                              tension_method=request.tension_method, statics=request.statics,
-                             surrogate=request.surrogate, jump_threshold=request.jump_threshold)
+                             surrogate=request.surrogate, jump_threshold=request.jump_threshold,
+                             allow_physics_mismatch=request.allow_physics_mismatch)
 
 
 def max_nodes(n_cables: int) -> int:
@@ -89,12 +96,18 @@ def build_paths(request: TrajectoryBatchRequest, n_cables: int) -> list[Path]:
 
 
 def pin_surrogate(session: Session, principal: Principal, request: TrajectoryBatchRequest,
-                  robot: Robot, surrogates: Surrogates) -> dict[str, Any] | None:
-    """``name@alias`` resolved now to a version, so that the batch is reproducible."""
+                  robot: Robot, surrogates: Surrogates
+                  ) -> tuple[TrajectoryBatchRequest, dict[str, Any] | None]:
+    """``name@alias`` resolved now to a version, so that the batch is reproducible, and the
+    request with the surrogate's methods where it leaves them out (422 where it sets one
+    differently, unless ``allow_physics_mismatch``)."""
     if request.surrogate is None:
-        return None
+        return request, None
     found = surrogates.load(session, principal, request.surrogate, robot)
-    return {"reference": request.surrogate, "name": found.name, "version": found.version}
+    request = with_surrogate_physics(request, found,
+                                     allow_mismatch=request.allow_physics_mismatch)
+    return request, {"reference": request.surrogate, "name": found.name,
+                     "version": found.version}
 
 
 def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal, *,
@@ -103,7 +116,7 @@ def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Princi
     enqueue the ``trajectory_batch`` job."""
     build_paths(request, loaded.robot.n_cables)
     with db.read_session() as session:
-        pinned = pin_surrogate(session, principal, request, loaded.robot, surrogates)
+        request, pinned = pin_surrogate(session, principal, request, loaded.robot, surrogates)
     params: dict[str, Any] = {"robot_id": loaded.id, "request": request.model_dump(mode="json"),
                               "surrogate": pinned}
     return jobs.submit(db, settings, enqueue, principal, kind="trajectory_batch", params=params)

@@ -12,7 +12,7 @@ from service.keys.deps import ReadPrincipal
 from service.kit.deps import SettingsDep
 from service.kit.responses import dumps, problem_responses
 from service.models.deps import SurrogateDep
-from service.models.surrogates import Surrogate
+from service.models.surrogates import Surrogate, with_surrogate_physics
 from service.robots.deps import RobotDep
 from service.trajectories import service
 from service.trajectories.schemas import TrajectoryRequest
@@ -39,10 +39,14 @@ async def evaluate_trajectory(
     plot: Annotated[Literal["sag", "lengths", "tensions"], Query(
         description="Which plot, with format=png")] = "sag",
 ) -> Response:
-    """Solve every node of a path (nodes outside the workspace are flagged, not dropped)."""
+    """Solve every node of a path (nodes outside the workspace are flagged, not dropped); with
+    `surrogate`, compare its sag (the methods left out are then the surrogate's; one set to
+    another value is 422 unless `allow_physics_mismatch`)."""
     surrogate: Surrogate | None = None
     if body.surrogate is not None:
         surrogate = await surrogates.for_request(principal, body.surrogate, loaded.robot)
+        body = with_surrogate_physics(body, surrogate,
+                                      allow_mismatch=body.allow_physics_mismatch)
     limit = MAX_PLOT_NODES if format == "png" else settings.max_poses
     result = await run_in_threadpool(service.run, loaded.robot, body, limit, surrogate)
     if format == "png":

@@ -7,7 +7,11 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from service.kit.schemas import MAX_COORDINATE, Coordinate, IKMethods, Point, StrictModel
-from service.models.schemas import SURROGATE_DESCRIPTION, SurrogateRef
+from service.models.schemas import (
+    ALLOW_PHYSICS_MISMATCH_DESCRIPTION,
+    SURROGATE_DESCRIPTION,
+    SurrogateRef,
+)
 
 Length = Annotated[float, Field(allow_inf_nan=False, gt=0, le=MAX_COORDINATE)]
 Rate = Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)]
@@ -66,6 +70,8 @@ class TrajectoryRequest(IKMethods, StrictModel):
     path: PathSpec
     timing: Timing | None = None
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
+    allow_physics_mismatch: bool = Field(default=False,
+                                         description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
     jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = Field(
         default=None, description="N; default: ten times each cable's median change along "
         "the path, and at least 1 % of the tension range")
