@@ -247,7 +247,7 @@ def evaluate(
     threshold = None if jump_threshold is None else _positive("jump_threshold", jump_threshold)
     predicted = error = predicted_length = None
     if surrogate is not None:
-        prediction = predict_sag(surrogate, ik)
+        prediction = predict_sag(surrogate, ik, robot=robot)
         predicted, predicted_length = prediction.sag, prediction.cable_length
         error = predicted - ik.sag_length
     speed = None

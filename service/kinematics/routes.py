@@ -41,7 +41,7 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep) -> Response:
                                       allow_mismatch=body.allow_physics_mismatch)
     if len(body.poses) <= INLINE_POSES:
         result = await ik.batcher.solve(robot, solved_id, body)
-        content = dumps(service.columns(result, solved_id, body, surrogate))
+        content = dumps(service.columns(result, solved_id, body, surrogate, robot=robot))
     else:
         content = await run_in_threadpool(
             lambda: dumps(service.solve(robot, solved_id, body, surrogate)))

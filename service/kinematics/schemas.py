@@ -15,7 +15,8 @@ from service.models.schemas import (
 
 Column = Literal["chord_length", "cable_length", "sag_length", "max_deflection",
                  "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector",
-                 "residual_force", "sag_predicted", "cable_length_predicted"]
+                 "residual_force", "tensions_within_limits", "sag_predicted",
+                 "cable_length_predicted"]
 
 
 class IKRequest(IKMethods, StrictModel):
@@ -28,7 +29,7 @@ class IKRequest(IKMethods, StrictModel):
     allow_physics_mismatch: bool = Field(default=False,
                                          description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
     fields: list[Column] | None = Field(
-        default=None, min_length=1, max_length=11,
+        default=None, min_length=1, max_length=12,
         description="Only these columns in the answer (`status` always); default: all. "
         "A 100,000-pose answer with every column is about 64 MB of JSON.")
 
@@ -55,10 +56,23 @@ class IKResponse(BaseModel):
     max_deflection: PerCable | None = None
     horizontal_tension: PerCable | None = None
     vertical_force: PerCable | None = None
-    tension_anchor: PerCable | None = None
-    tension_effector: PerCable | None = None
-    residual_force: list[float | None] | None = None
+    tension_anchor: PerCable | None = Field(
+        default=None, description="Tension at the anchor (the top of the cable), N")
+    tension_effector: PerCable | None = Field(
+        default=None, description="Tension at the end effector, N. Under `decoupled` statics "
+        "the tension limits bound the straight model's tensions, not these: a pose can be `ok` "
+        "with an effector tension under the lower limit (the catenary's tension at the effector "
+        "is smaller by about the weight of the cable's span); `tensions_within_limits` says so "
+        "per pose. `coupled` statics bound the catenary's tensions themselves")
+    residual_force: list[float | None] | None = Field(
+        default=None, description="|sum of the cable forces on the effector + its load|, N "
+        "(what decoupled statics neglect, about 30 N for `paper`)")
+    tensions_within_limits: list[bool | None] | None = Field(
+        default=None, description="Per pose: every cable's tension at the anchor and at the "
+        "effector within the robot's `tension_limits` (null where the pose is not ok); can be "
+        "false for an `ok` pose under `decoupled` statics")
     sag_predicted: PerCable | None = Field(
-        default=None, description="With `surrogate`: its sag, m (null where the pose is not ok)")
+        default=None, description="With `surrogate`: its sag, m (null where the pose is not "
+        "ok); clipped at 0 for inextensible cables, whose sag is never negative")
     cable_length_predicted: PerCable | None = Field(
         default=None, description="With `surrogate`: exact chord plus predicted sag, m")

@@ -33,7 +33,7 @@ def solve(robot: Robot, robot_id: str, request: IKRequest,
           surrogate: SagModel | None = None) -> dict[str, Any]:
     """Columns ready for orjson (NaN -> null): numpy arrays for numbers, lists for status."""
     poses = np.asarray(request.poses, dtype=np.float64).reshape(-1, 3)
-    return columns(compute(robot, poses, request), robot_id, request, surrogate)
+    return columns(compute(robot, poses, request), robot_id, request, surrogate, robot=robot)
 
 
 def compute(robot: Robot, poses: np.ndarray, request: IKRequest) -> IKResult:
@@ -49,10 +49,24 @@ def compute(robot: Robot, poses: np.ndarray, request: IKRequest) -> IKResult:
         raise invalid_from_value_error(error) from None
 
 
+def within_limits(result: IKResult, robot: Robot) -> np.ndarray:
+    """Per pose: True where every cable's tension at the anchor and at the end effector lies
+    within the robot's tension limits (to 1e-9 of the range), False where one does not, NaN
+    (null) where the pose is not ``ok``. Under decoupled statics the limits bound the straight
+    model's tensions, so an ``ok`` pose can have an end-effector tension under the lower limit
+    (the catenary's tension at P is smaller by about the weight of the cable below it)."""
+    low, high = (float(v) for v in robot.tension_limits)
+    slack = 1e-9 * (high - low)
+    ends = np.concatenate([result.tension_anchor, result.tension_effector], axis=1)
+    inside = np.all((ends >= low - slack) & (ends <= high + slack), axis=1)
+    return np.where(result.ok, inside.astype(np.float64), np.nan)
+
+
 def columns(result: IKResult, robot_id: str, request: IKRequest,
-            surrogate: SagModel | None = None) -> dict[str, Any]:
+            surrogate: SagModel | None = None, *, robot: Robot | None = None) -> dict[str, Any]:
     """The response body of a request from its rows of a core result (and, with a surrogate,
-    its predicted sag and the cable length it implies)."""
+    its predicted sag, clipped at zero for ``robot``'s inextensible cables, and the cable
+    length it implies)."""
     out: dict[str, Any] = {
         "robot_id": robot_id,
         "n_poses": int(result.poses.shape[0]),
@@ -64,8 +78,11 @@ def columns(result: IKResult, robot_id: str, request: IKRequest,
     names = ALL_COLUMNS if wanted is None else [
         name for name in ALL_COLUMNS if name in wanted or name == "status"]
     out.update(result.to_columns(names, as_lists=False))
+    if robot is not None and (wanted is None or "tensions_within_limits" in wanted):
+        flags = within_limits(result, robot)
+        out["tensions_within_limits"] = [None if np.isnan(v) else bool(v) for v in flags]
     if surrogate is not None:
-        predicted = predict_sag(surrogate, result)
+        predicted = predict_sag(surrogate, result, robot=robot)
         if wanted is None or "sag_predicted" in wanted:
             out["sag_predicted"] = predicted.sag
         if wanted is None or "cable_length_predicted" in wanted:

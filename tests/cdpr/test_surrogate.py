@@ -76,3 +76,41 @@ def test_to_columns_as_arrays_is_the_same_json_as_the_lists() -> None:
     assert json.loads(as_json) == json.loads(json.dumps(lists, allow_nan=False))
     chosen = result.to_columns(("status", "residual_force", "cable_length"), as_lists=False)
     assert list(chosen) == ["status", "residual_force", "cable_length"]
+
+
+class Offset:
+    """The exact sag of the paper's robot minus 1 mm: negative where the sag is small."""
+
+    def __init__(self, robot: object) -> None:
+        self.robot = robot
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        exact = inverse_kinematics(self.robot, np.asarray(X, dtype=np.float64))  # type: ignore[arg-type]
+        return np.nan_to_num(exact.sag_length) - 1e-3
+
+
+def test_a_negative_predicted_sag_of_an_inextensible_cable_is_clipped_at_zero() -> None:
+    robot = presets.paper()
+    poses = np.array([[1.0, 1.0, 1.0], [3.0, 3.0, 0.5], [0.0, 0.0, 2.5]])
+    result = inverse_kinematics(robot, poses)
+    raw = Offset(robot).predict(poses)
+    assert np.any(raw < 0) and np.any(raw > 0)
+    predicted = predict_sag(Offset(robot), result, robot=robot)
+    assert np.all(predicted.sag >= 0)
+    assert_array_equal(predicted.clipped, raw < 0)
+    assert_allclose(predicted.sag[~predicted.clipped], raw[~predicted.clipped], rtol=0, atol=0)
+    assert_allclose(predicted.cable_length, result.chord_length + predicted.sag, rtol=0, atol=0)
+    # Without the robot nothing is clipped (a caller that cannot know the cables).
+    assert np.any(predict_sag(Offset(robot), result).sag < 0)
+    # Through a trajectory too.
+    path = evaluate(robot, ellipse(nodes=12), surrogate=Offset(robot))
+    assert path.sag_predicted is not None and np.nanmin(path.sag_predicted) >= 0
+
+
+def test_an_elastic_cables_negative_sag_is_kept() -> None:
+    robot = presets.get("paper-elastic")
+    result = inverse_kinematics(robot, np.array([[1.0, 1.0, 1.0]]))
+    predicted = predict_sag(Offset(robot), result, robot=robot)
+    assert not predicted.clipped.any() and np.all(predicted.sag < 0)
+    assert_allclose(predicted.sag, Offset(robot).predict(np.array([[1.0, 1.0, 1.0]])),
+                    rtol=0, atol=0)
