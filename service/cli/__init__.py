@@ -1,8 +1,8 @@
-"""The ``cdpr-sag`` command: serve, worker, migrate, keys, ik."""
+"""The ``cdpr-sag`` command: serve, worker, migrate, keys (here); ik (``solve.py``, in this
+process); dataset, train, jobs (``client.py``, over a running service's HTTP API)."""
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import re
@@ -11,7 +11,6 @@ import signal
 import subprocess
 import sys
 import threading
-from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Literal, cast
 
 import typer
@@ -21,10 +20,11 @@ from service.kit.settings import Settings
 if TYPE_CHECKING:
     from service.db.engine import Database
 
+# Plain help (rich_markup_mode=None): the rich one shows a metavar on flags (`--json <bool>`).
 app = typer.Typer(help="CDPR-Sag: cable robots with sagging cables, as a service.",
-                  no_args_is_help=True, add_completion=False)
+                  no_args_is_help=True, add_completion=False, rich_markup_mode=None)
 keys_app = typer.Typer(help="API keys (tokens are shown once, stored hashed).",
-                       no_args_is_help=True)
+                       no_args_is_help=True, rich_markup_mode=None)
 app.add_typer(keys_app, name="keys")
 
 
@@ -133,9 +133,16 @@ def _exit_on_sigterm(_signum: int, _frame: object) -> None:
     raise SystemExit(0)
 
 
+def banner_curl(base: str) -> str:
+    """A command that works as printed once CDPR_TOKEN is exported (tests run it)."""
+    return (f"curl -s -H \"Authorization: Bearer $CDPR_TOKEN\" -H 'Content-Type: application/json' "
+            f"-d '{{\"poses\": [[0, 0, 1]]}}' {base}/api/v1/robots/paper/ik")
+
+
 def _banner(settings: Settings, *, host: str, port: int, prepared_token: str | None,
             paper_robot_id: str | None) -> None:
-    base = f"http://{host}:{port}"
+    shown = "127.0.0.1" if host in ("0.0.0.0", "") else "::1" if host == "::" else host
+    base = f"http://[{shown}]:{port}" if ":" in shown else f"http://{shown}:{port}"
     queue = _redact(settings.queue_url) if settings.queue_url else settings.queue_sqlite_path
     lines = [
         f"CDPR-Sag listening on {base}  (OpenAPI: {base}/docs, health: {base}/healthz)",
@@ -151,14 +158,15 @@ def _banner(settings: Settings, *, host: str, port: int, prepared_token: str | N
             "admin token of team default (generated now, shown once; the previous generated "
             "one is revoked):",
             f"    export CDPR_TOKEN={prepared_token}",
-            f"    curl -H \"Authorization: Bearer $CDPR_TOKEN\" -d '{{\"poses\": [[0, 0, 1]]}}' "
-            f"{base}/api/v1/robots/paper/ik",
+            f"    {banner_curl(base)}",
             "set CDPR_BOOTSTRAP_TOKEN to choose the token yourself; more tokens: "
             "`cdpr-sag keys create --team <team> --scope read|write|admin`",
         ]
     elif settings.bootstrap_token is not None:
-        lines.append("token: the one in CDPR_BOOTSTRAP_TOKEN (admin, team default); more: "
-                     "`cdpr-sag keys create --team <team> --scope read|write|admin`")
+        lines += ["token: the one in CDPR_BOOTSTRAP_TOKEN (admin, team default); with it in "
+                  "CDPR_TOKEN:",
+                  f"    {banner_curl(base)}",
+                  "more: `cdpr-sag keys create --team <team> --scope read|write|admin`"]
     else:
         lines.append("tokens: `cdpr-sag keys create --team <team> --scope read|write|admin`")
     typer.echo("\n".join(lines))
@@ -278,55 +286,13 @@ def keys_revoke(
     typer.echo(f"revoked {key_id}")
 
 
-@app.command()
-def ik(
-    poses: Annotated[list[str], typer.Argument(help="Poses as x,y,z in m, e.g. 0,0,1 2.8,0,1")],
-    preset: Annotated[str, typer.Option(help="Robot preset")] = "paper",
-    robot: Annotated[Path | None, typer.Option(help="Robot JSON file (API body format)",
-                                              exists=True, dir_okay=False)] = None,
-    cable_model: Annotated[str, typer.Option(help="straight or catenary")] = "catenary",
-    tension_method: Annotated[str, typer.Option(help="lp, min_norm or closed_form")] = "lp",
-    statics: Annotated[str, typer.Option(help="decoupled or coupled")] = "decoupled",
-    as_json: Annotated[bool, typer.Option("--json", help="Print the API's JSON columns")] = False,
-) -> None:
-    """Solve inverse kinematics locally (no server) and print cable lengths and tensions."""
-    import numpy as np
+from service.cli import client, solve  # noqa: E402 (they need `app`'s module loaded)
 
-    from cdpr import presets
-    from cdpr.robot import Robot
-    from cdpr.statics import IK_COLUMNS, inverse_kinematics
-    from service.kit.responses import dumps
-
-    try:
-        points = np.array([[float(v) for v in text.split(",")] for text in poses])
-        if points.ndim != 2 or points.shape[1] != 3:
-            raise ValueError
-    except ValueError:
-        raise typer.BadParameter("each pose must be x,y,z (three numbers)",
-                                 param_hint="POSES") from None
-    try:
-        model = (Robot.from_dict(json.loads(robot.read_text())) if robot is not None
-                 else presets.get(preset))
-        result = inverse_kinematics(model, points, cable_model=cable_model,
-                                    tension_method=tension_method, statics=statics)
-    except (ValueError, KeyError) as error:
-        typer.echo(f"error: {error}", err=True)
-        raise typer.Exit(2) from None
-    if as_json:
-        typer.echo(dumps(result.to_columns(("status", *IK_COLUMNS), as_lists=False)).decode())
-        return
-    typer.echo(f"robot {model.name}: {cable_model}, {tension_method}, {statics}")
-    for index, point in enumerate(points):
-        typer.echo(f"pose {index} ({point[0]:g}, {point[1]:g}, {point[2]:g}) m: "
-                   f"{result.status[index]}, residual {result.residual_force[index]:.3g} N")
-        typer.echo("  cable  chord [m]  length [m]  sag [mm]  tension anchor [N]  effector [N]")
-        for cable in range(model.n_cables):
-            typer.echo(
-                f"  {cable + 1:5d}  {result.chord_length[index, cable]:9.4f}  "
-                f"{result.cable_length[index, cable]:10.4f}  "
-                f"{1e3 * result.sag_length[index, cable]:8.3f}  "
-                f"{result.tension_anchor[index, cable]:18.1f}  "
-                f"{result.tension_effector[index, cable]:12.1f}")
+# `ik -1,0,1`: a negative coordinate is a pose, not an unknown option.
+app.command(context_settings={"ignore_unknown_options": True})(solve.ik)
+app.command()(client.dataset)
+app.command()(client.train)
+app.command()(client.jobs)
 
 
 if __name__ == "__main__":

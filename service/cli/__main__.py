@@ -1,0 +1,5 @@
+"""``python -m service.cli``: the ``cdpr-sag`` command."""
+
+from service.cli import app
+
+app()

@@ -1,0 +1,205 @@
+"""Commands that talk to a running service over its HTTP API (httpx): generate a dataset,
+train a model, follow jobs. The service is ``--url`` (or ``CDPR_URL``, default
+http://127.0.0.1:8000); the token is ``CDPR_TOKEN`` (or ``--token``)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Annotated, Any
+
+import httpx
+import typer
+
+DEFAULT_URL = "http://127.0.0.1:8000"
+TERMINAL = ("succeeded", "failed", "cancelled")
+ServiceOption = Annotated[str | None, typer.Option(
+    "--url", envvar="CDPR_URL", show_envvar=True,
+    help=f"The service's address (client commands default to {DEFAULT_URL})")]
+TokenOption = Annotated[str | None, typer.Option(
+    "--token", envvar="CDPR_TOKEN", show_envvar=True, show_default=False,
+    help="API token (what `cdpr-sag serve` prints: export CDPR_TOKEN=…)")]
+QuietOption = Annotated[bool, typer.Option(
+    "--quiet", "-q", help="Print only the id (for scripts: ID=$(cdpr-sag … -q))")]
+WaitOption = Annotated[bool, typer.Option("--wait", help="Follow the job until it ends; exit 1 "
+                                          "unless it succeeded")]
+
+
+class Service:
+    """The ``/api/v1`` routes of one service; a problem answer ends the command with its
+    detail (and the fields it names)."""
+
+    def __init__(self, client: httpx.Client) -> None:
+        self.client = client
+
+    def call(self, method: str, path: str, **kwargs: Any) -> Any:
+        try:
+            response = self.client.request(method, path, **kwargs)
+        except httpx.HTTPError as error:
+            typer.echo(f"error: cannot reach the service at {self.client.base_url} ({error}); "
+                       "is `cdpr-sag serve` running there? (--url, CDPR_URL)", err=True)
+            raise typer.Exit(3) from None
+        if response.is_success:
+            return response.json()
+        try:
+            problem = response.json()
+        except ValueError:
+            problem = {}
+        text = f"{problem.get('title', 'error')}: {problem.get('detail', response.text)}"
+        if response.status_code == 401:
+            text += " (set CDPR_TOKEN to a token of the service, or pass --token)"
+        typer.echo(f"error: HTTP {response.status_code} {text}", err=True)
+        raise typer.Exit(1)
+
+
+@contextmanager
+def service_client(url: str | None, token: str | None) -> Iterator[Service]:
+    headers = {"Authorization": f"Bearer {token}"} if token else {}
+    base = (url or DEFAULT_URL).rstrip("/") + "/api/v1"
+    with httpx.Client(base_url=base, headers=headers, timeout=60) as client:
+        yield Service(client)
+
+
+def _mm(value: Any) -> str:
+    return "–" if not isinstance(value, int | float) else f"{1e3 * value:.3f} mm"
+
+
+def describe(job: dict[str, Any]) -> str:
+    """One line: id, kind, status, and what it is doing or made (RMSE in mm)."""
+    progress = job.get("progress") or {}
+    parts = [job["id"], job["kind"], job["status"]]
+    if job["status"] == "queued" and job.get("depends_on"):
+        parts.append(f"waits for job {job['depends_on']}")
+    if progress.get("epochs"):
+        parts.append(f"epoch {progress.get('epoch', 0)}/{progress['epochs']}")
+        for split in ("train", "check"):
+            if progress.get(f"{split}_rmse_mean") is not None:
+                parts.append(f"{split} RMSE {_mm(progress[f'{split}_rmse_mean'])}")
+    elif progress.get("points_total"):
+        parts.append(f"{progress.get('points_done', 0)}/{progress['points_total']} points")
+    elif isinstance(progress.get("fraction"), int | float) and job["status"] == "running":
+        parts.append(f"{100 * progress['fraction']:.0f} %")
+    result = job.get("result") or {}
+    if result.get("version"):
+        parts.append(f"made {result['name']} version {result['version']}")
+    elif result.get("dataset_id"):
+        parts.append(f"made dataset {result['dataset_id']}")
+    if job.get("error"):
+        parts.append(f"error: {job['error']}")
+    return " · ".join(str(part) for part in parts)
+
+
+def follow(service: Service, job_id: str, *, interval: float = 1.0,
+           quiet: bool = False) -> dict[str, Any]:
+    """Poll a job until it ends, printing a line when what it says changes; exit 1 unless it
+    succeeded."""
+    last = ""
+    while True:
+        job = dict(service.call("GET", f"/jobs/{job_id}"))
+        line = describe(job)
+        if line != last and not quiet:
+            typer.echo(line, err=True)
+        last = line
+        if job["status"] in TERMINAL:
+            break
+        time.sleep(interval)
+    if job["status"] != "succeeded":
+        typer.echo(f"job {job['id']} {job['status']}" + (
+            f": {job['error']}" if job.get("error") else ""), err=True)
+        raise typer.Exit(1)
+    return job
+
+
+def dataset(
+    robot: Annotated[str, typer.Argument(help="Robot: id, name or name@revision")] = "paper",
+    n_train: Annotated[int, typer.Option(help="Training points")] = 3998,
+    n_check: Annotated[int, typer.Option(help="Checking points")] = 1001,
+    sampling: Annotated[str, typer.Option(help="uniform, sobol or grid")] = "uniform",
+    seed: Annotated[int | None, typer.Option(help="Seed (default: drawn by the server)")] = None,
+    cable_model: Annotated[str, typer.Option(help="straight or catenary")] = "catenary",
+    tension_method: Annotated[str, typer.Option(help="lp, min_norm or closed_form")] = "lp",
+    statics: Annotated[str, typer.Option(help="decoupled or coupled")] = "decoupled",
+    name: Annotated[str | None, typer.Option(help="Default: made of the sampling, method, "
+                                             "counts and seed")] = None,
+    wait: WaitOption = False,
+    quiet: QuietOption = False,
+    url: ServiceOption = None,
+    token: TokenOption = None,
+) -> None:
+    """Generate a training dataset on the service (a job); prints its id."""
+    body: dict[str, Any] = {"n_train": n_train, "n_check": n_check, "sampling": sampling,
+                            "cable_model": cable_model, "tension_method": tension_method,
+                            "statics": statics}
+    if seed is not None:
+        body["seed"] = seed
+    if name is not None:
+        body["name"] = name
+    with service_client(url, token) as service:
+        submitted = service.call("POST", f"/robots/{robot}/datasets", json=body)
+        if not quiet:
+            typer.echo(f"dataset {submitted['dataset_id']} (job {submitted['job_id']})",
+                       err=True)
+        if wait:
+            follow(service, submitted["job_id"], quiet=quiet)
+    typer.echo(submitted["dataset_id"])
+
+
+def train(
+    name: Annotated[str, typer.Argument(help="Model name (the next version of it)")],
+    dataset_id: Annotated[str, typer.Option(
+        "--dataset", help="Dataset id (ready, or still being generated: the training waits)")],
+    robot: Annotated[str, typer.Option(help="Robot: id, name or name@revision")] = "paper",
+    mfs_per_input: Annotated[int, typer.Option("--mfs", help="Membership functions per "
+                                               "input")] = 3,
+    mf_type: Annotated[str, typer.Option(help="gbell, gauss or gauss2")] = "gbell",
+    method: Annotated[str, typer.Option(help="hybrid, lm or backprop")] = "hybrid",
+    epochs: Annotated[int, typer.Option(help="Epochs")] = 10,
+    description: Annotated[str, typer.Option(help="What the version is for")] = "",
+    wait: WaitOption = False,
+    quiet: QuietOption = False,
+    url: ServiceOption = None,
+    token: TokenOption = None,
+) -> None:
+    """Train the next version of a model on the service (a job); prints the job id, or with
+    --wait the version once it is registered."""
+    body = {"name": name, "robot_id": robot, "dataset_id": dataset_id,
+            "anfis": {"mfs_per_input": mfs_per_input, "mf_type": mf_type, "method": method,
+                      "epochs": epochs}, "description": description}
+    with service_client(url, token) as service:
+        submitted = service.call("POST", "/models", json=body)
+        if not quiet:
+            waits = (f", waiting for dataset job {submitted['waits_for']}"
+                     if submitted.get("waits_for") else "")
+            typer.echo(f"training job {submitted['job_id']}{waits}", err=True)
+        if not wait:
+            typer.echo(submitted["job_id"])
+            return
+        job = follow(service, submitted["job_id"], quiet=quiet)
+    typer.echo(f"{job['result']['name']}/{job['result']['version']}")
+
+
+def jobs(
+    job_id: Annotated[str | None, typer.Argument(
+        help="One job (its id or a unique prefix of 8+ characters); default: list them")] = None,
+    status: Annotated[str | None, typer.Option(help="Only jobs in this status")] = None,
+    kind: Annotated[str | None, typer.Option(help="Only jobs of this kind")] = None,
+    limit: Annotated[int, typer.Option(min=1, max=500, help="At most this many")] = 20,
+    wait: Annotated[bool, typer.Option("--wait", help="With JOB_ID: follow it until it ends; "
+                                       "exit 1 unless it succeeded")] = False,
+    url: ServiceOption = None,
+    token: TokenOption = None,
+) -> None:
+    """The team's jobs, newest first, or one job (RMSE in mm)."""
+    with service_client(url, token) as service:
+        if job_id is None:
+            query = {key: value for key, value in
+                     {"status": status, "kind": kind, "limit": limit}.items() if value}
+            page = service.call("GET", "/jobs", params=query)
+            for job in page["items"]:
+                typer.echo(describe(job))
+            typer.echo(f"{len(page['items'])} of {page['total']} job(s)", err=True)
+            return
+        if wait:
+            follow(service, job_id)
+        typer.echo(describe(service.call("GET", f"/jobs/{job_id}")))

@@ -1,0 +1,255 @@
+"""``cdpr-sag ik``: inverse kinematics in this process (no server), poses from the command
+line or a CSV file, a table, JSON or CSV out, optionally with a sag surrogate.
+
+A surrogate is a file here (a version exported as JSON, ``…/export?format=json``, or its
+``.fis`` files, one per cable, or their zip). A registered model (``name@alias``) is on a
+service: with ``--url`` the solve is sent to that service's ``ik`` route instead, which uses the
+version's physics where the options leave the methods out.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import sys
+import zipfile
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from service.cli.client import ServiceOption, TokenOption, service_client
+
+PosesArgument = Annotated[list[str] | None, typer.Argument(
+    help="Poses as x,y,z in m, e.g. 0,0,1 -2.8,0,1 (negative numbers need no `--`)",
+    show_default=False, metavar="X,Y,Z...")]
+PER_CABLE = ("chord_length", "cable_length", "sag_length", "tension_anchor", "tension_effector",
+             "sag_predicted", "cable_length_predicted")
+METHOD_DEFAULTS = {"cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"}
+
+
+def parse_pose(text: str, where: str) -> list[float]:
+    try:
+        values = [float(part) for part in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        if text.startswith("--"):
+            raise typer.BadParameter(f"no such option: {text}", param_hint="POSES")
+        raise typer.BadParameter(f"{where}: a pose is x,y,z (three finite numbers), got "
+                                 f"{text!r}", param_hint="POSES")
+    return values
+
+
+def read_poses_csv(path: Path) -> list[list[float]]:
+    """Rows ``x,y,z`` (a header naming x, y and z is used if present; other columns are
+    ignored then)."""
+    rows = list(csv.reader(io.StringIO(path.read_text(encoding="utf-8-sig"))))
+    rows = [row for row in rows if any(cell.strip() for cell in row)]
+    if not rows:
+        raise typer.BadParameter(f"{path} holds no pose", param_hint="--input")
+    header = [cell.strip().lower() for cell in rows[0]]
+    columns = [0, 1, 2]
+    start = 0
+    if {"x", "y", "z"} <= set(header):
+        columns = [header.index(axis) for axis in "xyz"]
+        start = 1
+    poses = []
+    for number, row in enumerate(rows[start:], start=start + 1):
+        cells = [row[i].strip() if i < len(row) else "" for i in columns]
+        poses.append(parse_pose(",".join(cells), f"{path}, line {number}"))
+    return poses
+
+
+def load_surrogate(path: Path) -> Any:
+    """An ANFIS from an exported JSON document, a .fis file, or a zip of .fis files."""
+    from cdpr.anfis import ANFIS
+    from cdpr.anfis.fis import from_fis_texts
+
+    try:
+        if path.suffix.lower() == ".json":
+            return ANFIS.from_dict(json.loads(path.read_text(encoding="utf-8")))
+        if path.suffix.lower() == ".zip":
+            with zipfile.ZipFile(path) as archive:
+                names = sorted((n for n in archive.namelist() if n.lower().endswith(".fis")),
+                               key=_natural)
+                return from_fis_texts([archive.read(n).decode("utf-8") for n in names])
+        return from_fis_texts([path.read_text(encoding="utf-8")])
+    except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
+        raise typer.BadParameter(f"{path} is not a model this command can read: {error}",
+                                 param_hint="--surrogate") from None
+
+
+def _natural(name: str) -> list[Any]:
+    import re
+
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]
+
+
+def solve_here(poses: list[list[float]], *, preset: str, robot_file: Path | None,
+               methods: dict[str, str | None], surrogate: Path | None) -> dict[str, Any]:
+    """The ``ik`` route's JSON columns, computed in this process."""
+    import numpy as np
+
+    from cdpr import presets
+    from cdpr.robot import Robot
+    from cdpr.statics import IK_COLUMNS, inverse_kinematics
+    from cdpr.surrogate import predict_sag
+    from service.kinematics.service import within_limits
+    from service.kit.responses import dumps
+
+    chosen = {key: value or METHOD_DEFAULTS[key] for key, value in methods.items()}
+    try:
+        robot = (Robot.from_dict(json.loads(robot_file.read_text())) if robot_file is not None
+                 else presets.get(preset))
+        with np.errstate(all="ignore"):
+            result = inverse_kinematics(robot, np.array(poses, dtype=np.float64),
+                                        cable_model=chosen["cable_model"],
+                                        tension_method=chosen["tension_method"],
+                                        statics=chosen["statics"])
+    except (ValueError, KeyError) as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from None
+    out: dict[str, Any] = {"robot_id": robot.name, "n_poses": len(poses), **chosen}
+    out.update(result.to_columns(("status", *IK_COLUMNS), as_lists=False))
+    flags = within_limits(result, robot)
+    out["tensions_within_limits"] = [None if np.isnan(v) else bool(v) for v in flags]
+    if surrogate is not None:
+        model = load_surrogate(surrogate)
+        if getattr(model, "n_outputs_", robot.n_cables) != robot.n_cables:
+            raise typer.BadParameter(f"{surrogate} predicts {model.n_outputs_} cables; robot "
+                                     f"{robot.name!r} has {robot.n_cables}",
+                                     param_hint="--surrogate")
+        predicted = predict_sag(model, result, robot=robot)
+        out["sag_predicted"] = np.ascontiguousarray(predicted.sag)
+        out["cable_length_predicted"] = np.ascontiguousarray(predicted.cable_length)
+        typer.echo(f"note: {surrogate.name} does not say which physics it was trained on; "
+                   f"the exact solve uses {', '.join(chosen.values())}", err=True)
+    out["tension_limits"] = [float(v) for v in robot.tension_limits]
+    return dict(json.loads(dumps(out)))
+
+
+def solve_on_service(poses: list[list[float]], *, robot: str, methods: dict[str, str | None],
+                     surrogate: str | None, url: str, token: str | None) -> dict[str, Any]:
+    body: dict[str, Any] = {"poses": poses,
+                            **{key: value for key, value in methods.items() if value}}
+    if surrogate is not None:
+        body["surrogate"] = surrogate
+    with service_client(url, token) as service:
+        answer = dict(service.call("POST", f"/robots/{robot}/ik", json=body))
+        answer["tension_limits"] = service.call("GET", f"/robots/{robot}")["tension_limits"]
+    return answer
+
+
+def print_table(answer: dict[str, Any], poses: list[list[float]]) -> None:
+    low, high = answer["tension_limits"]
+    slack = 1e-9 * (high - low)  # as tensions_within_limits: rounding is not a violation
+    predicted = answer.get("sag_predicted")
+    typer.echo(f"robot {answer['robot_id']}: {answer['cable_model']}, "
+               f"{answer['tension_method']}, {answer['statics']}")
+    flagged = False
+    for index, point in enumerate(poses):
+        residual = answer["residual_force"][index]
+        typer.echo(f"pose {index} ({point[0]:g}, {point[1]:g}, {point[2]:g}) m: "
+                   f"{answer['status'][index]}" + (
+                       "" if residual is None else f", residual {residual:.3g} N"))
+        if answer["status"][index] != "ok":
+            continue
+        typer.echo("  cable  chord [m]  length [m]  sag [mm]"
+                   + ("  predicted sag [mm]" if predicted is not None else "")
+                   + "  tension anchor [N]  effector [N]")
+        for cable in range(len(answer["cable_length"][index])):
+            effector = answer["tension_effector"][index][cable]
+            mark = " *" if effector < low - slack else ""
+            flagged = flagged or bool(mark)
+            typer.echo(
+                f"  {cable + 1:5d}  {answer['chord_length'][index][cable]:9.4f}  "
+                f"{answer['cable_length'][index][cable]:10.4f}  "
+                f"{1e3 * answer['sag_length'][index][cable]:8.3f}"
+                + (f"  {1e3 * predicted[index][cable]:18.3f}" if predicted is not None else "")
+                + f"  {answer['tension_anchor'][index][cable]:18.1f}  {effector:12.1f}{mark}")
+    if flagged:
+        typer.echo(f"* effector tension under the lower limit ({low:g} N): decoupled statics "
+                   "bound the straight model's tensions, and the catenary's tension at the "
+                   "effector is smaller by about the cable's weight (docs/physics.md; "
+                   "--statics coupled bounds it)")
+
+
+def write_csv(answer: dict[str, Any], poses: list[list[float]], target: Path) -> None:
+    n_cables = len(answer["status"]) and max(
+        (len(row) for row in answer["cable_length"] if row is not None), default=0)
+    fields = [name for name in PER_CABLE if answer.get(name) is not None]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["x", "y", "z", "status", "residual_force", "tensions_within_limits"]
+                    + [f"{name}_{cable + 1}" for name in fields for cable in range(n_cables)])
+    for index, point in enumerate(poses):
+        flag = answer["tensions_within_limits"][index]
+        row: list[Any] = [*point, answer["status"][index], answer["residual_force"][index],
+                          "" if flag is None else str(flag).lower()]
+        for name in fields:
+            row += answer[name][index]
+        writer.writerow(["" if cell is None else repr(cell) if isinstance(cell, float)
+                         else cell for cell in row])
+    if str(target) == "-":
+        sys.stdout.write(buffer.getvalue())
+    else:
+        target.write_text(buffer.getvalue(), encoding="utf-8")
+        typer.echo(f"wrote {len(poses)} poses to {target}", err=True)
+
+
+def ik(
+    poses: PosesArgument = None,
+    input: Annotated[Path | None, typer.Option(
+        "--input", "-i", help="CSV of poses (x,y,z per row; a header naming x, y, z is used)",
+        exists=True, dir_okay=False)] = None,
+    output: Annotated[Path | None, typer.Option(
+        "--output", "-o", help="Write a CSV (one row per pose; `-`: standard output)")] = None,
+    preset: Annotated[str, typer.Option(
+        help="Robot preset (with --url: the robot's name on the service)")] = "paper",
+    robot: Annotated[Path | None, typer.Option(help="Robot JSON file (API body format)",
+                                              exists=True, dir_okay=False)] = None,
+    cable_model: Annotated[str | None, typer.Option(
+        help="straight or catenary [default: catenary, or the surrogate's]")] = None,
+    tension_method: Annotated[str | None, typer.Option(
+        help="lp, min_norm or closed_form [default: lp, or the surrogate's]")] = None,
+    statics: Annotated[str | None, typer.Option(
+        help="decoupled or coupled [default: decoupled, or the surrogate's]")] = None,
+    surrogate: Annotated[str | None, typer.Option(
+        help="A model file (exported JSON, .fis or a zip of .fis) or, with --url, a "
+             "registered model: name@alias, name/version or name")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the API's JSON columns")] = False,
+    url: ServiceOption = None,
+    token: TokenOption = None,
+) -> None:
+    """Solve inverse kinematics and print cable lengths, sag and tensions; here (no server),
+    or with --url on a running service."""
+    points = [parse_pose(text, f"pose {index}") for index, text in enumerate(poses or [])]
+    if input is not None:
+        points += read_poses_csv(input)
+    if not points:
+        raise typer.BadParameter("give poses (x,y,z ...) or --input poses.csv",
+                                 param_hint="POSES")
+    methods = {"cable_model": cable_model, "tension_method": tension_method, "statics": statics}
+    if url is not None:
+        answer = solve_on_service(points, robot=preset, methods=methods, surrogate=surrogate,
+                                  url=url, token=token)
+    else:
+        model_file = None
+        if surrogate is not None:
+            model_file = Path(surrogate)
+            if not model_file.is_file():
+                raise typer.BadParameter(f"{surrogate!r} is not a file; a registered model "
+                                         "needs --url (the service that holds it)",
+                                         param_hint="--surrogate")
+        answer = solve_here(points, preset=preset, robot_file=robot, methods=methods,
+                            surrogate=model_file)
+    if output is not None:
+        write_csv(answer, points, output)
+    if as_json:
+        answer.pop("tension_limits", None)
+        typer.echo(json.dumps(answer, separators=(",", ":")))
+    elif output is None or str(output) != "-":
+        print_table(answer, points)
