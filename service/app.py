@@ -12,6 +12,7 @@ from fastapi.openapi.utils import get_openapi
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
+from service.dashboard.docs import router as docs_router
 from service.dashboard.routes import router as dashboard_router
 from service.datasets.routes import router as datasets_router
 from service.db.engine import Database
@@ -113,6 +114,9 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
                     "SI units; errors are RFC 9457 problem+json. See docs/api.md.",
         lifespan=lifespan,
         default_response_class=FastJSONResponse,
+        # /docs and /redoc are served from the package (service/dashboard/docs.py), not a CDN.
+        docs_url=None,
+        redoc_url=None,
     )
     # Read by the typed dependencies in each layer's deps.py; the routes never read app.state.
     app.state.settings = settings
@@ -138,5 +142,6 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
     app.include_router(keys_router)
     app.include_router(health_router)
     app.include_router(dashboard_router)
+    app.include_router(docs_router)
     app.openapi = lambda: _custom_openapi(app)  # type: ignore[method-assign]
     return app
