@@ -39,15 +39,17 @@ def stack_env(request: pytest.FixtureRequest) -> Iterator[dict[str, str]]:
 
 @pytest.fixture
 def make_stack(tmp_path: Path, stack_env: dict[str, str]) -> Iterator[Callable[..., Stack]]:
-    """``make_stack(workers=1, **env)``: the API started, ``workers`` workers started."""
+    """``make_stack(workers=1, **env)``: the API started, ``workers`` workers started;
+    ``with_worker``: the API's own worker too (`cdpr-sag serve` as `make run` runs it)."""
     stacks: list[Stack] = []
 
-    def build(workers: int = 1, threads: int = 1, **env: str) -> Stack:
+    def build(workers: int = 1, threads: int = 1, with_worker: bool = False,
+              **env: str) -> Stack:
         data_dir = tmp_path / f"stack-{len(stacks)}"
         data_dir.mkdir()
         stack = Stack(data_dir, {**stack_env, **env})
         stacks.append(stack)
-        stack.start_api()
+        stack.start_api(with_worker=with_worker)
         for _ in range(workers):
             stack.start_worker(threads)
         return stack

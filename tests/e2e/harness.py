@@ -66,8 +66,11 @@ class Stack:
         handle.close()
         return process
 
-    def start_api(self) -> None:
-        self.api = self._spawn(["serve", "--no-worker", "--port", str(self.port),
+    def start_api(self, *, with_worker: bool = False) -> None:
+        """``cdpr-sag serve``; ``with_worker``: with its own background worker, as `make run`
+        (else workers are started apart, :meth:`start_worker`)."""
+        worker = ["--worker-threads", "1"] if with_worker else ["--no-worker"]
+        self.api = self._spawn(["serve", *worker, "--port", str(self.port),
                                 "--log-level", "warning"], "api")
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
