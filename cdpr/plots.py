@@ -20,17 +20,21 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter, LogFormatter
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from numpy.typing import ArrayLike
 
 from cdpr.options import IKOptions
 from cdpr.robot import Robot
-from cdpr.surrogate import SagModel
+from cdpr.surrogate import SagModel, clip_sag
 from cdpr.trajectory import TrajectoryEvaluation
 from cdpr.types import FloatArray
 from cdpr.workspace import grid_points, is_feasible, resolve_box
 
 MM = 1000.0
+OUTSIDE = "0.85"  # the grey of nodes outside the workspace
+JUMP = "C3"
 
 
 def to_png(figure: Figure, *, dpi: int = 110) -> bytes:
@@ -54,9 +58,28 @@ def _cables_figure(result: TrajectoryEvaluation, title: str) -> tuple[Figure, li
     return figure, axes
 
 
-def _shade_outside(ax: Any, x: FloatArray, inside: np.ndarray) -> None:
+def _shade_outside(ax: Any, x: FloatArray, inside: np.ndarray) -> bool:
+    """Grey bands over the nodes outside the workspace (not solved: gaps in every curve);
+    whether there were any."""
     for k in np.flatnonzero(~inside):
-        ax.axvspan(x[k] - 0.5 * _step(x), x[k] + 0.5 * _step(x), color="0.85", lw=0)
+        ax.axvspan(x[k] - 0.5 * _step(x), x[k] + 0.5 * _step(x), color=OUTSIDE, lw=0)
+    return bool(np.any(~inside))
+
+
+def _mark_jumps(ax: Any, x: FloatArray, jumps: list[int]) -> None:
+    for k in jumps:
+        ax.axvline(x[k], color=JUMP, lw=0.6, alpha=0.5)
+
+
+def _extra_legend(result: TrajectoryEvaluation, outside: bool, jumps: bool) -> list[Any]:
+    """Legend entries of the bands and lines that are not curves."""
+    entries: list[Any] = []
+    if jumps and result.summary["tension_jumps"]:
+        entries.append(Line2D([], [], color=JUMP, lw=0.8, alpha=0.7,
+                              label=f"tension jump ({len(result.summary['tension_jumps'])})"))
+    if outside:
+        entries.append(Patch(color=OUTSIDE, label="outside the workspace (not solved)"))
+    return entries
 
 
 def _step(x: FloatArray) -> float:
@@ -67,58 +90,81 @@ def trajectory_sag(result: TrajectoryEvaluation) -> Figure:
     """Sag of every cable along the path: exact, and predicted where a surrogate was given."""
     x, label = _axis_x(result)
     figure, axes = _cables_figure(result, f"Cable sag along the {result.path.name} path")
+    outside = False
     for i, ax in enumerate(axes):
-        _shade_outside(ax, x, result.in_workspace)
+        outside = _shade_outside(ax, x, result.in_workspace)
         ax.plot(x, result.ik.sag_length[:, i] * MM, label="exact", color="C0")
         if result.sag_predicted is not None:
             ax.plot(x, result.sag_predicted[:, i] * MM, label="surrogate", color="C1", ls="--")
-        for k in result.summary["tension_jumps"]:
-            ax.axvline(x[k], color="C3", lw=0.6, alpha=0.5)
+        _mark_jumps(ax, x, result.summary["tension_jumps"])
         ax.set_ylabel(f"cable {i + 1}\nsag (mm)")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize="small")
+    handles, _ = axes[0].get_legend_handles_labels()
+    axes[0].legend(handles=handles + _extra_legend(result, outside, jumps=True),
+                   loc="upper right", fontsize="small")
     axes[-1].set_xlabel(label)
     return figure
 
 
-def _per_cable_lines(result: TrajectoryEvaluation, values: FloatArray, *, ylabel: str,
-                     title: str, dotted: FloatArray | None = None,
-                     jumps: bool = False) -> Figure:
-    """One line per cable of ``values`` (n, m) along the path, optionally a dotted companion."""
-    x, label = _axis_x(result)
-    figure = Figure(figsize=(8.0, 4.0), layout="constrained")
-    ax = figure.subplots()
+def _per_cable_lines(ax: Any, result: TrajectoryEvaluation, values: FloatArray) -> None:
+    x, _ = _axis_x(result)
     for i in range(values.shape[1]):
-        ax.plot(x, values[:, i], color=f"C{i}", label=f"cable {i + 1}")
-        if dotted is not None:
-            ax.plot(x, dotted[:, i], color=f"C{i}", ls=":", lw=0.8)
-    if jumps:
-        for k in result.summary["tension_jumps"]:
-            ax.axvline(x[k], color="C3", lw=0.6, alpha=0.5)
-    ax.set_xlabel(label)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.legend(fontsize="small")
-    ax.grid(alpha=0.3)
-    return figure
+        ax.plot(x, values[:, i], color=f"C{i}", label=f"cable {i + 1}", lw=1.6)
 
 
 def trajectory_lengths(result: TrajectoryEvaluation) -> Figure:
-    """Cable length (unstrained, with sag) and chord of every cable along the path."""
-    return _per_cable_lines(
-        result, result.ik.cable_length * MM, dotted=result.ik.chord_length * MM,
-        ylabel="length (mm); dotted: chord",
-        title=f"Cable lengths along the {result.path.name} path",
-    )
+    """Cable length (unstrained, with sag) of every cable along the path, with its chord
+    drawn dotted on top; below, their difference (the sag), which the top panel's scale of
+    metres cannot show."""
+    x, label = _axis_x(result)
+    figure = Figure(figsize=(8.0, 5.5), layout="constrained")
+    top, bottom = figure.subplots(2, 1, sharex=True, height_ratios=(2.2, 1.0))
+    outside = _shade_outside(top, x, result.in_workspace)
+    _shade_outside(bottom, x, result.in_workspace)
+    _per_cable_lines(top, result, result.ik.cable_length)
+    for i in range(result.ik.chord_length.shape[1]):
+        top.plot(x, result.ik.chord_length[:, i], color="black", ls=(0, (1, 2)), lw=1.1)
+    handles, _ = top.get_legend_handles_labels()
+    chord = Line2D([], [], color="black", ls=(0, (1, 2)), lw=1.1, label="chord (dotted)")
+    top.legend(handles=[*handles, chord, *_extra_legend(result, outside, jumps=False)],
+               fontsize="small", ncol=2)
+    top.set_ylabel("length (m)")
+    top.set_title(f"Cable lengths along the {result.path.name} path")
+    top.grid(alpha=0.3)
+    _per_cable_lines(bottom, result, (result.ik.cable_length - result.ik.chord_length) * MM)
+    bottom.set_ylabel("length − chord\n(mm)")
+    bottom.set_xlabel(label)
+    bottom.grid(alpha=0.3)
+    return figure
 
 
-def trajectory_tensions(result: TrajectoryEvaluation) -> Figure:
-    """Tension at the end effector of every cable along the path; jumps marked in red."""
-    return _per_cable_lines(
-        result, result.ik.tension_effector, ylabel="tension (N)", jumps=True,
-        title=f"Cable tensions along the {result.path.name} path "
-              f"({len(result.summary['tension_jumps'])} jumps)",
-    )
+def trajectory_tensions(result: TrajectoryEvaluation, robot: Robot | None = None) -> Figure:
+    """Tension at the end effector of every cable along the path, with the tension limits
+    (``robot``'s, else none), the jumps (red) and the nodes outside the workspace (grey: not
+    solved, so the curves have gaps there)."""
+    x, label = _axis_x(result)
+    figure = Figure(figsize=(8.0, 4.2), layout="constrained")
+    ax = figure.subplots()
+    outside = _shade_outside(ax, x, result.in_workspace)
+    _per_cable_lines(ax, result, result.ik.tension_effector)
+    _mark_jumps(ax, x, result.summary["tension_jumps"])
+    extra = _extra_legend(result, outside, jumps=True)
+    if robot is not None:
+        for value in robot.tension_limits:
+            ax.axhline(float(value), color="black", lw=0.9, ls="--")
+        low, high = (float(v) for v in robot.tension_limits)
+        extra.append(Line2D([], [], color="black", lw=0.9, ls="--",
+                            label=f"tension limits {low:g} and {high:g} N"))
+        finite = result.ik.tension_effector[np.isfinite(result.ik.tension_effector)]
+        top = max(float(finite.max()) if finite.size else low, low)
+        ax.set_ylim(0.0, 1.08 * min(high, 1.5 * top) if top < high else 1.05 * high)
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + extra, fontsize="small", ncol=2)
+    ax.set_xlabel(label)
+    ax.set_ylabel("tension at the effector (N)")
+    ax.set_title(f"Cable tensions along the {result.path.name} path")
+    ax.grid(alpha=0.3)
+    return figure
 
 
 def workspace(robot: Robot, *, box: ArrayLike | None = None, shape: tuple[int, int, int] = (
@@ -137,14 +183,16 @@ def workspace(robot: Robot, *, box: ArrayLike | None = None, shape: tuple[int, i
     figure = Figure(figsize=(6.5, 6.0), layout="constrained")
     ax = figure.add_subplot(projection="3d")
     inside = points[feasible]
-    ax.scatter(inside[:, 0], inside[:, 1], inside[:, 2], s=2, c=inside[:, 2], cmap="viridis",
-               alpha=0.5)
-    ax.scatter(*robot.anchors.T, color="C3", s=30, marker="^", label="anchors")
+    dots = ax.scatter(inside[:, 0], inside[:, 1], inside[:, 2], s=9, c=inside[:, 2],
+                      cmap="viridis", alpha=0.85, depthshade=False, label="feasible poses")
+    ax.scatter(*robot.anchors.T, color="C3", s=40, marker="^", label="anchors")
+    figure.colorbar(dots, ax=ax, shrink=0.6, pad=0.08, label="z (m)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.set_title(f"Wrench-feasible workspace: {feasible.mean():.0%} of the box")
-    ax.legend(fontsize="small")
+    ax.set_title(f"Wrench-feasible workspace: {feasible.sum()} of {feasible.size} grid poses "
+                 f"({feasible.mean():.0%} of the box)")
+    ax.legend(fontsize="small", loc="upper left")
     return figure
 
 
@@ -161,19 +209,30 @@ def response_surface(model: SagModel, robot: Robot, *, z: float, cable: int = 0,
         prediction = prediction[:, None]
     if not 0 <= cable < prediction.shape[1]:
         raise ValueError(f"`cable` must be in [0, {prediction.shape[1] - 1}], got {cable}")
-    sag = prediction[:, cable].reshape(grid_x.shape) * MM
+    clipped_sag, clipped = clip_sag(prediction, robot)
+    sag = clipped_sag[:, cable].reshape(grid_x.shape) * MM
     figure = Figure(figsize=(6.5, 5.0), layout="constrained")
     ax = figure.add_subplot(projection="3d")
-    ax.plot_surface(grid_x, grid_y, sag, cmap="viridis", linewidth=0)
+    surface = ax.plot_surface(grid_x, grid_y, sag, cmap="viridis", linewidth=0)
+    figure.colorbar(surface, ax=ax, shrink=0.6, pad=0.1, label="sag (mm)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("sag (mm)")
-    ax.set_title(f"Predicted sag of cable {cable + 1} at z = {z:g} m")
+    title = f"Predicted sag of cable {cable + 1} at z = {z:g} m"
+    share = float(np.mean(clipped[:, cable]))
+    if share > 0:  # say it: the surface is flat at zero there by clipping, not by the model
+        title += (f"\nclipped at 0 on {share:.0%} of the plane (the model predicts a negative "
+                  "sag there; an inextensible cable's is ≥ 0)")
+    ax.set_title(title, fontsize="medium")
     return figure
 
 
-def error_histogram(error: ArrayLike, *, bins: int = 40) -> Figure:
-    """Histogram of surrogate minus exact sag, one colour per cable ((n,) or (n, m), m)."""
+def error_histogram(error: ArrayLike, *, bins: int = 40, title: str | None = None,
+                    first_cable: int = 1) -> Figure:
+    """Histogram of surrogate minus exact sag, one colour per cable ((n,) or (n, m), m).
+
+    ``title`` says what was compared (e.g. the model version and the dataset split); the
+    cables are numbered from ``first_cable`` (a one-cable slice of a larger model)."""
     values = np.asarray(error, dtype=np.float64)
     if values.ndim == 1:
         values = values[:, None]
@@ -186,17 +245,23 @@ def error_histogram(error: ArrayLike, *, bins: int = 40) -> Figure:
         centre = float(finite.flat[0]) if finite.size else 0.0
         edges = np.array([centre - 0.5, centre + 0.5])
     for i in range(values.shape[1]):
-        ax.hist(finite[:, i], bins=edges.tolist(), histtype="step", label=f"cable {i + 1}")
-    ax.set_xlabel("surrogate - exact sag (mm)")
+        ax.hist(finite[:, i], bins=edges.tolist(), histtype="step", lw=1.4,
+                label=f"cable {i + first_cable}", color=f"C{i + first_cable - 1}")
+    ax.set_xlabel("surrogate − exact sag (mm)")
     ax.set_ylabel("count")
-    ax.set_title("Error histogram")
+    ax.set_title(f"Error histogram: {title} ({finite.shape[0]} points)" if title
+                 else f"Error histogram ({finite.shape[0]} points)")
     ax.legend(fontsize="small")
     ax.grid(alpha=0.3)
     return figure
 
 
-def training_curves(train_rmse: ArrayLike, check_rmse: ArrayLike | None = None) -> Figure:
-    """Training (solid) and checking (dashed) RMSE per epoch, (epochs, k) arrays, m."""
+def training_curves(train_rmse: ArrayLike, check_rmse: ArrayLike | None = None, *,
+                    best_epoch: ArrayLike | None = None, title: str | None = None,
+                    first_cable: int = 1) -> Figure:
+    """Training (solid) and checking (dashed) RMSE per epoch, (epochs, k) arrays, m, one colour
+    per cable (numbered from ``first_cable``); ``best_epoch`` (k,) 0-based marks the epoch whose
+    parameters each cable kept (the least checking error)."""
     train = np.asarray(train_rmse, dtype=np.float64)
     if train.ndim == 1:
         train = train[:, None]
@@ -205,18 +270,66 @@ def training_curves(train_rmse: ArrayLike, check_rmse: ArrayLike | None = None) 
     epochs = np.arange(1, train.shape[0] + 1)
     figure = Figure(figsize=(7.0, 4.0), layout="constrained")
     ax = figure.subplots()
+    kept = None if best_epoch is None else np.atleast_1d(np.asarray(best_epoch, dtype=np.int64))
     for i in range(train.shape[1]):
-        ax.plot(epochs, train[:, i] * MM, color=f"C{i}", label=f"output {i + 1} training")
+        name = f"cable {i + first_cable}"
+        color = f"C{i + first_cable - 1}"
+        ax.plot(epochs, train[:, i] * MM, color=color, label=f"{name} training")
+        curve = train
         if check is not None:
-            ax.plot(epochs, check[:, i] * MM, color=f"C{i}", ls="--",
-                    label=f"output {i + 1} checking")
+            ax.plot(epochs, check[:, i] * MM, color=color, ls="--", label=f"{name} checking")
+            curve = check
+        if kept is not None and i < kept.size and 0 <= kept[i] < train.shape[0]:
+            ax.plot(kept[i] + 1, curve[kept[i], i] * MM, marker="o", ms=7, mfc="none",
+                    mec=color, mew=1.6, ls="none")
+    if kept is not None:
+        ax.plot([], [], marker="o", ms=7, mfc="none", mec="black", ls="none",
+                label="epoch kept")
     ax.set_xlabel("epoch")
     ax.set_ylabel("RMSE (mm)")
+    _log_axis_in_plain_numbers(ax)
+    ax.set_title(f"Training curves: {title}" if title else "Training curves")
+    ax.legend(fontsize="x-small", ncol=2)
+    ax.grid(alpha=0.3, which="both")
+    return figure
+
+
+def _log_axis_in_plain_numbers(ax: Any) -> None:
+    """A log y axis labelled with plain decimals (0.5, 1, 2 mm), never "9e−01": ticks at 1, 2
+    and 5 of each decade, or at every digit when the curves span less than a decade (so that
+    at least two ticks are labelled)."""
     ax.set_yscale("log")
-    # Plain numbers on the log axis (2, 3, 4 mm), not "3.4×10⁰": RMSEs span a decade or two.
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _position: f"{value:g}"))
-    ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
-    ax.set_title("Training curves")
+    low, high = ax.get_ylim()
+    wide = high > 10 * low
+    subs = (1.0, 2.0, 5.0) if wide else tuple(float(k) for k in range(1, 10))
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=subs, numticks=30))
+    ax.yaxis.set_major_formatter(FuncFormatter(_plain))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def _plain(value: float, _position: Any = None) -> str:
+    """0.002 -> "0.002", 5 -> "5", 20 -> "20": decimals, no exponent."""
+    text = f"{value:.6f}".rstrip("0").rstrip(".")
+    return text if text not in ("", "-0") else "0"
+
+
+def training_curves_compared(curves: dict[str, tuple[ArrayLike, ArrayLike | None]], *,
+                             title: str = "") -> Figure:
+    """Several versions' training (solid) and checking (dashed) RMSE per epoch, their mean
+    over cables, m: ``{label: (train (epochs,), check (epochs,) or None)}``, one colour each."""
+    figure = Figure(figsize=(7.0, 4.0), layout="constrained")
+    ax = figure.subplots()
+    for i, (label, (train, check)) in enumerate(curves.items()):
+        values = np.asarray(train, dtype=np.float64)
+        epochs = np.arange(1, values.size + 1)
+        ax.plot(epochs, values * MM, color=f"C{i}", label=f"{label} training")
+        if check is not None:
+            ax.plot(epochs, np.asarray(check, dtype=np.float64) * MM, color=f"C{i}", ls="--",
+                    label=f"{label} checking")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("RMSE, mean over cables (mm)")
+    _log_axis_in_plain_numbers(ax)
+    ax.set_title(f"Training curves compared: {title}" if title else "Training curves compared")
     ax.legend(fontsize="x-small", ncol=2)
     ax.grid(alpha=0.3, which="both")
     return figure

@@ -75,9 +75,12 @@ def main() -> None:
                 f"{_join(metrics.max_abs_error(truth, predicted), '.1f', MM)} |")
         save(f"fig6_response_surface_{tension_method}",
              plots.response_surface(model, robot, z=1.0, cable=0))
-        save(f"fig7_error_histogram_{tension_method}", plots.error_histogram(checking_error))
+        save(f"fig7_error_histogram_{tension_method}",
+             plots.error_histogram(checking_error, title=f"{tension_method} model, checking data"))
         save(f"training_curves_{tension_method}",
-             plots.training_curves(model.history_.train_rmse, model.history_.check_rmse))
+             plots.training_curves(model.history_.train_rmse, model.history_.check_rmse,
+                                   best_epoch=model.history_.best_epoch,
+                                   title=f"{tension_method} data"))
         for path_name, path in (("closed_curve", ellipse(nodes=360)),
                                 ("table_ii", table_ii(step=0.05))):
             result = evaluate(robot, path, tension_method=tension_method, surrogate=model)
@@ -86,7 +89,7 @@ def main() -> None:
             save(f"{figure_name}_sag_{path_name}_{tension_method}", plots.trajectory_sag(result))
             if tension_method == "lp":
                 save(f"fig9_lengths_{path_name}", plots.trajectory_lengths(result))
-                save(f"tensions_{path_name}_lp", plots.trajectory_tensions(result))
+                save(f"tensions_{path_name}_lp", plots.trajectory_tensions(result, robot))
             worst_node = summary["max_error_node"]
             near_jump = min((abs(worst_node - k) for k in summary["tension_jumps"]),
                             default=None)

@@ -178,10 +178,15 @@ def plot(session: Session, principal: Principal, name: str, number: int, *, kind
                            "history")
         train = np.asarray(row.history["train_rmse"], dtype=np.float64)[:, columns]
         check = row.history.get("check_rmse")
+        best = row.history.get("best_epoch")
         figure = plots.training_curves(
-            train, None if check is None else np.asarray(check, dtype=np.float64)[:, columns])
+            train, None if check is None else np.asarray(check, dtype=np.float64)[:, columns],
+            best_epoch=None if best is None else np.atleast_1d(best)[columns],
+            title=f"{name} version {number}", first_cable=cable or 1)
     elif kind == "error_histogram":
-        figure = plots.error_histogram(_errors(session, row, name, split)[:, columns])
+        chosen, errors = _errors(session, row, name, split)
+        figure = plots.error_histogram(errors[:, columns], first_cable=cable or 1,
+                                       title=f"{name} version {number}, {chosen} split")
     else:
         robot_row = robots_repository.by_id(session, team_id=principal.team_id,
                                             robot_id=row.robot_id)
@@ -194,7 +199,8 @@ def plot(session: Session, principal: Principal, name: str, number: int, *, kind
     return plots.to_png(figure)
 
 
-def _errors(session: Session, row: ModelVersion, name: str, split: str | None) -> np.ndarray:
+def _errors(session: Session, row: ModelVersion, name: str,
+            split: str | None) -> tuple[str, np.ndarray]:
     """Prediction minus target, (n, m) m, on the rows of a split of the version's dataset: all
     of them up to :data:`HISTOGRAM_ROWS`, else that many drawn with a fixed seed (the same
     version and split, the same rows and image), read chunk by chunk."""
@@ -212,4 +218,24 @@ def _errors(session: Session, row: ModelVersion, name: str, split: str | None) -
         raise Conflict(f"the dataset of version {row.version} of {name!r} has no `{chosen}` "
                        "rows")
     predicted = np.asarray(rebuild(row).predict(inputs), dtype=np.float64)
-    return predicted.reshape(targets.shape) - targets
+    return chosen, predicted.reshape(targets.shape) - targets
+
+
+def compared_curves(session: Session, principal: Principal, name: str,
+                    numbers: Sequence[int]) -> bytes:
+    """PNG of several versions' training curves overlaid (mean over cables); versions without
+    a training history (imports) are left out, and 409 if none has one."""
+    curves: dict[str, tuple[Any, Any]] = {}
+    for number in dict.fromkeys(numbers):
+        _, row = service.get_version(session, principal, name, number)
+        if row.history and row.history.get("train_rmse"):
+            train = np.asarray(row.history["train_rmse"], dtype=np.float64)
+            check = row.history.get("check_rmse")
+            curves[f"version {number}"] = (
+                train.reshape(len(train), -1).mean(axis=1),
+                None if check is None else np.asarray(check, dtype=np.float64).reshape(
+                    len(train), -1).mean(axis=1))
+    if not curves:
+        raise Conflict(f"none of versions {', '.join(map(str, numbers))} of {name!r} has a "
+                       "training history (imports have none)")
+    return plots.to_png(plots.training_curves_compared(curves, title=name))

@@ -219,6 +219,18 @@ def delete_alias(name: ModelNamePath, alias: AliasPath, principal: WritePrincipa
     return Response(status_code=204)
 
 
+@router.get("/{name}/compare/training_curves", response_class=Response,
+            responses={**_READ, **_CONFLICT,
+                       200: {"description": "The figure", "content": {"image/png": {}}}})
+def compare_training_curves(name: ModelNamePath, versions: VersionsQuery,
+                            principal: ReadPrincipal, session: SessionDep) -> Response:
+    """PNG: the training and checking RMSE per epoch (mean over cables) of several versions
+    overlaid (`?versions=1,2`); imports, which have no history, are left out."""
+    numbers = [int(part) for part in versions.split(",")]
+    return Response(artifacts.compared_curves(session, principal, name, numbers),
+                    media_type="image/png")
+
+
 @router.get("/{name}/compare", response_model=Comparison, responses=_READ)
 def compare_versions(name: ModelNamePath, versions: VersionsQuery, principal: ReadPrincipal,
                      session: SessionDep) -> FastJSONResponse:

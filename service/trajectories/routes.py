@@ -50,7 +50,7 @@ async def evaluate_trajectory(
     limit = MAX_PLOT_NODES if format == "png" else settings.max_poses
     result = await run_in_threadpool(service.run, loaded.robot, body, limit, surrogate)
     if format == "png":
-        image = await run_in_threadpool(service.png, result, plot)
+        image = await run_in_threadpool(service.png, result, plot, loaded.robot)
         return Response(image, media_type="image/png")
     return Response(dumps(service.columns(result, loaded.id, body)),
                     media_type="application/json")

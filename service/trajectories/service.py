@@ -120,5 +120,8 @@ def _contiguous(values: np.ndarray | None) -> np.ndarray | None:
     return None if values is None else np.ascontiguousarray(values)
 
 
-def png(result: TrajectoryEvaluation, plot: str) -> bytes:
+def png(result: TrajectoryEvaluation, plot: str, robot: Robot | None = None) -> bytes:
+    """The plot as PNG; the tensions plot draws ``robot``'s tension limits."""
+    if plot == "tensions":
+        return plots.to_png(plots.trajectory_tensions(result, robot))
     return plots.to_png(PLOTS[plot](result))

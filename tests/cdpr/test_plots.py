@@ -66,3 +66,55 @@ def test_response_surface_checks_the_cable() -> None:
     robot = presets.paper()
     with pytest.raises(ValueError, match="cable"):
         plots.response_surface(_Exact(robot), robot, z=1.0, cable=7, resolution=5)
+
+
+def _legend(figure) -> list[str]:
+    return [text.get_text() for ax in figure.axes if ax.get_legend()
+            for text in ax.get_legend().get_texts()]
+
+
+def test_legends_and_labels_say_what_is_drawn(closed_curve) -> None:
+    """Issue 13: "output 1" -> "cable 1"; a kept-epoch marker; tension jumps, the nodes
+    outside the workspace and the tension limits in the legend; the chords visible; split and
+    version in the histogram's title; plain log ticks; a colorbar on the workspace."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    robot, result = closed_curve
+    epochs = np.geomspace(0.0015, 0.0008, 30)[:, None] * np.ones((1, 4))
+    curves = plots.training_curves(epochs, 1.1 * epochs, best_epoch=[29, 29, 10, 3],
+                                   title="sag version 2")
+    labels = _legend(curves)
+    assert "cable 1 training" in labels and "cable 4 checking" in labels
+    assert "epoch kept" in labels and not any("output" in label for label in labels)
+    FigureCanvasAgg(curves).draw()
+    ax = curves.axes[0]
+    low, high = ax.get_ylim()
+    ticks = [t.get_text() for t, v in zip(ax.get_yticklabels(), ax.get_yticks(), strict=True)
+             if low <= v <= high]
+    assert len(ticks) >= 2 and not any("e" in tick for tick in ticks), ticks
+    assert "sag version 2" in ax.get_title()
+
+    wide = evaluate(robot, ellipse(radii=[3.9, 3.9], nodes=80))
+    tensions = plots.trajectory_tensions(wide, robot)
+    labels = _legend(tensions)
+    assert any(label.startswith("tension jump") for label in labels)
+    assert "outside the workspace (not solved)" in labels
+    assert "tension limits 80 and 3000 N" in labels
+    lengths = plots.trajectory_lengths(result)
+    assert "chord (dotted)" in _legend(lengths) and len(lengths.axes) == 2
+    histogram = plots.error_histogram(result.error, title="sag version 2, check split")
+    assert "check split" in histogram.axes[0].get_title()
+    space = plots.workspace(robot, shape=(6, 6, 4))
+    assert any(ax.get_ylabel() == "z (m)" for ax in space.axes[1:])  # the colorbar
+
+
+def test_the_response_surface_says_where_it_clipped() -> None:
+    robot = presets.paper()
+
+    class Negative:
+        def predict(self, X):
+            return np.full((len(X), 4), -1e-4)
+
+    figure = plots.response_surface(Negative(), robot, z=1.0, resolution=6)
+    assert "clipped at 0 on 100% of the plane" in figure.axes[0].get_title()
+    _decode(plots.to_png(figure))
