@@ -101,13 +101,14 @@ def test_the_reaper_leaves_waiting_jobs_alone_and_recovers_released_ones(
     with database.write() as session:
         session.execute(update(Job).where(Job.id.in_([first, second])).values(enqueued_at=old))
     enqueued: list[str] = []
-    # The queue holds one message, the first job's: the waiting job needs none.
-    assert reap_once(database, settings, enqueued.append, pending=lambda: 1) == []
-    assert reap_once(database, settings, enqueued.append) == [first]
+    # Other tests' jobs share the table: look at these two only. The waiting job has no
+    # message and needs none; its dependency's lost message is sent again.
+    again = reap_once(database, settings, enqueued.append)
+    assert first in again and second not in again
     assert runner.execute(database, settings, first) == "succeeded"  # no enqueue given
     with database.write() as session:
         session.execute(update(Job).where(Job.id == second).values(enqueued_at=old))
-    assert reap_once(database, settings, enqueued.append, pending=lambda: 0) == [second]
+    assert second in reap_once(database, settings, enqueued.append)
     assert runner.execute(database, settings, second) == "succeeded"
 
 

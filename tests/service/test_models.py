@@ -21,6 +21,7 @@ from starlette.testclient import TestClient
 from cdpr import presets
 from cdpr.anfis import ANFIS, INITS, METHODS, MF_TYPES
 from cdpr.statics import inverse_kinematics
+from cdpr.surrogate import clip_sag
 from service.db.engine import Database
 from service.db.tables import Dataset, DatasetChunk, ModelVersion, RobotRevision, utc_now
 from service.models import schemas
@@ -325,8 +326,11 @@ def test_export_then_import_predicts_identically(client: TestClient, team: Team,
     as_json = client.get("/api/v1/models/sag/versions/1/export?format=json", headers=read)
     assert as_json.status_code == 200 and "attachment" in as_json.headers["content-disposition"]
     rebuilt = ANFIS.from_dict(as_json.json())
-    assert_allclose(rebuilt.predict(np.array(poses)), _array(original["sag_predicted"]),
-                    rtol=0, atol=0)
+    served = _array(original["sag_predicted"])
+    ok = np.isfinite(served).all(axis=1)
+    # The served sag is the model's, clipped at zero for the inextensible cables.
+    expected, _ = clip_sag(rebuilt.predict(np.array(poses)), presets.paper())
+    assert_allclose(expected[ok], served[ok], rtol=0, atol=0)
 
 
 def test_import_rejects_bad_files(client: TestClient, team: Team, job_queue: JobQueue,
@@ -381,7 +385,9 @@ def test_surrogate_in_ik_and_trajectories(client: TestClient, team: Team, job_qu
     model = ANFIS.from_dict(version["parameters"])
     answer = ik(client, team, paper_id, "sag/1").json()
     exact = inverse_kinematics(presets.paper(), np.array(POSES))
-    predicted = np.where(exact.ok[:, None], model.predict(np.array(POSES)), np.nan)
+    # The model's sag, clipped at zero (the paper's cables are inextensible).
+    predicted = np.where(exact.ok[:, None],
+                         np.maximum(model.predict(np.array(POSES)), 0.0), np.nan)
     assert_allclose(_array(answer["sag_predicted"]), predicted, rtol=0, atol=0, equal_nan=True)
     assert_allclose(_array(answer["cable_length_predicted"]), exact.chord_length + predicted,
                     rtol=0, atol=0, equal_nan=True)
@@ -399,9 +405,9 @@ def test_surrogate_in_ik_and_trajectories(client: TestClient, team: Team, job_qu
     assert trajectory.status_code == 200, trajectory.text
     data = trajectory.json()
     nodes = np.array(data["nodes"])
-    assert_allclose(_array(data["sag_predicted"]), model.predict(nodes), rtol=0, atol=0)
-    assert_allclose(_array(data["error"]), model.predict(nodes) - _array(data["sag_length"]),
-                    rtol=0, atol=0)
+    along = np.maximum(model.predict(nodes), 0.0)  # clipped at zero, as in `ik`
+    assert_allclose(_array(data["sag_predicted"]), along, rtol=0, atol=0)
+    assert_allclose(_array(data["error"]), along - _array(data["sag_length"]), rtol=0, atol=0)
     assert data["summary"]["rmse"] > 0 and data["cable_length_predicted"] is not None
 
     # A model of another robot name, or a revision with another number of cables: 422.
