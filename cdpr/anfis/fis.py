@@ -35,12 +35,42 @@ def _vector(values: Sequence[float] | np.ndarray) -> str:
     return "[" + " ".join(_num(v) for v in values) + "]"
 
 
-def to_fis_texts(model: ANFIS, name: str = "anfis") -> list[str]:
-    """The ``.fis`` text of each output of a fitted model."""
+SAG_INPUTS = ("x", "y", "z")
+
+
+def default_names(n_inputs: int, n_outputs: int) -> tuple[list[str], list[str]]:
+    """Variable names of a ``.fis`` file: a sag surrogate's (3 inputs) are ``x``, ``y``, ``z``
+    (the end effector's position, m) and ``sag_1``, ``sag_2``, … (m); other models get
+    ``input1``, … and ``output1``, …"""
+    if n_inputs == len(SAG_INPUTS):
+        return list(SAG_INPUTS), [f"sag_{o + 1}" for o in range(n_outputs)]
+    return [f"input{j + 1}" for j in range(n_inputs)], [f"output{o + 1}" for o in
+                                                         range(n_outputs)]
+
+
+def to_fis_texts(model: ANFIS, name: str = "anfis", *,
+                 input_names: Sequence[str] | None = None,
+                 output_names: Sequence[str] | None = None) -> list[str]:
+    """The ``.fis`` text of each output of a fitted model.
+
+    Inputs and outputs are named by ``input_names`` and ``output_names`` (default
+    :func:`default_names`: ``x``, ``y``, ``z`` and ``sag_<cable>`` for a sag surrogate); their
+    ``Range`` is the span of the training data, in the data's units (metres for the sag).
+    """
     model._check_fitted()
     family = model._family
     d = model.n_features_in_
     n_rules = model.n_rules_
+    inputs, outputs = default_names(d, model.n_outputs_)
+    inputs = list(input_names) if input_names is not None else inputs
+    outputs = list(output_names) if output_names is not None else outputs
+    if len(inputs) != d or len(outputs) != model.n_outputs_:
+        raise ValueError(f"`input_names` and `output_names` need {d} and {model.n_outputs_} "
+                         f"names, got {len(inputs)} and {len(outputs)}")
+    for label in (*inputs, *outputs):
+        if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", label):
+            raise ValueError(f"a `.fis` variable name is a letter then letters, digits or "
+                             f"`_`, got {label!r}")
     texts = []
     for o in range(model.n_outputs_):
         system = f"{name}_out{o + 1}" if model.n_outputs_ > 1 else name
@@ -50,12 +80,12 @@ def to_fis_texts(model: ANFIS, name: str = "anfis") -> list[str]:
             "OrMethod='probor'", "ImpMethod='prod'", "AggMethod='sum'", "DefuzzMethod='wtaver'",
         ]
         for j, params in enumerate(model.premise_):
-            lines += ["", f"[Input{j + 1}]", f"Name='input{j + 1}'",
+            lines += ["", f"[Input{j + 1}]", f"Name='{inputs[j]}'",
                       f"Range={_vector(model.input_range_[j])}", f"NumMFs={params.shape[1]}"]
             for m, p in enumerate(params[o]):
                 matlab = _vector(p[list(family.matlab_order)])
                 lines.append(f"MF{m + 1}='in{j + 1}mf{m + 1}':'{family.matlab_name}',{matlab}")
-        lines += ["", "[Output1]", "Name='output'",
+        lines += ["", "[Output1]", f"Name='{outputs[o]}'",
                   f"Range={_vector(model.output_range_[o])}", f"NumMFs={n_rules}"]
         for r in range(n_rules):
             lines.append(f"MF{r + 1}='out1mf{r + 1}':'linear',{_vector(model.consequents_[o, r])}")
