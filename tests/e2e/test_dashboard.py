@@ -175,12 +175,35 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     detail = view.locator("[data-slot=detail]")
     assert_text(detail.locator("table"), "Version 2")
     assert_text(detail.locator("table"), "Version 1")
-    assert_text(detail.locator("table"), "RMSE (m)")
+    assert_text(detail.locator("table"), "RMSE (mm)")
     epochs_row = detail.locator("tbody tr").filter(has_text="Epochs")
     assert [cell.strip() for cell in epochs_row.locator("td").all_inner_texts()] == [
         "Epochs", "8", "4"]
+    # Each version's dataset and physics; the best value of each metric marked.
+    physics_row = detail.locator("tbody tr").filter(has_text="Physics")
+    assert_text(physics_row, "lp tensions · catenary · decoupled · uniform sampling")
+    assert detail.locator(".metric.best").count() >= 4
     image_loaded(page, "img[data-plot=training_curves]")
     image_loaded(page, "img[data-plot=error_histogram]")
+    image_loaded(page, "img[data-plot=compared_curves]")
+    image_loaded(page, "img[data-plot=response_surface]")
+    # The response surface of another cable and height.
+    detail.get_by_label("Cable", exact=True).select_option("2")
+    detail.get_by_label("Height z (m)").fill("1.5")
+    detail.get_by_role("button", name="Draw").click()
+    expect(page.locator("img[data-plot=response_surface]")).to_have_attribute(
+        "alt", re.compile("cable 2, z = 1.5 m"))
+    image_loaded(page, "img[data-plot=response_surface]")
+    # No broken-image icon: an image is shown only once it has loaded.
+    assert page.evaluate("() => [...document.images].filter(i => !i.hidden && "
+                         "i.closest('[hidden]') === null && i.getAttribute('src') !== null && "
+                         "!(i.complete && i.naturalWidth > 0)).length") == 0
+    # A plot enlarges in a dialog.
+    page.get_by_role("button", name="Enlarge: Training curves of paper-sag version 2").click()
+    zoom = page.locator("dialog#zoom")
+    expect(zoom).to_be_visible()
+    zoom.get_by_role("button", name="Close").click()
+    expect(zoom).to_be_hidden()
 
     # Aliases: production on version 1, then moved to version 2 (a cancelled dialog changes
     # nothing).
@@ -206,17 +229,25 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     with page.expect_download() as download_info:
         detail.get_by_role("button", name="Download FIS (zip)").click()
     assert zipfile.is_zipfile(download_info.value.path())
+    with zipfile.ZipFile(download_info.value.path()) as archive:
+        first = archive.read(sorted(archive.namelist())[0]).decode()
+    assert "Name='x'" in first and "Name='sag_1'" in first
+    assert_text(page.locator("#status"), "Downloaded")
+    for kind in ("training_curves", "error_histogram", "response_surface", "compared_curves"):
+        image_loaded(page, f"img[data-plot={kind}]")
     snap(page, "models")
 
-    # Trajectories: the closed curve with the production surrogate, plot and summary.
+    # Trajectories: the closed curve with the production surrogate, plot and summary. The
+    # "Downloaded" notice does not follow to another section.
     view = open_view(page, "Trajectories")
+    expect(page.locator("#status .notice")).to_have_count(0)
     view.get_by_label("Robot").select_option("paper")
     view.get_by_label("Surrogate (optional)").select_option("paper-sag@production")
     view.get_by_role("button", name="Evaluate").click()
     image_loaded(page, "#view-trajectories img[data-slot=plot]")
     summary = view.locator("[data-slot=summary]")
     assert_text(summary, "Nodes")
-    assert_text(summary, "RMSE (m)")
+    assert_text(summary.locator("tr").filter(has_text="RMSE per cable"), re.compile(r"\d mm"))
     assert_text(view.locator("figcaption"), "360 nodes")
     assert_text(view.locator("figcaption"), "surrogate paper-sag@production")
     snap(page, "trajectories")
@@ -224,17 +255,24 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     # Table II waypoints, exact model only, the tensions plot.
     view.get_by_label("Table II waypoints").check()
     view.get_by_label("Surrogate (optional)").select_option("")
-    view.get_by_label("Plot").select_option("tensions")
+    view.get_by_label("Plot", exact=True).select_option("tensions")
     view.get_by_role("button", name="Evaluate").click()
     expect(view.get_by_role("img", name=re.compile("tensions plot along the Table II path"))
            ).to_be_visible()
     image_loaded(page, "#view-trajectories img[data-slot=plot]")
 
-    # Jobs: every job of the team, with its status.
+    # Jobs: every job of the team, with its status, its full id a link to its details.
     view = open_view(page, "Jobs")
     assert_text(view.locator("table"), "training")
     assert_text(view.locator("table"), "dataset")
     assert view.locator("tbody tr").filter(has_text="succeeded").count() == 3
+    training_id = stack.call("GET", "/api/v1/jobs", params={"kind": "training"}).json()[
+        "items"][0]["id"]
+    view.get_by_role("link", name=training_id).click()
+    detail = view.locator("[data-slot=detail]")
+    assert_text(detail, training_id)
+    assert_text(detail, "made paper-sag version 2")
+    assert re.search(rf"#jobs/{training_id}$", page.url)
 
 
 def test_dashboard_cancels_a_running_job(make_stack: Callable[..., Stack], page: Page) -> None:

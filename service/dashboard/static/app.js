@@ -19,15 +19,29 @@ class Context {
     this.tracker = new JobTracker($("activity"), (text, kind) => this.notify(text, kind));
   }
 
-  notify(text, kind = "info") {
+  /** A notice in the corner: gone after ``ms`` (errors stay longer), when dismissed, or when
+   * another section opens, so that it never lingers over a plot. */
+  notify(text, kind = "info", ms = null) {
     const status = $("status");
     fill(status);
+    const close = document.createElement("button");
+    close.type = "button";
+    close.className = "small secondary dismiss";
+    close.setAttribute("aria-label", "Dismiss");
+    close.textContent = "×";
+    close.addEventListener("click", () => this.clearNotice());
     const line = document.createElement("p");
     line.className = `notice ${kind}`;
-    line.textContent = text;
+    line.append(document.createTextNode(text), close);
     status.append(line);
     clearTimeout(this.noticeTimer);
-    this.noticeTimer = setTimeout(() => fill(status), kind === "error" ? 15000 : 6000);
+    this.noticeTimer = setTimeout(() => this.clearNotice(),
+      ms ?? (kind === "error" ? 15000 : 6000));
+  }
+
+  clearNotice() {
+    clearTimeout(this.noticeTimer);
+    fill($("status"));
   }
 
   track(jobId, label, onDone) {
@@ -72,16 +86,19 @@ const ctx = new Context();
 const views = {};
 let current = null;
 
-function showView(name) {
+function showView(name, argument = null) {
   if (!VIEWS.includes(name)) name = "robots";
-  if (current && current !== name) views[current].hide?.();
+  if (current && current !== name) {
+    views[current].hide?.();
+    ctx.clearNotice();
+  }
   current = name;
   for (const view of VIEWS) $(`view-${view}`).hidden = view !== name;
   for (const link of document.querySelectorAll("#nav a")) {
     if (link.dataset.view === name) link.setAttribute("aria-current", "page");
     else link.removeAttribute("aria-current");
   }
-  views[name].show();
+  views[name].show(argument);
 }
 
 function focusView(name) {
@@ -92,8 +109,11 @@ function focusView(name) {
   }
 }
 
+/** ``#jobs/<id>``: a section and what to show in it. */
 function route() {
-  if (api.getToken()) showView(window.location.hash.slice(1));
+  if (!api.getToken()) return;
+  const [name, ...rest] = window.location.hash.slice(1).split("/");
+  showView(name, rest.length ? decodeURIComponent(rest.join("/")) : null);
 }
 
 async function signIn(token) {

@@ -4,6 +4,7 @@ import * as api from "./api.js";
 import { busy, empty, fill, formValues, h, slot, table } from "./dom.js";
 import { shortId, when } from "./format.js";
 import { statusBadge } from "./jobs.js";
+import { physicsText } from "./models.js";
 
 export class DatasetsView {
   constructor(root, ctx) {
@@ -70,15 +71,16 @@ export class DatasetsView {
       return;
     }
     fill(list, table(
-      ["Name", "Robot", "Train", "Check", "Cables", "Status", "Created"],
+      ["Name", "Robot", "Physics", "Train", "Check", "Cables", "Status", "Created"],
       datasets.map((dataset) => [
         h("span", { title: dataset.id, dataset: { testid: "dataset-name" } }, dataset.name),
         `${dataset.robot_name} (rev. ${dataset.robot_revision})`,
+        physicsText(dataset.physics),
         dataset.n_train, dataset.n_check, dataset.n_cables,
         dataset.error ? h("span", {}, statusBadge(dataset.status), " ",
           h("span", { class: "error small" }, dataset.error)) : statusBadge(dataset.status),
         when(dataset.created_at),
       ]),
-      { numeric: [2, 3, 4] }));
+      { numeric: [3, 4, 5] }));
   }
 }

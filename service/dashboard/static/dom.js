@@ -101,3 +101,44 @@ export async function busy(form, work) {
     form.removeAttribute("aria-busy");
   }
 }
+
+/** Show ``src`` enlarged in the page's zoom <dialog> (Escape or the button closes it). */
+export function enlarge(src, alt) {
+  const dialog = document.getElementById("zoom");
+  const img = slot(dialog, "image");
+  img.src = src;
+  img.alt = alt;
+  slot(dialog, "caption").textContent = alt;
+  dialog.showModal();
+}
+
+/**
+ * A figure for a PNG fetched with the token: a "Loading…" line until the image has loaded
+ * (never a broken-image icon), then the image, which enlarges when clicked.
+ * ``show(url)`` displays an object URL; ``fail(message)`` replaces the figure's content.
+ */
+export function plot(attrs, caption) {
+  const img = h("img", { ...attrs, hidden: true });
+  const wait = h("p", { class: "plot-wait muted small" }, "Loading the plot…");
+  const zoom = h("button", {
+    type: "button", class: "plot-zoom", hidden: true, title: "Click to enlarge",
+    "aria-label": `Enlarge: ${attrs.alt || "plot"}`, onclick: () => enlarge(img.src, img.alt),
+  }, img);
+  const figure = h("figure", { class: "plot" }, wait, zoom,
+    caption ? h("figcaption", {}, caption) : null);
+  return {
+    figure,
+    img,
+    show(url) {
+      img.addEventListener("load", () => {
+        img.hidden = false;
+        zoom.hidden = false;
+        wait.remove();
+      }, { once: true });
+      img.src = url;
+    },
+    fail(message) {
+      fill(figure, h("p", { class: "error small" }, message));
+    },
+  };
+}

@@ -29,3 +29,16 @@ export function when(iso) {
 export function shortId(id) {
   return typeof id === "string" && id.length > 8 ? id.slice(0, 8) : String(id ?? "–");
 }
+
+/** A length in metres shown in millimetres with its unit ("0.634 mm"); the API stays in SI. */
+export function mm(metres, digits = 3) {
+  if (typeof metres !== "number" || !Number.isFinite(metres)) return "–";
+  const value = metres * 1000;
+  const text = Math.abs(value) >= 100 ? value.toFixed(1) : value.toPrecision(digits);
+  return `${Number(text).toString()} mm`;
+}
+
+/** Millimetres without the unit (for table cells under a "(mm)" header). */
+export function mmValue(metres, digits = 3) {
+  return mm(metres, digits).replace(/ mm$/, "");
+}

@@ -2,8 +2,8 @@
 // and the Jobs view (the team's jobs, polled every second while the view is open).
 
 import * as api from "./api.js";
-import { empty, fill, h, slot, table } from "./dom.js";
-import { num, percent, shortId, when } from "./format.js";
+import { definitions, empty, fill, h, slot, table } from "./dom.js";
+import { mm, percent, shortId, when } from "./format.js";
 
 const POLL_MS = 1000;
 const TERMINAL = new Set(["succeeded", "failed", "cancelled"]);
@@ -26,10 +26,13 @@ function meanOf(value) {
   return finite.length ? finite.reduce((a, b) => a + b, 0) / finite.length : null;
 }
 
-/** "epoch 3/20 · train RMSE 0.0123 m · check RMSE 0.0145 m" from a job's progress. */
+/** "epoch 3/20 · train RMSE 0.634 mm · check RMSE 0.718 mm" from a job's progress. */
 export function progressDetail(job) {
   const progress = job.progress || {};
   const parts = [];
+  if (job.status === "queued" && job.depends_on) {
+    parts.push(`waits for job ${shortId(job.depends_on)}`);
+  }
   if (progress.stage && progress.stage !== "training") parts.push(String(progress.stage));
   if (progress.epochs) parts.push(`epoch ${progress.epoch ?? 0}/${progress.epochs}`);
   if (progress.points_total) {
@@ -38,7 +41,7 @@ export function progressDetail(job) {
   // Per-cable RMSEs: their mean (the jobs give it as *_mean too).
   for (const split of ["train", "check"]) {
     const rmse = progress[`${split}_rmse_mean`] ?? meanOf(progress[`${split}_rmse`]);
-    if (typeof rmse === "number") parts.push(`${split} RMSE ${num(rmse)} m`);
+    if (typeof rmse === "number") parts.push(`${split} RMSE ${mm(rmse)}`);
   }
   return parts.join(" · ");
 }
@@ -59,6 +62,12 @@ export function progressBar(job) {
   return h("span", { class: "progress" }, bar,
     h("span", { class: "percent", dataset: { testid: "job-percent" } },
       value === null ? "…" : percent(value)));
+}
+
+/** The job's full id, a link to its details in the Jobs section. */
+export function jobLink(jobId) {
+  return h("a", { href: `#jobs/${encodeURIComponent(jobId)}`, class: "job-link" },
+    h("code", { class: "id" }, jobId));
 }
 
 export function statusBadge(status) {
@@ -134,6 +143,8 @@ export class JobTracker {
     fill(entry.node,
       h("div", { class: "activity-head" },
         h("strong", {}, entry.label), statusBadge(job.status)),
+      h("a", { href: `#jobs/${encodeURIComponent(jobId)}`, class: "small" },
+        `job ${shortId(jobId)}…`),
       progressBar(job),
       detail ? h("div", { class: "small muted" }, detail) : null,
       cancelButton(job, (error) => this.afterCancel(error, jobId)));
@@ -192,8 +203,9 @@ export class JobsView {
     this.active = false;
   }
 
-  show() {
+  show(jobId = null) {
     this.active = true;
+    this.selected = jobId;
     this.refresh();
   }
 
@@ -201,6 +213,36 @@ export class JobsView {
     this.active = false;
     clearTimeout(this.timer);
     this.timer = null;
+  }
+
+  /** One job's details (``#jobs/<id>``): what was asked, its progress, result and error. */
+  async showJob(jobId) {
+    const panel = slot(this.root, "detail");
+    panel.hidden = false;
+    let job;
+    try {
+      job = await api.get(`/jobs/${encodeURIComponent(jobId)}`);
+    } catch (error) {
+      fill(panel, h("h2", {}, "Job"), h("p", { class: "error" }, error.message));
+      return;
+    }
+    const json = (value) => (value ? h("pre", { class: "json" }, JSON.stringify(value, null, 2))
+      : "–");
+    fill(panel, h("h2", {}, `Job `, h("code", {}, job.id)),
+      definitions([
+        ["Kind", job.kind],
+        ["Status", statusBadge(job.status)],
+        ["Progress", [progressBar(job), " ", progressDetail(job)]],
+        ["Waits for", job.depends_on ? jobLink(job.depends_on) : "–"],
+        ["Made", resultText(job) || "–"],
+        ["Error", job.error ? h("span", { class: "error" }, job.error) : "–"],
+        ["Attempts", `${job.attempts} of ${job.max_attempts}`],
+        ["Submitted", when(job.created_at)],
+        ["Started", when(job.started_at)],
+        ["Finished", when(job.finished_at)],
+        ["Asked", json(job.params)],
+        ["Result", json(job.result)],
+      ]));
   }
 
   async refresh() {
@@ -216,6 +258,8 @@ export class JobsView {
       this.render(page);
       slot(this.root, "updated").textContent =
         `${page.total} job(s); updated ${new Date().toLocaleTimeString()}`;
+      if (this.selected) await this.showJob(this.selected);
+      else slot(this.root, "detail").hidden = true;
     } catch (error) {
       slot(this.root, "updated").textContent = `Could not load jobs: ${error.message}`;
     }
@@ -231,7 +275,7 @@ export class JobsView {
       return;
     }
     const rows = page.items.map((job) => [
-      h("code", { class: "id", title: job.id }, shortId(job.id)),
+      jobLink(job.id),
       job.kind,
       statusBadge(job.status),
       progressBar(job),

@@ -4,18 +4,19 @@
 
 import * as api from "./api.js";
 import {
-  busy, confirmDialog, definitions, empty, fill, formValues, h, slot, table,
+  busy, confirmDialog, definitions, empty, fill, formValues, h, plot, slot, table,
 } from "./dom.js";
-import { num, shortId, when } from "./format.js";
+import { mm, mmValue, num, shortId, when } from "./format.js";
 
 const PRODUCTION = "production";
 const MAX_SIDE_BY_SIDE = 6;
-const MEASURES = [["rmse", "RMSE (m)"], ["mae", "MAE (m)"], ["max_abs_error", "max |error| (m)"],
-  ["r", "r"]];
+// [key, label, in millimetres, best is the largest]
+const MEASURES = [["rmse", "RMSE (mm)", true, false], ["mae", "MAE (mm)", true, false],
+  ["max_abs_error", "max |error| (mm)", true, false], ["r", "r", false, true]];
 const SETTINGS = [["epochs", "Epochs"], ["mfs_per_input", "MFs per input"],
   ["mf_type", "Membership function"], ["method", "Training method"]];
 const PLOTS = [["training_curves", "Training curves"], ["error_histogram", "Error histogram"],
-  ["response_surface", "Response surface (cable 1, mid-height)"]];
+  ["response_surface", "Response surface"]];
 
 const modelPath = (name) => `/models/${encodeURIComponent(name)}`;
 const versionPath = (name, version) => `${modelPath(name)}/versions/${version}`;
@@ -30,13 +31,38 @@ function settingText(value) {
   return Array.isArray(value) ? value.join(" × ") : String(value);
 }
 
-/** One metric of one version: the mean over cables, and each cable underneath. */
-function metricCell(metrics, split, measure) {
+/** One metric of one version: the mean over cables (marked when it is the best of the
+ * versions shown), and each cable underneath; lengths in mm. */
+function metricCell(metrics, split, measure, inMm, best) {
   const values = metrics?.[split]?.[measure];
   if (!Array.isArray(values)) return "–";
-  return h("span", { class: "metric" },
-    h("strong", {}, num(mean(values))),
-    h("span", { class: "small muted" }, values.map((v, i) => `${i + 1}: ${num(v, 3)}`).join("  ")));
+  const show = (v) => (inMm ? mmValue(v) : num(v, 3));
+  return h("span", { class: best ? "metric best" : "metric" },
+    h("strong", {}, show(mean(values)), best ? h("span", { class: "best-mark" }, " ★ best") : null),
+    h("span", { class: "small muted" }, values.map((v, i) => `${i + 1}: ${show(v)}`).join("  ")));
+}
+
+/** Index of the best mean among ``versions`` (lowest, or highest with ``largest``), or -1. */
+function bestIndex(versions, split, measure, largest) {
+  let best = -1;
+  let bestValue = null;
+  versions.forEach((v, index) => {
+    const value = mean(v.metrics?.[split]?.[measure]);
+    if (value === null) return;
+    if (bestValue === null || (largest ? value > bestValue : value < bestValue)) {
+      best = index;
+      bestValue = value;
+    }
+  });
+  return versions.length > 1 ? best : -1;
+}
+
+/** "min_norm tensions · catenary · decoupled · sobol sampling", or what is unknown. */
+export function physicsText(physics) {
+  if (!physics) return "unknown (no dataset)";
+  if (!physics.tension_method) return "unknown (uploaded measurements)";
+  return `${physics.tension_method} tensions · ${physics.cable_model} · ${physics.statics}` +
+    (physics.sampling ? ` · ${physics.sampling} sampling` : "");
 }
 
 export class ModelsView {
@@ -45,7 +71,8 @@ export class ModelsView {
     this.ctx = ctx;
     this.selected = null; // model name
     this.version = null; // selected version number
-    this.imageUrls = [];
+    this.imageUrls = []; // the selected version's plots
+    this.compareUrls = []; // the side-by-side section's
     this.form = slot(root, "train-form");
     this.form.addEventListener("submit", (event) => {
       event.preventDefault();
@@ -75,7 +102,7 @@ export class ModelsView {
     await this.fillDatasets();
   }
 
-  /** Ready datasets of the chosen robot's name, newest first. */
+  /** Datasets of the chosen robot's name that are ready or being generated, newest first. */
   async fillDatasets() {
     const select = this.form.elements.dataset_id;
     const robot = this.form.elements.robot_id.value;
@@ -85,12 +112,15 @@ export class ModelsView {
     } catch {
       datasets = [];
     }
-    const usable = datasets.filter((d) => d.status === "ready" && (!robot || d.robot_name === robot));
+    this.datasetNames = new Map(datasets.map((d) => [d.id, d.name]));
+    const usable = datasets.filter((d) => ["ready", "queued", "running"].includes(d.status) &&
+      (!robot || d.robot_name === robot));
     const previous = select.value;
     fill(select, ...(usable.length
-      ? usable.map((d) => h("option", { value: d.id },
-        `${d.name} (${d.n_train} + ${d.n_check} points, ${shortId(d.id)})`))
-      : [h("option", { value: "" }, "no ready dataset of this robot")]));
+      ? usable.map((d) => h("option", { value: d.id, title: d.id },
+        `${d.name} (${d.n_train} + ${d.n_check} points` +
+        (d.status === "ready" ? ")" : `, ${d.status}: the training will wait)`)))
+      : [h("option", { value: "" }, "no dataset of this robot: generate one (Datasets)")]));
     if (usable.some((d) => d.id === previous)) select.value = previous;
   }
 
@@ -100,9 +130,10 @@ export class ModelsView {
       this.ctx.notify("Generate a dataset of this robot first (Datasets).", "error");
       return;
     }
-    const anfis = { epochs: Number(values.epochs), mfs_per_input: Number(values.mfs_per_input) };
-    if (values.mf_type) anfis.mf_type = values.mf_type;
-    if (values.method) anfis.method = values.method;
+    const anfis = {
+      epochs: Number(values.epochs), mfs_per_input: Number(values.mfs_per_input),
+      mf_type: values.mf_type, method: values.method,
+    };
     let submitted;
     try {
       submitted = await api.post("/models", {
@@ -112,7 +143,9 @@ export class ModelsView {
       this.ctx.notify(`Could not start the training: ${error.message}`, "error");
       return;
     }
-    this.ctx.notify(`Training of ${submitted.name} started.`);
+    this.ctx.notify(submitted.waits_for
+      ? `Training of ${submitted.name} queued: it starts when the dataset is ready.`
+      : `Training of ${submitted.name} started.`);
     this.ctx.track(submitted.job_id, `Training ${submitted.name}`, (job) => {
       if (job.status === "succeeded") {
         const version = job.result?.version;
@@ -219,6 +252,11 @@ export class ModelsView {
           type: "button", class: "small", dataset: { testid: `promote-${v.version}` },
           onclick: () => this.moveAlias(model, PRODUCTION, v.version),
         }, "Make production")))],
+      ["Dataset", ...versions.map((v) => (v.lineage?.dataset_id
+        ? h("span", { title: v.lineage.dataset_id },
+          this.datasetNames?.get(v.lineage.dataset_id) ?? shortId(v.lineage.dataset_id))
+        : "–"))],
+      ["Physics", ...versions.map((v) => physicsText(v.physics))],
       ...SETTINGS.filter(() => settings).map(([key, label]) =>
         [label, ...settings.map((setting) => settingText(setting?.[key]))]),
       ["Description", ...versions.map((v) => v.description || "–")],
@@ -227,14 +265,30 @@ export class ModelsView {
     for (const split of ["check", "train"]) {
       rows.push([h("strong", {}, `${split === "check" ? "Checking" : "Training"} data`),
         ...versions.map((v) => (v.metrics?.[split] ? `${v.metrics[split].n} points` : "–"))]);
-      for (const [measure, label] of MEASURES) {
-        rows.push([label, ...versions.map((v) => metricCell(v.metrics, split, measure))]);
+      for (const [measure, label, inMm, largest] of MEASURES) {
+        const best = bestIndex(versions, split, measure, largest);
+        rows.push([label, ...versions.map((v, index) =>
+          metricCell(v.metrics, split, measure, inMm, index === best))]);
       }
+    }
+    const trained = versions.filter((v) => v.source === "trained");
+    let compared = null;
+    if (trained.length > 1) {
+      const numbers = trained.map((v) => v.version).join(",");
+      const figure = plot({ alt: `Training curves of ${model.name} versions ${numbers} overlaid`,
+        dataset: { plot: "compared_curves" } },
+      `Training curves of versions ${numbers} (mean over cables)`);
+      for (const url of this.compareUrls) URL.revokeObjectURL(url);
+      this.compareUrls = [];
+      this.loadImage(`${modelPath(model.name)}/compare/training_curves`, { versions: numbers },
+        figure, this.compareUrls);
+      compared = h("div", { class: "plots" }, figure.figure);
     }
     return h("section", { class: "subsection" },
       h("h3", {}, "Versions side by side"),
-      h("p", { class: "small muted" }, "Each metric: the mean over cables, then per cable."),
-      table(header, rows, { caption: `Metrics of ${model.name}` }));
+      h("p", { class: "small muted" },
+        "Each metric: the mean over cables, then per cable; ★ marks the best version."),
+      table(header, rows, { caption: `Metrics of ${model.name}` }), compared);
   }
 
   async moveAlias(model, alias, version) {
@@ -291,11 +345,13 @@ export class ModelsView {
       busy(aliasForm, () => this.moveAlias(model, alias, version));
     });
     const figures = PLOTS.map(([kind, title]) => {
-      const img = h("img", { alt: `${title} of ${model.name} version ${version}`,
-        dataset: { plot: kind } });
-      const figure = h("figure", { class: "plot" }, img, h("figcaption", {}, title));
-      this.loadPlot(model.name, version, kind, img, figure);
-      return figure;
+      const figure = plot({ alt: `${title} of ${model.name} version ${version}`,
+        dataset: { plot: kind } }, title);
+      if (kind === "response_surface") {
+        return h("div", {}, this.surfaceForm(model, version, detail, figure), figure.figure);
+      }
+      this.loadPlot(model.name, version, kind, figure);
+      return figure.figure;
     });
     fill(panel, h("section", { class: "subsection" },
       h("h3", {}, `Version ${version}`),
@@ -304,6 +360,7 @@ export class ModelsView {
         ["Training", Object.entries(settings).filter(([, v]) => typeof v !== "object")
           .map(([k, v]) => `${k} = ${v}`).join(", ") || "–"],
         ["Dataset", detail.lineage?.dataset_id ? h("code", {}, detail.lineage.dataset_id) : "–"],
+        ["Physics", physicsText(detail.physics)],
         ["Robot revision", h("code", {}, detail.lineage?.robot_id ?? "–")],
         ["Job", detail.lineage?.job_id ? h("code", {}, detail.lineage.job_id) : "–"],
         ["Checksum", h("code", { class: "small" }, detail.checksum)],
@@ -317,14 +374,46 @@ export class ModelsView {
       h("div", { class: "plots" }, figures)));
   }
 
-  async loadPlot(name, version, kind, img, figure) {
+  /** The response surface's cable and height, and a button that draws it again. */
+  surfaceForm(model, version, detail, figure) {
+    const cables = detail.n_cables || 1;
+    const form = h("form", { class: "inline-form surface-form" },
+      h("div", { class: "field" }, h("label", { for: "rs-cable" }, "Cable"),
+        h("select", { id: "rs-cable", name: "cable" },
+          Array.from({ length: cables }, (_, i) => h("option", { value: i + 1 }, `cable ${i + 1}`)))),
+      h("div", { class: "field" }, h("label", { for: "rs-z" }, "Height z (m)"),
+        h("input", { id: "rs-z", name: "z", type: "number", step: "any",
+          placeholder: "mid-workspace" })),
+      h("button", { type: "submit", class: "secondary" }, "Draw"));
+    const draw = () => {
+      const values = formValues(form);
+      const query = { cable: values.cable };
+      if (values.z !== "") query.z = values.z;
+      const where = values.z === "" ? "mid-workspace" : `z = ${values.z} m`;
+      figure.img.alt = `Response surface of ${model.name} version ${version}, cable ` +
+        `${values.cable}, ${where}`;
+      return this.loadPlot(model.name, version, "response_surface", figure, query);
+    };
+    form.addEventListener("submit", (event) => {
+      event.preventDefault();
+      busy(form, draw);
+    });
+    queueMicrotask(draw);
+    return form;
+  }
+
+  async loadPlot(name, version, kind, figure, query) {
+    await this.loadImage(`${versionPath(name, version)}/plots/${kind}`, query, figure);
+  }
+
+  async loadImage(path, query, figure, urls = this.imageUrls) {
     try {
-      const image = await api.blob("GET", `${versionPath(name, version)}/plots/${kind}`);
+      const image = await api.blob("GET", path, { query });
       const url = URL.createObjectURL(image);
-      this.imageUrls.push(url);
-      img.src = url;
+      urls.push(url);
+      figure.show(url);
     } catch (error) {
-      fill(figure, h("p", { class: "error small" }, error.message));
+      figure.fail(error.message);
     }
   }
 
@@ -332,7 +421,7 @@ export class ModelsView {
     try {
       const file = await api.download(`${versionPath(name, version)}/export`, { format },
         `${name}-v${version}.${extension}`);
-      this.ctx.notify(`Downloaded ${file}.`);
+      this.ctx.notify(`Downloaded ${file}.`, "info", 3000);
     } catch (error) {
       this.ctx.notify(`Export failed: ${error.message}`, "error");
     }

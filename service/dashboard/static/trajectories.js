@@ -2,25 +2,31 @@
 // against a registered surrogate; show the plot (PNG, fetched with the token) and the summary.
 
 import * as api from "./api.js";
-import { busy, empty, fill, formValues, h, slot, table } from "./dom.js";
-import { num, vector } from "./format.js";
+import { busy, empty, fill, formValues, h, plot, slot, table } from "./dom.js";
+import { mm, num, vector } from "./format.js";
 
 const SUMMARY_LABELS = {
   nodes: "Nodes",
   nodes_outside_workspace: "Nodes outside the workspace",
-  min_sag: "Smallest sag (m)",
-  max_sag: "Largest sag (m)",
+  min_sag: "Smallest sag",
+  max_sag: "Largest sag",
   tension_jumps: "Tension jumps (nodes)",
   tension_jump_threshold: "Jump threshold per cable (N)",
-  max_abs_error: "Largest |surrogate − exact| (m)",
+  max_abs_error: "Largest |surrogate − exact|",
   max_error_node: "Node of the largest error",
   max_error_cable: "Cable of the largest error",
-  rmse: "RMSE (m)",
-  rmse_per_cable: "RMSE per cable (m)",
+  rmse: "RMSE",
+  rmse_per_cable: "RMSE per cable",
 };
+// Lengths in the summary (m in the API), shown in mm with the unit.
+const IN_MM = new Set(["min_sag", "max_sag", "max_abs_error", "rmse", "rmse_per_cable"]);
 
 function summaryValue(key, value) {
   if (key === "max_error_cable" && typeof value === "number") return `cable ${value + 1}`;
+  if (IN_MM.has(key)) {
+    return Array.isArray(value) ? value.map((v, i) => `${i + 1}: ${mm(v)}`).join(", ")
+      : mm(value);
+  }
   if (Array.isArray(value)) {
     if (!value.length) return "none";
     if (value.length > 12 && value.every(Number.isInteger)) {
@@ -101,43 +107,50 @@ export class TrajectoriesView {
       ? { type: "ellipse", center: [Number(values.cx), Number(values.cy), Number(values.cz)],
         radii: [Number(values.a), Number(values.b)], nodes: Number(values.nodes) }
       : { type: "table_ii", step: Number(values.step) };
-    const body = { path, cable_model: values.cable_model, tension_method: values.tension_method };
+    // A method left at "default" is not sent: the service then uses the surrogate's (the
+    // physics of its dataset) or its own default; one sent that differs from the surrogate's
+    // is a 422 that the page shows.
+    const body = { path };
+    if (values.cable_model) body.cable_model = values.cable_model;
+    if (values.tension_method) body.tension_method = values.tension_method;
     if (values.surrogate) body.surrogate = values.surrogate;
     return { robot: values.robot, plot: values.plot, body, label: values.path };
   }
 
   async evaluate() {
-    const { robot, plot, body, label } = this.request();
+    const { robot, plot: kind, body, label } = this.request();
     if (!robot) {
       this.ctx.notify("Create a robot first (Robots).", "error");
       return;
     }
     const route = `/robots/${encodeURIComponent(robot)}/trajectories/evaluate`;
+    this.ctx.clearNotice();
     let answer;
     let image;
     try {
       [answer, image] = await Promise.all([
         api.post(route, body),
-        api.blob("POST", route, { body, query: { format: "png", plot } }),
+        api.blob("POST", route, { body, query: { format: "png", plot: kind } }),
       ]);
     } catch (error) {
       this.ctx.notify(`Evaluation failed: ${error.message}`, "error");
       return;
     }
-    this.render(answer, image, plot, label, body.surrogate);
+    this.render(answer, image, kind, label, body.surrogate);
   }
 
-  render(answer, image, plot, label, surrogate) {
+  render(answer, image, kind, label, surrogate) {
     const result = slot(this.root, "result");
     result.hidden = false;
     if (this.imageUrl) URL.revokeObjectURL(this.imageUrl);
     this.imageUrl = URL.createObjectURL(image);
-    const img = slot(result, "plot");
     const pathName = label === "ellipse" ? "closed curve" : "Table II path";
-    img.alt = `${plot} plot along the ${pathName} of ${answer.n_nodes} nodes`;
-    img.src = this.imageUrl;
-    slot(result, "caption").textContent = `${answer.n_nodes} nodes, ${answer.cable_model} cables, ` +
-      `${answer.tension_method} tensions` + (surrogate ? `, surrogate ${surrogate}` : "");
+    const figure = plot({ alt: `${kind} plot along the ${pathName} of ${answer.n_nodes} nodes`,
+      dataset: { slot: "plot" } },
+    `${answer.n_nodes} nodes, ${answer.cable_model} cables, ${answer.tension_method} tensions, ` +
+      `${answer.statics} statics` + (surrogate ? `, surrogate ${surrogate}` : ""));
+    fill(slot(result, "figure"), figure.figure);
+    figure.show(this.imageUrl);
     const summary = answer.summary || {};
     const order = Object.keys(SUMMARY_LABELS);
     const rank = (key) => (order.includes(key) ? order.indexOf(key) : order.length);
