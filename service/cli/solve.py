@@ -20,11 +20,14 @@ from typing import Annotated, Any
 
 import typer
 
-from service.cli.client import ServiceOption, TokenOption, service_client
+from service.cli.client import TokenOption, service_client
 
 PosesArgument = Annotated[list[str] | None, typer.Argument(
     help="Poses as x,y,z in m, e.g. 0,0,1 -2.8,0,1 (negative numbers need no `--`)",
     show_default=False, metavar="X,Y,Z...")]
+# Not read from CDPR_URL (as the client commands are): `ik` without --url always solves here.
+UrlOption = Annotated[str | None, typer.Option(
+    "--url", help="Solve on the service at this address instead (e.g. http://127.0.0.1:8000)")]
 PER_CABLE = ("chord_length", "cable_length", "sag_length", "tension_anchor", "tension_effector",
              "sag_predicted", "cable_length_predicted")
 METHOD_DEFAULTS = {"cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"}
@@ -221,7 +224,7 @@ def ik(
         help="A model file (exported JSON, .fis or a zip of .fis) or, with --url, a "
              "registered model: name@alias, name/version or name")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the API's JSON columns")] = False,
-    url: ServiceOption = None,
+    url: UrlOption = None,
     token: TokenOption = None,
 ) -> None:
     """Solve inverse kinematics and print cable lengths, sag and tensions; here (no server),

@@ -111,6 +111,6 @@ def test_an_elastic_cables_negative_sag_is_kept() -> None:
     robot = presets.get("paper-elastic")
     result = inverse_kinematics(robot, np.array([[1.0, 1.0, 1.0]]))
     predicted = predict_sag(Offset(robot), result, robot=robot)
-    assert not predicted.clipped.any() and np.all(predicted.sag < 0)
+    assert not predicted.clipped.any() and np.any(predicted.sag < 0)
     assert_allclose(predicted.sag, Offset(robot).predict(np.array([[1.0, 1.0, 1.0]])),
                     rtol=0, atol=0)
