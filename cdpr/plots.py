@@ -153,11 +153,13 @@ def trajectory_tensions(result: TrajectoryEvaluation, robot: Robot | None = None
         for value in robot.tension_limits:
             ax.axhline(float(value), color="black", lw=0.9, ls="--")
         low, high = (float(v) for v in robot.tension_limits)
-        extra.append(Line2D([], [], color="black", lw=0.9, ls="--",
-                            label=f"tension limits {low:g} and {high:g} N"))
         finite = result.ik.tension_effector[np.isfinite(result.ik.tension_effector)]
         top = max(float(finite.max()) if finite.size else low, low)
-        ax.set_ylim(0.0, 1.08 * min(high, 1.5 * top) if top < high else 1.05 * high)
+        ceiling = 1.08 * min(high, 1.5 * top) if top < high else 1.05 * high
+        ax.set_ylim(0.0, ceiling)
+        above = " (above the plot)" if high > ceiling else ""
+        extra.append(Line2D([], [], color="black", lw=0.9, ls="--",
+                            label=f"tension limits {low:g} and {high:g} N{above}"))
     handles, _ = ax.get_legend_handles_labels()
     ax.legend(handles=handles + extra, fontsize="small", ncol=2)
     ax.set_xlabel(label)

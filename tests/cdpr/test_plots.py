@@ -99,7 +99,7 @@ def test_legends_and_labels_say_what_is_drawn(closed_curve) -> None:
     labels = _legend(tensions)
     assert any(label.startswith("tension jump") for label in labels)
     assert "outside the workspace (not solved)" in labels
-    assert "tension limits 80 and 3000 N" in labels
+    assert any(label.startswith("tension limits 80 and 3000 N") for label in labels)
     lengths = plots.trajectory_lengths(result)
     assert "chord (dotted)" in _legend(lengths) and len(lengths.axes) == 2
     histogram = plots.error_histogram(result.error, title="sag version 2, check split")
