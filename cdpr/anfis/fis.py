@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cdpr.anfis.fis_checks import FisError, check_text
 from cdpr.anfis.membership import FAMILIES
 
 if TYPE_CHECKING:
@@ -120,9 +121,11 @@ def _floats(text: str) -> np.ndarray:
 _Parsed = tuple[str, list[np.ndarray], np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
-def _parse(text: str) -> _Parsed:
+def _parse(text: str, max_rules: int | None = None, max_mfs: int | None = None) -> _Parsed:
     """(family, premise per input (M_j, n_params), rules (R, d), consequents (R, d + 1),
-    input ranges (d, 2), output range (2,)) of one ``.fis`` text."""
+    input ranges (d, 2), output range (2,)) of one ``.fis`` text, every field checked first
+    (:func:`cdpr.anfis.fis_checks.check_text`)."""
+    check_text(text, max_rules=max_rules, max_mfs=max_mfs)
     sections = _sections(text)
     if "System" not in sections or "Rules" not in sections:
         raise ValueError("a `.fis` file needs [System] and [Rules] sections")
@@ -193,22 +196,35 @@ def _parse(text: str) -> _Parsed:
             np.array(consequents), np.array(ranges), out_range)
 
 
-def from_fis_texts(texts: Sequence[str], *, single_output: bool = False) -> ANFIS:
+def from_fis_texts(texts: Sequence[str], *, single_output: bool = False,
+                   max_rules: int | None = None, max_mfs: int | None = None) -> ANFIS:
     """A fitted :class:`~cdpr.anfis.ANFIS` from ``.fis`` texts, one output per text.
 
     All texts must share the structure (membership family, functions per input, rule list).
+    A text refused raises :class:`~cdpr.anfis.fis_checks.FisError` (a ValueError) with its
+    ``line`` and its index ``text``; ``max_rules`` and ``max_mfs`` (per input) refuse larger
+    systems before they are built.
     """
     from cdpr.anfis.model import ANFIS, check_structure
 
     if len(texts) == 0:
         raise ValueError("need at least one `.fis` text")
-    parsed = [_parse(t) for t in texts]
+    parsed = []
+    for index, text in enumerate(texts):
+        try:
+            parsed.append(_parse(text, max_rules, max_mfs))
+        except FisError as error:
+            error.text = index
+            raise
     family, premise0, rules, _, ranges, _ = parsed[0]
-    for other in parsed[1:]:
+    for index, other in enumerate(parsed[1:], start=1):
         same_rules = other[2].shape == rules.shape and np.array_equal(other[2], rules)
         same_mfs = [p.shape for p in other[1]] == [p.shape for p in premise0]
         if other[0] != family or not same_rules or not same_mfs:
-            raise ValueError("all `.fis` files of one model must share MF type, MF counts, rules")
+            error = FisError("all `.fis` files of one model must share MF type, MF counts, "
+                             "rules; this one differs from the first")
+            error.text = index
+            raise error
     premise = [np.stack([p[1][j] for p in parsed]) for j in range(len(premise0))]
     consequents = np.stack([p[3] for p in parsed])
     check_structure(FAMILIES[family].n_params, premise, consequents, rules)
