@@ -221,10 +221,10 @@ def from_fis_texts(texts: Sequence[str], *, single_output: bool = False,
         same_rules = other[2].shape == rules.shape and np.array_equal(other[2], rules)
         same_mfs = [p.shape for p in other[1]] == [p.shape for p in premise0]
         if other[0] != family or not same_rules or not same_mfs:
-            error = FisError("all `.fis` files of one model must share MF type, MF counts, "
-                             "rules; this one differs from the first")
-            error.text = index
-            raise error
+            mismatch = FisError("all `.fis` files of one model must share MF type, MF counts, "
+                                "rules; this one differs from the first")
+            mismatch.text = index
+            raise mismatch
     premise = [np.stack([p[1][j] for p in parsed]) for j in range(len(premise0))]
     consequents = np.stack([p[3] for p in parsed])
     check_structure(FAMILIES[family].n_params, premise, consequents, rules)
