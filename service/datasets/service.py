@@ -199,6 +199,16 @@ def get_ready(session: Session, team_id: str, dataset_id: str) -> Dataset:
     return view.dataset
 
 
+def split_chunks(session: Session, dataset: Dataset,
+                 split: str) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """(inputs (rows, 3), targets (rows, cables)) float64 of each stored chunk of one split, in
+    row order, read one at a time (memory: one chunk)."""
+    for n_rows, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):
+        yield (np.frombuffer(x, dtype=FLOAT).reshape(n_rows, 3).astype(np.float64),
+               np.frombuffer(y, dtype=FLOAT).reshape(n_rows, dataset.n_cables).astype(
+                   np.float64))
+
+
 def _split_arrays(session: Session, dataset: Dataset, split: str) -> tuple[np.ndarray, np.ndarray]:
     inputs, targets = [], []
     for n_rows, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):

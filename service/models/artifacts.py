@@ -4,6 +4,7 @@ version, and PNG plots (training curves, error histogram, response surface)."""
 from __future__ import annotations
 
 import io
+import json
 import re
 import zipfile
 import zlib
@@ -16,15 +17,17 @@ from sqlalchemy.orm import Session
 from cdpr import plots
 from cdpr.anfis import ANFIS
 from cdpr.anfis.fis import from_fis_texts, to_fis_texts
+from cdpr.anfis.fis_checks import FisError
 from cdpr.robot import Robot
 from cdpr.workspace import resolve_box
 from service.datasets import repository as datasets_repository
 from service.datasets import service as datasets
 from service.db.engine import Database
-from service.db.tables import ModelVersion
+from service.db.tables import ModelVersion, RobotRevision
 from service.kit.errors import Conflict, InvalidInput, NotFound, ServiceError
 from service.kit.security import Principal
-from service.models import service
+from service.models import evaluation, limits, service
+from service.models.schemas import MAX_MFS_PER_INPUT
 from service.robots import repository as robots_repository
 from service.robots import service as robots
 
@@ -38,15 +41,21 @@ Upload = tuple[str, bytes]  # (file name, content)
 FILES = ("body", "files")  # where a bad upload is reported
 
 
-def rebuild(row: ModelVersion) -> ANFIS:
-    return ANFIS.from_dict(row.parameters)
+def rebuild(name: str, row: ModelVersion) -> ANFIS:
+    """The version's model, held to the limits (:func:`service.models.limits.rebuild`);
+    Conflict (409) saying why a stored version cannot be used."""
+    try:
+        return limits.rebuild(row.parameters)
+    except limits.UnusableModel as error:
+        raise Conflict(f"version {row.version} of {name!r} cannot be used: {error}; import "
+                       "its files again or train a new version") from None
 
 
 # -- export ----------------------------------------------------------------------------------
 def export_fis(name: str, row: ModelVersion) -> bytes:
     """A zip of one MATLAB .fis file per cable: ``<name>_v<version>_out<i>.fis``."""
     system = f"{name}_v{row.version}"
-    texts = to_fis_texts(rebuild(row), name=system)
+    texts = to_fis_texts(rebuild(name, row), name=system)
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
         for index, text in enumerate(texts):
@@ -119,39 +128,82 @@ def fis_files(uploads: Sequence[Upload]) -> list[tuple[str, str]]:
     return texts
 
 
+def _refused(message: str, *, file: str | None = None,
+             line: int | None = None) -> InvalidInput:
+    """422 naming `files` (and the file and line, when known)."""
+    where = "" if file is None else f"{file!r}" + ("" if line is None else f" line {line}") + ": "
+    extra: dict[str, Any] = {key: value for key, value in (("file", file), ("line", line))
+                             if value is not None}
+    return InvalidInput.at(FILES, f"`files`: {where}{message}", **extra)
+
+
+def read_model(files: Sequence[tuple[str, str]]) -> ANFIS:
+    """The model of the .fis files (name, text), held to the training limits while they are
+    read (:mod:`service.models.limits`); 422 naming the file and the line otherwise."""
+    try:
+        return from_fis_texts([text for _, text in files], max_rules=limits.MAX_RULES,
+                              max_mfs=MAX_MFS_PER_INPUT)
+    except FisError as error:
+        file = files[error.text][0] if error.text is not None else None
+        raise _refused(f"not a model this service can read: {error.message}", file=file,
+                       line=error.line) from None
+    except (ValueError, KeyError, IndexError) as error:
+        message = str(error) if isinstance(error, ValueError) else f"missing {error}"
+        raise _refused(f"not a model this service can read: {message}") from None
+
+
+def stored_model(model: ANFIS, robot: RobotRevision) -> tuple[dict[str, Any], ANFIS]:
+    """The parameters document as it will be stored and the model read back from it, checked
+    as every use checks it (:func:`service.models.limits.rebuild`), predicting finite values
+    over the robot's workspace box and exactly what ``model`` predicts."""
+    n_cables = len(robot.config["anchors"])
+    if model.n_features_in_ != 3 or model.n_outputs_ != n_cables:
+        raise _refused(f"they describe {model.n_outputs_} output(s) of {model.n_features_in_} "
+                       f"inputs; robot {robot.name!r} needs one .fis file per cable "
+                       f"({n_cables}) with the 3 inputs x, y, z")
+    try:
+        document = json.loads(service.canonical_json(service.parameters_of(model)))
+        stored = limits.rebuild(document)
+    except (limits.UnusableModel, ValueError) as error:
+        raise _refused(f"the model cannot be used: {error}") from None
+    try:
+        low, high = resolve_box(Robot.from_dict(robot.config), None)
+    except ValueError:  # a robot without a workspace box: the model's own range was probed
+        return document, stored
+    problem = limits.prediction_problem(stored, low, high, "the robot's workspace box")
+    if problem is not None:
+        raise _refused(f"the model cannot be used: {problem}")
+    points = limits.probes(low, high)
+    if not np.array_equal(limits.predict(stored, points), limits.predict(model, points)):
+        raise _refused("the model read back from its stored form predicts differently")
+    return document, stored
+
+
 def import_version(db: Database, principal: Principal, name: str, *, robot_ref: str,
                    uploads: Sequence[Upload], dataset_id: str | None = None,
                    description: str = "", tags: Sequence[str] = ()) -> dict[str, Any]:
     """Register .fis files (one per cable, in natural order of their names) as the next
     version of ``name``, with ``source`` 'imported'; metrics if a dataset is named.
 
-    Everything is read and checked first; the write transaction only inserts.
+    Everything is read and checked first (every field of the files, the training limits, the
+    stored form read back and predicting); the write transaction only inserts.
     """
     with db.read_session() as session:
         robot = robots.resolve(session, principal, robot_ref)
         service.check_model_robot(session, principal, name, robot.name)
         files = fis_files(uploads)
-        try:
-            model = from_fis_texts([text for _, text in files])
-        except (ValueError, KeyError, IndexError) as error:
-            message = str(error) if isinstance(error, ValueError) else f"missing {error}"
-            raise InvalidInput.at(FILES, f"`files`: not a model this service can read: "
-                                  f"{message}") from None
-        n_cables = len(robot.config["anchors"])
-        if model.n_features_in_ != 3 or model.n_outputs_ != n_cables:
-            raise InvalidInput.at(FILES, f"`files` describe {model.n_outputs_} output(s) of "
-                                  f"{model.n_features_in_} inputs; robot {robot.name!r} needs "
-                                  f"one .fis file per cable ({n_cables}) with the 3 inputs x, "
-                                  f"y, z")
+        document, model = stored_model(read_model(files), robot)
         metrics: dict[str, Any] = {}
         if dataset_id is not None:
-            service.ready_dataset(session, principal, dataset_id, robot)
-            X, Y, X_check, Y_check = datasets.load_arrays(session, dataset_id)
-            metrics = service.evaluate(model, {"train": (X, Y), "check": (X_check, Y_check)})
+            dataset = service.ready_dataset(session, principal, dataset_id, robot)
+            try:
+                metrics = evaluation.metrics(session, dataset, model)
+            except evaluation.NotFinite as error:
+                raise _refused(f"the model cannot be used: {error}") from None
     with db.write() as session:
         row = service.register_version(
             session, team_id=principal.team_id, name=name, robot_name=robot.name,
-            robot_id=robot.id, source="imported", parameters=service.parameters_of(model),
+            robot_id=robot.id, source="imported", parameters=document,
             settings={"format": "fis", "files": [filename for filename, _ in files]},
             metrics=metrics, dataset_id=dataset_id, description=description, tags=tags)
         registered = service.get_model(session, principal, name)
@@ -164,7 +216,7 @@ def plot(session: Session, principal: Principal, name: str, number: int, *, kind
     """PNG of one figure of a version; ``cable`` is 1-based (None: every cable, or the first
     for a response surface)."""
     _, row = service.get_version(session, principal, name, number)
-    model = rebuild(row)
+    model = rebuild(name, row)
     if cable is not None and cable > model.n_outputs_:
         raise InvalidInput.at(("query", "cable"),
                               f"`cable` must be in [1, {model.n_outputs_}], got {cable}")
@@ -178,7 +230,7 @@ def plot(session: Session, principal: Principal, name: str, number: int, *, kind
         figure = plots.training_curves(
             train, None if check is None else np.asarray(check, dtype=np.float64)[:, columns])
     elif kind == "error_histogram":
-        figure = plots.error_histogram(_errors(session, row, name, split)[:, columns])
+        figure = plots.error_histogram(_errors(session, row, model, name, split)[:, columns])
     else:
         robot_row = robots_repository.by_id(session, team_id=principal.team_id,
                                             robot_id=row.robot_id)
@@ -187,11 +239,13 @@ def plot(session: Session, principal: Principal, name: str, number: int, *, kind
         robot = Robot.from_dict(robot_row.config)
         low, high = resolve_box(robot, None)
         height = float(0.5 * (low[2] + high[2])) if z is None else z
-        figure = plots.response_surface(model, robot, z=height, cable=(cable or 1) - 1)
+        figure = plots.response_surface(limits.Blocked(model), robot, z=height,
+                                        cable=(cable or 1) - 1)
     return plots.to_png(figure)
 
 
-def _errors(session: Session, row: ModelVersion, name: str, split: str | None) -> np.ndarray:
+def _errors(session: Session, row: ModelVersion, model: ANFIS, name: str,
+            split: str | None) -> np.ndarray:
     """Prediction minus target, (n, m) m, on the rows of a split of the version's dataset: all
     of them up to :data:`HISTOGRAM_ROWS`, else that many drawn with a fixed seed (the same
     version and split, the same rows and image), read chunk by chunk."""
@@ -208,5 +262,5 @@ def _errors(session: Session, row: ModelVersion, name: str, split: str | None) -
     if len(inputs) == 0:
         raise Conflict(f"the dataset of version {row.version} of {name!r} has no `{chosen}` "
                        "rows")
-    predicted = np.asarray(rebuild(row).predict(inputs), dtype=np.float64)
+    predicted = limits.predict(model, inputs)
     return predicted.reshape(targets.shape) - targets

@@ -36,7 +36,7 @@ from service.kit.errors import Conflict, InvalidInput, NotFound
 from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.kit.settings import Settings
-from service.models import memory, repository
+from service.models import limits, memory, repository
 from service.models.schemas import AnfisSettings, ModelCreate, VersionUpdate
 from service.robots import service as robots
 
@@ -95,7 +95,7 @@ def evaluate(model: ANFIS, splits: dict[str, tuple[np.ndarray, np.ndarray]]) -> 
     out = {}
     for split, (inputs, targets) in splits.items():
         if inputs.shape[0] > 0:
-            predicted = np.asarray(model.predict(inputs), dtype=np.float64).reshape(targets.shape)
+            predicted = limits.predict(model, inputs).reshape(targets.shape)
             out[split] = split_metrics(targets, predicted)
     return out
 

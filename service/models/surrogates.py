@@ -25,7 +25,7 @@ from cdpr.robot import Robot
 from service.db.engine import Database
 from service.kit.errors import InvalidInput, NotFound, ServiceError
 from service.kit.security import Principal
-from service.models import repository
+from service.models import limits, repository
 
 _REFERENCE = re.compile(r"^(?P<name>[^@/]+)(?:@(?P<alias>[^@/]+)|/(?P<version>[1-9][0-9]*))?$")
 
@@ -41,9 +41,9 @@ class Surrogate:
     model: ANFIS
 
     def predict(self, X: ArrayLike) -> NDArray[np.float64]:
-        """Sag per cable, (n, m) m, for positions X (n, 3) m."""
-        out = np.asarray(self.model.predict(X), dtype=np.float64)
-        return np.ascontiguousarray(out[:, None] if out.ndim == 1 else out)
+        """Sag per cable, (n, m) m, for positions X (n, 3) m, predicted in blocks of bounded
+        memory (:func:`service.models.limits.predict`)."""
+        return limits.predict(self.model, X)
 
 
 class SurrogateCache:
@@ -112,7 +112,11 @@ def load(session: Session, principal: Principal, reference: str, robot: Robot, *
         if document is None:  # deleted since the query above
             raise _problem(NotFound, f"`surrogate` names an unknown model: {reference!r}",
                            "unknown_model")
-        model = ANFIS.from_dict(document)
+        try:
+            model = limits.rebuild(document)
+        except limits.UnusableModel as error:
+            raise _problem(InvalidInput, f"`surrogate` {reference!r} cannot be used: {error}",
+                           "unusable_model") from None
         if cache is not None:
             cache.put(key, version_id, model)
     if model.n_features_in_ != 3 or model.n_outputs_ != robot.n_cables:

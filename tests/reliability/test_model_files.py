@@ -20,7 +20,7 @@ from cdpr.anfis.fis import from_fis_texts, to_fis_texts
 from service.db.engine import Database
 from service.db.tables import utc_now
 from service.keys import repository as keys_repository
-from service.models import artifacts, limits, surrogates
+from service.models import evaluation, limits, surrogates
 from service.models import service as models
 from service.models.schemas import MAX_MFS_PER_INPUT
 from tests.service.conftest import Team, assert_problem
@@ -275,7 +275,8 @@ def test_a_surrogate_predicts_in_blocks_of_bounded_size(monkeypatch: pytest.Monk
     monkeypatch.setattr(ANFIS, "predict", spy)
     surrogate = surrogates.Surrogate(reference="m/1", name="m", version=1, version_id="x",
                                      model=model)
-    assert_allclose(surrogate.predict(X), expected, rtol=0, atol=0)
+    # Equal to rounding: the matrix products of another block size add in another order.
+    assert_allclose(surrogate.predict(X), expected, rtol=1e-13, atol=0)
     assert max(seen) == rows and sum(seen) == 5000
 
 
@@ -297,7 +298,7 @@ def test_the_import_metrics_equal_the_whole_array_ones_and_are_read_in_chunks(
         return original(self, inputs)
 
     monkeypatch.setattr(limits, "PREDICTION_BLOCK_BYTES", 16 * 1024)
-    monkeypatch.setattr(artifacts, "METRIC_ERRORS_KEPT_BYTES", 10**9 if keep_errors else 0)
+    monkeypatch.setattr(evaluation, "METRIC_ERRORS_KEPT_BYTES", 10**9 if keep_errors else 0)
     monkeypatch.setattr(ANFIS, "predict", spy)
     response = upload(client, team, texts, robot_id=paper_id, dataset_id=dataset_id)
     assert response.status_code == 201, response.text

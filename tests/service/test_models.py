@@ -23,7 +23,7 @@ from cdpr.anfis import ANFIS, INITS, METHODS, MF_TYPES
 from cdpr.statics import inverse_kinematics
 from service.db.engine import Database
 from service.db.tables import Dataset, DatasetChunk, ModelVersion, RobotRevision, utc_now
-from service.models import schemas
+from service.models import limits, schemas
 from service.models import service as models
 from tests.service.conftest import JobQueue, Team, assert_problem
 
@@ -698,8 +698,11 @@ def test_the_error_histogram_is_drawn_from_a_bounded_seeded_sample(
     predicted: list[np.ndarray] = []
     predict = ANFIS.predict
 
+    probes = len(limits.probes([0, 0, 0], [1, 1, 1]))
+
     def spy(self: ANFIS, X: Any) -> Any:
-        predicted.append(np.array(X))
+        if len(X) != probes:  # not the check that the stored model predicts (limits.rebuild)
+            predicted.append(np.array(X))
         return predict(self, X)
 
     monkeypatch.setattr(ANFIS, "predict", spy)
