@@ -11,6 +11,7 @@ from starlette.datastructures import UploadFile
 from starlette.responses import StreamingResponse
 
 from service.datasets import service
+from service.datasets.upload import file_name
 from service.datasets.schemas import (
     DATASET_ID_PATTERN,
     DATASET_NAME_PATTERN,
@@ -115,7 +116,8 @@ async def upload_dataset(
         if not isinstance(upload, UploadFile):
             raise InvalidInput.at(("body", "file"), "`file` is required: the CSV as a file field")
         data = await upload.read()
-        filename = upload.filename
+        filename = file_name(next((value for key, value in upload.headers.raw
+                                   if key == b"content-disposition"), None))
     elif content_type in ("text/csv", "text/plain", "application/csv"):
         data = await request.body()
     else:
@@ -127,8 +129,6 @@ async def upload_dataset(
                                         "control character")
     fraction_value, fraction_loc = _form_value(form, "check_fraction", check_fraction)
     fraction = _check_fraction(fraction_value, fraction_loc)
-    if filename is not None:
-        filename = filename[-128:]
 
     def store() -> dict[str, Any]:
         return service.create_upload(db, principal, robot_id=loaded.id,

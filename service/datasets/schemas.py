@@ -14,8 +14,9 @@ Source = Literal["generated", "uploaded"]
 DatasetStatus = Literal["ready", "queued", "running", "failed", "cancelled"]
 Split = Literal["train", "check"]
 DATASET_ID_PATTERN = r"^[0-9a-fA-F-]{36}$"
-# No control characters (names end up in CSV file names and logs).
-DATASET_NAME_PATTERN = r"^[^\x00-\x1f\x7f]{1,128}$"
+# No control characters, C0 or C1 (names end up in CSV file names, logs and terminals, where
+# ESC and CSI start escape sequences).
+DATASET_NAME_PATTERN = r"^[^\x00-\x1f\x7f-\x9f]{1,128}$"
 
 # Limits of one dataset: a 5,000,000-point dataset of a 4-cable robot is 280 MB of float64.
 MAX_TRAIN = 4_000_000

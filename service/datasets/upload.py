@@ -8,10 +8,13 @@ the line numbers (the header is line 1), so nothing is stored until all of it is
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
+from python_multipart.multipart import parse_options_header
 
+from service.datasets.schemas import DATASET_NAME_PATTERN
 from service.kit.errors import InvalidInput, problem_entry
 from service.kit.schemas import MAX_COORDINATE
 
@@ -31,6 +34,30 @@ class Table:
     targets: np.ndarray
     is_check: np.ndarray | None
     lines: np.ndarray
+
+
+def file_name(content_disposition: bytes | None) -> str | None:
+    """The file name of a multipart part, from its raw ``Content-Disposition`` header, held to
+    the rules of a dataset's ``name`` (valid UTF-8, 1 to 128 characters, no control character);
+    None if the part has none (or an empty one). 422 naming ``file`` otherwise.
+
+    Starlette decodes a file name that is not UTF-8 as Latin-1 (mojibake), so the raw bytes
+    are decoded here."""
+    if not content_disposition:
+        return None
+    _, options = parse_options_header(content_disposition)
+    raw = options.get(b"filename")
+    if not raw:
+        return None
+    try:
+        name = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise InvalidInput.at(("body", "file"), f"the file name of `file` is not UTF-8 text "
+                              f"(byte {error.start})") from None
+    if not re.match(DATASET_NAME_PATTERN, name):
+        raise InvalidInput.at(("body", "file"), "the file name of `file` must be 1 to 128 "
+                              "characters, none of them a control character (as `name`)")
+    return name
 
 
 def _cells(line: str) -> list[str]:
@@ -69,7 +96,7 @@ def _bad_cells(names: list[str], cells: list[str]) -> str:
     problems = []
     for name, cell in zip(names, cells, strict=True):
         try:
-            if "_" in cell:
+            if "_" in cell or not cell.isascii():  # float() takes "1_0" and "１" too
                 raise ValueError
             value = float(cell)
         except ValueError:
@@ -83,7 +110,7 @@ def _bad_cells(names: list[str], cells: list[str]) -> str:
 
 
 def _floats(cells: list[str], line: str) -> list[float] | None:
-    if "_" in line:  # float() would take "1_0" for 10
+    if "_" in line or not line.isascii():  # float() would take "1_0" for 10, "１" for 1
         return None
     try:
         return [float(cell) for cell in cells]
