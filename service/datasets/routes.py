@@ -11,7 +11,6 @@ from starlette.datastructures import UploadFile
 from starlette.responses import StreamingResponse
 
 from service.datasets import service
-from service.datasets.upload import file_name
 from service.datasets.schemas import (
     DATASET_ID_PATTERN,
     DATASET_NAME_PATTERN,
@@ -21,6 +20,7 @@ from service.datasets.schemas import (
     DatasetSubmitted,
     Source,
 )
+from service.datasets.upload import file_name
 from service.db.deps import DatabaseDep, SessionDep
 from service.jobs.deps import EnqueueDep
 from service.keys.deps import ReadPrincipal, WritePrincipal
