@@ -28,6 +28,21 @@ keys_app = typer.Typer(help="API keys (tokens are shown once, stored hashed).",
 app.add_typer(keys_app, name="keys")
 
 
+@app.callback()
+def _check_settings() -> None:
+    # A bad setting (e.g. a short CDPR_BOOTSTRAP_TOKEN) stops every command before it starts,
+    # in one clear message: no traceback (typer's would show local values), no value echoed.
+    from pydantic import ValidationError
+
+    from service.kit.settings import settings_problem
+
+    try:
+        Settings()
+    except ValidationError as error:
+        typer.echo(f"cdpr-sag: bad configuration:\n{settings_problem(error)}", err=True)
+        raise typer.Exit(2) from None
+
+
 def _database(settings: Settings) -> Database:
     from service.db.engine import Database
 

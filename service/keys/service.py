@@ -53,12 +53,18 @@ def create_key(session: Session, *, team_name: str, scope: Scope, label: str = "
 
 
 def ensure_bootstrap_token(db: Database, token: str) -> None:
-    """Make ``token`` an admin token of team ``default`` (idempotent, race-tolerant)."""
+    """Make ``token`` the admin token of team ``default`` (idempotent, race-tolerant): a key
+    made from another bootstrap token before (a rotation) is revoked, so only one is active."""
     token_hash = hash_token(token)
     for _attempt in range(3):
         try:
             with db.write() as session:
                 team = ensure_team(session, DEFAULT_TEAM)
+                now = utc_now()
+                for old in repository.active_keys_with_label(session, team_id=team.id,
+                                                             label=BOOTSTRAP_LABEL):
+                    if old.token_hash != token_hash:
+                        repository.revoke(old, now)
                 existing = repository.key_by_hash(session, token_hash)
                 if existing is None:
                     repository.add_key(session, team=team, scope="admin", token_hash=token_hash,

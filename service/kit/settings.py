@@ -6,14 +6,39 @@ from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, SecretStr
+from pydantic import Field, SecretStr, ValidationError, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+# -- files-storage (issue 15): bootstrap token, storage -----------------------------------------
+MIN_BOOTSTRAP_TOKEN_LENGTH = 32
+
+
+def _long_enough(token: SecretStr | None) -> SecretStr | None:
+    if token is not None and len(token.get_secret_value()) < MIN_BOOTSTRAP_TOKEN_LENGTH:
+        raise ValueError(
+            f"CDPR_BOOTSTRAP_TOKEN must be at least {MIN_BOOTSTRAP_TOKEN_LENGTH} characters (it "
+            f"is {len(token.get_secret_value())}): it is an admin password; make one with "
+            "`python3 -c 'import secrets; print(\"cdpr_\" + secrets.token_urlsafe(32))'`")
+    return token
+
+
+def settings_problem(error: ValidationError) -> str:
+    """A ValidationError of :class:`Settings` as lines an operator reads (never the values)."""
+    lines = []
+    for entry in error.errors(include_input=False, include_url=False):
+        variable = "CDPR_" + "_".join(str(part) for part in entry["loc"]).upper()
+        message = str(entry["msg"]).removeprefix("Value error, ")
+        lines.append(message if message.startswith(variable) else f"{variable}: {message}")
+    return "\n".join(lines)
+# -----------------------------------------------------------------------------------------------
 
 
 class Settings(BaseSettings):
     """All knobs of the service; every field maps to ``CDPR_<FIELD>`` in the environment."""
 
-    model_config = SettingsConfigDict(env_prefix="CDPR_", extra="ignore", frozen=True)
+    # hide_input_in_errors: a bad value (a token, a URL with a password) is never echoed.
+    model_config = SettingsConfigDict(env_prefix="CDPR_", extra="ignore", frozen=True,
+                                      hide_input_in_errors=True)
 
     data_dir: Path = Field(default=Path("./var"), description="Where the embedded files live.")
     database_url: str | None = Field(
@@ -26,7 +51,8 @@ class Settings(BaseSettings):
     queue_name: str = Field(default="cdpr-sag", description="huey name (Redis key prefix).")
     auth: Literal["on", "off"] = Field(default="on", description="`off`: local experiments only.")
     bootstrap_token: SecretStr | None = Field(
-        default=None, description="If set, an `admin` token of team `default`."
+        default=None, description="If set, an `admin` token of team `default` (at least 32 "
+        "characters); a restart with another one replaces it."
     )
     auth_cache_seconds: float = Field(
         default=5.0, ge=0, description="How long a process trusts a verified token without the DB."
@@ -57,6 +83,8 @@ class Settings(BaseSettings):
         description="Estimated peak memory of one training job's fit (rows x rules x cables, "
                     "see service.models.memory); a larger `POST /models` is 422. Each job "
                     "thread of a worker may use this much at once.")
+
+    _bootstrap_token_length = field_validator("bootstrap_token")(_long_enough)
 
     @cached_property
     def resolved_database_url(self) -> str:
