@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 from service.db.engine import Database
 from service.jobs import repository
+from service.kit import storage
 from service.kit.settings import Settings
 
 logger = logging.getLogger("workers.reaper")
@@ -28,14 +29,22 @@ def reap_once(db: Database, settings: Settings, enqueue: Callable[[str], None],
             logger.exception("could not count the queue's messages")
     ids = repository.reap(db, stale_seconds=settings.job_stale_seconds,
                           requeue_seconds=settings.job_requeue_seconds, queue_pending=waiting)
+    enqueued, failed = [], []
+    reason = None
     for job_id in ids:
         try:
             enqueue(job_id)
-        except Exception:  # the queue is down; the job stays queued and is retried later
-            logger.exception("could not enqueue recovered job %s", job_id)
-    if ids:
-        logger.info("reaper enqueued %d job(s): %s", len(ids), ", ".join(ids))
-    return ids
+            enqueued.append(job_id)
+        except Exception as error:  # the queue is down; the job stays queued, retried later
+            failed.append(job_id)
+            reason = storage.storage_fault(error) or f"{type(error).__name__}: {error}"
+    if failed:
+        logger.error("reaper could not enqueue %d job(s) (%s): %s; they stay queued and are "
+                     "retried after CDPR_JOB_REQUEUE_SECONDS", len(failed), reason,
+                     ", ".join(failed))
+    if enqueued:
+        logger.info("reaper enqueued %d job(s): %s", len(enqueued), ", ".join(enqueued))
+    return enqueued
 
 
 class Reaper:
@@ -49,8 +58,12 @@ class Reaper:
         while True:
             try:
                 reap_once(self.db, self.settings, self.enqueue, self.pending)
-            except Exception:
-                logger.exception("reaper pass failed")
+            except Exception as error:
+                reason = storage.storage_fault(error)
+                if reason is not None:
+                    logger.error("reaper pass not written: %s", reason)
+                else:
+                    logger.exception("reaper pass failed")
             if self._stop.wait(self.settings.reaper_interval_seconds):
                 return
 

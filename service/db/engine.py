@@ -17,6 +17,7 @@ from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
+from service.kit import storage
 from service.kit.settings import Settings
 
 _BEGIN_OPTION = "cdpr_sqlite_begin"
@@ -46,7 +47,10 @@ def make_engine(url: str, *, busy_timeout_ms: int = 5000, pool_size: int = 5) ->
     if parsed.get_backend_name() == "sqlite":
         database = parsed.database
         if database and database != ":memory:":
-            Path(database).parent.mkdir(parents=True, exist_ok=True)
+            # Every team's data and token hashes: 0600 (SQLite gives the -wal and -shm files
+            # the database file's mode), in a directory made 0700 if it is created here.
+            storage.private_dir(Path(database).parent)
+            storage.private_file(Path(database))
         kwargs["connect_args"] = {"check_same_thread": False}
         engine = create_engine(url, **kwargs)
         _configure_sqlite(engine, busy_timeout_ms)
@@ -67,6 +71,8 @@ class Database:
 
     @classmethod
     def from_settings(cls, settings: Settings) -> Database:
+        if settings.database_url is None:  # the embedded default: the data directory is ours
+            storage.private_dir(settings.data_dir, tighten=True)
         return cls(make_engine(settings.resolved_database_url,
                                busy_timeout_ms=settings.sqlite_busy_timeout_ms,
                                pool_size=settings.db_pool_size))

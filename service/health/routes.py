@@ -21,7 +21,7 @@ async def healthz() -> dict[str, str]:
     return {"status": "ok"}
 
 
-@router.get("/readyz", summary="The database and the queue are reachable",
+@router.get("/readyz", summary="The database and the queue are reachable, the storage has room",
             responses={503: {"description": "Not ready (problem+json with `checks`)",
                              "content": {"application/problem+json": {
                                  "schema": {"$ref": "#/components/schemas/Problem"}}}}})
@@ -29,11 +29,12 @@ async def readyz(db: DatabaseDep, settings: SettingsDep) -> Response:
     results = {
         "database": await run_in_threadpool(checks.check_database, db),
         "queue": await run_in_threadpool(checks.check_queue, settings),
+        "storage": await run_in_threadpool(checks.check_storage, settings, db),
     }
     if all(value == "ok" for value in results.values()):
         return FastJSONResponse({"status": "ready", "checks": results})
-    failing = ", ".join(name for name, value in results.items() if value != "ok")
-    return problem_response(status=503, title="Not ready", detail=f"unreachable: {failing}",
+    failing = "; ".join(f"{name} {value}" for name, value in results.items() if value != "ok")
+    return problem_response(status=503, title="Not ready", detail=f"not ready: {failing}",
                             slug="not-ready", instance="/readyz", extensions={"checks": results})
 
 

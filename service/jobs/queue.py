@@ -24,6 +24,7 @@ from typing import Any
 
 from huey import Huey, RedisHuey, SqliteHuey
 
+from service.kit import storage
 from service.kit.settings import Settings
 
 TASK_NAME = "cdpr.run_job"
@@ -49,11 +50,18 @@ def sqlite_path(settings: Settings) -> Path | None:
     return None
 
 
+def private_queue_file(settings: Settings, path: Path) -> None:
+    """The SqliteHuey file 0600 (its -wal and -shm follow it) in a 0700 directory: the data
+    directory (tightened) for the embedded default, else one created here if missing."""
+    storage.private_dir(path.parent, tighten=settings.queue_url is None)
+    storage.private_file(path)
+
+
 def build_huey(settings: Settings) -> Huey:
     url = settings.queue_url
     path = sqlite_path(settings)
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        private_queue_file(settings, path)
         return SqliteHuey(name=settings.queue_name, filename=str(path))
     assert url is not None
     if url.startswith(REDIS_SCHEMES):
@@ -84,7 +92,7 @@ def ping(settings: Settings, *, timeout: float = 2.0) -> None:
     url = settings.queue_url
     path = sqlite_path(settings)
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        private_queue_file(settings, path)
         connection = sqlite3.connect(path, timeout=timeout)
         try:
             connection.execute("SELECT 1")

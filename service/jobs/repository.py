@@ -104,14 +104,18 @@ def heartbeat(db: Database, job_id: str, lease: str,
     return "cancelled" if cancel else "ok"
 
 
-def finish(db: Database, job_id: str, lease: str, commit: Commit) -> bool:
-    """Mark succeeded and run ``commit`` in one transaction; False (nothing written) if the
-    lease was lost or a cancel was requested meanwhile."""
+def finish(db: Database, job_id: str, lease: str, commit: Commit,
+           progress: dict[str, Any] | None = None) -> bool:
+    """Mark succeeded (with ``progress``, if given) and run ``commit`` in one transaction;
+    False (nothing written) if the lease was lost or a cancel was requested meanwhile."""
+    values: dict[str, Any] = {"status": "succeeded", "finished_at": utc_now(),
+                              "heartbeat_at": utc_now(), "error": None}
+    if progress is not None:
+        values["progress"] = progress
     with db.write() as session:
         result = session.execute(
             update(Job).where(_held(job_id, lease), Job.cancel_requested.is_(False))
-            .values(status="succeeded", finished_at=utc_now(), heartbeat_at=utc_now(),
-                    error=None)
+            .values(**values)
             .execution_options(synchronize_session=False))
         if _rowcount(result) != 1:
             session.rollback()
@@ -128,6 +132,16 @@ def end(db: Database, job_id: str, lease: str, status: Literal["failed", "cancel
         result = session.execute(
             update(Job).where(_held(job_id, lease))
             .values(status=status, error=error, finished_at=utc_now())
+            .execution_options(synchronize_session=False))
+        return _rowcount(result) == 1
+
+
+def fail_queued(db: Database, job_id: str, error: str) -> bool:
+    """``queued`` -> ``failed`` with ``error`` (a job that could not be enqueued)."""
+    with db.write() as session:
+        result = session.execute(
+            update(Job).where(Job.id == job_id, Job.status == "queued")
+            .values(status="failed", error=error, finished_at=utc_now())
             .execution_options(synchronize_session=False))
         return _rowcount(result) == 1
 

@@ -12,7 +12,8 @@ from service.db.engine import Database
 from service.db.tables import Job, iso
 from service.jobs import repository
 from service.jobs.queue import Enqueue
-from service.kit.errors import Conflict, NotFound
+from service.kit import storage
+from service.kit.errors import Conflict, NotFound, StorageFull
 from service.kit.security import Principal
 from service.kit.settings import Settings
 
@@ -36,8 +37,18 @@ def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Princi
             prepare(session, job)
     try:
         enqueue(job.id)
-    except Exception:  # the queue is down: the reaper will enqueue it
-        logger.exception("could not enqueue job %s; the reaper will retry", job.id)
+    except Exception as error:
+        reason = storage.storage_fault(error)
+        if reason is None:  # the queue is down: the reaper will enqueue it
+            logger.exception("could not enqueue job %s; the reaper will retry", job.id)
+            return job
+        # A full queue is not a brief outage: say so now rather than leave the job queued.
+        storage.faults.record(reason)
+        message = (f"the queue's storage is full ({reason}): the job was not queued and will "
+                   "not run; submit it again once space has been freed")
+        repository.fail_queued(db, job.id, message)
+        logger.error("job %s: %s", job.id, message)
+        raise StorageFull(f"job {job.id} could not be queued: {message}") from None
     return job
 
 

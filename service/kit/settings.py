@@ -84,6 +84,20 @@ class Settings(BaseSettings):
                     "see service.models.memory); a larger `POST /models` is 422. Each job "
                     "thread of a worker may use this much at once.")
 
+    # -- files-storage (issue 15): storage faults -----------------------------------------------
+    min_free_bytes: int = Field(
+        default=64 * 1024**2, ge=0,
+        description="Readiness reports `storage: full` when the filesystem of a local file of the "
+                    "service (SQLite database, SqliteHuey queue, data directory) has less free.")
+    storage_fault_seconds: float = Field(
+        default=60.0, ge=0,
+        description="How long readiness reports a storage fault (a write refused for a full "
+                    "disk, database or Redis) after this process last saw one.")
+    job_storage_wait_seconds: float = Field(
+        default=600.0, ge=0,
+        description="A job whose result cannot be stored because the storage is full waits this "
+                    "long for space (status `running`, progress `waiting_for_storage`), then "
+                    "fails with the reason.")
     _bootstrap_token_length = field_validator("bootstrap_token")(_long_enough)
 
     @cached_property

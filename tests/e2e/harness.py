@@ -57,12 +57,14 @@ class Stack:
                                    headers={"Authorization": f"Bearer {self.token}"})
 
     # -- processes -------------------------------------------------------------------------
-    def _spawn(self, args: list[str], log_name: str) -> subprocess.Popen[bytes]:
+    def _spawn(self, args: list[str], log_name: str, *, env: dict[str, str] | None = None,
+               cwd: Path | None = None) -> subprocess.Popen[bytes]:
         log = self.data_dir / f"{log_name}.log"
         self.logs.append(log)
         handle = log.open("ab")
-        process = subprocess.Popen([*CLI, *args], env=self.env, stdout=handle,
-                                   stderr=subprocess.STDOUT, start_new_session=True)
+        process = subprocess.Popen([*CLI, *args], env={**self.env, **(env or {})}, cwd=cwd,
+                                   stdout=handle, stderr=subprocess.STDOUT,
+                                   start_new_session=True)
         handle.close()
         return process
 
@@ -81,8 +83,12 @@ class Stack:
             time.sleep(0.2)
         raise RuntimeError(f"the API did not get ready:\n{self.log_text()}")
 
-    def start_worker(self, threads: int = 1) -> subprocess.Popen[bytes]:
-        worker = self._spawn(["worker", "--threads", str(threads)], f"worker-{len(self.workers)}")
+    def start_worker(self, threads: int = 1, *, env: dict[str, str] | None = None,
+                     cwd: Path | None = None) -> subprocess.Popen[bytes]:
+        """A worker process; ``env`` adds to (or overrides) the stack's environment and ``cwd``
+        is its working directory (another "host": its own data directory and folder)."""
+        worker = self._spawn(["worker", "--threads", str(threads)], f"worker-{len(self.workers)}",
+                             env=env, cwd=cwd)
         self.workers.append(worker)
         return worker
 

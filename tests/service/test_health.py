@@ -17,7 +17,8 @@ def test_healthz_needs_no_token(client: TestClient) -> None:
 def test_readyz_reports_database_and_queue(client: TestClient) -> None:
     response = client.get("/readyz")
     assert response.status_code == 200, response.text
-    assert response.json() == {"status": "ready", "checks": {"database": "ok", "queue": "ok"}}
+    assert response.json() == {"status": "ready", "checks": {"database": "ok", "queue": "ok",
+                                                             "storage": "ok"}}
 
 
 def test_readyz_is_503_when_the_queue_is_unreachable(

@@ -315,11 +315,11 @@ def test_a_finish_that_meets_a_busy_database_is_retried(
     real_finish = repository.finish
     failures = {"left": 2}
 
-    def flaky(*args: Any) -> bool:
+    def flaky(*args: Any, **kwargs: Any) -> bool:
         if failures["left"]:
             failures["left"] -= 1
             raise OperationalError("COMMIT", {}, Exception("database is locked"))
-        return real_finish(*args)
+        return real_finish(*args, **kwargs)
 
     monkeypatch.setattr(runner.repository, "finish", flaky)
     monkeypatch.setattr(runner.time, "sleep", lambda _seconds: None)
