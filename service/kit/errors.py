@@ -114,41 +114,6 @@ class Unavailable(ServiceError):
     title = "Service unavailable"
 
 
-# -- files-storage (issue 15): storage faults ----------------------------------------------
-class StorageFull(ServiceError):
-    """A write the storage could not take: a full disk, database or Redis (507)."""
-
-    status = 507
-    slug = "storage-full"
-    title = "Insufficient storage"
-
-    def __init__(self, detail: str) -> None:
-        super().__init__(detail, headers={"Retry-After": "60"})
-
-
-def _from_storage(request: Request, exc: Exception) -> ServiceError | None:
-    """507 for a storage fault (recorded for readiness), 503 for a database that is otherwise
-    unavailable (locked past the busy timeout, connection lost); None for anything else."""
-    from sqlalchemy.exc import OperationalError
-
-    from service.kit import storage
-
-    reason = storage.storage_fault(exc)
-    if reason is not None:
-        storage.faults.record(reason)
-        logger.warning("storage full on %s %s: %s (%s); answered 507", request.method,
-                       request.url.path, reason, exc.__class__.__name__)
-        return StorageFull(f"the service's storage is full ({reason}); nothing was stored. "
-                           "Try again once space has been freed")
-    if isinstance(exc, OperationalError):
-        logger.warning("database unavailable on %s %s: %s; answered 503", request.method,
-                       request.url.path, str(exc.orig or exc).splitlines()[0][:200])
-        return Unavailable("the database is unavailable for the moment; nothing was stored. "
-                           "Try again shortly", headers={"Retry-After": "5"})
-    return None
-# ---------------------------------------------------------------------------------------------
-
-
 _FIELD_IN_MESSAGE = re.compile(r"`([A-Za-z_][A-Za-z0-9_.\[\]]*)`")
 
 
@@ -308,3 +273,37 @@ def install_error_handlers(app: FastAPI) -> None:
     for kind in (ServiceError, RequestValidationError, StarletteHTTPException, DBAPIError,
                  OSError, Exception):
         app.add_exception_handler(kind, problem_handler)
+
+
+# -- files-storage (issue 15): storage faults ----------------------------------------------
+class StorageFull(ServiceError):
+    """A write the storage could not take: a full disk, database or Redis (507)."""
+
+    status = 507
+    slug = "storage-full"
+    title = "Insufficient storage"
+
+    def __init__(self, detail: str) -> None:
+        super().__init__(detail, headers={"Retry-After": "60"})
+
+
+def _from_storage(request: Request, exc: Exception) -> ServiceError | None:
+    """507 for a storage fault (recorded for readiness), 503 for a database that is otherwise
+    unavailable (locked past the busy timeout, connection lost); None for anything else."""
+    from sqlalchemy.exc import OperationalError
+
+    from service.kit import storage
+
+    reason = storage.storage_fault(exc)
+    if reason is not None:
+        storage.faults.record(reason)
+        logger.warning("storage full on %s %s: %s (%s); answered 507", request.method,
+                       request.url.path, reason, exc.__class__.__name__)
+        return StorageFull(f"the service's storage is full ({reason}); nothing was stored. "
+                           "Try again once space has been freed")
+    if isinstance(exc, OperationalError):
+        logger.warning("database unavailable on %s %s: %s; answered 503", request.method,
+                       request.url.path, str(exc.orig or exc).splitlines()[0][:200])
+        return Unavailable("the database is unavailable for the moment; nothing was stored. "
+                           "Try again shortly", headers={"Retry-After": "5"})
+    return None

@@ -77,13 +77,6 @@ class Settings(BaseSettings):
         description="A job queued this long without a claim is enqueued again (a lost message).")
     reaper_interval_seconds: float = Field(
         default=5.0, gt=0, description="How often each worker's reaper looks for stale jobs.")
-    db_pool_size: int = Field(default=5, ge=1)
-    max_training_bytes: int = Field(
-        default=4 * 1024**3, ge=1,
-        description="Estimated peak memory of one training job's fit (rows x rules x cables, "
-                    "see service.models.memory); a larger `POST /models` is 422. Each job "
-                    "thread of a worker may use this much at once.")
-
     # -- files-storage (issue 15): storage faults -----------------------------------------------
     min_free_bytes: int = Field(
         default=64 * 1024**2, ge=0,
@@ -99,6 +92,13 @@ class Settings(BaseSettings):
                     "long for space (status `running`, progress `waiting_for_storage`), then "
                     "fails with the reason.")
     _bootstrap_token_length = field_validator("bootstrap_token")(_long_enough)
+    db_pool_size: int = Field(default=5, ge=1)
+    max_training_bytes: int = Field(
+        default=4 * 1024**3, ge=1,
+        description="Estimated peak memory of one training job's fit (rows x rules x cables, "
+                    "see service.models.memory); a larger `POST /models` is 422. Each job "
+                    "thread of a worker may use this much at once.")
+
 
     @cached_property
     def resolved_database_url(self) -> str:
