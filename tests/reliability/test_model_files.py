@@ -229,6 +229,11 @@ def test_a_stored_model_that_cannot_be_used_is_a_4xx_wherever_it_is_used(
                              json={"path": {"type": "ellipse", "nodes": 10},
                                    "surrogate": "poisoned/1"})
     assert_problem(trajectory, 422, field="surrogate")
+    batch = client.post(f"/api/v1/robots/{paper_id}/trajectories/batches",
+                        headers=team.headers("write"),
+                        json={"paths": [{"path": {"type": "ellipse", "nodes": 10}}],
+                              "surrogate": "poisoned/1"})
+    assert_problem(batch, 422, field="surrogate")
     for kind in ("response_surface", "error_histogram"):
         assert_problem(client.get(f"/api/v1/models/poisoned/versions/1/plots/{kind}",
                                   headers=read), 409)
