@@ -201,9 +201,9 @@ def _wait_for_storage(db: Database, settings: Settings, job: RunningJob, commit:
                 f"the result could not be stored: the storage stayed full for {wait:g} s "
                 f"({reason}); nothing was stored. Free space, then submit the job again")
         time.sleep(min(STORAGE_RETRY_SECONDS, max(0.0, deadline - time.monotonic())))
-        try:
+        try:  # the progress the client saw before the wait (not "waiting") with the result
             finished = repository.finish(db, job.job_id, job.lease, commit,
-                                         progress=job.last_progress)
+                                         progress=job.last_progress or {"fraction": 1.0})
         except OperationalError as error:
             if storage.storage_fault(error) is None:
                 logger.warning("storing job %s: database unavailable", job.job_id,

@@ -31,8 +31,9 @@ def check_queue(settings: Settings) -> str:
 
 def local_files(settings: Settings, db: Database) -> list[Path]:
     """The files this process writes on its own filesystems: the SQLite database, the SQLite
-    queue and the data directory (PostgreSQL and Redis keep theirs elsewhere)."""
-    paths = [settings.data_dir]
+    queue and the data directory if there is one (PostgreSQL and Redis keep theirs
+    elsewhere)."""
+    paths = [settings.data_dir] if settings.data_dir.exists() else []
     database = db.engine.url.database
     if db.is_sqlite and database and database != ":memory:":
         paths.append(Path(database))

@@ -62,6 +62,8 @@ def document_problem(document: Any) -> str | None:
         return f"it has {n_outputs} outputs; 1 to {MAX_OUTPUTS}"
     for j, per_output in enumerate(premise or []):
         functions = _count(per_output[0]) if _count(per_output) >= 1 else -1
+        if functions < 0:
+            return f"its premise of input {j + 1} is not a list of membership functions"
         if not 1 <= functions <= MAX_MFS_PER_INPUT:
             return (f"input {j + 1} has {functions} membership functions; at most "
                     f"{MAX_MFS_PER_INPUT} (the training limit)")
