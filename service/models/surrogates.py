@@ -139,8 +139,9 @@ def with_surrogate_physics(request: Request, surrogate: Surrogate, *,
     """``request`` with the methods ``surrogate`` was trained with where it leaves them out.
 
     A surrogate predicts the sag of the physics of its dataset: compared with another tension
-    method its "error" is the difference of two methods (a model of `min_norm` sag against the
-    default `lp` errs by 16.6 mm instead of 0.76 mm). So a method the request sets
+    method its "error" is the difference of two methods (a model of `min_norm` sag errs by
+    16.5 mm at most along the closed curve against the default `lp`, by 0.88 mm against
+    `min_norm`: docs/physics.md). So a method the request sets
     (``model_fields_set``) to another value than the surrogate's is a 422 naming the field and
     both values, unless ``allow_mismatch`` (the request's ``allow_physics_mismatch``). Methods
     the version does not know (uploaded data, an import without a dataset) are left as they
