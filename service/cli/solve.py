@@ -142,7 +142,9 @@ def solve_on_service(poses: list[list[float]], *, robot: str, methods: dict[str,
         body["surrogate"] = surrogate
     with service_client(url, token) as service:
         answer = dict(service.call("POST", f"/robots/{robot}/ik", json=body))
-        answer["tension_limits"] = service.call("GET", f"/robots/{robot}")["tension_limits"]
+        described = service.call("GET", f"/robots/{robot}")
+    answer["tension_limits"] = described["tension_limits"]
+    answer["robot_name"] = f"{described['name']} (revision {described['revision']})"
     return answer
 
 
@@ -150,7 +152,7 @@ def print_table(answer: dict[str, Any], poses: list[list[float]]) -> None:
     low, high = answer["tension_limits"]
     slack = 1e-9 * (high - low)  # as tensions_within_limits: rounding is not a violation
     predicted = answer.get("sag_predicted")
-    typer.echo(f"robot {answer['robot_id']}: {answer['cable_model']}, "
+    typer.echo(f"robot {answer.get('robot_name', answer['robot_id'])}: {answer['cable_model']}, "
                f"{answer['tension_method']}, {answer['statics']}")
     flagged = False
     for index, point in enumerate(poses):
@@ -253,6 +255,7 @@ def ik(
         write_csv(answer, points, output)
     if as_json:
         answer.pop("tension_limits", None)
+        answer.pop("robot_name", None)
         typer.echo(json.dumps(answer, separators=(",", ":")))
     elif output is None or str(output) != "-":
         print_table(answer, points)
