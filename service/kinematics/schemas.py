@@ -46,9 +46,10 @@ class IKResponse(BaseModel):
 
     robot_id: str
     n_poses: int
-    cable_model: CableModel
-    tension_method: TensionMethod
-    statics: Statics
+    cable_model: CableModel = Field(description="The methods the poses were solved with (with "
+                                    "a `surrogate` and left out of the request: its)")
+    tension_method: TensionMethod = Field(description="As `cable_model`")
+    statics: Statics = Field(description="As `cable_model`")
     status: list[Literal["ok", "infeasible", "invalid", "not_converged"]]
     chord_length: PerCable | None = None
     cable_length: PerCable | None = None

@@ -41,6 +41,12 @@ class IKMethods(BaseModel):
     every route does.
     """
 
-    cable_model: CableModel = "catenary"
-    tension_method: TensionMethod = "lp"
-    statics: Statics = "decoupled"
+    cable_model: CableModel = Field(default="catenary", description=(
+        "`catenary` (Irvine's sagging cable) or `straight` (docs/physics.md). In a request "
+        "that names a `surrogate`, left out: the surrogate's"))
+    tension_method: TensionMethod = Field(default="lp", description=(
+        "`lp`, `min_norm` or `closed_form` (docs/physics.md). In a request that names a "
+        "`surrogate`, left out: the surrogate's"))
+    statics: Statics = Field(default="decoupled", description=(
+        "`decoupled` (the paper's) or `coupled` (exact). In a request that names a "
+        "`surrogate`, left out: the surrogate's"))
