@@ -47,10 +47,20 @@ def _terms(H: FloatArray, V: FloatArray, L0: FloatArray, w: FloatArray) -> _Term
         return _terms_unchecked(H, V, L0, w)
 
 
+def _same_shape(arrays: tuple[object, ...]) -> bool:
+    """All float64 arrays of one shape, at least 1-D: nothing to broadcast."""
+    first = arrays[0]
+    return isinstance(first, np.ndarray) and first.ndim > 0 and all(
+        isinstance(a, np.ndarray) and a.shape == first.shape and a.dtype == np.float64
+        for a in arrays)
+
+
 def _terms_unchecked(H: FloatArray, V: FloatArray, L0: FloatArray, w: FloatArray) -> _Terms:
-    shape_out = np.broadcast_shapes(*(np.shape(x) for x in (H, V, L0, w)))
-    H, V, L0, w = np.broadcast_arrays(*(np.atleast_1d(np.asarray(x, dtype=np.float64))
-                                        for x in (H, V, L0, w)))
+    shape_out = np.shape(H)
+    if not _same_shape((H, V, L0, w)):
+        shape_out = np.broadcast_shapes(*(np.shape(x) for x in (H, V, L0, w)))
+        H, V, L0, w = np.broadcast_arrays(*(np.atleast_1d(np.asarray(x, dtype=np.float64))
+                                            for x in (H, V, L0, w)))
     Vb = V - w * L0
     root_a = np.sqrt(H * H + V * V)
     root_p = np.sqrt(H * H + Vb * Vb)
@@ -285,19 +295,16 @@ def _solve_given_length(Lb: FloatArray, db: FloatArray, hb: FloatArray, wb: Floa
     V = np.where(valid, V, 0.0)
     polish = NEWTON_POLISH
     for _ in range(NEWTON_MAX_ITER):
-        t = _terms(H, V, Lb, wb)
-        f_span, f_rise = _residuals(H, V, Lb, db, hb, wb, eb, t)
+        c = _closure(H, V, Lb, db, hb, wb, eb)
+        f_span, f_rise = c.span_residual, c.rise_residual
         done = np.maximum(np.abs(f_span), np.abs(f_rise)) <= NEWTON_RTOL * scale
         if np.all(done | ~valid):
             if polish == 0:
                 break
             polish -= 1
-        j11 = Lb * eb + t.span_term / H - t.slope_term  # d f_span / dH
-        j12 = -H * t.rise_term / (t.root_anchor * t.root_effector)  # d f_span / dV
-        j22 = Lb * eb + t.slope_term  # d f_rise / dV ; d f_rise / dH = j12
-        det = j11 * j22 - j12 * j12
-        step_h = (j22 * f_span - j12 * f_rise) / det
-        step_v = (j11 * f_rise - j12 * f_span) / det
+        det = c.span_by_h * c.rise_by_v - c.span_by_v * c.span_by_v
+        step_h = (c.rise_by_v * f_span - c.span_by_v * f_rise) / det
+        step_v = (c.span_by_h * f_rise - c.span_by_v * f_span) / det
         # Keep H positive: never step more than 90 % of the way to zero.
         ratio = np.where(step_h > 0.9 * H, 0.9 * H / np.where(step_h != 0, step_h, 1.0), 1.0)
         # Converged rows take their (tiny) Newton steps too: the polish after convergence.
@@ -308,6 +315,54 @@ def _solve_given_length(Lb: FloatArray, db: FloatArray, hb: FloatArray, wb: Floa
     H = np.where(converged, H, np.nan)
     V = np.where(converged, V, np.nan)
     return CatenaryFromLength(horizontal_tension=H, vertical_force=V, converged=converged)
+
+
+class LengthClosure(NamedTuple):
+    """How a cable of given unstrained length misses its span, and the Jacobian in (H, V).
+
+    Attributes
+    ----------
+    span_residual, rise_residual : arrays, m
+        The catenary's horizontal and vertical reach from P minus (d, h): zero when the cable
+        of length L0 with forces (H, V) ends exactly at its anchor.
+    span_by_h, span_by_v, rise_by_v : arrays, m/N
+        d span / dH, d span / dV (= d rise / dH: the Jacobian is symmetric, being the Hessian
+        of the cable's complementary energy) and d rise / dV, at fixed L0.
+    effector_force : array, N
+        V - w L0, the vertical force of the cable on P (upward).
+    """
+
+    span_residual: FloatArray
+    rise_residual: FloatArray
+    span_by_h: FloatArray
+    span_by_v: FloatArray
+    rise_by_v: FloatArray
+    effector_force: FloatArray
+
+
+def closure_given_length(H: ArrayLike, V: ArrayLike, L0: ArrayLike, d: ArrayLike, h: ArrayLike,
+                         w: ArrayLike, inv_ea: ArrayLike) -> LengthClosure:
+    """Residuals of Irvine's two equations for a cable of unstrained length L0 and their
+    Jacobian in (H, V), elementwise (H > 0): one Newton step of :func:`solve_given_length`, or
+    one cable's block of forward kinematics."""
+    arrays = (H, V, L0, d, h, w, inv_ea)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        return _closure(*(arrays if _same_shape(arrays) else _broadcast(*arrays)))
+
+
+def _closure(H: FloatArray, V: FloatArray, L0: FloatArray, d: FloatArray, h: FloatArray,
+             w: FloatArray, inv_ea: FloatArray) -> LengthClosure:
+    t = _terms(H, V, L0, w)
+    f_span, f_rise = _residuals(H, V, L0, d, h, w, inv_ea, t)
+    stretch = L0 * inv_ea
+    return LengthClosure(
+        span_residual=f_span,
+        rise_residual=f_rise,
+        span_by_h=stretch + t.span_term / H - t.slope_term,
+        span_by_v=-H * t.rise_term / (t.root_anchor * t.root_effector),
+        rise_by_v=stretch + t.slope_term,
+        effector_force=t.effector_force,
+    )
 
 
 def tension_at_anchor(H: ArrayLike, V: ArrayLike) -> FloatArray:

@@ -10,6 +10,7 @@ compares its predicted sag with the exact one.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
@@ -17,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cdpr.geometry import as_poses
+from cdpr.positioning import PositioningError, check_models, positioning_error
 from cdpr.robot import FloatArray, Robot, finite_number
 from cdpr.statics import IKResult, inverse_kinematics
 
@@ -207,6 +209,9 @@ class TrajectoryEvaluation:
     cable_speed : (n, m) array, m/s, or None
         d L0 / dt, for a timed path.
     summary : dict
+    positioning : PositioningError or None
+        With ``position_error``: where the effector settles for each model's lengths (NaN
+        outside the workspace); see :attr:`position_error` and :attr:`position_offset`.
     """
 
     path: Path
@@ -217,6 +222,17 @@ class TrajectoryEvaluation:
     cable_length_predicted: FloatArray | None
     cable_speed: FloatArray | None
     summary: dict[str, Any] = field(default_factory=dict)
+    positioning: PositioningError | None = None
+
+    @property
+    def position_error(self) -> dict[str, FloatArray]:
+        """Per model, the (n,) distance (m) from each node to where the effector settles."""
+        return {} if self.positioning is None else self.positioning.error
+
+    @property
+    def position_offset(self) -> dict[str, FloatArray]:
+        """Per model, the (n, 3) offset (m) from each node to where the effector settles."""
+        return {} if self.positioning is None else self.positioning.offset
 
 
 def evaluate(
@@ -228,6 +244,7 @@ def evaluate(
     statics: str = "decoupled",
     surrogate: SagModel | None = None,
     jump_threshold: float | None = None,
+    position_error: Sequence[str] = (),
 ) -> TrajectoryEvaluation:
     """Solve every node exactly and, with ``surrogate``, compare its sag.
 
@@ -238,7 +255,13 @@ def evaluate(
         tension jump. By default a change is a jump when it is larger than ten times that
         cable's median change between nodes along this path, and than 1 % of the robot's
         tension range: steps that stand out from the path's own smooth variation.
+    position_error : sequence of {"straight", "decoupled", "surrogate", "coupled"}
+        Models whose positioning error to compute at every node inside the workspace: where
+        the effector settles (exact sagging cables) when the winches pay out that model's
+        lengths (:mod:`cdpr.positioning`; ``surrogate`` needs ``surrogate``). The summary gains
+        ``position_error``: max and RMSE (m) per model.
     """
+    models = check_models(position_error, surrogate)
     ik = inverse_kinematics(robot, path.nodes, cable_model=cable_model,
                             tension_method=tension_method, statics=statics)
     inside = ik.ok
@@ -260,9 +283,14 @@ def evaluate(
     if path.time is not None and path.nodes.shape[0] >= 2:
         speed = np.gradient(ik.cable_length, path.time, axis=0)
     summary = _summary(ik, inside, error, threshold, 0.01 * (high - low))
+    positioning = None
+    if models:
+        positioning = positioning_error(robot, path.nodes, models, tension_method=tension_method,
+                                        surrogate=surrogate, where=inside)
+        summary["position_error"] = positioning.summary()
     return TrajectoryEvaluation(path=path, ik=ik, in_workspace=inside, sag_predicted=predicted,
                                 error=error, cable_length_predicted=predicted_length,
-                                cable_speed=speed, summary=summary)
+                                cable_speed=speed, summary=summary, positioning=positioning)
 
 
 def _summary(ik: IKResult, inside: np.ndarray, error: FloatArray | None,

@@ -19,6 +19,10 @@ Catenary: ``scipy.optimize.fsolve`` on the two Irvine equations with a complex-s
 
 Coupled statics: SLSQP over (H_i, V_i, L0_i) with the Irvine equations and the equilibrium of P
 as equality constraints and the catenary tension limits as inequalities.
+
+Forward kinematics: ``fsolve`` on the 3 + 2m equations in (P, H_i, V_i) with a complex-step
+Jacobian; the effector's stiffness by central differences of the fsolve catenaries' forces;
+straight cables by ``least_squares`` (inextensible) and ``fsolve`` on the force (elastic).
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from functools import cache
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import brentq, fsolve, linprog, minimize, minimize_scalar
+from scipy.optimize import brentq, fsolve, least_squares, linprog, minimize, minimize_scalar
 
 from cdpr.robot import Robot
 
@@ -695,3 +699,143 @@ def coupled_reference(robot: Robot, pose: FloatArray, method: str,
     success = eq < 1e-10 and ineq > -1e-10
     return CoupledReference(success, horizontal, vertical, length, t_eff,
                             coupled_objective(method, t_eff, lo, hi), str(result.message))
+
+
+# ----------------------------------------------------------------------------------------------
+# Forward kinematics
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ForwardReference:
+    success: bool
+    pose: FloatArray  # (3,)
+    horizontal: FloatArray  # (m,)
+    vertical: FloatArray  # (m,) V at the anchor
+    residual: float  # largest scaled residual of the 3 + 2m equations
+    message: str
+
+
+def _least_norm_tensions(geometry: PoseGeometry, wrench: FloatArray) -> FloatArray:
+    return np.linalg.lstsq(geometry.structure, -wrench, rcond=None)[0]
+
+
+def forward_reference(robot: Robot, lengths: FloatArray, start_pose: FloatArray
+                      ) -> ForwardReference:
+    """fsolve on the 3 + 2m equations of forward kinematics, one pose at a time.
+
+    Unknowns P, H_i, V_i; equations: the Irvine span of cable i (``irvine_span``) equals the
+    horizontal distance and height from P to its anchor, and the cable forces balance W.
+    Complex-step Jacobian, then Newton polish with it. Starts at ``start_pose`` with the
+    least-norm straight tensions there (kept positive) and, for each cable, the V of the
+    reference catenary with that H through the start.
+    """
+    anchors = np.asarray(robot.anchors, dtype=float)
+    lengths = np.asarray(lengths, dtype=float)
+    m = robot.n_cables
+    w = robot.weight_per_length.astype(float)
+    inv_ea = robot.inverse_stiffness.astype(float)
+    wrench = np.asarray(robot.wrench, dtype=float)
+    force_scale = max(float(np.linalg.norm(wrench)), 1.0)
+    length_scale = float(np.max(lengths))
+    start = np.asarray(start_pose, dtype=float)
+    geometry = pose_geometry(robot, start)
+    tensions = np.maximum(_least_norm_tensions(geometry, wrench), 0.05 * force_scale / m)
+    horizontal = tensions * geometry.horizontal_distance / geometry.chord
+    vertical = np.array([catenary_from_horizontal(float(horizontal[i]),
+                                                  float(geometry.horizontal_distance[i]),
+                                                  float(geometry.height[i]), float(w[i]),
+                                                  float(inv_ea[i]))[0] for i in range(m)])
+    x0 = np.concatenate([start, horizontal / force_scale, vertical / force_scale])
+
+    def residual(x):
+        pose, H, V = x[:3], x[3:3 + m] * force_scale, x[3 + m:] * force_scale
+        dx, dy, dz = (anchors[:, k] - pose[k] for k in range(3))
+        d = np.sqrt(dx * dx + dy * dy)
+        span_d, span_h = irvine_span(H, V, lengths, w, inv_ea)
+        lower = V - w * lengths
+        force = np.array([np.sum(H * dx / d), np.sum(H * dy / d), np.sum(lower)]) + wrench
+        return np.concatenate([(span_d - d) / length_scale, (span_h - dz) / length_scale,
+                               force / force_scale])
+
+    def real(x):
+        return np.real(residual(x.astype(complex)))
+
+    def jacobian(x):
+        return _complex_step_jacobian(residual, x)
+
+    with np.errstate(all="ignore"):
+        x, _info, ier, message = fsolve(real, x0, fprime=jacobian, xtol=1e-14, full_output=True)
+        for _ in range(4):
+            f = real(x)
+            if not np.all(np.isfinite(f)):
+                break
+            try:
+                x = x - np.linalg.solve(jacobian(x), f)
+            except np.linalg.LinAlgError:
+                break
+        f = real(x)
+    size = float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else math.inf
+    H = x[3:3 + m] * force_scale
+    success = size <= 1e-12 and bool(np.all(H > 0))
+    return ForwardReference(success, x[:3].copy(), H, x[3 + m:] * force_scale, size,
+                            str(message))
+
+
+def reference_stiffness(robot: Robot, lengths: FloatArray, pose: FloatArray,
+                        step: float = 1e-8) -> FloatArray:
+    """K = -dF/dP (3, 3) by central differences of the net force on P, each cable solved by the
+    fsolve catenary for its length (so every cable stays on its catenary)."""
+    def force(point):
+        geometry = pose_geometry(robot, point)
+        total = np.array(robot.wrench, dtype=float)
+        for i in range(robot.n_cables):
+            H, V = catenary_from_length(float(lengths[i]), float(geometry.horizontal_distance[i]),
+                                        float(geometry.height[i]),
+                                        float(robot.weight_per_length[i]),
+                                        float(robot.inverse_stiffness[i]))
+            lower = V - robot.weight_per_length[i] * lengths[i]
+            total += H * geometry.horizontal_unit[i] + np.array([0.0, 0.0, lower])
+        return total
+
+    columns = []
+    for k in range(3):
+        shift = np.zeros(3)
+        shift[k] = step
+        columns.append(-(force(pose + shift) - force(pose - shift)) / (2 * step))
+    return np.array(columns).T
+
+
+def straight_least_squares(robot: Robot, lengths: FloatArray, start_pose: FloatArray
+                           ) -> FloatArray:
+    """argmin_P sum_i (|A_i - P| - L0_i)^2 by scipy's least_squares (trust region)."""
+    anchors = np.asarray(robot.anchors, dtype=float)
+
+    def residual(pose):
+        return np.linalg.norm(anchors - pose[None, :], axis=1) - lengths
+
+    result = least_squares(residual, np.asarray(start_pose, dtype=float), xtol=1e-15,
+                           ftol=1e-15, gtol=1e-15, method="lm")
+    pose = np.asarray(result.x)
+    for _ in range(20):  # MINPACK stops on its ftol with a gradient of ~1e-8: finish by Gauss-Newton
+        vectors = anchors - pose[None, :]
+        jacobian = -vectors / np.linalg.norm(vectors, axis=1)[:, None]
+        pose = pose - np.linalg.lstsq(jacobian, residual(pose), rcond=None)[0]
+    return pose
+
+
+def straight_elastic_equilibrium(robot: Robot, lengths: FloatArray, start_pose: FloatArray
+                                 ) -> tuple[bool, FloatArray]:
+    """fsolve on the 3 force equations of straight elastic cables, T = EA max(c / L0 - 1, 0)."""
+    anchors = np.asarray(robot.anchors, dtype=float)
+    stiffness = 1.0 / robot.inverse_stiffness
+    wrench = np.asarray(robot.wrench, dtype=float)
+
+    def force(pose):
+        vectors = anchors - pose[None, :]
+        chord = np.linalg.norm(vectors, axis=1)
+        tension = stiffness * np.maximum(chord / lengths - 1.0, 0.0)
+        return (tension[:, None] * vectors / chord[:, None]).sum(axis=0) + wrench
+
+    pose, _info, ier, _msg = fsolve(force, np.asarray(start_pose, dtype=float), xtol=1e-14,
+                                    full_output=True)
+    scale = 1.0 + float(np.linalg.norm(wrench))
+    return bool(np.max(np.abs(force(pose))) <= 1e-9 * scale), pose

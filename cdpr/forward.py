@@ -1,0 +1,430 @@
+"""Forward kinematics with sagging cables: where the end effector settles for given lengths.
+
+Given the unstrained lengths L0_i the winches paid out, find the end-effector position P and each
+cable's horizontal force H_i and anchor vertical force V_i such that every cable, an Irvine
+catenary of length L0_i (inextensible or elastic, per-cable properties), closes from its anchor to
+P (two equations per cable) and the cable forces balance the load on P (three equations): 3 + 2m
+equations in 3 + 2m unknowns, the same equilibrium as ``statics="coupled"`` (PHYSICS.md).
+
+Method (docs/physics.md has the derivation): Newton on the whole system from the straight-cable
+least-squares pose (or ``initial_poses``), each cable's 2 x 2 block eliminated so that a step is a
+3 x 3 solve; what that does not settle goes to a globalised Newton on P alone, with a line search
+on the effector's potential energy, which is convex: the equilibrium is unique where it exists.
+Lengths whose inextensible cables reach no common point have none: status ``unreachable``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from cdpr import catenary
+from cdpr.forward_numerics import (
+    INSIDE,
+    OUTSIDE,
+    Cables,
+    catenary_newton,
+    chords,
+    descend,
+    first_order_start,
+    into_reach,
+    linearise,
+    reach,
+    straight_pose,
+)
+from cdpr.geometry import check_choice
+from cdpr.robot import FloatArray, Robot
+from cdpr.solvers import STATUS_DTYPE, STATUS_INVALID, STATUS_NOT_CONVERGED, STATUS_OK
+
+FK_CABLE_MODELS = ("catenary", "straight")
+STATUS_UNREACHABLE = "unreachable"
+FK_STATUSES = (STATUS_OK, STATUS_NOT_CONVERGED, STATUS_INVALID, STATUS_UNREACHABLE)
+
+# Poses are independent; blocks keep the (poses x cables) temporaries in cache, as in
+# inverse_kinematics (bench/fk.py measures the block size).
+CHUNK_POSES = 16_384
+# A row is ``ok`` when its equilibrium holds to the coupled statics' contract: residual force
+# below FORCE_TOLERANCE (1 + |W|) N, every cable closing to CLOSURE_TOLERANCE (1 + chord) m.
+FORCE_TOLERANCE = 1e-9
+CLOSURE_TOLERANCE = 1e-10
+# Tension limits are met to this fraction of (1 + tau_max), as in the coupled statics.
+LIMITS_RTOL = 1e-7
+# The globalised fallback hands over to the fast Newton once its steps are this small (relative
+# to the robot's size), and starts at least this far (relative to L0) inside every cable's reach.
+HANDOVER_RTOL = 1e-8
+REACH_MARGIN = 1e-4
+# The sagging solve starts from the straight least-squares pose found to this fraction of the
+# robot's size (a start: Newton's first step moves it by the sag anyway).
+START_RTOL = 1e-6
+
+
+@dataclass(frozen=True)
+class FKResult:
+    """Forward kinematics of n sets of m cable lengths. Rows whose status is not ``ok`` are NaN.
+
+    Attributes
+    ----------
+    poses : (n, 3) array, m
+        Where the end effector settles.
+    status : (n,) str array
+        ``ok``, ``not_converged``, ``invalid`` (a NaN, infinite, zero or negative length) or
+        ``unreachable`` (the inextensible cables cannot all reach one point).
+    cable_length : (n, m) array, m
+        The unstrained lengths L0 that were given.
+    chord_length : (n, m) array, m
+        |A_i - P| at the pose found.
+    sag_length : (n, m) array, m
+        L0 - chord.
+    length_residual : (n, m) array, m
+        The chord minus the distance the cable spans (the catenary's end-to-end distance, or the
+        stretched length of a straight cable): zero to rounding at an exact equilibrium; for
+        inextensible straight cables the least-squares misfit, and for slack elastic straight
+        cables their slack (negative).
+    horizontal_tension, vertical_force : (n, m) arrays, N
+        H and the anchor's vertical force V, as in :class:`cdpr.statics.IKResult`.
+    tension_anchor, tension_effector : (n, m) arrays, N
+    residual_force : (n,) array, N
+        |sum of the cable forces on P + W|.
+    within_limits : (n,) bool array
+        Every cable's tension along its length is within the robot's ``tension_limits``
+        (reported, not enforced: the effector settles where its lengths put it).
+    """
+
+    poses: FloatArray
+    status: np.ndarray
+    cable_length: FloatArray
+    chord_length: FloatArray
+    sag_length: FloatArray
+    length_residual: FloatArray
+    horizontal_tension: FloatArray
+    vertical_force: FloatArray
+    tension_anchor: FloatArray
+    tension_effector: FloatArray
+    residual_force: FloatArray
+    within_limits: np.ndarray
+
+    @property
+    def ok(self) -> np.ndarray:
+        return np.asarray(self.status == STATUS_OK)
+
+    def take(self, indices: ArrayLike) -> FKResult:
+        """The rows ``indices`` (an index array or a boolean mask) as a new result."""
+        rows = np.asarray(indices)
+        return FKResult(**{f.name: getattr(self, f.name)[rows] for f in fields(self)})
+
+    @staticmethod
+    def concatenate(parts: list[FKResult]) -> FKResult:
+        """Rows of several results, in order."""
+        return FKResult(**{
+            f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(FKResult)
+        })
+
+    def to_columns(self) -> dict[str, Any]:
+        """Column-oriented, JSON-ready lists (None for NaN)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value: np.ndarray = np.asarray(getattr(self, f.name))
+            if value.dtype.kind in "USb":
+                out[f.name] = value.tolist()
+            else:
+                cleaned = value.astype(object)
+                cleaned[~np.isfinite(value)] = None
+                out[f.name] = cleaned.tolist()
+        return out
+
+
+def as_cable_lengths(robot: Robot, cable_lengths: ArrayLike) -> FloatArray:
+    """Normalise (m,) or (n, m) lengths to a float (n, m) array; a wrong shape is a ValueError
+    naming ``cable_lengths``. Non-finite and negative values are kept (status ``invalid``)."""
+    m = robot.n_cables
+    try:
+        array = np.asarray(cable_lengths, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"`cable_lengths` must be an array of numbers of shape ({m},) or (n, {m})") from None
+    if array.ndim == 1 and array.shape[0] == m:
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] != m:
+        raise ValueError(f"`cable_lengths` must have shape ({m},) or (n, {m}) for a robot with "
+                         f"{m} cables, got {array.shape}")
+    return array
+
+
+def _as_starts(initial_poses: ArrayLike | None, n: int) -> FloatArray | None:
+    if initial_poses is None:
+        return None
+    try:
+        array = np.asarray(initial_poses, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError("`initial_poses` must be an array of numbers of shape (3,) or "
+                         "(n, 3)") from None
+    if array.shape == (3,):
+        array = np.broadcast_to(array, (n, 3))
+    if array.shape != (n, 3):
+        raise ValueError(f"`initial_poses` must have shape (3,) or ({n}, 3), one per row of "
+                         f"`cable_lengths`, got {array.shape}")
+    return array
+
+
+def forward_kinematics(
+    robot: Robot,
+    cable_lengths: ArrayLike,
+    *,
+    cable_model: str = "catenary",
+    initial_poses: ArrayLike | None = None,
+) -> FKResult:
+    """Where the end effector settles, and the cable forces, for given unstrained lengths.
+
+    Parameters
+    ----------
+    robot : Robot
+    cable_lengths : (m,) or (n, m) array, m
+        Unstrained lengths L0 (what the winches paid out).
+    cable_model : {"catenary", "straight"}
+        ``catenary``: the exact equilibrium of sagging cables (the coupled statics).
+        ``straight``: weightless straight cables; inextensible ones give the least-squares pose
+        (over-determined for m > 3) and the least-norm tensions that hold it, elastic ones the
+        exact equilibrium with Hooke's stretch.
+    initial_poses : (3,) or (n, 3) array, m, optional
+        Where each solve starts (a warm start along a path); a non-finite row, or none given,
+        starts from the straight-cable least-squares pose.
+
+    Returns
+    -------
+    FKResult
+    """
+    check_choice("cable_model", cable_model, FK_CABLE_MODELS)
+    lengths = as_cable_lengths(robot, cable_lengths)
+    starts = _as_starts(initial_poses, lengths.shape[0])
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        if lengths.shape[0] <= CHUNK_POSES:
+            return _forward(robot, lengths, starts, cable_model)
+        return FKResult.concatenate([
+            _forward(robot, lengths[s:s + CHUNK_POSES],
+                     None if starts is None else starts[s:s + CHUNK_POSES], cable_model)
+            for s in range(0, lengths.shape[0], CHUNK_POSES)])
+
+
+@dataclass
+class _Solution:
+    """Per-row unknowns of the valid rows, filled in by a model."""
+
+    P: FloatArray
+    H: FloatArray
+    V: FloatArray
+    status: np.ndarray
+    length_residual: FloatArray | None = None  # straight models compute their own
+
+
+def _forward(robot: Robot, lengths: FloatArray, starts: FloatArray | None,
+             cable_model: str) -> FKResult:
+    n, m = lengths.shape
+    valid = np.all(np.isfinite(lengths) & (lengths > 0), axis=1)
+    rows = np.flatnonzero(valid)
+    status = np.full(n, STATUS_INVALID, dtype=STATUS_DTYPE)
+    L0 = lengths[rows]
+    start = None if starts is None else starts[rows]
+    if not np.any(robot.weight_per_length > 0):
+        cable_model = "straight"  # weightless cables hang straight, as in inverse_kinematics
+    if rows.size == 0:
+        solution = _Solution(np.empty((0, 3)), np.empty((0, m)), np.empty((0, m)),
+                             np.empty(0, dtype=STATUS_DTYPE))
+    elif cable_model == "catenary":
+        solution = _catenary(robot, L0, start)
+    elif np.all(robot.inverse_stiffness > 0):
+        solution = _straight_elastic(robot, L0, start)
+    else:
+        solution = _straight_rigid(robot, L0, start)
+    status[rows] = solution.status
+    return _assemble(robot, lengths, rows, status, solution)
+
+
+def _straight_tensions(robot: Robot, P: FloatArray) -> FloatArray:
+    """Least-norm tensions (k, m) of straight cables that hold P: U^T (U U^T)^-1 (-W)."""
+    from cdpr.forward_numerics import solve_symmetric3
+
+    c = chords(robot.anchors, P)
+    ux, uy, uz = c.dx / c.chord, c.dy / c.chord, c.dz / c.chord
+    rhs = np.broadcast_to(-robot.wrench, P.shape).copy()
+    y, _ = solve_symmetric3(
+        np.sum(ux * ux, axis=1), np.sum(ux * uy, axis=1), np.sum(ux * uz, axis=1),
+        np.sum(uy * uy, axis=1), np.sum(uy * uz, axis=1), np.sum(uz * uz, axis=1), rhs)
+    return ux * y[:, 0:1] + uy * y[:, 1:2] + uz * y[:, 2:3]
+
+
+def _start(robot: Robot, L0: FloatArray, start: FloatArray | None) -> FloatArray:
+    """The straight-cable least-squares pose (to START_RTOL: a start), or the given start where
+    it is finite."""
+    if start is None:
+        return straight_pose(robot, L0, rtol=START_RTOL)[0]
+    given = np.all(np.isfinite(start), axis=1)
+    if np.all(given):
+        return np.array(start, dtype=np.float64)
+    P = np.array(start, dtype=np.float64)
+    missing = np.flatnonzero(~given)
+    P[missing] = straight_pose(robot, L0[missing], rtol=START_RTOL)[0]
+    return P
+
+
+def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
+    k, m = L0.shape
+    cables = Cables(L0, np.broadcast_to(robot.weight_per_length, (k, m)),
+                    np.broadcast_to(robot.inverse_stiffness, (k, m)))
+    P0 = _start(robot, L0, start)
+    P1, H0, V0 = first_order_start(robot, cables, P0)
+    P, H, V, converged, _ = catenary_newton(robot, cables, P1, H0, V0)
+    status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
+    failed = np.flatnonzero(~converged)
+    if failed.size:
+        P_f, H_f, V_f, status_f = _globalised(robot, cables.take(failed), P0[failed])
+        P[failed], H[failed], V[failed], status[failed] = P_f, H_f, V_f, status_f
+    return _Solution(P, H, V, status)
+
+
+def _globalised(robot: Robot, cables: Cables, P0: FloatArray
+                ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
+    """Rows the fast Newton did not settle: into the lengths' reach, down the energy, polish."""
+    k, m = cables.L0.shape
+    status = np.full(k, STATUS_NOT_CONVERGED, dtype=STATUS_DTYPE)
+    H = np.full((k, m), np.nan)
+    V = np.full((k, m), np.nan)
+    rigid = robot.inverse_stiffness == 0
+    P = P0.copy()
+    inside = np.ones(k, dtype=bool)
+    if np.any(rigid):
+        P, verdict = reach(robot, cables.L0, rigid, P0,
+                           REACH_MARGIN * np.mean(cables.L0[:, rigid], axis=1))
+        status[verdict == OUTSIDE] = STATUS_UNREACHABLE
+        inside = verdict == INSIDE
+    rows = np.flatnonzero(inside)
+    if rows.size == 0:
+        return P, H, V, status
+    sub = cables.take(rows)
+    anchors = robot.anchors
+
+    def force(idx: np.ndarray, points: FloatArray
+              ) -> tuple[FloatArray, tuple[FloatArray, ...], np.ndarray]:
+        part = sub.take(idx)
+        c = chords(anchors, points)
+        sol = catenary.solve_given_length(part.L0, c.d, c.dz, part.w, part.inv_ea)
+        ok = np.all(sol.converged, axis=1)
+        lin = linearise(robot, part, points,
+                        np.where(ok[:, None], sol.horizontal_tension, 1.0),
+                        np.where(ok[:, None], sol.vertical_force, 0.0))
+        return lin.force, lin.stiffness, ok
+
+    def project(idx: np.ndarray, start: FloatArray, trial: FloatArray) -> FloatArray:
+        return into_reach(anchors[rigid], sub.L0[idx][:, rigid], start, trial)
+
+    size = 1.0 + float(np.max(np.abs(anchors)))
+    P_d, _ = descend(force, P[rows], step_tol=np.full(rows.size, HANDOVER_RTOL * size),
+                     project=project if np.any(rigid) else None)
+    c = chords(anchors, P_d)
+    sol = catenary.solve_given_length(sub.L0, c.d, c.dz, sub.w, sub.inv_ea)
+    P_n, H_n, V_n, converged, _ = catenary_newton(robot, sub, P_d, sol.horizontal_tension,
+                                                  sol.vertical_force)
+    P[rows], H[rows], V[rows] = P_n, H_n, V_n
+    status[rows[converged]] = STATUS_OK
+    return P, H, V, status
+
+
+def _straight_rigid(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
+    """Inextensible straight cables: the least-squares pose and the least-norm tensions."""
+    if start is None:
+        P, converged = straight_pose(robot, L0)
+    else:
+        P, converged = straight_pose(robot, L0, start=start)
+    tau = _straight_tensions(robot, P)
+    c = chords(robot.anchors, P)
+    status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
+    return _Solution(P, tau * c.d / c.chord, tau * c.dz / c.chord, status,
+                     length_residual=c.chord - L0)
+
+
+def _straight_elastic(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
+    """Elastic straight cables: tension EA (chord / L0 - 1) where taut, 0 where slack."""
+    anchors = robot.anchors
+    stiffness = 1.0 / robot.inverse_stiffness  # EA, (m,)
+
+    def tensions(idx: np.ndarray, points: FloatArray) -> tuple[Any, FloatArray, FloatArray]:
+        c = chords(anchors, points)
+        return c, np.maximum(stiffness * (c.chord / L0[idx] - 1.0), 0.0), stiffness / L0[idx]
+
+    def force(idx: np.ndarray, points: FloatArray
+              ) -> tuple[FloatArray, tuple[FloatArray, ...], np.ndarray]:
+        c, tau, axial = tensions(idx, points)
+        u = (c.dx / c.chord, c.dy / c.chord, c.dz / c.chord)
+        total = np.stack([np.sum(tau * ui, axis=1) for ui in u], axis=1) + robot.wrench
+        taut = tau > 0
+        along = np.where(taut, axial, 0.0) - tau / c.chord
+        across = tau / c.chord
+
+        def entry(i: int, j: int) -> FloatArray:
+            return np.sum(along * u[i] * u[j] + (across if i == j else 0.0), axis=1)
+
+        K = (entry(0, 0), entry(0, 1), entry(0, 2), entry(1, 1), entry(1, 2), entry(2, 2))
+        return total, K, np.all(c.chord > 0, axis=1)
+
+    P0 = _start(robot, L0, start)
+    size = 1.0 + float(np.max(np.abs(anchors)))
+    P, converged = descend(force, P0, step_tol=np.full(P0.shape[0], 1e-14 * size))
+    c, tau, _ = tensions(np.arange(P.shape[0]), P)
+    status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
+    stretched = L0 * (1.0 + tau * robot.inverse_stiffness)
+    return _Solution(P, tau * c.d / c.chord, tau * c.dz / c.chord, status,
+                     length_residual=c.chord - stretched)
+
+
+def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.ndarray,
+              solution: _Solution) -> FKResult:
+    n, m = lengths.shape
+    out = {name: np.full((n, m), np.nan) for name in (
+        "chord_length", "sag_length", "length_residual", "horizontal_tension",
+        "vertical_force", "tension_anchor", "tension_effector")}
+    poses = np.full((n, 3), np.nan)
+    residual_force = np.full(n, np.nan)
+    within = np.zeros(n, dtype=bool)
+    L0 = lengths[rows]
+    P, H, V = solution.P, solution.H, solution.V
+    w = robot.weight_per_length
+    c = chords(robot.anchors, P)
+    if solution.length_residual is None:  # catenary: how far each cable's end misses P
+        closure = catenary.closure_given_length(H, V, L0, c.d, c.dz, w, robot.inverse_stiffness)
+        spanned = np.hypot(c.d + closure.span_residual, c.dz + closure.rise_residual)
+        length_residual = c.chord - spanned
+        effector = V - w * L0
+    else:
+        length_residual = solution.length_residual
+        effector = V
+    force = np.stack([np.sum(H * c.ex, axis=1), np.sum(H * c.ey, axis=1),
+                      np.sum(effector, axis=1)], axis=1) + robot.wrench
+    residual = np.sqrt(np.sum(force * force, axis=1))
+    local = status[rows].copy()
+    if solution.length_residual is None:
+        # Converged rows must also meet the contract (rounding can stop Newton just short).
+        balanced = (residual <= FORCE_TOLERANCE * (1.0 + np.linalg.norm(robot.wrench))) & np.all(
+            np.abs(length_residual) <= CLOSURE_TOLERANCE * (1.0 + c.chord), axis=1)
+        local[(local == STATUS_OK) & ~balanced] = STATUS_NOT_CONVERGED
+        status[rows] = local
+    ok = local == STATUS_OK
+    keep = rows[ok]
+    low, high = (float(x) for x in robot.tension_limits)
+    t_min, t_max = catenary.tension_extremes(H[ok], V[ok], L0[ok], w)
+    if solution.length_residual is not None:
+        t_min = t_max = np.hypot(H[ok], V[ok])
+    tol = LIMITS_RTOL * (1.0 + high)
+    within[keep] = np.all((t_min >= low - tol) & (t_max <= high + tol), axis=1)
+    poses[keep] = P[ok]
+    out["chord_length"][keep] = c.chord[ok]
+    out["sag_length"][keep] = L0[ok] - c.chord[ok]
+    out["length_residual"][keep] = length_residual[ok]
+    out["horizontal_tension"][keep] = H[ok]
+    out["vertical_force"][keep] = V[ok]
+    out["tension_anchor"][keep] = np.hypot(H[ok], V[ok])
+    out["tension_effector"][keep] = np.hypot(H[ok], effector[ok])
+    residual_force[keep] = residual[ok]
+    return FKResult(poses=poses, status=status, cable_length=lengths,
+                    residual_force=residual_force, within_limits=within, **out)

@@ -1,0 +1,623 @@
+"""Numerics of forward kinematics (:mod:`cdpr.forward`), vectorised over poses.
+
+Three solvers share the same pieces (a cable's flexibility, the effector's 3 x 3 stiffness, a
+symmetric 3 x 3 solve):
+
+- :func:`straight_pose` — Gauss-Newton on |A_i - P| = L0_i: the straight-cable least-squares
+  pose, the start of the sagging solve.
+- :func:`catenary_newton` — Newton on the whole square system (P and every cable's (H_i, V_i),
+  3 + 2m equations). Each cable's 2 x 2 block depends on P only, so it is eliminated and every
+  step solves a 3 x 3 Schur system: the cost is linear in m.
+- :func:`descend` — Newton on P alone with a line search on the effector's potential energy, for
+  what the first cannot settle from its start. The energy is convex (docs/physics.md), so this
+  converges from any start inside the lengths' reach; the line search needs only the force, the
+  energy's gradient.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdpr import catenary
+from cdpr.robot import FloatArray, Robot
+
+NEWTON_MAX_ITER = 60
+# Converged: every catenary closes to this fraction of (1 + chord) and the force on P is below
+# this fraction of (1 + |W| + the sum of the tensions); then one more (polishing) step.
+CLOSURE_RTOL = 1e-13
+FORCE_RTOL = 1e-13
+DESCENT_MAX_ITER = 200
+LINE_SEARCH_HALVINGS = 40
+# A Newton step never moves P by more than this fraction of its shortest cable chord.
+MAX_MOVE = 0.25
+
+
+@dataclass(frozen=True)
+class Cables:
+    """Per-cable constants of a batch: lengths and properties, all (k, m)."""
+
+    L0: FloatArray
+    w: FloatArray
+    inv_ea: FloatArray
+
+    def take(self, rows: np.ndarray) -> Cables:
+        return Cables(self.L0[rows], self.w[rows], self.inv_ea[rows])
+
+
+@dataclass(frozen=True)
+class Chords:
+    """Straight geometry from P (k, 3) to every anchor: components, spans, unit vectors (k, m)."""
+
+    dx: FloatArray
+    dy: FloatArray
+    dz: FloatArray
+    chord: FloatArray
+    d: FloatArray
+    ex: FloatArray  # horizontal unit vector toward the anchor
+    ey: FloatArray
+
+
+def chords(anchors: FloatArray, P: FloatArray) -> Chords:
+    dx = anchors[:, 0] - P[:, 0:1]
+    dy = anchors[:, 1] - P[:, 1:2]
+    dz = anchors[:, 2] - P[:, 2:3]
+    d = np.sqrt(dx * dx + dy * dy)
+    safe = np.where(d > 0, d, np.inf)
+    return Chords(dx, dy, dz, np.sqrt(d * d + dz * dz), d, dx / safe, dy / safe)
+
+
+def solve_symmetric3(s00: FloatArray, s01: FloatArray, s02: FloatArray, s11: FloatArray,
+                     s12: FloatArray, s22: FloatArray, r: FloatArray
+                     ) -> tuple[FloatArray, FloatArray]:
+    """x (k, 3) with S x = r for symmetric 3 x 3 S given by its six entries (k,), by the
+    adjugate; and det S (k,). Where det S is 0 the solution is NaN."""
+    a00 = s11 * s22 - s12 * s12
+    a01 = s02 * s12 - s01 * s22
+    a02 = s01 * s12 - s02 * s11
+    a11 = s00 * s22 - s02 * s02
+    a12 = s01 * s02 - s00 * s12
+    a22 = s00 * s11 - s01 * s01
+    det = s00 * a00 + s01 * a01 + s02 * a02
+    inv = 1.0 / np.where(det != 0, det, np.nan)
+    x = np.empty_like(r)
+    x[:, 0] = (a00 * r[:, 0] + a01 * r[:, 1] + a02 * r[:, 2]) * inv
+    x[:, 1] = (a01 * r[:, 0] + a11 * r[:, 1] + a12 * r[:, 2]) * inv
+    x[:, 2] = (a02 * r[:, 0] + a12 * r[:, 1] + a22 * r[:, 2]) * inv
+    return x, det
+
+
+def positive_definite3(s00: FloatArray, s01: FloatArray, s02: FloatArray, s11: FloatArray,
+                       s12: FloatArray, s22: FloatArray) -> np.ndarray:
+    """Sylvester's criterion: all leading principal minors > 0."""
+    minor2 = s00 * s11 - s01 * s01
+    det = (s00 * (s11 * s22 - s12 * s12) - s01 * (s01 * s22 - s12 * s02)
+           + s02 * (s01 * s12 - s11 * s02))
+    return (s00 > 0) & (minor2 > 0) & (det > 0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Straight cables: the least-squares pose
+# ----------------------------------------------------------------------------------------------
+def trilateration(robot: Robot, L0: FloatArray) -> FloatArray:
+    """A first pose (k, 3) from |A_i - P|^2 = L0_i^2, linear after subtracting the mean equation.
+
+    When the anchors are (nearly) coplanar the linear equations fix P in their plane only; the
+    mean sphere then gives two mirror points and the one on the side of the load W is taken (the
+    effector hangs from its cables).
+    """
+    anchors = robot.anchors
+    centre = anchors.mean(axis=0)
+    spread = anchors - centre
+    norms2 = np.sum(anchors * anchors, axis=1)
+    rhs = 0.5 * (norms2 - norms2.mean() - L0 * L0 + np.mean(L0 * L0, axis=1, keepdims=True))
+    u, sigma, vt = np.linalg.svd(spread, full_matrices=False)
+    if sigma[2] > 0.25 * sigma[0]:
+        return rhs @ np.linalg.pinv(spread).T
+    in_plane = rhs @ ((vt[:2].T / sigma[:2]) @ u[:, :2].T).T  # least norm, in the plane
+    normal = vt[2]
+    offset = in_plane - centre
+    along = offset @ normal
+    radius2 = np.mean(L0 * L0, axis=1) - np.mean(np.sum(spread * spread, axis=1))
+    depth = np.sqrt(np.maximum(radius2 - (np.sum(offset * offset, axis=1) - along * along), 0.0))
+    side = 1.0 if float(robot.wrench @ normal) >= 0.0 else -1.0
+    return in_plane + (side * depth - along)[:, None] * normal
+
+
+def straight_pose(robot: Robot, L0: FloatArray, start: FloatArray | None = None, *,
+                  rtol: float = 1e-13, max_iter: int = 60) -> tuple[FloatArray, np.ndarray]:
+    """Least-squares pose (k, 3) of |A_i - P| = L0_i by Gauss-Newton, and (k,) converged (the
+    last step below ``rtol`` of the robot's size). Finite rows of ``start`` replace the
+    trilateration start. A step that raises the sum of squares is halved instead."""
+    P = trilateration(robot, L0)
+    if start is not None:
+        P = np.where(np.isfinite(start), start, P)
+    anchors = robot.anchors
+    tolerance = rtol * (1.0 + float(np.max(np.abs(anchors))))
+    k = P.shape[0]
+    done = np.zeros(k, dtype=bool)
+    cost = np.full(k, np.inf)
+    step = np.zeros((k, 3))
+    for _ in range(max_iter):
+        active = np.flatnonzero(~done)
+        if active.size == 0:
+            break
+        c = chords(anchors, P[active])
+        residual = c.chord - L0[active]
+        new_cost = (residual * residual).sum(axis=1)
+        worse = new_cost > cost[active] * (1.0 + 1e-12) + 1e-300
+        if np.any(worse):  # back half-way along the last step, and look again
+            back = active[worse]
+            step[back] *= 0.5
+            P[back] -= step[back]
+            done[back] = np.sqrt((step[back] ** 2).sum(axis=1)) <= tolerance
+            active, c, residual = active[~worse], _take_chords(c, ~worse), residual[~worse]
+            new_cost = new_cost[~worse]
+        cost[active] = new_cost
+        ux, uy, uz = c.dx / c.chord, c.dy / c.chord, c.dz / c.chord
+        gradient = np.stack([(ux * residual).sum(axis=1), (uy * residual).sum(axis=1),
+                             (uz * residual).sum(axis=1)], axis=1)
+        move, _ = solve_symmetric3(
+            (ux * ux).sum(axis=1), (ux * uy).sum(axis=1), (ux * uz).sum(axis=1),
+            (uy * uy).sum(axis=1), (uy * uz).sum(axis=1), (uz * uz).sum(axis=1), gradient)
+        move = np.where(np.isfinite(move), move, 0.0)
+        step[active] = move
+        P[active] += move
+        done[active] = np.sqrt((move * move).sum(axis=1)) <= tolerance
+    return P, done
+
+
+def _take_chords(c: Chords, rows: np.ndarray) -> Chords:
+    return Chords(c.dx[rows], c.dy[rows], c.dz[rows], c.chord[rows], c.d[rows], c.ex[rows],
+                  c.ey[rows])
+
+
+# ----------------------------------------------------------------------------------------------
+# Sagging cables
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Linearised:
+    """The system at (P, H, V) and its Schur complement on P.
+
+    ``stiffness`` (six (k,) entries of the symmetric 3 x 3 matrix K = -dF/dP with every cable
+    kept on its catenary) is the effector's stiffness: positive definite at an equilibrium.
+    """
+
+    chords: Chords
+    span_residual: FloatArray  # (k, m) m
+    rise_residual: FloatArray
+    force: FloatArray  # (k, 3) N, net force on P
+    flex_inverse: tuple[FloatArray, FloatArray, FloatArray]  # d(H, V)/d(d, h): hh, hv, vv
+    stiffness: tuple[FloatArray, ...]
+    effector_force: FloatArray  # (k, m) V - w L0
+
+
+def linearise(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray,
+              V: FloatArray) -> Linearised:
+    c = chords(robot.anchors, P)
+    closure = catenary.closure_given_length(H, V, cables.L0, c.d, c.dz, cables.w, cables.inv_ea)
+    inv_det = 1.0 / (closure.span_by_h * closure.rise_by_v - closure.span_by_v ** 2)
+    k_hh = closure.rise_by_v * inv_det
+    k_hv = -closure.span_by_v * inv_det
+    k_vv = closure.span_by_h * inv_det
+    force = np.empty((P.shape[0], 3))
+    force[:, 0] = (H * c.ex).sum(axis=1)
+    force[:, 1] = (H * c.ey).sum(axis=1)
+    force[:, 2] = closure.effector_force.sum(axis=1)
+    force += robot.wrench
+    # K = sum_i B_i^T J_i^-1 B_i + (H_i / d_i)(I - e_i e_i^T) on the horizontal block, where
+    # B_i = [e_i; z] maps a move of P to the change of (d_i, h_i) (with a minus sign).
+    geometric = H / np.where(c.d > 0, c.d, np.inf)
+    radial = k_hh - geometric
+    exy = c.ex * c.ey
+    stiffness = (
+        (geometric + radial * c.ex * c.ex).sum(axis=1),
+        (radial * exy).sum(axis=1),
+        (k_hv * c.ex).sum(axis=1),
+        (geometric + radial * c.ey * c.ey).sum(axis=1),
+        (k_hv * c.ey).sum(axis=1),
+        k_vv.sum(axis=1),
+    )
+    return Linearised(c, closure.span_residual, closure.rise_residual, force,
+                      (k_hh, k_hv, k_vv), stiffness, closure.effector_force)
+
+
+def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, V: FloatArray,
+                    max_iter: int = NEWTON_MAX_ITER
+                    ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray, np.ndarray]:
+    """Newton on the 3 + 2m equations from (P, H, V); returns them, converged (k,) and the
+    iterations taken (k,). Steps are shortened to keep every H positive and to move P by at
+    most MAX_MOVE of its shortest chord; rows that blow up stop, not converged."""
+    P, H, V = P.copy(), H.copy(), V.copy()
+    k = P.shape[0]
+    converged = np.zeros(k, dtype=bool)
+    iterations = np.zeros(k, dtype=int)
+    load = 1.0 + float(np.linalg.norm(robot.wrench))
+    # The working set: rows still iterating, compacted when a quarter of it has finished.
+    rows = np.arange(k)
+    work = cables
+    Pw, Hw, Vw = P, H, V
+    polishing = np.zeros(k, dtype=bool)
+    running = np.ones(k, dtype=bool)
+    for _ in range(max_iter + 1):
+        if not running.any():
+            break
+        if running.sum() < 0.75 * running.size:
+            keep = np.flatnonzero(running)
+            P[rows], H[rows], V[rows] = Pw, Hw, Vw
+            rows, work = rows[keep], work.take(keep)
+            Pw, Hw, Vw = P[rows], H[rows], V[rows]
+            polishing, running = polishing[keep], running[keep]
+        lin = linearise(robot, work, Pw, Hw, Vw)
+        closure = np.maximum(np.abs(lin.span_residual), np.abs(lin.rise_residual))
+        scale = load + np.sqrt(Hw * Hw + Vw * Vw).sum(axis=1)
+        close = ((closure <= CLOSURE_RTOL * (1.0 + lin.chords.chord)).all(axis=1)
+                 & (np.abs(lin.force).max(axis=1) <= FORCE_RTOL * scale))
+        # Converged rows take one more (polishing) step, then stop.
+        finished = running & polishing
+        converged[rows[finished]] = True
+        blown = ~(np.isfinite(lin.force).all(axis=1) & (Hw > 0).all(axis=1))
+        polishing |= close
+        stop = finished | blown
+        step_p, step_h, step_v = _newton_step(lin)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            shrink = np.where(step_h < -0.9 * Hw, -0.9 * Hw / step_h, 1.0).min(axis=1)
+            move = np.sqrt((step_p * step_p).sum(axis=1))
+            limit = MAX_MOVE * lin.chords.chord.min(axis=1)
+            ratio = np.minimum(shrink, np.where(move > limit, limit / move, 1.0))
+        good = np.isfinite(ratio) & np.isfinite(step_h).all(axis=1) & np.isfinite(
+            step_v).all(axis=1) & np.isfinite(step_p).all(axis=1)
+        stop |= ~good
+        go = running & ~stop
+        iterations[rows[go]] += 1
+        ratio = np.where(go, ratio, 0.0)[:, None]
+        Pw = Pw + ratio * np.where(go[:, None], step_p, 0.0)
+        Hw = Hw + ratio * np.where(go[:, None], step_h, 0.0)
+        Vw = Vw + ratio * np.where(go[:, None], step_v, 0.0)
+        running &= ~stop
+    P[rows], H[rows], V[rows] = Pw, Hw, Vw
+    return P, H, V, converged, iterations
+
+
+def _newton_step(lin: Linearised) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The Newton step (dP (k, 3), dH, dV (k, m)) from the Schur system on P."""
+    c = lin.chords
+    k_hh, k_hv, k_vv = lin.flex_inverse
+    g1, g2 = lin.span_residual, lin.rise_residual
+    a = k_hh * g1 + k_hv * g2
+    b = k_hv * g1 + k_vv * g2
+    # K dP = F - sum_i B_i^T J_i^-1 g_i
+    rhs = lin.force.copy()
+    rhs[:, 0] -= (c.ex * a).sum(axis=1)
+    rhs[:, 1] -= (c.ey * a).sum(axis=1)
+    rhs[:, 2] -= b.sum(axis=1)
+    step_p, _ = solve_symmetric3(*lin.stiffness, rhs)
+    r1 = g1 + c.ex * step_p[:, 0:1] + c.ey * step_p[:, 1:2]
+    r2 = g2 + step_p[:, 2:3]
+    return step_p, -(k_hh * r1 + k_hv * r2), -(k_hv * r1 + k_vv * r2)
+
+
+# ----------------------------------------------------------------------------------------------
+# The start of the sagging solve
+# ----------------------------------------------------------------------------------------------
+BRACKET_NODES = 16
+BRACKET_REFINEMENTS = 4
+
+
+def _sag(tau: FloatArray, c: Chords, cables: Cables) -> FloatArray:
+    """Sag length L0(tau) - chord (k, ..., m) of cables held by straight-cable tensions tau at
+    the chords c: the inextensible closed form, shortened by the mean stretch."""
+    expand = (slice(None),) + (None,) * (tau.ndim - 2) + (slice(None),)
+    d, h, chord = c.d[expand], c.dz[expand], c.chord[expand]
+    H = np.maximum(tau, 1e-300) * d / chord
+    _, length = catenary.inextensible_given_horizontal(H, np.where(d > 0, d, 1e-300), h,
+                                                        cables.w[expand])
+    return length / (1.0 + tau * cables.inv_ea[expand]) - chord
+
+
+def first_order_start(robot: Robot, cables: Cables, P: FloatArray
+                      ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(P, H, V) for the first Newton step, from the equilibrium linearised about P (k, 3).
+
+    With straight-cable tensions tau (U tau = -W) and the sag sigma_i(tau_i) that tension gives
+    each cable, the lengths are L0 = c(P + dP) + sigma with c(P + dP) ~ c(P) - U^T dP, so
+    U^T dP = r + sigma(tau), r = c(P) - L0: solvable when r + sigma is orthogonal to the null
+    space of U. For four cables, tau = tau_p + lambda n, and n . (r + sigma(tau_p + lambda n))
+    falls strictly from +inf to -inf over the lambdas that keep every tension positive: its root
+    is bracketed on a grid and refined by regula falsi (Illinois). For other cable counts the
+    least-norm tensions (unique for three cables) are taken, kept positive.
+    """
+    k, m = cables.L0.shape
+    c = chords(robot.anchors, P)
+    u = np.stack([c.dx / c.chord, c.dy / c.chord, c.dz / c.chord], axis=1)  # (k, 3, m)
+    gram = tuple(np.einsum("kj,kj->k", u[:, i], u[:, j]) for i, j in _UPPER)
+    rhs = np.broadcast_to(-robot.wrench, (k, 3)).copy()
+    y, _ = solve_symmetric3(*gram, rhs)
+    tau = np.einsum("kij,ki->kj", u, y)  # least norm
+    residual = c.chord - cables.L0
+    floor = 0.1 * (np.linalg.norm(robot.wrench) + (cables.w * cables.L0).sum(axis=1)) / m
+    if m == 4:
+        tau = _compatible_tensions(u, tau, residual, c, cables, floor)
+    tau = np.where(np.isfinite(tau), np.maximum(tau, floor[:, None]), floor[:, None])
+    move, _ = solve_symmetric3(*gram, np.einsum("kij,kj->ki", u, residual + _sag(tau, c, cables)))
+    length = np.sqrt((move * move).sum(axis=1))
+    limit = MAX_MOVE * c.chord.min(axis=1)
+    move *= np.where(np.isfinite(length), np.minimum(1.0, limit / np.maximum(length, 1e-300)),
+                     0.0)[:, None]
+    P = P + move
+    c = chords(robot.anchors, P)
+    H = tau * c.d / c.chord
+    # V from the (inextensible) catenary with that H through P: a cable's closure is most
+    # sensitive to its direction (turning a taut cable about its anchor moves its end by L0 per
+    # radian); its stretch hardly turns it.
+    V, _ = catenary.inextensible_given_horizontal(H, np.where(c.d > 0, c.d, 1.0), c.dz, cables.w)
+    V = np.where(np.isfinite(V), V, tau * c.dz / c.chord + cables.w * cables.L0)
+    return P, H, V
+
+
+_UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+def _null_vector4(u: FloatArray) -> FloatArray:
+    """Unit null vectors (k, 4) of (k, 3, 4) matrices, by cofactors (3 x 3 determinants)."""
+    x, y, z = u[:, 0], u[:, 1], u[:, 2]  # (k, 4) rows
+
+    def minor(i: int, j: int, l: int) -> FloatArray:
+        return (x[:, i] * (y[:, j] * z[:, l] - y[:, l] * z[:, j])
+                - x[:, j] * (y[:, i] * z[:, l] - y[:, l] * z[:, i])
+                + x[:, l] * (y[:, i] * z[:, j] - y[:, j] * z[:, i]))
+
+    null = np.stack([minor(1, 2, 3), -minor(0, 2, 3), minor(0, 1, 3), -minor(0, 1, 2)], axis=1)
+    return null / np.sqrt((null * null).sum(axis=1, keepdims=True))
+
+
+def _compatible_tensions(u: FloatArray, tau_p: FloatArray, residual: FloatArray, c: Chords,
+                         cables: Cables, floor: FloatArray) -> FloatArray:
+    n = _null_vector4(u)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        to_zero = -tau_p / n
+    low = np.where(n > 0, to_zero, -np.inf).max(axis=1)
+    high = np.where(n < 0, to_zero, np.inf).min(axis=1)
+    usable = np.isfinite(low) & np.isfinite(high) & (low < high)
+    if not np.any(usable):
+        return tau_p
+    rows = np.flatnonzero(usable)
+    sub = Cables(cables.L0[rows], cables.w[rows], cables.inv_ea[rows])
+    cs = _take_chords(c, rows)
+    tp, nr, rr = tau_p[rows], n[rows], residual[rows]
+    lo, width = low[rows], (high - low)[rows]
+
+    def gap(lam: FloatArray) -> FloatArray:  # lam (k, J) -> n . (r + sigma) (k, J)
+        tau = tp[:, None, :] + lam[..., None] * nr[:, None, :]
+        return np.einsum("kjm,km->kj", _sag(tau, cs, sub) + rr[:, None, :], nr)
+
+    # Chebyshev nodes: dense near the ends, where one cable goes slack and sigma grows as 1/tau^2
+    t = 0.5 * (1.0 - np.cos(np.pi * (np.arange(BRACKET_NODES) + 0.5) / BRACKET_NODES))
+    lam = lo[:, None] + width[:, None] * t
+    values = gap(lam)
+    falls = (values[:, :-1] > 0) & (values[:, 1:] <= 0)
+    found = falls.any(axis=1)
+    j = np.argmax(falls, axis=1)
+    r = np.arange(rows.size)
+    a, b = lam[r, j], lam[r, j + 1]
+    fa, fb = values[r, j], values[r, j + 1]
+    side = np.zeros(rows.size)
+    for _ in range(BRACKET_REFINEMENTS):
+        x = b - fb * (b - a) / (fb - fa)
+        fx = gap(x[:, None])[:, 0]
+        right = fx <= 0  # the root is left of x: x replaces b
+        fa = np.where(right & (side == 1), 0.5 * fa, fa)
+        fb = np.where(~right & (side == -1), 0.5 * fb, fb)
+        a, fa = np.where(right, a, x), np.where(right, fa, fx)
+        b, fb = np.where(right, x, b), np.where(right, fx, fb)
+        side = np.where(right, 1, -1)
+    root = np.where(fb == fa, 0.5 * (a + b), b - fb * (b - a) / (fb - fa))
+    tau = tau_p.copy()
+    chosen = tp + root[:, None] * nr
+    ok = found & np.isfinite(root) & np.all(chosen > 0, axis=1)
+    tau[rows[ok]] = chosen[ok]
+    return tau
+
+
+# ----------------------------------------------------------------------------------------------
+# The globalised fallback: Newton on P with a line search on the energy
+# ----------------------------------------------------------------------------------------------
+ForceFunction = Callable[[np.ndarray, FloatArray], tuple[FloatArray, tuple[FloatArray, ...],
+                                                          np.ndarray]]
+
+
+Projection = Callable[[np.ndarray, FloatArray, FloatArray], FloatArray]
+
+
+def descend(force: ForceFunction, P: FloatArray, *, step_tol: FloatArray,
+            project: Projection | None = None,
+            max_iter: int = DESCENT_MAX_ITER) -> tuple[FloatArray, np.ndarray]:
+    """Minimise the convex potential energy E(P) of k effectors, given only its gradient.
+
+    ``force(rows, P)`` returns the net force F = -grad E (k', 3) on the effectors ``rows`` at
+    P (k', 3), the stiffness K = -dF/dP (six entries) and whether P is inside the lengths'
+    reach. Each step is Newton's, K d = F (the gradient direction where K is not positive
+    definite), and is halved until the new point Q is inside and F(Q) . (Q - P) >= 0: then
+    E(P) >= E(Q) + F(Q) . (Q - P) >= E(Q) by convexity, whatever the path to Q. That lets
+    ``project(rows, P, Q)`` bend a step back into the reach (a taut cable turns the effector
+    about its anchor, which a straight step cannot follow). Stops when a full Newton step is
+    below ``step_tol`` (k,) m. Returns P and converged (k,).
+    """
+    P = P.copy()
+    k = P.shape[0]
+    converged = np.zeros(k, dtype=bool)
+    active = np.arange(k)
+    F, K, inside = force(active, P)
+    if not np.all(inside):
+        active = active[inside]
+        F, K = F[inside], tuple(s[inside] for s in K)
+    for _ in range(max_iter):
+        if active.size == 0:
+            break
+        step, _ = solve_symmetric3(*K, F)
+        descent = positive_definite3(*K) & np.all(np.isfinite(step), axis=1) & (
+            np.sum(step * F, axis=1) > 0)
+        trace = K[0] + K[3] + K[5]
+        gradient_step = F / np.where(trace > 0, trace, 1.0)[:, None]
+        step = np.where(descent[:, None], step, gradient_step)
+        alpha = np.ones(active.size)
+        pending = np.arange(active.size)
+        P_new = P[active].copy()
+        F_new = np.full_like(F, np.nan)
+        K_new = tuple(np.full_like(s, np.nan) for s in K)
+        for _ in range(LINE_SEARCH_HALVINGS):
+            start = P[active[pending]]
+            trial = start + alpha[pending, None] * step[pending]
+            if project is not None:
+                trial = project(active[pending], start, trial)
+            F_t, K_t, inside_t = force(active[pending], trial)
+            moved = trial - start
+            accept = inside_t & (np.sum(F_t * moved, axis=1) >= 0) & np.any(moved != 0, axis=1)
+            accepted = pending[accept]
+            P_new[accepted] = trial[accept]
+            F_new[accepted] = F_t[accept]
+            for target, source in zip(K_new, K_t, strict=True):
+                target[accepted] = source[accept]
+            alpha[pending[~accept]] *= 0.5
+            pending = pending[~accept]
+            if pending.size == 0:
+                break
+        ok = np.ones(active.size, dtype=bool)
+        ok[pending] = False  # no acceptable step at all: stuck
+        P[active[ok]] = P_new[ok]
+        newton_size = np.sqrt(np.sum(step * step, axis=1))
+        # Converged: a full Newton step below the tolerance (a damped one says nothing) ...
+        small = ok & descent & (newton_size <= step_tol[active])
+        # ... or one so small that rounding hides the energy's slope along it.
+        small |= ~ok & descent & (newton_size <= 1e3 * step_tol[active])
+        converged[active[small]] = True
+        keep = ok & ~small
+        active = active[keep]
+        F = F_new[keep]
+        K = tuple(s[keep] for s in K_new)
+    return P, converged
+
+
+def into_reach(anchors: FloatArray, L0: FloatArray, start: FloatArray, trial: FloatArray,
+               rounds: int = 4) -> FloatArray:
+    """``trial`` (k, 3) moved radially toward each anchor (m', 3) whose cable (L0 (k, m'))
+    it overstretches, so that each cable keeps at least half the slack it had at ``start``:
+    a few rounds of sequential projections onto the shrunk balls (convex)."""
+    slack = L0 - chords(anchors, start).chord
+    radius = L0 - 0.5 * np.maximum(slack, 0.0)
+    Q = trial.copy()
+    for _ in range(rounds):
+        moved = False
+        for i in range(anchors.shape[0]):
+            offset = Q - anchors[i]
+            distance = np.sqrt((offset * offset).sum(axis=1))
+            over = distance > radius[:, i]
+            if np.any(over):
+                moved = True
+                scale = np.where(over, radius[:, i] / np.where(over, distance, 1.0), 1.0)
+                Q = anchors[i] + offset * scale[:, None]
+        if not moved:
+            break
+    return Q
+
+
+# ----------------------------------------------------------------------------------------------
+# Reach of inextensible cables
+# ----------------------------------------------------------------------------------------------
+REACH_SHARPNESS = (1e-3, 1e-5, 1e-7, 1e-9, 1e-11)  # 1 / beta, relative to the robot's size
+REACH_MAX_ITER = 60
+INSIDE, UNDECIDED, OUTSIDE = 1, 0, -1
+
+
+def reach(robot: Robot, L0: FloatArray, cables: np.ndarray, P: FloatArray, margin: FloatArray
+          ) -> tuple[FloatArray, np.ndarray]:
+    """A point inside every ball |A_i - P| < L0_i of the cables ``cables`` (m,) bool, near P.
+
+    The balls' intersection is convex, and empty exactly when min_P max_i g_i(P) > 0 with the
+    excesses g_i = |A_i - P| - L0_i. Newton on their smooth maximum Psi (log-sum-exp with
+    sharpness beta, max g <= Psi <= max g + log(m) / beta) from P, stopped at the first point
+    whose excesses are all below -margin (k,): that point is inside. Psi is convex, so at any
+    point P, Psi(Q) >= Psi(P) + grad . (Q - P) over the ball of cable i, which holds the whole
+    intersection: if that lower bound, less log(m) / beta, is positive, no point is reached by
+    every cable. Where neither is decided the sharpness grows. Returns P and INSIDE / OUTSIDE /
+    UNDECIDED per row.
+    """
+    anchors = robot.anchors[cables]
+    lengths = L0[:, cables]
+    count = int(cables.sum())
+    size = 1.0 + float(np.max(np.abs(robot.anchors)))
+    P = P.copy()
+    verdict = np.full(P.shape[0], UNDECIDED)
+    for sharpness in REACH_SHARPNESS:
+        beta = 1.0 / (sharpness * size)
+        active = np.flatnonzero(verdict == UNDECIDED)
+        for _ in range(REACH_MAX_ITER):
+            if active.size == 0:
+                break
+            Pa, La = P[active], lengths[active]
+            c = chords(anchors, Pa)
+            excess = c.chord - La
+            worst = excess.max(axis=1)
+            psi, gradient, hessian = _smooth_max(c, excess, beta)
+            slope = np.sqrt((gradient * gradient).sum(axis=1))
+            to_anchor = anchors[None, :, :] - Pa[:, None, :]  # (k, m', 3)
+            bound = psi + np.min(np.einsum("kmi,ki->km", to_anchor, gradient)
+                                 - slope[:, None] * La, axis=1) - np.log(count) / beta
+            inside = worst < -margin[active]
+            outside = ~inside & (bound > 0)
+            settled = ~inside & ~outside & (slope * La.min(axis=1) <= 1e-3 / beta)
+            verdict[active[inside | (settled & (worst < 0))]] = INSIDE
+            verdict[active[outside]] = OUTSIDE
+            moving = ~inside & ~outside & ~settled
+            step, _ = solve_symmetric3(*hessian, -gradient)
+            newton = positive_definite3(*hessian) & np.isfinite(step).all(axis=1) & (
+                (step * gradient).sum(axis=1) < 0)
+            # Elsewhere (far from every ball Psi is almost linear): the step that would bring
+            # the linear model of Psi to -2 margin.
+            target = psi + 2.0 * margin[active]
+            polyak = -gradient * (target / np.maximum(slope, 1e-300) ** 2)[:, None]
+            step = np.where(newton[:, None], step, polyak)
+            length = np.sqrt((step * step).sum(axis=1))
+            step *= np.minimum(1.0, size / np.maximum(length, 1e-300))[:, None]
+            decrease = -(step * gradient).sum(axis=1)
+            alpha = np.ones(active.size)
+            worse = moving.copy()
+            for _ in range(40):  # Armijo on Psi
+                trial = chords(anchors, Pa + alpha[:, None] * step)
+                psi_t = _smooth_max(trial, trial.chord - La, beta, value_only=True)[0]
+                worse = moving & ~(psi_t <= psi - 0.25 * alpha * decrease)
+                if not np.any(worse):
+                    break
+                alpha = np.where(worse, 0.5 * alpha, alpha)
+            moved = moving & ~worse  # a row with no descent left is as settled as it gets
+            P[active[moved]] = Pa[moved] + alpha[moved, None] * step[moved]
+            active = active[moved]
+    return P, verdict
+
+
+def _smooth_max(c: Chords, excess: FloatArray, beta: float, *, value_only: bool = False
+                ) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
+    """Psi = log(sum exp(beta g)) / beta, its gradient (k, 3) and Hessian (six entries)."""
+    top = np.max(excess, axis=1, keepdims=True)
+    weights = np.exp(beta * (excess - top))
+    total = np.sum(weights, axis=1, keepdims=True)
+    psi = top[:, 0] + np.log(total[:, 0]) / beta
+    if value_only:
+        return psi, excess, ()
+    p = weights / total
+    ux, uy, uz = c.dx / c.chord, c.dy / c.chord, c.dz / c.chord
+    mean = np.stack([np.sum(p * ux, axis=1), np.sum(p * uy, axis=1), np.sum(p * uz, axis=1)],
+                    axis=1)
+    gradient = -mean
+    curvature = p / c.chord
+
+    def entry(a: FloatArray, b: FloatArray, i: int, j: int, same: bool) -> FloatArray:
+        geometric = np.sum(curvature * ((1.0 if same else 0.0) - a * b), axis=1)
+        spread = beta * (np.sum(p * a * b, axis=1) - mean[:, i] * mean[:, j])
+        return geometric + spread
+
+    hessian = (entry(ux, ux, 0, 0, True), entry(ux, uy, 0, 1, False), entry(ux, uz, 0, 2, False),
+               entry(uy, uy, 1, 1, True), entry(uy, uz, 1, 2, False), entry(uz, uz, 2, 2, True))
+    return psi, gradient, hessian
