@@ -30,7 +30,9 @@ from cdpr.forward_numerics import (
     chords,
     descend,
     first_order_start,
+    force_floor,
     into_reach,
+    least_norm_tensions,
     linearise,
     reach,
     straight_pose,
@@ -244,15 +246,7 @@ def _forward(robot: Robot, lengths: FloatArray, starts: FloatArray | None,
 
 def _straight_tensions(robot: Robot, P: FloatArray) -> FloatArray:
     """Least-norm tensions (k, m) of straight cables that hold P: U^T (U U^T)^-1 (-W)."""
-    from cdpr.forward_numerics import solve_symmetric3
-
-    c = chords(robot.anchors, P)
-    ux, uy, uz = c.dx / c.chord, c.dy / c.chord, c.dz / c.chord
-    rhs = np.broadcast_to(-robot.wrench, P.shape).copy()
-    y, _ = solve_symmetric3(
-        np.sum(ux * ux, axis=1), np.sum(ux * uy, axis=1), np.sum(ux * uz, axis=1),
-        np.sum(uy * uy, axis=1), np.sum(uy * uz, axis=1), np.sum(uz * uz, axis=1), rhs)
-    return ux * y[:, 0:1] + uy * y[:, 1:2] + uz * y[:, 2:3]
+    return least_norm_tensions(robot.wrench, chords(robot.anchors, P))[0]
 
 
 def _start(robot: Robot, L0: FloatArray, start: FloatArray | None) -> FloatArray:
@@ -391,24 +385,28 @@ def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.nd
     P, H, V = solution.P, solution.H, solution.V
     w = robot.weight_per_length
     c = chords(robot.anchors, P)
-    if solution.length_residual is None:  # catenary: how far each cable's end misses P
-        closure = catenary.closure_given_length(H, V, L0, c.d, c.dz, w, robot.inverse_stiffness)
-        spanned = np.hypot(c.d + closure.span_residual, c.dz + closure.rise_residual)
-        length_residual = c.chord - spanned
-        effector = V - w * L0
-    else:
-        length_residual = solution.length_residual
-        effector = V
-    force = np.stack([np.sum(H * c.ex, axis=1), np.sum(H * c.ey, axis=1),
-                      np.sum(effector, axis=1)], axis=1) + robot.wrench
-    residual = np.sqrt(np.sum(force * force, axis=1))
     local = status[rows].copy()
-    if solution.length_residual is None:
-        # Converged rows must also meet the contract (rounding can stop Newton just short).
-        balanced = (residual <= FORCE_TOLERANCE * (1.0 + np.linalg.norm(robot.wrench))) & np.all(
+    if solution.length_residual is None:  # catenary: how far each cable's end misses P
+        k = rows.size
+        lin = linearise(robot, Cables(L0, np.broadcast_to(w, (k, m)),
+                                      np.broadcast_to(robot.inverse_stiffness, (k, m))), P, H, V)
+        spanned = np.hypot(c.d + lin.span_residual, c.dz + lin.rise_residual)
+        length_residual = c.chord - spanned
+        effector = lin.effector_force
+        residual = np.sqrt(np.sum(lin.force * lin.force, axis=1))
+        # Converged rows must also meet the contract, to what rounding of P allows.
+        attainable = FORCE_TOLERANCE * (1.0 + np.linalg.norm(robot.wrench)) + 2.0 * force_floor(
+            lin.stiffness, P, robot.anchors)
+        balanced = (residual <= attainable) & np.all(
             np.abs(length_residual) <= CLOSURE_TOLERANCE * (1.0 + c.chord), axis=1)
         local[(local == STATUS_OK) & ~balanced] = STATUS_NOT_CONVERGED
         status[rows] = local
+    else:
+        length_residual = solution.length_residual
+        effector = V
+        force = np.stack([np.sum(H * c.ex, axis=1), np.sum(H * c.ey, axis=1),
+                          np.sum(effector, axis=1)], axis=1) + robot.wrench
+        residual = np.sqrt(np.sum(force * force, axis=1))
     ok = local == STATUS_OK
     keep = rows[ok]
     low, high = (float(x) for x in robot.tension_limits)

@@ -16,7 +16,7 @@ symmetric 3 x 3 solve):
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,11 +69,13 @@ def chords(anchors: FloatArray, P: FloatArray) -> Chords:
     return Chords(dx, dy, dz, np.sqrt(d * d + dz * dz), d, dx / safe, dy / safe)
 
 
-def solve_symmetric3(s00: FloatArray, s01: FloatArray, s02: FloatArray, s11: FloatArray,
-                     s12: FloatArray, s22: FloatArray, r: FloatArray
-                     ) -> tuple[FloatArray, FloatArray]:
-    """x (k, 3) with S x = r for symmetric 3 x 3 S given by its six entries (k,), by the
+Symmetric3 = Sequence[FloatArray]  # the six entries s00, s01, s02, s11, s12, s22, each (k,)
+
+
+def solve_symmetric3(s: Symmetric3, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """x (k, 3) with S x = r for symmetric 3 x 3 matrices S given by their six entries, by the
     adjugate; and det S (k,). Where det S is 0 the solution is NaN."""
+    s00, s01, s02, s11, s12, s22 = s
     a00 = s11 * s22 - s12 * s12
     a01 = s02 * s12 - s01 * s22
     a02 = s01 * s12 - s02 * s11
@@ -89,13 +91,26 @@ def solve_symmetric3(s00: FloatArray, s01: FloatArray, s02: FloatArray, s11: Flo
     return x, det
 
 
-def positive_definite3(s00: FloatArray, s01: FloatArray, s02: FloatArray, s11: FloatArray,
-                       s12: FloatArray, s22: FloatArray) -> np.ndarray:
+def positive_definite3(s: Symmetric3) -> np.ndarray:
     """Sylvester's criterion: all leading principal minors > 0."""
+    s00, s01, s02, s11, s12, s22 = s
     minor2 = s00 * s11 - s01 * s01
     det = (s00 * (s11 * s22 - s12 * s12) - s01 * (s01 * s22 - s12 * s02)
            + s02 * (s01 * s12 - s11 * s02))
     return (s00 > 0) & (minor2 > 0) & (det > 0)
+
+
+def least_norm_tensions(wrench: FloatArray, c: Chords
+                        ) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
+    """Least-norm straight-cable tensions (k, m) with U tau = -W, U = [u_1 ... u_m], by the
+    3 x 3 normal equations; and the unit vectors u (k, 3, m) and U U^T (six entries)."""
+    u = np.stack([c.dx / c.chord, c.dy / c.chord, c.dz / c.chord], axis=1)
+    gram = tuple(np.einsum("kj,kj->k", u[:, i], u[:, j]) for i, j in _UPPER)
+    y, _ = solve_symmetric3(gram, np.broadcast_to(-wrench, (u.shape[0], 3)).copy())
+    return np.einsum("kij,ki->kj", u, y), u, gram
+
+
+_UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -160,8 +175,8 @@ def straight_pose(robot: Robot, L0: FloatArray, start: FloatArray | None = None,
         gradient = np.stack([(ux * residual).sum(axis=1), (uy * residual).sum(axis=1),
                              (uz * residual).sum(axis=1)], axis=1)
         move, _ = solve_symmetric3(
-            (ux * ux).sum(axis=1), (ux * uy).sum(axis=1), (ux * uz).sum(axis=1),
-            (uy * uy).sum(axis=1), (uy * uz).sum(axis=1), (uz * uz).sum(axis=1), gradient)
+            ((ux * ux).sum(axis=1), (ux * uy).sum(axis=1), (ux * uz).sum(axis=1),
+             (uy * uy).sum(axis=1), (uy * uz).sum(axis=1), (uz * uz).sum(axis=1)), gradient)
         move = np.where(np.isfinite(move), move, 0.0)
         step[active] = move
         P[active] += move
@@ -224,12 +239,24 @@ def linearise(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray,
                       (k_hh, k_hv, k_vv), stiffness, closure.effector_force)
 
 
+def force_floor(stiffness: Symmetric3, P: FloatArray, anchors: FloatArray) -> FloatArray:
+    """The smallest net force (k,) N that can be resolved at P: a stiffness K (six entries)
+    times the rounding of a position. A short taut cable is so stiff (1e13 N/m for 17 cm of
+    the paper's rope at 1.7 kN) that moving P by one ulp changes its pull by 0.01 N."""
+    s00, s01, s02, s11, s12, s22 = (np.abs(x) for x in stiffness)
+    norm = np.maximum(np.maximum(s00 + s01 + s02, s01 + s11 + s12), s02 + s12 + s22)
+    size = 1.0 + np.abs(P).max(axis=1) + float(np.abs(anchors).max())
+    return 8.0 * np.finfo(float).eps * size * norm
+
+
 def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, V: FloatArray,
                     max_iter: int = NEWTON_MAX_ITER
                     ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray, np.ndarray]:
     """Newton on the 3 + 2m equations from (P, H, V); returns them, converged (k,) and the
-    iterations taken (k,). Steps are shortened to keep every H positive and to move P by at
-    most MAX_MOVE of its shortest chord; rows that blow up stop, not converged."""
+    iterations taken (k,). Steps are shortened to keep every H positive (and below ten times
+    itself) and to move P by at most MAX_MOVE of its shortest chord; rows that blow up stop,
+    not converged. Converged: every cable closes and the force is at rounding level (relative,
+    or :func:`force_floor`), then one more step."""
     P, H, V = P.copy(), H.copy(), V.copy()
     k = P.shape[0]
     converged = np.zeros(k, dtype=bool)
@@ -253,8 +280,9 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
         lin = linearise(robot, work, Pw, Hw, Vw)
         closure = np.maximum(np.abs(lin.span_residual), np.abs(lin.rise_residual))
         scale = load + np.sqrt(Hw * Hw + Vw * Vw).sum(axis=1)
+        floor = force_floor(lin.stiffness, Pw, robot.anchors)
         close = ((closure <= CLOSURE_RTOL * (1.0 + lin.chords.chord)).all(axis=1)
-                 & (np.abs(lin.force).max(axis=1) <= FORCE_RTOL * scale))
+                 & (np.abs(lin.force).max(axis=1) <= FORCE_RTOL * scale + floor))
         # Converged rows take one more (polishing) step, then stop.
         finished = running & polishing
         converged[rows[finished]] = True
@@ -263,7 +291,9 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
         stop = finished | blown
         step_p, step_h, step_v = _newton_step(lin)
         with np.errstate(divide="ignore", invalid="ignore"):
-            shrink = np.where(step_h < -0.9 * Hw, -0.9 * Hw / step_h, 1.0).min(axis=1)
+            # Never shrink an H by more than 90 % in one step, nor grow it more than tenfold.
+            shrink = np.where(step_h < -0.9 * Hw, -0.9 * Hw / step_h,
+                              np.where(step_h > 9.0 * Hw, 9.0 * Hw / step_h, 1.0)).min(axis=1)
             move = np.sqrt((step_p * step_p).sum(axis=1))
             limit = MAX_MOVE * lin.chords.chord.min(axis=1)
             ratio = np.minimum(shrink, np.where(move > limit, limit / move, 1.0))
@@ -293,7 +323,7 @@ def _newton_step(lin: Linearised) -> tuple[FloatArray, FloatArray, FloatArray]:
     rhs[:, 0] -= (c.ex * a).sum(axis=1)
     rhs[:, 1] -= (c.ey * a).sum(axis=1)
     rhs[:, 2] -= b.sum(axis=1)
-    step_p, _ = solve_symmetric3(*lin.stiffness, rhs)
+    step_p, _ = solve_symmetric3(lin.stiffness, rhs)
     r1 = g1 + c.ex * step_p[:, 0:1] + c.ey * step_p[:, 1:2]
     r2 = g2 + step_p[:, 2:3]
     return step_p, -(k_hh * r1 + k_hv * r2), -(k_hv * r1 + k_vv * r2)
@@ -329,19 +359,15 @@ def first_order_start(robot: Robot, cables: Cables, P: FloatArray
     is bracketed on a grid and refined by regula falsi (Illinois). For other cable counts the
     least-norm tensions (unique for three cables) are taken, kept positive.
     """
-    k, m = cables.L0.shape
+    m = cables.L0.shape[1]
     c = chords(robot.anchors, P)
-    u = np.stack([c.dx / c.chord, c.dy / c.chord, c.dz / c.chord], axis=1)  # (k, 3, m)
-    gram = tuple(np.einsum("kj,kj->k", u[:, i], u[:, j]) for i, j in _UPPER)
-    rhs = np.broadcast_to(-robot.wrench, (k, 3)).copy()
-    y, _ = solve_symmetric3(*gram, rhs)
-    tau = np.einsum("kij,ki->kj", u, y)  # least norm
+    tau, u, gram = least_norm_tensions(robot.wrench, c)
     residual = c.chord - cables.L0
     floor = 0.1 * (np.linalg.norm(robot.wrench) + (cables.w * cables.L0).sum(axis=1)) / m
     if m == 4:
         tau = _compatible_tensions(u, tau, residual, c, cables, floor)
     tau = np.where(np.isfinite(tau), np.maximum(tau, floor[:, None]), floor[:, None])
-    move, _ = solve_symmetric3(*gram, np.einsum("kij,kj->ki", u, residual + _sag(tau, c, cables)))
+    move, _ = solve_symmetric3(gram, np.einsum("kij,kj->ki", u, residual + _sag(tau, c, cables)))
     length = np.sqrt((move * move).sum(axis=1))
     limit = MAX_MOVE * c.chord.min(axis=1)
     move *= np.where(np.isfinite(length), np.minimum(1.0, limit / np.maximum(length, 1e-300)),
@@ -357,17 +383,14 @@ def first_order_start(robot: Robot, cables: Cables, P: FloatArray
     return P, H, V
 
 
-_UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-
-
 def _null_vector4(u: FloatArray) -> FloatArray:
     """Unit null vectors (k, 4) of (k, 3, 4) matrices, by cofactors (3 x 3 determinants)."""
     x, y, z = u[:, 0], u[:, 1], u[:, 2]  # (k, 4) rows
 
-    def minor(i: int, j: int, l: int) -> FloatArray:
-        return (x[:, i] * (y[:, j] * z[:, l] - y[:, l] * z[:, j])
-                - x[:, j] * (y[:, i] * z[:, l] - y[:, l] * z[:, i])
-                + x[:, l] * (y[:, i] * z[:, j] - y[:, j] * z[:, i]))
+    def minor(i: int, j: int, q: int) -> FloatArray:
+        return (x[:, i] * (y[:, j] * z[:, q] - y[:, q] * z[:, j])
+                - x[:, j] * (y[:, i] * z[:, q] - y[:, q] * z[:, i])
+                + x[:, q] * (y[:, i] * z[:, j] - y[:, j] * z[:, i]))
 
     null = np.stack([minor(1, 2, 3), -minor(0, 2, 3), minor(0, 1, 3), -minor(0, 1, 2)], axis=1)
     return null / np.sqrt((null * null).sum(axis=1, keepdims=True))
@@ -456,8 +479,8 @@ def descend(force: ForceFunction, P: FloatArray, *, step_tol: FloatArray,
     for _ in range(max_iter):
         if active.size == 0:
             break
-        step, _ = solve_symmetric3(*K, F)
-        descent = positive_definite3(*K) & np.all(np.isfinite(step), axis=1) & (
+        step, _ = solve_symmetric3(K, F)
+        descent = positive_definite3(K) & np.all(np.isfinite(step), axis=1) & (
             np.sum(step * F, axis=1) > 0)
         trace = K[0] + K[3] + K[5]
         gradient_step = F / np.where(trace > 0, trace, 1.0)[:, None]
@@ -571,8 +594,8 @@ def reach(robot: Robot, L0: FloatArray, cables: np.ndarray, P: FloatArray, margi
             verdict[active[inside | (settled & (worst < 0))]] = INSIDE
             verdict[active[outside]] = OUTSIDE
             moving = ~inside & ~outside & ~settled
-            step, _ = solve_symmetric3(*hessian, -gradient)
-            newton = positive_definite3(*hessian) & np.isfinite(step).all(axis=1) & (
+            step, _ = solve_symmetric3(hessian, -gradient)
+            newton = positive_definite3(hessian) & np.isfinite(step).all(axis=1) & (
                 (step * gradient).sum(axis=1) < 0)
             # Elsewhere (far from every ball Psi is almost linear): the step that would bring
             # the linear model of Psi to -2 margin.

@@ -11,6 +11,8 @@ the paper's figures; the data stay in SI.
 - :func:`response_surface` — a surrogate's sag over a horizontal plane (Fig. 6)
 - :func:`error_histogram` — surrogate minus exact sag (Fig. 7)
 - :func:`training_curves` — training and checking RMSE per epoch of a fitted model
+- :func:`position_error_along_path` — where each cable model puts the effector, off the path
+- :func:`position_error_map` — a model's positioning error over a horizontal slice of the box
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogFormatter
 from numpy.typing import ArrayLike
 
+from cdpr.positioning import PositioningMap
 from cdpr.robot import FloatArray, Robot
 from cdpr.trajectory import SagModel, TrajectoryEvaluation
 from cdpr.workspace import grid_points, is_feasible, resolve_box
@@ -211,4 +214,51 @@ def training_curves(train_rmse: ArrayLike, check_rmse: ArrayLike | None = None) 
     ax.set_title("Training curves")
     ax.legend(fontsize="x-small", ncol=2)
     ax.grid(alpha=0.3, which="both")
+    return figure
+
+
+def position_error_along_path(result: TrajectoryEvaluation) -> Figure:
+    """Positioning error (mm) of each cable model at every node, one line per model: how far
+    the effector settles from the node when the winches pay out that model's lengths."""
+    if result.positioning is None:
+        raise ValueError("`result` has no positioning error: evaluate with `position_error`")
+    x, label = _axis_x(result)
+    figure = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = figure.subplots()
+    _shade_outside(ax, x, result.in_workspace)
+    summary = result.positioning.summary(result.in_workspace)
+    for i, model in enumerate(result.positioning.models):
+        worst = summary[model]["max"]
+        legend = model if worst is None else f"{model} (max {worst * MM:.2f} mm)"
+        ax.plot(x, result.positioning.error[model] * MM, color=f"C{i}", label=legend)
+    ax.set_xlabel(label)
+    ax.set_ylabel("positioning error (mm)")
+    ax.set_title(f"Positioning error along the {result.path.name} path")
+    ax.legend(fontsize="small")
+    ax.grid(alpha=0.3)
+    return figure
+
+
+def position_error_map(result: PositioningMap, model: str, *, z: float | None = None) -> Figure:
+    """A model's positioning error (mm) over the grid's horizontal layer nearest ``z`` (m; the
+    middle layer by default), with the anchors seen from above; blank outside the workspace."""
+    grid = result.grid(model)
+    low, high = result.box
+    nx, ny, nz = result.shape
+    heights = np.linspace(low[2], high[2], nz) if nz > 1 else np.array([0.5 * (low[2] + high[2])])
+    layer = nz // 2 if z is None else int(np.argmin(np.abs(heights - float(z))))
+    xs = result.points.reshape(nx, ny, nz, 3)[:, 0, 0, 0]
+    ys = result.points.reshape(nx, ny, nz, 3)[0, :, 0, 1]
+    values = grid[:, :, layer].T * MM  # rows along y
+    figure = Figure(figsize=(6.5, 5.2), layout="constrained")
+    ax = figure.subplots()
+    mesh = ax.pcolormesh(xs, ys, np.ma.masked_invalid(values), shading="nearest",
+                         cmap="viridis")
+    figure.colorbar(mesh, ax=ax, label="positioning error (mm)")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    finite = values[np.isfinite(values)]
+    worst = f", max {finite.max():.2f} mm" if finite.size else ""
+    ax.set_title(f"{model}: positioning error at z = {heights[layer]:.2f} m{worst}")
     return figure

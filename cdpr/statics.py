@@ -342,4 +342,4 @@ def cable_curves(robot: Robot, result: IKResult, n_points: int = 50) -> FloatArr
     points[~result.ok] = np.nan
     return points
 
-from cdpr.forward import FK_CABLE_MODELS, FK_STATUSES, FKResult, forward_kinematics  # noqa: E402, F401, I001
+from cdpr.forward import FK_CABLE_MODELS, FK_STATUSES, FKResult, forward_kinematics  # noqa: E402, F401

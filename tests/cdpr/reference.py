@@ -763,7 +763,7 @@ def forward_reference(robot: Robot, lengths: FloatArray, start_pose: FloatArray
         return _complex_step_jacobian(residual, x)
 
     with np.errstate(all="ignore"):
-        x, _info, ier, message = fsolve(real, x0, fprime=jacobian, xtol=1e-14, full_output=True)
+        x, _info, _ier, message = fsolve(real, x0, fprime=jacobian, xtol=1e-14, full_output=True)
         for _ in range(4):
             f = real(x)
             if not np.all(np.isfinite(f)):
@@ -815,7 +815,8 @@ def straight_least_squares(robot: Robot, lengths: FloatArray, start_pose: FloatA
     result = least_squares(residual, np.asarray(start_pose, dtype=float), xtol=1e-15,
                            ftol=1e-15, gtol=1e-15, method="lm")
     pose = np.asarray(result.x)
-    for _ in range(20):  # MINPACK stops on its ftol with a gradient of ~1e-8: finish by Gauss-Newton
+    # MINPACK stops on its ftol with a gradient of ~1e-8: finish by Gauss-Newton
+    for _ in range(20):
         vectors = anchors - pose[None, :]
         jacobian = -vectors / np.linalg.norm(vectors, axis=1)[:, None]
         pose = pose - np.linalg.lstsq(jacobian, residual(pose), rcond=None)[0]
@@ -835,7 +836,7 @@ def straight_elastic_equilibrium(robot: Robot, lengths: FloatArray, start_pose: 
         tension = stiffness * np.maximum(chord / lengths - 1.0, 0.0)
         return (tension[:, None] * vectors / chord[:, None]).sum(axis=0) + wrench
 
-    pose, _info, ier, _msg = fsolve(force, np.asarray(start_pose, dtype=float), xtol=1e-14,
+    pose, _info, _ier, _msg = fsolve(force, np.asarray(start_pose, dtype=float), xtol=1e-14,
                                     full_output=True)
     scale = 1.0 + float(np.linalg.norm(wrench))
     return bool(np.max(np.abs(force(pose))) <= 1e-9 * scale), pose

@@ -22,8 +22,9 @@ from tests.cdpr.conftest import robot_and_poses
 POSE_ATOL = 1e-9  # m (issue 11)
 FORCE_ATOL = 1e-6  # N
 TENSIONS = ("horizontal_tension", "vertical_force", "tension_anchor", "tension_effector")
-# each example runs the coupled IK (SLSQP in places) and a per-pose reference: no shrinking
-RANDOM = settings(max_examples=15, deadline=None,
+# each example runs the coupled IK of a random robot (SLSQP in places: most of the time these
+# tests take) and a per-pose reference: few examples, no shrinking
+RANDOM = settings(max_examples=10, deadline=None,
                   phases=[Phase.explicit, Phase.reuse, Phase.generate],
                   suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
@@ -70,7 +71,7 @@ def test_round_trip_paper(preset: str, method: str) -> None:
 
 @pytest.mark.parametrize("elastic", [False, True, None])
 @RANDOM
-@given(case=robot_and_poses(max_poses=3, elastic=None))
+@given(case=robot_and_poses(max_poses=2, elastic=None))
 def test_round_trip_random_robots(elastic: bool | None, case: tuple[Robot, np.ndarray]) -> None:
     robot, poses = case
     if elastic is not None:  # all cables inextensible, or all elastic
@@ -182,7 +183,8 @@ def test_the_globalised_solver_settles_what_newton_does_not(monkeypatch) -> None
         return result
 
     monkeypatch.setattr(forward, "catenary_newton", failing_once)
-    fk = forward_kinematics(robot, ik.cable_length, initial_poses=ik.poses + [0.3, -0.4, 0.5])
+    starts = ik.poses + np.array([0.3, -0.4, 0.5])
+    fk = forward_kinematics(robot, ik.cable_length, initial_poses=starts)
     assert len(calls) == 2
     check_round_trip(robot, ik, fk, tension_rtol=1e-9)
 
@@ -373,3 +375,17 @@ def test_infinite_stiffness_gives_the_inextensible_answer() -> None:
     assert stiff.ok.all()
     assert_allclose(stiff.poses, rigid.poses, rtol=0, atol=1e-8)
     assert_allclose(stiff.tension_effector, rigid.tension_effector, rtol=1e-3, atol=1e-3)
+
+
+def test_regression_a_short_taut_cable_is_resolved_to_rounding() -> None:
+    """17 cm of cable 1 at 1.4 kN (the decoupled lengths at (3.9, 3.9, 3.9)): a stiffness of
+    ~1e13 N/m, so one ulp of P is 0.01 N of force; the fast Newton diverged and the
+    polishing one never met a relative force tolerance."""
+    robot = presets.paper()
+    pose = np.array([3.9, 3.9, 3.9])
+    lengths = inverse_kinematics(robot, pose, statics="decoupled").cable_length
+    fk = forward_kinematics(robot, lengths)
+    assert fk.status.tolist() == ["ok"]
+    assert np.linalg.norm(fk.poses[0] - pose) < 1e-3
+    assert np.all(np.abs(fk.length_residual) <= 1e-12)
+    assert fk.residual_force[0] < 0.1

@@ -7,6 +7,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cdpr import presets
+from cdpr.positioning import positioning_error
+from cdpr.statics import inverse_kinematics
 from cdpr.trajectory import TABLE_II, ellipse, evaluate, explicit, table_ii, timed, waypoints
 
 
@@ -173,3 +175,51 @@ def test_surrogate_of_the_wrong_shape_is_a_value_error() -> None:
 
     with pytest.raises(ValueError, match="surrogate"):
         evaluate(presets.paper(), ellipse(nodes=10), surrogate=Bad())
+
+
+class _DecoupledSag:
+    def __init__(self, robot) -> None:
+        self.robot = robot
+
+    def predict(self, X):
+        return np.nan_to_num(inverse_kinematics(self.robot, X).sag_length)
+
+
+def test_position_error_per_model_and_in_the_summary() -> None:
+    robot = presets.paper()
+    # the last nodes leave the workspace (next to an anchor plane): flagged, NaN, not counted
+    nodes = np.vstack([ellipse(nodes=40).nodes, [[0.0, 0.0, 3.99], [0.0, 0.0, 3.995]]])
+    models = ("straight", "decoupled", "surrogate", "coupled")
+    result = evaluate(robot, explicit(nodes), position_error=models,
+                      surrogate=_DecoupledSag(robot))
+    inside = result.in_workspace
+    assert inside[:40].all() and not inside[40:].any()
+    assert set(result.position_error) == set(models)
+    for model in models:
+        assert result.position_error[model].shape == (42,)
+        assert result.position_offset[model].shape == (42, 3)
+        assert np.all(np.isnan(result.position_error[model][40:]))
+    # the exact model's error is zero by construction
+    assert np.max(result.position_error["coupled"][:40]) <= 1e-9
+    expected = positioning_error(robot, nodes[:40], ("straight", "decoupled"))
+    for model in ("straight", "decoupled"):
+        assert_allclose(result.position_error[model][:40], expected.error[model], rtol=0,
+                        atol=1e-12)
+        error = expected.error[model]
+        summary = result.summary["position_error"][model]
+        assert summary["max"] == pytest.approx(float(error.max()), rel=1e-12)
+        assert summary["rmse"] == pytest.approx(float(np.sqrt(np.mean(error**2))), rel=1e-12)
+        assert summary["nodes"] == 40
+    assert_allclose(result.position_error["surrogate"][:40],
+                    result.position_error["decoupled"][:40], rtol=0, atol=1e-9)
+
+
+def test_position_error_is_optional_and_checked() -> None:
+    robot = presets.paper()
+    plain = evaluate(robot, ellipse(nodes=12))
+    assert plain.positioning is None and plain.position_error == {}
+    assert "position_error" not in plain.summary
+    with pytest.raises(ValueError, match="surrogate"):
+        evaluate(robot, ellipse(nodes=12), position_error=("surrogate",))
+    with pytest.raises(ValueError, match="position_error"):
+        evaluate(robot, ellipse(nodes=12), position_error=("exact",))
