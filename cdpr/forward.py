@@ -35,6 +35,8 @@ from cdpr.forward_numerics import (
     least_norm_tensions,
     linearise,
     reach,
+    rows_all,
+    rows_sum,
     straight_pose,
 )
 from cdpr.geometry import check_choice
@@ -224,7 +226,7 @@ class _Solution:
 def _forward(robot: Robot, lengths: FloatArray, starts: FloatArray | None,
              cable_model: str) -> FKResult:
     n, m = lengths.shape
-    valid = np.all(np.isfinite(lengths) & (lengths > 0), axis=1)
+    valid = rows_all(np.isfinite(lengths) & (lengths > 0)) if m else np.zeros(n, dtype=bool)
     rows = np.flatnonzero(valid)
     status = np.full(n, STATUS_INVALID, dtype=STATUS_DTYPE)
     L0 = lengths[rows]
@@ -393,12 +395,12 @@ def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.nd
         spanned = np.hypot(c.d + lin.span_residual, c.dz + lin.rise_residual)
         length_residual = c.chord - spanned
         effector = lin.effector_force
-        residual = np.sqrt(np.sum(lin.force * lin.force, axis=1))
+        residual = np.sqrt(rows_sum(lin.force * lin.force))
         # Converged rows must also meet the contract, to what rounding of P allows.
         attainable = FORCE_TOLERANCE * (1.0 + np.linalg.norm(robot.wrench)) + 2.0 * force_floor(
             lin.stiffness, P, robot.anchors)
-        balanced = (residual <= attainable) & np.all(
-            np.abs(length_residual) <= CLOSURE_TOLERANCE * (1.0 + c.chord), axis=1)
+        balanced = (residual <= attainable) & rows_all(
+            np.abs(length_residual) <= CLOSURE_TOLERANCE * (1.0 + c.chord))
         local[(local == STATUS_OK) & ~balanced] = STATUS_NOT_CONVERGED
         status[rows] = local
     else:
@@ -414,7 +416,7 @@ def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.nd
     if solution.length_residual is not None:
         t_min = t_max = np.hypot(H[ok], V[ok])
     tol = LIMITS_RTOL * (1.0 + high)
-    within[keep] = np.all((t_min >= low - tol) & (t_max <= high + tol), axis=1)
+    within[keep] = rows_all((t_min >= low - tol) & (t_max <= high + tol))
     poses[keep] = P[ok]
     out["chord_length"][keep] = c.chord[ok]
     out["sag_length"][keep] = L0[ok] - c.chord[ok]

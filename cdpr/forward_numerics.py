@@ -16,6 +16,7 @@ symmetric 3 x 3 solve):
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -33,6 +34,50 @@ DESCENT_MAX_ITER = 200
 LINE_SEARCH_HALVINGS = 40
 # A Newton step never moves P by more than this fraction of its shortest cable chord.
 MAX_MOVE = 0.25
+
+
+# Below this many rows numpy's own reductions are quicker (one call instead of m - 1).
+FEW_ROWS = 64
+
+
+def rows_sum(x: FloatArray) -> FloatArray:
+    """Sum over the last axis of a (k, m) array, column by column: numpy's reduction over a short
+    last axis is 10-30x slower than m - 1 additions of strided columns (measured: 345 us
+    against 25 us for 16,384 x 4)."""
+    if x.shape[0] < FEW_ROWS:
+        return x.sum(axis=1)
+    total = x[:, 0].copy()
+    for j in range(1, x.shape[1]):
+        total += x[:, j]
+    return total
+
+
+def rows_max(x: FloatArray) -> FloatArray:
+    """Maximum over the last axis of a (k, m) array (see :func:`rows_sum`)."""
+    if x.shape[0] < FEW_ROWS:
+        return x.max(axis=1)
+    return functools.reduce(np.maximum, (x[:, j] for j in range(x.shape[1])))
+
+
+def rows_min(x: FloatArray) -> FloatArray:
+    """Minimum over the last axis of a (k, m) array (see :func:`rows_sum`)."""
+    if x.shape[0] < FEW_ROWS:
+        return x.min(axis=1)
+    return functools.reduce(np.minimum, (x[:, j] for j in range(x.shape[1])))
+
+
+def rows_all(x: np.ndarray) -> np.ndarray:
+    """All over the last axis of a (k, m) bool array (see :func:`rows_sum`)."""
+    if x.shape[0] < FEW_ROWS:
+        return np.asarray(x.all(axis=1))
+    return functools.reduce(np.logical_and, (x[:, j] for j in range(x.shape[1])))
+
+
+def rows_any(x: np.ndarray) -> np.ndarray:
+    """Any over the last axis of a (k, m) bool array (see :func:`rows_sum`)."""
+    if x.shape[0] < FEW_ROWS:
+        return np.asarray(x.any(axis=1))
+    return functools.reduce(np.logical_or, (x[:, j] for j in range(x.shape[1])))
 
 
 @dataclass(frozen=True)
@@ -126,7 +171,7 @@ def trilateration(robot: Robot, L0: FloatArray) -> FloatArray:
     anchors = robot.anchors
     centre = anchors.mean(axis=0)
     spread = anchors - centre
-    norms2 = np.sum(anchors * anchors, axis=1)
+    norms2 = rows_sum(anchors * anchors)
     rhs = 0.5 * (norms2 - norms2.mean() - L0 * L0 + np.mean(L0 * L0, axis=1, keepdims=True))
     u, sigma, vt = np.linalg.svd(spread, full_matrices=False)
     if sigma[2] > 0.25 * sigma[0]:
@@ -135,8 +180,8 @@ def trilateration(robot: Robot, L0: FloatArray) -> FloatArray:
     normal = vt[2]
     offset = in_plane - centre
     along = offset @ normal
-    radius2 = np.mean(L0 * L0, axis=1) - np.mean(np.sum(spread * spread, axis=1))
-    depth = np.sqrt(np.maximum(radius2 - (np.sum(offset * offset, axis=1) - along * along), 0.0))
+    radius2 = np.mean(L0 * L0, axis=1) - np.mean(rows_sum(spread * spread))
+    depth = np.sqrt(np.maximum(radius2 - (rows_sum(offset * offset) - along * along), 0.0))
     side = 1.0 if float(robot.wrench @ normal) >= 0.0 else -1.0
     return in_plane + (side * depth - along)[:, None] * normal
 
@@ -161,26 +206,26 @@ def straight_pose(robot: Robot, L0: FloatArray, start: FloatArray | None = None,
             break
         c = chords(anchors, P[active])
         residual = c.chord - L0[active]
-        new_cost = (residual * residual).sum(axis=1)
+        new_cost = rows_sum(residual * residual)
         worse = new_cost > cost[active] * (1.0 + 1e-12) + 1e-300
         if np.any(worse):  # back half-way along the last step, and look again
             back = active[worse]
             step[back] *= 0.5
             P[back] -= step[back]
-            done[back] = np.sqrt((step[back] ** 2).sum(axis=1)) <= tolerance
+            done[back] = np.sqrt(rows_sum(step[back] ** 2)) <= tolerance
             active, c, residual = active[~worse], _take_chords(c, ~worse), residual[~worse]
             new_cost = new_cost[~worse]
         cost[active] = new_cost
         ux, uy, uz = c.dx / c.chord, c.dy / c.chord, c.dz / c.chord
-        gradient = np.stack([(ux * residual).sum(axis=1), (uy * residual).sum(axis=1),
-                             (uz * residual).sum(axis=1)], axis=1)
+        gradient = np.stack([rows_sum(ux * residual), rows_sum(uy * residual),
+                             rows_sum(uz * residual)], axis=1)
         move, _ = solve_symmetric3(
-            ((ux * ux).sum(axis=1), (ux * uy).sum(axis=1), (ux * uz).sum(axis=1),
-             (uy * uy).sum(axis=1), (uy * uz).sum(axis=1), (uz * uz).sum(axis=1)), gradient)
+            (rows_sum(ux * ux), rows_sum(ux * uy), rows_sum(ux * uz),
+             rows_sum(uy * uy), rows_sum(uy * uz), rows_sum(uz * uz)), gradient)
         move = np.where(np.isfinite(move), move, 0.0)
         step[active] = move
         P[active] += move
-        done[active] = np.sqrt((move * move).sum(axis=1)) <= tolerance
+        done[active] = np.sqrt(rows_sum(move * move)) <= tolerance
     return P, done
 
 
@@ -218,9 +263,9 @@ def linearise(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray,
     k_hv = -closure.span_by_v * inv_det
     k_vv = closure.span_by_h * inv_det
     force = np.empty((P.shape[0], 3))
-    force[:, 0] = (H * c.ex).sum(axis=1)
-    force[:, 1] = (H * c.ey).sum(axis=1)
-    force[:, 2] = closure.effector_force.sum(axis=1)
+    force[:, 0] = rows_sum(H * c.ex)
+    force[:, 1] = rows_sum(H * c.ey)
+    force[:, 2] = rows_sum(closure.effector_force)
     force += robot.wrench
     # K = sum_i B_i^T J_i^-1 B_i + (H_i / d_i)(I - e_i e_i^T) on the horizontal block, where
     # B_i = [e_i; z] maps a move of P to the change of (d_i, h_i) (with a minus sign).
@@ -228,12 +273,12 @@ def linearise(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray,
     radial = k_hh - geometric
     exy = c.ex * c.ey
     stiffness = (
-        (geometric + radial * c.ex * c.ex).sum(axis=1),
-        (radial * exy).sum(axis=1),
-        (k_hv * c.ex).sum(axis=1),
-        (geometric + radial * c.ey * c.ey).sum(axis=1),
-        (k_hv * c.ey).sum(axis=1),
-        k_vv.sum(axis=1),
+        rows_sum(geometric + radial * c.ex * c.ex),
+        rows_sum(radial * exy),
+        rows_sum(k_hv * c.ex),
+        rows_sum(geometric + radial * c.ey * c.ey),
+        rows_sum(k_hv * c.ey),
+        rows_sum(k_vv),
     )
     return Linearised(c, closure.span_residual, closure.rise_residual, force,
                       (k_hh, k_hv, k_vv), stiffness, closure.effector_force)
@@ -245,7 +290,7 @@ def force_floor(stiffness: Symmetric3, P: FloatArray, anchors: FloatArray) -> Fl
     the paper's rope at 1.7 kN) that moving P by one ulp changes its pull by 0.01 N."""
     s00, s01, s02, s11, s12, s22 = (np.abs(x) for x in stiffness)
     norm = np.maximum(np.maximum(s00 + s01 + s02, s01 + s11 + s12), s02 + s12 + s22)
-    size = 1.0 + np.abs(P).max(axis=1) + float(np.abs(anchors).max())
+    size = 1.0 + rows_max(np.abs(P)) + float(np.abs(anchors).max())
     return 8.0 * np.finfo(float).eps * size * norm
 
 
@@ -279,26 +324,26 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
             polishing, running = polishing[keep], running[keep]
         lin = linearise(robot, work, Pw, Hw, Vw)
         closure = np.maximum(np.abs(lin.span_residual), np.abs(lin.rise_residual))
-        scale = load + np.sqrt(Hw * Hw + Vw * Vw).sum(axis=1)
+        scale = load + rows_sum(np.sqrt(Hw * Hw + Vw * Vw))
         floor = force_floor(lin.stiffness, Pw, robot.anchors)
-        close = ((closure <= CLOSURE_RTOL * (1.0 + lin.chords.chord)).all(axis=1)
-                 & (np.abs(lin.force).max(axis=1) <= FORCE_RTOL * scale + floor))
+        close = (rows_all(closure <= CLOSURE_RTOL * (1.0 + lin.chords.chord))
+                 & (rows_max(np.abs(lin.force)) <= FORCE_RTOL * scale + floor))
         # Converged rows take one more (polishing) step, then stop.
         finished = running & polishing
         converged[rows[finished]] = True
-        blown = ~(np.isfinite(lin.force).all(axis=1) & (Hw > 0).all(axis=1))
+        blown = ~(rows_all(np.isfinite(lin.force)) & rows_all(Hw > 0))
         polishing |= close
         stop = finished | blown
         step_p, step_h, step_v = _newton_step(lin)
         with np.errstate(divide="ignore", invalid="ignore"):
             # Never shrink an H by more than 90 % in one step, nor grow it more than tenfold.
-            shrink = np.where(step_h < -0.9 * Hw, -0.9 * Hw / step_h,
-                              np.where(step_h > 9.0 * Hw, 9.0 * Hw / step_h, 1.0)).min(axis=1)
-            move = np.sqrt((step_p * step_p).sum(axis=1))
-            limit = MAX_MOVE * lin.chords.chord.min(axis=1)
+            shrink = rows_min(np.where(step_h < -0.9 * Hw, -0.9 * Hw / step_h,
+                              np.where(step_h > 9.0 * Hw, 9.0 * Hw / step_h, 1.0)))
+            move = np.sqrt(rows_sum(step_p * step_p))
+            limit = MAX_MOVE * rows_min(lin.chords.chord)
             ratio = np.minimum(shrink, np.where(move > limit, limit / move, 1.0))
-        good = np.isfinite(ratio) & np.isfinite(step_h).all(axis=1) & np.isfinite(
-            step_v).all(axis=1) & np.isfinite(step_p).all(axis=1)
+        good = np.isfinite(ratio) & rows_all(np.isfinite(step_h)) & rows_all(np.isfinite(
+            step_v)) & rows_all(np.isfinite(step_p))
         stop |= ~good
         go = running & ~stop
         iterations[rows[go]] += 1
@@ -320,9 +365,9 @@ def _newton_step(lin: Linearised) -> tuple[FloatArray, FloatArray, FloatArray]:
     b = k_hv * g1 + k_vv * g2
     # K dP = F - sum_i B_i^T J_i^-1 g_i
     rhs = lin.force.copy()
-    rhs[:, 0] -= (c.ex * a).sum(axis=1)
-    rhs[:, 1] -= (c.ey * a).sum(axis=1)
-    rhs[:, 2] -= b.sum(axis=1)
+    rhs[:, 0] -= rows_sum(c.ex * a)
+    rhs[:, 1] -= rows_sum(c.ey * a)
+    rhs[:, 2] -= rows_sum(b)
     step_p, _ = solve_symmetric3(lin.stiffness, rhs)
     r1 = g1 + c.ex * step_p[:, 0:1] + c.ey * step_p[:, 1:2]
     r2 = g2 + step_p[:, 2:3]
@@ -332,8 +377,8 @@ def _newton_step(lin: Linearised) -> tuple[FloatArray, FloatArray, FloatArray]:
 # ----------------------------------------------------------------------------------------------
 # The start of the sagging solve
 # ----------------------------------------------------------------------------------------------
-BRACKET_NODES = 16
-BRACKET_REFINEMENTS = 4
+BRACKET_NODES = 8
+BRACKET_REFINEMENTS = 8
 
 
 def _sag(tau: FloatArray, c: Chords, cables: Cables) -> FloatArray:
@@ -355,21 +400,22 @@ def first_order_start(robot: Robot, cables: Cables, P: FloatArray
     each cable, the lengths are L0 = c(P + dP) + sigma with c(P + dP) ~ c(P) - U^T dP, so
     U^T dP = r + sigma(tau), r = c(P) - L0: solvable when r + sigma is orthogonal to the null
     space of U. For four cables, tau = tau_p + lambda n, and n . (r + sigma(tau_p + lambda n))
-    falls strictly from +inf to -inf over the lambdas that keep every tension positive: its root
-    is bracketed on a grid and refined by regula falsi (Illinois). For other cable counts the
-    least-norm tensions (unique for three cables) are taken, kept positive.
+    falls strictly from +inf to -inf over the lambdas that keep every tension positive: its root,
+    with the sag of a shallow cable for sigma, is bracketed on a grid and refined by regula falsi
+    (Illinois). For other cable counts the least-norm tensions (unique for three cables) are
+    taken, kept positive. dP then uses the catenary's sag for those tensions.
     """
     m = cables.L0.shape[1]
     c = chords(robot.anchors, P)
     tau, u, gram = least_norm_tensions(robot.wrench, c)
     residual = c.chord - cables.L0
-    floor = 0.1 * (np.linalg.norm(robot.wrench) + (cables.w * cables.L0).sum(axis=1)) / m
+    floor = 0.1 * (np.linalg.norm(robot.wrench) + rows_sum(cables.w * cables.L0)) / m
     if m == 4:
         tau = _compatible_tensions(u, tau, residual, c, cables, floor)
     tau = np.where(np.isfinite(tau), np.maximum(tau, floor[:, None]), floor[:, None])
     move, _ = solve_symmetric3(gram, np.einsum("kij,kj->ki", u, residual + _sag(tau, c, cables)))
-    length = np.sqrt((move * move).sum(axis=1))
-    limit = MAX_MOVE * c.chord.min(axis=1)
+    length = np.sqrt(rows_sum(move * move))
+    limit = MAX_MOVE * rows_min(c.chord)
     move *= np.where(np.isfinite(length), np.minimum(1.0, limit / np.maximum(length, 1e-300)),
                      0.0)[:, None]
     P = P + move
@@ -393,7 +439,7 @@ def _null_vector4(u: FloatArray) -> FloatArray:
                 + x[:, q] * (y[:, i] * z[:, j] - y[:, j] * z[:, i]))
 
     null = np.stack([minor(1, 2, 3), -minor(0, 2, 3), minor(0, 1, 3), -minor(0, 1, 2)], axis=1)
-    return null / np.sqrt((null * null).sum(axis=1, keepdims=True))
+    return null / np.sqrt(rows_sum(null * null))[:, None]
 
 
 def _compatible_tensions(u: FloatArray, tau_p: FloatArray, residual: FloatArray, c: Chords,
@@ -401,27 +447,31 @@ def _compatible_tensions(u: FloatArray, tau_p: FloatArray, residual: FloatArray,
     n = _null_vector4(u)
     with np.errstate(divide="ignore", invalid="ignore"):
         to_zero = -tau_p / n
-    low = np.where(n > 0, to_zero, -np.inf).max(axis=1)
-    high = np.where(n < 0, to_zero, np.inf).min(axis=1)
+    low = rows_max(np.where(n > 0, to_zero, -np.inf))
+    high = rows_min(np.where(n < 0, to_zero, np.inf))
     usable = np.isfinite(low) & np.isfinite(high) & (low < high)
     if not np.any(usable):
         return tau_p
     rows = np.flatnonzero(usable)
-    sub = Cables(cables.L0[rows], cables.w[rows], cables.inv_ea[rows])
-    cs = _take_chords(c, rows)
     tp, nr, rr = tau_p[rows], n[rows], residual[rows]
     lo, width = low[rows], (high - low)[rows]
+    # The sag of a shallow cable (the parabola): sigma = w^2 d^2 c / (24 tau^2) - c tau / EA.
+    # It only places the root: the step dP below takes the catenary's own sag.
+    chord = c.chord[rows]
+    bending = (cables.w[rows] * c.d[rows]) ** 2 * chord / 24.0
+    stretch = chord * cables.inv_ea[rows]
 
     def gap(lam: FloatArray) -> FloatArray:  # lam (k, J) -> n . (r + sigma) (k, J)
         tau = tp[:, None, :] + lam[..., None] * nr[:, None, :]
-        return np.einsum("kjm,km->kj", _sag(tau, cs, sub) + rr[:, None, :], nr)
+        sag = bending[:, None, :] / (tau * tau) - stretch[:, None, :] * tau
+        return np.einsum("kjm,km->kj", sag + rr[:, None, :], nr)
 
     # Chebyshev nodes: dense near the ends, where one cable goes slack and sigma grows as 1/tau^2
     t = 0.5 * (1.0 - np.cos(np.pi * (np.arange(BRACKET_NODES) + 0.5) / BRACKET_NODES))
     lam = lo[:, None] + width[:, None] * t
     values = gap(lam)
     falls = (values[:, :-1] > 0) & (values[:, 1:] <= 0)
-    found = falls.any(axis=1)
+    found = rows_any(falls)
     j = np.argmax(falls, axis=1)
     r = np.arange(rows.size)
     a, b = lam[r, j], lam[r, j + 1]
@@ -439,7 +489,7 @@ def _compatible_tensions(u: FloatArray, tau_p: FloatArray, residual: FloatArray,
     root = np.where(fb == fa, 0.5 * (a + b), b - fb * (b - a) / (fb - fa))
     tau = tau_p.copy()
     chosen = tp + root[:, None] * nr
-    ok = found & np.isfinite(root) & np.all(chosen > 0, axis=1)
+    ok = found & np.isfinite(root) & rows_all(chosen > 0)
     tau[rows[ok]] = chosen[ok]
     return tau
 
@@ -480,8 +530,8 @@ def descend(force: ForceFunction, P: FloatArray, *, step_tol: FloatArray,
         if active.size == 0:
             break
         step, _ = solve_symmetric3(K, F)
-        descent = positive_definite3(K) & np.all(np.isfinite(step), axis=1) & (
-            np.sum(step * F, axis=1) > 0)
+        descent = positive_definite3(K) & rows_all(np.isfinite(step)) & (
+            rows_sum(step * F) > 0)
         trace = K[0] + K[3] + K[5]
         gradient_step = F / np.where(trace > 0, trace, 1.0)[:, None]
         step = np.where(descent[:, None], step, gradient_step)
@@ -497,7 +547,7 @@ def descend(force: ForceFunction, P: FloatArray, *, step_tol: FloatArray,
                 trial = project(active[pending], start, trial)
             F_t, K_t, inside_t = force(active[pending], trial)
             moved = trial - start
-            accept = inside_t & (np.sum(F_t * moved, axis=1) >= 0) & np.any(moved != 0, axis=1)
+            accept = inside_t & (rows_sum(F_t * moved) >= 0) & rows_any(moved != 0)
             accepted = pending[accept]
             P_new[accepted] = trial[accept]
             F_new[accepted] = F_t[accept]
@@ -510,7 +560,7 @@ def descend(force: ForceFunction, P: FloatArray, *, step_tol: FloatArray,
         ok = np.ones(active.size, dtype=bool)
         ok[pending] = False  # no acceptable step at all: stuck
         P[active[ok]] = P_new[ok]
-        newton_size = np.sqrt(np.sum(step * step, axis=1))
+        newton_size = np.sqrt(rows_sum(step * step))
         # Converged: a full Newton step below the tolerance (a damped one says nothing) ...
         small = ok & descent & (newton_size <= step_tol[active])
         # ... or one so small that rounding hides the energy's slope along it.
@@ -535,7 +585,7 @@ def into_reach(anchors: FloatArray, L0: FloatArray, start: FloatArray, trial: Fl
         moved = False
         for i in range(anchors.shape[0]):
             offset = Q - anchors[i]
-            distance = np.sqrt((offset * offset).sum(axis=1))
+            distance = np.sqrt(rows_sum(offset * offset))
             over = distance > radius[:, i]
             if np.any(over):
                 moved = True
@@ -582,29 +632,29 @@ def reach(robot: Robot, L0: FloatArray, cables: np.ndarray, P: FloatArray, margi
             Pa, La = P[active], lengths[active]
             c = chords(anchors, Pa)
             excess = c.chord - La
-            worst = excess.max(axis=1)
+            worst = rows_max(excess)
             psi, gradient, hessian = _smooth_max(c, excess, beta)
-            slope = np.sqrt((gradient * gradient).sum(axis=1))
+            slope = np.sqrt(rows_sum(gradient * gradient))
             to_anchor = anchors[None, :, :] - Pa[:, None, :]  # (k, m', 3)
-            bound = psi + np.min(np.einsum("kmi,ki->km", to_anchor, gradient)
-                                 - slope[:, None] * La, axis=1) - np.log(count) / beta
+            bound = psi + rows_min(np.einsum("kmi,ki->km", to_anchor, gradient)
+                                 - slope[:, None] * La) - np.log(count) / beta
             inside = worst < -margin[active]
             outside = ~inside & (bound > 0)
-            settled = ~inside & ~outside & (slope * La.min(axis=1) <= 1e-3 / beta)
+            settled = ~inside & ~outside & (slope * rows_min(La) <= 1e-3 / beta)
             verdict[active[inside | (settled & (worst < 0))]] = INSIDE
             verdict[active[outside]] = OUTSIDE
             moving = ~inside & ~outside & ~settled
             step, _ = solve_symmetric3(hessian, -gradient)
-            newton = positive_definite3(hessian) & np.isfinite(step).all(axis=1) & (
-                (step * gradient).sum(axis=1) < 0)
+            newton = positive_definite3(hessian) & rows_all(np.isfinite(step)) & (
+                rows_sum(step * gradient) < 0)
             # Elsewhere (far from every ball Psi is almost linear): the step that would bring
             # the linear model of Psi to -2 margin.
             target = psi + 2.0 * margin[active]
             polyak = -gradient * (target / np.maximum(slope, 1e-300) ** 2)[:, None]
             step = np.where(newton[:, None], step, polyak)
-            length = np.sqrt((step * step).sum(axis=1))
+            length = np.sqrt(rows_sum(step * step))
             step *= np.minimum(1.0, size / np.maximum(length, 1e-300))[:, None]
-            decrease = -(step * gradient).sum(axis=1)
+            decrease = -rows_sum(step * gradient)
             alpha = np.ones(active.size)
             worse = moving.copy()
             for _ in range(40):  # Armijo on Psi
@@ -631,14 +681,14 @@ def _smooth_max(c: Chords, excess: FloatArray, beta: float, *, value_only: bool 
         return psi, excess, ()
     p = weights / total
     ux, uy, uz = c.dx / c.chord, c.dy / c.chord, c.dz / c.chord
-    mean = np.stack([np.sum(p * ux, axis=1), np.sum(p * uy, axis=1), np.sum(p * uz, axis=1)],
+    mean = np.stack([rows_sum(p * ux), rows_sum(p * uy), rows_sum(p * uz)],
                     axis=1)
     gradient = -mean
     curvature = p / c.chord
 
     def entry(a: FloatArray, b: FloatArray, i: int, j: int, same: bool) -> FloatArray:
         geometric = np.sum(curvature * ((1.0 if same else 0.0) - a * b), axis=1)
-        spread = beta * (np.sum(p * a * b, axis=1) - mean[:, i] * mean[:, j])
+        spread = beta * (rows_sum(p * a * b) - mean[:, i] * mean[:, j])
         return geometric + spread
 
     hessian = (entry(ux, ux, 0, 0, True), entry(ux, uy, 0, 1, False), entry(ux, uz, 0, 2, False),
