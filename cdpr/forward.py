@@ -22,19 +22,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cdpr import catenary
+from cdpr.forward_globalised import STATUS_UNREACHABLE, descend, settle
 from cdpr.forward_numerics import (
-    INSIDE,
-    OUTSIDE,
     Cables,
     catenary_newton,
     chords,
-    descend,
     first_order_start,
     force_floor,
-    into_reach,
     least_norm_tensions,
     linearise,
-    reach,
     rows_all,
     rows_sum,
     straight_pose,
@@ -44,7 +40,6 @@ from cdpr.robot import FloatArray, Robot
 from cdpr.solvers import STATUS_DTYPE, STATUS_INVALID, STATUS_NOT_CONVERGED, STATUS_OK
 
 FK_CABLE_MODELS = ("catenary", "straight")
-STATUS_UNREACHABLE = "unreachable"
 FK_STATUSES = (STATUS_OK, STATUS_NOT_CONVERGED, STATUS_INVALID, STATUS_UNREACHABLE)
 
 # Poses are independent; blocks keep the (poses x cables) temporaries in cache, as in
@@ -56,10 +51,6 @@ FORCE_TOLERANCE = 1e-9
 CLOSURE_TOLERANCE = 1e-10
 # Tension limits are met to this fraction of (1 + tau_max), as in the coupled statics.
 LIMITS_RTOL = 1e-7
-# The globalised fallback hands over to the fast Newton once its steps are this small (relative
-# to the robot's size), and starts at least this far (relative to L0) inside every cable's reach.
-HANDOVER_RTOL = 1e-8
-REACH_MARGIN = 1e-4
 # The sagging solve starts from the straight least-squares pose found to this fraction of the
 # robot's size (a start: Newton's first step moves it by the sag anyway).
 START_RTOL = 1e-6
@@ -275,56 +266,9 @@ def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Soluti
     status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     failed = np.flatnonzero(~converged)
     if failed.size:
-        P_f, H_f, V_f, status_f = _globalised(robot, cables.take(failed), P0[failed])
+        P_f, H_f, V_f, status_f = settle(robot, cables.take(failed), P0[failed])
         P[failed], H[failed], V[failed], status[failed] = P_f, H_f, V_f, status_f
     return _Solution(P, H, V, status)
-
-
-def _globalised(robot: Robot, cables: Cables, P0: FloatArray
-                ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
-    """Rows the fast Newton did not settle: into the lengths' reach, down the energy, polish."""
-    k, m = cables.L0.shape
-    status = np.full(k, STATUS_NOT_CONVERGED, dtype=STATUS_DTYPE)
-    H = np.full((k, m), np.nan)
-    V = np.full((k, m), np.nan)
-    rigid = robot.inverse_stiffness == 0
-    P = P0.copy()
-    inside = np.ones(k, dtype=bool)
-    if np.any(rigid):
-        P, verdict = reach(robot, cables.L0, rigid, P0,
-                           REACH_MARGIN * np.mean(cables.L0[:, rigid], axis=1))
-        status[verdict == OUTSIDE] = STATUS_UNREACHABLE
-        inside = verdict == INSIDE
-    rows = np.flatnonzero(inside)
-    if rows.size == 0:
-        return P, H, V, status
-    sub = cables.take(rows)
-    anchors = robot.anchors
-
-    def force(idx: np.ndarray, points: FloatArray
-              ) -> tuple[FloatArray, tuple[FloatArray, ...], np.ndarray]:
-        part = sub.take(idx)
-        c = chords(anchors, points)
-        sol = catenary.solve_given_length(part.L0, c.d, c.dz, part.w, part.inv_ea)
-        ok = np.all(sol.converged, axis=1)
-        lin = linearise(robot, part, points,
-                        np.where(ok[:, None], sol.horizontal_tension, 1.0),
-                        np.where(ok[:, None], sol.vertical_force, 0.0))
-        return lin.force, lin.stiffness, ok
-
-    def project(idx: np.ndarray, start: FloatArray, trial: FloatArray) -> FloatArray:
-        return into_reach(anchors[rigid], sub.L0[idx][:, rigid], start, trial)
-
-    size = 1.0 + float(np.max(np.abs(anchors)))
-    P_d, _ = descend(force, P[rows], step_tol=np.full(rows.size, HANDOVER_RTOL * size),
-                     project=project if np.any(rigid) else None)
-    c = chords(anchors, P_d)
-    sol = catenary.solve_given_length(sub.L0, c.d, c.dz, sub.w, sub.inv_ea)
-    P_n, H_n, V_n, converged, _ = catenary_newton(robot, sub, P_d, sol.horizontal_tension,
-                                                  sol.vertical_force)
-    P[rows], H[rows], V[rows] = P_n, H_n, V_n
-    status[rows[converged]] = STATUS_OK
-    return P, H, V, status
 
 
 def _straight_rigid(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:

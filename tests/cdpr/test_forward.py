@@ -168,8 +168,8 @@ def test_the_start_does_not_change_the_answer() -> None:
 
 
 def test_the_globalised_solver_settles_what_newton_does_not(monkeypatch) -> None:
-    """Every row through the fallback (Newton reported as failing on its first call): into the
-    lengths' reach, down the energy, then Newton again from there."""
+    """Every row through the fallback (the first Newton reported as failing): into the
+    lengths' reach, down the energy, then Newton again from there (cdpr.forward_globalised)."""
     robot = presets.paper()
     ik = coupled(robot, paper_poses(12, seed=9))
     original = forward.catenary_newton
@@ -185,7 +185,7 @@ def test_the_globalised_solver_settles_what_newton_does_not(monkeypatch) -> None
     monkeypatch.setattr(forward, "catenary_newton", failing_once)
     starts = ik.poses + np.array([0.3, -0.4, 0.5])
     fk = forward_kinematics(robot, ik.cable_length, initial_poses=starts)
-    assert len(calls) == 2
+    assert len(calls) == 1
     check_round_trip(robot, ik, fk, tension_rtol=1e-9)
 
 
