@@ -81,6 +81,8 @@ class FKResult:
     horizontal_tension, vertical_force : (n, m) arrays, N
         H and the anchor's vertical force V, as in :class:`cdpr.statics.IKResult`.
     tension_anchor, tension_effector : (n, m) arrays, N
+        For straight cables both are the cable's tension (for inextensible ones the least-norm
+        tensions, which can be negative: that cable would have to push).
     residual_force : (n,) array, N
         |sum of the cable forces on P + W|.
     within_limits : (n,) bool array
@@ -211,13 +213,15 @@ class _Solution:
     H: FloatArray
     V: FloatArray
     status: np.ndarray
-    length_residual: FloatArray | None = None  # straight models compute their own
+    # straight models: their own misfit, and the (signed: least norm may push) cable tensions
+    length_residual: FloatArray | None = None
+    tension: FloatArray | None = None
 
 
 def _forward(robot: Robot, lengths: FloatArray, starts: FloatArray | None,
              cable_model: str) -> FKResult:
     n, m = lengths.shape
-    valid = rows_all(np.isfinite(lengths) & (lengths > 0)) if m else np.zeros(n, dtype=bool)
+    valid = rows_all(np.isfinite(lengths) & (lengths > 0))
     rows = np.flatnonzero(valid)
     status = np.full(n, STATUS_INVALID, dtype=STATUS_DTYPE)
     L0 = lengths[rows]
@@ -247,7 +251,7 @@ def _start(robot: Robot, L0: FloatArray, start: FloatArray | None) -> FloatArray
     it is finite."""
     if start is None:
         return straight_pose(robot, L0, rtol=START_RTOL)[0]
-    given = np.all(np.isfinite(start), axis=1)
+    given = rows_all(np.isfinite(start))
     if np.all(given):
         return np.array(start, dtype=np.float64)
     P = np.array(start, dtype=np.float64)
@@ -281,7 +285,7 @@ def _straight_rigid(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _
     c = chords(robot.anchors, P)
     status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     return _Solution(P, tau * c.d / c.chord, tau * c.dz / c.chord, status,
-                     length_residual=c.chord - L0)
+                     length_residual=c.chord - L0, tension=tau)
 
 
 def _straight_elastic(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
@@ -315,7 +319,7 @@ def _straight_elastic(robot: Robot, L0: FloatArray, start: FloatArray | None) ->
     status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     stretched = L0 * (1.0 + tau * robot.inverse_stiffness)
     return _Solution(P, tau * c.d / c.chord, tau * c.dz / c.chord, status,
-                     length_residual=c.chord - stretched)
+                     length_residual=c.chord - stretched, tension=tau)
 
 
 def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.ndarray,
@@ -356,9 +360,12 @@ def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.nd
     ok = local == STATUS_OK
     keep = rows[ok]
     low, high = (float(x) for x in robot.tension_limits)
-    t_min, t_max = catenary.tension_extremes(H[ok], V[ok], L0[ok], w)
-    if solution.length_residual is not None:
-        t_min = t_max = np.hypot(H[ok], V[ok])
+    if solution.tension is None:
+        t_min, t_max = catenary.tension_extremes(H[ok], V[ok], L0[ok], w)
+        tension_anchor = np.hypot(H[ok], V[ok])
+        tension_effector = np.hypot(H[ok], effector[ok])
+    else:  # a straight cable's tension is the same along it
+        t_min = t_max = tension_anchor = tension_effector = solution.tension[ok]
     tol = LIMITS_RTOL * (1.0 + high)
     within[keep] = rows_all((t_min >= low - tol) & (t_max <= high + tol))
     poses[keep] = P[ok]
@@ -367,8 +374,8 @@ def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.nd
     out["length_residual"][keep] = length_residual[ok]
     out["horizontal_tension"][keep] = H[ok]
     out["vertical_force"][keep] = V[ok]
-    out["tension_anchor"][keep] = np.hypot(H[ok], V[ok])
-    out["tension_effector"][keep] = np.hypot(H[ok], effector[ok])
+    out["tension_anchor"][keep] = tension_anchor
+    out["tension_effector"][keep] = tension_effector
     residual_force[keep] = residual[ok]
     return FKResult(poses=poses, status=status, cable_length=lengths,
                     residual_force=residual_force, within_limits=within, **out)

@@ -191,7 +191,8 @@ def straight_pose(robot: Robot, L0: FloatArray, start: FloatArray | None = None,
     trilateration start. A step that raises the sum of squares is halved instead."""
     P = trilateration(robot, L0)
     if start is not None:
-        P = np.where(np.isfinite(start), start, P)
+        given = rows_all(np.isfinite(start))
+        P[given] = start[given]
     anchors = robot.anchors
     tolerance = rtol * (1.0 + float(np.max(np.abs(anchors))))
     k = P.shape[0]

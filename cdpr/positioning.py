@@ -235,6 +235,21 @@ class PositioningMap:
         """Max and RMSE per model over the feasible grid points."""
         return self.result.summary(self.feasible)
 
+    def to_columns(self) -> dict[str, Any]:
+        """JSON-ready: the box, the shape, the points, which are feasible, and per model the
+        error at every point (None outside the workspace) and its summary."""
+        def listed(value: FloatArray) -> list[Any]:
+            cleaned = value.astype(object)
+            cleaned[~np.isfinite(value)] = None
+            return cleaned.tolist()
+
+        return {"box": {"min": self.box[0].tolist(), "max": self.box[1].tolist()},
+                "shape": list(self.shape), "points": self.points.tolist(),
+                "feasible": self.feasible.tolist(),
+                "position_error": {model: listed(self.result.error[model])
+                                   for model in self.models},
+                "summary": self.summary()}
+
 
 def workspace_map(
     robot: Robot,

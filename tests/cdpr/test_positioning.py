@@ -146,6 +146,9 @@ def test_workspace_map_is_the_error_at_the_feasible_grid_nodes() -> None:
         assert np.all(np.isnan(values[~feasible]))
         assert_allclose(values[feasible], direct.error[model], rtol=0, atol=1e-12)
     assert result.summary()["decoupled"]["nodes"] == int(feasible.sum())
+    columns = json.loads(json.dumps(result.to_columns(), allow_nan=False))
+    assert columns["shape"] == [5, 4, 3] and len(columns["points"]) == 60
+    assert columns["position_error"]["straight"][int(np.argmin(feasible))] is None
     with pytest.raises(ValueError, match="model"):
         result.grid("surrogate")
 
