@@ -25,12 +25,11 @@ from cdpr import catenary
 from cdpr.forward_globalised import STATUS_UNREACHABLE, descend, settle
 from cdpr.forward_numerics import (
     Cables,
+    NewtonResult,
     catenary_newton,
     chords,
     first_order_start,
-    force_floor,
     least_norm_tensions,
-    linearise,
     rows_all,
     rows_sum,
     straight_pose,
@@ -213,6 +212,8 @@ class _Solution:
     H: FloatArray
     V: FloatArray
     status: np.ndarray
+    # catenary: Newton's last evaluation of the system (closure residuals, force)
+    newton: NewtonResult | None = None
     # straight models: their own misfit, and the (signed: least norm may push) cable tensions
     length_residual: FloatArray | None = None
     tension: FloatArray | None = None
@@ -229,8 +230,9 @@ def _forward(robot: Robot, lengths: FloatArray, starts: FloatArray | None,
     if not np.any(robot.weight_per_length > 0):
         cable_model = "straight"  # weightless cables hang straight, as in inverse_kinematics
     if rows.size == 0:
-        solution = _Solution(np.empty((0, 3)), np.empty((0, m)), np.empty((0, m)),
-                             np.empty(0, dtype=STATUS_DTYPE))
+        nothing = np.empty((0, m))
+        solution = _Solution(np.empty((0, 3)), nothing, nothing, np.empty(0, dtype=STATUS_DTYPE),
+                             length_residual=nothing, tension=nothing)
     elif cable_model == "catenary":
         solution = _catenary(robot, L0, start)
     elif np.all(robot.inverse_stiffness > 0):
@@ -266,13 +268,16 @@ def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Soluti
                     np.broadcast_to(robot.inverse_stiffness, (k, m)))
     P0 = _start(robot, L0, start)
     P1, H0, V0 = first_order_start(robot, cables, P0)
-    P, H, V, converged, _ = catenary_newton(robot, cables, P1, H0, V0)
-    status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
-    failed = np.flatnonzero(~converged)
+    result = catenary_newton(robot, cables, P1, H0, V0)
+    status = np.where(result.converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
+    failed = np.flatnonzero(~result.converged)
     if failed.size:
-        P_f, H_f, V_f, status_f = settle(robot, cables.take(failed), P0[failed])
-        P[failed], H[failed], V[failed], status[failed] = P_f, H_f, V_f, status_f
-    return _Solution(P, H, V, status)
+        status[failed], found = settle(robot, cables.take(failed), P0[failed])
+        if found is not None:
+            again, rows = found
+            for f in fields(NewtonResult):
+                getattr(result, f.name)[failed[rows]] = getattr(again, f.name)
+    return _Solution(result.P, result.H, result.V, status, newton=result)
 
 
 def _straight_rigid(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
@@ -336,22 +341,21 @@ def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.nd
     w = robot.weight_per_length
     c = chords(robot.anchors, P)
     local = status[rows].copy()
-    if solution.length_residual is None:  # catenary: how far each cable's end misses P
-        k = rows.size
-        lin = linearise(robot, Cables(L0, np.broadcast_to(w, (k, m)),
-                                      np.broadcast_to(robot.inverse_stiffness, (k, m))), P, H, V)
-        spanned = np.hypot(c.d + lin.span_residual, c.dz + lin.rise_residual)
+    if solution.newton is not None:  # catenary: how far each cable's end misses P
+        newton = solution.newton
+        spanned = np.hypot(c.d + newton.span_residual, c.dz + newton.rise_residual)
         length_residual = c.chord - spanned
-        effector = lin.effector_force
-        residual = np.sqrt(rows_sum(lin.force * lin.force))
+        effector = newton.effector_force
+        residual = np.sqrt(rows_sum(newton.force * newton.force))
         # Converged rows must also meet the contract, to what rounding of P allows.
-        attainable = FORCE_TOLERANCE * (1.0 + np.linalg.norm(robot.wrench)) + 2.0 * force_floor(
-            lin.stiffness, P, robot.anchors)
+        attainable = (FORCE_TOLERANCE * (1.0 + np.linalg.norm(robot.wrench))
+                      + 2.0 * newton.force_floor)
         balanced = (residual <= attainable) & rows_all(
             np.abs(length_residual) <= CLOSURE_TOLERANCE * (1.0 + c.chord))
         local[(local == STATUS_OK) & ~balanced] = STATUS_NOT_CONVERGED
         status[rows] = local
     else:
+        assert solution.length_residual is not None  # a straight model's own misfit
         length_residual = solution.length_residual
         effector = V
         force = np.stack([np.sum(H * c.ex, axis=1), np.sum(H * c.ey, axis=1),

@@ -18,6 +18,7 @@ from cdpr import catenary
 from cdpr.forward_numerics import (
     Cables,
     Chords,
+    NewtonResult,
     catenary_newton,
     chords,
     linearise,
@@ -42,12 +43,21 @@ REACH_MARGIN = 1e-4
 
 
 def settle(robot: Robot, cables: Cables, P0: FloatArray
-           ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
-    """(P (k, 3), H, V (k, m), status (k,)) for rows of sagging cables, from the poses P0."""
-    k, m = cables.L0.shape
+           ) -> tuple[np.ndarray, tuple[NewtonResult, np.ndarray] | None]:
+    """Rows of sagging cables from the poses P0 (k, 3): the status of each (k,) (``ok`` where
+    Newton converged, ``unreachable``, or ``not_converged``), and Newton's result for the rows
+    that reached it, with their indices."""
+    status, found = _settle(robot, cables, P0)
+    if found is not None:
+        result, rows = found
+        status[rows[result.converged]] = STATUS_OK
+    return status, found
+
+
+def _settle(robot: Robot, cables: Cables, P0: FloatArray
+            ) -> tuple[np.ndarray, tuple[NewtonResult, np.ndarray] | None]:
+    k = cables.L0.shape[0]
     status = np.full(k, STATUS_NOT_CONVERGED, dtype=STATUS_DTYPE)
-    H = np.full((k, m), np.nan)
-    V = np.full((k, m), np.nan)
     rigid = robot.inverse_stiffness == 0
     P = P0.copy()
     inside = np.ones(k, dtype=bool)
@@ -58,7 +68,7 @@ def settle(robot: Robot, cables: Cables, P0: FloatArray
         inside = verdict == INSIDE
     rows = np.flatnonzero(inside)
     if rows.size == 0:
-        return P, H, V, status
+        return status, None
     sub = cables.take(rows)
     anchors = robot.anchors
 
@@ -81,11 +91,8 @@ def settle(robot: Robot, cables: Cables, P0: FloatArray
                      project=project if np.any(rigid) else None)
     c = chords(anchors, P_d)
     sol = catenary.solve_given_length(sub.L0, c.d, c.dz, sub.w, sub.inv_ea)
-    P_n, H_n, V_n, converged, _ = catenary_newton(robot, sub, P_d, sol.horizontal_tension,
-                                                  sol.vertical_force)
-    P[rows], H[rows], V[rows] = P_n, H_n, V_n
-    status[rows[converged]] = STATUS_OK
-    return P, H, V, status
+    return status, (catenary_newton(robot, sub, P_d, sol.horizontal_tension, sol.vertical_force),
+                    rows)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -293,18 +293,38 @@ def force_floor(stiffness: Symmetric3, P: FloatArray, anchors: FloatArray) -> Fl
     return 8.0 * np.finfo(float).eps * size * norm
 
 
+@dataclass(frozen=True)
+class NewtonResult:
+    """What :func:`catenary_newton` ends with: the unknowns, and for converged rows the
+    evaluation of the system at them (NaN elsewhere), which the result reports."""
+
+    P: FloatArray  # (k, 3)
+    H: FloatArray  # (k, m)
+    V: FloatArray
+    converged: np.ndarray  # (k,)
+    iterations: np.ndarray  # (k,)
+    span_residual: FloatArray  # (k, m)
+    rise_residual: FloatArray
+    effector_force: FloatArray
+    force: FloatArray  # (k, 3)
+    force_floor: FloatArray  # (k,)
+
+
 def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, V: FloatArray,
-                    max_iter: int = NEWTON_MAX_ITER
-                    ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray, np.ndarray]:
-    """Newton on the 3 + 2m equations from (P, H, V); returns them, converged (k,) and the
-    iterations taken (k,). Steps are shortened to keep every H positive (and below ten times
-    itself) and to move P by at most MAX_MOVE of its shortest chord; rows that blow up stop,
-    not converged. Converged: every cable closes and the force is at rounding level (relative,
-    or :func:`force_floor`), then one more step."""
+                    max_iter: int = NEWTON_MAX_ITER) -> NewtonResult:
+    """Newton on the 3 + 2m equations from (P, H, V). Steps are shortened to keep every H
+    positive (and below ten times itself) and to move P by at most MAX_MOVE of its shortest
+    chord; rows that blow up stop, not converged. Converged: every cable closes and the force
+    is at rounding level (relative, or :func:`force_floor`), then one more step, whose result
+    is evaluated once more for the answer."""
     P, H, V = P.copy(), H.copy(), V.copy()
-    k = P.shape[0]
+    k, m = H.shape
     converged = np.zeros(k, dtype=bool)
     iterations = np.zeros(k, dtype=int)
+    final = {name: np.full((k, m), np.nan)
+             for name in ("span_residual", "rise_residual", "effector_force")}
+    final_force = np.full((k, 3), np.nan)
+    final_floor = np.full(k, np.nan)
     load = 1.0 + float(np.linalg.norm(robot.wrench))
     # The working set: rows still iterating, compacted when a quarter of it has finished.
     rows = np.arange(k)
@@ -327,9 +347,16 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
         floor = force_floor(lin.stiffness, Pw, robot.anchors)
         close = (rows_all(closure <= CLOSURE_RTOL * (1.0 + lin.chords.chord))
                  & (rows_max(np.abs(lin.force)) <= FORCE_RTOL * scale + floor))
-        # Converged rows take one more (polishing) step, then stop.
+        # Converged rows take one more (polishing) step; this is its evaluation: they stop.
         finished = running & polishing
-        converged[rows[finished]] = True
+        if np.any(finished):
+            done = rows[finished]
+            converged[done] = True
+            final["span_residual"][done] = lin.span_residual[finished]
+            final["rise_residual"][done] = lin.rise_residual[finished]
+            final["effector_force"][done] = lin.effector_force[finished]
+            final_force[done] = lin.force[finished]
+            final_floor[done] = floor[finished]
         blown = ~(rows_all(np.isfinite(lin.force)) & rows_all(Hw > 0))
         polishing |= close
         stop = finished | blown
@@ -352,7 +379,8 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
         Vw = Vw + ratio * np.where(go[:, None], step_v, 0.0)
         running &= ~stop
     P[rows], H[rows], V[rows] = Pw, Hw, Vw
-    return P, H, V, converged, iterations
+    return NewtonResult(P, H, V, converged, iterations, force=final_force,
+                        force_floor=final_floor, **final)
 
 
 def _newton_step(lin: Linearised) -> tuple[FloatArray, FloatArray, FloatArray]:

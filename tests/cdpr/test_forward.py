@@ -3,6 +3,7 @@ the same equations, the straight models, statuses and the shape of the result.""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import fields
 
@@ -178,9 +179,7 @@ def test_the_globalised_solver_settles_what_newton_does_not(monkeypatch) -> None
     def failing_once(*args, **kwargs):
         result = original(*args, **kwargs)
         calls.append(1)
-        if len(calls) == 1:
-            return result[0], result[1], result[2], np.zeros_like(result[3]), result[4]
-        return result
+        return dataclasses.replace(result, converged=np.zeros_like(result.converged))
 
     monkeypatch.setattr(forward, "catenary_newton", failing_once)
     starts = ik.poses + np.array([0.3, -0.4, 0.5])
