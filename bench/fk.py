@@ -78,12 +78,12 @@ def baseline(robot: Robot, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return out, converged
 
 
-def _best(func, repeat: int) -> float:
+def _best(func, repeat: int, clock=time.perf_counter) -> float:
     best = np.inf
     for _ in range(repeat):
-        start = time.perf_counter()
+        start = clock()
         func()
-        best = min(best, time.perf_counter() - start)
+        best = min(best, clock() - start)
     return best
 
 
@@ -95,8 +95,9 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"python {platform.python_version()}, numpy {np.__version__}; load average "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"{'lengths':32s} {'poses/s':>10s} {'baseline/s':>11s} {'ratio':>7s} {'one pose':>9s}"
-          f" {'ok':>7s} {'|P - truth|':>12s} {'|P - fsolve|':>13s} {'fsolve ok':>9s}")
+    print(f"{'lengths':32s} {'poses/s':>10s} {'baseline/s':>11s} {'ratio':>7s} "
+          f"{'one pose, wall (CPU)':>21s} {'ok':>7s} {'|P - truth|':>12s} {'|P - fsolve|':>13s} "
+          f"{'fsolve ok':>9s}")
     for robot, statics in ((presets.paper(), "coupled"), (presets.paper(), "decoupled"),
                            (presets.paper_elastic(), "coupled")):
         poses = sample_workspace(robot, args.poses, sampling="uniform", seed=7,
@@ -109,8 +110,12 @@ def main() -> None:
         rate = args.poses / _best(vectorised, 3)
         result = vectorised()
         single = lengths[:200]
-        one = _best(lambda robot=robot, single=single: [forward_kinematics(robot, row)
-                                                         for row in single], 5) / single.shape[0]
+
+        def one_by_one(robot=robot, single=single):
+            return [forward_kinematics(robot, row) for row in single]
+
+        one = _best(one_by_one, 5) / single.shape[0]
+        one_cpu = _best(one_by_one, 5, time.process_time) / single.shape[0]
         subset = lengths[: args.baseline_poses]
         start = time.perf_counter()
         reference, fsolve_ok = baseline(robot, subset)
@@ -121,7 +126,8 @@ def main() -> None:
                  else f"{'-':>12s}")
         name = f"{robot.name}, {statics} L0"
         print(f"{name:32s} {rate:10,.0f} {base_rate:11,.1f} {rate / base_rate:7,.0f} "
-              f"{one * 1e3:6.2f} ms {np.mean(result.ok):7.4f} {truth} {apart:13.1e} "
+              f"{one * 1e3:6.2f} ms ({one_cpu * 1e3:.2f} CPU) {np.mean(result.ok):7.4f} {truth} "
+              f"{apart:13.1e} "
               f"{np.mean(fsolve_ok):9.3f}")
     # block size: poses are independent, blocks keep the (poses x cables) arrays in cache
     robot = presets.paper()
