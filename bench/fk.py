@@ -134,11 +134,12 @@ def main() -> None:
     lengths = inverse_kinematics(robot, poses, statics="coupled").cable_length
     timings = []
     default = forward.CHUNK_POSES
-    for chunk in (4_096, 16_384, 65_536, args.poses):
+    for chunk in (2_048, 8_192, 32_768, args.poses):
         forward.CHUNK_POSES = chunk
-        timings.append(f"{chunk:,}: {_best(lambda: forward_kinematics(robot, lengths), 3):.3f} s")
+        seconds = _best(lambda: forward_kinematics(robot, lengths), 3, time.process_time)
+        timings.append(f"{chunk:,}: {seconds:.3f} s")
     forward.CHUNK_POSES = default
-    print(f"{args.poses:,} poses in blocks of " + ", ".join(timings))
+    print(f"{args.poses:,} poses in blocks of " + ", ".join(timings) + " (CPU)")
 
 
 if __name__ == "__main__":

@@ -42,8 +42,9 @@ FK_CABLE_MODELS = ("catenary", "straight")
 FK_STATUSES = (STATUS_OK, STATUS_NOT_CONVERGED, STATUS_INVALID, STATUS_UNREACHABLE)
 
 # Poses are independent; blocks keep the (poses x cables) temporaries in cache, as in
-# inverse_kinematics (bench/fk.py measures the block size).
-CHUNK_POSES = 16_384
+# inverse_kinematics. CPU time for 100,000 `paper` poses (bench/fk.py measures it too): 0.70 s
+# in blocks of 2,048, 0.65 s of 4,096, 0.64 s of 8,192, 0.69 s of 16,384, 0.79 s of 32,768.
+CHUNK_POSES = 8_192
 # A row is ``ok`` when its equilibrium holds to the coupled statics' contract: residual force
 # below FORCE_TOLERANCE (1 + |W|) N, every cable closing to CLOSURE_TOLERANCE (1 + chord) m.
 FORCE_TOLERANCE = 1e-9
