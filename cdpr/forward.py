@@ -283,10 +283,7 @@ def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Soluti
 
 def _straight_rigid(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
     """Inextensible straight cables: the least-squares pose and the least-norm tensions."""
-    if start is None:
-        P, converged = straight_pose(robot, L0)
-    else:
-        P, converged = straight_pose(robot, L0, start=start)
+    P, converged = straight_pose(robot, L0, start=start)
     tau = _straight_tensions(robot, P)
     c = chords(robot.anchors, P)
     status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)

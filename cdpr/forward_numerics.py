@@ -438,7 +438,7 @@ def first_order_start(robot: Robot, cables: Cables, P: FloatArray
     residual = c.chord - cables.L0
     floor = 0.1 * (np.linalg.norm(robot.wrench) + rows_sum(cables.w * cables.L0)) / m
     if m == 4:
-        tau = _compatible_tensions(u, tau, residual, c, cables, floor)
+        tau = _compatible_tensions(u, tau, residual, c, cables)
     tau = np.where(np.isfinite(tau), np.maximum(tau, floor[:, None]), floor[:, None])
     move, _ = solve_symmetric3(gram, np.einsum("kij,kj->ki", u, residual + _sag(tau, c, cables)))
     length = np.sqrt(rows_sum(move * move))
@@ -470,7 +470,9 @@ def _null_vector4(u: FloatArray) -> FloatArray:
 
 
 def _compatible_tensions(u: FloatArray, tau_p: FloatArray, residual: FloatArray, c: Chords,
-                         cables: Cables, floor: FloatArray) -> FloatArray:
+                         cables: Cables) -> FloatArray:
+    """Four cables: the tensions tau_p + lambda n whose sags the lengths can take (see
+    :func:`first_order_start`); tau_p where no lambda keeps every tension positive."""
     n = _null_vector4(u)
     with np.errstate(divide="ignore", invalid="ignore"):
         to_zero = -tau_p / n

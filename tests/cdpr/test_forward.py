@@ -388,3 +388,34 @@ def test_regression_a_short_taut_cable_is_resolved_to_rounding() -> None:
     assert np.linalg.norm(fk.poses[0] - pose) < 1e-3
     assert np.all(np.abs(fk.length_residual) <= 1e-12)
     assert fk.residual_force[0] < 0.1
+
+
+def test_closure_given_length_and_its_jacobian_match_the_reference() -> None:
+    """The catenary block of forward kinematics: residuals and the symmetric (H, V) Jacobian
+    against the reference's Irvine equations differentiated by a complex step."""
+    from cdpr import catenary
+
+    rng = np.random.default_rng(3)
+    n = 40
+    H = 10.0 ** rng.uniform(0, 3.5, n)
+    V = rng.uniform(-0.5, 1.5, n) * 300.0
+    L0 = rng.uniform(1.0, 12.0, n)
+    w = rng.uniform(0.05, 5.0, n)
+    inv_ea = np.where(rng.random(n) < 0.5, 0.0, 10.0 ** rng.uniform(-9, -5, n))
+    d = rng.uniform(0.5, 8.0, n)
+    h = rng.uniform(-3.0, 8.0, n)
+    closure = catenary.closure_given_length(H, V, L0, d, h, w, inv_ea)
+    for i in range(n):
+        def span(x, i=i):
+            return np.array(ref.irvine_span(x[0], x[1], L0[i], w[i], inv_ea[i]))
+
+        x = np.array([H[i], V[i]])
+        expected = span(x.astype(complex)).real
+        scale = 1.0 + L0[i]
+        assert_allclose([closure.span_residual[i], closure.rise_residual[i]],
+                        expected - [d[i], h[i]], rtol=0, atol=1e-12 * scale)
+        jacobian = ref._complex_step_jacobian(span, x)
+        assert_allclose([[closure.span_by_h[i], closure.span_by_v[i]],
+                         [closure.span_by_v[i], closure.rise_by_v[i]]], jacobian,
+                        rtol=1e-9, atol=1e-15 * scale)
+        assert_allclose(closure.effector_force[i], V[i] - w[i] * L0[i], rtol=1e-15, atol=1e-12)
