@@ -129,8 +129,13 @@ def main() -> None:
               f"{one * 1e3:6.2f} ms ({one_cpu * 1e3:.2f} CPU) {np.mean(result.ok):7.4f} {truth} "
               f"{apart:13.1e} "
               f"{np.mean(fsolve_ok):9.3f}")
-    # block size: poses are independent, blocks keep the (poses x cables) arrays in cache
+    # how busy the machine is: the one-pose IK call that docs/benchmarks.md timed at 0.40 ms idle
     robot = presets.paper()
+    calibration = _best(lambda: [inverse_kinematics(robot, [0.5, 1.0, 1.2]) for _ in range(200)],
+                        5, time.process_time) / 200
+    print(f"calibration: one-pose decoupled inverse_kinematics {calibration * 1e3:.2f} ms CPU "
+          f"(0.40 ms wall on an idle machine)")
+    # block size: poses are independent, blocks keep the (poses x cables) arrays in cache
     lengths = inverse_kinematics(robot, poses, statics="coupled").cable_length
     timings = []
     default = forward.CHUNK_POSES

@@ -343,13 +343,17 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
             polishing, running = polishing[keep], running[keep]
         lin = linearise(robot, work, Pw, Hw, Vw)
         closure = np.maximum(np.abs(lin.span_residual), np.abs(lin.rise_residual))
-        scale = load + rows_sum(np.sqrt(Hw * Hw + Vw * Vw))
-        floor = force_floor(lin.stiffness, Pw, robot.anchors)
-        close = (rows_all(closure <= CLOSURE_RTOL * (1.0 + lin.chords.chord))
-                 & (rows_max(np.abs(lin.force)) <= FORCE_RTOL * scale + floor))
+        closes = rows_all(closure <= CLOSURE_RTOL * (1.0 + lin.chords.chord))
+        force = rows_max(np.abs(lin.force))
+        close = closes & (force <= FORCE_RTOL * (load + rows_sum(np.sqrt(Hw * Hw + Vw * Vw))))
         # Converged rows take one more (polishing) step; this is its evaluation: they stop.
         finished = running & polishing
+        floor = None
+        if np.any(finished | (closes & ~close)):  # the floor only matters there
+            floor = force_floor(lin.stiffness, Pw, robot.anchors)
+            close |= closes & (force <= floor)
         if np.any(finished):
+            assert floor is not None
             done = rows[finished]
             converged[done] = True
             final["span_residual"][done] = lin.span_residual[finished]
@@ -373,10 +377,14 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
         stop |= ~good
         go = running & ~stop
         iterations[rows[go]] += 1
-        ratio = np.where(go, ratio, 0.0)[:, None]
-        Pw = Pw + ratio * np.where(go[:, None], step_p, 0.0)
-        Hw = Hw + ratio * np.where(go[:, None], step_h, 0.0)
-        Vw = Vw + ratio * np.where(go[:, None], step_v, 0.0)
+        if go.all():
+            ratio = ratio[:, None]
+            Pw, Hw, Vw = Pw + ratio * step_p, Hw + ratio * step_h, Vw + ratio * step_v
+        else:
+            ratio = np.where(go, ratio, 0.0)[:, None]
+            Pw = Pw + ratio * np.where(go[:, None], step_p, 0.0)
+            Hw = Hw + ratio * np.where(go[:, None], step_h, 0.0)
+            Vw = Vw + ratio * np.where(go[:, None], step_v, 0.0)
         running &= ~stop
     P[rows], H[rows], V[rows] = Pw, Hw, Vw
     return NewtonResult(P, H, V, converged, iterations, force=final_force,
