@@ -15,6 +15,7 @@ Lengths whose inextensible cables reach no common point have none: status ``unre
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -22,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cdpr import catenary
+from cdpr.bounded import STATUS_DTYPE, STATUS_INVALID, STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.forward_globalised import STATUS_UNREACHABLE, descend, settle
 from cdpr.forward_numerics import (
     Cables,
@@ -35,8 +37,8 @@ from cdpr.forward_numerics import (
     straight_pose,
 )
 from cdpr.geometry import check_choice
-from cdpr.robot import FloatArray, Robot
-from cdpr.solvers import STATUS_DTYPE, STATUS_INVALID, STATUS_NOT_CONVERGED, STATUS_OK
+from cdpr.robot import Robot
+from cdpr.types import FloatArray
 
 FK_CABLE_MODELS = ("catenary", "straight")
 FK_STATUSES = (STATUS_OK, STATUS_NOT_CONVERGED, STATUS_INVALID, STATUS_UNREACHABLE)
@@ -119,18 +121,35 @@ class FKResult:
             f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(FKResult)
         })
 
-    def to_columns(self) -> dict[str, Any]:
-        """Column-oriented, JSON-ready lists (None for NaN)."""
+    def to_columns(self, fields: Iterable[str] | None = None, *,
+                   as_lists: bool = True) -> dict[str, Any]:
+        """Column-oriented output, one entry per field, as :meth:`cdpr.statics.IKResult.to_columns`.
+
+        Parameters
+        ----------
+        fields : iterable of str, optional
+            Names of fields, in the order wanted (default: :data:`FK_FIELDS`).
+        as_lists : bool
+            True: JSON-ready lists, None for NaN. False: ``status`` and ``within_limits`` as
+            lists, the numbers as C-contiguous float64 arrays (for orjson's numpy support).
+        """
         out: dict[str, Any] = {}
-        for f in fields(self):
-            value: np.ndarray = np.asarray(getattr(self, f.name))
+        for name in (FK_FIELDS if fields is None else fields):
+            value: np.ndarray = np.asarray(getattr(self, name))
             if value.dtype.kind in "USb":
-                out[f.name] = value.tolist()
+                out[name] = value.tolist()
+            elif not as_lists:
+                out[name] = np.ascontiguousarray(value, dtype=np.float64)
             else:
                 cleaned = value.astype(object)
                 cleaned[~np.isfinite(value)] = None
-                out[f.name] = cleaned.tolist()
+                out[name] = cleaned.tolist()
         return out
+
+
+FK_FIELDS = tuple(f.name for f in fields(FKResult))
+# The columns of a result besides ``status``: what an HTTP route would return by default.
+FK_COLUMNS = tuple(name for name in FK_FIELDS if name != "status")
 
 
 def as_cable_lengths(robot: Robot, cable_lengths: ArrayLike) -> FloatArray:

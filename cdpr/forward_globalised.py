@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from cdpr import catenary
+from cdpr.bounded import STATUS_DTYPE, STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.forward_numerics import (
     Cables,
     Chords,
@@ -30,8 +31,8 @@ from cdpr.forward_numerics import (
     rows_sum,
     solve_symmetric3,
 )
-from cdpr.robot import FloatArray, Robot
-from cdpr.solvers import STATUS_DTYPE, STATUS_NOT_CONVERGED, STATUS_OK
+from cdpr.robot import Robot
+from cdpr.types import FloatArray
 
 STATUS_UNREACHABLE = "unreachable"
 DESCENT_MAX_ITER = 200

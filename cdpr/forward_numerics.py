@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdpr import catenary
-from cdpr.robot import FloatArray, Robot
+from cdpr.robot import Robot
+from cdpr.types import FloatArray
 
 NEWTON_MAX_ITER = 60
 # Converged: every catenary closes to this fraction of (1 + chord) and the force on P is below

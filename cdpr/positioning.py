@@ -13,20 +13,19 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from cdpr.bounded import STATUS_DTYPE, STATUS_INVALID, STATUS_OK
 from cdpr.forward import forward_kinematics
 from cdpr.geometry import as_poses, cable_geometry, check_choice
-from cdpr.robot import FloatArray, Robot
-from cdpr.solvers import STATUS_DTYPE, STATUS_INVALID, STATUS_OK
+from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
+from cdpr.surrogate import SagModel, predict_sag
+from cdpr.types import FloatArray
 from cdpr.workspace import grid_points, resolve_box
-
-if TYPE_CHECKING:
-    from cdpr.trajectory import SagModel
 
 POSITION_MODELS = ("straight", "decoupled", "surrogate", "coupled")
 # Rows a caller leaves out (``where``) get this status and NaN.
@@ -56,20 +55,18 @@ def model_cable_lengths(robot: Robot, poses: ArrayLike, model: str, *,
         ik = inverse_kinematics(robot, points, cable_model="catenary",
                                 tension_method=tension_method, statics=model)
         return ik.cable_length, ik.status
-    geometry = cable_geometry(robot, points)
-    status = np.where(geometry.valid, STATUS_OK, STATUS_INVALID).astype(STATUS_DTYPE)
-    lengths = np.where(geometry.valid[:, None], geometry.chord_length, np.nan)
     if model == "straight":
-        return lengths, status
+        geometry = cable_geometry(robot, points)
+        status = np.where(geometry.valid, STATUS_OK, STATUS_INVALID).astype(STATUS_DTYPE)
+        return np.where(geometry.valid[:, None], geometry.chord_length, np.nan), status
     if surrogate is None:
         raise ValueError("`surrogate` is required for the model 'surrogate'")
-    sag = np.asarray(surrogate.predict(points), dtype=np.float64)
-    if sag.ndim == 1:
-        sag = sag[:, None]
-    if sag.shape != lengths.shape:
-        raise ValueError(f"`surrogate` predicts shape {sag.shape}, expected {lengths.shape}")
-    lengths = lengths + sag
-    status[~np.all(np.isfinite(lengths), axis=1)] = STATUS_INVALID
+    # The exact chord plus the predicted sag, where the seed's statics solves the pose.
+    ik = inverse_kinematics(robot, points, cable_model="catenary", tension_method=tension_method,
+                            statics="decoupled")
+    lengths = predict_sag(surrogate, ik).cable_length
+    status = ik.status.copy()
+    status[(status == STATUS_OK) & ~np.all(np.isfinite(lengths), axis=1)] = STATUS_INVALID
     return lengths, status
 
 

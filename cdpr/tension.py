@@ -2,9 +2,9 @@
 
 ``distribute(robot, poses, method=...)`` dispatches to ``lp`` (the paper's least sum, ties broken
 by least norm), ``min_norm`` (least Euclidean norm) and ``closed_form`` (Pott's improved closed
-form). The bounded problems share one engine, :func:`solve_bounded`, which statics reuses for the
-sagging cable: for redundancy 1 (3 DOF, 4 cables) it solves the exact one-dimensional problem in
-the null-space coordinate for all poses at once; for other cable counts it calls HiGHS per pose.
+form). This module builds the problems; :mod:`cdpr.bounded` solves them (the engine statics
+reuses for the sagging cable): for redundancy 1 (3 DOF, 4 cables) the exact one-dimensional
+problem in the null-space coordinate for all poses at once, for other cable counts HiGHS per pose.
 """
 
 from __future__ import annotations
@@ -14,19 +14,19 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpr.geometry import CableGeometry, cable_geometry, check_choice
-from cdpr.robot import FloatArray, Robot
-from cdpr.solvers import (
+from cdpr.bounded import (
     STATUS_INFEASIBLE,
     STATUS_INVALID,
     STATUS_OK,
     BoundedProblem,
-    full_rank_rows,
+    closed_form,
     solve_bounded,
     solve_redundancy_one_rows,
 )
-
-TENSION_METHODS = ("lp", "min_norm", "closed_form")
+from cdpr.geometry import CableGeometry, cable_geometry
+from cdpr.options import DEFAULT, TENSION_METHODS, TensionMethod, tension_method
+from cdpr.robot import Robot
+from cdpr.types import FloatArray
 
 __all__ = [
     "STATUS_INFEASIBLE",
@@ -34,7 +34,6 @@ __all__ = [
     "STATUS_OK",
     "TENSION_METHODS",
     "TensionResult",
-    "closed_form",
     "distribute",
     "distribute_on",
 ]
@@ -64,46 +63,43 @@ class TensionResult:
         return np.asarray(self.status == STATUS_OK)
 
 
-def distribute(robot: Robot, poses: ArrayLike, method: str = "lp") -> TensionResult:
+def distribute(robot: Robot, poses: ArrayLike, method: str | None = None) -> TensionResult:
     """Cable tensions that hold the end effector in static equilibrium.
 
     Parameters
     ----------
     robot : Robot
     poses : (3,) or (n, 3) array, m
-    method : {"lp", "min_norm", "closed_form"}
+    method : {"lp", "min_norm", "closed_form"}, optional
+        Default: :class:`~cdpr.options.IKOptions`' ``tension_method`` (``lp``).
 
     Returns
     -------
     TensionResult
     """
-    check_choice("method", method, TENSION_METHODS)
+    entry = tension_method(DEFAULT.tension_method if method is None else method, "method")
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
-        return distribute_on(robot, cable_geometry(robot, poses), method)
+        return distribute_on(robot, cable_geometry(robot, poses), entry)
 
 
-def distribute_on(robot: Robot, geometry: CableGeometry, method: str) -> TensionResult:
+def distribute_on(robot: Robot, geometry: CableGeometry, method: TensionMethod) -> TensionResult:
     """:func:`distribute` for a precomputed :class:`~cdpr.geometry.CableGeometry`."""
     n, m = geometry.chord_length.shape
-    if m == 4 and method != "closed_form":
+    if m == 4 and not method.pott_closed_form:
         return _distribute_four(robot, geometry, method)
     structure = geometry.structure_matrix
     rhs = np.broadcast_to(-robot.wrench, (n, 3))
-    lower = np.full((n, m), robot.tension_limits[0])
-    upper = np.full((n, m), robot.tension_limits[1])
-    if method == "closed_form":
+    low, high = (float(x) for x in robot.tension_limits)
+    lower = np.full((n, m), low)
+    upper = np.full((n, m), high)
+    if method.pott_closed_form:
         tensions, status = closed_form(structure, rhs, lower, upper, geometry.valid)
     else:
-        weights = np.ones((n, m))
-        problem = BoundedProblem(
-            matrix=structure,
-            rhs=rhs,
-            lower=lower,
-            upper=upper,
-            linear_cost=weights if method == "lp" else None,
-            quad_offset=np.zeros((n, m)),
-            quad_scale=weights,
-        )
+        linear_cost, quad_offset, quad_scale = method.costs(np.zeros((n, m)), np.ones((n, m)),
+                                                            0.5 * (low + high))
+        problem = BoundedProblem(matrix=structure, rhs=rhs, lower=lower, upper=upper,
+                                 linear_cost=linear_cost, quad_offset=quad_offset,
+                                 quad_scale=quad_scale)
         tensions, status = solve_bounded(problem, geometry.valid)
     # NaN rows (not ok) stay NaN.
     force = np.einsum("nij,nj->ni", structure, tensions) + robot.wrench
@@ -111,7 +107,7 @@ def distribute_on(robot: Robot, geometry: CableGeometry, method: str) -> Tension
     return TensionResult(tensions=tensions, status=status, residual=residual)
 
 
-def _distribute_four(robot: Robot, geometry: CableGeometry, method: str) -> TensionResult:
+def _distribute_four(robot: Robot, geometry: CableGeometry, method: TensionMethod) -> TensionResult:
     """Four cables: the rows-last redundancy-one solver fed straight from the geometry."""
     n = geometry.chord_length.shape[0]
     inv_chord = (1.0 / np.where(geometry.chord_length > 0, geometry.chord_length, np.inf)).T
@@ -120,11 +116,13 @@ def _distribute_four(robot: Robot, geometry: CableGeometry, method: str) -> Tens
     A[1] = geometry.dy.T * inv_chord
     A[2] = geometry.dz.T * inv_chord
     r = np.broadcast_to(-robot.wrench[:, None], (3, n))
-    low, high = robot.tension_limits
-    ones = np.ones((4, 1))
+    low, high = (float(x) for x in robot.tension_limits)
+    ones = np.ones((4, 1))  # per-cable arrays shared by all poses (rows-last layout)
+    linear_cost, quad_offset, quad_scale = method.costs(np.zeros((4, 1)), ones,
+                                                        0.5 * (low + high))
     tensions, status = solve_redundancy_one_rows(
         A, r, low * ones, high * ones,
-        linear_cost=ones if method == "lp" else None, quad_offset=0.0, quad_scale=1.0,
+        linear_cost=linear_cost, quad_offset=quad_offset, quad_scale=quad_scale,
     )
     invalid = ~geometry.valid
     if np.any(invalid):
@@ -134,76 +132,3 @@ def _distribute_four(robot: Robot, geometry: CableGeometry, method: str) -> Tens
     force = np.einsum("kjn,nj->kn", A, tensions) + robot.wrench[:, None]
     residual = np.sqrt(np.sum(force * force, axis=0))
     return TensionResult(tensions=tensions, status=status, residual=residual)
-
-
-def closed_form(
-    structure: FloatArray,
-    rhs: FloatArray,
-    lower: FloatArray,
-    upper: FloatArray,
-    valid: np.ndarray,
-) -> tuple[FloatArray, np.ndarray]:
-    """Pott's improved closed-form tension distribution, vectorised over poses.
-
-    tau = tau_m - A^+ (A tau_m - b) with tau_m the middle of the limits; while a cable leaves
-    its limits the one with the largest violation is fixed at that limit and the remaining
-    cables are solved again, until all are within their limits (``ok``) or fewer cables than
-    degrees of freedom remain (``infeasible``).
-
-    Parameters
-    ----------
-    structure : (n, k, m) array
-        A, the equilibrium matrix (k = 3 DOF).
-    rhs : (n, k) array
-        b, with A tau = b.
-    lower, upper : (n, m) arrays
-    valid : (n,) bool array
-    """
-    n, dof, m = structure.shape
-    middle = 0.5 * (lower + upper)
-    fixed = np.zeros((n, m), dtype=bool)
-    fixed_value = np.zeros((n, m))
-    tensions = np.full((n, m), np.nan)
-    # A structure matrix of rank < dof cannot hold a general load: invalid, as for the others.
-    valid = valid & full_rank_rows(structure)
-    status = np.where(valid, STATUS_INFEASIBLE, STATUS_INVALID).astype("<U13")
-    active = valid.copy()
-    tolerance = 1e-9 * (1.0 + np.abs(upper))
-    for _ in range(m - dof + 1):
-        if not np.any(active):
-            break
-        idx = np.flatnonzero(active)
-        free = ~fixed[idx]
-        matrix = structure[idx] * free[:, None, :]
-        base = np.where(free, middle[idx], fixed_value[idx])
-        defect = rhs[idx] - np.einsum("nij,nj->ni", structure[idx], base)
-        gram = np.einsum("nik,njk->nij", matrix, matrix)
-        # Too few independent free cables: the reduced system cannot hold the load.
-        conditioned = np.linalg.cond(gram) < 1e12
-        safe_gram = np.where(conditioned[:, None, None], gram, np.eye(dof))
-        multipliers = np.linalg.solve(safe_gram, defect[..., None])[..., 0]
-        trial = base + np.einsum("nij,ni->nj", matrix, multipliers)
-        violation_low = lower[idx] - trial
-        violation_high = trial - upper[idx]
-        violation = np.where(free, np.maximum(violation_low, violation_high), -np.inf)
-        worst = np.argmax(violation, axis=1)
-        worst_violation = violation[np.arange(idx.size), worst]
-        within = conditioned & (worst_violation <= tolerance[idx, 0])
-        done = idx[within]
-        tensions[done] = np.clip(trial[within], lower[done], upper[done])
-        status[done] = STATUS_OK
-        active[done] = False
-        # Fix the worst cable of the others at the limit it violates.
-        again = conditioned & ~within
-        rows = idx[again]
-        cables = worst[again]
-        fixed[rows, cables] = True
-        fixed_value[rows, cables] = np.where(
-            violation_low[again, cables] > violation_high[again, cables],
-            lower[rows, cables],
-            upper[rows, cables],
-        )
-        active[idx[~conditioned]] = False
-        too_few = (m - fixed[rows].sum(axis=1)) < dof
-        active[rows[too_few]] = False
-    return tensions, status

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Literal, cast
 
 import typer
 
-from service.settings import Settings
+from service.kit.settings import Settings
 
 if TYPE_CHECKING:
     from service.db.engine import Database
@@ -26,6 +26,21 @@ app = typer.Typer(help="CDPR-Sag: cable robots with sagging cables, as a service
 keys_app = typer.Typer(help="API keys (tokens are shown once, stored hashed).",
                        no_args_is_help=True)
 app.add_typer(keys_app, name="keys")
+
+
+@app.callback()
+def _check_settings() -> None:
+    # A bad setting (e.g. a short CDPR_BOOTSTRAP_TOKEN) stops every command before it starts,
+    # in one clear message: no traceback (typer's would show local values), no value echoed.
+    from pydantic import ValidationError
+
+    from service.kit.settings import settings_problem
+
+    try:
+        Settings()
+    except ValidationError as error:
+        typer.echo(f"cdpr-sag: bad configuration:\n{settings_problem(error)}", err=True)
+        raise typer.Exit(2) from None
 
 
 def _database(settings: Settings) -> Database:
@@ -98,8 +113,8 @@ def serve(
              "`cdpr-sag worker`)")] = True,
 ) -> None:
     """Migrate, then run the API and (unless --no-worker) one background worker until Ctrl-C."""
-    from service import server
     from service.bootstrap import prepare
+    from service.kit import server
 
     settings = Settings()
     db = _database(settings)
@@ -179,9 +194,9 @@ def worker(
     threads: Annotated[int, typer.Option(min=1, help="Worker threads")] = 2,
 ) -> None:
     """Run one background worker (huey consumer and a reaper) until SIGINT/SIGTERM."""
-    from workers.queue import build_huey, create_consumer
+    from service.jobs.queue import build_huey, make_enqueue
     from workers.reaper import Reaper
-    from workers.tasks import bind, make_enqueue
+    from workers.tasks import bind, create_consumer
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     # One BLAS thread per job thread: the worker's threads are the parallelism.
@@ -242,7 +257,7 @@ def keys_list(
     """The team's keys (never their tokens)."""
     from service.keys import repository
     from service.keys import service as keys_service
-    from service.security import Principal
+    from service.kit.security import Principal
 
     db = _database(Settings())
     try:
@@ -251,8 +266,7 @@ def keys_list(
             if found is None:
                 typer.echo(f"no team {team!r}", err=True)
                 raise typer.Exit(1)
-            principal = Principal(team_id=found.id, team_name=found.name, scope="admin",
-                                  key_id=None)
+            principal = Principal.system(found.id, found.name)
             for key in keys_service.list_keys(session, principal):
                 state = "revoked" if key.revoked_at else "active"
                 typer.echo(f"{key.id}  {key.scope:5}  {state:7}  {key.created_at:%Y-%m-%d %H:%M}"
@@ -266,21 +280,16 @@ def keys_revoke(
     key_id: Annotated[str, typer.Argument(help="Key id (from `keys list`)")],
 ) -> None:
     """Revoke a key; API processes stop accepting it within CDPR_AUTH_CACHE_SECONDS."""
-    from sqlalchemy import select
-
-    from service.db.models import ApiKey, utc_now
+    from service.keys import service as keys_service
 
     db = _database(Settings())
     try:
-        with db.write() as session:
-            key = session.scalars(select(ApiKey).where(ApiKey.id == key_id)).one_or_none()
-            if key is None:
-                typer.echo(f"no key {key_id!r}", err=True)
-                raise typer.Exit(1)
-            if key.revoked_at is None:
-                key.revoked_at = utc_now()
+        found = keys_service.revoke_any_key(db, key_id)
     finally:
         db.dispose()
+    if not found:
+        typer.echo(f"no key {key_id!r}", err=True)
+        raise typer.Exit(1)
     typer.echo(f"revoked {key_id}")
 
 
@@ -300,9 +309,8 @@ def ik(
 
     from cdpr import presets
     from cdpr.robot import Robot
-    from cdpr.statics import inverse_kinematics
-    from service.kinematics.service import PER_CABLE_FIELDS
-    from service.responses import dumps
+    from cdpr.statics import IK_COLUMNS, inverse_kinematics
+    from service.kit.responses import dumps
 
     try:
         points = np.array([[float(v) for v in text.split(",")] for text in poses])
@@ -320,10 +328,7 @@ def ik(
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from None
     if as_json:
-        columns = {"status": np.asarray(result.status).tolist(),
-                   **{name: getattr(result, name) for name in PER_CABLE_FIELDS},
-                   "residual_force": result.residual_force}
-        typer.echo(dumps(columns).decode())
+        typer.echo(dumps(result.to_columns(("status", *IK_COLUMNS), as_lists=False)).decode())
         return
     typer.echo(f"robot {model.name}: {cable_model}, {tension_method}, {statics}")
     for index, point in enumerate(points):

@@ -20,12 +20,18 @@ from service.datasets.schemas import (
     DatasetSubmitted,
     Source,
 )
-from service.deps import ReadPrincipal, SessionDep, WritePrincipal
-from service.errors import UnsupportedMediaType
-from service.responses import FastJSONResponse, problem_responses
+from service.datasets.upload import file_name
+from service.db.deps import DatabaseDep, SessionDep
+from service.jobs.deps import EnqueueDep
+from service.keys.deps import ReadPrincipal, WritePrincipal
+from service.kit.deps import SettingsDep
+from service.kit.errors import InvalidInput, UnsupportedMediaType
+from service.kit.pagination import Page
+from service.kit.responses import FastJSONResponse, problem_responses
+from service.kit.routing import FastJSONRoute
 from service.robots import service as robots
-from service.robots.schemas import REFERENCE_PATTERN, RobotRef
-from service.routing import FastJSONRoute
+from service.robots.deps import RobotDep
+from service.robots.schemas import REFERENCE_PATTERN
 
 router = APIRouter(prefix="/api/v1", tags=["datasets"], route_class=FastJSONRoute)
 DatasetId = Annotated[str, Path(pattern=DATASET_ID_PATTERN, description="The dataset's id")]
@@ -55,15 +61,13 @@ _UPLOAD_BODY = {
 
 @router.post("/robots/{robot_id}/datasets", status_code=202, response_model=DatasetSubmitted,
              responses=problem_responses(400, 401, 403, 404, 422))
-def generate_dataset(robot_id: RobotRef, body: DatasetCreate, principal: WritePrincipal,
-                     session: SessionDep, request: Request) -> FastJSONResponse:
+def generate_dataset(body: DatasetCreate, principal: WritePrincipal, loaded: RobotDep,
+                     db: DatabaseDep, settings: SettingsDep,
+                     enqueue: EnqueueDep) -> FastJSONResponse:
     """Generate feasible points and their sag as a job; poll `GET /jobs/{job_id}` or
     `GET /datasets/{dataset_id}`."""
-    state = request.app.state
-    robot_row = robots.resolve(session, principal, robot_id)
-    session.close()  # the submission writes in a transaction of its own
-    job_id, dataset_id = service.submit_generation(
-        state.db, state.settings, state.enqueue, principal, robot_row=robot_row, body=body)
+    job_id, dataset_id = service.submit_generation(db, settings, enqueue, principal,
+                                                   loaded=loaded, body=body)
     return FastJSONResponse({"job_id": job_id, "dataset_id": dataset_id}, status_code=202)
 
 
@@ -72,7 +76,7 @@ def _form_value(form: Any, key: str, query_value: Any) -> tuple[Any, list[str | 
     if value is None:
         return query_value, ["query", key]
     if query_value is not None:
-        raise service.invalid(["body", key], key, f"give `{key}` once: in the query or the form")
+        raise InvalidInput.at(("body", key), f"give `{key}` once: in the query or the form")
     return value, ["body", key]
 
 
@@ -82,8 +86,7 @@ def _check_fraction(value: Any, loc: list[str | int]) -> float:
     except (TypeError, ValueError):
         fraction = float("nan")
     if not 0.0 <= fraction < 1.0:  # also NaN
-        raise service.invalid(loc, "check_fraction",
-                              f"`check_fraction` must be a number in [0, 1), got {value!r}")
+        raise InvalidInput.at(loc, f"`check_fraction` must be a number in [0, 1), got {value!r}")
     return fraction
 
 
@@ -92,8 +95,9 @@ def _check_fraction(value: Any, loc: list[str | int]) -> float:
              responses={**problem_responses(400, 401, 403, 404, 413, 422),
                         **_problem(415, "Neither a text/csv nor a multipart/form-data body")})
 async def upload_dataset(
-    robot_id: RobotRef,
     principal: WritePrincipal,
+    loaded: RobotDep,
+    db: DatabaseDep,
     request: Request,
     name: Annotated[str | None, Query(pattern=DATASET_NAME_PATTERN,
                                       description="Default: the file name, or `upload`")] = None,
@@ -103,8 +107,6 @@ async def upload_dataset(
 ) -> FastJSONResponse:
     """Measured positions and sags as CSV (`text/csv` body or multipart `file`); every row is
     checked and bad rows are listed by line number (422, nothing stored); see docs/api.md."""
-    state = request.app.state
-    loaded = await robots.load_for_request(state.db, state.robot_cache, principal, robot_id)
     content_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
     form = None
     filename: str | None = None
@@ -112,10 +114,10 @@ async def upload_dataset(
         form = await request.form(max_files=1, max_fields=10)
         upload = form.get("file")
         if not isinstance(upload, UploadFile):
-            raise service.invalid(["body", "file"], "file",
-                                  "`file` is required: the CSV as a file field")
+            raise InvalidInput.at(("body", "file"), "`file` is required: the CSV as a file field")
         data = await upload.read()
-        filename = upload.filename
+        filename = file_name(next((value for key, value in upload.headers.raw
+                                   if key == b"content-disposition"), None))
     elif content_type in ("text/csv", "text/plain", "application/csv"):
         data = await request.body()
     else:
@@ -123,15 +125,13 @@ async def upload_dataset(
                                    f"of a multipart/form-data body (got {content_type!r})")
     name_value, name_loc = _form_value(form, "name", name)
     if name_value is not None and not re.match(DATASET_NAME_PATTERN, str(name_value)):
-        raise service.invalid(name_loc, "name", "`name` must be 1 to 128 characters, none "
-                                                "of them a control character")
+        raise InvalidInput.at(name_loc, "`name` must be 1 to 128 characters, none of them a "
+                                        "control character")
     fraction_value, fraction_loc = _form_value(form, "check_fraction", check_fraction)
     fraction = _check_fraction(fraction_value, fraction_loc)
-    if filename is not None:
-        filename = filename[-128:]
 
     def store() -> dict[str, Any]:
-        return service.create_upload(state.db, principal, robot_id=loaded.id,
+        return service.create_upload(db, principal, robot_id=loaded.id,
                                      robot=loaded.robot, data=data, name=name_value,
                                      check_fraction=fraction, check_fraction_loc=fraction_loc,
                                      filename=filename, media_type=content_type)
@@ -144,19 +144,17 @@ async def upload_dataset(
 def list_datasets(
     principal: ReadPrincipal,
     session: SessionDep,
+    page: Page,
     robot_id: Annotated[str | None, Query(
         min_length=1, max_length=80, pattern=REFERENCE_PATTERN,
         description="Only datasets of this robot revision (an id, `name@revision`, or a name "
                     "for its latest revision)")] = None,
     source: Annotated[Source | None, Query(description="`generated` or `uploaded`")] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 100,
-    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> FastJSONResponse:
     """The team's datasets, newest first."""
     revision = None if robot_id is None else robots.resolve(session, principal, robot_id).id
-    items, total = service.list_page(session, principal, robot_id=revision, source=source,
-                                     limit=limit, offset=offset)
-    return FastJSONResponse({"items": items, "total": total, "limit": limit, "offset": offset})
+    return FastJSONResponse(service.list_page(session, principal, robot_id=revision,
+                                              source=source, page=page))
 
 
 @router.get("/datasets/{dataset_id}", response_model=DatasetPublic,
@@ -175,7 +173,7 @@ def download_dataset(
     dataset_id: DatasetId,
     principal: ReadPrincipal,
     session: SessionDep,
-    request: Request,
+    db: DatabaseDep,
     split: Annotated[Literal["train", "check", "all"], Query(
         description="Which rows (`all`: train then check)")] = "all",
     format: Annotated[Literal["csv"], Query(description="Only `csv` so far")] = "csv",
@@ -185,6 +183,6 @@ def download_dataset(
     session.close()  # the stream reads with a session of its own
     splits = ("train", "check") if split == "all" else (split,)
     filename = f"dataset-{dataset.id}-{split}.csv"
-    return StreamingResponse(service.csv_stream(request.app.state.db, dataset, splits),
+    return StreamingResponse(service.csv_stream(db, dataset, splits),
                              media_type="text/csv; charset=utf-8",
                              headers={"Content-Disposition": f'attachment; filename="{filename}"'})

@@ -6,17 +6,17 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
-from service.kinematics.schemas import CableModel, Statics, TensionMethod
+from service.kit.schemas import IKMethods, StrictModel
 from service.robots.schemas import WorkspaceBox
-from service.schemas import StrictModel
 
 Sampling = Literal["uniform", "sobol", "grid"]
 Source = Literal["generated", "uploaded"]
 DatasetStatus = Literal["ready", "queued", "running", "failed", "cancelled"]
 Split = Literal["train", "check"]
 DATASET_ID_PATTERN = r"^[0-9a-fA-F-]{36}$"
-# No control characters (names end up in CSV file names and logs).
-DATASET_NAME_PATTERN = r"^[^\x00-\x1f\x7f]{1,128}$"
+# No control characters, C0 or C1 (names end up in CSV file names, logs and terminals, where
+# ESC and CSI start escape sequences).
+DATASET_NAME_PATTERN = r"^[^\x00-\x1f\x7f-\x9f]{1,128}$"
 
 # Limits of one dataset: a 5,000,000-point dataset of a 4-cable robot is 280 MB of float64.
 MAX_TRAIN = 4_000_000
@@ -25,7 +25,7 @@ MAX_VALUES = 40_000_000  # points x (3 + cables): bounds the worker's memory for
 MAX_SEED = 2**63 - 1
 
 
-class DatasetCreate(StrictModel):
+class DatasetCreate(IKMethods, StrictModel):
     """Generate ``n_train + n_check`` feasible points and their sag by the chosen method."""
 
     n_train: int = Field(ge=2, le=MAX_TRAIN, description="Training points")
@@ -43,9 +43,6 @@ class DatasetCreate(StrictModel):
                              description="Default: made of the sampling, counts and seed")
     workspace_box: WorkspaceBox | None = Field(
         default=None, description="Sampling box, m; default: the robot's `workspace_box`")
-    cable_model: CableModel = "catenary"
-    tension_method: TensionMethod = "lp"
-    statics: Statics = "decoupled"
 
 
 class DatasetSubmitted(BaseModel):

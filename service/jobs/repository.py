@@ -12,7 +12,7 @@ cancel requests can never both win.
 from __future__ import annotations
 
 import uuid
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any, Literal
@@ -21,8 +21,9 @@ from sqlalchemy import ColumnElement, and_, func, or_, select, update
 from sqlalchemy.orm import Session
 
 from service.db.engine import Database
-from service.db.models import Job, JobArtifact, utc_now
+from service.db.tables import Job, JobArtifact, utc_now
 from service.jobs.context import Commit
+from service.kit.pagination import PageParams, paginate
 
 
 @dataclass(frozen=True)
@@ -54,18 +55,15 @@ def by_id(session: Session, *, team_id: str, job_id: str) -> Job | None:
 
 
 def page(session: Session, *, team_id: str, status: str | None, kind: str | None,
-         limit: int, offset: int) -> tuple[Sequence[Job], int]:
+         page: PageParams) -> tuple[list[Job], int]:
     """Newest first."""
     condition: ColumnElement[bool] = Job.team_id == team_id
     if status is not None:
         condition = and_(condition, Job.status == status)
     if kind is not None:
         condition = and_(condition, Job.kind == kind)
-    total = session.scalar(select(func.count()).select_from(Job).where(condition))
-    rows = session.scalars(select(Job).where(condition)
-                           .order_by(Job.created_at.desc(), Job.id).limit(limit)
-                           .offset(offset)).all()
-    return rows, int(total or 0)
+    return paginate(session, select(Job).where(condition).order_by(Job.created_at.desc(), Job.id),
+                    page)
 
 
 def claim(db: Database, job_id: str, worker: str) -> Claim | None:
@@ -106,14 +104,18 @@ def heartbeat(db: Database, job_id: str, lease: str,
     return "cancelled" if cancel else "ok"
 
 
-def finish(db: Database, job_id: str, lease: str, commit: Commit) -> bool:
-    """Mark succeeded and run ``commit`` in one transaction; False (nothing written) if the
-    lease was lost or a cancel was requested meanwhile."""
+def finish(db: Database, job_id: str, lease: str, commit: Commit,
+           progress: dict[str, Any] | None = None) -> bool:
+    """Mark succeeded (with ``progress``, if given) and run ``commit`` in one transaction;
+    False (nothing written) if the lease was lost or a cancel was requested meanwhile."""
+    values: dict[str, Any] = {"status": "succeeded", "finished_at": utc_now(),
+                              "heartbeat_at": utc_now(), "error": None}
+    if progress is not None:
+        values["progress"] = progress
     with db.write() as session:
         result = session.execute(
             update(Job).where(_held(job_id, lease), Job.cancel_requested.is_(False))
-            .values(status="succeeded", finished_at=utc_now(), heartbeat_at=utc_now(),
-                    error=None)
+            .values(**values)
             .execution_options(synchronize_session=False))
         if _rowcount(result) != 1:
             session.rollback()
@@ -132,6 +134,21 @@ def end(db: Database, job_id: str, lease: str, status: Literal["failed", "cancel
             .values(status=status, error=error, finished_at=utc_now())
             .execution_options(synchronize_session=False))
         return _rowcount(result) == 1
+
+
+def fail_queued(db: Database, job_id: str, error: str) -> bool:
+    """``queued`` -> ``failed`` with ``error`` (a job that could not be enqueued)."""
+    with db.write() as session:
+        result = session.execute(
+            update(Job).where(Job.id == job_id, Job.status == "queued")
+            .values(status="failed", error=error, finished_at=utc_now())
+            .execution_options(synchronize_session=False))
+        return _rowcount(result) == 1
+
+
+def cancel_requested(db: Database, job_id: str) -> bool:
+    with db.read_session() as session:
+        return bool(session.scalar(select(Job.cancel_requested).where(Job.id == job_id)))
 
 
 def request_cancel(session: Session, job: Job) -> Job:

@@ -8,7 +8,7 @@ from datetime import datetime
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from service.db.models import ApiKey, Team
+from service.db.tables import ApiKey, Team
 
 
 def team_by_name(session: Session, name: str) -> Team | None:
@@ -46,6 +46,11 @@ def keys_of_team(session: Session, team_id: str) -> Sequence[ApiKey]:
     return session.scalars(
         select(ApiKey).where(ApiKey.team_id == team_id).order_by(ApiKey.created_at, ApiKey.id)
     ).all()
+
+
+def key_by_id(session: Session, key_id: str) -> ApiKey | None:
+    """Any team's key (for the operator's command line, never for a request)."""
+    return session.get(ApiKey, key_id)
 
 
 def key_of_team(session: Session, *, team_id: str, key_id: str) -> ApiKey | None:

@@ -9,10 +9,10 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from service.db.engine import Database
-from service.db.models import ApiKey, Team, utc_now
-from service.errors import NotFound
+from service.db.tables import ApiKey, Team, utc_now
 from service.keys import repository
-from service.security import SCOPES, Principal, Scope, generate_token, hash_token
+from service.kit.errors import NotFound
+from service.kit.security import SCOPES, Principal, Scope, generate_token, hash_token
 
 DEFAULT_TEAM = "default"
 BOOTSTRAP_LABEL = "bootstrap (CDPR_BOOTSTRAP_TOKEN)"
@@ -53,12 +53,18 @@ def create_key(session: Session, *, team_name: str, scope: Scope, label: str = "
 
 
 def ensure_bootstrap_token(db: Database, token: str) -> None:
-    """Make ``token`` an admin token of team ``default`` (idempotent, race-tolerant)."""
+    """Make ``token`` the admin token of team ``default`` (idempotent, race-tolerant): a key
+    made from another bootstrap token before (a rotation) is revoked, so only one is active."""
     token_hash = hash_token(token)
     for _attempt in range(3):
         try:
             with db.write() as session:
                 team = ensure_team(session, DEFAULT_TEAM)
+                now = utc_now()
+                for old in repository.active_keys_with_label(session, team_id=team.id,
+                                                             label=BOOTSTRAP_LABEL):
+                    if old.token_hash != token_hash:
+                        repository.revoke(old, now)
                 existing = repository.key_by_hash(session, token_hash)
                 if existing is None:
                     repository.add_key(session, team=team, scope="admin", token_hash=token_hash,
@@ -102,11 +108,23 @@ def default_principal(session: Session) -> Principal:
         session.rollback()
         team = ensure_team(session, DEFAULT_TEAM)
         session.commit()
-    return Principal(team_id=team.id, team_name=team.name, scope="admin", key_id=None)
+    return Principal.system(team.id, team.name)
 
 
 def list_keys(session: Session, principal: Principal) -> list[ApiKey]:
     return list(repository.keys_of_team(session, principal.team_id))
+
+
+def revoke_any_key(db: Database, key_id: str) -> bool:
+    """Revoke the key ``key_id`` of whichever team (the operator's ``cdpr-sag keys revoke``);
+    False if there is none. Revoking a revoked key changes nothing."""
+    with db.write() as session:
+        key = repository.key_by_id(session, key_id)
+        if key is None:
+            return False
+        if key.revoked_at is None:
+            repository.revoke(key, utc_now())
+    return True
 
 
 def revoke_key(session: Session, principal: Principal, key_id: str) -> ApiKey:

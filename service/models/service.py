@@ -22,7 +22,7 @@ from cdpr.anfis import ANFIS
 from cdpr.anfis import metrics as measures
 from service.datasets import service as datasets
 from service.db.engine import Database
-from service.db.models import (
+from service.db.tables import (
     Dataset,
     ModelVersion,
     RegisteredModel,
@@ -30,14 +30,15 @@ from service.db.models import (
     iso,
     utc_now,
 )
-from service.errors import Conflict, InvalidInput, NotFound
 from service.jobs import service as jobs
-from service.jobs.service import Enqueue
-from service.models import memory, repository
+from service.jobs.queue import Enqueue
+from service.kit.errors import Conflict, InvalidInput, NotFound
+from service.kit.pagination import PageParams
+from service.kit.security import Principal
+from service.kit.settings import Settings
+from service.models import limits, memory, repository
 from service.models.schemas import AnfisSettings, ModelCreate, VersionUpdate
 from service.robots import service as robots
-from service.security import Principal
-from service.settings import Settings
 
 HISTOGRAM_BINS = 20
 MEASURES = ("rmse", "mae", "max_abs_error", "r")
@@ -69,12 +70,6 @@ def parameters_of(model: ANFIS) -> dict[str, Any]:
     return document
 
 
-def _invalid(field: str, message: str) -> InvalidInput:
-    loc = ["body", *field.split(".")]
-    return InvalidInput(message, errors=[{"loc": loc, "field": field, "message": message,
-                                          "type": "value_error"}])
-
-
 # -- metrics ---------------------------------------------------------------------------------
 def split_metrics(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, Any]:
     """Per cable: rmse, mae, max_abs_error, r (None where undefined) and an error histogram."""
@@ -100,7 +95,7 @@ def evaluate(model: ANFIS, splits: dict[str, tuple[np.ndarray, np.ndarray]]) -> 
     out = {}
     for split, (inputs, targets) in splits.items():
         if inputs.shape[0] > 0:
-            predicted = np.asarray(model.predict(inputs), dtype=np.float64).reshape(targets.shape)
+            predicted = limits.predict(model, inputs).reshape(targets.shape)
             out[split] = split_metrics(targets, predicted)
     return out
 
@@ -146,12 +141,12 @@ def ready_dataset(session: Session, principal: Principal, dataset_id: str,
                                      robot_id=dataset.robot_id)
     if origin is None or origin.name != robot.name:
         origin_name = origin.name if origin is not None else "?"
-        raise _invalid("dataset_id", f"`dataset_id` {dataset_id!r} was made for robot "
-                       f"{origin_name!r}, not {robot.name!r}")
+        raise InvalidInput.at(("body", "dataset_id"), f"`dataset_id` {dataset_id!r} was made "
+                              f"for robot {origin_name!r}, not {robot.name!r}")
     n_cables = len(robot.config["anchors"])
     if int(dataset.n_cables) != n_cables:
-        raise _invalid("dataset_id", f"`dataset_id` {dataset_id!r} has {dataset.n_cables} "
-                       f"cables; robot {robot.name!r} has {n_cables}")
+        raise InvalidInput.at(("body", "dataset_id"), f"`dataset_id` {dataset_id!r} has "
+                              f"{dataset.n_cables} cables; robot {robot.name!r} has {n_cables}")
     return dataset
 
 
@@ -186,7 +181,7 @@ def check_training_memory(settings: Settings, anfis: AnfisSettings, dataset: Dat
                              n_check=int(dataset.n_check), n_outputs=int(dataset.n_cables),
                              limit=settings.max_training_bytes)
     if problem is not None:
-        raise _invalid("anfis.mfs_per_input", problem)
+        raise InvalidInput.at(("body", "anfis", "mfs_per_input"), problem)
 
 
 def submit_training(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal,
@@ -264,23 +259,23 @@ def model_publics(session: Session, models: Sequence[RegisteredModel]) -> list[d
     return out
 
 
-def list_models(session: Session, principal: Principal, *, robot_name: str | None, limit: int,
-                offset: int) -> tuple[list[dict[str, Any]], int]:
+def list_models(session: Session, principal: Principal, *, robot_name: str | None,
+                page: PageParams) -> dict[str, Any]:
     rows, total = repository.models_page(session, team_id=principal.team_id,
-                                         robot_name=robot_name, limit=limit, offset=offset)
-    return model_publics(session, rows), total
+                                         robot_name=robot_name, page=page)
+    return page.answer(model_publics(session, rows), total)
 
 
 def list_versions(session: Session, principal: Principal, name: str, *, include_archived: bool,
-                  limit: int, offset: int) -> tuple[list[dict[str, Any]], int]:
+                  page: PageParams) -> dict[str, Any]:
     model = get_model(session, principal, name)
     rows, total = repository.versions_page(session, model_id=model.id,
-                                           include_archived=include_archived, limit=limit,
-                                           offset=offset)
+                                           include_archived=include_archived, page=page)
     by_version: dict[str, list[str]] = {}
     for _, alias, _, version_id in repository.aliases(session, [model.id]):
         by_version.setdefault(version_id, []).append(alias)
-    return [version_summary(model, row, by_version.get(row.id, [])) for row in rows], total
+    return page.answer([version_summary(model, row, by_version.get(row.id, []))
+                        for row in rows], total)
 
 
 # -- changing --------------------------------------------------------------------------------
@@ -329,7 +324,7 @@ def put_alias(session: Session, principal: Principal, name: str, alias: str,
     existing = repository.alias(session, model_id=model.id, name=alias)
     previous = None
     if existing is not None:
-        before = session.get(ModelVersion, existing.version_id)
+        before = repository.version_by_id(session, existing.version_id)
         previous = before.version if before is not None else None
     repository.set_alias(session, model_id=model.id, name=alias, version_id=row.id)
     session.commit()

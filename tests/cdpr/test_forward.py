@@ -13,9 +13,10 @@ from hypothesis import HealthCheck, Phase, given, settings
 from numpy.testing import assert_allclose
 
 from cdpr import forward, presets
+from cdpr.forward import FK_CABLE_MODELS
 from cdpr.forward_numerics import Cables, linearise
 from cdpr.robot import Cable, Robot
-from cdpr.statics import FK_CABLE_MODELS, FKResult, forward_kinematics, inverse_kinematics
+from cdpr.statics import FKResult, forward_kinematics, inverse_kinematics
 from cdpr.tension import TENSION_METHODS
 from tests.cdpr import reference as ref
 from tests.cdpr.conftest import robot_and_poses
@@ -264,6 +265,9 @@ def test_to_columns_is_json_ready() -> None:
     assert parsed["poses"][1] == [None, None, None]
     assert parsed["within_limits"] == [True, False]
     assert len(parsed["tension_effector"][0]) == 4
+    chosen = forward_kinematics(robot, rows).to_columns(["status", "poses"], as_lists=False)
+    assert list(chosen) == ["status", "poses"] and chosen["status"] == ["ok", "invalid"]
+    assert chosen["poses"].dtype == np.float64 and np.isnan(chosen["poses"][1]).all()
 
 
 @pytest.mark.parametrize(("lengths", "message"), [

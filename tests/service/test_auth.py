@@ -10,8 +10,8 @@ from sqlalchemy import select
 from starlette.testclient import TestClient
 
 from service.db.engine import Database
-from service.db.models import ApiKey
-from service.security import hash_token
+from service.db.tables import ApiKey
+from service.kit.security import hash_token
 from tests.service.conftest import Team, assert_problem
 
 IK = {"poses": [[0, 0, 1]]}

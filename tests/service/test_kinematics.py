@@ -27,6 +27,34 @@ def paper_id(client: TestClient, team: Team) -> str:
     return str(response.json()["id"])
 
 
+def test_method_choices_are_the_cores_with_one_set_of_defaults() -> None:
+    from typing import get_args
+
+    from cdpr.options import CABLE_MODELS, STATICS, TENSION_METHODS, IKOptions
+    from service.datasets.schemas import DatasetCreate
+    from service.kinematics.schemas import IKRequest
+    from service.kit.schemas import CableModel, IKMethods, Statics, TensionMethod
+    from service.trajectories.batch import TrajectoryBatchRequest
+    from service.trajectories.schemas import TrajectoryRequest
+    from service.workspace.schemas import WorkspaceQuery
+
+    assert set(get_args(CableModel)) == set(CABLE_MODELS)
+    assert set(get_args(TensionMethod)) == set(TENSION_METHODS)
+    assert set(get_args(Statics)) == set(STATICS)
+    core = IKOptions()
+    defaults = {"cable_model": core.cable_model, "tension_method": core.tension_method,
+                "statics": core.statics}
+    assert defaults == {"cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"}
+    assert IKMethods().model_dump() == defaults
+    for request in (IKRequest, TrajectoryRequest, TrajectoryBatchRequest, DatasetCreate):
+        assert issubclass(request, IKMethods), request
+        assert {name: request.model_fields[name].default for name in defaults} == defaults
+    # The workspace route keeps its straight-cable default (docs/api.md).
+    assert issubclass(WorkspaceQuery, IKMethods)
+    assert WorkspaceQuery().model_dump(include=set(defaults)) == {**defaults,
+                                                                  "cable_model": "straight"}
+
+
 def _as_array(column: list[Any]) -> np.ndarray:
     return np.array([[np.nan if v is None else v for v in row] if isinstance(row, list)
                      else (np.nan if row is None else row) for row in column], dtype=float)
@@ -207,7 +235,7 @@ def test_concurrent_small_requests_share_core_calls_and_get_their_own_rows(
     import httpx
 
     app = client.app
-    batcher = app.state.ik_batcher  # type: ignore[attr-defined]
+    batcher = app.state.ik.batcher  # type: ignore[attr-defined]
     robot = presets.paper()
     rng = np.random.default_rng(5)
     bodies: list[dict[str, Any]] = []

@@ -3,7 +3,9 @@
 A reference is ``"<name>@<alias>"``, ``"<name>/<version>"`` or a bare ``"<name>"`` (its highest
 version that is not archived), resolved in the caller's team. Resolution is one small query per
 request, so an alias moved by another process is seen on the next request; the rebuilt ANFIS
-is cached per process by (team, name, version), since a version's parameters never change.
+is cached by (team, name, version), since a version's parameters never change. The cache is the
+app's (:class:`Surrogates`, reached by the routes through ``models.deps.SurrogateDep``); a job
+that loads its one surrogate passes none.
 """
 
 from __future__ import annotations
@@ -21,9 +23,9 @@ from starlette.concurrency import run_in_threadpool
 from cdpr.anfis import ANFIS
 from cdpr.robot import Robot
 from service.db.engine import Database
-from service.errors import InvalidInput, NotFound, ServiceError
-from service.models import repository
-from service.security import Principal
+from service.kit.errors import InvalidInput, NotFound, ServiceError
+from service.kit.security import Principal
+from service.models import limits, repository
 
 _REFERENCE = re.compile(r"^(?P<name>[^@/]+)(?:@(?P<alias>[^@/]+)|/(?P<version>[1-9][0-9]*))?$")
 
@@ -39,9 +41,9 @@ class Surrogate:
     model: ANFIS
 
     def predict(self, X: ArrayLike) -> NDArray[np.float64]:
-        """Sag per cable, (n, m) m, for positions X (n, 3) m."""
-        out = np.asarray(self.model.predict(X), dtype=np.float64)
-        return np.ascontiguousarray(out[:, None] if out.ndim == 1 else out)
+        """Sag per cable, (n, m) m, for positions X (n, 3) m, predicted in blocks of bounded
+        memory (:func:`service.models.limits.predict`)."""
+        return limits.predict(self.model, X)
 
 
 class SurrogateCache:
@@ -74,16 +76,12 @@ class SurrogateCache:
             self._entries.clear()
 
 
-CACHE = SurrogateCache()
-
-
 def _problem(kind: type[ServiceError], message: str, error_type: str) -> ServiceError:
-    return kind(message, errors=[{"loc": ["body", "surrogate"], "field": "surrogate",
-                                  "message": message, "type": error_type}])
+    return kind.at(("body", "surrogate"), message, error_type=error_type)
 
 
 def load(session: Session, principal: Principal, reference: str, robot: Robot, *,
-         cache: SurrogateCache = CACHE) -> Surrogate:
+         cache: SurrogateCache | None = None) -> Surrogate:
     """The model ``reference`` names, checked against ``robot`` (its name and cables).
 
     NotFound (naming ``surrogate``) for an unknown model, version or alias, or another team's;
@@ -108,14 +106,19 @@ def load(session: Session, principal: Principal, reference: str, robot: Robot, *
         raise _problem(InvalidInput, f"`surrogate` {reference!r} is a model of robot "
                        f"{robot_name!r}, not {robot.name!r}", "wrong_robot")
     key = (team_id, name, version)
-    model = cache.get(key, version_id)
+    model = cache.get(key, version_id) if cache is not None else None
     if model is None:
         document = repository.parameters(session, version_id)
         if document is None:  # deleted since the query above
             raise _problem(NotFound, f"`surrogate` names an unknown model: {reference!r}",
                            "unknown_model")
-        model = ANFIS.from_dict(document)
-        cache.put(key, version_id, model)
+        try:
+            model = limits.rebuild(document)
+        except limits.UnusableModel as error:
+            raise _problem(InvalidInput, f"`surrogate` {reference!r} cannot be used: {error}",
+                           "unusable_model") from None
+        if cache is not None:
+            cache.put(key, version_id, model)
     if model.n_features_in_ != 3 or model.n_outputs_ != robot.n_cables:
         raise _problem(InvalidInput, f"`surrogate` {reference!r} has {model.n_features_in_} "
                        f"inputs and {model.n_outputs_} outputs; robot {robot.name!r} needs 3 "
@@ -124,12 +127,25 @@ def load(session: Session, principal: Principal, reference: str, robot: Robot, *
                      model=model)
 
 
-async def load_for_request(db: Database, principal: Principal, reference: str,
-                           robot: Robot) -> Surrogate:
-    """:func:`load` in the thread pool, so that the event loop keeps answering."""
+class Surrogates:
+    """The surrogates of one app: its database and its cache of rebuilt models."""
 
-    def from_database() -> Surrogate:
-        with db.read_session() as session:
-            return load(session, principal, reference, robot)
+    def __init__(self, db: Database, cache: SurrogateCache | None = None) -> None:
+        self.db = db
+        self.cache = cache if cache is not None else SurrogateCache()
 
-    return await run_in_threadpool(from_database)
+    def load(self, session: Session, principal: Principal, reference: str,
+             robot: Robot) -> Surrogate:
+        """:func:`load` with this app's cache."""
+        return load(session, principal, reference, robot, cache=self.cache)
+
+    async def for_request(self, principal: Principal, reference: str,
+                          robot: Robot) -> Surrogate:
+        """:func:`load` in the thread pool (a session of its own), so that the event loop keeps
+        answering."""
+
+        def from_database() -> Surrogate:
+            with self.db.read_session() as session:
+                return self.load(session, principal, reference, robot)
+
+        return await run_in_threadpool(from_database)

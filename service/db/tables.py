@@ -1,4 +1,4 @@
-"""SQLAlchemy 2 typed models. The schema itself is defined by the Alembic migrations."""
+"""The ORM tables (SQLAlchemy 2, typed). The schema itself is defined by the Alembic migrations."""
 
 from __future__ import annotations
 

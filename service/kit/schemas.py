@@ -1,0 +1,46 @@
+"""Field types shared by the domains' schemas: finite, bounded SI numbers, and the method
+choices of every solve (one set of names and defaults for the IK, trajectory, dataset and
+workspace requests)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+# Bounds keep every number far from float overflow in the core; they are documented in api.md.
+MAX_COORDINATE = 1e5  # m
+MAX_FORCE = 1e9  # N
+
+Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
+Force = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_FORCE, le=MAX_FORCE)]
+Point = Annotated[list[Coordinate], Field(min_length=3, max_length=3,
+                                          description="[x, y, z] in m, world frame, z up")]
+ForceVector = Annotated[list[Force], Field(min_length=3, max_length=3, description="N")]
+
+
+class StrictModel(BaseModel):
+    """Request bodies: unknown fields are errors, so a typo never passes silently."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+# The choices of cdpr.options (CABLE_MODELS, TENSION_METHODS, STATICS), spelled out for the
+# OpenAPI schema; a test keeps them, and IKMethods' defaults, equal to the core's (IKOptions).
+# docs/physics.md says what each is.
+CableModel = Literal["straight", "catenary"]
+TensionMethod = Literal["lp", "min_norm", "closed_form"]
+Statics = Literal["decoupled", "coupled"]
+
+
+class IKMethods(BaseModel):
+    """The three method choices of a solve, with their one set of defaults.
+
+    A mixin of request bodies (``class IKRequest(IKMethods, StrictModel)``) and of query models;
+    it forbids nothing itself, so that a query model built on it ignores unknown parameters as
+    every route does.
+    """
+
+    cable_model: CableModel = "catenary"
+    tension_method: TensionMethod = "lp"
+    statics: Statics = "decoupled"
