@@ -10,6 +10,7 @@ compares its predicted sag with the exact one.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -18,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from cdpr.geometry import as_poses
 from cdpr.options import IKOptions
+from cdpr.positioning import PositioningError, check_models, positioning_error
 from cdpr.robot import Robot, finite_number
 from cdpr.statics import IKResult, inverse_kinematics
 from cdpr.surrogate import SagModel, predict_sag
@@ -204,6 +206,9 @@ class TrajectoryEvaluation:
     cable_speed : (n, m) array, m/s, or None
         d L0 / dt, for a timed path.
     summary : dict
+    positioning : PositioningError or None
+        With ``position_error``: where the effector settles for each model's lengths (NaN
+        outside the workspace); see :attr:`position_error` and :attr:`position_offset`.
     """
 
     path: Path
@@ -214,6 +219,17 @@ class TrajectoryEvaluation:
     cable_length_predicted: FloatArray | None
     cable_speed: FloatArray | None
     summary: dict[str, Any] = field(default_factory=dict)
+    positioning: PositioningError | None = None
+
+    @property
+    def position_error(self) -> dict[str, FloatArray]:
+        """Per model, the (n,) distance (m) from each node to where the effector settles."""
+        return {} if self.positioning is None else self.positioning.error
+
+    @property
+    def position_offset(self) -> dict[str, FloatArray]:
+        """Per model, the (n, 3) offset (m) from each node to where the effector settles."""
+        return {} if self.positioning is None else self.positioning.offset
 
 
 def evaluate(
@@ -226,6 +242,7 @@ def evaluate(
     surrogate: SagModel | None = None,
     jump_threshold: float | None = None,
     options: IKOptions | None = None,
+    position_error: Sequence[str] = (),
 ) -> TrajectoryEvaluation:
     """Solve every node exactly and, with ``surrogate``, compare its sag.
 
@@ -239,7 +256,13 @@ def evaluate(
         tension jump. By default a change is a jump when it is larger than ten times that
         cable's median change between nodes along this path, and than 1 % of the robot's
         tension range: steps that stand out from the path's own smooth variation.
+    position_error : sequence of {"straight", "decoupled", "surrogate", "coupled"}
+        Models whose positioning error to compute at every node inside the workspace: where
+        the effector settles (exact sagging cables) when the winches pay out that model's
+        lengths (:mod:`cdpr.positioning`, with this ``tension_method``; ``surrogate`` needs
+        ``surrogate``). The summary gains ``position_error``: max and RMSE (m) per model.
     """
+    models = check_models(position_error, surrogate)
     ik = inverse_kinematics(robot, path.nodes, cable_model=cable_model,
                             tension_method=tension_method, statics=statics, options=options)
     inside = ik.ok
@@ -254,9 +277,15 @@ def evaluate(
     if path.time is not None and path.nodes.shape[0] >= 2:
         speed = np.gradient(ik.cable_length, path.time, axis=0)
     summary = _summary(ik, inside, error, threshold, 0.01 * (high - low))
+    positioning = None
+    if models:
+        method = IKOptions.of(options, tension_method=tension_method).tension_method
+        positioning = positioning_error(robot, path.nodes, models, tension_method=method,
+                                        surrogate=surrogate, where=inside)
+        summary["position_error"] = positioning.summary()
     return TrajectoryEvaluation(path=path, ik=ik, in_workspace=inside, sag_predicted=predicted,
                                 error=error, cable_length_predicted=predicted_length,
-                                cable_speed=speed, summary=summary)
+                                cable_speed=speed, summary=summary, positioning=positioning)
 
 
 def _summary(ik: IKResult, inside: np.ndarray, error: FloatArray | None,
