@@ -379,3 +379,6 @@ def cable_curves(robot: Robot, result: IKResult, n_points: int = 50) -> FloatArr
     points = np.where(straight[:, :, None, None], chord, points)
     points[~result.ok] = np.nan
     return points
+
+# The forward problem of the same statics (cdpr.forward must not import this module).
+from cdpr.forward import FKResult, forward_kinematics  # noqa: E402, F401
