@@ -1,5 +1,6 @@
-"""The ``cdpr-sag`` command: serve, worker, migrate, keys (here); ik (``solve.py``, in this
-process); dataset, train, jobs (``client.py``, over a running service's HTTP API)."""
+"""The ``cdpr-sag`` command: serve, worker, migrate, keys (here); ik (``solve.py``) and fk
+(``forward.py``), in this process; dataset, train, jobs (``client.py``, over a running
+service's HTTP API)."""
 
 from __future__ import annotations
 
@@ -301,10 +302,11 @@ def keys_revoke(
     typer.echo(f"revoked {key_id}")
 
 
-from service.cli import client, solve  # noqa: E402 (they need `app`'s module loaded)
+from service.cli import client, forward, solve  # noqa: E402 (they need `app`'s module loaded)
 
 # `ik -1,0,1`: a negative coordinate is a pose, not an unknown option.
 app.command(context_settings={"ignore_unknown_options": True})(solve.ik)
+app.command()(forward.fk)
 app.command()(client.dataset)
 app.command()(client.train)
 app.command()(client.jobs)

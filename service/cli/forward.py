@@ -1,0 +1,136 @@
+"""``cdpr-sag fk``: forward kinematics in this process, where the end effector settles for
+given cable lengths (``cdpr.statics.forward_kinematics``), from the command line or a CSV."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+LengthsArgument = Annotated[list[str] | None, typer.Argument(
+    help="Unstrained cable lengths in m, one set per argument: L1,L2,L3,L4 …",
+    show_default=False, metavar="L1,L2,...")]
+PER_CABLE = ("cable_length", "chord_length", "sag_length", "tension_anchor", "tension_effector")
+
+
+def parse_lengths(text: str, where: str) -> list[float]:
+    try:
+        values = [float(part) for part in text.split(",")]
+    except ValueError:
+        values = []
+    if not values or not all(math.isfinite(v) for v in values):
+        raise typer.BadParameter(f"{where}: a set of lengths is L1,L2,… (finite numbers, m), "
+                                 f"got {text!r}", param_hint="LENGTHS")
+    return values
+
+
+def read_lengths_csv(path: Path) -> list[list[float]]:
+    """Rows of lengths (a header of names is skipped when its first cell is not a number)."""
+    rows = [row for row in csv.reader(io.StringIO(path.read_text(encoding="utf-8-sig")))
+            if any(cell.strip() for cell in row)]
+    if rows:
+        try:
+            float(rows[0][0])
+        except ValueError:
+            rows = rows[1:]
+    if not rows:
+        raise typer.BadParameter(f"{path} holds no set of lengths", param_hint="--input")
+    return [parse_lengths(",".join(cell.strip() for cell in row), f"{path}, row {number}")
+            for number, row in enumerate(rows, start=1)]
+
+
+def fk(
+    lengths: LengthsArgument = None,
+    input: Annotated[Path | None, typer.Option(
+        "--input", "-i", help="CSV of cable lengths (one set per row)", exists=True,
+        dir_okay=False)] = None,
+    output: Annotated[Path | None, typer.Option(
+        "--output", "-o", help="Write a CSV (one row per set; `-`: standard output)")] = None,
+    preset: Annotated[str, typer.Option(help="Robot preset")] = "paper",
+    robot: Annotated[Path | None, typer.Option(help="Robot JSON file (API body format)",
+                                              exists=True, dir_okay=False)] = None,
+    cable_model: Annotated[str, typer.Option(help="catenary or straight")] = "catenary",
+    as_json: Annotated[bool, typer.Option("--json", help="Print the JSON columns")] = False,
+) -> None:
+    """Forward kinematics here (no server): where the end effector settles for given cable
+    lengths, with the cables' sag and tensions."""
+    import numpy as np
+
+    from cdpr import presets
+    from cdpr.robot import Robot
+    from cdpr.statics import forward_kinematics
+
+    sets = [parse_lengths(text, f"set {index}") for index, text in enumerate(lengths or [])]
+    if input is not None:
+        sets += read_lengths_csv(input)
+    if not sets:
+        raise typer.BadParameter("give cable lengths (L1,L2,… per set) or --input lengths.csv",
+                                 param_hint="LENGTHS")
+    try:
+        model = (Robot.from_dict(json.loads(robot.read_text())) if robot is not None
+                 else presets.get(preset))
+        if any(len(row) != model.n_cables for row in sets):
+            raise ValueError(f"robot {model.name!r} has {model.n_cables} cables: give "
+                             f"{model.n_cables} lengths per set")
+        with np.errstate(all="ignore"):
+            result = forward_kinematics(model, np.array(sets, dtype=np.float64),
+                                        cable_model=cable_model)
+    except (ValueError, KeyError) as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from None
+    columns: dict[str, Any] = result.to_columns(
+        ("status", "poses", "residual_force", "within_limits", *PER_CABLE))
+    if output is not None:
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        writer.writerow(["x", "y", "z", "status", "residual_force", "within_limits"]
+                        + [f"{name}_{c + 1}" for name in PER_CABLE for c in range(model.n_cables)])
+        for index in range(len(sets)):
+            row: list[Any] = [*columns["poses"][index], columns["status"][index],
+                              columns["residual_force"][index],
+                              str(columns["within_limits"][index]).lower()]
+            for name in PER_CABLE:
+                row += columns[name][index]
+            writer.writerow(["" if cell is None else repr(cell) if isinstance(cell, float)
+                             else cell for cell in row])
+        if str(output) == "-":
+            sys.stdout.write(buffer.getvalue())
+        else:
+            output.write_text(buffer.getvalue(), encoding="utf-8")
+            typer.echo(f"wrote {len(sets)} sets to {output}", err=True)
+    if as_json:
+        typer.echo(json.dumps(columns, separators=(",", ":")))
+        return
+    if output is not None and str(output) == "-":
+        return
+    typer.echo(f"robot {model.name}: {cable_model} cables")
+    flagged = False
+    for index in range(len(sets)):
+        pose, status = columns["poses"][index], columns["status"][index]
+        if status != "ok":
+            typer.echo(f"set {index}: {status}")
+            continue
+        limits = "within" if columns["within_limits"][index] else "OUTSIDE"
+        typer.echo(f"set {index}: ok, P = ({pose[0]:.4f}, {pose[1]:.4f}, {pose[2]:.4f}) m, "
+                   f"residual {columns['residual_force'][index]:.3g} N, tensions {limits} "
+                   "the limits")
+        if not columns["within_limits"][index]:
+            flagged = True
+        typer.echo("  cable  length [m]  chord [m]  sag [mm]  tension anchor [N]  effector [N]")
+        for cable in range(model.n_cables):
+            typer.echo(
+                f"  {cable + 1:5d}  {columns['cable_length'][index][cable]:10.4f}  "
+                f"{columns['chord_length'][index][cable]:9.4f}  "
+                f"{1e3 * columns['sag_length'][index][cable]:8.3f}  "
+                f"{columns['tension_anchor'][index][cable]:18.1f}  "
+                f"{columns['tension_effector'][index][cable]:12.1f}")
+    if flagged:
+        typer.echo(f"tensions OUTSIDE the limits ({model.tension_limits[0]:g} to "
+                   f"{model.tension_limits[1]:g} N) are reported, not enforced: the effector "
+                   "settles where its lengths put it")
