@@ -11,8 +11,8 @@ An inextensible cable's sag (unstrained length minus chord) is never negative: a
 be shorter than the straight line between its ends. A fitted surrogate is a smooth function and
 can dip below zero where the exact sag is near zero (short, taut cables: −0.31 mm at
 [1, 1, 1] for a model of the paper's robot, docs/physics.md), so :func:`clip_sag` clips it
-at zero for inextensible cables and says where it did. An elastic cable's sag can be negative (the stretch of a taut cable
-exceeds its sag), and is left as predicted.
+at zero for inextensible cables and says where it did. An elastic cable's sag can be
+negative (the stretch of a taut cable exceeds its sag), and is left as predicted.
 """
 
 from __future__ import annotations
