@@ -7,11 +7,16 @@ from typing import Literal
 from pydantic import BaseModel, Field
 
 from service.kit.schemas import CableModel, IKMethods, Point, Statics, StrictModel, TensionMethod
-from service.models.schemas import SURROGATE_DESCRIPTION, SurrogateRef
+from service.models.schemas import (
+    ALLOW_PHYSICS_MISMATCH_DESCRIPTION,
+    SURROGATE_DESCRIPTION,
+    SurrogateRef,
+)
 
 Column = Literal["chord_length", "cable_length", "sag_length", "max_deflection",
                  "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector",
-                 "residual_force", "sag_predicted", "cable_length_predicted"]
+                 "residual_force", "tensions_within_limits", "sag_predicted",
+                 "cable_length_predicted"]
 
 
 class IKRequest(IKMethods, StrictModel):
@@ -21,8 +26,10 @@ class IKRequest(IKMethods, StrictModel):
         min_length=1, description="n x 3 end-effector positions P, m (n up to the server's "
         "limit, 200,000 by default; beyond it the answer is 413)")
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
+    allow_physics_mismatch: bool = Field(default=False,
+                                         description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
     fields: list[Column] | None = Field(
-        default=None, min_length=1, max_length=11,
+        default=None, min_length=1, max_length=12,
         description="Only these columns in the answer (`status` always); default: all. "
         "A 100,000-pose answer with every column is about 64 MB of JSON.")
 
@@ -39,9 +46,10 @@ class IKResponse(BaseModel):
 
     robot_id: str
     n_poses: int
-    cable_model: CableModel
-    tension_method: TensionMethod
-    statics: Statics
+    cable_model: CableModel = Field(description="The methods the poses were solved with (with "
+                                    "a `surrogate` and left out of the request: its)")
+    tension_method: TensionMethod = Field(description="As `cable_model`")
+    statics: Statics = Field(description="As `cable_model`")
     status: list[Literal["ok", "infeasible", "invalid", "not_converged"]]
     chord_length: PerCable | None = None
     cable_length: PerCable | None = None
@@ -49,10 +57,23 @@ class IKResponse(BaseModel):
     max_deflection: PerCable | None = None
     horizontal_tension: PerCable | None = None
     vertical_force: PerCable | None = None
-    tension_anchor: PerCable | None = None
-    tension_effector: PerCable | None = None
-    residual_force: list[float | None] | None = None
+    tension_anchor: PerCable | None = Field(
+        default=None, description="Tension at the anchor (the top of the cable), N")
+    tension_effector: PerCable | None = Field(
+        default=None, description="Tension at the end effector, N. Under `decoupled` statics "
+        "the tension limits bound the straight model's tensions, not these: a pose can be `ok` "
+        "with an effector tension under the lower limit (the catenary's tension at the effector "
+        "is smaller by about the weight of the cable's span); `tensions_within_limits` says so "
+        "per pose. `coupled` statics bound the catenary's tensions themselves")
+    residual_force: list[float | None] | None = Field(
+        default=None, description="|sum of the cable forces on the effector + its load|, N "
+        "(what decoupled statics neglect, about 30 N for `paper`)")
+    tensions_within_limits: list[bool | None] | None = Field(
+        default=None, description="Per pose: every cable's tension at the anchor and at the "
+        "effector within the robot's `tension_limits` (null where the pose is not ok); can be "
+        "false for an `ok` pose under `decoupled` statics")
     sag_predicted: PerCable | None = Field(
-        default=None, description="With `surrogate`: its sag, m (null where the pose is not ok)")
+        default=None, description="With `surrogate`: its sag, m (null where the pose is not "
+        "ok); clipped at 0 for inextensible cables, whose sag is never negative")
     cable_length_predicted: PerCable | None = Field(
         default=None, description="With `surrogate`: exact chord plus predicted sag, m")

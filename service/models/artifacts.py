@@ -194,18 +194,21 @@ def import_version(db: Database, principal: Principal, name: str, *, robot_ref: 
         files = fis_files(uploads)
         document, model = stored_model(read_model(files), robot)
         metrics: dict[str, Any] = {}
+        physics = None
         if dataset_id is not None:
             dataset = service.ready_dataset(session, principal, dataset_id, robot)
             try:
                 metrics = evaluation.metrics(session, dataset, model)
             except evaluation.NotFinite as error:
                 raise _refused(f"the model cannot be used: {error}") from None
+            physics = service.dataset_physics(session, dataset_id)
     with db.write() as session:
         row = service.register_version(
             session, team_id=principal.team_id, name=name, robot_name=robot.name,
             robot_id=robot.id, source="imported", parameters=document,
             settings={"format": "fis", "files": [filename for filename, _ in files]},
-            metrics=metrics, dataset_id=dataset_id, description=description, tags=tags)
+            metrics=metrics, dataset_id=dataset_id, description=description, tags=tags,
+            physics=physics)
         registered = service.get_model(session, principal, name)
         return service.version_public(session, registered, row)
 
@@ -227,10 +230,15 @@ def plot(session: Session, principal: Principal, name: str, number: int, *, kind
                            "history")
         train = np.asarray(row.history["train_rmse"], dtype=np.float64)[:, columns]
         check = row.history.get("check_rmse")
+        best = row.history.get("best_epoch")
         figure = plots.training_curves(
-            train, None if check is None else np.asarray(check, dtype=np.float64)[:, columns])
+            train, None if check is None else np.asarray(check, dtype=np.float64)[:, columns],
+            best_epoch=None if best is None else np.atleast_1d(best)[columns],
+            title=f"{name} version {number}", first_cable=cable or 1)
     elif kind == "error_histogram":
-        figure = plots.error_histogram(_errors(session, row, model, name, split)[:, columns])
+        chosen, errors = _errors(session, row, model, name, split)
+        figure = plots.error_histogram(errors[:, columns], first_cable=cable or 1,
+                                       title=f"{name} version {number}, {chosen} split")
     else:
         robot_row = robots_repository.by_id(session, team_id=principal.team_id,
                                             robot_id=row.robot_id)
@@ -245,7 +253,7 @@ def plot(session: Session, principal: Principal, name: str, number: int, *, kind
 
 
 def _errors(session: Session, row: ModelVersion, model: ANFIS, name: str,
-            split: str | None) -> np.ndarray:
+            split: str | None) -> tuple[str, np.ndarray]:
     """Prediction minus target, (n, m) m, on the rows of a split of the version's dataset: all
     of them up to :data:`HISTOGRAM_ROWS`, else that many drawn with a fixed seed (the same
     version and split, the same rows and image), read chunk by chunk."""
@@ -263,4 +271,24 @@ def _errors(session: Session, row: ModelVersion, model: ANFIS, name: str,
         raise Conflict(f"the dataset of version {row.version} of {name!r} has no `{chosen}` "
                        "rows")
     predicted = limits.predict(model, inputs)
-    return predicted.reshape(targets.shape) - targets
+    return chosen, predicted.reshape(targets.shape) - targets
+
+
+def compared_curves(session: Session, principal: Principal, name: str,
+                    numbers: Sequence[int]) -> bytes:
+    """PNG of several versions' training curves overlaid (mean over cables); versions without
+    a training history (imports) are left out, and 409 if none has one."""
+    curves: dict[str, tuple[Any, Any]] = {}
+    for number in dict.fromkeys(numbers):
+        _, row = service.get_version(session, principal, name, number)
+        if row.history and row.history.get("train_rmse"):
+            train = np.asarray(row.history["train_rmse"], dtype=np.float64)
+            check = row.history.get("check_rmse")
+            curves[f"version {number}"] = (
+                train.reshape(len(train), -1).mean(axis=1),
+                None if check is None else np.asarray(check, dtype=np.float64).reshape(
+                    len(train), -1).mean(axis=1))
+    if not curves:
+        raise Conflict(f"none of versions {', '.join(map(str, numbers))} of {name!r} has a "
+                       "training history (imports have none)")
+    return plots.to_png(plots.training_curves_compared(curves, title=name))
