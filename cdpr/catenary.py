@@ -1,4 +1,4 @@
-"""Irvine's elastic catenary (seed eq. 5-6, PHYSICS.md), elementwise over any array shape.
+"""Irvine's elastic catenary (seed eq. 5-6; docs/physics.md), elementwise over any array shape.
 
 In the vertical plane of a cable, the end effector P is the origin and the anchor lies at
 horizontal distance ``d >= 0`` and height ``h`` (negative when the anchor is below P). ``L0`` is

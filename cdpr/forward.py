@@ -4,7 +4,7 @@ Given the unstrained lengths L0_i the winches paid out, find the end-effector po
 cable's horizontal force H_i and anchor vertical force V_i such that every cable, an Irvine
 catenary of length L0_i (inextensible or elastic, per-cable properties), closes from its anchor to
 P (two equations per cable) and the cable forces balance the load on P (three equations): 3 + 2m
-equations in 3 + 2m unknowns, the same equilibrium as ``statics="coupled"`` (PHYSICS.md).
+equations in 3 + 2m unknowns, the same equilibrium as ``statics="coupled"`` (docs/physics.md).
 
 Method (docs/physics.md has the derivation): Newton on the whole system from the straight-cable
 least-squares pose (or ``initial_poses``), each cable's 2 x 2 block eliminated so that a step is a

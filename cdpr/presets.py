@@ -1,4 +1,4 @@
-"""Named robot configurations. ``paper`` is Table I of the seed paper (see PHYSICS.md)."""
+"""Named robot configurations. ``paper`` is Table I of the seed paper (docs/physics.md)."""
 
 from __future__ import annotations
 

@@ -25,7 +25,7 @@ from cdpr.statics import IKResult, inverse_kinematics
 from cdpr.surrogate import SagModel, predict_sag
 from cdpr.types import FloatArray
 
-# The seed's Table II (m), P11 = P1; PHYSICS.md corrects the misprinted second "P2" to P3.
+# The seed's Table II (m), P11 = P1; docs/physics.md corrects the misprinted second "P2" to P3.
 TABLE_II = (
     (0.0, 0.0, 0.4), (1.5, 1.0, 0.9), (2.5, -0.5, 1.4), (1.5, -2.0, 1.9), (0.5, -0.5, 0.9),
     (-1.0, 1.0, 1.4), (-2.0, 2.0, 2.4), (-0.5, 3.0, 1.4), (1.5, 2.5, 0.9), (3.0, 1.5, 1.9),

@@ -1,7 +1,7 @@
 """Slow, per-pose reference implementations that the vectorised core is checked against.
 
 Nothing here imports the core's numerics (only ``cdpr.robot`` for the configuration): every
-quantity is recomputed from PHYSICS.md with general-purpose scipy solvers or exhaustive
+quantity is recomputed from docs/physics.md with general-purpose scipy solvers or exhaustive
 enumeration, one pose (or one cable) at a time.
 
 Tension distribution (straight model)
@@ -9,7 +9,7 @@ Tension distribution (straight model)
       maximises the smallest slack to the tension bounds;
     * ``lp``: HiGHS for the optimal value, and an exact active-set enumeration (all 3^m ways of
       fixing each cable at its lower bound, its upper bound or leaving it free) for the optimal set
-      and its least-norm point (the tie-break of PHYSICS.md);
+      and its least-norm point (the tie-break of docs/physics.md);
     * ``min_norm``: the same exact enumeration (the QP optimum is the least-norm point of the
       affine set of its own active set, so the least-norm feasible candidate is the optimum);
     * ``closed_form``: Pott's improved closed form, written as a plain loop.
@@ -57,7 +57,7 @@ MAX_LENGTH_PER_CHORD = 1.5
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PoseGeometry:
-    """Straight-line geometry of one pose (PHYSICS.md, seed eq. 1-4)."""
+    """Straight-line geometry of one pose (docs/physics.md, seed eq. 1-4)."""
 
     vectors: FloatArray  # (m, 3) A_i - P
     chord: FloatArray  # (m,)

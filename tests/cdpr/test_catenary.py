@@ -1,4 +1,4 @@
-"""The Irvine catenary against fsolve on the two equations of PHYSICS.md, and its limits."""
+"""The Irvine catenary against fsolve on the two equations of docs/physics.md, and its limits."""
 
 from __future__ import annotations
 

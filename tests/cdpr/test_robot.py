@@ -1,4 +1,4 @@
-"""Robot and Cable validation, presets against PHYSICS.md, and the dict round trip."""
+"""Robot and Cable validation, presets against docs/physics.md, and the dict round trip."""
 
 from __future__ import annotations
 

@@ -102,7 +102,7 @@ def test_decoupled_matches_reference(method: str, case: tuple[Robot, np.ndarray]
         if np.any(slackness > 10):
             # a heavy cable left with (almost) no tension, e.g. tau_min ~ 0: its catenary is
             # more than ~15 times its span, up to astronomically long or undefined (H = 0);
-            # PHYSICS.md does not say what the decoupled model reports there ("not_converged"
+            # the contract does not say what the decoupled model reports there ("not_converged"
             # is a fair answer), so such rows are not compared
             assert result.status[k] in ("ok", "not_converged"), describe(robot, pose)
             continue

@@ -211,7 +211,7 @@ class TestLP(TensionChecks):
                 continue
             if not expected.unique:
                 ties += 1
-            # PHYSICS.md: ties are broken by the least norm among all optimal solutions
+            # docs/physics.md: ties are broken by the least norm among all optimal solutions
             assert_allclose(result.tensions[k], expected.tensions, rtol=TENSION_RTOL,
                             atol=TENSION_ATOL,
                             err_msg=f"lp least-norm tie-break for {describe(robot, pose)}")
