@@ -38,7 +38,7 @@ from cdpr.forward_numerics import (
 )
 from cdpr.geometry import check_choice
 from cdpr.robot import Robot
-from cdpr.types import FloatArray
+from cdpr.types import FloatArray, Rows
 
 FK_CABLE_MODELS = ("catenary", "straight")
 FK_STATUSES = (STATUS_OK, STATUS_NOT_CONVERGED, STATUS_INVALID, STATUS_UNREACHABLE)
@@ -59,7 +59,7 @@ START_RTOL = 1e-6
 
 
 @dataclass(frozen=True)
-class FKResult:
+class FKResult(Rows):
     """Forward kinematics of n sets of m cable lengths. Rows whose status is not ``ok`` are NaN.
 
     Attributes
@@ -108,18 +108,6 @@ class FKResult:
     @property
     def ok(self) -> np.ndarray:
         return np.asarray(self.status == STATUS_OK)
-
-    def take(self, indices: ArrayLike) -> FKResult:
-        """The rows ``indices`` (an index array or a boolean mask) as a new result."""
-        rows = np.asarray(indices)
-        return FKResult(**{f.name: getattr(self, f.name)[rows] for f in fields(self)})
-
-    @staticmethod
-    def concatenate(parts: list[FKResult]) -> FKResult:
-        """Rows of several results, in order."""
-        return FKResult(**{
-            f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(FKResult)
-        })
 
     def to_columns(self, fields: Iterable[str] | None = None, *,
                    as_lists: bool = True) -> dict[str, Any]:

@@ -28,7 +28,7 @@ from cdpr.geometry import CableGeometry, as_poses, cable_geometry
 from cdpr.options import CABLE_MODELS, STATICS, IKOptions, TensionMethod
 from cdpr.robot import Robot
 from cdpr.tension import distribute_on
-from cdpr.types import FloatArray
+from cdpr.types import FloatArray, Rows
 
 STATUSES = ("ok", "infeasible", "invalid", "not_converged")
 
@@ -49,7 +49,7 @@ VERTICAL_SPAN = 1e-9
 
 
 @dataclass(frozen=True)
-class IKResult:
+class IKResult(Rows):
     """Inverse kinematics of n poses and m cables. Rows whose status is not ``ok`` are NaN.
 
     Attributes
@@ -88,18 +88,6 @@ class IKResult:
     @property
     def ok(self) -> np.ndarray:
         return np.asarray(self.status == STATUS_OK)
-
-    def take(self, indices: ArrayLike) -> IKResult:
-        """The rows ``indices`` (an index array or a boolean mask) as a new result."""
-        rows = np.asarray(indices)
-        return IKResult(**{f.name: getattr(self, f.name)[rows] for f in fields(self)})
-
-    @staticmethod
-    def concatenate(parts: list[IKResult]) -> IKResult:
-        """Rows of several results, in order."""
-        return IKResult(**{
-            f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(IKResult)
-        })
 
     def to_columns(self, fields: Iterable[str] | None = None, *,
                    as_lists: bool = True) -> dict[str, Any]:
