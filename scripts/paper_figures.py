@@ -20,27 +20,17 @@ import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from seed_setting import figure_writer, train_surrogate  # noqa: E402
 
 from cdpr import plots, presets  # noqa: E402
-from cdpr.anfis import ANFIS, metrics  # noqa: E402
+from cdpr.anfis import metrics  # noqa: E402
 from cdpr.trajectory import ellipse, evaluate, table_ii  # noqa: E402
-from cdpr.workspace import sample_workspace  # noqa: E402
 
 MM = 1000.0
 
 
 def _join(values, spec: str, scale: float = 1.0) -> str:
     return " ".join(format(float(v) * scale, spec) for v in np.atleast_1d(values))
-
-
-def train(robot, tension_method: str, method: str, epochs: int, statics: str = "decoupled"):
-    kwargs = dict(sampling="uniform", cable_model="catenary", tension_method=tension_method,
-                  statics=statics)
-    data = sample_workspace(robot, 3998, seed=1, **kwargs)
-    check = sample_workspace(robot, 1001, seed=2, **kwargs)
-    model = ANFIS(mfs_per_input=3, mf_type="gauss", method=method, epochs=epochs, seed=0)
-    model.fit(data.points, data.ik.sag_length, X_check=check.points, y_check=check.ik.sag_length)
-    return model, data, check
 
 
 def main() -> None:
@@ -50,18 +40,16 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=100)
     args = parser.parse_args()
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    save = figure_writer(out)
     robot = presets.paper()
-
-    def save(name: str, figure) -> None:
-        (out / f"{name}.png").write_bytes(plots.to_png(figure, dpi=90))
 
     save("fig3_workspace", plots.workspace(robot))
     print(f"ANFIS: 27 rules, Gaussian MFs, {args.method}, {args.epochs} epochs; errors in mm")
     model_rows: list[str] = []
     path_rows: list[str] = []
     for tension_method in ("lp", "min_norm"):
-        model, data, check = train(robot, tension_method, args.method, args.epochs)
+        model, data, check = train_surrogate(robot, tension_method, method=args.method,
+                                             epochs=args.epochs)
         checking_error = None
         for split, sample in (("training", data), ("checking", check)):
             predicted = model.predict(sample.points)
@@ -102,7 +90,8 @@ def main() -> None:
                 f"{'-' if near_jump is None else near_jump} |")
     # The effect of the statics: the same fits on data from the exact (coupled) statics.
     for tension_method in ("lp", "min_norm"):
-        model, data, check = train(robot, tension_method, args.method, args.epochs, "coupled")
+        model, data, check = train_surrogate(robot, tension_method, method=args.method,
+                                             epochs=args.epochs, statics="coupled")
         predicted = model.predict(check.points)
         truth = check.ik.sag_length
         model_rows.append(

@@ -24,27 +24,15 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from seed_setting import figure_writer, train_surrogate  # noqa: E402
 
 from cdpr import plots, presets  # noqa: E402
-from cdpr.anfis import ANFIS  # noqa: E402
 from cdpr.positioning import workspace_map  # noqa: E402
 from cdpr.trajectory import ellipse, evaluate, table_ii  # noqa: E402
-from cdpr.workspace import sample_workspace  # noqa: E402
 
 MM = 1000.0
 MODELS = ("straight", "decoupled", "surrogate")
 GRID = (29, 29, 12)  # 25 cm across the box, 25 cm in height
-
-
-def surrogate(robot, tension_method: str, epochs: int) -> ANFIS:
-    """The seed's surrogate for these tensions (docs/paper-reproduction.md, section IV)."""
-    options = dict(sampling="uniform", cable_model="catenary", tension_method=tension_method,
-                   statics="decoupled")
-    data = sample_workspace(robot, 3998, seed=1, **options)
-    check = sample_workspace(robot, 1001, seed=2, **options)
-    model = ANFIS(mfs_per_input=3, mf_type="gauss", method="hybrid", epochs=epochs, seed=0)
-    return model.fit(data.points, data.ik.sag_length, X_check=check.points,
-                     y_check=check.ik.sag_length)
 
 
 def _cell(entry: dict) -> str:
@@ -57,18 +45,15 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=100)
     args = parser.parse_args()
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    save = figure_writer(out)
     robot = presets.paper()
-
-    def save(name: str, figure) -> None:
-        (out / f"{name}.png").write_bytes(plots.to_png(figure, dpi=90))
 
     rows: dict[str, list[str]] = {}
     counted: list[str] = []
     notes: list[str] = []
     started = time.perf_counter()
     for tension_method in ("lp", "min_norm"):
-        model = surrogate(robot, tension_method, args.epochs)
+        model, _, _ = train_surrogate(robot, tension_method, epochs=args.epochs)
         grid = workspace_map(robot, MODELS, shape=GRID, tension_method=tension_method,
                              surrogate=model)
         cells = {name: [_cell(entry)] for name, entry in grid.summary().items()}
