@@ -17,6 +17,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.e2e.harness import Stack
@@ -79,12 +80,14 @@ def test_the_readmes_shell_blocks_work_as_written(make_stack: Callable[..., Stac
     assert ran.returncode == 0, f"{ran.stderr}\n{output}\n{stack.log_text()}"
     found = documents(output)
     answers = [item for item in found if isinstance(item, dict)]
-    # The first call: the README's JSON, to the digit.
+    # The first call: the README's JSON, to rounding (the last digit of a length differs by one
+    # ulp between CPUs and BLAS builds; the statuses are exact).
     first = answers[0]
     readme_answer = json.loads(re.sub(r'"…"', '"x"', re.findall(
         r"^```json\n(.*?)^```", README.read_text(), flags=re.M | re.S)[0]))
-    for column in ("status", "cable_length", "sag_length"):
-        assert first[column] == readme_answer[column], column
+    assert first["status"] == readme_answer["status"]
+    for column in ("cable_length", "sag_length"):
+        assert np.allclose(first[column], readme_answer[column], rtol=1e-12, atol=1e-15), column
     assert (tmp_path / "sag.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "training: succeeded" in output
     assert {"name": "paper-sag", "alias": "production", "version": 1,
