@@ -42,20 +42,21 @@ API_VERSION = "1.0.0"
 
 
 class ProblemField(BaseModel):
-    loc: list[str | int]
-    field: str
-    message: str
-    type: str
+    loc: list[str | int] = Field(description="Where: `body`, `query` or `path` first, then "
+                                 "keys and 0-based indices")
+    field: str = Field(description="The same path written `a.b[0][1]`")
+    message: str = Field(description="What is wrong with it")
+    type: str = Field(description="The kind of error, e.g. `missing`, `less_than_equal`")
 
 
 class Problem(BaseModel):
     """RFC 9457 problem details."""
 
     type: str = Field(description="`/problems/<slug>` (see docs/api.md) or `about:blank`")
-    title: str
-    status: int
-    detail: str
-    instance: str | None = None
+    title: str = Field(description="Short summary of the problem type")
+    status: int = Field(description="The HTTP status code")
+    detail: str = Field(description="What went wrong with this request")
+    instance: str | None = Field(default=None, description="The path of the request")
     errors: list[ProblemField] | None = Field(
         default=None, description="For validation errors: each bad field")
 

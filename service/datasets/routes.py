@@ -44,16 +44,30 @@ def _problem(status: int, description: str) -> dict[int | str, dict[str, Any]]:
 
 
 _CONFLICT = _problem(409, "The dataset is not ready")
+# A CSV of the `paper` robot (4 cables): the header `x,y,z` then one sag column per cable, m.
+_UPLOAD_EXAMPLE = ("x,y,z,sag_1,sag_2,sag_3,sag_4\n"
+                   "0.5,-1.2,1.0,0.0131,0.0094,0.0087,0.0122\n"
+                   "0.0,0.0,1.0,0.0102,0.0102,0.0102,0.0102\n"
+                   "-1.0,0.5,1.5,0.0089,0.0121,0.0133,0.0095\n")
 _UPLOAD_BODY = {
     "required": True,
+    "description": "The CSV (docs/api.md, Datasets): a header `x,y,z` (optionally after a "
+                   "`split` column) and one sag column per cable, m, then one point per line",
     "content": {
-        "text/csv": {"schema": {"type": "string"}},
+        "text/csv": {"schema": {"type": "string"}, "example": _UPLOAD_EXAMPLE},
         "multipart/form-data": {"schema": {
             "type": "object", "required": ["file"],
             "properties": {
-                "file": {"type": "string", "format": "binary", "description": "The CSV"},
-                "name": {"type": "string", "pattern": DATASET_NAME_PATTERN},
-                "check_fraction": {"type": "number", "minimum": 0, "exclusiveMaximum": 1},
+                "file": {"type": "string", "format": "binary",
+                         "description": "The CSV, as a file (its name is the default `name`)"},
+                "name": {"type": "string", "pattern": DATASET_NAME_PATTERN,
+                         "description": "The dataset's name (default: the file name); or give "
+                                        "it in the query, not both"},
+                "check_fraction": {"type": "number", "minimum": 0, "exclusiveMaximum": 1,
+                                   "description": "Share of rows (spread evenly over the file) "
+                                                  "for checking, in [0, 1), default 0; must "
+                                                  "be 0 with a `split` column; or give it in "
+                                                  "the query, not both"},
             }}},
     },
 }

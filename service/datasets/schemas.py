@@ -4,9 +4,19 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
-from service.kit.schemas import CableModel, IKMethods, Statics, StrictModel, TensionMethod
+from service.kit.schemas import (
+    ITEMS_DESCRIPTION,
+    LIMIT_DESCRIPTION,
+    OFFSET_DESCRIPTION,
+    TOTAL_DESCRIPTION,
+    CableModel,
+    IKMethods,
+    Statics,
+    StrictModel,
+    TensionMethod,
+)
 from service.robots.schemas import WorkspaceBox
 
 Sampling = Literal["uniform", "sobol", "grid"]
@@ -28,6 +38,14 @@ MAX_SEED = 2**63 - 1
 class DatasetCreate(IKMethods, StrictModel):
     """Generate ``n_train + n_check`` feasible points and their sag by the chosen method."""
 
+    model_config = ConfigDict(json_schema_extra={"examples": [
+        {"n_train": 3998, "n_check": 1001, "sampling": "sobol", "seed": 1,
+         "cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"},
+        {"n_train": 800, "n_check": 200, "sampling": "grid", "tension_method": "min_norm",
+         "name": "grid-min_norm-small",
+         "workspace_box": {"min": [-2, -2, 0.5], "max": [2, 2, 2]}},
+    ]})
+
     n_train: int = Field(ge=2, le=MAX_TRAIN, description="Training points")
     n_check: int = Field(default=0, ge=0, le=MAX_CHECK, description="Checking points")
     sampling: Sampling = Field(
@@ -48,26 +66,27 @@ class DatasetCreate(IKMethods, StrictModel):
 
 
 class DatasetSubmitted(BaseModel):
-    job_id: str
-    dataset_id: str
+    job_id: str = Field(description="The generation job: poll `GET /api/v1/jobs/{job_id}`")
+    dataset_id: str = Field(description="The dataset, `queued` until its job runs: "
+                            "`GET /api/v1/datasets/{dataset_id}`")
 
 
 class InputStats(BaseModel):
-    min: float
-    max: float
-    mean: float
+    min: float = Field(description="Smallest coordinate, m")
+    max: float = Field(description="Largest coordinate, m")
+    mean: float = Field(description="Mean coordinate, m")
 
 
 class SagStats(BaseModel):
     cable: int = Field(description="1-based cable number")
-    min: float
-    max: float
-    mean: float
-    std: float
+    min: float = Field(description="Smallest sag, m")
+    max: float = Field(description="Largest sag, m")
+    mean: float = Field(description="Mean sag, m")
+    std: float = Field(description="Population standard deviation of the sag, m")
 
 
 class SplitSummary(BaseModel):
-    n: int
+    n: int = Field(description="Points in the split")
     inputs: dict[str, InputStats] | None = Field(description="`x`, `y`, `z`; null if n = 0")
     sag: list[SagStats] | None = Field(description="Per cable, m; null if n = 0")
     outside_workspace_box: int | None = Field(
@@ -75,8 +94,8 @@ class SplitSummary(BaseModel):
 
 
 class DatasetSummary(BaseModel):
-    train: SplitSummary
-    check: SplitSummary
+    train: SplitSummary = Field(description="The training split")
+    check: SplitSummary = Field(description="The checking split (n = 0 if it has none)")
     sampling: dict[str, Any] | None = Field(
         default=None, description="Generated datasets: `candidates` drawn and `acceptance`")
 
@@ -95,32 +114,35 @@ class Physics(BaseModel):
 
 
 class DatasetPublic(BaseModel):
-    id: str
-    name: str
+    id: str = Field(description="The dataset's id (UUID)")
+    name: str = Field(description="As asked, or made of the sampling, methods, counts and seed "
+                      "(generated) or the file name (uploaded)")
     robot_id: str = Field(description="The robot revision the data belong to")
-    robot_name: str
-    robot_revision: int
-    source: Source
+    robot_name: str = Field(description="That revision's robot name")
+    robot_revision: int = Field(description="That revision's number")
+    source: Source = Field(description="`generated` by a job from the model, or `uploaded` "
+                           "measurements")
     spec: dict[str, Any] = Field(description="The generation request (with its seed and box) "
                                              "or what was uploaded")
     physics: Physics = Field(description="The physics of the targets, as a model version "
                              "trained on the dataset records it")
-    n_cables: int
-    n_train: int
-    n_check: int
+    n_cables: int = Field(description="Sag columns: the robot's cables")
+    n_train: int = Field(description="Training points")
+    n_check: int = Field(description="Checking points")
     status: DatasetStatus = Field(description="`ready` once the data are complete, else the "
                                               "status of the job that makes them")
-    error: str | None = Field(description="Why its job failed")
-    job_id: str | None
+    error: str | None = Field(description="Why its job failed (null: it did not)")
+    job_id: str | None = Field(description="The job that generates it (null: uploaded)")
     summary: DatasetSummary | None = Field(description="Null until ready")
     checksum: str | None = Field(
         description="SHA-256 of the stored float64 bytes (see docs/api.md); null until ready")
-    created_at: str
-    ready_at: str | None
+    created_at: str = Field(description="When it was asked for or uploaded (ISO 8601, UTC)")
+    ready_at: str | None = Field(description="When its data were complete (ISO 8601, UTC); "
+                                 "null until ready")
 
 
 class DatasetList(BaseModel):
-    items: list[DatasetPublic]
-    total: int
-    limit: int
-    offset: int
+    items: list[DatasetPublic] = Field(description=ITEMS_DESCRIPTION)
+    total: int = Field(description=TOTAL_DESCRIPTION)
+    limit: int = Field(description=LIMIT_DESCRIPTION)
+    offset: int = Field(description=OFFSET_DESCRIPTION)

@@ -18,6 +18,8 @@ router = APIRouter(tags=["health"])
 
 @router.get("/healthz", summary="The process is alive")
 async def healthz() -> dict[str, str]:
+    """Liveness: `{"status": "ok"}` while the process answers; checks nothing else and needs
+    no token."""
     return {"status": "ok"}
 
 
@@ -26,6 +28,8 @@ async def healthz() -> dict[str, str]:
                              "content": {"application/problem+json": {
                                  "schema": {"$ref": "#/components/schemas/Problem"}}}}})
 async def readyz(db: DatabaseDep, settings: SettingsDep) -> Response:
+    """Readiness: `{"status": "ready", "checks": {...}}` when the database, the queue and the
+    storage are fine, else 503 problem+json whose `checks` say which is not; needs no token."""
     results = {
         "database": await run_in_threadpool(checks.check_database, db),
         "queue": await run_in_threadpool(checks.check_queue, settings),
@@ -41,5 +45,7 @@ async def readyz(db: DatabaseDep, settings: SettingsDep) -> Response:
 @router.get("/metrics", summary="Prometheus text format",
             responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}}})
 async def metrics() -> Response:
+    """Prometheus metrics of this process (requests, latencies, IK poses by method); needs no
+    token."""
     body, content_type = render()
     return Response(body, media_type=content_type)

@@ -70,7 +70,8 @@ def list_artifacts(job_id: JobId, principal: ReadPrincipal,
                        200: {"content": {"text/csv": {}, "application/json": {}},
                              "description": "The artifact's bytes"}})
 def get_artifact(job_id: JobId,
-                 name: Annotated[str, Path(pattern=r"^[A-Za-z0-9._-]{1,64}$")],
+                 name: Annotated[str, Path(pattern=r"^[A-Za-z0-9._-]{1,64}$", description=(
+                     "The artifact's name, e.g. `results.csv`"))],
                  principal: ReadPrincipal, session: SessionDep,
                  database: DatabaseDep) -> StreamingResponse:
     """One artifact, as stored, streamed a few MB at a time."""

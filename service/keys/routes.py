@@ -43,13 +43,15 @@ def create_key(body: KeyCreate, principal: AdminPrincipal,
 
 @router.get("/keys", response_model=list[KeyPublic], responses=problem_responses(401, 403))
 def list_keys(principal: AdminPrincipal, session: SessionDep) -> FastJSONResponse:
+    """The team's keys, revoked ones too (never their tokens, which are not stored)."""
     return FastJSONResponse([_public(key, principal)
                              for key in service.list_keys(session, principal)])
 
 
 @router.delete("/keys/{key_id}", response_model=KeyPublic,
                responses=problem_responses(401, 403, 404, 422))
-def revoke_key(key_id: Annotated[str, Path(max_length=64, pattern=r"^[A-Za-z0-9-]+$")],
+def revoke_key(key_id: Annotated[str, Path(max_length=64, pattern=r"^[A-Za-z0-9-]+$",
+                                           description="The key's `id` (not its token)")],
                principal: AdminPrincipal,
                session: WriteSessionDep, principals: PrincipalCacheDep) -> FastJSONResponse:
     """Revoke a key; other processes stop accepting it within CDPR_AUTH_CACHE_SECONDS."""

@@ -18,6 +18,12 @@ Point = Annotated[list[Coordinate], Field(min_length=3, max_length=3,
                                           description="[x, y, z] in m, world frame, z up")]
 ForceVector = Annotated[list[Force], Field(min_length=3, max_length=3, description="N")]
 
+# The fields every paginated list answers with (kit/pagination.py), described once.
+ITEMS_DESCRIPTION = "This page of the list"
+TOTAL_DESCRIPTION = "How many there are in all (every page)"
+LIMIT_DESCRIPTION = "The page size asked for (`?limit=`)"
+OFFSET_DESCRIPTION = "How many were skipped before this page (`?offset=`)"
+
 
 class StrictModel(BaseModel):
     """Request bodies: unknown fields are errors, so a typo never passes silently."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, File, Form, Query, UploadFile
+from fastapi import APIRouter, File, Form, Path, Query, UploadFile
 from starlette.responses import Response
 
 from service.db.deps import DatabaseDep, SessionDep, WriteSessionDep
@@ -75,6 +75,7 @@ def list_models(
 @router.get("/{name}", response_model=ModelPublic, responses=_READ)
 def get_model(name: ModelNamePath, principal: ReadPrincipal,
               session: SessionDep) -> FastJSONResponse:
+    """One model: its robot name, description, latest version (not archived) and aliases."""
     model = service.get_model(session, principal, name)
     return FastJSONResponse(service.model_publics(session, [model])[0])
 
@@ -113,8 +114,10 @@ def import_version(
                                   description="The robot revision the model is for")],
     dataset_id: Annotated[str, Form(pattern=OPTIONAL_UUID_PATTERN, description=(
         "Optional: a dataset of the robot to compute the version's metrics on"))] = "",
-    description: Annotated[str, Form(max_length=2000, pattern=TEXT_PATTERN)] = "",
-    tags: Annotated[list[Tag], Form(max_length=32)] = [],  # noqa: B006 (FastAPI copies it)
+    description: Annotated[str, Form(max_length=2000, pattern=TEXT_PATTERN, description=(
+        "Free text for the version, up to 2,000 characters"))] = "",
+    tags: Annotated[list[Tag], Form(max_length=32, description=(
+        "Free labels, up to 32 (repeat the field for each)"))] = [],  # noqa: B006 (FastAPI copies it)
 ) -> FastJSONResponse:
     """Register .fis files (e.g. from MATLAB's Fuzzy Logic Toolbox) as the next version."""
     uploads = [(upload.filename or f"file{index + 1}.fis",
@@ -154,6 +157,8 @@ def archive_version(name: ModelNamePath, version: VersionPath, principal: WriteP
              responses=_WRITE)
 def unarchive_version(name: ModelNamePath, version: VersionPath, principal: WritePrincipal,
                       session: WriteSessionDep) -> FastJSONResponse:
+    """Undo an archive: the version resolves as the latest again (if highest) and may be given
+    an alias."""
     return FastJSONResponse(service.set_archived(session, principal, name, version, False))
 
 
@@ -171,6 +176,9 @@ def export_version(
     session: SessionDep,
     format: Annotated[Literal["json", "fis"], Query(description="json or fis (zip)")] = "json",
 ) -> Response:
+    """Download a version: `json`, the parameters document (`cdpr.anfis.ANFIS.from_dict` reads
+    it; `X-Checksum-SHA256` is the version's `checksum`), or `fis`, a zip of one MATLAB .fis
+    file per cable (inputs `x`, `y`, `z`, outputs `sag_1`…, ranges in m)."""
     _, row = service.get_version(session, principal, name, version)
     stem = f"{name}-v{version}"
     if format == "fis":
@@ -187,7 +195,8 @@ def export_version(
 def plot_version(
     name: ModelNamePath,
     version: VersionPath,
-    kind: PlotKind,
+    kind: Annotated[PlotKind, Path(description=(
+        "`training_curves`, `error_histogram` or `response_surface`"))],
     principal: ReadPrincipal,
     session: SessionDep,
     cable: Annotated[int | None, Query(ge=1, le=64, description=(
@@ -215,6 +224,7 @@ def set_alias(name: ModelNamePath, alias: AliasPath, body: AliasSet, principal: 
                responses=_WRITE)
 def delete_alias(name: ModelNamePath, alias: AliasPath, principal: WritePrincipal,
                  session: WriteSessionDep) -> Response:
+    """Remove an alias (the version it pointed at stays); 204."""
     service.delete_alias(session, principal, name, alias)
     return Response(status_code=204)
 

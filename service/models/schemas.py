@@ -6,9 +6,18 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from fastapi import Path, Query
-from pydantic import BaseModel, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from service.kit.schemas import CableModel, Statics, StrictModel, TensionMethod
+from service.kit.schemas import (
+    ITEMS_DESCRIPTION,
+    LIMIT_DESCRIPTION,
+    OFFSET_DESCRIPTION,
+    TOTAL_DESCRIPTION,
+    CableModel,
+    Statics,
+    StrictModel,
+    TensionMethod,
+)
 from service.robots.schemas import NAME_PATTERN, REFERENCE_PATTERN
 
 # The choices of cdpr.anfis (MF_TYPES, INITS, METHODS), spelled out for the OpenAPI schema;
@@ -77,18 +86,34 @@ class AnfisSettings(StrictModel):
 
     mfs_per_input: MfCount | Annotated[list[MfCount], Field(min_length=3, max_length=3)] = Field(
         default=3, description="Membership functions per input (x, y, z): one count, or three")
-    mf_type: MfType = "gbell"
-    init: Init = "grid"
-    method: Method = "hybrid"
-    epochs: int = Field(default=10, ge=1, le=10_000)
+    mf_type: MfType = Field(default="gbell", description="Membership family: `gbell`, "
+                            "`gauss` or `gauss2` (MATLAB's gbellmf, gaussmf, gauss2mf)")
+    init: Init = Field(default="grid", description="`grid`: evenly spaced functions over each "
+                       "input's range; `fcm`: fuzzy c-means centres per input")
+    method: Method = Field(default="hybrid", description="`hybrid` (Jang's: least squares for "
+                           "the consequents, gradient descent for the premise), `lm` "
+                           "(Levenberg-Marquardt on the premise) or `backprop` (gradient "
+                           "descent on everything)")
+    epochs: int = Field(default=10, ge=1, le=10_000, description="Training epochs (passes over "
+                        "the training split); per cable, the parameters kept are those of the "
+                        "epoch with the lowest checking RMSE (training RMSE without a check "
+                        "split)")
     error_goal: float = Field(default=0.0, ge=0, le=1e3, allow_inf_nan=False,
                               description="m; an output stops learning at this training RMSE")
-    initial_step_size: float = Field(default=0.01, gt=0, le=1e3, allow_inf_nan=False)
-    step_size_decrease_rate: float = Field(default=0.9, gt=0, le=1, allow_inf_nan=False)
-    step_size_increase_rate: float = Field(default=1.1, ge=1, le=100, allow_inf_nan=False)
+    initial_step_size: float = Field(default=0.01, gt=0, le=1e3, allow_inf_nan=False,
+                                     description="Length of the first gradient step in "
+                                     "premise-parameter space (Jang's kappa)")
+    step_size_decrease_rate: float = Field(default=0.9, gt=0, le=1, allow_inf_nan=False,
+                                           description="Jang's step-size rule: factor after "
+                                           "the error went up, down, up, down")
+    step_size_increase_rate: float = Field(default=1.1, ge=1, le=100, allow_inf_nan=False,
+                                           description="Jang's step-size rule: factor after "
+                                           "four reductions of the error in a row")
     seed: int | None = Field(default=None, ge=0, le=2**32 - 1,
                              description="Seed of the fuzzy c-means initialisation")
-    lse_regularization: float = Field(default=1e-10, ge=0, le=1, allow_inf_nan=False)
+    lse_regularization: float = Field(default=1e-10, ge=0, le=1, allow_inf_nan=False,
+                                      description="Relative ridge of the consequents' least "
+                                      "squares (guards rules that never fire)")
 
     _integers = field_validator("epochs", "seed", mode="before")(_not_bool)
 
@@ -111,6 +136,13 @@ class AnfisSettings(StrictModel):
 class ModelCreate(StrictModel):
     """Train the next version of `name` on a dataset (a job)."""
 
+    model_config = ConfigDict(json_schema_extra={"examples": [{
+        "name": "paper-sag", "robot_id": "paper",
+        "dataset_id": "0b6f4f2e-3c1d-4e8a-9b7c-2d5e8f1a4c3b",
+        "anfis": {"mfs_per_input": 3, "mf_type": "gbell", "epochs": 10},
+        "description": "Sag of the paper's robot, lp tensions", "tags": ["lp", "paper"],
+    }]})
+
     name: ModelName
     robot_id: str = Field(min_length=1, max_length=80, pattern=REFERENCE_PATTERN,
                           description="The robot revision: id, name (latest) or `name@revision`")
@@ -118,8 +150,11 @@ class ModelCreate(StrictModel):
         "A dataset of a revision of the same robot name, with the robot's number of cables: "
         "ready, or still being generated (queued or running), in which case the training job "
         "waits for the dataset's job and fails if that job fails or is cancelled"))
-    anfis: AnfisSettings = Field(default_factory=AnfisSettings)
-    description: Description = ""
+    anfis: AnfisSettings = Field(default_factory=AnfisSettings,
+                                 description="Hyper-parameters of the ANFIS (default: the "
+                                 "toolbox's, 3 gbell functions per input, 10 epochs)")
+    description: Description = Field(default="", description="Free text, up to 2,000 "
+                                     "characters: the model's (first version) or the version's")
     tags: Tags = Field(default_factory=list)
 
 
@@ -135,18 +170,32 @@ class ModelSubmitted(BaseModel):
 
 
 class ModelUpdate(StrictModel):
-    description: Description
+    model_config = ConfigDict(json_schema_extra={"examples": [
+        {"description": "Sag of the paper's robot; use `production` for the dashboard"}]})
+
+    description: Description = Field(description="The model's new description (free text, up "
+                                     "to 2,000 characters)")
 
 
 class VersionUpdate(StrictModel):
     """Only the fields given change."""
 
-    description: Description | None = None
-    tags: Tags | None = None
+    model_config = ConfigDict(json_schema_extra={"examples": [
+        {"description": "Checked against measured sag on 2026-12-01", "tags": ["lp", "checked"]},
+        {"tags": ["candidate"]},
+    ]})
+
+    description: Description | None = Field(default=None, description="The version's new "
+                                            "description; left out: unchanged")
+    tags: Tags | None = Field(default=None, description="The version's new tags (replace the "
+                              "old ones), up to 32; left out: unchanged")
 
 
 class AliasSet(StrictModel):
-    version: int = Field(ge=1, le=MAX_VERSION)
+    model_config = ConfigDict(json_schema_extra={"examples": [{"version": 1}]})
+
+    version: int = Field(ge=1, le=MAX_VERSION, description="The version the alias points at "
+                         "from now on (not archived)")
 
     _integer = field_validator("version", mode="before")(_not_bool)
 
@@ -161,17 +210,19 @@ class SplitMetrics(BaseModel):
     """Per cable: every list is indexed by cable."""
 
     n: int = Field(description="Rows of the split")
-    rmse: list[float]
-    mae: list[float]
-    max_abs_error: list[float]
+    rmse: list[float] = Field(description="Root-mean-square error of the predicted sag, m")
+    mae: list[float] = Field(description="Mean absolute error of the predicted sag, m")
+    max_abs_error: list[float] = Field(description="Largest absolute error of the predicted "
+                                       "sag, m")
     r: list[float | None] = Field(description="Pearson r; null where undefined (constant)")
-    histogram: Histogram
+    histogram: Histogram = Field(description="Distribution of the errors, per cable")
 
 
 class Lineage(BaseModel):
-    robot_id: str
-    dataset_id: str | None
-    job_id: str | None
+    robot_id: str = Field(description="The robot revision the version is for")
+    dataset_id: str | None = Field(description="The dataset it was trained (or measured) on; "
+                                   "null for an import without a dataset")
+    job_id: str | None = Field(description="The training job that made it; null for an import")
     code_version: str = Field(description="The installed cdpr-sag version that made it")
 
 
@@ -190,19 +241,21 @@ class VersionPhysics(BaseModel):
 
 
 class VersionSummary(BaseModel):
-    name: str
-    version: int
-    id: str
-    source: Literal["trained", "imported"]
-    created_at: datetime
-    archived: bool
-    archived_at: datetime | None
-    description: str
-    tags: list[str]
-    aliases: list[str]
+    name: str = Field(description="The model's name")
+    version: int = Field(description="The version number: 1, 2, … in the order made")
+    id: str = Field(description="The version's id (UUID)")
+    source: Literal["trained", "imported"] = Field(description="`trained` by a training job, "
+                                                   "or `imported` from .fis files")
+    created_at: datetime = Field(description="When the version was stored (UTC)")
+    archived: bool = Field(description="Archived: resolves by number only, never by alias nor "
+                           "as the latest")
+    archived_at: datetime | None = Field(description="When it was archived (null: it is not)")
+    description: str = Field(description="Free text")
+    tags: list[str] = Field(description="Free labels")
+    aliases: list[str] = Field(description="The aliases that point at this version")
     checksum: str = Field(description="SHA-256 of the canonical JSON of `parameters`")
-    n_cables: int
-    lineage: Lineage
+    n_cables: int = Field(description="Cables, i.e. sag outputs, of the model")
+    lineage: Lineage = Field(description="Where it came from: robot, dataset, job, code")
     physics: VersionPhysics | None = Field(
         description="The physics of its dataset; null for an import without a dataset")
     metrics: dict[str, SplitMetrics] = Field(
@@ -219,34 +272,35 @@ class VersionPublic(VersionSummary):
 
 
 class VersionList(BaseModel):
-    items: list[VersionSummary]
-    total: int
-    limit: int
-    offset: int
+    items: list[VersionSummary] = Field(description=ITEMS_DESCRIPTION)
+    total: int = Field(description=TOTAL_DESCRIPTION)
+    limit: int = Field(description=LIMIT_DESCRIPTION)
+    offset: int = Field(description=OFFSET_DESCRIPTION)
 
 
 class ModelPublic(BaseModel):
-    name: str
-    robot_name: str
-    description: str
-    created_at: datetime
+    name: str = Field(description="The model's name (unique in the team)")
+    robot_name: str = Field(description="The robot name its versions are for")
+    description: str = Field(description="Free text")
+    created_at: datetime = Field(description="When the model was registered (UTC)")
     latest_version: int | None = Field(description="The highest version not archived")
-    n_versions: int
+    n_versions: int = Field(description="Versions, archived ones too")
     aliases: dict[str, int] = Field(description="alias -> version")
 
 
 class ModelList(BaseModel):
-    items: list[ModelPublic]
-    total: int
-    limit: int
-    offset: int
+    items: list[ModelPublic] = Field(description=ITEMS_DESCRIPTION)
+    total: int = Field(description=TOTAL_DESCRIPTION)
+    limit: int = Field(description=LIMIT_DESCRIPTION)
+    offset: int = Field(description=OFFSET_DESCRIPTION)
 
 
 class AliasPublic(BaseModel):
-    name: str
-    alias: str
-    version: int
-    previous_version: int | None
+    name: str = Field(description="The model's name")
+    alias: str = Field(description="The alias, e.g. `production`")
+    version: int = Field(description="The version it points at now")
+    previous_version: int | None = Field(description="The version it pointed at before (null: "
+                                         "the alias is new)")
 
 
 class TrainingCurves(BaseModel):
@@ -261,11 +315,12 @@ class TrainingCurves(BaseModel):
 class Comparison(BaseModel):
     """Columns indexed like `versions`."""
 
-    name: str
-    versions: list[int]
-    source: list[str]
-    created_at: list[datetime]
-    settings: list[dict[str, Any]]
+    name: str = Field(description="The model's name")
+    versions: list[int] = Field(description="The versions compared, as asked")
+    source: list[str] = Field(description="`trained` or `imported`, per version")
+    created_at: list[datetime] = Field(description="When each version was stored (UTC)")
+    settings: list[dict[str, Any]] = Field(description="Each version's training settings "
+                                           "(`anfis`) or, for an import, its files")
     dataset_id: list[str | None] = Field(description="The dataset of each version")
     physics: list[VersionPhysics | None] = Field(description="The physics of each version's "
                                                  "dataset (null: unknown)")

@@ -7,9 +7,18 @@ from datetime import datetime
 from typing import Annotated
 
 from fastapi import Path
-from pydantic import AfterValidator, BaseModel, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
-from service.kit.schemas import MAX_FORCE, ForceVector, Point, StrictModel
+from service.kit.schemas import (
+    ITEMS_DESCRIPTION,
+    LIMIT_DESCRIPTION,
+    MAX_FORCE,
+    OFFSET_DESCRIPTION,
+    TOTAL_DESCRIPTION,
+    ForceVector,
+    Point,
+    StrictModel,
+)
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
 # An id (UUID), a name, or name@revision: never anything a database could choke on (NUL, …).
@@ -47,59 +56,78 @@ class CableIn(StrictModel):
 
 
 class WorkspaceBox(StrictModel):
-    min: Point
-    max: Point
+    """An axis-aligned box, m: every coordinate of `min` below the same one of `max`."""
+
+    min: Point = Field(description="Lower corner [x, y, z], m")
+    max: Point = Field(description="Upper corner [x, y, z], m")
 
 
 class RobotCreate(StrictModel):
     """A robot configuration. Posting an existing name creates its next revision."""
 
+    model_config = ConfigDict(json_schema_extra={"examples": [{
+        "name": "paper-copy",
+        "anchors": [[4, 4, 4], [-4, 4, 4], [-4, -4, 4], [4, -4, 4]],
+        "cable": {"linear_density": 0.24, "axial_stiffness": None, "diameter": 0.008},
+        "tension_limits": [80, 3000],
+        "end_effector_mass": 100,
+        "workspace_box": {"min": [-3.5, -3.5, 0.2], "max": [3.5, 3.5, 3.0]},
+    }]})
+
     name: RobotName
     anchors: list[Point] = Field(min_length=3, max_length=MAX_ANCHORS,
                                  description="m x 3 cable exit points A_i, m")
-    cable: CableIn
+    cable: CableIn = Field(description="The cable of every anchor (unless `cable_overrides`)")
     cable_overrides: list[CableIn | None] | None = Field(
         default=None, max_length=MAX_ANCHORS,
         description="Optional per-cable properties (one entry per anchor; null = `cable`)")
     tension_limits: list[Annotated[float, Field(ge=0, le=MAX_FORCE, allow_inf_nan=False)]] = (
         Field(min_length=2, max_length=2, description="[tau_min, tau_max], N"))
-    end_effector_mass: float = Field(ge=0, le=1e7, allow_inf_nan=False, description="kg")
-    external_force: ForceVector = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    end_effector_mass: float = Field(ge=0, le=1e7, allow_inf_nan=False,
+                                     description="Mass of the end effector and its load, kg")
+    external_force: ForceVector = Field(default_factory=lambda: [0.0, 0.0, 0.0],
+                                        description="[Fx, Fy, Fz] applied to the end effector "
+                                        "besides its weight, N")
     gravity: float = Field(default=9.80665, ge=0, le=1e3, allow_inf_nan=False,
-                           description="m/s^2")
-    workspace_box: WorkspaceBox | None = None
+                           description="Acceleration of gravity (along -z), m/s^2")
+    workspace_box: WorkspaceBox | None = Field(
+        default=None, description="The box that datasets sample and the workspace grid "
+        "covers, m; null: none (give one in the dataset request)")
 
 
 class CableOut(BaseModel):
-    linear_density: float
-    axial_stiffness: float | None
-    diameter: float | None
+    linear_density: float = Field(description="rho, kg per m of unstrained cable")
+    axial_stiffness: float | None = Field(description="EA in N; null = inextensible")
+    diameter: float | None = Field(description="m, informational (null: not given)")
 
 
 class WorkspaceBoxOut(BaseModel):
-    min: list[float]
-    max: list[float]
+    min: list[float] = Field(description="Lower corner [x, y, z], m")
+    max: list[float] = Field(description="Upper corner [x, y, z], m")
 
 
 class RobotPublic(BaseModel):
     """A stored revision: the configuration as the core normalised it, with id and revision."""
 
-    id: str
-    revision: int
-    name: str
-    created_at: datetime
-    anchors: list[list[float]]
-    cable: CableOut
-    cable_overrides: list[CableOut | None] | None
-    tension_limits: list[float]
-    end_effector_mass: float
-    external_force: list[float]
-    gravity: float
-    workspace_box: WorkspaceBoxOut | None
+    id: str = Field(description="The revision's id (UUID): addresses exactly this revision")
+    revision: int = Field(description="1 for the first configuration of `name`, then 2, 3, …")
+    name: str = Field(description="The robot's name, shared by all its revisions")
+    created_at: datetime = Field(description="When the revision was stored (UTC)")
+    anchors: list[list[float]] = Field(description="m x 3 cable exit points A_i, m")
+    cable: CableOut = Field(description="The cable of every anchor (unless `cable_overrides`)")
+    cable_overrides: list[CableOut | None] | None = Field(
+        description="Per-cable properties (null entries: `cable`); null: none")
+    tension_limits: list[float] = Field(description="[tau_min, tau_max], N")
+    end_effector_mass: float = Field(description="Mass of the end effector and its load, kg")
+    external_force: list[float] = Field(description="[Fx, Fy, Fz] applied to the end effector "
+                                        "besides its weight, N")
+    gravity: float = Field(description="Acceleration of gravity (along -z), m/s^2")
+    workspace_box: WorkspaceBoxOut | None = Field(
+        description="The box that datasets sample and the workspace grid covers, m; null: none")
 
 
 class RobotList(BaseModel):
-    items: list[RobotPublic]
-    total: int
-    limit: int
-    offset: int
+    items: list[RobotPublic] = Field(description=ITEMS_DESCRIPTION)
+    total: int = Field(description=TOTAL_DESCRIPTION)
+    limit: int = Field(description=LIMIT_DESCRIPTION)
+    offset: int = Field(description=OFFSET_DESCRIPTION)

@@ -8,7 +8,7 @@ import io
 from typing import Annotated, Any
 
 import numpy as np
-from pydantic import Field
+from pydantic import ConfigDict, Field
 from sqlalchemy.orm import Session
 
 from cdpr.robot import Robot
@@ -43,18 +43,34 @@ ARTIFACTS = {"results.json": "application/json", "results.csv": "text/csv"}
 class BatchPath(StrictModel):
     name: str | None = Field(default=None, max_length=128,
                              description="Shown in the results (default: `path-<index>`)")
-    path: PathSpec
-    timing: Timing | None = None
+    path: PathSpec = Field(description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "
+                           "`type`), as for `trajectories/evaluate`")
+    timing: Timing | None = Field(default=None, description="Timing of an untimed path; null: "
+                                  "untimed unless `nodes` carry `time`")
 
 
 class TrajectoryBatchRequest(IKMethods, StrictModel):
     """Paths evaluated with the same methods (and surrogate) in one background job."""
 
-    paths: list[BatchPath] = Field(min_length=1, max_length=MAX_BATCH_PATHS)
+    model_config = ConfigDict(json_schema_extra={"examples": [
+        {"paths": [
+            {"name": "seed ellipse", "path": {"type": "ellipse"}},
+            {"name": "table II", "path": {"type": "table_ii", "step": 0.05},
+             "timing": {"speed": 0.5}},
+            {"path": {"type": "waypoints", "points": [[0, 0, 1], [2, 1, 1.5]],
+                      "nodes_per_segment": 50}},
+        ], "tension_method": "lp", "surrogate": "paper-sag@production"},
+    ]})
+
+    paths: list[BatchPath] = Field(min_length=1, max_length=MAX_BATCH_PATHS,
+                                   description="1 to 1,000 paths (at most 500,000 nodes in "
+                                   "all, and 2,000,000 nodes x cables)")
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
     allow_physics_mismatch: bool = Field(default=False,
                                          description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
-    jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = None
+    jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = Field(
+        default=None, description="N; default: per path and cable, ten times the median change "
+        "along the path, and at least 1 % of the tension range")
 
 
 def single(request: TrajectoryBatchRequest, index: int) -> TrajectoryRequest:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import ConfigDict, Field
 
 from service.kit.schemas import MAX_COORDINATE, Coordinate, IKMethods, Point, StrictModel
 from service.models.schemas import (
@@ -21,36 +21,46 @@ MAX_PATH_NODES = 200_000
 class EllipsePath(StrictModel):
     """Seed eq. 7: x = cx + a sin t, y = cy + b cos t, z = cz, ``nodes`` steps of t in [0, 2 pi)."""
 
-    type: Literal["ellipse"]
-    center: Point = Field(default_factory=lambda: [0.0, 0.0, 1.0])
+    type: Literal["ellipse"] = Field(description="`ellipse`")
+    center: Point = Field(default_factory=lambda: [0.0, 0.0, 1.0],
+                          description="[cx, cy, cz], m (default: the seed's, [0, 0, 1])")
     radii: Annotated[list[Length], Field(min_length=2, max_length=2)] = Field(
-        default_factory=lambda: [2.8, 1.5])
-    nodes: int = Field(default=360, ge=3, le=MAX_PATH_NODES)
+        default_factory=lambda: [2.8, 1.5],
+        description="[a, b] along x and y, m (default: the seed's, [2.8, 1.5])")
+    nodes: int = Field(default=360, ge=3, le=MAX_PATH_NODES,
+                       description="Nodes along the curve, evenly spaced in t")
 
 
 class WaypointsPath(StrictModel):
     """Linear motion through the points; each segment cut every ``step`` m or into
     ``nodes_per_segment`` pieces (give exactly one)."""
 
-    type: Literal["waypoints"]
-    points: list[Point] = Field(min_length=2, max_length=10_000)
-    step: Length | None = None
-    nodes_per_segment: int | None = Field(default=None, ge=1, le=MAX_PATH_NODES)
+    type: Literal["waypoints"] = Field(description="`waypoints`")
+    points: list[Point] = Field(min_length=2, max_length=10_000,
+                                description="The waypoints [x, y, z], m, in order")
+    step: Length | None = Field(default=None, description="Cut each segment every `step` m "
+                                "(or give `nodes_per_segment`)")
+    nodes_per_segment: int | None = Field(default=None, ge=1, le=MAX_PATH_NODES,
+                                          description="Cut each segment into this many pieces "
+                                          "(or give `step`)")
 
 
 class TableIIPath(StrictModel):
     """The seed's point-to-point path P1 -> ... -> P11 = P1 (Table II), cut every ``step`` m."""
 
-    type: Literal["table_ii"]
-    step: Length = 0.05
+    type: Literal["table_ii"] = Field(description="`table_ii`")
+    step: Length = Field(default=0.05, description="Distance between nodes, m")
 
 
 class NodesPath(StrictModel):
     """Explicit nodes, optionally with their times (s, increasing)."""
 
-    type: Literal["nodes"]
-    nodes: list[Point] = Field(min_length=1, max_length=MAX_PATH_NODES)
-    time: list[Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e9)]] | None = None
+    type: Literal["nodes"] = Field(description="`nodes`")
+    nodes: list[Point] = Field(min_length=1, max_length=MAX_PATH_NODES,
+                               description="The nodes [x, y, z], m, in order")
+    time: list[Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e9)]] | None = Field(
+        default=None, description="The time of each node, s, increasing (one per node); "
+        "null: untimed, or timed by `timing`")
 
 
 PathSpec = Annotated[EllipsePath | WaypointsPath | TableIIPath | NodesPath,
@@ -60,15 +70,31 @@ PathSpec = Annotated[EllipsePath | WaypointsPath | TableIIPath | NodesPath,
 class Timing(StrictModel):
     """Constant speed along the arc length or, with ``acceleration``, a trapezoidal profile."""
 
-    speed: Rate
-    acceleration: Rate | None = None
+    speed: Rate = Field(description="Cruise speed along the path, m/s")
+    acceleration: Rate | None = Field(default=None, description="Acceleration and deceleration "
+                                      "of a trapezoidal profile, m/s^2; null: constant speed")
 
 
 class TrajectoryRequest(IKMethods, StrictModel):
     """A path to evaluate exactly and, with ``surrogate``, by a registered model."""
 
-    path: PathSpec
-    timing: Timing | None = None
+    model_config = ConfigDict(json_schema_extra={"examples": [
+        {"path": {"type": "ellipse", "center": [0, 0, 1], "radii": [2.8, 1.5], "nodes": 360}},
+        {"path": {"type": "table_ii", "step": 0.05}, "timing": {"speed": 0.5,
+                                                               "acceleration": 1.0}},
+        {"path": {"type": "waypoints", "points": [[0, 0, 1], [2, 1, 1.5], [2, -1, 2]],
+                  "step": 0.1},
+         "surrogate": "paper-sag@production"},
+        {"path": {"type": "nodes", "nodes": [[0, 0, 1], [0.5, 0, 1], [1, 0, 1]],
+                  "time": [0, 1, 2]},
+         "tension_method": "min_norm", "statics": "coupled"},
+    ]})
+
+    path: PathSpec = Field(description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "
+                           "`type`)")
+    timing: Timing | None = Field(default=None, description="Timing of an untimed path (then "
+                                  "the answer has `time` and `cable_speed`); null: untimed "
+                                  "unless `nodes` carry `time`")
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
     allow_physics_mismatch: bool = Field(default=False,
                                          description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)

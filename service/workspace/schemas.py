@@ -13,9 +13,9 @@ GridCount = Annotated[int, Field(ge=2, le=60)]
 
 class WorkspaceGrid(BaseModel):
     format: Literal["json", "png"] = Field(default="json", description="json or a PNG plot")
-    nx: GridCount = 25
-    ny: GridCount = 25
-    nz: GridCount = 12
+    nx: GridCount = Field(default=25, description="Grid nodes along x, over the box")
+    ny: GridCount = Field(default=25, description="Grid nodes along y, over the box")
+    nz: GridCount = Field(default=12, description="Grid nodes along z, over the box")
 
 
 class WorkspaceQuery(IKMethods, WorkspaceGrid):
@@ -24,4 +24,5 @@ class WorkspaceQuery(IKMethods, WorkspaceGrid):
 
     # The one method default that differs from IKMethods': this route has always drawn the
     # straight-cable workspace (as `cdpr.workspace.is_feasible` and `plots.workspace` do).
-    cable_model: CableModel = "straight"
+    cable_model: CableModel = Field(default="straight", description=(
+        "`straight` (the default here: the paper's workspace) or `catenary` (docs/physics.md)"))
