@@ -153,8 +153,8 @@ class ModelCreate(StrictModel):
     anfis: AnfisSettings = Field(default_factory=AnfisSettings,
                                  description="Hyper-parameters of the ANFIS (default: the "
                                  "toolbox's, 3 gbell functions per input, 10 epochs)")
-    description: Description = Field(default="", description="Free text, up to 2,000 "
-                                     "characters: the model's (first version) or the version's")
+    description: Description = Field(default="", description="Free text for the new version, "
+                                     "up to 2,000 characters")
     tags: Tags = Field(default_factory=list)
 
 
@@ -282,7 +282,7 @@ class ModelPublic(BaseModel):
     name: str = Field(description="The model's name (unique in the team)")
     robot_name: str = Field(description="The robot name its versions are for")
     description: str = Field(description="Free text")
-    created_at: datetime = Field(description="When the model was registered (UTC)")
+    created_at: datetime = Field(description="When its first version was registered (UTC)")
     latest_version: int | None = Field(description="The highest version not archived")
     n_versions: int = Field(description="Versions, archived ones too")
     aliases: dict[str, int] = Field(description="alias -> version")

@@ -45,8 +45,9 @@ class BatchPath(StrictModel):
                              description="Shown in the results (default: `path-<index>`)")
     path: PathSpec = Field(description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "
                            "`type`), as for `trajectories/evaluate`")
-    timing: Timing | None = Field(default=None, description="Timing of an untimed path; null: "
-                                  "untimed unless `nodes` carry `time`")
+    timing: Timing | None = Field(default=None, description="Times the path along its arc "
+                                  "length (replacing any `time` of `nodes`); null: untimed "
+                                  "unless `nodes` carry `time`")
 
 
 class TrajectoryBatchRequest(IKMethods, StrictModel):

@@ -60,7 +60,7 @@ class NodesPath(StrictModel):
                                description="The nodes [x, y, z], m, in order")
     time: list[Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e9)]] | None = Field(
         default=None, description="The time of each node, s, increasing (one per node); "
-        "null: untimed, or timed by `timing`")
+        "null: untimed (a `timing` replaces these times)")
 
 
 PathSpec = Annotated[EllipsePath | WaypointsPath | TableIIPath | NodesPath,
@@ -72,7 +72,9 @@ class Timing(StrictModel):
 
     speed: Rate = Field(description="Cruise speed along the path, m/s")
     acceleration: Rate | None = Field(default=None, description="Acceleration and deceleration "
-                                      "of a trapezoidal profile, m/s^2; null: constant speed")
+                                      "of a trapezoidal profile from rest to rest (triangular "
+                                      "if the path is too short to reach `speed`), m/s^2; "
+                                      "null: constant speed")
 
 
 class TrajectoryRequest(IKMethods, StrictModel):
@@ -92,9 +94,10 @@ class TrajectoryRequest(IKMethods, StrictModel):
 
     path: PathSpec = Field(description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "
                            "`type`)")
-    timing: Timing | None = Field(default=None, description="Timing of an untimed path (then "
-                                  "the answer has `time` and `cable_speed`); null: untimed "
-                                  "unless `nodes` carry `time`")
+    timing: Timing | None = Field(default=None, description="Times the path along its arc "
+                                  "length (replacing any `time` of `nodes`); the answer then "
+                                  "has `time` and `cable_speed`. Null: untimed unless `nodes` "
+                                  "carry `time`")
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
     allow_physics_mismatch: bool = Field(default=False,
                                          description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
