@@ -23,6 +23,8 @@ from service.keys import service as keys_service
 from service.keys.routes import router as keys_router
 from service.kinematics.batching import IKBatcher
 from service.kinematics.deps import IKServices
+from service.kinematics.forward import FKBatcher
+from service.kinematics.forward_routes import router as forward_router
 from service.kinematics.routes import router as kinematics_router
 from service.kit.errors import install_error_handlers
 from service.kit.limits import BodyLimitMiddleware
@@ -126,12 +128,14 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
     app.state.surrogates = Surrogates(db)
     app.state.ik = IKServices(settings=settings, batcher=IKBatcher(),
                               surrogates=app.state.surrogates)
+    app.state.fk_batcher = FKBatcher()
     app.state.enqueue = enqueue if enqueue is not None else make_enqueue(settings)
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_body_bytes=settings.max_body_bytes)
     app.add_middleware(MetricsMiddleware)
     # The hot route first: routes are matched in order.
     app.include_router(kinematics_router)
+    app.include_router(forward_router)
     app.include_router(robots_router)
     app.include_router(workspace_router)
     app.include_router(trajectories_router)

@@ -1,0 +1,168 @@
+"""Forward kinematics over HTTP: validate, one vectorised ``cdpr.statics.forward_kinematics``
+call per batch, and the column-oriented answer.
+
+Small requests that reach the event loop together are solved in one core call, as ``ik``'s
+are (batching.py): the batch is flushed by ``loop.call_soon``, so nothing waits on a timer.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Hashable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from cdpr.robot import Robot
+from cdpr.forward import FK_COLUMNS
+from cdpr.statics import FKResult, forward_kinematics
+from service.kinematics.forward_schemas import FKRequest
+from service.kit.errors import (
+    InvalidInput,
+    PayloadTooLarge,
+    invalid_from_value_error,
+    problem_entry,
+)
+
+ALL_COLUMNS = ("status", *FK_COLUMNS)  # `status` always
+
+
+def check_size(request: FKRequest, robot: Robot, max_poses: int, max_pose_cables: int) -> None:
+    """413 beyond the same limits as ``ik``: sets of lengths, and sets x cables."""
+    n = len(request.cable_lengths)
+    if n > max_poses:
+        raise PayloadTooLarge(
+            f"`cable_lengths` holds {n} sets; the limit per request is {max_poses}")
+    cells = n * robot.n_cables
+    if cells > max_pose_cables:
+        raise PayloadTooLarge(
+            f"`cable_lengths` x cables is {n} x {robot.n_cables} = {cells}; the limit per "
+            f"request is {max_pose_cables} (CDPR_MAX_POSE_CABLES)")
+
+
+def check_shape(request: FKRequest, robot: Robot) -> None:
+    """422 naming every set of the wrong size (`cable_lengths[i]`) and `initial_poses` of
+    another length than `cable_lengths`."""
+    m = robot.n_cables
+    errors = [problem_entry(("body", "cable_lengths", i),
+                            f"holds {len(row)} lengths; robot {robot.name!r} has {m} cables")
+              for i, row in enumerate(request.cable_lengths) if len(row) != m]
+    if request.initial_poses is not None and len(request.initial_poses) != len(
+            request.cable_lengths):
+        errors.append(problem_entry(
+            ("body", "initial_poses"), f"holds {len(request.initial_poses)} poses; give one "
+            f"per set of `cable_lengths` ({len(request.cable_lengths)})"))
+    if errors:
+        shown = "; ".join(f"`{entry['field']}` {entry['message']}" for entry in errors[:3])
+        more = f" (and {len(errors) - 3} more)" if len(errors) > 3 else ""
+        raise InvalidInput(shown + more, errors=errors)
+
+
+def arrays(request: FKRequest) -> tuple[np.ndarray, np.ndarray | None]:
+    """The lengths (n, m) and the starts (n, 3) or None, as float arrays."""
+    lengths = np.asarray(request.cable_lengths, dtype=np.float64)
+    starts = (None if request.initial_poses is None
+              else np.asarray(request.initial_poses, dtype=np.float64))
+    return lengths, starts
+
+
+def compute(robot: Robot, lengths: np.ndarray, starts: np.ndarray | None,
+            cable_model: str) -> FKResult:
+    """One vectorised core call."""
+    try:
+        with np.errstate(all="ignore"):
+            return forward_kinematics(robot, lengths, cable_model=cable_model,
+                                      initial_poses=starts)
+    except ValueError as error:
+        raise invalid_from_value_error(error) from None
+
+
+def columns(result: FKResult, robot_id: str, request: FKRequest) -> dict[str, Any]:
+    """The response body: numpy arrays for numbers (orjson writes NaN as null), lists for
+    ``status`` and ``within_limits`` (null where the set is not ok)."""
+    wanted = None if request.fields is None else set(request.fields)
+    names = [name for name in ALL_COLUMNS if wanted is None or name in wanted or name == "status"]
+    out: dict[str, Any] = {"robot_id": robot_id, "n_poses": int(result.poses.shape[0]),
+                           "cable_model": request.cable_model}
+    out.update(result.to_columns([name for name in names if name != "within_limits"],
+                                 as_lists=False))
+    if "within_limits" in names:
+        out["within_limits"] = [bool(flag) if ok else None
+                                for flag, ok in zip(result.within_limits.tolist(),
+                                                    result.ok.tolist(), strict=True)]
+    return out
+
+
+def solve(robot: Robot, robot_id: str, request: FKRequest) -> dict[str, Any]:
+    lengths, starts = arrays(request)
+    return columns(compute(robot, lengths, starts, request.cable_model), robot_id, request)
+
+
+@dataclass
+class _Batch:
+    robot: Robot
+    cable_model: str
+    lengths: list[np.ndarray] = field(default_factory=list)
+    starts: list[np.ndarray | None] = field(default_factory=list)
+    futures: list[asyncio.Future[FKResult]] = field(default_factory=list)
+
+
+class FKBatcher:
+    """Per event loop: queues small requests and solves each group in one core call.
+
+    Requests of the same robot revision and cable model are grouped; a request without
+    ``initial_poses`` gets NaN starts, which the core reads as "the straight-cable start", so
+    its rows are solved exactly as they would be alone.
+    """
+
+    def __init__(self, max_poses: int = 4096) -> None:
+        self.max_poses = max_poses
+        self._batches: dict[Hashable, _Batch] = {}
+        self._scheduled = False
+        self.calls = 0  # core calls made (for tests and metrics)
+
+    async def solve(self, robot: Robot, revision: Hashable, request: FKRequest) -> FKResult:
+        loop = asyncio.get_running_loop()
+        lengths, starts = arrays(request)
+        key = (revision, request.cable_model)
+        batch = self._batches.get(key)
+        if batch is None or sum(len(x) for x in batch.lengths) + len(lengths) > self.max_poses:
+            if batch is not None:
+                self._run(batch)
+            batch = self._batches[key] = _Batch(robot=robot, cable_model=request.cable_model)
+        future: asyncio.Future[FKResult] = loop.create_future()
+        batch.lengths.append(lengths)
+        batch.starts.append(starts)
+        batch.futures.append(future)
+        if not self._scheduled:
+            self._scheduled = True
+            loop.call_soon(self._flush)
+        return await future
+
+    def _flush(self) -> None:
+        self._scheduled = False
+        batches, self._batches = self._batches, {}
+        for batch in batches.values():
+            self._run(batch)
+
+    def _run(self, batch: _Batch) -> None:
+        self.calls += 1
+        starts: np.ndarray | None = None
+        if any(s is not None for s in batch.starts):
+            starts = np.concatenate([np.full((len(x), 3), np.nan) if s is None else s
+                                     for x, s in zip(batch.lengths, batch.starts, strict=True)])
+        try:
+            result = compute(batch.robot, np.concatenate(batch.lengths), starts,
+                             batch.cable_model)
+        except Exception as error:  # every request of the batch gets the same error
+            for future in batch.futures:
+                if not future.done():
+                    future.set_exception(error)
+            return
+        start = 0
+        for lengths, future in zip(batch.lengths, batch.futures, strict=True):
+            rows = np.arange(start, start + len(lengths))
+            start += len(lengths)
+            if not future.done():  # a client that went away
+                future.set_result(result.take(rows))
