@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from cdpr.robot import Robot
 from cdpr.forward import FK_COLUMNS
+from cdpr.robot import Robot
 from cdpr.statics import FKResult, forward_kinematics
 from service.kinematics.forward_schemas import FKRequest
 from service.kit.errors import (

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -19,8 +19,8 @@ CableLength = Annotated[float, Field(allow_inf_nan=False, gt=0, le=MAX_COORDINAT
 
 # The paper robot's lengths for P = (0, 0, 1) and (0, -0.5, 1) under coupled statics (what
 # `ik` answers there, to the micrometre).
-_EXAMPLE_LENGTHS = [6.403287, 6.403287, 6.403287, 6.403287]
-_EXAMPLE_LENGTHS_2 = [6.727041, 6.727041, 6.103397, 6.103397]
+_EXAMPLE_LENGTHS: Any = [6.403287, 6.403287, 6.403287, 6.403287]
+_EXAMPLE_LENGTHS_2: Any = [6.727041, 6.727041, 6.103397, 6.103397]
 
 
 class FKRequest(StrictModel):

@@ -65,7 +65,7 @@ def test_round_trip_with_coupled_ik(client: TestClient, team: Team, paper_id: st
 @pytest.mark.parametrize("cable_model", ["catenary", "straight"])
 def test_answers_equal_the_core(client: TestClient, team: Team, paper_id: str,
                                 cable_model: str) -> None:
-    lengths = _coupled_lengths(client, team, paper_id) + [[0.5, 0.5, 0.5, 0.5]]
+    lengths = [*_coupled_lengths(client, team, paper_id), [0.5, 0.5, 0.5, 0.5]]
     starts = [*POSES, [0.0, 0.0, 1.0]]
     response = client.post(f"/api/v1/robots/{paper_id}/fk",
                            json={"cable_lengths": lengths, "initial_poses": starts,
@@ -119,7 +119,7 @@ def test_bad_lengths_are_422_naming_the_set(client: TestClient, team: Team, pape
 @pytest.mark.parametrize("text", ["NaN", "Infinity", "-Infinity"])
 def test_non_finite_length_is_422(client: TestClient, team: Team, paper_id: str,
                                   text: str) -> None:
-    raw = '{"cable_lengths": [[6.4, 6.4, 6.4, 6.4], [6.4, 6.4, %s, 6.4]]}' % text
+    raw = f'{{"cable_lengths": [[6.4, 6.4, 6.4, 6.4], [6.4, 6.4, {text}, 6.4]]}}'
     response = client.post(f"/api/v1/robots/{paper_id}/fk", content=raw,
                            headers={**team.headers("read"), "content-type": "application/json"})
     assert_problem(response, 422, field="cable_lengths[1][2]")
@@ -167,7 +167,8 @@ def test_too_many_sets_is_413(make_client: Callable[..., TestClient], team: Team
 
 def test_every_example_of_the_schema_works(client: TestClient, team: Team,
                                            paper_id: str) -> None:
-    examples = FKRequest.model_config["json_schema_extra"]["examples"]  # type: ignore[index]
+    extra: Any = FKRequest.model_config["json_schema_extra"]
+    examples: list[dict[str, Any]] = extra["examples"]
     assert examples
     for example in examples:
         response = client.post(f"/api/v1/robots/{paper_id}/fk", json=example,
@@ -199,7 +200,7 @@ def test_concurrent_requests_share_core_calls_and_get_their_own_rows(
     url = f"/api/v1/robots/{paper_id}/fk"
 
     async def burst() -> list[httpx.Response]:
-        transport = httpx.ASGITransport(app=app)  # type: ignore[arg-type]
+        transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://test") as http:
             bodies: list[dict[str, Any]] = [{"cable_lengths": [row]} for row in lengths]
             bodies[1]["initial_poses"] = [POSES[1]]  # a warm start in the same batch
