@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import csv
 import io
-from typing import Annotated, Any
+import tempfile
+from typing import IO, Annotated, Any
 
 import numpy as np
 from pydantic import Field
@@ -29,8 +30,14 @@ from service.models.schemas import (
 )
 from service.models.surrogates import Surrogates, with_surrogate_physics
 from service.robots.service import LoadedRobot
-from service.trajectories.schemas import PathSpec, Timing, TrajectoryRequest
-from service.trajectories.service import build_path
+from service.trajectories.schemas import (
+    POSITION_ERROR_DESCRIPTION,
+    PathSpec,
+    PositionModel,
+    Timing,
+    TrajectoryRequest,
+)
+from service.trajectories.service import build_path, check_position_error
 
 MAX_BATCH_PATHS = 1000
 # Results are stored as one CSV and one JSON artifact of about 120 bytes each per node and
@@ -54,7 +61,12 @@ class TrajectoryBatchRequest(IKMethods, StrictModel):
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
     allow_physics_mismatch: bool = Field(default=False,
                                          description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
-    jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = None
+    jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = Field(
+        default=None, description="As in trajectory evaluation, for every path")
+    position_error: list[PositionModel] = Field(
+        default_factory=list, max_length=4, description=POSITION_ERROR_DESCRIPTION + ". In "
+        "`results.csv`: a `position_error_<model>` column per model; in `results.json` and "
+        "each summary: as in trajectory evaluation")
 
 
 def single(request: TrajectoryBatchRequest, index: int) -> TrajectoryRequest:
@@ -62,7 +74,8 @@ def single(request: TrajectoryBatchRequest, index: int) -> TrajectoryRequest:
     return TrajectoryRequest(path=item.path, timing=item.timing, cable_model=request.cable_model,
                              tension_method=request.tension_method, statics=request.statics,
                              surrogate=request.surrogate, jump_threshold=request.jump_threshold,
-                             allow_physics_mismatch=request.allow_physics_mismatch)
+                             allow_physics_mismatch=request.allow_physics_mismatch,
+                             position_error=request.position_error)
 
 
 def max_nodes(n_cables: int) -> int:
@@ -114,6 +127,7 @@ def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Princi
            loaded: LoadedRobot, request: TrajectoryBatchRequest, surrogates: Surrogates) -> Job:
     """Check every path and pin the surrogate (so a bad batch is refused now), then store and
     enqueue the ``trajectory_batch`` job."""
+    check_position_error(request.position_error, request.surrogate is not None)
     build_paths(request, loaded.robot.n_cables)
     with db.read_session() as session:
         request, pinned = pin_surrogate(session, principal, request, loaded.robot, surrogates)
@@ -132,36 +146,93 @@ def _cells(values: np.ndarray | None, row: int) -> list[Any]:
     return [None if not np.isfinite(v) else float(v) for v in values[row]]
 
 
-def to_csv(named: list[tuple[str, TrajectoryEvaluation]], n_cables: int) -> bytes:
-    """One row per node of every path; per-cable fields as ``<field>_<cable>`` (1-based)."""
-    fields = ["chord_length", "cable_length", "sag_length", "tension_anchor",
-              "tension_effector", "sag_predicted", "error"]
-    header = ["path", "name", "node", "x", "y", "z", "time", "segment", "in_workspace",
-              "status"] + [f"{field}_{c + 1}" for field in fields for c in range(n_cables)]
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(header)
-    for index, (name, result) in enumerate(named):
-        ik, path = result.ik, result.path
-        status = np.asarray(ik.status)
-        columns = [ik.chord_length, ik.cable_length, ik.sag_length, ik.tension_anchor,
-                   ik.tension_effector, result.sag_predicted, result.error]
-        blank = [None] * n_cables
-        for node in range(path.nodes.shape[0]):
-            time = None if path.time is None else float(path.time[node])
-            row: list[Any] = [index, name, node, *map(float, path.nodes[node]), time,
-                              int(path.segment[node]), bool(result.in_workspace[node]),
-                              str(status[node])]
-            for values in columns:
-                row += _cells(values, node) if values is not None else blank
-            writer.writerow(["" if cell is None else cell for cell in row])
-    return buffer.getvalue().encode("utf-8")
+CSV_FIELDS = ("chord_length", "cable_length", "sag_length", "tension_anchor",
+              "tension_effector", "sag_predicted", "error")
 
 
-def to_json(robot_id: str, request: TrajectoryBatchRequest,
-            named: list[tuple[str, TrajectoryEvaluation]]) -> bytes:
+def csv_header(n_cables: int, position_models: list[str] | tuple[str, ...] = ()) -> list[str]:
+    """Per-cable fields as ``<field>_<cable>`` (1-based); with positioning error, one
+    ``position_error_<model>`` column (m) per model."""
+    return (["path", "name", "node", "x", "y", "z", "time", "segment", "in_workspace",
+             "status"] + [f"{field}_{c + 1}" for field in CSV_FIELDS for c in range(n_cables)]
+            + [f"position_error_{model}" for model in position_models])
+
+
+def write_csv_rows(writer: Any, index: int, name: str, result: TrajectoryEvaluation,
+                   n_cables: int) -> None:
+    """One row per node of one path (the header is :func:`csv_header`)."""
+    ik, path = result.ik, result.path
+    status = np.asarray(ik.status)
+    columns = [ik.chord_length, ik.cable_length, ik.sag_length, ik.tension_anchor,
+               ik.tension_effector, result.sag_predicted, result.error]
+    errors = list(result.position_error.values())
+    blank = [None] * n_cables
+    for node in range(path.nodes.shape[0]):
+        time = None if path.time is None else float(path.time[node])
+        row: list[Any] = [index, name, node, *map(float, path.nodes[node]), time,
+                          int(path.segment[node]), bool(result.in_workspace[node]),
+                          str(status[node])]
+        for values in columns:
+            row += _cells(values, node) if values is not None else blank
+        for error in errors:
+            value = float(error[node])
+            row.append(value if np.isfinite(value) else None)
+        writer.writerow(["" if cell is None else cell for cell in row])
+
+
+def json_path(robot_id: str, request: TrajectoryBatchRequest, index: int, name: str,
+              result: TrajectoryEvaluation) -> bytes:
+    """One path's entry of ``results.json``."""
     from service.trajectories.service import columns
 
-    return dumps({"robot_id": robot_id, "paths": [
-        {"name": name, **columns(result, robot_id, single(request, index))}
-        for index, (name, result) in enumerate(named)]})
+    return dumps({"name": name, **columns(result, robot_id, single(request, index))})
+
+
+class ArtifactWriter:
+    """``results.csv`` and ``results.json`` written path by path into temporary files, so that
+    a batch's memory holds one path's evaluation at a time, never the whole text.
+
+    The bytes equal those of building both in memory (one ``csv.writer``, one
+    ``dumps({"robot_id": …, "paths": [...]})``): the JSON is written as its opening, each
+    path's object, commas, and its closing.
+    """
+
+    def __init__(self, robot_id: str, request: TrajectoryBatchRequest, n_cables: int,
+                 directory: str | None = None) -> None:
+        self.request, self.robot_id, self.n_cables = request, robot_id, n_cables
+        self.files: dict[str, IO[bytes]] = {
+            name: tempfile.TemporaryFile(prefix="cdpr-batch-", dir=directory)
+            for name in ARTIFACTS}
+        # newline="": the csv module's "\n" rows are written as they are.
+        self._text = io.TextIOWrapper(self.files["results.csv"], encoding="utf-8", newline="",
+                                      write_through=True)
+        self._csv = csv.writer(self._text, lineterminator="\n")
+        self._csv.writerow(csv_header(n_cables, request.position_error))
+        self.files["results.json"].write(b'{"robot_id":' + dumps(robot_id) + b',"paths":[')
+        self._paths = 0
+        self._detached = False
+
+    def add(self, index: int, name: str, result: TrajectoryEvaluation) -> None:
+        write_csv_rows(self._csv, index, name, result, self.n_cables)
+        out = self.files["results.json"]
+        if self._paths:
+            out.write(b",")
+        out.write(json_path(self.robot_id, self.request, index, name, result))
+        self._paths += 1
+
+    def finish(self) -> dict[str, IO[bytes]]:
+        """The files, complete and rewound (the text layer let go of, so that the files
+        outlive this writer)."""
+        self._text.detach()
+        self.files["results.json"].write(b"]}")
+        for file in self.files.values():
+            file.flush()
+            file.seek(0)
+        return self.files
+
+    def close(self) -> None:
+        if not self._detached:
+            self._text.detach()
+            self._detached = True
+        for file in self.files.values():
+            file.close()

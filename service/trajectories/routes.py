@@ -10,6 +10,7 @@ from starlette.responses import Response
 
 from service.keys.deps import ReadPrincipal
 from service.kit.deps import SettingsDep
+from service.kit.errors import InvalidInput
 from service.kit.responses import dumps, problem_responses
 from service.models.deps import SurrogateDep
 from service.models.surrogates import Surrogate, with_surrogate_physics
@@ -36,12 +37,18 @@ async def evaluate_trajectory(
     settings: SettingsDep,
     surrogates: SurrogateDep,
     format: Annotated[Literal["json", "png"], Query(description="json or a PNG plot")] = "json",
-    plot: Annotated[Literal["sag", "lengths", "tensions"], Query(
-        description="Which plot, with format=png")] = "sag",
+    plot: Annotated[Literal["sag", "lengths", "tensions", "position_error"], Query(
+        description="Which plot, with format=png (`position_error`: mm, one line per model "
+        "of the body's `position_error`)")] = "sag",
 ) -> Response:
     """Solve every node of a path (nodes outside the workspace are flagged, not dropped); with
     `surrogate`, compare its sag (the methods left out are then the surrogate's; one set to
-    another value is 422 unless `allow_physics_mismatch`)."""
+    another value is 422 unless `allow_physics_mismatch`); with `position_error`, how far each
+    cable model's lengths put the end effector from every node."""
+    service.check_position_error(body.position_error, body.surrogate is not None)
+    if format == "png" and plot == "position_error" and not body.position_error:
+        raise InvalidInput.at(("query", "plot"), "`plot=position_error` needs the models in "
+                                                 "the body's `position_error`")
     surrogate: Surrogate | None = None
     if body.surrogate is not None:
         surrogate = await surrogates.for_request(principal, body.surrogate, loaded.robot)

@@ -17,6 +17,16 @@ Length = Annotated[float, Field(allow_inf_nan=False, gt=0, le=MAX_COORDINATE)]
 Rate = Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)]
 MAX_PATH_NODES = 200_000
 
+# The cable models whose positioning error a path can report (cdpr.positioning.POSITION_MODELS).
+PositionModel = Literal["straight", "decoupled", "surrogate", "coupled"]
+POSITION_ERROR_DESCRIPTION = (
+    "Cable models whose positioning error to compute at every node inside the workspace: where "
+    "the end effector settles (forward kinematics with the exact sagging cables) when the "
+    "winches pay out that model's lengths (`straight` chords, the `decoupled` statics' L0, the "
+    "`surrogate`'s chord plus predicted sag, or `coupled`, exact: zero to rounding), and its "
+    "distance to the node, m. `surrogate` needs `surrogate`. Each model costs about one forward "
+    "kinematics per node (a few ms per 100 nodes)")
+
 
 class EllipsePath(StrictModel):
     """Seed eq. 7: x = cx + a sin t, y = cy + b cos t, z = cz, ``nodes`` steps of t in [0, 2 pi)."""
@@ -75,6 +85,8 @@ class TrajectoryRequest(IKMethods, StrictModel):
     jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = Field(
         default=None, description="N; default: ten times each cable's median change along "
         "the path, and at least 1 % of the tension range")
+    position_error: list[PositionModel] = Field(
+        default_factory=list, max_length=4, description=POSITION_ERROR_DESCRIPTION)
 
 
 __all__ = ["Coordinate", "TrajectoryRequest"]

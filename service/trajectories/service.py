@@ -20,7 +20,7 @@ from cdpr.trajectory import (
 )
 from cdpr.trajectory import timed as with_timing
 from cdpr.trajectory import waypoints as waypoint_path
-from service.kit.errors import PayloadTooLarge, invalid_from_value_error
+from service.kit.errors import InvalidInput, PayloadTooLarge, invalid_from_value_error
 from service.trajectories.schemas import (
     EllipsePath,
     NodesPath,
@@ -30,7 +30,18 @@ from service.trajectories.schemas import (
 )
 
 PLOTS = {"sag": plots.trajectory_sag, "lengths": plots.trajectory_lengths,
-         "tensions": plots.trajectory_tensions}
+         "tensions": plots.trajectory_tensions,
+         "position_error": plots.position_error_along_path}
+
+
+def check_position_error(models: list[str], has_surrogate: bool,
+                         loc: tuple[str | int, ...] = ("body", "position_error")) -> None:
+    """422 naming ``position_error`` for a model named twice, or ``surrogate`` without one."""
+    if len(set(models)) != len(models):
+        raise InvalidInput.at(loc, f"`position_error` names a model twice: {models}")
+    if "surrogate" in models and not has_surrogate:
+        raise InvalidInput.at(loc, "`position_error` includes 'surrogate': give the "
+                                   "`surrogate` whose predicted lengths to follow")
 
 
 def _refuse_many_pieces(points: Any, step: float, max_nodes: int) -> None:
@@ -85,7 +96,8 @@ def evaluate_path(robot: Robot, request: TrajectoryRequest, path: Path,
     with np.errstate(all="ignore"):
         return evaluate(robot, path, cable_model=request.cable_model,
                         tension_method=request.tension_method, statics=request.statics,
-                        surrogate=surrogate, jump_threshold=request.jump_threshold)
+                        surrogate=surrogate, jump_threshold=request.jump_threshold,
+                        position_error=tuple(request.position_error))
 
 
 def columns(result: TrajectoryEvaluation, robot_id: str,
@@ -113,7 +125,21 @@ def columns(result: TrajectoryEvaluation, robot_id: str,
         "error": _contiguous(result.error),
         "summary": result.summary,
     }
+    if result.positioning is not None:
+        out["position_error"] = position_columns(result)
     return out
+
+
+def position_columns(result: TrajectoryEvaluation) -> dict[str, dict[str, Any]]:
+    """Per model: ``position_error`` (n,), ``offset`` and ``reached`` (n, 3), m, and
+    ``status`` (n,) — arrays for orjson, NaN (null) where the node has none."""
+    positioning = result.positioning
+    assert positioning is not None
+    return {model: {"status": positioning.status[model].tolist(),
+                    "position_error": np.ascontiguousarray(positioning.error[model]),
+                    "offset": np.ascontiguousarray(positioning.offset[model]),
+                    "reached": np.ascontiguousarray(positioning.reached[model])}
+            for model in positioning.models}
 
 
 def _contiguous(values: np.ndarray | None) -> np.ndarray | None:
@@ -124,4 +150,7 @@ def png(result: TrajectoryEvaluation, plot: str, robot: Robot | None = None) -> 
     """The plot as PNG; the tensions plot draws ``robot``'s tension limits."""
     if plot == "tensions":
         return plots.to_png(plots.trajectory_tensions(result, robot))
+    if plot == "position_error" and result.positioning is None:
+        raise InvalidInput.at(("query", "plot"), "`plot=position_error` needs the models in "
+                                                 "the body's `position_error`")
     return plots.to_png(PLOTS[plot](result))
