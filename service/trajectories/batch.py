@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import tempfile
+from collections.abc import Sequence
 from typing import IO, Annotated, Any
 
 import numpy as np
@@ -150,7 +151,7 @@ CSV_FIELDS = ("chord_length", "cable_length", "sag_length", "tension_anchor",
               "tension_effector", "sag_predicted", "error")
 
 
-def csv_header(n_cables: int, position_models: list[str] | tuple[str, ...] = ()) -> list[str]:
+def csv_header(n_cables: int, position_models: Sequence[str] = ()) -> list[str]:
     """Per-cable fields as ``<field>_<cable>`` (1-based); with positioning error, one
     ``position_error_<model>`` column (m) per model."""
     return (["path", "name", "node", "x", "y", "z", "time", "segment", "in_workspace",

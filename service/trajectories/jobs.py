@@ -90,7 +90,7 @@ def store_artifact(session: Session, *, job_id: str, name: str, media_type: str,
         session.execute(insert(JobArtifact).values(
             job_id=job_id, name=name, media_type=media_type, data=func.zeroblob(size),
             created_at=created))
-        rowid = session.execute(
+        rowid: int = session.execute(
             select(text("rowid")).select_from(JobArtifact)
             .where(JobArtifact.job_id == job_id, JobArtifact.name == name)).scalar_one()
         raw = connection.connection.driver_connection

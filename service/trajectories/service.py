@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -34,11 +35,11 @@ PLOTS = {"sag": plots.trajectory_sag, "lengths": plots.trajectory_lengths,
          "position_error": plots.position_error_along_path}
 
 
-def check_position_error(models: list[str], has_surrogate: bool,
+def check_position_error(models: Sequence[str], has_surrogate: bool,
                          loc: tuple[str | int, ...] = ("body", "position_error")) -> None:
     """422 naming ``position_error`` for a model named twice, or ``surrogate`` without one."""
     if len(set(models)) != len(models):
-        raise InvalidInput.at(loc, f"`position_error` names a model twice: {models}")
+        raise InvalidInput.at(loc, f"`position_error` names a model twice: {list(models)}")
     if "surrogate" in models and not has_surrogate:
         raise InvalidInput.at(loc, "`position_error` includes 'surrogate': give the "
                                    "`surrogate` whose predicted lengths to follow")

@@ -106,7 +106,8 @@ def test_store_artifact_copies_every_byte_in_chunks(client: TestClient, team: Te
                                                     database: Database, size: int) -> None:
     from sqlalchemy import select
 
-    from service.db.tables import JobArtifact, Team as TeamRow
+    from service.db.tables import JobArtifact
+    from service.db.tables import Team as TeamRow
 
     data = (bytes(range(256)) * (size // 256 + 1))[:size]  # NUL, backslashes, every byte
     with database.write() as session:
