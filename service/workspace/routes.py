@@ -8,8 +8,14 @@ from fastapi import APIRouter, Query
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
+from service.keys.deps import ReadPrincipal
+from service.kit.errors import InvalidInput
 from service.kit.responses import dumps, problem_responses
+from service.kit.security import Principal
+from service.models.deps import SurrogateDep
+from service.models.surrogates import Surrogate, Surrogates
 from service.robots.deps import RobotDep
+from service.robots.service import LoadedRobot
 from service.workspace import service
 from service.workspace.schemas import WorkspaceQuery
 
@@ -20,16 +26,41 @@ router = APIRouter(prefix="/api/v1/robots", tags=["robots"])
             responses={**problem_responses(401, 403, 404, 422),
                        200: {"content": {"application/json": {}, "image/png": {}},
                              "description": "The grid and which points are feasible, or a 3-D "
-                                            "plot of the feasible points as PNG"}})
-async def robot_workspace(loaded: RobotDep,
+                                            "plot of the feasible points as PNG; with "
+                                            "`quantity=position_error`, the error at each "
+                                            "point, or a slice's heatmap in mm as PNG"}})
+async def robot_workspace(loaded: RobotDep, principal: ReadPrincipal, surrogates: SurrogateDep,
                           query: Annotated[WorkspaceQuery, Query()]) -> Response:
     """The wrench-feasible workspace (seed Fig. 3): an nx × ny × nz grid over the robot's
-    `workspace_box`, each point solved; `feasible` is indexed like `points`."""
+    `workspace_box`, each point solved; `feasible` is indexed like `points`. With
+    `quantity=position_error`: the positioning error of `model` at each feasible point
+    (`position_error`, m, indexed like `points`, null outside; `summary`: max and RMSE), or
+    as PNG a horizontal slice at `z` in mm."""
     # RobotDep asks for a read token.
     shape = service.grid_shape(query)
+    if query.quantity == "position_error":
+        return await _position_error(loaded, principal, surrogates, query, shape)
     methods = query.model_dump(include={"cable_model", "tension_method", "statics"})
     if query.format == "png":
         image = await run_in_threadpool(service.workspace_png, loaded.robot, shape, **methods)
         return Response(image, media_type="image/png")
     grid = await run_in_threadpool(service.workspace_grid, loaded.robot, shape, **methods)
+    return Response(dumps({"robot_id": loaded.id, **grid}), media_type="application/json")
+
+
+async def _position_error(loaded: LoadedRobot, principal: Principal, surrogates: Surrogates,
+                          query: WorkspaceQuery, shape: tuple[int, int, int]) -> Response:
+    surrogate: Surrogate | None = None
+    if query.model == "surrogate":
+        if query.surrogate is None:
+            raise InvalidInput.at(("query", "surrogate"), "`model=surrogate` needs the "
+                                                          "`surrogate` whose lengths to follow")
+        surrogate = await surrogates.for_request(principal, query.surrogate, loaded.robot)
+    methods = query.model_dump(include={"tension_method", "statics"})
+    if query.format == "png":
+        image = await run_in_threadpool(lambda: service.position_error_png(
+            loaded.robot, shape, query.model, surrogate=surrogate, z=query.z, **methods))
+        return Response(image, media_type="image/png")
+    grid = await run_in_threadpool(lambda: service.position_error_grid(
+        loaded.robot, shape, query.model, surrogate=surrogate, **methods))
     return Response(dumps({"robot_id": loaded.id, **grid}), media_type="application/json")

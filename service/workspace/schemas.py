@@ -6,7 +6,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, Field
 
-from service.kit.schemas import CableModel, IKMethods
+from service.kit.schemas import MAX_COORDINATE, CableModel, IKMethods
+from service.models.schemas import SurrogateRef
 
 GridCount = Annotated[int, Field(ge=2, le=60)]
 
@@ -25,3 +26,18 @@ class WorkspaceQuery(IKMethods, WorkspaceGrid):
     # The one method default that differs from IKMethods': this route has always drawn the
     # straight-cable workspace (as `cdpr.workspace.is_feasible` and `plots.workspace` do).
     cable_model: CableModel = "straight"
+    quantity: Literal["feasible", "position_error"] = Field(
+        default="feasible", description="`feasible`: which points are wrench-feasible; "
+        "`position_error`: the positioning error of `model` at each feasible point, m (where "
+        "the end effector settles, exact sagging cables, when the winches pay out that "
+        "model's lengths; feasible: the catenary's `statics` solves the point)")
+    model: Literal["straight", "decoupled", "surrogate", "coupled"] = Field(
+        default="decoupled", description="With `quantity=position_error`: the cable model "
+        "whose lengths are paid out (`surrogate` needs `surrogate`)")
+    surrogate: SurrogateRef | None = Field(
+        default=None, description="With `model=surrogate`: the registered model "
+        "(`name@alias` or `name/version`)")
+    z: Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE,
+                              le=MAX_COORDINATE)] | None = Field(
+        default=None, description="With `quantity=position_error&format=png`: the height of "
+        "the horizontal slice drawn (the grid layer nearest it), m; default: the middle layer")

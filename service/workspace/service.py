@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from cdpr.robot import Robot
+from cdpr.surrogate import SagModel
 from cdpr.workspace import grid_points, is_feasible, resolve_box
 from service.kit.errors import InvalidInput
 from service.workspace.schemas import WorkspaceQuery
@@ -46,3 +47,41 @@ def workspace_png(robot: Robot, shape: tuple[int, int, int], *, cable_model: str
     with np.errstate(all="ignore"):
         return plots.to_png(plots.workspace(robot, shape=shape, cable_model=cable_model,
                                             tension_method=tension_method, statics=statics))
+
+
+def _position_map(robot: Robot, shape: tuple[int, int, int], model: str, *,
+                  tension_method: str, statics: str, surrogate: SagModel | None) -> Any:
+    from cdpr.positioning import workspace_map
+
+    if robot.workspace_box is None:
+        raise InvalidInput.at(("path", "robot_id"), "the robot has no `workspace_box` to grid")
+    with np.errstate(all="ignore"):
+        return workspace_map(robot, (model,), shape=shape, tension_method=tension_method,
+                             statics=statics, surrogate=surrogate)
+
+
+def position_error_grid(robot: Robot, shape: tuple[int, int, int], model: str, *,
+                        tension_method: str, statics: str,
+                        surrogate: SagModel | None = None) -> dict[str, Any]:
+    """The positioning error (m) of ``model`` at every feasible point of the grid
+    (``cdpr.positioning.workspace_map``); NaN (null) elsewhere."""
+    found = _position_map(robot, shape, model, tension_method=tension_method, statics=statics,
+                          surrogate=surrogate)
+    low, high = found.box
+    return {"box": {"min": low.tolist(), "max": high.tolist()}, "shape": list(shape),
+            "quantity": "position_error", "model": model, "cable_model": "catenary",
+            "tension_method": tension_method, "statics": statics, "points": found.points,
+            "feasible": found.feasible.tolist(), "fraction": float(found.feasible.mean()),
+            "position_error": np.ascontiguousarray(found.result.error[model]),
+            "status": found.result.status[model].tolist(),
+            "summary": found.summary()[model]}
+
+
+def position_error_png(robot: Robot, shape: tuple[int, int, int], model: str, *,
+                       tension_method: str, statics: str, surrogate: SagModel | None = None,
+                       z: float | None = None) -> bytes:
+    from cdpr import plots
+
+    found = _position_map(robot, shape, model, tension_method=tension_method, statics=statics,
+                          surrogate=surrogate)
+    return plots.to_png(plots.position_error_map(found, model, z=z))
