@@ -155,6 +155,12 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     label = workspace.get_attribute("aria-label") or ""
     feasible, total = map(int, re.findall(r"(\d+) of (\d+) poses", label)[0])
     assert 0 < feasible < total == 41 * 41
+    # The map of a cable model's positioning error over the same slice (the workspace route).
+    detail.get_by_label("Show").select_option("straight")
+    detail.get_by_role("button", name="Plot workspace").click()
+    expect(detail.get_by_role("img", name=re.compile(
+        "Positioning error of straight cables at z ≈ 1 m"))).to_be_attached()
+    image_loaded(page, "img[data-testid=position-error-map]")
     snap(page, "robots")
 
     # Datasets: generate a small one; the job is followed on the page until it ends.
@@ -243,8 +249,16 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     expect(page.locator("#status .notice")).to_have_count(0)
     view.get_by_label("Robot").select_option("paper")
     view.get_by_label("Surrogate (optional)").select_option("paper-sag@production")
+    view.get_by_label("straight cables", exact=True).check()
+    view.get_by_label("the surrogate", exact=True).check()
     view.get_by_role("button", name="Evaluate").click()
     image_loaded(page, "#view-trajectories img[data-slot=plot]")
+    # The positioning error of the models ticked, in mm.
+    positioning = view.locator("[data-slot=position-summary]")
+    assert_text(positioning, "Positioning error")
+    straight_row = positioning.locator("tbody tr").filter(has_text="Straight cables")
+    assert re.fullmatch(r"\d+(\.\d+)?", straight_row.locator("td").nth(1).inner_text())
+    assert_text(positioning.locator("tbody"), "Surrogate")
     summary = view.locator("[data-slot=summary]")
     assert_text(summary, "Nodes")
     assert_text(summary.locator("tr").filter(has_text="RMSE per cable"), re.compile(r"\d mm"))
@@ -255,11 +269,19 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     # Table II waypoints, exact model only, the tensions plot.
     view.get_by_label("Table II waypoints").check()
     view.get_by_label("Surrogate (optional)").select_option("")
+    view.get_by_label("the surrogate", exact=True).uncheck()  # it needs a surrogate
     view.get_by_label("Plot", exact=True).select_option("tensions")
     view.get_by_role("button", name="Evaluate").click()
     expect(view.get_by_role("img", name=re.compile("tensions plot along the Table II path"))
            ).to_be_visible()
     image_loaded(page, "#view-trajectories img[data-slot=plot]")
+    # The positioning error along the path, plotted.
+    view.get_by_label("Plot", exact=True).select_option("position_error")
+    view.get_by_role("button", name="Evaluate").click()
+    expect(view.get_by_role("img", name=re.compile(
+        "position_error plot along the Table II path"))).to_be_visible()
+    image_loaded(page, "#view-trajectories img[data-slot=plot]")
+    assert_text(view.locator("[data-slot=position-summary] tbody"), "Straight cables")
 
     # Jobs: every job of the team, with its status, its full id a link to its details.
     view = open_view(page, "Jobs")

@@ -1,11 +1,20 @@
 // Robots: the team's robots, one robot's configuration and its wrench-feasible workspace
-// (a horizontal slice, computed with the public IK route), and creation from a preset.
+// (a horizontal slice, computed with the public IK route) or the map of a cable model's
+// positioning error (the workspace route's PNG), and creation from a preset.
 
 import * as api from "./api.js";
-import { busy, definitions, empty, fill, formValues, h, slot, svg, table } from "./dom.js";
+import { busy, definitions, empty, fill, formValues, h, plot, slot, svg, table } from "./dom.js";
 import { num, vector, when } from "./format.js";
 
 const GRID = 41; // workspace slice: GRID x GRID poses, one IK request
+// The positioning error map: the workspace route's grid over the robot's workspace box.
+// 15 layers: 0.2 m apart over the paper robot's box (z 0.2 … 3 m), so z = 1 m is one of them.
+const ERROR_GRID = { nx: 25, ny: 25, nz: 15 };
+const QUANTITIES = [
+  ["feasible", "wrench-feasible poses"],
+  ["straight", "positioning error: straight cables"],
+  ["decoupled", "positioning error: decoupled statics"],
+];
 
 export class RobotsView {
   constructor(root, ctx) {
@@ -134,17 +143,26 @@ function workspaceSection(robot, ctx) {
     h("div", { class: "field" },
       h("label", { for: "ws-z" }, "Height z (m)"),
       h("input", { id: "ws-z", name: "z", type: "number", step: "any", value: zDefault })),
+    h("div", { class: "field" },
+      h("label", { for: "ws-quantity" }, "Show"),
+      h("select", { id: "ws-quantity", name: "quantity" },
+        ...QUANTITIES.map(([value, text]) => h("option", { value }, text)))),
     h("button", { type: "submit" }, "Plot workspace"));
   form.addEventListener("submit", (event) => {
     event.preventDefault();
-    busy(form, () => plotWorkspace(robot, box, Number(form.elements.z.value), figure, ctx));
+    const z = Number(form.elements.z.value);
+    const quantity = form.elements.quantity.value;
+    busy(form, () => (quantity === "feasible" ? plotWorkspace(robot, box, z, figure, ctx)
+      : plotPositionError(robot, quantity, z, figure, ctx)));
   });
   queueMicrotask(() => busy(form, () => plotWorkspace(robot, box, zDefault, figure, ctx)));
   return h("section", { class: "subsection" },
     h("h3", {}, "Workspace"),
     h("p", { class: "muted small" },
       "Poses of a horizontal slice that the inverse kinematics solves with tensions within " +
-      "the limits (catenary cables, lp tensions), seen from above, with the anchors."),
+      "the limits (catenary cables, lp tensions), seen from above, with the anchors; or a " +
+      "model's positioning error over the slice (mm): the distance of each pose to where the " +
+      "end effector settles when the winches pay out that model's cable lengths."),
     form, figure);
 }
 
@@ -205,4 +223,30 @@ async function plotWorkspace(robot, box, z, figure, ctx) {
     ...anchors),
     h("figcaption", { class: "small" }, label,
       ` Sampled x ${num(x0)} … ${num(x1)} m, y ${num(y0)} … ${num(y1)} m.`));
+}
+
+/** The positioning error of ``model`` over the workspace box's layer nearest ``z`` (PNG). */
+async function plotPositionError(robot, model, z, figure, ctx) {
+  if (!Number.isFinite(z)) {
+    ctx.notify("The height must be a number.", "error");
+    return;
+  }
+  if (!robot.workspace_box) {
+    fill(figure, h("p", { class: "error" },
+      "This robot has no workspace box: the positioning error map grids it."));
+    return;
+  }
+  const label = `Positioning error of ${model === "straight" ? "straight cables"
+    : "the decoupled statics"} at z ≈ ${num(z)} m (mm; blank: outside the workspace)`;
+  const shown = plot({ alt: label, dataset: { testid: "position-error-map" } },
+    `${label}. Grid ${ERROR_GRID.nx} × ${ERROR_GRID.ny} × ${ERROR_GRID.nz} over the ` +
+    "workspace box; the slice is its layer nearest z.");
+  fill(figure, shown.figure);
+  try {
+    const image = await api.blob("GET", `/robots/${encodeURIComponent(robot.id)}/workspace`,
+      { query: { quantity: "position_error", model, format: "png", z, ...ERROR_GRID } });
+    shown.show(URL.createObjectURL(image));
+  } catch (error) {
+    shown.fail(error.message);
+  }
 }

@@ -1,9 +1,13 @@
 // Trajectories: evaluate the seed's closed curve or the Table II path for a robot, optionally
-// against a registered surrogate; show the plot (PNG, fetched with the token) and the summary.
+// against a registered surrogate; show the plot (PNG, fetched with the token) and the summary,
+// and, for the models ticked, the positioning error along the path (a plot and a table in mm).
 
 import * as api from "./api.js";
 import { busy, empty, fill, formValues, h, plot, slot, table } from "./dom.js";
-import { mm, num, vector } from "./format.js";
+import { mm, mmValue, num, vector } from "./format.js";
+
+const POSITION_MODELS = { straight: "Straight cables", decoupled: "Decoupled statics",
+  surrogate: "Surrogate", coupled: "Coupled statics (exact)" };
 
 const SUMMARY_LABELS = {
   nodes: "Nodes",
@@ -114,6 +118,8 @@ export class TrajectoriesView {
     if (values.cable_model) body.cable_model = values.cable_model;
     if (values.tension_method) body.tension_method = values.tension_method;
     if (values.surrogate) body.surrogate = values.surrogate;
+    const models = new FormData(this.form).getAll("position_error");
+    if (models.length) body.position_error = models;
     return { robot: values.robot, plot: values.plot, body, label: values.path };
   }
 
@@ -121,6 +127,16 @@ export class TrajectoriesView {
     const { robot, plot: kind, body, label } = this.request();
     if (!robot) {
       this.ctx.notify("Create a robot first (Robots).", "error");
+      return;
+    }
+    if (kind === "position_error" && !body.position_error) {
+      this.ctx.notify("Tick at least one model under “Positioning error of” for that plot.",
+        "error");
+      return;
+    }
+    if (body.position_error?.includes("surrogate") && !body.surrogate) {
+      this.ctx.notify("The surrogate's positioning error needs a surrogate: choose one.",
+        "error");
       return;
     }
     const route = `/robots/${encodeURIComponent(robot)}/trajectories/evaluate`;
@@ -155,9 +171,22 @@ export class TrajectoriesView {
     const order = Object.keys(SUMMARY_LABELS);
     const rank = (key) => (order.includes(key) ? order.indexOf(key) : order.length);
     const pairs = Object.entries(summary)
+      .filter(([key]) => key !== "position_error")
       .sort(([a], [b]) => rank(a) - rank(b))
       .map(([key, value]) => [SUMMARY_LABELS[key] || key, summaryValue(key, value)]);
     fill(slot(result, "summary"),
       pairs.length ? table(["Quantity", "Value"], pairs) : empty("No summary."));
+    fill(slot(result, "position-summary"), ...positionSummary(summary.position_error));
   }
+}
+
+/** The positioning error per model: max and RMSE in mm. */
+function positionSummary(perModel) {
+  if (!perModel) return [];
+  const rows = Object.entries(perModel).map(([model, s]) => [
+    POSITION_MODELS[model] || model, mmValue(s.max), mmValue(s.rmse)]);
+  return [h("h3", {}, "Positioning error"),
+    table(["Model", "Max (mm)", "RMSE (mm)"], rows,
+      { caption: "Distance from each node to where the end effector settles with the " +
+        "model's cable lengths", numeric: [1, 2] })];
 }
