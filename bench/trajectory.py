@@ -85,7 +85,6 @@ def _batch_run(mode: str, nodes: int, directory: str) -> None:
     from service.db.engine import Database, make_engine
     from service.db.tables import Job, JobArtifact, RobotRevision, Team
     from service.trajectories import batch, jobs
-
     from tests.service.test_trajectory_batch_streaming import old_to_csv, old_to_json
 
     db = Database(make_engine(f"sqlite:///{directory}/{mode}.sqlite3"))
@@ -109,10 +108,10 @@ def _batch_run(mode: str, nodes: int, directory: str) -> None:
 
     class Context:
         job_id, team_id, kind, attempt, settings = ids[2], ids[0], "trajectory_batch", 1, None
-        params = {"robot_id": ids[1], "request": body, "surrogate": None}
 
         def __init__(self) -> None:
             self.db = db
+            self.params = {"robot_id": ids[1], "request": body, "surrogate": None}
 
         def progress(self, **fields: object) -> None:
             pass

@@ -77,6 +77,10 @@ def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
         # Nor can it say "exactly one of step and nodes_per_segment", "times increase" or how
         # many nodes a step makes (413 beyond the limit): checked in test_trajectories.py.
         excluded.append(positive_data_acceptance)
+    if case.operation.path == "/api/v1/robots/{robot_id}/fk":
+        # Nor "one length per cable of the robot" or "one start per set of lengths": 422s
+        # naming `cable_lengths[i]` and `initial_poses` (checked in test_fk.py).
+        excluded.append(positive_data_acceptance)
     if case.operation.method.upper() == "POST" and case.operation.path == "/api/v1/robots":
         # A JSON schema cannot say "anchors must not coincide", "tau_min < tau_max" or "box
         # min < max": schema-valid robots can rightly be 422 (checked in test_robots.py).
