@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from typing import IO, Annotated, Any
 
 import numpy as np
-from pydantic import Field
+from pydantic import ConfigDict, Field
 from sqlalchemy.orm import Session
 
 from cdpr.robot import Robot
@@ -57,6 +57,13 @@ class BatchPath(StrictModel):
 
 class TrajectoryBatchRequest(IKMethods, StrictModel):
     """Paths evaluated with the same methods (and surrogate) in one background job."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [
+        {"paths": [{"name": "closed curve", "path": {"type": "ellipse", "nodes": 360}},
+                   {"name": "Table II", "path": {"type": "table_ii", "step": 0.05},
+                    "timing": {"speed": 0.5}}],
+         "tension_method": "lp", "position_error": ["straight"]},
+    ]})
 
     paths: list[BatchPath] = Field(min_length=1, max_length=MAX_BATCH_PATHS)
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)

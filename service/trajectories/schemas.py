@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import ConfigDict, Field
 
 from service.kit.schemas import MAX_COORDINATE, Coordinate, IKMethods, Point, StrictModel
 from service.models.schemas import (
@@ -76,6 +76,13 @@ class Timing(StrictModel):
 
 class TrajectoryRequest(IKMethods, StrictModel):
     """A path to evaluate exactly and, with ``surrogate``, by a registered model."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [
+        {"path": {"type": "ellipse", "center": [0, 0, 1], "radii": [2.8, 1.5], "nodes": 360},
+         "tension_method": "lp"},
+        {"path": {"type": "table_ii", "step": 0.05}, "timing": {"speed": 0.5},
+         "position_error": ["straight", "decoupled"]},
+    ]})
 
     path: PathSpec
     timing: Timing | None = None

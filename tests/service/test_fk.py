@@ -214,3 +214,25 @@ def test_concurrent_requests_share_core_calls_and_get_their_own_rows(
     for response, pose in zip(responses, POSES, strict=True):
         assert response.status_code == 200, response.text
         assert_allclose(response.json()["poses"][0], pose, rtol=0, atol=1e-6)
+
+
+def test_round_trip_on_the_elastic_robot(client: TestClient, team: Team) -> None:
+    robot_id = client.post("/api/v1/robots/presets/paper-elastic",
+                           headers=team.headers("write")).json()["id"]
+    ik = client.post(f"/api/v1/robots/{robot_id}/ik", json={"poses": POSES, "statics": "coupled"},
+                     headers=team.headers("read")).json()
+    assert ik["status"] == ["ok"] * len(POSES)
+    answer = client.post(f"/api/v1/robots/{robot_id}/fk",
+                         json={"cable_lengths": ik["cable_length"]},
+                         headers=team.headers("read")).json()
+    assert answer["status"] == ["ok"] * len(POSES)
+    assert_allclose(_array(answer["poses"]), POSES, rtol=0, atol=1e-6)
+    assert_allclose(_array(answer["tension_effector"]), _array(ik["tension_effector"]),
+                    rtol=1e-6)
+
+
+def test_unknown_field_is_422(client: TestClient, team: Team, paper_id: str) -> None:
+    response = client.post(f"/api/v1/robots/{paper_id}/fk",
+                           json={"cable_lengths": [[6.4] * 4], "poses": [[0, 0, 1]]},
+                           headers=team.headers("read"))
+    assert_problem(response, 422, field="poses")
