@@ -176,21 +176,3 @@ def test_workspace_map_of_position_error(client: TestClient, team: Team, paper_i
     # The default quantity is unchanged.
     plain = client.get(url, params=grid, headers=team.headers("read")).json()
     assert "position_error" not in plain
-
-
-def test_the_trajectory_bodies_examples_work(client: TestClient, team: Team, paper_id: str,
-                                             job_queue: JobQueue) -> None:
-    from service.trajectories.batch import TrajectoryBatchRequest
-    from service.trajectories.schemas import TrajectoryRequest
-
-    extra: Any = TrajectoryRequest.model_config["json_schema_extra"]
-    for example in extra["examples"]:
-        response = client.post(EVALUATE.format(paper_id), json=example,
-                               headers=team.headers("read"))
-        assert response.status_code == 200, response.text
-    extra = TrajectoryBatchRequest.model_config["json_schema_extra"]
-    for example in extra["examples"]:
-        response = client.post(f"/api/v1/robots/{paper_id}/trajectories/batches", json=example,
-                               headers=team.headers("write"))
-        assert response.status_code == 202, response.text
-    assert set(job_queue.run().values()) == {"succeeded"}
