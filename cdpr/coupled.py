@@ -35,6 +35,7 @@ from cdpr.bounded import (
     slsqp,
     solve_bounded,
 )
+from cdpr.cancel import checkpoint
 from cdpr.geometry import CableGeometry
 from cdpr.options import METHODS, TensionMethod
 from cdpr.robot import Robot
@@ -186,6 +187,7 @@ def coupled_horizontal_forces(
     end_a = np.full((k, m), np.nan)
     end_b = np.full((k, m), np.nan)
     for iteration in range(MAX_ITER):
+        checkpoint()
         a = np.flatnonzero(active)
         if a.size == 0:
             break
@@ -305,6 +307,7 @@ def _interior_minimum(problem: _Coupled, idx: np.ndarray, end_a: FloatArray,
     side = np.zeros(idx.size, dtype=int)
     settled = np.zeros(idx.size, dtype=bool)
     for _ in range(SEARCH_ITER):
+        checkpoint()
         t = np.where(bracketed, t_hi - s_hi * (t_hi - t_lo) / (s_hi - s_lo), t_lo)
         H_t, s_t, ok_t = on_curve(t, np.where(bracketed[:, None], 0.5 * (H_lo + H_hi), H_lo))
         H = np.where(bracketed[:, None], H_t, H)
@@ -333,6 +336,7 @@ def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[Float
     middle = 0.5 * (problem.low + problem.high)
     tolerance = 1e-9 * (1.0 + float(np.linalg.norm(problem.robot.wrench)))
     for j, p in enumerate(idx):
+        checkpoint()
         row = np.array([p])
         cache: dict[bytes, _Linearisation] = {}
         floor = problem.floor[p]

@@ -24,6 +24,7 @@ from cdpr.bounded import (
     STATUS_OK,
 )
 from cdpr.coupled import coupled_horizontal_forces
+from cdpr.cancel import StopReason, cancellable, checkpoint
 from cdpr.geometry import CableGeometry, as_poses, cable_geometry
 from cdpr.options import CABLE_MODELS, STATICS, IKOptions, TensionMethod
 from cdpr.robot import Robot
@@ -147,6 +148,7 @@ def inverse_kinematics(
     tension_method: str | None = None,
     statics: str | None = None,
     options: IKOptions | None = None,
+    should_stop: StopReason | None = None,
 ) -> IKResult:
     """Cable lengths and tensions for end-effector positions.
 
@@ -162,11 +164,21 @@ def inverse_kinematics(
         Default ``decoupled``. Ignored for the straight model, where both are the same.
     options : IKOptions, optional
         The three choices as one value; a keyword given as well replaces its field.
+    should_stop : callable, optional
+        Asked between blocks of poses and inside the long loops: None to go on, or a reason
+        to stop, raised as :class:`cdpr.cancel.Cancelled` (a deadline, a caller gone away).
+        Without it, a ``should_stop`` set by an enclosing :func:`cdpr.cancel.cancellable`
+        still applies.
 
     Returns
     -------
     IKResult
     """
+    if should_stop is not None:
+        with cancellable(should_stop):
+            return inverse_kinematics(robot, poses, cable_model=cable_model,
+                                      tension_method=tension_method, statics=statics,
+                                      options=options)
     chosen = IKOptions.of(options, cable_model=cable_model, tension_method=tension_method,
                           statics=statics)
     # The vectorised code evaluates branches everywhere and selects with np.where; values of
@@ -177,9 +189,12 @@ def inverse_kinematics(
             return _inverse_kinematics(robot, points, chosen)
         # Poses are independent; blocks of CHUNK_POSES keep the intermediate (n, m) arrays in
         # cache: 1.4x faster than one block at 100,000 poses, 1.6x at 1,000,000 (measured).
-        return IKResult.concatenate([
-            _inverse_kinematics(robot, points[start:start + CHUNK_POSES], chosen)
-            for start in range(0, points.shape[0], CHUNK_POSES)])
+        # Between blocks (and inside the long loops) the caller may stop it (cdpr.cancel).
+        parts = []
+        for start in range(0, points.shape[0], CHUNK_POSES):
+            checkpoint()
+            parts.append(_inverse_kinematics(robot, points[start:start + CHUNK_POSES], chosen))
+        return IKResult.concatenate(parts)
 
 
 def _inverse_kinematics(robot: Robot, poses: ArrayLike, options: IKOptions) -> IKResult:

@@ -21,6 +21,7 @@ from cdpr.bounded.problem import (
     BoundedProblem,
     full_rank_rows,
 )
+from cdpr.cancel import checkpoint
 from cdpr.types import FloatArray
 
 Function = Callable[[FloatArray], Any]
@@ -37,6 +38,7 @@ def solve_per_pose(problem: BoundedProblem) -> tuple[FloatArray, np.ndarray]:
     full_rank = full_rank_rows(matrix)
     status[~full_rank] = STATUS_INVALID
     for p in np.flatnonzero(full_rank):
+        checkpoint()
         qp = _QP(
             hessian_diagonal=problem.quad_scale[p] ** 2,
             gradient=problem.quad_offset[p] * problem.quad_scale[p],
@@ -135,6 +137,18 @@ def _polish(x: FloatArray, qp: _QP) -> FloatArray:
     return polished if inside and balanced else x
 
 
+# SLSQP's iterations on the QP where HiGHS fails (badly scaled, near-slack cables of the
+# coupled statics): each costs O(m^2) and a line search, and the coupled statics may ask for one
+# such QP per linearisation step, so the budget shrinks with the cable count m: 500 up to 8
+# cables, 250 for 16, 125 for 32 (a 32-cable pose took 35 s with 500; see bench/solve_cost.py).
+QP_SLSQP_MAX_ITER = 500
+QP_SLSQP_WORK = 4000  # iterations x cables
+
+
+def qp_slsqp_iterations(m: int) -> int:
+    return max(50, min(QP_SLSQP_MAX_ITER, QP_SLSQP_WORK // max(m, 1)))
+
+
 def _slsqp_qp(qp: _QP) -> FloatArray | None:
     """SLSQP from a feasible point of HiGHS's LP; None where the LP finds none."""
     bounds = np.stack([qp.lower, qp.upper], axis=1)
@@ -148,7 +162,7 @@ def _slsqp_qp(qp: _QP) -> FloatArray | None:
         np.asarray(feasible.x, dtype=np.float64),
         bounds=bounds,
         equality=(lambda v: qp.matrix @ v - qp.rhs, lambda v: qp.matrix),
-        ftol=1e-15, maxiter=500,
+        ftol=1e-15, maxiter=qp_slsqp_iterations(qp.matrix.shape[1]),
     )
     return np.clip(np.asarray(result.x, dtype=np.float64), qp.lower, qp.upper)
 
@@ -164,7 +178,12 @@ def slsqp(objective: Function, gradient: Function, start: FloatArray, *,
     constraints = [{"type": "eq", "fun": equality[0], "jac": equality[1]}]
     if inequality is not None:
         constraints.append({"type": "ineq", "fun": inequality[0], "jac": inequality[1]})
-    return minimize(objective, start, jac=gradient, method="SLSQP", bounds=bounds,
+
+    def checked(x: FloatArray) -> Any:
+        checkpoint()  # every evaluation: the caller may stop a long run (cdpr.cancel)
+        return objective(x)
+
+    return minimize(checked, start, jac=gradient, method="SLSQP", bounds=bounds,
                     constraints=constraints, options={"ftol": ftol, "maxiter": maxiter})
 
 
