@@ -128,7 +128,8 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
                               surrogates=app.state.surrogates)
     app.state.enqueue = enqueue if enqueue is not None else make_enqueue(settings)
     install_error_handlers(app)
-    app.add_middleware(BodyLimitMiddleware, max_body_bytes=settings.max_body_bytes)
+    app.add_middleware(BodyLimitMiddleware, max_body_bytes=settings.max_body_bytes,
+                       body_timeout=settings.body_timeout_seconds)
     app.add_middleware(MetricsMiddleware)
     # The hot route first: routes are matched in order.
     app.include_router(kinematics_router)

@@ -43,7 +43,8 @@ class IKCall:
 
 
 async def get_ik_call(robot_id: RobotRef, request: Request) -> IKCall:
-    principal = await require_read(request)
+    # Checked already, before the body was read, by the route class (service.kit.routing).
+    principal = getattr(request.state, "principal", None) or await require_read(request)
     loaded = await load_robot(request, principal, robot_id)
     services: IKServices = request.app.state.ik
     return IKCall(principal=principal, loaded=loaded, services=services)

@@ -2,29 +2,34 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
-from starlette.concurrency import run_in_threadpool
+from fastapi import APIRouter, Request
 from starlette.responses import Response
+
+from service.keys.deps import require_read
 
 from service.kinematics import service
 from service.kinematics.deps import IKCallDep
 from service.kinematics.schemas import IKRequest, IKResponse
+from service.kit.compute import compute_of, estimate_ik_seconds
 from service.kit.prometheus import IK_POSES
 from service.kit.responses import dumps, problem_responses
-from service.kit.routing import FastJSONRoute
+from service.kit.routing import json_route
 from service.models.surrogates import Surrogate, with_surrogate_physics
 
-router = APIRouter(prefix="/api/v1/robots", tags=["kinematics"], route_class=FastJSONRoute)
+# The read token is checked before the body is read (service.kit.routing).
+router = APIRouter(prefix="/api/v1/robots", tags=["kinematics"],
+                   route_class=json_route(require_read))
 
-# Small batches are solved on the event loop (a thread hop costs more than the solve), those
-# that arrive together in one core call (batching.py); large ones in the thread pool so that
-# the loop keeps answering.
+# Work whose estimated cost is small (service.kit.compute: poses, cables, statics) is solved on
+# the event loop (a thread hop costs more than the solve), requests that arrive together in one
+# core call (batching.py); the rest in the bounded compute pool, admitted by its estimated cost
+# and stopped at the request deadline or when the client goes away.
 INLINE_POSES = 256
 
 
 @router.post("/{robot_id}/ik", response_model=IKResponse,
-             responses=problem_responses(400, 401, 403, 404, 413, 422))
-async def inverse_kinematics(body: IKRequest, call: IKCallDep) -> Response:
+             responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503, 504))
+async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request) -> Response:
     """Cable lengths, sag and tensions for a batch of poses, in one vectorised core call;
     with `surrogate`, also the model's predicted sag and cable length (the methods left out
     are then the surrogate's; one set to another value is 422 unless
@@ -39,11 +44,15 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep) -> Response:
         surrogate = await ik.surrogates.for_request(call.principal, body.surrogate, robot)
         body = with_surrogate_physics(body, surrogate,
                                       allow_mismatch=body.allow_physics_mismatch)
-    if len(body.poses) <= INLINE_POSES:
+    pool = compute_of(request)
+    cost = estimate_ik_seconds(len(body.poses), robot.n_cables, body.cable_model, body.statics)
+    if len(body.poses) <= INLINE_POSES and pool.is_inline(cost):
         result = await ik.batcher.solve(robot, solved_id, body)
         content = dumps(service.columns(result, solved_id, body, surrogate, robot=robot))
     else:
-        content = await run_in_threadpool(
-            lambda: dumps(service.solve(robot, solved_id, body, surrogate)))
+        final = body
+        content = await pool.run(
+            lambda: dumps(service.solve(robot, solved_id, final, surrogate)), cost=cost,
+            request=request)
     IK_POSES.labels(body.cable_model, body.tension_method, body.statics).inc(len(body.poses))
     return Response(content, media_type="application/json")

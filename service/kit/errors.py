@@ -114,6 +114,14 @@ class Unavailable(ServiceError):
     title = "Service unavailable"
 
 
+class DeadlineExceeded(ServiceError):
+    """The computation of a request ran past ``CDPR_REQUEST_DEADLINE_SECONDS`` and was stopped."""
+
+    status = 504
+    slug = "deadline-exceeded"
+    title = "The computation took longer than the request deadline"
+
+
 _FIELD_IN_MESSAGE = re.compile(r"`([A-Za-z_][A-Za-z0-9_.\[\]]*)`")
 
 
@@ -217,9 +225,10 @@ def _from_validation(request: Request, exc: RequestValidationError) -> ServiceEr
     content_type = request.headers.get("content-type", "")
     body_not_json = any(e["loc"] == ["body"] and e["type"] == "model_attributes_type"
                         for e in entries)
-    if body_not_json and content_type and "json" not in content_type:
+    if body_not_json and "json" not in content_type:
+        got = f"got {content_type!r}" if content_type else "there was no Content-Type"
         return UnsupportedMediaType(f"send the body as JSON with `Content-Type: "
-                                    f"application/json` (got {content_type!r})")
+                                    f"application/json` ({got})")
     if malformed:
         return MalformedJSON("the request body is not valid JSON", errors=entries)
     fields = ", ".join(sorted({e["field"] for e in entries}))
@@ -228,7 +237,8 @@ def _from_validation(request: Request, exc: RequestValidationError) -> ServiceEr
 
 def _from_http(request: Request, exc: StarletteHTTPException) -> ServiceError:
     status = exc.status_code
-    title = {404: "Not found", 405: "Method not allowed", 413: "Request too large"}.get(
+    title = {404: "Not found", 405: "Method not allowed", 408: "Request timeout",
+             413: "Request too large"}.get(
         status, "HTTP error")
     headers = dict(getattr(exc, "headers", None) or {})
     if status == 405:
@@ -245,6 +255,10 @@ def as_service_error(request: Request, exc: Exception) -> ServiceError:
         return exc
     if isinstance(exc, RequestValidationError):
         return _from_validation(request, exc)
+    errors = getattr(exc, "errors", None)
+    if isinstance(exc, StarletteHTTPException) and exc.status_code == 422 and errors:
+        # service.kit.routing.BodyInvalid: validated in the parsing thread
+        return _from_validation(request, RequestValidationError(errors))
     if isinstance(exc, StarletteHTTPException):
         return _from_http(request, exc)
     faulted = _from_storage(request, exc)

@@ -1,7 +1,9 @@
-"""Request body size limit, answered with 413 problem+json (checked before the body is read)."""
+"""Request body limits: size (413 problem+json, from Content-Length before the body is read, or
+while it streams) and stalls (408 when no byte arrives for ``body_timeout`` seconds)."""
 
 from __future__ import annotations
 
+import anyio
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -9,9 +11,10 @@ from service.kit.errors import PayloadTooLarge, problem_response
 
 
 class BodyLimitMiddleware:
-    def __init__(self, app: ASGIApp, max_body_bytes: int) -> None:
+    def __init__(self, app: ASGIApp, max_body_bytes: int, body_timeout: float = 30.0) -> None:
         self.app = app
         self.max_body_bytes = max_body_bytes
+        self.body_timeout = body_timeout
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -33,15 +36,27 @@ class BodyLimitMiddleware:
                     return
                 break
         received = 0
+        complete = scope.get("method") in ("GET", "HEAD", "OPTIONS", "DELETE")
+        timeout = self.body_timeout
 
         async def counting_receive() -> Message:
-            nonlocal received
-            message = await receive()
+            nonlocal received, complete
+            if complete:  # after the body: the next message is the disconnect, no timeout
+                return await receive()
+            with anyio.move_on_after(timeout) as waited:
+                message = await receive()
+            if waited.cancelled_caught:
+                raise HTTPException(408, f"the request body stalled: no byte for {timeout:g} s "
+                                         "(CDPR_BODY_TIMEOUT_SECONDS)",
+                                    headers={"Connection": "close"})
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
                 if received > limit:
                     # An HTTPException raised while FastAPI reads the body reaches the handlers.
                     raise HTTPException(413, detail)
+                complete = not message.get("more_body", False)
+            else:
+                complete = True
             return message
 
         await self.app(scope, counting_receive, send)

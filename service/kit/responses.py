@@ -28,7 +28,13 @@ def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
         401: "Missing or invalid token (problem+json)",
         403: "Token scope too low (problem+json)",
         404: "Not found, or another team's (problem+json)",
+        408: "The request body stalled past CDPR_BODY_TIMEOUT_SECONDS (problem+json)",
         413: "Request too large (problem+json)",
+        415: "The body is not sent as `Content-Type: application/json` (problem+json)",
+        503: "The compute pool is full (Retry-After says when to try again), or the "
+             "computation was stopped by a shutdown (problem+json)",
+        504: "The computation ran past CDPR_REQUEST_DEADLINE_SECONDS and was stopped "
+             "(problem+json)",
         422: "Invalid fields, each named in `errors` (problem+json)",
     }
     schema = {"$ref": "#/components/schemas/Problem"}

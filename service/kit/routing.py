@@ -1,38 +1,114 @@
-"""A route class whose request bodies are parsed by orjson (about 3x faster than ``json``).
+"""The route class of the JSON APIs: the token checked before the body is read, bodies parsed
+by orjson, large bodies parsed and validated off the event loop.
 
-orjson rejects the non-standard literals ``NaN`` and ``Infinity``; those bodies (and any other
-that orjson refuses) are parsed again by ``json``, so that such a number is answered by a 422
-naming its field and truly malformed JSON by a 400 with the position of the error.
+orjson (about 3x faster than ``json``) rejects the non-standard literals ``NaN`` and
+``Infinity``; those bodies (and any other that orjson refuses) are parsed again by ``json``,
+from the body decoded as UTF-8, so that such a number is answered by a 422 naming its field,
+truly malformed JSON by a 400 with the position of the error, and a body in another encoding
+(a UTF-8 byte-order mark, UTF-16: RFC 8259 asks for UTF-8 without one) by a 400.
+
+A body larger than :data:`OFF_LOOP_BYTES` is parsed, and validated against the route's body
+model, in a worker thread (``anyio.to_thread``): a 30 MB body takes about a second of CPU,
+which on the event loop would stall every other request (``/healthz`` included). FastAPI then
+receives the validated model, which it does not validate again.
+
+A router whose routes need a token names the check in ``before_body`` (see :func:`json_route`):
+it runs before the body is read, so a request without a valid token is answered 401 whatever
+its size, and the principal it returns is kept in ``request.state.principal``.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Coroutine
-from typing import Any
+from collections.abc import Awaitable, Callable, Coroutine
+from typing import Any, ClassVar
 
+import anyio.to_thread
 import orjson
 from fastapi.routing import APIRoute
+from pydantic import BaseModel, ValidationError
+from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import Response
 
+# Bodies up to this size are parsed on the event loop (a thread hop costs more than parsing).
+OFF_LOOP_BYTES = 256 * 1024
+
+BeforeBody = Callable[[Request], Awaitable[Any]]
+
+
+class BodyInvalid(HTTPException):
+    """The body failed its model's validation in the parsing thread; ``errors`` as FastAPI's
+    (``loc`` starting with ``body``). An HTTPException, which FastAPI lets through its body
+    parsing unchanged; service.kit.errors answers it as the 422 of a RequestValidationError."""
+
+    def __init__(self, errors: list[dict[str, Any]]) -> None:
+        super().__init__(422, "invalid body")
+        self.errors = errors
+
+
+def loads(body: bytes) -> Any:
+    """JSON from a request body: UTF-8 only (no byte-order mark), NaN and Infinity parsed."""
+    try:
+        return orjson.loads(body)
+    except orjson.JSONDecodeError:
+        try:
+            text = body.decode("utf-8")
+        except UnicodeDecodeError as error:
+            raise json.JSONDecodeError(f"the body is not UTF-8 ({error.reason})",
+                                       "", error.start) from None
+        return json.loads(text)  # a BOM is a JSONDecodeError, as other malformed JSON
+
+
+def _parse_and_validate(body: bytes, model: type[BaseModel] | None) -> Any:
+    data = loads(body)
+    if model is None:
+        return data
+    try:
+        return model.model_validate(data)
+    except ValidationError as error:
+        raise BodyInvalid([{**entry, "loc": ("body", *entry["loc"])}
+                           for entry in error.errors(include_url=False)]) from None
+
 
 class FastJSONRequest(Request):
+    body_model: type[BaseModel] | None = None
+
     async def json(self) -> Any:
         if not hasattr(self, "_json"):
             body = await self.body()
-            try:
-                self._json = orjson.loads(body)
-            except orjson.JSONDecodeError:
-                self._json = json.loads(body)
+            if len(body) > OFF_LOOP_BYTES:
+                self._json = await anyio.to_thread.run_sync(_parse_and_validate, body,
+                                                            self.body_model)
+            else:
+                self._json = loads(body)
         return self._json
 
 
 class FastJSONRoute(APIRoute):
+    # The token check of the router's routes, run before the body is read (None: none).
+    before_body: ClassVar[BeforeBody | None] = None
+
     def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
         handler = super().get_route_handler()
+        check = type(self).before_body
+        model: type[BaseModel] | None = None
+        if self.body_field is not None and len(self.dependant.body_params) == 1:
+            annotation = self.dependant.body_params[0].field_info.annotation
+            if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+                model = annotation
 
         async def parse_with_orjson(request: Request) -> Response:
-            return await handler(FastJSONRequest(request.scope, request.receive))
+            if check is not None:
+                request.state.principal = await check(request)
+            fast = FastJSONRequest(request.scope, request.receive)
+            fast.body_model = model
+            return await handler(fast)
 
         return parse_with_orjson
+
+
+def json_route(before_body: BeforeBody) -> type[FastJSONRoute]:
+    """A :class:`FastJSONRoute` whose routes run ``before_body(request)`` (the token check,
+    returning the principal) before reading the body."""
+    return type("CheckedJSONRoute", (FastJSONRoute,), {"before_body": staticmethod(before_body)})

@@ -12,8 +12,11 @@ from pydantic import BaseModel, ConfigDict, Field
 MAX_COORDINATE = 1e5  # m
 MAX_FORCE = 1e9  # N
 
-Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
-Force = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_FORCE, le=MAX_FORCE)]
+# Strict: a JSON number only (an integer or a float), never a string such as "1.5" or a
+# boolean, which lax validation would turn into 1.5 or 1.0 (issue 15).
+Coordinate = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-MAX_COORDINATE,
+                                    le=MAX_COORDINATE)]
+Force = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-MAX_FORCE, le=MAX_FORCE)]
 Point = Annotated[list[Coordinate], Field(min_length=3, max_length=3,
                                           description="[x, y, z] in m, world frame, z up")]
 ForceVector = Annotated[list[Force], Field(min_length=3, max_length=3, description="N")]

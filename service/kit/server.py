@@ -8,14 +8,104 @@ lands mostly on one process while the others idle.)
 
 from __future__ import annotations
 
+import asyncio
 import multiprocessing
 import signal
 import socket
 import threading
 from types import FrameType
+from typing import Any
 
 APP = "service.app:create_app"
 MAX_RESTARTS = 10
+
+
+class _Guarded:
+    """Slow-client limits of an HTTP protocol of uvicorn (a mixin of its h11 and httptools
+    protocols): a connection that has not sent a whole request head within ``header_timeout``
+    of connecting (or of its previous response) is closed, as is one beyond
+    ``max_connections`` open at once. uvicorn has neither: its keep-alive timer starts only
+    after a first response, and ``limit_concurrency`` answers 503 to a request but never closes
+    a connection that sends none (1,000 trickling connections stayed open, issue 15)."""
+
+    header_timeout: float = 10.0
+    max_connections: int = 1000
+    connections: set[Any]
+    cycle: Any
+    loop: asyncio.AbstractEventLoop
+    transport: asyncio.Transport
+    _head_timer: asyncio.TimerHandle | None = None
+
+    def connection_made(self, transport: asyncio.Transport) -> None:
+        super().connection_made(transport)  # type: ignore[misc]
+        if len(self.connections) > self.max_connections:
+            transport.close()
+            return
+        self._await_head()
+
+    def _await_head(self) -> None:
+        if self._head_timer is not None:
+            self._head_timer.cancel()
+        waiting_since = self.cycle  # a new request head replaces the cycle
+        self._head_timer = self.loop.call_later(self.header_timeout, self._head_timed_out,
+                                                waiting_since)
+
+    def _head_timed_out(self, waiting_since: Any) -> None:
+        self._head_timer = None
+        if self.cycle is waiting_since and not self.transport.is_closing():
+            self.transport.close()
+
+    def on_response_complete(self) -> None:
+        super().on_response_complete()  # type: ignore[misc]
+        if not self.transport.is_closing():
+            self._await_head()
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if self._head_timer is not None:
+            self._head_timer.cancel()
+            self._head_timer = None
+        super().connection_lost(exc)  # type: ignore[misc]
+
+
+def guarded_protocol(header_timeout: float, max_connections: int) -> type[asyncio.Protocol]:
+    """uvicorn's HTTP protocol (httptools where installed, else h11) with :class:`_Guarded`."""
+    base: type[asyncio.Protocol]
+    try:
+        from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol as base
+    except ImportError:
+        from uvicorn.protocols.http.h11_impl import H11Protocol as base
+    attrs = {"header_timeout": header_timeout, "max_connections": max_connections}
+    return type(f"Guarded{base.__name__}", (_Guarded, base), attrs)
+
+
+def _config(**options: Any) -> Any:
+    """uvicorn's Config with the service's slow-client limits (CDPR_HEADER_TIMEOUT_SECONDS,
+    CDPR_MAX_CONNECTIONS, CDPR_KEEP_ALIVE_SECONDS; the body timeout is BodyLimitMiddleware's)."""
+    import uvicorn
+
+    from service.kit.settings import Settings
+
+    settings = Settings()
+    return uvicorn.Config(
+        APP, factory=True, timeout_graceful_shutdown=10,
+        http=guarded_protocol(settings.header_timeout_seconds, settings.max_connections),
+        limit_concurrency=settings.max_connections + 16,
+        timeout_keep_alive=settings.keep_alive_seconds, **options)
+
+
+def _server(config: Any) -> Any:
+    """A uvicorn Server whose SIGINT/SIGTERM also stops the running computations (they stop at
+    their next checkpoint, answered 503), so that shutting down never waits for a solve."""
+    import uvicorn
+
+    class Server(uvicorn.Server):
+        def handle_exit(self, sig: int, frame: FrameType | None) -> None:
+            from service.kit.compute import cancel_all
+
+            cancel_all("the server is shutting down")
+            super().handle_exit(sig, frame)
+
+    return Server(config)
 
 
 def _listening_socket(host: str, port: int) -> socket.socket:
@@ -29,16 +119,16 @@ def _listening_socket(host: str, port: int) -> socket.socket:
 
 
 def _serve_one(host: str, port: int, log_level: str, access_log: bool) -> None:
-    import uvicorn
-
-    config = uvicorn.Config(APP, factory=True, host=host, port=port, log_level=log_level,
-                            access_log=access_log, timeout_graceful_shutdown=10)
-    uvicorn.Server(config).run(sockets=[_listening_socket(host, port)])
+    config = _config(host=host, port=port, log_level=log_level, access_log=access_log)
+    _server(config).run(sockets=[_listening_socket(host, port)])
 
 
 def run(*, host: str, port: int, processes: int, log_level: str, access_log: bool) -> None:
     """Serve until SIGINT/SIGTERM; a process that dies is replaced."""
-    if processes == 1 or port == 0 or not hasattr(socket, "SO_REUSEPORT"):
+    if processes == 1:
+        _server(_config(host=host, port=port, log_level=log_level, access_log=access_log)).run()
+        return
+    if port == 0 or not hasattr(socket, "SO_REUSEPORT"):
         import uvicorn
 
         uvicorn.run(APP, factory=True, host=host, port=port, workers=processes,

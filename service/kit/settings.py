@@ -64,6 +64,37 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(
         default=32 * 1024 * 1024, ge=1024, description="Request body limit in bytes; 413 beyond."
     )
+    # -- edge-cost (issue 15): bounded compute, slow clients -----------------------------------
+    request_deadline_seconds: float = Field(
+        default=30.0, ge=0,
+        description="A request's computation (IK, workspace) is stopped after this long and "
+                    "answered 504 problem+json, like PostgreSQL's statement_timeout; 0: none.")
+    compute_threads: int = Field(
+        default=2, ge=1, description="Threads of the compute pool that runs the solves too "
+                                     "large for the event loop.")
+    compute_budget_seconds: float = Field(
+        default=120.0, gt=0,
+        description="Estimated seconds of work the compute pool admits at once (queued or "
+                    "running); a request beyond is 503 problem+json with Retry-After.")
+    inline_compute_seconds: float = Field(
+        default=0.005, ge=0,
+        description="Work estimated under this runs on the event loop (batched); above, in "
+                    "the compute pool.")
+    header_timeout_seconds: float = Field(
+        default=10.0, gt=0,
+        description="A connection that has not sent a whole request head within this long "
+                    "(from connecting, or after its previous response) is closed.")
+    body_timeout_seconds: float = Field(
+        default=30.0, gt=0,
+        description="A request whose body stalls (no bytes) for this long is answered 408 and "
+                    "its connection closed.")
+    max_connections: int = Field(
+        default=1000, ge=1,
+        description="Open connections per API process; one more is closed at once, and "
+                    "requests beyond it are 503.")
+    keep_alive_seconds: int = Field(
+        default=5, ge=1, description="An idle keep-alive connection is closed after this long.")
+    # -------------------------------------------------------------------------------------------
     sqlite_busy_timeout_ms: int = Field(default=5000, ge=0)
     job_heartbeat_seconds: float = Field(
         default=2.0, gt=0, description="How often a worker writes a running job's heartbeat.")

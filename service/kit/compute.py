@@ -1,0 +1,212 @@
+"""Bounded compute: what a request may cost, where it runs, and when it stops.
+
+Every solve of a request goes through :class:`ComputePool` (one per app, :func:`compute_of`):
+
+- its cost is estimated first (:func:`estimate_ik_seconds`: poses x a per-pose cost that grows
+  with the cable count m and far more with coupled statics; calibrated by bench/solve_cost.py);
+- work estimated under ``CDPR_INLINE_COMPUTE_SECONDS`` may run on the event loop (the caller's
+  choice: a thread hop costs more than it);
+- other work runs in a bounded pool of ``CDPR_COMPUTE_THREADS`` threads, admitted while the
+  estimated seconds of the admitted work (queued or running) stay within
+  ``CDPR_COMPUTE_BUDGET_SECONDS``; beyond, 503 problem+json with ``Retry-After`` (an idle pool
+  admits one request whatever its estimate: the deadline bounds it);
+- it stops (cooperatively, :mod:`cdpr.cancel`) when the request's deadline
+  ``CDPR_REQUEST_DEADLINE_SECONDS`` passes (504 problem+json; 0: no deadline), when the client
+  disconnects, or when the process shuts down (:func:`cancel_all`, called on SIGTERM), so that
+  an abandoned request frees its thread and its budget within about a checkpoint's time.
+
+Use it from a route (the `/fk` route can do the same)::
+
+    pool = compute_of(request)
+    cost = estimate_ik_seconds(n_poses, robot.n_cables, cable_model, statics)
+    if pool.is_inline(cost):
+        result = solve()
+    else:
+        result = await pool.run(solve, cost=cost, request=request)
+"""
+
+from __future__ import annotations
+
+import contextvars
+import math
+import threading
+import time
+import weakref
+from collections.abc import Callable
+from typing import TypeVar
+
+import anyio
+import anyio.to_thread
+from starlette.requests import Request
+
+from cdpr.cancel import Cancelled, cancellable
+from service.kit.errors import DeadlineExceeded, Unavailable
+from service.kit.settings import Settings
+
+T = TypeVar("T")
+
+# Seconds per pose, measured by bench/solve_cost.py (2 cores, load ~2; see docs/operations.md):
+# 4 cables solve in closed form, vectorised; more cables go to HiGHS one pose at a time; the
+# coupled statics iterate (4 cables: vectorised; more: a per-pose QP per step, SLSQP fallbacks).
+_PER_CALL = 5e-4
+_PER_POSE = {  # (statics, redundant) -> seconds per pose at the reference cable count
+    ("straight", False): 3e-6, ("straight", True): 1.5e-3,
+    ("decoupled", False): 1e-5, ("decoupled", True): 2e-3,
+    ("coupled", False): 3e-4, ("coupled", True): 0.5,
+}
+
+
+def estimate_ik_seconds(n_poses: int, n_cables: int, cable_model: str, statics: str) -> float:
+    """Estimated seconds of one inverse kinematics call (an upper-side estimate: the coupled
+    statics' cost per pose varies a hundredfold with the pose)."""
+    kind = "straight" if cable_model == "straight" else statics
+    redundant = n_cables > 4
+    per_pose = _PER_POSE[(kind, redundant)]
+    # Per-pose solvers grow with m (HiGHS, SLSQP: about m^1.5); the vectorised ones linearly.
+    scale = (n_cables / 8) ** 1.5 if redundant else n_cables / 4
+    return _PER_CALL + n_poses * per_pose * scale
+
+
+class _Token:
+    def __init__(self, deadline: float | None) -> None:
+        self.deadline = deadline
+        self.reason: str | None = None
+
+    def should_stop(self) -> str | None:
+        if self.reason is None and self.deadline is not None and time.monotonic() > self.deadline:
+            self.reason = "deadline"
+        return self.reason
+
+
+_pools: weakref.WeakSet[ComputePool] = weakref.WeakSet()
+
+
+def cancel_all(reason: str = "shutdown") -> int:
+    """Stop every running computation of this process (on SIGTERM); how many were running."""
+    return sum(pool.cancel_running(reason) for pool in list(_pools))
+
+
+class ComputePool:
+    def __init__(self, *, threads: int, budget_seconds: float, deadline_seconds: float,
+                 inline_seconds: float) -> None:
+        self.threads = threads
+        self.budget_seconds = budget_seconds
+        self.deadline_seconds = deadline_seconds
+        self.inline_seconds = inline_seconds
+        self.admitted_seconds = 0.0  # estimated cost of the admitted work, queued or running
+        self.admitted = 0
+        self._lock = threading.Lock()
+        self._tokens: set[_Token] = set()
+        self._limiter: anyio.CapacityLimiter | None = None
+        _pools.add(self)
+
+    @classmethod
+    def from_settings(cls, settings: Settings) -> ComputePool:
+        return cls(threads=settings.compute_threads,
+                   budget_seconds=settings.compute_budget_seconds,
+                   deadline_seconds=settings.request_deadline_seconds,
+                   inline_seconds=settings.inline_compute_seconds)
+
+    def is_inline(self, cost: float) -> bool:
+        """Small enough for the event loop."""
+        return cost <= self.inline_seconds
+
+    def cancel_running(self, reason: str) -> int:
+        with self._lock:
+            tokens = list(self._tokens)
+        for token in tokens:
+            token.reason = reason
+        return len(tokens)
+
+    def _admit(self, cost: float) -> None:
+        with self._lock:
+            if self.admitted and self.admitted_seconds + cost > self.budget_seconds:
+                wait = max(1, min(60, math.ceil(self.admitted_seconds / self.threads)))
+                raise Unavailable(
+                    f"the compute pool is full: {self.admitted} requests of about "
+                    f"{self.admitted_seconds:.1f} s of estimated work are admitted, this one "
+                    f"needs about {cost:.1f} s (CDPR_COMPUTE_BUDGET_SECONDS = "
+                    f"{self.budget_seconds:g}); try again later or submit a job",
+                    headers={"Retry-After": str(wait)})
+            self.admitted_seconds += cost
+            self.admitted += 1
+
+    def _release(self, cost: float) -> None:
+        with self._lock:
+            self.admitted -= 1
+            self.admitted_seconds = 0.0 if self.admitted == 0 else self.admitted_seconds - cost
+
+    async def run(self, work: Callable[[], T], *, cost: float,
+                  request: Request | None = None) -> T:
+        """``work()`` in the pool, admitted by ``cost`` (estimated seconds), stopped at the
+        deadline (504), when ``request``'s client disconnects, or on shutdown (503)."""
+        self._admit(cost)
+        deadline = (time.monotonic() + self.deadline_seconds if self.deadline_seconds > 0
+                    else None)
+        token = _Token(deadline)
+        if self._limiter is None:
+            self._limiter = anyio.CapacityLimiter(self.threads)
+        context = contextvars.copy_context()
+
+        def call() -> tuple[bool, T | BaseException]:
+            # The outcome is returned, never raised, so that it crosses the task group as is.
+            with cancellable(token.should_stop):
+                try:
+                    return True, work()
+                except BaseException as error:  # noqa: BLE001 - re-raised below
+                    return False, error
+
+        outcome: tuple[bool, T | BaseException] | None = None
+        with self._lock:
+            self._tokens.add(token)
+        try:
+            async with anyio.create_task_group() as group:
+                if request is not None:
+                    group.start_soon(_watch_disconnect, request, token)
+                wait = None if deadline is None else max(0.0, deadline - time.monotonic())
+                # The thread is never abandoned: cancelled, it stops at its next checkpoint,
+                # and only then are its thread and budget free again. The timeout bounds the
+                # wait for a free thread (a running computation checks the deadline itself).
+                with anyio.move_on_after(wait):
+                    outcome = await anyio.to_thread.run_sync(context.run, call,
+                                                            limiter=self._limiter)
+                group.cancel_scope.cancel()
+        finally:
+            with self._lock:
+                self._tokens.discard(token)
+            self._release(cost)
+        if outcome is None:  # the wait for a thread timed out; the work never started
+            token.reason = "deadline"
+            outcome = (False, Cancelled("deadline"))
+        ok, value = outcome
+        if ok:
+            return value  # type: ignore[return-value]
+        if isinstance(value, Cancelled):
+            reason = token.reason or value.reason
+            if reason == "deadline":
+                raise DeadlineExceeded(
+                    f"the computation was stopped after the request deadline of "
+                    f"{self.deadline_seconds:g} s (CDPR_REQUEST_DEADLINE_SECONDS); send fewer "
+                    "poses per request, or submit a job")
+            raise Unavailable(f"the computation was stopped ({reason})",
+                              headers={"Retry-After": "5"})
+        raise value
+
+
+async def _watch_disconnect(request: Request, token: _Token) -> None:
+    """Mark the token once the client has gone (the body is read already: the next ASGI
+    message is the disconnect)."""
+    while True:
+        message = await request.receive()
+        if message["type"] == "http.disconnect":
+            token.reason = "client disconnected"
+            return
+
+
+def compute_of(request: Request) -> ComputePool:
+    """The app's pool, made on first use from its settings."""
+    state = request.app.state
+    pool: ComputePool | None = getattr(state, "compute", None)
+    if pool is None:
+        pool = state.compute = ComputePool.from_settings(state.settings)
+    return pool
