@@ -10,6 +10,10 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from service.kit.errors import PayloadTooLarge, problem_response
 
 
+# The rest of a refused body is never read: the connection is closed after the answer.
+CLOSE = {"Connection": "close"}
+
+
 class BodyLimitMiddleware:
     def __init__(self, app: ASGIApp, max_body_bytes: int, body_timeout: float = 30.0) -> None:
         self.app = app
@@ -31,7 +35,7 @@ class BodyLimitMiddleware:
                 if declared > limit:
                     response = problem_response(status=413, title=PayloadTooLarge.title,
                                                 detail=detail, slug=PayloadTooLarge.slug,
-                                                instance=scope.get("path"))
+                                                instance=scope.get("path"), headers=CLOSE)
                     await response(scope, receive, send)
                     return
                 break
@@ -48,12 +52,12 @@ class BodyLimitMiddleware:
             if waited.cancelled_caught:
                 raise HTTPException(408, f"the request body stalled: no byte for {timeout:g} s "
                                          "(CDPR_BODY_TIMEOUT_SECONDS)",
-                                    headers={"Connection": "close"})
+                                    headers=CLOSE)
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
                 if received > limit:
                     # An HTTPException raised while FastAPI reads the body reaches the handlers.
-                    raise HTTPException(413, detail)
+                    raise HTTPException(413, detail, headers=CLOSE)
                 complete = not message.get("more_body", False)
             else:
                 complete = True

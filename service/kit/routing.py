@@ -19,14 +19,18 @@ its size, and the principal it returns is kept in ``request.state.principal``.
 
 from __future__ import annotations
 
+import functools
+import gc
 import json
-from collections.abc import Awaitable, Callable, Coroutine
-from typing import Any, ClassVar
+import threading
+from collections.abc import Awaitable, Callable, Coroutine, Iterator
+from contextlib import contextmanager
+from typing import Any, ClassVar, get_args, get_origin
 
 import anyio.to_thread
 import orjson
 from fastapi.routing import APIRoute
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, TypeAdapter, ValidationError
 from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import Response
@@ -60,15 +64,107 @@ def loads(body: bytes) -> Any:
         return json.loads(text)  # a BOM is a JSONDecodeError, as other malformed JSON
 
 
-def _parse_and_validate(body: bytes, model: type[BaseModel] | None) -> Any:
-    data = loads(body)
-    if model is None:
-        return data
+# A list field longer than this is validated in slices of it: each validation is one call of
+# pydantic-core that holds the GIL, and the event loop waits for the GIL (at 200,000 poses one
+# call holds it about 120 ms; a slice about 2 ms).
+SLICE_ITEMS = 4096
+
+_gc_lock = threading.Lock()
+_gc_pausers = 0
+
+
+@contextmanager
+def _gc_paused() -> Iterator[None]:
+    """The cyclic collector off while a large body becomes objects: parsing and validating 1M
+    small lists triggers it hundreds of times, half the time of the parse (measured), all of it
+    holding the GIL. The objects are not garbage; the collector is back on afterwards."""
+    global _gc_pausers
+    with _gc_lock:
+        _gc_pausers += 1
+        if _gc_pausers == 1:
+            gc.disable()
     try:
-        return model.model_validate(data)
-    except ValidationError as error:
-        raise BodyInvalid([{**entry, "loc": ("body", *entry["loc"])}
-                           for entry in error.errors(include_url=False)]) from None
+        yield
+    finally:
+        with _gc_lock:
+            _gc_pausers -= 1
+            if _gc_pausers == 0:
+                gc.enable()
+
+
+def _sliced_lists(model: type[BaseModel], data: Any) -> dict[str, list[Any]]:
+    """The long list fields of ``data`` validated slice by slice (field -> validated items);
+    raises ValidationError with locations counted from the start of the list."""
+    if not isinstance(data, dict):
+        return {}
+    done: dict[str, list[Any]] = {}
+    for name, field in model.model_fields.items():
+        value = data.get(field.alias or name)
+        if not isinstance(value, list) or len(value) <= SLICE_ITEMS:
+            continue
+        adapter = _item_list_adapter(model, name)
+        if adapter is None:
+            continue
+        items: list[Any] = []
+        errors: list[dict[str, Any]] = []
+        for start in range(0, len(value), SLICE_ITEMS):
+            try:
+                items.extend(adapter.validate_python(value[start:start + SLICE_ITEMS]))
+            except ValidationError as error:
+                errors.extend({**entry, "loc": (name, start + entry["loc"][0], *entry["loc"][1:])}
+                              for entry in error.errors(include_url=False))
+                if len(errors) > 100:
+                    break
+        if errors:
+            raise BodyInvalid([{**entry, "loc": ("body", *entry["loc"])} for entry in errors])
+        done[name] = items
+    return done
+
+
+@functools.cache
+def _item_list_adapter(model: type[BaseModel], name: str) -> TypeAdapter[list[Any]] | None:
+    """A validator of a slice of the list field ``name`` (None: not a plain list field, or one
+    with a maximum length, which is validated whole)."""
+    field = model.model_fields[name]
+    if get_origin(field.annotation) is not list or not get_args(field.annotation):
+        return None
+    if any(getattr(meta, "max_length", None) is not None for meta in field.metadata):
+        return None
+    item_type = get_args(field.annotation)[0]
+    return TypeAdapter(list[item_type])  # type: ignore[valid-type]
+
+
+def _parse_and_validate(body: bytes, model: type[BaseModel] | None) -> Any:
+    with _gc_paused():
+        data = loads(body)
+        if model is None:
+            return data
+        try:
+            long_lists = _sliced_lists(model, data)
+            # The rest of the body, with the first item of each long list in place of the list
+            # (whose min_length it meets: its length has no other bound here).
+            head = {**data, **{model.model_fields[name].alias or name: items[:1]
+                               for name, items in long_lists.items()}}
+            validated = model.model_validate(head)
+        except ValidationError as error:
+            raise BodyInvalid([{**entry, "loc": ("body", *entry["loc"])}
+                               for entry in error.errors(include_url=False)]) from None
+        for name, items in long_lists.items():
+            validated.__dict__[name] = items  # validated already, slice by slice
+        return validated
+
+
+_parsers: anyio.CapacityLimiter | None = None
+
+
+def _parse_limiter() -> anyio.CapacityLimiter:
+    """One large body parsed at a time: orjson holds the GIL for a whole body (about 15 ms per
+    MB), and the event loop waits for the GIL behind every thread holding it, so parsing them
+    one after the other bounds the loop's wait to one parse."""
+    global _parsers
+    if _parsers is None:
+        _parsers = anyio.CapacityLimiter(1)
+    return _parsers
 
 
 class FastJSONRequest(Request):
@@ -78,8 +174,8 @@ class FastJSONRequest(Request):
         if not hasattr(self, "_json"):
             body = await self.body()
             if len(body) > OFF_LOOP_BYTES:
-                self._json = await anyio.to_thread.run_sync(_parse_and_validate, body,
-                                                            self.body_model)
+                self._json = await anyio.to_thread.run_sync(
+                    _parse_and_validate, body, self.body_model, limiter=_parse_limiter())
             else:
                 self._json = loads(body)
         return self._json

@@ -126,7 +126,13 @@ def _serve_one(host: str, port: int, log_level: str, access_log: bool) -> None:
 def run(*, host: str, port: int, processes: int, log_level: str, access_log: bool) -> None:
     """Serve until SIGINT/SIGTERM; a process that dies is replaced."""
     if processes == 1:
-        _server(_config(host=host, port=port, log_level=log_level, access_log=access_log)).run()
+        one = _server(_config(host=host, port=port, log_level=log_level, access_log=access_log))
+        try:
+            one.run()
+        except KeyboardInterrupt:  # the SIGINT uvicorn re-raises once it has shut down
+            pass
+        if not one.started:
+            raise SystemExit(3)  # as uvicorn.run: the port is taken, the app failed to load
         return
     if port == 0 or not hasattr(socket, "SO_REUSEPORT"):
         import uvicorn
