@@ -49,6 +49,19 @@ SEARCH_ITER = 60
 CYCLE_AFTER = 6
 SLSQP_MAX_ITER = 100
 SLSQP_ROUNDS = 4
+# Beyond 8 cables every linearisation step is a QP per pose (HiGHS, SLSQP where it fails) and
+# each SLSQP iteration costs about m^2: the steps and the fallback's rounds shrink with m, so a
+# 32-cable pose ends (`not_converged` at worst) in seconds, not minutes (issue 15).
+MANY_CABLES = 8
+
+
+def max_steps(m: int) -> int:
+    """Linearisation steps per pose: MAX_ITER up to 8 cables, 20 for 16, 10 from 32."""
+    return MAX_ITER if m <= MANY_CABLES else max(10, MAX_ITER * MANY_CABLES // m)
+
+
+def slsqp_rounds(m: int) -> int:
+    return SLSQP_ROUNDS if m <= MANY_CABLES else 2
 
 
 @dataclass(frozen=True)
@@ -186,7 +199,7 @@ def coupled_horizontal_forces(
     stuck = np.zeros(k, dtype=bool)
     end_a = np.full((k, m), np.nan)
     end_b = np.full((k, m), np.nan)
-    for iteration in range(MAX_ITER):
+    for iteration in range(max_steps(m)):
         checkpoint()
         a = np.flatnonzero(active)
         if a.size == 0:
@@ -378,7 +391,7 @@ def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[Float
         stalled = False
         # Rounds of SLSQP_MAX_ITER iterations, continued while SLSQP is still making progress
         # (iteration limit, status 9) from a point that already balances the load.
-        for _ in range(SLSQP_ROUNDS):
+        for _ in range(slsqp_rounds(problem.robot.n_cables)):
             try:
                 result = slsqp(
                     objective, gradient, x0,

@@ -138,15 +138,16 @@ def _polish(x: FloatArray, qp: _QP) -> FloatArray:
 
 
 # SLSQP's iterations on the QP where HiGHS fails (badly scaled, near-slack cables of the
-# coupled statics): each costs O(m^2) and a line search, and the coupled statics may ask for one
-# such QP per linearisation step, so the budget shrinks with the cable count m: 500 up to 8
-# cables, 250 for 16, 125 for 32 (a 32-cable pose took 35 s with 500; see bench/solve_cost.py).
+# coupled statics): each costs about m^2 (1.3 ms at 32 cables, with its line search) and the
+# coupled statics may ask for one such QP per linearisation step, so the budget shrinks with
+# the cable count m: 500 up to 11 cables, 250 for 16, 62 for 32, never under 50 (a 32-cable
+# pose took 35 s with 500; see bench/solve_cost.py).
 QP_SLSQP_MAX_ITER = 500
-QP_SLSQP_WORK = 4000  # iterations x cables
+QP_SLSQP_WORK = 64_000  # iterations x cables^2
 
 
 def qp_slsqp_iterations(m: int) -> int:
-    return max(50, min(QP_SLSQP_MAX_ITER, QP_SLSQP_WORK // max(m, 1)))
+    return max(50, min(QP_SLSQP_MAX_ITER, QP_SLSQP_WORK // max(m * m, 1)))
 
 
 def _slsqp_qp(qp: _QP) -> FloatArray | None:

@@ -125,10 +125,20 @@ class DeadlineExceeded(ServiceError):
 _FIELD_IN_MESSAGE = re.compile(r"`([A-Za-z_][A-Za-z0-9_.\[\]]*)`")
 
 
+# numpy's repr of a scalar (``np.float64(100.0)``, ``np.int64(3)``), as a core message may
+# show it (`got {value!r}`): a client reads the plain number.
+_NUMPY_SCALAR = re.compile(r"\bnp\.(?:float|int|uint|bool_?|complex)\d*\(([^()]*)\)")
+
+
+def plain_numbers(text: str) -> str:
+    """``"got [np.float64(100.0), np.float64(100.0)]"`` -> ``"got [100.0, 100.0]"``."""
+    return _NUMPY_SCALAR.sub(r"\1", text)
+
+
 def invalid_from_value_error(error: ValueError, *, prefix: Sequence[str | int] = ("body",),
                              default_field: str | None = None) -> InvalidInput:
     """Turn a ``cdpr`` ValueError ("`field` must …") into a 422 naming that field."""
-    message = str(error)
+    message = plain_numbers(str(error))
     match = _FIELD_IN_MESSAGE.search(message)
     field = match.group(1) if match else default_field
     loc: list[str | int] = list(prefix)
@@ -167,12 +177,13 @@ def problem_response(*, status: int, title: str, detail: str, slug: str | None,
         "type": f"/problems/{slug}" if slug else "about:blank",
         "title": title,
         "status": status,
-        "detail": detail,
+        "detail": plain_numbers(detail),
     }
     if instance:
         body["instance"] = instance
     if errors is not None:
-        body["errors"] = errors
+        body["errors"] = [{**entry, "message": plain_numbers(entry["message"])}
+                          if isinstance(entry.get("message"), str) else entry for entry in errors]
     if extensions:
         body.update(extensions)
     return Response(orjson.dumps(body), status_code=status, media_type=PROBLEM_MEDIA_TYPE,
