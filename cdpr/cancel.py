@@ -21,7 +21,7 @@ StopReason = Callable[[], str | None]
 _should_stop: ContextVar[StopReason | None] = ContextVar("cdpr_should_stop", default=None)
 
 
-class Cancelled(Exception):  # noqa: N818 - the name says what happened, as asyncio's
+class Cancelled(Exception):
     """The computation was stopped by its caller; ``reason`` says why (e.g. ``deadline``)."""
 
     def __init__(self, reason: str) -> None:

@@ -23,8 +23,8 @@ from cdpr.bounded import (
     STATUS_NOT_CONVERGED,
     STATUS_OK,
 )
-from cdpr.coupled import coupled_horizontal_forces
 from cdpr.cancel import StopReason, cancellable, checkpoint
+from cdpr.coupled import coupled_horizontal_forces
 from cdpr.geometry import CableGeometry, as_poses, cable_geometry
 from cdpr.options import CABLE_MODELS, STATICS, IKOptions, TensionMethod
 from cdpr.robot import Robot

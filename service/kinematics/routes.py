@@ -6,7 +6,6 @@ from fastapi import APIRouter, Request
 from starlette.responses import Response
 
 from service.keys.deps import require_read
-
 from service.kinematics import service
 from service.kinematics.deps import IKCallDep
 from service.kinematics.schemas import IKRequest, IKResponse
@@ -52,7 +51,7 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
     else:
         final = body
         content = await pool.run(
-            lambda: dumps(service.solve(robot, solved_id, final, surrogate)), cost=cost,
-            request=request)
+            lambda stop: dumps(service.solve(robot, solved_id, final, surrogate,
+                                             should_stop=stop)), cost=cost, request=request)
     IK_POSES.labels(body.cable_model, body.tension_method, body.statics).inc(len(body.poses))
     return Response(content, media_type="application/json")

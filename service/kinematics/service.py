@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from cdpr.cancel import StopReason
 from cdpr.robot import Robot
 from cdpr.statics import IK_COLUMNS, IKResult, inverse_kinematics
 from cdpr.surrogate import SagModel, predict_sag
@@ -30,21 +31,25 @@ def check_cells(request: IKRequest, robot: Robot, max_pose_cables: int) -> None:
 
 
 def solve(robot: Robot, robot_id: str, request: IKRequest,
-          surrogate: SagModel | None = None) -> dict[str, Any]:
+          surrogate: SagModel | None = None, *,
+          should_stop: StopReason | None = None) -> dict[str, Any]:
     """Columns ready for orjson (NaN -> null): numpy arrays for numbers, lists for status."""
     poses = np.asarray(request.poses, dtype=np.float64).reshape(-1, 3)
-    return columns(compute(robot, poses, request), robot_id, request, surrogate, robot=robot)
+    return columns(compute(robot, poses, request, should_stop=should_stop), robot_id, request,
+                   surrogate, robot=robot)
 
 
-def compute(robot: Robot, poses: np.ndarray, request: IKRequest) -> IKResult:
-    """One vectorised core call for the poses (n, 3)."""
+def compute(robot: Robot, poses: np.ndarray, request: IKRequest, *,
+            should_stop: StopReason | None = None) -> IKResult:
+    """One vectorised core call for the poses (n, 3); ``should_stop`` as the core's (the
+    compute pool's deadline and disconnect, service.kit.compute)."""
     try:
         # Degenerate and infeasible poses are reported per row by `status`; numpy's floating-
         # point warnings about them would only be noise in the server log.
         with np.errstate(all="ignore"):
             return inverse_kinematics(robot, poses, cable_model=request.cable_model,
                                       tension_method=request.tension_method,
-                                      statics=request.statics)
+                                      statics=request.statics, should_stop=should_stop)
     except ValueError as error:
         raise invalid_from_value_error(error) from None
 

@@ -10,7 +10,9 @@ Every solve of a request goes through :class:`ComputePool` (one per app, :func:`
   estimated seconds of the admitted work (queued or running) stay within
   ``CDPR_COMPUTE_BUDGET_SECONDS``; beyond, 503 problem+json with ``Retry-After`` (an idle pool
   admits one request whatever its estimate: the deadline bounds it);
-- it stops (cooperatively, :mod:`cdpr.cancel`) when the request's deadline
+- it stops (cooperatively: ``work`` gets a ``should_stop`` callable to hand to the core, e.g.
+  ``inverse_kinematics(..., should_stop=should_stop)`` or ``cdpr.cancel.cancellable``) when
+  the request's deadline
   ``CDPR_REQUEST_DEADLINE_SECONDS`` passes (504 problem+json; 0: no deadline), when the client
   disconnects, or when the process shuts down (:func:`cancel_all`, called on SIGTERM), so that
   an abandoned request frees its thread and its budget within about a checkpoint's time.
@@ -20,14 +22,16 @@ Use it from a route (the `/fk` route can do the same)::
     pool = compute_of(request)
     cost = estimate_ik_seconds(n_poses, robot.n_cables, cable_model, statics)
     if pool.is_inline(cost):
-        result = solve()
+        result = solve(lambda: None)
     else:
-        result = await pool.run(solve, cost=cost, request=request)
+        result = await pool.run(solve, cost=cost, request=request)  # solve(should_stop)
+
+(service.kit imports no core: the core's exception for a stop is recognised by the token's
+reason being set when ``work`` raises.)
 """
 
 from __future__ import annotations
 
-import contextvars
 import math
 import threading
 import time
@@ -39,11 +43,11 @@ import anyio
 import anyio.to_thread
 from starlette.requests import Request
 
-from cdpr.cancel import Cancelled, cancellable
 from service.kit.errors import DeadlineExceeded, Unavailable
 from service.kit.settings import Settings
 
 T = TypeVar("T")
+ShouldStop = Callable[[], str | None]  # None: go on; else the reason to stop
 
 # Seconds per pose, measured by bench/solve_cost.py (2 cores, load ~2; see docs/operations.md):
 # 4 cables solve in closed form, vectorised; more cables go to HiGHS one pose at a time; the
@@ -136,25 +140,24 @@ class ComputePool:
             self.admitted -= 1
             self.admitted_seconds = 0.0 if self.admitted == 0 else self.admitted_seconds - cost
 
-    async def run(self, work: Callable[[], T], *, cost: float,
+    async def run(self, work: Callable[[ShouldStop], T], *, cost: float,
                   request: Request | None = None) -> T:
-        """``work()`` in the pool, admitted by ``cost`` (estimated seconds), stopped at the
-        deadline (504), when ``request``'s client disconnects, or on shutdown (503)."""
+        """``work(should_stop)`` in the pool, admitted by ``cost`` (estimated seconds), stopped
+        at the deadline (504), when ``request``'s client disconnects, or on shutdown (503):
+        ``work`` passes ``should_stop`` to the core, which raises once it returns a reason."""
         self._admit(cost)
         deadline = (time.monotonic() + self.deadline_seconds if self.deadline_seconds > 0
                     else None)
         token = _Token(deadline)
         if self._limiter is None:
             self._limiter = anyio.CapacityLimiter(self.threads)
-        context = contextvars.copy_context()
 
         def call() -> tuple[bool, T | BaseException]:
             # The outcome is returned, never raised, so that it crosses the task group as is.
-            with cancellable(token.should_stop):
-                try:
-                    return True, work()
-                except BaseException as error:  # noqa: BLE001 - re-raised below
-                    return False, error
+            try:
+                return True, work(token.should_stop)
+            except BaseException as error:
+                return False, error
 
         outcome: tuple[bool, T | BaseException] | None = None
         with self._lock:
@@ -168,8 +171,7 @@ class ComputePool:
                 # and only then are its thread and budget free again. The timeout bounds the
                 # wait for a free thread (a running computation checks the deadline itself).
                 with anyio.move_on_after(wait):
-                    outcome = await anyio.to_thread.run_sync(context.run, call,
-                                                            limiter=self._limiter)
+                    outcome = await anyio.to_thread.run_sync(call, limiter=self._limiter)
                 group.cancel_scope.cancel()
         finally:
             with self._lock:
@@ -177,20 +179,20 @@ class ComputePool:
             self._release(cost)
         if outcome is None:  # the wait for a thread timed out; the work never started
             token.reason = "deadline"
-            outcome = (False, Cancelled("deadline"))
-        ok, value = outcome
-        if ok:
-            return value  # type: ignore[return-value]
-        if isinstance(value, Cancelled):
-            reason = token.reason or value.reason
-            if reason == "deadline":
-                raise DeadlineExceeded(
-                    f"the computation was stopped after the request deadline of "
-                    f"{self.deadline_seconds:g} s (CDPR_REQUEST_DEADLINE_SECONDS); send fewer "
-                    "poses per request, or submit a job")
-            raise Unavailable(f"the computation was stopped ({reason})",
-                              headers={"Retry-After": "5"})
-        raise value
+        else:
+            ok, value = outcome
+            if ok:
+                return value  # type: ignore[return-value]
+            if token.reason is None:  # an error of the work itself (a 422, a bug)
+                assert isinstance(value, BaseException)
+                raise value
+        if token.reason == "deadline":
+            raise DeadlineExceeded(
+                f"the computation was stopped after the request deadline of "
+                f"{self.deadline_seconds:g} s (CDPR_REQUEST_DEADLINE_SECONDS); send fewer "
+                "poses per request, or submit a job")
+        raise Unavailable(f"the computation was stopped ({token.reason})",
+                          headers={"Retry-After": "5"})
 
 
 async def _watch_disconnect(request: Request, token: _Token) -> None:

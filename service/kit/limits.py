@@ -9,7 +9,6 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.kit.errors import PayloadTooLarge, problem_response
 
-
 # The rest of a refused body is never read: the connection is closed after the answer.
 CLOSE = {"Connection": "close"}
 

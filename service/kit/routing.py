@@ -111,7 +111,8 @@ def _sliced_lists(model: type[BaseModel], data: Any) -> dict[str, list[Any]]:
             try:
                 items.extend(adapter.validate_python(value[start:start + SLICE_ITEMS]))
             except ValidationError as error:
-                errors.extend({**entry, "loc": (name, start + entry["loc"][0], *entry["loc"][1:])}
+                errors.extend({**entry, "loc": (name, start + int(entry["loc"][0]),
+                                                *entry["loc"][1:])}
                               for entry in error.errors(include_url=False))
                 if len(errors) > 100:
                     break

@@ -2,16 +2,27 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from collections.abc import Callable
+from typing import Annotated, Any, TypeVar
 
 from fastapi import APIRouter, Query, Request
 from starlette.responses import Response
 
+from cdpr.cancel import StopReason, cancellable
 from service.kit.compute import compute_of, estimate_ik_seconds
 from service.kit.responses import dumps, problem_responses
 from service.robots.deps import RobotDep
 from service.workspace import service
 from service.workspace.schemas import WorkspaceQuery
+
+T = TypeVar("T")
+
+
+def stoppable(should_stop: StopReason, work: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+    """``work(*args, **kwargs)`` with the core's long loops checking ``should_stop``."""
+    with cancellable(should_stop):
+        return work(*args, **kwargs)
+
 
 router = APIRouter(prefix="/api/v1/robots", tags=["robots"])
 
@@ -33,9 +44,11 @@ async def robot_workspace(loaded: RobotDep, query: Annotated[WorkspaceQuery, Que
     cost = estimate_ik_seconds(shape[0] * shape[1] * shape[2], loaded.robot.n_cables,
                                query.cable_model, query.statics)
     if query.format == "png":
-        image = await pool.run(lambda: service.workspace_png(loaded.robot, shape, **methods),
+        image = await pool.run(lambda stop: stoppable(stop, service.workspace_png, loaded.robot,
+                                                      shape, **methods),
                                cost=cost, request=request)
         return Response(image, media_type="image/png")
-    grid = await pool.run(lambda: service.workspace_grid(loaded.robot, shape, **methods),
+    grid = await pool.run(lambda stop: stoppable(stop, service.workspace_grid, loaded.robot,
+                                                 shape, **methods),
                           cost=cost, request=request)
     return Response(dumps({"robot_id": loaded.id, **grid}), media_type="application/json")
