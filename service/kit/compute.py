@@ -49,25 +49,32 @@ from service.kit.settings import Settings
 T = TypeVar("T")
 ShouldStop = Callable[[], str | None]  # None: go on; else the reason to stop
 
-# Seconds per pose, measured by bench/solve_cost.py (2 cores, load ~2; see docs/operations.md):
-# 4 cables solve in closed form, vectorised; more cables go to HiGHS one pose at a time; the
-# coupled statics iterate (4 cables: vectorised; more: a per-pose QP per step, SLSQP fallbacks).
+# Seconds per pose, measured by bench/solve_cost.py (2 cores at load 6.5: about twice the idle
+# times; the estimate errs high). 4 cables solve in closed form, vectorised (the paper robot:
+# 0.9 us straight, 2.5 us decoupled, 80 us coupled per pose); more cables go to HiGHS one pose
+# at a time (4-6 ms per pose whatever m from 8 to 32: HiGHS's per-call cost dominates); their
+# coupled statics take a QP per linearisation step and SLSQP fallbacks (0.24-0.35 s per pose
+# at m = 8 to 32, bounded by the core's step and iteration budgets).
 _PER_CALL = 5e-4
-_PER_POSE = {  # (statics, redundant) -> seconds per pose at the reference cable count
-    ("straight", False): 3e-6, ("straight", True): 1.5e-3,
-    ("decoupled", False): 1e-5, ("decoupled", True): 2e-3,
-    ("coupled", False): 3e-4, ("coupled", True): 0.5,
+_PER_POSE = {  # (kind, more than 4 cables) -> seconds per pose
+    ("straight", False): 2e-6, ("straight", True): 6e-3,
+    ("decoupled", False): 5e-6, ("decoupled", True): 6e-3,
+    ("coupled", False): 1.5e-4, ("coupled", True): 0.4,
 }
 
 
 def estimate_ik_seconds(n_poses: int, n_cables: int, cable_model: str, statics: str) -> float:
-    """Estimated seconds of one inverse kinematics call (an upper-side estimate: the coupled
-    statics' cost per pose varies a hundredfold with the pose)."""
+    """Estimated seconds of one inverse kinematics call of ``n_poses`` poses (on the high side
+    of the measured typical cost: a coupled pose of many cables varies tenfold)."""
     kind = "straight" if cable_model == "straight" else statics
     redundant = n_cables > 4
     per_pose = _PER_POSE[(kind, redundant)]
-    # Per-pose solvers grow with m (HiGHS, SLSQP: about m^1.5); the vectorised ones linearly.
-    scale = (n_cables / 8) ** 1.5 if redundant else n_cables / 4
+    if not redundant:
+        scale = n_cables / 4
+    elif kind == "coupled":
+        scale = (n_cables / 8) ** 0.5  # 8 cables 0.4 s, 16: 0.57 s, 32: 0.8 s per pose
+    else:
+        scale = 1.0
     return _PER_CALL + n_poses * per_pose * scale
 
 

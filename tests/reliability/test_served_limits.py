@@ -20,6 +20,7 @@ import numpy as np
 import orjson
 import pytest
 
+from service.kit.compute import estimate_ik_seconds
 from tests.e2e.harness import Stack
 from tests.reliability.served import (
     closed_by_server,
@@ -206,8 +207,11 @@ def test_coupled_statics_of_many_cables_run_off_the_loop_and_stop_at_the_deadlin
 
 def test_the_compute_pool_admits_by_estimated_cost_and_frees_abandoned_work(
         stack: Stack, sixteen: str) -> None:
-    # About 1.4 s estimated per pose: 4 poses fill the budget of 6 s.
-    body = orjson.dumps({"poses": slow_poses(4, seed=7), "statics": "coupled"})
+    # About 0.57 s estimated per pose (16 cables, coupled): 8 poses, 4.5 s, are admitted into
+    # an idle pool; a second such request would exceed the budget of 6 s.
+    poses = slow_poses(8, seed=7)
+    assert 6 / 2 < estimate_ik_seconds(len(poses), 16, "catenary", "coupled") < 6
+    body = orjson.dumps({"poses": poses, "statics": "coupled"})
     headers = {"Authorization": f"Bearer {stack.token}", "Content-Type": "application/json"}
     path = f"/api/v1/robots/{sixteen}/ik"
     first = connect(stack)
