@@ -238,6 +238,21 @@ def test_the_compute_pool_admits_by_estimated_cost_and_frees_abandoned_work(
     assert stack.client.get("/api/v1/robots").status_code == 200
 
 
+def test_a_coupled_workspace_of_many_cables_stops_at_the_deadline(stack: Stack) -> None:
+    body = {**many_cables(16, seed=3), "workspace_box": {"min": [-2, -2, 0.5],
+                                                         "max": [2, 2, 3]}}
+    robot = stack.call("POST", "/api/v1/robots", 201, json=body).json()["id"]
+    start = time.perf_counter()
+    response = stack.client.get(f"/api/v1/robots/{robot}/workspace",
+                                params={"nx": 5, "ny": 5, "nz": 5, "cable_model": "catenary",
+                                        "statics": "coupled"})
+    seconds = time.perf_counter() - start
+    assert response.status_code == 504, response.text
+    assert response.json()["type"] == "/problems/deadline-exceeded"
+    assert seconds < 2 + 1.5
+    print(f"5 x 5 x 5 coupled workspace, 16 cables: 504 after {seconds:.2f} s")
+
+
 def test_trickling_connections_are_closed_within_the_header_timeout(stack: Stack) -> None:
     sockets = [connect(stack) for _ in range(40)]
     start = time.monotonic()
