@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 
 from cdpr import catenary
 from cdpr.bounded import STATUS_DTYPE, STATUS_INVALID, STATUS_NOT_CONVERGED, STATUS_OK
+from cdpr.cancel import checkpoint
 from cdpr.forward_globalised import STATUS_UNREACHABLE, descend, settle
 from cdpr.forward_numerics import (
     Cables,
@@ -229,6 +230,7 @@ class _Solution:
 
 def _forward(robot: Robot, lengths: FloatArray, starts: FloatArray | None,
              cable_model: str) -> FKResult:
+    checkpoint()  # a caller's deadline or cancellation (cdpr.cancel), once per chunk
     n, m = lengths.shape
     valid = rows_all(np.isfinite(lengths) & (lengths > 0))
     rows = np.flatnonzero(valid)

@@ -16,6 +16,7 @@ import numpy as np
 
 from cdpr import catenary
 from cdpr.bounded import STATUS_DTYPE, STATUS_NOT_CONVERGED, STATUS_OK
+from cdpr.cancel import checkpoint
 from cdpr.forward_numerics import (
     Cables,
     Chords,
@@ -129,6 +130,7 @@ def descend(force: ForceFunction, P: FloatArray, *, step_tol: FloatArray,
         active = active[inside]
         F, K = F[inside], tuple(s[inside] for s in K)
     for _ in range(max_iter):
+        checkpoint()
         if active.size == 0:
             break
         step, _ = solve_symmetric3(K, F)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdpr import catenary
+from cdpr.cancel import checkpoint
 from cdpr.robot import Robot
 from cdpr.types import FloatArray
 
@@ -334,6 +335,7 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
     polishing = np.zeros(k, dtype=bool)
     running = np.ones(k, dtype=bool)
     for _ in range(max_iter + 1):
+        checkpoint()
         if not running.any():
             break
         if running.sum() < 0.75 * running.size:

@@ -23,17 +23,16 @@ from service.datasets.schemas import (
 from service.datasets.upload import file_name
 from service.db.deps import DatabaseDep, SessionDep
 from service.jobs.deps import EnqueueDep
-from service.keys.deps import ReadPrincipal, WritePrincipal
+from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.deps import SettingsDep
 from service.kit.errors import InvalidInput, UnsupportedMediaType
 from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
-from service.kit.routing import FastJSONRoute
 from service.robots import service as robots
 from service.robots.deps import RobotDep
 from service.robots.schemas import REFERENCE_PATTERN
 
-router = APIRouter(prefix="/api/v1", tags=["datasets"], route_class=FastJSONRoute)
+router = APIRouter(prefix="/api/v1", tags=["datasets"], route_class=AuthenticatedRoute)
 DatasetId = Annotated[str, Path(pattern=DATASET_ID_PATTERN, description="The dataset's id")]
 
 

@@ -10,13 +10,12 @@ from starlette.responses import StreamingResponse
 from service.db.deps import DatabaseDep, SessionDep, WriteSessionDep
 from service.jobs import repository, service
 from service.jobs.schemas import JOB_ID_PATTERN, JobKind, JobList, JobPublic, JobStatus
-from service.keys.deps import ReadPrincipal, WritePrincipal
+from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.errors import NotFound
 from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
-from service.kit.routing import FastJSONRoute
 
-router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"], route_class=FastJSONRoute)
+router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"], route_class=AuthenticatedRoute)
 JobId = Annotated[str, Path(pattern=JOB_ID_PATTERN, description=(
     "The job's id, or a unique prefix of it of at least 8 characters (as the dashboard shows)"))]
 

@@ -12,6 +12,7 @@ from service.db.deps import database_of
 from service.db.engine import Database
 from service.keys import service as keys_service
 from service.kit.errors import Forbidden, Unauthenticated
+from service.kit.routing import json_route
 from service.kit.security import Principal, PrincipalCache, Scope, hash_token
 from service.kit.settings import Settings
 
@@ -90,3 +91,9 @@ async def get_principal_cache(request: Request) -> PrincipalCache:
 
 
 PrincipalCacheDep = Annotated[PrincipalCache, Depends(get_principal_cache)]
+
+
+# The route class of every API router: the token is authenticated (401) before the body is read,
+# so an anonymous client cannot make the service read, buffer or parse a large body; the scope
+# is checked by each route's own dependency (403).
+AuthenticatedRoute = json_route(get_principal)

@@ -9,13 +9,12 @@ from fastapi import APIRouter, Path
 from service.db.deps import SessionDep, WriteSessionDep
 from service.db.tables import ApiKey, iso
 from service.keys import service
-from service.keys.deps import AdminPrincipal, PrincipalCacheDep, ReadPrincipal
+from service.keys.deps import AdminPrincipal, AuthenticatedRoute, PrincipalCacheDep, ReadPrincipal
 from service.keys.schemas import KeyCreate, KeyCreated, KeyPublic, Me
 from service.kit.responses import FastJSONResponse, problem_responses
-from service.kit.routing import FastJSONRoute
 from service.kit.security import Principal
 
-router = APIRouter(prefix="/api/v1", tags=["auth"], route_class=FastJSONRoute)
+router = APIRouter(prefix="/api/v1", tags=["auth"], route_class=AuthenticatedRoute)
 
 
 def _public(key: ApiKey, principal: Principal) -> dict[str, Any]:

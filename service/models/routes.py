@@ -10,11 +10,10 @@ from starlette.responses import Response
 
 from service.db.deps import DatabaseDep, SessionDep, WriteSessionDep
 from service.jobs.deps import EnqueueDep
-from service.keys.deps import ReadPrincipal, WritePrincipal
+from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.deps import SettingsDep
 from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
-from service.kit.routing import FastJSONRoute
 from service.models import artifacts, service
 from service.models.schemas import (
     OPTIONAL_UUID_PATTERN,
@@ -40,7 +39,7 @@ from service.models.schemas import (
 )
 from service.robots.schemas import NAME_PATTERN, REFERENCE_PATTERN
 
-router = APIRouter(prefix="/api/v1/models", tags=["models"], route_class=FastJSONRoute)
+router = APIRouter(prefix="/api/v1/models", tags=["models"], route_class=AuthenticatedRoute)
 
 _CONFLICT: dict[int | str, dict[str, Any]] = {409: {
     "description": "Conflicts with the registry's state (problem+json)",

@@ -7,10 +7,9 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Query
 
 from service.db.deps import SessionDep, WriteSessionDep
-from service.keys.deps import ReadPrincipal, WritePrincipal
+from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
-from service.kit.routing import FastJSONRoute
 from service.robots import service
 from service.robots.schemas import (
     NAME_PATTERN,
@@ -21,7 +20,7 @@ from service.robots.schemas import (
     RobotRef,
 )
 
-router = APIRouter(prefix="/api/v1/robots", tags=["robots"], route_class=FastJSONRoute)
+router = APIRouter(prefix="/api/v1/robots", tags=["robots"], route_class=AuthenticatedRoute)
 
 @router.post("", status_code=201, response_model=RobotPublic,
              responses=problem_responses(400, 401, 403, 413, 422))

@@ -8,15 +8,14 @@ from starlette.concurrency import run_in_threadpool
 from service.db.deps import DatabaseDep
 from service.jobs.deps import EnqueueDep
 from service.jobs.schemas import JobSubmitted
-from service.keys.deps import WritePrincipal
+from service.keys.deps import AuthenticatedRoute, WritePrincipal
 from service.kit.deps import SettingsDep
 from service.kit.responses import FastJSONResponse, problem_responses
-from service.kit.routing import FastJSONRoute
 from service.models.deps import SurrogateDep
 from service.robots.deps import RobotDep
 from service.trajectories import batch
 
-router = APIRouter(prefix="/api/v1/robots", tags=["trajectories"], route_class=FastJSONRoute)
+router = APIRouter(prefix="/api/v1/robots", tags=["trajectories"], route_class=AuthenticatedRoute)
 
 
 @router.post("/{robot_id}/trajectories/batches", status_code=202, response_model=JobSubmitted,

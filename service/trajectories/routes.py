@@ -8,7 +8,7 @@ from fastapi import APIRouter, Query
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
-from service.keys.deps import ReadPrincipal
+from service.keys.deps import AuthenticatedRoute, ReadPrincipal
 from service.kit.deps import SettingsDep
 from service.kit.errors import InvalidInput
 from service.kit.responses import dumps, problem_responses
@@ -18,7 +18,8 @@ from service.robots.deps import RobotDep
 from service.trajectories import service
 from service.trajectories.schemas import TrajectoryRequest
 
-router = APIRouter(prefix="/api/v1/robots", tags=["trajectories"])
+router = APIRouter(prefix="/api/v1/robots", tags=["trajectories"],
+                   route_class=AuthenticatedRoute)
 
 # A plot of more nodes than this is refused (413): rendering is far slower than solving.
 MAX_PLOT_NODES = 20_000
