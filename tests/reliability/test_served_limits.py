@@ -92,12 +92,20 @@ def in_threads(count: int, target: Any) -> tuple[list[threading.Thread], list[An
     return threads, results
 
 
+# Every API route that takes a body, not only `ik`: the token is authenticated first.
+BODY_ROUTES = [IK, "/api/v1/robots/paper/fk", "/api/v1/robots/paper/trajectories/evaluate",
+               "/api/v1/robots/paper/trajectories/batches", "/api/v1/robots",
+               "/api/v1/robots/paper/datasets", "/api/v1/models/paper-sag/versions/import",
+               "/api/v1/models", "/api/v1/keys"]
+
+
+@pytest.mark.parametrize("path", BODY_ROUTES)
 @pytest.mark.parametrize("token", [None, "cdpr_not-a-token"])
-def test_a_body_without_a_valid_token_is_401_before_it_is_read(stack: Stack,
-                                                               token: str | None) -> None:
+def test_a_body_without_a_valid_token_is_401_before_it_is_read(stack: Stack, token: str | None,
+                                                               path: str) -> None:
     with connect(stack) as sock:
         # 6 MB announced, 64 kB sent: the answer comes without the rest.
-        sock.sendall(head(IK, length=6_000_000, token=token) + b'{"poses": [' + b" " * 65536)
+        sock.sendall(head(path, length=6_000_000, token=token) + b'{"poses": [' + b" " * 65536)
         status, data = read_response(sock)
     assert status == 401, data[:300]
     assert b"application/problem+json" in data
