@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cdpr.anfis import engine, training
+from cdpr.anfis import engine, predictor, training
 from cdpr.anfis.least_squares import LeastSquares
 from cdpr.anfis.membership import MF_TYPES, get_family
 
@@ -280,10 +280,28 @@ class ANFIS:
             raise ValueError(
                 f"`X` must have shape (n, {self.n_features_in_}), got {np.shape(X)}"
             )
-        if not np.isfinite(X_arr).all():
+        # One reduction checks finiteness (NaN fails the comparison) and finds absurd inputs,
+        # which go to the general kernel and its log-domain guards.
+        peak = np.abs(X_arr).max() if X_arr.size else 0.0
+        if not peak < np.inf:
             raise ValueError("`X` must be finite")
-        out = engine.evaluate(self._family, self.premise_, self.rules_, self.consequents_, X_arr)
+        if peak > predictor.MAX_INPUT:
+            out = engine.evaluate(self._family, self.premise_, self.rules_, self.consequents_,
+                                  X_arr)
+        else:
+            out = self._predictor()(X_arr)
         return out[0] if self._single_output else out.T
+
+    def _predictor(self) -> predictor.Predictor:
+        """The prepared inference of the current parameters (rebuilt if any was replaced)."""
+        cached = getattr(self, "_prepared", None)
+        key = (self.consequents_, self.rules_, *self.premise_)
+        if cached is None or len(cached[0]) != len(key) or any(
+                a is not b for a, b in zip(cached[0], key, strict=True)):
+            cached = (key, predictor.Predictor(self._family, self.premise_, self.rules_,
+                                               self.consequents_))
+            self._prepared = cached
+        return cached[1]
 
     @property
     def n_rules_(self) -> int:
