@@ -170,6 +170,7 @@ class ANFIS:
         X_check: ArrayLike | None = None,
         y_check: ArrayLike | None = None,
         callback: training.Callback | None = None,
+        block_rows: int | None = None,
     ) -> ANFIS:
         """Learn from training pairs; keep the parameters at the least checking error.
 
@@ -179,6 +180,11 @@ class ANFIS:
         y : (n,) or (n, k) array of targets; k outputs give k independent systems.
         X_check, y_check : optional checking data of the same widths (both or neither).
         callback : ``callback(epoch, history)`` after every epoch; returning False stops.
+        block_rows : rows per block of every pass over the data (default: as many as keep a
+            block's arrays under ``cdpr.anfis.training.BLOCK_BYTES``, 64 MiB). Memory is
+            bounded by the block and by the normal equations, (rules (inputs + 1))² per
+            output, whatever the number of rows; the result does not depend on it (up to
+            rounding).
 
         Returns
         -------
@@ -203,6 +209,9 @@ class ANFIS:
             )
         if X_arr.shape[0] < 2:
             raise ValueError(f"`X` must have at least 2 rows, got {X_arr.shape[0]}")
+        if block_rows is not None and (isinstance(block_rows, bool) or not isinstance(
+                block_rows, numbers.Integral) or block_rows < 1):
+            raise ValueError(f"`block_rows` must be a positive integer, got {block_rows!r}")
         family = get_family(self.mf_type)
         problem = training.Problem(
             family=family,
@@ -214,6 +223,7 @@ class ANFIS:
             Y_check=None if Yc is None else Yc.T.copy(),
             spans=high - low,
             lse=LeastSquares(X_arr, float(self.lse_regularization)),
+            block_rows=int(block_rows or 0),
         )
         settings = training.Settings(
             method=self.method,

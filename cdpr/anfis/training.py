@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cdpr.anfis import engine
-from cdpr.anfis.least_squares import LeastSquares
+from cdpr.anfis import engine, predictor
+from cdpr.anfis.least_squares import LeastSquares, NormalEquations
+from cdpr.anfis.threads import single_blas_thread
 from cdpr.anfis.membership import MembershipFamily, centred_parameters, grid_parameters
 
 FloatArray = NDArray[np.float64]
@@ -190,6 +191,14 @@ class Problem:
     Y_check: FloatArray | None  # (k, n_check)
     spans: FloatArray
     lse: LeastSquares
+    block_rows: int = 0  # rows per block; 0: :func:`block_rows` decides
+
+    def blocks(self) -> list[slice]:
+        """The training rows, block by block."""
+        n = self.X.shape[0]
+        size = self.block_rows or block_rows(self.Y.shape[0], self.n_mfs,
+                                             self.family.n_params)
+        return [slice(start, min(start + size, n)) for start in range(0, n, size)]
 
 
 @dataclass
@@ -206,9 +215,161 @@ class Settings:
 
 Callback = Callable[[int, TrainingHistory], Any]
 
+# Bytes of one block's arrays: the paper's 3,998 rows (27 rules, 4 outputs) are one block.
+BLOCK_BYTES = 64 * 1024**2
+MIN_BLOCK_ROWS = 256
 
-def _rmse(pred: FloatArray, target: FloatArray) -> FloatArray:
-    return np.asarray(np.sqrt(np.mean((pred - target) ** 2, axis=1)))
+
+def row_bytes(n_outputs: int, n_mfs: list[int], n_params: int) -> int:
+    """Bytes per row of one block's arrays (at most, over the methods): per output, the
+    normalised firing strengths, rule outputs, one grid contraction and the (inputs + 1) rules
+    of the design matrix; memberships, their derivatives and the Jacobian per function."""
+    rules = int(np.prod(n_mfs))
+    return 8 * n_outputs * (rules * (len(n_mfs) + 5) + sum(n_mfs) * (3 * n_params + 6))
+
+
+def block_rows(n_outputs: int, n_mfs: list[int], n_params: int) -> int:
+    """Rows per block so that one block's arrays stay under :data:`BLOCK_BYTES`."""
+    return max(MIN_BLOCK_ROWS, BLOCK_BYTES // row_bytes(n_outputs, n_mfs, n_params))
+
+
+def _sse(pred: FloatArray, target: FloatArray) -> FloatArray:
+    return np.asarray(np.sum((pred - target) ** 2, axis=1))
+
+
+@dataclass
+class _Pass:
+    """What one pass over the training blocks gathers at given premise and consequents."""
+
+    sse: FloatArray  # (k,) squared error
+    grads: list[FloatArray] | None = None  # d (k, M_j, n_params), gradient of the SSE
+    grad_c: FloatArray | None = None  # (k, R, d + 1), gradient in the consequents
+    dj: FloatArray | None = None  # (k, size, P) A^T J^T (Levenberg–Marquardt)
+    # The only block's Jacobian (k, P, m), design (k, size, m) and residual (k, m).
+    single: tuple[FloatArray, FloatArray, FloatArray] | None = None
+
+
+def _stacked(jac: list[FloatArray]) -> FloatArray:
+    """The Jacobian as one (k, P, m) array, parameters ordered as in engine.flatten (input,
+    function, parameter)."""
+    k = jac[0].shape[1]
+    return np.concatenate([j.transpose(1, 2, 0, 3).reshape(k, -1, j.shape[-1]) for j in jac],
+                          axis=1)
+
+
+def _projected_products(problem: Problem, premise: list[FloatArray], consequents: FloatArray,
+                        terms: _Pass, coefficients: FloatArray, blocks: list[slice],
+                        workspace: engine.Workspace) -> tuple[FloatArray, FloatArray]:
+    """J_p J_p^T (k, P, P) and J_p r (k, P) of the variable-projection Jacobian
+    J_p = J - K^T A^T, block by block (the only block's arrays are reused)."""
+    k_t = coefficients.transpose(0, 2, 1)
+    jtj: FloatArray | None = None
+    jtr: FloatArray | None = None
+    for rows in blocks:
+        if terms.single is not None:
+            J, design_t, residual = terms.single
+        else:
+            X = problem.X[rows]
+            firing = engine.fire(problem.family, premise, X, with_grad=True, workspace=workspace)
+            rule_out = engine.rule_outputs(consequents, X, workspace)
+            pred = engine.weighted_sum(firing.normalized, rule_out)
+            residual = problem.Y[:, rows] - pred
+            J = _stacked(engine.output_jacobian(firing, rule_out, pred))
+            design_t = problem.lse.design(firing.normalized, X)
+        projected = J - np.matmul(k_t, design_t)
+        block_jtj = np.matmul(projected, projected.transpose(0, 2, 1))
+        block_jtr = np.matmul(projected, residual[..., None])[..., 0]
+        jtj = block_jtj if jtj is None else jtj + block_jtj
+        jtr = block_jtr if jtr is None else jtr + block_jtr
+    assert jtj is not None and jtr is not None
+    return jtj, jtr
+
+
+def _solve_consequents(problem: Problem, premise: list[FloatArray], blocks: list[slice],
+                       workspace: engine.Workspace, *, with_grad: bool,
+                       ) -> tuple[FloatArray, NormalEquations, engine.Firing | None]:
+    """Least-squares consequents (k, R, d + 1) at ``premise``, their normal equations, and the
+    firing of the only block when there is one (reused by the pass that follows).
+
+    The normal equations are summed over the blocks, solved, and the solution refined once
+    from the residual A^T (y - A theta), summed in a second pass (with one block, from the
+    design matrix at hand)."""
+    k, d = problem.Y.shape[0], problem.X.shape[1]
+    normal = problem.lse.normal_equations(k, problem.rules.shape[0], d)
+    single = len(blocks) == 1
+    firing = None
+    design_t = None
+    for rows in blocks:
+        X = problem.X[rows]
+        firing = engine.fire(problem.family, premise, X, with_grad=with_grad and single,
+                             workspace=workspace)
+        design_t = problem.lse.design(firing.normalized, X)
+        normal.add(design_t, problem.Y[:, rows])
+    theta = normal.solve()
+    if single:
+        assert design_t is not None
+        product = normal.residual_product(design_t, problem.Y, theta)
+    else:
+        product = np.zeros_like(theta)
+        for rows in blocks:
+            X = problem.X[rows]
+            normalized = engine.fire(problem.family, premise, X, workspace=workspace).normalized
+            product += normal.residual_product(problem.lse.design(normalized, X),
+                                               problem.Y[:, rows], theta)
+    return normal.refine(theta, product), normal, firing if single else None
+
+
+def _pass(problem: Problem, premise: list[FloatArray], consequents: FloatArray,
+          blocks: list[slice], workspace: engine.Workspace, *, method: str | None,
+          firing: engine.Firing | None = None) -> _Pass:
+    """Squared error at ``premise`` and ``consequents`` and, for ``method``, the terms of its
+    step (None: the error only), accumulated block by block."""
+    k = problem.Y.shape[0]
+    result = _Pass(sse=np.zeros(k))
+    for rows in blocks:
+        X, Y = problem.X[rows], problem.Y[:, rows]
+        if firing is None or len(blocks) > 1:
+            firing = engine.fire(problem.family, premise, X, with_grad=method is not None,
+                                 workspace=workspace)
+        rule_out = engine.rule_outputs(consequents, X, workspace)
+        pred = engine.weighted_sum(firing.normalized, rule_out)
+        residual = Y - pred
+        result.sse += np.einsum("kn,kn->k", residual, residual)
+        if method is None:
+            continue
+        jac = engine.output_jacobian(firing, rule_out, pred)
+        if method == "lm":
+            J = _stacked(jac)
+            design_t = problem.lse.design(firing.normalized, X)
+            dj = np.matmul(design_t, J.transpose(0, 2, 1))
+            result.dj = dj if result.dj is None else result.dj + dj
+            if len(blocks) == 1:
+                result.single = (J, design_t, residual)
+            continue
+        weight = -2.0 * residual
+        grads = [np.einsum("kn,pkmn->kmp", weight, J) for J in jac]
+        if result.grads is None:
+            result.grads = grads
+        else:
+            for total, g in zip(result.grads, grads, strict=True):
+                total += g
+        if method == "backprop":
+            augmented = np.column_stack([X, np.ones(X.shape[0])])
+            grad_c = np.matmul(firing.normalized * weight[:, None, :], augmented)
+            result.grad_c = grad_c if result.grad_c is None else result.grad_c + grad_c
+    return result
+
+
+def _check_sse(problem: Problem, premise: list[FloatArray], consequents: FloatArray,
+               rows: int) -> FloatArray:
+    """Squared error (k,) on the checking data, in blocks of ``rows``."""
+    assert problem.X_check is not None and problem.Y_check is not None
+    model = predictor.Predictor(problem.family, premise, problem.rules, consequents)
+    sse = np.zeros(problem.Y_check.shape[0])
+    for start in range(0, problem.X_check.shape[0], rows):
+        block = slice(start, start + rows)
+        sse += _sse(model(problem.X_check[block]), problem.Y_check[:, block])
+    return sse
 
 
 def train(
@@ -221,8 +382,22 @@ def train(
 
     Kept parameters are those at the smallest checking RMSE when checking data are given,
     else at the smallest training RMSE (both as MATLAB's ``anfis``), chosen per output.
+
+    Every pass over the data runs block by block (:meth:`Problem.blocks`), BLAS on one thread
+    (:func:`cdpr.anfis.threads.single_blas_thread`).
     """
-    k = problem.Y.shape[0]
+    with single_blas_thread():
+        return _train(problem, settings, premise, callback)
+
+
+def _train(
+    problem: Problem,
+    settings: Settings,
+    premise: list[FloatArray],
+    callback: Callback | None,
+) -> tuple[list[FloatArray], FloatArray, TrainingHistory]:
+    k, n = problem.Y.shape
+    blocks = problem.blocks()
     history = TrainingHistory()
     step = np.full(k, settings.initial_step_size)
     if settings.method == "lm":
@@ -236,21 +411,20 @@ def train(
 
     workspace: engine.Workspace = {}
     for epoch in range(settings.epochs):
-        firing = engine.fire(
-            problem.family, premise, problem.X, with_grad=True, workspace=workspace
-        )
+        last = epoch == settings.epochs - 1
+        firing = normal = None
         if settings.method != "backprop":
-            consequents = problem.lse.solve(firing.normalized, problem.Y)
-        rule_out = engine.rule_outputs(consequents, problem.X, workspace)
-        pred = engine.weighted_sum(firing.normalized, rule_out)
-        train_rmse = _rmse(pred, problem.Y)
+            consequents, normal, firing = _solve_consequents(
+                problem, premise, blocks, workspace, with_grad=not last)
+        terms = _pass(problem, premise, consequents, blocks, workspace,
+                      method=None if last else settings.method, firing=firing)
+        train_rmse = np.sqrt(terms.sse / n)
         history._train.append(train_rmse)
         score = train_rmse
         if problem.X_check is not None and problem.Y_check is not None:
-            check_pred = engine.evaluate(
-                problem.family, premise, problem.rules, consequents, problem.X_check
-            )
-            score = _rmse(check_pred, problem.Y_check)
+            rows = blocks[0].stop - blocks[0].start
+            score = np.sqrt(_check_sse(problem, premise, consequents, rows)
+                            / problem.X_check.shape[0])
             history._check.append(score)
         improved = score < best_error
         best_error = np.where(improved, score, best_error)
@@ -271,20 +445,18 @@ def train(
         active &= train_rmse > settings.error_goal
         if callback is not None and callback(epoch, history) is False:
             break
-        if not active.any() or epoch == settings.epochs - 1:
+        if not active.any() or last:
             break
 
-        residual = problem.Y - pred
-        jac = engine.output_jacobian(firing, rule_out, pred)
         if settings.method == "lm":
-            step = _levenberg_marquardt_step(
-                problem, premise, jac, residual, train_rmse, step, active, workspace
-            )
+            assert normal is not None
+            step = _levenberg_marquardt_step(problem, premise, consequents, terms, normal,
+                                             train_rmse, step, active, blocks, workspace)
             # A damping this large means no step lowers the error any more: converged.
             active &= step < _LM_CONVERGED_DAMPING
         else:
-            consequents = _gradient_step(problem, premise, consequents, firing, jac, residual,
-                                         step, active, settings.method == "backprop")
+            consequents = _gradient_step(premise, consequents, terms, step, active,
+                                         settings.method == "backprop")
         clip_widths(problem.family, premise, problem.spans)
 
     history.best_epoch = best_epoch
@@ -292,23 +464,20 @@ def train(
 
 
 def _gradient_step(
-    problem: Problem,
     premise: list[FloatArray],
     consequents: FloatArray,
-    firing: engine.Firing,
-    jac: list[FloatArray],
-    residual: FloatArray,
+    terms: _Pass,
     step: FloatArray,
     active: NDArray[np.bool_],
     with_consequents: bool,
 ) -> FloatArray:
     """Jang's gradient step: move each system's parameters a distance ``step`` downhill."""
-    weight = -2.0 * residual
-    grads = [np.einsum("kn,pkmn->kmp", weight, J) for J in jac]
+    grads = terms.grads
+    assert grads is not None
     flat = engine.flatten(grads)
     if with_consequents:
-        augmented = np.column_stack([problem.X, np.ones(problem.X.shape[0])])
-        grad_c = np.matmul(firing.normalized * weight[:, None, :], augmented)
+        assert terms.grad_c is not None
+        grad_c = terms.grad_c
         flat = np.concatenate([flat, grad_c.reshape(grad_c.shape[0], -1)], axis=1)
     norm = np.linalg.norm(flat, axis=1)
     scale = np.where(active & (norm > 0), step / np.where(norm > 0, norm, 1.0), 0.0)
@@ -322,29 +491,31 @@ def _gradient_step(
 def _levenberg_marquardt_step(
     problem: Problem,
     premise: list[FloatArray],
-    jac: list[FloatArray],
-    residual: FloatArray,
+    consequents: FloatArray,
+    terms: _Pass,
+    normal: NormalEquations,
     current_rmse: FloatArray,
     damping: FloatArray,
     active: NDArray[np.bool_],
+    blocks: list[slice],
     workspace: engine.Workspace,
 ) -> FloatArray:
     """One Levenberg–Marquardt step on the premise, consequents re-solved at each trial point.
 
-    The Jacobian is the variable-projection one (Kaufman): the fixed-consequent derivatives with
-    their component along the consequents' design matrix removed.
+    The Jacobian is the variable-projection one (Kaufman): the fixed-consequent derivatives J
+    with their component along the consequents' design matrix A removed,
+    J_p = J - K^T A^T with K = (A^T A + ridge)^-1 A^T J^T. K needs A^T J^T summed over every
+    block (:func:`_pass`), then J_p J_p^T and J_p r are summed in a second pass
+    (:func:`_projected_products`; with one block, from the arrays already computed).
 
     Accepts a trial per output only if it lowers the training error; damping is divided by 10 on
     success and multiplied by 10 on failure. Returns the new damping (k,).
     """
-    k = residual.shape[0]
-    # (k, P, n), parameters ordered as in engine.flatten: input, function, parameter.
-    J = np.concatenate(
-        [j.transpose(1, 2, 0, 3).reshape(k, -1, j.shape[-1]) for j in jac], axis=1
-    )
-    J = problem.lse.project_out(J)
-    jtj = np.matmul(J, J.transpose(0, 2, 1))
-    jtr = np.matmul(J, residual[..., None])[..., 0]
+    assert terms.dj is not None
+    coefficients = normal.solve_system(terms.dj)  # K, (k, size, P)
+    jtj, jtr = _projected_products(problem, premise, consequents, terms, coefficients, blocks,
+                                   workspace)
+    n = problem.X.shape[0]
     floor = 1e-12 * (1.0 + np.trace(jtj, axis1=1, axis2=2))
     diag = np.maximum(np.diagonal(jtj, axis1=1, axis2=2), floor[:, None])
     start = engine.flatten(premise)
@@ -354,12 +525,11 @@ def _levenberg_marquardt_step(
         delta = np.linalg.solve(system, jtr[..., None])[..., 0]
         trial = engine.unflatten(start + np.where(pending[:, None], delta, 0.0), premise)
         clip_widths(problem.family, trial, problem.spans)
-        firing = engine.fire(problem.family, trial, problem.X, workspace=workspace)
-        consequents = problem.lse.solve(firing.normalized, problem.Y)
-        pred = engine.weighted_sum(
-            firing.normalized, engine.rule_outputs(consequents, problem.X, workspace)
-        )
-        better = pending & (_rmse(pred, problem.Y) < current_rmse)
+        consequents, _, firing = _solve_consequents(problem, trial, blocks, workspace,
+                                                    with_grad=False)
+        sse = _pass(problem, trial, consequents, blocks, workspace, method=None,
+                    firing=firing).sse
+        better = pending & (np.sqrt(sse / n) < current_rmse)
         for p, t in zip(premise, trial, strict=True):
             p[better] = t[better]
         damping = np.where(better, damping / _LM_SUCCESS, damping)
