@@ -1,31 +1,27 @@
 """How much memory a training job's fit takes, estimated before it is queued.
 
-``cdpr.anfis.ANFIS.fit`` holds several (outputs, rules, rows) float64 arrays at once (the
-normalised firing strengths, the rule outputs, the (outputs, 4 rules, rows) design matrix of
-the consequents' least squares, one grid contraction of the Jacobian), per-membership-function
-arrays of (outputs, functions, rows) (memberships, their derivatives, the Jacobian) and, with
-the least squares, two (outputs, 4 rules, 4 rules) normal-equation matrices. Its peak is linear
-in the training rows and in the outputs. The factors below are bytes per output, measured as
-the peak RSS increase of ``fit`` (``resource.getrusage``, a fresh process per run, 2–5 epochs,
-5,000–1,000,000 rows, 8–1,000 rules, 1–8 outputs, every method and membership family) and
-rounded up so that the estimate is above every measurement (1.1–1.5 times it with ``hybrid``
-and ``lm``, up to 1.8 times with ``backprop``):
+``cdpr.anfis.ANFIS.fit`` runs every pass over the data block by block
+(``cdpr.anfis.training.block_rows``: as many rows as keep one block's arrays under
+``cdpr.anfis.training.BLOCK_BYTES``, 64 MiB, or all rows if fewer), so its peak is
 
-- per row and rule: 52 bytes (6.5 float64) with ``hybrid`` and ``lm``, 26 with ``backprop``;
-- per row and membership function (3 M of them for M per input): 32 + 32 p bytes with
-  ``hybrid``, 64 + 40 p with ``lm``, 48 + 20 p with ``backprop``, p the function's parameters
-  (2 ``gauss``, 3 ``gbell``, 4 ``gauss2``);
-- per rule squared: 272 bytes with ``hybrid`` and ``lm`` (the normal equations), none with
-  ``backprop``;
-- the evaluation of checking rows and of the metrics, in blocks of 8,192 rows: 16 bytes per
-  rule and block row;
-- the dataset's own arrays as loaded (every row, 3 + outputs float64, about 3 copies);
+- one block: ``training.row_bytes`` per row (firing strengths, rule outputs, the design matrix
+  of the consequents, memberships and derivatives of one block), times 0.9 with ``hybrid``,
+  1.3 with ``lm`` (its Jacobian and its projection), 0.7 with ``backprop``;
+- the normal equations of the consequents, per output three (4 rules)² float64 matrices (the
+  sum, the ridged system, the solver's copy), none with ``backprop``; with ``lm`` also its
+  (4 rules x parameters) and (parameters)² products;
+- the dataset's own arrays as loaded (every row, 3 + outputs float64, about 3 copies: the
+  arrays, the fit's transposed targets, the metrics' predictions);
 - ``init="fcm"``: 512 bytes per training row (fuzzy c-means, once for every output).
 
-For example (gbell, hybrid, 4 cables, no checking rows): 20,000 rows of 27 rules measured
-190 MB (estimate 223 MB), of 216 rules 1.05 GB (1.25 GB), of 1,000 rules 5.1 GB (6.1 GB);
-1,000,000 rows of 27 rules 9.4 GB (10.4 GB). The dataset of the paper (3,998 + 1,001 rows,
-27 rules) is estimated at 49 MB.
+So it no longer grows with the rules times the rows, only with the rows through the data
+itself. The factors are rounded up from the peak of traced allocations (tracemalloc, 2 epochs,
+2,000 to 60,000 rows, 8 to 216 rules, 2 to 4 outputs, every method and family: the estimate is
+1.1 to 2.4 times it; tests/service/test_models.py); the peak RSS of 1,000,000 rows of 27 rules
+and 4 outputs rose by 66 MB during the fit (bench/anfis.py measures it). For example (gbell,
+hybrid, 4 cables): 1,000,000 rows of 27 rules are estimated at 230 MB (9.4 GB measured before
+fits ran in blocks), 20,000 rows of 216 rules at 135 MB, 1,000,000 rows of 1,000 rules at
+1.8 GB; the paper's dataset (3,998 + 1,001 rows, 27 rules) at 42 MB.
 """
 
 from __future__ import annotations
@@ -33,13 +29,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from cdpr.anfis import training
 from cdpr.anfis.membership import get_family
 
-ROW_RULE_BYTES = {"hybrid": 52, "lm": 52, "backprop": 26}
-ROW_MF_BYTES = {"hybrid": (32, 32), "lm": (64, 40), "backprop": (48, 20)}  # base, per parameter
-RULE_SQUARED_BYTES = {"hybrid": 272, "lm": 272, "backprop": 0}
-EVALUATION_BLOCK = 8192  # rows per block of cdpr.anfis.engine.evaluate
-EVALUATION_BYTES = 16  # per rule and block row
+BLOCK_FACTOR = {"hybrid": 0.9, "lm": 1.3, "backprop": 0.7}
+NORMAL_COPIES = {"hybrid": 3, "lm": 3, "backprop": 0}
+LM_COPIES = 4  # (size x P) products and (P x P) systems of the Levenberg–Marquardt step
 DATA_COPIES = 3
 FCM_ROW_BYTES = 512
 
@@ -56,16 +51,17 @@ def training_bytes(*, n_train: int, n_check: int, n_outputs: int,
                    init: str = "grid") -> int:
     """Estimated peak memory of fitting on ``n_train`` rows (checking on ``n_check``), bytes."""
     counts = mfs_of(mfs_per_input)
-    rules = math.prod(counts)
-    functions = sum(counts)
-    base, per_parameter = ROW_MF_BYTES[method]
-    per_function = base + per_parameter * get_family(mf_type).n_params
-    per_output = (n_train * (ROW_RULE_BYTES[method] * rules + per_function * functions)
-                  + RULE_SQUARED_BYTES[method] * rules * rules
-                  + EVALUATION_BYTES * rules * min(EVALUATION_BLOCK, max(n_train, n_check)))
+    n_params = get_family(mf_type).n_params
+    rows = min(max(n_train, n_check, 1), training.block_rows(n_outputs, counts, n_params))
+    block = BLOCK_FACTOR[method] * rows * training.row_bytes(n_outputs, counts, n_params)
+    size = (len(counts) + 1) * math.prod(counts)  # unknowns of one output's least squares
+    premise = n_params * sum(counts)
+    normal = NORMAL_COPIES[method] * size * size
+    if method == "lm":
+        normal += LM_COPIES * (size * premise + premise * premise)
     data = DATA_COPIES * 8 * (n_train + n_check) * (3 + n_outputs)
     fcm = FCM_ROW_BYTES * n_train if init == "fcm" else 0
-    return int(n_outputs * per_output + data + fcm)
+    return int(block + 8 * n_outputs * normal + data + fcm)
 
 
 def human(n_bytes: float) -> str:

@@ -613,18 +613,20 @@ def submit(client: TestClient, team: Team, robot_id: str, dataset_id: str,
 
 @pytest.mark.parametrize("mfs", [10, [10, 10, 10], [10, 10, 9]])
 def test_a_training_too_big_for_memory_is_422_naming_mfs_per_input(
-        client: TestClient, team: Team, database: Database, job_queue: JobQueue,
-        paper_id: str, mfs: Any) -> None:
-    # 20,000 rows x 1,000 rules measured 4.3 GB at one epoch (5.1 GB at two): refused by the
-    # default limit (4 GiB), with the estimate and the limit; no job is made.
+        make_client: Any, client: TestClient, team: Team, database: Database,
+        job_queue: JobQueue, paper_id: str, mfs: Any) -> None:
+    # 900 or 1,000 rules need 1.2 to 1.6 GB of normal equations for 4 cables, whatever the rows
+    # (fits run in blocks): refused by a limit of 1 GiB, with the estimate and the limit; no
+    # job is made.
     dataset = declare_dataset(database, paper_id, n_train=16_000, n_check=4_000)
-    problem = assert_problem(submit(client, team, paper_id, dataset, {"mfs_per_input": mfs}),
+    limited = make_client(max_training_bytes=1024**3)
+    problem = assert_problem(submit(limited, team, paper_id, dataset, {"mfs_per_input": mfs}),
                              422, field="anfis.mfs_per_input")
     rules = 900 if mfs == [10, 10, 9] else 1000
     assert f"gives {rules} rules" in problem["detail"], problem["detail"]
     assert "16,000 training + 4,000 checking rows of 4 cables" in problem["detail"]
     assert "GiB" in problem["detail"] and "CDPR_MAX_TRAINING_BYTES" in problem["detail"]
-    assert f"the limit of 4.0 GiB ({4 * 1024**3:,} bytes" in problem["detail"]
+    assert f"the limit of 1.0 GiB ({1024**3:,} bytes" in problem["detail"]
     assert job_queue.pending == []
 
 
@@ -636,19 +638,22 @@ def test_the_memory_limit_is_a_setting_and_the_paper_fits_the_default(
     for anfis in ({"mfs_per_input": 3}, {"mfs_per_input": 3, "method": "lm"},
                   {"mfs_per_input": [4, 4, 3], "mf_type": "gauss2", "init": "fcm"}):
         assert submit(default, team, paper["id"], the_paper, anfis).status_code == 202
-    # 216 rules on 20,000 rows (measured 1.05 GB) fit the default, not 512 MiB.
+    # 216 rules on 20,000 rows (estimated 135 MB since fits run in blocks) fit the default,
+    # not 64 MiB.
     medium = declare_dataset(database, paper["id"], n_train=20_000, n_check=0)
     assert submit(default, team, paper["id"], medium, {"mfs_per_input": 6}).status_code == 202
-    small = make_client(max_training_bytes=512 * 1024**2)
+    small = make_client(max_training_bytes=64 * 1024**2)
     problem = assert_problem(submit(small, team, paper["id"], medium, {"mfs_per_input": 6}),
                              422, field="anfis.mfs_per_input")
-    assert "512.0 MiB" in problem["detail"]
-    # A million rows of 27 rules measured 9.4 GB: above the default, within 16 GiB.
+    assert "64.0 MiB" in problem["detail"]
+    # A million rows of 27 rules (9.4 GB before fits ran in blocks, 230 MB now) fit the
+    # default; of 1,000 rules (1.8 GB) not 1 GiB.
     million = declare_dataset(database, paper["id"], n_train=1_000_000, n_check=0)
-    assert_problem(submit(default, team, paper["id"], million, {"mfs_per_input": 3}), 422,
+    assert submit(default, team, paper["id"], million, {"mfs_per_input": 3}).status_code == 202
+    assert submit(default, team, paper["id"], million, {"mfs_per_input": 10}).status_code == 202
+    one_gib = make_client(max_training_bytes=1024**3)
+    assert_problem(submit(one_gib, team, paper["id"], million, {"mfs_per_input": 10}), 422,
                    field="anfis.mfs_per_input")
-    large = make_client(max_training_bytes=16 * 1024**3)
-    assert submit(large, team, paper["id"], million, {"mfs_per_input": 3}).status_code == 202
     job_queue.pending.clear()  # the declared datasets have no rows to train on
 
 
