@@ -5,33 +5,44 @@ catenary, decoupled statics); targets the sag of each of the four cables; 27 rul
 membership functions per input), Jang's hybrid rule, 100 epochs. Both libraries train on the
 same data in this process; cdpr.anfis trains the four cables together, anfis-toolbox one
 regressor per cable. Repeated for ``lp`` and ``min_norm`` tension distributions, then the
-prediction throughput of the 4-output model is measured.
+prediction speed of the 4-output model is measured against the exact IK it replaces.
 
-BLAS threads are pinned to one (``OPENBLAS_NUM_THREADS=1`` unless set): with its default of one
-thread per core, OpenBLAS slows down several-fold whenever anything else runs on this 2-core
-machine, which makes timings meaningless; single-threaded, both libraries run as they would
-beside a web service. Run: ``python bench/anfis.py [--repeats N] [--skip-baseline]``.
+Then (issue 12): ``ANFIS.predict`` in microseconds per pose at 1, 100 and 100,000 poses next to
+the exact decoupled IK (``inverse_kinematics`` with its defaults) on the same poses, and the
+ratio; the fit's time and peak memory at 4,000, 100,000 and (``--big``) 1,000,000 rows, each in
+a fresh process (traced peak and the rise of the peak RSS); the paper's fit idle and beside a
+CPU-bound process on the other core, with the library's BLAS pin and without it.
+
+BLAS threads are left as the environment has them: ``cdpr.anfis`` pins its own kernels to one
+thread (``cdpr.anfis.threads``), which is what the load test measures. anfis-toolbox runs
+under ``threadpool_limits(1)`` so that its timing is not the victim of the same effect.
+Run: ``python bench/anfis.py [--repeats N] [--skip-baseline] [--speed-only] [--big]``.
 """
 
 from __future__ import annotations
 
+import argparse
+import contextlib
+import json
 import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+import tracemalloc
+from collections.abc import Iterator
+from unittest import mock
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+import numpy as np
+from threadpoolctl import threadpool_info, threadpool_limits
 
-import argparse  # noqa: E402
-import platform  # noqa: E402
-import statistics  # noqa: E402
-import subprocess  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from cdpr import presets  # noqa: E402
-from cdpr.anfis import ANFIS, metrics  # noqa: E402
-from cdpr.anfis.datasets import mackey_glass, sinc_surface, three_input  # noqa: E402
-from cdpr.workspace import sample_workspace  # noqa: E402
+from cdpr import presets
+from cdpr.anfis import ANFIS, engine, metrics, training
+from cdpr.anfis.datasets import mackey_glass, sinc_surface, three_input
+from cdpr.statics import inverse_kinematics
+from cdpr.workspace import sample_workspace
 
 N_TRAIN, N_CHECK, EPOCHS = 3998, 1001, 100
 TRAIN_SEED, CHECK_SEED = 1, 2
@@ -47,7 +58,10 @@ def machine() -> str:
                 model = line.split(":", 1)[1].strip()
     except (OSError, subprocess.CalledProcessError):
         pass
-    return f"{model}, {os.cpu_count()} cores, BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}"
+    blas = ", ".join(f"{info['internal_api']} {info['num_threads']} threads"
+                     for info in threadpool_info() if info["user_api"] == "blas")
+    return (f"{model}, {os.cpu_count()} cores, BLAS default {blas or 'none found'}; "
+            f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 def dataset(tension_method: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -146,26 +160,138 @@ def baseline(X: np.ndarray, Y: np.ndarray, Xc: np.ndarray) -> tuple[float, np.nd
 
     predictions = []
     start, start_cpu = time.perf_counter(), time.process_time()
-    for cable in range(Y.shape[1]):
-        regressor = ANFISRegressor(n_mfs=3, mf_type="gaussian", optimizer="hybrid",
-                                   epochs=EPOCHS, learning_rate=0.01, random_state=0)
-        regressor.fit(X, Y[:, cable])
-        predictions.append(regressor.predict(Xc))
+    with threadpool_limits(1, user_api="blas"):
+        for cable in range(Y.shape[1]):
+            regressor = ANFISRegressor(n_mfs=3, mf_type="gaussian", optimizer="hybrid",
+                                       epochs=EPOCHS, learning_rate=0.01, random_state=0)
+            regressor.fit(X, Y[:, cable])
+            predictions.append(regressor.predict(Xc))
     seconds = time.perf_counter() - start
     print(f"anfis-toolbox  CPU s: {time.process_time() - start_cpu:.3f}")
     return seconds, np.column_stack(predictions)
 
 
-def predict_rate(model: ANFIS, n: int = 1_000_000, repeats: int = 3) -> float:
-    """Poses per second of ``model.predict`` on n random poses (best of ``repeats``)."""
-    rng = np.random.default_rng(0)
-    poses = rng.uniform([-3.5, -3.5, 0.2], [3.5, 3.5, 3.0], size=(n, 3))
+def _best_per_pose(call, poses: np.ndarray, budget: float = 1.0) -> float:
+    """Best microseconds per pose of ``call(poses)``, repeated for about ``budget`` seconds
+    (at least 3 times)."""
+    start = time.perf_counter()
+    call(poses)
+    once = max(time.perf_counter() - start, 1e-7)
+    repeats = max(3, min(20_000, int(budget / once)))
     best = np.inf
-    for _ in range(repeats):
+    for _ in range(3):
+        inner = max(1, repeats // 3)
         start = time.perf_counter()
-        model.predict(poses)
-        best = min(best, time.perf_counter() - start)
-    return n / best
+        for _ in range(inner):
+            call(poses)
+        best = min(best, (time.perf_counter() - start) / inner)
+    return 1e6 * best / len(poses)
+
+
+def prediction_speed(model: ANFIS) -> None:
+    """``ANFIS.predict`` against the exact decoupled IK on the same poses, and the general
+    kernel (``engine.evaluate``, what ``predict`` ran before issue 12)."""
+    robot = presets.paper()
+    poses = sample_workspace(robot, 100_000, seed=3, sampling="uniform").points
+    print("\n== prediction vs the exact IK (paper robot, 4 cables, 27 rules gauss), us per pose")
+
+    def general(X: np.ndarray) -> np.ndarray:
+        return engine.evaluate(model._family, model.premise_, model.rules_,
+                               model.consequents_, X)
+
+    got = model.predict(poses)
+    expected = general(poses).T
+    print(f"  predict vs the general kernel: max relative difference "
+          f"{float(np.max(np.abs(got - expected)) / np.max(np.abs(expected))):.1e}")
+    for n in (1, 100, 100_000):
+        X = poses[:n]
+        ik = _best_per_pose(lambda P: inverse_kinematics(robot, P), X)
+        fast = _best_per_pose(model.predict, X)
+        before = _best_per_pose(general, X)
+        print(f"  {n:>7,} poses: exact IK {ik:9.3f}   predict {fast:8.3f}   general kernel "
+              f"{before:8.3f}   IK / predict {ik / fast:6.1f}x   general / predict "
+              f"{before / fast:5.1f}x")
+
+
+def _fit_child(rows: int, epochs: int) -> None:
+    """In a fresh process: fit 27 rules x 4 cables on ``rows`` points; print JSON figures."""
+    robot = presets.paper()
+    data = sample_workspace(robot, rows, seed=TRAIN_SEED, sampling="uniform")
+    X, Y = data.points, data.ik.sag_length
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    start = time.perf_counter()
+    ANFIS(mfs_per_input=3, mf_type="gauss", epochs=epochs).fit(X, Y)
+    seconds = time.perf_counter() - start
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    tracemalloc.start()
+    ANFIS(mfs_per_input=3, mf_type="gauss", epochs=1).fit(X, Y)
+    _, traced = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    print(json.dumps({"rows": len(X), "epochs": epochs, "seconds": seconds,
+                      "rss_rise": 1024 * (rss - before), "rss": 1024 * rss, "traced": traced}))
+
+
+def fit_scaling(big: bool, epochs: int) -> None:
+    """Fit time and peak memory against the rows, each size in a fresh process."""
+    print(f"\n== fit in blocks: 27 rules gauss, 4 cables, hybrid, {epochs} epochs "
+          f"({training.BLOCK_BYTES // 1024**2} MiB blocks), fresh process per size")
+    per_row_epoch = []
+    for rows in (4_000, 100_000, *((1_000_000,) if big else ())):
+        out = subprocess.run([sys.executable, __file__, "--fit-child", str(rows), str(epochs)],
+                             capture_output=True, text=True, check=True).stdout
+        result = json.loads(out.strip().splitlines()[-1])
+        per = 1e6 * result["seconds"] / (result["rows"] * epochs)
+        per_row_epoch.append(per)
+        print(f"  {result['rows']:>9,} rows: fit {result['seconds']:8.2f} s "
+              f"({per:.2f} us per row and epoch)   traced peak {result['traced'] / 1e6:7.1f} MB"
+              f"   peak RSS {result['rss'] / 1e6:7.1f} MB (rise during the fit "
+              f"{result['rss_rise'] / 1e6:6.1f} MB)")
+    print(f"  time per row and epoch, largest / smallest: "
+          f"{per_row_epoch[-1] / per_row_epoch[0]:.2f} (1.0 = linear in the rows)")
+
+
+@contextlib.contextmanager
+def _busy_core() -> Iterator[None]:
+    """A CPU-bound process (a pure-Python loop, one core) for the duration."""
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)
+        yield
+    finally:
+        busy.kill()
+        busy.wait()
+
+
+def fit_under_load(repeats: int) -> None:
+    """The paper's fit idle and beside a busy process, with and without the library's pin."""
+    X, Y, Xc, Yc = dataset("lp")
+
+    def timed() -> float:
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            ANFIS(mfs_per_input=3, mf_type="gauss", epochs=EPOCHS).fit(X, Y, X_check=Xc,
+                                                                       y_check=Yc)
+            times.append(time.perf_counter() - start)
+        return statistics.median(times)
+
+    print(f"\n== the paper's fit ({N_TRAIN} rows, {EPOCHS} epochs) idle and beside a CPU-bound "
+          f"process, median of {repeats}")
+    idle = timed()
+    with _busy_core():
+        loaded = timed()
+    unpinned = threadpool_limits(os.cpu_count() or 1, user_api="blas")
+    try:
+        with mock.patch.object(training, "single_blas_thread", contextlib.nullcontext):
+            idle_free = timed()
+            with _busy_core():
+                loaded_free = timed()
+    finally:
+        unpinned.restore_original_limits()
+    print(f"  BLAS pinned by cdpr.anfis (1 thread): idle {idle:.3f} s, loaded {loaded:.3f} s, "
+          f"loaded / idle {loaded / idle:.2f}")
+    print(f"  without the pin ({os.cpu_count()} BLAS threads): idle {idle_free:.3f} s, loaded "
+          f"{loaded_free:.3f} s, loaded / idle {loaded_free / idle_free:.2f}")
 
 
 def _mm(values: float | np.ndarray) -> str:
@@ -183,8 +309,26 @@ def main() -> None:
     parser.add_argument("--jang-only", action="store_true", help="only Jang's benchmarks")
     parser.add_argument("--rules-sweep", action="store_true",
                         help="only the 27..216-rule sweep on lp data (slow)")
+    parser.add_argument("--speed-only", action="store_true",
+                        help="only issue 12's figures: prediction, fit scaling, fit under load")
+    parser.add_argument("--big", action="store_true", help="also fit 1,000,000 rows")
+    parser.add_argument("--scaling-epochs", type=int, default=10,
+                        help="epochs of the fit-scaling runs (default 10)")
+    parser.add_argument("--fit-child", nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.fit_child:
+        _fit_child(*args.fit_child)
+        return
     print(f"machine: {machine()}")
+    if args.speed_only:
+        X, Y, Xc, Yc = dataset("lp")
+        fitted = ANFIS(mfs_per_input=3, mf_type="gauss", epochs=EPOCHS).fit(X, Y, X_check=Xc,
+                                                                            y_check=Yc)
+        prediction_speed(fitted)
+        fit_under_load(args.repeats)
+        fit_scaling(args.big, args.scaling_epochs)
+        print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        return
     if args.rules_sweep:
         print("\n== tension_method=lp, more rules than the paper")
         rules_sweep(*dataset("lp"))
@@ -221,7 +365,10 @@ def main() -> None:
         print("cdpr.anfis     Levenberg-Marquardt, the seed paper's training option:")
         levenberg_marquardt(X, Y, Xc, Yc)
     assert model is not None
-    print(f"\npredict: {predict_rate(model):,.0f} poses/s (4 outputs, 27 rules, 1e6 poses)")
+    prediction_speed(model)
+    fit_under_load(args.repeats)
+    fit_scaling(args.big, args.scaling_epochs)
+    print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -74,7 +74,7 @@ class NormalEquations:
     def solve(self) -> FloatArray:
         """First solution in standardised coordinates, (k, size, 1), of the ridged system
         (kept for :meth:`refine` and :meth:`solve_system`)."""
-        k, size, _ = self.gram.shape
+        size = self.gram.shape[1]
         ridge = np.maximum(
             self.owner.regularization * np.trace(self.gram, axis1=1, axis2=2) / size, 1e-12)
         system = self.gram.copy()

@@ -15,8 +15,8 @@ from numpy.typing import NDArray
 
 from cdpr.anfis import engine, predictor
 from cdpr.anfis.least_squares import LeastSquares, NormalEquations
-from cdpr.anfis.threads import single_blas_thread
 from cdpr.anfis.membership import MembershipFamily, centred_parameters, grid_parameters
+from cdpr.anfis.threads import single_blas_thread
 
 FloatArray = NDArray[np.float64]
 

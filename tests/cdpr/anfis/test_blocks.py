@@ -6,6 +6,7 @@ and far outside the training range; BLAS is pinned to one thread during a fit.""
 from __future__ import annotations
 
 import tracemalloc
+from typing import Any
 
 import numpy as np
 import pytest
@@ -31,8 +32,7 @@ def _relative(a: np.ndarray, b: np.ndarray) -> float:
     ("hybrid", "gauss", 3), ("hybrid", "gbell", [2, 3, 2]), ("lm", "gauss", 2),
     ("lm", "gauss2", [3, 2, 2]), ("backprop", "gbell", 2),
 ])
-def test_a_fit_in_blocks_equals_the_one_block_fit(method: str, mf_type: str, mfs: object
-                                                  ) -> None:
+def test_a_fit_in_blocks_equals_the_one_block_fit(method: str, mf_type: str, mfs: Any) -> None:
     """Summation order is all that differs. Levenberg–Marquardt amplifies rounding as its
     damping falls (on these data the one-block fit of rows in another order already differs
     by 1e-7 after 6 epochs, as it did before fits ran in blocks), so it is compared after 3."""
