@@ -30,6 +30,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 from collections.abc import Iterator
@@ -213,18 +214,18 @@ def prediction_speed(model: ANFIS) -> None:
               f"{before / fast:5.1f}x")
 
 
-def _fit_child(rows: int, epochs: int) -> None:
-    """In a fresh process: fit 27 rules x 4 cables on ``rows`` points; print JSON figures."""
-    robot = presets.paper()
-    data = sample_workspace(robot, rows, seed=TRAIN_SEED, sampling="uniform")
-    X, Y = data.points, data.ik.sag_length
+def _fit_child(path: str, epochs: int) -> None:
+    """In a fresh process: fit 27 rules x 4 cables on the points saved at ``path``; print JSON
+    figures (the peak RSS is of this process: the data as loaded and the fit)."""
+    with np.load(path) as data:
+        X, Y = data["X"], data["Y"]
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     start = time.perf_counter()
     ANFIS(mfs_per_input=3, mf_type="gauss", epochs=epochs).fit(X, Y)
     seconds = time.perf_counter() - start
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     tracemalloc.start()
-    ANFIS(mfs_per_input=3, mf_type="gauss", epochs=1).fit(X, Y)
+    ANFIS(mfs_per_input=3, mf_type="gauss", epochs=2).fit(X, Y)
     _, traced = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     print(json.dumps({"rows": len(X), "epochs": epochs, "seconds": seconds,
@@ -234,20 +235,29 @@ def _fit_child(rows: int, epochs: int) -> None:
 def fit_scaling(big: bool, epochs: int) -> None:
     """Fit time and peak memory against the rows, each size in a fresh process."""
     print(f"\n== fit in blocks: 27 rules gauss, 4 cables, hybrid, {epochs} epochs "
-          f"({training.BLOCK_BYTES // 1024**2} MiB blocks), fresh process per size")
+          f"({training.BLOCK_BYTES // 1024**2} MiB blocks), fresh process per size; traced "
+          f"peak: numpy's allocations during a 2-epoch fit; RSS: the process's peak")
+    robot = presets.paper()
     per_row_epoch = []
-    for rows in (4_000, 100_000, *((1_000_000,) if big else ())):
-        out = subprocess.run([sys.executable, __file__, "--fit-child", str(rows), str(epochs)],
-                             capture_output=True, text=True, check=True).stdout
-        result = json.loads(out.strip().splitlines()[-1])
-        per = 1e6 * result["seconds"] / (result["rows"] * epochs)
-        per_row_epoch.append(per)
-        print(f"  {result['rows']:>9,} rows: fit {result['seconds']:8.2f} s "
-              f"({per:.2f} us per row and epoch)   traced peak {result['traced'] / 1e6:7.1f} MB"
-              f"   peak RSS {result['rss'] / 1e6:7.1f} MB (rise during the fit "
-              f"{result['rss_rise'] / 1e6:6.1f} MB)")
-    print(f"  time per row and epoch, largest / smallest: "
-          f"{per_row_epoch[-1] / per_row_epoch[0]:.2f} (1.0 = linear in the rows)")
+    with tempfile.TemporaryDirectory() as folder:
+        for rows in (4_000, 100_000, *((1_000_000,) if big else ())):
+            data = sample_workspace(robot, rows, seed=TRAIN_SEED, sampling="uniform")
+            path = os.path.join(folder, f"{rows}.npz")
+            np.savez(path, X=data.points, Y=data.ik.sag_length)
+            del data
+            out = subprocess.run([sys.executable, __file__, "--fit-child", path, str(epochs)],
+                                 capture_output=True, text=True, check=True).stdout
+            result = json.loads(out.strip().splitlines()[-1])
+            per = 1e6 * result["seconds"] / (result["rows"] * epochs)
+            per_row_epoch.append(per)
+            print(f"  {result['rows']:>9,} rows: fit {result['seconds']:8.2f} s ({per:.2f} us "
+                  f"per row and epoch)   traced peak {result['traced'] / 1e6:7.1f} MB   peak "
+                  f"RSS {result['rss'] / 1e6:7.1f} MB (rise during the fit "
+                  f"{result['rss_rise'] / 1e6:6.1f} MB)")
+    print(f"  time per row and epoch, largest / 100,000 rows: "
+          f"{per_row_epoch[-1] / per_row_epoch[1]:.2f} (1.0 = linear in the rows; up to "
+          f"{training.block_rows(4, [3, 3, 3], 2):,} rows are one block, which needs no second "
+          f"pass, and 4,000 rows pay the fixed costs of a short fit)")
 
 
 @contextlib.contextmanager
@@ -314,10 +324,10 @@ def main() -> None:
     parser.add_argument("--big", action="store_true", help="also fit 1,000,000 rows")
     parser.add_argument("--scaling-epochs", type=int, default=10,
                         help="epochs of the fit-scaling runs (default 10)")
-    parser.add_argument("--fit-child", nargs=2, type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--fit-child", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.fit_child:
-        _fit_child(*args.fit_child)
+        _fit_child(args.fit_child[0], int(args.fit_child[1]))
         return
     print(f"machine: {machine()}")
     if args.speed_only:

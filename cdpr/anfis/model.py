@@ -305,11 +305,12 @@ class ANFIS:
     def _predictor(self) -> predictor.Predictor:
         """The prepared inference of the current parameters (rebuilt if any was replaced)."""
         cached = getattr(self, "_prepared", None)
-        key = (self.consequents_, self.rules_, *self.premise_)
+        key = (self.consequents_, self.rules_, self.input_range_, *self.premise_)
         if cached is None or len(cached[0]) != len(key) or any(
                 a is not b for a, b in zip(cached[0], key, strict=True)):
+            centres = np.asarray(self.input_range_, dtype=float).mean(axis=1)
             cached = (key, predictor.Predictor(self._family, self.premise_, self.rules_,
-                                               self.consequents_))
+                                               self.consequents_, centres))
             self._prepared = cached
         return cached[1]
 

@@ -12,20 +12,26 @@ only in the last input's function, (k, R / M_d, M_d (d + 1)), times the (k, M_d 
 product of nu_d and [x, 1] (one batched matrix product), then the other inputs' nu_j one by
 one, each a multiply-and-add over M_j slices. No (k, R, n) array is ever formed.
 
-Gaussian memberships need no division by a sum of exponentials that may underflow:
-nu[m] = exp(t_0^2 - t_m^2) / sum_m' exp(t_0^2 - t_m'^2), t_m = (x - mean_m) / (sqrt(2) sigma_m),
-all t from one matrix product of [x, 1]; exp(0) = 1 needs no exponential, so a system with M
-functions per input costs k (M - 1) exponentials per input and pose (the exponentials are most
-of the time: about 7 ns each on the benchmark machine). Where a pose lies so far out that an
-exponent overflows (or, for the other families, every membership of an input underflows), that
-pose is evaluated by :func:`cdpr.anfis.engine.evaluate`, which handles it in the log domain,
-so results equal it to rounding everywhere.
+Gaussian memberships are taken relative to the input's first function: mu_m / mu_0 = exp(t_0^2 -
+t_m^2), t_m = (x - mean_m) / (sqrt(2) sigma_m), and t_0^2 - t_m^2 is a quadratic in x, evaluated
+elementwise as (a u + b) u + c in u = x - centre (the middle of the input's training range when
+the model gives it); exp(0) = 1 needs no exponential, so a system with M functions per input
+costs k (M - 1) exponentials per input and pose. The exponentials are most of the time (about 5
+to 7 ns each here: numpy has no vectorised float64 exp without AVX-512), and they are what keeps
+the prediction within a few times the exact IK's cost rather than the 10x aimed at. The
+contraction runs on these unnormalised weights and divides once by the product of the per-input
+sums. A pose whose exponents are too large for that product (or, for the other families, whose
+memberships of an input all underflow) is evaluated by :func:`cdpr.anfis.engine.evaluate`, which
+handles it in the log domain, so the results equal it to rounding everywhere
+(tests/cdpr/anfis/test_blocks.py: 1e-12 of the output's scale).
 
-Large batches run in blocks of :data:`BLOCK` poses (arrays stay in cache) with BLAS pinned to
-one thread (:func:`cdpr.anfis.threads.single_blas_thread`): these matrices are small, and a
-second BLAS thread only waits on a busy core. Small batches (:data:`SMALL` poses or fewer) run
-the same arithmetic without the block loop and without the thread limit, whose own cost
-(tens of microseconds) would exceed the work.
+Batches of more than :data:`BLOCK` poses run in blocks of that many (arrays stay in cache) with
+BLAS pinned to one thread (:func:`cdpr.anfis.threads.single_blas_thread`): these matrices are
+small, and a second BLAS thread only waits on a busy core (the general kernel, unpinned, took
+4 times as long at 100,000 poses on the loaded benchmark machine). Smaller batches do not enter
+the limit, whose own cost (about 13 microseconds) would exceed the gain, and Gaussian batches of
+:data:`SMALL` poses or fewer run sample-major in about fifteen numpy calls (:meth:`_small`),
+where the call count, not the arithmetic, is the cost.
 """
 
 from __future__ import annotations
@@ -44,11 +50,14 @@ BLOCK = 2048
 # Gaussian widths and centres within the bounds below, no intermediate can overflow.
 MAX_INPUT = 1e100
 _MAX_SCALE = 1e40
-SMALL = 16
+SMALL = 48
 _UNDERFLOW = engine._UNDERFLOW
 _HALF_SQRT = np.sqrt(0.5)
 # Exponent differences from this up are left to engine.evaluate (exp would overflow).
 _EXP_CAP = 700.0
+# The large-batch path multiplies the d inputs' sums of exponentials before dividing by the
+# product: each below exp(690 / d) keeps it finite; a pose above is left to engine.evaluate.
+_EXP_LIMIT_LOG = 690.0
 
 
 class Predictor:
@@ -56,7 +65,8 @@ class Predictor:
     read when it is built; :meth:`cdpr.anfis.ANFIS.predict` rebuilds it when they change)."""
 
     def __init__(self, family: MembershipFamily, premise: list[FloatArray],
-                 rules: NDArray[np.int64], consequents: FloatArray) -> None:
+                 rules: NDArray[np.int64], consequents: FloatArray,
+                 centres: FloatArray | None = None) -> None:
         self.family = family
         self.premise = premise
         self.rules = rules
@@ -85,9 +95,32 @@ class Predictor:
             rows.append(block.reshape(-1, width))
         self.linear = np.concatenate(rows)
         self.offsets = np.cumsum([0] + [self.k * m for m in self.counts])
+        # The large-batch path: exp(t_0^2 - t_m^2) for m >= 1, t_0^2 - t_m^2 = (a u + b) u + c
+        # in u = x - centre (``centres``, by default the middle of the input's functions, so
+        # that the terms stay small), coefficients a, b, c of shape (M - 1, k, 1).
+        self.limit = np.exp(_EXP_LIMIT_LOG / max(self.d, 1))
+        self.centres = np.zeros(self.d)
+        self.quadratic = []
+        for j, params in enumerate(premise):
+            means, widths = params[..., 0], params[..., 1]
+            if centres is not None and abs(float(centres[j])) < MAX_INPUT:
+                self.centres[j] = centres[j]
+            elif self.gauss:
+                self.centres[j] = 0.5 * (means.min() + means.max())
+            with np.errstate(all="ignore"):
+                w2 = 0.5 / widths**2 if self.gauss else np.zeros_like(widths)
+            cm = means - self.centres[j]
+            # t_m^2 = w2_m (u - c_m)^2 = w2_m u^2 - 2 w2_m c_m u + w2_m c_m^2
+            a = w2[:, :1] - w2[:, 1:]
+            b = -2.0 * (w2[:, :1] * cm[:, :1] - w2[:, 1:] * cm[:, 1:])
+            c = w2[:, :1] * cm[:, :1] ** 2 - w2[:, 1:] * cm[:, 1:] ** 2
+            self.quadratic.append(np.stack([a.T, b.T, c.T])[..., None])  # (3, M - 1, k, 1)
+        self.small = self.gauss and len(set(self.counts)) == 1
+        # (3, d, M - 1, k, 1) for the equal-count path
+        self.quadratic_stack = (np.stack(self.quadratic, axis=1) if self.small
+                                else np.zeros((3, 0, 0, 0, 1)))
         # The small-batch path (Gaussian, as many functions on every input), sample axis first:
         # t (n, d, k, M) and the rule outputs (n, k, R) from one product with [x, 1].
-        self.small = self.gauss and len(set(self.counts)) == 1
         both = np.concatenate([self.linear, consequents.reshape(-1, width)])
         self.small_slopes = np.ascontiguousarray(both[:, :self.d].T)
         self.small_constant = np.ascontiguousarray(both[:, self.d])
@@ -99,8 +132,10 @@ class Predictor:
         if not self.grid:
             return engine.evaluate(self.family, self.premise, self.rules, self.consequents, X)
         n = X.shape[0]
-        if n <= SMALL:
-            return self._small(X) if self.small else self._block(X)
+        if n <= SMALL and self.small:
+            return self._small(X)
+        if n <= BLOCK:
+            return self._block(X)
         out = np.empty((self.k, n))
         with single_blas_thread():
             for start in range(0, n, BLOCK):
@@ -137,39 +172,68 @@ class Predictor:
                                           self.consequents, X[bad])
         return out
 
-    def _memberships(self, XaT: FloatArray) -> tuple[list[FloatArray], NDArray[np.bool_]]:
-        """Per-input normalised memberships, d arrays (k, M_j, n), and the poses (n,) that
-        must be evaluated otherwise (an overflow or underflow)."""
-        n = XaT.shape[1]
+    def _memberships(self, X: FloatArray) -> tuple[list[FloatArray], FloatArray,
+                                                     NDArray[np.bool_]]:
+        """Per-input membership weights, d arrays (M_j, k, n), proportional to the normalised
+        memberships with the factor 1 / D (k, n) common to all rules, and the poses (n,)
+        that must be evaluated otherwise (an exponent too large, or memberships that all
+        underflow)."""
+        n = X.shape[0]
         k = self.k
-        nus = []
-        if self.gauss:
-            t = self.linear @ XaT
-            np.square(t, out=t)
-            bad = np.zeros(n, dtype=bool)
-            for j, m in enumerate(self.counts):
-                tj = t[self.offsets[j]:self.offsets[j + 1]].reshape(k, m, n)
-                nu = np.empty((k, m, n))
-                rest = nu[:, 1:]
-                np.subtract(tj[:, :1], tj[:, 1:], out=rest)
-                with np.errstate(over="ignore"):
-                    np.exp(rest, out=rest)
-                total = rest.sum(axis=1)
-                total += 1.0
-                np.divide(1.0, total, out=nu[:, 0])
-                rest *= nu[:, :1]
-                # inf / inf or an overflowed sum: evaluated in the log domain instead.
-                bad |= ~np.isfinite(total).all(axis=0)
-                nus.append(nu)
-            return nus, bad
+        weights = []
         bad = np.zeros(n, dtype=bool)
+        if self.small:
+            return self._equal_memberships(X)
+        if self.gauss:
+            # Function 0 of every input has weight exp(0) = 1, the others exp(t_0^2 - t_m^2),
+            # a quadratic in u = x - centre.
+            denominator = np.ones((k, n))
+            for j, m in enumerate(self.counts):
+                u = X[:, j] - self.centres[j]
+                a, b, c = self.quadratic[j]
+                w = np.empty((m, k, n))
+                w[0] = 1.0
+                rest = w[1:]
+                # (a u + b) u + c elementwise: the same bits whatever the number of outputs.
+                np.multiply(a, u, out=rest)
+                rest += b
+                rest *= u
+                rest += c
+                np.exp(rest, out=rest)
+                total = w[1:].sum(axis=0)
+                total += 1.0
+                bad |= ~(total < self.limit).all(axis=0)
+                denominator *= total
+                weights.append(w)
+            return weights, denominator, bad
         for j, params in enumerate(self.premise):
-            mu = self.family.evaluate(XaT[j], params[:, :, None, :])
-            total = mu.sum(axis=1)
+            mu = self.family.evaluate(X[:, j], params.transpose(1, 0, 2)[:, :, None, :])
+            total = mu.sum(axis=0)
             bad |= ~(total > _UNDERFLOW).all(axis=0)
-            mu /= total[:, None, :]
-            nus.append(mu)
-        return nus, bad
+            mu /= total
+            weights.append(mu)
+        return weights, np.ones((k, n)), bad
+
+    def _equal_memberships(self, X: FloatArray) -> tuple[list[FloatArray], FloatArray,
+                                                           NDArray[np.bool_]]:
+        """:meth:`_memberships` of Gaussian systems with M functions on every input, all
+        inputs in each numpy call (one batched product, one exp, one sum)."""
+        n, d = X.shape
+        k, m = self.k, self.counts[0]
+        u = (X - self.centres).T[:, None, None, :]  # (d, 1, 1, n)
+        a, b, c = self.quadratic_stack
+        w = np.empty((d, m, k, n))
+        w[:, 0] = 1.0
+        rest = w[:, 1:]
+        np.multiply(a, u, out=rest)
+        rest += b
+        rest *= u
+        rest += c
+        np.exp(rest, out=rest)
+        total = rest.sum(axis=1)
+        total += 1.0
+        bad = ~(total < self.limit).all(axis=(0, 1))
+        return list(w), total.prod(axis=0), bad
 
     def _block(self, X: FloatArray) -> FloatArray:
         n, d = X.shape
@@ -178,19 +242,23 @@ class Predictor:
         XaT[:d] = X.T
         XaT[d] = 1.0
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            nus, bad = self._memberships(XaT)
-            last = nus[-1]
-            # (k, M_d, d + 1, n): nu_d times [x, 1], then one batched matrix product.
-            paired = last[:, :, None, :] * XaT[None, None]
+            weights, denominator, bad = self._memberships(X)
+            # (k, M_d, d + 1, n): the last input's weights times [x, 1], then one batched
+            # matrix product with the consequents.
+            paired = np.empty((k, self.counts[-1], d + 1, n))
+            for m, w in enumerate(weights[-1]):
+                np.multiply(w[:, None, :], XaT[None], out=paired[:, m])
             acc = np.matmul(self.first, paired.reshape(k, -1, n))
             for j in range(d - 2, -1, -1):
-                nu = nus[j]
-                m = self.counts[j]
-                grouped = acc.reshape(k, -1, m, n)
-                acc = grouped[:, :, 0] * nu[:, None, 0]
-                for i in range(1, m):
-                    acc += grouped[:, :, i] * nu[:, None, i]
-        out = acc.reshape(k, n)
+                w = weights[j]
+                grouped = acc.reshape(k, -1, self.counts[j], n)
+                acc = grouped[:, :, 0] * w[0][:, None, :]
+                term = np.empty_like(acc)
+                for i in range(1, self.counts[j]):
+                    np.multiply(grouped[:, :, i], w[i][:, None, :], out=term)
+                    acc += term
+            out = acc.reshape(k, n)
+            out /= denominator
         if bad.any():
             out[:, bad] = engine.evaluate(self.family, self.premise, self.rules,
                                           self.consequents, X[bad])
