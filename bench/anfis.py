@@ -219,17 +219,27 @@ def _fit_child(path: str, epochs: int) -> None:
     figures (the peak RSS is of this process: the data as loaded and the fit)."""
     with np.load(path) as data:
         X, Y = data["X"], data["Y"]
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    before = _high_water()
     start = time.perf_counter()
     ANFIS(mfs_per_input=3, mf_type="gauss", epochs=epochs).fit(X, Y)
     seconds = time.perf_counter() - start
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    rss = _high_water()
     tracemalloc.start()
     ANFIS(mfs_per_input=3, mf_type="gauss", epochs=2).fit(X, Y)
     _, traced = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     print(json.dumps({"rows": len(X), "epochs": epochs, "seconds": seconds,
-                      "rss_rise": 1024 * (rss - before), "rss": 1024 * rss, "traced": traced}))
+                      "rss_rise": rss - before, "rss": rss, "traced": traced}))
+
+
+def _high_water() -> int:
+    """This process's peak resident set, bytes: VmHWM (getrusage's ru_maxrss keeps the parent's
+    peak across fork and exec, so it would show the parent's data generation)."""
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return 1024 * int(line.split()[1])
+    return 1024 * resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
 def fit_scaling(big: bool, epochs: int) -> None:
@@ -322,6 +332,7 @@ def main() -> None:
     parser.add_argument("--speed-only", action="store_true",
                         help="only issue 12's figures: prediction, fit scaling, fit under load")
     parser.add_argument("--big", action="store_true", help="also fit 1,000,000 rows")
+    parser.add_argument("--scaling-only", action="store_true", help="only the fit scaling")
     parser.add_argument("--scaling-epochs", type=int, default=10,
                         help="epochs of the fit-scaling runs (default 10)")
     parser.add_argument("--fit-child", nargs=2, help=argparse.SUPPRESS)
@@ -330,6 +341,10 @@ def main() -> None:
         _fit_child(args.fit_child[0], int(args.fit_child[1]))
         return
     print(f"machine: {machine()}")
+    if args.scaling_only:
+        fit_scaling(args.big, args.scaling_epochs)
+        print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        return
     if args.speed_only:
         X, Y, Xc, Yc = dataset("lp")
         fitted = ANFIS(mfs_per_input=3, mf_type="gauss", epochs=EPOCHS).fit(X, Y, X_check=Xc,

@@ -8,8 +8,10 @@ every stored version each time it is used (the sag surrogate of IK and trajector
 (ranges, parameters) and made to predict once; a version that fails is refused with a message
 (:class:`UnusableModel`) that the caller turns into a 4xx, never a 500 nor an out-of-memory.
 
-Prediction runs in blocks of rows (:func:`predict`): ``ANFIS.predict`` holds a few
-(outputs, rules, rows) float64 arrays at once, so a block of :func:`prediction_rows` rows keeps
+Prediction runs in blocks of rows (:func:`predict`): ``ANFIS.predict`` may hold a few
+(outputs, rules, rows) float64 arrays at once (the general kernel, which a model whose rules are
+not a full grid uses, e.g. an imported ``.fis``; a grid model's fast path,
+``cdpr.anfis.predictor``, holds far less), so a block of :func:`prediction_rows` rows keeps
 them under :data:`PREDICTION_BLOCK_BYTES` whatever the request's number of poses; memory is then
 the block and the (rows, outputs) result.
 """
