@@ -29,9 +29,13 @@ Batches of more than :data:`BLOCK` poses run in blocks of that many (arrays stay
 BLAS pinned to one thread (:func:`cdpr.anfis.threads.single_blas_thread`): these matrices are
 small, and a second BLAS thread only waits on a busy core (the general kernel, unpinned, took
 4 times as long at 100,000 poses on the loaded benchmark machine). Smaller batches do not enter
-the limit, whose own cost (about 13 microseconds) would exceed the gain, and Gaussian batches of
-:data:`SMALL` poses or fewer run sample-major in about fifteen numpy calls (:meth:`_small`),
-where the call count, not the arithmetic, is the cost.
+the limit, whose own cost (about 13 microseconds) would exceed the gain.
+
+Every batch size runs the same arithmetic in the same order (elementwise operations and one
+batched matrix product per block), so, as with the general kernel, metrics computed in blocks
+of rows equal those of the whole array to the bit on the models tests/reliability checks (BLAS
+may still round a product of other shapes differently). A sample-major path for a few poses
+took half the time of one pose but rounded differently, and was dropped for that.
 """
 
 from __future__ import annotations
@@ -50,11 +54,7 @@ BLOCK = 2048
 # Gaussian widths and centres within the bounds below, no intermediate can overflow.
 MAX_INPUT = 1e100
 _MAX_SCALE = 1e40
-SMALL = 48
 _UNDERFLOW = engine._UNDERFLOW
-_HALF_SQRT = np.sqrt(0.5)
-# Exponent differences from this up are left to engine.evaluate (exp would overflow).
-_EXP_CAP = 700.0
 # The large-batch path multiplies the d inputs' sums of exponentials before dividing by the
 # product: each below exp(690 / d) keeps it finite; a pose above is left to engine.evaluate.
 _EXP_LIMIT_LOG = 690.0
@@ -83,19 +83,7 @@ class Predictor:
         self.gauss = self.grid and family.name == "gauss" and all(
             np.abs(p[..., 1]).min() * _MAX_SCALE > 1.0 and np.abs(p[..., 0]).max() < MAX_INPUT
             for p in premise)
-        # t = (x - mean) sqrt(1/2) / sigma = [x, 1] @ linear.T for every (output, input,
-        # function): (k, M_j) blocks of input 0, then of input 1, ...
-        rows = []
-        for j, params in enumerate(premise):
-            block = np.zeros((self.k, params.shape[1], width))
-            if self.gauss:
-                scale = _HALF_SQRT / params[..., 1]
-                block[..., j] = scale
-                block[..., self.d] = -params[..., 0] * scale
-            rows.append(block.reshape(-1, width))
-        self.linear = np.concatenate(rows)
-        self.offsets = np.cumsum([0] + [self.k * m for m in self.counts])
-        # The large-batch path: exp(t_0^2 - t_m^2) for m >= 1, t_0^2 - t_m^2 = (a u + b) u + c
+        # exp(t_0^2 - t_m^2) for m >= 1, t_0^2 - t_m^2 = (a u + b) u + c
         # in u = x - centre (``centres``, by default the middle of the input's functions, so
         # that the terms stay small), coefficients a, b, c of shape (M - 1, k, 1).
         self.limit = np.exp(_EXP_LIMIT_LOG / max(self.d, 1))
@@ -116,24 +104,15 @@ class Predictor:
             c = w2[:, :1] * cm[:, :1] ** 2 - w2[:, 1:] * cm[:, 1:] ** 2
             self.quadratic.append(np.stack([a.T, b.T, c.T])[..., None])  # (3, M - 1, k, 1)
         self.small = self.gauss and len(set(self.counts)) == 1
-        # (3, d, M - 1, k, 1) for the equal-count path
+        # (3, d, M - 1, k, 1) for inputs with as many functions each, all in one call
         self.quadratic_stack = (np.stack(self.quadratic, axis=1) if self.small
                                 else np.zeros((3, 0, 0, 0, 1)))
-        # The small-batch path (Gaussian, as many functions on every input), sample axis first:
-        # t (n, d, k, M) and the rule outputs (n, k, R) from one product with [x, 1].
-        both = np.concatenate([self.linear, consequents.reshape(-1, width)])
-        self.small_slopes = np.ascontiguousarray(both[:, :self.d].T)
-        self.small_constant = np.ascontiguousarray(both[:, self.d])
-        self.small_split = self.linear.shape[0]
-        self.small_shape = (self.d, self.k, self.counts[0])
 
     def __call__(self, X: FloatArray) -> FloatArray:
         """Outputs (k, n) at (n, d) finite inputs."""
         if not self.grid:
             return engine.evaluate(self.family, self.premise, self.rules, self.consequents, X)
         n = X.shape[0]
-        if n <= SMALL and self.small:
-            return self._small(X)
         if n <= BLOCK:
             return self._block(X)
         out = np.empty((self.k, n))
@@ -141,35 +120,6 @@ class Predictor:
             for start in range(0, n, BLOCK):
                 stop = min(start + BLOCK, n)
                 out[:, start:stop] = self._block(X[start:stop])
-        return out
-
-    def _small(self, X: FloatArray) -> FloatArray:
-        """The Gaussian arithmetic of :meth:`_block` in a dozen numpy calls, for a few poses.
-
-        A pose with an exponent of :data:`_EXP_CAP` or more is evaluated by
-        :func:`engine.evaluate`; the others cannot overflow, so no floating-point state is
-        switched (that alone costs microseconds)."""
-        n, k = X.shape[0], self.k
-        both = np.matmul(X, self.small_slopes)
-        both += self.small_constant
-        t = both[:, :self.small_split]
-        np.square(t, out=t)
-        t = t.reshape(n, *self.small_shape)
-        nu = t[..., :1] - t
-        bad = None
-        if not nu.max() < _EXP_CAP:
-            bad = ~(nu.reshape(n, -1).max(axis=1) < _EXP_CAP)
-            nu[bad] = 0.0
-        np.exp(nu, out=nu)
-        nu /= nu.sum(axis=-1, keepdims=True)
-        weights = nu[:, 0]
-        for j in range(1, self.d):
-            weights = (weights[..., None] * nu[:, j, :, None, :]).reshape(n, k, -1)
-        rule_out = both[:, self.small_split:].reshape(n, k, -1, 1)
-        out = np.matmul(weights[:, :, None, :], rule_out).reshape(n, k).T
-        if bad is not None:
-            out[:, bad] = engine.evaluate(self.family, self.premise, self.rules,
-                                          self.consequents, X[bad])
         return out
 
     def _memberships(self, X: FloatArray) -> tuple[list[FloatArray], FloatArray,

@@ -14,7 +14,7 @@ from threadpoolctl import threadpool_info
 
 from cdpr.anfis import ANFIS, engine, training
 from cdpr.anfis.membership import get_family
-from cdpr.anfis.predictor import SMALL, Predictor
+from cdpr.anfis.predictor import Predictor
 
 
 def _data(n: int, outputs: int = 3, d: int = 3, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -110,7 +110,7 @@ def test_the_fast_predictor_equals_the_general_kernel(name: str, n_mfs: list[int
     # inside the range, a little outside, and far outside (where exponents overflow)
     X = np.vstack([rng.uniform(-0.2, 1.2, (5000, d)), rng.uniform(-40.0, 40.0, (60, d))])
     fast = Predictor(family, premise, rules, consequents)
-    for rows in (X, X[:1], X[:SMALL], X[5000:5000 + SMALL], X[4990:5010]):
+    for rows in (X, X[:1], X[:48], X[5000:5048], X[4990:5010]):
         expected = engine.evaluate(family, premise, rules, consequents, rows)
         got = fast(rows)
         assert got.shape == expected.shape
