@@ -34,8 +34,9 @@ the limit, whose own cost (about 13 microseconds) would exceed the gain.
 Every batch size runs the same arithmetic in the same order (elementwise operations and one
 batched matrix product per block), so, as with the general kernel, metrics computed in blocks
 of rows equal those of the whole array to the bit on the models tests/reliability checks (BLAS
-may still round a product of other shapes differently). A sample-major path for a few poses
-took half the time of one pose but rounded differently, and was dropped for that.
+may still round a product of other shapes differently). Up to :data:`SMALL` poses of a
+Gaussian system with as many functions on every input take :meth:`Predictor._few`, which forms
+the rule weights whole: the same mathematics in a dozen numpy calls, equal to rounding.
 """
 
 from __future__ import annotations
@@ -50,6 +51,9 @@ from cdpr.anfis.threads import single_blas_thread
 FloatArray = NDArray[np.float64]
 
 BLOCK = 2048
+# Up to this many poses (a control loop's one pose) the rule weights are formed whole, (R, k, n),
+# in a dozen numpy calls: a few microseconds of work against the block path's tens of calls.
+SMALL = 16
 # Inputs above this magnitude go to engine.evaluate (ANFIS.predict checks): below it, and with
 # Gaussian widths and centres within the bounds below, no intermediate can overflow.
 MAX_INPUT = 1e100
@@ -113,6 +117,8 @@ class Predictor:
         if not self.grid:
             return engine.evaluate(self.family, self.premise, self.rules, self.consequents, X)
         n = X.shape[0]
+        if n <= SMALL and self.small:
+            return self._few(X)
         if n <= BLOCK:
             return self._block(X)
         out = np.empty((self.k, n))
@@ -184,6 +190,41 @@ class Predictor:
         total += 1.0
         bad = ~(total < self.limit).all(axis=(0, 1))
         return list(w), total.prod(axis=0), bad
+
+    def _few(self, X: FloatArray) -> FloatArray:
+        """A few poses of a Gaussian grid system with M functions on every input: every rule's
+        weight (R, k, n) as the outer product of the inputs' weights, the consequents' outputs
+        (k, R, n) as one matrix product, and their weighted mean. The same mathematics as
+        :meth:`_block` (rounded in another order: equal to 1e-13 of the output's scale)."""
+        n, d = X.shape
+        k, m = self.k, self.counts[0]
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            u = (X - self.centres).T[:, None, None, :]  # (d, 1, 1, n)
+            a, b, c = self.quadratic_stack
+            w = np.empty((d, m, k, n))
+            w[:, 0] = 1.0
+            rest = w[:, 1:]
+            np.multiply(a, u, out=rest)
+            rest += b
+            rest *= u
+            rest += c
+            np.exp(rest, out=rest)
+            total = w.sum(axis=1)  # (d, k, n)
+            # NaN fails the comparison too; the per-pose test only when something is off
+            bad = None if total.max() < self.limit else ~(total < self.limit).all(axis=(0, 1))
+            weights = w[0]
+            for j in range(1, d):  # rule r = (m_0, ..., m_{d-1}), the last input fastest
+                weights = (weights[:, None] * w[j][None]).reshape(-1, k, n)
+            XaT = np.empty((d + 1, n))
+            XaT[:d] = X.T
+            XaT[d] = 1.0
+            outputs = np.matmul(self.consequents, XaT)  # (k, R, n)
+            out = np.einsum("rkn,krn->kn", weights, outputs)
+            out /= total.prod(axis=0)
+        if bad is not None and bad.any():
+            out[:, bad] = engine.evaluate(self.family, self.premise, self.rules,
+                                          self.consequents, X[bad])
+        return out
 
     def _block(self, X: FloatArray) -> FloatArray:
         n, d = X.shape

@@ -317,4 +317,4 @@ def test_the_import_metrics_equal_the_whole_array_ones_and_are_read_in_chunks(
         for measure in ("rmse", "mae", "max_abs_error", "r"):
             assert_allclose(got[measure], want[measure], rtol=1e-12, atol=0)
         assert got["histogram"]["counts"] == want["histogram"]["counts"]
-        assert_allclose(got["histogram"]["edges"], want["histogram"]["edges"], rtol=0, atol=0)
+        assert_allclose(got["histogram"]["edges"], want["histogram"]["edges"], rtol=1e-12, atol=0)

@@ -110,7 +110,9 @@ def test_the_fast_predictor_equals_the_general_kernel(name: str, n_mfs: list[int
     # inside the range, a little outside, and far outside (where exponents overflow)
     X = np.vstack([rng.uniform(-0.2, 1.2, (5000, d)), rng.uniform(-40.0, 40.0, (60, d))])
     fast = Predictor(family, premise, rules, consequents)
-    for rows in (X, X[:1], X[:48], X[5000:5048], X[4990:5010]):
+    # (X[:1], X[:16], X[4995:5005] and X[5000:5010] take the few-pose path of Gaussian systems)
+    for rows in (X, X[:1], X[:16], X[:48], X[5000:5048], X[4990:5010], X[4995:5005],
+                 X[5000:5010]):
         expected = engine.evaluate(family, premise, rules, consequents, rows)
         got = fast(rows)
         assert got.shape == expected.shape
