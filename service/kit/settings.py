@@ -126,8 +126,9 @@ class Settings(BaseSettings):
     db_pool_size: int = Field(default=5, ge=1)
     max_training_bytes: int = Field(
         default=4 * 1024**3, ge=1,
-        description="Estimated peak memory of one training job's fit (rows x rules x cables, "
-                    "see service.models.memory); a larger `POST /models` is 422. Each job "
+        description="Estimated peak memory of one training job's fit (one block of rows, the "
+                    "normal equations of rules x cables, and the data: service.models.memory); "
+                    "a larger `POST /models` is 422. Each job "
                     "thread of a worker may use this much at once.")
 
 
