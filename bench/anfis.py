@@ -59,17 +59,26 @@ def machine() -> str:
                 model = line.split(":", 1)[1].strip()
     except (OSError, subprocess.CalledProcessError):
         pass
-    blas = ", ".join(f"{info['internal_api']} {info['num_threads']} threads"
-                     for info in threadpool_info() if info["user_api"] == "blas")
-    return (f"{model}, {os.cpu_count()} cores, BLAS default {blas or 'none found'}; "
-            f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    blas = ", ".join(
+        f"{info['internal_api']} {info['num_threads']} threads"
+        for info in threadpool_info()
+        if info["user_api"] == "blas"
+    )
+    return (
+        f"{model}, {os.cpu_count()} cores, BLAS default {blas or 'none found'}; "
+        f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}"
+    )
 
 
 def dataset(tension_method: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(X_train (3998, 3), Y_train (3998, 4), X_check, Y_check), sag in metres."""
     robot = presets.paper()
-    common = dict(sampling="uniform", cable_model="catenary", tension_method=tension_method,
-                  statics="decoupled")
+    common = dict(
+        sampling="uniform",
+        cable_model="catenary",
+        tension_method=tension_method,
+        statics="decoupled",
+    )
     train = sample_workspace(robot, N_TRAIN, seed=TRAIN_SEED, **common)
     check = sample_workspace(robot, N_CHECK, seed=CHECK_SEED, **common)
     return train.points, train.ik.sag_length, check.points, check.ik.sag_length
@@ -82,21 +91,27 @@ def jang() -> None:
     for method, epochs in (("hybrid", 250), ("lm", 250)):
         start = time.perf_counter()
         model = ANFIS(mfs_per_input=4, method=method, epochs=epochs).fit(X, y)
-        print(f"Example 1 sinc, 16 rules, {method:6s} {epochs} epochs: training RMSE "
-              f"{metrics.rmse(y, model.predict(X)):.5f} ({time.perf_counter() - start:.2f} s)")
+        print(
+            f"Example 1 sinc, 16 rules, {method:6s} {epochs} epochs: training RMSE "
+            f"{metrics.rmse(y, model.predict(X)):.5f} ({time.perf_counter() - start:.2f} s)"
+        )
     X, y, Xc, yc = three_input()
     for method in ("hybrid", "lm"):
         model = ANFIS(mfs_per_input=2, method=method, epochs=200).fit(X, y)
-        print(f"Example 2 3-input, 8 rules, {method:6s} 200 epochs: APE training "
-              f"{metrics.ape(y, model.predict(X)):.4f} %, checking "
-              f"{metrics.ape(yc, model.predict(Xc)):.4f} %")
+        print(
+            f"Example 2 3-input, 8 rules, {method:6s} 200 epochs: APE training "
+            f"{metrics.ape(y, model.predict(X)):.4f} %, checking "
+            f"{metrics.ape(yc, model.predict(Xc)):.4f} %"
+        )
     X, y, Xc, yc = mackey_glass()
     for method in ("hybrid", "lm"):
         model = ANFIS(mfs_per_input=2, method=method, epochs=500).fit(X, y, X_check=Xc, y_check=yc)
-        print(f"Example 4 Mackey-Glass, 16 rules, {method:6s} 500 epochs: NDEI training "
-              f"{metrics.ndei(y, model.predict(X)):.4f}, checking "
-              f"{metrics.ndei(yc, model.predict(Xc)):.4f} (kept epoch "
-              f"{int(model.history_.best_epoch[0])})")
+        print(
+            f"Example 4 Mackey-Glass, 16 rules, {method:6s} 500 epochs: NDEI training "
+            f"{metrics.ndei(y, model.predict(X)):.4f}, checking "
+            f"{metrics.ndei(yc, model.predict(Xc)):.4f} (kept epoch "
+            f"{int(model.history_.best_epoch[0])})"
+        )
 
 
 def step_size_sweep(X: np.ndarray, Y: np.ndarray, Xc: np.ndarray, Yc: np.ndarray) -> None:
@@ -104,8 +119,10 @@ def step_size_sweep(X: np.ndarray, Y: np.ndarray, Xc: np.ndarray, Yc: np.ndarray
     for step in (0.01, 0.1, 0.3, 1.0):
         model = ANFIS(mfs_per_input=3, mf_type="gauss", epochs=EPOCHS, initial_step_size=step)
         pred = model.fit(X, Y, X_check=Xc, y_check=Yc).predict(Xc)
-        print(f"  initial_step_size {step:4}: check RMSE mm {_mm(metrics.rmse(Yc, pred))}   "
-              f"r {_r(metrics.pearson_r(Yc, pred))}")
+        print(
+            f"  initial_step_size {step:4}: check RMSE mm {_mm(metrics.rmse(Yc, pred))}   "
+            f"r {_r(metrics.pearson_r(Yc, pred))}"
+        )
 
 
 def jumpiness(X: np.ndarray, Y: np.ndarray, threshold: float = 0.005) -> np.ndarray:
@@ -125,9 +142,11 @@ def levenberg_marquardt(X: np.ndarray, Y: np.ndarray, Xc: np.ndarray, Yc: np.nda
         model.fit(X, Y, X_check=Xc, y_check=Yc)
         seconds = time.perf_counter() - start
         pred = model.predict(Xc)
-        print(f"  lm {epochs:3d} epochs: train s {seconds:.3f}   check RMSE mm "
-              f"{_mm(metrics.rmse(Yc, pred))}   r {_r(metrics.pearson_r(Yc, pred))}   "
-              f"kept epochs {model.history_.best_epoch.tolist()}")
+        print(
+            f"  lm {epochs:3d} epochs: train s {seconds:.3f}   check RMSE mm "
+            f"{_mm(metrics.rmse(Yc, pred))}   r {_r(metrics.pearson_r(Yc, pred))}   "
+            f"kept epochs {model.history_.best_epoch.tolist()}"
+        )
 
 
 def rules_sweep(X: np.ndarray, Y: np.ndarray, Xc: np.ndarray, Yc: np.ndarray) -> None:
@@ -135,14 +154,17 @@ def rules_sweep(X: np.ndarray, Y: np.ndarray, Xc: np.ndarray, Yc: np.ndarray) ->
     for mfs in (3, 4, 5, 6):
         model = ANFIS(mfs_per_input=mfs, mf_type="gauss", epochs=EPOCHS, initial_step_size=0.3)
         model.fit(X, Y, X_check=Xc, y_check=Yc)
-        print(f"  {mfs} MFs/input ({mfs**3} rules), initial step 0.3: train r "
-              f"{_r(metrics.pearson_r(Y, model.predict(X)))}   check r "
-              f"{_r(metrics.pearson_r(Yc, model.predict(Xc)))}   check RMSE mm "
-              f"{_mm(metrics.rmse(Yc, model.predict(Xc)))}")
+        print(
+            f"  {mfs} MFs/input ({mfs**3} rules), initial step 0.3: train r "
+            f"{_r(metrics.pearson_r(Y, model.predict(X)))}   check r "
+            f"{_r(metrics.pearson_r(Yc, model.predict(Xc)))}   check RMSE mm "
+            f"{_mm(metrics.rmse(Yc, model.predict(Xc)))}"
+        )
 
 
-def ours(X: np.ndarray, Y: np.ndarray, Xc: np.ndarray, Yc: np.ndarray, repeats: int
-         ) -> tuple[list[float], np.ndarray, ANFIS]:
+def ours(
+    X: np.ndarray, Y: np.ndarray, Xc: np.ndarray, Yc: np.ndarray, repeats: int
+) -> tuple[list[float], np.ndarray, ANFIS]:
     """Training seconds of each repeat, checking predictions (1001, 4), the model."""
     times, cpu = [], []
     model = ANFIS(mfs_per_input=3, mf_type="gauss", method="hybrid", epochs=EPOCHS)
@@ -163,8 +185,14 @@ def baseline(X: np.ndarray, Y: np.ndarray, Xc: np.ndarray) -> tuple[float, np.nd
     start, start_cpu = time.perf_counter(), time.process_time()
     with threadpool_limits(1, user_api="blas"):
         for cable in range(Y.shape[1]):
-            regressor = ANFISRegressor(n_mfs=3, mf_type="gaussian", optimizer="hybrid",
-                                       epochs=EPOCHS, learning_rate=0.01, random_state=0)
+            regressor = ANFISRegressor(
+                n_mfs=3,
+                mf_type="gaussian",
+                optimizer="hybrid",
+                epochs=EPOCHS,
+                learning_rate=0.01,
+                random_state=0,
+            )
             regressor.fit(X, Y[:, cable])
             predictions.append(regressor.predict(Xc))
     seconds = time.perf_counter() - start
@@ -197,21 +225,24 @@ def prediction_speed(model: ANFIS) -> None:
     print("\n== prediction vs the exact IK (paper robot, 4 cables, 27 rules gauss), us per pose")
 
     def general(X: np.ndarray) -> np.ndarray:
-        return engine.evaluate(model._family, model.premise_, model.rules_,
-                               model.consequents_, X)
+        return engine.evaluate(model._family, model.premise_, model.rules_, model.consequents_, X)
 
     got = model.predict(poses)
     expected = general(poses).T
-    print(f"  predict vs the general kernel: max relative difference "
-          f"{float(np.max(np.abs(got - expected)) / np.max(np.abs(expected))):.1e}")
+    print(
+        f"  predict vs the general kernel: max relative difference "
+        f"{float(np.max(np.abs(got - expected)) / np.max(np.abs(expected))):.1e}"
+    )
     for n in (1, 100, 100_000):
         X = poses[:n]
         ik = _best_per_pose(lambda P: inverse_kinematics(robot, P), X)
         fast = _best_per_pose(model.predict, X)
         before = _best_per_pose(general, X)
-        print(f"  {n:>7,} poses: exact IK {ik:9.3f}   predict {fast:8.3f}   general kernel "
-              f"{before:8.3f}   IK / predict {ik / fast:6.1f}x   general / predict "
-              f"{before / fast:5.1f}x")
+        print(
+            f"  {n:>7,} poses: exact IK {ik:9.3f}   predict {fast:8.3f}   general kernel "
+            f"{before:8.3f}   IK / predict {ik / fast:6.1f}x   general / predict "
+            f"{before / fast:5.1f}x"
+        )
 
 
 def _fit_child(path: str, epochs: int) -> None:
@@ -228,8 +259,18 @@ def _fit_child(path: str, epochs: int) -> None:
     ANFIS(mfs_per_input=3, mf_type="gauss", epochs=2).fit(X, Y)
     _, traced = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    print(json.dumps({"rows": len(X), "epochs": epochs, "seconds": seconds,
-                      "rss_rise": rss - before, "rss": rss, "traced": traced}))
+    print(
+        json.dumps(
+            {
+                "rows": len(X),
+                "epochs": epochs,
+                "seconds": seconds,
+                "rss_rise": rss - before,
+                "rss": rss,
+                "traced": traced,
+            }
+        )
+    )
 
 
 def _high_water() -> int:
@@ -244,9 +285,11 @@ def _high_water() -> int:
 
 def fit_scaling(big: bool, epochs: int) -> None:
     """Fit time and peak memory against the rows, each size in a fresh process."""
-    print(f"\n== fit in blocks: 27 rules gauss, 4 cables, hybrid, {epochs} epochs "
-          f"({training.BLOCK_BYTES // 1024**2} MiB blocks), fresh process per size; traced "
-          f"peak: numpy's allocations during a 2-epoch fit; RSS: the process's peak")
+    print(
+        f"\n== fit in blocks: 27 rules gauss, 4 cables, hybrid, {epochs} epochs "
+        f"({training.BLOCK_BYTES // 1024**2} MiB blocks), fresh process per size; traced "
+        f"peak: numpy's allocations during a 2-epoch fit; RSS: the process's peak"
+    )
     robot = presets.paper()
     per_row_epoch = []
     with tempfile.TemporaryDirectory() as folder:
@@ -255,19 +298,27 @@ def fit_scaling(big: bool, epochs: int) -> None:
             path = os.path.join(folder, f"{rows}.npz")
             np.savez(path, X=data.points, Y=data.ik.sag_length)
             del data
-            out = subprocess.run([sys.executable, __file__, "--fit-child", path, str(epochs)],
-                                 capture_output=True, text=True, check=True).stdout
+            out = subprocess.run(
+                [sys.executable, __file__, "--fit-child", path, str(epochs)],
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout
             result = json.loads(out.strip().splitlines()[-1])
             per = 1e6 * result["seconds"] / (result["rows"] * epochs)
             per_row_epoch.append(per)
-            print(f"  {result['rows']:>9,} rows: fit {result['seconds']:8.2f} s ({per:.2f} us "
-                  f"per row and epoch)   traced peak {result['traced'] / 1e6:7.1f} MB   peak "
-                  f"RSS {result['rss'] / 1e6:7.1f} MB (rise during the fit "
-                  f"{result['rss_rise'] / 1e6:6.1f} MB)")
-    print(f"  time per row and epoch, largest / 100,000 rows: "
-          f"{per_row_epoch[-1] / per_row_epoch[1]:.2f} (1.0 = linear in the rows; up to "
-          f"{training.block_rows(4, [3, 3, 3], 2):,} rows are one block, which needs no second "
-          f"pass, and 4,000 rows pay the fixed costs of a short fit)")
+            print(
+                f"  {result['rows']:>9,} rows: fit {result['seconds']:8.2f} s ({per:.2f} us "
+                f"per row and epoch)   traced peak {result['traced'] / 1e6:7.1f} MB   peak "
+                f"RSS {result['rss'] / 1e6:7.1f} MB (rise during the fit "
+                f"{result['rss_rise'] / 1e6:6.1f} MB)"
+            )
+    print(
+        f"  time per row and epoch, largest / 100,000 rows: "
+        f"{per_row_epoch[-1] / per_row_epoch[1]:.2f} (1.0 = linear in the rows; up to "
+        f"{training.block_rows(4, [3, 3, 3], 2):,} rows are one block, which needs no second "
+        f"pass, and 4,000 rows pay the fixed costs of a short fit)"
+    )
 
 
 @contextlib.contextmanager
@@ -290,13 +341,14 @@ def fit_under_load(repeats: int) -> None:
         times = []
         for _ in range(repeats):
             start = time.perf_counter()
-            ANFIS(mfs_per_input=3, mf_type="gauss", epochs=EPOCHS).fit(X, Y, X_check=Xc,
-                                                                       y_check=Yc)
+            ANFIS(mfs_per_input=3, mf_type="gauss", epochs=EPOCHS).fit(X, Y, X_check=Xc, y_check=Yc)
             times.append(time.perf_counter() - start)
         return statistics.median(times)
 
-    print(f"\n== the paper's fit ({N_TRAIN} rows, {EPOCHS} epochs) idle and beside a CPU-bound "
-          f"process, median of {repeats}")
+    print(
+        f"\n== the paper's fit ({N_TRAIN} rows, {EPOCHS} epochs) idle and beside a CPU-bound "
+        f"process, median of {repeats}"
+    )
     idle = timed()
     with _busy_core():
         loaded = timed()
@@ -308,10 +360,14 @@ def fit_under_load(repeats: int) -> None:
                 loaded_free = timed()
     finally:
         unpinned.restore_original_limits()
-    print(f"  BLAS pinned by cdpr.anfis (1 thread): idle {idle:.3f} s, loaded {loaded:.3f} s, "
-          f"loaded / idle {loaded / idle:.2f}")
-    print(f"  without the pin ({os.cpu_count()} BLAS threads): idle {idle_free:.3f} s, loaded "
-          f"{loaded_free:.3f} s, loaded / idle {loaded_free / idle_free:.2f}")
+    print(
+        f"  BLAS pinned by cdpr.anfis (1 thread): idle {idle:.3f} s, loaded {loaded:.3f} s, "
+        f"loaded / idle {loaded / idle:.2f}"
+    )
+    print(
+        f"  without the pin ({os.cpu_count()} BLAS threads): idle {idle_free:.3f} s, loaded "
+        f"{loaded_free:.3f} s, loaded / idle {loaded_free / idle_free:.2f}"
+    )
 
 
 def _mm(values: float | np.ndarray) -> str:
@@ -327,14 +383,19 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="cdpr.anfis fits per case")
     parser.add_argument("--skip-baseline", action="store_true", help="skip anfis-toolbox")
     parser.add_argument("--jang-only", action="store_true", help="only Jang's benchmarks")
-    parser.add_argument("--rules-sweep", action="store_true",
-                        help="only the 27..216-rule sweep on lp data (slow)")
-    parser.add_argument("--speed-only", action="store_true",
-                        help="only issue 12's figures: prediction, fit scaling, fit under load")
+    parser.add_argument(
+        "--rules-sweep", action="store_true", help="only the 27..216-rule sweep on lp data (slow)"
+    )
+    parser.add_argument(
+        "--speed-only",
+        action="store_true",
+        help="only issue 12's figures: prediction, fit scaling, fit under load",
+    )
     parser.add_argument("--big", action="store_true", help="also fit 1,000,000 rows")
     parser.add_argument("--scaling-only", action="store_true", help="only the fit scaling")
-    parser.add_argument("--scaling-epochs", type=int, default=10,
-                        help="epochs of the fit-scaling runs (default 10)")
+    parser.add_argument(
+        "--scaling-epochs", type=int, default=10, help="epochs of the fit-scaling runs (default 10)"
+    )
     parser.add_argument("--fit-child", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.fit_child:
@@ -347,8 +408,9 @@ def main() -> None:
         return
     if args.speed_only:
         X, Y, Xc, Yc = dataset("lp")
-        fitted = ANFIS(mfs_per_input=3, mf_type="gauss", epochs=EPOCHS).fit(X, Y, X_check=Xc,
-                                                                            y_check=Yc)
+        fitted = ANFIS(mfs_per_input=3, mf_type="gauss", epochs=EPOCHS).fit(
+            X, Y, X_check=Xc, y_check=Yc
+        )
         prediction_speed(fitted)
         fit_under_load(args.repeats)
         fit_scaling(args.big, args.scaling_epochs)
@@ -361,30 +423,40 @@ def main() -> None:
     jang()
     if args.jang_only:
         return
-    print(f"setting: paper robot, {N_TRAIN} train / {N_CHECK} check, 27 rules gauss, "
-          f"{EPOCHS} epochs hybrid; sag errors in mm")
+    print(
+        f"setting: paper robot, {N_TRAIN} train / {N_CHECK} check, 27 rules gauss, "
+        f"{EPOCHS} epochs hybrid; sag errors in mm"
+    )
     model = None
     for tension_method in ("lp", "min_norm"):
         X, Y, Xc, Yc = dataset(tension_method)
         print(f"\n== tension_method={tension_method}")
-        print("nearest-neighbour sag jumps > 5 mm, fraction of points per cable: "
-              + " ".join(f"{v:.3f}" for v in jumpiness(X, Y)))
+        print(
+            "nearest-neighbour sag jumps > 5 mm, fraction of points per cable: "
+            + " ".join(f"{v:.3f}" for v in jumpiness(X, Y))
+        )
         times, pred, model = ours(X, Y, Xc, Yc, args.repeats)
         rmse, r = metrics.rmse(Yc, pred), metrics.pearson_r(Yc, pred)
         median = statistics.median(times)
-        print(f"cdpr.anfis     train s: median {median:.3f} (runs "
-              f"{', '.join(f'{t:.3f}' for t in times)}) for all four cables")
-        print(f"cdpr.anfis     check RMSE mm: {_mm(rmse)}   r: {_r(r)}   "
-              f"kept epochs {model.history_.best_epoch.tolist()}")
+        print(
+            f"cdpr.anfis     train s: median {median:.3f} (runs "
+            f"{', '.join(f'{t:.3f}' for t in times)}) for all four cables"
+        )
+        print(
+            f"cdpr.anfis     check RMSE mm: {_mm(rmse)}   r: {_r(r)}   "
+            f"kept epochs {model.history_.best_epoch.tolist()}"
+        )
         if not args.skip_baseline:
             seconds, base_pred = baseline(X, Y, Xc)
             base_rmse = np.atleast_1d(metrics.rmse(Yc, base_pred))
             base_r = np.atleast_1d(metrics.pearson_r(Yc, base_pred))
             print(f"anfis-toolbox  train s: {seconds:.3f} for all four cables")
             print(f"anfis-toolbox  check RMSE mm: {_mm(base_rmse)}   r: {_r(base_r)}")
-            print(f"speed ratio (anfis-toolbox / cdpr.anfis median): {seconds / median:.1f}x; "
-                  f"cdpr RMSE <= toolbox on all cables: "
-                  f"{bool(np.all(np.atleast_1d(rmse) <= base_rmse))}")
+            print(
+                f"speed ratio (anfis-toolbox / cdpr.anfis median): {seconds / median:.1f}x; "
+                f"cdpr RMSE <= toolbox on all cables: "
+                f"{bool(np.all(np.atleast_1d(rmse) <= base_rmse))}"
+            )
         print("cdpr.anfis     initial step size sweep (selected on checking data):")
         step_size_sweep(X, Y, Xc, Yc)
         print("cdpr.anfis     Levenberg-Marquardt, the seed paper's training option:")

@@ -39,7 +39,7 @@ def _equations(robot: Robot, L0: np.ndarray):
     length = float(np.max(L0))
 
     def residual(x: np.ndarray) -> np.ndarray:
-        P, H, V = x[:3], x[3:3 + m] * force, x[3 + m:] * force
+        P, H, V = x[:3], x[3 : 3 + m] * force, x[3 + m :] * force
         dx, dy, dz = anchors[:, 0] - P[0], anchors[:, 1] - P[1], anchors[:, 2] - P[2]
         d = np.hypot(dx, dy)
         Vb = V - w * L0
@@ -59,20 +59,25 @@ def baseline(robot: Robot, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     out = np.full((lengths.shape[0], 3), np.nan)
     converged = np.zeros(lengths.shape[0], dtype=bool)
     for p, L0 in enumerate(lengths):
-        straight = least_squares(lambda P, L0=L0: np.linalg.norm(anchors - P, axis=1) - L0,
-                                 anchors.mean(axis=0) - [0.0, 0.0, 0.5 * float(L0.mean())])
+        straight = least_squares(
+            lambda P, L0=L0: np.linalg.norm(anchors - P, axis=1) - L0,
+            anchors.mean(axis=0) - [0.0, 0.0, 0.5 * float(L0.mean())],
+        )
         P = straight.x
         vectors = anchors - P
         chord = np.linalg.norm(vectors, axis=1)
         U = (vectors / chord[:, None]).T
-        tau = np.maximum(np.linalg.lstsq(U, -robot.wrench, rcond=None)[0],
-                         0.1 * np.linalg.norm(robot.wrench) / robot.n_cables)
+        tau = np.maximum(
+            np.linalg.lstsq(U, -robot.wrench, rcond=None)[0],
+            0.1 * np.linalg.norm(robot.wrench) / robot.n_cables,
+        )
         d = np.hypot(vectors[:, 0], vectors[:, 1])
         H = tau * d / chord
         V, _ = catenary.inextensible_given_horizontal(H, d, vectors[:, 2], w)
         residual, force = _equations(robot, L0)
-        x, _info, ier, _msg = fsolve(residual, np.concatenate([P, H / force, V / force]),
-                                     xtol=1e-13, full_output=True)
+        x, _info, ier, _msg = fsolve(
+            residual, np.concatenate([P, H / force, V / force]), xtol=1e-13, full_output=True
+        )
         out[p] = x[:3]
         converged[p] = ier == 1 and np.max(np.abs(residual(x))) < 1e-9
     return out, converged
@@ -92,16 +97,24 @@ def main() -> None:
     parser.add_argument("--poses", type=int, default=100_000)
     parser.add_argument("--baseline-poses", type=int, default=200)
     args = parser.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-          f"python {platform.python_version()}, numpy {np.__version__}; load average "
-          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"{'lengths':32s} {'poses/s':>10s} {'baseline/s':>11s} {'ratio':>7s} "
-          f"{'one pose, wall (CPU)':>21s} {'ok':>7s} {'|P - truth|':>12s} {'|P - fsolve|':>13s} "
-          f"{'fsolve ok':>9s}")
-    for robot, statics in ((presets.paper(), "coupled"), (presets.paper(), "decoupled"),
-                           (presets.paper_elastic(), "coupled")):
-        poses = sample_workspace(robot, args.poses, sampling="uniform", seed=7,
-                                 cable_model="catenary", statics="coupled").points
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+        f"python {platform.python_version()}, numpy {np.__version__}; load average "
+        f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}"
+    )
+    print(
+        f"{'lengths':32s} {'poses/s':>10s} {'baseline/s':>11s} {'ratio':>7s} "
+        f"{'one pose, wall (CPU)':>21s} {'ok':>7s} {'|P - truth|':>12s} {'|P - fsolve|':>13s} "
+        f"{'fsolve ok':>9s}"
+    )
+    for robot, statics in (
+        (presets.paper(), "coupled"),
+        (presets.paper(), "decoupled"),
+        (presets.paper_elastic(), "coupled"),
+    ):
+        poses = sample_workspace(
+            robot, args.poses, sampling="uniform", seed=7, cable_model="catenary", statics="coupled"
+        ).points
         lengths = inverse_kinematics(robot, poses, statics=statics).cable_length
 
         def vectorised(robot=robot, lengths=lengths):
@@ -122,19 +135,32 @@ def main() -> None:
         base_rate = subset.shape[0] / (time.perf_counter() - start)
         both = fsolve_ok & result.ok[: subset.shape[0]]
         apart = np.max(np.abs(reference[both] - result.poses[: subset.shape[0]][both]))
-        truth = (f"{np.nanmax(np.abs(result.poses - poses)):12.1e}" if statics == "coupled"
-                 else f"{'-':>12s}")
+        truth = (
+            f"{np.nanmax(np.abs(result.poses - poses)):12.1e}"
+            if statics == "coupled"
+            else f"{'-':>12s}"
+        )
         name = f"{robot.name}, {statics} L0"
-        print(f"{name:32s} {rate:10,.0f} {base_rate:11,.1f} {rate / base_rate:7,.0f} "
-              f"{one * 1e3:6.2f} ms ({one_cpu * 1e3:.2f} CPU) {np.mean(result.ok):7.4f} {truth} "
-              f"{apart:13.1e} "
-              f"{np.mean(fsolve_ok):9.3f}")
+        print(
+            f"{name:32s} {rate:10,.0f} {base_rate:11,.1f} {rate / base_rate:7,.0f} "
+            f"{one * 1e3:6.2f} ms ({one_cpu * 1e3:.2f} CPU) {np.mean(result.ok):7.4f} {truth} "
+            f"{apart:13.1e} "
+            f"{np.mean(fsolve_ok):9.3f}"
+        )
     # how busy the machine is: the one-pose IK call that docs/benchmarks.md timed at 0.40 ms idle
     robot = presets.paper()
-    calibration = _best(lambda: [inverse_kinematics(robot, [0.5, 1.0, 1.2]) for _ in range(200)],
-                        5, time.process_time) / 200
-    print(f"calibration: one-pose decoupled inverse_kinematics {calibration * 1e3:.2f} ms CPU "
-          f"(0.40 ms wall on an idle machine)")
+    calibration = (
+        _best(
+            lambda: [inverse_kinematics(robot, [0.5, 1.0, 1.2]) for _ in range(200)],
+            5,
+            time.process_time,
+        )
+        / 200
+    )
+    print(
+        f"calibration: one-pose decoupled inverse_kinematics {calibration * 1e3:.2f} ms CPU "
+        f"(0.40 ms wall on an idle machine)"
+    )
     # block size: poses are independent, blocks keep the (poses x cables) arrays in cache
     lengths = inverse_kinematics(robot, poses, statics="coupled").cable_length
     timings = []

@@ -64,8 +64,10 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    return (f"{model}, {os.cpu_count()} logical CPUs, Python {platform.python_version()}, "
-            f"{platform.system()} {platform.release()}")
+    return (
+        f"{model}, {os.cpu_count()} logical CPUs, Python {platform.python_version()}, "
+        f"{platform.system()} {platform.release()}"
+    )
 
 
 def free_port() -> int:
@@ -85,11 +87,27 @@ class Service:
         env = {k: v for k, v in os.environ.items() if not k.startswith("CDPR_")}
         env.update(CDPR_DATA_DIR=self.data_dir.name, CDPR_BOOTSTRAP_TOKEN=self.token)
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "service.cli", "serve", "--host", "127.0.0.1",
-             "--port", str(self.port), "--workers", str(workers), "--log-level", "warning"],
+            [
+                sys.executable,
+                "-m",
+                "service.cli",
+                "serve",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--workers",
+                str(workers),
+                "--log-level",
+                "warning",
+            ],
             # `python -m` puts the working directory first on the path: serve that tree's code.
-            cwd=source, env=env, start_new_session=True,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            cwd=source,
+            env=env,
+            start_new_session=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         self.base = f"http://127.0.0.1:{self.port}"
         self.headers = {"Authorization": f"Bearer {self.token}"}
 
@@ -116,8 +134,10 @@ class Service:
 
 
 def request_bytes(path: str, body: bytes, token: str) -> bytes:
-    head = (f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {token}\r\n"
-            f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\n\r\n")
+    head = (
+        f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {token}\r\n"
+        f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\n\r\n"
+    )
     return head.encode() + body
 
 
@@ -133,8 +153,15 @@ async def read_response(reader: asyncio.StreamReader) -> tuple[int, bytes]:
     return status, await reader.readexactly(length)
 
 
-async def one_client(port: int, requests: list[bytes], stop_at: float, measure_from: float,
-                     latencies: list[float], errors: list[int], counts: list[int]) -> None:
+async def one_client(
+    port: int,
+    requests: list[bytes],
+    stop_at: float,
+    measure_from: float,
+    latencies: list[float],
+    errors: list[int],
+    counts: list[int],
+) -> None:
     reader, writer = await asyncio.open_connection("127.0.0.1", port)
     index = 0
     measured = 0
@@ -157,15 +184,20 @@ async def one_client(port: int, requests: list[bytes], stop_at: float, measure_f
         writer.close()
 
 
-async def load(port: int, requests: list[bytes], *, clients: int, warmup: float,
-               duration: float) -> tuple[list[float], list[int], list[int]]:
+async def load(
+    port: int, requests: list[bytes], *, clients: int, warmup: float, duration: float
+) -> tuple[list[float], list[int], list[int]]:
     latencies: list[float] = []
     errors: list[int] = []
     counts: list[int] = []
     start = time.perf_counter()
     measure_from, stop_at = start + warmup, start + warmup + duration
-    await asyncio.gather(*(one_client(port, requests, stop_at, measure_from, latencies, errors,
-                                      counts) for _ in range(clients)))
+    await asyncio.gather(
+        *(
+            one_client(port, requests, stop_at, measure_from, latencies, errors, counts)
+            for _ in range(clients)
+        )
+    )
     return latencies, errors, counts
 
 
@@ -177,14 +209,20 @@ def single_pose_baseline(poses: np.ndarray, seconds: float = 3.0) -> float:
     robot = presets.paper()
     count, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
-        inverse_kinematics(robot, poses[count % len(poses)], cable_model="catenary",
-                           tension_method="lp", statics="decoupled")
+        inverse_kinematics(
+            robot,
+            poses[count % len(poses)],
+            cable_model="catenary",
+            tension_method="lp",
+            statics="decoupled",
+        )
         count += 1
     return count / (time.perf_counter() - start)
 
 
-def batch_end_to_end(service: Service, path: str, batch: np.ndarray, *, fields: list[str] | None,
-                     repeats: int) -> dict[str, float]:
+def batch_end_to_end(
+    service: Service, path: str, batch: np.ndarray, *, fields: list[str] | None, repeats: int
+) -> dict[str, float]:
     """From building the JSON request to the last byte of the answer, then the client's parse."""
     wires, parses = [], []
     body = b""
@@ -192,13 +230,16 @@ def batch_end_to_end(service: Service, path: str, batch: np.ndarray, *, fields: 
     with httpx.Client(base_url=service.base, headers=service.headers, timeout=120) as client:
         for _ in range(repeats):
             started = time.perf_counter()
-            request: dict[str, object] = {"poses": batch.tolist(), "cable_model": "catenary",
-                                          "tension_method": "lp", "statics": "decoupled"}
+            request: dict[str, object] = {
+                "poses": batch.tolist(),
+                "cable_model": "catenary",
+                "tension_method": "lp",
+                "statics": "decoupled",
+            }
             if fields is not None:
                 request["fields"] = fields
             body = orjson.dumps(request)
-            response = client.post(path, content=body,
-                                   headers={"Content-Type": "application/json"})
+            response = client.post(path, content=body, headers={"Content-Type": "application/json"})
             content = response.content
             received = time.perf_counter()
             gc.disable()  # millions of small lists: the cyclic collector would dominate
@@ -211,9 +252,14 @@ def batch_end_to_end(service: Service, path: str, batch: np.ndarray, *, fields: 
             del answer
             wires.append(received - started)
             parses.append(parsed - received)
-    return {"wire": statistics.median(wires), "best": min(wires), "worst": max(wires),
-            "parse": statistics.median(parses), "request_mb": len(body) / 1e6,
-            "answer_mb": len(content) / 1e6}
+    return {
+        "wire": statistics.median(wires),
+        "best": min(wires),
+        "worst": max(wires),
+        "parse": statistics.median(parses),
+        "request_mb": len(body) / 1e6,
+        "answer_mb": len(content) / 1e6,
+    }
 
 
 # Run with `python -c` in a source tree (so that tree's `service` is imported): builds the app on
@@ -302,32 +348,46 @@ asyncio.run(main())
 
 def asgi_cost(source: Path, requests: int) -> dict[str, float]:
     """CPU time per single-pose IK request of the app of ``source``, driven in-process."""
-    completed = subprocess.run([sys.executable, "-c", ASGI_DRIVER, str(requests)], cwd=source,
-                               capture_output=True, text=True, timeout=600, check=False)
+    completed = subprocess.run(
+        [sys.executable, "-c", ASGI_DRIVER, str(requests)],
+        cwd=source,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
     if completed.returncode != 0:
         raise RuntimeError(f"the ASGI driver failed in {source}:\n{completed.stderr}")
     result: dict[str, float] = orjson.loads(completed.stdout.strip().splitlines()[-1])
     return result
 
 
-def single_pose_load(service: Service, poses: np.ndarray, args: argparse.Namespace
-                     ) -> tuple[float, list[float], list[int], list[int]]:
+def single_pose_load(
+    service: Service, poses: np.ndarray, args: argparse.Namespace
+) -> tuple[float, list[float], list[int], list[int]]:
     """(requests/s, latencies, non-200 statuses, requests per connection) of the IK load."""
-    robot = httpx.get(f"{service.base}/api/v1/robots/paper", headers=service.headers,
-                      timeout=10).json()
+    robot = httpx.get(
+        f"{service.base}/api/v1/robots/paper", headers=service.headers, timeout=10
+    ).json()
     path = f"/api/v1/robots/{robot['id']}/ik"
-    requests = [request_bytes(path, orjson.dumps({"poses": [pose.tolist()]}), service.token)
-                for pose in poses]
+    requests = [
+        request_bytes(path, orjson.dumps({"poses": [pose.tolist()]}), service.token)
+        for pose in poses
+    ]
     latencies, errors, counts = asyncio.run(
-        load(service.port, requests, clients=args.clients, warmup=args.warmup,
-             duration=args.duration))
+        load(
+            service.port, requests, clients=args.clients, warmup=args.warmup, duration=args.duration
+        )
+    )
     return len(latencies) / args.duration, latencies, errors, counts
 
 
 def compare(poses: np.ndarray, args: argparse.Namespace) -> None:
     """The single-pose load on this tree and on ``--against``, in alternating rounds."""
-    services = {"this tree": Service(workers=args.workers),
-                "against": Service(workers=args.workers, source=Path(args.against).resolve())}
+    services = {
+        "this tree": Service(workers=args.workers),
+        "against": Service(workers=args.workers, source=Path(args.against).resolve()),
+    }
     rates: dict[str, list[float]] = {name: [] for name in services}
     p99s: dict[str, list[float]] = {name: [] for name in services}
     cpu: dict[str, list[float]] = {name: [] for name in services}
@@ -343,28 +403,38 @@ def compare(poses: np.ndarray, args: argparse.Namespace) -> None:
                 rate, latencies, errors, _ = single_pose_load(service, poses, args)
                 rates[name].append(rate)
                 p99s[name].append(1e3 * percentile(latencies, 99))
-                print(f"round {round_index + 1} {name:9} ({service.source}): {rate:,.0f} req/s, "
-                      f"p50 {1e3 * percentile(latencies, 50):.2f} ms, p99 {p99s[name][-1]:.2f} "
-                      f"ms, non-200: {len(errors)}")
+                print(
+                    f"round {round_index + 1} {name:9} ({service.source}): {rate:,.0f} req/s, "
+                    f"p50 {1e3 * percentile(latencies, 50):.2f} ms, p99 {p99s[name][-1]:.2f} "
+                    f"ms, non-200: {len(errors)}"
+                )
                 if args.asgi:
                     cost = asgi_cost(service.source, args.asgi)
                     cpu[name].append(cost["median_us"])
-                    print(f"round {round_index + 1} {name:9} in-process ASGI: CPU per request "
-                          f"median {cost['median_us']:.1f} µs, mean {cost['mean_us']:.1f} µs, "
-                          f"p99 {cost['p99_us']:.1f} µs")
+                    print(
+                        f"round {round_index + 1} {name:9} in-process ASGI: CPU per request "
+                        f"median {cost['median_us']:.1f} µs, mean {cost['mean_us']:.1f} µs, "
+                        f"p99 {cost['p99_us']:.1f} µs"
+                    )
     finally:
         for service in services.values():
             service.stop()
     ours, theirs = statistics.median(rates["this tree"]), statistics.median(rates["against"])
-    print(f"median of {args.rounds} rounds: this tree {ours:,.0f} req/s, p99 "
-          f"{statistics.median(p99s['this tree']):.2f} ms; against {theirs:,.0f} req/s, p99 "
-          f"{statistics.median(p99s['against']):.2f} ms; ratio this/against {ours / theirs:.3f}")
+    print(
+        f"median of {args.rounds} rounds: this tree {ours:,.0f} req/s, p99 "
+        f"{statistics.median(p99s['this tree']):.2f} ms; against {theirs:,.0f} req/s, p99 "
+        f"{statistics.median(p99s['against']):.2f} ms; ratio this/against {ours / theirs:.3f}"
+    )
     if args.asgi:
-        ours_cpu, theirs_cpu = (statistics.median(cpu["this tree"]),
-                                statistics.median(cpu["against"]))
-        print(f"in-process CPU per single-pose request, median of {args.rounds} rounds: this "
-              f"tree {ours_cpu:.1f} µs, against {theirs_cpu:.1f} µs; ratio this/against "
-              f"{ours_cpu / theirs_cpu:.3f}")
+        ours_cpu, theirs_cpu = (
+            statistics.median(cpu["this tree"]),
+            statistics.median(cpu["against"]),
+        )
+        print(
+            f"in-process CPU per single-pose request, median of {args.rounds} rounds: this "
+            f"tree {ours_cpu:.1f} µs, against {theirs_cpu:.1f} µs; ratio this/against "
+            f"{ours_cpu / theirs_cpu:.3f}"
+        )
     print("load average after (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
 
 
@@ -376,11 +446,19 @@ def main() -> None:
     parser.add_argument("--warmup", type=float, default=2.0)
     parser.add_argument("--batch", type=int, default=100_000)
     parser.add_argument("--repeats", type=int, default=3, help="runs of the batch")
-    parser.add_argument("--against", metavar="DIR", help="another source tree: compare the "
-                        "single-pose load of both, in alternating rounds")
+    parser.add_argument(
+        "--against",
+        metavar="DIR",
+        help="another source tree: compare the single-pose load of both, in alternating rounds",
+    )
     parser.add_argument("--rounds", type=int, default=4, help="rounds with --against")
-    parser.add_argument("--asgi", type=int, default=0, metavar="N", help="with --against: "
-                        "also N in-process ASGI requests per tree and round (CPU per request)")
+    parser.add_argument(
+        "--asgi",
+        type=int,
+        default=0,
+        metavar="N",
+        help="with --against: also N in-process ASGI requests per tree and round (CPU per request)",
+    )
     args = parser.parse_args()
 
     rng = np.random.default_rng(2026)
@@ -394,25 +472,30 @@ def main() -> None:
     try:
         service.wait_ready()
         rate, latencies, errors, counts = single_pose_load(service, poses, args)
-        print(f"single-pose IK over HTTP ({args.clients} clients, {args.workers} API processes, "
-              f"{args.duration:.0f} s): {rate:,.0f} req/s, "
-              f"p50 {1e3 * percentile(latencies, 50):.2f} ms,"
-              f" p90 {1e3 * percentile(latencies, 90):.2f} ms,"
-              f" p99 {1e3 * percentile(latencies, 99):.2f} ms,"
-              f" max {1e3 * max(latencies):.1f} ms, non-200: {len(errors)}; "
-              f"requests per connection {min(counts)}..{max(counts)}")
-        robot = httpx.get(f"{service.base}/api/v1/robots/paper", headers=service.headers,
-                          timeout=10).json()
+        print(
+            f"single-pose IK over HTTP ({args.clients} clients, {args.workers} API processes, "
+            f"{args.duration:.0f} s): {rate:,.0f} req/s, "
+            f"p50 {1e3 * percentile(latencies, 50):.2f} ms,"
+            f" p90 {1e3 * percentile(latencies, 90):.2f} ms,"
+            f" p99 {1e3 * percentile(latencies, 99):.2f} ms,"
+            f" max {1e3 * max(latencies):.1f} ms, non-200: {len(errors)}; "
+            f"requests per connection {min(counts)}..{max(counts)}"
+        )
+        robot = httpx.get(
+            f"{service.base}/api/v1/robots/paper", headers=service.headers, timeout=10
+        ).json()
         path = f"/api/v1/robots/{robot['id']}/ik"
 
         batch = rng.uniform(BOX_LOW, BOX_HIGH, size=(args.batch, 3))
         for label, fields in (("all columns", None), ("fields=[cable_length]", ["cable_length"])):
             run = batch_end_to_end(service, path, batch, fields=fields, repeats=args.repeats)
-            print(f"{args.batch:,}-pose decoupled/lp batch, {label}: request to last byte "
-                  f"median {run['wire']:.3f} s (best {run['best']:.3f}, worst {run['worst']:.3f}); "
-                  f"client-side JSON "
-                  f"parse {run['parse']:.3f} s more; request {run['request_mb']:.1f} MB, "
-                  f"answer {run['answer_mb']:.1f} MB")
+            print(
+                f"{args.batch:,}-pose decoupled/lp batch, {label}: request to last byte "
+                f"median {run['wire']:.3f} s (best {run['best']:.3f}, worst {run['worst']:.3f}); "
+                f"client-side JSON "
+                f"parse {run['parse']:.3f} s more; request {run['request_mb']:.1f} MB, "
+                f"answer {run['answer_mb']:.1f} MB"
+            )
     finally:
         service.stop()
     print("load average after (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
@@ -421,11 +504,14 @@ def main() -> None:
     robot_core = presets.paper()
     for _ in range(args.repeats):
         started = time.perf_counter()
-        inverse_kinematics(robot_core, batch, cable_model="catenary", tension_method="lp",
-                           statics="decoupled")
+        inverse_kinematics(
+            robot_core, batch, cable_model="catenary", tension_method="lp", statics="decoupled"
+        )
         computes.append(time.perf_counter() - started)
-    print(f"baseline, same process: single-pose inverse_kinematics {baseline:,.0f} calls/s "
-          f"on one core; {args.batch:,}-pose call {statistics.median(computes):.3f} s (median)")
+    print(
+        f"baseline, same process: single-pose inverse_kinematics {baseline:,.0f} calls/s "
+        f"on one core; {args.batch:,}-pose call {statistics.median(computes):.3f} s (median)"
+    )
 
 
 if __name__ == "__main__":

@@ -53,15 +53,26 @@ def baseline_decoupled(robot: Robot, poses: np.ndarray, method: str) -> np.ndarr
     for p in range(poses.shape[0]):
         U = geometry.structure_matrix[p]
         if method == "lp":
-            res = linprog(np.ones(m), A_eq=U, b_eq=-robot.wrench, bounds=[(low, high)] * m,
-                          method="highs-ds")
+            res = linprog(
+                np.ones(m), A_eq=U, b_eq=-robot.wrench, bounds=[(low, high)] * m, method="highs-ds"
+            )
             tau = res.x
         else:
-            res = minimize(lambda t: 0.5 * t @ t, np.full(m, 0.5 * (low + high)),
-                           jac=lambda t: t, method="SLSQP", bounds=[(low, high)] * m,
-                           constraints=[{"type": "eq", "fun": lambda t, U=U: U @ t + robot.wrench,
-                                         "jac": lambda t, U=U: U}],
-                           options={"ftol": 1e-12})
+            res = minimize(
+                lambda t: 0.5 * t @ t,
+                np.full(m, 0.5 * (low + high)),
+                jac=lambda t: t,
+                method="SLSQP",
+                bounds=[(low, high)] * m,
+                constraints=[
+                    {
+                        "type": "eq",
+                        "fun": lambda t, U=U: U @ t + robot.wrench,
+                        "jac": lambda t, U=U: U,
+                    }
+                ],
+                options={"ftol": 1e-12},
+            )
             tau = res.x
         for i in range(m):
             d = geometry.horizontal_distance[p, i]
@@ -95,13 +106,20 @@ def baseline_coupled(robot: Robot, poses: np.ndarray) -> np.ndarray:
             force[2] += np.sum(V - w * L0)
             return force
 
-        start = inverse_kinematics(robot, poses[p], cable_model="catenary", tension_method="lp",
-                                   statics="decoupled").horizontal_tension[0]
-        res = minimize(lambda H: effector(H).sum(), start, method="SLSQP",
-                       bounds=[(1e-3, high)] * m,
-                       constraints=[{"type": "eq", "fun": equilibrium},
-                                    {"type": "ineq", "fun": lambda H: effector(H) - low}],
-                       options={"ftol": 1e-10, "maxiter": 200})
+        start = inverse_kinematics(
+            robot, poses[p], cable_model="catenary", tension_method="lp", statics="decoupled"
+        ).horizontal_tension[0]
+        res = minimize(
+            lambda H: effector(H).sum(),
+            start,
+            method="SLSQP",
+            bounds=[(1e-3, high)] * m,
+            constraints=[
+                {"type": "eq", "fun": equilibrium},
+                {"type": "ineq", "fun": lambda H: effector(H) - low},
+            ],
+            options={"ftol": 1e-10, "maxiter": 200},
+        )
         out[p] = cables(res.x)[1]
     return out
 
@@ -131,12 +149,19 @@ def main() -> None:
     ]
     print(f"{'case':30s} {'poses/s':>12s} {'baseline/s':>12s} {'ratio':>8s} {'peak MB':>8s}")
     for name, robot, method, statics in cases:
-        poses = sample_workspace(robot, args.poses, sampling="uniform", seed=7,
-                                 cable_model="straight", tension_method=method).points
+        poses = sample_workspace(
+            robot,
+            args.poses,
+            sampling="uniform",
+            seed=7,
+            cable_model="straight",
+            tension_method=method,
+        ).points
 
         def vectorised(robot=robot, poses=poses, method=method, statics=statics):
-            return inverse_kinematics(robot, poses, cable_model="catenary",
-                                      tension_method=method, statics=statics)
+            return inverse_kinematics(
+                robot, poses, cable_model="catenary", tension_method=method, statics=statics
+            )
 
         rate = _rate(vectorised, args.poses)
         tracemalloc.start()
@@ -145,21 +170,28 @@ def main() -> None:
         tracemalloc.stop()
         if statics == "coupled":
             subset = poses[: args.coupled_baseline_poses]
-            base_rate = _rate(lambda subset=subset, robot=robot: baseline_coupled(robot, subset),
-                              subset.shape[0], repeat=1)
+            base_rate = _rate(
+                lambda subset=subset, robot=robot: baseline_coupled(robot, subset),
+                subset.shape[0],
+                repeat=1,
+            )
             reference = baseline_coupled(robot, subset)
         else:
             subset = poses[: args.baseline_poses]
             base_rate = _rate(
-                lambda subset=subset, robot=robot, method=method:
-                    baseline_decoupled(robot, subset, method),
-                subset.shape[0], repeat=1,
+                lambda subset=subset, robot=robot, method=method: baseline_decoupled(
+                    robot, subset, method
+                ),
+                subset.shape[0],
+                repeat=1,
             )
             reference = baseline_decoupled(robot, subset, method)
         agreement = np.nanmax(np.abs(reference - result.cable_length[: subset.shape[0]]))
         ok = float(np.mean(result.ok))
-        print(f"{name:30s} {rate:12,.0f} {base_rate:12,.1f} {rate / base_rate:8,.0f} "
-              f"{peak / 2**20:8.0f}   (ok {ok:.4f}, max |L0 - baseline L0| {agreement:.1e} m)")
+        print(
+            f"{name:30s} {rate:12,.0f} {base_rate:12,.1f} {rate / base_rate:8,.0f} "
+            f"{peak / 2**20:8.0f}   (ok {ok:.4f}, max |L0 - baseline L0| {agreement:.1e} m)"
+        )
 
 
 if __name__ == "__main__":

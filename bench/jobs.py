@@ -62,11 +62,11 @@ def machine() -> str:
     return f"{model}, {os.cpu_count()} logical CPUs"
 
 
-def submit_dataset(stack: Stack, robot_id: str, n_train: int, n_check: int,
-                   seed: int) -> tuple[str, str]:
+def submit_dataset(
+    stack: Stack, robot_id: str, n_train: int, n_check: int, seed: int
+) -> tuple[str, str]:
     body = {"n_train": n_train, "n_check": n_check, "sampling": "sobol", "seed": seed}
-    answer = stack.call("POST", f"/api/v1/robots/{robot_id}/datasets", expect=202,
-                        json=body).json()
+    answer = stack.call("POST", f"/api/v1/robots/{robot_id}/datasets", expect=202, json=body).json()
     return str(answer["job_id"]), str(answer["dataset_id"])
 
 
@@ -86,23 +86,34 @@ def dataset_baseline(n_points: int) -> float:
 
 def load_dataset(stack: Stack, dataset_id: str) -> tuple[np.ndarray, ...]:
     """(X, Y, X_check, Y_check) as the API serves them (contiguous float64)."""
-    csv = stack.call("GET", f"/api/v1/datasets/{dataset_id}/data",
-                     params={"split": "all", "format": "csv"}).text.splitlines()
+    csv = stack.call(
+        "GET", f"/api/v1/datasets/{dataset_id}/data", params={"split": "all", "format": "csv"}
+    ).text.splitlines()
     header = csv[0].split(",")
     rows = [line.split(",") for line in csv[1:]]
     split = np.array([row[header.index("split")] for row in rows])
-    values = np.array([[float(v) for v in row[header.index("x"):]] for row in rows])
+    values = np.array([[float(v) for v in row[header.index("x") :]] for row in rows])
     train, check = split == "train", split == "check"
-    return tuple(np.ascontiguousarray(part) for part in (
-        values[train, :3], values[train, 3:], values[check, :3], values[check, 3:]))
+    return tuple(
+        np.ascontiguousarray(part)
+        for part in (values[train, :3], values[train, 3:], values[check, :3], values[check, 3:])
+    )
 
 
 def training_time(stack: Stack, robot_id: str, dataset_id: str) -> float:
     """POST /api/v1/models to the job's `succeeded` (a registered version)."""
     start = time.perf_counter()
-    answer = stack.call("POST", "/api/v1/models", expect=202, json={
-        "name": "paper-bench", "robot_id": robot_id, "dataset_id": dataset_id,
-        "anfis": PAPER_ANFIS}).json()
+    answer = stack.call(
+        "POST",
+        "/api/v1/models",
+        expect=202,
+        json={
+            "name": "paper-bench",
+            "robot_id": robot_id,
+            "dataset_id": dataset_id,
+            "anfis": PAPER_ANFIS,
+        },
+    ).json()
     job = stack.wait_job(answer["job_id"], ["succeeded"], timeout=600)
     assert job["result"]["version"] >= 1
     return time.perf_counter() - start
@@ -115,8 +126,9 @@ def training_baseline(arrays: tuple[np.ndarray, ...]) -> float:
     return time.perf_counter() - start
 
 
-def throughput(stack: Stack, robot_id: str, jobs: int, points: int, seed0: int,
-               workers: int) -> float:
+def throughput(
+    stack: Stack, robot_id: str, jobs: int, points: int, seed0: int, workers: int
+) -> float:
     """Queue ``jobs`` with no worker running, start ``workers``, and count jobs per second from
     the first claim to the last finish (the jobs' own timestamps: worker start-up excluded)."""
     while stack.workers:
@@ -142,8 +154,10 @@ def throughputs(stack: Stack, robot_id: str, n_jobs: int, label: str) -> None:
     for points in (500, 50_000):
         one = throughput(stack, robot_id, n_jobs, points, seed0=1000, workers=1)
         two = throughput(stack, robot_id, n_jobs, points, seed0=2000, workers=2)
-        print(f"throughput ({label}), {n_jobs} dataset jobs of {points:,} points: 1 worker "
-              f"{one:.1f} jobs/s, 2 workers {two:.1f} jobs/s, ratio {two / one:.2f}")
+        print(
+            f"throughput ({label}), {n_jobs} dataset jobs of {points:,} points: 1 worker "
+            f"{one:.1f} jobs/s, 2 workers {two:.1f} jobs/s, ratio {two / one:.2f}"
+        )
 
 
 def scale_out(tmp: Path, postgres_url: str, redis_url: str, n_jobs: int) -> None:
@@ -155,14 +169,20 @@ def scale_out(tmp: Path, postgres_url: str, redis_url: str, n_jobs: int) -> None
 
     url, drop = _fresh_postgres_database(postgres_url)
     name = f"cdpr-bench-{uuid.uuid4().hex[:8]}"
-    stack = Stack(tmp / "scale-out", {"CDPR_DATABASE_URL": url, "CDPR_QUEUE_URL": redis_url,
-                                      "CDPR_QUEUE_NAME": name, "CDPR_JOB_HEARTBEAT_SECONDS": "2",
-                                      "CDPR_JOB_STALE_SECONDS": "60"})
+    stack = Stack(
+        tmp / "scale-out",
+        {
+            "CDPR_DATABASE_URL": url,
+            "CDPR_QUEUE_URL": redis_url,
+            "CDPR_QUEUE_NAME": name,
+            "CDPR_JOB_HEARTBEAT_SECONDS": "2",
+            "CDPR_JOB_STALE_SECONDS": "60",
+        },
+    )
     stack.data_dir.mkdir()
     try:
         stack.start_api()
-        robot_id = str(stack.call("POST", "/api/v1/robots/presets/paper",
-                                  expect=201).json()["id"])
+        robot_id = str(stack.call("POST", "/api/v1/robots/presets/paper", expect=201).json()["id"])
         throughputs(stack, robot_id, n_jobs, "PostgreSQL + Redis")
     finally:
         stack.stop()
@@ -173,37 +193,52 @@ def scale_out(tmp: Path, postgres_url: str, redis_url: str, n_jobs: int) -> None
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="100k points, 20 jobs")
-    parser.add_argument("--postgres-url", default=os.environ.get("CDPR_TEST_POSTGRES_URL"),
-                        help="also measure throughput on PostgreSQL + Redis (default: "
-                             "$CDPR_TEST_POSTGRES_URL; a fresh database is made and dropped)")
-    parser.add_argument("--redis-url", default=os.environ.get("CDPR_TEST_REDIS_URL"),
-                        help="with --postgres-url (default: $CDPR_TEST_REDIS_URL)")
+    parser.add_argument(
+        "--postgres-url",
+        default=os.environ.get("CDPR_TEST_POSTGRES_URL"),
+        help="also measure throughput on PostgreSQL + Redis (default: "
+        "$CDPR_TEST_POSTGRES_URL; a fresh database is made and dropped)",
+    )
+    parser.add_argument(
+        "--redis-url",
+        default=os.environ.get("CDPR_TEST_REDIS_URL"),
+        help="with --postgres-url (default: $CDPR_TEST_REDIS_URL)",
+    )
     args = parser.parse_args()
     n_points = 100_000 if args.quick else 1_000_000
     n_jobs = 20 if args.quick else 40
     print(f"machine: {machine()}")
     with tempfile.TemporaryDirectory(prefix="cdpr-bench-jobs-") as tmp:
-        stack = Stack(Path(tmp) / "one", {"CDPR_JOB_HEARTBEAT_SECONDS": "2",
-                                          "CDPR_JOB_STALE_SECONDS": "60"})
+        stack = Stack(
+            Path(tmp) / "one", {"CDPR_JOB_HEARTBEAT_SECONDS": "2", "CDPR_JOB_STALE_SECONDS": "60"}
+        )
         stack.data_dir.mkdir()
         try:
             stack.start_api()
             stack.start_worker(threads=1)
-            robot_id = str(stack.call("POST", "/api/v1/robots/presets/paper",
-                                      expect=201).json()["id"])
-            api, core = best_of(lambda: dataset_time(stack, robot_id, n_points),
-                                lambda: dataset_baseline(n_points))
-            print(f"dataset {n_points:,} points (sobol, catenary, lp, decoupled): "
-                  f"API + worker {api:.2f} s, core in-process {core:.2f} s, "
-                  f"ratio {api / core:.2f}")
+            robot_id = str(
+                stack.call("POST", "/api/v1/robots/presets/paper", expect=201).json()["id"]
+            )
+            api, core = best_of(
+                lambda: dataset_time(stack, robot_id, n_points), lambda: dataset_baseline(n_points)
+            )
+            print(
+                f"dataset {n_points:,} points (sobol, catenary, lp, decoupled): "
+                f"API + worker {api:.2f} s, core in-process {core:.2f} s, "
+                f"ratio {api / core:.2f}"
+            )
             job_id, dataset_id = submit_dataset(stack, robot_id, 3998, 1001, seed=1)
             stack.wait_job(job_id, ["succeeded"], timeout=600)
             arrays = load_dataset(stack, dataset_id)
-            api_train, core_train = best_of(lambda: training_time(stack, robot_id, dataset_id),
-                                            lambda: training_baseline(arrays))
-            print(f"training the paper's model (27 rules, hybrid, 100 epochs, 3998/1001 points):"
-                  f" API + worker {api_train:.2f} s, ANFIS.fit in-process {core_train:.2f} s, "
-                  f"ratio {api_train / core_train:.2f}")
+            api_train, core_train = best_of(
+                lambda: training_time(stack, robot_id, dataset_id),
+                lambda: training_baseline(arrays),
+            )
+            print(
+                f"training the paper's model (27 rules, hybrid, 100 epochs, 3998/1001 points):"
+                f" API + worker {api_train:.2f} s, ANFIS.fit in-process {core_train:.2f} s, "
+                f"ratio {api_train / core_train:.2f}"
+            )
             throughputs(stack, robot_id, n_jobs, "SQLite + SqliteHuey")
         finally:
             stack.stop()

@@ -50,17 +50,32 @@ BOX = (np.array([-3.5, -3.5, 0.2]), np.array([3.5, 3.5, 3.0]))
 def model_of(mfs: int, cables: int) -> ANFIS:
     """A grid of ``mfs`` Gaussian functions per input over the paper's box, random slopes."""
     rng = np.random.default_rng(0)
-    premise = [[[[float(c), float((BOX[1][j] - BOX[0][j]) / (mfs - 1))]
-                 for c in np.linspace(BOX[0][j], BOX[1][j], mfs)]] * cables for j in range(3)]
+    premise = [
+        [
+            [
+                [float(c), float((BOX[1][j] - BOX[0][j]) / (mfs - 1))]
+                for c in np.linspace(BOX[0][j], BOX[1][j], mfs)
+            ]
+        ]
+        * cables
+        for j in range(3)
+    ]
     rules = [list(rule) for rule in itertools.product(range(mfs), repeat=3)]
     consequents = rng.uniform(-1e-3, 1e-3, size=(cables, len(rules), 4))
     consequents[..., 3] += 0.01
-    return ANFIS.from_dict({
-        "format": "cdpr.anfis/1", "hyper_parameters": {"mfs_per_input": mfs, "mf_type": "gauss"},
-        "mf_type": "gauss", "single_output": False,
-        "input_range": [[BOX[0][j], BOX[1][j]] for j in range(3)],
-        "output_range": [[0.0, 0.05]] * cables, "rules": rules, "premise": premise,
-        "consequents": consequents.tolist()})
+    return ANFIS.from_dict(
+        {
+            "format": "cdpr.anfis/1",
+            "hyper_parameters": {"mfs_per_input": mfs, "mf_type": "gauss"},
+            "mf_type": "gauss",
+            "single_output": False,
+            "input_range": [[BOX[0][j], BOX[1][j]] for j in range(3)],
+            "output_range": [[0.0, 0.05]] * cables,
+            "rules": rules,
+            "premise": premise,
+            "consequents": consequents.tolist(),
+        }
+    )
 
 
 def peak(work: Callable[[], Any]) -> tuple[float, float]:
@@ -83,17 +98,30 @@ def stored_dataset(db: Database, rows: int, cables: int) -> str:
         team = Team(name="bench")
         session.add(team)
         session.flush()
-        revision = RobotRevision(team_id=team.id, name="paper", revision=1,
-                                 config=robot.to_dict(), created_at=utc_now())
+        revision = RobotRevision(
+            team_id=team.id, name="paper", revision=1, config=robot.to_dict(), created_at=utc_now()
+        )
         session.add(revision)
         session.flush()
-        dataset = Dataset(team_id=team.id, robot_id=revision.id, name="bench", source="uploaded",
-                          spec={}, n_cables=cables, created_at=utc_now())
+        dataset = Dataset(
+            team_id=team.id,
+            robot_id=revision.id,
+            name="bench",
+            source="uploaded",
+            spec={},
+            n_cables=cables,
+            created_at=utc_now(),
+        )
         session.add(dataset)
         session.flush()
-        datasets.store(session, dataset, datasets.Arrays(X[: rows * 4 // 5], Y[: rows * 4 // 5],
-                                                         X[rows * 4 // 5:], Y[rows * 4 // 5:]),
-                       robot=robot)
+        datasets.store(
+            session,
+            dataset,
+            datasets.Arrays(
+                X[: rows * 4 // 5], Y[: rows * 4 // 5], X[rows * 4 // 5 :], Y[rows * 4 // 5 :]
+            ),
+            robot=robot,
+        )
         return str(dataset.id)
 
 
@@ -103,9 +131,11 @@ def main() -> None:
     parser.add_argument("--mfs", type=int, default=10, help="per input (10: 1,000 rules)")
     parser.add_argument("--cables", type=int, default=4)
     args = parser.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-          f"load {os.getloadavg()[0]:.2f}; {args.rows:,} rows, {args.mfs ** 3} rules, "
-          f"{args.cables} cables")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+        f"load {os.getloadavg()[0]:.2f}; {args.rows:,} rows, {args.mfs**3} rules, "
+        f"{args.cables} cables"
+    )
     model = model_of(args.mfs, args.cables)
     with tempfile.TemporaryDirectory() as folder:
         db = Database(make_engine(f"sqlite:///{Path(folder) / 'bench.sqlite3'}"))
@@ -128,14 +158,18 @@ def main() -> None:
         db.dispose()
     print(f"import metrics, whole arrays (before): {before_mib:8.1f} MiB  {before_s:6.2f} s")
     print(f"import metrics, chunk by chunk (now):  {after_mib:8.1f} MiB  {after_s:6.2f} s")
-    print(f"  memory ratio before/now: {before_mib / after_mib:.1f}; time ratio now/before: "
-          f"{after_s / before_s:.2f}")
+    print(
+        f"  memory ratio before/now: {before_mib / after_mib:.1f}; time ratio now/before: "
+        f"{after_s / before_s:.2f}"
+    )
     poses = np.random.default_rng(2).uniform(BOX[0], BOX[1], size=(args.rows, 3))
     plain_mib, plain_s = peak(lambda: model.predict(poses))
     blocked_mib, blocked_s = peak(lambda: limits.predict(model, poses))
     print(f"predict {args.rows:,} poses, ANFIS.predict:  {plain_mib:8.1f} MiB  {plain_s:6.2f} s")
-    print(f"predict {args.rows:,} poses, limits.predict: {blocked_mib:8.1f} MiB  "
-          f"{blocked_s:6.2f} s  (blocks of {limits.prediction_rows(model)} rows)")
+    print(
+        f"predict {args.rows:,} poses, limits.predict: {blocked_mib:8.1f} MiB  "
+        f"{blocked_s:6.2f} s  (blocks of {limits.prediction_rows(model)} rows)"
+    )
 
 
 if __name__ == "__main__":

@@ -48,20 +48,20 @@ def ring(m: int) -> Robot:
 
 def scattered(m: int, seed: int = 1) -> Robot:
     rng = np.random.default_rng(seed)
-    anchors = np.column_stack([rng.uniform(-4, 4, m), rng.uniform(-4, 4, m),
-                               rng.uniform(3.5, 4.5, m)])
-    return presets.paper().with_changes(name=f"scattered-{m}", anchors=anchors,
-                                        workspace_box=None)
+    anchors = np.column_stack(
+        [rng.uniform(-4, 4, m), rng.uniform(-4, 4, m), rng.uniform(3.5, 4.5, m)]
+    )
+    return presets.paper().with_changes(name=f"scattered-{m}", anchors=anchors, workspace_box=None)
 
 
 def poses(n: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
-    return np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-2, 2, n),
-                            rng.uniform(0.5, 3.0, n)])
+    return np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(0.5, 3.0, n)])
 
 
-def seconds_per_pose(robot: Robot, points: np.ndarray, cable_model: str, statics: str,
-                     repeats: int) -> tuple[float, dict[str, int]]:
+def seconds_per_pose(
+    robot: Robot, points: np.ndarray, cable_model: str, statics: str, repeats: int
+) -> tuple[float, dict[str, int]]:
     best = np.inf
     counts: dict[str, int] = {}
     for _ in range(repeats):
@@ -78,35 +78,47 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer poses, one repeat")
     args = parser.parse_args()
     repeats = 1 if args.quick else 3
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-          f"load average {os.getloadavg()[0]:.2f} at start")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+        f"load average {os.getloadavg()[0]:.2f} at start"
+    )
     inverse_kinematics(presets.paper(), poses(16))  # imports, first-call costs
-    baseline, _ = seconds_per_pose(presets.paper(), poses(20_000), "catenary", "decoupled",
-                                   repeats)
+    baseline, _ = seconds_per_pose(presets.paper(), poses(20_000), "catenary", "decoupled", repeats)
     print(f"baseline: paper, catenary, decoupled: {baseline * 1e6:.2f} us per pose\n")
-    header = (f"{'robot':<14} {'m':>3} {'model':<22} {'poses':>6} {'s/pose':>10} "
-              f"{'estimate':>10} {'meas/est':>8} {'x baseline':>11}  statuses")
+    header = (
+        f"{'robot':<14} {'m':>3} {'model':<22} {'poses':>6} {'s/pose':>10} "
+        f"{'estimate':>10} {'meas/est':>8} {'x baseline':>11}  statuses"
+    )
     print(header)
     print("-" * len(header))
     cases: list[tuple[Robot, str, str, int]] = []
     for m in (4, 8, 16, 32):
         robot = presets.paper() if m == 4 else ring(m)
         cheap = 20_000 if m == 4 else 400
-        cases += [(robot, "straight", "decoupled", cheap), (robot, "catenary", "decoupled", cheap),
-                  (robot, "catenary", "coupled", 2000 if m == 4 else (40 if m <= 8 else 8))]
+        cases += [
+            (robot, "straight", "decoupled", cheap),
+            (robot, "catenary", "decoupled", cheap),
+            (robot, "catenary", "coupled", 2000 if m == 4 else (40 if m <= 8 else 8)),
+        ]
     cases += [(scattered(m), "catenary", "coupled", 4 if m <= 16 else 3) for m in (16, 32)]
     for robot, cable_model, statics, n in cases:
         if args.quick:
             n = max(2, n // 4)
         points = poses(n, seed=1)
-        measured, counts = seconds_per_pose(robot, points, cable_model, statics,
-                                            1 if statics == "coupled" and robot.n_cables > 4
-                                            else repeats)
+        measured, counts = seconds_per_pose(
+            robot,
+            points,
+            cable_model,
+            statics,
+            1 if statics == "coupled" and robot.n_cables > 4 else repeats,
+        )
         estimate = estimate_ik_seconds(1, robot.n_cables, cable_model, statics)
         model = f"{cable_model}/{statics}" if cable_model == "catenary" else "straight"
-        print(f"{robot.name:<14} {robot.n_cables:>3} {model:<22} {n:>6} {measured:>10.2e} "
-              f"{estimate:>10.2e} {measured / estimate:>8.2f} {measured / baseline:>11.0f}  "
-              f"{counts}")
+        print(
+            f"{robot.name:<14} {robot.n_cables:>3} {model:<22} {n:>6} {measured:>10.2e} "
+            f"{estimate:>10.2e} {measured / estimate:>8.2f} {measured / baseline:>11.0f}  "
+            f"{counts}"
+        )
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
 
 

@@ -47,13 +47,17 @@ def best_of(func, repeat: int = 5) -> float:
 def main() -> None:
     robot = presets.paper()
     train = sample_workspace(robot, 3998, seed=1)
-    model = ANFIS(mfs_per_input=3, mf_type="gauss", epochs=20).fit(train.points,
-                                                                    train.ik.sag_length)
+    model = ANFIS(mfs_per_input=3, mf_type="gauss", epochs=20).fit(
+        train.points, train.ik.sag_length
+    )
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores")
-    print(f"{'path':28s} {'exact ms':>9s} {'+surrogate ms':>14s} {'per-node ms':>12s} "
-          f"{'ratio':>7s}")
-    for name, path in (("closed curve, 10,000 nodes", ellipse(nodes=NODES)),
-                       ("Table II, ~10,000 nodes", table_ii(step=0.00201))):
+    print(
+        f"{'path':28s} {'exact ms':>9s} {'+surrogate ms':>14s} {'per-node ms':>12s} {'ratio':>7s}"
+    )
+    for name, path in (
+        ("closed curve, 10,000 nodes", ellipse(nodes=NODES)),
+        ("Table II, ~10,000 nodes", table_ii(step=0.00201)),
+    ):
         exact = best_of(lambda path=path: evaluate(robot, path))
         with_model = best_of(lambda path=path: evaluate(robot, path, surrogate=model))
         subset = path.nodes[:BASELINE_NODES]
@@ -63,8 +67,10 @@ def main() -> None:
                 evaluate(robot, explicit(node[None, :]), surrogate=model)
 
         baseline = best_of(per_node, repeat=1) / BASELINE_NODES * path.nodes.shape[0]
-        print(f"{name:28s} {exact * 1e3:9.1f} {with_model * 1e3:14.1f} {baseline * 1e3:12.0f} "
-              f"{baseline / with_model:7.0f}   ({path.nodes.shape[0]} nodes)")
+        print(
+            f"{name:28s} {exact * 1e3:9.1f} {with_model * 1e3:14.1f} {baseline * 1e3:12.0f} "
+            f"{baseline / with_model:7.0f}   ({path.nodes.shape[0]} nodes)"
+        )
 
 
 def _batch_run(mode: str, nodes: int, directory: str) -> None:
@@ -91,8 +97,12 @@ def _batch_run(mode: str, nodes: int, directory: str) -> None:
     migrate.upgrade(db.engine)
     robot = presets.paper()
     per_path = 100_000
-    body = {"paths": [{"path": {"type": "ellipse", "nodes": min(per_path, nodes - start)}}
-                      for start in range(0, nodes, per_path)]}
+    body = {
+        "paths": [
+            {"path": {"type": "ellipse", "nodes": min(per_path, nodes - start)}}
+            for start in range(0, nodes, per_path)
+        ]
+    }
     with db.write() as session:
         team = Team(name=f"bench-{mode}")
         session.add(team)
@@ -100,8 +110,12 @@ def _batch_run(mode: str, nodes: int, directory: str) -> None:
         row = RobotRevision(team_id=team.id, name="paper", revision=1, config=robot.to_dict())
         session.add(row)
         session.flush()
-        job = Job(team_id=team.id, kind="trajectory_batch", status="running",
-                  params={"robot_id": row.id, "request": body, "surrogate": None})
+        job = Job(
+            team_id=team.id,
+            kind="trajectory_batch",
+            status="running",
+            params={"robot_id": row.id, "request": body, "surrogate": None},
+        )
         session.add(job)
         session.flush()
         ids = (team.id, row.id, job.id)
@@ -129,22 +143,34 @@ def _batch_run(mode: str, nodes: int, directory: str) -> None:
         request = batch.TrajectoryBatchRequest.model_validate(body)
         stored = Robot.from_dict(robot.to_dict())
         paths = batch.build_paths(request, stored.n_cables)
-        named = [(name, jobs.evaluate_path(stored, batch.single(request, index), path, None))
-                 for index, (name, path) in enumerate(zip(batch.names(request), paths,
-                                                          strict=True))]
-        artifacts = {"results.csv": old_to_csv(named, stored.n_cables),
-                     "results.json": old_to_json(ids[1], request, named)}
+        named = [
+            (name, jobs.evaluate_path(stored, batch.single(request, index), path, None))
+            for index, (name, path) in enumerate(zip(batch.names(request), paths, strict=True))
+        ]
+        artifacts = {
+            "results.csv": old_to_csv(named, stored.n_cables),
+            "results.json": old_to_json(ids[1], request, named),
+        }
         with db.write() as session:
             for name, data in artifacts.items():
-                session.add(JobArtifact(job_id=ids[2], name=name,
-                                        media_type=batch.ARTIFACTS[name], data=data))
+                session.add(
+                    JobArtifact(
+                        job_id=ids[2], name=name, media_type=batch.ARTIFACTS[name], data=data
+                    )
+                )
     seconds = time.perf_counter() - start
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     with db.read_session() as session:
-        sizes = dict(session.execute(select(JobArtifact.name, func.length(JobArtifact.data))
-                                     .where(JobArtifact.job_id == ids[2])).all())
-    print(f"{(peak - before) / 1024:.0f} {seconds:.1f} {sizes['results.csv']} "
-          f"{sizes['results.json']}")
+        sizes = dict(
+            session.execute(
+                select(JobArtifact.name, func.length(JobArtifact.data)).where(
+                    JobArtifact.job_id == ids[2]
+                )
+            ).all()
+        )
+    print(
+        f"{(peak - before) / 1024:.0f} {seconds:.1f} {sizes['results.csv']} {sizes['results.json']}"
+    )
 
 
 def batch_memory(nodes: int) -> None:
@@ -152,19 +178,27 @@ def batch_memory(nodes: int) -> None:
     import sys
     import tempfile
 
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"load {os.getloadavg()[0]:.2f}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"load {os.getloadavg()[0]:.2f}"
+    )
     print(f"trajectory batch of {nodes} nodes ({-(-nodes // 100_000)} paths), stored in SQLite")
     results = {}
     with tempfile.TemporaryDirectory() as directory:
         for mode in ("in-memory", "streamed"):
-            out = subprocess.run([sys.executable, __file__, "--batch-run", mode, str(nodes),
-                                  directory], check=True, capture_output=True, text=True)
+            out = subprocess.run(
+                [sys.executable, __file__, "--batch-run", mode, str(nodes), directory],
+                check=True,
+                capture_output=True,
+                text=True,
+            )
             peak, seconds, csv_bytes, json_bytes = out.stdout.split()
             results[mode] = float(peak)
-            print(f"{mode:10s} peak +{float(peak):7.0f} MB  {float(seconds):6.1f} s  "
-                  f"results.csv {int(csv_bytes) / 1e6:.0f} MB, "
-                  f"results.json {int(json_bytes) / 1e6:.0f} MB")
+            print(
+                f"{mode:10s} peak +{float(peak):7.0f} MB  {float(seconds):6.1f} s  "
+                f"results.csv {int(csv_bytes) / 1e6:.0f} MB, "
+                f"results.json {int(json_bytes) / 1e6:.0f} MB"
+            )
     print(f"peak memory streamed / in-memory: {results['streamed'] / results['in-memory']:.2f}")
 
 

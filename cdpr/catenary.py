@@ -50,17 +50,23 @@ def _terms(H: FloatArray, V: FloatArray, L0: FloatArray, w: FloatArray) -> _Term
 def _same_shape(arrays: tuple[object, ...]) -> bool:
     """All float64 arrays of one shape, at least 1-D: nothing to broadcast."""
     first = arrays[0]
-    return isinstance(first, np.ndarray) and first.ndim > 0 and all(
-        isinstance(a, np.ndarray) and a.shape == first.shape and a.dtype == np.float64
-        for a in arrays)
+    return (
+        isinstance(first, np.ndarray)
+        and first.ndim > 0
+        and all(
+            isinstance(a, np.ndarray) and a.shape == first.shape and a.dtype == np.float64
+            for a in arrays
+        )
+    )
 
 
 def _terms_unchecked(H: FloatArray, V: FloatArray, L0: FloatArray, w: FloatArray) -> _Terms:
     shape_out = np.shape(H)
     if not _same_shape((H, V, L0, w)):
         shape_out = np.broadcast_shapes(*(np.shape(x) for x in (H, V, L0, w)))
-        H, V, L0, w = np.broadcast_arrays(*(np.atleast_1d(np.asarray(x, dtype=np.float64))
-                                            for x in (H, V, L0, w)))
+        H, V, L0, w = np.broadcast_arrays(
+            *(np.atleast_1d(np.asarray(x, dtype=np.float64)) for x in (H, V, L0, w))
+        )
     Vb = V - w * L0
     root_a = np.sqrt(H * H + V * V)
     root_p = np.sqrt(H * H + Vb * Vb)
@@ -174,8 +180,9 @@ def solve_given_horizontal(
         return _solve_given_horizontal(*_broadcast(H, d, h, w, inv_ea))
 
 
-def _solve_given_horizontal(Hb: FloatArray, db: FloatArray, hb: FloatArray, wb: FloatArray,
-                            eb: FloatArray) -> CatenaryFromH:
+def _solve_given_horizontal(
+    Hb: FloatArray, db: FloatArray, hb: FloatArray, wb: FloatArray, eb: FloatArray
+) -> CatenaryFromH:
     V, L0 = inextensible_given_horizontal(Hb, db, hb, wb)
     converged = np.isfinite(V) & np.isfinite(L0) & (Hb > 0) & (db > 0)
     elastic = (eb > 0) & (Hb > 0) & (db > 0)
@@ -245,8 +252,9 @@ def horizontal_derivatives(
     return dV, dL0
 
 
-def vertical_cable_length(effector_tension: ArrayLike, h: ArrayLike, w: ArrayLike,
-                          inv_ea: ArrayLike) -> FloatArray:
+def vertical_cable_length(
+    effector_tension: ArrayLike, h: ArrayLike, w: ArrayLike, inv_ea: ArrayLike
+) -> FloatArray:
     """Unstrained length of a vertical cable (d = 0) hanging from an anchor a height h > 0 above P.
 
     h = L0 + (T_P L0 + w L0^2 / 2) / EA, with T_P the tension at P.
@@ -271,8 +279,9 @@ def solve_given_length(
         return _solve_given_length(*_broadcast(L0, d, h, w, inv_ea))
 
 
-def _solve_given_length(Lb: FloatArray, db: FloatArray, hb: FloatArray, wb: FloatArray,
-                        eb: FloatArray) -> CatenaryFromLength:
+def _solve_given_length(
+    Lb: FloatArray, db: FloatArray, hb: FloatArray, wb: FloatArray, eb: FloatArray
+) -> CatenaryFromLength:
     chord2 = db * db + hb * hb
     with np.errstate(divide="ignore", invalid="ignore"):
         slack = (Lb * Lb - hb * hb) / (db * db)
@@ -282,12 +291,14 @@ def _solve_given_length(Lb: FloatArray, db: FloatArray, hb: FloatArray, wb: Floa
         V = 0.5 * wb * (hb / np.tanh(lam) + Lb)
     # For a very light cable the guess is poor: start from the straight, stretched cable instead.
     chord = np.sqrt(chord2)
-    straight_tension = np.where(eb > 0, (chord / np.where(Lb > 0, Lb, 1.0) - 1.0) / np.where(
-        eb > 0, eb, 1.0), 0.0)
+    straight_tension = np.where(
+        eb > 0, (chord / np.where(Lb > 0, Lb, 1.0) - 1.0) / np.where(eb > 0, eb, 1.0), 0.0
+    )
     light = (H <= 0) | ~np.isfinite(H)
     H = np.where(light, np.maximum(straight_tension, 1.0) * db / np.where(chord > 0, chord, 1.0), H)
-    V = np.where(light, np.maximum(straight_tension, 1.0) * hb / np.where(chord > 0, chord, 1.0)
-                 + wb * Lb, V)
+    V = np.where(
+        light, np.maximum(straight_tension, 1.0) * hb / np.where(chord > 0, chord, 1.0) + wb * Lb, V
+    )
     scale = 1.0 + chord
     done = np.zeros(H.shape, dtype=bool)
     valid = (db > 0) & (Lb > 0) & np.isfinite(Lb)
@@ -340,8 +351,15 @@ class LengthClosure(NamedTuple):
     effector_force: FloatArray
 
 
-def closure_given_length(H: ArrayLike, V: ArrayLike, L0: ArrayLike, d: ArrayLike, h: ArrayLike,
-                         w: ArrayLike, inv_ea: ArrayLike) -> LengthClosure:
+def closure_given_length(
+    H: ArrayLike,
+    V: ArrayLike,
+    L0: ArrayLike,
+    d: ArrayLike,
+    h: ArrayLike,
+    w: ArrayLike,
+    inv_ea: ArrayLike,
+) -> LengthClosure:
     """Residuals of Irvine's two equations for a cable of unstrained length L0 and their
     Jacobian in (H, V), elementwise (H > 0): one Newton step of :func:`solve_given_length`, or
     one cable's block of forward kinematics."""
@@ -350,8 +368,15 @@ def closure_given_length(H: ArrayLike, V: ArrayLike, L0: ArrayLike, d: ArrayLike
         return _closure(*(arrays if _same_shape(arrays) else _broadcast(*arrays)))
 
 
-def _closure(H: FloatArray, V: FloatArray, L0: FloatArray, d: FloatArray, h: FloatArray,
-             w: FloatArray, inv_ea: FloatArray) -> LengthClosure:
+def _closure(
+    H: FloatArray,
+    V: FloatArray,
+    L0: FloatArray,
+    d: FloatArray,
+    h: FloatArray,
+    w: FloatArray,
+    inv_ea: FloatArray,
+) -> LengthClosure:
     t = _terms(H, V, L0, w)
     f_span, f_rise = _residuals(H, V, L0, d, h, w, inv_ea, t)
     stretch = L0 * inv_ea
@@ -375,8 +400,9 @@ def tension_at_effector(H: ArrayLike, V: ArrayLike, L0: ArrayLike, w: ArrayLike)
     return np.hypot(H, np.asarray(V) - np.asarray(w) * np.asarray(L0))
 
 
-def tension_extremes(H: ArrayLike, V: ArrayLike, L0: ArrayLike,
-                     w: ArrayLike) -> tuple[FloatArray, FloatArray]:
+def tension_extremes(
+    H: ArrayLike, V: ArrayLike, L0: ArrayLike, w: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
     """Smallest and largest tension along the cable, N.
 
     The tension sqrt(H^2 + (Vb + w s)^2) is convex in the arclength s: its largest value is at an
@@ -399,8 +425,15 @@ def _point_at(H, Vb, s, w, inv_ea) -> tuple[FloatArray, FloatArray]:
     return x, z
 
 
-def max_deflection(H: ArrayLike, V: ArrayLike, L0: ArrayLike, d: ArrayLike, h: ArrayLike,
-                   w: ArrayLike, inv_ea: ArrayLike) -> FloatArray:
+def max_deflection(
+    H: ArrayLike,
+    V: ArrayLike,
+    L0: ArrayLike,
+    d: ArrayLike,
+    h: ArrayLike,
+    w: ArrayLike,
+    inv_ea: ArrayLike,
+) -> FloatArray:
     """Largest perpendicular distance between the cable and its chord, m.
 
     It lies where the tangent (H, Vb + w s) is parallel to the chord (d, h).
@@ -432,8 +465,9 @@ def max_deflection(H: ArrayLike, V: ArrayLike, L0: ArrayLike, d: ArrayLike, h: A
     return np.where((wb > 0) & (db > 0), np.maximum(deflection, 0.0), 0.0).reshape(shape)
 
 
-def profile(H: ArrayLike, V: ArrayLike, L0: ArrayLike, w: ArrayLike, inv_ea: ArrayLike,
-            n_points: int = 50) -> tuple[FloatArray, FloatArray]:
+def profile(
+    H: ArrayLike, V: ArrayLike, L0: ArrayLike, w: ArrayLike, inv_ea: ArrayLike, n_points: int = 50
+) -> tuple[FloatArray, FloatArray]:
     """In-plane coordinates (x, z) of ``n_points`` points from P (s = 0) to the anchor (s = L0).
 
     Returns two arrays of shape ``broadcast(H, V, L0, w, inv_ea).shape + (n_points,)``.

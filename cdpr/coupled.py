@@ -79,8 +79,15 @@ class _Linearisation:
 
 
 class _Coupled:
-    def __init__(self, robot: Robot, geometry: CableGeometry, rows: np.ndarray,
-                 method: TensionMethod, *, relaxed: bool = False) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        geometry: CableGeometry,
+        rows: np.ndarray,
+        method: TensionMethod,
+        *,
+        relaxed: bool = False,
+    ) -> None:
         self.relaxed = relaxed
         k = rows.size
         m = robot.n_cables
@@ -99,8 +106,11 @@ class _Coupled:
     def state(self, idx: np.ndarray, H: FloatArray) -> tuple[FloatArray, FloatArray, np.ndarray]:
         sloped = self.d[idx] > 0
         sol = catenary.solve_given_horizontal(
-            np.where(H > 0, H, 1.0), np.where(sloped, self.d[idx], 1.0),
-            self.h[idx], self.w[idx], self.inv_ea[idx],
+            np.where(H > 0, H, 1.0),
+            np.where(sloped, self.d[idx], 1.0),
+            self.h[idx],
+            self.w[idx],
+            self.inv_ea[idx],
         )
         converged = np.all(sol.converged & (H > 0) & sloped, axis=1)
         return sol.vertical_force, sol.cable_length, converged
@@ -135,22 +145,39 @@ class _Coupled:
         rhs = np.empty((idx.size, 3))
         rhs[:, :2] = -wrench[:2]
         rhs[:, 2] = -wrench[2] - np.sum(Vb - dVb * H, axis=1)
-        return _Linearisation(V, L0, converged, matrix, rhs, lower, upper, t_eff, dt_eff,
-                              (t_min, dt_min, t_max, dt_max))
+        return _Linearisation(
+            V,
+            L0,
+            converged,
+            matrix,
+            rhs,
+            lower,
+            upper,
+            t_eff,
+            dt_eff,
+            (t_min, dt_min, t_max, dt_max),
+        )
 
     def step(self, H: FloatArray, lin: _Linearisation) -> tuple[FloatArray, np.ndarray]:
         # The tensions linearised in H: t = (t(H) - slope H) + slope H'.
         linear_cost, quad_offset, quad_scale = self.method.costs(
-            lin.tension - lin.slope * H, lin.slope, 0.5 * (self.low + self.high))
+            lin.tension - lin.slope * H, lin.slope, 0.5 * (self.low + self.high)
+        )
         problem = BoundedProblem(
-            matrix=lin.matrix, rhs=lin.rhs, lower=lin.lower, upper=lin.upper,
-            linear_cost=linear_cost, quad_offset=quad_offset, quad_scale=quad_scale,
+            matrix=lin.matrix,
+            rhs=lin.rhs,
+            lower=lin.lower,
+            upper=lin.upper,
+            linear_cost=linear_cost,
+            quad_offset=quad_offset,
+            quad_scale=quad_scale,
         )
         return solve_bounded(problem, lin.converged)
 
 
-def _initial(robot: Robot, geometry: CableGeometry, rows: np.ndarray,
-             method: TensionMethod) -> tuple[FloatArray, np.ndarray]:
+def _initial(
+    robot: Robot, geometry: CableGeometry, rows: np.ndarray, method: TensionMethod
+) -> tuple[FloatArray, np.ndarray]:
     """Horizontal forces of the straight model (where it is infeasible, of a relaxed closed
     form) and the straight model's status."""
     straight = distribute_on(robot, geometry, method)
@@ -173,8 +200,14 @@ def _initial(robot: Robot, geometry: CableGeometry, rows: np.ndarray,
 
 
 def coupled_horizontal_forces(
-    robot: Robot, geometry: CableGeometry, rows: np.ndarray, method: TensionMethod, *,
-    start: FloatArray | None = None, relaxed: bool = False, retry: bool = True,
+    robot: Robot,
+    geometry: CableGeometry,
+    rows: np.ndarray,
+    method: TensionMethod,
+    *,
+    start: FloatArray | None = None,
+    relaxed: bool = False,
+    retry: bool = True,
 ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
     """H, V, L0 (k, m) and status (k,) for the valid poses ``rows`` of ``geometry``.
 
@@ -221,8 +254,9 @@ def coupled_horizontal_forces(
             j = np.flatnonzero(jumping)
             points = np.stack([previous[a[j]], Ha[j], H_next[j]], axis=1)  # (j, 3, m)
             pairs = ((0, 1), (1, 2), (0, 2))
-            gaps = np.stack([np.linalg.norm(points[:, p] - points[:, q], axis=1)
-                             for p, q in pairs], axis=1)
+            gaps = np.stack(
+                [np.linalg.norm(points[:, p] - points[:, q], axis=1) for p, q in pairs], axis=1
+            )
             best = np.argmax(np.nan_to_num(gaps, nan=-1.0), axis=1)
             first = np.array([pairs[b][0] for b in best])
             second = np.array([pairs[b][1] for b in best])
@@ -284,8 +318,9 @@ def coupled_horizontal_forces(
     return H, V, L0, status
 
 
-def _interior_minimum(problem: _Coupled, idx: np.ndarray, end_a: FloatArray,
-                      end_b: FloatArray) -> tuple[FloatArray, np.ndarray]:
+def _interior_minimum(
+    problem: _Coupled, idx: np.ndarray, end_a: FloatArray, end_b: FloatArray
+) -> tuple[FloatArray, np.ndarray]:
     """Minimum of the sum of end-effector tensions along the solution curve between two ends."""
     direction = end_b - end_a
     span = np.linalg.norm(direction, axis=1)
@@ -354,8 +389,12 @@ def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[Float
         cache: dict[bytes, _Linearisation] = {}
         floor = problem.floor[p]
 
-        def lin(H: FloatArray, row: np.ndarray = row, floor: FloatArray = floor,
-                cache: dict[bytes, _Linearisation] = cache) -> _Linearisation:
+        def lin(
+            H: FloatArray,
+            row: np.ndarray = row,
+            floor: FloatArray = floor,
+            cache: dict[bytes, _Linearisation] = cache,
+        ) -> _Linearisation:
             key = H.tobytes()
             if key not in cache:
                 cache.clear()
@@ -394,11 +433,14 @@ def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[Float
         for _ in range(slsqp_rounds(problem.robot.n_cables)):
             try:
                 result = slsqp(
-                    objective, gradient, x0,
+                    objective,
+                    gradient,
+                    x0,
                     bounds=[(float(f), None) for f in problem.floor[p]],
                     equality=(equilibrium, lambda H: lin(H).matrix[0]),
                     inequality=(limits, limits_jacobian),
-                    ftol=1e-13, maxiter=SLSQP_MAX_ITER,
+                    ftol=1e-13,
+                    maxiter=SLSQP_MAX_ITER,
                 )
             except (ValueError, np.linalg.LinAlgError):
                 result = None
@@ -431,7 +473,8 @@ def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[Float
         # problems; the point is accepted only balanced and within limits.
         t_min, _, t_max, _ = lin(H).extremes
         within = np.all(t_min[0] >= problem.low - 1e-7 * (1.0 + problem.high)) and np.all(
-            t_max[0] <= problem.high * (1.0 + 1e-9) + 1e-7)
+            t_max[0] <= problem.high * (1.0 + 1e-9) + 1e-7
+        )
         finished = result.status in (0, 8) or (result.status == 9 and stalled)
         if finished and balanced and within and np.all(H > 0):
             H_out[j] = H

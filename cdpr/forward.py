@@ -110,8 +110,9 @@ class FKResult(Rows):
     def ok(self) -> np.ndarray:
         return np.asarray(self.status == STATUS_OK)
 
-    def to_columns(self, fields: Iterable[str] | None = None, *,
-                   as_lists: bool = True) -> dict[str, Any]:
+    def to_columns(
+        self, fields: Iterable[str] | None = None, *, as_lists: bool = True
+    ) -> dict[str, Any]:
         """Column-oriented output, one entry per field, as :meth:`cdpr.statics.IKResult.to_columns`.
 
         Parameters
@@ -123,7 +124,7 @@ class FKResult(Rows):
             lists, the numbers as C-contiguous float64 arrays (for orjson's numpy support).
         """
         out: dict[str, Any] = {}
-        for name in (FK_FIELDS if fields is None else fields):
+        for name in FK_FIELDS if fields is None else fields:
             value: np.ndarray = np.asarray(getattr(self, name))
             if value.dtype.kind in "USb":
                 out[name] = value.tolist()
@@ -149,12 +150,15 @@ def as_cable_lengths(robot: Robot, cable_lengths: ArrayLike) -> FloatArray:
         array = np.asarray(cable_lengths, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(
-            f"`cable_lengths` must be an array of numbers of shape ({m},) or (n, {m})") from None
+            f"`cable_lengths` must be an array of numbers of shape ({m},) or (n, {m})"
+        ) from None
     if array.ndim == 1 and array.shape[0] == m:
         array = array[None, :]
     if array.ndim != 2 or array.shape[1] != m:
-        raise ValueError(f"`cable_lengths` must have shape ({m},) or (n, {m}) for a robot with "
-                         f"{m} cables, got {array.shape}")
+        raise ValueError(
+            f"`cable_lengths` must have shape ({m},) or (n, {m}) for a robot with "
+            f"{m} cables, got {array.shape}"
+        )
     return array
 
 
@@ -164,13 +168,16 @@ def _as_starts(initial_poses: ArrayLike | None, n: int) -> FloatArray | None:
     try:
         array = np.asarray(initial_poses, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError("`initial_poses` must be an array of numbers of shape (3,) or "
-                         "(n, 3)") from None
+        raise ValueError(
+            "`initial_poses` must be an array of numbers of shape (3,) or (n, 3)"
+        ) from None
     if array.shape == (3,):
         array = np.broadcast_to(array, (n, 3))
     if array.shape != (n, 3):
-        raise ValueError(f"`initial_poses` must have shape (3,) or ({n}, 3), one per row of "
-                         f"`cable_lengths`, got {array.shape}")
+        raise ValueError(
+            f"`initial_poses` must have shape (3,) or ({n}, 3), one per row of "
+            f"`cable_lengths`, got {array.shape}"
+        )
     return array
 
 
@@ -207,10 +214,17 @@ def forward_kinematics(
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         if lengths.shape[0] <= CHUNK_POSES:
             return _forward(robot, lengths, starts, cable_model)
-        return FKResult.concatenate([
-            _forward(robot, lengths[s:s + CHUNK_POSES],
-                     None if starts is None else starts[s:s + CHUNK_POSES], cable_model)
-            for s in range(0, lengths.shape[0], CHUNK_POSES)])
+        return FKResult.concatenate(
+            [
+                _forward(
+                    robot,
+                    lengths[s : s + CHUNK_POSES],
+                    None if starts is None else starts[s : s + CHUNK_POSES],
+                    cable_model,
+                )
+                for s in range(0, lengths.shape[0], CHUNK_POSES)
+            ]
+        )
 
 
 @dataclass
@@ -228,8 +242,9 @@ class _Solution:
     tension: FloatArray | None = None
 
 
-def _forward(robot: Robot, lengths: FloatArray, starts: FloatArray | None,
-             cable_model: str) -> FKResult:
+def _forward(
+    robot: Robot, lengths: FloatArray, starts: FloatArray | None, cable_model: str
+) -> FKResult:
     checkpoint()  # a caller's deadline or cancellation (cdpr.cancel), once per chunk
     n, m = lengths.shape
     valid = rows_all(np.isfinite(lengths) & (lengths > 0))
@@ -241,8 +256,14 @@ def _forward(robot: Robot, lengths: FloatArray, starts: FloatArray | None,
         cable_model = "straight"  # weightless cables hang straight, as in inverse_kinematics
     if rows.size == 0:
         nothing = np.empty((0, m))
-        solution = _Solution(np.empty((0, 3)), nothing, nothing, np.empty(0, dtype=STATUS_DTYPE),
-                             length_residual=nothing, tension=nothing)
+        solution = _Solution(
+            np.empty((0, 3)),
+            nothing,
+            nothing,
+            np.empty(0, dtype=STATUS_DTYPE),
+            length_residual=nothing,
+            tension=nothing,
+        )
     elif cable_model == "catenary":
         solution = _catenary(robot, L0, start)
     elif np.all(robot.inverse_stiffness > 0):
@@ -274,8 +295,11 @@ def _start(robot: Robot, L0: FloatArray, start: FloatArray | None) -> FloatArray
 
 def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
     k, m = L0.shape
-    cables = Cables(L0, np.broadcast_to(robot.weight_per_length, (k, m)),
-                    np.broadcast_to(robot.inverse_stiffness, (k, m)))
+    cables = Cables(
+        L0,
+        np.broadcast_to(robot.weight_per_length, (k, m)),
+        np.broadcast_to(robot.inverse_stiffness, (k, m)),
+    )
     P0 = _start(robot, L0, start)
     P1, H0, V0 = first_order_start(robot, cables, P0)
     result = catenary_newton(robot, cables, P1, H0, V0)
@@ -296,8 +320,14 @@ def _straight_rigid(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _
     tau = _straight_tensions(robot, P)
     c = chords(robot.anchors, P)
     status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
-    return _Solution(P, tau * c.d / c.chord, tau * c.dz / c.chord, status,
-                     length_residual=c.chord - L0, tension=tau)
+    return _Solution(
+        P,
+        tau * c.d / c.chord,
+        tau * c.dz / c.chord,
+        status,
+        length_residual=c.chord - L0,
+        tension=tau,
+    )
 
 
 def _straight_elastic(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
@@ -309,8 +339,9 @@ def _straight_elastic(robot: Robot, L0: FloatArray, start: FloatArray | None) ->
         c = chords(anchors, points)
         return c, np.maximum(stiffness * (c.chord / L0[idx] - 1.0), 0.0), stiffness / L0[idx]
 
-    def force(idx: np.ndarray, points: FloatArray
-              ) -> tuple[FloatArray, tuple[FloatArray, ...], np.ndarray]:
+    def force(
+        idx: np.ndarray, points: FloatArray
+    ) -> tuple[FloatArray, tuple[FloatArray, ...], np.ndarray]:
         c, tau, axial = tensions(idx, points)
         u = (c.dx / c.chord, c.dy / c.chord, c.dz / c.chord)
         total = np.stack([np.sum(tau * ui, axis=1) for ui in u], axis=1) + robot.wrench
@@ -330,16 +361,32 @@ def _straight_elastic(robot: Robot, L0: FloatArray, start: FloatArray | None) ->
     c, tau, _ = tensions(np.arange(P.shape[0]), P)
     status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     stretched = L0 * (1.0 + tau * robot.inverse_stiffness)
-    return _Solution(P, tau * c.d / c.chord, tau * c.dz / c.chord, status,
-                     length_residual=c.chord - stretched, tension=tau)
+    return _Solution(
+        P,
+        tau * c.d / c.chord,
+        tau * c.dz / c.chord,
+        status,
+        length_residual=c.chord - stretched,
+        tension=tau,
+    )
 
 
-def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.ndarray,
-              solution: _Solution) -> FKResult:
+def _assemble(
+    robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.ndarray, solution: _Solution
+) -> FKResult:
     n, m = lengths.shape
-    out = {name: np.full((n, m), np.nan) for name in (
-        "chord_length", "sag_length", "length_residual", "horizontal_tension",
-        "vertical_force", "tension_anchor", "tension_effector")}
+    out = {
+        name: np.full((n, m), np.nan)
+        for name in (
+            "chord_length",
+            "sag_length",
+            "length_residual",
+            "horizontal_tension",
+            "vertical_force",
+            "tension_anchor",
+            "tension_effector",
+        )
+    }
     poses = np.full((n, 3), np.nan)
     residual_force = np.full(n, np.nan)
     within = np.zeros(n, dtype=bool)
@@ -355,18 +402,25 @@ def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.nd
         effector = newton.effector_force
         residual = np.sqrt(rows_sum(newton.force * newton.force))
         # Converged rows must also meet the contract, to what rounding of P allows.
-        attainable = (FORCE_TOLERANCE * (1.0 + np.linalg.norm(robot.wrench))
-                      + 2.0 * newton.force_floor)
+        attainable = (
+            FORCE_TOLERANCE * (1.0 + np.linalg.norm(robot.wrench)) + 2.0 * newton.force_floor
+        )
         balanced = (residual <= attainable) & rows_all(
-            np.abs(length_residual) <= CLOSURE_TOLERANCE * (1.0 + c.chord))
+            np.abs(length_residual) <= CLOSURE_TOLERANCE * (1.0 + c.chord)
+        )
         local[(local == STATUS_OK) & ~balanced] = STATUS_NOT_CONVERGED
         status[rows] = local
     else:
         assert solution.length_residual is not None  # a straight model's own misfit
         length_residual = solution.length_residual
         effector = V
-        force = np.stack([np.sum(H * c.ex, axis=1), np.sum(H * c.ey, axis=1),
-                          np.sum(effector, axis=1)], axis=1) + robot.wrench
+        force = (
+            np.stack(
+                [np.sum(H * c.ex, axis=1), np.sum(H * c.ey, axis=1), np.sum(effector, axis=1)],
+                axis=1,
+            )
+            + robot.wrench
+        )
         residual = np.sqrt(np.sum(force * force, axis=1))
     ok = local == STATUS_OK
     keep = rows[ok]
@@ -388,5 +442,11 @@ def _assemble(robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.nd
     out["tension_anchor"][keep] = tension_anchor
     out["tension_effector"][keep] = tension_effector
     residual_force[keep] = residual[ok]
-    return FKResult(poses=poses, status=status, cable_length=lengths,
-                    residual_force=residual_force, within_limits=within, **out)
+    return FKResult(
+        poses=poses,
+        status=status,
+        cable_length=lengths,
+        residual_force=residual_force,
+        within_limits=within,
+        **out,
+    )

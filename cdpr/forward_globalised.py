@@ -44,8 +44,9 @@ HANDOVER_RTOL = 1e-8
 REACH_MARGIN = 1e-4
 
 
-def settle(robot: Robot, cables: Cables, P0: FloatArray
-           ) -> tuple[np.ndarray, tuple[NewtonResult, np.ndarray] | None]:
+def settle(
+    robot: Robot, cables: Cables, P0: FloatArray
+) -> tuple[np.ndarray, tuple[NewtonResult, np.ndarray] | None]:
     """Rows of sagging cables from the poses P0 (k, 3): the status of each (k,) (``ok`` where
     Newton converged, ``unreachable``, or ``not_converged``), and Newton's result for the rows
     that reached it, with their indices."""
@@ -56,16 +57,18 @@ def settle(robot: Robot, cables: Cables, P0: FloatArray
     return status, found
 
 
-def _settle(robot: Robot, cables: Cables, P0: FloatArray
-            ) -> tuple[np.ndarray, tuple[NewtonResult, np.ndarray] | None]:
+def _settle(
+    robot: Robot, cables: Cables, P0: FloatArray
+) -> tuple[np.ndarray, tuple[NewtonResult, np.ndarray] | None]:
     k = cables.L0.shape[0]
     status = np.full(k, STATUS_NOT_CONVERGED, dtype=STATUS_DTYPE)
     rigid = robot.inverse_stiffness == 0
     P = P0.copy()
     inside = np.ones(k, dtype=bool)
     if np.any(rigid):
-        P, verdict = reach(robot, cables.L0, rigid, P0,
-                           REACH_MARGIN * np.mean(cables.L0[:, rigid], axis=1))
+        P, verdict = reach(
+            robot, cables.L0, rigid, P0, REACH_MARGIN * np.mean(cables.L0[:, rigid], axis=1)
+        )
         status[verdict == OUTSIDE] = STATUS_UNREACHABLE
         inside = verdict == INSIDE
     rows = np.flatnonzero(inside)
@@ -74,42 +77,59 @@ def _settle(robot: Robot, cables: Cables, P0: FloatArray
     sub = cables.take(rows)
     anchors = robot.anchors
 
-    def force(idx: np.ndarray, points: FloatArray
-              ) -> tuple[FloatArray, tuple[FloatArray, ...], np.ndarray]:
+    def force(
+        idx: np.ndarray, points: FloatArray
+    ) -> tuple[FloatArray, tuple[FloatArray, ...], np.ndarray]:
         part = sub.take(idx)
         c = chords(anchors, points)
         sol = catenary.solve_given_length(part.L0, c.d, c.dz, part.w, part.inv_ea)
         ok = rows_all(sol.converged)
-        lin = linearise(robot, part, points,
-                        np.where(ok[:, None], sol.horizontal_tension, 1.0),
-                        np.where(ok[:, None], sol.vertical_force, 0.0))
+        lin = linearise(
+            robot,
+            part,
+            points,
+            np.where(ok[:, None], sol.horizontal_tension, 1.0),
+            np.where(ok[:, None], sol.vertical_force, 0.0),
+        )
         return lin.force, lin.stiffness, ok
 
     def project(idx: np.ndarray, start: FloatArray, trial: FloatArray) -> FloatArray:
         return into_reach(anchors[rigid], sub.L0[idx][:, rigid], start, trial)
 
     size = 1.0 + float(np.max(np.abs(anchors)))
-    P_d, _ = descend(force, P[rows], step_tol=np.full(rows.size, HANDOVER_RTOL * size),
-                     project=project if np.any(rigid) else None)
+    P_d, _ = descend(
+        force,
+        P[rows],
+        step_tol=np.full(rows.size, HANDOVER_RTOL * size),
+        project=project if np.any(rigid) else None,
+    )
     c = chords(anchors, P_d)
     sol = catenary.solve_given_length(sub.L0, c.d, c.dz, sub.w, sub.inv_ea)
-    return status, (catenary_newton(robot, sub, P_d, sol.horizontal_tension, sol.vertical_force),
-                    rows)
+    return status, (
+        catenary_newton(robot, sub, P_d, sol.horizontal_tension, sol.vertical_force),
+        rows,
+    )
 
 
 # ----------------------------------------------------------------------------------------------
 # Newton on P with a line search on the energy
 # ----------------------------------------------------------------------------------------------
-ForceFunction = Callable[[np.ndarray, FloatArray], tuple[FloatArray, tuple[FloatArray, ...],
-                                                          np.ndarray]]
+ForceFunction = Callable[
+    [np.ndarray, FloatArray], tuple[FloatArray, tuple[FloatArray, ...], np.ndarray]
+]
 
 
 Projection = Callable[[np.ndarray, FloatArray, FloatArray], FloatArray]
 
 
-def descend(force: ForceFunction, P: FloatArray, *, step_tol: FloatArray,
-            project: Projection | None = None,
-            max_iter: int = DESCENT_MAX_ITER) -> tuple[FloatArray, np.ndarray]:
+def descend(
+    force: ForceFunction,
+    P: FloatArray,
+    *,
+    step_tol: FloatArray,
+    project: Projection | None = None,
+    max_iter: int = DESCENT_MAX_ITER,
+) -> tuple[FloatArray, np.ndarray]:
     """Minimise the convex potential energy E(P) of k effectors, given only its gradient.
 
     ``force(rows, P)`` returns the net force F = -grad E (k', 3) on the effectors ``rows`` at
@@ -134,8 +154,7 @@ def descend(force: ForceFunction, P: FloatArray, *, step_tol: FloatArray,
         if active.size == 0:
             break
         step, _ = solve_symmetric3(K, F)
-        descent = positive_definite3(K) & rows_all(np.isfinite(step)) & (
-            rows_sum(step * F) > 0)
+        descent = positive_definite3(K) & rows_all(np.isfinite(step)) & (rows_sum(step * F) > 0)
         trace = K[0] + K[3] + K[5]
         gradient_step = F / np.where(trace > 0, trace, 1.0)[:, None]
         step = np.where(descent[:, None], step, gradient_step)
@@ -177,8 +196,9 @@ def descend(force: ForceFunction, P: FloatArray, *, step_tol: FloatArray,
     return P, converged
 
 
-def into_reach(anchors: FloatArray, L0: FloatArray, start: FloatArray, trial: FloatArray,
-               rounds: int = 4) -> FloatArray:
+def into_reach(
+    anchors: FloatArray, L0: FloatArray, start: FloatArray, trial: FloatArray, rounds: int = 4
+) -> FloatArray:
     """``trial`` (k, 3) moved radially toward each anchor (m', 3) whose cable (L0 (k, m'))
     it overstretches, so that each cable keeps at least half the slack it had at ``start``:
     a few rounds of sequential projections onto the shrunk balls (convex)."""
@@ -208,8 +228,9 @@ REACH_MAX_ITER = 60
 INSIDE, UNDECIDED, OUTSIDE = 1, 0, -1
 
 
-def reach(robot: Robot, L0: FloatArray, cables: np.ndarray, P: FloatArray, margin: FloatArray
-          ) -> tuple[FloatArray, np.ndarray]:
+def reach(
+    robot: Robot, L0: FloatArray, cables: np.ndarray, P: FloatArray, margin: FloatArray
+) -> tuple[FloatArray, np.ndarray]:
     """A point inside every ball |A_i - P| < L0_i of the cables ``cables`` (m,) bool, near P.
 
     The balls' intersection is convex, and empty exactly when min_P max_i g_i(P) > 0 with the
@@ -240,8 +261,11 @@ def reach(robot: Robot, L0: FloatArray, cables: np.ndarray, P: FloatArray, margi
             psi, gradient, hessian = _smooth_max(c, excess, beta)
             slope = np.sqrt(rows_sum(gradient * gradient))
             to_anchor = anchors[None, :, :] - Pa[:, None, :]  # (k, m', 3)
-            bound = psi + rows_min(np.einsum("kmi,ki->km", to_anchor, gradient)
-                                 - slope[:, None] * La) - np.log(count) / beta
+            bound = (
+                psi
+                + rows_min(np.einsum("kmi,ki->km", to_anchor, gradient) - slope[:, None] * La)
+                - np.log(count) / beta
+            )
             inside = worst < -margin[active]
             outside = ~inside & (bound > 0)
             settled = ~inside & ~outside & (slope * rows_min(La) <= 1e-3 / beta)
@@ -249,8 +273,11 @@ def reach(robot: Robot, L0: FloatArray, cables: np.ndarray, P: FloatArray, margi
             verdict[active[outside]] = OUTSIDE
             moving = ~inside & ~outside & ~settled
             step, _ = solve_symmetric3(hessian, -gradient)
-            newton = positive_definite3(hessian) & rows_all(np.isfinite(step)) & (
-                rows_sum(step * gradient) < 0)
+            newton = (
+                positive_definite3(hessian)
+                & rows_all(np.isfinite(step))
+                & (rows_sum(step * gradient) < 0)
+            )
             # Elsewhere (far from every ball Psi is almost linear): the step that would bring
             # the linear model of Psi to -2 margin.
             target = psi + 2.0 * margin[active]
@@ -274,8 +301,9 @@ def reach(robot: Robot, L0: FloatArray, cables: np.ndarray, P: FloatArray, margi
     return P, verdict
 
 
-def _smooth_max(c: Chords, excess: FloatArray, beta: float, *, value_only: bool = False
-                ) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
+def _smooth_max(
+    c: Chords, excess: FloatArray, beta: float, *, value_only: bool = False
+) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
     """Psi = log(sum exp(beta g)) / beta, its gradient (k, 3) and Hessian (six entries)."""
     top = np.max(excess, axis=1, keepdims=True)
     weights = np.exp(beta * (excess - top))
@@ -285,8 +313,7 @@ def _smooth_max(c: Chords, excess: FloatArray, beta: float, *, value_only: bool 
         return psi, excess, ()
     p = weights / total
     ux, uy, uz = c.dx / c.chord, c.dy / c.chord, c.dz / c.chord
-    mean = np.stack([rows_sum(p * ux), rows_sum(p * uy), rows_sum(p * uz)],
-                    axis=1)
+    mean = np.stack([rows_sum(p * ux), rows_sum(p * uy), rows_sum(p * uz)], axis=1)
     gradient = -mean
     curvature = p / c.chord
 
@@ -295,6 +322,12 @@ def _smooth_max(c: Chords, excess: FloatArray, beta: float, *, value_only: bool 
         spread = beta * (rows_sum(p * a * b) - mean[:, i] * mean[:, j])
         return geometric + spread
 
-    hessian = (entry(ux, ux, 0, 0, True), entry(ux, uy, 0, 1, False), entry(ux, uz, 0, 2, False),
-               entry(uy, uy, 1, 1, True), entry(uy, uz, 1, 2, False), entry(uz, uz, 2, 2, True))
+    hessian = (
+        entry(ux, ux, 0, 0, True),
+        entry(ux, uy, 0, 1, False),
+        entry(ux, uz, 0, 2, False),
+        entry(uy, uy, 1, 1, True),
+        entry(uy, uz, 1, 2, False),
+        entry(uz, uz, 2, 2, True),
+    )
     return psi, gradient, hessian

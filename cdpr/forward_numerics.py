@@ -140,13 +140,17 @@ def positive_definite3(s: Symmetric3) -> np.ndarray:
     """Sylvester's criterion: all leading principal minors > 0."""
     s00, s01, s02, s11, s12, s22 = s
     minor2 = s00 * s11 - s01 * s01
-    det = (s00 * (s11 * s22 - s12 * s12) - s01 * (s01 * s22 - s12 * s02)
-           + s02 * (s01 * s12 - s11 * s02))
+    det = (
+        s00 * (s11 * s22 - s12 * s12)
+        - s01 * (s01 * s22 - s12 * s02)
+        + s02 * (s01 * s12 - s11 * s02)
+    )
     return (s00 > 0) & (minor2 > 0) & (det > 0)
 
 
-def least_norm_tensions(wrench: FloatArray, c: Chords
-                        ) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
+def least_norm_tensions(
+    wrench: FloatArray, c: Chords
+) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
     """Least-norm straight-cable tensions (k, m) with U tau = -W, U = [u_1 ... u_m], by the
     3 x 3 normal equations; and the unit vectors u (k, 3, m) and U U^T (six entries)."""
     u = np.stack([c.dx / c.chord, c.dy / c.chord, c.dz / c.chord], axis=1)
@@ -186,8 +190,14 @@ def trilateration(robot: Robot, L0: FloatArray) -> FloatArray:
     return in_plane + (side * depth - along)[:, None] * normal
 
 
-def straight_pose(robot: Robot, L0: FloatArray, start: FloatArray | None = None, *,
-                  rtol: float = 1e-13, max_iter: int = 60) -> tuple[FloatArray, np.ndarray]:
+def straight_pose(
+    robot: Robot,
+    L0: FloatArray,
+    start: FloatArray | None = None,
+    *,
+    rtol: float = 1e-13,
+    max_iter: int = 60,
+) -> tuple[FloatArray, np.ndarray]:
     """Least-squares pose (k, 3) of |A_i - P| = L0_i by Gauss-Newton, and (k,) converged (the
     last step below ``rtol`` of the robot's size). Finite rows of ``start`` replace the
     trilateration start. A step that raises the sum of squares is halved instead."""
@@ -218,11 +228,20 @@ def straight_pose(robot: Robot, L0: FloatArray, start: FloatArray | None = None,
             new_cost = new_cost[~worse]
         cost[active] = new_cost
         ux, uy, uz = c.dx / c.chord, c.dy / c.chord, c.dz / c.chord
-        gradient = np.stack([rows_sum(ux * residual), rows_sum(uy * residual),
-                             rows_sum(uz * residual)], axis=1)
+        gradient = np.stack(
+            [rows_sum(ux * residual), rows_sum(uy * residual), rows_sum(uz * residual)], axis=1
+        )
         move, _ = solve_symmetric3(
-            (rows_sum(ux * ux), rows_sum(ux * uy), rows_sum(ux * uz),
-             rows_sum(uy * uy), rows_sum(uy * uz), rows_sum(uz * uz)), gradient)
+            (
+                rows_sum(ux * ux),
+                rows_sum(ux * uy),
+                rows_sum(ux * uz),
+                rows_sum(uy * uy),
+                rows_sum(uy * uz),
+                rows_sum(uz * uz),
+            ),
+            gradient,
+        )
         move = np.where(np.isfinite(move), move, 0.0)
         step[active] = move
         P[active] += move
@@ -231,8 +250,9 @@ def straight_pose(robot: Robot, L0: FloatArray, start: FloatArray | None = None,
 
 
 def _take_chords(c: Chords, rows: np.ndarray) -> Chords:
-    return Chords(c.dx[rows], c.dy[rows], c.dz[rows], c.chord[rows], c.d[rows], c.ex[rows],
-                  c.ey[rows])
+    return Chords(
+        c.dx[rows], c.dy[rows], c.dz[rows], c.chord[rows], c.d[rows], c.ex[rows], c.ey[rows]
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -255,11 +275,12 @@ class Linearised:
     effector_force: FloatArray  # (k, m) V - w L0
 
 
-def linearise(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray,
-              V: FloatArray) -> Linearised:
+def linearise(
+    robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, V: FloatArray
+) -> Linearised:
     c = chords(robot.anchors, P)
     closure = catenary.closure_given_length(H, V, cables.L0, c.d, c.dz, cables.w, cables.inv_ea)
-    inv_det = 1.0 / (closure.span_by_h * closure.rise_by_v - closure.span_by_v ** 2)
+    inv_det = 1.0 / (closure.span_by_h * closure.rise_by_v - closure.span_by_v**2)
     k_hh = closure.rise_by_v * inv_det
     k_hv = -closure.span_by_v * inv_det
     k_vv = closure.span_by_h * inv_det
@@ -281,8 +302,15 @@ def linearise(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray,
         rows_sum(k_hv * c.ey),
         rows_sum(k_vv),
     )
-    return Linearised(c, closure.span_residual, closure.rise_residual, force,
-                      (k_hh, k_hv, k_vv), stiffness, closure.effector_force)
+    return Linearised(
+        c,
+        closure.span_residual,
+        closure.rise_residual,
+        force,
+        (k_hh, k_hv, k_vv),
+        stiffness,
+        closure.effector_force,
+    )
 
 
 def force_floor(stiffness: Symmetric3, P: FloatArray, anchors: FloatArray) -> FloatArray:
@@ -312,8 +340,14 @@ class NewtonResult:
     force_floor: FloatArray  # (k,)
 
 
-def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, V: FloatArray,
-                    max_iter: int = NEWTON_MAX_ITER) -> NewtonResult:
+def catenary_newton(
+    robot: Robot,
+    cables: Cables,
+    P: FloatArray,
+    H: FloatArray,
+    V: FloatArray,
+    max_iter: int = NEWTON_MAX_ITER,
+) -> NewtonResult:
     """Newton on the 3 + 2m equations from (P, H, V). Steps are shortened to keep every H
     positive (and below ten times itself) and to move P by at most MAX_MOVE of its shortest
     chord; rows that blow up stop, not converged. Converged: every cable closes and the force
@@ -323,8 +357,10 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
     k, m = H.shape
     converged = np.zeros(k, dtype=bool)
     iterations = np.zeros(k, dtype=int)
-    final = {name: np.full((k, m), np.nan)
-             for name in ("span_residual", "rise_residual", "effector_force")}
+    final = {
+        name: np.full((k, m), np.nan)
+        for name in ("span_residual", "rise_residual", "effector_force")
+    }
     final_force = np.full((k, 3), np.nan)
     final_floor = np.full(k, np.nan)
     load = 1.0 + float(np.linalg.norm(robot.wrench))
@@ -370,13 +406,22 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
         step_p, step_h, step_v = _newton_step(lin)
         with np.errstate(divide="ignore", invalid="ignore"):
             # Never shrink an H by more than 90 % in one step, nor grow it more than tenfold.
-            shrink = rows_min(np.where(step_h < -0.9 * Hw, -0.9 * Hw / step_h,
-                              np.where(step_h > 9.0 * Hw, 9.0 * Hw / step_h, 1.0)))
+            shrink = rows_min(
+                np.where(
+                    step_h < -0.9 * Hw,
+                    -0.9 * Hw / step_h,
+                    np.where(step_h > 9.0 * Hw, 9.0 * Hw / step_h, 1.0),
+                )
+            )
             move = np.sqrt(rows_sum(step_p * step_p))
             limit = MAX_MOVE * rows_min(lin.chords.chord)
             ratio = np.minimum(shrink, np.where(move > limit, limit / move, 1.0))
-        good = np.isfinite(ratio) & rows_all(np.isfinite(step_h)) & rows_all(np.isfinite(
-            step_v)) & rows_all(np.isfinite(step_p))
+        good = (
+            np.isfinite(ratio)
+            & rows_all(np.isfinite(step_h))
+            & rows_all(np.isfinite(step_v))
+            & rows_all(np.isfinite(step_p))
+        )
         stop |= ~good
         go = running & ~stop
         iterations[rows[go]] += 1
@@ -390,8 +435,9 @@ def catenary_newton(robot: Robot, cables: Cables, P: FloatArray, H: FloatArray, 
             Vw = Vw + ratio * np.where(go[:, None], step_v, 0.0)
         running &= ~stop
     P[rows], H[rows], V[rows] = Pw, Hw, Vw
-    return NewtonResult(P, H, V, converged, iterations, force=final_force,
-                        force_floor=final_floor, **final)
+    return NewtonResult(
+        P, H, V, converged, iterations, force=final_force, force_floor=final_floor, **final
+    )
 
 
 def _newton_step(lin: Linearised) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -425,13 +471,15 @@ def _sag(tau: FloatArray, c: Chords, cables: Cables) -> FloatArray:
     expand = (slice(None),) + (None,) * (tau.ndim - 2) + (slice(None),)
     d, h, chord = c.d[expand], c.dz[expand], c.chord[expand]
     H = np.maximum(tau, 1e-300) * d / chord
-    _, length = catenary.inextensible_given_horizontal(H, np.where(d > 0, d, 1e-300), h,
-                                                        cables.w[expand])
+    _, length = catenary.inextensible_given_horizontal(
+        H, np.where(d > 0, d, 1e-300), h, cables.w[expand]
+    )
     return length / (1.0 + tau * cables.inv_ea[expand]) - chord
 
 
-def first_order_start(robot: Robot, cables: Cables, P: FloatArray
-                      ) -> tuple[FloatArray, FloatArray, FloatArray]:
+def first_order_start(
+    robot: Robot, cables: Cables, P: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(P, H, V) for the first Newton step, from the equilibrium linearised about P (k, 3).
 
     With straight-cable tensions tau (U tau = -W) and the sag sigma_i(tau_i) that tension gives
@@ -454,8 +502,9 @@ def first_order_start(robot: Robot, cables: Cables, P: FloatArray
     move, _ = solve_symmetric3(gram, np.einsum("kij,kj->ki", u, residual + _sag(tau, c, cables)))
     length = np.sqrt(rows_sum(move * move))
     limit = MAX_MOVE * rows_min(c.chord)
-    move *= np.where(np.isfinite(length), np.minimum(1.0, limit / np.maximum(length, 1e-300)),
-                     0.0)[:, None]
+    move *= np.where(np.isfinite(length), np.minimum(1.0, limit / np.maximum(length, 1e-300)), 0.0)[
+        :, None
+    ]
     P = P + move
     c = chords(robot.anchors, P)
     H = tau * c.d / c.chord
@@ -472,16 +521,19 @@ def _null_vector4(u: FloatArray) -> FloatArray:
     x, y, z = u[:, 0], u[:, 1], u[:, 2]  # (k, 4) rows
 
     def minor(i: int, j: int, q: int) -> FloatArray:
-        return (x[:, i] * (y[:, j] * z[:, q] - y[:, q] * z[:, j])
-                - x[:, j] * (y[:, i] * z[:, q] - y[:, q] * z[:, i])
-                + x[:, q] * (y[:, i] * z[:, j] - y[:, j] * z[:, i]))
+        return (
+            x[:, i] * (y[:, j] * z[:, q] - y[:, q] * z[:, j])
+            - x[:, j] * (y[:, i] * z[:, q] - y[:, q] * z[:, i])
+            + x[:, q] * (y[:, i] * z[:, j] - y[:, j] * z[:, i])
+        )
 
     null = np.stack([minor(1, 2, 3), -minor(0, 2, 3), minor(0, 1, 3), -minor(0, 1, 2)], axis=1)
     return null / np.sqrt(rows_sum(null * null))[:, None]
 
 
-def _compatible_tensions(u: FloatArray, tau_p: FloatArray, residual: FloatArray, c: Chords,
-                         cables: Cables) -> FloatArray:
+def _compatible_tensions(
+    u: FloatArray, tau_p: FloatArray, residual: FloatArray, c: Chords, cables: Cables
+) -> FloatArray:
     """Four cables: the tensions tau_p + lambda n whose sags the lengths can take (see
     :func:`first_order_start`); tau_p where no lambda keeps every tension positive."""
     n = _null_vector4(u)

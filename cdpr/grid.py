@@ -67,8 +67,12 @@ def capped_shape(extent: FloatArray, budget: float, limit: int) -> tuple[Shape, 
 
 def axes(low: FloatArray, high: FloatArray, shape: Shape) -> list[FloatArray]:
     """The node coordinates of every axis: the ends included, the middle for a single node."""
-    return [np.linspace(low[i], high[i], shape[i]) if shape[i] > 1
-            else np.array([0.5 * (low[i] + high[i])]) for i in range(3)]
+    return [
+        np.linspace(low[i], high[i], shape[i])
+        if shape[i] > 1
+        else np.array([0.5 * (low[i] + high[i])])
+        for i in range(3)
+    ]
 
 
 def nodes(axis_values: list[FloatArray], shape: Shape, start: int, stop: int) -> FloatArray:

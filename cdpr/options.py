@@ -46,8 +46,9 @@ class TensionMethod:
     centred: bool
     pott_closed_form: bool
 
-    def costs(self, offset: FloatArray, slope: FloatArray,
-              middle: float) -> tuple[FloatArray | None, FloatArray, FloatArray]:
+    def costs(
+        self, offset: FloatArray, slope: FloatArray, middle: float
+    ) -> tuple[FloatArray | None, FloatArray, FloatArray]:
         """``(linear_cost, quad_offset, quad_scale)`` of a :class:`cdpr.bounded.BoundedProblem`
         in unknowns x with tensions t = offset + slope x (straight: 0 + 1 x; coupled: the
         tensions linearised in the horizontal forces). ``middle``: of the tension limits, N."""
@@ -55,8 +56,9 @@ class TensionMethod:
         quad_offset = offset - middle if self.centred else offset
         return linear_cost, quad_offset, slope
 
-    def objective(self, tension: FloatArray, slope: FloatArray,
-                  middle: float) -> tuple[float, FloatArray]:
+    def objective(
+        self, tension: FloatArray, slope: FloatArray, middle: float
+    ) -> tuple[float, FloatArray]:
         """The objective at tensions t (m,) and its gradient, given dt/dx (m,) (diagonal)."""
         if self.linear:
             return float(np.sum(tension)), slope
@@ -67,8 +69,7 @@ class TensionMethod:
 METHODS: dict[str, TensionMethod] = {
     "lp": TensionMethod("lp", linear=True, centred=False, pott_closed_form=False),
     "min_norm": TensionMethod("min_norm", linear=False, centred=False, pott_closed_form=False),
-    "closed_form": TensionMethod("closed_form", linear=False, centred=True,
-                                 pott_closed_form=True),
+    "closed_form": TensionMethod("closed_form", linear=False, centred=True, pott_closed_form=True),
 }
 TENSION_METHODS = tuple(METHODS)
 
@@ -108,8 +109,14 @@ class IKOptions:
         return METHODS[self.tension_method]
 
     @classmethod
-    def of(cls, options: IKOptions | None = None, *, cable_model: str | None = None,
-           tension_method: str | None = None, statics: str | None = None) -> IKOptions:
+    def of(
+        cls,
+        options: IKOptions | None = None,
+        *,
+        cable_model: str | None = None,
+        tension_method: str | None = None,
+        statics: str | None = None,
+    ) -> IKOptions:
         """``options`` (default: the defaults) with the keywords that are not None replaced:
         how every public function turns its keywords into one validated value."""
         if options is None:
@@ -118,10 +125,11 @@ class IKOptions:
             raise ValueError(f"`options` must be an IKOptions, got {type(options).__name__}")
         if cable_model is None and tension_method is None and statics is None:
             return options
-        return cls(cable_model=options.cable_model if cable_model is None else cable_model,
-                   tension_method=(options.tension_method if tension_method is None
-                                   else tension_method),
-                   statics=options.statics if statics is None else statics)
+        return cls(
+            cable_model=options.cable_model if cable_model is None else cable_model,
+            tension_method=(options.tension_method if tension_method is None else tension_method),
+            statics=options.statics if statics is None else statics,
+        )
 
 
 DEFAULT = IKOptions()

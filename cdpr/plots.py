@@ -78,8 +78,16 @@ def _extra_legend(result: TrajectoryEvaluation, outside: bool, jumps: bool) -> l
     """Legend entries of the bands and lines that are not curves."""
     entries: list[Any] = []
     if jumps and result.summary["tension_jumps"]:
-        entries.append(Line2D([], [], color=JUMP, lw=0.8, alpha=0.7,
-                              label=f"tension jump ({len(result.summary['tension_jumps'])})"))
+        entries.append(
+            Line2D(
+                [],
+                [],
+                color=JUMP,
+                lw=0.8,
+                alpha=0.7,
+                label=f"tension jump ({len(result.summary['tension_jumps'])})",
+            )
+        )
     if outside:
         entries.append(Patch(color=OUTSIDE, label="outside the workspace (not solved)"))
     return entries
@@ -103,8 +111,11 @@ def trajectory_sag(result: TrajectoryEvaluation) -> Figure:
         ax.set_ylabel(f"cable {i + 1}\nsag (mm)")
         ax.grid(alpha=0.3)
     handles, _ = axes[0].get_legend_handles_labels()
-    axes[0].legend(handles=handles + _extra_legend(result, outside, jumps=True),
-                   loc="upper right", fontsize="small")
+    axes[0].legend(
+        handles=handles + _extra_legend(result, outside, jumps=True),
+        loc="upper right",
+        fontsize="small",
+    )
     axes[-1].set_xlabel(label)
     return figure
 
@@ -129,8 +140,11 @@ def trajectory_lengths(result: TrajectoryEvaluation) -> Figure:
         top.plot(x, result.ik.chord_length[:, i], color="black", ls=(0, (1, 2)), lw=1.1)
     handles, _ = top.get_legend_handles_labels()
     chord = Line2D([], [], color="black", ls=(0, (1, 2)), lw=1.1, label="chord (dotted)")
-    top.legend(handles=[*handles, chord, *_extra_legend(result, outside, jumps=False)],
-               fontsize="small", ncol=2)
+    top.legend(
+        handles=[*handles, chord, *_extra_legend(result, outside, jumps=False)],
+        fontsize="small",
+        ncol=2,
+    )
     top.set_ylabel("length (m)")
     top.set_title(f"Cable lengths along the {result.path.name} path")
     top.grid(alpha=0.3)
@@ -161,8 +175,16 @@ def trajectory_tensions(result: TrajectoryEvaluation, robot: Robot | None = None
         ceiling = 1.08 * min(high, 1.5 * top) if top < high else 1.05 * high
         ax.set_ylim(0.0, ceiling)
         above = " (above the plot)" if high > ceiling else ""
-        extra.append(Line2D([], [], color="black", lw=0.9, ls="--",
-                            label=f"tension limits {low:g} and {high:g} N{above}"))
+        extra.append(
+            Line2D(
+                [],
+                [],
+                color="black",
+                lw=0.9,
+                ls="--",
+                label=f"tension limits {low:g} and {high:g} N{above}",
+            )
+        )
     handles, _ = ax.get_legend_handles_labels()
     ax.legend(handles=handles + extra, fontsize="small", ncol=2)
     ax.set_xlabel(label)
@@ -172,9 +194,16 @@ def trajectory_tensions(result: TrajectoryEvaluation, robot: Robot | None = None
     return figure
 
 
-def workspace(robot: Robot, *, box: ArrayLike | None = None, shape: tuple[int, int, int] = (
-        25, 25, 12), cable_model: str | None = None, tension_method: str | None = None,
-        statics: str | None = None, options: IKOptions | None = None) -> Figure:
+def workspace(
+    robot: Robot,
+    *,
+    box: ArrayLike | None = None,
+    shape: tuple[int, int, int] = (25, 25, 12),
+    cable_model: str | None = None,
+    tension_method: str | None = None,
+    statics: str | None = None,
+    options: IKOptions | None = None,
+) -> Figure:
     """The wrench-feasible points of a grid over the box, in 3-D, with the anchors.
 
     The methods are those of :func:`cdpr.workspace.is_feasible` (defaults ``catenary``,
@@ -183,26 +212,50 @@ def workspace(robot: Robot, *, box: ArrayLike | None = None, shape: tuple[int, i
     """
     low, high = resolve_box(robot, box)
     points = grid_points((low, high), shape)
-    feasible = is_feasible(robot, points, cable_model=cable_model,
-                           tension_method=tension_method, statics=statics, options=options)
+    feasible = is_feasible(
+        robot,
+        points,
+        cable_model=cable_model,
+        tension_method=tension_method,
+        statics=statics,
+        options=options,
+    )
     figure = Figure(figsize=(6.5, 6.0), layout="constrained")
     ax = figure.add_subplot(projection="3d")
     inside = points[feasible]
-    dots = ax.scatter(inside[:, 0], inside[:, 1], inside[:, 2], s=9, c=inside[:, 2],
-                      cmap="viridis", alpha=0.85, depthshade=False, label="feasible poses")
+    dots = ax.scatter(
+        inside[:, 0],
+        inside[:, 1],
+        inside[:, 2],
+        s=9,
+        c=inside[:, 2],
+        cmap="viridis",
+        alpha=0.85,
+        depthshade=False,
+        label="feasible poses",
+    )
     ax.scatter(*robot.anchors.T, color="C3", s=40, marker="^", label="anchors")
     figure.colorbar(dots, ax=ax, shrink=0.6, pad=0.08, label="z (m)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.set_title(f"Wrench-feasible workspace: {feasible.sum()} of {feasible.size} grid poses "
-                 f"({feasible.mean():.0%} of the box)")
+    ax.set_title(
+        f"Wrench-feasible workspace: {feasible.sum()} of {feasible.size} grid poses "
+        f"({feasible.mean():.0%} of the box)"
+    )
     ax.legend(fontsize="small", loc="upper left")
     return figure
 
 
-def response_surface(model: SagModel, robot: Robot, *, z: float, cable: int = 0,
-                     box: ArrayLike | None = None, resolution: int = 60) -> Figure:
+def response_surface(
+    model: SagModel,
+    robot: Robot,
+    *,
+    z: float,
+    cable: int = 0,
+    box: ArrayLike | None = None,
+    resolution: int = 60,
+) -> Figure:
     """A surrogate's predicted sag of one cable over the horizontal plane at height z."""
     low, high = resolve_box(robot, box)
     xs = np.linspace(low[0], high[0], resolution)
@@ -226,14 +279,17 @@ def response_surface(model: SagModel, robot: Robot, *, z: float, cable: int = 0,
     title = f"Predicted sag of cable {cable + 1} at z = {z:g} m"
     share = float(np.mean(clipped[:, cable]))
     if share > 0:  # say it: the surface is flat at zero there by clipping, not by the model
-        title += (f"\nclipped at 0 on {share:.0%} of the plane (the model predicts a negative "
-                  "sag there; an inextensible cable's is ≥ 0)")
+        title += (
+            f"\nclipped at 0 on {share:.0%} of the plane (the model predicts a negative "
+            "sag there; an inextensible cable's is ≥ 0)"
+        )
     ax.set_title(title, fontsize="medium")
     return figure
 
 
-def error_histogram(error: ArrayLike, *, bins: int = 40, title: str | None = None,
-                    first_cable: int = 1) -> Figure:
+def error_histogram(
+    error: ArrayLike, *, bins: int = 40, title: str | None = None, first_cable: int = 1
+) -> Figure:
     """Histogram of surrogate minus exact sag, one colour per cable ((n,) or (n, m), m).
 
     ``title`` says what was compared (e.g. the model version and the dataset split); the
@@ -250,28 +306,45 @@ def error_histogram(error: ArrayLike, *, bins: int = 40, title: str | None = Non
         centre = float(finite.flat[0]) if finite.size else 0.0
         edges = np.array([centre - 0.5, centre + 0.5])
     for i in range(values.shape[1]):
-        ax.hist(finite[:, i], bins=edges.tolist(), histtype="step", lw=1.4,
-                label=f"cable {i + first_cable}", color=f"C{i + first_cable - 1}")
+        ax.hist(
+            finite[:, i],
+            bins=edges.tolist(),
+            histtype="step",
+            lw=1.4,
+            label=f"cable {i + first_cable}",
+            color=f"C{i + first_cable - 1}",
+        )
     ax.set_xlabel("surrogate − exact sag (mm)")
     ax.set_ylabel("count")
-    ax.set_title(f"Error histogram: {title} ({finite.shape[0]} points)" if title
-                 else f"Error histogram ({finite.shape[0]} points)")
+    ax.set_title(
+        f"Error histogram: {title} ({finite.shape[0]} points)"
+        if title
+        else f"Error histogram ({finite.shape[0]} points)"
+    )
     ax.legend(fontsize="small")
     ax.grid(alpha=0.3)
     return figure
 
 
-def training_curves(train_rmse: ArrayLike, check_rmse: ArrayLike | None = None, *,
-                    best_epoch: ArrayLike | None = None, title: str | None = None,
-                    first_cable: int = 1) -> Figure:
+def training_curves(
+    train_rmse: ArrayLike,
+    check_rmse: ArrayLike | None = None,
+    *,
+    best_epoch: ArrayLike | None = None,
+    title: str | None = None,
+    first_cable: int = 1,
+) -> Figure:
     """Training (solid) and checking (dashed) RMSE per epoch, (epochs, k) arrays, m, one colour
     per cable (numbered from ``first_cable``); ``best_epoch`` (k,) 0-based marks the epoch whose
     parameters each cable kept (the least checking error)."""
     train = np.asarray(train_rmse, dtype=np.float64)
     if train.ndim == 1:
         train = train[:, None]
-    check = None if check_rmse is None else np.asarray(check_rmse, dtype=np.float64).reshape(
-        train.shape[0], -1)
+    check = (
+        None
+        if check_rmse is None
+        else np.asarray(check_rmse, dtype=np.float64).reshape(train.shape[0], -1)
+    )
     epochs = np.arange(1, train.shape[0] + 1)
     figure = Figure(figsize=(7.0, 4.0), layout="constrained")
     ax = figure.subplots()
@@ -285,11 +358,18 @@ def training_curves(train_rmse: ArrayLike, check_rmse: ArrayLike | None = None, 
             ax.plot(epochs, check[:, i] * MM, color=color, ls="--", label=f"{name} checking")
             curve = check
         if kept is not None and i < kept.size and 0 <= kept[i] < train.shape[0]:
-            ax.plot(kept[i] + 1, curve[kept[i], i] * MM, marker="o", ms=7, mfc="none",
-                    mec=color, mew=1.6, ls="none")
+            ax.plot(
+                kept[i] + 1,
+                curve[kept[i], i] * MM,
+                marker="o",
+                ms=7,
+                mfc="none",
+                mec=color,
+                mew=1.6,
+                ls="none",
+            )
     if kept is not None:
-        ax.plot([], [], marker="o", ms=7, mfc="none", mec="black", ls="none",
-                label="epoch kept")
+        ax.plot([], [], marker="o", ms=7, mfc="none", mec="black", ls="none", label="epoch kept")
     ax.set_xlabel("epoch")
     ax.set_ylabel("RMSE (mm)")
     _log_axis_in_plain_numbers(ax)
@@ -318,8 +398,9 @@ def _plain(value: float, _position: Any = None) -> str:
     return text if text not in ("", "-0") else "0"
 
 
-def training_curves_compared(curves: dict[str, tuple[ArrayLike, ArrayLike | None]], *,
-                             title: str = "") -> Figure:
+def training_curves_compared(
+    curves: dict[str, tuple[ArrayLike, ArrayLike | None]], *, title: str = ""
+) -> Figure:
     """Several versions' training (solid) and checking (dashed) RMSE per epoch, their mean
     over cables, m: ``{label: (train (epochs,), check (epochs,) or None)}``, one colour each."""
     figure = Figure(figsize=(7.0, 4.0), layout="constrained")
@@ -329,8 +410,13 @@ def training_curves_compared(curves: dict[str, tuple[ArrayLike, ArrayLike | None
         epochs = np.arange(1, values.size + 1)
         ax.plot(epochs, values * MM, color=f"C{i}", label=f"{label} training")
         if check is not None:
-            ax.plot(epochs, np.asarray(check, dtype=np.float64) * MM, color=f"C{i}", ls="--",
-                    label=f"{label} checking")
+            ax.plot(
+                epochs,
+                np.asarray(check, dtype=np.float64) * MM,
+                color=f"C{i}",
+                ls="--",
+                label=f"{label} checking",
+            )
     ax.set_xlabel("epoch")
     ax.set_ylabel("RMSE, mean over cables (mm)")
     _log_axis_in_plain_numbers(ax)
@@ -375,8 +461,7 @@ def position_error_map(result: PositioningMap, model: str, *, z: float | None = 
     values = grid[:, :, layer].T * MM  # rows along y
     figure = Figure(figsize=(6.5, 5.2), layout="constrained")
     ax = figure.subplots()
-    mesh = ax.pcolormesh(xs, ys, np.ma.masked_invalid(values), shading="nearest",
-                         cmap="viridis")
+    mesh = ax.pcolormesh(xs, ys, np.ma.masked_invalid(values), shading="nearest", cmap="viridis")
     figure.colorbar(mesh, ax=ax, label="positioning error (mm)")
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")

@@ -32,8 +32,9 @@ POSITION_MODELS = ("straight", "decoupled", "surrogate", "coupled")
 STATUS_SKIPPED = "skipped"
 
 
-def check_models(models: Sequence[str], surrogate: SagModel | None, *,
-                 name: str = "position_error") -> tuple[str, ...]:
+def check_models(
+    models: Sequence[str], surrogate: SagModel | None, *, name: str = "position_error"
+) -> tuple[str, ...]:
     """The models as a tuple, each checked; a surrogate is required for ``surrogate``."""
     if isinstance(models, str):
         models = (models,)
@@ -45,15 +46,21 @@ def check_models(models: Sequence[str], surrogate: SagModel | None, *,
     return chosen
 
 
-def model_cable_lengths(robot: Robot, poses: ArrayLike, model: str, *,
-                        tension_method: str = "lp", surrogate: SagModel | None = None
-                        ) -> tuple[FloatArray, np.ndarray]:
+def model_cable_lengths(
+    robot: Robot,
+    poses: ArrayLike,
+    model: str,
+    *,
+    tension_method: str = "lp",
+    surrogate: SagModel | None = None,
+) -> tuple[FloatArray, np.ndarray]:
     """The unstrained lengths (n, m) a model pays out for the poses, and its status (n,)."""
     points = as_poses(poses)
     check_choice("model", model, POSITION_MODELS)
     if model in ("decoupled", "coupled"):
-        ik = inverse_kinematics(robot, points, cable_model="catenary",
-                                tension_method=tension_method, statics=model)
+        ik = inverse_kinematics(
+            robot, points, cable_model="catenary", tension_method=tension_method, statics=model
+        )
         return ik.cable_length, ik.status
     if model == "straight":
         geometry = cable_geometry(robot, points)
@@ -62,8 +69,9 @@ def model_cable_lengths(robot: Robot, poses: ArrayLike, model: str, *,
     if surrogate is None:
         raise ValueError("`surrogate` is required for the model 'surrogate'")
     # The exact chord plus the predicted sag, where the seed's statics solves the pose.
-    ik = inverse_kinematics(robot, points, cable_model="catenary", tension_method=tension_method,
-                            statics="decoupled")
+    ik = inverse_kinematics(
+        robot, points, cable_model="catenary", tension_method=tension_method, statics="decoupled"
+    )
     lengths = predict_sag(surrogate, ik).cable_length
     status = ik.status.copy()
     status[(status == STATUS_OK) & ~np.all(np.isfinite(lengths), axis=1)] = STATUS_INVALID
@@ -112,13 +120,17 @@ class PositioningError:
                 out[model] = {"max": None, "rmse": None, "max_node": None, "nodes": 0}
                 continue
             node = int(np.nanargmax(error))
-            out[model] = {"max": float(error[node]),
-                          "rmse": float(np.sqrt(np.mean(error[finite] ** 2))),
-                          "max_node": node, "nodes": int(finite.sum())}
+            out[model] = {
+                "max": float(error[node]),
+                "rmse": float(np.sqrt(np.mean(error[finite] ** 2))),
+                "max_node": node,
+                "nodes": int(finite.sum()),
+            }
         return out
 
     def to_columns(self) -> dict[str, Any]:
         """Per model, column-oriented and JSON-ready (None for NaN)."""
+
         def listed(value: np.ndarray) -> list[Any]:
             if value.dtype.kind in "US":
                 return value.tolist()
@@ -126,12 +138,16 @@ class PositioningError:
             cleaned[~np.isfinite(value)] = None
             return cleaned.tolist()
 
-        return {model: {"status": listed(self.status[model]),
-                        "position_error": listed(self.error[model]),
-                        "offset": listed(self.offset[model]),
-                        "reached": listed(self.reached[model]),
-                        "cable_length": listed(self.cable_length[model])}
-                for model in self.models}
+        return {
+            model: {
+                "status": listed(self.status[model]),
+                "position_error": listed(self.error[model]),
+                "offset": listed(self.offset[model]),
+                "reached": listed(self.reached[model]),
+                "cable_length": listed(self.cable_length[model]),
+            }
+            for model in self.models
+        }
 
 
 def positioning_error(
@@ -170,17 +186,18 @@ def positioning_error(
     if selected.shape != (n,):
         raise ValueError(f"`where` must be one bool per pose ({n}), got shape {selected.shape}")
     m = robot.n_cables
-    fields: dict[str, dict[str, Any]] = {key: {} for key in (
-        "cable_length", "reached", "offset", "error", "status")}
+    fields: dict[str, dict[str, Any]] = {
+        key: {} for key in ("cable_length", "reached", "offset", "error", "status")
+    }
     rows = np.flatnonzero(selected)
     for model in chosen:
         lengths = np.full((n, m), np.nan)
         reached = np.full((n, 3), np.nan)
         status = np.full(n, STATUS_SKIPPED, dtype=STATUS_DTYPE)
         if rows.size:
-            paid, paid_status = model_cable_lengths(robot, points[rows], model,
-                                                    tension_method=tension_method,
-                                                    surrogate=surrogate)
+            paid, paid_status = model_cable_lengths(
+                robot, points[rows], model, tension_method=tension_method, surrogate=surrogate
+            )
             lengths[rows] = paid
             status[rows] = paid_status
             solve = rows[paid_status == STATUS_OK]
@@ -235,17 +252,20 @@ class PositioningMap:
     def to_columns(self) -> dict[str, Any]:
         """JSON-ready: the box, the shape, the points, which are feasible, and per model the
         error at every point (None outside the workspace) and its summary."""
+
         def listed(value: FloatArray) -> list[Any]:
             cleaned = value.astype(object)
             cleaned[~np.isfinite(value)] = None
             return cleaned.tolist()
 
-        return {"box": {"min": self.box[0].tolist(), "max": self.box[1].tolist()},
-                "shape": list(self.shape), "points": self.points.tolist(),
-                "feasible": self.feasible.tolist(),
-                "position_error": {model: listed(self.result.error[model])
-                                   for model in self.models},
-                "summary": self.summary()}
+        return {
+            "box": {"min": self.box[0].tolist(), "max": self.box[1].tolist()},
+            "shape": list(self.shape),
+            "points": self.points.tolist(),
+            "feasible": self.feasible.tolist(),
+            "position_error": {model: listed(self.result.error[model]) for model in self.models},
+            "summary": self.summary(),
+        }
 
 
 def workspace_map(
@@ -273,9 +293,16 @@ def workspace_map(
     low, high = resolve_box(robot, box)
     counts = tuple(int(s) for s in shape)
     points = grid_points((low, high), counts)  # type: ignore[arg-type]
-    feasible = inverse_kinematics(robot, points, cable_model="catenary",
-                                  tension_method=tension_method, statics=statics).ok
-    result = positioning_error(robot, points, chosen, tension_method=tension_method,
-                               surrogate=surrogate, where=feasible)
-    return PositioningMap(box=(low, high), shape=counts, points=points,  # type: ignore[arg-type]
-                          feasible=feasible, result=result)
+    feasible = inverse_kinematics(
+        robot, points, cable_model="catenary", tension_method=tension_method, statics=statics
+    ).ok
+    result = positioning_error(
+        robot, points, chosen, tension_method=tension_method, surrogate=surrogate, where=feasible
+    )
+    return PositioningMap(
+        box=(low, high),
+        shape=counts,  # type: ignore[arg-type]
+        points=points,
+        feasible=feasible,
+        result=result,
+    )

@@ -41,7 +41,5 @@ def get(name: str) -> Robot:
     try:
         factory = PRESETS[name]
     except KeyError:
-        raise ValueError(
-            f"`preset` must be one of {sorted(PRESETS)}, got {name!r}"
-        ) from None
+        raise ValueError(f"`preset` must be one of {sorted(PRESETS)}, got {name!r}") from None
     return factory()

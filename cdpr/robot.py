@@ -20,8 +20,9 @@ STANDARD_GRAVITY = 9.80665
 __all__ = ["STANDARD_GRAVITY", "Cable", "FloatArray", "Robot", "finite_number"]
 
 
-def finite_number(name: str, value: Any, *, minimum: float | None = None,
-                   strictly_positive: bool = False) -> float:
+def finite_number(
+    name: str, value: Any, *, minimum: float | None = None, strictly_positive: bool = False
+) -> float:
     try:
         number = float(value)
     except (TypeError, ValueError):
@@ -71,12 +72,14 @@ class Cable:
 
     def __post_init__(self) -> None:
         object.__setattr__(
-            self, "linear_density",
+            self,
+            "linear_density",
             finite_number("linear_density", self.linear_density, minimum=0.0),
         )
         if self.axial_stiffness is not None:
             object.__setattr__(
-                self, "axial_stiffness",
+                self,
+                "axial_stiffness",
                 finite_number("axial_stiffness", self.axial_stiffness, strictly_positive=True),
             )
         if self.diameter is not None:
@@ -144,9 +147,7 @@ class Robot:
         if np.min(distances) < 1e-9:
             where = np.unravel_index(np.argmin(distances), distances.shape)
             first, second = int(where[0]), int(where[1])
-            raise ValueError(
-                f"`anchors` {min(first, second)} and {max(first, second)} coincide"
-            )
+            raise ValueError(f"`anchors` {min(first, second)} and {max(first, second)} coincide")
         object.__setattr__(self, "anchors", anchors)
         if not isinstance(self.cable, Cable):
             raise ValueError(f"`cable` must be a Cable, got {type(self.cable).__name__}")
@@ -159,15 +160,14 @@ class Robot:
             )
         object.__setattr__(self, "tension_limits", limits)
         object.__setattr__(
-            self, "end_effector_mass",
+            self,
+            "end_effector_mass",
             finite_number("end_effector_mass", self.end_effector_mass, minimum=0.0),
         )
         object.__setattr__(
             self, "external_force", _frozen_array("external_force", self.external_force, (3,))
         )
-        object.__setattr__(
-            self, "gravity", finite_number("gravity", self.gravity, minimum=0.0)
-        )
+        object.__setattr__(self, "gravity", finite_number("gravity", self.gravity, minimum=0.0))
         if self.cable_overrides is not None:
             overrides = tuple(self.cable_overrides)
             if len(overrides) != anchors.shape[0]:

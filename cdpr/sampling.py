@@ -143,8 +143,9 @@ def feasible_chunks(
     check_choice("sampling", sampling, SAMPLINGS)
     if isinstance(batch, bool) or not isinstance(batch, int | np.integer) or batch < 1:
         raise ValueError(f"`batch` must be an integer >= 1, got {batch!r}")
-    chosen = IKOptions.of(options, cable_model=cable_model, tension_method=tension_method,
-                          statics=statics)
+    chosen = IKOptions.of(
+        options, cable_model=cable_model, tension_method=tension_method, statics=statics
+    )
     wanted = IK_FIELDS if fields is None else ("poses", *(f for f in fields if f != "poses"))
     for name in wanted:
         check_choice("fields", name, IK_FIELDS)
@@ -159,8 +160,9 @@ def feasible_chunks(
     return sampler.stream_chunks(_draw(sampling, low, high, seed))
 
 
-def _draw(sampling: str, low: FloatArray, high: FloatArray,
-          seed: int | None) -> Callable[[int], FloatArray]:
+def _draw(
+    sampling: str, low: FloatArray, high: FloatArray, seed: int | None
+) -> Callable[[int], FloatArray]:
     """``draw(count)``: the next ``count`` or more candidates of the seeded stream."""
     if sampling == "uniform":
         rng = np.random.default_rng(seed)
@@ -171,8 +173,10 @@ def _draw(sampling: str, low: FloatArray, high: FloatArray,
 
 
 def _too_few(found: int, tried: int) -> ValueError:
-    return ValueError(f"the sampling box holds too few feasible points for this robot and "
-                      f"method: {found} of {tried} candidates were feasible")
+    return ValueError(
+        f"the sampling box holds too few feasible points for this robot and "
+        f"method: {found} of {tried} candidates were feasible"
+    )
 
 
 @dataclass(frozen=True)
@@ -252,12 +256,15 @@ class _Sampler:
             if not coarse < wanted < fine:  # between two grids seen: halfway (geometrically)
                 wanted = math.sqrt(coarse * fine)
             budget = min(wanted, float(limit))
-        raise ValueError(f"no regular grid over the box with at least {n} feasible nodes was "
-                         f"found in {GRID_ATTEMPTS} attempts ({solved} nodes tried, {found} of "
-                         f"the last {nodes} feasible); use `sampling` `uniform` or `sobol`")
+        raise ValueError(
+            f"no regular grid over the box with at least {n} feasible nodes was "
+            f"found in {GRID_ATTEMPTS} attempts ({solved} nodes tried, {found} of "
+            f"the last {nodes} feasible); use `sampling` `uniform` or `sobol`"
+        )
 
-    def grid_pass(self, shape: grid.Shape,
-                  keep: int) -> tuple[list[dict[str, np.ndarray]] | None, int, int]:
+    def grid_pass(
+        self, shape: grid.Shape, keep: int
+    ) -> tuple[list[dict[str, np.ndarray]] | None, int, int]:
         """Solve the grid's nodes batch by batch: (the fields of the feasible ones per batch,
         or None once more than ``keep`` are feasible; feasible count; nodes solved)."""
         values = grid.axes(self.low, self.high, shape)
@@ -275,8 +282,9 @@ class _Sampler:
             self.report(min(found, self.n), stop / nodes)
         return held, found, nodes
 
-    def thinned(self, held: list[dict[str, np.ndarray]], found: int,
-                solved: int) -> Iterator[SampleChunk]:
+    def thinned(
+        self, held: list[dict[str, np.ndarray]], found: int, solved: int
+    ) -> Iterator[SampleChunk]:
         """n of the ``found`` feasible nodes spread evenly over them, one chunk per batch."""
         chosen = np.round(np.linspace(0, found - 1, self.n)).astype(np.int64)
         offset = 0
@@ -285,14 +293,19 @@ class _Sampler:
             lo, hi = np.searchsorted(chosen, [offset, offset + count])
             if hi > lo:
                 rows = chosen[lo:hi] - offset
-                yield SampleChunk({name: values[rows] for name, values in part.items()},
-                                  candidates=solved, solved=solved)
+                yield SampleChunk(
+                    {name: values[rows] for name, values in part.items()},
+                    candidates=solved,
+                    solved=solved,
+                )
             offset += count
 
 
 def _grid_too_large(found: int, nodes: int, limit: int, tried: int) -> ValueError:
-    return ValueError(f"a grid over the sampling box would need more than {limit} nodes (the "
-                      f"cap: {grid.MAX_NODES_PER_POINT} per point asked for): only {found} of "
-                      f"the {nodes} nodes of the largest allowed grid are feasible for this "
-                      f"robot and method ({tried} nodes tried); use `sampling` `uniform` or "
-                      f"`sobol`, or a box where more poses are feasible")
+    return ValueError(
+        f"a grid over the sampling box would need more than {limit} nodes (the "
+        f"cap: {grid.MAX_NODES_PER_POINT} per point asked for): only {found} of "
+        f"the {nodes} nodes of the largest allowed grid are feasible for this "
+        f"robot and method ({tried} nodes tried); use `sampling` `uniform` or "
+        f"`sobol`, or a box where more poses are feasible"
+    )

@@ -90,8 +90,9 @@ class IKResult(Rows):
     def ok(self) -> np.ndarray:
         return np.asarray(self.status == STATUS_OK)
 
-    def to_columns(self, fields: Iterable[str] | None = None, *,
-                   as_lists: bool = True) -> dict[str, Any]:
+    def to_columns(
+        self, fields: Iterable[str] | None = None, *, as_lists: bool = True
+    ) -> dict[str, Any]:
         """Column-oriented output, one entry per field: the one serialiser of IK results.
 
         Parameters
@@ -106,7 +107,7 @@ class IKResult(Rows):
             the service's fast path.
         """
         out: dict[str, Any] = {}
-        for name in (IK_FIELDS if fields is None else fields):
+        for name in IK_FIELDS if fields is None else fields:
             value: np.ndarray = getattr(self, name)
             if value.dtype.kind in "US":
                 out[name] = value.tolist()
@@ -121,9 +122,17 @@ class IKResult(Rows):
 
 IK_FIELDS = tuple(f.name for f in fields(IKResult))
 # The numeric columns of a result, per pose: what the HTTP API and the CLI print (with status).
-IK_COLUMNS = ("chord_length", "cable_length", "sag_length", "max_deflection",
-              "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector",
-              "residual_force")
+IK_COLUMNS = (
+    "chord_length",
+    "cable_length",
+    "sag_length",
+    "max_deflection",
+    "horizontal_tension",
+    "vertical_force",
+    "tension_anchor",
+    "tension_effector",
+    "residual_force",
+)
 
 CHUNK_POSES = 16_384
 
@@ -164,11 +173,17 @@ def inverse_kinematics(
     """
     if should_stop is not None:
         with cancellable(should_stop):
-            return inverse_kinematics(robot, poses, cable_model=cable_model,
-                                      tension_method=tension_method, statics=statics,
-                                      options=options)
-    chosen = IKOptions.of(options, cable_model=cable_model, tension_method=tension_method,
-                          statics=statics)
+            return inverse_kinematics(
+                robot,
+                poses,
+                cable_model=cable_model,
+                tension_method=tension_method,
+                statics=statics,
+                options=options,
+            )
+    chosen = IKOptions.of(
+        options, cable_model=cable_model, tension_method=tension_method, statics=statics
+    )
     # The vectorised code evaluates branches everywhere and selects with np.where; values of
     # unselected branches may overflow for extreme cables. Failures are reported as statuses.
     points = as_poses(poses)
@@ -181,7 +196,7 @@ def inverse_kinematics(
         parts = []
         for start in range(0, points.shape[0], CHUNK_POSES):
             checkpoint()
-            parts.append(_inverse_kinematics(robot, points[start:start + CHUNK_POSES], chosen))
+            parts.append(_inverse_kinematics(robot, points[start : start + CHUNK_POSES], chosen))
         return IKResult.concatenate(parts)
 
 
@@ -198,8 +213,9 @@ def _inverse_kinematics(robot: Robot, poses: ArrayLike, options: IKOptions) -> I
     return _coupled(robot, geometry, method)
 
 
-def _straight(robot: Robot, geometry: CableGeometry, method: TensionMethod, *,
-              stretch: bool) -> IKResult:
+def _straight(
+    robot: Robot, geometry: CableGeometry, method: TensionMethod, *, stretch: bool
+) -> IKResult:
     result = distribute_on(robot, geometry, method)
     tau = result.tensions
     chord = geometry.chord_length
@@ -219,8 +235,12 @@ def _straight(robot: Robot, geometry: CableGeometry, method: TensionMethod, *,
     )
 
 
-def _decoupled_cables(robot: Robot, geometry: CableGeometry, rows: np.ndarray, tau: FloatArray,
-                      ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
+def _decoupled_cables(
+    robot: Robot,
+    geometry: CableGeometry,
+    rows: np.ndarray,
+    tau: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
     """(H, V, L0, converged) of every cable of the poses ``rows`` for straight tensions tau."""
     n, m = tau.shape
     d = geometry.horizontal_distance[rows]
@@ -263,8 +283,14 @@ def _decoupled(robot: Robot, geometry: CableGeometry, method: TensionMethod) -> 
     return _from_catenary(robot, geometry, status, out["H"], out["V"], out["L0"])
 
 
-def _from_catenary(robot: Robot, geometry: CableGeometry, status: np.ndarray,
-                   H: FloatArray, V: FloatArray, L0: FloatArray) -> IKResult:
+def _from_catenary(
+    robot: Robot,
+    geometry: CableGeometry,
+    status: np.ndarray,
+    H: FloatArray,
+    V: FloatArray,
+    L0: FloatArray,
+) -> IKResult:
     ok = status == STATUS_OK
     if not np.all(ok):
         H = np.where(ok[:, None], H, np.nan)
@@ -296,18 +322,32 @@ def _from_catenary(robot: Robot, geometry: CableGeometry, status: np.ndarray,
     )
 
 
-def _assemble(geometry: CableGeometry, status: np.ndarray, *, cable_length: FloatArray,
-              max_deflection: FloatArray, horizontal: FloatArray, vertical: FloatArray,
-              tension_anchor: FloatArray, tension_effector: FloatArray,
-              residual: FloatArray) -> IKResult:
+def _assemble(
+    geometry: CableGeometry,
+    status: np.ndarray,
+    *,
+    cable_length: FloatArray,
+    max_deflection: FloatArray,
+    horizontal: FloatArray,
+    vertical: FloatArray,
+    tension_anchor: FloatArray,
+    tension_effector: FloatArray,
+    residual: FloatArray,
+) -> IKResult:
     ok = (status == STATUS_OK)[:, None]
     chord = np.where(ok, geometry.chord_length, np.nan)
     if np.all(ok):
         return IKResult(
-            poses=geometry.poses, status=status, chord_length=chord, cable_length=cable_length,
-            sag_length=cable_length - chord, max_deflection=max_deflection,
-            horizontal_tension=horizontal, vertical_force=vertical,
-            tension_anchor=tension_anchor, tension_effector=tension_effector,
+            poses=geometry.poses,
+            status=status,
+            chord_length=chord,
+            cable_length=cable_length,
+            sag_length=cable_length - chord,
+            max_deflection=max_deflection,
+            horizontal_tension=horizontal,
+            vertical_force=vertical,
+            tension_anchor=tension_anchor,
+            tension_effector=tension_effector,
             residual_force=residual,
         )
     return IKResult(
@@ -346,8 +386,6 @@ def _coupled(robot: Robot, geometry: CableGeometry, method: TensionMethod) -> IK
     return _from_catenary(robot, geometry, status, H_all, V_all, L0_all)
 
 
-
-
 def cable_curves(robot: Robot, result: IKResult, n_points: int = 50) -> FloatArray:
     """World coordinates of points along every cable, from the end effector to the anchor.
 
@@ -366,8 +404,12 @@ def cable_curves(robot: Robot, result: IKResult, n_points: int = 50) -> FloatArr
     """
     geometry = cable_geometry(robot, result.poses)
     x, z = catenary.profile(
-        result.horizontal_tension, result.vertical_force, result.cable_length,
-        robot.weight_per_length, robot.inverse_stiffness, n_points,
+        result.horizontal_tension,
+        result.vertical_force,
+        result.cable_length,
+        robot.weight_per_length,
+        robot.inverse_stiffness,
+        n_points,
     )
     horizontal = geometry.horizontal_unit[:, :, None, :]  # (n, m, 1, 3)
     points = geometry.poses[:, None, None, :] + x[..., None] * horizontal
@@ -382,6 +424,7 @@ def cable_curves(robot: Robot, result: IKResult, n_points: int = 50) -> FloatArr
     points = np.where(straight[:, :, None, None], chord, points)
     points[~result.ok] = np.nan
     return points
+
 
 # The forward problem of the same statics (cdpr.forward must not import this module).
 from cdpr.forward import FKResult, forward_kinematics  # noqa: E402, F401

@@ -85,7 +85,8 @@ def predict_sag(model: SagModel, result: IKResult, *, robot: Robot | None = None
     if raw.ndim == 1:
         raw = raw[:, None]
     if raw.shape != result.sag_length.shape:
-        raise ValueError(f"`surrogate` predicts shape {raw.shape}, expected "
-                         f"{result.sag_length.shape}")
+        raise ValueError(
+            f"`surrogate` predicts shape {raw.shape}, expected {result.sag_length.shape}"
+        )
     sag, clipped = clip_sag(np.where(result.ok[:, None], raw, np.nan), robot)
     return PredictedSag(sag=sag, cable_length=result.chord_length + sag, clipped=clipped)

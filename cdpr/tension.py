@@ -95,11 +95,18 @@ def distribute_on(robot: Robot, geometry: CableGeometry, method: TensionMethod) 
     if method.pott_closed_form:
         tensions, status = closed_form(structure, rhs, lower, upper, geometry.valid)
     else:
-        linear_cost, quad_offset, quad_scale = method.costs(np.zeros((n, m)), np.ones((n, m)),
-                                                            0.5 * (low + high))
-        problem = BoundedProblem(matrix=structure, rhs=rhs, lower=lower, upper=upper,
-                                 linear_cost=linear_cost, quad_offset=quad_offset,
-                                 quad_scale=quad_scale)
+        linear_cost, quad_offset, quad_scale = method.costs(
+            np.zeros((n, m)), np.ones((n, m)), 0.5 * (low + high)
+        )
+        problem = BoundedProblem(
+            matrix=structure,
+            rhs=rhs,
+            lower=lower,
+            upper=upper,
+            linear_cost=linear_cost,
+            quad_offset=quad_offset,
+            quad_scale=quad_scale,
+        )
         tensions, status = solve_bounded(problem, geometry.valid)
     # NaN rows (not ok) stay NaN.
     force = np.einsum("nij,nj->ni", structure, tensions) + robot.wrench
@@ -118,11 +125,15 @@ def _distribute_four(robot: Robot, geometry: CableGeometry, method: TensionMetho
     r = np.broadcast_to(-robot.wrench[:, None], (3, n))
     low, high = (float(x) for x in robot.tension_limits)
     ones = np.ones((4, 1))  # per-cable arrays shared by all poses (rows-last layout)
-    linear_cost, quad_offset, quad_scale = method.costs(np.zeros((4, 1)), ones,
-                                                        0.5 * (low + high))
+    linear_cost, quad_offset, quad_scale = method.costs(np.zeros((4, 1)), ones, 0.5 * (low + high))
     tensions, status = solve_redundancy_one_rows(
-        A, r, low * ones, high * ones,
-        linear_cost=linear_cost, quad_offset=quad_offset, quad_scale=quad_scale,
+        A,
+        r,
+        low * ones,
+        high * ones,
+        linear_cost=linear_cost,
+        quad_offset=quad_offset,
+        quad_scale=quad_scale,
     )
     invalid = ~geometry.valid
     if np.any(invalid):

@@ -27,8 +27,16 @@ from cdpr.types import FloatArray
 
 # The seed's Table II (m), P11 = P1; docs/physics.md corrects the misprinted second "P2" to P3.
 TABLE_II = (
-    (0.0, 0.0, 0.4), (1.5, 1.0, 0.9), (2.5, -0.5, 1.4), (1.5, -2.0, 1.9), (0.5, -0.5, 0.9),
-    (-1.0, 1.0, 1.4), (-2.0, 2.0, 2.4), (-0.5, 3.0, 1.4), (1.5, 2.5, 0.9), (3.0, 1.5, 1.9),
+    (0.0, 0.0, 0.4),
+    (1.5, 1.0, 0.9),
+    (2.5, -0.5, 1.4),
+    (1.5, -2.0, 1.9),
+    (0.5, -0.5, 0.9),
+    (-1.0, 1.0, 1.4),
+    (-2.0, 2.0, 2.4),
+    (-0.5, 3.0, 1.4),
+    (1.5, 2.5, 0.9),
+    (3.0, 1.5, 1.9),
     (0.0, 0.0, 0.4),
 )
 
@@ -73,8 +81,9 @@ def _count(name: str, value: Any, minimum: int) -> int:
     return int(value)
 
 
-def ellipse(center: ArrayLike = (0.0, 0.0, 1.0), radii: ArrayLike = (2.8, 1.5),
-            nodes: int = 360) -> Path:
+def ellipse(
+    center: ArrayLike = (0.0, 0.0, 1.0), radii: ArrayLike = (2.8, 1.5), nodes: int = 360
+) -> Path:
     """The seed's closed curve (eq. 7): x = cx + a sin t, y = cy + b cos t, z = cz, t in [0, 2 pi).
 
     ``nodes`` points at equal steps of t; the first node is not repeated at the end.
@@ -89,13 +98,15 @@ def ellipse(center: ArrayLike = (0.0, 0.0, 1.0), radii: ArrayLike = (2.8, 1.5),
     if count > MAX_NODES:
         raise ValueError(f"`nodes` must be <= {MAX_NODES}, got {count}")
     t = np.linspace(0.0, 2.0 * np.pi, count, endpoint=False)
-    points = np.stack([c[0] + r[0] * np.sin(t), c[1] + r[1] * np.cos(t), np.full(count, c[2])],
-                      axis=1)
+    points = np.stack(
+        [c[0] + r[0] * np.sin(t), c[1] + r[1] * np.cos(t), np.full(count, c[2])], axis=1
+    )
     return Path(nodes=points, segment=np.zeros(count, dtype=int), name="ellipse")
 
 
-def waypoints(points: ArrayLike, *, step: float | None = None,
-              nodes_per_segment: int | None = None) -> Path:
+def waypoints(
+    points: ArrayLike, *, step: float | None = None, nodes_per_segment: int | None = None
+) -> Path:
     """Linear motion through ``points`` (k >= 2, (k, 3), m).
 
     Each segment is cut into equal pieces no longer than ``step`` (m), or into
@@ -148,8 +159,9 @@ def explicit(nodes: ArrayLike, time: ArrayLike | None = None) -> Path:
             raise ValueError("`time` must be one finite time per node")
         if np.any(np.diff(times) <= 0):
             raise ValueError("`time` must increase strictly")
-    return Path(nodes=points, segment=np.zeros(points.shape[0], dtype=int), time=times,
-                name="explicit")
+    return Path(
+        nodes=points, segment=np.zeros(points.shape[0], dtype=int), time=times, name="explicit"
+    )
 
 
 def timed(path: Path, *, speed: float, acceleration: float | None = None) -> Path:
@@ -174,16 +186,23 @@ def _timing(s: FloatArray, v: float, a: float | None) -> FloatArray:
     if total <= ramp:  # triangular: peak speed sqrt(a total)
         half = 0.5 * total
         t_half = np.sqrt(2.0 * half / a)
-        t = np.where(s <= half, np.sqrt(2.0 * s / a),
-                     2.0 * t_half - np.sqrt(np.maximum(2.0 * (total - s) / a, 0.0)))
+        t = np.where(
+            s <= half,
+            np.sqrt(2.0 * s / a),
+            2.0 * t_half - np.sqrt(np.maximum(2.0 * (total - s) / a, 0.0)),
+        )
     else:
         t_ramp = v / a
         d_ramp = 0.5 * ramp
         cruise = (total - ramp) / v
         t = np.where(
-            s <= d_ramp, np.sqrt(2.0 * s / a),
-            np.where(s <= total - d_ramp, t_ramp + (s - d_ramp) / v,
-                     2.0 * t_ramp + cruise - np.sqrt(np.maximum(2.0 * (total - s) / a, 0.0))),
+            s <= d_ramp,
+            np.sqrt(2.0 * s / a),
+            np.where(
+                s <= total - d_ramp,
+                t_ramp + (s - d_ramp) / v,
+                2.0 * t_ramp + cruise - np.sqrt(np.maximum(2.0 * (total - s) / a, 0.0)),
+            ),
         )
     return np.asarray(t, dtype=np.float64)
 
@@ -263,8 +282,14 @@ def evaluate(
         ``surrogate``). The summary gains ``position_error``: max and RMSE (m) per model.
     """
     models = check_models(position_error, surrogate)
-    ik = inverse_kinematics(robot, path.nodes, cable_model=cable_model,
-                            tension_method=tension_method, statics=statics, options=options)
+    ik = inverse_kinematics(
+        robot,
+        path.nodes,
+        cable_model=cable_model,
+        tension_method=tension_method,
+        statics=statics,
+        options=options,
+    )
     inside = ik.ok
     low, high = (float(x) for x in robot.tension_limits)
     threshold = None if jump_threshold is None else _positive("jump_threshold", jump_threshold)
@@ -280,16 +305,30 @@ def evaluate(
     positioning = None
     if models:
         method = IKOptions.of(options, tension_method=tension_method).tension_method
-        positioning = positioning_error(robot, path.nodes, models, tension_method=method,
-                                        surrogate=surrogate, where=inside)
+        positioning = positioning_error(
+            robot, path.nodes, models, tension_method=method, surrogate=surrogate, where=inside
+        )
         summary["position_error"] = positioning.summary()
-    return TrajectoryEvaluation(path=path, ik=ik, in_workspace=inside, sag_predicted=predicted,
-                                error=error, cable_length_predicted=predicted_length,
-                                cable_speed=speed, summary=summary, positioning=positioning)
+    return TrajectoryEvaluation(
+        path=path,
+        ik=ik,
+        in_workspace=inside,
+        sag_predicted=predicted,
+        error=error,
+        cable_length_predicted=predicted_length,
+        cable_speed=speed,
+        summary=summary,
+        positioning=positioning,
+    )
 
 
-def _summary(ik: IKResult, inside: np.ndarray, error: FloatArray | None,
-             threshold: float | None, floor: float) -> dict[str, Any]:
+def _summary(
+    ik: IKResult,
+    inside: np.ndarray,
+    error: FloatArray | None,
+    threshold: float | None,
+    floor: float,
+) -> dict[str, Any]:
     tension = ik.tension_effector
     change = np.nan_to_num(np.abs(np.diff(tension, axis=0)), nan=0.0)  # (n - 1, m)
     if threshold is None:
@@ -322,6 +361,11 @@ def _summary(ik: IKResult, inside: np.ndarray, error: FloatArray | None,
                 ],
             )
         else:
-            summary.update(max_abs_error=None, max_error_node=None, max_error_cable=None,
-                           rmse=None, rmse_per_cable=[None] * error.shape[1])
+            summary.update(
+                max_abs_error=None,
+                max_error_node=None,
+                max_error_cable=None,
+                rmse=None,
+                rmse_per_cable=[None] * error.shape[1],
+            )
     return summary

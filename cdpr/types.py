@@ -24,9 +24,12 @@ class Rows:
     @classmethod
     def concatenate(cls, parts: list[Self]) -> Self:
         """Rows of several results, in order."""
-        return cls(**{
-            f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(_any(cls))
-        })
+        return cls(
+            **{
+                f.name: np.concatenate([getattr(p, f.name) for p in parts])
+                for f in fields(_any(cls))
+            }
+        )
 
 
 def _any(value: Any) -> Any:

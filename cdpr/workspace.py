@@ -69,16 +69,28 @@ class WorkspaceSample:
         return self.points.shape[0] / max(self.n_candidates, 1)
 
 
-def is_feasible(robot: Robot, points: ArrayLike, *, cable_model: str | None = None,
-                tension_method: str | None = None, statics: str | None = None,
-                options: IKOptions | None = None) -> np.ndarray:
+def is_feasible(
+    robot: Robot,
+    points: ArrayLike,
+    *,
+    cable_model: str | None = None,
+    tension_method: str | None = None,
+    statics: str | None = None,
+    options: IKOptions | None = None,
+) -> np.ndarray:
     """(n,) bool: which points are solved with status ``ok``.
 
     The methods are those of :func:`cdpr.statics.inverse_kinematics`, with its defaults
     (``catenary``, ``lp``, ``decoupled``): the wrench-feasible workspace of the sagging cables.
     """
-    ik = inverse_kinematics(robot, points, cable_model=cable_model,
-                            tension_method=tension_method, statics=statics, options=options)
+    ik = inverse_kinematics(
+        robot,
+        points,
+        cable_model=cable_model,
+        tension_method=tension_method,
+        statics=statics,
+        options=options,
+    )
     return ik.ok
 
 
@@ -106,9 +118,18 @@ def sample_workspace(
     """
     parts: dict[str, list[np.ndarray]] = {name: [] for name in IK_FIELDS}
     candidates = 0
-    for chunk in feasible_chunks(robot, n, box=box, sampling=sampling, seed=seed,
-                                 cable_model=cable_model, tension_method=tension_method,
-                                 statics=statics, options=options, progress=progress):
+    for chunk in feasible_chunks(
+        robot,
+        n,
+        box=box,
+        sampling=sampling,
+        seed=seed,
+        cable_model=cable_model,
+        tension_method=tension_method,
+        statics=statics,
+        options=options,
+        progress=progress,
+    ):
         for name, rows in chunk.columns.items():
             parts[name].append(rows)
         candidates = chunk.candidates
@@ -143,9 +164,16 @@ class GridProbe:
         return (self.feasible + 3) * self.cap >= self.n * self.nodes
 
 
-def probe_grid(robot: Robot, n: int, *, box: ArrayLike | None = None,
-               cable_model: str | None = None, tension_method: str | None = None,
-               statics: str | None = None, options: IKOptions | None = None) -> GridProbe:
+def probe_grid(
+    robot: Robot,
+    n: int,
+    *,
+    box: ArrayLike | None = None,
+    cable_model: str | None = None,
+    tension_method: str | None = None,
+    statics: str | None = None,
+    options: IKOptions | None = None,
+) -> GridProbe:
     """Solve a probe grid of the box, to judge before sampling whether ``sampling="grid"`` can
     find n feasible points within the cap (:attr:`GridProbe.may_suffice`). Arguments as in
     :func:`feasible_chunks`."""
@@ -153,6 +181,12 @@ def probe_grid(robot: Robot, n: int, *, box: ArrayLike | None = None,
     shape = grid.shape_for(high - low, grid.PROBE_NODES)
     nodes = math.prod(shape)
     probe = grid.nodes(grid.axes(low, high, shape), shape, 0, nodes)
-    feasible = is_feasible(robot, probe, cable_model=cable_model, tension_method=tension_method,
-                           statics=statics, options=options)
+    feasible = is_feasible(
+        robot,
+        probe,
+        cable_model=cable_model,
+        tension_method=tension_method,
+        statics=statics,
+        options=options,
+    )
     return GridProbe(n=int(n), nodes=nodes, feasible=int(feasible.sum()), cap=grid.cap(int(n)))

@@ -48,8 +48,9 @@ def main() -> None:
     model_rows: list[str] = []
     path_rows: list[str] = []
     for tension_method in ("lp", "min_norm"):
-        model, data, check = train_surrogate(robot, tension_method, method=args.method,
-                                             epochs=args.epochs)
+        model, data, check = train_surrogate(
+            robot, tension_method, method=args.method, epochs=args.epochs
+        )
         checking_error = None
         for split, sample in (("training", data), ("checking", check)):
             predicted = model.predict(sample.points)
@@ -60,17 +61,29 @@ def main() -> None:
                 f"| {tension_method} | {split} | "
                 f"{_join(metrics.pearson_r(truth, predicted), '.4f')} | "
                 f"{_join(metrics.rmse(truth, predicted), '.2f', MM)} | "
-                f"{_join(metrics.max_abs_error(truth, predicted), '.1f', MM)} |")
-        save(f"fig6_response_surface_{tension_method}",
-             plots.response_surface(model, robot, z=1.0, cable=0))
-        save(f"fig7_error_histogram_{tension_method}",
-             plots.error_histogram(checking_error, title=f"{tension_method} model, checking data"))
-        save(f"training_curves_{tension_method}",
-             plots.training_curves(model.history_.train_rmse, model.history_.check_rmse,
-                                   best_epoch=model.history_.best_epoch,
-                                   title=f"{tension_method} data"))
-        for path_name, path in (("closed_curve", ellipse(nodes=360)),
-                                ("table_ii", table_ii(step=0.05))):
+                f"{_join(metrics.max_abs_error(truth, predicted), '.1f', MM)} |"
+            )
+        save(
+            f"fig6_response_surface_{tension_method}",
+            plots.response_surface(model, robot, z=1.0, cable=0),
+        )
+        save(
+            f"fig7_error_histogram_{tension_method}",
+            plots.error_histogram(checking_error, title=f"{tension_method} model, checking data"),
+        )
+        save(
+            f"training_curves_{tension_method}",
+            plots.training_curves(
+                model.history_.train_rmse,
+                model.history_.check_rmse,
+                best_epoch=model.history_.best_epoch,
+                title=f"{tension_method} data",
+            ),
+        )
+        for path_name, path in (
+            ("closed_curve", ellipse(nodes=360)),
+            ("table_ii", table_ii(step=0.05)),
+        ):
             result = evaluate(robot, path, tension_method=tension_method, surrogate=model)
             summary = result.summary
             figure_name = "fig8" if path_name == "closed_curve" else "fig10"
@@ -79,41 +92,51 @@ def main() -> None:
                 save(f"fig9_lengths_{path_name}", plots.trajectory_lengths(result))
                 save(f"tensions_{path_name}_lp", plots.trajectory_tensions(result, robot))
             worst_node = summary["max_error_node"]
-            near_jump = min((abs(worst_node - k) for k in summary["tension_jumps"]),
-                            default=None)
+            near_jump = min((abs(worst_node - k) for k in summary["tension_jumps"]), default=None)
             path_rows.append(
                 f"| {tension_method} | {path_name} ({summary['nodes']} nodes) | "
                 f"{summary['min_sag'] * MM:.2f} to {summary['max_sag'] * MM:.1f} | "
                 f"{summary['max_abs_error'] * MM:.1f} (node {worst_node}, cable "
                 f"{summary['max_error_cable'] + 1}) | {summary['rmse'] * MM:.2f} | "
                 f"{len(summary['tension_jumps'])} | "
-                f"{'-' if near_jump is None else near_jump} |")
+                f"{'-' if near_jump is None else near_jump} |"
+            )
     # The effect of the statics: the same fits on data from the exact (coupled) statics.
     for tension_method in ("lp", "min_norm"):
-        model, data, check = train_surrogate(robot, tension_method, method=args.method,
-                                             epochs=args.epochs, statics="coupled")
+        model, data, check = train_surrogate(
+            robot, tension_method, method=args.method, epochs=args.epochs, statics="coupled"
+        )
         predicted = model.predict(check.points)
         truth = check.ik.sag_length
         model_rows.append(
             f"| {tension_method}, coupled | checking | "
             f"{_join(metrics.pearson_r(truth, predicted), '.4f')} | "
             f"{_join(metrics.rmse(truth, predicted), '.2f', MM)} | "
-            f"{_join(metrics.max_abs_error(truth, predicted), '.1f', MM)} |")
-        result = evaluate(robot, ellipse(nodes=360), tension_method=tension_method,
-                          statics="coupled", surrogate=model)
+            f"{_join(metrics.max_abs_error(truth, predicted), '.1f', MM)} |"
+        )
+        result = evaluate(
+            robot,
+            ellipse(nodes=360),
+            tension_method=tension_method,
+            statics="coupled",
+            surrogate=model,
+        )
         summary = result.summary
         path_rows.append(
             f"| {tension_method}, coupled | closed_curve ({summary['nodes']} nodes) | "
             f"{summary['min_sag'] * MM:.2f} to {summary['max_sag'] * MM:.1f} | "
             f"{summary['max_abs_error'] * MM:.1f} (node {summary['max_error_node']}, cable "
             f"{summary['max_error_cable'] + 1}) | {summary['rmse'] * MM:.2f} | "
-            f"{len(summary['tension_jumps'])} | - |")
+            f"{len(summary['tension_jumps'])} | - |"
+        )
     print("| tensions | data | r, cables 1-4 | RMSE | max abs error |")
     print("|---|---|---|---|---|")
     print("\n".join(model_rows))
     print()
-    print("| tensions | path | sag range | largest error | RMSE | tension jumps | "
-          "nodes from the largest error to the nearest jump |")
+    print(
+        "| tensions | path | sag range | largest error | RMSE | tension jumps | "
+        "nodes from the largest error to the nearest jump |"
+    )
     print("|---|---|---|---|---|---|---|")
     print("\n".join(path_rows))
     print(f"figures written to {out}/")

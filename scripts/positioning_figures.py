@@ -54,37 +54,49 @@ def main() -> None:
     started = time.perf_counter()
     for tension_method in ("lp", "min_norm"):
         model, _, _ = train_surrogate(robot, tension_method, epochs=args.epochs)
-        grid = workspace_map(robot, MODELS, shape=GRID, tension_method=tension_method,
-                             surrogate=model)
+        grid = workspace_map(
+            robot, MODELS, shape=GRID, tension_method=tension_method, surrogate=model
+        )
         cells = {name: [_cell(entry)] for name, entry in grid.summary().items()}
         for name, entry in grid.summary().items():
             error = grid.result.error[name]
             worst = grid.points[entry["max_node"]]
-            notes.append(f"{name} ({tension_method}): 99th percentile "
-                         f"{np.nanpercentile(error, 99) * MM:.2f} mm, median "
-                         f"{np.nanmedian(error) * MM:.2f} mm, max at {worst.round(2).tolist()}")
+            notes.append(
+                f"{name} ({tension_method}): 99th percentile "
+                f"{np.nanpercentile(error, 99) * MM:.2f} mm, median "
+                f"{np.nanmedian(error) * MM:.2f} mm, max at {worst.round(2).tolist()}"
+            )
         cells["nodes"] = [f"{grid.summary()['straight']['nodes']} grid points"]
-        for path_name, path in (("closed_curve", ellipse(nodes=360)),
-                                ("table_ii", table_ii(step=0.05))):
-            result = evaluate(robot, path, tension_method=tension_method, surrogate=model,
-                              position_error=MODELS)
+        for path_name, path in (
+            ("closed_curve", ellipse(nodes=360)),
+            ("table_ii", table_ii(step=0.05)),
+        ):
+            result = evaluate(
+                robot, path, tension_method=tension_method, surrogate=model, position_error=MODELS
+            )
             summary = result.summary["position_error"]
             for name in MODELS:
                 cells[name].append(_cell(summary[name]))
             cells["nodes"].append(f"{summary['straight']['nodes']} nodes")
-            save(f"position_error_{path_name}_{tension_method}",
-                 plots.position_error_along_path(result))
+            save(
+                f"position_error_{path_name}_{tension_method}",
+                plots.position_error_along_path(result),
+            )
         for name in MODELS:
             if name != "straight" or tension_method == "lp":
-                save(f"position_error_map_{name}_{tension_method}",
-                     plots.position_error_map(grid, name, z=1.0))
+                save(
+                    f"position_error_map_{name}_{tension_method}",
+                    plots.position_error_map(grid, name, z=1.0),
+                )
         if tension_method == "lp":  # the chords do not depend on the tensions
             rows["straight cables (chords)"] = cells["straight"]
         rows[f"decoupled statics, `{tension_method}`"] = cells["decoupled"]
         rows[f"27-rule ANFIS, `{tension_method}`"] = cells["surrogate"]
         counted.append(f"{tension_method}: " + ", ".join(cells["nodes"]))
-    print(f"positioning error, max / RMSE in mm (exact sagging cables; "
-          f"{time.perf_counter() - started:.1f} s in all)")
+    print(
+        f"positioning error, max / RMSE in mm (exact sagging cables; "
+        f"{time.perf_counter() - started:.1f} s in all)"
+    )
     print("| cable lengths from | workspace box | closed curve | Table II |")
     print("|---|---|---|---|")
     for name, cells in rows.items():

@@ -17,12 +17,18 @@ from cdpr.robot import Robot
 from cdpr.workspace import WorkspaceSample, sample_workspace
 
 
-def train_surrogate(robot: Robot, tension_method: str, *, method: str = "hybrid",
-                    epochs: int = 100, statics: str = "decoupled"
-                    ) -> tuple[ANFIS, WorkspaceSample, WorkspaceSample]:
+def train_surrogate(
+    robot: Robot,
+    tension_method: str,
+    *,
+    method: str = "hybrid",
+    epochs: int = 100,
+    statics: str = "decoupled",
+) -> tuple[ANFIS, WorkspaceSample, WorkspaceSample]:
     """The seed's surrogate for these tensions, with its training and checking samples."""
-    options = dict(sampling="uniform", cable_model="catenary", tension_method=tension_method,
-                   statics=statics)
+    options = dict(
+        sampling="uniform", cable_model="catenary", tension_method=tension_method, statics=statics
+    )
     data = sample_workspace(robot, 3998, seed=1, **options)
     check = sample_workspace(robot, 1001, seed=2, **options)
     model = ANFIS(mfs_per_input=3, mf_type="gauss", method=method, epochs=epochs, seed=0)

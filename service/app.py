@@ -44,8 +44,9 @@ API_VERSION = "1.0.0"
 
 
 class ProblemField(BaseModel):
-    loc: list[str | int] = Field(description="Where: `body`, `query` or `path` first, then "
-                                 "keys and 0-based indices")
+    loc: list[str | int] = Field(
+        description="Where: `body`, `query` or `path` first, then keys and 0-based indices"
+    )
     field: str = Field(description="The same path written `a.b[0][1]`")
     message: str = Field(description="What is wrong with it")
     type: str = Field(description="The kind of error, e.g. `missing`, `less_than_equal`")
@@ -60,26 +61,28 @@ class Problem(BaseModel):
     detail: str = Field(description="What went wrong with this request")
     instance: str | None = Field(default=None, description="The path of the request")
     errors: list[ProblemField] | None = Field(
-        default=None, description="For validation errors: each bad field")
+        default=None, description="For validation errors: each bad field"
+    )
 
 
 def _startup(app: FastAPI) -> None:
     settings: Settings = app.state.settings
     if settings.bootstrap_token is not None:
-        keys_service.ensure_bootstrap_token(app.state.db,
-                                            settings.bootstrap_token.get_secret_value())
+        keys_service.ensure_bootstrap_token(
+            app.state.db, settings.bootstrap_token.get_secret_value()
+        )
 
 
 def _custom_openapi(app: FastAPI) -> dict[str, Any]:
     if app.openapi_schema is None:
-        schema = get_openapi(title=app.title, version=app.version,
-                             description=app.description, routes=app.routes)
+        schema = get_openapi(
+            title=app.title, version=app.version, description=app.description, routes=app.routes
+        )
         schemas = schema.setdefault("components", {}).setdefault("schemas", {})
         problem = Problem.model_json_schema(ref_template="#/components/schemas/{model}")
         schemas.update(problem.pop("$defs", {}))
         schemas["Problem"] = problem
-        schema["components"]["securitySchemes"] = {
-            "bearer": {"type": "http", "scheme": "bearer"}}
+        schema["components"]["securitySchemes"] = {"bearer": {"type": "http", "scheme": "bearer"}}
         # Everything under /api needs a token; the probes (/healthz, /readyz, /metrics) do not.
         for path, operations in schema.get("paths", {}).items():
             if path.startswith("/api/"):
@@ -89,8 +92,12 @@ def _custom_openapi(app: FastAPI) -> dict[str, Any]:
     return app.openapi_schema
 
 
-def create_app(settings: Settings | None = None, *, database: Database | None = None,
-               enqueue: Enqueue | None = None) -> FastAPI:
+def create_app(
+    settings: Settings | None = None,
+    *,
+    database: Database | None = None,
+    enqueue: Enqueue | None = None,
+) -> FastAPI:
     """Build the service. Migrations are not run here (``cdpr-sag serve`` runs them first).
 
     ``enqueue(job_id)`` puts a job on the queue (default: the huey queue of ``settings``).
@@ -114,7 +121,7 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
         title="CDPR-Sag",
         version=API_VERSION,
         description="Inverse kinematics with cable sag for cable-driven parallel robots. "
-                    "SI units; errors are RFC 9457 problem+json. See docs/api.md.",
+        "SI units; errors are RFC 9457 problem+json. See docs/api.md.",
         lifespan=lifespan,
         default_response_class=FastJSONResponse,
         # /docs and /redoc are served from the package (service/dashboard/docs.py), not a CDN.
@@ -127,13 +134,17 @@ def create_app(settings: Settings | None = None, *, database: Database | None = 
     app.state.principal_cache = PrincipalCache(settings.auth_cache_seconds)
     app.state.robot_cache = RobotCache()
     app.state.surrogates = Surrogates(db)
-    app.state.ik = IKServices(settings=settings, batcher=IKBatcher(),
-                              surrogates=app.state.surrogates)
+    app.state.ik = IKServices(
+        settings=settings, batcher=IKBatcher(), surrogates=app.state.surrogates
+    )
     app.state.fk_batcher = FKBatcher()
     app.state.enqueue = enqueue if enqueue is not None else make_enqueue(settings)
     install_error_handlers(app)
-    app.add_middleware(BodyLimitMiddleware, max_body_bytes=settings.max_body_bytes,
-                       body_timeout=settings.body_timeout_seconds)
+    app.add_middleware(
+        BodyLimitMiddleware,
+        max_body_bytes=settings.max_body_bytes,
+        body_timeout=settings.body_timeout_seconds,
+    )
     app.add_middleware(MetricsMiddleware)
     # The hot route first: routes are matched in order.
     app.include_router(kinematics_router)

@@ -18,8 +18,12 @@ from service.kit.settings import Settings
 logger = logging.getLogger("workers.reaper")
 
 
-def reap_once(db: Database, settings: Settings, enqueue: Callable[[str], None],
-              pending: Callable[[], int] | None = None) -> list[str]:
+def reap_once(
+    db: Database,
+    settings: Settings,
+    enqueue: Callable[[str], None],
+    pending: Callable[[], int] | None = None,
+) -> list[str]:
     """One pass; ``pending()`` counts the messages waiting in the queue (None: unknown)."""
     waiting = None
     if pending is not None:
@@ -27,8 +31,12 @@ def reap_once(db: Database, settings: Settings, enqueue: Callable[[str], None],
             waiting = int(pending())
         except Exception:  # the queue is unreachable: assume messages may be missing
             logger.exception("could not count the queue's messages")
-    ids = repository.reap(db, stale_seconds=settings.job_stale_seconds,
-                          requeue_seconds=settings.job_requeue_seconds, queue_pending=waiting)
+    ids = repository.reap(
+        db,
+        stale_seconds=settings.job_stale_seconds,
+        requeue_seconds=settings.job_requeue_seconds,
+        queue_pending=waiting,
+    )
     enqueued, failed = [], []
     reason = None
     for job_id in ids:
@@ -39,17 +47,26 @@ def reap_once(db: Database, settings: Settings, enqueue: Callable[[str], None],
             failed.append(job_id)
             reason = storage.storage_fault(error) or f"{type(error).__name__}: {error}"
     if failed:
-        logger.error("reaper could not enqueue %d job(s) (%s): %s; they stay queued and are "
-                     "retried after CDPR_JOB_REQUEUE_SECONDS", len(failed), reason,
-                     ", ".join(failed))
+        logger.error(
+            "reaper could not enqueue %d job(s) (%s): %s; they stay queued and are "
+            "retried after CDPR_JOB_REQUEUE_SECONDS",
+            len(failed),
+            reason,
+            ", ".join(failed),
+        )
     if enqueued:
         logger.info("reaper enqueued %d job(s): %s", len(enqueued), ", ".join(enqueued))
     return enqueued
 
 
 class Reaper:
-    def __init__(self, db: Database, settings: Settings, enqueue: Callable[[str], None],
-                 pending: Callable[[], int] | None = None) -> None:
+    def __init__(
+        self,
+        db: Database,
+        settings: Settings,
+        enqueue: Callable[[str], None],
+        pending: Callable[[], int] | None = None,
+    ) -> None:
         self.db, self.settings, self.enqueue, self.pending = db, settings, enqueue, pending
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="reaper", daemon=True)

@@ -48,8 +48,9 @@ class RunningJob:
         self.last_progress: dict[str, Any] | None = None  # what the client saw last
         self._last_write = 0.0
         self._done = threading.Event()
-        self._beater = threading.Thread(target=self._beat, name=f"heartbeat-{self.job_id[:8]}",
-                                        daemon=True)
+        self._beater = threading.Thread(
+            target=self._beat, name=f"heartbeat-{self.job_id[:8]}", daemon=True
+        )
 
     # -- JobContext ------------------------------------------------------------------------
     def check(self) -> None:
@@ -104,8 +105,13 @@ class RunningJob:
             self._write()
 
 
-def execute(db: Database, settings: Settings, job_id: str, worker: str | None = None,
-            enqueue: Callable[[str], None] | None = None) -> Outcome:
+def execute(
+    db: Database,
+    settings: Settings,
+    job_id: str,
+    worker: str | None = None,
+    enqueue: Callable[[str], None] | None = None,
+) -> Outcome:
     """Claim ``job_id`` and run it to an end; ``skipped`` if another worker holds it, it is no
     longer queued (a duplicate message) or it waits for another job. Once it succeeded, the
     jobs that waited for it are put on the queue with ``enqueue`` (else the reaper finds them)."""
@@ -147,8 +153,9 @@ def execute(db: Database, settings: Settings, job_id: str, worker: str | None = 
         return "failed"
     except Exception as error:
         logger.exception("job %s crashed", job_id)
-        repository.end(db, job_id, claim.lease, "failed",
-                       f"internal error ({type(error).__name__}): {error}")
+        repository.end(
+            db, job_id, claim.lease, "failed", f"internal error ({type(error).__name__}): {error}"
+        )
         return "failed"
 
 
@@ -177,32 +184,45 @@ def _finish(db: Database, settings: Settings, job: RunningJob, commit: Any) -> b
     is not momentary: the job waits for space (:func:`_wait_for_storage`)."""
     for attempt in range(FINISH_RETRIES):
         try:
-            return repository.finish(db, job.job_id, job.lease, commit,
-                                     progress=job.last_progress)
+            return repository.finish(db, job.job_id, job.lease, commit, progress=job.last_progress)
         except OperationalError as error:
             reason = storage.storage_fault(error)
             if reason is not None:
                 return _wait_for_storage(db, settings, job, commit, reason)
-            logger.warning("finishing job %s: database unavailable (try %d of %d)", job.job_id,
-                           attempt + 1, FINISH_RETRIES, exc_info=True)
+            logger.warning(
+                "finishing job %s: database unavailable (try %d of %d)",
+                job.job_id,
+                attempt + 1,
+                FINISH_RETRIES,
+                exc_info=True,
+            )
             time.sleep(0.5 * 2**attempt)
     return None
 
 
-def _wait_for_storage(db: Database, settings: Settings, job: RunningJob, commit: Any,
-                      reason: str) -> bool:
+def _wait_for_storage(
+    db: Database, settings: Settings, job: RunningJob, commit: Any, reason: str
+) -> bool:
     """Keep the result and try to store it every second until space is back (the job stays
     `running`, its heartbeat kept and its progress saying so, where the database still takes
     such a small write); StorageStayedFull after ``job_storage_wait_seconds``."""
     wait = settings.job_storage_wait_seconds
     started = utc_now()
     deadline = time.monotonic() + wait
-    logger.error("job %s: its result cannot be stored: %s; waiting up to %g s for space "
-                 "(the job stays running)", job.job_id, reason, wait)
+    logger.error(
+        "job %s: its result cannot be stored: %s; waiting up to %g s for space "
+        "(the job stays running)",
+        job.job_id,
+        reason,
+        wait,
+    )
     storage.faults.record(reason)
-    waiting = {"stage": "waiting_for_storage", "reason": f"the result is kept in the worker "
-               f"and stored when space is back: {reason}", "since": iso(started),
-               "fraction": (job.last_progress or {}).get("fraction", 1.0)}
+    waiting = {
+        "stage": "waiting_for_storage",
+        "reason": f"the result is kept in the worker and stored when space is back: {reason}",
+        "since": iso(started),
+        "fraction": (job.last_progress or {}).get("fraction", 1.0),
+    }
     while True:
         try:
             state = repository.heartbeat(db, job.job_id, job.lease, waiting)
@@ -213,15 +233,16 @@ def _wait_for_storage(db: Database, settings: Settings, job: RunningJob, commit:
         if time.monotonic() >= deadline:
             raise StorageStayedFull(
                 f"the result could not be stored: the storage stayed full for {wait:g} s "
-                f"({reason}); nothing was stored. Free space, then submit the job again")
+                f"({reason}); nothing was stored. Free space, then submit the job again"
+            )
         time.sleep(min(STORAGE_RETRY_SECONDS, max(0.0, deadline - time.monotonic())))
         try:  # the progress the client saw before the wait (not "waiting") with the result
-            finished = repository.finish(db, job.job_id, job.lease, commit,
-                                         progress=job.last_progress or {"fraction": 1.0})
+            finished = repository.finish(
+                db, job.job_id, job.lease, commit, progress=job.last_progress or {"fraction": 1.0}
+            )
         except OperationalError as error:
             if storage.storage_fault(error) is None:
-                logger.warning("storing job %s: database unavailable", job.job_id,
-                               exc_info=True)
+                logger.warning("storing job %s: database unavailable", job.job_id, exc_info=True)
             continue
         logger.info("job %s: space is back, its result is stored", job.job_id)
         return finished
@@ -231,9 +252,13 @@ def _fail_for_storage(db: Database, job: RunningJob, message: str) -> Outcome:
     try:
         ended = repository.end(db, job.job_id, job.lease, "failed", message)
     except OperationalError as error:
-        logger.error("job %s: %s; its failure could not be recorded either (%s): it stays "
-                     "running until a reaper takes it", job.job_id, message,
-                     storage.storage_fault(error) or error)
+        logger.error(
+            "job %s: %s; its failure could not be recorded either (%s): it stays "
+            "running until a reaper takes it",
+            job.job_id,
+            message,
+            storage.storage_fault(error) or error,
+        )
         return "lost"
     logger.error("job %s failed: %s", job.job_id, message)
     return "failed" if ended else _after_stop(db, job)
@@ -242,10 +267,12 @@ def _fail_for_storage(db: Database, job: RunningJob, message: str) -> Outcome:
 def _after_stop(db: Database, job: RunningJob) -> Outcome:
     """The handler stopped, or finish() refused: a requested cancel ends the job (if this
     worker still holds it); otherwise the lease went to another attempt."""
-    if (repository.cancel_requested(db, job.job_id)
-            and repository.end(db, job.job_id, job.lease, "cancelled")):
+    if repository.cancel_requested(db, job.job_id) and repository.end(
+        db, job.job_id, job.lease, "cancelled"
+    ):
         logger.info("job %s cancelled", job.job_id)
         return "cancelled"
-    logger.warning("job %s: lease lost (reaped after a stale heartbeat); result dropped",
-                   job.job_id)
+    logger.warning(
+        "job %s: lease lost (reaped after a stale heartbeat); result dropped", job.job_id
+    )
     return "lost"

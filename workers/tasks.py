@@ -34,8 +34,12 @@ def bind(huey: Huey, settings: Settings, database: Database | None = None) -> An
     """Make ``huey``'s task run jobs in this process (idempotent per instance); the task."""
 
     def run(job_id: str) -> None:
-        runner.execute(database if database is not None else _database(settings), settings,
-                       job_id, enqueue=lambda dependent: task(dependent))
+        runner.execute(
+            database if database is not None else _database(settings),
+            settings,
+            job_id,
+            enqueue=lambda dependent: task(dependent),
+        )
 
     task = queue.job_task(huey, run)
     return task
@@ -46,6 +50,12 @@ def create_consumer(huey: Huey, *, threads: int = 2) -> Consumer:
     # An idle consumer polls the queue with exponential backoff; capped at 0.5 s (huey's default
     # is 10 s), so a job submitted to an idle worker starts within half a second. A poll is one
     # cheap query (Redis blocks instead of polling).
-    return huey.create_consumer(workers=threads, worker_type="thread", periodic=True,
-                                check_worker_health=True, initial_delay=0.05, backoff=1.15,
-                                max_delay=0.5)
+    return huey.create_consumer(
+        workers=threads,
+        worker_type="thread",
+        periodic=True,
+        check_worker_health=True,
+        initial_delay=0.05,
+        backoff=1.15,
+        max_delay=0.5,
+    )

@@ -7,11 +7,12 @@ or back-propagation, k outputs at once; ``metrics`` holds the error measures of 
 Example (the seed paper's four parallel models, trained together)::
 
     from cdpr.anfis import ANFIS
+
     model = ANFIS(mfs_per_input=3, mf_type="gauss", method="hybrid", epochs=100)
     model.fit(points, sag, X_check=check_points, y_check=check_sag)  # sag: (n, 4)
-    model.predict(poses)           # (m, 4)
-    model.history_.check_rmse      # (epochs, 4)
-    write_fis(model, "out/")       # out/anfis_out1.fis ... anfis_out4.fis
+    model.predict(poses)  # (m, 4)
+    model.history_.check_rmse  # (epochs, 4)
+    write_fis(model, "out/")  # out/anfis_out1.fis ... anfis_out4.fis
 """
 
 from cdpr.anfis.fis import read_fis, write_fis

@@ -77,6 +77,7 @@ def mackey_glass() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Example 4: X_train (500, 4), y_train (500,), X_check (500, 4), y_check (500,)."""
     series = mackey_glass_series()
     t = np.arange(118, 1118)
-    data = np.column_stack([series[t - 18], series[t - 12], series[t - 6], series[t],
-                            series[t + 6]])
+    data = np.column_stack(
+        [series[t - 18], series[t - 12], series[t - 6], series[t], series[t + 6]]
+    )
     return data[:500, :4], data[:500, 4], data[500:, :4], data[500:, 4]

@@ -229,9 +229,7 @@ def evaluate(
     return out
 
 
-def output_jacobian(
-    firing: Firing, rule_out: FloatArray, y_hat: FloatArray
-) -> list[FloatArray]:
+def output_jacobian(firing: Firing, rule_out: FloatArray, y_hat: FloatArray) -> list[FloatArray]:
     """Derivatives of each output in each premise parameter, per sample.
 
     With nu_j = mu_j / S_j (S_j = sum_m mu_j[m]) and y = sum_r f_r prod_j nu_j[r_j],

@@ -45,13 +45,16 @@ def default_names(n_inputs: int, n_outputs: int) -> tuple[list[str], list[str]]:
     ``input1``, … and ``output1``, …"""
     if n_inputs == len(SAG_INPUTS):
         return list(SAG_INPUTS), [f"sag_{o + 1}" for o in range(n_outputs)]
-    return [f"input{j + 1}" for j in range(n_inputs)], [f"output{o + 1}" for o in
-                                                         range(n_outputs)]
+    return [f"input{j + 1}" for j in range(n_inputs)], [f"output{o + 1}" for o in range(n_outputs)]
 
 
-def to_fis_texts(model: ANFIS, name: str = "anfis", *,
-                 input_names: Sequence[str] | None = None,
-                 output_names: Sequence[str] | None = None) -> list[str]:
+def to_fis_texts(
+    model: ANFIS,
+    name: str = "anfis",
+    *,
+    input_names: Sequence[str] | None = None,
+    output_names: Sequence[str] | None = None,
+) -> list[str]:
     """The ``.fis`` text of each output of a fitted model.
 
     Inputs and outputs are named by ``input_names`` and ``output_names`` (default
@@ -66,28 +69,50 @@ def to_fis_texts(model: ANFIS, name: str = "anfis", *,
     inputs = list(input_names) if input_names is not None else inputs
     outputs = list(output_names) if output_names is not None else outputs
     if len(inputs) != d or len(outputs) != model.n_outputs_:
-        raise ValueError(f"`input_names` and `output_names` need {d} and {model.n_outputs_} "
-                         f"names, got {len(inputs)} and {len(outputs)}")
+        raise ValueError(
+            f"`input_names` and `output_names` need {d} and {model.n_outputs_} "
+            f"names, got {len(inputs)} and {len(outputs)}"
+        )
     for label in (*inputs, *outputs):
         if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", label):
-            raise ValueError(f"a `.fis` variable name is a letter then letters, digits or "
-                             f"`_`, got {label!r}")
+            raise ValueError(
+                f"a `.fis` variable name is a letter then letters, digits or `_`, got {label!r}"
+            )
     texts = []
     for o in range(model.n_outputs_):
         system = f"{name}_out{o + 1}" if model.n_outputs_ > 1 else name
         lines = [
-            "[System]", f"Name='{system}'", "Type='sugeno'", "Version=2.0",
-            f"NumInputs={d}", "NumOutputs=1", f"NumRules={n_rules}", "AndMethod='prod'",
-            "OrMethod='probor'", "ImpMethod='prod'", "AggMethod='sum'", "DefuzzMethod='wtaver'",
+            "[System]",
+            f"Name='{system}'",
+            "Type='sugeno'",
+            "Version=2.0",
+            f"NumInputs={d}",
+            "NumOutputs=1",
+            f"NumRules={n_rules}",
+            "AndMethod='prod'",
+            "OrMethod='probor'",
+            "ImpMethod='prod'",
+            "AggMethod='sum'",
+            "DefuzzMethod='wtaver'",
         ]
         for j, params in enumerate(model.premise_):
-            lines += ["", f"[Input{j + 1}]", f"Name='{inputs[j]}'",
-                      f"Range={_vector(model.input_range_[j])}", f"NumMFs={params.shape[1]}"]
+            lines += [
+                "",
+                f"[Input{j + 1}]",
+                f"Name='{inputs[j]}'",
+                f"Range={_vector(model.input_range_[j])}",
+                f"NumMFs={params.shape[1]}",
+            ]
             for m, p in enumerate(params[o]):
                 matlab = _vector(p[list(family.matlab_order)])
                 lines.append(f"MF{m + 1}='in{j + 1}mf{m + 1}':'{family.matlab_name}',{matlab}")
-        lines += ["", "[Output1]", f"Name='{outputs[o]}'",
-                  f"Range={_vector(model.output_range_[o])}", f"NumMFs={n_rules}"]
+        lines += [
+            "",
+            "[Output1]",
+            f"Name='{outputs[o]}'",
+            f"Range={_vector(model.output_range_[o])}",
+            f"NumMFs={n_rules}",
+        ]
         for r in range(n_rules):
             lines.append(f"MF{r + 1}='out1mf{r + 1}':'linear',{_vector(model.consequents_[o, r])}")
         lines += ["", "[Rules]"]
@@ -172,8 +197,9 @@ def _parse(text: str, max_rules: int | None = None, max_mfs: int | None = None) 
         lines = sections.get(f"Input{j + 1}")
         if lines is None:
             raise ValueError(f"`.fis` file lacks section [Input{j + 1}]")
-        mfs = sorted((int(m.group(1)), m.group(3), _floats(m.group(4)))
-                     for m in map(_MF.match, lines) if m)
+        mfs = sorted(
+            (int(m.group(1)), m.group(3), _floats(m.group(4))) for m in map(_MF.match, lines) if m
+        )
         if len(mfs) != int(_keys(lines).get("NumMFs", len(mfs))):
             raise ValueError(f"[Input{j + 1}] `NumMFs` does not match its MF lines")
         params = []
@@ -195,8 +221,9 @@ def _parse(text: str, max_rules: int | None = None, max_mfs: int | None = None) 
         raise ValueError(f"every input must use one MF type, got {sorted(family_names)}")
     outputs = []
     out_lines = sections.get("Output1", [])
-    for m in sorted((int(m.group(1)), m.group(3), _floats(m.group(4)))
-                    for m in map(_MF.match, out_lines) if m):
+    for m in sorted(
+        (int(m.group(1)), m.group(3), _floats(m.group(4))) for m in map(_MF.match, out_lines) if m
+    ):
         _, kind, values = m
         if kind == "constant" and values.size == 1:
             values = np.concatenate([np.zeros(n_inputs), values])
@@ -222,12 +249,23 @@ def _parse(text: str, max_rules: int | None = None, max_mfs: int | None = None) 
         rules.append(antecedent - 1)
         consequents.append(outputs[output - 1])
     out_range = _floats(_keys(out_lines).get("Range", "[0 1]").strip("[]"))
-    return (family_names.pop(), premise, np.array(rules, dtype=np.int64),
-            np.array(consequents), np.array(ranges), out_range)
+    return (
+        family_names.pop(),
+        premise,
+        np.array(rules, dtype=np.int64),
+        np.array(consequents),
+        np.array(ranges),
+        out_range,
+    )
 
 
-def from_fis_texts(texts: Sequence[str], *, single_output: bool = False,
-                   max_rules: int | None = None, max_mfs: int | None = None) -> ANFIS:
+def from_fis_texts(
+    texts: Sequence[str],
+    *,
+    single_output: bool = False,
+    max_rules: int | None = None,
+    max_mfs: int | None = None,
+) -> ANFIS:
     """A fitted :class:`~cdpr.anfis.ANFIS` from ``.fis`` texts, one output per text.
 
     All texts must share the structure (membership family, functions per input, rule list).
@@ -251,14 +289,23 @@ def from_fis_texts(texts: Sequence[str], *, single_output: bool = False,
         same_rules = other[2].shape == rules.shape and np.array_equal(other[2], rules)
         same_mfs = [p.shape for p in other[1]] == [p.shape for p in premise0]
         if other[0] != family or not same_rules or not same_mfs:
-            mismatch = FisError("all `.fis` files of one model must share MF type, MF counts, "
-                                "rules; this one differs from the first")
+            mismatch = FisError(
+                "all `.fis` files of one model must share MF type, MF counts, "
+                "rules; this one differs from the first"
+            )
             mismatch.text = index
             raise mismatch
     premise = [np.stack([p[1][j] for p in parsed]) for j in range(len(premise0))]
     consequents = np.stack([p[3] for p in parsed])
     check_structure(FAMILIES[family].n_params, premise, consequents, rules)
     model = ANFIS(mfs_per_input=[p.shape[1] for p in premise0], mf_type=family)
-    model._set_state(premise, consequents, rules, ranges, single_output and len(texts) == 1,
-                     family, output_range=np.stack([p[5] for p in parsed]))
+    model._set_state(
+        premise,
+        consequents,
+        rules,
+        ranges,
+        single_output and len(texts) == 1,
+        family,
+        output_range=np.stack([p[5] for p in parsed]),
+    )
     return model

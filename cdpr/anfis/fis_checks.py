@@ -83,8 +83,7 @@ def _sections(text: str) -> dict[str, _Section]:
     return sections
 
 
-def _integer(value: str, what: str, number: int, *, low: int = 1,
-             high: int | None = None) -> int:
+def _integer(value: str, what: str, number: int, *, low: int = 1, high: int | None = None) -> int:
     if not _INTEGER.fullmatch(value):
         raise FisError(f"{what} must be a whole number, got {value[:40]!r}", line=number)
     count = int(value)
@@ -116,43 +115,57 @@ def _range(section: _Section, name: str, *, strict: bool) -> None:
         raise FisError(f"[{name}] `Range` must be [low high], got {value[:40]!r}", line=number)
     bounds = _numbers(inner[1:-1], f"[{name}] `Range`", number)
     if len(bounds) != 2:
-        raise FisError(f"[{name}] `Range` must be two numbers [low high], got {len(bounds)}",
-                       line=number)
+        raise FisError(
+            f"[{name}] `Range` must be two numbers [low high], got {len(bounds)}", line=number
+        )
     if bounds[0] > bounds[1] or (strict and bounds[0] == bounds[1]):
         relation = "<" if strict else "<="
-        raise FisError(f"[{name}] `Range` must have low {relation} high, got {value[:40]!r}",
-                       line=number)
+        raise FisError(
+            f"[{name}] `Range` must have low {relation} high, got {value[:40]!r}", line=number
+        )
 
 
-def _functions(section: _Section, name: str, max_mfs: int | None) -> list[tuple[int, str, str,
-                                                                                list[float]]]:
+def _functions(
+    section: _Section, name: str, max_mfs: int | None
+) -> list[tuple[int, str, str, list[float]]]:
     """(line, type, index text, parameters) of every MF line, checked against `NumMFs`."""
     found: dict[int, tuple[int, str, str, list[float]]] = {}
     for number, line in section.lines:
         if not line.startswith("MF"):
             if "=" not in line:
-                raise FisError(f"[{name}]: not a `key=value` or MF line: {line[:80]!r}",
-                               line=number)
+                raise FisError(
+                    f"[{name}]: not a `key=value` or MF line: {line[:80]!r}", line=number
+                )
             continue
         match = _MF.fullmatch(line)
         if match is None:
-            raise FisError(f"[{name}]: cannot read membership function line {line[:80]!r}",
-                           line=number)
+            raise FisError(
+                f"[{name}]: cannot read membership function line {line[:80]!r}", line=number
+            )
         index = _integer(match.group(1), f"[{name}] MF number", number)
         if index in found:
             raise FisError(f"[{name}] MF{index} appears twice", line=number)
-        found[index] = (number, match.group(3), match.group(1),
-                        _numbers(match.group(4), f"[{name}] MF{index}", number))
+        found[index] = (
+            number,
+            match.group(3),
+            match.group(1),
+            _numbers(match.group(4), f"[{name}] MF{index}", number),
+        )
     keys = section.keys()
     if "NumMFs" in keys:
         number, value = keys["NumMFs"]
         declared = _integer(value, f"[{name}] `NumMFs`", number, high=max_mfs)
         if sorted(found) != list(range(1, declared + 1)):
-            raise FisError(f"[{name}] `NumMFs` is {declared} but its MF lines are numbered "
-                           f"{sorted(found)[:12]}", line=number)
+            raise FisError(
+                f"[{name}] `NumMFs` is {declared} but its MF lines are numbered "
+                f"{sorted(found)[:12]}",
+                line=number,
+            )
     elif max_mfs is not None and len(found) > max_mfs:
-        raise FisError(f"[{name}] has {len(found)} membership functions; at most {max_mfs}",
-                       line=section.header)
+        raise FisError(
+            f"[{name}] has {len(found)} membership functions; at most {max_mfs}",
+            line=section.header,
+        )
     if not found:
         raise FisError(f"[{name}] has no membership function", line=section.header)
     return [found[index] for index in sorted(found)]
@@ -165,17 +178,23 @@ def _input(section: _Section, j: int, max_mfs: int | None) -> int:
     for number, kind, index, values in functions:
         family = _FAMILY.get(kind)
         if family is None:
-            raise FisError(f"[{name}] MF{index}: input MF type must be one of "
-                           f"{sorted(_FAMILY)}, got {kind!r}", line=number)
+            raise FisError(
+                f"[{name}] MF{index}: input MF type must be one of {sorted(_FAMILY)}, got {kind!r}",
+                line=number,
+            )
         if len(values) != family.n_params:
-            raise FisError(f"[{name}] MF{index}: {kind} needs {family.n_params} parameters, "
-                           f"got {len(values)}", line=number)
+            raise FisError(
+                f"[{name}] MF{index}: {kind} needs {family.n_params} parameters, got {len(values)}",
+                line=number,
+            )
         for position, value in enumerate(values):
             internal = family.matlab_order[position]
             if internal in family.width_indices and value == 0.0:
-                raise FisError(f"[{name}] MF{index}: {kind}'s "
-                               f"`{family.parameter_names[internal]}` must not be 0",
-                               line=number)
+                raise FisError(
+                    f"[{name}] MF{index}: {kind}'s "
+                    f"`{family.parameter_names[internal]}` must not be 0",
+                    line=number,
+                )
     return len(functions)
 
 
@@ -183,39 +202,55 @@ def _output(section: _Section, n_inputs: int) -> int:
     _range(section, "Output1", strict=False)
     functions = _functions(section, "Output1", None)
     for number, kind, index, values in functions:
-        if not ((kind == "linear" and len(values) == n_inputs + 1)
-                or (kind == "constant" and len(values) == 1)):
-            raise FisError(f"[Output1] MF{index}: output MFs must be linear with "
-                           f"{n_inputs + 1} parameters (or constant with 1), got {kind!r} with "
-                           f"{len(values)}", line=number)
+        if not (
+            (kind == "linear" and len(values) == n_inputs + 1)
+            or (kind == "constant" and len(values) == 1)
+        ):
+            raise FisError(
+                f"[Output1] MF{index}: output MFs must be linear with "
+                f"{n_inputs + 1} parameters (or constant with 1), got {kind!r} with "
+                f"{len(values)}",
+                line=number,
+            )
     return len(functions)
 
 
-def _rules(section: _Section, n_mfs: list[int], n_outputs: int,
-           max_rules: int | None) -> None:
+def _rules(section: _Section, n_mfs: list[int], n_outputs: int, max_rules: int | None) -> None:
     count = 0
     for number, line in section.lines:
         match = _RULE.fullmatch(line)
         if match is None:
-            raise FisError(f"cannot read rule line {line[:80]!r} (`i1 i2 ..., o (1) : 1`)",
-                           line=number)
+            raise FisError(
+                f"cannot read rule line {line[:80]!r} (`i1 i2 ..., o (1) : 1`)", line=number
+            )
         count += 1
         if max_rules is not None and count > max_rules:
-            raise FisError(f"[Rules] holds more than {max_rules} rules, the limit",
-                           line=number)
+            raise FisError(f"[Rules] holds more than {max_rules} rules, the limit", line=number)
         antecedent = match.group(1).split()
         if len(antecedent) != len(n_mfs):
-            raise FisError(f"rule {line[:80]!r} must name one membership function for each "
-                           f"of the {len(n_mfs)} inputs", line=number)
+            raise FisError(
+                f"rule {line[:80]!r} must name one membership function for each "
+                f"of the {len(n_mfs)} inputs",
+                line=number,
+            )
         for j, token in enumerate(antecedent):
-            _integer(token, f"rule {line[:80]!r} must name one MF of each input: input "
-                     f"{j + 1}'s", number, high=n_mfs[j])
-        _integer(match.group(2).strip(), f"rule {line[:80]!r}: its output function", number,
-                 high=n_outputs)
+            _integer(
+                token,
+                f"rule {line[:80]!r} must name one MF of each input: input {j + 1}'s",
+                number,
+                high=n_mfs[j],
+            )
+        _integer(
+            match.group(2).strip(),
+            f"rule {line[:80]!r}: its output function",
+            number,
+            high=n_outputs,
+        )
         weight = _numbers(match.group(3), f"rule {line[:80]!r}: its weight", number)
         if weight != [1.0] or match.group(4).strip() != "1":
-            raise FisError(f"rule {line[:80]!r}: only weight 1 and AND (1) are supported",
-                           line=number)
+            raise FisError(
+                f"rule {line[:80]!r}: only weight 1 and AND (1) are supported", line=number
+            )
     if count == 0:
         raise FisError("[Rules] holds no rule", line=section.header)
 
@@ -236,8 +271,10 @@ def check_text(text: str, *, max_rules: int | None = None, max_mfs: int | None =
     system = sections["System"].keys()
     for key, expected in SYSTEM.items():
         if key in system and system[key][1].lower() != expected:
-            raise FisError(f"[System] `{key}` must be {expected!r}, got {system[key][1]!r}",
-                           line=system[key][0])
+            raise FisError(
+                f"[System] `{key}` must be {expected!r}, got {system[key][1]!r}",
+                line=system[key][0],
+            )
     if "NumInputs" not in system:
         raise FisError("[System] lacks `NumInputs`", line=sections["System"].header)
     number, value = system["NumInputs"]
@@ -255,10 +292,14 @@ def check_text(text: str, *, max_rules: int | None = None, max_mfs: int | None =
         number, value = system["NumRules"]
         declared = _integer(value, "[System] `NumRules`", number, low=0)
         if max_rules is not None and declared > max_rules:
-            raise FisError(f"[System] `NumRules` is {declared}: more than {max_rules} rules, "
-                           "the limit", line=number)
+            raise FisError(
+                f"[System] `NumRules` is {declared}: more than {max_rules} rules, the limit",
+                line=number,
+            )
     _rules(sections["Rules"], n_mfs, n_outputs, max_rules)
     written = len(sections["Rules"].lines)
     if declared is not None and declared != written:
-        raise FisError(f"[System] `NumRules` is {declared} but [Rules] holds {written} rules",
-                       line=system["NumRules"][0])
+        raise FisError(
+            f"[System] `NumRules` is {declared} but [Rules] holds {written} rules",
+            line=system["NumRules"][0],
+        )

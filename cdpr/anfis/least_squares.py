@@ -40,8 +40,9 @@ class LeastSquares:
         if self._buffer is None or self._buffer.shape != (k, d + 1, R, m):
             self._buffer = np.empty((k, d + 1, R, m))
         standardised = (X - self.mean) / self.scale
-        np.multiply(standardised.T[None, :, None, :], normalized[:, None, :, :],
-                    out=self._buffer[:, :d])
+        np.multiply(
+            standardised.T[None, :, None, :], normalized[:, None, :, :], out=self._buffer[:, :d]
+        )
         self._buffer[:, d] = normalized
         return self._buffer.reshape(k, (d + 1) * R, m)
 
@@ -76,14 +77,16 @@ class NormalEquations:
         (kept for :meth:`refine` and :meth:`solve_system`)."""
         size = self.gram.shape[1]
         ridge = np.maximum(
-            self.owner.regularization * np.trace(self.gram, axis1=1, axis2=2) / size, 1e-12)
+            self.owner.regularization * np.trace(self.gram, axis1=1, axis2=2) / size, 1e-12
+        )
         system = self.gram.copy()
         system[:, np.arange(size), np.arange(size)] += ridge[:, None]
         self.system, self.ridge = system, ridge
         return np.asarray(np.linalg.solve(system, self.rhs[..., None]))
 
-    def residual_product(self, design_t: FloatArray, targets: FloatArray,
-                         theta: FloatArray) -> FloatArray:
+    def residual_product(
+        self, design_t: FloatArray, targets: FloatArray, theta: FloatArray
+    ) -> FloatArray:
         """A block's A^T (y - A theta), (k, size, 1): the refinement's right-hand side, from
         the residual itself (not from A^T A, whose forming loses the digits to recover)."""
         residual = targets[:, None, :] - np.matmul(theta.transpose(0, 2, 1), design_t)

@@ -117,9 +117,19 @@ class ANFIS:
     # -- hyper-parameters -------------------------------------------------------------------
     def get_params(self) -> dict[str, Any]:
         """Hyper-parameters as a dict (scikit-learn's convention)."""
-        names = ("mfs_per_input", "mf_type", "init", "method", "epochs", "error_goal",
-                 "initial_step_size", "step_size_decrease_rate", "step_size_increase_rate",
-                 "seed", "lse_regularization")
+        names = (
+            "mfs_per_input",
+            "mf_type",
+            "init",
+            "method",
+            "epochs",
+            "error_goal",
+            "initial_step_size",
+            "step_size_decrease_rate",
+            "step_size_increase_rate",
+            "seed",
+            "lse_regularization",
+        )
         params = {name: getattr(self, name) for name in names}
         mfs = self.mfs_per_input
         if not isinstance(mfs, int | np.integer):
@@ -209,8 +219,11 @@ class ANFIS:
             )
         if X_arr.shape[0] < 2:
             raise ValueError(f"`X` must have at least 2 rows, got {X_arr.shape[0]}")
-        if block_rows is not None and (isinstance(block_rows, bool) or not isinstance(
-                block_rows, numbers.Integral) or block_rows < 1):
+        if block_rows is not None and (
+            isinstance(block_rows, bool)
+            or not isinstance(block_rows, numbers.Integral)
+            or block_rows < 1
+        ):
             raise ValueError(f"`block_rows` must be a positive integer, got {block_rows!r}")
         family = get_family(self.mf_type)
         problem = training.Problem(
@@ -238,7 +251,12 @@ class ANFIS:
         )
         premise, consequents, history = training.train(problem, settings, premise, callback)
         self._set_state(
-            premise, consequents, problem.rules, np.column_stack([low, high]), single, self.mf_type,
+            premise,
+            consequents,
+            problem.rules,
+            np.column_stack([low, high]),
+            single,
+            self.mf_type,
             output_range=np.column_stack([Y_arr.min(axis=0), Y_arr.max(axis=0)]),
         )
         self.history_ = history
@@ -287,17 +305,16 @@ class ANFIS:
         if X_arr.ndim == 1 and X_arr.shape[0] == self.n_features_in_:
             X_arr = X_arr[None, :]
         if X_arr.ndim != 2 or X_arr.shape[1] != self.n_features_in_:
-            raise ValueError(
-                f"`X` must have shape (n, {self.n_features_in_}), got {np.shape(X)}"
-            )
+            raise ValueError(f"`X` must have shape (n, {self.n_features_in_}), got {np.shape(X)}")
         # One reduction checks finiteness (NaN fails the comparison) and finds absurd inputs,
         # which go to the general kernel and its log-domain guards.
         peak = np.abs(X_arr).max() if X_arr.size else 0.0
         if not peak < np.inf:
             raise ValueError("`X` must be finite")
         if peak > predictor.MAX_INPUT:
-            out = engine.evaluate(self._family, self.premise_, self.rules_, self.consequents_,
-                                  X_arr)
+            out = engine.evaluate(
+                self._family, self.premise_, self.rules_, self.consequents_, X_arr
+            )
         else:
             out = self._predictor()(X_arr)
         return out[0] if self._single_output else out.T
@@ -306,11 +323,18 @@ class ANFIS:
         """The prepared inference of the current parameters (rebuilt if any was replaced)."""
         cached = getattr(self, "_prepared", None)
         key = (self.consequents_, self.rules_, self.input_range_, *self.premise_)
-        if cached is None or len(cached[0]) != len(key) or any(
-                a is not b for a, b in zip(cached[0], key, strict=True)):
+        if (
+            cached is None
+            or len(cached[0]) != len(key)
+            or any(a is not b for a, b in zip(cached[0], key, strict=True))
+        ):
             centres = np.asarray(self.input_range_, dtype=float).mean(axis=1)
-            cached = (key, predictor.Predictor(self._family, self.premise_, self.rules_,
-                                               self.consequents_, centres))
+            cached = (
+                key,
+                predictor.Predictor(
+                    self._family, self.premise_, self.rules_, self.consequents_, centres
+                ),
+            )
             self._prepared = cached
         return cached[1]
 
@@ -351,8 +375,15 @@ class ANFIS:
         input_range = np.array(data["input_range"], dtype=float).reshape(len(premise), 2)
         check_structure(family.n_params, premise, consequents, rules)
         output_range = np.array(data["output_range"], dtype=float).reshape(-1, 2)
-        model._set_state(premise, consequents, rules, input_range,
-                         bool(data["single_output"]), family.name, output_range=output_range)
+        model._set_state(
+            premise,
+            consequents,
+            rules,
+            input_range,
+            bool(data["single_output"]),
+            family.name,
+            output_range=output_range,
+        )
         if data.get("history") is not None:
             model.history_ = training.TrainingHistory.from_dict(data["history"])
         return model

@@ -68,9 +68,14 @@ class Predictor:
     """The arrays of one model's inference, prepared once (consequents, rules and premise are
     read when it is built; :meth:`cdpr.anfis.ANFIS.predict` rebuilds it when they change)."""
 
-    def __init__(self, family: MembershipFamily, premise: list[FloatArray],
-                 rules: NDArray[np.int64], consequents: FloatArray,
-                 centres: FloatArray | None = None) -> None:
+    def __init__(
+        self,
+        family: MembershipFamily,
+        premise: list[FloatArray],
+        rules: NDArray[np.int64],
+        consequents: FloatArray,
+        centres: FloatArray | None = None,
+    ) -> None:
         self.family = family
         self.premise = premise
         self.rules = rules
@@ -78,15 +83,21 @@ class Predictor:
         self.k, n_rules, width = consequents.shape
         self.d = width - 1
         self.counts = [int(p.shape[1]) for p in premise]
-        self.grid = (n_rules == int(np.prod(self.counts))
-                     and np.array_equal(rules, engine.grid_rules(self.counts)))
+        self.grid = n_rules == int(np.prod(self.counts)) and np.array_equal(
+            rules, engine.grid_rules(self.counts)
+        )
         # (k, R / M_d, M_d (d + 1)): rules differing in the last input's function side by side.
         self.first = np.ascontiguousarray(consequents)
         if self.grid:
             self.first = self.first.reshape(self.k, -1, self.counts[-1] * width)
-        self.gauss = self.grid and family.name == "gauss" and all(
-            np.abs(p[..., 1]).min() * _MAX_SCALE > 1.0 and np.abs(p[..., 0]).max() < MAX_INPUT
-            for p in premise)
+        self.gauss = (
+            self.grid
+            and family.name == "gauss"
+            and all(
+                np.abs(p[..., 1]).min() * _MAX_SCALE > 1.0 and np.abs(p[..., 0]).max() < MAX_INPUT
+                for p in premise
+            )
+        )
         # exp(t_0^2 - t_m^2) for m >= 1, t_0^2 - t_m^2 = (a u + b) u + c
         # in u = x - centre (``centres``, by default the middle of the input's functions, so
         # that the terms stay small), coefficients a, b, c of shape (M - 1, k, 1).
@@ -109,8 +120,9 @@ class Predictor:
             self.quadratic.append(np.stack([a.T, b.T, c.T])[..., None])  # (3, M - 1, k, 1)
         self.small = self.gauss and len(set(self.counts)) == 1
         # (3, d, M - 1, k, 1) for inputs with as many functions each, all in one call
-        self.quadratic_stack = (np.stack(self.quadratic, axis=1) if self.small
-                                else np.zeros((3, 0, 0, 0, 1)))
+        self.quadratic_stack = (
+            np.stack(self.quadratic, axis=1) if self.small else np.zeros((3, 0, 0, 0, 1))
+        )
 
     def __call__(self, X: FloatArray) -> FloatArray:
         """Outputs (k, n) at (n, d) finite inputs."""
@@ -128,8 +140,7 @@ class Predictor:
                 out[:, start:stop] = self._block(X[start:stop])
         return out
 
-    def _memberships(self, X: FloatArray) -> tuple[list[FloatArray], FloatArray,
-                                                     NDArray[np.bool_]]:
+    def _memberships(self, X: FloatArray) -> tuple[list[FloatArray], FloatArray, NDArray[np.bool_]]:
         """Per-input membership weights, d arrays (M_j, k, n), proportional to the normalised
         memberships with the factor 1 / D (k, n) common to all rules, and the poses (n,)
         that must be evaluated otherwise (an exponent too large, or memberships that all
@@ -170,8 +181,9 @@ class Predictor:
             weights.append(mu)
         return weights, np.ones((k, n)), bad
 
-    def _equal_memberships(self, X: FloatArray) -> tuple[list[FloatArray], FloatArray,
-                                                           NDArray[np.bool_]]:
+    def _equal_memberships(
+        self, X: FloatArray
+    ) -> tuple[list[FloatArray], FloatArray, NDArray[np.bool_]]:
         """:meth:`_memberships` of Gaussian systems with M functions on every input, all
         inputs in each numpy call (one batched product, one exp, one sum)."""
         n, d = X.shape
@@ -222,8 +234,9 @@ class Predictor:
             out = np.einsum("rkn,krn->kn", weights, outputs)
             out /= total.prod(axis=0)
         if bad is not None and bad.any():
-            out[:, bad] = engine.evaluate(self.family, self.premise, self.rules,
-                                          self.consequents, X[bad])
+            out[:, bad] = engine.evaluate(
+                self.family, self.premise, self.rules, self.consequents, X[bad]
+            )
         return out
 
     def _block(self, X: FloatArray) -> FloatArray:
@@ -251,6 +264,7 @@ class Predictor:
             out = acc.reshape(k, n)
             out /= denominator
         if bad.any():
-            out[:, bad] = engine.evaluate(self.family, self.premise, self.rules,
-                                          self.consequents, X[bad])
+            out[:, bad] = engine.evaluate(
+                self.family, self.premise, self.rules, self.consequents, X[bad]
+            )
         return out

@@ -196,8 +196,7 @@ class Problem:
     def blocks(self) -> list[slice]:
         """The training rows, block by block."""
         n = self.X.shape[0]
-        size = self.block_rows or block_rows(self.Y.shape[0], self.n_mfs,
-                                             self.family.n_params)
+        size = self.block_rows or block_rows(self.Y.shape[0], self.n_mfs, self.family.n_params)
         return [slice(start, min(start + size, n)) for start in range(0, n, size)]
 
 
@@ -253,13 +252,20 @@ def _stacked(jac: list[FloatArray]) -> FloatArray:
     """The Jacobian as one (k, P, m) array, parameters ordered as in engine.flatten (input,
     function, parameter)."""
     k = jac[0].shape[1]
-    return np.concatenate([j.transpose(1, 2, 0, 3).reshape(k, -1, j.shape[-1]) for j in jac],
-                          axis=1)
+    return np.concatenate(
+        [j.transpose(1, 2, 0, 3).reshape(k, -1, j.shape[-1]) for j in jac], axis=1
+    )
 
 
-def _projected_products(problem: Problem, premise: list[FloatArray], consequents: FloatArray,
-                        terms: _Pass, coefficients: FloatArray, blocks: list[slice],
-                        workspace: engine.Workspace) -> tuple[FloatArray, FloatArray]:
+def _projected_products(
+    problem: Problem,
+    premise: list[FloatArray],
+    consequents: FloatArray,
+    terms: _Pass,
+    coefficients: FloatArray,
+    blocks: list[slice],
+    workspace: engine.Workspace,
+) -> tuple[FloatArray, FloatArray]:
     """J_p J_p^T (k, P, P) and J_p r (k, P) of the variable-projection Jacobian
     J_p = J - K^T A^T, block by block (the only block's arrays are reused)."""
     k_t = coefficients.transpose(0, 2, 1)
@@ -285,9 +291,14 @@ def _projected_products(problem: Problem, premise: list[FloatArray], consequents
     return jtj, jtr
 
 
-def _solve_consequents(problem: Problem, premise: list[FloatArray], blocks: list[slice],
-                       workspace: engine.Workspace, *, with_grad: bool,
-                       ) -> tuple[FloatArray, NormalEquations, engine.Firing | None]:
+def _solve_consequents(
+    problem: Problem,
+    premise: list[FloatArray],
+    blocks: list[slice],
+    workspace: engine.Workspace,
+    *,
+    with_grad: bool,
+) -> tuple[FloatArray, NormalEquations, engine.Firing | None]:
     """Least-squares consequents (k, R, d + 1) at ``premise``, their normal equations, and the
     firing of the only block when there is one (reused by the pass that follows).
 
@@ -301,8 +312,9 @@ def _solve_consequents(problem: Problem, premise: list[FloatArray], blocks: list
     design_t = None
     for rows in blocks:
         X = problem.X[rows]
-        firing = engine.fire(problem.family, premise, X, with_grad=with_grad and single,
-                             workspace=workspace)
+        firing = engine.fire(
+            problem.family, premise, X, with_grad=with_grad and single, workspace=workspace
+        )
         design_t = problem.lse.design(firing.normalized, X)
         normal.add(design_t, problem.Y[:, rows])
     theta = normal.solve()
@@ -314,14 +326,22 @@ def _solve_consequents(problem: Problem, premise: list[FloatArray], blocks: list
         for rows in blocks:
             X = problem.X[rows]
             normalized = engine.fire(problem.family, premise, X, workspace=workspace).normalized
-            product += normal.residual_product(problem.lse.design(normalized, X),
-                                               problem.Y[:, rows], theta)
+            product += normal.residual_product(
+                problem.lse.design(normalized, X), problem.Y[:, rows], theta
+            )
     return normal.refine(theta, product), normal, firing if single else None
 
 
-def _pass(problem: Problem, premise: list[FloatArray], consequents: FloatArray,
-          blocks: list[slice], workspace: engine.Workspace, *, method: str | None,
-          firing: engine.Firing | None = None) -> _Pass:
+def _pass(
+    problem: Problem,
+    premise: list[FloatArray],
+    consequents: FloatArray,
+    blocks: list[slice],
+    workspace: engine.Workspace,
+    *,
+    method: str | None,
+    firing: engine.Firing | None = None,
+) -> _Pass:
     """Squared error at ``premise`` and ``consequents`` and, for ``method``, the terms of its
     step (None: the error only), accumulated block by block."""
     k = problem.Y.shape[0]
@@ -329,8 +349,9 @@ def _pass(problem: Problem, premise: list[FloatArray], consequents: FloatArray,
     for rows in blocks:
         X, Y = problem.X[rows], problem.Y[:, rows]
         if firing is None or len(blocks) > 1:
-            firing = engine.fire(problem.family, premise, X, with_grad=method is not None,
-                                 workspace=workspace)
+            firing = engine.fire(
+                problem.family, premise, X, with_grad=method is not None, workspace=workspace
+            )
         rule_out = engine.rule_outputs(consequents, X, workspace)
         pred = engine.weighted_sum(firing.normalized, rule_out)
         residual = Y - pred
@@ -360,8 +381,9 @@ def _pass(problem: Problem, premise: list[FloatArray], consequents: FloatArray,
     return result
 
 
-def _check_sse(problem: Problem, premise: list[FloatArray], consequents: FloatArray,
-               rows: int) -> FloatArray:
+def _check_sse(
+    problem: Problem, premise: list[FloatArray], consequents: FloatArray, rows: int
+) -> FloatArray:
     """Squared error (k,) on the checking data, in blocks of ``rows``."""
     assert problem.X_check is not None and problem.Y_check is not None
     model = predictor.Predictor(problem.family, premise, problem.rules, consequents)
@@ -415,16 +437,25 @@ def _train(
         firing = normal = None
         if settings.method != "backprop":
             consequents, normal, firing = _solve_consequents(
-                problem, premise, blocks, workspace, with_grad=not last)
-        terms = _pass(problem, premise, consequents, blocks, workspace,
-                      method=None if last else settings.method, firing=firing)
+                problem, premise, blocks, workspace, with_grad=not last
+            )
+        terms = _pass(
+            problem,
+            premise,
+            consequents,
+            blocks,
+            workspace,
+            method=None if last else settings.method,
+            firing=firing,
+        )
         train_rmse = np.sqrt(terms.sse / n)
         history._train.append(train_rmse)
         score = train_rmse
         if problem.X_check is not None and problem.Y_check is not None:
             rows = blocks[0].stop - blocks[0].start
-            score = np.sqrt(_check_sse(problem, premise, consequents, rows)
-                            / problem.X_check.shape[0])
+            score = np.sqrt(
+                _check_sse(problem, premise, consequents, rows) / problem.X_check.shape[0]
+            )
             history._check.append(score)
         improved = score < best_error
         best_error = np.where(improved, score, best_error)
@@ -450,13 +481,24 @@ def _train(
 
         if settings.method == "lm":
             assert normal is not None
-            step = _levenberg_marquardt_step(problem, premise, consequents, terms, normal,
-                                             train_rmse, step, active, blocks, workspace)
+            step = _levenberg_marquardt_step(
+                problem,
+                premise,
+                consequents,
+                terms,
+                normal,
+                train_rmse,
+                step,
+                active,
+                blocks,
+                workspace,
+            )
             # A damping this large means no step lowers the error any more: converged.
             active &= step < _LM_CONVERGED_DAMPING
         else:
-            consequents = _gradient_step(premise, consequents, terms, step, active,
-                                         settings.method == "backprop")
+            consequents = _gradient_step(
+                premise, consequents, terms, step, active, settings.method == "backprop"
+            )
         clip_widths(problem.family, premise, problem.spans)
 
     history.best_epoch = best_epoch
@@ -513,8 +555,9 @@ def _levenberg_marquardt_step(
     """
     assert terms.dj is not None
     coefficients = normal.solve_system(terms.dj)  # K, (k, size, P)
-    jtj, jtr = _projected_products(problem, premise, consequents, terms, coefficients, blocks,
-                                   workspace)
+    jtj, jtr = _projected_products(
+        problem, premise, consequents, terms, coefficients, blocks, workspace
+    )
     n = problem.X.shape[0]
     floor = 1e-12 * (1.0 + np.trace(jtj, axis1=1, axis2=2))
     diag = np.maximum(np.diagonal(jtj, axis1=1, axis2=2), floor[:, None])
@@ -525,10 +568,10 @@ def _levenberg_marquardt_step(
         delta = np.linalg.solve(system, jtr[..., None])[..., 0]
         trial = engine.unflatten(start + np.where(pending[:, None], delta, 0.0), premise)
         clip_widths(problem.family, trial, problem.spans)
-        consequents, _, firing = _solve_consequents(problem, trial, blocks, workspace,
-                                                    with_grad=False)
-        sse = _pass(problem, trial, consequents, blocks, workspace, method=None,
-                    firing=firing).sse
+        consequents, _, firing = _solve_consequents(
+            problem, trial, blocks, workspace, with_grad=False
+        )
+        sse = _pass(problem, trial, consequents, blocks, workspace, method=None, firing=firing).sse
         better = pending & (np.sqrt(sse / n) < current_rmse)
         for p, t in zip(premise, trial, strict=True):
             p[better] = t[better]

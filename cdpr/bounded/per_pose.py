@@ -71,8 +71,11 @@ def solve_per_pose(problem: BoundedProblem) -> tuple[FloatArray, np.ndarray]:
         threshold = tie_rtol * scale / width
         at_lower = np.asarray(lp.lower.marginals) > threshold
         at_upper = -np.asarray(lp.upper.marginals) > threshold
-        face = replace(qp, lower=np.where(at_upper, qp.upper, qp.lower),
-                       upper=np.where(at_lower, qp.lower, qp.upper))
+        face = replace(
+            qp,
+            lower=np.where(at_upper, qp.upper, qp.lower),
+            upper=np.where(at_lower, qp.lower, qp.upper),
+        )
         solution = _solve_qp(face)
         if solution is not None and float(cost @ solution) <= optimum + 10 * tie_rtol * scale:
             best = np.clip(solution, qp.lower, qp.upper)
@@ -103,8 +106,15 @@ def _solve_qp(qp: _QP) -> FloatArray | None:
     badly scaled data), or, where it fails, by SLSQP from a feasible point found by HiGHS's LP;
     then polished exactly. None where no feasible point exists."""
     scale = qp.scale
-    scaled = _highs_qp(replace(qp, gradient=qp.gradient / scale, rhs=qp.rhs / scale,
-                               lower=qp.lower / scale, upper=qp.upper / scale))
+    scaled = _highs_qp(
+        replace(
+            qp,
+            gradient=qp.gradient / scale,
+            rhs=qp.rhs / scale,
+            lower=qp.lower / scale,
+            upper=qp.upper / scale,
+        )
+    )
     x = scaled * scale if scaled is not None else _slsqp_qp(qp)
     return None if x is None else _polish(x, qp)
 
@@ -153,8 +163,9 @@ def qp_slsqp_iterations(m: int) -> int:
 def _slsqp_qp(qp: _QP) -> FloatArray | None:
     """SLSQP from a feasible point of HiGHS's LP; None where the LP finds none."""
     bounds = np.stack([qp.lower, qp.upper], axis=1)
-    feasible = linprog(np.zeros_like(qp.gradient), A_eq=qp.matrix, b_eq=qp.rhs, bounds=bounds,
-                       method="highs")
+    feasible = linprog(
+        np.zeros_like(qp.gradient), A_eq=qp.matrix, b_eq=qp.rhs, bounds=bounds, method="highs"
+    )
     if feasible.status != 0:
         return None
     result = slsqp(
@@ -163,16 +174,23 @@ def _slsqp_qp(qp: _QP) -> FloatArray | None:
         np.asarray(feasible.x, dtype=np.float64),
         bounds=bounds,
         equality=(lambda v: qp.matrix @ v - qp.rhs, lambda v: qp.matrix),
-        ftol=1e-15, maxiter=qp_slsqp_iterations(qp.matrix.shape[1]),
+        ftol=1e-15,
+        maxiter=qp_slsqp_iterations(qp.matrix.shape[1]),
     )
     return np.clip(np.asarray(result.x, dtype=np.float64), qp.lower, qp.upper)
 
 
-def slsqp(objective: Function, gradient: Function, start: FloatArray, *,
-          bounds: FloatArray | Sequence[tuple[float | None, float | None]],
-          equality: tuple[Function, Function],
-          inequality: tuple[Function, Function] | None = None,
-          ftol: float, maxiter: int) -> OptimizeResult:
+def slsqp(
+    objective: Function,
+    gradient: Function,
+    start: FloatArray,
+    *,
+    bounds: FloatArray | Sequence[tuple[float | None, float | None]],
+    equality: tuple[Function, Function],
+    inequality: tuple[Function, Function] | None = None,
+    ftol: float,
+    maxiter: int,
+) -> OptimizeResult:
     """``scipy.optimize.minimize(method="SLSQP")`` of ``objective`` (with its ``gradient``) from
     ``start``, within ``bounds`` ((m, 2) or m pairs, None for no bound), subject to
     ``equality(x) = 0`` and ``inequality(x) >= 0``, each given as (function, Jacobian)."""
@@ -184,8 +202,15 @@ def slsqp(objective: Function, gradient: Function, start: FloatArray, *,
         checkpoint()  # every evaluation: the caller may stop a long run (cdpr.cancel)
         return objective(x)
 
-    return minimize(checked, start, jac=gradient, method="SLSQP", bounds=bounds,
-                    constraints=constraints, options={"ftol": ftol, "maxiter": maxiter})
+    return minimize(
+        checked,
+        start,
+        jac=gradient,
+        method="SLSQP",
+        bounds=bounds,
+        constraints=constraints,
+        options={"ftol": ftol, "maxiter": maxiter},
+    )
 
 
 def _highs_qp(qp: _QP) -> FloatArray | None:

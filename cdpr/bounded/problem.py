@@ -58,8 +58,11 @@ def feasibility_tolerance(upper: FloatArray, axis: int) -> FloatArray:
     return FEASIBILITY_RTOL * (1.0 + np.max(finite, axis=axis))
 
 
-def with_statuses(x: FloatArray, feasible: np.ndarray, full_rank: np.ndarray,
-                  ) -> tuple[FloatArray, np.ndarray]:
+def with_statuses(
+    x: FloatArray,
+    feasible: np.ndarray,
+    full_rank: np.ndarray,
+) -> tuple[FloatArray, np.ndarray]:
     """NaN rows and statuses for the poses that are not feasible."""
     x = np.ascontiguousarray(x)
     x[~feasible] = np.nan

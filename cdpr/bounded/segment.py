@@ -156,9 +156,10 @@ def solve_redundancy_one_rows(
             span = lam_hi - lam_lo
             bounded = np.isfinite(span)
             reach = np.where(bounded, np.maximum(np.abs(lam_lo), np.abs(lam_hi)), 0.0)
-            objective = np.abs(np.sum(cost * particular, axis=0)) + np.sum(
-                np.abs(cost * null), axis=0
-            ) * reach
+            objective = (
+                np.abs(np.sum(cost * particular, axis=0))
+                + np.sum(np.abs(cost * null), axis=0) * reach
+            )
             tie_width = TIE_RTOL if tie_rtol is None else tie_rtol
             tie = bounded & (np.abs(slope) * span <= tie_width * (1.0 + objective))
             end = np.where(slope > 0, lam_lo, lam_hi)

@@ -29,8 +29,9 @@ def upgrade() -> None:
     op.create_table(
         "api_keys",
         sa.Column("id", sa.String(36), primary_key=True),
-        sa.Column("team_id", sa.String(36), sa.ForeignKey("teams.id", ondelete="CASCADE"),
-                  nullable=False),
+        sa.Column(
+            "team_id", sa.String(36), sa.ForeignKey("teams.id", ondelete="CASCADE"), nullable=False
+        ),
         sa.Column("scope", sa.String(16), nullable=False),
         sa.Column("token_hash", sa.String(64), nullable=False, unique=True),
         sa.Column("label", sa.String(128), nullable=False),
@@ -42,8 +43,9 @@ def upgrade() -> None:
     op.create_table(
         "robots",
         sa.Column("id", sa.String(36), primary_key=True),
-        sa.Column("team_id", sa.String(36), sa.ForeignKey("teams.id", ondelete="CASCADE"),
-                  nullable=False),
+        sa.Column(
+            "team_id", sa.String(36), sa.ForeignKey("teams.id", ondelete="CASCADE"), nullable=False
+        ),
         sa.Column("name", sa.String(64), nullable=False),
         sa.Column("revision", sa.Integer(), nullable=False),
         sa.Column("config", _json, nullable=False),

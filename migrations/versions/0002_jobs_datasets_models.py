@@ -25,8 +25,9 @@ def _when(name: str, nullable: bool = True) -> sa.Column[object]:
 
 
 def _team() -> sa.Column[object]:
-    return sa.Column("team_id", sa.String(36), sa.ForeignKey("teams.id", ondelete="CASCADE"),
-                     nullable=False)
+    return sa.Column(
+        "team_id", sa.String(36), sa.ForeignKey("teams.id", ondelete="CASCADE"), nullable=False
+    )
 
 
 def upgrade() -> None:
@@ -53,15 +54,17 @@ def upgrade() -> None:
         _when("finished_at"),
         sa.CheckConstraint(
             "status IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')",
-            name="ck_jobs_status"),
+            name="ck_jobs_status",
+        ),
         sa.CheckConstraint("attempts >= 0 AND max_attempts >= 1", name="ck_jobs_attempts"),
     )
     op.create_index("ix_jobs_team_created", "jobs", ["team_id", "created_at"])
     op.create_index("ix_jobs_status_heartbeat", "jobs", ["status", "heartbeat_at"])
     op.create_table(
         "job_artifacts",
-        sa.Column("job_id", sa.String(36), sa.ForeignKey("jobs.id", ondelete="CASCADE"),
-                  primary_key=True),
+        sa.Column(
+            "job_id", sa.String(36), sa.ForeignKey("jobs.id", ondelete="CASCADE"), primary_key=True
+        ),
         sa.Column("name", sa.String(64), primary_key=True),
         sa.Column("media_type", sa.String(64), nullable=False),
         sa.Column("data", _blob, nullable=False),
@@ -71,8 +74,12 @@ def upgrade() -> None:
         "datasets",
         sa.Column("id", sa.String(36), primary_key=True),
         _team(),
-        sa.Column("robot_id", sa.String(36), sa.ForeignKey("robots.id", ondelete="RESTRICT"),
-                  nullable=False),
+        sa.Column(
+            "robot_id",
+            sa.String(36),
+            sa.ForeignKey("robots.id", ondelete="RESTRICT"),
+            nullable=False,
+        ),
         sa.Column("name", sa.String(128), nullable=False),
         sa.Column("source", sa.String(16), nullable=False),
         sa.Column("spec", _json, nullable=False),
@@ -81,8 +88,9 @@ def upgrade() -> None:
         sa.Column("n_check", sa.Integer(), nullable=False),
         sa.Column("summary", _json, nullable=True),
         sa.Column("checksum", sa.String(64), nullable=True),
-        sa.Column("job_id", sa.String(36), sa.ForeignKey("jobs.id", ondelete="SET NULL"),
-                  nullable=True),
+        sa.Column(
+            "job_id", sa.String(36), sa.ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True
+        ),
         _when("created_at", nullable=False),
         _when("ready_at"),
         sa.CheckConstraint("source IN ('generated', 'uploaded')", name="ck_datasets_source"),
@@ -91,8 +99,12 @@ def upgrade() -> None:
     op.create_index("ix_datasets_robot_id", "datasets", ["robot_id"])
     op.create_table(
         "dataset_chunks",
-        sa.Column("dataset_id", sa.String(36),
-                  sa.ForeignKey("datasets.id", ondelete="CASCADE"), primary_key=True),
+        sa.Column(
+            "dataset_id",
+            sa.String(36),
+            sa.ForeignKey("datasets.id", ondelete="CASCADE"),
+            primary_key=True,
+        ),
         sa.Column("split", sa.String(8), primary_key=True),
         sa.Column("start", sa.Integer(), primary_key=True),
         sa.Column("n_rows", sa.Integer(), nullable=False),
@@ -113,16 +125,29 @@ def upgrade() -> None:
     op.create_table(
         "model_versions",
         sa.Column("id", sa.String(36), primary_key=True),
-        sa.Column("model_id", sa.String(36), sa.ForeignKey("models.id", ondelete="CASCADE"),
-                  nullable=False),
+        sa.Column(
+            "model_id",
+            sa.String(36),
+            sa.ForeignKey("models.id", ondelete="CASCADE"),
+            nullable=False,
+        ),
         sa.Column("version", sa.Integer(), nullable=False),
         sa.Column("source", sa.String(16), nullable=False),
-        sa.Column("robot_id", sa.String(36), sa.ForeignKey("robots.id", ondelete="RESTRICT"),
-                  nullable=False),
-        sa.Column("dataset_id", sa.String(36),
-                  sa.ForeignKey("datasets.id", ondelete="SET NULL"), nullable=True),
-        sa.Column("job_id", sa.String(36), sa.ForeignKey("jobs.id", ondelete="SET NULL"),
-                  nullable=True),
+        sa.Column(
+            "robot_id",
+            sa.String(36),
+            sa.ForeignKey("robots.id", ondelete="RESTRICT"),
+            nullable=False,
+        ),
+        sa.Column(
+            "dataset_id",
+            sa.String(36),
+            sa.ForeignKey("datasets.id", ondelete="SET NULL"),
+            nullable=True,
+        ),
+        sa.Column(
+            "job_id", sa.String(36), sa.ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True
+        ),
         sa.Column("code_version", sa.String(64), nullable=False),
         sa.Column("settings", _json, nullable=False),
         sa.Column("parameters", _json, nullable=False),
@@ -142,11 +167,19 @@ def upgrade() -> None:
     op.create_index("ux_model_versions_job_id", "model_versions", ["job_id"], unique=True)
     op.create_table(
         "model_aliases",
-        sa.Column("model_id", sa.String(36), sa.ForeignKey("models.id", ondelete="CASCADE"),
-                  primary_key=True),
+        sa.Column(
+            "model_id",
+            sa.String(36),
+            sa.ForeignKey("models.id", ondelete="CASCADE"),
+            primary_key=True,
+        ),
         sa.Column("alias", sa.String(64), primary_key=True),
-        sa.Column("version_id", sa.String(36),
-                  sa.ForeignKey("model_versions.id", ondelete="CASCADE"), nullable=False),
+        sa.Column(
+            "version_id",
+            sa.String(36),
+            sa.ForeignKey("model_versions.id", ondelete="CASCADE"),
+            nullable=False,
+        ),
         _when("updated_at", nullable=False),
     )
 

@@ -22,10 +22,17 @@ if TYPE_CHECKING:
     from service.db.engine import Database
 
 # Plain help (rich_markup_mode=None): the rich one shows a metavar on flags (`--json <bool>`).
-app = typer.Typer(help="CDPR-Sag: cable robots with sagging cables, as a service.",
-                  no_args_is_help=True, add_completion=False, rich_markup_mode=None)
-keys_app = typer.Typer(help="API keys (tokens are shown once, stored hashed).",
-                       no_args_is_help=True, rich_markup_mode=None)
+app = typer.Typer(
+    help="CDPR-Sag: cable robots with sagging cables, as a service.",
+    no_args_is_help=True,
+    add_completion=False,
+    rich_markup_mode=None,
+)
+keys_app = typer.Typer(
+    help="API keys (tokens are shown once, stored hashed).",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
 app.add_typer(keys_app, name="keys")
 
 
@@ -109,9 +116,13 @@ def serve(
     worker_threads: Annotated[int, typer.Option(min=1, help="Threads of the job worker")] = 2,
     log_level: Annotated[str, typer.Option(help="uvicorn log level")] = "info",
     access_log: Annotated[bool, typer.Option(help="Log every request")] = False,
-    worker: Annotated[bool, typer.Option(
-        help="Also run a background worker (--no-worker: workers run elsewhere, "
-             "`cdpr-sag worker`)")] = True,
+    worker: Annotated[
+        bool,
+        typer.Option(
+            help="Also run a background worker (--no-worker: workers run elsewhere, "
+            "`cdpr-sag worker`)"
+        ),
+    ] = True,
 ) -> None:
     """Migrate, then run the API and (unless --no-worker) one background worker until Ctrl-C."""
     from service.bootstrap import prepare
@@ -128,8 +139,13 @@ def serve(
         shutil.rmtree(metrics_dir, ignore_errors=True)
         metrics_dir.mkdir(parents=True)
         os.environ["PROMETHEUS_MULTIPROC_DIR"] = str(metrics_dir.resolve())
-    _banner(settings, host=host, port=port, prepared_token=prepared.generated_token,
-            paper_robot_id=prepared.paper_robot_id)
+    _banner(
+        settings,
+        host=host,
+        port=port,
+        prepared_token=prepared.generated_token,
+        paper_robot_id=prepared.paper_robot_id,
+    )
     background = _WorkerProcess(worker_threads) if worker else None
     if background is not None:
         background.start()
@@ -137,8 +153,9 @@ def serve(
     # that would end this process on the spot and orphan the worker. Exit through `finally`.
     signal.signal(signal.SIGTERM, _exit_on_sigterm)
     try:
-        server.run(host=host, port=port, processes=workers, log_level=log_level,
-                   access_log=access_log)
+        server.run(
+            host=host, port=port, processes=workers, log_level=log_level, access_log=access_log
+        )
     finally:
         if background is not None:
             background.stop()
@@ -151,12 +168,20 @@ def _exit_on_sigterm(_signum: int, _frame: object) -> None:
 
 def banner_curl(base: str) -> str:
     """A command that works as printed once CDPR_TOKEN is exported (tests run it)."""
-    return (f"curl -s -H \"Authorization: Bearer $CDPR_TOKEN\" -H 'Content-Type: application/json' "
-            f"-d '{{\"poses\": [[0, 0, 1]]}}' {base}/api/v1/robots/paper/ik")
+    return (
+        f"curl -s -H \"Authorization: Bearer $CDPR_TOKEN\" -H 'Content-Type: application/json' "
+        f"-d '{{\"poses\": [[0, 0, 1]]}}' {base}/api/v1/robots/paper/ik"
+    )
 
 
-def _banner(settings: Settings, *, host: str, port: int, prepared_token: str | None,
-            paper_robot_id: str | None) -> None:
+def _banner(
+    settings: Settings,
+    *,
+    host: str,
+    port: int,
+    prepared_token: str | None,
+    paper_robot_id: str | None,
+) -> None:
     shown = "127.0.0.1" if host in ("0.0.0.0", "") else "::1" if host == "::" else host
     base = f"http://[{shown}]:{port}" if ":" in shown else f"http://{shown}:{port}"
     queue = _redact(settings.queue_url) if settings.queue_url else settings.queue_sqlite_path
@@ -179,10 +204,11 @@ def _banner(settings: Settings, *, host: str, port: int, prepared_token: str | N
             "`cdpr-sag keys create --team <team> --scope read|write|admin`",
         ]
     elif settings.bootstrap_token is not None:
-        lines += ["token: the one in CDPR_BOOTSTRAP_TOKEN (admin, team default); with it in "
-                  "CDPR_TOKEN:",
-                  f"    {banner_curl(base)}",
-                  "more: `cdpr-sag keys create --team <team> --scope read|write|admin`"]
+        lines += [
+            "token: the one in CDPR_BOOTSTRAP_TOKEN (admin, team default); with it in CDPR_TOKEN:",
+            f"    {banner_curl(base)}",
+            "more: `cdpr-sag keys create --team <team> --scope read|write|admin`",
+        ]
     else:
         lines.append("tokens: `cdpr-sag keys create --team <team> --scope read|write|admin`")
     typer.echo("\n".join(lines))
@@ -239,11 +265,13 @@ def keys_create(
     from service.keys import service as keys_service
 
     if scope not in ("read", "write", "admin"):
-        raise typer.BadParameter(f"must be read, write or admin, got {scope!r}",
-                                 param_hint="--scope")
+        raise typer.BadParameter(
+            f"must be read, write or admin, got {scope!r}", param_hint="--scope"
+        )
     if not re.fullmatch(TEAM_PATTERN, team):
-        raise typer.BadParameter("must be 1 to 64 of letters, digits, `.`, `_`, `-`",
-                                 param_hint="--team")
+        raise typer.BadParameter(
+            "must be 1 to 64 of letters, digits, `.`, `_`, `-`", param_hint="--team"
+        )
     if any(ord(char) < 32 or ord(char) == 127 for char in label):
         raise typer.BadParameter("must not contain control characters", param_hint="--label")
     settings = Settings()
@@ -251,8 +279,9 @@ def keys_create(
     try:
         migrations.upgrade(db.engine)
         with db.write_session() as session:
-            created = keys_service.create_key(session, team_name=team, scope=cast(Scope, scope),
-                                              label=label)
+            created = keys_service.create_key(
+                session, team_name=team, scope=cast(Scope, scope), label=label
+            )
     finally:
         db.dispose()
     typer.echo(f"key {created.key.id} of team {created.team.name!r}, scope {scope}:")
@@ -278,8 +307,10 @@ def keys_list(
             principal = Principal.system(found.id, found.name)
             for key in keys_service.list_keys(session, principal):
                 state = "revoked" if key.revoked_at else "active"
-                typer.echo(f"{key.id}  {key.scope:5}  {state:7}  {key.created_at:%Y-%m-%d %H:%M}"
-                           f"  {key.label}")
+                typer.echo(
+                    f"{key.id}  {key.scope:5}  {state:7}  {key.created_at:%Y-%m-%d %H:%M}"
+                    f"  {key.label}"
+                )
     finally:
         db.dispose()
 

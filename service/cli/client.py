@@ -14,16 +14,31 @@ import typer
 
 DEFAULT_URL = "http://127.0.0.1:8000"
 TERMINAL = ("succeeded", "failed", "cancelled")
-ServiceOption = Annotated[str | None, typer.Option(
-    "--url", envvar="CDPR_URL", show_envvar=True,
-    help=f"The service's address (client commands default to {DEFAULT_URL})")]
-TokenOption = Annotated[str | None, typer.Option(
-    "--token", envvar="CDPR_TOKEN", show_envvar=True, show_default=False,
-    help="API token (what `cdpr-sag serve` prints: export CDPR_TOKEN=…)")]
-QuietOption = Annotated[bool, typer.Option(
-    "--quiet", "-q", help="Print only the id (for scripts: ID=$(cdpr-sag … -q))")]
-WaitOption = Annotated[bool, typer.Option("--wait", help="Follow the job until it ends; exit 1 "
-                                          "unless it succeeded")]
+ServiceOption = Annotated[
+    str | None,
+    typer.Option(
+        "--url",
+        envvar="CDPR_URL",
+        show_envvar=True,
+        help=f"The service's address (client commands default to {DEFAULT_URL})",
+    ),
+]
+TokenOption = Annotated[
+    str | None,
+    typer.Option(
+        "--token",
+        envvar="CDPR_TOKEN",
+        show_envvar=True,
+        show_default=False,
+        help="API token (what `cdpr-sag serve` prints: export CDPR_TOKEN=…)",
+    ),
+]
+QuietOption = Annotated[
+    bool, typer.Option("--quiet", "-q", help="Print only the id (for scripts: ID=$(cdpr-sag … -q))")
+]
+WaitOption = Annotated[
+    bool, typer.Option("--wait", help="Follow the job until it ends; exit 1 unless it succeeded")
+]
 
 
 class Service:
@@ -37,8 +52,11 @@ class Service:
         try:
             response = self.client.request(method, path, **kwargs)
         except httpx.HTTPError as error:
-            typer.echo(f"error: cannot reach the service at {self.client.base_url} ({error}); "
-                       "is `cdpr-sag serve` running there? (--url, CDPR_URL)", err=True)
+            typer.echo(
+                f"error: cannot reach the service at {self.client.base_url} ({error}); "
+                "is `cdpr-sag serve` running there? (--url, CDPR_URL)",
+                err=True,
+            )
             raise typer.Exit(3) from None
         if response.is_success:
             return response.json()
@@ -90,8 +108,9 @@ def describe(job: dict[str, Any]) -> str:
     return " · ".join(str(part) for part in parts)
 
 
-def follow(service: Service, job_id: str, *, interval: float = 1.0,
-           quiet: bool = False) -> dict[str, Any]:
+def follow(
+    service: Service, job_id: str, *, interval: float = 1.0, quiet: bool = False
+) -> dict[str, Any]:
     """Poll a job until it ends, printing a line when what it says changes; exit 1 unless it
     succeeded."""
     last = ""
@@ -105,8 +124,10 @@ def follow(service: Service, job_id: str, *, interval: float = 1.0,
             break
         time.sleep(interval)
     if job["status"] != "succeeded":
-        typer.echo(f"job {job['id']} {job['status']}" + (
-            f": {job['error']}" if job.get("error") else ""), err=True)
+        typer.echo(
+            f"job {job['id']} {job['status']}" + (f": {job['error']}" if job.get("error") else ""),
+            err=True,
+        )
         raise typer.Exit(1)
     return job
 
@@ -120,17 +141,23 @@ def dataset(
     cable_model: Annotated[str, typer.Option(help="straight or catenary")] = "catenary",
     tension_method: Annotated[str, typer.Option(help="lp, min_norm or closed_form")] = "lp",
     statics: Annotated[str, typer.Option(help="decoupled or coupled")] = "decoupled",
-    name: Annotated[str | None, typer.Option(help="Default: made of the sampling, method, "
-                                             "counts and seed")] = None,
+    name: Annotated[
+        str | None, typer.Option(help="Default: made of the sampling, method, counts and seed")
+    ] = None,
     wait: WaitOption = False,
     quiet: QuietOption = False,
     url: ServiceOption = None,
     token: TokenOption = None,
 ) -> None:
     """Generate a training dataset on the service (a job); prints its id."""
-    body: dict[str, Any] = {"n_train": n_train, "n_check": n_check, "sampling": sampling,
-                            "cable_model": cable_model, "tension_method": tension_method,
-                            "statics": statics}
+    body: dict[str, Any] = {
+        "n_train": n_train,
+        "n_check": n_check,
+        "sampling": sampling,
+        "cable_model": cable_model,
+        "tension_method": tension_method,
+        "statics": statics,
+    }
     if seed is not None:
         body["seed"] = seed
     if name is not None:
@@ -138,8 +165,7 @@ def dataset(
     with service_client(url, token) as service:
         submitted = service.call("POST", f"/robots/{robot}/datasets", json=body)
         if not quiet:
-            typer.echo(f"dataset {submitted['dataset_id']} (job {submitted['job_id']})",
-                       err=True)
+            typer.echo(f"dataset {submitted['dataset_id']} (job {submitted['job_id']})", err=True)
         if wait:
             follow(service, submitted["job_id"], quiet=quiet)
     typer.echo(submitted["dataset_id"])
@@ -147,11 +173,14 @@ def dataset(
 
 def train(
     name: Annotated[str, typer.Argument(help="Model name (the next version of it)")],
-    dataset_id: Annotated[str, typer.Option(
-        "--dataset", help="Dataset id (ready, or still being generated: the training waits)")],
+    dataset_id: Annotated[
+        str,
+        typer.Option(
+            "--dataset", help="Dataset id (ready, or still being generated: the training waits)"
+        ),
+    ],
     robot: Annotated[str, typer.Option(help="Robot: id, name or name@revision")] = "paper",
-    mfs_per_input: Annotated[int, typer.Option("--mfs", help="Membership functions per "
-                                               "input")] = 3,
+    mfs_per_input: Annotated[int, typer.Option("--mfs", help="Membership functions per input")] = 3,
     mf_type: Annotated[str, typer.Option(help="gbell, gauss or gauss2")] = "gbell",
     method: Annotated[str, typer.Option(help="hybrid, lm or backprop")] = "hybrid",
     epochs: Annotated[int, typer.Option(help="Epochs")] = 10,
@@ -163,14 +192,26 @@ def train(
 ) -> None:
     """Train the next version of a model on the service (a job); prints the job id, or with
     --wait the version once it is registered."""
-    body = {"name": name, "robot_id": robot, "dataset_id": dataset_id,
-            "anfis": {"mfs_per_input": mfs_per_input, "mf_type": mf_type, "method": method,
-                      "epochs": epochs}, "description": description}
+    body = {
+        "name": name,
+        "robot_id": robot,
+        "dataset_id": dataset_id,
+        "anfis": {
+            "mfs_per_input": mfs_per_input,
+            "mf_type": mf_type,
+            "method": method,
+            "epochs": epochs,
+        },
+        "description": description,
+    }
     with service_client(url, token) as service:
         submitted = service.call("POST", "/models", json=body)
         if not quiet:
-            waits = (f", waiting for dataset job {submitted['waits_for']}"
-                     if submitted.get("waits_for") else "")
+            waits = (
+                f", waiting for dataset job {submitted['waits_for']}"
+                if submitted.get("waits_for")
+                else ""
+            )
             typer.echo(f"training job {submitted['job_id']}{waits}", err=True)
         if not wait:
             typer.echo(submitted["job_id"])
@@ -180,21 +221,32 @@ def train(
 
 
 def jobs(
-    job_id: Annotated[str | None, typer.Argument(
-        help="One job (its id or a unique prefix of 8+ characters); default: list them")] = None,
+    job_id: Annotated[
+        str | None,
+        typer.Argument(
+            help="One job (its id or a unique prefix of 8+ characters); default: list them"
+        ),
+    ] = None,
     status: Annotated[str | None, typer.Option(help="Only jobs in this status")] = None,
     kind: Annotated[str | None, typer.Option(help="Only jobs of this kind")] = None,
     limit: Annotated[int, typer.Option(min=1, max=500, help="At most this many")] = 20,
-    wait: Annotated[bool, typer.Option("--wait", help="With JOB_ID: follow it until it ends; "
-                                       "exit 1 unless it succeeded")] = False,
+    wait: Annotated[
+        bool,
+        typer.Option(
+            "--wait", help="With JOB_ID: follow it until it ends; exit 1 unless it succeeded"
+        ),
+    ] = False,
     url: ServiceOption = None,
     token: TokenOption = None,
 ) -> None:
     """The team's jobs, newest first, or one job (RMSE in mm)."""
     with service_client(url, token) as service:
         if job_id is None:
-            query = {key: value for key, value in
-                     {"status": status, "kind": kind, "limit": limit}.items() if value}
+            query = {
+                key: value
+                for key, value in {"status": status, "kind": kind, "limit": limit}.items()
+                if value
+            }
             page = service.call("GET", "/jobs", params=query)
             for job in page["items"]:
                 typer.echo(describe(job))

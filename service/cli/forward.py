@@ -13,9 +13,14 @@ from typing import Annotated, Any
 
 import typer
 
-LengthsArgument = Annotated[list[str] | None, typer.Argument(
-    help="Unstrained cable lengths in m, one set per argument: L1,L2,L3,L4 …",
-    show_default=False, metavar="L1,L2,...")]
+LengthsArgument = Annotated[
+    list[str] | None,
+    typer.Argument(
+        help="Unstrained cable lengths in m, one set per argument: L1,L2,L3,L4 …",
+        show_default=False,
+        metavar="L1,L2,...",
+    ),
+]
 PER_CABLE = ("cable_length", "chord_length", "sag_length", "tension_anchor", "tension_effector")
 
 
@@ -25,15 +30,20 @@ def parse_lengths(text: str, where: str) -> list[float]:
     except ValueError:
         values = []
     if not values or not all(math.isfinite(v) for v in values):
-        raise typer.BadParameter(f"{where}: a set of lengths is L1,L2,… (finite numbers, m), "
-                                 f"got {text!r}", param_hint="LENGTHS")
+        raise typer.BadParameter(
+            f"{where}: a set of lengths is L1,L2,… (finite numbers, m), got {text!r}",
+            param_hint="LENGTHS",
+        )
     return values
 
 
 def read_lengths_csv(path: Path) -> list[list[float]]:
     """Rows of lengths (a header of names is skipped when its first cell is not a number)."""
-    rows = [row for row in csv.reader(io.StringIO(path.read_text(encoding="utf-8-sig")))
-            if any(cell.strip() for cell in row)]
+    rows = [
+        row
+        for row in csv.reader(io.StringIO(path.read_text(encoding="utf-8-sig")))
+        if any(cell.strip() for cell in row)
+    ]
     if rows:
         try:
             float(rows[0][0])
@@ -41,20 +51,33 @@ def read_lengths_csv(path: Path) -> list[list[float]]:
             rows = rows[1:]
     if not rows:
         raise typer.BadParameter(f"{path} holds no set of lengths", param_hint="--input")
-    return [parse_lengths(",".join(cell.strip() for cell in row), f"{path}, row {number}")
-            for number, row in enumerate(rows, start=1)]
+    return [
+        parse_lengths(",".join(cell.strip() for cell in row), f"{path}, row {number}")
+        for number, row in enumerate(rows, start=1)
+    ]
 
 
 def fk(
     lengths: LengthsArgument = None,
-    input: Annotated[Path | None, typer.Option(
-        "--input", "-i", help="CSV of cable lengths (one set per row)", exists=True,
-        dir_okay=False)] = None,
-    output: Annotated[Path | None, typer.Option(
-        "--output", "-o", help="Write a CSV (one row per set; `-`: standard output)")] = None,
+    input: Annotated[
+        Path | None,
+        typer.Option(
+            "--input",
+            "-i",
+            help="CSV of cable lengths (one set per row)",
+            exists=True,
+            dir_okay=False,
+        ),
+    ] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option("--output", "-o", help="Write a CSV (one row per set; `-`: standard output)"),
+    ] = None,
     preset: Annotated[str, typer.Option(help="Robot preset")] = "paper",
-    robot: Annotated[Path | None, typer.Option(help="Robot JSON file (API body format)",
-                                              exists=True, dir_okay=False)] = None,
+    robot: Annotated[
+        Path | None,
+        typer.Option(help="Robot JSON file (API body format)", exists=True, dir_okay=False),
+    ] = None,
     cable_model: Annotated[str, typer.Option(help="catenary or straight")] = "catenary",
     as_json: Annotated[bool, typer.Option("--json", help="Print the JSON columns")] = False,
 ) -> None:
@@ -70,35 +93,52 @@ def fk(
     if input is not None:
         sets += read_lengths_csv(input)
     if not sets:
-        raise typer.BadParameter("give cable lengths (L1,L2,… per set) or --input lengths.csv",
-                                 param_hint="LENGTHS")
+        raise typer.BadParameter(
+            "give cable lengths (L1,L2,… per set) or --input lengths.csv", param_hint="LENGTHS"
+        )
     try:
-        model = (Robot.from_dict(json.loads(robot.read_text())) if robot is not None
-                 else presets.get(preset))
+        model = (
+            Robot.from_dict(json.loads(robot.read_text()))
+            if robot is not None
+            else presets.get(preset)
+        )
         if any(len(row) != model.n_cables for row in sets):
-            raise ValueError(f"robot {model.name!r} has {model.n_cables} cables: give "
-                             f"{model.n_cables} lengths per set")
+            raise ValueError(
+                f"robot {model.name!r} has {model.n_cables} cables: give "
+                f"{model.n_cables} lengths per set"
+            )
         with np.errstate(all="ignore"):
-            result = forward_kinematics(model, np.array(sets, dtype=np.float64),
-                                        cable_model=cable_model)
+            result = forward_kinematics(
+                model, np.array(sets, dtype=np.float64), cable_model=cable_model
+            )
     except (ValueError, KeyError) as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from None
     columns: dict[str, Any] = result.to_columns(
-        ("status", "poses", "residual_force", "within_limits", *PER_CABLE))
+        ("status", "poses", "residual_force", "within_limits", *PER_CABLE)
+    )
     if output is not None:
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(["x", "y", "z", "status", "residual_force", "within_limits"]
-                        + [f"{name}_{c + 1}" for name in PER_CABLE for c in range(model.n_cables)])
+        writer.writerow(
+            ["x", "y", "z", "status", "residual_force", "within_limits"]
+            + [f"{name}_{c + 1}" for name in PER_CABLE for c in range(model.n_cables)]
+        )
         for index in range(len(sets)):
-            row: list[Any] = [*columns["poses"][index], columns["status"][index],
-                              columns["residual_force"][index],
-                              str(columns["within_limits"][index]).lower()]
+            row: list[Any] = [
+                *columns["poses"][index],
+                columns["status"][index],
+                columns["residual_force"][index],
+                str(columns["within_limits"][index]).lower(),
+            ]
             for name in PER_CABLE:
                 row += columns[name][index]
-            writer.writerow(["" if cell is None else repr(cell) if isinstance(cell, float)
-                             else cell for cell in row])
+            writer.writerow(
+                [
+                    "" if cell is None else repr(cell) if isinstance(cell, float) else cell
+                    for cell in row
+                ]
+            )
         if str(output) == "-":
             sys.stdout.write(buffer.getvalue())
         else:
@@ -117,9 +157,11 @@ def fk(
             typer.echo(f"set {index}: {status}")
             continue
         limits = "within" if columns["within_limits"][index] else "OUTSIDE"
-        typer.echo(f"set {index}: ok, P = ({pose[0]:.4f}, {pose[1]:.4f}, {pose[2]:.4f}) m, "
-                   f"residual {columns['residual_force'][index]:.3g} N, tensions {limits} "
-                   "the limits")
+        typer.echo(
+            f"set {index}: ok, P = ({pose[0]:.4f}, {pose[1]:.4f}, {pose[2]:.4f}) m, "
+            f"residual {columns['residual_force'][index]:.3g} N, tensions {limits} "
+            "the limits"
+        )
         if not columns["within_limits"][index]:
             flagged = True
         typer.echo("  cable  length [m]  chord [m]  sag [mm]  tension anchor [N]  effector [N]")
@@ -129,8 +171,11 @@ def fk(
                 f"{columns['chord_length'][index][cable]:9.4f}  "
                 f"{1e3 * columns['sag_length'][index][cable]:8.3f}  "
                 f"{columns['tension_anchor'][index][cable]:18.1f}  "
-                f"{columns['tension_effector'][index][cable]:12.1f}")
+                f"{columns['tension_effector'][index][cable]:12.1f}"
+            )
     if flagged:
-        typer.echo(f"tensions OUTSIDE the limits ({model.tension_limits[0]:g} to "
-                   f"{model.tension_limits[1]:g} N) are reported, not enforced: the effector "
-                   "settles where its lengths put it")
+        typer.echo(
+            f"tensions OUTSIDE the limits ({model.tension_limits[0]:g} to "
+            f"{model.tension_limits[1]:g} N) are reported, not enforced: the effector "
+            "settles where its lengths put it"
+        )

@@ -22,14 +22,30 @@ import typer
 
 from service.cli.client import TokenOption, service_client
 
-PosesArgument = Annotated[list[str] | None, typer.Argument(
-    help="Poses as x,y,z in m, e.g. 0,0,1 -2.8,0,1 (negative numbers need no `--`)",
-    show_default=False, metavar="X,Y,Z...")]
+PosesArgument = Annotated[
+    list[str] | None,
+    typer.Argument(
+        help="Poses as x,y,z in m, e.g. 0,0,1 -2.8,0,1 (negative numbers need no `--`)",
+        show_default=False,
+        metavar="X,Y,Z...",
+    ),
+]
 # Not read from CDPR_URL (as the client commands are): `ik` without --url always solves here.
-UrlOption = Annotated[str | None, typer.Option(
-    "--url", help="Solve on the service at this address instead (e.g. http://127.0.0.1:8000)")]
-PER_CABLE = ("chord_length", "cable_length", "sag_length", "tension_anchor", "tension_effector",
-             "sag_predicted", "cable_length_predicted")
+UrlOption = Annotated[
+    str | None,
+    typer.Option(
+        "--url", help="Solve on the service at this address instead (e.g. http://127.0.0.1:8000)"
+    ),
+]
+PER_CABLE = (
+    "chord_length",
+    "cable_length",
+    "sag_length",
+    "tension_anchor",
+    "tension_effector",
+    "sag_predicted",
+    "cable_length_predicted",
+)
 METHOD_DEFAULTS = {"cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"}
 
 
@@ -41,8 +57,9 @@ def parse_pose(text: str, where: str) -> list[float]:
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         if text.startswith("--"):
             raise typer.BadParameter(f"no such option: {text}", param_hint="POSES")
-        raise typer.BadParameter(f"{where}: a pose is x,y,z (three finite numbers), got "
-                                 f"{text!r}", param_hint="POSES")
+        raise typer.BadParameter(
+            f"{where}: a pose is x,y,z (three finite numbers), got {text!r}", param_hint="POSES"
+        )
     return values
 
 
@@ -76,13 +93,15 @@ def load_surrogate(path: Path) -> Any:
             return ANFIS.from_dict(json.loads(path.read_text(encoding="utf-8")))
         if path.suffix.lower() == ".zip":
             with zipfile.ZipFile(path) as archive:
-                names = sorted((n for n in archive.namelist() if n.lower().endswith(".fis")),
-                               key=_natural)
+                names = sorted(
+                    (n for n in archive.namelist() if n.lower().endswith(".fis")), key=_natural
+                )
                 return from_fis_texts([archive.read(n).decode("utf-8") for n in names])
         return from_fis_texts([path.read_text(encoding="utf-8")])
     except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
-        raise typer.BadParameter(f"{path} is not a model this command can read: {error}",
-                                 param_hint="--surrogate") from None
+        raise typer.BadParameter(
+            f"{path} is not a model this command can read: {error}", param_hint="--surrogate"
+        ) from None
 
 
 def _natural(name: str) -> list[Any]:
@@ -91,8 +110,14 @@ def _natural(name: str) -> list[Any]:
     return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]
 
 
-def solve_here(poses: list[list[float]], *, preset: str, robot_file: Path | None,
-               methods: dict[str, str | None], surrogate: Path | None) -> dict[str, Any]:
+def solve_here(
+    poses: list[list[float]],
+    *,
+    preset: str,
+    robot_file: Path | None,
+    methods: dict[str, str | None],
+    surrogate: Path | None,
+) -> dict[str, Any]:
     """The ``ik`` route's JSON columns, computed in this process."""
     import numpy as np
 
@@ -105,13 +130,19 @@ def solve_here(poses: list[list[float]], *, preset: str, robot_file: Path | None
 
     chosen = {key: value or METHOD_DEFAULTS[key] for key, value in methods.items()}
     try:
-        robot = (Robot.from_dict(json.loads(robot_file.read_text())) if robot_file is not None
-                 else presets.get(preset))
+        robot = (
+            Robot.from_dict(json.loads(robot_file.read_text()))
+            if robot_file is not None
+            else presets.get(preset)
+        )
         with np.errstate(all="ignore"):
-            result = inverse_kinematics(robot, np.array(poses, dtype=np.float64),
-                                        cable_model=chosen["cable_model"],
-                                        tension_method=chosen["tension_method"],
-                                        statics=chosen["statics"])
+            result = inverse_kinematics(
+                robot,
+                np.array(poses, dtype=np.float64),
+                cable_model=chosen["cable_model"],
+                tension_method=chosen["tension_method"],
+                statics=chosen["statics"],
+            )
     except (ValueError, KeyError) as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from None
@@ -122,22 +153,36 @@ def solve_here(poses: list[list[float]], *, preset: str, robot_file: Path | None
     if surrogate is not None:
         model = load_surrogate(surrogate)
         if getattr(model, "n_outputs_", robot.n_cables) != robot.n_cables:
-            raise typer.BadParameter(f"{surrogate} predicts {model.n_outputs_} cables; robot "
-                                     f"{robot.name!r} has {robot.n_cables}",
-                                     param_hint="--surrogate")
+            raise typer.BadParameter(
+                f"{surrogate} predicts {model.n_outputs_} cables; robot "
+                f"{robot.name!r} has {robot.n_cables}",
+                param_hint="--surrogate",
+            )
         predicted = predict_sag(model, result, robot=robot)
         out["sag_predicted"] = np.ascontiguousarray(predicted.sag)
         out["cable_length_predicted"] = np.ascontiguousarray(predicted.cable_length)
-        typer.echo(f"note: {surrogate.name} does not say which physics it was trained on; "
-                   f"the exact solve uses {', '.join(chosen.values())}", err=True)
+        typer.echo(
+            f"note: {surrogate.name} does not say which physics it was trained on; "
+            f"the exact solve uses {', '.join(chosen.values())}",
+            err=True,
+        )
     out["tension_limits"] = [float(v) for v in robot.tension_limits]
     return dict(json.loads(dumps(out)))
 
 
-def solve_on_service(poses: list[list[float]], *, robot: str, methods: dict[str, str | None],
-                     surrogate: str | None, url: str, token: str | None) -> dict[str, Any]:
-    body: dict[str, Any] = {"poses": poses,
-                            **{key: value for key, value in methods.items() if value}}
+def solve_on_service(
+    poses: list[list[float]],
+    *,
+    robot: str,
+    methods: dict[str, str | None],
+    surrogate: str | None,
+    url: str,
+    token: str | None,
+) -> dict[str, Any]:
+    body: dict[str, Any] = {
+        "poses": poses,
+        **{key: value for key, value in methods.items() if value},
+    }
     if surrogate is not None:
         body["surrogate"] = surrogate
     with service_client(url, token) as service:
@@ -152,19 +197,25 @@ def print_table(answer: dict[str, Any], poses: list[list[float]]) -> None:
     low, high = answer["tension_limits"]
     slack = 1e-9 * (high - low)  # as tensions_within_limits: rounding is not a violation
     predicted = answer.get("sag_predicted")
-    typer.echo(f"robot {answer.get('robot_name', answer['robot_id'])}: {answer['cable_model']}, "
-               f"{answer['tension_method']}, {answer['statics']}")
+    typer.echo(
+        f"robot {answer.get('robot_name', answer['robot_id'])}: {answer['cable_model']}, "
+        f"{answer['tension_method']}, {answer['statics']}"
+    )
     flagged = False
     for index, point in enumerate(poses):
         residual = answer["residual_force"][index]
-        typer.echo(f"pose {index} ({point[0]:g}, {point[1]:g}, {point[2]:g}) m: "
-                   f"{answer['status'][index]}" + (
-                       "" if residual is None else f", residual {residual:.3g} N"))
+        typer.echo(
+            f"pose {index} ({point[0]:g}, {point[1]:g}, {point[2]:g}) m: "
+            f"{answer['status'][index]}"
+            + ("" if residual is None else f", residual {residual:.3g} N")
+        )
         if answer["status"][index] != "ok":
             continue
-        typer.echo("  cable  chord [m]  length [m]  sag [mm]"
-                   + ("  predicted sag [mm]" if predicted is not None else "")
-                   + "  tension anchor [N]  effector [N]")
+        typer.echo(
+            "  cable  chord [m]  length [m]  sag [mm]"
+            + ("  predicted sag [mm]" if predicted is not None else "")
+            + "  tension anchor [N]  effector [N]"
+        )
         for cable in range(len(answer["cable_length"][index])):
             effector = answer["tension_effector"][index][cable]
             mark = " *" if effector < low - slack else ""
@@ -174,30 +225,44 @@ def print_table(answer: dict[str, Any], poses: list[list[float]]) -> None:
                 f"{answer['cable_length'][index][cable]:10.4f}  "
                 f"{1e3 * answer['sag_length'][index][cable]:8.3f}"
                 + (f"  {1e3 * predicted[index][cable]:18.3f}" if predicted is not None else "")
-                + f"  {answer['tension_anchor'][index][cable]:18.1f}  {effector:12.1f}{mark}")
+                + f"  {answer['tension_anchor'][index][cable]:18.1f}  {effector:12.1f}{mark}"
+            )
     if flagged:
-        typer.echo(f"* effector tension under the lower limit ({low:g} N): decoupled statics "
-                   "bound the straight model's tensions, and the catenary's tension at the "
-                   "effector is smaller by about the cable's weight (docs/physics.md; "
-                   "--statics coupled bounds it)")
+        typer.echo(
+            f"* effector tension under the lower limit ({low:g} N): decoupled statics "
+            "bound the straight model's tensions, and the catenary's tension at the "
+            "effector is smaller by about the cable's weight (docs/physics.md; "
+            "--statics coupled bounds it)"
+        )
 
 
 def write_csv(answer: dict[str, Any], poses: list[list[float]], target: Path) -> None:
     n_cables = len(answer["status"]) and max(
-        (len(row) for row in answer["cable_length"] if row is not None), default=0)
+        (len(row) for row in answer["cable_length"] if row is not None), default=0
+    )
     fields = [name for name in PER_CABLE if answer.get(name) is not None]
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["x", "y", "z", "status", "residual_force", "tensions_within_limits"]
-                    + [f"{name}_{cable + 1}" for name in fields for cable in range(n_cables)])
+    writer.writerow(
+        ["x", "y", "z", "status", "residual_force", "tensions_within_limits"]
+        + [f"{name}_{cable + 1}" for name in fields for cable in range(n_cables)]
+    )
     for index, point in enumerate(poses):
         flag = answer["tensions_within_limits"][index]
-        row: list[Any] = [*point, answer["status"][index], answer["residual_force"][index],
-                          "" if flag is None else str(flag).lower()]
+        row: list[Any] = [
+            *point,
+            answer["status"][index],
+            answer["residual_force"][index],
+            "" if flag is None else str(flag).lower(),
+        ]
         for name in fields:
             row += answer[name][index]
-        writer.writerow(["" if cell is None else repr(cell) if isinstance(cell, float)
-                         else cell for cell in row])
+        writer.writerow(
+            [
+                "" if cell is None else repr(cell) if isinstance(cell, float) else cell
+                for cell in row
+            ]
+        )
     if str(target) == "-":
         sys.stdout.write(buffer.getvalue())
     else:
@@ -207,24 +272,46 @@ def write_csv(answer: dict[str, Any], poses: list[list[float]], target: Path) ->
 
 def ik(
     poses: PosesArgument = None,
-    input: Annotated[Path | None, typer.Option(
-        "--input", "-i", help="CSV of poses (x,y,z per row; a header naming x, y, z is used)",
-        exists=True, dir_okay=False)] = None,
-    output: Annotated[Path | None, typer.Option(
-        "--output", "-o", help="Write a CSV (one row per pose; `-`: standard output)")] = None,
-    preset: Annotated[str, typer.Option(
-        help="Robot preset (with --url: the robot's name on the service)")] = "paper",
-    robot: Annotated[Path | None, typer.Option(help="Robot JSON file (API body format)",
-                                              exists=True, dir_okay=False)] = None,
-    cable_model: Annotated[str | None, typer.Option(
-        help="straight or catenary [default: catenary, or the surrogate's]")] = None,
-    tension_method: Annotated[str | None, typer.Option(
-        help="lp, min_norm or closed_form [default: lp, or the surrogate's]")] = None,
-    statics: Annotated[str | None, typer.Option(
-        help="decoupled or coupled [default: decoupled, or the surrogate's]")] = None,
-    surrogate: Annotated[str | None, typer.Option(
-        help="A model file (exported JSON, .fis or a zip of .fis) or, with --url, a "
-             "registered model: name@alias, name/version or name")] = None,
+    input: Annotated[
+        Path | None,
+        typer.Option(
+            "--input",
+            "-i",
+            help="CSV of poses (x,y,z per row; a header naming x, y, z is used)",
+            exists=True,
+            dir_okay=False,
+        ),
+    ] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option("--output", "-o", help="Write a CSV (one row per pose; `-`: standard output)"),
+    ] = None,
+    preset: Annotated[
+        str, typer.Option(help="Robot preset (with --url: the robot's name on the service)")
+    ] = "paper",
+    robot: Annotated[
+        Path | None,
+        typer.Option(help="Robot JSON file (API body format)", exists=True, dir_okay=False),
+    ] = None,
+    cable_model: Annotated[
+        str | None,
+        typer.Option(help="straight or catenary [default: catenary, or the surrogate's]"),
+    ] = None,
+    tension_method: Annotated[
+        str | None,
+        typer.Option(help="lp, min_norm or closed_form [default: lp, or the surrogate's]"),
+    ] = None,
+    statics: Annotated[
+        str | None,
+        typer.Option(help="decoupled or coupled [default: decoupled, or the surrogate's]"),
+    ] = None,
+    surrogate: Annotated[
+        str | None,
+        typer.Option(
+            help="A model file (exported JSON, .fis or a zip of .fis) or, with --url, a "
+            "registered model: name@alias, name/version or name"
+        ),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the API's JSON columns")] = False,
     url: UrlOption = None,
     token: TokenOption = None,
@@ -235,22 +322,25 @@ def ik(
     if input is not None:
         points += read_poses_csv(input)
     if not points:
-        raise typer.BadParameter("give poses (x,y,z ...) or --input poses.csv",
-                                 param_hint="POSES")
+        raise typer.BadParameter("give poses (x,y,z ...) or --input poses.csv", param_hint="POSES")
     methods = {"cable_model": cable_model, "tension_method": tension_method, "statics": statics}
     if url is not None:
-        answer = solve_on_service(points, robot=preset, methods=methods, surrogate=surrogate,
-                                  url=url, token=token)
+        answer = solve_on_service(
+            points, robot=preset, methods=methods, surrogate=surrogate, url=url, token=token
+        )
     else:
         model_file = None
         if surrogate is not None:
             model_file = Path(surrogate)
             if not model_file.is_file():
-                raise typer.BadParameter(f"{surrogate!r} is not a file; a registered model "
-                                         "needs --url (the service that holds it)",
-                                         param_hint="--surrogate")
-        answer = solve_here(points, preset=preset, robot_file=robot, methods=methods,
-                            surrogate=model_file)
+                raise typer.BadParameter(
+                    f"{surrogate!r} is not a file; a registered model "
+                    "needs --url (the service that holds it)",
+                    param_hint="--surrogate",
+                )
+        answer = solve_here(
+            points, preset=preset, robot_file=robot, methods=methods, surrogate=model_file
+        )
     if output is not None:
         write_csv(answer, points, output)
     if as_json:

@@ -21,12 +21,18 @@ router = APIRouter(tags=["docs"], include_in_schema=False)
 
 # Swagger UI and ReDoc set inline styles (style attributes, styled-components) and ReDoc
 # runs its search index in a worker made from a blob: URL; nothing else is relaxed.
-DOCS_CSP = ("default-src 'none'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
-            "img-src 'self' data: blob:; font-src 'self' data:; connect-src 'self'; "
-            "worker-src 'self' blob:; form-action 'self'; base-uri 'none'; "
-            "frame-ancestors 'none'")
-HEADERS = {"Content-Security-Policy": DOCS_CSP, "X-Content-Type-Options": "nosniff",
-           "Referrer-Policy": "no-referrer", "Cache-Control": "no-cache"}
+DOCS_CSP = (
+    "default-src 'none'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
+    "img-src 'self' data: blob:; font-src 'self' data:; connect-src 'self'; "
+    "worker-src 'self' blob:; form-action 'self'; base-uri 'none'; "
+    "frame-ancestors 'none'"
+)
+HEADERS = {
+    "Content-Security-Policy": DOCS_CSP,
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+    "Cache-Control": "no-cache",
+}
 # name -> (package, file, media type)
 ASSETS = {
     "swagger-ui-bundle.js": ("fastapi_offline", "swagger-ui-bundle.js", "text/javascript"),
@@ -90,15 +96,17 @@ def redoc() -> Response:
 
 
 @router.get("/docs/assets/{name}")
-def docs_asset(name: Annotated[str, Path(max_length=64)],
-               if_none_match: Annotated[str | None, Header()] = None) -> Response:
+def docs_asset(
+    name: Annotated[str, Path(max_length=64)], if_none_match: Annotated[str | None, Header()] = None
+) -> Response:
     if name not in ASSETS:
         raise NotFound(f"no documentation asset {name!r}")
     try:
         data, media_type, etag = _asset(name)
     except (FileNotFoundError, ModuleNotFoundError):
-        raise Unavailable(f"the documentation asset {name!r} is not installed "
-                          "(pip install fastapi-offline)") from None
+        raise Unavailable(
+            f"the documentation asset {name!r} is not installed (pip install fastapi-offline)"
+        ) from None
     headers = {**HEADERS, "ETag": etag}
     if if_none_match is not None and etag in {tag.strip() for tag in if_none_match.split(",")}:
         return Response(status_code=304, headers=headers)

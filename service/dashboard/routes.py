@@ -29,14 +29,26 @@ _MEDIA_TYPES = {
     ".svg": "image/svg+xml",
 }
 # Every file the page loads; anything else under /dashboard/ is 404.
-ASSETS = frozenset({
-    "app.js", "api.js", "dom.js", "format.js", "jobs.js", "robots.js", "datasets.js",
-    "models.js", "trajectories.js", "style.css", "favicon.svg",
-})
+ASSETS = frozenset(
+    {
+        "app.js",
+        "api.js",
+        "dom.js",
+        "format.js",
+        "jobs.js",
+        "robots.js",
+        "datasets.js",
+        "models.js",
+        "trajectories.js",
+        "style.css",
+        "favicon.svg",
+    }
+)
 SECURITY_HEADERS = {
     "Content-Security-Policy": (
         "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
-        "connect-src 'self'; form-action 'self'; base-uri 'none'; frame-ancestors 'none'"),
+        "connect-src 'self'; form-action 'self'; base-uri 'none'; frame-ancestors 'none'"
+    ),
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "no-referrer",
     "X-Frame-Options": "DENY",
@@ -49,7 +61,7 @@ SECURITY_HEADERS = {
 def _load(name: str) -> tuple[bytes, str, str]:
     """(content, media type, ETag) of a static file, read once per process."""
     data = resources.files("service.dashboard").joinpath("static", name).read_bytes()
-    media_type = _MEDIA_TYPES[name[name.rindex("."):]]
+    media_type = _MEDIA_TYPES[name[name.rindex(".") :]]
     return data, media_type, '"' + hashlib.sha256(data).hexdigest()[:32] + '"'
 
 
@@ -75,8 +87,9 @@ def dashboard_page(if_none_match: IfNoneMatch = None) -> Response:
 
 
 @router.api_route("/dashboard/{asset}", methods=["GET", "HEAD"])
-def dashboard_asset(asset: Annotated[str, Path(max_length=64)],
-                    if_none_match: IfNoneMatch = None) -> Response:
+def dashboard_asset(
+    asset: Annotated[str, Path(max_length=64)], if_none_match: IfNoneMatch = None
+) -> Response:
     """A script, style sheet or icon of the page."""
     if asset not in ASSETS:
         raise NotFound(f"no dashboard asset {asset!r}")

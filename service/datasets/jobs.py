@@ -40,8 +40,9 @@ def generate(ctx: JobContext) -> Commit:
     total = n_train + n_check
 
     def progress(done: int, fraction: float) -> None:
-        ctx.progress(fraction=round(min(max(fraction, 0.0), 1.0), 6), points_done=done,
-                     points_total=total)
+        ctx.progress(
+            fraction=round(min(max(fraction, 0.0), 1.0), 6), points_done=done, points_total=total
+        )
 
     progress(0, 0.0)
     arrays, sampling = sample_arrays(robot, params, progress)
@@ -52,14 +53,19 @@ def generate(ctx: JobContext) -> Commit:
         if row is None:
             raise JobFailed(f"dataset {dataset_id!r} no longer exists")
         store(session, row, arrays, robot=robot, sampling=sampling)
-        return {"dataset_id": dataset_id, "n_train": n_train, "n_check": n_check,
-                "checksum": row.checksum}
+        return {
+            "dataset_id": dataset_id,
+            "n_train": n_train,
+            "n_check": n_check,
+            "checksum": row.checksum,
+        }
 
     return commit
 
 
-def sample_arrays(robot: Robot, params: dict[str, Any],
-                  progress: Progress) -> tuple[Arrays, dict[str, Any]]:
+def sample_arrays(
+    robot: Robot, params: dict[str, Any], progress: Progress
+) -> tuple[Arrays, dict[str, Any]]:
     """The dataset's splits drawn by the core sampler for the stored spec ``params``, and the
     sampling summary (candidates solved, acceptance); JobFailed where the core refuses."""
     n_train, n_check = int(params["n_train"]), int(params["n_check"])
@@ -70,9 +76,17 @@ def sample_arrays(robot: Robot, params: dict[str, Any],
     solved = 0
     try:
         for chunk in feasible_chunks(
-                robot, total, box=box, sampling=params["sampling"], seed=int(params["seed"]),
-                cable_model=params["cable_model"], tension_method=params["tension_method"],
-                statics=params["statics"], fields=("sag_length",), progress=progress):
+            robot,
+            total,
+            box=box,
+            sampling=params["sampling"],
+            seed=int(params["seed"]),
+            cable_model=params["cable_model"],
+            tension_method=params["tension_method"],
+            statics=params["statics"],
+            fields=("sag_length",),
+            progress=progress,
+        ):
             points.append(chunk.points)
             sags.append(chunk.columns["sag_length"])
             solved = chunk.solved
@@ -81,12 +95,21 @@ def sample_arrays(robot: Robot, params: dict[str, Any],
     inputs, targets = np.concatenate(points), np.concatenate(sags)
     if params["sampling"] == "grid":
         is_check = np.zeros(total, dtype=bool)
-        chosen = np.random.default_rng(int(params["seed"])).choice(total, size=n_check,
-                                                                   replace=False)
+        chosen = np.random.default_rng(int(params["seed"])).choice(
+            total, size=n_check, replace=False
+        )
         is_check[chosen] = True
-        arrays = Arrays(X_train=inputs[~is_check], Y_train=targets[~is_check],
-                        X_check=inputs[is_check], Y_check=targets[is_check])
+        arrays = Arrays(
+            X_train=inputs[~is_check],
+            Y_train=targets[~is_check],
+            X_check=inputs[is_check],
+            Y_check=targets[is_check],
+        )
     else:  # views, not copies
-        arrays = Arrays(X_train=inputs[:n_train], Y_train=targets[:n_train],
-                        X_check=inputs[n_train:], Y_check=targets[n_train:])
+        arrays = Arrays(
+            X_train=inputs[:n_train],
+            Y_train=targets[:n_train],
+            X_check=inputs[n_train:],
+            Y_check=targets[n_train:],
+        )
     return arrays, {"candidates": solved, "acceptance": round(total / max(solved, 1), 6)}

@@ -38,37 +38,62 @@ MAX_SEED = 2**63 - 1
 class DatasetCreate(IKMethods, StrictModel):
     """Generate ``n_train + n_check`` feasible points and their sag by the chosen method."""
 
-    model_config = ConfigDict(json_schema_extra={"examples": [
-        {"n_train": 3998, "n_check": 1001, "sampling": "sobol", "seed": 1,
-         "cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"},
-        {"n_train": 800, "n_check": 200, "sampling": "grid", "tension_method": "min_norm",
-         "name": "grid-min_norm-small",
-         "workspace_box": {"min": [-2, -2, 0.5], "max": [2, 2, 2]}},
-    ]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "n_train": 3998,
+                    "n_check": 1001,
+                    "sampling": "sobol",
+                    "seed": 1,
+                    "cable_model": "catenary",
+                    "tension_method": "lp",
+                    "statics": "decoupled",
+                },
+                {
+                    "n_train": 800,
+                    "n_check": 200,
+                    "sampling": "grid",
+                    "tension_method": "min_norm",
+                    "name": "grid-min_norm-small",
+                    "workspace_box": {"min": [-2, -2, 0.5], "max": [2, 2, 2]},
+                },
+            ]
+        }
+    )
 
     n_train: int = Field(ge=2, le=MAX_TRAIN, description="Training points")
     n_check: int = Field(default=0, ge=0, le=MAX_CHECK, description="Checking points")
     sampling: Sampling = Field(
         default="uniform",
         description="`uniform`: independent draws; `sobol`: one scrambled Sobol sequence; "
-                    "`grid`: the coarsest regular grid with enough feasible nodes, thinned "
-                    "evenly (the seed then only picks the checking nodes)")
+        "`grid`: the coarsest regular grid with enough feasible nodes, thinned "
+        "evenly (the seed then only picks the checking nodes)",
+    )
     seed: int | None = Field(
-        default=None, ge=0, le=MAX_SEED,
+        default=None,
+        ge=0,
+        le=MAX_SEED,
         description="Same request and seed, byte-identical data; default: drawn by the "
-                    "server and stored in the dataset's `spec`")
-    name: str | None = Field(default=None, pattern=DATASET_NAME_PATTERN,
-                             description="Default: made of the sampling, the tension method "
-                             "(and a cable model or statics other than the defaults), the "
-                             "counts and the seed, e.g. `sobol-min_norm-3998+1001-seed1`")
+        "server and stored in the dataset's `spec`",
+    )
+    name: str | None = Field(
+        default=None,
+        pattern=DATASET_NAME_PATTERN,
+        description="Default: made of the sampling, the tension method "
+        "(and a cable model or statics other than the defaults), the "
+        "counts and the seed, e.g. `sobol-min_norm-3998+1001-seed1`",
+    )
     workspace_box: WorkspaceBox | None = Field(
-        default=None, description="Sampling box, m; default: the robot's `workspace_box`")
+        default=None, description="Sampling box, m; default: the robot's `workspace_box`"
+    )
 
 
 class DatasetSubmitted(BaseModel):
     job_id: str = Field(description="The generation job: poll `GET /api/v1/jobs/{job_id}`")
-    dataset_id: str = Field(description="The dataset, `queued` until its job runs: "
-                            "`GET /api/v1/datasets/{dataset_id}`")
+    dataset_id: str = Field(
+        description="The dataset, `queued` until its job runs: `GET /api/v1/datasets/{dataset_id}`"
+    )
 
 
 class InputStats(BaseModel):
@@ -90,14 +115,16 @@ class SplitSummary(BaseModel):
     inputs: dict[str, InputStats] | None = Field(description="`x`, `y`, `z`; null if n = 0")
     sag: list[SagStats] | None = Field(description="Per cable, m; null if n = 0")
     outside_workspace_box: int | None = Field(
-        description="Points outside the robot's `workspace_box` (null: the robot has none)")
+        description="Points outside the robot's `workspace_box` (null: the robot has none)"
+    )
 
 
 class DatasetSummary(BaseModel):
     train: SplitSummary = Field(description="The training split")
     check: SplitSummary = Field(description="The checking split (n = 0 if it has none)")
     sampling: dict[str, Any] | None = Field(
-        default=None, description="Generated datasets: `candidates` drawn and `acceptance`")
+        default=None, description="Generated datasets: `candidates` drawn and `acceptance`"
+    )
 
 
 class Physics(BaseModel):
@@ -107,38 +134,48 @@ class Physics(BaseModel):
     cable_model: CableModel | None = Field(description="Null: unknown (uploaded data)")
     tension_method: TensionMethod | None = Field(description="Null: unknown (uploaded data)")
     statics: Statics | None = Field(description="Null: unknown (uploaded data)")
-    sampling: Sampling | None = Field(description="How the points were drawn; null for "
-                                      "uploaded data")
+    sampling: Sampling | None = Field(
+        description="How the points were drawn; null for uploaded data"
+    )
     robot_id: str | None = Field(description="The robot revision the data belong to")
     robot_revision: int | None = Field(description="Its revision number")
 
 
 class DatasetPublic(BaseModel):
     id: str = Field(description="The dataset's id (UUID)")
-    name: str = Field(description="As asked, or made of the sampling, methods, counts and seed "
-                      "(generated) or the file name (uploaded)")
+    name: str = Field(
+        description="As asked, or made of the sampling, methods, counts and seed "
+        "(generated) or the file name (uploaded)"
+    )
     robot_id: str = Field(description="The robot revision the data belong to")
     robot_name: str = Field(description="That revision's robot name")
     robot_revision: int = Field(description="That revision's number")
-    source: Source = Field(description="`generated` by a job from the model, or `uploaded` "
-                           "measurements")
-    spec: dict[str, Any] = Field(description="The generation request (with its seed and box) "
-                                             "or what was uploaded")
-    physics: Physics = Field(description="The physics of the targets, as a model version "
-                             "trained on the dataset records it")
+    source: Source = Field(
+        description="`generated` by a job from the model, or `uploaded` measurements"
+    )
+    spec: dict[str, Any] = Field(
+        description="The generation request (with its seed and box) or what was uploaded"
+    )
+    physics: Physics = Field(
+        description="The physics of the targets, as a model version "
+        "trained on the dataset records it"
+    )
     n_cables: int = Field(description="Sag columns: the robot's cables")
     n_train: int = Field(description="Training points")
     n_check: int = Field(description="Checking points")
-    status: DatasetStatus = Field(description="`ready` once the data are complete, else the "
-                                              "status of the job that makes them")
+    status: DatasetStatus = Field(
+        description="`ready` once the data are complete, else the status of the job that makes them"
+    )
     error: str | None = Field(description="Why its job failed (null: it did not)")
     job_id: str | None = Field(description="The job that generates it (null: uploaded)")
     summary: DatasetSummary | None = Field(description="Null until ready")
     checksum: str | None = Field(
-        description="SHA-256 of the stored float64 bytes (see docs/api.md); null until ready")
+        description="SHA-256 of the stored float64 bytes (see docs/api.md); null until ready"
+    )
     created_at: str = Field(description="When it was asked for or uploaded (ISO 8601, UTC)")
-    ready_at: str | None = Field(description="When its data were complete (ISO 8601, UTC); "
-                                 "null until ready")
+    ready_at: str | None = Field(
+        description="When its data were complete (ISO 8601, UTC); null until ready"
+    )
 
 
 class DatasetList(BaseModel):

@@ -59,28 +59,40 @@ def sampling_box(robot: Robot, body: DatasetCreate) -> tuple[list[float], list[f
         low, high = resolve_box(robot, None if override is None else (override.min, override.max))
     except ValueError:
         if override is not None:
-            raise InvalidInput.at(("body", "workspace_box", "min"), "`workspace_box.min` must be "
-                                  "< `workspace_box.max` on every axis") from None
-        raise InvalidInput.at(("body", "workspace_box"), "`workspace_box` is required: the robot "
-                              "has none to sample from") from None
+            raise InvalidInput.at(
+                ("body", "workspace_box", "min"),
+                "`workspace_box.min` must be < `workspace_box.max` on every axis",
+            ) from None
+        raise InvalidInput.at(
+            ("body", "workspace_box"),
+            "`workspace_box` is required: the robot has none to sample from",
+        ) from None
     return low.tolist(), high.tolist()
 
 
-def check_grid(robot: Robot, body: DatasetCreate, low: np.ndarray, high: np.ndarray,
-               total: int) -> None:
+def check_grid(
+    robot: Robot, body: DatasetCreate, low: np.ndarray, high: np.ndarray, total: int
+) -> None:
     """422 naming `sampling` if even the largest grid allowed (``grid.cap(total)`` nodes) would
     hold fewer than ``total`` feasible nodes, judged on the core's probe grid
     (``cdpr.workspace.probe_grid``)."""
-    probe = probe_grid(robot, total, box=(low, high), cable_model=body.cable_model,
-                       tension_method=body.tension_method, statics=body.statics)
+    probe = probe_grid(
+        robot,
+        total,
+        box=(low, high),
+        cable_model=body.cable_model,
+        tension_method=body.tension_method,
+        statics=body.statics,
+    )
     if not probe.may_suffice:
         raise InvalidInput.at(
             ("body", "sampling"),
-            f"`sampling` \"grid\": only {probe.feasible} of {probe.nodes} nodes of a probe grid "
+            f'`sampling` "grid": only {probe.feasible} of {probe.nodes} nodes of a probe grid '
             f"of the box are feasible for this robot and method, so a grid with {total} "
             f"feasible nodes would need more than its cap of {probe.cap} nodes "
             f"({grid.MAX_NODES_PER_POINT} per point asked for); use `uniform` or `sobol` "
-            f"sampling, or a `workspace_box` where more poses are feasible")
+            f"sampling, or a `workspace_box` where more poses are feasible",
+        )
 
 
 def default_name(body: DatasetCreate, seed: int) -> str:
@@ -105,40 +117,78 @@ def physics_of(dataset: Dataset, robot_revision: int | None) -> dict[str, Any]:
     ``robot_revision``)."""
     spec = dataset.spec or {}
     generated = dataset.source == "generated"
-    return {**{key: (spec.get(key) if generated else None) for key in PHYSICS_METHODS},
-            "robot_id": dataset.robot_id, "robot_revision": robot_revision}
+    return {
+        **{key: (spec.get(key) if generated else None) for key in PHYSICS_METHODS},
+        "robot_id": dataset.robot_id,
+        "robot_revision": robot_revision,
+    }
 
 
-def submit_generation(db: Database, settings: Settings, enqueue: Enqueue,
-                      principal: Principal, *, loaded: LoadedRobot,
-                      body: DatasetCreate) -> tuple[str, str]:
+def submit_generation(
+    db: Database,
+    settings: Settings,
+    enqueue: Enqueue,
+    principal: Principal,
+    *,
+    loaded: LoadedRobot,
+    body: DatasetCreate,
+) -> tuple[str, str]:
     """Check the request, then store the pending dataset and its queued job in one
     transaction and enqueue the job: (job_id, dataset_id)."""
     robot = loaded.robot
     total = body.n_train + body.n_check
     if total * (3 + robot.n_cables) > MAX_VALUES:
-        raise InvalidInput.at(("body", "n_train"), f"`n_train` + `n_check` = {total} points of "
-                              f"{robot.n_cables} cables is {total * (3 + robot.n_cables)} "
-                              f"values; the limit is {MAX_VALUES}")
+        raise InvalidInput.at(
+            ("body", "n_train"),
+            f"`n_train` + `n_check` = {total} points of "
+            f"{robot.n_cables} cables is {total * (3 + robot.n_cables)} "
+            f"values; the limit is {MAX_VALUES}",
+        )
     low, high = sampling_box(robot, body)
     if body.sampling == "grid":
         check_grid(robot, body, np.asarray(low), np.asarray(high), total)
     seed = body.seed if body.seed is not None else secrets.randbits(63)
-    spec = {"n_train": body.n_train, "n_check": body.n_check, "sampling": body.sampling,
-            "seed": seed, "workspace_box": {"min": low, "max": high},
-            "cable_model": body.cable_model, "tension_method": body.tension_method,
-            "statics": body.statics, "target": "sag_length"}
+    spec = {
+        "n_train": body.n_train,
+        "n_check": body.n_check,
+        "sampling": body.sampling,
+        "seed": seed,
+        "workspace_box": {"min": low, "max": high},
+        "cable_model": body.cable_model,
+        "tension_method": body.tension_method,
+        "statics": body.statics,
+        "target": "sag_length",
+    }
     dataset_id = new_id()
     name = body.name or default_name(body, seed)
 
     def prepare(session: Session, job: Job) -> None:
-        repository.add(session, Dataset(
-            id=dataset_id, team_id=principal.team_id, robot_id=loaded.id, name=name,
-            source="generated", spec=spec, n_cables=robot.n_cables, n_train=body.n_train,
-            n_check=body.n_check, job_id=job.id, created_at=utc_now()))
+        repository.add(
+            session,
+            Dataset(
+                id=dataset_id,
+                team_id=principal.team_id,
+                robot_id=loaded.id,
+                name=name,
+                source="generated",
+                spec=spec,
+                n_cables=robot.n_cables,
+                n_train=body.n_train,
+                n_check=body.n_check,
+                job_id=job.id,
+                created_at=utc_now(),
+            ),
+        )
 
-    job = jobs.submit(db, settings, enqueue, principal, kind="dataset",
-                      params={"dataset_id": dataset_id, **spec}, prepare=prepare)
+    job = jobs.submit(
+        db,
+        settings,
+        enqueue,
+        principal,
+        kind="dataset",
+        params={"dataset_id": dataset_id, **spec},
+        prepare=prepare,
+    )
     return job.id, dataset_id
 
 
@@ -150,17 +200,35 @@ def _split_summary(inputs: np.ndarray, targets: np.ndarray, box: Box) -> dict[st
     if inputs.shape[0] == 0:
         return {"n": 0, "inputs": None, "sag": None, "outside_workspace_box": outside}
     low, high, mean = inputs.min(axis=0), inputs.max(axis=0), inputs.mean(axis=0)
-    sag = [{"cable": j + 1, "min": float(column.min()), "max": float(column.max()),
-            "mean": float(column.mean()), "std": float(column.std())}
-           for j, column in enumerate(targets.T)]
-    return {"n": int(inputs.shape[0]),
-            "inputs": {axis: {"min": float(low[i]), "max": float(high[i]),
-                              "mean": float(mean[i])} for i, axis in enumerate("xyz")},
-            "sag": sag, "outside_workspace_box": outside}
+    sag = [
+        {
+            "cable": j + 1,
+            "min": float(column.min()),
+            "max": float(column.max()),
+            "mean": float(column.mean()),
+            "std": float(column.std()),
+        }
+        for j, column in enumerate(targets.T)
+    ]
+    return {
+        "n": int(inputs.shape[0]),
+        "inputs": {
+            axis: {"min": float(low[i]), "max": float(high[i]), "mean": float(mean[i])}
+            for i, axis in enumerate("xyz")
+        },
+        "sag": sag,
+        "outside_workspace_box": outside,
+    }
 
 
-def store(session: Session, dataset: Dataset, arrays: Arrays, *, robot: Robot,
-          sampling: dict[str, Any] | None = None) -> None:
+def store(
+    session: Session,
+    dataset: Dataset,
+    arrays: Arrays,
+    *,
+    robot: Robot,
+    sampling: dict[str, Any] | None = None,
+) -> None:
     """Write the chunks, summary and checksum and mark the dataset ready (the caller's
     transaction: all of it or nothing)."""
     digest = hashlib.sha256()
@@ -172,10 +240,19 @@ def store(session: Session, dataset: Dataset, arrays: Arrays, *, robot: Robot,
             y = np.ascontiguousarray(targets[start:stop], dtype=FLOAT).tobytes()
             digest.update(x)
             digest.update(y)
-            repository.add_chunk(session, dataset_id=dataset.id, split=split, start=start,
-                                 n_rows=stop - start, inputs=x, targets=y)
-    summary: dict[str, Any] = {split: _split_summary(inputs, targets, robot.workspace_box)
-                               for split, inputs, targets in splits}
+            repository.add_chunk(
+                session,
+                dataset_id=dataset.id,
+                split=split,
+                start=start,
+                n_rows=stop - start,
+                inputs=x,
+                targets=y,
+            )
+    summary: dict[str, Any] = {
+        split: _split_summary(inputs, targets, robot.workspace_box)
+        for split, inputs, targets in splits
+    }
     if sampling is not None:
         summary["sampling"] = sampling
     dataset.n_train, dataset.n_check = int(arrays.X_train.shape[0]), int(arrays.X_check.shape[0])
@@ -198,15 +275,26 @@ def to_public(view: repository.DatasetView) -> dict[str, Any]:
     row = view.dataset
     created, ready = aware(row.created_at), aware(row.ready_at)
     state = status(view)
-    return {"id": row.id, "name": row.name, "robot_id": row.robot_id,
-            "robot_name": view.robot_name, "robot_revision": view.robot_revision,
-            "source": row.source, "spec": row.spec,
-            "physics": physics_of(row, view.robot_revision), "n_cables": row.n_cables,
-            "n_train": row.n_train, "n_check": row.n_check, "status": state,
-            "error": view.job_error if state == "failed" else None, "job_id": row.job_id,
-            "summary": row.summary, "checksum": row.checksum,
-            "created_at": created.isoformat() if created else None,
-            "ready_at": ready.isoformat() if ready else None}
+    return {
+        "id": row.id,
+        "name": row.name,
+        "robot_id": row.robot_id,
+        "robot_name": view.robot_name,
+        "robot_revision": view.robot_revision,
+        "source": row.source,
+        "spec": row.spec,
+        "physics": physics_of(row, view.robot_revision),
+        "n_cables": row.n_cables,
+        "n_train": row.n_train,
+        "n_check": row.n_check,
+        "status": state,
+        "error": view.job_error if state == "failed" else None,
+        "job_id": row.job_id,
+        "summary": row.summary,
+        "checksum": row.checksum,
+        "created_at": created.isoformat() if created else None,
+        "ready_at": ready.isoformat() if ready else None,
+    }
 
 
 def get(session: Session, principal: Principal, dataset_id: str) -> repository.DatasetView:
@@ -226,8 +314,7 @@ def get_ready(session: Session, team_id: str, dataset_id: str) -> Dataset:
     return view.dataset
 
 
-def get_for_training(session: Session, team_id: str,
-                     dataset_id: str) -> tuple[Dataset, str | None]:
+def get_for_training(session: Session, team_id: str, dataset_id: str) -> tuple[Dataset, str | None]:
     """The team's dataset and, while its data are still being made, the id of the job making
     them (a training waits for it); Conflict if that job failed or was cancelled."""
     view = repository.view(session, team_id=team_id, dataset_id=dataset_id.lower())
@@ -239,18 +326,21 @@ def get_for_training(session: Session, team_id: str,
     if state in ("queued", "running") and view.dataset.job_id is not None:
         return view.dataset, view.dataset.job_id
     reason = f": {view.job_error}" if view.job_error else ""
-    raise Conflict(f"dataset {dataset_id!r} will never be ready: its job "
-                   f"{view.dataset.job_id} {state}{reason}")
+    raise Conflict(
+        f"dataset {dataset_id!r} will never be ready: its job {view.dataset.job_id} {state}{reason}"
+    )
 
 
-def split_chunks(session: Session, dataset: Dataset,
-                 split: str) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def split_chunks(
+    session: Session, dataset: Dataset, split: str
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """(inputs (rows, 3), targets (rows, cables)) float64 of each stored chunk of one split, in
     row order, read one at a time (memory: one chunk)."""
     for n_rows, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):
-        yield (np.frombuffer(x, dtype=FLOAT).reshape(n_rows, 3).astype(np.float64),
-               np.frombuffer(y, dtype=FLOAT).reshape(n_rows, dataset.n_cables).astype(
-                   np.float64))
+        yield (
+            np.frombuffer(x, dtype=FLOAT).reshape(n_rows, 3).astype(np.float64),
+            np.frombuffer(y, dtype=FLOAT).reshape(n_rows, dataset.n_cables).astype(np.float64),
+        )
 
 
 def _split_arrays(session: Session, dataset: Dataset, split: str) -> tuple[np.ndarray, np.ndarray]:
@@ -260,8 +350,10 @@ def _split_arrays(session: Session, dataset: Dataset, split: str) -> tuple[np.nd
         targets.append(np.frombuffer(y, dtype=FLOAT).reshape(n_rows, dataset.n_cables))
     if not inputs:
         return np.empty((0, 3)), np.empty((0, dataset.n_cables))
-    return (np.concatenate(inputs).astype(np.float64, copy=False),
-            np.concatenate(targets).astype(np.float64, copy=False))
+    return (
+        np.concatenate(inputs).astype(np.float64, copy=False),
+        np.concatenate(targets).astype(np.float64, copy=False),
+    )
 
 
 def _ready_row(session: Session, dataset_id: str) -> Dataset:
@@ -273,8 +365,9 @@ def _ready_row(session: Session, dataset_id: str) -> Dataset:
     return dataset
 
 
-def load_arrays(session: Session,
-                dataset_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def load_arrays(
+    session: Session, dataset_id: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(X_train, Y_train, X_check, Y_check)`` of a ready dataset, float64: X (n, 3) m,
     Y (n, cables) sag in m; the check arrays may have 0 rows. (No team check: call
     :func:`get_ready` first.)"""
@@ -284,8 +377,9 @@ def load_arrays(session: Session,
     return X_train, Y_train, X_check, Y_check
 
 
-def sample_split(session: Session, dataset_id: str, split: str, *, limit: int,
-                 seed: int) -> tuple[np.ndarray, np.ndarray, int]:
+def sample_split(
+    session: Session, dataset_id: str, split: str, *, limit: int, seed: int
+) -> tuple[np.ndarray, np.ndarray, int]:
     """At most ``limit`` rows of one split of a ready dataset, (inputs, targets, rows of the
     split): every row if it has no more, else a uniform sample without replacement drawn with
     ``seed`` (the same dataset, limit and seed, the same rows), in row order. Chunks are read
@@ -314,8 +408,9 @@ def sample_split(session: Session, dataset_id: str, split: str, *, limit: int,
 
 
 def csv_header(n_cables: int) -> bytes:
-    return (",".join(["split", "x", "y", "z"] + [f"sag_{j + 1}" for j in range(n_cables)])
-            + "\n").encode()
+    return (
+        ",".join(["split", "x", "y", "z"] + [f"sag_{j + 1}" for j in range(n_cables)]) + "\n"
+    ).encode()
 
 
 def csv_rows(split: str, inputs: np.ndarray, targets: np.ndarray) -> bytes:
@@ -335,27 +430,39 @@ def csv_stream(db: Database, dataset: Dataset, splits: tuple[str, ...]) -> Itera
     with db.read_session() as session:
         for split in splits:
             for n_rows, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):
-                yield csv_rows(split, np.frombuffer(x, dtype=FLOAT).reshape(n_rows, 3),
-                               np.frombuffer(y, dtype=FLOAT).reshape(n_rows, dataset.n_cables))
+                yield csv_rows(
+                    split,
+                    np.frombuffer(x, dtype=FLOAT).reshape(n_rows, 3),
+                    np.frombuffer(y, dtype=FLOAT).reshape(n_rows, dataset.n_cables),
+                )
 
 
-def list_page(session: Session, principal: Principal, *, robot_id: str | None,
-              source: str | None, page: PageParams) -> dict[str, Any]:
-    views, total = repository.page(session, team_id=principal.team_id, robot_id=robot_id,
-                                   source=source, page=page)
+def list_page(
+    session: Session,
+    principal: Principal,
+    *,
+    robot_id: str | None,
+    source: str | None,
+    page: PageParams,
+) -> dict[str, Any]:
+    views, total = repository.page(
+        session, team_id=principal.team_id, robot_id=robot_id, source=source, page=page
+    )
     return page.answer([to_public(view) for view in views], total)
 
 
 # -- upload -----------------------------------------------------------------------------------
-def split_upload(table: upload.Table, check_fraction: float,
-                 check_fraction_loc: list[str | int]) -> Arrays:
+def split_upload(
+    table: upload.Table, check_fraction: float, check_fraction_loc: list[str | int]
+) -> Arrays:
     """Train and check rows: by the ``split`` column, else every k-th row goes to check so that
     ``round(check_fraction * n)`` check rows are spread evenly over the file."""
     n = table.inputs.shape[0]
     if table.is_check is not None:
         if check_fraction > 0:
-            raise InvalidInput.at(check_fraction_loc,
-                                  "`check_fraction` must be 0 when the CSV has a `split` column")
+            raise InvalidInput.at(
+                check_fraction_loc, "`check_fraction` must be 0 when the CSV has a `split` column"
+            )
         is_check = table.is_check
     else:
         n_check = round(check_fraction * n)
@@ -363,29 +470,61 @@ def split_upload(table: upload.Table, check_fraction: float,
         if n_check:
             is_check[((np.arange(n_check) + 0.5) * n / n_check).astype(np.int64)] = True
     if n - int(is_check.sum()) < 2:
-        raise InvalidInput.at(("body",), f"the CSV needs at least 2 training rows; it has "
-                              f"{n - int(is_check.sum())} (of {n} rows)")
-    return Arrays(X_train=table.inputs[~is_check], Y_train=table.targets[~is_check],
-                  X_check=table.inputs[is_check], Y_check=table.targets[is_check])
+        raise InvalidInput.at(
+            ("body",),
+            f"the CSV needs at least 2 training rows; it has "
+            f"{n - int(is_check.sum())} (of {n} rows)",
+        )
+    return Arrays(
+        X_train=table.inputs[~is_check],
+        Y_train=table.targets[~is_check],
+        X_check=table.inputs[is_check],
+        Y_check=table.targets[is_check],
+    )
 
 
-def create_upload(db: Database, principal: Principal, *, robot_id: str, robot: Robot,
-                  data: bytes, name: str | None, check_fraction: float,
-                  check_fraction_loc: list[str | int], filename: str | None,
-                  media_type: str) -> dict[str, Any]:
+def create_upload(
+    db: Database,
+    principal: Principal,
+    *,
+    robot_id: str,
+    robot: Robot,
+    data: bytes,
+    name: str | None,
+    check_fraction: float,
+    check_fraction_loc: list[str | int],
+    filename: str | None,
+    media_type: str,
+) -> dict[str, Any]:
     """Validate the CSV, then store the dataset and all its chunks in one transaction."""
     table = upload.parse_csv(data, n_cables=robot.n_cables)
     arrays = split_upload(table, check_fraction, check_fraction_loc)
-    spec = {"format": "csv", "filename": filename, "media_type": media_type,
-            "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest(),
-            "columns": table.columns, "split_column": table.is_check is not None,
-            "check_fraction": check_fraction, "rows": int(table.inputs.shape[0]),
-            "target": "sag_length"}
+    spec = {
+        "format": "csv",
+        "filename": filename,
+        "media_type": media_type,
+        "bytes": len(data),
+        "sha256": hashlib.sha256(data).hexdigest(),
+        "columns": table.columns,
+        "split_column": table.is_check is not None,
+        "check_fraction": check_fraction,
+        "rows": int(table.inputs.shape[0]),
+        "target": "sag_length",
+    }
     with db.write() as session:
-        dataset = repository.add(session, Dataset(
-            id=new_id(), team_id=principal.team_id, robot_id=robot_id,
-            name=name or filename or "upload", source="uploaded", spec=spec,
-            n_cables=robot.n_cables, created_at=utc_now()))
+        dataset = repository.add(
+            session,
+            Dataset(
+                id=new_id(),
+                team_id=principal.team_id,
+                robot_id=robot_id,
+                name=name or filename or "upload",
+                source="uploaded",
+                spec=spec,
+                n_cables=robot.n_cables,
+                created_at=utc_now(),
+            ),
+        )
         store(session, dataset, arrays, robot=robot)
         view = repository.view(session, team_id=principal.team_id, dataset_id=dataset.id)
         assert view is not None

@@ -52,43 +52,60 @@ def file_name(content_disposition: bytes | None) -> str | None:
     try:
         name = raw.decode("utf-8")
     except UnicodeDecodeError as error:
-        raise InvalidInput.at(("body", "file"), f"the file name of `file` is not UTF-8 text "
-                              f"(byte {error.start})") from None
+        raise InvalidInput.at(
+            ("body", "file"), f"the file name of `file` is not UTF-8 text (byte {error.start})"
+        ) from None
     if not re.match(DATASET_NAME_PATTERN, name):
-        raise InvalidInput.at(("body", "file"), "the file name of `file` must be 1 to 128 "
-                              "characters, none of them a control character (as `name`)")
+        raise InvalidInput.at(
+            ("body", "file"),
+            "the file name of `file` must be 1 to 128 "
+            "characters, none of them a control character (as `name`)",
+        )
     return name
 
 
 def _cells(line: str) -> list[str]:
     cells = [cell.strip() for cell in line.split(",")]
-    return [cell[1:-1].strip() if len(cell) >= 2 and cell[0] == cell[-1] == '"' else cell
-            for cell in cells] if '"' in line else cells
+    return (
+        [
+            cell[1:-1].strip() if len(cell) >= 2 and cell[0] == cell[-1] == '"' else cell
+            for cell in cells
+        ]
+        if '"' in line
+        else cells
+    )
 
 
 def _header(lines: list[str], n_cables: int) -> tuple[int, list[str], bool]:
     """(index of the header line, its cells, whether it starts with a ``split`` column)."""
     index = next((i for i, line in enumerate(lines) if line.strip()), None)
     if index is None:
-        raise InvalidInput.at(("body",), "the CSV is empty: it needs a header line "
-                              "`x,y,z,sag_1,…` and at least 2 rows")
+        raise InvalidInput.at(
+            ("body",),
+            "the CSV is empty: it needs a header line `x,y,z,sag_1,…` and at least 2 rows",
+        )
     columns = _cells(lines[index])
     has_split = bool(columns) and columns[0].lower() == "split"
     names = [name.lower() for name in (columns[1:] if has_split else columns)]
-    expected = f"`x,y,z` and then one sag column per cable ({n_cables} cables), optionally " \
-               f"after a first column `split`"
+    expected = (
+        f"`x,y,z` and then one sag column per cable ({n_cables} cables), optionally "
+        f"after a first column `split`"
+    )
     problem = None
     if names[:3] != ["x", "y", "z"]:
-        problem = f"line {index + 1}: the header must name the columns: {expected}; got " \
-                  f"{','.join(columns)[:200]!r}"
+        problem = (
+            f"line {index + 1}: the header must name the columns: {expected}; got "
+            f"{','.join(columns)[:200]!r}"
+        )
     elif len(names) - 3 != n_cables:
-        problem = f"line {index + 1}: the robot has {n_cables} cables but the header has " \
-                  f"{len(names) - 3} sag columns; expected {expected}"
+        problem = (
+            f"line {index + 1}: the robot has {n_cables} cables but the header has "
+            f"{len(names) - 3} sag columns; expected {expected}"
+        )
     elif len(set(names)) != len(names):
         problem = f"line {index + 1}: the header names a column twice"
     if problem is not None:
-        raise InvalidInput.at(("body", "header"), problem, error_type="csv_header",
-                              line=index + 1)
+        raise InvalidInput.at(("body", "header"), problem, error_type="csv_header", line=index + 1)
     return index, columns, has_split
 
 
@@ -124,8 +141,9 @@ def parse_csv(data: bytes, *, n_cables: int) -> Table:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
-        raise InvalidInput.at(("body",), f"the CSV is not UTF-8 text (byte {error.start})"
-                              ) from None
+        raise InvalidInput.at(
+            ("body",), f"the CSV is not UTF-8 text (byte {error.start})"
+        ) from None
     lines = text.split("\n")
     index, columns, has_split = _header(lines, n_cables)
     names = columns[1:] if has_split else columns
@@ -134,7 +152,7 @@ def parse_csv(data: bytes, *, n_cables: int) -> Table:
     checks: list[bool] = []
     numbers: list[int] = []
     errors: list[tuple[int, str]] = []
-    for number, line in enumerate(lines[index + 1:], start=index + 2):
+    for number, line in enumerate(lines[index + 1 :], start=index + 2):
         if not line.strip():
             continue
         cells = _cells(line)
@@ -166,14 +184,27 @@ def parse_csv(data: bytes, *, n_cables: int) -> Table:
         errors.append((int(lines_of[row_index]), _bad_cells(names, cells)))
     if errors:
         errors.sort()
-        listed = [problem_entry(("body", "lines", number), f"line {number}: {message}",
-                                error_type="csv_row", line=number)
-                  for number, message in errors[:MAX_REPORTED_ROWS]]
-        shown = "" if len(errors) <= MAX_REPORTED_ROWS else \
-            f" (the first {MAX_REPORTED_ROWS} are listed)"
+        listed = [
+            problem_entry(
+                ("body", "lines", number),
+                f"line {number}: {message}",
+                error_type="csv_row",
+                line=number,
+            )
+            for number, message in errors[:MAX_REPORTED_ROWS]
+        ]
+        shown = (
+            ""
+            if len(errors) <= MAX_REPORTED_ROWS
+            else f" (the first {MAX_REPORTED_ROWS} are listed)"
+        )
         rows = "1 bad row" if len(errors) == 1 else f"{len(errors)} bad rows"
-        raise InvalidInput(f"{rows} in the CSV{shown}; nothing was stored",
-                           errors=listed)
+        raise InvalidInput(f"{rows} in the CSV{shown}; nothing was stored", errors=listed)
     is_check = np.asarray(checks, dtype=bool) if has_split else None
-    return Table(columns=columns, inputs=table[:, :3], targets=table[:, 3:],
-                 is_check=is_check, lines=lines_of)
+    return Table(
+        columns=columns,
+        inputs=table[:, :3],
+        targets=table[:, 3:],
+        is_check=is_check,
+        lines=lines_of,
+    )

@@ -73,9 +73,13 @@ class Database:
     def from_settings(cls, settings: Settings) -> Database:
         if settings.database_url is None:  # the embedded default: the data directory is ours
             storage.private_dir(settings.data_dir, tighten=True)
-        return cls(make_engine(settings.resolved_database_url,
-                               busy_timeout_ms=settings.sqlite_busy_timeout_ms,
-                               pool_size=settings.db_pool_size))
+        return cls(
+            make_engine(
+                settings.resolved_database_url,
+                busy_timeout_ms=settings.sqlite_busy_timeout_ms,
+                pool_size=settings.db_pool_size,
+            )
+        )
 
     def read_session(self) -> Session:
         return self._read()

@@ -107,8 +107,10 @@ class Job(Base):
         Index("ix_jobs_team_created", "team_id", "created_at"),
         Index("ix_jobs_status_heartbeat", "status", "heartbeat_at"),
         Index("ix_jobs_depends_on", "depends_on"),
-        CheckConstraint("status IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')",
-                        name="ck_jobs_status"),
+        CheckConstraint(
+            "status IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')",
+            name="ck_jobs_status",
+        ),
     )
 
     id: Mapped[str] = mapped_column(String(36), primary_key=True, default=new_id)
@@ -128,7 +130,8 @@ class Job(Base):
     # A job that waits for another (training for the dataset it is given): claimed only once
     # that one succeeded, failed when it fails or is cancelled (service/jobs/repository.py).
     depends_on: Mapped[str | None] = mapped_column(
-        ForeignKey("jobs.id", ondelete="SET NULL", name="fk_jobs_depends_on"), default=None)
+        ForeignKey("jobs.id", ondelete="SET NULL", name="fk_jobs_depends_on"), default=None
+    )
     created_at: Mapped[datetime] = mapped_column(default=utc_now)
     enqueued_at: Mapped[datetime | None] = mapped_column(default=None)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
@@ -141,8 +144,7 @@ class JobArtifact(Base):
 
     __tablename__ = "job_artifacts"
 
-    job_id: Mapped[str] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"),
-                                        primary_key=True)
+    job_id: Mapped[str] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"), primary_key=True)
     name: Mapped[str] = mapped_column(String(64), primary_key=True)
     media_type: Mapped[str] = mapped_column(String(64))
     data: Mapped[bytes] = mapped_column(LargeBinary)
@@ -161,8 +163,7 @@ class Dataset(Base):
 
     id: Mapped[str] = mapped_column(String(36), primary_key=True, default=new_id)
     team_id: Mapped[str] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"))
-    robot_id: Mapped[str] = mapped_column(ForeignKey("robots.id", ondelete="RESTRICT"),
-                                          index=True)
+    robot_id: Mapped[str] = mapped_column(ForeignKey("robots.id", ondelete="RESTRICT"), index=True)
     name: Mapped[str] = mapped_column(String(128), default="")
     source: Mapped[str] = mapped_column(String(16))  # "generated" | "uploaded"
     spec: Mapped[dict[str, Any]] = mapped_column(JSONType)
@@ -171,8 +172,9 @@ class Dataset(Base):
     n_check: Mapped[int] = mapped_column(Integer, default=0)
     summary: Mapped[dict[str, Any] | None] = mapped_column(JSONType, default=None)
     checksum: Mapped[str | None] = mapped_column(String(64), default=None)
-    job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"),
-                                               default=None)
+    job_id: Mapped[str | None] = mapped_column(
+        ForeignKey("jobs.id", ondelete="SET NULL"), default=None
+    )
     created_at: Mapped[datetime] = mapped_column(default=utc_now)
     ready_at: Mapped[datetime | None] = mapped_column(default=None)
 
@@ -183,8 +185,9 @@ class DatasetChunk(Base):
 
     __tablename__ = "dataset_chunks"
 
-    dataset_id: Mapped[str] = mapped_column(ForeignKey("datasets.id", ondelete="CASCADE"),
-                                            primary_key=True)
+    dataset_id: Mapped[str] = mapped_column(
+        ForeignKey("datasets.id", ondelete="CASCADE"), primary_key=True
+    )
     split: Mapped[str] = mapped_column(String(8), primary_key=True)  # "train" | "check"
     start: Mapped[int] = mapped_column(Integer, primary_key=True)
     n_rows: Mapped[int] = mapped_column(Integer)
@@ -222,9 +225,11 @@ class ModelVersion(Base):
     source: Mapped[str] = mapped_column(String(16))  # "trained" | "imported"
     robot_id: Mapped[str] = mapped_column(ForeignKey("robots.id", ondelete="RESTRICT"))
     dataset_id: Mapped[str | None] = mapped_column(
-        ForeignKey("datasets.id", ondelete="SET NULL"), default=None)
-    job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"),
-                                               default=None)
+        ForeignKey("datasets.id", ondelete="SET NULL"), default=None
+    )
+    job_id: Mapped[str | None] = mapped_column(
+        ForeignKey("jobs.id", ondelete="SET NULL"), default=None
+    )
     code_version: Mapped[str] = mapped_column(String(64))
     settings: Mapped[dict[str, Any]] = mapped_column(JSONType)
     parameters: Mapped[dict[str, Any]] = mapped_column(JSONType)
@@ -245,8 +250,9 @@ class ModelAlias(Base):
 
     __tablename__ = "model_aliases"
 
-    model_id: Mapped[str] = mapped_column(ForeignKey("models.id", ondelete="CASCADE"),
-                                          primary_key=True)
+    model_id: Mapped[str] = mapped_column(
+        ForeignKey("models.id", ondelete="CASCADE"), primary_key=True
+    )
     alias: Mapped[str] = mapped_column(String(64), primary_key=True)
     version_id: Mapped[str] = mapped_column(ForeignKey("model_versions.id", ondelete="CASCADE"))
     updated_at: Mapped[datetime] = mapped_column(default=utc_now)

@@ -23,10 +23,18 @@ async def healthz() -> dict[str, str]:
     return {"status": "ok"}
 
 
-@router.get("/readyz", summary="The database and the queue are reachable, the storage has room",
-            responses={503: {"description": "Not ready (problem+json with `checks`)",
-                             "content": {"application/problem+json": {
-                                 "schema": {"$ref": "#/components/schemas/Problem"}}}}})
+@router.get(
+    "/readyz",
+    summary="The database and the queue are reachable, the storage has room",
+    responses={
+        503: {
+            "description": "Not ready (problem+json with `checks`)",
+            "content": {
+                "application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}
+            },
+        }
+    },
+)
 async def readyz(db: DatabaseDep, settings: SettingsDep) -> Response:
     """Readiness: `{"status": "ready", "checks": {...}}` when the database, the queue and the
     storage are fine, else 503 problem+json whose `checks` say which is not; needs no token."""
@@ -38,12 +46,21 @@ async def readyz(db: DatabaseDep, settings: SettingsDep) -> Response:
     if all(value == "ok" for value in results.values()):
         return FastJSONResponse({"status": "ready", "checks": results})
     failing = "; ".join(f"{name} {value}" for name, value in results.items() if value != "ok")
-    return problem_response(status=503, title="Not ready", detail=f"not ready: {failing}",
-                            slug="not-ready", instance="/readyz", extensions={"checks": results})
+    return problem_response(
+        status=503,
+        title="Not ready",
+        detail=f"not ready: {failing}",
+        slug="not-ready",
+        instance="/readyz",
+        extensions={"checks": results},
+    )
 
 
-@router.get("/metrics", summary="Prometheus text format",
-            responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}}})
+@router.get(
+    "/metrics",
+    summary="Prometheus text format",
+    responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}}},
+)
 async def metrics() -> Response:
     """Prometheus metrics of this process (requests, latencies, IK poses by method); needs no
     token."""

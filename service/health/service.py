@@ -54,8 +54,10 @@ def check_storage(settings: Settings, db: Database) -> str:
     for path in local_files(settings, db):
         free = storage.free_bytes(path)
         if free is not None and free < settings.min_free_bytes:
-            return (f"full: {_mib(free)} free on the filesystem of {path} (less than "
-                    f"CDPR_MIN_FREE_BYTES, {_mib(settings.min_free_bytes)})")
+            return (
+                f"full: {_mib(free)} free on the filesystem of {path} (less than "
+                f"CDPR_MIN_FREE_BYTES, {_mib(settings.min_free_bytes)})"
+            )
     recent = storage.faults.recent(settings.storage_fault_seconds)
     if recent is not None:
         reason, age = recent

@@ -36,8 +36,10 @@ RunJob = Callable[[str], None]
 
 
 def _unsupported(url: str) -> ValueError:
-    return ValueError("`CDPR_QUEUE_URL` must start with redis://, rediss://, unix://, sqlite:/// "
-                      f"or postgresql://, got {url!r}")
+    return ValueError(
+        "`CDPR_QUEUE_URL` must start with redis://, rediss://, unix://, sqlite:/// "
+        f"or postgresql://, got {url!r}"
+    )
 
 
 def sqlite_path(settings: Settings) -> Path | None:
@@ -79,9 +81,16 @@ def postgres_database(url: str) -> Any:
     from sqlalchemy.engine import make_url
 
     parsed = make_url(url)
-    options: dict[str, Any] = {key: value for key, value in {
-        "host": parsed.host, "port": parsed.port, "user": parsed.username,
-        "password": parsed.password}.items() if value is not None}
+    options: dict[str, Any] = {
+        key: value
+        for key, value in {
+            "host": parsed.host,
+            "port": parsed.port,
+            "user": parsed.username,
+            "password": parsed.password,
+        }.items()
+        if value is not None
+    }
     options.update(parsed.query)
     return PostgresqlDatabase(parsed.database or "postgres", **options)
 
@@ -103,8 +112,7 @@ def ping(settings: Settings, *, timeout: float = 2.0) -> None:
     if url.startswith(REDIS_SCHEMES):
         import redis
 
-        client = redis.Redis.from_url(url, socket_timeout=timeout,
-                                      socket_connect_timeout=timeout)
+        client = redis.Redis.from_url(url, socket_timeout=timeout, socket_connect_timeout=timeout)
         try:
             client.ping()
         finally:
@@ -120,8 +128,9 @@ def ping(settings: Settings, *, timeout: float = 2.0) -> None:
 
 
 def _only_enqueues(job_id: str) -> None:
-    raise RuntimeError(f"job {job_id}: this process only enqueues jobs (`cdpr-sag worker` "
-                       "runs them)")
+    raise RuntimeError(
+        f"job {job_id}: this process only enqueues jobs (`cdpr-sag worker` runs them)"
+    )
 
 
 _lock = threading.Lock()
@@ -134,6 +143,7 @@ def job_task(huey: Huey, run: RunJob | None = None) -> Any:
     with _lock:
         task = getattr(huey, "_cdpr_run_job", None)
         if task is None:
+
             def run_job(job_id: str) -> None:
                 # Returns None: huey stores no result (the jobs table has it), one write less.
                 huey._cdpr_runner(job_id)

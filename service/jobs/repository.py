@@ -44,12 +44,30 @@ class Claim:
     lease: str
 
 
-def create(session: Session, *, team_id: str, kind: str, params: dict[str, Any],
-           submitted_by: str | None, max_attempts: int, depends_on: str | None = None) -> Job:
+def create(
+    session: Session,
+    *,
+    team_id: str,
+    kind: str,
+    params: dict[str, Any],
+    submitted_by: str | None,
+    max_attempts: int,
+    depends_on: str | None = None,
+) -> Job:
     now = utc_now()
-    job = Job(team_id=team_id, kind=kind, status="queued", params=params, attempts=0,
-              max_attempts=max_attempts, cancel_requested=False, submitted_by=submitted_by,
-              depends_on=depends_on, created_at=now, enqueued_at=now)
+    job = Job(
+        team_id=team_id,
+        kind=kind,
+        status="queued",
+        params=params,
+        attempts=0,
+        max_attempts=max_attempts,
+        cancel_requested=False,
+        submitted_by=submitted_by,
+        depends_on=depends_on,
+        created_at=now,
+        enqueued_at=now,
+    )
     session.add(job)
     session.flush()
     return job
@@ -57,35 +75,42 @@ def create(session: Session, *, team_id: str, kind: str, params: dict[str, Any],
 
 def by_id(session: Session, *, team_id: str, job_id: str) -> Job | None:
     return session.scalars(
-        select(Job).where(Job.id == job_id, Job.team_id == team_id)).one_or_none()
+        select(Job).where(Job.id == job_id, Job.team_id == team_id)
+    ).one_or_none()
 
 
 def by_prefix(session: Session, *, team_id: str, prefix: str, limit: int) -> list[Job]:
     """Up to ``limit`` jobs of the team whose id starts with ``prefix`` (hex digits and `-`,
     so no LIKE wildcard)."""
-    return list(session.scalars(select(Job).where(Job.team_id == team_id,
-                                                  Job.id.like(prefix + "%"))
-                                .order_by(Job.id).limit(limit)).all())
+    return list(
+        session.scalars(
+            select(Job)
+            .where(Job.team_id == team_id, Job.id.like(prefix + "%"))
+            .order_by(Job.id)
+            .limit(limit)
+        ).all()
+    )
 
 
-def page(session: Session, *, team_id: str, status: str | None, kind: str | None,
-         page: PageParams) -> tuple[list[Job], int]:
+def page(
+    session: Session, *, team_id: str, status: str | None, kind: str | None, page: PageParams
+) -> tuple[list[Job], int]:
     """Newest first."""
     condition: ColumnElement[bool] = Job.team_id == team_id
     if status is not None:
         condition = and_(condition, Job.status == status)
     if kind is not None:
         condition = and_(condition, Job.kind == kind)
-    return paginate(session, select(Job).where(condition).order_by(Job.created_at.desc(), Job.id),
-                    page)
+    return paginate(
+        session, select(Job).where(condition).order_by(Job.created_at.desc(), Job.id), page
+    )
 
 
 # -- dependencies -----------------------------------------------------------------------------
 def _dependency_in(statuses: tuple[str, ...] | frozenset[str]) -> ColumnElement[bool]:
     """The row's ``depends_on`` names a job in one of ``statuses`` (a correlated EXISTS)."""
     dependency = aliased(Job)
-    return exists().where(dependency.id == Job.depends_on,
-                          dependency.status.in_(list(statuses)))
+    return exists().where(dependency.id == Job.depends_on, dependency.status.in_(list(statuses)))
 
 
 def _may_run() -> ColumnElement[bool]:
@@ -105,20 +130,24 @@ def fail_dependents(session: Session, job_id: str, *, now: datetime | None = Non
     failed: list[str] = []
     pending = [job_id]
     while pending:
-        ended = session.execute(select(Job.id, Job.kind, Job.status, Job.error)
-                                .where(Job.id == pending.pop())).one_or_none()
+        ended = session.execute(
+            select(Job.id, Job.kind, Job.status, Job.error).where(Job.id == pending.pop())
+        ).one_or_none()
         if ended is None or ended.status not in ("failed", "cancelled"):
             continue
         message = f"the {ended.kind} job {ended.id} it waited for {ended.status}"
         if ended.error:
             message += f": {ended.error}"
-        waiting = session.scalars(select(Job.id).where(Job.depends_on == ended.id,
-                                                       Job.status == "queued")).all()
+        waiting = session.scalars(
+            select(Job.id).where(Job.depends_on == ended.id, Job.status == "queued")
+        ).all()
         for dependent in waiting:
             result = session.execute(
-                update(Job).where(Job.id == dependent, Job.status == "queued")
+                update(Job)
+                .where(Job.id == dependent, Job.status == "queued")
                 .values(status="failed", error=message, finished_at=now)
-                .execution_options(synchronize_session=False))
+                .execution_options(synchronize_session=False)
+            )
             if _rowcount(result) == 1:
                 failed.append(dependent)
                 pending.append(dependent)
@@ -128,9 +157,16 @@ def fail_dependents(session: Session, job_id: str, *, now: datetime | None = Non
 def ready_dependents(db: Database, job_id: str) -> list[str]:
     """The queued jobs that waited for ``job_id`` and may now run (it succeeded): enqueue them."""
     with db.read_session() as session:
-        return list(session.scalars(select(Job.id).where(
-            Job.depends_on == job_id, Job.status == "queued", Job.cancel_requested.is_(False),
-            _may_run())).all())
+        return list(
+            session.scalars(
+                select(Job.id).where(
+                    Job.depends_on == job_id,
+                    Job.status == "queued",
+                    Job.cancel_requested.is_(False),
+                    _may_run(),
+                )
+            ).all()
+        )
 
 
 def claim(db: Database, job_id: str, worker: str) -> Claim | None:
@@ -142,73 +178,117 @@ def claim(db: Database, job_id: str, worker: str) -> Claim | None:
     with db.write() as session:
         result = session.execute(
             update(Job)
-            .where(Job.id == job_id, Job.status == "queued", Job.cancel_requested.is_(False),
-                   Job.attempts < Job.max_attempts, _may_run())
-            .values(status="running", lease=lease, worker=worker[:128],
-                    attempts=Job.attempts + 1, heartbeat_at=now,
-                    started_at=func.coalesce(Job.started_at, now))
-            .execution_options(synchronize_session=False))
+            .where(
+                Job.id == job_id,
+                Job.status == "queued",
+                Job.cancel_requested.is_(False),
+                Job.attempts < Job.max_attempts,
+                _may_run(),
+            )
+            .values(
+                status="running",
+                lease=lease,
+                worker=worker[:128],
+                attempts=Job.attempts + 1,
+                heartbeat_at=now,
+                started_at=func.coalesce(Job.started_at, now),
+            )
+            .execution_options(synchronize_session=False)
+        )
         if _rowcount(result) != 1:
-            dependency = session.scalar(select(Job.depends_on).where(
-                Job.id == job_id, Job.status == "queued",
-                _dependency_in(("failed", "cancelled"))))
+            dependency = session.scalar(
+                select(Job.depends_on).where(
+                    Job.id == job_id,
+                    Job.status == "queued",
+                    _dependency_in(("failed", "cancelled")),
+                )
+            )
             if dependency is not None:  # it ended while this job was being submitted
                 fail_dependents(session, dependency, now=now)
             return None
         job = session.scalars(select(Job).where(Job.id == job_id)).one()
-        return Claim(job_id=job.id, team_id=job.team_id, kind=job.kind, params=dict(job.params),
-                     attempt=job.attempts, lease=lease)
+        return Claim(
+            job_id=job.id,
+            team_id=job.team_id,
+            kind=job.kind,
+            params=dict(job.params),
+            attempt=job.attempts,
+            lease=lease,
+        )
 
 
 def _held(job_id: str, lease: str) -> ColumnElement[bool]:
     return and_(Job.id == job_id, Job.lease == lease, Job.status == "running")
 
 
-def heartbeat(db: Database, job_id: str, lease: str,
-              progress: dict[str, Any] | None = None) -> Literal["ok", "cancelled", "lost"]:
+def heartbeat(
+    db: Database, job_id: str, lease: str, progress: dict[str, Any] | None = None
+) -> Literal["ok", "cancelled", "lost"]:
     """Refresh the heartbeat (and progress, if given); says whether to go on."""
     values: dict[str, Any] = {"heartbeat_at": utc_now()}
     if progress is not None:
         values["progress"] = progress
     with db.write() as session:
-        result = session.execute(update(Job).where(_held(job_id, lease)).values(**values)
-                                 .execution_options(synchronize_session=False))
+        result = session.execute(
+            update(Job)
+            .where(_held(job_id, lease))
+            .values(**values)
+            .execution_options(synchronize_session=False)
+        )
         if _rowcount(result) != 1:
             return "lost"
         cancel = session.scalar(select(Job.cancel_requested).where(Job.id == job_id))
     return "cancelled" if cancel else "ok"
 
 
-def finish(db: Database, job_id: str, lease: str, commit: Commit,
-           progress: dict[str, Any] | None = None) -> bool:
+def finish(
+    db: Database, job_id: str, lease: str, commit: Commit, progress: dict[str, Any] | None = None
+) -> bool:
     """Mark succeeded (with ``progress``, if given) and run ``commit`` in one transaction;
     False (nothing written) if the lease was lost or a cancel was requested meanwhile."""
-    values: dict[str, Any] = {"status": "succeeded", "finished_at": utc_now(),
-                              "heartbeat_at": utc_now(), "error": None}
+    values: dict[str, Any] = {
+        "status": "succeeded",
+        "finished_at": utc_now(),
+        "heartbeat_at": utc_now(),
+        "error": None,
+    }
     if progress is not None:
         values["progress"] = progress
     with db.write() as session:
         result = session.execute(
-            update(Job).where(_held(job_id, lease), Job.cancel_requested.is_(False))
+            update(Job)
+            .where(_held(job_id, lease), Job.cancel_requested.is_(False))
             .values(**values)
-            .execution_options(synchronize_session=False))
+            .execution_options(synchronize_session=False)
+        )
         if _rowcount(result) != 1:
             session.rollback()
             return False
         outcome = commit(session)
-        session.execute(update(Job).where(Job.id == job_id).values(result=outcome)
-                        .execution_options(synchronize_session=False))
+        session.execute(
+            update(Job)
+            .where(Job.id == job_id)
+            .values(result=outcome)
+            .execution_options(synchronize_session=False)
+        )
     return True
 
 
-def end(db: Database, job_id: str, lease: str, status: Literal["failed", "cancelled"],
-        error: str | None = None) -> bool:
+def end(
+    db: Database,
+    job_id: str,
+    lease: str,
+    status: Literal["failed", "cancelled"],
+    error: str | None = None,
+) -> bool:
     """Fail or cancel a job this worker holds, and the jobs waiting for it."""
     with db.write() as session:
         result = session.execute(
-            update(Job).where(_held(job_id, lease))
+            update(Job)
+            .where(_held(job_id, lease))
             .values(status=status, error=error, finished_at=utc_now())
-            .execution_options(synchronize_session=False))
+            .execution_options(synchronize_session=False)
+        )
         if _rowcount(result) != 1:
             return False
         fail_dependents(session, job_id)
@@ -219,9 +299,11 @@ def fail_queued(db: Database, job_id: str, error: str) -> bool:
     """``queued`` -> ``failed`` with ``error`` (a job that could not be enqueued)."""
     with db.write() as session:
         result = session.execute(
-            update(Job).where(Job.id == job_id, Job.status == "queued")
+            update(Job)
+            .where(Job.id == job_id, Job.status == "queued")
             .values(status="failed", error=error, finished_at=utc_now())
-            .execution_options(synchronize_session=False))
+            .execution_options(synchronize_session=False)
+        )
         return _rowcount(result) == 1
 
 
@@ -234,14 +316,19 @@ def request_cancel(session: Session, job: Job) -> Job:
     """Cancel now if queued; ask the worker to stop if running; terminal jobs are unchanged."""
     now = utc_now()
     if job.status == "queued":
-        session.execute(update(Job).where(Job.id == job.id, Job.status == "queued")
-                        .values(status="cancelled", cancel_requested=True, finished_at=now)
-                        .execution_options(synchronize_session=False))
+        session.execute(
+            update(Job)
+            .where(Job.id == job.id, Job.status == "queued")
+            .values(status="cancelled", cancel_requested=True, finished_at=now)
+            .execution_options(synchronize_session=False)
+        )
     if job.status in ("queued", "running"):
-        session.execute(update(Job).where(Job.id == job.id,
-                                          Job.status.in_(("queued", "running")))
-                        .values(cancel_requested=True)
-                        .execution_options(synchronize_session=False))
+        session.execute(
+            update(Job)
+            .where(Job.id == job.id, Job.status.in_(("queued", "running")))
+            .values(cancel_requested=True)
+            .execution_options(synchronize_session=False)
+        )
     if job.status == "queued":
         fail_dependents(session, job.id, now=now)
     session.flush()
@@ -249,8 +336,14 @@ def request_cancel(session: Session, job: Job) -> Job:
     return job
 
 
-def reap(db: Database, *, stale_seconds: float, requeue_seconds: float,
-         now: datetime | None = None, queue_pending: int | None = None) -> list[str]:
+def reap(
+    db: Database,
+    *,
+    stale_seconds: float,
+    requeue_seconds: float,
+    now: datetime | None = None,
+    queue_pending: int | None = None,
+) -> list[str]:
     """Recover jobs whose worker is gone; the ids returned must be enqueued (again).
 
     ``queue_pending`` (messages waiting in the queue, if known): queued jobs are enqueued again
@@ -263,24 +356,36 @@ def reap(db: Database, *, stale_seconds: float, requeue_seconds: float,
     to_enqueue: list[str] = []
     with db.write() as session:
         stale = session.execute(
-            select(Job.id, Job.lease, Job.attempts, Job.max_attempts, Job.cancel_requested)
-            .where(Job.status == "running", Job.heartbeat_at < stale_before)).all()
+            select(Job.id, Job.lease, Job.attempts, Job.max_attempts, Job.cancel_requested).where(
+                Job.status == "running", Job.heartbeat_at < stale_before
+            )
+        ).all()
         for job_id, lease, attempts, max_attempts, cancel in stale:
             # Re-checked under the UPDATE: a heartbeat that committed since the SELECT wins.
-            held = and_(Job.id == job_id, Job.lease == lease, Job.status == "running",
-                        Job.heartbeat_at < stale_before)
+            held = and_(
+                Job.id == job_id,
+                Job.lease == lease,
+                Job.status == "running",
+                Job.heartbeat_at < stale_before,
+            )
             values: dict[str, Any]
             if cancel:
                 values = {"status": "cancelled", "finished_at": now}
             elif attempts >= max_attempts:
-                values = {"status": "failed", "finished_at": now,
-                          "error": f"its worker was lost {attempts} times (no heartbeat for "
-                                   f"{stale_seconds:g} s); gave up after {max_attempts} attempts"}
+                values = {
+                    "status": "failed",
+                    "finished_at": now,
+                    "error": f"its worker was lost {attempts} times (no heartbeat for "
+                    f"{stale_seconds:g} s); gave up after {max_attempts} attempts",
+                }
             else:
-                values = {"status": "queued", "lease": None, "worker": None,
-                          "enqueued_at": now}
-            result = session.execute(update(Job).where(held).values(**values)
-                                     .execution_options(synchronize_session=False))
+                values = {"status": "queued", "lease": None, "worker": None, "enqueued_at": now}
+            result = session.execute(
+                update(Job)
+                .where(held)
+                .values(**values)
+                .execution_options(synchronize_session=False)
+            )
             if _rowcount(result) == 1 and values["status"] == "queued":
                 to_enqueue.append(job_id)
             elif _rowcount(result) == 1:
@@ -290,43 +395,58 @@ def reap(db: Database, *, stale_seconds: float, requeue_seconds: float,
         # the API died between commit and enqueue). A second message is harmless: one claim wins.
         waiting = or_(Job.enqueued_at.is_(None), Job.enqueued_at < requeue_before)
         if queue_pending is not None:
-            queued = session.scalar(select(func.count()).select_from(Job).where(
-                Job.status == "queued", Job.cancel_requested.is_(False), _not_waiting())) or 0
+            queued = (
+                session.scalar(
+                    select(func.count())
+                    .select_from(Job)
+                    .where(Job.status == "queued", Job.cancel_requested.is_(False), _not_waiting())
+                )
+                or 0
+            )
             if queue_pending >= queued:
                 return to_enqueue  # every queued job still has its message
         lost = session.scalars(
-            select(Job.id).where(Job.status == "queued", Job.cancel_requested.is_(False),
-                                 waiting, _not_waiting())).all()
+            select(Job.id).where(
+                Job.status == "queued", Job.cancel_requested.is_(False), waiting, _not_waiting()
+            )
+        ).all()
         for job_id in lost:
             # Conditional on `waiting` again, so that of two reapers only one enqueues it.
-            result = session.execute(update(Job).where(Job.id == job_id, Job.status == "queued",
-                                                       waiting)
-                                     .values(enqueued_at=now)
-                                     .execution_options(synchronize_session=False))
+            result = session.execute(
+                update(Job)
+                .where(Job.id == job_id, Job.status == "queued", waiting)
+                .values(enqueued_at=now)
+                .execution_options(synchronize_session=False)
+            )
             if _rowcount(result) == 1:
                 to_enqueue.append(job_id)
     return to_enqueue
 
 
-def artifacts(session: Session, job_id: str,
-              name: str | None = None) -> list[tuple[str, str, int]]:
+def artifacts(session: Session, job_id: str, name: str | None = None) -> list[tuple[str, str, int]]:
     """(name, media type, size in bytes) of a job's artifacts (or of the one named)."""
-    query = (select(JobArtifact.name, JobArtifact.media_type, func.length(JobArtifact.data))
-             .where(JobArtifact.job_id == job_id).order_by(JobArtifact.name))
+    query = (
+        select(JobArtifact.name, JobArtifact.media_type, func.length(JobArtifact.data))
+        .where(JobArtifact.job_id == job_id)
+        .order_by(JobArtifact.name)
+    )
     if name is not None:
         query = query.where(JobArtifact.name == name)
     return [(row[0], row[1], int(row[2] or 0)) for row in session.execute(query)]
 
 
-def artifact_bytes(db: Database, job_id: str, name: str, size: int,
-                   chunk: int = 4 * 1024 * 1024) -> Iterator[bytes]:
+def artifact_bytes(
+    db: Database, job_id: str, name: str, size: int, chunk: int = 4 * 1024 * 1024
+) -> Iterator[bytes]:
     """The artifact's bytes, ``chunk`` at a time (SQL ``substr``: never the whole blob in
     memory, on SQLite and PostgreSQL alike)."""
     for start in range(0, size, chunk):
         with db.read_session() as session:
             part = session.scalar(
-                select(func.substr(JobArtifact.data, start + 1, chunk))
-                .where(JobArtifact.job_id == job_id, JobArtifact.name == name))
+                select(func.substr(JobArtifact.data, start + 1, chunk)).where(
+                    JobArtifact.job_id == job_id, JobArtifact.name == name
+                )
+            )
         if part is None:  # deleted meanwhile
             return
         yield bytes(part)

@@ -16,8 +16,16 @@ from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
 
 router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"], route_class=AuthenticatedRoute)
-JobId = Annotated[str, Path(pattern=JOB_ID_PATTERN, description=(
-    "The job's id, or a unique prefix of it of at least 8 characters (as the dashboard shows)"))]
+JobId = Annotated[
+    str,
+    Path(
+        pattern=JOB_ID_PATTERN,
+        description=(
+            "The job's id, or a unique prefix of it of at least 8 characters (as the "
+            "dashboard shows)"
+        ),
+    ),
+]
 
 
 @router.get("", response_model=JobList, responses=problem_responses(401, 403, 422))
@@ -29,24 +37,32 @@ def list_jobs(
     kind: Annotated[JobKind | None, Query(description="Only jobs of this kind")] = None,
 ) -> FastJSONResponse:
     """The team's jobs, newest first (without `params`: read one job for those)."""
-    rows, total = repository.page(session, team_id=principal.team_id, status=status, kind=kind,
-                                  page=page)
-    return FastJSONResponse(page.answer([service.to_public(row, params=False) for row in rows],
-                                        total))
+    rows, total = repository.page(
+        session, team_id=principal.team_id, status=status, kind=kind, page=page
+    )
+    return FastJSONResponse(
+        page.answer([service.to_public(row, params=False) for row in rows], total)
+    )
 
 
-@router.get("/{job_id}", response_model=JobPublic,
-            responses=problem_responses(401, 403, 404, 422))
+@router.get("/{job_id}", response_model=JobPublic, responses=problem_responses(401, 403, 404, 422))
 def get_job(job_id: JobId, principal: ReadPrincipal, session: SessionDep) -> FastJSONResponse:
     """Status, progress, error and result of one job."""
     return FastJSONResponse(service.to_public(service.get(session, principal, job_id)))
 
 
-@router.post("/{job_id}/cancel", status_code=202, response_model=JobPublic,
-             responses={**problem_responses(401, 403, 404, 422),
-                        409: {"description": "The job already ended (problem+json)"}})
-def cancel_job(job_id: JobId, principal: WritePrincipal,
-               session: WriteSessionDep) -> FastJSONResponse:
+@router.post(
+    "/{job_id}/cancel",
+    status_code=202,
+    response_model=JobPublic,
+    responses={
+        **problem_responses(401, 403, 404, 422),
+        409: {"description": "The job already ended (problem+json)"},
+    },
+)
+def cancel_job(
+    job_id: JobId, principal: WritePrincipal, session: WriteSessionDep
+) -> FastJSONResponse:
     """A queued job is cancelled at once; a running one stops at its next check (training:
     the next epoch) and then reads `cancelled`."""
     job = service.cancel(session, principal, job_id)
@@ -54,25 +70,49 @@ def cancel_job(job_id: JobId, principal: WritePrincipal,
 
 
 @router.get("/{job_id}/artifacts", responses=problem_responses(401, 403, 404, 422))
-def list_artifacts(job_id: JobId, principal: ReadPrincipal,
-                   session: SessionDep) -> FastJSONResponse:
+def list_artifacts(
+    job_id: JobId, principal: ReadPrincipal, session: SessionDep
+) -> FastJSONResponse:
     """The files a succeeded job stored (e.g. a trajectory batch's `results.csv`)."""
     job = service.get(session, principal, job_id)
-    return FastJSONResponse({"items": [
-        {"name": name, "media_type": media_type, "bytes": size,
-         "url": f"/api/v1/jobs/{job.id}/artifacts/{name}"}
-        for name, media_type, size in repository.artifacts(session, job.id)]})
+    return FastJSONResponse(
+        {
+            "items": [
+                {
+                    "name": name,
+                    "media_type": media_type,
+                    "bytes": size,
+                    "url": f"/api/v1/jobs/{job.id}/artifacts/{name}",
+                }
+                for name, media_type, size in repository.artifacts(session, job.id)
+            ]
+        }
+    )
 
 
-@router.get("/{job_id}/artifacts/{name}",
-            responses={**problem_responses(401, 403, 404, 422),
-                       200: {"content": {"text/csv": {}, "application/json": {}},
-                             "description": "The artifact's bytes"}})
-def get_artifact(job_id: JobId,
-                 name: Annotated[str, Path(pattern=r"^[A-Za-z0-9._-]{1,64}$", description=(
-                     "The artifact's name, e.g. `results.csv`"))],
-                 principal: ReadPrincipal, session: SessionDep,
-                 database: DatabaseDep) -> StreamingResponse:
+@router.get(
+    "/{job_id}/artifacts/{name}",
+    responses={
+        **problem_responses(401, 403, 404, 422),
+        200: {
+            "content": {"text/csv": {}, "application/json": {}},
+            "description": "The artifact's bytes",
+        },
+    },
+)
+def get_artifact(
+    job_id: JobId,
+    name: Annotated[
+        str,
+        Path(
+            pattern=r"^[A-Za-z0-9._-]{1,64}$",
+            description=("The artifact's name, e.g. `results.csv`"),
+        ),
+    ],
+    principal: ReadPrincipal,
+    session: SessionDep,
+    database: DatabaseDep,
+) -> StreamingResponse:
     """One artifact, as stored, streamed a few MB at a time."""
     job = service.get(session, principal, job_id)
     found = repository.artifacts(session, job.id, name)
@@ -81,6 +121,10 @@ def get_artifact(job_id: JobId,
     _name, media_type, size = found[0]
     filename = f"{job.kind}-{job.id[:8]}-{name}"
     return StreamingResponse(
-        repository.artifact_bytes(database, job.id, name, size), media_type=media_type,
-        headers={"Content-Disposition": f'attachment; filename="{filename}"',
-                 "Content-Length": str(size)})
+        repository.artifact_bytes(database, job.id, name, size),
+        media_type=media_type,
+        headers={
+            "Content-Disposition": f'attachment; filename="{filename}"',
+            "Content-Length": str(size),
+        },
+    )

@@ -22,32 +22,40 @@ JOB_ID_PATTERN = r"^[0-9a-fA-F-]{8,36}$"
 
 
 class JobPublic(BaseModel):
-    id: str = Field(description="The job's id (UUID); a unique prefix of 8 or more characters "
-                    "also addresses it")
-    kind: JobKind = Field(description="`dataset` (generation), `training` or "
-                          "`trajectory_batch`")
-    status: JobStatus = Field(description="`queued`, `running`, then `succeeded`, `failed` or "
-                              "`cancelled`")
+    id: str = Field(
+        description="The job's id (UUID); a unique prefix of 8 or more characters also addresses it"
+    )
+    kind: JobKind = Field(description="`dataset` (generation), `training` or `trajectory_batch`")
+    status: JobStatus = Field(
+        description="`queued`, `running`, then `succeeded`, `failed` or `cancelled`"
+    )
     progress: dict[str, Any] | None = Field(
         description="Kind-specific; training: `epoch`, `epochs`, `train_rmse`, `check_rmse`; "
-                    "all kinds: `fraction` in [0, 1]")
+        "all kinds: `fraction` in [0, 1]"
+    )
     error: str | None = Field(description="Why it failed (null: it did not)")
     result: dict[str, Any] | None = Field(description="What the job made (ids), on success")
     params: dict[str, Any] | None = Field(
-        description="What was asked (null in lists: `GET /jobs/{job_id}` has it)")
+        description="What was asked (null in lists: `GET /jobs/{job_id}` has it)"
+    )
     attempts: int = Field(description="Claims so far (a lost worker's job is claimed again)")
     max_attempts: int = Field(description="Claims allowed before the job fails as lost")
-    cancel_requested: bool = Field(description="A cancel was asked for; a running job stops at "
-                                   "its next check and then reads `cancelled`")
+    cancel_requested: bool = Field(
+        description="A cancel was asked for; a running job stops at "
+        "its next check and then reads `cancelled`"
+    )
     submitted_by: str | None = Field(description="Id of the API key that submitted it")
     depends_on: str | None = Field(
-        default=None, description="The job this one waits for (a training waits for the "
+        default=None,
+        description="The job this one waits for (a training waits for the "
         "dataset job it was given): it stays `queued` until that job succeeded, and fails, "
-        "saying so, if that job fails or is cancelled")
+        "saying so, if that job fails or is cancelled",
+    )
     created_at: str = Field(description="When it was submitted (ISO 8601, UTC)")
     started_at: str | None = Field(description="When a worker first claimed it (null: not yet)")
-    heartbeat_at: str | None = Field(description="When its worker last said it is alive "
-                                     "(null: never claimed)")
+    heartbeat_at: str | None = Field(
+        description="When its worker last said it is alive (null: never claimed)"
+    )
     finished_at: str | None = Field(description="When it ended (null: not yet)")
 
 

@@ -22,9 +22,17 @@ logger = logging.getLogger("service.jobs")
 Prepare = Callable[[Session, Job], None]
 
 
-def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal, *,
-           kind: str, params: dict[str, Any], prepare: Prepare | None = None,
-           depends_on: str | None = None) -> Job:
+def submit(
+    db: Database,
+    settings: Settings,
+    enqueue: Enqueue,
+    principal: Principal,
+    *,
+    kind: str,
+    params: dict[str, Any],
+    prepare: Prepare | None = None,
+    depends_on: str | None = None,
+) -> Job:
     """Store a ``queued`` job (and whatever ``prepare`` adds in the same transaction, e.g. the
     dataset row it will fill), then enqueue its id. With ``depends_on`` (a job id) it runs only
     once that job succeeded, and fails if that job fails or is cancelled.
@@ -33,9 +41,15 @@ def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Princi
     stayed queued for ``job_requeue_seconds``, so nothing is lost.
     """
     with db.write() as session:
-        job = repository.create(session, team_id=principal.team_id, kind=kind, params=params,
-                                submitted_by=principal.key_id,
-                                max_attempts=settings.job_max_attempts, depends_on=depends_on)
+        job = repository.create(
+            session,
+            team_id=principal.team_id,
+            kind=kind,
+            params=params,
+            submitted_by=principal.key_id,
+            max_attempts=settings.job_max_attempts,
+            depends_on=depends_on,
+        )
         if prepare is not None:
             prepare(session, job)
     try:
@@ -47,8 +61,10 @@ def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Princi
             return job
         # A full queue is not a brief outage: say so now rather than leave the job queued.
         storage.faults.record(reason)
-        message = (f"the queue's storage is full ({reason}): the job was not queued and will "
-                   "not run; submit it again once space has been freed")
+        message = (
+            f"the queue's storage is full ({reason}): the job was not queued and will "
+            "not run; submit it again once space has been freed"
+        )
         repository.fail_queued(db, job.id, message)
         logger.error("job %s: %s", job.id, message)
         raise StorageFull(f"job {job.id} could not be queued: {message}") from None
@@ -66,11 +82,16 @@ def get(session: Session, principal: Principal, job_id: str) -> Job:
         return job
     found = repository.by_prefix(session, team_id=principal.team_id, prefix=wanted, limit=2)
     if not found:
-        raise NotFound(f"no job of team {principal.team_name!r} has an id starting with "
-                       f"{job_id!r} (`GET /api/v1/jobs` lists them)")
+        raise NotFound(
+            f"no job of team {principal.team_name!r} has an id starting with "
+            f"{job_id!r} (`GET /api/v1/jobs` lists them)"
+        )
     if len(found) > 1:
-        raise InvalidInput.at(("path", "job_id"), f"`job_id` {job_id!r} starts the ids of "
-                              "several jobs; give more of the id (or all 36 characters)")
+        raise InvalidInput.at(
+            ("path", "job_id"),
+            f"`job_id` {job_id!r} starts the ids of "
+            "several jobs; give more of the id (or all 36 characters)",
+        )
     return found[0]
 
 

@@ -72,8 +72,9 @@ def require(scope: Scope) -> Callable[..., Awaitable[Principal]]:
     async def dependency(request: Request) -> Principal:
         principal = await get_principal(request)
         if not principal.allows(scope):
-            raise Forbidden(f"this needs a token with scope `{scope}` or above; "
-                            f"yours is `{principal.scope}`")
+            raise Forbidden(
+                f"this needs a token with scope `{scope}` or above; yours is `{principal.scope}`"
+            )
         return principal
 
     dependency.__name__ = f"require_{scope}"

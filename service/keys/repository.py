@@ -61,8 +61,9 @@ def key_of_team(session: Session, *, team_id: str, key_id: str) -> ApiKey | None
 
 def active_keys_with_label(session: Session, *, team_id: str, label: str) -> Sequence[ApiKey]:
     return session.scalars(
-        select(ApiKey).where(ApiKey.team_id == team_id, ApiKey.label == label,
-                             ApiKey.revoked_at.is_(None))
+        select(ApiKey).where(
+            ApiKey.team_id == team_id, ApiKey.label == label, ApiKey.revoked_at.is_(None)
+        )
     ).all()
 
 

@@ -11,20 +11,31 @@ from service.kit.security import Scope
 
 
 class KeyCreate(StrictModel):
-    model_config = ConfigDict(json_schema_extra={"examples": [
-        {"scope": "read", "label": "dashboard on the lab PC"},
-        {"scope": "write", "label": "nightly training script"},
-    ]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {"scope": "read", "label": "dashboard on the lab PC"},
+                {"scope": "write", "label": "nightly training script"},
+            ]
+        }
+    )
 
-    scope: Scope = Field(default="read", description="`read` < `write` < `admin` "
-                         "(docs/api.md lists what each may do)")
-    label: str = Field(default="", max_length=128, pattern=r"^[^\x00-\x1f\x7f]*$",
-                       description="What the key is for (no control characters)")
+    scope: Scope = Field(
+        default="read",
+        description="`read` < `write` < `admin` (docs/api.md lists what each may do)",
+    )
+    label: str = Field(
+        default="",
+        max_length=128,
+        pattern=r"^[^\x00-\x1f\x7f]*$",
+        description="What the key is for (no control characters)",
+    )
 
 
 class KeyPublic(BaseModel):
-    id: str = Field(description="The key's id (not the token): `DELETE /api/v1/keys/{key_id}` "
-                    "revokes it")
+    id: str = Field(
+        description="The key's id (not the token): `DELETE /api/v1/keys/{key_id}` revokes it"
+    )
     team: str = Field(description="The team the key belongs to")
     scope: Scope = Field(description="`read`, `write` or `admin`")
     label: str = Field(description="What the key is for")

@@ -46,8 +46,9 @@ def create_key(session: Session, *, team_name: str, scope: Scope, label: str = "
         raise ValueError(f"`scope` must be one of {list(SCOPES)}, got {scope!r}")
     team = ensure_team(session, team_name)
     token = generate_token()
-    key = repository.add_key(session, team=team, scope=scope, token_hash=hash_token(token),
-                             label=label)
+    key = repository.add_key(
+        session, team=team, scope=scope, token_hash=hash_token(token), label=label
+    )
     session.commit()
     return CreatedKey(key=key, team=team, token=token)
 
@@ -61,14 +62,20 @@ def ensure_bootstrap_token(db: Database, token: str) -> None:
             with db.write() as session:
                 team = ensure_team(session, DEFAULT_TEAM)
                 now = utc_now()
-                for old in repository.active_keys_with_label(session, team_id=team.id,
-                                                             label=BOOTSTRAP_LABEL):
+                for old in repository.active_keys_with_label(
+                    session, team_id=team.id, label=BOOTSTRAP_LABEL
+                ):
                     if old.token_hash != token_hash:
                         repository.revoke(old, now)
                 existing = repository.key_by_hash(session, token_hash)
                 if existing is None:
-                    repository.add_key(session, team=team, scope="admin", token_hash=token_hash,
-                                       label=BOOTSTRAP_LABEL)
+                    repository.add_key(
+                        session,
+                        team=team,
+                        scope="admin",
+                        token_hash=token_hash,
+                        label=BOOTSTRAP_LABEL,
+                    )
                 elif existing.revoked_at is not None or existing.scope != "admin":
                     existing.revoked_at = None
                     existing.scope = "admin"
@@ -83,12 +90,14 @@ def rotate_generated_token(db: Database) -> str:
     with db.write() as session:
         team = ensure_team(session, DEFAULT_TEAM)
         now = utc_now()
-        for old in repository.active_keys_with_label(session, team_id=team.id,
-                                                     label=GENERATED_LABEL):
+        for old in repository.active_keys_with_label(
+            session, team_id=team.id, label=GENERATED_LABEL
+        ):
             repository.revoke(old, now)
         token = generate_token()
-        repository.add_key(session, team=team, scope="admin", token_hash=hash_token(token),
-                           label=GENERATED_LABEL)
+        repository.add_key(
+            session, team=team, scope="admin", token_hash=hash_token(token), label=GENERATED_LABEL
+        )
     return token
 
 

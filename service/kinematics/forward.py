@@ -33,26 +33,38 @@ def check_size(request: FKRequest, robot: Robot, max_poses: int, max_pose_cables
     n = len(request.cable_lengths)
     if n > max_poses:
         raise PayloadTooLarge(
-            f"`cable_lengths` holds {n} sets; the limit per request is {max_poses}")
+            f"`cable_lengths` holds {n} sets; the limit per request is {max_poses}"
+        )
     cells = n * robot.n_cables
     if cells > max_pose_cables:
         raise PayloadTooLarge(
             f"`cable_lengths` x cables is {n} x {robot.n_cables} = {cells}; the limit per "
-            f"request is {max_pose_cables} (CDPR_MAX_POSE_CABLES)")
+            f"request is {max_pose_cables} (CDPR_MAX_POSE_CABLES)"
+        )
 
 
 def check_shape(request: FKRequest, robot: Robot) -> None:
     """422 naming every set of the wrong size (`cable_lengths[i]`) and `initial_poses` of
     another length than `cable_lengths`."""
     m = robot.n_cables
-    errors = [problem_entry(("body", "cable_lengths", i),
-                            f"holds {len(row)} lengths; robot {robot.name!r} has {m} cables")
-              for i, row in enumerate(request.cable_lengths) if len(row) != m]
+    errors = [
+        problem_entry(
+            ("body", "cable_lengths", i),
+            f"holds {len(row)} lengths; robot {robot.name!r} has {m} cables",
+        )
+        for i, row in enumerate(request.cable_lengths)
+        if len(row) != m
+    ]
     if request.initial_poses is not None and len(request.initial_poses) != len(
-            request.cable_lengths):
-        errors.append(problem_entry(
-            ("body", "initial_poses"), f"holds {len(request.initial_poses)} poses; give one "
-            f"per set of `cable_lengths` ({len(request.cable_lengths)})"))
+        request.cable_lengths
+    ):
+        errors.append(
+            problem_entry(
+                ("body", "initial_poses"),
+                f"holds {len(request.initial_poses)} poses; give one "
+                f"per set of `cable_lengths` ({len(request.cable_lengths)})",
+            )
+        )
     if errors:
         shown = "; ".join(f"`{entry['field']}` {entry['message']}" for entry in errors[:3])
         more = f" (and {len(errors) - 3} more)" if len(errors) > 3 else ""
@@ -62,18 +74,21 @@ def check_shape(request: FKRequest, robot: Robot) -> None:
 def arrays(request: FKRequest) -> tuple[np.ndarray, np.ndarray | None]:
     """The lengths (n, m) and the starts (n, 3) or None, as float arrays."""
     lengths = np.asarray(request.cable_lengths, dtype=np.float64)
-    starts = (None if request.initial_poses is None
-              else np.asarray(request.initial_poses, dtype=np.float64))
+    starts = (
+        None
+        if request.initial_poses is None
+        else np.asarray(request.initial_poses, dtype=np.float64)
+    )
     return lengths, starts
 
 
-def compute(robot: Robot, lengths: np.ndarray, starts: np.ndarray | None,
-            cable_model: str) -> FKResult:
+def compute(
+    robot: Robot, lengths: np.ndarray, starts: np.ndarray | None, cable_model: str
+) -> FKResult:
     """One vectorised core call."""
     try:
         with np.errstate(all="ignore"):
-            return forward_kinematics(robot, lengths, cable_model=cable_model,
-                                      initial_poses=starts)
+            return forward_kinematics(robot, lengths, cable_model=cable_model, initial_poses=starts)
     except ValueError as error:
         raise invalid_from_value_error(error) from None
 
@@ -83,14 +98,19 @@ def columns(result: FKResult, robot_id: str, request: FKRequest) -> dict[str, An
     ``status`` and ``within_limits`` (null where the set is not ok)."""
     wanted = None if request.fields is None else set(request.fields)
     names = [name for name in ALL_COLUMNS if wanted is None or name in wanted or name == "status"]
-    out: dict[str, Any] = {"robot_id": robot_id, "n_poses": int(result.poses.shape[0]),
-                           "cable_model": request.cable_model}
-    out.update(result.to_columns([name for name in names if name != "within_limits"],
-                                 as_lists=False))
+    out: dict[str, Any] = {
+        "robot_id": robot_id,
+        "n_poses": int(result.poses.shape[0]),
+        "cable_model": request.cable_model,
+    }
+    out.update(
+        result.to_columns([name for name in names if name != "within_limits"], as_lists=False)
+    )
     if "within_limits" in names:
-        out["within_limits"] = [bool(flag) if ok else None
-                                for flag, ok in zip(result.within_limits.tolist(),
-                                                    result.ok.tolist(), strict=True)]
+        out["within_limits"] = [
+            bool(flag) if ok else None
+            for flag, ok in zip(result.within_limits.tolist(), result.ok.tolist(), strict=True)
+        ]
     return out
 
 
@@ -150,11 +170,14 @@ class FKBatcher:
         self.calls += 1
         starts: np.ndarray | None = None
         if any(s is not None for s in batch.starts):
-            starts = np.concatenate([np.full((len(x), 3), np.nan) if s is None else s
-                                     for x, s in zip(batch.lengths, batch.starts, strict=True)])
+            starts = np.concatenate(
+                [
+                    np.full((len(x), 3), np.nan) if s is None else s
+                    for x, s in zip(batch.lengths, batch.starts, strict=True)
+                ]
+            )
         try:
-            result = compute(batch.robot, np.concatenate(batch.lengths), starts,
-                             batch.cable_model)
+            result = compute(batch.robot, np.concatenate(batch.lengths), starts, batch.cable_model)
         except Exception as error:  # every request of the batch gets the same error
             for future in batch.futures:
                 if not future.done():

@@ -24,7 +24,8 @@ INLINE_SETS = 32
 
 
 @router.post(
-    "/{robot_id}/fk", response_model=FKResponse,
+    "/{robot_id}/fk",
+    response_model=FKResponse,
     responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503, 504),
     summary="Forward kinematics: where the end effector settles for given cable lengths",
     description="For each set of unstrained cable lengths L0 (what the winches paid out), the "
@@ -32,7 +33,8 @@ INLINE_SETS = 32
     "cables (the `coupled` statics; `cable_model=straight`: weightless cables), in one "
     "vectorised core call. Tension limits are reported (`within_limits`), not enforced. A set "
     "with the wrong number of lengths, or a non-finite or non-positive length, is 422 naming "
-    "`cable_lengths[i]` (`cable_lengths[i][j]`). Scope `read`.")
+    "`cable_lengths[i]` (`cable_lengths[i][j]`). Scope `read`.",
+)
 async def forward_kinematics(body: FKRequest, call: FKCallDep, request: Request) -> Response:
     ik, loaded = call.ik.services, call.ik.loaded
     robot, solved_id = loaded.robot, loaded.id
@@ -40,12 +42,14 @@ async def forward_kinematics(body: FKRequest, call: FKCallDep, request: Request)
     forward.check_shape(body, robot)
     pool = compute_of(request)
     # The vectorised FK of a set costs about what two decoupled IK poses do (bench/fk.py).
-    cost = 2.0 * estimate_ik_seconds(len(body.cable_lengths), robot.n_cables, body.cable_model,
-                                     "decoupled")
+    cost = 2.0 * estimate_ik_seconds(
+        len(body.cable_lengths), robot.n_cables, body.cable_model, "decoupled"
+    )
     if len(body.cable_lengths) <= INLINE_SETS and pool.is_inline(cost):
         result = await call.batcher.solve(robot, solved_id, body)
         content = dumps(forward.columns(result, solved_id, body))
     else:
+
         def work(stop: StopReason) -> bytes:
             with cancellable(stop):
                 return dumps(forward.solve(robot, solved_id, body))

@@ -8,9 +8,19 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from service.kit.schemas import MAX_COORDINATE, Point, StrictModel
 
-FKColumn = Literal["poses", "cable_length", "chord_length", "sag_length", "length_residual",
-                   "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector",
-                   "residual_force", "within_limits"]
+FKColumn = Literal[
+    "poses",
+    "cable_length",
+    "chord_length",
+    "sag_length",
+    "length_residual",
+    "horizontal_tension",
+    "vertical_force",
+    "tension_anchor",
+    "tension_effector",
+    "residual_force",
+    "within_limits",
+]
 FKCableModel = Literal["catenary", "straight"]
 FKStatus = Literal["ok", "not_converged", "invalid", "unreachable"]
 
@@ -26,32 +36,55 @@ _EXAMPLE_LENGTHS_2: Any = [6.727041, 6.727041, 6.103397, 6.103397]
 class FKRequest(StrictModel):
     """Cable lengths to settle; see docs/physics.md ("Forward kinematics")."""
 
-    model_config = ConfigDict(json_schema_extra={"examples": [
-        {"cable_lengths": [_EXAMPLE_LENGTHS]},
-        {"cable_lengths": [_EXAMPLE_LENGTHS, _EXAMPLE_LENGTHS_2],
-         "initial_poses": [[0.0, 0.0, 1.0], [0.0, -0.5, 1.0]], "cable_model": "catenary",
-         "fields": ["poses", "tension_effector", "residual_force"]},
-    ]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {"cable_lengths": [_EXAMPLE_LENGTHS]},
+                {
+                    "cable_lengths": [_EXAMPLE_LENGTHS, _EXAMPLE_LENGTHS_2],
+                    "initial_poses": [[0.0, 0.0, 1.0], [0.0, -0.5, 1.0]],
+                    "cable_model": "catenary",
+                    "fields": ["poses", "tension_effector", "residual_force"],
+                },
+            ]
+        }
+    )
 
-    cable_lengths: list[Annotated[list[CableLength], Field(
-        description="One set: the unstrained length L0 of every cable of the robot, in its "
-        "order, m")]] = Field(
-        min_length=1, description="n x m unstrained cable lengths L0 (what the winches paid "
+    cable_lengths: list[
+        Annotated[
+            list[CableLength],
+            Field(
+                description="One set: the unstrained length L0 of every cable of the robot, in its "
+                "order, m"
+            ),
+        ]
+    ] = Field(
+        min_length=1,
+        description="n x m unstrained cable lengths L0 (what the winches paid "
         "out), m; each set must hold one length per cable of the robot and every length must "
         "be finite and positive (else 422 naming `cable_lengths[i]` or `cable_lengths[i][j]`). "
-        "n up to the server's pose limit, as for `ik` (413 beyond it)")
+        "n up to the server's pose limit, as for `ik` (413 beyond it)",
+    )
     initial_poses: list[Point] | None = Field(
-        default=None, min_length=1, description="Where each solve starts, one [x, y, z] per "
+        default=None,
+        min_length=1,
+        description="Where each solve starts, one [x, y, z] per "
         "set of `cable_lengths` (a warm start, e.g. the previous pose along a path), m; "
         "default: the straight-cable least-squares pose. The equilibrium found is the same "
-        "from any start where it is unique (docs/physics.md)")
+        "from any start where it is unique (docs/physics.md)",
+    )
     cable_model: FKCableModel = Field(
-        default="catenary", description="`catenary`: the exact equilibrium of sagging cables "
+        default="catenary",
+        description="`catenary`: the exact equilibrium of sagging cables "
         "(the coupled statics); `straight`: weightless straight cables (inextensible ones: "
-        "the least-squares pose)")
+        "the least-squares pose)",
+    )
     fields: list[FKColumn] | None = Field(
-        default=None, min_length=1, max_length=11,
-        description="Only these columns in the answer (`status` always); default: all")
+        default=None,
+        min_length=1,
+        max_length=11,
+        description="Only these columns in the answer (`status` always); default: all",
+    )
 
 
 PerCable = list[list[float | None]]
@@ -67,30 +100,44 @@ class FKResponse(BaseModel):
     cable_model: FKCableModel = Field(description="The cable model of the request")
     status: list[FKStatus] = Field(
         description="`ok`; `not_converged`; `invalid` (a length the core cannot use); "
-        "`unreachable` (the inextensible cables cannot all reach one point)")
+        "`unreachable` (the inextensible cables cannot all reach one point)"
+    )
     poses: list[list[float | None]] | None = Field(
-        default=None, description="Where the end effector settles, [x, y, z] per set, m")
-    cable_length: PerCable | None = Field(default=None,
-                                          description="The lengths L0 that were given, m")
-    chord_length: PerCable | None = Field(default=None,
-                                          description="|A_i - P| at the pose found, m")
+        default=None, description="Where the end effector settles, [x, y, z] per set, m"
+    )
+    cable_length: PerCable | None = Field(
+        default=None, description="The lengths L0 that were given, m"
+    )
+    chord_length: PerCable | None = Field(
+        default=None, description="|A_i - P| at the pose found, m"
+    )
     sag_length: PerCable | None = Field(default=None, description="L0 - chord, m")
     length_residual: PerCable | None = Field(
-        default=None, description="Chord minus the distance the cable spans, m: zero to "
+        default=None,
+        description="Chord minus the distance the cable spans, m: zero to "
         "rounding at an exact equilibrium; the least-squares misfit of inextensible straight "
-        "cables")
+        "cables",
+    )
     horizontal_tension: PerCable | None = Field(
-        default=None, description="H, the horizontal component of each cable's tension, N")
+        default=None, description="H, the horizontal component of each cable's tension, N"
+    )
     vertical_force: PerCable | None = Field(
-        default=None, description="V, the vertical force at the anchor, N")
+        default=None, description="V, the vertical force at the anchor, N"
+    )
     tension_anchor: PerCable | None = Field(
-        default=None, description="Tension at the anchor (the top of the cable), N")
+        default=None, description="Tension at the anchor (the top of the cable), N"
+    )
     tension_effector: PerCable | None = Field(
-        default=None, description="Tension at the end effector, N (straight cables: the "
-        "least-norm tensions, which can be negative)")
+        default=None,
+        description="Tension at the end effector, N (straight cables: the "
+        "least-norm tensions, which can be negative)",
+    )
     residual_force: list[float | None] | None = Field(
-        default=None, description="|sum of the cable forces on the effector + its load|, N")
+        default=None, description="|sum of the cable forces on the effector + its load|, N"
+    )
     within_limits: list[bool | None] | None = Field(
-        default=None, description="Per set: every cable's tension within the robot's "
+        default=None,
+        description="Per set: every cable's tension within the robot's "
         "`tension_limits` (reported, not enforced: the effector settles where its lengths put "
-        "it); null where the set is not ok")
+        "it); null where the set is not ok",
+    )

@@ -16,8 +16,9 @@ from service.kit.routing import json_route
 from service.models.surrogates import Surrogate, with_surrogate_physics
 
 # The read token is checked before the body is read (service.kit.routing).
-router = APIRouter(prefix="/api/v1/robots", tags=["kinematics"],
-                   route_class=json_route(require_read))
+router = APIRouter(
+    prefix="/api/v1/robots", tags=["kinematics"], route_class=json_route(require_read)
+)
 
 # Work whose estimated cost is small (service.kit.compute: poses, cables, statics) is solved on
 # the event loop (a thread hop costs more than the solve), requests that arrive together in one
@@ -26,8 +27,11 @@ router = APIRouter(prefix="/api/v1/robots", tags=["kinematics"],
 INLINE_POSES = 256
 
 
-@router.post("/{robot_id}/ik", response_model=IKResponse,
-             responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503, 504))
+@router.post(
+    "/{robot_id}/ik",
+    response_model=IKResponse,
+    responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503, 504),
+)
 async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request) -> Response:
     """Cable lengths, sag and tensions for a batch of poses, in one vectorised core call;
     with `surrogate`, also the model's predicted sag and cable length (the methods left out
@@ -41,8 +45,7 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
     surrogate: Surrogate | None = None
     if body.surrogate is not None:
         surrogate = await ik.surrogates.for_request(call.principal, body.surrogate, robot)
-        body = with_surrogate_physics(body, surrogate,
-                                      allow_mismatch=body.allow_physics_mismatch)
+        body = with_surrogate_physics(body, surrogate, allow_mismatch=body.allow_physics_mismatch)
     pool = compute_of(request)
     cost = estimate_ik_seconds(len(body.poses), robot.n_cables, body.cable_model, body.statics)
     if len(body.poses) <= INLINE_POSES and pool.is_inline(cost):
@@ -51,7 +54,9 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
     else:
         final = body
         content = await pool.run(
-            lambda stop: dumps(service.solve(robot, solved_id, final, surrogate,
-                                             should_stop=stop)), cost=cost, request=request)
+            lambda stop: dumps(service.solve(robot, solved_id, final, surrogate, should_stop=stop)),
+            cost=cost,
+            request=request,
+        )
     IK_POSES.labels(body.cable_model, body.tension_method, body.statics).inc(len(body.poses))
     return Response(content, media_type="application/json")

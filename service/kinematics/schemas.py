@@ -13,32 +13,56 @@ from service.models.schemas import (
     SurrogateRef,
 )
 
-Column = Literal["chord_length", "cable_length", "sag_length", "max_deflection",
-                 "horizontal_tension", "vertical_force", "tension_anchor", "tension_effector",
-                 "residual_force", "tensions_within_limits", "sag_predicted",
-                 "cable_length_predicted"]
+Column = Literal[
+    "chord_length",
+    "cable_length",
+    "sag_length",
+    "max_deflection",
+    "horizontal_tension",
+    "vertical_force",
+    "tension_anchor",
+    "tension_effector",
+    "residual_force",
+    "tensions_within_limits",
+    "sag_predicted",
+    "cable_length_predicted",
+]
 
 
 class IKRequest(IKMethods, StrictModel):
     """Poses to solve and the method; see docs/physics.md for the methods."""
 
-    model_config = ConfigDict(json_schema_extra={"examples": [
-        {"poses": [[0, 0, 1], [2.8, 0, 1]]},
-        {"poses": [[1, 1, 1]], "tension_method": "min_norm", "statics": "coupled",
-         "fields": ["cable_length", "sag_length", "tension_effector"]},
-        {"poses": [[0, 0, 1], [1, 1, 1]], "surrogate": "paper-sag@production"},
-    ]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {"poses": [[0, 0, 1], [2.8, 0, 1]]},
+                {
+                    "poses": [[1, 1, 1]],
+                    "tension_method": "min_norm",
+                    "statics": "coupled",
+                    "fields": ["cable_length", "sag_length", "tension_effector"],
+                },
+                {"poses": [[0, 0, 1], [1, 1, 1]], "surrogate": "paper-sag@production"},
+            ]
+        }
+    )
 
     poses: list[Point] = Field(
-        min_length=1, description="n x 3 end-effector positions P, m (n up to the server's "
-        "limit, 200,000 by default; beyond it the answer is 413)")
+        min_length=1,
+        description="n x 3 end-effector positions P, m (n up to the server's "
+        "limit, 200,000 by default; beyond it the answer is 413)",
+    )
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
-    allow_physics_mismatch: bool = Field(default=False,
-                                         description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
+    allow_physics_mismatch: bool = Field(
+        default=False, description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION
+    )
     fields: list[Column] | None = Field(
-        default=None, min_length=1, max_length=12,
+        default=None,
+        min_length=1,
+        max_length=12,
         description="Only these columns in the answer (`status` always); default: all. "
-        "A 100,000-pose answer with every column is about 64 MB of JSON.")
+        "A 100,000-pose answer with every column is about 64 MB of JSON.",
+    )
 
 
 PerCable = list[list[float | None]]
@@ -51,51 +75,72 @@ class IKResponse(BaseModel):
     the request's `fields` are absent.
     """
 
-    robot_id: str = Field(description="The robot revision solved (its id, whichever way the "
-                          "path named it)")
+    robot_id: str = Field(
+        description="The robot revision solved (its id, whichever way the path named it)"
+    )
     n_poses: int = Field(description="How many poses were solved: the length of every column")
-    cable_model: CableModel = Field(description="The methods the poses were solved with (with "
-                                    "a `surrogate` and left out of the request: its)")
+    cable_model: CableModel = Field(
+        description="The methods the poses were solved with (with "
+        "a `surrogate` and left out of the request: its)"
+    )
     tension_method: TensionMethod = Field(description="As `cable_model`")
     statics: Statics = Field(description="As `cable_model`")
     status: list[Literal["ok", "infeasible", "invalid", "not_converged"]] = Field(
         description="Per pose: `ok`; `infeasible` (no tensions within the limits: outside the "
         "wrench-feasible workspace); `invalid` (on an anchor, not finite, or a singular "
-        "structure matrix); `not_converged`. A pose not `ok` has nulls in its row")
+        "structure matrix); `not_converged`. A pose not `ok` has nulls in its row"
+    )
     chord_length: PerCable | None = Field(
-        default=None, description="|A_i - P|, the straight distance from anchor to effector, m")
+        default=None, description="|A_i - P|, the straight distance from anchor to effector, m"
+    )
     cable_length: PerCable | None = Field(
-        default=None, description="L0, the unstrained cable length the winch pays out, m")
+        default=None, description="L0, the unstrained cable length the winch pays out, m"
+    )
     sag_length: PerCable | None = Field(
-        default=None, description="L0 minus the chord: the length sag adds (what the ANFIS "
-        "surrogates predict), m")
+        default=None,
+        description="L0 minus the chord: the length sag adds (what the ANFIS "
+        "surrogates predict), m",
+    )
     max_deflection: PerCable | None = Field(
-        default=None, description="The largest perpendicular distance between the cable and "
-        "its chord, m")
+        default=None,
+        description="The largest perpendicular distance between the cable and its chord, m",
+    )
     horizontal_tension: PerCable | None = Field(
-        default=None, description="H, the horizontal component of the cable's tension "
-        "(constant along the cable), N")
+        default=None,
+        description="H, the horizontal component of the cable's tension "
+        "(constant along the cable), N",
+    )
     vertical_force: PerCable | None = Field(
-        default=None, description="V, the vertical force with which the anchor holds the "
-        "cable, N")
+        default=None, description="V, the vertical force with which the anchor holds the cable, N"
+    )
     tension_anchor: PerCable | None = Field(
-        default=None, description="Tension at the anchor (the top of the cable), N")
+        default=None, description="Tension at the anchor (the top of the cable), N"
+    )
     tension_effector: PerCable | None = Field(
-        default=None, description="Tension at the end effector, N. Under `decoupled` statics "
+        default=None,
+        description="Tension at the end effector, N. Under `decoupled` statics "
         "the tension limits bound the straight model's tensions, not these: a pose can be `ok` "
         "with an effector tension under the lower limit (76.8 N under 80 N for `paper` at "
         "[1, 1, 1]: the catenary's tension at the effector is smaller by about the weight of "
         "the cable's span); `tensions_within_limits` says so "
-        "per pose. `coupled` statics bound the catenary's tensions themselves")
+        "per pose. `coupled` statics bound the catenary's tensions themselves",
+    )
     residual_force: list[float | None] | None = Field(
-        default=None, description="|sum of the cable forces on the effector + its load|, N "
-        "(what decoupled statics neglect, about 30 N for `paper`)")
+        default=None,
+        description="|sum of the cable forces on the effector + its load|, N "
+        "(what decoupled statics neglect, about 30 N for `paper`)",
+    )
     tensions_within_limits: list[bool | None] | None = Field(
-        default=None, description="Per pose: every cable's tension at the anchor and at the "
+        default=None,
+        description="Per pose: every cable's tension at the anchor and at the "
         "effector within the robot's `tension_limits` (null where the pose is not ok); can be "
-        "false for an `ok` pose under `decoupled` statics")
+        "false for an `ok` pose under `decoupled` statics",
+    )
     sag_predicted: PerCable | None = Field(
-        default=None, description="With `surrogate`: its sag, m (null where the pose is not "
-        "ok); clipped at 0 for inextensible cables, whose sag is never negative")
+        default=None,
+        description="With `surrogate`: its sag, m (null where the pose is not "
+        "ok); clipped at 0 for inextensible cables, whose sag is never negative",
+    )
     cable_length_predicted: PerCable | None = Field(
-        default=None, description="With `surrogate`: exact chord plus predicted sag, m")
+        default=None, description="With `surrogate`: exact chord plus predicted sag, m"
+    )

@@ -19,7 +19,8 @@ ALL_COLUMNS = ("status", *IK_COLUMNS)  # `status` always
 def check_size(request: IKRequest, max_poses: int) -> None:
     if len(request.poses) > max_poses:
         raise PayloadTooLarge(
-            f"`poses` holds {len(request.poses)} poses; the limit per request is {max_poses}")
+            f"`poses` holds {len(request.poses)} poses; the limit per request is {max_poses}"
+        )
 
 
 def check_cells(request: IKRequest, robot: Robot, max_pose_cables: int) -> None:
@@ -27,29 +28,46 @@ def check_cells(request: IKRequest, robot: Robot, max_pose_cables: int) -> None:
     if cells > max_pose_cables:
         raise PayloadTooLarge(
             f"`poses` x cables is {len(request.poses)} x {robot.n_cables} = {cells}; the limit "
-            f"per request is {max_pose_cables} (CDPR_MAX_POSE_CABLES)")
+            f"per request is {max_pose_cables} (CDPR_MAX_POSE_CABLES)"
+        )
 
 
-def solve(robot: Robot, robot_id: str, request: IKRequest,
-          surrogate: SagModel | None = None, *,
-          should_stop: StopReason | None = None) -> dict[str, Any]:
+def solve(
+    robot: Robot,
+    robot_id: str,
+    request: IKRequest,
+    surrogate: SagModel | None = None,
+    *,
+    should_stop: StopReason | None = None,
+) -> dict[str, Any]:
     """Columns ready for orjson (NaN -> null): numpy arrays for numbers, lists for status."""
     poses = np.asarray(request.poses, dtype=np.float64).reshape(-1, 3)
-    return columns(compute(robot, poses, request, should_stop=should_stop), robot_id, request,
-                   surrogate, robot=robot)
+    return columns(
+        compute(robot, poses, request, should_stop=should_stop),
+        robot_id,
+        request,
+        surrogate,
+        robot=robot,
+    )
 
 
-def compute(robot: Robot, poses: np.ndarray, request: IKRequest, *,
-            should_stop: StopReason | None = None) -> IKResult:
+def compute(
+    robot: Robot, poses: np.ndarray, request: IKRequest, *, should_stop: StopReason | None = None
+) -> IKResult:
     """One vectorised core call for the poses (n, 3); ``should_stop`` as the core's (the
     compute pool's deadline and disconnect, service.kit.compute)."""
     try:
         # Degenerate and infeasible poses are reported per row by `status`; numpy's floating-
         # point warnings about them would only be noise in the server log.
         with np.errstate(all="ignore"):
-            return inverse_kinematics(robot, poses, cable_model=request.cable_model,
-                                      tension_method=request.tension_method,
-                                      statics=request.statics, should_stop=should_stop)
+            return inverse_kinematics(
+                robot,
+                poses,
+                cable_model=request.cable_model,
+                tension_method=request.tension_method,
+                statics=request.statics,
+                should_stop=should_stop,
+            )
     except ValueError as error:
         raise invalid_from_value_error(error) from None
 
@@ -67,8 +85,14 @@ def within_limits(result: IKResult, robot: Robot) -> np.ndarray:
     return np.where(result.ok, inside.astype(np.float64), np.nan)
 
 
-def columns(result: IKResult, robot_id: str, request: IKRequest,
-            surrogate: SagModel | None = None, *, robot: Robot | None = None) -> dict[str, Any]:
+def columns(
+    result: IKResult,
+    robot_id: str,
+    request: IKRequest,
+    surrogate: SagModel | None = None,
+    *,
+    robot: Robot | None = None,
+) -> dict[str, Any]:
     """The response body of a request from its rows of a core result (and, with a surrogate,
     its predicted sag, clipped at zero for ``robot``'s inextensible cables, and the cable
     length it implies)."""
@@ -80,8 +104,11 @@ def columns(result: IKResult, robot_id: str, request: IKRequest,
         "statics": request.statics,
     }
     wanted = None if request.fields is None else set(request.fields)
-    names = ALL_COLUMNS if wanted is None else [
-        name for name in ALL_COLUMNS if name in wanted or name == "status"]
+    names = (
+        ALL_COLUMNS
+        if wanted is None
+        else [name for name in ALL_COLUMNS if name in wanted or name == "status"]
+    )
     out.update(result.to_columns(names, as_lists=False))
     if robot is not None and (wanted is None or "tensions_within_limits" in wanted):
         flags = within_limits(result, robot)

@@ -57,9 +57,12 @@ ShouldStop = Callable[[], str | None]  # None: go on; else the reason to stop
 # at m = 8 to 32, bounded by the core's step and iteration budgets).
 _PER_CALL = 5e-4
 _PER_POSE = {  # (kind, more than 4 cables) -> seconds per pose
-    ("straight", False): 2e-6, ("straight", True): 6e-3,
-    ("decoupled", False): 5e-6, ("decoupled", True): 6e-3,
-    ("coupled", False): 1.5e-4, ("coupled", True): 0.4,
+    ("straight", False): 2e-6,
+    ("straight", True): 6e-3,
+    ("decoupled", False): 5e-6,
+    ("decoupled", True): 6e-3,
+    ("coupled", False): 1.5e-4,
+    ("coupled", True): 0.4,
 }
 
 
@@ -98,8 +101,9 @@ def cancel_all(reason: str = "shutdown") -> int:
 
 
 class ComputePool:
-    def __init__(self, *, threads: int, budget_seconds: float, deadline_seconds: float,
-                 inline_seconds: float) -> None:
+    def __init__(
+        self, *, threads: int, budget_seconds: float, deadline_seconds: float, inline_seconds: float
+    ) -> None:
         self.threads = threads
         self.budget_seconds = budget_seconds
         self.deadline_seconds = deadline_seconds
@@ -113,10 +117,12 @@ class ComputePool:
 
     @classmethod
     def from_settings(cls, settings: Settings) -> ComputePool:
-        return cls(threads=settings.compute_threads,
-                   budget_seconds=settings.compute_budget_seconds,
-                   deadline_seconds=settings.request_deadline_seconds,
-                   inline_seconds=settings.inline_compute_seconds)
+        return cls(
+            threads=settings.compute_threads,
+            budget_seconds=settings.compute_budget_seconds,
+            deadline_seconds=settings.request_deadline_seconds,
+            inline_seconds=settings.inline_compute_seconds,
+        )
 
     def is_inline(self, cost: float) -> bool:
         """Small enough for the event loop."""
@@ -138,7 +144,8 @@ class ComputePool:
                     f"{self.admitted_seconds:.1f} s of estimated work are admitted, this one "
                     f"needs about {cost:.1f} s (CDPR_COMPUTE_BUDGET_SECONDS = "
                     f"{self.budget_seconds:g}); try again later or submit a job",
-                    headers={"Retry-After": str(wait)})
+                    headers={"Retry-After": str(wait)},
+                )
             self.admitted_seconds += cost
             self.admitted += 1
 
@@ -147,14 +154,14 @@ class ComputePool:
             self.admitted -= 1
             self.admitted_seconds = 0.0 if self.admitted == 0 else self.admitted_seconds - cost
 
-    async def run(self, work: Callable[[ShouldStop], T], *, cost: float,
-                  request: Request | None = None) -> T:
+    async def run(
+        self, work: Callable[[ShouldStop], T], *, cost: float, request: Request | None = None
+    ) -> T:
         """``work(should_stop)`` in the pool, admitted by ``cost`` (estimated seconds), stopped
         at the deadline (504), when ``request``'s client disconnects, or on shutdown (503):
         ``work`` passes ``should_stop`` to the core, which raises once it returns a reason."""
         self._admit(cost)
-        deadline = (time.monotonic() + self.deadline_seconds if self.deadline_seconds > 0
-                    else None)
+        deadline = time.monotonic() + self.deadline_seconds if self.deadline_seconds > 0 else None
         token = _Token(deadline)
         if self._limiter is None:
             self._limiter = anyio.CapacityLimiter(self.threads)
@@ -197,9 +204,11 @@ class ComputePool:
             raise DeadlineExceeded(
                 f"the computation was stopped after the request deadline of "
                 f"{self.deadline_seconds:g} s (CDPR_REQUEST_DEADLINE_SECONDS); send fewer "
-                "poses per request, or submit a job")
-        raise Unavailable(f"the computation was stopped ({token.reason})",
-                          headers={"Retry-After": "5"})
+                "poses per request, or submit a job"
+            )
+        raise Unavailable(
+            f"the computation was stopped ({token.reason})", headers={"Retry-After": "5"}
+        )
 
 
 async def _watch_disconnect(request: Request, token: _Token) -> None:

@@ -31,16 +31,27 @@ class ServiceError(Exception):
     slug = "internal-error"
     title = "Internal server error"
 
-    def __init__(self, detail: str, *, errors: Sequence[dict[str, Any]] | None = None,
-                 headers: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        detail: str,
+        *,
+        errors: Sequence[dict[str, Any]] | None = None,
+        headers: dict[str, str] | None = None,
+    ) -> None:
         super().__init__(detail)
         self.detail = detail
         self.errors = list(errors) if errors is not None else None
         self.headers = headers
 
     @classmethod
-    def at(cls, loc: Sequence[str | int], message: str, *, error_type: str = "value_error",
-           **extra: Any) -> Self:
+    def at(
+        cls,
+        loc: Sequence[str | int],
+        message: str,
+        *,
+        error_type: str = "value_error",
+        **extra: Any,
+    ) -> Self:
         """This error with one entry in ``errors``, naming the field at ``loc``.
 
         ``loc`` starts with where the value came from: ``("body", "workspace_box", "min")``,
@@ -135,8 +146,9 @@ def plain_numbers(text: str) -> str:
     return _NUMPY_SCALAR.sub(r"\1", text)
 
 
-def invalid_from_value_error(error: ValueError, *, prefix: Sequence[str | int] = ("body",),
-                             default_field: str | None = None) -> InvalidInput:
+def invalid_from_value_error(
+    error: ValueError, *, prefix: Sequence[str | int] = ("body",), default_field: str | None = None
+) -> InvalidInput:
     """Turn a ``cdpr`` ValueError ("`field` must …") into a 422 naming that field."""
     message = plain_numbers(str(error))
     match = _FIELD_IN_MESSAGE.search(message)
@@ -147,12 +159,18 @@ def invalid_from_value_error(error: ValueError, *, prefix: Sequence[str | int] =
     return InvalidInput.at(loc, message)
 
 
-def problem_entry(loc: Sequence[str | int], message: str, *, error_type: str = "value_error",
-                  **extra: Any) -> dict[str, Any]:
+def problem_entry(
+    loc: Sequence[str | int], message: str, *, error_type: str = "value_error", **extra: Any
+) -> dict[str, Any]:
     """One entry of a problem's ``errors``: ``loc``, the ``field`` it names, ``message``,
     ``type`` (and any ``extra`` keys)."""
-    return {"loc": list(loc), "field": field_name(loc), "message": message, "type": error_type,
-            **extra}
+    return {
+        "loc": list(loc),
+        "field": field_name(loc),
+        "message": message,
+        "type": error_type,
+        **extra,
+    }
 
 
 def field_name(loc: Sequence[Any]) -> str:
@@ -169,10 +187,17 @@ def field_name(loc: Sequence[Any]) -> str:
     return text or (str(loc[0]) if loc else "")
 
 
-def problem_response(*, status: int, title: str, detail: str, slug: str | None,
-                     instance: str | None = None, errors: list[dict[str, Any]] | None = None,
-                     headers: dict[str, str] | None = None,
-                     extensions: dict[str, Any] | None = None) -> Response:
+def problem_response(
+    *,
+    status: int,
+    title: str,
+    detail: str,
+    slug: str | None,
+    instance: str | None = None,
+    errors: list[dict[str, Any]] | None = None,
+    headers: dict[str, str] | None = None,
+    extensions: dict[str, Any] | None = None,
+) -> Response:
     body: dict[str, Any] = {
         "type": f"/problems/{slug}" if slug else "about:blank",
         "title": title,
@@ -182,12 +207,17 @@ def problem_response(*, status: int, title: str, detail: str, slug: str | None,
     if instance:
         body["instance"] = instance
     if errors is not None:
-        body["errors"] = [{**entry, "message": plain_numbers(entry["message"])}
-                          if isinstance(entry.get("message"), str) else entry for entry in errors]
+        body["errors"] = [
+            {**entry, "message": plain_numbers(entry["message"])}
+            if isinstance(entry.get("message"), str)
+            else entry
+            for entry in errors
+        ]
     if extensions:
         body.update(extensions)
-    return Response(orjson.dumps(body), status_code=status, media_type=PROBLEM_MEDIA_TYPE,
-                    headers=headers)
+    return Response(
+        orjson.dumps(body), status_code=status, media_type=PROBLEM_MEDIA_TYPE, headers=headers
+    )
 
 
 def _validation_errors(exc: RequestValidationError) -> tuple[list[dict[str, Any]], bool]:
@@ -203,12 +233,14 @@ def _validation_errors(exc: RequestValidationError) -> tuple[list[dict[str, Any]
             message = f"invalid JSON at position {position}: {ctx.get('error', 'decode error')}"
             entries.append({"loc": ["body"], "field": "body", "message": message, "type": kind})
             continue
-        entries.append({
-            "loc": loc,
-            "field": field_name(loc),
-            "message": str(error.get("msg", "invalid value")),
-            "type": kind,
-        })
+        entries.append(
+            {
+                "loc": loc,
+                "field": field_name(loc),
+                "message": str(error.get("msg", "invalid value")),
+                "type": kind,
+            }
+        )
     return entries, malformed
 
 
@@ -225,8 +257,15 @@ def _allowed_methods(request: Request) -> list[str]:
 class HTTPProblem(ServiceError):
     """A plain HTTP error of the framework (unknown route, method not allowed, …)."""
 
-    def __init__(self, *, status: int, title: str, slug: str | None, detail: str,
-                 headers: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        status: int,
+        title: str,
+        slug: str | None,
+        detail: str,
+        headers: dict[str, str] | None = None,
+    ) -> None:
         super().__init__(detail, headers=headers)
         self.status, self.title, self.slug_or_none = status, title, slug
 
@@ -234,12 +273,14 @@ class HTTPProblem(ServiceError):
 def _from_validation(request: Request, exc: RequestValidationError) -> ServiceError:
     entries, malformed = _validation_errors(exc)
     content_type = request.headers.get("content-type", "")
-    body_not_json = any(e["loc"] == ["body"] and e["type"] == "model_attributes_type"
-                        for e in entries)
+    body_not_json = any(
+        e["loc"] == ["body"] and e["type"] == "model_attributes_type" for e in entries
+    )
     if body_not_json and "json" not in content_type:
         got = f"got {content_type!r}" if content_type else "there was no Content-Type"
-        return UnsupportedMediaType(f"send the body as JSON with `Content-Type: "
-                                    f"application/json` ({got})")
+        return UnsupportedMediaType(
+            f"send the body as JSON with `Content-Type: application/json` ({got})"
+        )
     if malformed:
         return MalformedJSON("the request body is not valid JSON", errors=entries)
     fields = ", ".join(sorted({e["field"] for e in entries}))
@@ -248,16 +289,22 @@ def _from_validation(request: Request, exc: RequestValidationError) -> ServiceEr
 
 def _from_http(request: Request, exc: StarletteHTTPException) -> ServiceError:
     status = exc.status_code
-    title = {404: "Not found", 405: "Method not allowed", 408: "Request timeout",
-             413: "Request too large"}.get(
-        status, "HTTP error")
+    title = {
+        404: "Not found",
+        405: "Method not allowed",
+        408: "Request timeout",
+        413: "Request too large",
+    }.get(status, "HTTP error")
     headers = dict(getattr(exc, "headers", None) or {})
     if status == 405:
         headers["Allow"] = ", ".join(_allowed_methods(request))
-    return HTTPProblem(status=status, title=title,
-                       slug={413: PayloadTooLarge.slug, 400: BadRequest.slug}.get(status),
-                       detail=exc.detail if isinstance(exc.detail, str) else title,
-                       headers=headers or None)
+    return HTTPProblem(
+        status=status,
+        title=title,
+        slug={413: PayloadTooLarge.slug, 400: BadRequest.slug}.get(status),
+        detail=exc.detail if isinstance(exc.detail, str) else title,
+        headers=headers or None,
+    )
 
 
 def as_service_error(request: Request, exc: Exception) -> ServiceError:
@@ -275,8 +322,12 @@ def as_service_error(request: Request, exc: Exception) -> ServiceError:
     faulted = _from_storage(request, exc)
     if faulted is not None:
         return faulted
-    logger.error("unhandled error on %s %s", request.method, request.url.path,
-                 exc_info=(type(exc), exc, exc.__traceback__))
+    logger.error(
+        "unhandled error on %s %s",
+        request.method,
+        request.url.path,
+        exc_info=(type(exc), exc, exc.__traceback__),
+    )
     return ServiceError("an unexpected error occurred; it has been logged")
 
 
@@ -284,9 +335,15 @@ async def problem_handler(request: Request, exc: Exception) -> Response:
     """The one exception handler: any error -> RFC 9457 application/problem+json."""
     error = as_service_error(request, exc)
     slug = error.slug_or_none if isinstance(error, HTTPProblem) else error.slug
-    return problem_response(status=error.status, title=error.title, detail=error.detail,
-                            slug=slug, instance=request.url.path, errors=error.errors,
-                            headers=error.headers)
+    return problem_response(
+        status=error.status,
+        title=error.title,
+        detail=error.detail,
+        slug=slug,
+        instance=request.url.path,
+        errors=error.errors,
+        headers=error.headers,
+    )
 
 
 def install_error_handlers(app: FastAPI) -> None:
@@ -295,8 +352,14 @@ def install_error_handlers(app: FastAPI) -> None:
     catch-all ``Exception`` handler is re-raised to the server, which logs a traceback)."""
     from sqlalchemy.exc import DBAPIError
 
-    for kind in (ServiceError, RequestValidationError, StarletteHTTPException, DBAPIError,
-                 OSError, Exception):
+    for kind in (
+        ServiceError,
+        RequestValidationError,
+        StarletteHTTPException,
+        DBAPIError,
+        OSError,
+        Exception,
+    ):
         app.add_exception_handler(kind, problem_handler)
 
 
@@ -322,13 +385,26 @@ def _from_storage(request: Request, exc: Exception) -> ServiceError | None:
     reason = storage.storage_fault(exc)
     if reason is not None:
         storage.faults.record(reason)
-        logger.warning("storage full on %s %s: %s (%s); answered 507", request.method,
-                       request.url.path, reason, exc.__class__.__name__)
-        return StorageFull(f"the service's storage is full ({reason}); nothing was stored. "
-                           "Try again once space has been freed")
+        logger.warning(
+            "storage full on %s %s: %s (%s); answered 507",
+            request.method,
+            request.url.path,
+            reason,
+            exc.__class__.__name__,
+        )
+        return StorageFull(
+            f"the service's storage is full ({reason}); nothing was stored. "
+            "Try again once space has been freed"
+        )
     if isinstance(exc, OperationalError):
-        logger.warning("database unavailable on %s %s: %s; answered 503", request.method,
-                       request.url.path, str(exc.orig or exc).splitlines()[0][:200])
-        return Unavailable("the database is unavailable for the moment; nothing was stored. "
-                           "Try again shortly", headers={"Retry-After": "5"})
+        logger.warning(
+            "database unavailable on %s %s: %s; answered 503",
+            request.method,
+            request.url.path,
+            str(exc.orig or exc).splitlines()[0][:200],
+        )
+        return Unavailable(
+            "the database is unavailable for the moment; nothing was stored. Try again shortly",
+            headers={"Retry-After": "5"},
+        )
     return None

@@ -32,9 +32,14 @@ class BodyLimitMiddleware:
                 except ValueError:
                     declared = -1
                 if declared > limit:
-                    response = problem_response(status=413, title=PayloadTooLarge.title,
-                                                detail=detail, slug=PayloadTooLarge.slug,
-                                                instance=scope.get("path"), headers=CLOSE)
+                    response = problem_response(
+                        status=413,
+                        title=PayloadTooLarge.title,
+                        detail=detail,
+                        slug=PayloadTooLarge.slug,
+                        instance=scope.get("path"),
+                        headers=CLOSE,
+                    )
                     await response(scope, receive, send)
                     return
                 break
@@ -49,9 +54,12 @@ class BodyLimitMiddleware:
             with anyio.move_on_after(timeout) as waited:
                 message = await receive()
             if waited.cancelled_caught:
-                raise HTTPException(408, f"the request body stalled: no byte for {timeout:g} s "
-                                         "(CDPR_BODY_TIMEOUT_SECONDS)",
-                                    headers=CLOSE)
+                raise HTTPException(
+                    408,
+                    f"the request body stalled: no byte for {timeout:g} s "
+                    "(CDPR_BODY_TIMEOUT_SECONDS)",
+                    headers=CLOSE,
+                )
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
                 if received > limit:

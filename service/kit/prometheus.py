@@ -20,15 +20,18 @@ from prometheus_client import (
 from prometheus_client import REGISTRY as DEFAULT_REGISTRY
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-REQUESTS = Counter("cdpr_http_requests", "HTTP requests answered",
-                   ["method", "route", "status"])
+REQUESTS = Counter("cdpr_http_requests", "HTTP requests answered", ["method", "route", "status"])
 LATENCY = Histogram(
-    "cdpr_http_request_duration_seconds", "Time from request to the last byte of the answer",
+    "cdpr_http_request_duration_seconds",
+    "Time from request to the last byte of the answer",
     ["method", "route"],
     buckets=(0.001, 0.0025, 0.005, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0),
 )
-IK_POSES = Counter("cdpr_ik_poses", "Poses solved by inverse kinematics",
-                   ["cable_model", "tension_method", "statics"])
+IK_POSES = Counter(
+    "cdpr_ik_poses",
+    "Poses solved by inverse kinematics",
+    ["cable_model", "tension_method", "statics"],
+)
 
 
 def _route_template(scope: Scope) -> str:

@@ -32,12 +32,16 @@ def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
         413: "Request too large (problem+json)",
         415: "The body is not sent as `Content-Type: application/json` (problem+json)",
         503: "The compute pool is full (Retry-After says when to try again), or the "
-             "computation was stopped by a shutdown (problem+json)",
+        "computation was stopped by a shutdown (problem+json)",
         504: "The computation ran past CDPR_REQUEST_DEADLINE_SECONDS and was stopped "
-             "(problem+json)",
+        "(problem+json)",
         422: "Invalid fields, each named in `errors` (problem+json)",
     }
     schema = {"$ref": "#/components/schemas/Problem"}
-    return {status: {"description": descriptions[status],
-                     "content": {"application/problem+json": {"schema": schema}}}
-            for status in statuses}
+    return {
+        status: {
+            "description": descriptions[status],
+            "content": {"application/problem+json": {"schema": schema}},
+        }
+        for status in statuses
+    }

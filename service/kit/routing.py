@@ -59,8 +59,9 @@ def loads(body: bytes) -> Any:
         try:
             text = body.decode("utf-8")
         except UnicodeDecodeError as error:
-            raise json.JSONDecodeError(f"the body is not UTF-8 ({error.reason})",
-                                       "", error.start) from None
+            raise json.JSONDecodeError(
+                f"the body is not UTF-8 ({error.reason})", "", error.start
+            ) from None
         return json.loads(text)  # a BOM is a JSONDecodeError, as other malformed JSON
 
 
@@ -109,11 +110,12 @@ def _sliced_lists(model: type[BaseModel], data: Any) -> dict[str, list[Any]]:
         errors: list[dict[str, Any]] = []
         for start in range(0, len(value), SLICE_ITEMS):
             try:
-                items.extend(adapter.validate_python(value[start:start + SLICE_ITEMS]))
+                items.extend(adapter.validate_python(value[start : start + SLICE_ITEMS]))
             except ValidationError as error:
-                errors.extend({**entry, "loc": (name, start + int(entry["loc"][0]),
-                                                *entry["loc"][1:])}
-                              for entry in error.errors(include_url=False))
+                errors.extend(
+                    {**entry, "loc": (name, start + int(entry["loc"][0]), *entry["loc"][1:])}
+                    for entry in error.errors(include_url=False)
+                )
                 if len(errors) > 100:
                     break
         if errors:
@@ -144,12 +146,21 @@ def _parse_and_validate(body: bytes, model: type[BaseModel] | None) -> Any:
             long_lists = _sliced_lists(model, data)
             # The rest of the body, with the first item of each long list in place of the list
             # (whose min_length it meets: its length has no other bound here).
-            head = {**data, **{model.model_fields[name].alias or name: items[:1]
-                               for name, items in long_lists.items()}}
+            head = {
+                **data,
+                **{
+                    model.model_fields[name].alias or name: items[:1]
+                    for name, items in long_lists.items()
+                },
+            }
             validated = model.model_validate(head)
         except ValidationError as error:
-            raise BodyInvalid([{**entry, "loc": ("body", *entry["loc"])}
-                               for entry in error.errors(include_url=False)]) from None
+            raise BodyInvalid(
+                [
+                    {**entry, "loc": ("body", *entry["loc"])}
+                    for entry in error.errors(include_url=False)
+                ]
+            ) from None
         for name, items in long_lists.items():
             validated.__dict__[name] = items  # validated already, slice by slice
         return validated
@@ -176,7 +187,8 @@ class FastJSONRequest(Request):
             body = await self.body()
             if len(body) > OFF_LOOP_BYTES:
                 self._json = await anyio.to_thread.run_sync(
-                    _parse_and_validate, body, self.body_model, limiter=_parse_limiter())
+                    _parse_and_validate, body, self.body_model, limiter=_parse_limiter()
+                )
             else:
                 self._json = loads(body)
         return self._json

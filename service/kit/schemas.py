@@ -14,11 +14,14 @@ MAX_FORCE = 1e9  # N
 
 # Strict: a JSON number only (an integer or a float), never a string such as "1.5" or a
 # boolean, which lax validation would turn into 1.5 or 1.0 (issue 15).
-Coordinate = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-MAX_COORDINATE,
-                                    le=MAX_COORDINATE)]
+Coordinate = Annotated[
+    float, Field(strict=True, allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)
+]
 Force = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-MAX_FORCE, le=MAX_FORCE)]
-Point = Annotated[list[Coordinate], Field(min_length=3, max_length=3,
-                                          description="[x, y, z] in m, world frame, z up")]
+Point = Annotated[
+    list[Coordinate],
+    Field(min_length=3, max_length=3, description="[x, y, z] in m, world frame, z up"),
+]
 ForceVector = Annotated[list[Force], Field(min_length=3, max_length=3, description="N")]
 
 # The fields every paginated list answers with (kit/pagination.py), described once.
@@ -50,12 +53,24 @@ class IKMethods(BaseModel):
     every route does.
     """
 
-    cable_model: CableModel = Field(default="catenary", description=(
-        "`catenary` (Irvine's sagging cable) or `straight` (docs/physics.md). In a request "
-        "that names a `surrogate`, left out: the surrogate's"))
-    tension_method: TensionMethod = Field(default="lp", description=(
-        "`lp`, `min_norm` or `closed_form` (docs/physics.md). In a request that names a "
-        "`surrogate`, left out: the surrogate's"))
-    statics: Statics = Field(default="decoupled", description=(
-        "`decoupled` (the paper's) or `coupled` (exact). In a request that names a "
-        "`surrogate`, left out: the surrogate's"))
+    cable_model: CableModel = Field(
+        default="catenary",
+        description=(
+            "`catenary` (Irvine's sagging cable) or `straight` (docs/physics.md). In a request "
+            "that names a `surrogate`, left out: the surrogate's"
+        ),
+    )
+    tension_method: TensionMethod = Field(
+        default="lp",
+        description=(
+            "`lp`, `min_norm` or `closed_form` (docs/physics.md). In a request that names a "
+            "`surrogate`, left out: the surrogate's"
+        ),
+    )
+    statics: Statics = Field(
+        default="decoupled",
+        description=(
+            "`decoupled` (the paper's) or `coupled` (exact). In a request that names a "
+            "`surrogate`, left out: the surrogate's"
+        ),
+    )

@@ -47,8 +47,9 @@ class _Guarded:
         if self._head_timer is not None:
             self._head_timer.cancel()
         waiting_since = self.cycle  # a new request head replaces the cycle
-        self._head_timer = self.loop.call_later(self.header_timeout, self._head_timed_out,
-                                                waiting_since)
+        self._head_timer = self.loop.call_later(
+            self.header_timeout, self._head_timed_out, waiting_since
+        )
 
     def _head_timed_out(self, waiting_since: Any) -> None:
         self._head_timer = None
@@ -87,10 +88,14 @@ def _config(**options: Any) -> Any:
 
     settings = Settings()
     return uvicorn.Config(
-        APP, factory=True, timeout_graceful_shutdown=10,
+        APP,
+        factory=True,
+        timeout_graceful_shutdown=10,
         http=guarded_protocol(settings.header_timeout_seconds, settings.max_connections),
         limit_concurrency=settings.max_connections + 16,
-        timeout_keep_alive=settings.keep_alive_seconds, **options)
+        timeout_keep_alive=settings.keep_alive_seconds,
+        **options,
+    )
 
 
 def _server(config: Any) -> Any:
@@ -137,8 +142,16 @@ def run(*, host: str, port: int, processes: int, log_level: str, access_log: boo
     if port == 0 or not hasattr(socket, "SO_REUSEPORT"):
         import uvicorn
 
-        uvicorn.run(APP, factory=True, host=host, port=port, workers=processes,
-                    log_level=log_level, access_log=access_log, timeout_graceful_shutdown=10)
+        uvicorn.run(
+            APP,
+            factory=True,
+            host=host,
+            port=port,
+            workers=processes,
+            log_level=log_level,
+            access_log=access_log,
+            timeout_graceful_shutdown=10,
+        )
         return
     context = multiprocessing.get_context("spawn")
     stop = threading.Event()
@@ -149,8 +162,9 @@ def run(*, host: str, port: int, processes: int, log_level: str, access_log: boo
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     def start() -> multiprocessing.process.BaseProcess:
-        process = context.Process(target=_serve_one, args=(host, port, log_level, access_log),
-                                  name="cdpr-api")
+        process = context.Process(
+            target=_serve_one, args=(host, port, log_level, access_log), name="cdpr-api"
+        )
         process.start()
         return process
 
@@ -162,8 +176,9 @@ def run(*, host: str, port: int, processes: int, log_level: str, access_log: boo
                 if not child.is_alive() and not stop.is_set():
                     restarts += 1
                     if restarts > MAX_RESTARTS:  # e.g. the port is taken: give up
-                        raise SystemExit(f"API processes keep exiting (last code "
-                                         f"{child.exitcode}); stopping")
+                        raise SystemExit(
+                            f"API processes keep exiting (last code {child.exitcode}); stopping"
+                        )
                     children[index] = start()
     finally:
         for child in children:

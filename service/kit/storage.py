@@ -26,8 +26,12 @@ SQLITE_FULL = 13
 SQLITE_IOERR = 10  # the primary code of SQLITE_IOERR_WRITE, _SHMSIZE, …: a full disk gives them
 POSTGRES_DISK_FULL = "53100"
 FULL_ERRNOS = {errno.ENOSPC, errno.EDQUOT}
-_MESSAGES = ("database or disk is full", "no space left on device", "disk quota exceeded",
-             "oom command not allowed")
+_MESSAGES = (
+    "database or disk is full",
+    "no space left on device",
+    "disk quota exceeded",
+    "oom command not allowed",
+)
 
 
 def _causes(error: BaseException) -> list[BaseException]:

@@ -47,8 +47,10 @@ def rebuild(name: str, row: ModelVersion) -> ANFIS:
     try:
         return limits.rebuild(row.parameters)
     except limits.UnusableModel as error:
-        raise Conflict(f"version {row.version} of {name!r} cannot be used: {error}; import "
-                       "its files again or train a new version") from None
+        raise Conflict(
+            f"version {row.version} of {name!r} cannot be used: {error}; import "
+            "its files again or train a new version"
+        ) from None
 
 
 # -- export ----------------------------------------------------------------------------------
@@ -77,63 +79,82 @@ def _is_zip(filename: str, content: bytes) -> bool:
 def _unzip(filename: str, content: bytes) -> list[Upload]:
     try:
         archive = zipfile.ZipFile(io.BytesIO(content))
-        members = [info for info in archive.infolist() if not info.is_dir()
-                   and info.filename.lower().endswith(".fis")
-                   and not info.filename.startswith("__MACOSX/")]
+        members = [
+            info
+            for info in archive.infolist()
+            if not info.is_dir()
+            and info.filename.lower().endswith(".fis")
+            and not info.filename.startswith("__MACOSX/")
+        ]
         if len(members) > MAX_FIS_FILES:
-            raise InvalidInput.at(FILES, f"`files`: {filename!r} holds {len(members)} "
-                                  f".fis files; at most {MAX_FIS_FILES}")
+            raise InvalidInput.at(
+                FILES,
+                f"`files`: {filename!r} holds {len(members)} .fis files; at most {MAX_FIS_FILES}",
+            )
         if sum(info.file_size for info in members) > MAX_UNZIPPED_BYTES:
-            raise InvalidInput.at(FILES, f"`files`: {filename!r} unpacks to more than "
-                                  f"{MAX_UNZIPPED_BYTES} bytes")
+            raise InvalidInput.at(
+                FILES, f"`files`: {filename!r} unpacks to more than {MAX_UNZIPPED_BYTES} bytes"
+            )
         out = []
         for info in members:
             with archive.open(info) as member:
                 data = member.read(MAX_FIS_BYTES + 1)  # the declared size may lie
             if len(data) > MAX_FIS_BYTES:
-                raise InvalidInput.at(FILES, f"`files`: {info.filename!r} is larger "
-                                      f"than {MAX_FIS_BYTES} bytes")
+                raise InvalidInput.at(
+                    FILES, f"`files`: {info.filename!r} is larger than {MAX_FIS_BYTES} bytes"
+                )
             out.append((info.filename.rsplit("/", 1)[-1], data))
         return out
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, EOFError,
-            RuntimeError, ValueError, OSError, zlib.error) as error:
-        raise InvalidInput.at(FILES, f"`files`: {filename!r} is not a readable zip "
-                              f"archive ({error})") from None
+    except (
+        zipfile.BadZipFile,
+        zipfile.LargeZipFile,
+        NotImplementedError,
+        EOFError,
+        RuntimeError,
+        ValueError,
+        OSError,
+        zlib.error,
+    ) as error:
+        raise InvalidInput.at(
+            FILES, f"`files`: {filename!r} is not a readable zip archive ({error})"
+        ) from None
 
 
 def fis_files(uploads: Sequence[Upload]) -> list[tuple[str, str]]:
     """(name, text) of every .fis file uploaded, directly or in zips, in natural name order."""
     files: list[Upload] = []
     for filename, content in uploads:
-        files.extend(_unzip(filename, content) if _is_zip(filename, content)
-                     else [(filename, content)])
+        files.extend(
+            _unzip(filename, content) if _is_zip(filename, content) else [(filename, content)]
+        )
     if not files:
         raise InvalidInput.at(FILES, "`files` holds no .fis file")
     if len(files) > MAX_FIS_FILES:
-        raise InvalidInput.at(FILES, f"`files`: at most {MAX_FIS_FILES} .fis files, got "
-                              f"{len(files)}")
+        raise InvalidInput.at(
+            FILES, f"`files`: at most {MAX_FIS_FILES} .fis files, got {len(files)}"
+        )
     texts = []
     for filename, content in sorted(files, key=lambda item: _natural(item[0])):
         if len(content) > MAX_FIS_BYTES:
-            raise InvalidInput.at(FILES, f"`files`: {filename!r} is larger than "
-                                  f"{MAX_FIS_BYTES} bytes")
+            raise InvalidInput.at(
+                FILES, f"`files`: {filename!r} is larger than {MAX_FIS_BYTES} bytes"
+            )
         try:
             text = content.decode("utf-8-sig")
         except UnicodeDecodeError:
-            raise InvalidInput.at(FILES, f"`files`: {filename!r} is not UTF-8 text"
-                                  ) from None
+            raise InvalidInput.at(FILES, f"`files`: {filename!r} is not UTF-8 text") from None
         if "\x00" in text:
             raise InvalidInput.at(FILES, f"`files`: {filename!r} is not a text file")
         texts.append((filename, text))
     return texts
 
 
-def _refused(message: str, *, file: str | None = None,
-             line: int | None = None) -> InvalidInput:
+def _refused(message: str, *, file: str | None = None, line: int | None = None) -> InvalidInput:
     """422 naming `files` (and the file and line, when known)."""
     where = "" if file is None else f"{file!r}" + ("" if line is None else f" line {line}") + ": "
-    extra: dict[str, Any] = {key: value for key, value in (("file", file), ("line", line))
-                             if value is not None}
+    extra: dict[str, Any] = {
+        key: value for key, value in (("file", file), ("line", line)) if value is not None
+    }
     return InvalidInput.at(FILES, f"`files`: {where}{message}", **extra)
 
 
@@ -141,12 +162,14 @@ def read_model(files: Sequence[tuple[str, str]]) -> ANFIS:
     """The model of the .fis files (name, text), held to the training limits while they are
     read (:mod:`service.models.limits`); 422 naming the file and the line otherwise."""
     try:
-        return from_fis_texts([text for _, text in files], max_rules=limits.MAX_RULES,
-                              max_mfs=MAX_MFS_PER_INPUT)
+        return from_fis_texts(
+            [text for _, text in files], max_rules=limits.MAX_RULES, max_mfs=MAX_MFS_PER_INPUT
+        )
     except FisError as error:
         file = files[error.text][0] if error.text is not None else None
-        raise _refused(f"not a model this service can read: {error.message}", file=file,
-                       line=error.line) from None
+        raise _refused(
+            f"not a model this service can read: {error.message}", file=file, line=error.line
+        ) from None
     except (ValueError, KeyError, IndexError) as error:
         message = str(error) if isinstance(error, ValueError) else f"missing {error}"
         raise _refused(f"not a model this service can read: {message}") from None
@@ -158,9 +181,11 @@ def stored_model(model: ANFIS, robot: RobotRevision) -> tuple[dict[str, Any], AN
     over the robot's workspace box and exactly what ``model`` predicts."""
     n_cables = len(robot.config["anchors"])
     if model.n_features_in_ != 3 or model.n_outputs_ != n_cables:
-        raise _refused(f"they describe {model.n_outputs_} output(s) of {model.n_features_in_} "
-                       f"inputs; robot {robot.name!r} needs one .fis file per cable "
-                       f"({n_cables}) with the 3 inputs x, y, z")
+        raise _refused(
+            f"they describe {model.n_outputs_} output(s) of {model.n_features_in_} "
+            f"inputs; robot {robot.name!r} needs one .fis file per cable "
+            f"({n_cables}) with the 3 inputs x, y, z"
+        )
     try:
         document = json.loads(service.canonical_json(service.parameters_of(model)))
         stored = limits.rebuild(document)
@@ -179,9 +204,17 @@ def stored_model(model: ANFIS, robot: RobotRevision) -> tuple[dict[str, Any], AN
     return document, stored
 
 
-def import_version(db: Database, principal: Principal, name: str, *, robot_ref: str,
-                   uploads: Sequence[Upload], dataset_id: str | None = None,
-                   description: str = "", tags: Sequence[str] = ()) -> dict[str, Any]:
+def import_version(
+    db: Database,
+    principal: Principal,
+    name: str,
+    *,
+    robot_ref: str,
+    uploads: Sequence[Upload],
+    dataset_id: str | None = None,
+    description: str = "",
+    tags: Sequence[str] = (),
+) -> dict[str, Any]:
     """Register .fis files (one per cable, in natural order of their names) as the next
     version of ``name``, with ``source`` 'imported'; metrics if a dataset is named.
 
@@ -204,56 +237,83 @@ def import_version(db: Database, principal: Principal, name: str, *, robot_ref: 
             physics = service.dataset_physics(session, dataset_id)
     with db.write() as session:
         row = service.register_version(
-            session, team_id=principal.team_id, name=name, robot_name=robot.name,
-            robot_id=robot.id, source="imported", parameters=document,
+            session,
+            team_id=principal.team_id,
+            name=name,
+            robot_name=robot.name,
+            robot_id=robot.id,
+            source="imported",
+            parameters=document,
             settings={"format": "fis", "files": [filename for filename, _ in files]},
-            metrics=metrics, dataset_id=dataset_id, description=description, tags=tags,
-            physics=physics)
+            metrics=metrics,
+            dataset_id=dataset_id,
+            description=description,
+            tags=tags,
+            physics=physics,
+        )
         registered = service.get_model(session, principal, name)
         return service.version_public(session, registered, row)
 
 
 # -- plots -----------------------------------------------------------------------------------
-def plot(session: Session, principal: Principal, name: str, number: int, *, kind: str,
-         cable: int | None, split: str | None, z: float | None) -> bytes:
+def plot(
+    session: Session,
+    principal: Principal,
+    name: str,
+    number: int,
+    *,
+    kind: str,
+    cable: int | None,
+    split: str | None,
+    z: float | None,
+) -> bytes:
     """PNG of one figure of a version; ``cable`` is 1-based (None: every cable, or the first
     for a response surface)."""
     _, row = service.get_version(session, principal, name, number)
     model = rebuild(name, row)
     if cable is not None and cable > model.n_outputs_:
-        raise InvalidInput.at(("query", "cable"),
-                              f"`cable` must be in [1, {model.n_outputs_}], got {cable}")
+        raise InvalidInput.at(
+            ("query", "cable"), f"`cable` must be in [1, {model.n_outputs_}], got {cable}"
+        )
     columns = slice(None) if cable is None else slice(cable - 1, cable)
     if kind == "training_curves":
         if not row.history:
-            raise Conflict(f"version {number} of {name!r} was imported: it has no training "
-                           "history")
+            raise Conflict(f"version {number} of {name!r} was imported: it has no training history")
         train = np.asarray(row.history["train_rmse"], dtype=np.float64)[:, columns]
         check = row.history.get("check_rmse")
         best = row.history.get("best_epoch")
         figure = plots.training_curves(
-            train, None if check is None else np.asarray(check, dtype=np.float64)[:, columns],
+            train,
+            None if check is None else np.asarray(check, dtype=np.float64)[:, columns],
             best_epoch=None if best is None else np.atleast_1d(best)[columns],
-            title=f"{name} version {number}", first_cable=cable or 1)
+            title=f"{name} version {number}",
+            first_cable=cable or 1,
+        )
     elif kind == "error_histogram":
         chosen, errors = _errors(session, row, model, name, split)
-        figure = plots.error_histogram(errors[:, columns], first_cable=cable or 1,
-                                       title=f"{name} version {number}, {chosen} split")
+        figure = plots.error_histogram(
+            errors[:, columns],
+            first_cable=cable or 1,
+            title=f"{name} version {number}, {chosen} split",
+        )
     else:
-        robot_row = robots_repository.by_id(session, team_id=principal.team_id,
-                                            robot_id=row.robot_id)
+        robot_row = robots_repository.by_id(
+            session, team_id=principal.team_id, robot_id=row.robot_id
+        )
         if robot_row is None:
             raise NotFound(f"the robot revision of version {number} of {name!r} is gone")
         robot = Robot.from_dict(robot_row.config)
         low, high = resolve_box(robot, None)
         height = float(0.5 * (low[2] + high[2])) if z is None else z
-        figure = plots.response_surface(limits.Blocked(model), robot, z=height,
-                                        cable=(cable or 1) - 1)
+        figure = plots.response_surface(
+            limits.Blocked(model), robot, z=height, cable=(cable or 1) - 1
+        )
     return plots.to_png(figure)
 
 
-def _errors(session: Session, row: ModelVersion, model: ANFIS, name: str,
-            split: str | None) -> tuple[str, np.ndarray]:
+def _errors(
+    session: Session, row: ModelVersion, model: ANFIS, name: str, split: str | None
+) -> tuple[str, np.ndarray]:
     """Prediction minus target, (n, m) m, on the rows of a split of the version's dataset: all
     of them up to :data:`HISTOGRAM_ROWS`, else that many drawn with a fixed seed (the same
     version and split, the same rows and image), read chunk by chunk."""
@@ -262,20 +322,22 @@ def _errors(session: Session, row: ModelVersion, model: ANFIS, name: str,
     dataset = datasets_repository.by_id(session, row.dataset_id)
     chosen = split or ("check" if dataset is not None and dataset.n_check else "train")
     try:
-        inputs, targets, _ = datasets.sample_split(session, row.dataset_id, chosen,
-                                                   limit=HISTOGRAM_ROWS, seed=HISTOGRAM_SEED)
+        inputs, targets, _ = datasets.sample_split(
+            session, row.dataset_id, chosen, limit=HISTOGRAM_ROWS, seed=HISTOGRAM_SEED
+        )
     except ServiceError as error:
-        raise Conflict(f"the dataset of version {row.version} of {name!r}: {error.detail}"
-                       ) from None
+        raise Conflict(
+            f"the dataset of version {row.version} of {name!r}: {error.detail}"
+        ) from None
     if len(inputs) == 0:
-        raise Conflict(f"the dataset of version {row.version} of {name!r} has no `{chosen}` "
-                       "rows")
+        raise Conflict(f"the dataset of version {row.version} of {name!r} has no `{chosen}` rows")
     predicted = limits.predict(model, inputs)
     return chosen, predicted.reshape(targets.shape) - targets
 
 
-def compared_curves(session: Session, principal: Principal, name: str,
-                    numbers: Sequence[int]) -> bytes:
+def compared_curves(
+    session: Session, principal: Principal, name: str, numbers: Sequence[int]
+) -> bytes:
     """PNG of several versions' training curves overlaid (mean over cables); versions without
     a training history (imports) are left out, and 409 if none has one."""
     curves: dict[str, tuple[Any, Any]] = {}
@@ -286,9 +348,13 @@ def compared_curves(session: Session, principal: Principal, name: str,
             check = row.history.get("check_rmse")
             curves[f"version {number}"] = (
                 train.reshape(len(train), -1).mean(axis=1),
-                None if check is None else np.asarray(check, dtype=np.float64).reshape(
-                    len(train), -1).mean(axis=1))
+                None
+                if check is None
+                else np.asarray(check, dtype=np.float64).reshape(len(train), -1).mean(axis=1),
+            )
     if not curves:
-        raise Conflict(f"none of versions {', '.join(map(str, numbers))} of {name!r} has a "
-                       "training history (imports have none)")
+        raise Conflict(
+            f"none of versions {', '.join(map(str, numbers))} of {name!r} has a "
+            "training history (imports have none)"
+        )
     return plots.to_png(plots.training_curves_compared(curves, title=name))

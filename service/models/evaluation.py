@@ -95,15 +95,20 @@ class _Moments:
         assert self.largest is not None and self.m2_t is not None and self.m2_p is not None
         assert self.co is not None
         denominator = np.sqrt(self.m2_t * self.m2_p)
-        r = [None if d == 0.0 else float(c / d) for c, d in zip(self.co, denominator,
-                                                                 strict=True)]
-        return {"n": self.n, "rmse": np.sqrt(self.squared / self.n).tolist(),
-                "mae": (self.absolute / self.n).tolist(), "max_abs_error": self.largest.tolist(),
-                "r": r, "histogram": {"edges": edges.tolist(), "counts": counts.tolist()}}
+        r = [None if d == 0.0 else float(c / d) for c, d in zip(self.co, denominator, strict=True)]
+        return {
+            "n": self.n,
+            "rmse": np.sqrt(self.squared / self.n).tolist(),
+            "mae": (self.absolute / self.n).tolist(),
+            "max_abs_error": self.largest.tolist(),
+            "r": r,
+            "histogram": {"edges": edges.tolist(), "counts": counts.tolist()},
+        }
 
 
-def _chunks(session: Session, dataset: Dataset, split: str,
-            model: ANFIS) -> Iterator[tuple[int, FloatArray, FloatArray, FloatArray]]:
+def _chunks(
+    session: Session, dataset: Dataset, split: str, model: ANFIS
+) -> Iterator[tuple[int, FloatArray, FloatArray, FloatArray]]:
     """(first row, inputs, targets, predictions) of each stored chunk of the split."""
     start = 0
     for inputs, targets in datasets.split_chunks(session, dataset, split):
@@ -113,9 +118,11 @@ def _chunks(session: Session, dataset: Dataset, split: str,
         if not finite.all():
             row = int(np.argmin(finite))
             point = ", ".join(f"{value:g}" for value in inputs[row])
-            raise NotFinite(f"it predicts a value that is not finite on row {start + row + 1} "
-                            f"of the dataset's `{split}` split, at ({point}) m (a coefficient "
-                            "or membership parameter too large for float64)")
+            raise NotFinite(
+                f"it predicts a value that is not finite on row {start + row + 1} "
+                f"of the dataset's `{split}` split, at ({point}) m (a coefficient "
+                "or membership parameter too large for float64)"
+            )
         yield start, inputs, targets, predicted
         start += inputs.shape[0]
 
@@ -129,8 +136,10 @@ def split_metrics(session: Session, dataset: Dataset, split: str, model: ANFIS) 
     """:func:`service.models.service.split_metrics` of ``model`` on one split, chunk by chunk
     (the split must have rows); NotFinite if a prediction is not finite."""
     moments = _Moments()
-    keep = 8 * int(dataset.n_cables) * int(
-        dataset.n_train if split == "train" else dataset.n_check) <= METRIC_ERRORS_KEPT_BYTES
+    keep = (
+        8 * int(dataset.n_cables) * int(dataset.n_train if split == "train" else dataset.n_check)
+        <= METRIC_ERRORS_KEPT_BYTES
+    )
     if not keep:
         moments.kept = None
     for _, _, targets, predicted in _chunks(session, dataset, split, model):

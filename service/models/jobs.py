@@ -37,8 +37,12 @@ def train(ctx: JobContext) -> Commit:
                 # before the limit was lowered, or by an API process with another setting),
                 # before the data are loaded.
                 problem = service.memory_problem(
-                    settings, n_train=int(dataset.n_train), n_check=int(dataset.n_check),
-                    n_outputs=int(dataset.n_cables), limit=ctx.settings.max_training_bytes)
+                    settings,
+                    n_train=int(dataset.n_train),
+                    n_check=int(dataset.n_check),
+                    n_outputs=int(dataset.n_cables),
+                    limit=ctx.settings.max_training_bytes,
+                )
                 if problem is not None:
                     raise JobFailed(problem)
             X, Y, X_check, Y_check = datasets.load_arrays(session, params["dataset_id"])
@@ -52,15 +56,25 @@ def train(ctx: JobContext) -> Commit:
         train_rmse = history.train_rmse[-1]
         check = history.check_rmse
         check_rmse = None if check is None else check[-1]
-        ctx.progress(stage="training", epoch=epoch + 1, epochs=epochs,
-                     fraction=(epoch + 1) / epochs, train_rmse=train_rmse.tolist(),
-                     check_rmse=None if check_rmse is None else check_rmse.tolist(),
-                     train_rmse_mean=_mean(train_rmse),
-                     check_rmse_mean=None if check_rmse is None else _mean(check_rmse))
+        ctx.progress(
+            stage="training",
+            epoch=epoch + 1,
+            epochs=epochs,
+            fraction=(epoch + 1) / epochs,
+            train_rmse=train_rmse.tolist(),
+            check_rmse=None if check_rmse is None else check_rmse.tolist(),
+            train_rmse_mean=_mean(train_rmse),
+            check_rmse_mean=None if check_rmse is None else _mean(check_rmse),
+        )
 
     model = ANFIS(**settings)
-    model.fit(X, Y, X_check=X_check if has_check else None,
-              y_check=Y_check if has_check else None, callback=on_epoch)
+    model.fit(
+        X,
+        Y,
+        X_check=X_check if has_check else None,
+        y_check=Y_check if has_check else None,
+        callback=on_epoch,
+    )
     splits = {"train": (X, Y)}
     if has_check:
         splits["check"] = (X_check, Y_check)
@@ -68,18 +82,32 @@ def train(ctx: JobContext) -> Commit:
     history = model.history_.to_dict()
     parameters = service.parameters_of(model)
     # The hyper-parameters as given, and what the fit made of them.
-    version_settings = {**settings, "epochs_run": model.history_.n_epochs,
-                        "n_train": len(X), "n_check": len(X_check) if has_check else 0}
+    version_settings = {
+        **settings,
+        "epochs_run": model.history_.n_epochs,
+        "n_train": len(X),
+        "n_check": len(X_check) if has_check else 0,
+    }
 
     def commit(session: Session) -> dict[str, Any]:
         try:
             row = service.register_version(
-                session, team_id=ctx.team_id, name=params["name"],
-                robot_name=params["robot_name"], robot_id=params["robot_id"], source="trained",
-                parameters=parameters, settings=version_settings, metrics=metrics,
-                history=history, dataset_id=params["dataset_id"], job_id=ctx.job_id,
-                description=params.get("description", ""), tags=params.get("tags", []),
-                physics=physics)
+                session,
+                team_id=ctx.team_id,
+                name=params["name"],
+                robot_name=params["robot_name"],
+                robot_id=params["robot_id"],
+                source="trained",
+                parameters=parameters,
+                settings=version_settings,
+                metrics=metrics,
+                history=history,
+                dataset_id=params["dataset_id"],
+                job_id=ctx.job_id,
+                description=params.get("description", ""),
+                tags=params.get("tags", []),
+                physics=physics,
+            )
         except ServiceError as error:  # the name was taken for another robot meanwhile
             raise JobFailed(error.detail) from None
         return {"name": params["name"], "version": row.version, "model_version_id": row.id}

@@ -67,8 +67,10 @@ def document_problem(document: Any) -> str | None:
         if functions < 0:
             return f"its premise of input {j + 1} is not a list of membership functions"
         if not 1 <= functions <= MAX_MFS_PER_INPUT:
-            return (f"input {j + 1} has {functions} membership functions; at most "
-                    f"{MAX_MFS_PER_INPUT} (the training limit)")
+            return (
+                f"input {j + 1} has {functions} membership functions; at most "
+                f"{MAX_MFS_PER_INPUT} (the training limit)"
+            )
     return None
 
 
@@ -81,23 +83,32 @@ def model_problem(model: ANFIS) -> str | None:
         return f"it has {model.n_rules_} rules; at most {MAX_RULES} (the training limit)"
     counts = [int(p.shape[1]) for p in model.premise_]
     if max(counts) > MAX_MFS_PER_INPUT:
-        return (f"it has {counts} membership functions per input; at most "
-                f"{MAX_MFS_PER_INPUT} (the training limit)")
+        return (
+            f"it has {counts} membership functions per input; at most "
+            f"{MAX_MFS_PER_INPUT} (the training limit)"
+        )
     inputs, outputs = np.asarray(model.input_range_), np.asarray(model.output_range_)
-    if inputs.shape != (N_INPUTS, 2) or not np.isfinite(inputs).all() or np.any(
-            inputs[:, 0] >= inputs[:, 1]):
+    if (
+        inputs.shape != (N_INPUTS, 2)
+        or not np.isfinite(inputs).all()
+        or np.any(inputs[:, 0] >= inputs[:, 1])
+    ):
         return f"its input ranges must be {N_INPUTS} finite [low high], low < high"
-    if outputs.shape != (model.n_outputs_, 2) or not np.isfinite(outputs).all() or np.any(
-            outputs[:, 0] > outputs[:, 1]):
+    if (
+        outputs.shape != (model.n_outputs_, 2)
+        or not np.isfinite(outputs).all()
+        or np.any(outputs[:, 0] > outputs[:, 1])
+    ):
         return "its output ranges must be finite [low high], low <= high, one per output"
     return prediction_problem(model, inputs[:, 0], inputs[:, 1], "its input range")
 
 
 def probes(low: ArrayLike, high: ArrayLike) -> FloatArray:
     """(27, 3) points of a box: a 3 x 3 x 3 grid from ``low`` to ``high``."""
-    axes = [np.linspace(a, b, PROBES_PER_AXIS) for a, b in zip(np.asarray(low, dtype=float),
-                                                                np.asarray(high, dtype=float),
-                                                                strict=True)]
+    axes = [
+        np.linspace(a, b, PROBES_PER_AXIS)
+        for a, b in zip(np.asarray(low, dtype=float), np.asarray(high, dtype=float), strict=True)
+    ]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, N_INPUTS)
 
 
@@ -109,8 +120,10 @@ def prediction_problem(model: ANFIS, low: ArrayLike, high: ArrayLike, where: str
     bad = ~np.isfinite(predicted).all(axis=1)
     if bad.any():
         point = ", ".join(f"{value:g}" for value in points[np.argmax(bad)])
-        return (f"it predicts a value that is not finite at ({point}) m, in {where} (a "
-                "coefficient or membership parameter too large for float64)")
+        return (
+            f"it predicts a value that is not finite at ({point}) m, in {where} (a "
+            "coefficient or membership parameter too large for float64)"
+        )
     return None
 
 
@@ -134,8 +147,7 @@ def rebuild(document: Any) -> ANFIS:
 def prediction_rows(model: ANFIS, budget: int | None = None) -> int:
     """Rows per block so that one block of ``model.predict`` stays under ``budget`` bytes
     (default :data:`PREDICTION_BLOCK_BYTES`); at least 1."""
-    per_row = model.n_outputs_ * (PREDICTION_ROW_RULE_BYTES * model.n_rules_
-                                  + PREDICTION_ROW_BYTES)
+    per_row = model.n_outputs_ * (PREDICTION_ROW_RULE_BYTES * model.n_rules_ + PREDICTION_ROW_BYTES)
     return max(1, int(budget if budget is not None else PREDICTION_BLOCK_BYTES) // per_row)
 
 
@@ -148,8 +160,8 @@ def predict(model: ANFIS, X: ArrayLike) -> FloatArray:
         return np.ascontiguousarray(out.reshape(out.shape[0], -1))
     result = np.empty((points.shape[0], model.n_outputs_))
     for start in range(0, points.shape[0], rows):
-        block = np.asarray(model.predict(points[start:start + rows]), dtype=np.float64)
-        result[start:start + rows] = block.reshape(block.shape[0], -1)
+        block = np.asarray(model.predict(points[start : start + rows]), dtype=np.float64)
+        result[start : start + rows] = block.reshape(block.shape[0], -1)
     return result
 
 

@@ -46,9 +46,16 @@ def mfs_of(mfs_per_input: int | Sequence[int], n_inputs: int = 3) -> list[int]:
     return [int(count) for count in mfs_per_input]
 
 
-def training_bytes(*, n_train: int, n_check: int, n_outputs: int,
-                   mfs_per_input: int | Sequence[int], mf_type: str, method: str,
-                   init: str = "grid") -> int:
+def training_bytes(
+    *,
+    n_train: int,
+    n_check: int,
+    n_outputs: int,
+    mfs_per_input: int | Sequence[int],
+    mf_type: str,
+    method: str,
+    init: str = "grid",
+) -> int:
     """Estimated peak memory of fitting on ``n_train`` rows (checking on ``n_check``), bytes."""
     counts = mfs_of(mfs_per_input)
     n_params = get_family(mf_type).n_params

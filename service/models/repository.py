@@ -13,40 +13,52 @@ from service.db.tables import ModelAlias, ModelVersion, RegisteredModel, new_id,
 from service.kit.pagination import PageParams, paginate
 
 
-def model_by_name(session: Session, *, team_id: str, name: str,
-                  lock: bool = False) -> RegisteredModel | None:
+def model_by_name(
+    session: Session, *, team_id: str, name: str, lock: bool = False
+) -> RegisteredModel | None:
     """The model ``name`` of the team; ``lock``: hold its row until the transaction ends (a
     row lock on PostgreSQL; a SQLite write transaction already excludes every other writer)."""
-    query = select(RegisteredModel).where(RegisteredModel.team_id == team_id,
-                                          RegisteredModel.name == name)
+    query = select(RegisteredModel).where(
+        RegisteredModel.team_id == team_id, RegisteredModel.name == name
+    )
     if lock:
         query = query.with_for_update()
     return session.scalars(query).one_or_none()
 
 
-def lock_or_create_model(session: Session, *, team_id: str, name: str,
-                         robot_name: str) -> RegisteredModel:
+def lock_or_create_model(
+    session: Session, *, team_id: str, name: str, robot_name: str
+) -> RegisteredModel:
     """The model row, created if missing, locked for the rest of the transaction.
 
     ``INSERT … ON CONFLICT DO NOTHING`` then ``SELECT … FOR UPDATE``: concurrent first
     registrations of one name neither fail nor create two rows, and version numbering of one
     model is serialised by the row lock.
     """
-    values: dict[str, Any] = {"id": new_id(), "team_id": team_id, "name": name,
-                              "robot_name": robot_name, "description": "",
-                              "created_at": utc_now()}
+    values: dict[str, Any] = {
+        "id": new_id(),
+        "team_id": team_id,
+        "name": name,
+        "robot_name": robot_name,
+        "description": "",
+        "created_at": utc_now(),
+    }
     dialect = session.get_bind().dialect.name
     insert = postgresql.insert if dialect == "postgresql" else sqlite.insert
-    session.execute(insert(RegisteredModel).values(**values)
-                    .on_conflict_do_nothing(index_elements=["team_id", "name"]))
+    session.execute(
+        insert(RegisteredModel)
+        .values(**values)
+        .on_conflict_do_nothing(index_elements=["team_id", "name"])
+    )
     row = model_by_name(session, team_id=team_id, name=name, lock=True)
     assert row is not None  # inserted above, or by a writer that committed before our lock
     return row
 
 
 def next_version_number(session: Session, model_id: str) -> int:
-    value = session.scalar(select(func.max(ModelVersion.version))
-                           .where(ModelVersion.model_id == model_id))
+    value = session.scalar(
+        select(func.max(ModelVersion.version)).where(ModelVersion.model_id == model_id)
+    )
     return int(value or 0) + 1
 
 
@@ -58,9 +70,11 @@ def add_version(session: Session, **fields: Any) -> ModelVersion:
 
 
 def version(session: Session, *, model_id: str, number: int) -> ModelVersion | None:
-    return session.scalars(select(ModelVersion).where(ModelVersion.model_id == model_id,
-                                                      ModelVersion.version == number)
-                           ).one_or_none()
+    return session.scalars(
+        select(ModelVersion).where(
+            ModelVersion.model_id == model_id, ModelVersion.version == number
+        )
+    ).one_or_none()
 
 
 def version_by_id(session: Session, version_id: str) -> ModelVersion | None:
@@ -68,18 +82,25 @@ def version_by_id(session: Session, version_id: str) -> ModelVersion | None:
 
 
 def versions(session: Session, *, model_id: str, numbers: Sequence[int]) -> list[ModelVersion]:
-    return list(session.scalars(select(ModelVersion).where(
-        ModelVersion.model_id == model_id, ModelVersion.version.in_(list(numbers)))).all())
+    return list(
+        session.scalars(
+            select(ModelVersion).where(
+                ModelVersion.model_id == model_id, ModelVersion.version.in_(list(numbers))
+            )
+        ).all()
+    )
 
 
-def versions_page(session: Session, *, model_id: str, include_archived: bool,
-                  page: PageParams) -> tuple[list[ModelVersion], int]:
+def versions_page(
+    session: Session, *, model_id: str, include_archived: bool, page: PageParams
+) -> tuple[list[ModelVersion], int]:
     """In version order (as a robot's revisions)."""
     condition: ColumnElement[bool] = ModelVersion.model_id == model_id
     if not include_archived:
         condition = and_(condition, ModelVersion.archived_at.is_(None))
-    return paginate(session, select(ModelVersion).where(condition)
-                    .order_by(ModelVersion.version), page)
+    return paginate(
+        session, select(ModelVersion).where(condition).order_by(ModelVersion.version), page
+    )
 
 
 def aliases(session: Session, model_ids: Sequence[str]) -> list[tuple[str, str, int, str]]:
@@ -90,18 +111,25 @@ def aliases(session: Session, model_ids: Sequence[str]) -> list[tuple[str, str, 
         select(ModelAlias.model_id, ModelAlias.alias, ModelVersion.version, ModelVersion.id)
         .join(ModelVersion, ModelVersion.id == ModelAlias.version_id)
         .where(ModelAlias.model_id.in_(list(model_ids)))
-        .order_by(ModelAlias.alias)).all()
+        .order_by(ModelAlias.alias)
+    ).all()
     return [(row[0], row[1], int(row[2]), row[3]) for row in rows]
 
 
 def aliases_of_version(session: Session, version_id: str) -> list[str]:
-    return list(session.scalars(select(ModelAlias.alias).where(ModelAlias.version_id == version_id)
-                                .order_by(ModelAlias.alias)).all())
+    return list(
+        session.scalars(
+            select(ModelAlias.alias)
+            .where(ModelAlias.version_id == version_id)
+            .order_by(ModelAlias.alias)
+        ).all()
+    )
 
 
 def alias(session: Session, *, model_id: str, name: str) -> ModelAlias | None:
-    return session.scalars(select(ModelAlias).where(ModelAlias.model_id == model_id,
-                                                    ModelAlias.alias == name)).one_or_none()
+    return session.scalars(
+        select(ModelAlias).where(ModelAlias.model_id == model_id, ModelAlias.alias == name)
+    ).one_or_none()
 
 
 def set_alias(session: Session, *, model_id: str, name: str, version_id: str) -> str | None:
@@ -109,8 +137,9 @@ def set_alias(session: Session, *, model_id: str, name: str, version_id: str) ->
     version id it pointed at before, if any. Call with the model's row locked."""
     row = alias(session, model_id=model_id, name=name)
     if row is None:
-        session.add(ModelAlias(model_id=model_id, alias=name, version_id=version_id,
-                               updated_at=utc_now()))
+        session.add(
+            ModelAlias(model_id=model_id, alias=name, version_id=version_id, updated_at=utc_now())
+        )
         session.flush()
         return None
     previous = row.version_id
@@ -121,19 +150,23 @@ def set_alias(session: Session, *, model_id: str, name: str, version_id: str) ->
 
 
 def delete_alias(session: Session, *, model_id: str, name: str) -> bool:
-    result = session.execute(delete(ModelAlias).where(ModelAlias.model_id == model_id,
-                                                      ModelAlias.alias == name)
-                             .execution_options(synchronize_session=False))
+    result = session.execute(
+        delete(ModelAlias)
+        .where(ModelAlias.model_id == model_id, ModelAlias.alias == name)
+        .execution_options(synchronize_session=False)
+    )
     return int(getattr(result, "rowcount", 0)) == 1
 
 
-def models_page(session: Session, *, team_id: str, robot_name: str | None,
-                page: PageParams) -> tuple[list[RegisteredModel], int]:
+def models_page(
+    session: Session, *, team_id: str, robot_name: str | None, page: PageParams
+) -> tuple[list[RegisteredModel], int]:
     condition: ColumnElement[bool] = RegisteredModel.team_id == team_id
     if robot_name is not None:
         condition = and_(condition, RegisteredModel.robot_name == robot_name)
-    return paginate(session, select(RegisteredModel).where(condition)
-                    .order_by(RegisteredModel.name), page)
+    return paginate(
+        session, select(RegisteredModel).where(condition).order_by(RegisteredModel.name), page
+    )
 
 
 def version_counts(session: Session, model_ids: Sequence[str]) -> dict[str, tuple[int, int | None]]:
@@ -144,38 +177,53 @@ def version_counts(session: Session, model_ids: Sequence[str]) -> dict[str, tupl
     rows = session.execute(
         select(ModelVersion.model_id, func.count(), live)
         .where(ModelVersion.model_id.in_(list(model_ids)))
-        .group_by(ModelVersion.model_id)).all()
+        .group_by(ModelVersion.model_id)
+    ).all()
     return {row[0]: (int(row[1]), None if row[2] is None else int(row[2])) for row in rows}
 
 
 # -- resolution of surrogate references (one query each) -------------------------------------
-_RESOLVED = (RegisteredModel.robot_name, ModelVersion.id, ModelVersion.version,
-             ModelVersion.physics)
+_RESOLVED = (
+    RegisteredModel.robot_name,
+    ModelVersion.id,
+    ModelVersion.version,
+    ModelVersion.physics,
+)
 Resolved = tuple[str, str, int, dict[str, Any] | None]
 
 
-def resolve_alias(session: Session, *, team_id: str, name: str,
-                  alias_name: str) -> Resolved | None:
+def resolve_alias(session: Session, *, team_id: str, name: str, alias_name: str) -> Resolved | None:
     """(robot name, version id, number, physics) of the live version ``alias_name`` points
     at."""
     row = session.execute(
         select(*_RESOLVED)
         .join(ModelAlias, ModelAlias.model_id == RegisteredModel.id)
         .join(ModelVersion, ModelVersion.id == ModelAlias.version_id)
-        .where(RegisteredModel.team_id == team_id, RegisteredModel.name == name,
-               ModelAlias.alias == alias_name, ModelVersion.archived_at.is_(None))).first()
+        .where(
+            RegisteredModel.team_id == team_id,
+            RegisteredModel.name == name,
+            ModelAlias.alias == alias_name,
+            ModelVersion.archived_at.is_(None),
+        )
+    ).first()
     return None if row is None else (row[0], row[1], int(row[2]), row[3])
 
 
-def resolve_number(session: Session, *, team_id: str, name: str,
-                   number: int | None) -> Resolved | None:
+def resolve_number(
+    session: Session, *, team_id: str, name: str, number: int | None
+) -> Resolved | None:
     """Version ``number`` (archived or not), or with None the highest version not archived."""
-    query = (select(*_RESOLVED)
-             .join(ModelVersion, ModelVersion.model_id == RegisteredModel.id)
-             .where(RegisteredModel.team_id == team_id, RegisteredModel.name == name))
+    query = (
+        select(*_RESOLVED)
+        .join(ModelVersion, ModelVersion.model_id == RegisteredModel.id)
+        .where(RegisteredModel.team_id == team_id, RegisteredModel.name == name)
+    )
     if number is None:
-        query = (query.where(ModelVersion.archived_at.is_(None))
-                 .order_by(ModelVersion.version.desc()).limit(1))
+        query = (
+            query.where(ModelVersion.archived_at.is_(None))
+            .order_by(ModelVersion.version.desc())
+            .limit(1)
+        )
     else:
         query = query.where(ModelVersion.version == number)
     row = session.execute(query).first()

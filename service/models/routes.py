@@ -41,17 +41,31 @@ from service.robots.schemas import NAME_PATTERN, REFERENCE_PATTERN
 
 router = APIRouter(prefix="/api/v1/models", tags=["models"], route_class=AuthenticatedRoute)
 
-_CONFLICT: dict[int | str, dict[str, Any]] = {409: {
-    "description": "Conflicts with the registry's state (problem+json)",
-    "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}}}
+_CONFLICT: dict[int | str, dict[str, Any]] = {
+    409: {
+        "description": "Conflicts with the registry's state (problem+json)",
+        "content": {
+            "application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}
+        },
+    }
+}
 _READ = problem_responses(401, 403, 404, 422)
 _WRITE = {**problem_responses(400, 401, 403, 404, 422), **_CONFLICT}
 
 
-@router.post("", status_code=202, response_model=ModelSubmitted,
-             responses={**problem_responses(400, 401, 403, 404, 413, 422), **_CONFLICT})
-def train_model(body: ModelCreate, principal: WritePrincipal, db: DatabaseDep,
-                settings: SettingsDep, enqueue: EnqueueDep) -> FastJSONResponse:
+@router.post(
+    "",
+    status_code=202,
+    response_model=ModelSubmitted,
+    responses={**problem_responses(400, 401, 403, 404, 413, 422), **_CONFLICT},
+)
+def train_model(
+    body: ModelCreate,
+    principal: WritePrincipal,
+    db: DatabaseDep,
+    settings: SettingsDep,
+    enqueue: EnqueueDep,
+) -> FastJSONResponse:
     """Train the next version of `name` as a job. The version number is allocated when the
     job succeeds and is then in the job's `result` (`name`, `version`, `model_version_id`)."""
     submitted = service.submit_training(db, settings, enqueue, principal, body)
@@ -63,25 +77,30 @@ def list_models(
     principal: ReadPrincipal,
     session: SessionDep,
     page: Page,
-    robot_name: Annotated[str | None, Query(max_length=64, pattern=NAME_PATTERN,
-                                            description="Only models of this robot name")] = None,
+    robot_name: Annotated[
+        str | None,
+        Query(max_length=64, pattern=NAME_PATTERN, description="Only models of this robot name"),
+    ] = None,
 ) -> FastJSONResponse:
     """The team's models by name, each with its latest version and aliases."""
-    return FastJSONResponse(service.list_models(session, principal, robot_name=robot_name,
-                                                page=page))
+    return FastJSONResponse(
+        service.list_models(session, principal, robot_name=robot_name, page=page)
+    )
 
 
 @router.get("/{name}", response_model=ModelPublic, responses=_READ)
-def get_model(name: ModelNamePath, principal: ReadPrincipal,
-              session: SessionDep) -> FastJSONResponse:
+def get_model(
+    name: ModelNamePath, principal: ReadPrincipal, session: SessionDep
+) -> FastJSONResponse:
     """One model: its robot name, description, latest version (not archived) and aliases."""
     model = service.get_model(session, principal, name)
     return FastJSONResponse(service.model_publics(session, [model])[0])
 
 
 @router.patch("/{name}", response_model=ModelPublic, responses=_WRITE)
-def update_model(name: ModelNamePath, body: ModelUpdate, principal: WritePrincipal,
-                 session: WriteSessionDep) -> FastJSONResponse:
+def update_model(
+    name: ModelNamePath, body: ModelUpdate, principal: WritePrincipal, session: WriteSessionDep
+) -> FastJSONResponse:
     """Change the model's description."""
     return FastJSONResponse(service.update_model(session, principal, name, body.description))
 
@@ -95,79 +114,138 @@ def list_versions(
     include_archived: Annotated[bool, Query(description="Archived versions too")] = False,
 ) -> FastJSONResponse:
     """Versions in order (1, 2, …), without their parameters, settings and history."""
-    return FastJSONResponse(service.list_versions(session, principal, name,
-                                                  include_archived=include_archived, page=page))
+    return FastJSONResponse(
+        service.list_versions(
+            session, principal, name, include_archived=include_archived, page=page
+        )
+    )
 
 
-@router.post("/{name}/versions/import", status_code=201, response_model=VersionPublic,
-             responses={**_WRITE, **problem_responses(413)})
+@router.post(
+    "/{name}/versions/import",
+    status_code=201,
+    response_model=VersionPublic,
+    responses={**_WRITE, **problem_responses(413)},
+)
 def import_version(
     name: ModelNamePath,
     principal: WritePrincipal,
     db: DatabaseDep,
-    files: Annotated[list[UploadFile], File(
-        min_length=1, max_length=artifacts.MAX_FIS_FILES,
-        description="MATLAB .fis files, one per cable (in the natural order of their names: "
-                    "`…_out1.fis`, `…_out2.fis`, …), or zips of them")],
-    robot_id: Annotated[str, Form(min_length=1, max_length=80, pattern=REFERENCE_PATTERN,
-                                  description="The robot revision the model is for")],
-    dataset_id: Annotated[str, Form(pattern=OPTIONAL_UUID_PATTERN, description=(
-        "Optional: a dataset of the robot to compute the version's metrics on"))] = "",
-    description: Annotated[str, Form(max_length=2000, pattern=TEXT_PATTERN, description=(
-        "Free text for the version, up to 2,000 characters"))] = "",
-    tags: Annotated[list[Tag], Form(max_length=32, description=(
-        "Free labels, up to 32 (repeat the field for each)"))] = [],  # noqa: B006 (FastAPI copies it)
+    files: Annotated[
+        list[UploadFile],
+        File(
+            min_length=1,
+            max_length=artifacts.MAX_FIS_FILES,
+            description="MATLAB .fis files, one per cable (in the natural order of their names: "
+            "`…_out1.fis`, `…_out2.fis`, …), or zips of them",
+        ),
+    ],
+    robot_id: Annotated[
+        str,
+        Form(
+            min_length=1,
+            max_length=80,
+            pattern=REFERENCE_PATTERN,
+            description="The robot revision the model is for",
+        ),
+    ],
+    dataset_id: Annotated[
+        str,
+        Form(
+            pattern=OPTIONAL_UUID_PATTERN,
+            description=("Optional: a dataset of the robot to compute the version's metrics on"),
+        ),
+    ] = "",
+    description: Annotated[
+        str,
+        Form(
+            max_length=2000,
+            pattern=TEXT_PATTERN,
+            description=("Free text for the version, up to 2,000 characters"),
+        ),
+    ] = "",
+    tags: Annotated[
+        list[Tag],
+        Form(max_length=32, description=("Free labels, up to 32 (repeat the field for each)")),
+    ] = [],  # noqa: B006 (FastAPI copies it)
 ) -> FastJSONResponse:
     """Register .fis files (e.g. from MATLAB's Fuzzy Logic Toolbox) as the next version."""
-    uploads = [(upload.filename or f"file{index + 1}.fis",
-                upload.file.read(artifacts.MAX_UNZIPPED_BYTES + 1))
-               for index, upload in enumerate(files)]
-    version = artifacts.import_version(db, principal, name, robot_ref=robot_id,
-                                       uploads=uploads, dataset_id=dataset_id or None,
-                                       description=description, tags=tags)
+    uploads = [
+        (
+            upload.filename or f"file{index + 1}.fis",
+            upload.file.read(artifacts.MAX_UNZIPPED_BYTES + 1),
+        )
+        for index, upload in enumerate(files)
+    ]
+    version = artifacts.import_version(
+        db,
+        principal,
+        name,
+        robot_ref=robot_id,
+        uploads=uploads,
+        dataset_id=dataset_id or None,
+        description=description,
+        tags=tags,
+    )
     return FastJSONResponse(version, status_code=201)
 
 
 @router.get("/{name}/versions/{version:int}", response_model=VersionPublic, responses=_READ)
-def get_version(name: ModelNamePath, version: VersionPath, principal: ReadPrincipal,
-                session: SessionDep) -> FastJSONResponse:
+def get_version(
+    name: ModelNamePath, version: VersionPath, principal: ReadPrincipal, session: SessionDep
+) -> FastJSONResponse:
     """Parameters, settings, metrics, lineage, checksum, aliases, tags (archived too)."""
     model, row = service.get_version(session, principal, name, version)
     return FastJSONResponse(service.version_public(session, model, row))
 
 
 @router.patch("/{name}/versions/{version:int}", response_model=VersionPublic, responses=_WRITE)
-def update_version(name: ModelNamePath, version: VersionPath, body: VersionUpdate,
-                   principal: WritePrincipal, session: WriteSessionDep) -> FastJSONResponse:
+def update_version(
+    name: ModelNamePath,
+    version: VersionPath,
+    body: VersionUpdate,
+    principal: WritePrincipal,
+    session: WriteSessionDep,
+) -> FastJSONResponse:
     """Change the description or the tags (the parameters never change)."""
     return FastJSONResponse(service.update_version(session, principal, name, version, body))
 
 
-@router.post("/{name}/versions/{version:int}/archive", response_model=VersionPublic,
-             responses=_WRITE)
-def archive_version(name: ModelNamePath, version: VersionPath, principal: WritePrincipal,
-                    session: WriteSessionDep) -> FastJSONResponse:
+@router.post(
+    "/{name}/versions/{version:int}/archive", response_model=VersionPublic, responses=_WRITE
+)
+def archive_version(
+    name: ModelNamePath, version: VersionPath, principal: WritePrincipal, session: WriteSessionDep
+) -> FastJSONResponse:
     """Soft delete: still resolves by number, never by alias nor as the latest. 409 while an
     alias points at it."""
     return FastJSONResponse(service.set_archived(session, principal, name, version, True))
 
 
-@router.post("/{name}/versions/{version:int}/unarchive", response_model=VersionPublic,
-             responses=_WRITE)
-def unarchive_version(name: ModelNamePath, version: VersionPath, principal: WritePrincipal,
-                      session: WriteSessionDep) -> FastJSONResponse:
+@router.post(
+    "/{name}/versions/{version:int}/unarchive", response_model=VersionPublic, responses=_WRITE
+)
+def unarchive_version(
+    name: ModelNamePath, version: VersionPath, principal: WritePrincipal, session: WriteSessionDep
+) -> FastJSONResponse:
     """Undo an archive: the version resolves as the latest again (if highest) and may be given
     an alias."""
     return FastJSONResponse(service.set_archived(session, principal, name, version, False))
 
 
-@router.get("/{name}/versions/{version:int}/export", response_class=Response,
-            responses={**_READ, 200: {"description": "`json`: the parameters document "
-                                      "(`ANFIS.from_dict` reads it); `fis`: a zip of one "
-                                      "MATLAB .fis file per cable",
-                                      "content": {"application/json": {"schema": {
-                                          "type": "object"}},
-                                          "application/zip": {}}}})
+@router.get(
+    "/{name}/versions/{version:int}/export",
+    response_class=Response,
+    responses={
+        **_READ,
+        200: {
+            "description": "`json`: the parameters document "
+            "(`ANFIS.from_dict` reads it); `fis`: a zip of one "
+            "MATLAB .fis file per cable",
+            "content": {"application/json": {"schema": {"type": "object"}}, "application/zip": {}},
+        },
+    },
+)
 def export_version(
     name: ModelNamePath,
     version: VersionPath,
@@ -181,69 +259,116 @@ def export_version(
     _, row = service.get_version(session, principal, name, version)
     stem = f"{name}-v{version}"
     if format == "fis":
-        return Response(artifacts.export_fis(name, row), media_type="application/zip",
-                        headers={"Content-Disposition": f'attachment; filename="{stem}-fis.zip"'})
-    return FastJSONResponse(row.parameters,
-                            headers={"Content-Disposition": f'attachment; filename="{stem}.json"',
-                                     "X-Checksum-SHA256": row.checksum})
+        return Response(
+            artifacts.export_fis(name, row),
+            media_type="application/zip",
+            headers={"Content-Disposition": f'attachment; filename="{stem}-fis.zip"'},
+        )
+    return FastJSONResponse(
+        row.parameters,
+        headers={
+            "Content-Disposition": f'attachment; filename="{stem}.json"',
+            "X-Checksum-SHA256": row.checksum,
+        },
+    )
 
 
-@router.get("/{name}/versions/{version:int}/plots/{kind}", response_class=Response,
-            responses={**_READ, **_CONFLICT,
-                       200: {"description": "The figure", "content": {"image/png": {}}}})
+@router.get(
+    "/{name}/versions/{version:int}/plots/{kind}",
+    response_class=Response,
+    responses={
+        **_READ,
+        **_CONFLICT,
+        200: {"description": "The figure", "content": {"image/png": {}}},
+    },
+)
 def plot_version(
     name: ModelNamePath,
     version: VersionPath,
-    kind: Annotated[PlotKind, Path(description=(
-        "`training_curves`, `error_histogram` or `response_surface`"))],
+    kind: Annotated[
+        PlotKind, Path(description=("`training_curves`, `error_histogram` or `response_surface`"))
+    ],
     principal: ReadPrincipal,
     session: SessionDep,
-    cable: Annotated[int | None, Query(ge=1, le=64, description=(
-        "1-based; default every cable (the first for a response surface)"))] = None,
-    split: Annotated[Split | None, Query(description=(
-        "error_histogram: which split of the dataset (default check, else train)"))] = None,
-    z: Annotated[float | None, Query(ge=-1e5, le=1e5, allow_inf_nan=False, description=(
-        "response_surface: height of the plane, m (default mid-workspace)"))] = None,
+    cable: Annotated[
+        int | None,
+        Query(
+            ge=1,
+            le=64,
+            description=("1-based; default every cable (the first for a response surface)"),
+        ),
+    ] = None,
+    split: Annotated[
+        Split | None,
+        Query(
+            description=("error_histogram: which split of the dataset (default check, else train)")
+        ),
+    ] = None,
+    z: Annotated[
+        float | None,
+        Query(
+            ge=-1e5,
+            le=1e5,
+            allow_inf_nan=False,
+            description=("response_surface: height of the plane, m (default mid-workspace)"),
+        ),
+    ] = None,
 ) -> Response:
     """PNG: `training_curves` (RMSE per epoch), `error_histogram` (prediction minus target on
     the version's dataset), `response_surface` (predicted sag over a horizontal plane)."""
-    image = artifacts.plot(session, principal, name, version, kind=kind, cable=cable,
-                           split=split, z=z)
+    image = artifacts.plot(
+        session, principal, name, version, kind=kind, cable=cable, split=split, z=z
+    )
     return Response(image, media_type="image/png")
 
 
 @router.put("/{name}/aliases/{alias}", response_model=AliasPublic, responses=_WRITE)
-def set_alias(name: ModelNamePath, alias: AliasPath, body: AliasSet, principal: WritePrincipal,
-              session: WriteSessionDep) -> FastJSONResponse:
+def set_alias(
+    name: ModelNamePath,
+    alias: AliasPath,
+    body: AliasSet,
+    principal: WritePrincipal,
+    session: WriteSessionDep,
+) -> FastJSONResponse:
     """Point `alias` at a version (one version per alias; moving it is one atomic update)."""
     return FastJSONResponse(service.put_alias(session, principal, name, alias, body.version))
 
 
-@router.delete("/{name}/aliases/{alias}", status_code=204, response_class=Response,
-               responses=_WRITE)
-def delete_alias(name: ModelNamePath, alias: AliasPath, principal: WritePrincipal,
-                 session: WriteSessionDep) -> Response:
+@router.delete(
+    "/{name}/aliases/{alias}", status_code=204, response_class=Response, responses=_WRITE
+)
+def delete_alias(
+    name: ModelNamePath, alias: AliasPath, principal: WritePrincipal, session: WriteSessionDep
+) -> Response:
     """Remove an alias (the version it pointed at stays); 204."""
     service.delete_alias(session, principal, name, alias)
     return Response(status_code=204)
 
 
-@router.get("/{name}/compare/training_curves", response_class=Response,
-            responses={**_READ, **_CONFLICT,
-                       200: {"description": "The figure", "content": {"image/png": {}}}})
-def compare_training_curves(name: ModelNamePath, versions: VersionsQuery,
-                            principal: ReadPrincipal, session: SessionDep) -> Response:
+@router.get(
+    "/{name}/compare/training_curves",
+    response_class=Response,
+    responses={
+        **_READ,
+        **_CONFLICT,
+        200: {"description": "The figure", "content": {"image/png": {}}},
+    },
+)
+def compare_training_curves(
+    name: ModelNamePath, versions: VersionsQuery, principal: ReadPrincipal, session: SessionDep
+) -> Response:
     """PNG: the training and checking RMSE per epoch (mean over cables) of several versions
     overlaid (`?versions=1,2`); imports, which have no history, are left out."""
     numbers = [int(part) for part in versions.split(",")]
-    return Response(artifacts.compared_curves(session, principal, name, numbers),
-                    media_type="image/png")
+    return Response(
+        artifacts.compared_curves(session, principal, name, numbers), media_type="image/png"
+    )
 
 
 @router.get("/{name}/compare", response_model=Comparison, responses=_READ)
-def compare_versions(name: ModelNamePath, versions: VersionsQuery, principal: ReadPrincipal,
-                     session: SessionDep) -> FastJSONResponse:
+def compare_versions(
+    name: ModelNamePath, versions: VersionsQuery, principal: ReadPrincipal, session: SessionDep
+) -> FastJSONResponse:
     """Metrics of several versions side by side (`?versions=1,2`)."""
     numbers = [int(part) for part in versions.split(",")]
     return FastJSONResponse(service.compare(session, principal, name, numbers))
-

@@ -32,25 +32,31 @@ PlotKind = Literal["training_curves", "error_histogram", "response_surface"]
 ALIAS_PATTERN = r"^[A-Za-z][A-Za-z0-9._-]{0,63}$"
 TAG_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9 ._:/=+-]{0,63}$"
 UUID_PATTERN = r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$"
-OPTIONAL_UUID_PATTERN = r"^([0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-" \
+OPTIONAL_UUID_PATTERN = (
+    r"^([0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-"
     r"[0-9a-fA-F]{12})?$"
+)
 # No NUL (PostgreSQL text cannot hold it) nor other control characters but tab and newlines.
 TEXT_PATTERN = r"^[^\x00-\x08\x0b\x0c\x0e-\x1f\x7f]*$"
 MAX_MFS_PER_INPUT = 10
 MAX_VERSION = 10**9
 # A registered model used as the sag surrogate of an IK or trajectory request: `name@alias` (an
 # alias starts with a letter), `name/version`, or `name` (its latest version not archived).
-SURROGATE_PATTERN = (r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
-                     r"(@[A-Za-z][A-Za-z0-9._-]{0,63}|/[1-9][0-9]{0,8})?$")
-SURROGATE_DESCRIPTION = ('A registered ANFIS model of this robot\'s name: `"<name>@<alias>"`, '
-                         '`"<name>/<version>"` or `"<name>"` (its highest version not archived)')
+SURROGATE_PATTERN = (
+    r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
+    r"(@[A-Za-z][A-Za-z0-9._-]{0,63}|/[1-9][0-9]{0,8})?$"
+)
+SURROGATE_DESCRIPTION = (
+    'A registered ANFIS model of this robot\'s name: `"<name>@<alias>"`, '
+    '`"<name>/<version>"` or `"<name>"` (its highest version not archived)'
+)
 SurrogateRef = Annotated[str, Field(pattern=SURROGATE_PATTERN)]
 ALLOW_PHYSICS_MISMATCH_DESCRIPTION = (
     "With `surrogate`: `cable_model`, `tension_method` and `statics` left out are the "
     "surrogate's (those of its dataset, `physics` of the version); one set to another value is "
     "a 422 naming it, unless this is true (then the exact solve uses the request's methods and "
-    "`error` is the difference of two physics, not the surrogate's error)")
-
+    "`error` is the difference of two physics, not the surrogate's error)"
+)
 
 
 def _not_bool(value: Any) -> Any:
@@ -60,60 +66,119 @@ def _not_bool(value: Any) -> Any:
     return value
 
 
-ModelName = Annotated[str, Field(
-    pattern=NAME_PATTERN, min_length=1, max_length=64,
-    description="Letters, digits, `.`, `_`, `-` (as robot names)", examples=["paper-sag"])]
-Alias = Annotated[str, Field(pattern=ALIAS_PATTERN, min_length=1, max_length=64,
-                             examples=["production"])]
+ModelName = Annotated[
+    str,
+    Field(
+        pattern=NAME_PATTERN,
+        min_length=1,
+        max_length=64,
+        description="Letters, digits, `.`, `_`, `-` (as robot names)",
+        examples=["paper-sag"],
+    ),
+]
+Alias = Annotated[
+    str, Field(pattern=ALIAS_PATTERN, min_length=1, max_length=64, examples=["production"])
+]
 Tag = Annotated[str, Field(pattern=TAG_PATTERN, min_length=1, max_length=64)]
 Description = Annotated[str, Field(max_length=2000, pattern=TEXT_PATTERN)]
 Tags = Annotated[list[Tag], Field(max_length=32, description="Free labels, up to 32")]
 MfCount = Annotated[int, Field(ge=2, le=MAX_MFS_PER_INPUT)]
 
 # Path and query parameters.
-ModelNamePath = Annotated[str, Path(pattern=NAME_PATTERN, min_length=1, max_length=64,
-                                    description="The model's name")]
+ModelNamePath = Annotated[
+    str, Path(pattern=NAME_PATTERN, min_length=1, max_length=64, description="The model's name")
+]
 VersionPath = Annotated[int, Path(ge=1, le=MAX_VERSION, description="The version number")]
-AliasPath = Annotated[str, Path(pattern=ALIAS_PATTERN, min_length=1, max_length=64,
-                                description="Starts with a letter, e.g. `production`")]
-VersionsQuery = Annotated[str, Query(
-    pattern=r"^[1-9][0-9]{0,8}(,[1-9][0-9]{0,8}){1,9}$",
-    description="2 to 10 version numbers, comma-separated", examples=["1,2"])]
+AliasPath = Annotated[
+    str,
+    Path(
+        pattern=ALIAS_PATTERN,
+        min_length=1,
+        max_length=64,
+        description="Starts with a letter, e.g. `production`",
+    ),
+]
+VersionsQuery = Annotated[
+    str,
+    Query(
+        pattern=r"^[1-9][0-9]{0,8}(,[1-9][0-9]{0,8}){1,9}$",
+        description="2 to 10 version numbers, comma-separated",
+        examples=["1,2"],
+    ),
+]
 
 
 class AnfisSettings(StrictModel):
     """Hyper-parameters of ``cdpr.anfis.ANFIS``, by the same names and defaults."""
 
     mfs_per_input: MfCount | Annotated[list[MfCount], Field(min_length=3, max_length=3)] = Field(
-        default=3, description="Membership functions per input (x, y, z): one count, or three")
-    mf_type: MfType = Field(default="gbell", description="Membership family: `gbell`, "
-                            "`gauss` or `gauss2` (MATLAB's gbellmf, gaussmf, gauss2mf)")
-    init: Init = Field(default="grid", description="`grid`: evenly spaced functions over each "
-                       "input's range; `fcm`: fuzzy c-means centres per input")
-    method: Method = Field(default="hybrid", description="`hybrid` (Jang's: least squares for "
-                           "the consequents, gradient descent for the premise), `lm` "
-                           "(Levenberg-Marquardt on the premise) or `backprop` (gradient "
-                           "descent on everything)")
-    epochs: int = Field(default=10, ge=1, le=10_000, description="Training epochs (passes over "
-                        "the training split); per cable, the parameters kept are those of the "
-                        "epoch with the lowest checking RMSE (training RMSE without a check "
-                        "split)")
-    error_goal: float = Field(default=0.0, ge=0, le=1e3, allow_inf_nan=False,
-                              description="m; an output stops learning at this training RMSE")
-    initial_step_size: float = Field(default=0.01, gt=0, le=1e3, allow_inf_nan=False,
-                                     description="Length of the first gradient step in "
-                                     "premise-parameter space (Jang's kappa)")
-    step_size_decrease_rate: float = Field(default=0.9, gt=0, le=1, allow_inf_nan=False,
-                                           description="Jang's step-size rule: factor after "
-                                           "the error went up, down, up, down")
-    step_size_increase_rate: float = Field(default=1.1, ge=1, le=100, allow_inf_nan=False,
-                                           description="Jang's step-size rule: factor after "
-                                           "four reductions of the error in a row")
-    seed: int | None = Field(default=None, ge=0, le=2**32 - 1,
-                             description="Seed of the fuzzy c-means initialisation")
-    lse_regularization: float = Field(default=1e-10, ge=0, le=1, allow_inf_nan=False,
-                                      description="Relative ridge of the consequents' least "
-                                      "squares (guards rules that never fire)")
+        default=3, description="Membership functions per input (x, y, z): one count, or three"
+    )
+    mf_type: MfType = Field(
+        default="gbell",
+        description="Membership family: `gbell`, "
+        "`gauss` or `gauss2` (MATLAB's gbellmf, gaussmf, gauss2mf)",
+    )
+    init: Init = Field(
+        default="grid",
+        description="`grid`: evenly spaced functions over each "
+        "input's range; `fcm`: fuzzy c-means centres per input",
+    )
+    method: Method = Field(
+        default="hybrid",
+        description="`hybrid` (Jang's: least squares for "
+        "the consequents, gradient descent for the premise), `lm` "
+        "(Levenberg-Marquardt on the premise) or `backprop` (gradient "
+        "descent on everything)",
+    )
+    epochs: int = Field(
+        default=10,
+        ge=1,
+        le=10_000,
+        description="Training epochs (passes over "
+        "the training split); per cable, the parameters kept are those of the "
+        "epoch with the lowest checking RMSE (training RMSE without a check "
+        "split)",
+    )
+    error_goal: float = Field(
+        default=0.0,
+        ge=0,
+        le=1e3,
+        allow_inf_nan=False,
+        description="m; an output stops learning at this training RMSE",
+    )
+    initial_step_size: float = Field(
+        default=0.01,
+        gt=0,
+        le=1e3,
+        allow_inf_nan=False,
+        description="Length of the first gradient step in premise-parameter space (Jang's kappa)",
+    )
+    step_size_decrease_rate: float = Field(
+        default=0.9,
+        gt=0,
+        le=1,
+        allow_inf_nan=False,
+        description="Jang's step-size rule: factor after the error went up, down, up, down",
+    )
+    step_size_increase_rate: float = Field(
+        default=1.1,
+        ge=1,
+        le=100,
+        allow_inf_nan=False,
+        description="Jang's step-size rule: factor after four reductions of the error in a row",
+    )
+    seed: int | None = Field(
+        default=None, ge=0, le=2**32 - 1, description="Seed of the fuzzy c-means initialisation"
+    )
+    lse_regularization: float = Field(
+        default=1e-10,
+        ge=0,
+        le=1,
+        allow_inf_nan=False,
+        description="Relative ridge of the consequents' least "
+        "squares (guards rules that never fire)",
+    )
 
     _integers = field_validator("epochs", "seed", mode="before")(_not_bool)
 
@@ -125,36 +190,59 @@ class AnfisSettings(StrictModel):
         if isinstance(value, list) and len(value) != 3:
             raise ValueError(f"must be one count or three (x, y, z), got {len(value)}")
         for count in counts:
-            whole = isinstance(count, int | float) and not isinstance(count, bool) and (
-                float(count).is_integer())
+            whole = (
+                isinstance(count, int | float)
+                and not isinstance(count, bool)
+                and (float(count).is_integer())
+            )
             if not whole or not 2 <= count <= MAX_MFS_PER_INPUT:
-                raise ValueError(f"each count must be an integer in [2, {MAX_MFS_PER_INPUT}], "
-                                 f"got {count!r}")
+                raise ValueError(
+                    f"each count must be an integer in [2, {MAX_MFS_PER_INPUT}], got {count!r}"
+                )
         return value
 
 
 class ModelCreate(StrictModel):
     """Train the next version of `name` on a dataset (a job)."""
 
-    model_config = ConfigDict(json_schema_extra={"examples": [{
-        "name": "paper-sag", "robot_id": "paper",
-        "dataset_id": "0b6f4f2e-3c1d-4e8a-9b7c-2d5e8f1a4c3b",
-        "anfis": {"mfs_per_input": 3, "mf_type": "gbell", "epochs": 10},
-        "description": "Sag of the paper's robot, lp tensions", "tags": ["lp", "paper"],
-    }]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "name": "paper-sag",
+                    "robot_id": "paper",
+                    "dataset_id": "0b6f4f2e-3c1d-4e8a-9b7c-2d5e8f1a4c3b",
+                    "anfis": {"mfs_per_input": 3, "mf_type": "gbell", "epochs": 10},
+                    "description": "Sag of the paper's robot, lp tensions",
+                    "tags": ["lp", "paper"],
+                }
+            ]
+        }
+    )
 
     name: ModelName
-    robot_id: str = Field(min_length=1, max_length=80, pattern=REFERENCE_PATTERN,
-                          description="The robot revision: id, name (latest) or `name@revision`")
-    dataset_id: str = Field(pattern=UUID_PATTERN, description=(
-        "A dataset of a revision of the same robot name, with the robot's number of cables: "
-        "ready, or still being generated (queued or running), in which case the training job "
-        "waits for the dataset's job and fails if that job fails or is cancelled"))
-    anfis: AnfisSettings = Field(default_factory=AnfisSettings,
-                                 description="Hyper-parameters of the ANFIS (default: the "
-                                 "toolbox's, 3 gbell functions per input, 10 epochs)")
-    description: Description = Field(default="", description="Free text for the new version, "
-                                     "up to 2,000 characters")
+    robot_id: str = Field(
+        min_length=1,
+        max_length=80,
+        pattern=REFERENCE_PATTERN,
+        description="The robot revision: id, name (latest) or `name@revision`",
+    )
+    dataset_id: str = Field(
+        pattern=UUID_PATTERN,
+        description=(
+            "A dataset of a revision of the same robot name, with the robot's number of cables: "
+            "ready, or still being generated (queued or running), in which case the training job "
+            "waits for the dataset's job and fails if that job fails or is cancelled"
+        ),
+    )
+    anfis: AnfisSettings = Field(
+        default_factory=AnfisSettings,
+        description="Hyper-parameters of the ANFIS (default: the "
+        "toolbox's, 3 gbell functions per input, 10 epochs)",
+    )
+    description: Description = Field(
+        default="", description="Free text for the new version, up to 2,000 characters"
+    )
     tags: Tags = Field(default_factory=list)
 
 
@@ -162,47 +250,71 @@ class ModelSubmitted(BaseModel):
     job_id: str = Field(description="The training job: poll `GET /api/v1/jobs/{job_id}`")
     name: str = Field(description="The model's name")
     version: None = Field(
-        default=None, description="Always null here: the number is allocated when the job "
-        "succeeds and is then in the job's `result` (`name`, `version`, `model_version_id`)")
+        default=None,
+        description="Always null here: the number is allocated when the job "
+        "succeeds and is then in the job's `result` (`name`, `version`, `model_version_id`)",
+    )
     waits_for: str | None = Field(
-        default=None, description="The dataset's job when the dataset was not ready yet: the "
-        "training stays `queued` until that job succeeded (null: the dataset was ready)")
+        default=None,
+        description="The dataset's job when the dataset was not ready yet: the "
+        "training stays `queued` until that job succeeded (null: the dataset was ready)",
+    )
 
 
 class ModelUpdate(StrictModel):
-    model_config = ConfigDict(json_schema_extra={"examples": [
-        {"description": "Sag of the paper's robot; use `production` for the dashboard"}]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {"description": "Sag of the paper's robot; use `production` for the dashboard"}
+            ]
+        }
+    )
 
-    description: Description = Field(description="The model's new description (free text, up "
-                                     "to 2,000 characters)")
+    description: Description = Field(
+        description="The model's new description (free text, up to 2,000 characters)"
+    )
 
 
 class VersionUpdate(StrictModel):
     """Only the fields given change."""
 
-    model_config = ConfigDict(json_schema_extra={"examples": [
-        {"description": "Checked against measured sag on 2026-12-01", "tags": ["lp", "checked"]},
-        {"tags": ["candidate"]},
-    ]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "description": "Checked against measured sag on 2026-12-01",
+                    "tags": ["lp", "checked"],
+                },
+                {"tags": ["candidate"]},
+            ]
+        }
+    )
 
-    description: Description | None = Field(default=None, description="The version's new "
-                                            "description; left out: unchanged")
-    tags: Tags | None = Field(default=None, description="The version's new tags (replace the "
-                              "old ones), up to 32; left out: unchanged")
+    description: Description | None = Field(
+        default=None, description="The version's new description; left out: unchanged"
+    )
+    tags: Tags | None = Field(
+        default=None,
+        description="The version's new tags (replace the old ones), up to 32; left out: unchanged",
+    )
 
 
 class AliasSet(StrictModel):
     model_config = ConfigDict(json_schema_extra={"examples": [{"version": 1}]})
 
-    version: int = Field(ge=1, le=MAX_VERSION, description="The version the alias points at "
-                         "from now on (not archived)")
+    version: int = Field(
+        ge=1,
+        le=MAX_VERSION,
+        description="The version the alias points at from now on (not archived)",
+    )
 
     _integer = field_validator("version", mode="before")(_not_bool)
 
 
 class Histogram(BaseModel):
-    edges: list[float] = Field(description="Bin edges of surrogate minus target sag, m "
-                               "(shared by every cable)")
+    edges: list[float] = Field(
+        description="Bin edges of surrogate minus target sag, m (shared by every cable)"
+    )
     counts: list[list[int]] = Field(description="cable x bin")
 
 
@@ -212,16 +324,17 @@ class SplitMetrics(BaseModel):
     n: int = Field(description="Rows of the split")
     rmse: list[float] = Field(description="Root-mean-square error of the predicted sag, m")
     mae: list[float] = Field(description="Mean absolute error of the predicted sag, m")
-    max_abs_error: list[float] = Field(description="Largest absolute error of the predicted "
-                                       "sag, m")
+    max_abs_error: list[float] = Field(description="Largest absolute error of the predicted sag, m")
     r: list[float | None] = Field(description="Pearson r; null where undefined (constant)")
     histogram: Histogram = Field(description="Distribution of the errors, per cable")
 
 
 class Lineage(BaseModel):
     robot_id: str = Field(description="The robot revision the version is for")
-    dataset_id: str | None = Field(description="The dataset it was trained (or measured) on; "
-                                   "null for an import without a dataset")
+    dataset_id: str | None = Field(
+        description="The dataset it was trained (or measured) on; "
+        "null for an import without a dataset"
+    )
     job_id: str | None = Field(description="The training job that made it; null for an import")
     code_version: str = Field(description="The installed cdpr-sag version that made it")
 
@@ -234,8 +347,7 @@ class VersionPhysics(BaseModel):
     cable_model: CableModel | None = Field(description="Null: unknown (uploaded data)")
     tension_method: TensionMethod | None = Field(description="Null: unknown (uploaded data)")
     statics: Statics | None = Field(description="Null: unknown (uploaded data)")
-    sampling: str | None = Field(description="`uniform`, `sobol` or `grid`; null for uploaded "
-                                 "data")
+    sampling: str | None = Field(description="`uniform`, `sobol` or `grid`; null for uploaded data")
     robot_id: str | None = Field(description="The robot revision of the dataset")
     robot_revision: int | None = Field(description="Its revision number")
 
@@ -244,11 +356,13 @@ class VersionSummary(BaseModel):
     name: str = Field(description="The model's name")
     version: int = Field(description="The version number: 1, 2, … in the order made")
     id: str = Field(description="The version's id (UUID)")
-    source: Literal["trained", "imported"] = Field(description="`trained` by a training job, "
-                                                   "or `imported` from .fis files")
+    source: Literal["trained", "imported"] = Field(
+        description="`trained` by a training job, or `imported` from .fis files"
+    )
     created_at: datetime = Field(description="When the version was stored (UTC)")
-    archived: bool = Field(description="Archived: resolves by number only, never by alias nor "
-                           "as the latest")
+    archived: bool = Field(
+        description="Archived: resolves by number only, never by alias nor as the latest"
+    )
     archived_at: datetime | None = Field(description="When it was archived (null: it is not)")
     description: str = Field(description="Free text")
     tags: list[str] = Field(description="Free labels")
@@ -257,18 +371,24 @@ class VersionSummary(BaseModel):
     n_cables: int = Field(description="Cables, i.e. sag outputs, of the model")
     lineage: Lineage = Field(description="Where it came from: robot, dataset, job, code")
     physics: VersionPhysics | None = Field(
-        description="The physics of its dataset; null for an import without a dataset")
+        description="The physics of its dataset; null for an import without a dataset"
+    )
     metrics: dict[str, SplitMetrics] = Field(
-        description="By split (`train`, `check`); empty for an import without a dataset")
+        description="By split (`train`, `check`); empty for an import without a dataset"
+    )
 
 
 class VersionPublic(VersionSummary):
-    parameters: dict[str, Any] = Field(description="`cdpr.anfis.ANFIS.to_dict()` without "
-                                       "history: `ANFIS.from_dict` rebuilds the model")
-    settings: dict[str, Any] = Field(description="The training settings (`anfis`) or, for an "
-                                     "import, its files")
+    parameters: dict[str, Any] = Field(
+        description="`cdpr.anfis.ANFIS.to_dict()` without "
+        "history: `ANFIS.from_dict` rebuilds the model"
+    )
+    settings: dict[str, Any] = Field(
+        description="The training settings (`anfis`) or, for an import, its files"
+    )
     history: dict[str, Any] | None = Field(
-        description="Per epoch and cable: `train_rmse`, `check_rmse`, `step_size`; `best_epoch`")
+        description="Per epoch and cable: `train_rmse`, `check_rmse`, `step_size`; `best_epoch`"
+    )
 
 
 class VersionList(BaseModel):
@@ -299,17 +419,21 @@ class AliasPublic(BaseModel):
     name: str = Field(description="The model's name")
     alias: str = Field(description="The alias, e.g. `production`")
     version: int = Field(description="The version it points at now")
-    previous_version: int | None = Field(description="The version it pointed at before (null: "
-                                         "the alias is new)")
+    previous_version: int | None = Field(
+        description="The version it pointed at before (null: the alias is new)"
+    )
 
 
 class TrainingCurves(BaseModel):
-    train_rmse_mean: list[float] = Field(description="Per epoch, the training RMSE's mean "
-                                         "over cables, m")
-    check_rmse_mean: list[float] | None = Field(description="The same on the checking data "
-                                                "(null without a check split), m")
-    best_epoch: list[int] | None = Field(description="Per cable, the epoch whose parameters "
-                                         "were kept (1-based)")
+    train_rmse_mean: list[float] = Field(
+        description="Per epoch, the training RMSE's mean over cables, m"
+    )
+    check_rmse_mean: list[float] | None = Field(
+        description="The same on the checking data (null without a check split), m"
+    )
+    best_epoch: list[int] | None = Field(
+        description="Per cable, the epoch whose parameters were kept (1-based)"
+    )
 
 
 class Comparison(BaseModel):
@@ -319,14 +443,19 @@ class Comparison(BaseModel):
     versions: list[int] = Field(description="The versions compared, as asked")
     source: list[str] = Field(description="`trained` or `imported`, per version")
     created_at: list[datetime] = Field(description="When each version was stored (UTC)")
-    settings: list[dict[str, Any]] = Field(description="Each version's training settings "
-                                           "(`anfis`) or, for an import, its files")
+    settings: list[dict[str, Any]] = Field(
+        description="Each version's training settings (`anfis`) or, for an import, its files"
+    )
     dataset_id: list[str | None] = Field(description="The dataset of each version")
-    physics: list[VersionPhysics | None] = Field(description="The physics of each version's "
-                                                 "dataset (null: unknown)")
+    physics: list[VersionPhysics | None] = Field(
+        description="The physics of each version's dataset (null: unknown)"
+    )
     history: list[TrainingCurves | None] = Field(
-        description="Each version's training curves (null for an import)")
+        description="Each version's training curves (null for an import)"
+    )
     metrics: dict[str, dict[str, list[list[float | None] | None]]] = Field(
-        description="split -> measure -> one per-cable list (or null) per version")
+        description="split -> measure -> one per-cable list (or null) per version"
+    )
     mean: dict[str, dict[str, list[float | None]]] = Field(
-        description="split -> measure -> the mean over cables, one per version")
+        description="split -> measure -> the mean over cables, one per version"
+    )

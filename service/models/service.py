@@ -55,8 +55,9 @@ def code_version() -> str:
 
 def canonical_json(document: Any) -> bytes:
     """Sorted keys, no spaces, shortest round-trip floats: the same document, the same bytes."""
-    return json.dumps(document, sort_keys=True, separators=(",", ":"),
-                      allow_nan=False).encode("utf-8")
+    return json.dumps(document, sort_keys=True, separators=(",", ":"), allow_nan=False).encode(
+        "utf-8"
+    )
 
 
 def checksum(parameters: dict[str, Any]) -> str:
@@ -101,29 +102,56 @@ def evaluate(model: ANFIS, splits: dict[str, tuple[np.ndarray, np.ndarray]]) -> 
 
 
 # -- registration ----------------------------------------------------------------------------
-def register_version(session: Session, *, team_id: str, name: str, robot_name: str,
-                     robot_id: str, source: str, parameters: dict[str, Any],
-                     settings: dict[str, Any], metrics: dict[str, Any],
-                     history: dict[str, Any] | None = None, dataset_id: str | None = None,
-                     job_id: str | None = None, description: str = "",
-                     tags: Sequence[str] = (),
-                     physics: dict[str, Any] | None = None) -> ModelVersion:
+def register_version(
+    session: Session,
+    *,
+    team_id: str,
+    name: str,
+    robot_name: str,
+    robot_id: str,
+    source: str,
+    parameters: dict[str, Any],
+    settings: dict[str, Any],
+    metrics: dict[str, Any],
+    history: dict[str, Any] | None = None,
+    dataset_id: str | None = None,
+    job_id: str | None = None,
+    description: str = "",
+    tags: Sequence[str] = (),
+    physics: dict[str, Any] | None = None,
+) -> ModelVersion:
     """Insert the next version of ``name`` (creating the model) in the caller's transaction.
 
     The caller commits; until then the model's row is locked, so the number is never taken
     twice. Conflict if ``name`` is a model of another robot name.
     """
-    model = repository.lock_or_create_model(session, team_id=team_id, name=name,
-                                            robot_name=robot_name)
+    model = repository.lock_or_create_model(
+        session, team_id=team_id, name=name, robot_name=robot_name
+    )
     if model.robot_name != robot_name:
-        raise Conflict(f"model {name!r} belongs to robot {model.robot_name!r}, not "
-                       f"{robot_name!r}; use another name")
+        raise Conflict(
+            f"model {name!r} belongs to robot {model.robot_name!r}, not "
+            f"{robot_name!r}; use another name"
+        )
     return repository.add_version(
-        session, model_id=model.id, version=repository.next_version_number(session, model.id),
-        source=source, robot_id=robot_id, dataset_id=dataset_id, job_id=job_id,
-        code_version=code_version(), settings=settings, parameters=parameters,
-        checksum=checksum(parameters), metrics=metrics, history=history, physics=physics,
-        description=description, tags=list(dict.fromkeys(tags)), created_at=utc_now())
+        session,
+        model_id=model.id,
+        version=repository.next_version_number(session, model.id),
+        source=source,
+        robot_id=robot_id,
+        dataset_id=dataset_id,
+        job_id=job_id,
+        code_version=code_version(),
+        settings=settings,
+        parameters=parameters,
+        checksum=checksum(parameters),
+        metrics=metrics,
+        history=history,
+        physics=physics,
+        description=description,
+        tags=list(dict.fromkeys(tags)),
+        created_at=utc_now(),
+    )
 
 
 def dataset_physics(session: Session, dataset_id: str | None) -> dict[str, Any] | None:
@@ -138,24 +166,27 @@ def dataset_physics(session: Session, dataset_id: str | None) -> dict[str, Any] 
     return datasets.physics_of(dataset, None if revision is None else revision.revision)
 
 
-def check_model_robot(session: Session, principal: Principal, name: str,
-                      robot_name: str) -> None:
+def check_model_robot(session: Session, principal: Principal, name: str, robot_name: str) -> None:
     model = repository.model_by_name(session, team_id=principal.team_id, name=name)
     if model is not None and model.robot_name != robot_name:
-        raise Conflict(f"model {name!r} belongs to robot {model.robot_name!r}, not "
-                       f"{robot_name!r}; use another name")
+        raise Conflict(
+            f"model {name!r} belongs to robot {model.robot_name!r}, not "
+            f"{robot_name!r}; use another name"
+        )
 
 
-def ready_dataset(session: Session, principal: Principal, dataset_id: str,
-                  robot: RobotRevision) -> Dataset:
+def ready_dataset(
+    session: Session, principal: Principal, dataset_id: str, robot: RobotRevision
+) -> Dataset:
     """The dataset, if it is ready and made for a revision of ``robot``'s name and cables."""
     dataset = datasets.get_ready(session, principal.team_id, dataset_id)
     check_dataset_robot(session, principal, dataset, robot)
     return dataset
 
 
-def training_dataset(session: Session, principal: Principal, dataset_id: str,
-                     robot: RobotRevision) -> tuple[Dataset, str | None]:
+def training_dataset(
+    session: Session, principal: Principal, dataset_id: str, robot: RobotRevision
+) -> tuple[Dataset, str | None]:
     """The dataset to train on, made for a revision of ``robot``'s name and cables, and the
     id of the job still making its data (None once it is ready): the training waits for it."""
     dataset, making = datasets.get_for_training(session, principal.team_id, dataset_id)
@@ -163,59 +194,76 @@ def training_dataset(session: Session, principal: Principal, dataset_id: str,
     return dataset, making
 
 
-def check_dataset_robot(session: Session, principal: Principal, dataset: Dataset,
-                        robot: RobotRevision) -> None:
+def check_dataset_robot(
+    session: Session, principal: Principal, dataset: Dataset, robot: RobotRevision
+) -> None:
     """422 naming `dataset_id` unless ``dataset`` is of a revision of ``robot``'s name, with
     its number of cables."""
     dataset_id = dataset.id
-    origin = robots.repository.by_id(session, team_id=principal.team_id,
-                                     robot_id=dataset.robot_id)
+    origin = robots.repository.by_id(session, team_id=principal.team_id, robot_id=dataset.robot_id)
     if origin is None or origin.name != robot.name:
         origin_name = origin.name if origin is not None else "?"
-        raise InvalidInput.at(("body", "dataset_id"), f"`dataset_id` {dataset_id!r} was made "
-                              f"for robot {origin_name!r}, not {robot.name!r}")
+        raise InvalidInput.at(
+            ("body", "dataset_id"),
+            f"`dataset_id` {dataset_id!r} was made for robot {origin_name!r}, not {robot.name!r}",
+        )
     n_cables = len(robot.config["anchors"])
     if int(dataset.n_cables) != n_cables:
-        raise InvalidInput.at(("body", "dataset_id"), f"`dataset_id` {dataset_id!r} has "
-                              f"{dataset.n_cables} cables; robot {robot.name!r} has {n_cables}")
+        raise InvalidInput.at(
+            ("body", "dataset_id"),
+            f"`dataset_id` {dataset_id!r} has "
+            f"{dataset.n_cables} cables; robot {robot.name!r} has {n_cables}",
+        )
 
 
-def training_memory(anfis: dict[str, Any], *, n_train: int, n_check: int,
-                    n_outputs: int) -> int:
+def training_memory(anfis: dict[str, Any], *, n_train: int, n_check: int, n_outputs: int) -> int:
     """Estimated peak bytes of the fit of ``anfis`` (``AnfisSettings`` as a dict)."""
-    return memory.training_bytes(n_train=n_train, n_check=n_check, n_outputs=n_outputs,
-                                 mfs_per_input=anfis["mfs_per_input"],
-                                 mf_type=anfis["mf_type"], method=anfis["method"],
-                                 init=anfis["init"])
+    return memory.training_bytes(
+        n_train=n_train,
+        n_check=n_check,
+        n_outputs=n_outputs,
+        mfs_per_input=anfis["mfs_per_input"],
+        mf_type=anfis["mf_type"],
+        method=anfis["method"],
+        init=anfis["init"],
+    )
 
 
-def memory_problem(anfis: dict[str, Any], *, n_train: int, n_check: int, n_outputs: int,
-                   limit: int) -> str | None:
+def memory_problem(
+    anfis: dict[str, Any], *, n_train: int, n_check: int, n_outputs: int, limit: int
+) -> str | None:
     """Why the fit of ``anfis`` on such a dataset is refused, or None if it fits ``limit``."""
     needed = training_memory(anfis, n_train=n_train, n_check=n_check, n_outputs=n_outputs)
     if needed <= limit:
         return None
     counts = memory.mfs_of(anfis["mfs_per_input"])
     rules = int(np.prod(counts))
-    return (f"`anfis.mfs_per_input` = {anfis['mfs_per_input']} gives {rules} rules; fitting "
-            f"them ({anfis['method']}, {anfis['mf_type']}) on {n_train:,} training + "
-            f"{n_check:,} checking rows of {n_outputs} cables needs about "
-            f"{memory.human(needed)} ({needed:,} bytes), more than the limit of "
-            f"{memory.human(limit)} ({limit:,} bytes, CDPR_MAX_TRAINING_BYTES): use fewer "
-            f"membership functions or a smaller dataset")
+    return (
+        f"`anfis.mfs_per_input` = {anfis['mfs_per_input']} gives {rules} rules; fitting "
+        f"them ({anfis['method']}, {anfis['mf_type']}) on {n_train:,} training + "
+        f"{n_check:,} checking rows of {n_outputs} cables needs about "
+        f"{memory.human(needed)} ({needed:,} bytes), more than the limit of "
+        f"{memory.human(limit)} ({limit:,} bytes, CDPR_MAX_TRAINING_BYTES): use fewer "
+        f"membership functions or a smaller dataset"
+    )
 
 
 def check_training_memory(settings: Settings, anfis: AnfisSettings, dataset: Dataset) -> None:
     """422 naming `anfis.mfs_per_input` if the fit would need more than the setting allows."""
-    problem = memory_problem(anfis.model_dump(), n_train=int(dataset.n_train),
-                             n_check=int(dataset.n_check), n_outputs=int(dataset.n_cables),
-                             limit=settings.max_training_bytes)
+    problem = memory_problem(
+        anfis.model_dump(),
+        n_train=int(dataset.n_train),
+        n_check=int(dataset.n_check),
+        n_outputs=int(dataset.n_cables),
+        limit=settings.max_training_bytes,
+    )
     if problem is not None:
         raise InvalidInput.at(("body", "anfis", "mfs_per_input"), problem)
 
 
-def submit_training(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal,
-                    body: ModelCreate) -> dict[str, Any]:
+def submit_training(
+    db: Database, settings: Settings, enqueue: Enqueue, principal: Principal, body: ModelCreate
+) -> dict[str, Any]:
     """Check the request (its fit's estimated memory too), then store and enqueue the job. A
     dataset whose job is still queued or running is accepted: the training job waits for it
     (``depends_on``) and fails, saying so, if that job fails or is cancelled."""
@@ -224,25 +272,34 @@ def submit_training(db: Database, settings: Settings, enqueue: Enqueue, principa
         dataset, making = training_dataset(session, principal, body.dataset_id, robot)
         check_model_robot(session, principal, body.name, robot.name)
         check_training_memory(settings, body.anfis, dataset)
-    params = {"name": body.name, "robot_id": robot.id, "robot_name": robot.name,
-              "dataset_id": dataset.id, "anfis": body.anfis.model_dump(),
-              "description": body.description, "tags": list(body.tags)}
-    job = jobs.submit(db, settings, enqueue, principal, kind="training", params=params,
-                      depends_on=making)
+    params = {
+        "name": body.name,
+        "robot_id": robot.id,
+        "robot_name": robot.name,
+        "dataset_id": dataset.id,
+        "anfis": body.anfis.model_dump(),
+        "description": body.description,
+        "tags": list(body.tags),
+    }
+    job = jobs.submit(
+        db, settings, enqueue, principal, kind="training", params=params, depends_on=making
+    )
     return {"job_id": job.id, "name": body.name, "version": None, "waits_for": making}
 
 
 # -- reading ---------------------------------------------------------------------------------
-def get_model(session: Session, principal: Principal, name: str, *,
-              lock: bool = False) -> RegisteredModel:
+def get_model(
+    session: Session, principal: Principal, name: str, *, lock: bool = False
+) -> RegisteredModel:
     model = repository.model_by_name(session, team_id=principal.team_id, name=name, lock=lock)
     if model is None:
         raise NotFound(f"no model {name!r} in team {principal.team_name!r}")
     return model
 
 
-def get_version(session: Session, principal: Principal, name: str, number: int, *,
-                lock: bool = False) -> tuple[RegisteredModel, ModelVersion]:
+def get_version(
+    session: Session, principal: Principal, name: str, number: int, *, lock: bool = False
+) -> tuple[RegisteredModel, ModelVersion]:
     model = get_model(session, principal, name, lock=lock)
     row = repository.version(session, model_id=model.id, number=number)
     if row is None:
@@ -250,8 +307,9 @@ def get_version(session: Session, principal: Principal, name: str, number: int, 
     return model, row
 
 
-def version_summary(model: RegisteredModel, row: ModelVersion,
-                    aliases: Sequence[str]) -> dict[str, Any]:
+def version_summary(
+    model: RegisteredModel, row: ModelVersion, aliases: Sequence[str]
+) -> dict[str, Any]:
     return {
         "name": model.name,
         "version": row.version,
@@ -265,16 +323,24 @@ def version_summary(model: RegisteredModel, row: ModelVersion,
         "aliases": list(aliases),
         "checksum": row.checksum,
         "n_cables": len(row.parameters.get("consequents", [])),
-        "lineage": {"robot_id": row.robot_id, "dataset_id": row.dataset_id,
-                    "job_id": row.job_id, "code_version": row.code_version},
+        "lineage": {
+            "robot_id": row.robot_id,
+            "dataset_id": row.dataset_id,
+            "job_id": row.job_id,
+            "code_version": row.code_version,
+        },
         "physics": row.physics,
         "metrics": row.metrics or {},
     }
 
 
 def version_public(session: Session, model: RegisteredModel, row: ModelVersion) -> dict[str, Any]:
-    return {**version_summary(model, row, repository.aliases_of_version(session, row.id)),
-            "parameters": row.parameters, "settings": row.settings, "history": row.history}
+    return {
+        **version_summary(model, row, repository.aliases_of_version(session, row.id)),
+        "parameters": row.parameters,
+        "settings": row.settings,
+        "history": row.history,
+    }
 
 
 def model_publics(session: Session, models: Sequence[RegisteredModel]) -> list[dict[str, Any]]:
@@ -286,43 +352,57 @@ def model_publics(session: Session, models: Sequence[RegisteredModel]) -> list[d
     out = []
     for model in models:
         n_versions, latest = counts.get(model.id, (0, None))
-        out.append({"name": model.name, "robot_name": model.robot_name,
-                    "description": model.description, "created_at": iso(model.created_at),
-                    "latest_version": latest, "n_versions": n_versions,
-                    "aliases": aliases[model.id]})
+        out.append(
+            {
+                "name": model.name,
+                "robot_name": model.robot_name,
+                "description": model.description,
+                "created_at": iso(model.created_at),
+                "latest_version": latest,
+                "n_versions": n_versions,
+                "aliases": aliases[model.id],
+            }
+        )
     return out
 
 
-def list_models(session: Session, principal: Principal, *, robot_name: str | None,
-                page: PageParams) -> dict[str, Any]:
-    rows, total = repository.models_page(session, team_id=principal.team_id,
-                                         robot_name=robot_name, page=page)
+def list_models(
+    session: Session, principal: Principal, *, robot_name: str | None, page: PageParams
+) -> dict[str, Any]:
+    rows, total = repository.models_page(
+        session, team_id=principal.team_id, robot_name=robot_name, page=page
+    )
     return page.answer(model_publics(session, rows), total)
 
 
-def list_versions(session: Session, principal: Principal, name: str, *, include_archived: bool,
-                  page: PageParams) -> dict[str, Any]:
+def list_versions(
+    session: Session, principal: Principal, name: str, *, include_archived: bool, page: PageParams
+) -> dict[str, Any]:
     model = get_model(session, principal, name)
-    rows, total = repository.versions_page(session, model_id=model.id,
-                                           include_archived=include_archived, page=page)
+    rows, total = repository.versions_page(
+        session, model_id=model.id, include_archived=include_archived, page=page
+    )
     by_version: dict[str, list[str]] = {}
     for _, alias, _, version_id in repository.aliases(session, [model.id]):
         by_version.setdefault(version_id, []).append(alias)
-    return page.answer([version_summary(model, row, by_version.get(row.id, []))
-                        for row in rows], total)
+    return page.answer(
+        [version_summary(model, row, by_version.get(row.id, [])) for row in rows], total
+    )
 
 
 # -- changing --------------------------------------------------------------------------------
-def update_model(session: Session, principal: Principal, name: str,
-                 description: str) -> dict[str, Any]:
+def update_model(
+    session: Session, principal: Principal, name: str, description: str
+) -> dict[str, Any]:
     model = get_model(session, principal, name, lock=True)
     model.description = description
     session.commit()
     return model_publics(session, [model])[0]
 
 
-def update_version(session: Session, principal: Principal, name: str, number: int,
-                   changes: VersionUpdate) -> dict[str, Any]:
+def update_version(
+    session: Session, principal: Principal, name: str, number: int, changes: VersionUpdate
+) -> dict[str, Any]:
     model, row = get_version(session, principal, name, number, lock=True)
     if changes.description is not None:
         row.description = changes.description
@@ -332,16 +412,19 @@ def update_version(session: Session, principal: Principal, name: str, number: in
     return version_public(session, model, row)
 
 
-def set_archived(session: Session, principal: Principal, name: str, number: int,
-                 archived: bool) -> dict[str, Any]:
+def set_archived(
+    session: Session, principal: Principal, name: str, number: int, archived: bool
+) -> dict[str, Any]:
     """Archive (soft delete) or restore a version. A version an alias points at cannot be
     archived: move or delete the alias first, so that no alias ever stops resolving unseen."""
     model, row = get_version(session, principal, name, number, lock=True)
     if archived and row.archived_at is None:
         aliases = repository.aliases_of_version(session, row.id)
         if aliases:
-            raise Conflict(f"version {number} of {name!r} is what alias(es) "
-                           f"{', '.join(aliases)} point at; move or delete them first")
+            raise Conflict(
+                f"version {number} of {name!r} is what alias(es) "
+                f"{', '.join(aliases)} point at; move or delete them first"
+            )
         row.archived_at = utc_now()
     elif not archived:
         row.archived_at = None
@@ -349,8 +432,9 @@ def set_archived(session: Session, principal: Principal, name: str, number: int,
     return version_public(session, model, row)
 
 
-def put_alias(session: Session, principal: Principal, name: str, alias: str,
-              number: int) -> dict[str, Any]:
+def put_alias(
+    session: Session, principal: Principal, name: str, alias: str, number: int
+) -> dict[str, Any]:
     """Point ``alias`` at version ``number`` (created, or moved in one UPDATE)."""
     model, row = get_version(session, principal, name, number, lock=True)
     if row.archived_at is not None:
@@ -362,8 +446,12 @@ def put_alias(session: Session, principal: Principal, name: str, alias: str,
         previous = before.version if before is not None else None
     repository.set_alias(session, model_id=model.id, name=alias, version_id=row.id)
     session.commit()
-    return {"name": model.name, "alias": alias, "version": row.version,
-            "previous_version": previous}
+    return {
+        "name": model.name,
+        "alias": alias,
+        "version": row.version,
+        "previous_version": previous,
+    }
 
 
 def delete_alias(session: Session, principal: Principal, name: str, alias: str) -> None:
@@ -373,13 +461,15 @@ def delete_alias(session: Session, principal: Principal, name: str, alias: str) 
     session.commit()
 
 
-def compare(session: Session, principal: Principal, name: str,
-            numbers: Sequence[int]) -> dict[str, Any]:
+def compare(
+    session: Session, principal: Principal, name: str, numbers: Sequence[int]
+) -> dict[str, Any]:
     """The versions' metrics side by side (lists indexed like ``numbers``)."""
     wanted = list(dict.fromkeys(numbers))
     model = get_model(session, principal, name)
-    rows = {row.version: row for row in repository.versions(session, model_id=model.id,
-                                                            numbers=wanted)}
+    rows = {
+        row.version: row for row in repository.versions(session, model_id=model.id, numbers=wanted)
+    }
     missing = [n for n in wanted if n not in rows]
     if missing:
         raise NotFound(f"model {name!r} has no version {', '.join(map(str, missing))}")
@@ -393,13 +483,18 @@ def compare(session: Session, principal: Principal, name: str,
             columns = [(row.metrics or {}).get(split, {}).get(measure) for row in ordered]
             metrics[split][measure] = columns
             mean[split][measure] = [_mean(column) for column in columns]
-    return {"name": model.name, "versions": wanted,
-            "source": [row.source for row in ordered],
-            "created_at": [iso(row.created_at) for row in ordered],
-            "dataset_id": [row.dataset_id for row in ordered],
-            "physics": [row.physics for row in ordered],
-            "history": [_curves(row.history) for row in ordered],
-            "settings": [row.settings for row in ordered], "metrics": metrics, "mean": mean}
+    return {
+        "name": model.name,
+        "versions": wanted,
+        "source": [row.source for row in ordered],
+        "created_at": [iso(row.created_at) for row in ordered],
+        "dataset_id": [row.dataset_id for row in ordered],
+        "physics": [row.physics for row in ordered],
+        "history": [_curves(row.history) for row in ordered],
+        "settings": [row.settings for row in ordered],
+        "metrics": metrics,
+        "mean": mean,
+    }
 
 
 def _curves(history: dict[str, Any] | None) -> dict[str, Any] | None:
@@ -410,10 +505,13 @@ def _curves(history: dict[str, Any] | None) -> dict[str, Any] | None:
     train = np.asarray(history["train_rmse"], dtype=np.float64)
     check = history.get("check_rmse")
     best = history.get("best_epoch")
-    return {"train_rmse_mean": train.reshape(len(train), -1).mean(axis=1).tolist(),
-            "check_rmse_mean": None if check is None else np.asarray(
-                check, dtype=np.float64).reshape(len(train), -1).mean(axis=1).tolist(),
-            "best_epoch": None if best is None else (np.atleast_1d(best).astype(int) + 1).tolist()}
+    return {
+        "train_rmse_mean": train.reshape(len(train), -1).mean(axis=1).tolist(),
+        "check_rmse_mean": None
+        if check is None
+        else np.asarray(check, dtype=np.float64).reshape(len(train), -1).mean(axis=1).tolist(),
+        "best_epoch": None if best is None else (np.atleast_1d(best).astype(int) + 1).tolist(),
+    }
 
 
 def _mean(values: list[float | None] | None) -> float | None:

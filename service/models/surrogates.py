@@ -83,8 +83,14 @@ def _problem(kind: type[ServiceError], message: str, error_type: str) -> Service
     return kind.at(("body", "surrogate"), message, error_type=error_type)
 
 
-def load(session: Session, principal: Principal, reference: str, robot: Robot, *,
-         cache: SurrogateCache | None = None) -> Surrogate:
+def load(
+    session: Session,
+    principal: Principal,
+    reference: str,
+    robot: Robot,
+    *,
+    cache: SurrogateCache | None = None,
+) -> Surrogate:
     """The model ``reference`` names, checked against ``robot`` (its name and cables).
 
     NotFound (naming ``surrogate``) for an unknown model, version or alias, or another team's;
@@ -92,8 +98,11 @@ def load(session: Session, principal: Principal, reference: str, robot: Robot, *
     """
     match = _REFERENCE.match(reference)
     if match is None:
-        raise _problem(InvalidInput, f"`surrogate` must be `name@alias`, `name/version` or "
-                       f"`name`, got {reference!r}", "value_error")
+        raise _problem(
+            InvalidInput,
+            f"`surrogate` must be `name@alias`, `name/version` or `name`, got {reference!r}",
+            "value_error",
+        )
     name, alias = match["name"], match["alias"]
     team_id = principal.team_id
     if alias is not None:
@@ -102,40 +111,59 @@ def load(session: Session, principal: Principal, reference: str, robot: Robot, *
         number = int(match["version"]) if match["version"] else None
         found = repository.resolve_number(session, team_id=team_id, name=name, number=number)
     if found is None:
-        raise _problem(NotFound, f"`surrogate` names an unknown model, version or alias: "
-                       f"{reference!r}", "unknown_model")
+        raise _problem(
+            NotFound,
+            f"`surrogate` names an unknown model, version or alias: {reference!r}",
+            "unknown_model",
+        )
     robot_name, version_id, version, physics = found
     if robot_name != robot.name:
-        raise _problem(InvalidInput, f"`surrogate` {reference!r} is a model of robot "
-                       f"{robot_name!r}, not {robot.name!r}", "wrong_robot")
+        raise _problem(
+            InvalidInput,
+            f"`surrogate` {reference!r} is a model of robot {robot_name!r}, not {robot.name!r}",
+            "wrong_robot",
+        )
     key = (team_id, name, version)
     model = cache.get(key, version_id) if cache is not None else None
     if model is None:
         document = repository.parameters(session, version_id)
         if document is None:  # deleted since the query above
-            raise _problem(NotFound, f"`surrogate` names an unknown model: {reference!r}",
-                           "unknown_model")
+            raise _problem(
+                NotFound, f"`surrogate` names an unknown model: {reference!r}", "unknown_model"
+            )
         try:
             model = limits.rebuild(document)
         except limits.UnusableModel as error:
-            raise _problem(InvalidInput, f"`surrogate` {reference!r} cannot be used: {error}",
-                           "unusable_model") from None
+            raise _problem(
+                InvalidInput, f"`surrogate` {reference!r} cannot be used: {error}", "unusable_model"
+            ) from None
         if cache is not None:
             cache.put(key, version_id, model)
     if model.n_features_in_ != 3 or model.n_outputs_ != robot.n_cables:
-        raise _problem(InvalidInput, f"`surrogate` {reference!r} has {model.n_features_in_} "
-                       f"inputs and {model.n_outputs_} outputs; robot {robot.name!r} needs 3 "
-                       f"inputs and {robot.n_cables} outputs (one per cable)", "wrong_shape")
-    return Surrogate(reference=reference, name=name, version=version, version_id=version_id,
-                     model=model, physics=physics)
+        raise _problem(
+            InvalidInput,
+            f"`surrogate` {reference!r} has {model.n_features_in_} "
+            f"inputs and {model.n_outputs_} outputs; robot {robot.name!r} needs 3 "
+            f"inputs and {robot.n_cables} outputs (one per cable)",
+            "wrong_shape",
+        )
+    return Surrogate(
+        reference=reference,
+        name=name,
+        version=version,
+        version_id=version_id,
+        model=model,
+        physics=physics,
+    )
 
 
 PHYSICS_FIELDS = ("cable_model", "tension_method", "statics")
 Request = TypeVar("Request", bound=IKMethods)
 
 
-def with_surrogate_physics(request: Request, surrogate: Surrogate, *,
-                           allow_mismatch: bool = False) -> Request:
+def with_surrogate_physics(
+    request: Request, surrogate: Surrogate, *, allow_mismatch: bool = False
+) -> Request:
     """``request`` with the methods ``surrogate`` was trained with where it leaves them out.
 
     A surrogate predicts the sag of the physics of its dataset: compared with another tension
@@ -159,12 +187,13 @@ def with_surrogate_physics(request: Request, surrogate: Surrogate, *,
         if field not in given:
             updates[field] = trained
         elif not allow_mismatch:
-            message = (f"`{field}` is {asked!r}, but surrogate {surrogate.reference!r} (version "
-                       f"{surrogate.version} of {surrogate.name!r}) was trained on {trained!r} "
-                       f"data: leave `{field}` out to use {trained!r}, or set "
-                       f"`allow_physics_mismatch` to true to compare the two anyway")
-            errors.append(problem_entry(("body", field), message,
-                                        error_type="physics_mismatch"))
+            message = (
+                f"`{field}` is {asked!r}, but surrogate {surrogate.reference!r} (version "
+                f"{surrogate.version} of {surrogate.name!r}) was trained on {trained!r} "
+                f"data: leave `{field}` out to use {trained!r}, or set "
+                f"`allow_physics_mismatch` to true to compare the two anyway"
+            )
+            errors.append(problem_entry(("body", field), message, error_type="physics_mismatch"))
     if errors:
         raise InvalidInput(" ".join(error["message"] for error in errors), errors=errors)
     return request.model_copy(update=updates) if updates else request
@@ -177,13 +206,13 @@ class Surrogates:
         self.db = db
         self.cache = cache if cache is not None else SurrogateCache()
 
-    def load(self, session: Session, principal: Principal, reference: str,
-             robot: Robot) -> Surrogate:
+    def load(
+        self, session: Session, principal: Principal, reference: str, robot: Robot
+    ) -> Surrogate:
         """:func:`load` with this app's cache."""
         return load(session, principal, reference, robot, cache=self.cache)
 
-    async def for_request(self, principal: Principal, reference: str,
-                          robot: Robot) -> Surrogate:
+    async def for_request(self, principal: Principal, reference: str, robot: Robot) -> Surrogate:
         """:func:`load` in the thread pool (a session of its own), so that the event loop keeps
         answering."""
 

@@ -21,12 +21,12 @@ def robot_cache_of(request: Request) -> RobotCache:
 async def load_robot(request: Request, principal: Principal, reference: str) -> LoadedRobot:
     """The caller's robot revision (from the app's cache, else the database); 404 if the
     team has none of that reference."""
-    return await load_for_request(database_of(request), robot_cache_of(request), principal,
-                                  reference)
+    return await load_for_request(
+        database_of(request), robot_cache_of(request), principal, reference
+    )
 
 
-async def get_robot(robot_id: RobotRef, principal: ReadPrincipal,
-                    request: Request) -> LoadedRobot:
+async def get_robot(robot_id: RobotRef, principal: ReadPrincipal, request: Request) -> LoadedRobot:
     # Every scope can read a robot: this depends on the read principal, which a read route
     # shares instead of resolving it twice.
     return await load_robot(request, principal, robot_id)

@@ -13,15 +13,16 @@ from service.kit.pagination import PageParams, paginate
 
 def by_id(session: Session, *, team_id: str, robot_id: str) -> RobotRevision | None:
     return session.scalars(
-        select(RobotRevision).where(RobotRevision.id == robot_id,
-                                    RobotRevision.team_id == team_id)
+        select(RobotRevision).where(RobotRevision.id == robot_id, RobotRevision.team_id == team_id)
     ).one_or_none()
 
 
-def by_name(session: Session, *, team_id: str, name: str,
-            revision: int | None = None) -> RobotRevision | None:
-    query = select(RobotRevision).where(RobotRevision.team_id == team_id,
-                                        RobotRevision.name == name)
+def by_name(
+    session: Session, *, team_id: str, name: str, revision: int | None = None
+) -> RobotRevision | None:
+    query = select(RobotRevision).where(
+        RobotRevision.team_id == team_id, RobotRevision.name == name
+    )
     if revision is None:
         query = query.order_by(RobotRevision.revision.desc()).limit(1)
     else:
@@ -37,22 +38,25 @@ def lock_team(session: Session, team_id: str) -> None:
 
 def latest_revision_number(session: Session, *, team_id: str, name: str) -> int:
     value = session.scalar(
-        select(func.max(RobotRevision.revision)).where(RobotRevision.team_id == team_id,
-                                                       RobotRevision.name == name)
+        select(func.max(RobotRevision.revision)).where(
+            RobotRevision.team_id == team_id, RobotRevision.name == name
+        )
     )
     return int(value or 0)
 
 
-def add(session: Session, *, team_id: str, name: str, revision: int,
-        config: dict[str, Any]) -> RobotRevision:
+def add(
+    session: Session, *, team_id: str, name: str, revision: int, config: dict[str, Any]
+) -> RobotRevision:
     row = RobotRevision(team_id=team_id, name=name, revision=revision, config=config)
     session.add(row)
     session.flush()
     return row
 
 
-def page(session: Session, *, team_id: str, name: str | None,
-         page: PageParams) -> tuple[list[RobotRevision], int]:
+def page(
+    session: Session, *, team_id: str, name: str | None, page: PageParams
+) -> tuple[list[RobotRevision], int]:
     """All revisions of ``name``, or else the latest revision of every name."""
     if name is not None:
         condition = (RobotRevision.team_id == team_id) & (RobotRevision.name == name)
@@ -66,8 +70,11 @@ def page(session: Session, *, team_id: str, name: str | None,
         )
         query = (
             select(RobotRevision)
-            .join(latest, (RobotRevision.name == latest.c.name)
-                  & (RobotRevision.revision == latest.c.revision))
+            .join(
+                latest,
+                (RobotRevision.name == latest.c.name)
+                & (RobotRevision.revision == latest.c.revision),
+            )
             .where(RobotRevision.team_id == team_id)
             .order_by(RobotRevision.name)
         )

@@ -22,24 +22,35 @@ from service.robots.schemas import (
 
 router = APIRouter(prefix="/api/v1/robots", tags=["robots"], route_class=AuthenticatedRoute)
 
-@router.post("", status_code=201, response_model=RobotPublic,
-             responses=problem_responses(400, 401, 403, 413, 422))
-def create_robot(body: RobotCreate, principal: WritePrincipal,
-                 session: WriteSessionDep) -> FastJSONResponse:
+
+@router.post(
+    "",
+    status_code=201,
+    response_model=RobotPublic,
+    responses=problem_responses(400, 401, 403, 413, 422),
+)
+def create_robot(
+    body: RobotCreate, principal: WritePrincipal, session: WriteSessionDep
+) -> FastJSONResponse:
     """Store a configuration; an existing `name` gets its next revision."""
     robot = service.build_robot(body)
     row = service.create_revision(session, principal, robot)
     return FastJSONResponse(service.to_public(row), status_code=201)
 
 
-@router.post("/presets/{preset}", status_code=201, response_model=RobotPublic,
-             responses=problem_responses(401, 403, 404, 422))
+@router.post(
+    "/presets/{preset}",
+    status_code=201,
+    response_model=RobotPublic,
+    responses=problem_responses(401, 403, 404, 422),
+)
 def create_from_preset(
     preset: Annotated[str, Path(max_length=64, description="`paper` or `paper-elastic`")],
     principal: WritePrincipal,
     session: WriteSessionDep,
-    name: Annotated[RobotName | None, Query(description="Store under this name "
-                                            "(default: the preset's)")] = None,
+    name: Annotated[
+        RobotName | None, Query(description="Store under this name (default: the preset's)")
+    ] = None,
 ) -> FastJSONResponse:
     """Store a named preset (e.g. the seed paper's robot) as a revision for the caller's team."""
     robot = service.preset_robot(preset, name)
@@ -52,17 +63,21 @@ def list_robots(
     principal: ReadPrincipal,
     session: SessionDep,
     page: Page,
-    name: Annotated[str | None, Query(max_length=64, pattern=NAME_PATTERN,
-                                      description="All revisions of this name")] = None,
+    name: Annotated[
+        str | None,
+        Query(max_length=64, pattern=NAME_PATTERN, description="All revisions of this name"),
+    ] = None,
 ) -> FastJSONResponse:
     """The latest revision of every robot of the team, or every revision of `name`."""
     return FastJSONResponse(service.list_page(session, principal, name=name, page=page))
 
 
-@router.get("/{robot_id}", response_model=RobotPublic,
-            responses=problem_responses(401, 403, 404, 422))
-def get_robot(robot_id: RobotRef, principal: ReadPrincipal,
-              session: SessionDep) -> FastJSONResponse:
+@router.get(
+    "/{robot_id}", response_model=RobotPublic, responses=problem_responses(401, 403, 404, 422)
+)
+def get_robot(
+    robot_id: RobotRef, principal: ReadPrincipal, session: SessionDep
+) -> FastJSONResponse:
     """One revision, by id, by name (latest) or by `name@revision`."""
     row = service.resolve(session, principal, robot_id)
     return FastJSONResponse(service.to_public(row))

@@ -24,13 +24,18 @@ NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
 # An id (UUID), a name, or name@revision: never anything a database could choke on (NUL, …).
 REFERENCE_PATTERN = r"^[A-Za-z0-9._@-]{1,80}$"
 # The {robot_id} path parameter of every route that addresses one robot.
-RobotRef = Annotated[str, Path(
-    min_length=1, max_length=80, pattern=REFERENCE_PATTERN,
-    description="A revision's id, or a name (its latest revision), or `name@revision`.")]
+RobotRef = Annotated[
+    str,
+    Path(
+        min_length=1,
+        max_length=80,
+        pattern=REFERENCE_PATTERN,
+        description="A revision's id, or a name (its latest revision), or `name@revision`.",
+    ),
+]
 _ID_SHAPED = re.compile(r"^[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}$", re.I)
 RESERVED_NAMES = frozenset({"presets"})
 MAX_ANCHORS = 64
-
 
 
 def _not_id_shaped(name: str) -> str:
@@ -40,19 +45,29 @@ def _not_id_shaped(name: str) -> str:
     return name
 
 
-RobotName = Annotated[str, Field(
-    pattern=NAME_PATTERN, min_length=1, max_length=64,
-    description="Letters, digits, `.`, `_`, `-`; not shaped like an id (UUID); not `presets`.",
-    examples=["paper"],
-), AfterValidator(_not_id_shaped)]
+RobotName = Annotated[
+    str,
+    Field(
+        pattern=NAME_PATTERN,
+        min_length=1,
+        max_length=64,
+        description="Letters, digits, `.`, `_`, `-`; not shaped like an id (UUID); not `presets`.",
+        examples=["paper"],
+    ),
+    AfterValidator(_not_id_shaped),
+]
+
 
 class CableIn(StrictModel):
-    linear_density: float = Field(ge=0, le=1e4, allow_inf_nan=False,
-                                  description="rho, kg per m of unstrained cable")
-    axial_stiffness: float | None = Field(default=None, gt=0, le=1e13, allow_inf_nan=False,
-                                          description="EA in N; null = inextensible")
-    diameter: float | None = Field(default=None, gt=0, le=10, allow_inf_nan=False,
-                                   description="m, informational")
+    linear_density: float = Field(
+        ge=0, le=1e4, allow_inf_nan=False, description="rho, kg per m of unstrained cable"
+    )
+    axial_stiffness: float | None = Field(
+        default=None, gt=0, le=1e13, allow_inf_nan=False, description="EA in N; null = inextensible"
+    )
+    diameter: float | None = Field(
+        default=None, gt=0, le=10, allow_inf_nan=False, description="m, informational"
+    )
 
 
 class WorkspaceBox(StrictModel):
@@ -65,34 +80,53 @@ class WorkspaceBox(StrictModel):
 class RobotCreate(StrictModel):
     """A robot configuration. Posting an existing name creates its next revision."""
 
-    model_config = ConfigDict(json_schema_extra={"examples": [{
-        "name": "paper-copy",
-        "anchors": [[4, 4, 4], [-4, 4, 4], [-4, -4, 4], [4, -4, 4]],
-        "cable": {"linear_density": 0.24, "axial_stiffness": None, "diameter": 0.008},
-        "tension_limits": [80, 3000],
-        "end_effector_mass": 100,
-        "workspace_box": {"min": [-3.5, -3.5, 0.2], "max": [3.5, 3.5, 3.0]},
-    }]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "name": "paper-copy",
+                    "anchors": [[4, 4, 4], [-4, 4, 4], [-4, -4, 4], [4, -4, 4]],
+                    "cable": {"linear_density": 0.24, "axial_stiffness": None, "diameter": 0.008},
+                    "tension_limits": [80, 3000],
+                    "end_effector_mass": 100,
+                    "workspace_box": {"min": [-3.5, -3.5, 0.2], "max": [3.5, 3.5, 3.0]},
+                }
+            ]
+        }
+    )
 
     name: RobotName
-    anchors: list[Point] = Field(min_length=3, max_length=MAX_ANCHORS,
-                                 description="m x 3 cable exit points A_i, m")
+    anchors: list[Point] = Field(
+        min_length=3, max_length=MAX_ANCHORS, description="m x 3 cable exit points A_i, m"
+    )
     cable: CableIn = Field(description="The cable of every anchor (unless `cable_overrides`)")
     cable_overrides: list[CableIn | None] | None = Field(
-        default=None, max_length=MAX_ANCHORS,
-        description="Optional per-cable properties (one entry per anchor; null = `cable`)")
-    tension_limits: list[Annotated[float, Field(ge=0, le=MAX_FORCE, allow_inf_nan=False)]] = (
-        Field(min_length=2, max_length=2, description="[tau_min, tau_max], N"))
-    end_effector_mass: float = Field(ge=0, le=1e7, allow_inf_nan=False,
-                                     description="Mass of the end effector and its load, kg")
-    external_force: ForceVector = Field(default_factory=lambda: [0.0, 0.0, 0.0],
-                                        description="[Fx, Fy, Fz] applied to the end effector "
-                                        "besides its weight, N")
-    gravity: float = Field(default=9.80665, ge=0, le=1e3, allow_inf_nan=False,
-                           description="Acceleration of gravity (along -z), m/s^2")
+        default=None,
+        max_length=MAX_ANCHORS,
+        description="Optional per-cable properties (one entry per anchor; null = `cable`)",
+    )
+    tension_limits: list[Annotated[float, Field(ge=0, le=MAX_FORCE, allow_inf_nan=False)]] = Field(
+        min_length=2, max_length=2, description="[tau_min, tau_max], N"
+    )
+    end_effector_mass: float = Field(
+        ge=0, le=1e7, allow_inf_nan=False, description="Mass of the end effector and its load, kg"
+    )
+    external_force: ForceVector = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        description="[Fx, Fy, Fz] applied to the end effector besides its weight, N",
+    )
+    gravity: float = Field(
+        default=9.80665,
+        ge=0,
+        le=1e3,
+        allow_inf_nan=False,
+        description="Acceleration of gravity (along -z), m/s^2",
+    )
     workspace_box: WorkspaceBox | None = Field(
-        default=None, description="The box that datasets sample and the workspace grid "
-        "covers, m; null: none (give one in the dataset request)")
+        default=None,
+        description="The box that datasets sample and the workspace grid "
+        "covers, m; null: none (give one in the dataset request)",
+    )
 
 
 class CableOut(BaseModel):
@@ -116,14 +150,17 @@ class RobotPublic(BaseModel):
     anchors: list[list[float]] = Field(description="m x 3 cable exit points A_i, m")
     cable: CableOut = Field(description="The cable of every anchor (unless `cable_overrides`)")
     cable_overrides: list[CableOut | None] | None = Field(
-        description="Per-cable properties (null entries: `cable`); null: none")
+        description="Per-cable properties (null entries: `cable`); null: none"
+    )
     tension_limits: list[float] = Field(description="[tau_min, tau_max], N")
     end_effector_mass: float = Field(description="Mass of the end effector and its load, kg")
-    external_force: list[float] = Field(description="[Fx, Fy, Fz] applied to the end effector "
-                                        "besides its weight, N")
+    external_force: list[float] = Field(
+        description="[Fx, Fy, Fz] applied to the end effector besides its weight, N"
+    )
     gravity: float = Field(description="Acceleration of gravity (along -z), m/s^2")
     workspace_box: WorkspaceBoxOut | None = Field(
-        description="The box that datasets sample and the workspace grid covers, m; null: none")
+        description="The box that datasets sample and the workspace grid covers, m; null: none"
+    )
 
 
 class RobotList(BaseModel):

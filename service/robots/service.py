@@ -47,11 +47,18 @@ def create_revision(session: Session, principal: Principal, robot: Robot) -> Rob
     config = robot.to_dict()
     for attempt in range(5):
         repository.lock_team(session, principal.team_id)
-        revision = repository.latest_revision_number(session, team_id=principal.team_id,
-                                                     name=robot.name) + 1
+        revision = (
+            repository.latest_revision_number(session, team_id=principal.team_id, name=robot.name)
+            + 1
+        )
         try:
-            row = repository.add(session, team_id=principal.team_id, name=robot.name,
-                                 revision=revision, config=config)
+            row = repository.add(
+                session,
+                team_id=principal.team_id,
+                name=robot.name,
+                revision=revision,
+                config=config,
+            )
             session.commit()
             return row
         except IntegrityError:
@@ -65,8 +72,13 @@ def create_revision(session: Session, principal: Principal, robot: Robot) -> Rob
 def to_public(row: RobotRevision) -> dict[str, Any]:
     config = dict(row.config)
     config.pop("name", None)
-    return {"id": row.id, "revision": row.revision, "name": row.name,
-            "created_at": iso(row.created_at), **config}
+    return {
+        "id": row.id,
+        "revision": row.revision,
+        "name": row.name,
+        "created_at": iso(row.created_at),
+        **config,
+    }
 
 
 def resolve(session: Session, principal: Principal, reference: str) -> RobotRevision:
@@ -78,8 +90,9 @@ def resolve(session: Session, principal: Principal, reference: str) -> RobotRevi
     if _UUID.match(reference):
         row = repository.by_id(session, team_id=principal.team_id, robot_id=reference.lower())
     elif match := _NAME_AT_REVISION.match(reference):
-        row = repository.by_name(session, team_id=principal.team_id, name=match["name"],
-                                 revision=int(match["revision"]))
+        row = repository.by_name(
+            session, team_id=principal.team_id, name=match["name"], revision=int(match["revision"])
+        )
     else:
         row = repository.by_name(session, team_id=principal.team_id, name=reference)
     if row is None:
@@ -87,8 +100,9 @@ def resolve(session: Session, principal: Principal, reference: str) -> RobotRevi
     return row
 
 
-def list_page(session: Session, principal: Principal, *, name: str | None,
-              page: PageParams) -> dict[str, Any]:
+def list_page(
+    session: Session, principal: Principal, *, name: str | None, page: PageParams
+) -> dict[str, Any]:
     rows, total = repository.page(session, team_id=principal.team_id, name=name, page=page)
     return page.answer([to_public(row) for row in rows], total)
 
@@ -121,8 +135,7 @@ class RobotCache:
         return loaded
 
 
-def load(session: Session, cache: RobotCache, principal: Principal,
-         reference: str) -> LoadedRobot:
+def load(session: Session, cache: RobotCache, principal: Principal, reference: str) -> LoadedRobot:
     """The core Robot behind ``reference`` (from the cache when the id is known)."""
     if _UUID.match(reference):
         cached = cache.get(reference.lower(), principal.team_id)
@@ -136,8 +149,9 @@ def cached(cache: RobotCache, principal: Principal, reference: str) -> LoadedRob
     return cache.get(reference.lower(), principal.team_id) if _UUID.match(reference) else None
 
 
-async def load_for_request(db: Database, cache: RobotCache, principal: Principal,
-                           reference: str) -> LoadedRobot:
+async def load_for_request(
+    db: Database, cache: RobotCache, principal: Principal, reference: str
+) -> LoadedRobot:
     """The robot of a request: from the cache on the event loop, else from the database in the
     thread pool (so that the loop keeps answering)."""
     loaded = cached(cache, principal, reference)

@@ -49,51 +49,87 @@ ARTIFACTS = {"results.json": "application/json", "results.csv": "text/csv"}
 
 
 class BatchPath(StrictModel):
-    name: str | None = Field(default=None, max_length=128,
-                             description="Shown in the results (default: `path-<index>`)")
-    path: PathSpec = Field(description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "
-                           "`type`), as for `trajectories/evaluate`")
-    timing: Timing | None = Field(default=None, description="Times the path along its arc "
-                                  "length (replacing any `time` of `nodes`); null: untimed "
-                                  "unless `nodes` carry `time`")
+    name: str | None = Field(
+        default=None, max_length=128, description="Shown in the results (default: `path-<index>`)"
+    )
+    path: PathSpec = Field(
+        description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "
+        "`type`), as for `trajectories/evaluate`"
+    )
+    timing: Timing | None = Field(
+        default=None,
+        description="Times the path along its arc "
+        "length (replacing any `time` of `nodes`); null: untimed "
+        "unless `nodes` carry `time`",
+    )
 
 
 class TrajectoryBatchRequest(IKMethods, StrictModel):
     """Paths evaluated with the same methods (and surrogate) in one background job."""
 
-    model_config = ConfigDict(json_schema_extra={"examples": [
-        {"paths": [
-            {"name": "seed ellipse", "path": {"type": "ellipse"}},
-            {"name": "table II", "path": {"type": "table_ii", "step": 0.05},
-             "timing": {"speed": 0.5}},
-            {"path": {"type": "waypoints", "points": [[0, 0, 1], [2, 1, 1.5]],
-                      "nodes_per_segment": 50}},
-        ], "tension_method": "lp", "surrogate": "paper-sag@production",
-         "position_error": ["straight", "surrogate"]},
-    ]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "paths": [
+                        {"name": "seed ellipse", "path": {"type": "ellipse"}},
+                        {
+                            "name": "table II",
+                            "path": {"type": "table_ii", "step": 0.05},
+                            "timing": {"speed": 0.5},
+                        },
+                        {
+                            "path": {
+                                "type": "waypoints",
+                                "points": [[0, 0, 1], [2, 1, 1.5]],
+                                "nodes_per_segment": 50,
+                            }
+                        },
+                    ],
+                    "tension_method": "lp",
+                    "surrogate": "paper-sag@production",
+                    "position_error": ["straight", "surrogate"],
+                },
+            ]
+        }
+    )
 
-    paths: list[BatchPath] = Field(min_length=1, max_length=MAX_BATCH_PATHS,
-                                   description="1 to 1,000 paths (at most 500,000 nodes in "
-                                   "all, and 2,000,000 nodes x cables)")
+    paths: list[BatchPath] = Field(
+        min_length=1,
+        max_length=MAX_BATCH_PATHS,
+        description="1 to 1,000 paths (at most 500,000 nodes in all, and 2,000,000 nodes x cables)",
+    )
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
-    allow_physics_mismatch: bool = Field(default=False,
-                                         description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
+    allow_physics_mismatch: bool = Field(
+        default=False, description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION
+    )
     jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = Field(
-        default=None, description="N; default: per path and cable, ten times the median change "
-        "along the path, and at least 1 % of the tension range")
+        default=None,
+        description="N; default: per path and cable, ten times the median change "
+        "along the path, and at least 1 % of the tension range",
+    )
     position_error: list[PositionModel] = Field(
-        default_factory=list, max_length=4, description=POSITION_ERROR_DESCRIPTION + ". In "
+        default_factory=list,
+        max_length=4,
+        description=POSITION_ERROR_DESCRIPTION + ". In "
         "`results.csv`: a `position_error_<model>` column per model; in `results.json` and "
-        "each summary: as in trajectory evaluation")
+        "each summary: as in trajectory evaluation",
+    )
 
 
 def single(request: TrajectoryBatchRequest, index: int) -> TrajectoryRequest:
     item = request.paths[index]
-    return TrajectoryRequest(path=item.path, timing=item.timing, cable_model=request.cable_model,
-                             tension_method=request.tension_method, statics=request.statics,
-                             surrogate=request.surrogate, jump_threshold=request.jump_threshold,
-                             allow_physics_mismatch=request.allow_physics_mismatch,
-                             position_error=request.position_error)
+    return TrajectoryRequest(
+        path=item.path,
+        timing=item.timing,
+        cable_model=request.cable_model,
+        tension_method=request.tension_method,
+        statics=request.statics,
+        surrogate=request.surrogate,
+        jump_threshold=request.jump_threshold,
+        allow_physics_mismatch=request.allow_physics_mismatch,
+        position_error=request.position_error,
+    )
 
 
 def max_nodes(n_cables: int) -> int:
@@ -109,9 +145,11 @@ def build_paths(request: TrajectoryBatchRequest, n_cables: int) -> list[Path]:
         try:
             path = build_path(single(request, index), limit - total)
         except PayloadTooLarge:
-            raise PayloadTooLarge(f"the batch has more than {limit} nodes in all, the limit "
-                                  f"for a robot of {n_cables} cables (reached at "
-                                  f"`paths[{index}]`)") from None
+            raise PayloadTooLarge(
+                f"the batch has more than {limit} nodes in all, the limit "
+                f"for a robot of {n_cables} cables (reached at "
+                f"`paths[{index}]`)"
+            ) from None
         except Exception as error:
             errors = getattr(error, "errors", None)
             if errors is not None:  # an invalid field: say which path it is in
@@ -126,31 +164,44 @@ def build_paths(request: TrajectoryBatchRequest, n_cables: int) -> list[Path]:
     return paths
 
 
-def pin_surrogate(session: Session, principal: Principal, request: TrajectoryBatchRequest,
-                  robot: Robot, surrogates: Surrogates
-                  ) -> tuple[TrajectoryBatchRequest, dict[str, Any] | None]:
+def pin_surrogate(
+    session: Session,
+    principal: Principal,
+    request: TrajectoryBatchRequest,
+    robot: Robot,
+    surrogates: Surrogates,
+) -> tuple[TrajectoryBatchRequest, dict[str, Any] | None]:
     """``name@alias`` resolved now to a version, so that the batch is reproducible, and the
     request with the surrogate's methods where it leaves them out (422 where it sets one
     differently, unless ``allow_physics_mismatch``)."""
     if request.surrogate is None:
         return request, None
     found = surrogates.load(session, principal, request.surrogate, robot)
-    request = with_surrogate_physics(request, found,
-                                     allow_mismatch=request.allow_physics_mismatch)
-    return request, {"reference": request.surrogate, "name": found.name,
-                     "version": found.version}
+    request = with_surrogate_physics(request, found, allow_mismatch=request.allow_physics_mismatch)
+    return request, {"reference": request.surrogate, "name": found.name, "version": found.version}
 
 
-def submit(db: Database, settings: Settings, enqueue: Enqueue, principal: Principal, *,
-           loaded: LoadedRobot, request: TrajectoryBatchRequest, surrogates: Surrogates) -> Job:
+def submit(
+    db: Database,
+    settings: Settings,
+    enqueue: Enqueue,
+    principal: Principal,
+    *,
+    loaded: LoadedRobot,
+    request: TrajectoryBatchRequest,
+    surrogates: Surrogates,
+) -> Job:
     """Check every path and pin the surrogate (so a bad batch is refused now), then store and
     enqueue the ``trajectory_batch`` job."""
     check_position_error(request.position_error, request.surrogate is not None)
     build_paths(request, loaded.robot.n_cables)
     with db.read_session() as session:
         request, pinned = pin_surrogate(session, principal, request, loaded.robot, surrogates)
-    params: dict[str, Any] = {"robot_id": loaded.id, "request": request.model_dump(mode="json"),
-                              "surrogate": pinned}
+    params: dict[str, Any] = {
+        "robot_id": loaded.id,
+        "request": request.model_dump(mode="json"),
+        "surrogate": pinned,
+    }
     return jobs.submit(db, settings, enqueue, principal, kind="trajectory_batch", params=params)
 
 
@@ -164,32 +215,56 @@ def _cells(values: np.ndarray | None, row: int) -> list[Any]:
     return [None if not np.isfinite(v) else float(v) for v in values[row]]
 
 
-CSV_FIELDS = ("chord_length", "cable_length", "sag_length", "tension_anchor",
-              "tension_effector", "sag_predicted", "error")
+CSV_FIELDS = (
+    "chord_length",
+    "cable_length",
+    "sag_length",
+    "tension_anchor",
+    "tension_effector",
+    "sag_predicted",
+    "error",
+)
 
 
 def csv_header(n_cables: int, position_models: Sequence[str] = ()) -> list[str]:
     """Per-cable fields as ``<field>_<cable>`` (1-based); with positioning error, one
     ``position_error_<model>`` column (m) per model."""
-    return (["path", "name", "node", "x", "y", "z", "time", "segment", "in_workspace",
-             "status"] + [f"{field}_{c + 1}" for field in CSV_FIELDS for c in range(n_cables)]
-            + [f"position_error_{model}" for model in position_models])
+    return (
+        ["path", "name", "node", "x", "y", "z", "time", "segment", "in_workspace", "status"]
+        + [f"{field}_{c + 1}" for field in CSV_FIELDS for c in range(n_cables)]
+        + [f"position_error_{model}" for model in position_models]
+    )
 
 
-def write_csv_rows(writer: Any, index: int, name: str, result: TrajectoryEvaluation,
-                   n_cables: int) -> None:
+def write_csv_rows(
+    writer: Any, index: int, name: str, result: TrajectoryEvaluation, n_cables: int
+) -> None:
     """One row per node of one path (the header is :func:`csv_header`)."""
     ik, path = result.ik, result.path
     status = np.asarray(ik.status)
-    columns = [ik.chord_length, ik.cable_length, ik.sag_length, ik.tension_anchor,
-               ik.tension_effector, result.sag_predicted, result.error]
+    columns = [
+        ik.chord_length,
+        ik.cable_length,
+        ik.sag_length,
+        ik.tension_anchor,
+        ik.tension_effector,
+        result.sag_predicted,
+        result.error,
+    ]
     errors = list(result.position_error.values())
     blank = [None] * n_cables
     for node in range(path.nodes.shape[0]):
         time = None if path.time is None else float(path.time[node])
-        row: list[Any] = [index, name, node, *map(float, path.nodes[node]), time,
-                          int(path.segment[node]), bool(result.in_workspace[node]),
-                          str(status[node])]
+        row: list[Any] = [
+            index,
+            name,
+            node,
+            *map(float, path.nodes[node]),
+            time,
+            int(path.segment[node]),
+            bool(result.in_workspace[node]),
+            str(status[node]),
+        ]
         for values in columns:
             row += _cells(values, node) if values is not None else blank
         for error in errors:
@@ -198,8 +273,13 @@ def write_csv_rows(writer: Any, index: int, name: str, result: TrajectoryEvaluat
         writer.writerow(["" if cell is None else cell for cell in row])
 
 
-def json_path(robot_id: str, request: TrajectoryBatchRequest, index: int, name: str,
-              result: TrajectoryEvaluation) -> bytes:
+def json_path(
+    robot_id: str,
+    request: TrajectoryBatchRequest,
+    index: int,
+    name: str,
+    result: TrajectoryEvaluation,
+) -> bytes:
     """One path's entry of ``results.json``."""
     from service.trajectories.service import columns
 
@@ -215,15 +295,21 @@ class ArtifactWriter:
     path's object, commas, and its closing.
     """
 
-    def __init__(self, robot_id: str, request: TrajectoryBatchRequest, n_cables: int,
-                 directory: str | None = None) -> None:
+    def __init__(
+        self,
+        robot_id: str,
+        request: TrajectoryBatchRequest,
+        n_cables: int,
+        directory: str | None = None,
+    ) -> None:
         self.request, self.robot_id, self.n_cables = request, robot_id, n_cables
         self.files: dict[str, IO[bytes]] = {
-            name: tempfile.TemporaryFile(prefix="cdpr-batch-", dir=directory)
-            for name in ARTIFACTS}
+            name: tempfile.TemporaryFile(prefix="cdpr-batch-", dir=directory) for name in ARTIFACTS
+        }
         # newline="": the csv module's "\n" rows are written as they are.
-        self._text = io.TextIOWrapper(self.files["results.csv"], encoding="utf-8", newline="",
-                                      write_through=True)
+        self._text = io.TextIOWrapper(
+            self.files["results.csv"], encoding="utf-8", newline="", write_through=True
+        )
         self._csv = csv.writer(self._text, lineterminator="\n")
         self._csv.writerow(csv_header(n_cables, request.position_error))
         self.files["results.json"].write(b'{"robot_id":' + dumps(robot_id) + b',"paths":[')

@@ -18,15 +18,27 @@ from service.trajectories import batch
 router = APIRouter(prefix="/api/v1/robots", tags=["trajectories"], route_class=AuthenticatedRoute)
 
 
-@router.post("/{robot_id}/trajectories/batches", status_code=202, response_model=JobSubmitted,
-             responses=problem_responses(400, 401, 403, 404, 413, 422))
-async def submit_batch(body: batch.TrajectoryBatchRequest, principal: WritePrincipal,
-                       loaded: RobotDep, db: DatabaseDep, settings: SettingsDep,
-                       enqueue: EnqueueDep, surrogates: SurrogateDep) -> FastJSONResponse:
+@router.post(
+    "/{robot_id}/trajectories/batches",
+    status_code=202,
+    response_model=JobSubmitted,
+    responses=problem_responses(400, 401, 403, 404, 413, 422),
+)
+async def submit_batch(
+    body: batch.TrajectoryBatchRequest,
+    principal: WritePrincipal,
+    loaded: RobotDep,
+    db: DatabaseDep,
+    settings: SettingsDep,
+    enqueue: EnqueueDep,
+    surrogates: SurrogateDep,
+) -> FastJSONResponse:
     """Evaluate many paths in the background. Every path is checked now (a bad one is a 422
     naming `paths.<index>`); the job's result has each path's summary, and its artifacts
     `results.csv` and `results.json` every node."""
     job = await run_in_threadpool(
-        lambda: batch.submit(db, settings, enqueue, principal, loaded=loaded, request=body,
-                             surrogates=surrogates))
+        lambda: batch.submit(
+            db, settings, enqueue, principal, loaded=loaded, request=body, surrogates=surrogates
+        )
+    )
     return FastJSONResponse({"job_id": job.id}, status_code=202)

@@ -42,12 +42,22 @@ def evaluate_batch(ctx: JobContext) -> Commit:
             ctx.check()
             result = evaluate_path(robot, batch.single(request, index), path, surrogate)
             writer.add(index, names[index], result)
-            summaries.append({"name": names[index], "n_nodes": int(path.nodes.shape[0]),
-                              "summary": result.summary})
+            summaries.append(
+                {
+                    "name": names[index],
+                    "n_nodes": int(path.nodes.shape[0]),
+                    "summary": result.summary,
+                }
+            )
             del result
             done += path.nodes.shape[0]
-            ctx.progress(fraction=done / total, paths_done=index + 1, paths_total=len(paths),
-                         nodes_done=done, nodes_total=total)
+            ctx.progress(
+                fraction=done / total,
+                paths_done=index + 1,
+                paths_total=len(paths),
+                nodes_done=done,
+                nodes_total=total,
+            )
         files = writer.finish()
     except BaseException:
         writer.close()
@@ -56,12 +66,17 @@ def evaluate_batch(ctx: JobContext) -> Commit:
     def commit(session: Session) -> dict[str, Any]:
         for name, file in files.items():
             file.seek(0)
-            store_artifact(session, job_id=ctx.job_id, name=name,
-                           media_type=batch.ARTIFACTS[name], file=file)
-        return {"robot_id": robot_id, "paths": len(paths), "nodes": total,
-                "surrogate": ctx.params.get("surrogate"), "summaries": summaries,
-                "artifacts": {name: f"/api/v1/jobs/{ctx.job_id}/artifacts/{name}"
-                              for name in files}}
+            store_artifact(
+                session, job_id=ctx.job_id, name=name, media_type=batch.ARTIFACTS[name], file=file
+            )
+        return {
+            "robot_id": robot_id,
+            "paths": len(paths),
+            "nodes": total,
+            "surrogate": ctx.params.get("surrogate"),
+            "summaries": summaries,
+            "artifacts": {name: f"/api/v1/jobs/{ctx.job_id}/artifacts/{name}" for name in files},
+        }
 
     return commit
 
@@ -70,8 +85,15 @@ def evaluate_batch(ctx: JobContext) -> Commit:
 STORE_CHUNK = 4 << 20
 
 
-def store_artifact(session: Session, *, job_id: str, name: str, media_type: str,
-                   file: IO[bytes], chunk: int = STORE_CHUNK) -> int:
+def store_artifact(
+    session: Session,
+    *,
+    job_id: str,
+    name: str,
+    media_type: str,
+    file: IO[bytes],
+    chunk: int = STORE_CHUNK,
+) -> int:
     """Insert one artifact row whose ``data`` is the rest of ``file``, copied ``chunk`` bytes at
     a time, in the session's transaction; its size.
 
@@ -87,12 +109,20 @@ def store_artifact(session: Session, *, job_id: str, name: str, media_type: str,
     dialect = connection.dialect.name
     created = utc_now()
     if dialect == "sqlite":
-        session.execute(insert(JobArtifact).values(
-            job_id=job_id, name=name, media_type=media_type, data=func.zeroblob(size),
-            created_at=created))
+        session.execute(
+            insert(JobArtifact).values(
+                job_id=job_id,
+                name=name,
+                media_type=media_type,
+                data=func.zeroblob(size),
+                created_at=created,
+            )
+        )
         rowid: int = session.execute(
-            select(text("rowid")).select_from(JobArtifact)
-            .where(JobArtifact.job_id == job_id, JobArtifact.name == name)).scalar_one()
+            select(text("rowid"))
+            .select_from(JobArtifact)
+            .where(JobArtifact.job_id == job_id, JobArtifact.name == name)
+        ).scalar_one()
         raw = connection.connection.driver_connection
         assert raw is not None
         with raw.blobopen("job_artifacts", "data", rowid) as blob:
@@ -102,24 +132,35 @@ def store_artifact(session: Session, *, job_id: str, name: str, media_type: str,
         raw = connection.connection.driver_connection
         assert raw is not None
         fields = [_copy_text(job_id), _copy_text(name), _copy_text(media_type)]
-        with raw.cursor() as cursor, cursor.copy(
-                "COPY job_artifacts (job_id, name, media_type, created_at, data) "
-                "FROM STDIN") as copy:
+        with (
+            raw.cursor() as cursor,
+            cursor.copy(
+                "COPY job_artifacts (job_id, name, media_type, created_at, data) FROM STDIN"
+            ) as copy,
+        ):
             copy.write("\t".join([*fields, created.isoformat()]).encode() + b"\t\\\\x")
             while data := file.read(chunk):
                 copy.write(data.hex().encode("ascii"))
             copy.write(b"\n")
     else:  # pragma: no cover - the service runs on SQLite or PostgreSQL
-        session.add(JobArtifact(job_id=job_id, name=name, media_type=media_type,
-                                data=file.read(), created_at=created))
+        session.add(
+            JobArtifact(
+                job_id=job_id,
+                name=name,
+                media_type=media_type,
+                data=file.read(),
+                created_at=created,
+            )
+        )
         session.flush()
     return size
 
 
 def _copy_text(value: str) -> str:
     """A value in COPY's text format (backslash, tab and line ends escaped)."""
-    return (value.replace("\\", "\\\\").replace("\t", "\\t").replace("\n", "\\n")
-            .replace("\r", "\\r"))
+    return (
+        value.replace("\\", "\\\\").replace("\t", "\\t").replace("\n", "\\n").replace("\r", "\\r")
+    )
 
 
 def _surrogate(session: Session, ctx: JobContext, robot: Robot) -> Any:
@@ -129,7 +170,6 @@ def _surrogate(session: Session, ctx: JobContext, robot: Robot) -> Any:
         return None
     principal = Principal.system(ctx.team_id, scope="read")
     try:
-        return surrogates.load(session, principal, f"{pinned['name']}/{pinned['version']}",
-                               robot)
+        return surrogates.load(session, principal, f"{pinned['name']}/{pinned['version']}", robot)
     except ServiceError as error:
         raise JobFailed(error.detail) from None

@@ -18,8 +18,7 @@ from service.robots.deps import RobotDep
 from service.trajectories import service
 from service.trajectories.schemas import TrajectoryRequest
 
-router = APIRouter(prefix="/api/v1/robots", tags=["trajectories"],
-                   route_class=AuthenticatedRoute)
+router = APIRouter(prefix="/api/v1/robots", tags=["trajectories"], route_class=AuthenticatedRoute)
 
 # A plot of more nodes than this is refused (413): rendering is far slower than solving.
 MAX_PLOT_NODES = 20_000
@@ -27,9 +26,13 @@ MAX_PLOT_NODES = 20_000
 
 @router.post(
     "/{robot_id}/trajectories/evaluate",
-    responses={**problem_responses(400, 401, 403, 404, 413, 422),
-               200: {"content": {"application/json": {}, "image/png": {}},
-                     "description": "Per-node columns and a summary, or the plot as PNG"}},
+    responses={
+        **problem_responses(400, 401, 403, 404, 413, 422),
+        200: {
+            "content": {"application/json": {}, "image/png": {}},
+            "description": "Per-node columns and a summary, or the plot as PNG",
+        },
+    },
 )
 async def evaluate_trajectory(
     body: TrajectoryRequest,
@@ -38,9 +41,13 @@ async def evaluate_trajectory(
     settings: SettingsDep,
     surrogates: SurrogateDep,
     format: Annotated[Literal["json", "png"], Query(description="json or a PNG plot")] = "json",
-    plot: Annotated[Literal["sag", "lengths", "tensions", "position_error"], Query(
-        description="Which plot, with format=png (`position_error`: mm, one line per model "
-        "of the body's `position_error`)")] = "sag",
+    plot: Annotated[
+        Literal["sag", "lengths", "tensions", "position_error"],
+        Query(
+            description="Which plot, with format=png (`position_error`: mm, one line per model "
+            "of the body's `position_error`)"
+        ),
+    ] = "sag",
 ) -> Response:
     """Solve every node of a path (nodes outside the workspace are flagged, not dropped); with
     `surrogate`, compare its sag (the methods left out are then the surrogate's; one set to
@@ -48,17 +55,17 @@ async def evaluate_trajectory(
     cable model's lengths put the end effector from every node."""
     service.check_position_error(body.position_error, body.surrogate is not None)
     if format == "png" and plot == "position_error" and not body.position_error:
-        raise InvalidInput.at(("query", "plot"), "`plot=position_error` needs the models in "
-                                                 "the body's `position_error`")
+        raise InvalidInput.at(
+            ("query", "plot"),
+            "`plot=position_error` needs the models in the body's `position_error`",
+        )
     surrogate: Surrogate | None = None
     if body.surrogate is not None:
         surrogate = await surrogates.for_request(principal, body.surrogate, loaded.robot)
-        body = with_surrogate_physics(body, surrogate,
-                                      allow_mismatch=body.allow_physics_mismatch)
+        body = with_surrogate_physics(body, surrogate, allow_mismatch=body.allow_physics_mismatch)
     limit = MAX_PLOT_NODES if format == "png" else settings.max_poses
     result = await run_in_threadpool(service.run, loaded.robot, body, limit, surrogate)
     if format == "png":
         image = await run_in_threadpool(service.png, result, plot, loaded.robot)
         return Response(image, media_type="image/png")
-    return Response(dumps(service.columns(result, loaded.id, body)),
-                    media_type="application/json")
+    return Response(dumps(service.columns(result, loaded.id, body)), media_type="application/json")

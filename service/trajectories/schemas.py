@@ -25,20 +25,28 @@ POSITION_ERROR_DESCRIPTION = (
     "winches pay out that model's lengths (`straight` chords, the `decoupled` statics' L0, the "
     "`surrogate`'s chord plus predicted sag, or `coupled`, exact: zero to rounding), and its "
     "distance to the node, m. `surrogate` needs `surrogate`. Each model costs about one forward "
-    "kinematics per node (a few ms per 100 nodes)")
+    "kinematics per node (a few ms per 100 nodes)"
+)
 
 
 class EllipsePath(StrictModel):
     """Seed eq. 7: x = cx + a sin t, y = cy + b cos t, z = cz, ``nodes`` steps of t in [0, 2 pi)."""
 
     type: Literal["ellipse"] = Field(description="`ellipse`")
-    center: Point = Field(default_factory=lambda: [0.0, 0.0, 1.0],
-                          description="[cx, cy, cz], m (default: the seed's, [0, 0, 1])")
+    center: Point = Field(
+        default_factory=lambda: [0.0, 0.0, 1.0],
+        description="[cx, cy, cz], m (default: the seed's, [0, 0, 1])",
+    )
     radii: Annotated[list[Length], Field(min_length=2, max_length=2)] = Field(
         default_factory=lambda: [2.8, 1.5],
-        description="[a, b] along x and y, m (default: the seed's, [2.8, 1.5])")
-    nodes: int = Field(default=360, ge=3, le=MAX_PATH_NODES,
-                       description="Nodes along the curve, evenly spaced in t")
+        description="[a, b] along x and y, m (default: the seed's, [2.8, 1.5])",
+    )
+    nodes: int = Field(
+        default=360,
+        ge=3,
+        le=MAX_PATH_NODES,
+        description="Nodes along the curve, evenly spaced in t",
+    )
 
 
 class WaypointsPath(StrictModel):
@@ -46,13 +54,18 @@ class WaypointsPath(StrictModel):
     ``nodes_per_segment`` pieces (give exactly one)."""
 
     type: Literal["waypoints"] = Field(description="`waypoints`")
-    points: list[Point] = Field(min_length=2, max_length=10_000,
-                                description="The waypoints [x, y, z], m, in order")
-    step: Length | None = Field(default=None, description="Cut each segment every `step` m "
-                                "(or give `nodes_per_segment`)")
-    nodes_per_segment: int | None = Field(default=None, ge=1, le=MAX_PATH_NODES,
-                                          description="Cut each segment into this many pieces "
-                                          "(or give `step`)")
+    points: list[Point] = Field(
+        min_length=2, max_length=10_000, description="The waypoints [x, y, z], m, in order"
+    )
+    step: Length | None = Field(
+        default=None, description="Cut each segment every `step` m (or give `nodes_per_segment`)"
+    )
+    nodes_per_segment: int | None = Field(
+        default=None,
+        ge=1,
+        le=MAX_PATH_NODES,
+        description="Cut each segment into this many pieces (or give `step`)",
+    )
 
 
 class TableIIPath(StrictModel):
@@ -66,57 +79,94 @@ class NodesPath(StrictModel):
     """Explicit nodes, optionally with their times (s, increasing)."""
 
     type: Literal["nodes"] = Field(description="`nodes`")
-    nodes: list[Point] = Field(min_length=1, max_length=MAX_PATH_NODES,
-                               description="The nodes [x, y, z], m, in order")
+    nodes: list[Point] = Field(
+        min_length=1, max_length=MAX_PATH_NODES, description="The nodes [x, y, z], m, in order"
+    )
     time: list[Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e9)]] | None = Field(
-        default=None, description="The time of each node, s, increasing (one per node); "
-        "null: untimed (a `timing` replaces these times)")
+        default=None,
+        description="The time of each node, s, increasing (one per node); "
+        "null: untimed (a `timing` replaces these times)",
+    )
 
 
-PathSpec = Annotated[EllipsePath | WaypointsPath | TableIIPath | NodesPath,
-                     Field(discriminator="type")]
+PathSpec = Annotated[
+    EllipsePath | WaypointsPath | TableIIPath | NodesPath, Field(discriminator="type")
+]
 
 
 class Timing(StrictModel):
     """Constant speed along the arc length or, with ``acceleration``, a trapezoidal profile."""
 
     speed: Rate = Field(description="Cruise speed along the path, m/s")
-    acceleration: Rate | None = Field(default=None, description="Acceleration and deceleration "
-                                      "of a trapezoidal profile from rest to rest (triangular "
-                                      "if the path is too short to reach `speed`), m/s^2; "
-                                      "null: constant speed")
+    acceleration: Rate | None = Field(
+        default=None,
+        description="Acceleration and deceleration "
+        "of a trapezoidal profile from rest to rest (triangular "
+        "if the path is too short to reach `speed`), m/s^2; "
+        "null: constant speed",
+    )
 
 
 class TrajectoryRequest(IKMethods, StrictModel):
     """A path to evaluate exactly and, with ``surrogate``, by a registered model."""
 
-    model_config = ConfigDict(json_schema_extra={"examples": [
-        {"path": {"type": "ellipse", "center": [0, 0, 1], "radii": [2.8, 1.5], "nodes": 360}},
-        {"path": {"type": "table_ii", "step": 0.05}, "timing": {"speed": 0.5,
-                                                               "acceleration": 1.0},
-         "position_error": ["straight", "decoupled"]},
-        {"path": {"type": "waypoints", "points": [[0, 0, 1], [2, 1, 1.5], [2, -1, 2]],
-                  "step": 0.1},
-         "surrogate": "paper-sag@production"},
-        {"path": {"type": "nodes", "nodes": [[0, 0, 1], [0.5, 0, 1], [1, 0, 1]],
-                  "time": [0, 1, 2]},
-         "tension_method": "min_norm", "statics": "coupled"},
-    ]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "path": {
+                        "type": "ellipse",
+                        "center": [0, 0, 1],
+                        "radii": [2.8, 1.5],
+                        "nodes": 360,
+                    }
+                },
+                {
+                    "path": {"type": "table_ii", "step": 0.05},
+                    "timing": {"speed": 0.5, "acceleration": 1.0},
+                    "position_error": ["straight", "decoupled"],
+                },
+                {
+                    "path": {
+                        "type": "waypoints",
+                        "points": [[0, 0, 1], [2, 1, 1.5], [2, -1, 2]],
+                        "step": 0.1,
+                    },
+                    "surrogate": "paper-sag@production",
+                },
+                {
+                    "path": {
+                        "type": "nodes",
+                        "nodes": [[0, 0, 1], [0.5, 0, 1], [1, 0, 1]],
+                        "time": [0, 1, 2],
+                    },
+                    "tension_method": "min_norm",
+                    "statics": "coupled",
+                },
+            ]
+        }
+    )
 
-    path: PathSpec = Field(description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "
-                           "`type`)")
-    timing: Timing | None = Field(default=None, description="Times the path along its arc "
-                                  "length (replacing any `time` of `nodes`); the answer then "
-                                  "has `time` and `cable_speed`. Null: untimed unless `nodes` "
-                                  "carry `time`")
+    path: PathSpec = Field(description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by `type`)")
+    timing: Timing | None = Field(
+        default=None,
+        description="Times the path along its arc "
+        "length (replacing any `time` of `nodes`); the answer then "
+        "has `time` and `cable_speed`. Null: untimed unless `nodes` "
+        "carry `time`",
+    )
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
-    allow_physics_mismatch: bool = Field(default=False,
-                                         description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION)
+    allow_physics_mismatch: bool = Field(
+        default=False, description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION
+    )
     jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = Field(
-        default=None, description="N; default: ten times each cable's median change along "
-        "the path, and at least 1 % of the tension range")
+        default=None,
+        description="N; default: ten times each cable's median change along "
+        "the path, and at least 1 % of the tension range",
+    )
     position_error: list[PositionModel] = Field(
-        default_factory=list, max_length=4, description=POSITION_ERROR_DESCRIPTION)
+        default_factory=list, max_length=4, description=POSITION_ERROR_DESCRIPTION
+    )
 
 
 __all__ = ["Coordinate", "TrajectoryRequest"]

@@ -30,19 +30,28 @@ from service.trajectories.schemas import (
     WaypointsPath,
 )
 
-PLOTS = {"sag": plots.trajectory_sag, "lengths": plots.trajectory_lengths,
-         "tensions": plots.trajectory_tensions,
-         "position_error": plots.position_error_along_path}
+PLOTS = {
+    "sag": plots.trajectory_sag,
+    "lengths": plots.trajectory_lengths,
+    "tensions": plots.trajectory_tensions,
+    "position_error": plots.position_error_along_path,
+}
 
 
-def check_position_error(models: Sequence[str], has_surrogate: bool,
-                         loc: tuple[str | int, ...] = ("body", "position_error")) -> None:
+def check_position_error(
+    models: Sequence[str],
+    has_surrogate: bool,
+    loc: tuple[str | int, ...] = ("body", "position_error"),
+) -> None:
     """422 naming ``position_error`` for a model named twice, or ``surrogate`` without one."""
     if len(set(models)) != len(models):
         raise InvalidInput.at(loc, f"`position_error` names a model twice: {list(models)}")
     if "surrogate" in models and not has_surrogate:
-        raise InvalidInput.at(loc, "`position_error` includes 'surrogate': give the "
-                                   "`surrogate` whose predicted lengths to follow")
+        raise InvalidInput.at(
+            loc,
+            "`position_error` includes 'surrogate': give the "
+            "`surrogate` whose predicted lengths to follow",
+        )
 
 
 def _refuse_many_pieces(points: Any, step: float, max_nodes: int) -> None:
@@ -51,8 +60,10 @@ def _refuse_many_pieces(points: Any, step: float, max_nodes: int) -> None:
     with np.errstate(over="ignore"):  # a subnormal step: infinitely many pieces
         count = float(np.sum(np.ceil(lengths / step)))
     if not np.isfinite(count) or count > max_nodes:
-        raise PayloadTooLarge(f"`path.step` {step!r} cuts the path into more than "
-                              f"{max_nodes} nodes, the limit per request")
+        raise PayloadTooLarge(
+            f"`path.step` {step!r} cuts the path into more than "
+            f"{max_nodes} nodes, the limit per request"
+        )
 
 
 def build_path(request: TrajectoryRequest, max_nodes: int) -> Path:
@@ -65,8 +76,9 @@ def build_path(request: TrajectoryRequest, max_nodes: int) -> Path:
         if isinstance(spec, EllipsePath):
             path = ellipse(center=spec.center, radii=spec.radii, nodes=spec.nodes)
         elif isinstance(spec, WaypointsPath):
-            path = waypoint_path(np.array(spec.points), step=spec.step,
-                                 nodes_per_segment=spec.nodes_per_segment)
+            path = waypoint_path(
+                np.array(spec.points), step=spec.step, nodes_per_segment=spec.nodes_per_segment
+            )
         elif isinstance(spec, TableIIPath):
             path = table_ii(step=spec.step)
         else:
@@ -75,34 +87,45 @@ def build_path(request: TrajectoryRequest, max_nodes: int) -> Path:
     except ValueError as error:
         raise invalid_from_value_error(error, prefix=("body", "path")) from None
     if path.nodes.shape[0] > max_nodes:
-        raise PayloadTooLarge(f"`path` has {path.nodes.shape[0]} nodes; the limit per request "
-                              f"is {max_nodes}")
+        raise PayloadTooLarge(
+            f"`path` has {path.nodes.shape[0]} nodes; the limit per request is {max_nodes}"
+        )
     if request.timing is not None:
         try:
-            path = with_timing(path, speed=request.timing.speed,
-                               acceleration=request.timing.acceleration)
+            path = with_timing(
+                path, speed=request.timing.speed, acceleration=request.timing.acceleration
+            )
         except ValueError as error:
             raise invalid_from_value_error(error, prefix=("body", "timing")) from None
     return path
 
 
-def run(robot: Robot, request: TrajectoryRequest, max_nodes: int,
-        surrogate: SagModel | None = None) -> TrajectoryEvaluation:
+def run(
+    robot: Robot, request: TrajectoryRequest, max_nodes: int, surrogate: SagModel | None = None
+) -> TrajectoryEvaluation:
     return evaluate_path(robot, request, build_path(request, max_nodes), surrogate)
 
 
-def evaluate_path(robot: Robot, request: TrajectoryRequest, path: Path,
-                  surrogate: SagModel | None = None) -> TrajectoryEvaluation:
+def evaluate_path(
+    robot: Robot, request: TrajectoryRequest, path: Path, surrogate: SagModel | None = None
+) -> TrajectoryEvaluation:
     """``path`` solved with the request's methods (and compared with ``surrogate``)."""
     with np.errstate(all="ignore"):
-        return evaluate(robot, path, cable_model=request.cable_model,
-                        tension_method=request.tension_method, statics=request.statics,
-                        surrogate=surrogate, jump_threshold=request.jump_threshold,
-                        position_error=tuple(request.position_error))
+        return evaluate(
+            robot,
+            path,
+            cable_model=request.cable_model,
+            tension_method=request.tension_method,
+            statics=request.statics,
+            surrogate=surrogate,
+            jump_threshold=request.jump_threshold,
+            position_error=tuple(request.position_error),
+        )
 
 
-def columns(result: TrajectoryEvaluation, robot_id: str,
-            request: TrajectoryRequest) -> dict[str, Any]:
+def columns(
+    result: TrajectoryEvaluation, robot_id: str, request: TrajectoryRequest
+) -> dict[str, Any]:
     """Per-node columns (lists indexed by node) and the summary, ready for orjson."""
     ik = result.ik
     out: dict[str, Any] = {
@@ -116,9 +139,18 @@ def columns(result: TrajectoryEvaluation, robot_id: str,
         "segment": result.path.segment.tolist(),
         "time": result.path.time,
         "in_workspace": result.in_workspace.tolist(),
-        **ik.to_columns(("status", "chord_length", "cable_length", "sag_length",
-                         "max_deflection", "tension_effector", "tension_anchor"),
-                        as_lists=False),
+        **ik.to_columns(
+            (
+                "status",
+                "chord_length",
+                "cable_length",
+                "sag_length",
+                "max_deflection",
+                "tension_effector",
+                "tension_anchor",
+            ),
+            as_lists=False,
+        ),
         "cable_speed": result.cable_speed,
         # orjson serialises C-contiguous arrays only.
         "sag_predicted": _contiguous(result.sag_predicted),
@@ -136,11 +168,15 @@ def position_columns(result: TrajectoryEvaluation) -> dict[str, dict[str, Any]]:
     ``status`` (n,) — arrays for orjson, NaN (null) where the node has none."""
     positioning = result.positioning
     assert positioning is not None
-    return {model: {"status": positioning.status[model].tolist(),
-                    "position_error": np.ascontiguousarray(positioning.error[model]),
-                    "offset": np.ascontiguousarray(positioning.offset[model]),
-                    "reached": np.ascontiguousarray(positioning.reached[model])}
-            for model in positioning.models}
+    return {
+        model: {
+            "status": positioning.status[model].tolist(),
+            "position_error": np.ascontiguousarray(positioning.error[model]),
+            "offset": np.ascontiguousarray(positioning.offset[model]),
+            "reached": np.ascontiguousarray(positioning.reached[model]),
+        }
+        for model in positioning.models
+    }
 
 
 def _contiguous(values: np.ndarray | None) -> np.ndarray | None:
@@ -152,6 +188,8 @@ def png(result: TrajectoryEvaluation, plot: str, robot: Robot | None = None) -> 
     if plot == "tensions":
         return plots.to_png(plots.trajectory_tensions(result, robot))
     if plot == "position_error" and result.positioning is None:
-        raise InvalidInput.at(("query", "plot"), "`plot=position_error` needs the models in "
-                                                 "the body's `position_error`")
+        raise InvalidInput.at(
+            ("query", "plot"),
+            "`plot=position_error` needs the models in the body's `position_error`",
+        )
     return plots.to_png(PLOTS[plot](result))

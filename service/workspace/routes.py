@@ -33,15 +33,26 @@ def stoppable(should_stop: StopReason, work: Callable[..., T], *args: Any, **kwa
 router = APIRouter(prefix="/api/v1/robots", tags=["robots"])
 
 
-@router.get("/{robot_id}/workspace",
-            responses={**problem_responses(401, 403, 404, 422, 503, 504),
-                       200: {"content": {"application/json": {}, "image/png": {}},
-                             "description": "The grid and which points are feasible, or a 3-D "
-                                            "plot of the feasible points as PNG; with "
-                                            "`quantity=position_error`, the error at each "
-                                            "point, or a slice's heatmap in mm as PNG"}})
-async def robot_workspace(loaded: RobotDep, principal: ReadPrincipal, surrogates: SurrogateDep,
-                          query: Annotated[WorkspaceQuery, Query()], request: Request) -> Response:
+@router.get(
+    "/{robot_id}/workspace",
+    responses={
+        **problem_responses(401, 403, 404, 422, 503, 504),
+        200: {
+            "content": {"application/json": {}, "image/png": {}},
+            "description": "The grid and which points are feasible, or a 3-D "
+            "plot of the feasible points as PNG; with "
+            "`quantity=position_error`, the error at each "
+            "point, or a slice's heatmap in mm as PNG",
+        },
+    },
+)
+async def robot_workspace(
+    loaded: RobotDep,
+    principal: ReadPrincipal,
+    surrogates: SurrogateDep,
+    query: Annotated[WorkspaceQuery, Query()],
+    request: Request,
+) -> Response:
     """The wrench-feasible workspace (seed Fig. 3): an nx × ny × nz grid over the robot's
     `workspace_box`, each point solved; `feasible` is indexed like `points`. With
     `quantity=position_error`: the positioning error of `model` at each feasible point
@@ -54,39 +65,74 @@ async def robot_workspace(loaded: RobotDep, principal: ReadPrincipal, surrogates
     if query.quantity == "position_error":
         return await _position_error(loaded, principal, surrogates, query, shape, pool, request)
     methods = query.model_dump(include={"cable_model", "tension_method", "statics"})
-    cost = estimate_ik_seconds(shape[0] * shape[1] * shape[2], loaded.robot.n_cables,
-                               query.cable_model, query.statics)
+    cost = estimate_ik_seconds(
+        shape[0] * shape[1] * shape[2], loaded.robot.n_cables, query.cable_model, query.statics
+    )
     if query.format == "png":
-        image = await pool.run(lambda stop: stoppable(stop, service.workspace_png, loaded.robot,
-                                                      shape, **methods),
-                               cost=cost, request=request)
+        image = await pool.run(
+            lambda stop: stoppable(stop, service.workspace_png, loaded.robot, shape, **methods),
+            cost=cost,
+            request=request,
+        )
         return Response(image, media_type="image/png")
-    grid = await pool.run(lambda stop: stoppable(stop, service.workspace_grid, loaded.robot,
-                                                 shape, **methods),
-                          cost=cost, request=request)
+    grid = await pool.run(
+        lambda stop: stoppable(stop, service.workspace_grid, loaded.robot, shape, **methods),
+        cost=cost,
+        request=request,
+    )
     return Response(dumps({"robot_id": loaded.id, **grid}), media_type="application/json")
 
 
-async def _position_error(loaded: LoadedRobot, principal: Principal, surrogates: Surrogates,
-                          query: WorkspaceQuery, shape: tuple[int, int, int], pool: ComputePool,
-                          request: Request) -> Response:
+async def _position_error(
+    loaded: LoadedRobot,
+    principal: Principal,
+    surrogates: Surrogates,
+    query: WorkspaceQuery,
+    shape: tuple[int, int, int],
+    pool: ComputePool,
+    request: Request,
+) -> Response:
     surrogate: Surrogate | None = None
     if query.model == "surrogate":
         if query.surrogate is None:
-            raise InvalidInput.at(("query", "surrogate"), "`model=surrogate` needs the "
-                                                          "`surrogate` whose lengths to follow")
+            raise InvalidInput.at(
+                ("query", "surrogate"),
+                "`model=surrogate` needs the `surrogate` whose lengths to follow",
+            )
         surrogate = await surrogates.for_request(principal, query.surrogate, loaded.robot)
     methods = query.model_dump(include={"tension_method", "statics"})
     # The exact IK of every point, the model's lengths, then forward kinematics of the sagging
     # cables: costed as two catenary solves per point with the query's statics.
-    cost = 2.0 * estimate_ik_seconds(shape[0] * shape[1] * shape[2], loaded.robot.n_cables,
-                                     "catenary", query.statics)
+    cost = 2.0 * estimate_ik_seconds(
+        shape[0] * shape[1] * shape[2], loaded.robot.n_cables, "catenary", query.statics
+    )
     if query.format == "png":
-        image = await pool.run(lambda stop: stoppable(
-            stop, service.position_error_png, loaded.robot, shape, query.model,
-            surrogate=surrogate, z=query.z, **methods), cost=cost, request=request)
+        image = await pool.run(
+            lambda stop: stoppable(
+                stop,
+                service.position_error_png,
+                loaded.robot,
+                shape,
+                query.model,
+                surrogate=surrogate,
+                z=query.z,
+                **methods,
+            ),
+            cost=cost,
+            request=request,
+        )
         return Response(image, media_type="image/png")
-    grid = await pool.run(lambda stop: stoppable(
-        stop, service.position_error_grid, loaded.robot, shape, query.model,
-        surrogate=surrogate, **methods), cost=cost, request=request)
+    grid = await pool.run(
+        lambda stop: stoppable(
+            stop,
+            service.position_error_grid,
+            loaded.robot,
+            shape,
+            query.model,
+            surrogate=surrogate,
+            **methods,
+        ),
+        cost=cost,
+        request=request,
+    )
     return Response(dumps({"robot_id": loaded.id, **grid}), media_type="application/json")

@@ -25,20 +25,32 @@ class WorkspaceQuery(IKMethods, WorkspaceGrid):
 
     # The one method default that differs from IKMethods': this route has always drawn the
     # straight-cable workspace (as `cdpr.workspace.is_feasible` and `plots.workspace` do).
-    cable_model: CableModel = Field(default="straight", description=(
-        "`straight` (the default here: the paper's workspace) or `catenary` (docs/physics.md)"))
+    cable_model: CableModel = Field(
+        default="straight",
+        description=(
+            "`straight` (the default here: the paper's workspace) or `catenary` (docs/physics.md)"
+        ),
+    )
     quantity: Literal["feasible", "position_error"] = Field(
-        default="feasible", description="`feasible`: which points are wrench-feasible; "
+        default="feasible",
+        description="`feasible`: which points are wrench-feasible; "
         "`position_error`: the positioning error of `model` at each feasible point, m (where "
         "the end effector settles, exact sagging cables, when the winches pay out that "
-        "model's lengths; feasible: the catenary's `statics` solves the point)")
+        "model's lengths; feasible: the catenary's `statics` solves the point)",
+    )
     model: Literal["straight", "decoupled", "surrogate", "coupled"] = Field(
-        default="decoupled", description="With `quantity=position_error`: the cable model "
-        "whose lengths are paid out (`surrogate` needs `surrogate`)")
+        default="decoupled",
+        description="With `quantity=position_error`: the cable model "
+        "whose lengths are paid out (`surrogate` needs `surrogate`)",
+    )
     surrogate: SurrogateRef | None = Field(
-        default=None, description="With `model=surrogate`: the registered model "
-        "(`name@alias` or `name/version`)")
-    z: Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE,
-                              le=MAX_COORDINATE)] | None = Field(
-        default=None, description="With `quantity=position_error&format=png`: the height of "
-        "the horizontal slice drawn (the grid layer nearest it), m; default: the middle layer")
+        default=None,
+        description="With `model=surrogate`: the registered model (`name@alias` or `name/version`)",
+    )
+    z: (
+        Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)] | None
+    ) = Field(
+        default=None,
+        description="With `quantity=position_error&format=png`: the height of "
+        "the horizontal slice drawn (the grid layer nearest it), m; default: the middle layer",
+    )

@@ -36,8 +36,7 @@ def _floats(low: float, high: float) -> st.SearchStrategy[float]:
 
 
 @st.composite
-def cables(draw: st.DrawFn, *, elastic: bool | None = None, massless: bool | None = None
-           ) -> Cable:
+def cables(draw: st.DrawFn, *, elastic: bool | None = None, massless: bool | None = None) -> Cable:
     if massless is None:
         density = draw(st.one_of(st.just(0.0), _floats(0.01, 1.0)))
     elif massless:
@@ -50,9 +49,15 @@ def cables(draw: st.DrawFn, *, elastic: bool | None = None, massless: bool | Non
 
 
 @st.composite
-def robots(draw: st.DrawFn, *, min_cables: int = 3, max_cables: int = 8,
-           elastic: bool | None = None, massless: bool | None = False,
-           overrides: bool = True) -> Robot:
+def robots(
+    draw: st.DrawFn,
+    *,
+    min_cables: int = 3,
+    max_cables: int = 8,
+    elastic: bool | None = None,
+    massless: bool | None = False,
+    overrides: bool = True,
+) -> Robot:
     """A random valid robot; ``massless=None`` lets the density be 0 or positive."""
     m = draw(st.integers(min_cables, max_cables))
     size = draw(_floats(1.0, 5.0))
@@ -63,8 +68,13 @@ def robots(draw: st.DrawFn, *, min_cables: int = 3, max_cables: int = 8,
     anchors = []
     for i in range(m):
         angle = theta0 + (i + jitter[i]) * 2 * math.pi / m
-        anchors.append((size * radii[i] * math.cos(angle), size * radii[i] * math.sin(angle),
-                        size * heights[i]))
+        anchors.append(
+            (
+                size * radii[i] * math.cos(angle),
+                size * radii[i] * math.sin(angle),
+                size * heights[i],
+            )
+        )
     mass = draw(_floats(1.0, 200.0))
     gravity = 9.80665
     weight = mass * gravity
@@ -78,8 +88,7 @@ def robots(draw: st.DrawFn, *, min_cables: int = 3, max_cables: int = 8,
     per_cable = None
     if overrides and draw(st.booleans()):
         per_cable = tuple(
-            draw(st.one_of(st.none(), cables(elastic=elastic, massless=massless)))
-            for _ in range(m)
+            draw(st.one_of(st.none(), cables(elastic=elastic, massless=massless))) for _ in range(m)
         )
     half = BOX_HALF_WIDTH * size
     robot = Robot(
@@ -99,22 +108,29 @@ def robots(draw: st.DrawFn, *, min_cables: int = 3, max_cables: int = 8,
 
 
 @st.composite
-def poses_in_box(draw: st.DrawFn, robot: Robot, *, min_poses: int = 1, max_poses: int = 6
-                 ) -> np.ndarray:
+def poses_in_box(
+    draw: st.DrawFn, robot: Robot, *, min_poses: int = 1, max_poses: int = 6
+) -> np.ndarray:
     """(n, 3) points in the robot's workspace box (which may lie partly outside its workspace)."""
     assert robot.workspace_box is not None
     low, high = robot.workspace_box
     n = draw(st.integers(min_poses, max_poses))
-    unit = draw(st.lists(st.tuples(_floats(0.0, 1.0), _floats(0.0, 1.0), _floats(0.0, 1.0)),
-                         min_size=n, max_size=n))
+    unit = draw(
+        st.lists(
+            st.tuples(_floats(0.0, 1.0), _floats(0.0, 1.0), _floats(0.0, 1.0)),
+            min_size=n,
+            max_size=n,
+        )
+    )
     poses = low + np.array(unit, dtype=float).reshape(n, 3) * (high - low)
     note(f"poses = np.array({poses.tolist()!r})")
     return poses
 
 
 @st.composite
-def robot_and_poses(draw: st.DrawFn, *, max_poses: int = 6, **robot_options: object
-                    ) -> tuple[Robot, np.ndarray]:
+def robot_and_poses(
+    draw: st.DrawFn, *, max_poses: int = 6, **robot_options: object
+) -> tuple[Robot, np.ndarray]:
     robot = draw(robots(**robot_options))  # type: ignore[arg-type]
     poses = draw(poses_in_box(robot, max_poses=max_poses))
     # add the point below the anchors' centroid: usually inside the wrench-feasible workspace

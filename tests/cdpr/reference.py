@@ -128,8 +128,9 @@ def feasibility_margin(structure: FloatArray, wrench: FloatArray, lo: float, hi:
     a_ub = np.vstack([np.hstack([-eye, np.ones((m, 1))]), np.hstack([eye, np.ones((m, 1))])])
     b_ub = np.concatenate([-np.full(m, lo), np.full(m, hi)])
     bounds = [(None, None)] * m + [(None, (hi - lo) / 2)]
-    result = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=-wrench, bounds=bounds,
-                     method="highs")
+    result = linprog(
+        cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=-wrench, bounds=bounds, method="highs"
+    )
     if result.status == 2:
         return -math.inf
     if result.status != 0:
@@ -137,12 +138,14 @@ def feasibility_margin(structure: FloatArray, wrench: FloatArray, lo: float, hi:
     return float(result.x[-1])
 
 
-def highs_least_sum(structure: FloatArray, wrench: FloatArray, lo: float, hi: float
-                    ) -> tuple[int, float]:
+def highs_least_sum(
+    structure: FloatArray, wrench: FloatArray, lo: float, hi: float
+) -> tuple[int, float]:
     """HiGHS on the paper's LP: (scipy status, optimal value)."""
     m = structure.shape[1]
-    result = linprog(np.ones(m), A_eq=structure, b_eq=-wrench, bounds=[(lo, hi)] * m,
-                     method="highs")
+    result = linprog(
+        np.ones(m), A_eq=structure, b_eq=-wrench, bounds=[(lo, hi)] * m, method="highs"
+    )
     return int(result.status), float(result.fun) if result.status == 0 else math.nan
 
 
@@ -214,8 +217,7 @@ def reference_tension(robot: Robot, pose: FloatArray, method: str) -> TensionRef
     ambiguous = abs(margin) <= FEASIBILITY_MARGIN_REL * (1.0 + hi)
     nan = np.full(m, np.nan)
     if margin < 0:
-        return TensionReference("infeasible", nan, ambiguous=ambiguous,
-                                details={"margin": margin})
+        return TensionReference("infeasible", nan, ambiguous=ambiguous, details={"margin": margin})
     candidates = _enumerate(structure, wrench, lo, hi)
     if not np.any(candidates.feasible):
         if ambiguous:
@@ -225,8 +227,13 @@ def reference_tension(robot: Robot, pose: FloatArray, method: str) -> TensionRef
         tensions = candidates.tensions[candidates.feasible]
         norms = np.linalg.norm(tensions, axis=1)
         best = tensions[np.argmin(norms)]
-        return TensionReference("ok", best, ambiguous=ambiguous, objective=float(norms.min()),
-                                details={"margin": margin})
+        return TensionReference(
+            "ok",
+            best,
+            ambiguous=ambiguous,
+            objective=float(norms.min()),
+            details={"margin": margin},
+        )
     if method == "lp":
         keep = candidates.feasible & candidates.objective_constant
         tensions = candidates.tensions[keep]
@@ -241,16 +248,25 @@ def reference_tension(robot: Robot, pose: FloatArray, method: str) -> TensionRef
         spread = float(np.max(np.abs(optimal_tensions - best[None, :])))
         highs_status, highs_value = highs_least_sum(structure, wrench, lo, hi)
         return TensionReference(
-            "ok", best, ambiguous=ambiguous, objective=best_sum,
-            unique=spread <= 1e-9 * (1.0 + hi), tie_ambiguous=bool(np.any(near)),
-            details={"margin": margin, "highs_status": highs_status, "highs_value": highs_value,
-                     "optimal_spread": spread},
+            "ok",
+            best,
+            ambiguous=ambiguous,
+            objective=best_sum,
+            unique=spread <= 1e-9 * (1.0 + hi),
+            tie_ambiguous=bool(np.any(near)),
+            details={
+                "margin": margin,
+                "highs_status": highs_status,
+                "highs_value": highs_value,
+                "optimal_spread": spread,
+            },
         )
     raise ValueError(f"unknown method {method!r}")
 
 
-def _closed_form(structure: FloatArray, wrench: FloatArray, lo: float, hi: float
-                 ) -> TensionReference:
+def _closed_form(
+    structure: FloatArray, wrench: FloatArray, lo: float, hi: float
+) -> TensionReference:
     """Pott's improved closed form: fix the worst violator at its bound, solve the rest again."""
     m = structure.shape[1]
     mean = (lo + hi) / 2.0
@@ -298,8 +314,9 @@ def straight_residual(robot: Robot, pose: FloatArray, tensions: FloatArray) -> f
 # ----------------------------------------------------------------------------------------------
 # Catenary (Irvine), one cable
 # ----------------------------------------------------------------------------------------------
-def irvine_span(horizontal: complex, vertical: complex, length: complex, w: float,
-                inv_ea: float) -> tuple[complex, complex]:
+def irvine_span(
+    horizontal: complex, vertical: complex, length: complex, w: float, inv_ea: float
+) -> tuple[complex, complex]:
     """(d, h) of the anchor relative to P for the given end forces and unstrained length."""
     # numpy's complex functions, so that a complex step differentiates them exactly
     lower = vertical - w * length
@@ -312,14 +329,17 @@ def irvine_span(horizontal: complex, vertical: complex, length: complex, w: floa
     return d, h
 
 
-def irvine_magnitude(horizontal: float, vertical: float, length: float, w: float,
-                     inv_ea: float) -> float:
+def irvine_magnitude(
+    horizontal: float, vertical: float, length: float, w: float, inv_ea: float
+) -> float:
     """Size of the terms summed in ``irvine_span``: their rounding sets the attainable residual."""
     lower = vertical - w * length
-    terms = (abs(horizontal / w) * (1 + abs(math.asinh(vertical / horizontal))
-                                    + abs(math.asinh(lower / horizontal)))
-             + (math.hypot(horizontal, vertical) + math.hypot(horizontal, lower)) / w
-             + (abs(horizontal) + abs(vertical) + w * length) * length * inv_ea)
+    terms = (
+        abs(horizontal / w)
+        * (1 + abs(math.asinh(vertical / horizontal)) + abs(math.asinh(lower / horizontal)))
+        + (math.hypot(horizontal, vertical) + math.hypot(horizontal, lower)) / w
+        + (abs(horizontal) + abs(vertical) + w * length) * length * inv_ea
+    )
     return float(terms)
 
 
@@ -333,15 +353,17 @@ def _complex_step_jacobian(func, x: FloatArray) -> FloatArray:
     return np.array(columns).T
 
 
-def catenary_from_horizontal(horizontal: float, d: float, h: float, w: float, inv_ea: float
-                             ) -> tuple[float, float]:
+def catenary_from_horizontal(
+    horizontal: float, d: float, h: float, w: float, inv_ea: float
+) -> tuple[float, float]:
     """(V, L0) through fsolve on the Irvine equations; w = 0 is the straight cable."""
     vertical, length, _, _ = catenary_from_horizontal_with_error(horizontal, d, h, w, inv_ea)
     return vertical, length
 
 
-def catenary_from_horizontal_with_error(horizontal: float, d: float, h: float, w: float,
-                                        inv_ea: float) -> tuple[float, float, float, float]:
+def catenary_from_horizontal_with_error(
+    horizontal: float, d: float, h: float, w: float, inv_ea: float
+) -> tuple[float, float, float, float]:
     """(V, L0, error bound of V, error bound of L0).
 
     The bounds are the attainable residual (rounding of the Irvine terms) mapped through the
@@ -376,18 +398,25 @@ def catenary_from_horizontal_with_error(horizontal: float, d: float, h: float, w
         v_low *= 2
     while height_gap(v_high) < 0:
         v_high *= 2
-    vertical_guess = brentq(height_gap, v_low, v_high, xtol=1e-13 * (1 + w * length_guess),
-                            rtol=1e-15, maxiter=500)
+    vertical_guess = brentq(
+        height_gap, v_low, v_high, xtol=1e-13 * (1 + w * length_guess), rtol=1e-15, maxiter=500
+    )
     guesses = [np.array([vertical_guess, length_guess])]
     tension_guess = horizontal * chord / d
-    guesses.append(np.array([horizontal * h / d + w * chord / 2,
-                             chord / (1.0 + tension_guess * inv_ea)]))
+    guesses.append(
+        np.array([horizontal * h / d + w * chord / 2, chord / (1.0 + tension_guess * inv_ea)])
+    )
     try:
-        return _solve(residual, guesses, scale=chord,
-                      magnitude=lambda x: irvine_magnitude(horizontal, x[0], x[1], w, inv_ea))
+        return _solve(
+            residual,
+            guesses,
+            scale=chord,
+            magnitude=lambda x: irvine_magnitude(horizontal, x[0], x[1], w, inv_ea),
+        )
     except RuntimeError as error:
-        raise RuntimeError(f"{error}: H={horizontal!r} d={d!r} h={h!r} w={w!r} "
-                           f"inv_ea={inv_ea!r}") from None
+        raise RuntimeError(
+            f"{error}: H={horizontal!r} d={d!r} h={h!r} w={w!r} inv_ea={inv_ea!r}"
+        ) from None
 
 
 def _log_sinh(x: float) -> float:
@@ -396,15 +425,17 @@ def _log_sinh(x: float) -> float:
     return x + math.log1p(-math.exp(-2 * x)) - math.log(2.0)
 
 
-def catenary_from_length(length: float, d: float, h: float, w: float, inv_ea: float
-                         ) -> tuple[float, float]:
+def catenary_from_length(
+    length: float, d: float, h: float, w: float, inv_ea: float
+) -> tuple[float, float]:
     """(H, V) for a given unstrained length (see ``catenary_from_length_with_error``)."""
     horizontal, vertical, _, _ = catenary_from_length_with_error(length, d, h, w, inv_ea)
     return horizontal, vertical
 
 
-def catenary_from_length_with_error(length: float, d: float, h: float, w: float, inv_ea: float
-                                    ) -> tuple[float, float, float, float]:
+def catenary_from_length_with_error(
+    length: float, d: float, h: float, w: float, inv_ea: float
+) -> tuple[float, float, float, float]:
     """(H, V, error bound of H, error bound of V) for a given unstrained length.
 
     Start: the textbook inextensible catenary of that length, sqrt(L^2 - h^2) = 2a sinh(d/2a)
@@ -438,8 +469,9 @@ def catenary_from_length_with_error(length: float, d: float, h: float, w: float,
             v_low *= 2
         while height_gap(v_high) < 0:
             v_high *= 2
-        vertical = brentq(height_gap, v_low, v_high, xtol=1e-13 * (1 + w * length),
-                          rtol=1e-15, maxiter=500)
+        vertical = brentq(
+            height_gap, v_low, v_high, xtol=1e-13 * (1 + w * length), rtol=1e-15, maxiter=500
+        )
         guesses.append(np.array([horizontal, vertical]))
     if inv_ea > 0:
         tension = max(chord / length - 1, 1e-9) / inv_ea
@@ -453,9 +485,11 @@ def catenary_from_length_with_error(length: float, d: float, h: float, w: float,
     return _solve(residual, guesses, scale=chord, positive_first=True, magnitude=magnitude)
 
 
-def _solve(residual, guesses, *, scale: float, magnitude, positive_first: bool = False
-           ) -> tuple[float, float]:
+def _solve(
+    residual, guesses, *, scale: float, magnitude, positive_first: bool = False
+) -> tuple[float, float]:
     """fsolve from each guess in turn; accept a root whose residual is at rounding level."""
+
     def real_residual(x):
         return np.real(np.asarray(residual(x.astype(complex)), dtype=complex))
 
@@ -465,8 +499,9 @@ def _solve(residual, guesses, *, scale: float, magnitude, positive_first: bool =
     best = None
     for guess in guesses:
         with np.errstate(all="ignore"):
-            x, _info, _ier, _msg = fsolve(real_residual, guess, fprime=jacobian, xtol=1e-14,
-                                         full_output=True)
+            x, _info, _ier, _msg = fsolve(
+                real_residual, guess, fprime=jacobian, xtol=1e-14, full_output=True
+            )
             if positive_first and not x[0] > 0:
                 continue
             for _ in range(3):  # Newton polish with the exact (complex-step) Jacobian
@@ -497,8 +532,9 @@ def _solve(residual, guesses, *, scale: float, magnitude, positive_first: bool =
     return float(best[0]), float(best[1]), float(error[0]), float(error[1])
 
 
-def catenary_curve(horizontal: float, vertical: float, length: float, w: float, inv_ea: float,
-                   s: FloatArray) -> tuple[FloatArray, FloatArray]:
+def catenary_curve(
+    horizontal: float, vertical: float, length: float, w: float, inv_ea: float, s: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """In-plane (x, z) at unstrained arclength s from P (x toward the anchor, z up)."""
     lower = vertical - w * length  # vertical tension component at P
     vs = lower + w * s
@@ -517,8 +553,16 @@ def catenary_curve(horizontal: float, vertical: float, length: float, w: float, 
     return x, z
 
 
-def max_deflection_brute(horizontal: float, vertical: float, length: float, d: float, h: float,
-                         w: float, inv_ea: float, samples: int = 20001) -> float:
+def max_deflection_brute(
+    horizontal: float,
+    vertical: float,
+    length: float,
+    d: float,
+    h: float,
+    w: float,
+    inv_ea: float,
+    samples: int = 20001,
+) -> float:
     """Largest distance curve-chord: dense sampling, then a bounded 1-D refinement."""
     chord = math.hypot(d, h)
     if w == 0.0:
@@ -534,13 +578,18 @@ def max_deflection_brute(horizontal: float, vertical: float, length: float, d: f
     low, high = s[max(k - 1, 0)], s[min(k + 1, samples - 1)]
     if high <= low:
         return float(values[k])
-    refined = minimize_scalar(lambda t: -float(distance(t)), bounds=(low, high), method="bounded",
-                              options={"xatol": 1e-13 * (1.0 + length)})
+    refined = minimize_scalar(
+        lambda t: -float(distance(t)),
+        bounds=(low, high),
+        method="bounded",
+        options={"xatol": 1e-13 * (1.0 + length)},
+    )
     return float(max(values[k], -refined.fun))
 
 
-def tension_extremes(horizontal: float, vertical: float, length: float, w: float
-                     ) -> tuple[float, float]:
+def tension_extremes(
+    horizontal: float, vertical: float, length: float, w: float
+) -> tuple[float, float]:
     """(smallest, largest) tension along the cable: min over the vertical component's range."""
     lower = vertical - w * length
     top = vertical
@@ -564,8 +613,9 @@ class CableStateReference:
     vertical_error: FloatArray  # what the fsolve reference can guarantee for V (see above)
 
 
-def cable_states(robot: Robot, pose: FloatArray, horizontal: FloatArray, *,
-                 deflection: bool = True) -> CableStateReference:
+def cable_states(
+    robot: Robot, pose: FloatArray, horizontal: FloatArray, *, deflection: bool = True
+) -> CableStateReference:
     """Every per-cable quantity for given H_i, from the fsolve catenary."""
     geometry = pose_geometry(robot, pose)
     w = robot.weight_per_length
@@ -576,16 +626,26 @@ def cable_states(robot: Robot, pose: FloatArray, horizontal: FloatArray, *,
     for i in range(m):
         d, h = float(geometry.horizontal_distance[i]), float(geometry.height[i])
         vertical[i], length[i], errors[i], _ = catenary_from_horizontal_with_error(
-            float(horizontal[i]), d, h, float(w[i]), float(inv_ea[i]))
+            float(horizontal[i]), d, h, float(w[i]), float(inv_ea[i])
+        )
         lower = vertical[i] - w[i] * length[i]
         t_anchor[i] = math.hypot(horizontal[i], vertical[i])
         t_effector[i] = math.hypot(horizontal[i], lower)
         if deflection:
-            deflections[i] = max_deflection_brute(float(horizontal[i]), vertical[i], length[i], d,
-                                                  h, float(w[i]), float(inv_ea[i]))
+            deflections[i] = max_deflection_brute(
+                float(horizontal[i]), vertical[i], length[i], d, h, float(w[i]), float(inv_ea[i])
+            )
         force += horizontal[i] * geometry.horizontal_unit[i] + np.array([0.0, 0.0, lower])
-    return CableStateReference(horizontal.copy(), vertical, length, t_anchor, t_effector,
-                               deflections, float(np.linalg.norm(force)), errors)
+    return CableStateReference(
+        horizontal.copy(),
+        vertical,
+        length,
+        t_anchor,
+        t_effector,
+        deflections,
+        float(np.linalg.norm(force)),
+        errors,
+    )
 
 
 def decoupled_horizontal(robot: Robot, pose: FloatArray, tensions: FloatArray) -> FloatArray:
@@ -614,8 +674,9 @@ def coupled_objective(method: str, tension_effector: FloatArray, lo: float, hi: 
     raise ValueError(method)
 
 
-def coupled_reference(robot: Robot, pose: FloatArray, method: str,
-                      start_horizontal: FloatArray) -> CoupledReference:
+def coupled_reference(
+    robot: Robot, pose: FloatArray, method: str, start_horizontal: FloatArray
+) -> CoupledReference:
     """SLSQP on (H, V, L0) with the exact catenary and equilibrium as equality constraints."""
     geometry = pose_geometry(robot, pose)
     m = robot.n_cables
@@ -631,13 +692,14 @@ def coupled_reference(robot: Robot, pose: FloatArray, method: str,
     start_horizontal = np.maximum(start_horizontal, w * d / 20)
     start = np.zeros(3 * m)
     for i in range(m):
-        v, length = catenary_from_horizontal(float(start_horizontal[i]), float(d[i]), float(h[i]),
-                                             float(w[i]), float(inv_ea[i]))
+        v, length = catenary_from_horizontal(
+            float(start_horizontal[i]), float(d[i]), float(h[i]), float(w[i]), float(inv_ea[i])
+        )
         start[i], start[m + i], start[2 * m + i] = start_horizontal[i], v, length
     x0 = start / np.concatenate([np.full(2 * m, force_scale), np.full(m, length_scale)])
 
     def unpack(x):
-        return (x[:m] * force_scale, x[m:2 * m] * force_scale, x[2 * m:] * length_scale)
+        return (x[:m] * force_scale, x[m : 2 * m] * force_scale, x[2 * m :] * length_scale)
 
     def effector_tension(x):
         horizontal, vertical, length = unpack(x)
@@ -658,8 +720,14 @@ def coupled_reference(robot: Robot, pose: FloatArray, method: str,
         lower = vertical - w * length
         force_xy = horizontal @ e + wrench[:2]
         force_z = np.sum(lower) + wrench[2]
-        return np.concatenate([(span_d - d) / length_scale, (span_h - h) / length_scale,
-                               force_xy / force_scale, [force_z / force_scale]])
+        return np.concatenate(
+            [
+                (span_d - d) / length_scale,
+                (span_h - h) / length_scale,
+                force_xy / force_scale,
+                [force_z / force_scale],
+            ]
+        )
 
     def inequalities(x):
         horizontal, vertical, length = unpack(x)
@@ -667,8 +735,11 @@ def coupled_reference(robot: Robot, pose: FloatArray, method: str,
         # smallest |vertical component| over [lower, vertical]; branches chosen on the real
         # parts so that the complex-step derivative follows the active branch
         lower_r, vertical_r = np.real(lower), np.real(vertical)
-        smallest = np.where(lower_r * vertical_r <= 0, 0.0 * lower,
-                            np.where(np.abs(lower_r) < np.abs(vertical_r), lower, vertical))
+        smallest = np.where(
+            lower_r * vertical_r <= 0,
+            0.0 * lower,
+            np.where(np.abs(lower_r) < np.abs(vertical_r), lower, vertical),
+        )
         largest = np.where(np.abs(lower_r) > np.abs(vertical_r), lower, vertical)
         t_min2 = (horizontal**2 + smallest**2) / force_scale**2
         t_max2 = (horizontal**2 + largest**2) / force_scale**2
@@ -676,17 +747,27 @@ def coupled_reference(robot: Robot, pose: FloatArray, method: str,
         # the mid-range) can be served by a cable hanging in a loop many times its span, a
         # solution of the equations but not what anyone means
         too_long = (MAX_LENGTH_PER_CHORD * geometry.chord - length) / length_scale
-        return np.concatenate([t_min2 - (lo / force_scale) ** 2, (hi / force_scale) ** 2 - t_max2,
-                               horizontal / force_scale - 1e-9, too_long])
+        return np.concatenate(
+            [
+                t_min2 - (lo / force_scale) ** 2,
+                (hi / force_scale) ** 2 - t_max2,
+                horizontal / force_scale - 1e-9,
+                too_long,
+            ]
+        )
 
     def jac(func):
         return lambda x: _complex_step_jacobian(func, np.real(x))
 
     result = minimize(
-        objective, x0, jac=lambda x: _complex_step_jacobian(lambda y: [objective(y)], x)[0],
+        objective,
+        x0,
+        jac=lambda x: _complex_step_jacobian(lambda y: [objective(y)], x)[0],
         method="SLSQP",
-        constraints=[{"type": "eq", "fun": equalities, "jac": jac(equalities)},
-                     {"type": "ineq", "fun": inequalities, "jac": jac(inequalities)}],
+        constraints=[
+            {"type": "eq", "fun": equalities, "jac": jac(equalities)},
+            {"type": "ineq", "fun": inequalities, "jac": jac(inequalities)},
+        ],
         options={"ftol": 1e-13, "maxiter": 300},
     )
     horizontal, vertical, length = unpack(np.real(result.x))
@@ -697,8 +778,15 @@ def coupled_reference(robot: Robot, pose: FloatArray, method: str,
     # the point is still usable if it satisfies every constraint (its objective is then an upper
     # bound of the optimum, and near the optimum only quadratically worse)
     success = eq < 1e-10 and ineq > -1e-10
-    return CoupledReference(success, horizontal, vertical, length, t_eff,
-                            coupled_objective(method, t_eff, lo, hi), str(result.message))
+    return CoupledReference(
+        success,
+        horizontal,
+        vertical,
+        length,
+        t_eff,
+        coupled_objective(method, t_eff, lo, hi),
+        str(result.message),
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -718,8 +806,9 @@ def _least_norm_tensions(geometry: PoseGeometry, wrench: FloatArray) -> FloatArr
     return np.linalg.lstsq(geometry.structure, -wrench, rcond=None)[0]
 
 
-def forward_reference(robot: Robot, lengths: FloatArray, start_pose: FloatArray
-                      ) -> ForwardReference:
+def forward_reference(
+    robot: Robot, lengths: FloatArray, start_pose: FloatArray
+) -> ForwardReference:
     """fsolve on the 3 + 2m equations of forward kinematics, one pose at a time.
 
     Unknowns P, H_i, V_i; equations: the Irvine span of cable i (``irvine_span``) equals the
@@ -740,21 +829,30 @@ def forward_reference(robot: Robot, lengths: FloatArray, start_pose: FloatArray
     geometry = pose_geometry(robot, start)
     tensions = np.maximum(_least_norm_tensions(geometry, wrench), 0.05 * force_scale / m)
     horizontal = tensions * geometry.horizontal_distance / geometry.chord
-    vertical = np.array([catenary_from_horizontal(float(horizontal[i]),
-                                                  float(geometry.horizontal_distance[i]),
-                                                  float(geometry.height[i]), float(w[i]),
-                                                  float(inv_ea[i]))[0] for i in range(m)])
+    vertical = np.array(
+        [
+            catenary_from_horizontal(
+                float(horizontal[i]),
+                float(geometry.horizontal_distance[i]),
+                float(geometry.height[i]),
+                float(w[i]),
+                float(inv_ea[i]),
+            )[0]
+            for i in range(m)
+        ]
+    )
     x0 = np.concatenate([start, horizontal / force_scale, vertical / force_scale])
 
     def residual(x):
-        pose, H, V = x[:3], x[3:3 + m] * force_scale, x[3 + m:] * force_scale
+        pose, H, V = x[:3], x[3 : 3 + m] * force_scale, x[3 + m :] * force_scale
         dx, dy, dz = (anchors[:, k] - pose[k] for k in range(3))
         d = np.sqrt(dx * dx + dy * dy)
         span_d, span_h = irvine_span(H, V, lengths, w, inv_ea)
         lower = V - w * lengths
         force = np.array([np.sum(H * dx / d), np.sum(H * dy / d), np.sum(lower)]) + wrench
-        return np.concatenate([(span_d - d) / length_scale, (span_h - dz) / length_scale,
-                               force / force_scale])
+        return np.concatenate(
+            [(span_d - d) / length_scale, (span_h - dz) / length_scale, force / force_scale]
+        )
 
     def real(x):
         return np.real(residual(x.astype(complex)))
@@ -774,24 +872,28 @@ def forward_reference(robot: Robot, lengths: FloatArray, start_pose: FloatArray
                 break
         f = real(x)
     size = float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else math.inf
-    H = x[3:3 + m] * force_scale
+    H = x[3 : 3 + m] * force_scale
     success = size <= 1e-12 and bool(np.all(H > 0))
-    return ForwardReference(success, x[:3].copy(), H, x[3 + m:] * force_scale, size,
-                            str(message))
+    return ForwardReference(success, x[:3].copy(), H, x[3 + m :] * force_scale, size, str(message))
 
 
-def reference_stiffness(robot: Robot, lengths: FloatArray, pose: FloatArray,
-                        step: float = 1e-8) -> FloatArray:
+def reference_stiffness(
+    robot: Robot, lengths: FloatArray, pose: FloatArray, step: float = 1e-8
+) -> FloatArray:
     """K = -dF/dP (3, 3) by central differences of the net force on P, each cable solved by the
     fsolve catenary for its length (so every cable stays on its catenary)."""
+
     def force(point):
         geometry = pose_geometry(robot, point)
         total = np.array(robot.wrench, dtype=float)
         for i in range(robot.n_cables):
-            H, V = catenary_from_length(float(lengths[i]), float(geometry.horizontal_distance[i]),
-                                        float(geometry.height[i]),
-                                        float(robot.weight_per_length[i]),
-                                        float(robot.inverse_stiffness[i]))
+            H, V = catenary_from_length(
+                float(lengths[i]),
+                float(geometry.horizontal_distance[i]),
+                float(geometry.height[i]),
+                float(robot.weight_per_length[i]),
+                float(robot.inverse_stiffness[i]),
+            )
             lower = V - robot.weight_per_length[i] * lengths[i]
             total += H * geometry.horizontal_unit[i] + np.array([0.0, 0.0, lower])
         return total
@@ -804,16 +906,21 @@ def reference_stiffness(robot: Robot, lengths: FloatArray, pose: FloatArray,
     return np.array(columns).T
 
 
-def straight_least_squares(robot: Robot, lengths: FloatArray, start_pose: FloatArray
-                           ) -> FloatArray:
+def straight_least_squares(robot: Robot, lengths: FloatArray, start_pose: FloatArray) -> FloatArray:
     """argmin_P sum_i (|A_i - P| - L0_i)^2 by scipy's least_squares (trust region)."""
     anchors = np.asarray(robot.anchors, dtype=float)
 
     def residual(pose):
         return np.linalg.norm(anchors - pose[None, :], axis=1) - lengths
 
-    result = least_squares(residual, np.asarray(start_pose, dtype=float), xtol=1e-15,
-                           ftol=1e-15, gtol=1e-15, method="lm")
+    result = least_squares(
+        residual,
+        np.asarray(start_pose, dtype=float),
+        xtol=1e-15,
+        ftol=1e-15,
+        gtol=1e-15,
+        method="lm",
+    )
     pose = np.asarray(result.x)
     # MINPACK stops on its ftol with a gradient of ~1e-8: finish by Gauss-Newton
     for _ in range(20):
@@ -823,8 +930,9 @@ def straight_least_squares(robot: Robot, lengths: FloatArray, start_pose: FloatA
     return pose
 
 
-def straight_elastic_equilibrium(robot: Robot, lengths: FloatArray, start_pose: FloatArray
-                                 ) -> tuple[bool, FloatArray]:
+def straight_elastic_equilibrium(
+    robot: Robot, lengths: FloatArray, start_pose: FloatArray
+) -> tuple[bool, FloatArray]:
     """fsolve on the 3 force equations of straight elastic cables, T = EA max(c / L0 - 1, 0)."""
     anchors = np.asarray(robot.anchors, dtype=float)
     stiffness = 1.0 / robot.inverse_stiffness
@@ -836,7 +944,8 @@ def straight_elastic_equilibrium(robot: Robot, lengths: FloatArray, start_pose: 
         tension = stiffness * np.maximum(chord / lengths - 1.0, 0.0)
         return (tension[:, None] * vectors / chord[:, None]).sum(axis=0) + wrench
 
-    pose, _info, _ier, _msg = fsolve(force, np.asarray(start_pose, dtype=float), xtol=1e-14,
-                                    full_output=True)
+    pose, _info, _ier, _msg = fsolve(
+        force, np.asarray(start_pose, dtype=float), xtol=1e-14, full_output=True
+    )
     scale = 1.0 + float(np.linalg.norm(wrench))
     return bool(np.max(np.abs(force(pose))) <= 1e-9 * scale), pose

@@ -70,16 +70,26 @@ def test_given_horizontal_matches_fsolve(cases: list[dict[str, float]]) -> None:
     assert np.all(result.converged)
     for k, case in enumerate(cases):
         vertical, length, vertical_error, length_error = ref.catenary_from_horizontal_with_error(
-            case["H"], case["d"], case["h"], case["w"], case["inv_ea"])
+            case["H"], case["d"], case["h"], case["w"], case["inv_ea"]
+        )
         # L0 to 1e-9 / 1e-8 m, plus the reference's own (conservative) bound, which reaches
         # ~1e-10 m only for the tautest cables here (H / w = 1e4 m and more)
-        assert_allclose(result.cable_length[k], length, rtol=0,
-                        atol=length_atol(case["inv_ea"]) + length_error,
-                        err_msg=f"L0 for {case}")
+        assert_allclose(
+            result.cable_length[k],
+            length,
+            rtol=0,
+            atol=length_atol(case["inv_ea"]) + length_error,
+            err_msg=f"L0 for {case}",
+        )
         # V to 1e-6 N, plus what fsolve itself can guarantee: for a taut, nearly vertical cable
         # the Irvine equations barely depend on V (e.g. H = 625 N, d = 0.0625, h = 4: 1e-4 N)
-        assert_allclose(result.vertical_force[k], vertical, rtol=FORCE_RTOL,
-                        atol=FORCE_ATOL + vertical_error, err_msg=f"V for {case}")
+        assert_allclose(
+            result.vertical_force[k],
+            vertical,
+            rtol=FORCE_RTOL,
+            atol=FORCE_ATOL + vertical_error,
+            err_msg=f"V for {case}",
+        )
 
 
 @SETTINGS
@@ -133,42 +143,65 @@ def test_given_length_inverts_given_horizontal(cases: list[dict[str, float]]) ->
     assert np.all(back.converged), cases
     for k, case in enumerate(cases):
         # backward error: the H found must reproduce the length (well posed however taut)
-        _v, length = ref.catenary_from_horizontal(float(back.horizontal_tension[k]), case["d"],
-                                                  case["h"], case["w"], case["inv_ea"])
-        assert_allclose(length, forward.cable_length[k], rtol=0,
-                        atol=length_atol(case["inv_ea"]), err_msg=f"{case}")
+        _v, length = ref.catenary_from_horizontal(
+            float(back.horizontal_tension[k]), case["d"], case["h"], case["w"], case["inv_ea"]
+        )
+        assert_allclose(
+            length,
+            forward.cable_length[k],
+            rtol=0,
+            atol=length_atol(case["inv_ea"]),
+            err_msg=f"{case}",
+        )
         # forward error: how well L0 determines H depends on the conditioning (a taut cable's
         # length barely depends on H); the tolerance is 1e-6 N plus the reference's own bound
         # (attainable residual through the inverse Jacobian of the (H, V) problem)
         try:
             _h, _v, h_error, v_error = ref.catenary_from_length_with_error(
-                float(forward.cable_length[k]), case["d"], case["h"], case["w"], case["inv_ea"])
+                float(forward.cable_length[k]), case["d"], case["h"], case["w"], case["inv_ea"]
+            )
         except (ValueError, RuntimeError):
             # L0 rounds to the chord (H is not determined by L0 at all), or a taut, nearly
             # vertical cable where fsolve cannot find (H, V) from L0: backward error only
             continue
         if not (math.isfinite(h_error) and math.isfinite(v_error)):
             continue  # singular Jacobian: H is not determined by L0
-        assert_allclose(back.horizontal_tension[k], case["H"], rtol=1e-10,
-                        atol=FORCE_ATOL + h_error, err_msg=f"H round trip for {case}")
-        assert_allclose(back.vertical_force[k], forward.vertical_force[k], rtol=1e-10,
-                        atol=FORCE_ATOL + v_error, err_msg=f"V round trip for {case}")
+        assert_allclose(
+            back.horizontal_tension[k],
+            case["H"],
+            rtol=1e-10,
+            atol=FORCE_ATOL + h_error,
+            err_msg=f"H round trip for {case}",
+        )
+        assert_allclose(
+            back.vertical_force[k],
+            forward.vertical_force[k],
+            rtol=1e-10,
+            atol=FORCE_ATOL + v_error,
+            err_msg=f"V round trip for {case}",
+        )
 
 
 @SETTINGS
-@given(st.floats(0.2, 20.0), st.floats(-10.0, 15.0), _log_uniform(0.01, 20.0),
-       _log_uniform(1e-4, 0.6), st.sampled_from([0.0, 1e-7, 4e-6]))
-def test_given_length_matches_fsolve_for_slack_cables(d: float, h: float, w: float,
-                                                      slack: float, inv_ea: float) -> None:
+@given(
+    st.floats(0.2, 20.0),
+    st.floats(-10.0, 15.0),
+    _log_uniform(0.01, 20.0),
+    _log_uniform(1e-4, 0.6),
+    st.sampled_from([0.0, 1e-7, 4e-6]),
+)
+def test_given_length_matches_fsolve_for_slack_cables(
+    d: float, h: float, w: float, slack: float, inv_ea: float
+) -> None:
     note(f"d={d!r} h={h!r} w={w!r} slack={slack!r} inv_ea={inv_ea!r}")
     length = math.hypot(d, h) * (1.0 + slack)
     result = catenary.solve_given_length(*vec(length, d, h, w, inv_ea))
     assert bool(result.converged[0])
     horizontal, vertical, h_error, v_error = ref.catenary_from_length_with_error(
-        length, d, h, w, inv_ea)
+        length, d, h, w, inv_ea
+    )
     # 1e-6 N plus the reference's own error bound; slack cables are well conditioned
-    assert_allclose(result.horizontal_tension[0], horizontal, rtol=1e-10,
-                    atol=FORCE_ATOL + h_error)
+    assert_allclose(result.horizontal_tension[0], horizontal, rtol=1e-10, atol=FORCE_ATOL + h_error)
     assert_allclose(result.vertical_force[0], vertical, rtol=1e-10, atol=FORCE_ATOL + v_error)
 
 
@@ -180,8 +213,9 @@ def test_given_length_reports_what_cannot_hang() -> None:
     # an elastic one can, stretched
     stretched = catenary.solve_given_length(*vec(4.999, 3.0, 4.0, 2.35, 1e-6))
     assert bool(stretched.converged[0])
-    _v, length = ref.catenary_from_horizontal(float(stretched.horizontal_tension[0]), 3.0, 4.0,
-                                              2.35, 1e-6)
+    _v, length = ref.catenary_from_horizontal(
+        float(stretched.horizontal_tension[0]), 3.0, 4.0, 2.35, 1e-6
+    )
     assert_allclose(length, 4.999, rtol=0, atol=LENGTH_ATOL_ELASTIC)
 
 
@@ -195,10 +229,13 @@ def test_tensions_along_the_cable(case: dict[str, float], where: float) -> None:
     for V in (vertical, w * length * (0.5 + 0.5 * where)):
         lower = V - w * length
         Hv, Vv, Lv, wv = vec(H, V, length, w)
-        assert_allclose(catenary.tension_at_anchor(Hv, Vv), [math.hypot(H, V)], rtol=1e-14,
-                        atol=0)
-        assert_allclose(catenary.tension_at_effector(Hv, Vv, Lv, wv), [math.hypot(H, lower)],
-                        rtol=1e-12, atol=1e-9)
+        assert_allclose(catenary.tension_at_anchor(Hv, Vv), [math.hypot(H, V)], rtol=1e-14, atol=0)
+        assert_allclose(
+            catenary.tension_at_effector(Hv, Vv, Lv, wv),
+            [math.hypot(H, lower)],
+            rtol=1e-12,
+            atol=1e-9,
+        )
         smallest, largest = catenary.tension_extremes(Hv, Vv, Lv, wv)
         dense = np.hypot(H, lower + w * np.linspace(0.0, length, 20001))
         expected_min, expected_max = ref.tension_extremes(H, V, length, w)
@@ -222,8 +259,9 @@ def test_max_deflection_matches_dense_sampling(case: dict[str, float]) -> None:
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(spans(), st.integers(2, 60))
-def test_profile_runs_from_effector_to_anchor_along_the_curve(case: dict[str, float],
-                                                              n_points: int) -> None:
+def test_profile_runs_from_effector_to_anchor_along_the_curve(
+    case: dict[str, float], n_points: int
+) -> None:
     H, d, h, w, inv_ea = (case[k] for k in ("H", "d", "h", "w", "inv_ea"))
     vertical, length = ref.catenary_from_horizontal(H, d, h, w, inv_ea)
     x, z = catenary.profile(*vec(H, vertical, length, w, inv_ea), n_points)
@@ -238,8 +276,9 @@ def test_profile_runs_from_effector_to_anchor_along_the_curve(case: dict[str, fl
         return float(ref.catenary_curve(H, vertical, length, w, inv_ea, np.array(s))[0])
 
     for xi, zi in zip(x[1:-1], z[1:-1], strict=True):
-        s = brentq(lambda t, xi=xi: x_at(t) - xi, 0.0, length, xtol=1e-13 * (1 + length),
-                   maxiter=500)
+        s = brentq(
+            lambda t, xi=xi: x_at(t) - xi, 0.0, length, xtol=1e-13 * (1 + length), maxiter=500
+        )
         z_ref = float(ref.catenary_curve(H, vertical, length, w, inv_ea, np.array(s))[1])
         assert_allclose(zi, z_ref, rtol=0, atol=1e-8 * (1 + length))
 
@@ -257,8 +296,9 @@ def test_profile_broadcasts_over_cables() -> None:
 @SETTINGS
 @given(spans(elastic=False), st.sampled_from([1e-16, 1e-14, 1e-13]))
 @example({"H": 4.0e6, "d": 20.0, "h": 0.0, "w": 20.0, "inv_ea": 0.0}, 1e-13)  # taut, horizontal
-def test_infinite_stiffness_gives_the_inextensible_cable(case: dict[str, float],
-                                                         inv_ea: float) -> None:
+def test_infinite_stiffness_gives_the_inextensible_cable(
+    case: dict[str, float], inv_ea: float
+) -> None:
     H, d, h, w = (case[k] for k in ("H", "d", "h", "w"))
     rigid = catenary.solve_given_horizontal(*vec(H, d, h, w, 0.0))
     stiff = catenary.solve_given_horizontal(*vec(H, d, h, w, inv_ea))
@@ -266,16 +306,18 @@ def test_infinite_stiffness_gives_the_inextensible_cable(case: dict[str, float],
     # the strain is T / EA <= (H + w L0) inv_ea: the lengths differ by less than L0 T inv_ea
     tension = math.hypot(H, float(rigid.vertical_force[0]))
     bound = float(rigid.cable_length[0]) * tension * inv_ea
-    assert_allclose(stiff.cable_length, rigid.cable_length, rtol=0,
-                    atol=LENGTH_ATOL_ELASTIC + bound)
+    assert_allclose(
+        stiff.cable_length, rigid.cable_length, rtol=0, atol=LENGTH_ATOL_ELASTIC + bound
+    )
     # The stretch changes V by a real amount proportional to the compliance (1e-5 N for a taut
     # horizontal 20 m cable at inv_ea = 1e-13): measure that rate at a 1000x larger compliance,
     # where it is still linear, and allow twice its first-order share beyond the rounding.
     reference = 1e-10
     loose = catenary.solve_given_horizontal(*vec(H, d, h, w, reference))
     rate = abs(float(loose.vertical_force[0] - rigid.vertical_force[0])) / reference
-    assert_allclose(stiff.vertical_force, rigid.vertical_force, rtol=1e-9,
-                    atol=FORCE_ATOL + 2.0 * rate * inv_ea)
+    assert_allclose(
+        stiff.vertical_force, rigid.vertical_force, rtol=1e-9, atol=FORCE_ATOL + 2.0 * rate * inv_ea
+    )
 
 
 @pytest.mark.parametrize("inv_ea", [0.0, 4e-7])
@@ -290,11 +332,16 @@ def test_weightless_limit_gives_the_straight_cable(w: float, inv_ea: float) -> N
     # sag length of a shallow catenary ~ w^2 d^2 L / (24 H^2): below 1e-12 m here
     straight_length = chord / (1.0 + tension * inv_ea)
     sag_bound = float(np.max((w * chord) ** 2 * chord / (24 * H**2) * 2))
-    assert_allclose(result.cable_length, straight_length, rtol=0,
-                    atol=length_atol(inv_ea) + sag_bound)
+    assert_allclose(
+        result.cable_length, straight_length, rtol=0, atol=length_atol(inv_ea) + sag_bound
+    )
     # V = H h / d + (about half the cable's weight)
-    assert_allclose(result.vertical_force, H * h / d + w * chord / 2, rtol=0,
-                    atol=FORCE_ATOL + float(np.max(w * chord)))
+    assert_allclose(
+        result.vertical_force,
+        H * h / d + w * chord / 2,
+        rtol=0,
+        atol=FORCE_ATOL + float(np.max(w * chord)),
+    )
 
 
 @pytest.mark.parametrize("inv_ea", [0.0, 4e-7])
@@ -304,11 +351,16 @@ def test_zero_weight_is_the_straight_cable(inv_ea: float) -> None:
     chord = np.hypot(d, h)
     result = catenary.solve_given_horizontal(H, d, h, 0.0, inv_ea)
     assert np.all(result.converged)
-    assert_allclose(result.cable_length, chord / (1 + H * chord / d * inv_ea), rtol=0,
-                    atol=LENGTH_ATOL_INEXTENSIBLE)
+    assert_allclose(
+        result.cable_length,
+        chord / (1 + H * chord / d * inv_ea),
+        rtol=0,
+        atol=LENGTH_ATOL_INEXTENSIBLE,
+    )
     assert_allclose(result.vertical_force, H * h / d, rtol=0, atol=FORCE_ATOL)
-    deflection = catenary.max_deflection(H, result.vertical_force, result.cable_length, d, h,
-                                         0.0, inv_ea)
+    deflection = catenary.max_deflection(
+        H, result.vertical_force, result.cable_length, d, h, 0.0, inv_ea
+    )
     assert_allclose(deflection, 0.0, rtol=0, atol=1e-12)
 
 

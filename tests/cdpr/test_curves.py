@@ -19,10 +19,12 @@ def test_curves_run_from_effector_to_anchor_in_the_vertical_plane() -> None:
     ok = ik.ok
     assert ok.tolist() == [True, True, True, False]
     assert np.all(np.isnan(curves[~ok]))
-    assert_allclose(curves[ok][:, :, 0], np.broadcast_to(POSES[ok][:, None, :], (3, 4, 3)),
-                    rtol=0, atol=1e-9)
-    assert_allclose(curves[ok][:, :, -1], np.broadcast_to(robot.anchors, (3, 4, 3)),
-                    rtol=0, atol=1e-9)
+    assert_allclose(
+        curves[ok][:, :, 0], np.broadcast_to(POSES[ok][:, None, :], (3, 4, 3)), rtol=0, atol=1e-9
+    )
+    assert_allclose(
+        curves[ok][:, :, -1], np.broadcast_to(robot.anchors, (3, 4, 3)), rtol=0, atol=1e-9
+    )
     # every point lies in the vertical plane through P and the anchor
     for p, pose in enumerate(POSES[ok]):
         for i, anchor in enumerate(robot.anchors):

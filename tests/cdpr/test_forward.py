@@ -26,9 +26,12 @@ FORCE_ATOL = 1e-6  # N
 TENSIONS = ("horizontal_tension", "vertical_force", "tension_anchor", "tension_effector")
 # each example runs the coupled IK of a random robot (SLSQP in places: most of the time these
 # tests take) and a per-pose reference: few examples, no shrinking
-RANDOM = settings(max_examples=10, deadline=None,
-                  phases=[Phase.explicit, Phase.reuse, Phase.generate],
-                  suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+RANDOM = settings(
+    max_examples=10,
+    deadline=None,
+    phases=[Phase.explicit, Phase.reuse, Phase.generate],
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 
 def paper_poses(n: int, seed: int) -> np.ndarray:
@@ -51,8 +54,13 @@ def check_round_trip(robot: Robot, ik, fk: FKResult, *, tension_rtol: float) -> 
     assert fk.status.tolist() == ["ok"] * ik.poses.shape[0], where
     assert_allclose(fk.poses, ik.poses, rtol=0, atol=POSE_ATOL, err_msg=where)
     for name in TENSIONS:
-        assert_allclose(getattr(fk, name), getattr(ik, name), rtol=tension_rtol, atol=FORCE_ATOL,
-                        err_msg=f"{name} {where}")
+        assert_allclose(
+            getattr(fk, name),
+            getattr(ik, name),
+            rtol=tension_rtol,
+            atol=FORCE_ATOL,
+            err_msg=f"{name} {where}",
+        )
     assert_allclose(fk.chord_length, ik.chord_length, rtol=0, atol=POSE_ATOL, err_msg=where)
     assert_allclose(fk.sag_length, ik.sag_length, rtol=0, atol=POSE_ATOL, err_msg=where)
     assert np.all(fk.residual_force <= equilibrium_tolerance(robot)), where
@@ -77,8 +85,11 @@ def test_round_trip_paper(preset: str, method: str) -> None:
 def test_round_trip_random_robots(elastic: bool | None, case: tuple[Robot, np.ndarray]) -> None:
     robot, poses = case
     if elastic is not None:  # all cables inextensible, or all elastic
-        cable = robot.cable if (robot.cable.axial_stiffness is not None) == elastic else Cable(
-            robot.cable.linear_density, 1e7 if elastic else None)
+        cable = (
+            robot.cable
+            if (robot.cable.axial_stiffness is not None) == elastic
+            else Cable(robot.cable.linear_density, 1e7 if elastic else None)
+        )
         robot = robot.with_changes(cable=cable, cable_overrides=None)
     ik = coupled(robot, poses)
     if ik.poses.shape[0] == 0:
@@ -103,8 +114,9 @@ def test_matches_fsolve_on_lengths_no_statics_chose() -> None:
             assert expected.success, expected.message
             assert fk.status[k] == "ok"
             assert_allclose(fk.poses[k], expected.pose, rtol=0, atol=1e-8)
-            assert_allclose(fk.horizontal_tension[k], expected.horizontal, rtol=1e-7,
-                            atol=FORCE_ATOL)
+            assert_allclose(
+                fk.horizontal_tension[k], expected.horizontal, rtol=1e-7, atol=FORCE_ATOL
+            )
             assert_allclose(fk.vertical_force[k], expected.vertical, rtol=1e-7, atol=FORCE_ATOL)
 
 
@@ -124,8 +136,13 @@ def test_random_robots_match_fsolve_on_perturbed_lengths(case: tuple[Robot, np.n
             assert fk.status[0] == "ok", where
             scale = 1.0 + float(np.max(np.abs(robot.anchors)))
             assert_allclose(fk.poses[0], expected.pose, rtol=0, atol=1e-9 * scale, err_msg=where)
-            assert_allclose(fk.horizontal_tension[0], expected.horizontal, rtol=1e-6,
-                            atol=FORCE_ATOL, err_msg=where)
+            assert_allclose(
+                fk.horizontal_tension[0],
+                expected.horizontal,
+                rtol=1e-6,
+                atol=FORCE_ATOL,
+                err_msg=where,
+            )
         if fk.status[0] == "ok":
             assert fk.residual_force[0] <= equilibrium_tolerance(robot), where
 
@@ -138,8 +155,11 @@ def test_equilibrium_is_stable_and_its_stiffness_matches_finite_differences(pres
     ik = coupled(robot, paper_poses(5, seed=4))
     fk = forward_kinematics(robot, ik.cable_length)
     k, m = ik.cable_length.shape
-    cables = Cables(ik.cable_length, np.broadcast_to(robot.weight_per_length, (k, m)),
-                    np.broadcast_to(robot.inverse_stiffness, (k, m)))
+    cables = Cables(
+        ik.cable_length,
+        np.broadcast_to(robot.weight_per_length, (k, m)),
+        np.broadcast_to(robot.inverse_stiffness, (k, m)),
+    )
     lin = linearise(robot, cables, fk.poses, fk.horizontal_tension, fk.vertical_force)
     s00, s01, s02, s11, s12, s22 = lin.stiffness
     core = np.array([[s00, s01, s02], [s01, s11, s12], [s02, s12, s22]]).transpose(2, 0, 1)
@@ -165,8 +185,12 @@ def test_the_start_does_not_change_the_answer() -> None:
     # a non-finite start row falls back to the straight start
     starts = ik.poses.copy()
     starts[3] = np.nan
-    assert_allclose(forward_kinematics(robot, ik.cable_length, initial_poses=starts).poses,
-                    default.poses, rtol=0, atol=POSE_ATOL)
+    assert_allclose(
+        forward_kinematics(robot, ik.cable_length, initial_poses=starts).poses,
+        default.poses,
+        rtol=0,
+        atol=POSE_ATOL,
+    )
 
 
 def test_the_globalised_solver_settles_what_newton_does_not(monkeypatch) -> None:
@@ -194,11 +218,13 @@ def test_lengths_that_reach_no_common_point_are_unreachable() -> None:
     anchors = robot.anchors
     diagonal = float(np.linalg.norm(anchors[0] - anchors[2]))  # cables 1 and 3, opposite corners
     half = 0.5 * diagonal
-    rows = np.array([
-        [3.0, 3.0, 3.0, 3.0],  # the four balls do not meet
-        [half - 5e-4, 7.0, half - 5e-4, 7.0],  # cables 1 and 3 miss each other by 1 mm
-        [half + 5e-4, 7.0, half + 5e-4, 7.0],  # a lens 1 mm thick: both nearly taut, reached
-    ])
+    rows = np.array(
+        [
+            [3.0, 3.0, 3.0, 3.0],  # the four balls do not meet
+            [half - 5e-4, 7.0, half - 5e-4, 7.0],  # cables 1 and 3 miss each other by 1 mm
+            [half + 5e-4, 7.0, half + 5e-4, 7.0],  # a lens 1 mm thick: both nearly taut, reached
+        ]
+    )
     fk = forward_kinematics(robot, rows)
     assert fk.status.tolist() == ["unreachable", "unreachable", "ok"]
     assert np.all(np.isnan(fk.poses[:2]))
@@ -225,8 +251,9 @@ def test_tension_limits_are_reported_not_enforced() -> None:
 def test_bad_rows_are_a_status_and_do_not_touch_the_others(cable_model: str) -> None:
     robot = presets.paper()
     good = coupled(robot, paper_poses(2, seed=3)).cable_length
-    rows = np.vstack([good[0], [np.nan, 5, 5, 5], [5, -1, 5, 5], [5, 5, 0, 5],
-                      [5, 5, 5, np.inf], good[1]])
+    rows = np.vstack(
+        [good[0], [np.nan, 5, 5, 5], [5, -1, 5, 5], [5, 5, 0, 5], [5, 5, 5, np.inf], good[1]]
+    )
     fk = forward_kinematics(robot, rows, cable_model=cable_model)
     assert fk.status.tolist() == ["ok"] + ["invalid"] * 4 + ["ok"]
     alone = forward_kinematics(robot, good, cable_model=cable_model)
@@ -270,12 +297,15 @@ def test_to_columns_is_json_ready() -> None:
     assert chosen["poses"].dtype == np.float64 and np.isnan(chosen["poses"][1]).all()
 
 
-@pytest.mark.parametrize(("lengths", "message"), [
-    (np.ones(5), "cable_lengths"),
-    (np.ones((2, 3)), r"shape \(4,\) or \(n, 4\)"),
-    (np.ones((2, 2, 4)), "cable_lengths"),
-    ([["a", "b", "c", "d"]], "cable_lengths"),
-])
+@pytest.mark.parametrize(
+    ("lengths", "message"),
+    [
+        (np.ones(5), "cable_lengths"),
+        (np.ones((2, 3)), r"shape \(4,\) or \(n, 4\)"),
+        (np.ones((2, 2, 4)), "cable_lengths"),
+        ([["a", "b", "c", "d"]], "cable_lengths"),
+    ],
+)
 def test_malformed_lengths_name_the_argument(lengths: object, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         forward_kinematics(presets.paper(), lengths)  # type: ignore[arg-type]
@@ -311,16 +341,23 @@ def test_straight_inextensible_is_the_least_squares_pose(case: tuple[Robot, np.n
     for k in range(poses.shape[0]):
         expected = ref.straight_least_squares(robot, lengths[k], poses[k])
         assert_allclose(fk.poses[k], expected, rtol=0, atol=1e-8)
-        assert_allclose(fk.length_residual[k],
-                        np.linalg.norm(robot.anchors - expected, axis=1) - lengths[k], rtol=0,
-                        atol=1e-8)
+        assert_allclose(
+            fk.length_residual[k],
+            np.linalg.norm(robot.anchors - expected, axis=1) - lengths[k],
+            rtol=0,
+            atol=1e-8,
+        )
     # the least-norm tensions hold the pose (unique for three cables)
     assert np.all(fk.residual_force[fk.ok] <= equilibrium_tolerance(robot))
 
 
 def test_straight_three_cables_have_the_unique_tensions() -> None:
-    robot = Robot(anchors=[[3.0, 0.0, 4.0], [-1.5, 2.6, 4.5], [-1.5, -2.6, 3.5]],
-                  cable=Cable(0.1), tension_limits=(1.0, 5000.0), end_effector_mass=50.0)
+    robot = Robot(
+        anchors=[[3.0, 0.0, 4.0], [-1.5, 2.6, 4.5], [-1.5, -2.6, 3.5]],
+        cable=Cable(0.1),
+        tension_limits=(1.0, 5000.0),
+        end_effector_mass=50.0,
+    )
     pose = np.array([0.2, -0.1, 1.0])
     chords = np.linalg.norm(robot.anchors - pose, axis=1)
     fk = forward_kinematics(robot, chords, cable_model="straight")
@@ -373,8 +410,7 @@ def test_infinite_stiffness_gives_the_inextensible_answer() -> None:
     robot = presets.paper()
     ik = coupled(robot, paper_poses(20, seed=13))
     rigid = forward_kinematics(robot, ik.cable_length)
-    stiff = forward_kinematics(robot.with_changes(cable=Cable(0.24, 1e16, 0.008)),
-                               ik.cable_length)
+    stiff = forward_kinematics(robot.with_changes(cable=Cable(0.24, 1e16, 0.008)), ik.cable_length)
     assert stiff.ok.all()
     assert_allclose(stiff.poses, rigid.poses, rtol=0, atol=1e-8)
     assert_allclose(stiff.tension_effector, rigid.tension_effector, rtol=1e-3, atol=1e-3)
@@ -410,16 +446,27 @@ def test_closure_given_length_and_its_jacobian_match_the_reference() -> None:
     h = rng.uniform(-3.0, 8.0, n)
     closure = catenary.closure_given_length(H, V, L0, d, h, w, inv_ea)
     for i in range(n):
+
         def span(x, i=i):
             return np.array(ref.irvine_span(x[0], x[1], L0[i], w[i], inv_ea[i]))
 
         x = np.array([H[i], V[i]])
         expected = span(x.astype(complex)).real
         scale = 1.0 + L0[i]
-        assert_allclose([closure.span_residual[i], closure.rise_residual[i]],
-                        expected - [d[i], h[i]], rtol=0, atol=1e-12 * scale)
+        assert_allclose(
+            [closure.span_residual[i], closure.rise_residual[i]],
+            expected - [d[i], h[i]],
+            rtol=0,
+            atol=1e-12 * scale,
+        )
         jacobian = ref._complex_step_jacobian(span, x)
-        assert_allclose([[closure.span_by_h[i], closure.span_by_v[i]],
-                         [closure.span_by_v[i], closure.rise_by_v[i]]], jacobian,
-                        rtol=1e-9, atol=1e-15 * scale)
+        assert_allclose(
+            [
+                [closure.span_by_h[i], closure.span_by_v[i]],
+                [closure.span_by_v[i], closure.rise_by_v[i]],
+            ],
+            jacobian,
+            rtol=1e-9,
+            atol=1e-15 * scale,
+        )
         assert_allclose(closure.effector_force[i], V[i] - w[i] * L0[i], rtol=1e-15, atol=1e-12)

@@ -40,8 +40,11 @@ def closed_curve():
 
 def test_trajectory_figures_render(closed_curve) -> None:
     _, result = closed_curve
-    for figure in (plots.trajectory_sag(result), plots.trajectory_lengths(result),
-                   plots.trajectory_tensions(result)):
+    for figure in (
+        plots.trajectory_sag(result),
+        plots.trajectory_lengths(result),
+        plots.trajectory_tensions(result),
+    ):
         _decode(plots.to_png(figure))
 
 
@@ -69,8 +72,12 @@ def test_response_surface_checks_the_cable() -> None:
 
 
 def _legend(figure) -> list[str]:
-    return [text.get_text() for ax in figure.axes if ax.get_legend()
-            for text in ax.get_legend().get_texts()]
+    return [
+        text.get_text()
+        for ax in figure.axes
+        if ax.get_legend()
+        for text in ax.get_legend().get_texts()
+    ]
 
 
 def test_legends_and_labels_say_what_is_drawn(closed_curve) -> None:
@@ -81,16 +88,20 @@ def test_legends_and_labels_say_what_is_drawn(closed_curve) -> None:
 
     robot, result = closed_curve
     epochs = np.geomspace(0.0015, 0.0008, 30)[:, None] * np.ones((1, 4))
-    curves = plots.training_curves(epochs, 1.1 * epochs, best_epoch=[29, 29, 10, 3],
-                                   title="sag version 2")
+    curves = plots.training_curves(
+        epochs, 1.1 * epochs, best_epoch=[29, 29, 10, 3], title="sag version 2"
+    )
     labels = _legend(curves)
     assert "cable 1 training" in labels and "cable 4 checking" in labels
     assert "epoch kept" in labels and not any("output" in label for label in labels)
     FigureCanvasAgg(curves).draw()
     ax = curves.axes[0]
     low, high = ax.get_ylim()
-    ticks = [t.get_text() for t, v in zip(ax.get_yticklabels(), ax.get_yticks(), strict=True)
-             if low <= v <= high]
+    ticks = [
+        t.get_text()
+        for t, v in zip(ax.get_yticklabels(), ax.get_yticks(), strict=True)
+        if low <= v <= high
+    ]
     assert len(ticks) >= 2 and not any("e" in tick for tick in ticks), ticks
     assert "sag version 2" in ax.get_title()
 

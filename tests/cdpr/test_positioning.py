@@ -42,8 +42,11 @@ def paper_poses(n: int, seed: int) -> np.ndarray:
 def paper_errors():
     robot = presets.paper()
     poses = paper_poses(60, seed=1)
-    return robot, poses, positioning_error(robot, poses, POSITION_MODELS,
-                                           surrogate=SagOf(robot, "decoupled"))
+    return (
+        robot,
+        poses,
+        positioning_error(robot, poses, POSITION_MODELS, surrogate=SagOf(robot, "decoupled")),
+    )
 
 
 def test_the_exact_model_puts_the_effector_on_target(paper_errors) -> None:
@@ -57,8 +60,9 @@ def test_each_model_pays_out_its_own_lengths(paper_errors) -> None:
     ik = inverse_kinematics(robot, poses, statics="decoupled")
     assert_allclose(result.cable_length["straight"], ik.chord_length, rtol=0, atol=0)
     assert_allclose(result.cable_length["decoupled"], ik.cable_length, rtol=0, atol=0)
-    assert_allclose(result.cable_length["surrogate"], ik.chord_length + ik.sag_length, rtol=0,
-                    atol=1e-15)
+    assert_allclose(
+        result.cable_length["surrogate"], ik.chord_length + ik.sag_length, rtol=0, atol=1e-15
+    )
     coupled = inverse_kinematics(robot, poses, statics="coupled")
     assert_allclose(result.cable_length["coupled"], coupled.cable_length, rtol=0, atol=0)
 
@@ -69,8 +73,9 @@ def test_the_error_is_where_forward_kinematics_puts_the_effector(paper_errors) -
         fk = forward_kinematics(robot, result.cable_length[model])
         assert_allclose(result.reached[model], fk.poses, rtol=0, atol=1e-9)
         assert_allclose(result.offset[model], result.reached[model] - poses, rtol=0, atol=0)
-        assert_allclose(result.error[model], np.linalg.norm(result.offset[model], axis=1),
-                        rtol=0, atol=0)
+        assert_allclose(
+            result.error[model], np.linalg.norm(result.offset[model], axis=1), rtol=0, atol=0
+        )
     # a surrogate that predicts the decoupled sag exactly costs what the decoupled statics costs
     assert_allclose(result.error["surrogate"], result.error["decoupled"], rtol=0, atol=1e-9)
 
@@ -87,8 +92,9 @@ def test_straight_chords_are_too_short_and_lift_the_effector(paper_errors) -> No
 def test_rows_left_out_or_without_lengths_are_nan_with_a_status() -> None:
     robot = presets.paper()
     poses = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 3.99], [np.nan, 0.0, 1.0], [1.0, 0.5, 1.5]])
-    result = positioning_error(robot, poses, ("straight", "decoupled"),
-                               where=[True, True, True, False])
+    result = positioning_error(
+        robot, poses, ("straight", "decoupled"), where=[True, True, True, False]
+    )
     assert result.status["decoupled"].tolist() == ["ok", "infeasible", "invalid", "skipped"]
     assert result.status["straight"].tolist() == ["ok", "ok", "invalid", "skipped"]
     assert np.all(np.isnan(result.error["decoupled"][1:]))
@@ -97,7 +103,11 @@ def test_rows_left_out_or_without_lengths_are_nan_with_a_status() -> None:
     assert summary["decoupled"]["nodes"] == 1 and summary["decoupled"]["max_node"] == 0
     assert summary["straight"]["nodes"] == 2
     assert result.summary(where=[False, False, True, True])["straight"] == {
-        "max": None, "rmse": None, "max_node": None, "nodes": 0}
+        "max": None,
+        "rmse": None,
+        "max_node": None,
+        "nodes": 0,
+    }
 
 
 def test_summary_and_columns() -> None:
@@ -110,16 +120,24 @@ def test_summary_and_columns() -> None:
     assert summary["rmse"] == pytest.approx(float(np.sqrt(np.mean(error**2))), rel=1e-12)
     assert summary["max_node"] == int(np.argmax(error))
     columns = json.loads(json.dumps(result.to_columns(), allow_nan=False))
-    assert set(columns["straight"]) == {"status", "position_error", "offset", "reached",
-                                        "cable_length"}
+    assert set(columns["straight"]) == {
+        "status",
+        "position_error",
+        "offset",
+        "reached",
+        "cable_length",
+    }
     assert len(columns["straight"]["offset"]) == 7 and len(columns["straight"]["offset"][0]) == 3
 
 
-@pytest.mark.parametrize(("models", "kwargs", "message"), [
-    (("straight", "rigid"), {}, "models"),
-    (("straight", "straight"), {}, "twice"),
-    (("surrogate",), {}, "surrogate"),
-])
+@pytest.mark.parametrize(
+    ("models", "kwargs", "message"),
+    [
+        (("straight", "rigid"), {}, "models"),
+        (("straight", "straight"), {}, "twice"),
+        (("surrogate",), {}, "surrogate"),
+    ],
+)
 def test_bad_models_name_the_argument(models, kwargs, message) -> None:
     with pytest.raises(ValueError, match=message):
         positioning_error(presets.paper(), [0.0, 0.0, 1.0], models, **kwargs)

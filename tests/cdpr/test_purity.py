@@ -27,8 +27,9 @@ def test_importing_every_cdpr_module_loads_no_web_framework() -> None:
         print(json.dumps({"modules": names, "loaded": loaded}))
         """
     )
-    completed = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                               timeout=120, check=False)
+    completed = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=False
+    )
     assert completed.returncode == 0, completed.stderr
     import json
 

@@ -91,13 +91,15 @@ def test_robot_is_frozen_and_with_changes_validates() -> None:
 
 def test_derived_quantities() -> None:
     stiff = Cable(linear_density=0.5, axial_stiffness=2.0e6)
-    robot = make(cable_overrides=(None, stiff, None, None), external_force=(1.0, -2.0, 3.0),
-                 gravity=9.81)
+    robot = make(
+        cable_overrides=(None, stiff, None, None), external_force=(1.0, -2.0, 3.0), gravity=9.81
+    )
     assert robot.n_cables == 4
     assert robot.cables[1] is stiff and robot.cables[0] == STEEL
     assert_allclose(robot.linear_density, [0.24, 0.5, 0.24, 0.24], rtol=0, atol=0)
-    assert_allclose(robot.weight_per_length, np.array([0.24, 0.5, 0.24, 0.24]) * 9.81,
-                    rtol=1e-15, atol=0)
+    assert_allclose(
+        robot.weight_per_length, np.array([0.24, 0.5, 0.24, 0.24]) * 9.81, rtol=1e-15, atol=0
+    )
     assert_allclose(robot.inverse_stiffness, [0.0, 5e-7, 0.0, 0.0], rtol=1e-15, atol=0)
     assert_allclose(robot.wrench, [1.0, -2.0, 3.0 - 100.0 * 9.81], rtol=1e-15, atol=0)
 
@@ -105,8 +107,7 @@ def test_derived_quantities() -> None:
 # -- presets ---------------------------------------------------------------------------------
 def test_paper_preset_matches_physics_md() -> None:
     robot = presets.paper()
-    assert_allclose(robot.anchors, [[4, 4, 4], [-4, 4, 4], [-4, -4, 4], [4, -4, 4]],
-                    rtol=0, atol=0)
+    assert_allclose(robot.anchors, [[4, 4, 4], [-4, 4, 4], [-4, -4, 4], [4, -4, 4]], rtol=0, atol=0)
     assert robot.end_effector_mass == 100.0
     assert robot.cable.linear_density == 0.24
     assert robot.cable.axial_stiffness is None

@@ -30,14 +30,18 @@ UNIT_BOX = (np.zeros(3), np.ones(3))
 def test_chunks_concatenate_to_the_sample_and_carry_the_fields_asked_for(method: str) -> None:
     robot = presets.paper()
     box = ((-3.9, -3.9, 0.0), (3.9, 3.9, 3.9))  # partly infeasible: several batches
-    chunks = list(feasible_chunks(robot, 300, box=box, sampling=method, seed=4,
-                                  fields=("sag_length",), batch=128))
+    chunks = list(
+        feasible_chunks(
+            robot, 300, box=box, sampling=method, seed=4, fields=("sag_length",), batch=128
+        )
+    )
     assert len(chunks) > 1 and all(c.points.shape[0] <= 128 for c in chunks)
     assert all(set(c.columns) == {"poses", "sag_length"} for c in chunks)
     whole = sample_workspace(robot, 300, box=box, sampling=method, seed=4)
     assert_array_equal(np.concatenate([c.points for c in chunks]), whole.points)
-    assert_array_equal(np.concatenate([c.columns["sag_length"] for c in chunks]),
-                       whole.ik.sag_length)
+    assert_array_equal(
+        np.concatenate([c.columns["sag_length"] for c in chunks]), whole.ik.sag_length
+    )
     assert chunks[-1].candidates == whole.n_candidates
     assert chunks[-1].solved >= chunks[-1].candidates >= 300
     # Counts only grow, chunk by chunk.
@@ -73,8 +77,9 @@ def test_progress_is_reported_per_batch_and_raising_from_it_cancels() -> None:
             raise Stop
 
     stops: list[int] = []
-    chunks = feasible_chunks(robot, 200_000, sampling="uniform", seed=1,
-                             progress=stop_at_the_second, batch=1024)
+    chunks = feasible_chunks(
+        robot, 200_000, sampling="uniform", seed=1, progress=stop_at_the_second, batch=1024
+    )
     taken = []
     with pytest.raises(Stop):
         for chunk in chunks:
@@ -84,10 +89,14 @@ def test_progress_is_reported_per_batch_and_raising_from_it_cancels() -> None:
 
 def test_arguments_are_checked_at_the_call_not_at_the_first_chunk() -> None:
     robot = presets.paper()
-    for kwargs, name in [({"n": 0}, "n"), ({"sampling": "halton"}, "sampling"),
-                         ({"fields": ("sag",)}, "fields"), ({"batch": 0}, "batch"),
-                         ({"statics": "exact"}, "statics"),
-                         ({"box": ((0, 0, 1), (0, 1, 2))}, "box")]:
+    for kwargs, name in [
+        ({"n": 0}, "n"),
+        ({"sampling": "halton"}, "sampling"),
+        ({"fields": ("sag",)}, "fields"),
+        ({"batch": 0}, "batch"),
+        ({"statics": "exact"}, "statics"),
+        ({"box": ((0, 0, 1), (0, 1, 2))}, "box"),
+    ]:
         arguments: dict[str, Any] = {"n": 5, "seed": 0, **kwargs}
         with pytest.raises(ValueError, match=name):
             feasible_chunks(robot, **arguments)
@@ -95,7 +104,8 @@ def test_arguments_are_checked_at_the_call_not_at_the_first_chunk() -> None:
 
 @pytest.mark.parametrize("method", ["uniform", "sobol", "grid"])
 def test_a_box_without_feasible_points_is_a_value_error_saying_how_many_were_tried(
-        method: str) -> None:
+    method: str,
+) -> None:
     box = ((3.9, 3.9, 0.0), (3.99, 3.99, 0.05))  # under an anchor, on the floor
     with pytest.raises(ValueError, match=r"too few feasible points|grid"):
         sample_workspace(presets.paper(), 50, box=box, sampling=method, seed=0)
@@ -122,7 +132,8 @@ def test_grid_shapes_share_the_budget_and_nodes_come_by_index() -> None:
 
 
 def test_a_thin_box_gets_a_grid_in_its_plane_without_millions_of_nodes(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     # A box 1 µm high: spacing the nodes alike on the three axes gave 5 million nodes (15 s in
     # the core's old sampler) for these 1,000 points; now z gets its two ends (23 x 23 x 2).
     calls: list[int] = []
@@ -139,8 +150,9 @@ def test_a_thin_box_gets_a_grid_in_its_plane_without_millions_of_nodes(
     assert set(np.unique(sample.points[:, 2]).tolist()) <= {1.0, 1.000001}
 
 
-def _fake_solver(monkeypatch: pytest.MonkeyPatch, feasible: Any,
-                 calls: list[tuple[int, int, bool]]) -> None:
+def _fake_solver(
+    monkeypatch: pytest.MonkeyPatch, feasible: Any, calls: list[tuple[int, int, bool]]
+) -> None:
     """Solve with status ``ok`` where ``feasible(points)``; record per call the poses, how many
     are ok and whether it starts a grid (at the box's lower corner, 0)."""
 
@@ -153,14 +165,26 @@ def _fake_solver(monkeypatch: pytest.MonkeyPatch, feasible: Any,
 
 
 def _grid_sample(total: int, batch: int = BATCH) -> tuple[np.ndarray, np.ndarray, int]:
-    chunks = list(feasible_chunks(presets.paper(), total, box=UNIT_BOX, sampling="grid",
-                                  fields=("sag_length",), batch=batch))
-    return (np.concatenate([c.points for c in chunks]),
-            np.concatenate([c.columns["sag_length"] for c in chunks]), chunks[-1].solved)
+    chunks = list(
+        feasible_chunks(
+            presets.paper(),
+            total,
+            box=UNIT_BOX,
+            sampling="grid",
+            fields=("sag_length",),
+            batch=batch,
+        )
+    )
+    return (
+        np.concatenate([c.points for c in chunks]),
+        np.concatenate([c.columns["sag_length"] for c in chunks]),
+        chunks[-1].solved,
+    )
 
 
 def test_grid_refinement_stops_at_the_cap_with_a_clear_error(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     # 0.2 % of the box feasible (a ball): refining by the fraction seen asked for 1.2 million
     # nodes (total / fraction), about 600 times the points; the cap is 32 per point (at least
     # 65,536), and then the sampler refuses, saying so.
@@ -174,7 +198,8 @@ def test_grid_refinement_stops_at_the_cap_with_a_clear_error(
 
 
 def test_a_grid_with_far_too_many_feasible_nodes_is_left_for_a_coarser_one(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     # Coarse grids see 1 % of the box feasible, fine ones (spacing < 0.04) 20 %: refining by
     # the fraction seen jumps to a grid with 13 times the feasible nodes needed. A pass holds
     # at most 4 per point (and a batch), else it is abandoned for a coarser grid.

@@ -39,10 +39,10 @@ def test_predicted_sag_is_masked_by_status_and_the_length_is_the_exact_chord_plu
     assert np.all(np.isnan(predicted.sag[~result.ok]))
     assert_allclose(predicted.cable_length, result.chord_length + predicted.sag, rtol=0, atol=0)
     # A perfect surrogate predicts the exact cable length.
-    exact = predict_sag(type("Exact", (), {"predict": lambda self, X: result.sag_length})(),
-                        result)
-    assert_allclose(exact.cable_length[result.ok], result.cable_length[result.ok], rtol=1e-15,
-                    atol=1e-12)
+    exact = predict_sag(type("Exact", (), {"predict": lambda self, X: result.sag_length})(), result)
+    assert_allclose(
+        exact.cable_length[result.ok], result.cable_length[result.ok], rtol=1e-15, atol=1e-12
+    )
 
 
 def test_a_surrogate_of_the_wrong_shape_is_a_value_error_naming_it() -> None:
@@ -112,5 +112,6 @@ def test_an_elastic_cables_negative_sag_is_kept() -> None:
     result = inverse_kinematics(robot, np.array([[1.0, 1.0, 1.0]]))
     predicted = predict_sag(Offset(robot), result, robot=robot)
     assert not predicted.clipped.any() and np.any(predicted.sag < 0)
-    assert_allclose(predicted.sag, Offset(robot).predict(np.array([[1.0, 1.0, 1.0]])),
-                    rtol=0, atol=0)
+    assert_allclose(
+        predicted.sag, Offset(robot).predict(np.array([[1.0, 1.0, 1.0]])), rtol=0, atol=0
+    )

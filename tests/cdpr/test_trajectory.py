@@ -49,14 +49,17 @@ def test_table_ii_is_the_seed_point_to_point_path() -> None:
     assert path.segment.max() == 9
 
 
-@pytest.mark.parametrize("bad", [
-    dict(points=[[0, 0, 0]], step=0.1),
-    dict(points=[[0, 0, 0], [1, 0, 0]]),
-    dict(points=[[0, 0, 0], [1, 0, 0]], step=0.1, nodes_per_segment=3),
-    dict(points=[[0, 0, 0], [1, 0, 0]], step=-1.0),
-    dict(points=[[0, 0, np.nan], [1, 0, 0]], step=0.1),
-    dict(points=[[0, 0, 0], [1, 0, 0]], step=1e-310),  # a subnormal step: infinitely many nodes
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(points=[[0, 0, 0]], step=0.1),
+        dict(points=[[0, 0, 0], [1, 0, 0]]),
+        dict(points=[[0, 0, 0], [1, 0, 0]], step=0.1, nodes_per_segment=3),
+        dict(points=[[0, 0, 0], [1, 0, 0]], step=-1.0),
+        dict(points=[[0, 0, np.nan], [1, 0, 0]], step=0.1),
+        dict(points=[[0, 0, 0], [1, 0, 0]], step=1e-310),  # a subnormal step: infinitely many nodes
+    ],
+)
 def test_bad_waypoints_are_value_errors(bad: dict) -> None:
     with pytest.raises(ValueError):
         waypoints(bad.pop("points"), **bad)
@@ -113,6 +116,7 @@ class _Offset:
 
     def predict(self, X):
         from cdpr.statics import inverse_kinematics
+
         sag = np.nan_to_num(inverse_kinematics(self.robot, X).sag_length)
         sag[self.node, self.cable] += self.offset
         return sag
@@ -129,8 +133,12 @@ def test_summary_equals_what_the_columns_say() -> None:
     assert_allclose(result.summary["max_abs_error"], np.nanmax(np.abs(error)), rtol=1e-12)
     assert_allclose(result.summary["max_abs_error"], 0.004, rtol=1e-9)
     assert_allclose(result.summary["rmse"], np.sqrt(np.nanmean(error**2)), rtol=1e-12)
-    assert_allclose(result.cable_length_predicted, result.ik.chord_length + result.sag_predicted,
-                    rtol=0, atol=1e-15)
+    assert_allclose(
+        result.cable_length_predicted,
+        result.ik.chord_length + result.sag_predicted,
+        rtol=0,
+        atol=1e-15,
+    )
     jumps = result.summary["tension_jumps"]
     change = np.abs(np.diff(result.ik.tension_effector, axis=0))
     limit = np.array(result.summary["tension_jump_threshold"])
@@ -139,8 +147,10 @@ def test_summary_equals_what_the_columns_say() -> None:
     # an explicit threshold is used as it is, for every cable
     fixed = evaluate(robot, path, jump_threshold=100.0)
     assert fixed.summary["tension_jump_threshold"] == [100.0] * 4
-    assert fixed.summary["tension_jumps"] == (
-        np.flatnonzero(np.any(change > 100.0, axis=1)) + 1).tolist()
+    assert (
+        fixed.summary["tension_jumps"]
+        == (np.flatnonzero(np.any(change > 100.0, axis=1)) + 1).tolist()
+    )
 
 
 def test_lp_jumps_where_min_norm_is_continuous() -> None:
@@ -161,7 +171,7 @@ def test_cable_speed_matches_the_chord_rate() -> None:
     path = timed(waypoints([[-1, -1, 1], [1, 1.5, 1.5]], nodes_per_segment=400), speed=0.3)
     result = evaluate(robot, path, cable_model="straight")
     assert result.cable_speed is not None
-    velocity = (np.array([1, 1.5, 1.5]) - np.array([-1, -1, 1]))
+    velocity = np.array([1, 1.5, 1.5]) - np.array([-1, -1, 1])
     velocity = 0.3 * velocity / np.linalg.norm(velocity)
     unit = (robot.anchors[None] - path.nodes[:, None]) / result.ik.chord_length[..., None]
     expected = -unit @ velocity  # d|A - P|/dt
@@ -190,8 +200,7 @@ def test_position_error_per_model_and_in_the_summary() -> None:
     # the last nodes leave the workspace (next to an anchor plane): flagged, NaN, not counted
     nodes = np.vstack([ellipse(nodes=40).nodes, [[0.0, 0.0, 3.99], [0.0, 0.0, 3.995]]])
     models = ("straight", "decoupled", "surrogate", "coupled")
-    result = evaluate(robot, explicit(nodes), position_error=models,
-                      surrogate=_DecoupledSag(robot))
+    result = evaluate(robot, explicit(nodes), position_error=models, surrogate=_DecoupledSag(robot))
     inside = result.in_workspace
     assert inside[:40].all() and not inside[40:].any()
     assert set(result.position_error) == set(models)
@@ -203,15 +212,20 @@ def test_position_error_per_model_and_in_the_summary() -> None:
     assert np.max(result.position_error["coupled"][:40]) <= 1e-9
     expected = positioning_error(robot, nodes[:40], ("straight", "decoupled"))
     for model in ("straight", "decoupled"):
-        assert_allclose(result.position_error[model][:40], expected.error[model], rtol=0,
-                        atol=1e-12)
+        assert_allclose(
+            result.position_error[model][:40], expected.error[model], rtol=0, atol=1e-12
+        )
         error = expected.error[model]
         summary = result.summary["position_error"][model]
         assert summary["max"] == pytest.approx(float(error.max()), rel=1e-12)
         assert summary["rmse"] == pytest.approx(float(np.sqrt(np.mean(error**2))), rel=1e-12)
         assert summary["nodes"] == 40
-    assert_allclose(result.position_error["surrogate"][:40],
-                    result.position_error["decoupled"][:40], rtol=0, atol=1e-9)
+    assert_allclose(
+        result.position_error["surrogate"][:40],
+        result.position_error["decoupled"][:40],
+        rtol=0,
+        atol=1e-9,
+    )
 
 
 def test_position_error_is_optional_and_checked() -> None:

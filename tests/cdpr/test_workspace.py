@@ -25,8 +25,9 @@ def inside(points: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("preset", ["paper", "paper-elastic"])
 @pytest.mark.parametrize("sampling", SAMPLINGS)
 @pytest.mark.parametrize("n", [1, 7, 64])
-def test_sample_returns_exactly_n_feasible_points_in_the_box(preset: str, sampling: str,
-                                                              n: int) -> None:
+def test_sample_returns_exactly_n_feasible_points_in_the_box(
+    preset: str, sampling: str, n: int
+) -> None:
     robot = presets.get(preset)
     sample = sample_workspace(robot, n, sampling=sampling, seed=42)
     low, high = robot.workspace_box  # type: ignore[misc]
@@ -97,8 +98,9 @@ def test_sample_in_a_partly_infeasible_box(sampling: str) -> None:
 @pytest.mark.parametrize("method", TENSION_METHODS)
 def test_sample_with_coupled_statics(method: str) -> None:
     robot = presets.paper()
-    sample = sample_workspace(robot, 6, sampling="sobol", seed=11, tension_method=method,
-                              statics="coupled")
+    sample = sample_workspace(
+        robot, 6, sampling="sobol", seed=11, tension_method=method, statics="coupled"
+    )
     assert sample.ik.status.tolist() == ["ok"] * 6
     tolerance = 1e-9 * (1 + np.linalg.norm(robot.wrench))
     assert np.all(sample.ik.residual_force <= tolerance)
@@ -114,9 +116,15 @@ def test_sample_straight_model_and_uniform_mean() -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "name"),
-    [({"n": 0}, "n"), ({"n": -3}, "n"), ({"sampling": "halton"}, "sampling"),
-     ({"cable_model": "rope"}, "cable_model"), ({"tension_method": "x"}, "tension_method"),
-     ({"statics": "x"}, "statics"), ({"box": ((0, 0, 1), (0, 1, 2))}, "box")],
+    [
+        ({"n": 0}, "n"),
+        ({"n": -3}, "n"),
+        ({"sampling": "halton"}, "sampling"),
+        ({"cable_model": "rope"}, "cable_model"),
+        ({"tension_method": "x"}, "tension_method"),
+        ({"statics": "x"}, "statics"),
+        ({"box": ((0, 0, 1), (0, 1, 2))}, "box"),
+    ],
 )
 def test_bad_arguments_are_value_errors_naming_them(kwargs: dict[str, object], name: str) -> None:
     arguments: dict[str, object] = {"n": 5, "seed": 0}
@@ -146,8 +154,9 @@ def test_grid_points(shape: tuple[int, int, int]) -> None:
         values = np.unique(points[:, axis])
         assert len(values) == shape[axis]
         if shape[axis] > 1:
-            assert_allclose(values, np.linspace(low[axis], high[axis], shape[axis]), rtol=0,
-                            atol=1e-12)
+            assert_allclose(
+                values, np.linspace(low[axis], high[axis], shape[axis]), rtol=0, atol=1e-12
+            )
 
 
 # -- is_feasible -------------------------------------------------------------------------------

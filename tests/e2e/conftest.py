@@ -16,8 +16,11 @@ from tests.service.conftest import (
     delete_redis_keys,
 )
 
-BACKENDS = ["sqlite"] + ([pytest.param("postgres+redis", marks=pytest.mark.postgres)]
-                         if POSTGRES_URL and REDIS_URL else [])
+BACKENDS = ["sqlite"] + (
+    [pytest.param("postgres+redis", marks=pytest.mark.postgres)]
+    if POSTGRES_URL and REDIS_URL
+    else []
+)
 
 
 @pytest.fixture(params=BACKENDS)
@@ -43,8 +46,7 @@ def make_stack(tmp_path: Path, stack_env: dict[str, str]) -> Iterator[Callable[.
     ``with_worker``: the API's own worker too (`cdpr-sag serve` as `make run` runs it)."""
     stacks: list[Stack] = []
 
-    def build(workers: int = 1, threads: int = 1, with_worker: bool = False,
-              **env: str) -> Stack:
+    def build(workers: int = 1, threads: int = 1, with_worker: bool = False, **env: str) -> Stack:
         data_dir = tmp_path / f"stack-{len(stacks)}"
         data_dir.mkdir()
         stack = Stack(data_dir, {**stack_env, **env})

@@ -35,17 +35,19 @@ class Stack:
         self.data_dir = data_dir
         self.token = f"cdpr_e2e-{uuid.uuid4().hex}"
         base = {k: v for k, v in os.environ.items() if not k.startswith("CDPR_")}
-        base.update({
-            "CDPR_DATA_DIR": str(data_dir),
-            "CDPR_BOOTSTRAP_TOKEN": self.token,
-            "CDPR_QUEUE_NAME": f"cdpr-e2e-{uuid.uuid4().hex[:8]}",
-            "CDPR_JOB_HEARTBEAT_SECONDS": "0.5",
-            "CDPR_JOB_STALE_SECONDS": "4",
-            "CDPR_REAPER_INTERVAL_SECONDS": "1",
-            "CDPR_JOB_REQUEUE_SECONDS": "20",
-            "OPENBLAS_NUM_THREADS": "1",
-            "PYTHONUNBUFFERED": "1",
-        })
+        base.update(
+            {
+                "CDPR_DATA_DIR": str(data_dir),
+                "CDPR_BOOTSTRAP_TOKEN": self.token,
+                "CDPR_QUEUE_NAME": f"cdpr-e2e-{uuid.uuid4().hex[:8]}",
+                "CDPR_JOB_HEARTBEAT_SECONDS": "0.5",
+                "CDPR_JOB_STALE_SECONDS": "4",
+                "CDPR_REAPER_INTERVAL_SECONDS": "1",
+                "CDPR_JOB_REQUEUE_SECONDS": "20",
+                "OPENBLAS_NUM_THREADS": "1",
+                "PYTHONUNBUFFERED": "1",
+            }
+        )
         base.update(env or {})
         self.env = base
         self.port = free_port()
@@ -53,18 +55,30 @@ class Stack:
         self.api: subprocess.Popen[bytes] | None = None
         self.workers: list[subprocess.Popen[bytes]] = []
         self.logs: list[Path] = []
-        self.client = httpx.Client(base_url=self.base_url, timeout=60,
-                                   headers={"Authorization": f"Bearer {self.token}"})
+        self.client = httpx.Client(
+            base_url=self.base_url, timeout=60, headers={"Authorization": f"Bearer {self.token}"}
+        )
 
     # -- processes -------------------------------------------------------------------------
-    def _spawn(self, args: list[str], log_name: str, *, env: dict[str, str] | None = None,
-               cwd: Path | None = None) -> subprocess.Popen[bytes]:
+    def _spawn(
+        self,
+        args: list[str],
+        log_name: str,
+        *,
+        env: dict[str, str] | None = None,
+        cwd: Path | None = None,
+    ) -> subprocess.Popen[bytes]:
         log = self.data_dir / f"{log_name}.log"
         self.logs.append(log)
         handle = log.open("ab")
-        process = subprocess.Popen([*CLI, *args], env={**self.env, **(env or {})}, cwd=cwd,
-                                   stdout=handle, stderr=subprocess.STDOUT,
-                                   start_new_session=True)
+        process = subprocess.Popen(
+            [*CLI, *args],
+            env={**self.env, **(env or {})},
+            cwd=cwd,
+            stdout=handle,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
         handle.close()
         return process
 
@@ -72,8 +86,9 @@ class Stack:
         """``cdpr-sag serve``; ``with_worker``: with its own background worker, as `make run`
         (else workers are started apart, :meth:`start_worker`)."""
         worker = ["--worker-threads", "1"] if with_worker else ["--no-worker"]
-        self.api = self._spawn(["serve", *worker, "--port", str(self.port),
-                                "--log-level", "warning"], "api")
+        self.api = self._spawn(
+            ["serve", *worker, "--port", str(self.port), "--log-level", "warning"], "api"
+        )
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             if self.api.poll() is not None:
@@ -86,12 +101,14 @@ class Stack:
             time.sleep(0.2)
         raise RuntimeError(f"the API did not get ready:\n{self.log_text()}")
 
-    def start_worker(self, threads: int = 1, *, env: dict[str, str] | None = None,
-                     cwd: Path | None = None) -> subprocess.Popen[bytes]:
+    def start_worker(
+        self, threads: int = 1, *, env: dict[str, str] | None = None, cwd: Path | None = None
+    ) -> subprocess.Popen[bytes]:
         """A worker process; ``env`` adds to (or overrides) the stack's environment and ``cwd``
         is its working directory (another "host": its own data directory and folder)."""
-        worker = self._spawn(["worker", "--threads", str(threads)], f"worker-{len(self.workers)}",
-                             env=env, cwd=cwd)
+        worker = self._spawn(
+            ["worker", "--threads", str(threads)], f"worker-{len(self.workers)}", env=env, cwd=cwd
+        )
         self.workers.append(worker)
         return worker
 
@@ -114,12 +131,16 @@ class Stack:
         self.client.close()
 
     def log_text(self) -> str:
-        return "\n".join(f"== {log.name}\n{log.read_text(errors='replace')[-4000:]}"
-                         for log in self.logs if log.exists())
+        return "\n".join(
+            f"== {log.name}\n{log.read_text(errors='replace')[-4000:]}"
+            for log in self.logs
+            if log.exists()
+        )
 
     # -- HTTP helpers ------------------------------------------------------------------------
-    def call(self, method: str, path: str, expect: int | Iterable[int] = 200,
-             **kwargs: Any) -> httpx.Response:
+    def call(
+        self, method: str, path: str, expect: int | Iterable[int] = 200, **kwargs: Any
+    ) -> httpx.Response:
         response = self.client.request(method, path, **kwargs)
         expected = {expect} if isinstance(expect, int) else set(expect)
         assert response.status_code in expected, (response.status_code, response.text)
@@ -128,8 +149,14 @@ class Stack:
     def job(self, job_id: str) -> dict[str, Any]:
         return dict(self.call("GET", f"/api/v1/jobs/{job_id}").json())
 
-    def wait_job(self, job_id: str, statuses: Iterable[str] = TERMINAL, *,
-                 timeout: float = 120, predicate: Any = None) -> dict[str, Any]:
+    def wait_job(
+        self,
+        job_id: str,
+        statuses: Iterable[str] = TERMINAL,
+        *,
+        timeout: float = 120,
+        predicate: Any = None,
+    ) -> dict[str, Any]:
         """Poll until the job is in one of ``statuses`` (and ``predicate(job)`` holds)."""
         wanted = set(statuses)
         deadline = time.monotonic() + timeout
@@ -141,5 +168,6 @@ class Stack:
             if job["status"] in TERMINAL and job["status"] not in wanted:
                 break
             time.sleep(0.2)
-        raise AssertionError(f"job {job_id} is {job.get('status')} (wanted {wanted}): {job}\n"
-                             f"{self.log_text()}")
+        raise AssertionError(
+            f"job {job_id} is {job.get('status')} (wanted {wanted}): {job}\n{self.log_text()}"
+        )

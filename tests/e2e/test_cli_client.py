@@ -13,32 +13,51 @@ import pytest
 
 from tests.e2e.harness import Stack, free_port
 
-pytestmark = [pytest.mark.e2e,
-              pytest.mark.parametrize("stack_env", ["sqlite"], indirect=True)]
+pytestmark = [pytest.mark.e2e, pytest.mark.parametrize("stack_env", ["sqlite"], indirect=True)]
 
 
-def cli(stack: Stack | None, *args: str, token: str | None = None,
-        url: str | None = None) -> subprocess.CompletedProcess[str]:
+def cli(
+    stack: Stack | None, *args: str, token: str | None = None, url: str | None = None
+) -> subprocess.CompletedProcess[str]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("CDPR_")}
     if stack is not None:
         env["CDPR_URL"] = stack.base_url
         env["CDPR_TOKEN"] = stack.token if token is None else token
     if url is not None:
         env["CDPR_URL"] = url
-    return subprocess.run([sys.executable, "-m", "service.cli", *args], env=env,
-                          capture_output=True, text=True, timeout=180, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "service.cli", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+        check=False,
+    )
 
 
 def test_dataset_train_and_jobs_from_the_command_line(make_stack: Callable[..., Stack]) -> None:
     stack = make_stack(workers=1)
-    made = cli(stack, "dataset", "paper", "--n-train", "200", "--n-check", "40", "--seed", "3",
-               "--tension-method", "min_norm", "-q")
+    made = cli(
+        stack,
+        "dataset",
+        "paper",
+        "--n-train",
+        "200",
+        "--n-check",
+        "40",
+        "--seed",
+        "3",
+        "--tension-method",
+        "min_norm",
+        "-q",
+    )
     assert made.returncode == 0, made.stderr
     dataset_id = made.stdout.strip()
     assert len(dataset_id) == 36 and made.stderr == ""
     # Submitted at once, while the dataset is still being generated: it waits, then trains.
-    trained = cli(stack, "train", "cli-sag", "--dataset", dataset_id, "--mfs", "2",
-                  "--epochs", "3", "--wait")
+    trained = cli(
+        stack, "train", "cli-sag", "--dataset", dataset_id, "--mfs", "2", "--epochs", "3", "--wait"
+    )
     assert trained.returncode == 0, trained.stderr
     assert trained.stdout.strip() == "cli-sag/1"
     assert "train RMSE" in trained.stderr and " mm" in trained.stderr
@@ -51,8 +70,12 @@ def test_dataset_train_and_jobs_from_the_command_line(make_stack: Callable[..., 
     assert one.returncode == 0 and one.stdout.startswith(job_id)
     # A training whose dataset fails (no feasible pose above the anchors): --wait exits 1,
     # saying which job it waited for and why that failed.
-    doomed = stack.call("POST", "/api/v1/robots/paper/datasets", expect=202, json={
-        "n_train": 50, "workspace_box": {"min": [-1, -1, 4.5], "max": [1, 1, 5]}}).json()
+    doomed = stack.call(
+        "POST",
+        "/api/v1/robots/paper/datasets",
+        expect=202,
+        json={"n_train": 50, "workspace_box": {"min": [-1, -1, 4.5], "max": [1, 1, 5]}},
+    ).json()
     failed = cli(stack, "train", "cli-sag", "--dataset", doomed["dataset_id"], "--wait")
     assert failed.returncode == 1, failed.stderr
     assert f"the dataset job {doomed['job_id']} it waited for failed" in failed.stderr

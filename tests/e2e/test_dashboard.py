@@ -25,15 +25,15 @@ if TYPE_CHECKING:
     from playwright.sync_api import Browser, Locator, Page
 
 CHROMIUM = Path(os.environ.get("CDPR_TEST_CHROMIUM", "/usr/bin/chromium"))
-ARTIFACTS = Path(os.environ.get("CDPR_TEST_ARTIFACTS",
-                                Path(__file__).resolve().parents[2] / "test-artifacts"))
+ARTIFACTS = Path(
+    os.environ.get("CDPR_TEST_ARTIFACTS", Path(__file__).resolve().parents[2] / "test-artifacts")
+)
 TIMEOUT_MS = 30_000
 # A script that would run if any of these strings were parsed as HTML anywhere on the page.
 PAYLOAD = '<img src=x onerror="window.__xss=1"><b>bold</b>'
 
 # The browser tests need one deployment only: the embedded default (SQLite + SqliteHuey).
-pytestmark = [pytest.mark.e2e,
-              pytest.mark.parametrize("stack_env", ["sqlite"], indirect=True)]
+pytestmark = [pytest.mark.e2e, pytest.mark.parametrize("stack_env", ["sqlite"], indirect=True)]
 
 
 @pytest.fixture(scope="module")
@@ -41,12 +41,14 @@ def browser() -> Iterator[Browser]:
     if not CHROMIUM.exists():
         pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
     sync_api = pytest.importorskip(
-        "playwright.sync_api", reason="the playwright package is not installed (pip install "
-        "-e '.[dev]')")
+        "playwright.sync_api",
+        reason="the playwright package is not installed (pip install -e '.[dev]')",
+    )
     with sync_api.sync_playwright() as playwright:
         # --no-sandbox: CI runs as root, where Chromium's sandbox refuses to start.
-        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), headless=True,
-                                             args=["--no-sandbox"])
+        browser = playwright.chromium.launch(
+            executable_path=str(CHROMIUM), headless=True, args=["--no-sandbox"]
+        )
         yield browser
         browser.close()
 
@@ -54,8 +56,7 @@ def browser() -> Iterator[Browser]:
 @pytest.fixture
 def page(browser: Browser, request: pytest.FixtureRequest) -> Iterator[Page]:
     """A fresh browser context; page errors fail the test; a screenshot is kept at the end."""
-    context = browser.new_context(viewport={"width": 1400, "height": 1000},
-                                  accept_downloads=True)
+    context = browser.new_context(viewport={"width": 1400, "height": 1000}, accept_downloads=True)
     context.set_default_timeout(TIMEOUT_MS)
     page = context.new_page()
     errors: list[str] = []
@@ -112,7 +113,9 @@ def image_loaded(page: Page, selector: str) -> None:
     page.wait_for_function(
         "(s) => { const img = document.querySelector(s);"
         " return img !== null && img.complete && img.naturalWidth > 0; }",
-        arg=selector, timeout=TIMEOUT_MS)
+        arg=selector,
+        timeout=TIMEOUT_MS,
+    )
 
 
 def generate_dataset(page: Page, *, n_train: int, n_check: int) -> None:
@@ -132,7 +135,8 @@ def start_training(page: Page, name: str, *, epochs: int, mfs: int) -> Locator:
     form.get_by_label("Model name").fill(name)
     form.get_by_label("Robot").select_option("paper")
     page.wait_for_function(
-        "() => document.querySelector('#tr-dataset').value !== ''", timeout=TIMEOUT_MS)
+        "() => document.querySelector('#tr-dataset').value !== ''", timeout=TIMEOUT_MS
+    )
     form.get_by_label("Epochs").fill(str(epochs))
     form.get_by_label("Membership functions per input").fill(str(mfs))
     form.get_by_role("button", name="Start training").click()
@@ -158,8 +162,11 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     # The map of a cable model's positioning error over the same slice (the workspace route).
     detail.get_by_label("Show").select_option("straight")
     detail.get_by_role("button", name="Plot workspace").click()
-    expect(detail.get_by_role("img", name=re.compile(
-        "Positioning error of straight cables at z ≈ 1 m"))).to_be_attached()
+    expect(
+        detail.get_by_role(
+            "img", name=re.compile("Positioning error of straight cables at z ≈ 1 m")
+        )
+    ).to_be_attached()
     image_loaded(page, "img[data-testid=position-error-map]")
     snap(page, "robots")
 
@@ -174,7 +181,8 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     view = start_training(page, "paper-sag", epochs=8, mfs=2)
     page.wait_for_function(
         "() => [...document.querySelectorAll('#activity li')].filter("
-        "li => li.textContent.includes('Training paper-sag')).length === 2")
+        "li => li.textContent.includes('Training paper-sag')).length === 2"
+    )
     first = page.locator("#activity li").filter(has_text="Training paper-sag").first
     assert_text(first.get_by_test_id("job-percent"), "100 %")
     assert_text(first.locator(".badge"), "succeeded")
@@ -184,7 +192,10 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     assert_text(detail.locator("table"), "RMSE (mm)")
     epochs_row = detail.locator("tbody tr").filter(has_text="Epochs")
     assert [cell.strip() for cell in epochs_row.locator("td").all_inner_texts()] == [
-        "Epochs", "8", "4"]
+        "Epochs",
+        "8",
+        "4",
+    ]
     # Each version's dataset and physics; the best value of each metric marked.
     physics_row = detail.locator("tbody tr").filter(has_text="Physics")
     assert_text(physics_row, "lp tensions · catenary · decoupled · uniform sampling")
@@ -198,12 +209,18 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     detail.get_by_label("Height z (m)").fill("1.5")
     detail.get_by_role("button", name="Draw").click()
     expect(page.locator("img[data-plot=response_surface]")).to_have_attribute(
-        "alt", re.compile("cable 2, z = 1.5 m"))
+        "alt", re.compile("cable 2, z = 1.5 m")
+    )
     image_loaded(page, "img[data-plot=response_surface]")
     # No broken-image icon: an image is shown only once it has loaded.
-    assert page.evaluate("() => [...document.images].filter(i => !i.hidden && "
-                         "i.closest('[hidden]') === null && i.getAttribute('src') !== null && "
-                         "!(i.complete && i.naturalWidth > 0)).length") == 0
+    assert (
+        page.evaluate(
+            "() => [...document.images].filter(i => !i.hidden && "
+            "i.closest('[hidden]') === null && i.getAttribute('src') !== null && "
+            "!(i.complete && i.naturalWidth > 0)).length"
+        )
+        == 0
+    )
     # A plot enlarges in a dialog.
     page.get_by_role("button", name="Enlarge: Training curves of paper-sag version 2").click()
     zoom = page.locator("dialog#zoom")
@@ -272,14 +289,16 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     view.get_by_label("the surrogate", exact=True).uncheck()  # it needs a surrogate
     view.get_by_label("Plot", exact=True).select_option("tensions")
     view.get_by_role("button", name="Evaluate").click()
-    expect(view.get_by_role("img", name=re.compile("tensions plot along the Table II path"))
-           ).to_be_visible()
+    expect(
+        view.get_by_role("img", name=re.compile("tensions plot along the Table II path"))
+    ).to_be_visible()
     image_loaded(page, "#view-trajectories img[data-slot=plot]")
     # The positioning error along the path, plotted.
     view.get_by_label("Plot", exact=True).select_option("position_error")
     view.get_by_role("button", name="Evaluate").click()
-    expect(view.get_by_role("img", name=re.compile(
-        "position_error plot along the Table II path"))).to_be_visible()
+    expect(
+        view.get_by_role("img", name=re.compile("position_error plot along the Table II path"))
+    ).to_be_visible()
     image_loaded(page, "#view-trajectories img[data-slot=plot]")
     assert_text(view.locator("[data-slot=position-summary] tbody"), "Straight cables")
 
@@ -288,8 +307,9 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     assert_text(view.locator("table"), "training")
     assert_text(view.locator("table"), "dataset")
     assert view.locator("tbody tr").filter(has_text="succeeded").count() == 3
-    training_id = stack.call("GET", "/api/v1/jobs", params={"kind": "training"}).json()[
-        "items"][0]["id"]
+    training_id = stack.call("GET", "/api/v1/jobs", params={"kind": "training"}).json()["items"][0][
+        "id"
+    ]
     view.get_by_role("link", name=training_id).click()
     detail = view.locator("[data-slot=detail]")
     assert_text(detail, training_id)
@@ -307,7 +327,9 @@ def test_dashboard_cancels_a_running_job(make_stack: Callable[..., Stack], page:
     page.wait_for_function(
         "() => { const li = [...document.querySelectorAll('#activity li')].find("
         "li => li.textContent.includes('Training slow'));"
-        " return li && /epoch [1-9]/.test(li.textContent); }", timeout=TIMEOUT_MS)
+        " return li && /epoch [1-9]/.test(li.textContent); }",
+        timeout=TIMEOUT_MS,
+    )
     item.get_by_role("button", name=re.compile("Cancel job")).click()
     assert_text(item.locator(".badge"), "cancelled")
     job_id = item.get_attribute("data-job-id")
@@ -319,16 +341,30 @@ def test_dashboard_cancels_a_running_job(make_stack: Callable[..., Stack], page:
     assert row.get_by_role("button").count() == 0
 
 
-def test_dashboard_escapes_what_the_api_returns(make_stack: Callable[..., Stack],
-                                                page: Page) -> None:
+def test_dashboard_escapes_what_the_api_returns(
+    make_stack: Callable[..., Stack], page: Page
+) -> None:
     """Names and descriptions are shown as text: markup in them creates no element."""
     stack = make_stack(workers=1)
-    submitted = stack.call("POST", "/api/v1/robots/paper/datasets", expect=202, json={
-        "n_train": 200, "n_check": 20, "seed": 1, "name": PAYLOAD}).json()
+    submitted = stack.call(
+        "POST",
+        "/api/v1/robots/paper/datasets",
+        expect=202,
+        json={"n_train": 200, "n_check": 20, "seed": 1, "name": PAYLOAD},
+    ).json()
     stack.wait_job(submitted["job_id"], ["succeeded"])
-    training = stack.call("POST", "/api/v1/models", expect=202, json={
-        "name": "escaped", "robot_id": "paper", "dataset_id": submitted["dataset_id"],
-        "anfis": {"epochs": 2, "mfs_per_input": 2}, "description": PAYLOAD}).json()
+    training = stack.call(
+        "POST",
+        "/api/v1/models",
+        expect=202,
+        json={
+            "name": "escaped",
+            "robot_id": "paper",
+            "dataset_id": submitted["dataset_id"],
+            "anfis": {"epochs": 2, "mfs_per_input": 2},
+            "description": PAYLOAD,
+        },
+    ).json()
     stack.wait_job(training["job_id"], ["succeeded"])
     stack.call("PATCH", "/api/v1/models/escaped", json={"description": PAYLOAD})
 
@@ -377,5 +413,8 @@ def test_dashboard_files_are_served_by_the_app(make_stack: Callable[..., Stack])
     etag = stack.call("GET", "/dashboard/app.js").headers["etag"]
     stack.call("GET", "/dashboard/app.js", expect=304, headers={"If-None-Match": etag})
     for bad in ("nope.js", "..%2Fapp.py", "index.html.bak"):
-        assert stack.call("GET", f"/dashboard/{bad}", expect=404).headers[
-            "content-type"].startswith("application/problem+json")
+        assert (
+            stack.call("GET", f"/dashboard/{bad}", expect=404)
+            .headers["content-type"]
+            .startswith("application/problem+json")
+        )

@@ -21,16 +21,22 @@ if TYPE_CHECKING:
 # never leaves the browser) and ReDoc drops the image on the error: the one message expected.
 REDOC_LOGO = "https://cdn.redoc.ly/redoc/logo-mini.svg"
 
-pytestmark = [pytest.mark.e2e,
-              pytest.mark.parametrize("stack_env", ["sqlite"], indirect=True)]
+pytestmark = [pytest.mark.e2e, pytest.mark.parametrize("stack_env", ["sqlite"], indirect=True)]
 
 
-@pytest.mark.parametrize(("path", "rendered"), [
-    ("/docs", ".swagger-ui .opblock-summary-path"),
-    ("/redoc", "[role=navigation] li, .api-content h2"),
-])
-def test_the_api_docs_render_offline(make_stack: Callable[..., Stack], browser: Browser,  # noqa: F811
-                                     path: str, rendered: str) -> None:
+@pytest.mark.parametrize(
+    ("path", "rendered"),
+    [
+        ("/docs", ".swagger-ui .opblock-summary-path"),
+        ("/redoc", "[role=navigation] li, .api-content h2"),
+    ],
+)
+def test_the_api_docs_render_offline(
+    make_stack: Callable[..., Stack],
+    browser: Browser,  # noqa: F811
+    path: str,
+    rendered: str,
+) -> None:
     stack = make_stack(workers=0)
     context = browser.new_context(viewport={"width": 1300, "height": 900})
     context.set_default_timeout(TIMEOUT_MS)
@@ -48,14 +54,21 @@ def test_the_api_docs_render_offline(make_stack: Callable[..., Stack], browser: 
     page = context.new_page()
     problems: list[str] = []
     page.on("pageerror", lambda error: problems.append(str(error)))
-    page.on("console", lambda message: problems.append(message.text)
-            if message.type == "error" and REDOC_LOGO not in message.text else None)
+    page.on(
+        "console",
+        lambda message: (
+            problems.append(message.text)
+            if message.type == "error" and REDOC_LOGO not in message.text
+            else None
+        ),
+    )
     response = page.goto(stack.base_url + path)
     assert response is not None and response.status == 200
     assert response.headers["content-security-policy"] == DOCS_CSP
     page.locator(rendered).first.wait_for(state="visible")
     assert page.get_by_text(re.compile("/api/v1/robots/\\{robot_id\\}/ik")).count() > 0 or (
-        page.get_by_text("Inverse Kinematics").count() > 0)
+        page.get_by_text("Inverse Kinematics").count() > 0
+    )
     snap(page, f"docs{path.replace('/', '_')}")
     context.close()
     assert outside == [], f"requests outside the service: {outside}"
@@ -64,8 +77,12 @@ def test_the_api_docs_render_offline(make_stack: Callable[..., Stack], browser: 
 
 def test_the_docs_assets_are_an_allow_list(make_stack: Callable[..., Stack]) -> None:
     stack = make_stack(workers=0)
-    for name in ("swagger-ui-bundle.js", "swagger-ui.css", "redoc.standalone.js",
-                 "swagger-init.js"):
+    for name in (
+        "swagger-ui-bundle.js",
+        "swagger-ui.css",
+        "redoc.standalone.js",
+        "swagger-init.js",
+    ):
         answer = stack.call("GET", f"/docs/assets/{name}")
         assert answer.headers["content-security-policy"] == DOCS_CSP
         assert len(answer.content) > 100

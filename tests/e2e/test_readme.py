@@ -46,8 +46,10 @@ def documents(output: str) -> list[object]:
             document, index = decoder.raw_decode(output, index)
             found.append(document)
         else:
-            stop = min((k for k in (output.find("{", index), output.find("\n", index))
-                        if k != -1), default=len(output))
+            stop = min(
+                (k for k in (output.find("{", index), output.find("\n", index)) if k != -1),
+                default=len(output),
+            )
             text = output[index:stop].strip()
             if text:
                 found.append(text)
@@ -63,19 +65,29 @@ def test_the_readme_has_the_blocks_this_test_runs() -> None:
 
 
 @ON_SQLITE
-def test_the_readmes_shell_blocks_work_as_written(make_stack: Callable[..., Stack],
-                                                  tmp_path: Path) -> None:
+def test_the_readmes_shell_blocks_work_as_written(
+    make_stack: Callable[..., Stack], tmp_path: Path
+) -> None:
     if shutil.which("jq") is None:
         pytest.skip("jq is not installed (.ci/run installs it)")
     stack = make_stack(workers=0, with_worker=True)
-    script = "\n".join(block for block in blocks("sh")
-                       if not block.lstrip().startswith(NOT_RUN))
+    script = "\n".join(block for block in blocks("sh") if not block.lstrip().startswith(NOT_RUN))
     script = script.replace(README_URL, stack.base_url)
     env = {k: v for k, v in os.environ.items() if not k.startswith("CDPR_")}
-    env.update(CDPR_TOKEN=stack.token, CDPR_URL=stack.base_url,
-               PATH=f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}")
-    ran = subprocess.run(["bash", "-euo", "pipefail", "-c", script], cwd=tmp_path, env=env,
-                         capture_output=True, text=True, timeout=600, check=False)
+    env.update(
+        CDPR_TOKEN=stack.token,
+        CDPR_URL=stack.base_url,
+        PATH=f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}",
+    )
+    ran = subprocess.run(
+        ["bash", "-euo", "pipefail", "-c", script],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
     output = ran.stdout
     assert ran.returncode == 0, f"{ran.stderr}\n{output}\n{stack.log_text()}"
     found = documents(output)
@@ -83,15 +95,24 @@ def test_the_readmes_shell_blocks_work_as_written(make_stack: Callable[..., Stac
     # The first call: the README's JSON, to rounding (the last digit of a length differs by one
     # ulp between CPUs and BLAS builds; the statuses are exact).
     first = answers[0]
-    readme_answer = json.loads(re.sub(r'"…"', '"x"', re.findall(
-        r"^```json\n(.*?)^```", README.read_text(), flags=re.M | re.S)[0]))
+    readme_answer = json.loads(
+        re.sub(
+            r'"…"',
+            '"x"',
+            re.findall(r"^```json\n(.*?)^```", README.read_text(), flags=re.M | re.S)[0],
+        )
+    )
     assert first["status"] == readme_answer["status"]
     for column in ("cable_length", "sag_length"):
         assert np.allclose(first[column], readme_answer[column], rtol=1e-12, atol=1e-15), column
     assert (tmp_path / "sag.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "training: succeeded" in output
-    assert {"name": "paper-sag", "alias": "production", "version": 1,
-            "previous_version": None} in answers
+    assert {
+        "name": "paper-sag",
+        "alias": "production",
+        "version": 1,
+        "previous_version": None,
+    } in answers
     predicted = next(item for item in answers if "sag_predicted" in item)
     assert predicted["tension_method"] == "min_norm"  # the surrogate's physics
     assert all(value >= 0 for value in predicted["sag_predicted"][0])  # clipped, never < 0

@@ -26,9 +26,15 @@ from tests.service.conftest import (
 )
 from workers.kinds import HANDLERS
 
-pytestmark = [pytest.mark.e2e, pytest.mark.postgres, pytest.mark.redis,
-              pytest.mark.skipif(not (POSTGRES_URL and REDIS_URL),
-                                 reason="needs CDPR_TEST_POSTGRES_URL and CDPR_TEST_REDIS_URL")]
+pytestmark = [
+    pytest.mark.e2e,
+    pytest.mark.postgres,
+    pytest.mark.redis,
+    pytest.mark.skipif(
+        not (POSTGRES_URL and REDIS_URL),
+        reason="needs CDPR_TEST_POSTGRES_URL and CDPR_TEST_REDIS_URL",
+    ),
+]
 
 
 @pytest.fixture
@@ -39,8 +45,9 @@ def stack(tmp_path: Path) -> Iterator[Stack]:
     name = f"cdpr-e2e-{uuid.uuid4().hex[:8]}"
     api_dir = tmp_path / "api-host"
     api_dir.mkdir()
-    deployment = Stack(api_dir, {"CDPR_DATABASE_URL": url, "CDPR_QUEUE_URL": REDIS_URL,
-                                 "CDPR_QUEUE_NAME": name})
+    deployment = Stack(
+        api_dir, {"CDPR_DATABASE_URL": url, "CDPR_QUEUE_URL": REDIS_URL, "CDPR_QUEUE_NAME": name}
+    )
     try:
         deployment.start_api()
         yield deployment
@@ -50,8 +57,7 @@ def stack(tmp_path: Path) -> Iterator[Stack]:
         drop()
 
 
-def test_a_worker_sharing_only_the_urls_runs_every_job_kind(stack: Stack,
-                                                            tmp_path: Path) -> None:
+def test_a_worker_sharing_only_the_urls_runs_every_job_kind(stack: Stack, tmp_path: Path) -> None:
     worker_data, worker_cwd = tmp_path / "worker-host" / "data", tmp_path / "worker-host" / "cwd"
     worker_data.mkdir(parents=True)
     worker_cwd.mkdir()
@@ -59,30 +65,54 @@ def test_a_worker_sharing_only_the_urls_runs_every_job_kind(stack: Stack,
     done: dict[str, str] = {}
 
     robot_id = str(stack.call("POST", "/api/v1/robots/presets/paper", expect=201).json()["id"])
-    generated = stack.call("POST", f"/api/v1/robots/{robot_id}/datasets", expect=202,
-                           json={"n_train": 300, "n_check": 100, "sampling": "sobol",
-                                 "seed": 3}).json()
+    generated = stack.call(
+        "POST",
+        f"/api/v1/robots/{robot_id}/datasets",
+        expect=202,
+        json={"n_train": 300, "n_check": 100, "sampling": "sobol", "seed": 3},
+    ).json()
     done["dataset"] = stack.wait_job(generated["job_id"], ["succeeded"])["kind"]
     dataset = stack.call("GET", f"/api/v1/datasets/{generated['dataset_id']}").json()
     assert dataset["status"] == "ready" and dataset["n_train"] == 300
 
-    training = stack.call("POST", "/api/v1/models", expect=202, json={
-        "name": "remote", "robot_id": robot_id, "dataset_id": generated["dataset_id"],
-        "anfis": {"mfs_per_input": 2, "epochs": 3}}).json()
+    training = stack.call(
+        "POST",
+        "/api/v1/models",
+        expect=202,
+        json={
+            "name": "remote",
+            "robot_id": robot_id,
+            "dataset_id": generated["dataset_id"],
+            "anfis": {"mfs_per_input": 2, "epochs": 3},
+        },
+    ).json()
     job = stack.wait_job(training["job_id"], ["succeeded"])
     done["training"] = job["kind"]
     assert job["result"]["version"] == 1
 
-    paths = [{"name": f"ellipse-{k}", "path": {"type": "ellipse", "nodes": 50,
-                                               "radii": [2.0 - 0.2 * k, 1.0]}}
-             for k in range(3)]
-    batch = stack.call("POST", f"/api/v1/robots/{robot_id}/trajectories/batches", expect=202,
-                       json={"paths": paths, "surrogate": "remote/1"}).json()
+    paths = [
+        {
+            "name": f"ellipse-{k}",
+            "path": {"type": "ellipse", "nodes": 50, "radii": [2.0 - 0.2 * k, 1.0]},
+        }
+        for k in range(3)
+    ]
+    batch = stack.call(
+        "POST",
+        f"/api/v1/robots/{robot_id}/trajectories/batches",
+        expect=202,
+        json={"paths": paths, "surrogate": "remote/1"},
+    ).json()
     job = stack.wait_job(batch["job_id"], ["succeeded"])
     done["trajectory_batch"] = job["kind"]
     assert sorted(job["result"]["artifacts"]) == ["results.csv", "results.json"]
-    table = list(csv.DictReader(io.StringIO(
-        stack.call("GET", f"/api/v1/jobs/{batch['job_id']}/artifacts/results.csv").text)))
+    table = list(
+        csv.DictReader(
+            io.StringIO(
+                stack.call("GET", f"/api/v1/jobs/{batch['job_id']}/artifacts/results.csv").text
+            )
+        )
+    )
     assert len(table) == 3 * 50
     assert {row["name"] for row in table} == {"ellipse-0", "ellipse-1", "ellipse-2"}
     assert all(row["sag_predicted_1"] for row in table if row["status"] == "ok")
@@ -92,4 +122,6 @@ def test_a_worker_sharing_only_the_urls_runs_every_job_kind(stack: Stack,
 
     assert set(done) == set(HANDLERS), "every job kind ran on the remote worker"
     assert list(worker_data.iterdir()) == [] and list(worker_cwd.iterdir()) == [], (
-        list(worker_data.iterdir()), list(worker_cwd.iterdir()))
+        list(worker_data.iterdir()),
+        list(worker_cwd.iterdir()),
+    )

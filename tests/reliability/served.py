@@ -16,17 +16,23 @@ def many_cables(m: int, seed: int = 1) -> dict[str, Any]:
     """A robot body with ``m`` anchors at random over an 8 x 8 m square, 3.5 to 4.5 m high
     (the coupled statics of its poses are slow: seconds to minutes before issue 15's bounds)."""
     rng = np.random.default_rng(seed)
-    anchors = np.column_stack([rng.uniform(-4, 4, m), rng.uniform(-4, 4, m),
-                               rng.uniform(3.5, 4.5, m)])
-    return {"name": f"cables-{m}-{seed}", "anchors": np.round(anchors, 3).tolist(),
-            "cable": {"linear_density": 0.24, "axial_stiffness": None, "diameter": 0.008},
-            "tension_limits": [80, 3000], "end_effector_mass": 100}
+    anchors = np.column_stack(
+        [rng.uniform(-4, 4, m), rng.uniform(-4, 4, m), rng.uniform(3.5, 4.5, m)]
+    )
+    return {
+        "name": f"cables-{m}-{seed}",
+        "anchors": np.round(anchors, 3).tolist(),
+        "cable": {"linear_density": 0.24, "axial_stiffness": None, "diameter": 0.008},
+        "tension_limits": [80, 3000],
+        "end_effector_mass": 100,
+    }
 
 
 def slow_poses(n: int, seed: int = 1) -> list[list[float]]:
     rng = np.random.default_rng(seed + 1000)
-    return np.round(np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-2, 2, n),
-                                     rng.uniform(0.5, 3, n)]), 3).tolist()
+    return np.round(
+        np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(0.5, 3, n)]), 3
+    ).tolist()
 
 
 def connect(stack: Stack, timeout: float = 10.0) -> socket.socket:
@@ -35,8 +41,9 @@ def connect(stack: Stack, timeout: float = 10.0) -> socket.socket:
     return sock
 
 
-def head(path: str, *, length: int | None = None, token: str | None = None,
-         extra: str = "") -> bytes:
+def head(
+    path: str, *, length: int | None = None, token: str | None = None, extra: str = ""
+) -> bytes:
     lines = [f"POST {path} HTTP/1.1", "Host: 127.0.0.1", "Content-Type: application/json"]
     if length is not None:
         lines.append(f"Content-Length: {length}")

@@ -29,12 +29,16 @@ def active_bootstrap_keys(database: Database) -> int:
     with database.read_session() as session:
         team = repository.team_by_name(session, keys_service.DEFAULT_TEAM)
         assert team is not None
-        return len(repository.active_keys_with_label(session, team_id=team.id,
-                                                     label=keys_service.BOOTSTRAP_LABEL))
+        return len(
+            repository.active_keys_with_label(
+                session, team_id=team.id, label=keys_service.BOOTSTRAP_LABEL
+            )
+        )
 
 
-def test_a_new_bootstrap_token_replaces_the_old_one(make_client: Callable[..., TestClient],
-                                                    database: Database) -> None:
+def test_a_new_bootstrap_token_replaces_the_old_one(
+    make_client: Callable[..., TestClient], database: Database
+) -> None:
     first, second, third = (generate_token() for _ in range(3))
     client = make_client(bootstrap_token=first)
     assert me(client, first) == 200
@@ -47,11 +51,13 @@ def test_a_new_bootstrap_token_replaces_the_old_one(make_client: Callable[..., T
     assert me(client, third) == 200 and active_bootstrap_keys(database) == 1
 
 
-def test_keys_made_otherwise_survive_a_rotation(make_client: Callable[..., TestClient],
-                                                database: Database) -> None:
+def test_keys_made_otherwise_survive_a_rotation(
+    make_client: Callable[..., TestClient], database: Database
+) -> None:
     with database.write_session() as session:
-        other = keys_service.create_key(session, team_name=keys_service.DEFAULT_TEAM,
-                                        scope="admin", label="ops").token
+        other = keys_service.create_key(
+            session, team_name=keys_service.DEFAULT_TEAM, scope="admin", label="ops"
+        ).token
         session.commit()
     client = make_client(bootstrap_token=generate_token())
     client = make_client(bootstrap_token=generate_token())
@@ -68,12 +74,18 @@ def test_a_short_bootstrap_token_is_refused(token: str) -> None:
 
 
 @pytest.mark.parametrize("command", [["migrate"], ["serve", "--port", "1"], ["worker"]])
-def test_the_cli_stops_with_a_clear_error_on_a_short_token(tmp_path: Path,
-                                                          command: list[str]) -> None:
+def test_the_cli_stops_with_a_clear_error_on_a_short_token(
+    tmp_path: Path, command: list[str]
+) -> None:
     env = {key: value for key, value in os.environ.items() if not key.startswith("CDPR_")}
     env.update(CDPR_DATA_DIR=str(tmp_path), CDPR_BOOTSTRAP_TOKEN="short-secret")
-    done = subprocess.run([sys.executable, "-m", "service.cli", *command], env=env,
-                          capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", "service.cli", *command],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 2, done
     assert "CDPR_BOOTSTRAP_TOKEN" in done.stderr and "32" in done.stderr, done.stderr
     assert "Traceback" not in done.stderr + done.stdout

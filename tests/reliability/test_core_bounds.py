@@ -43,7 +43,8 @@ def test_the_qp_fallback_budget_shrinks_with_the_cable_count() -> None:
 
 
 def test_a_32_cable_pose_ends_with_a_status_in_bounded_iterations(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     robot = robot_of(32)
     iterations = counting_minimize(monkeypatch)
     # The second of these poses took 35 s before the budget (500 iterations per QP).
@@ -57,8 +58,10 @@ def test_a_32_cable_pose_ends_with_a_status_in_bounded_iterations(
     assert np.all(np.nan_to_num(result.residual_force[ok], nan=np.inf) < 1e-6)
     qp_budget = per_pose.qp_slsqp_iterations(32)
     assert max(iterations) <= max(qp_budget, 100)  # the coupled fallback: 100 per round
-    print(f"32 cables, coupled, 3 poses: {seconds:.2f} s, {len(iterations)} SLSQP runs, "
-          f"{sum(iterations)} iterations, statuses {list(result.status)}")
+    print(
+        f"32 cables, coupled, 3 poses: {seconds:.2f} s, {len(iterations)} SLSQP runs, "
+        f"{sum(iterations)} iterations, statuses {list(result.status)}"
+    )
     assert seconds < 30  # a generous bound (one pose was 35 s before); the bench measures it
 
 

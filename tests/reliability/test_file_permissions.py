@@ -44,8 +44,10 @@ def start(data_dir: Path) -> Settings:
         queue.job_task(huey)("00000000-0000-0000-0000-000000000000")
         queue.ping(settings)
         # While connections are open the WAL and shared-memory files exist: check them now.
-        files = [data_dir / name for name in ("cdpr.sqlite3", "cdpr.sqlite3-wal",
-                                              "cdpr.sqlite3-shm", "queue.sqlite3")]
+        files = [
+            data_dir / name
+            for name in ("cdpr.sqlite3", "cdpr.sqlite3-wal", "cdpr.sqlite3-shm", "queue.sqlite3")
+        ]
         for path in files:
             assert path.exists(), path
             assert mode(path) == 0o600, (path, oct(mode(path)))
@@ -72,13 +74,15 @@ def test_an_old_world_readable_data_directory_is_made_private(tmp_path: Path) ->
     start(data_dir)
     assert mode(data_dir) == 0o700
     assert all(mode(path) == 0o600 for path in data_dir.iterdir()), {
-        path.name: oct(mode(path)) for path in data_dir.iterdir()}
+        path.name: oct(mode(path)) for path in data_dir.iterdir()
+    }
 
 
 def test_a_shared_directory_is_left_alone(tmp_path: Path) -> None:
     shared = tmp_path / "shared"
     shared.mkdir()
     shared.chmod(0o1777)  # like /tmp: never narrowed
-    Database.from_settings(Settings(data_dir=tmp_path / "var",
-                                    database_url=f"sqlite:///{shared / 'db.sqlite3'}")).dispose()
+    Database.from_settings(
+        Settings(data_dir=tmp_path / "var", database_url=f"sqlite:///{shared / 'db.sqlite3'}")
+    ).dispose()
     assert mode(shared) == 0o1777 and mode(shared / "db.sqlite3") == 0o600

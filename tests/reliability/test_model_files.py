@@ -29,8 +29,9 @@ from tests.service.test_models import insert_dataset, sag_data
 BOX = ([-3.5, -3.5, 0.2], [3.5, 3.5, 3.0])  # the paper robot's workspace box, m
 
 
-def document(mfs: int = 2, n_outputs: int = 4, *, n_rules: int | None = None,
-             mf_type: str = "gauss") -> dict[str, Any]:
+def document(
+    mfs: int = 2, n_outputs: int = 4, *, n_rules: int | None = None, mf_type: str = "gauss"
+) -> dict[str, Any]:
     """The parameters of a small, sane model of the paper robot's sag (a grid of ``mfs``
     Gaussian functions per input over the workspace box; ``n_rules`` repeats the grid's rules
     to make more), as ``ANFIS.to_dict`` writes them."""
@@ -47,12 +48,18 @@ def document(mfs: int = 2, n_outputs: int = 4, *, n_rules: int | None = None,
     rng = np.random.default_rng(3)
     consequents = rng.uniform(-1e-3, 1e-3, size=(n_outputs, len(rules), 4))
     consequents[..., 3] += 0.01  # about 1 cm of sag
-    return {"format": "cdpr.anfis/1", "hyper_parameters": {"mfs_per_input": mfs,
-                                                           "mf_type": mf_type},
-            "mf_type": mf_type, "single_output": False,
-            "input_range": [[low[j], high[j]] for j in range(3)],
-            "output_range": [[0.0, 0.05]] * n_outputs, "rules": rules, "premise": premise,
-            "consequents": consequents.tolist(), "history": None}
+    return {
+        "format": "cdpr.anfis/1",
+        "hyper_parameters": {"mfs_per_input": mfs, "mf_type": mf_type},
+        "mf_type": mf_type,
+        "single_output": False,
+        "input_range": [[low[j], high[j]] for j in range(3)],
+        "output_range": [[0.0, 0.05]] * n_outputs,
+        "rules": rules,
+        "premise": premise,
+        "consequents": consequents.tolist(),
+        "history": None,
+    }
 
 
 def fis_texts(doc: dict[str, Any] | None = None) -> list[str]:
@@ -65,8 +72,9 @@ def replaced(text: str, old: str, new: str) -> str:
 
 
 def line_of(text: str, fragment: str) -> int:
-    return next(number for number, line in enumerate(text.splitlines(), start=1)
-                if fragment in line)
+    return next(
+        number for number, line in enumerate(text.splitlines(), start=1) if fragment in line
+    )
 
 
 # Each case: what to replace in the first file, with what, and a word the message must hold.
@@ -94,8 +102,11 @@ BAD_FIELDS = {
 def test_the_parser_refuses_a_bad_field_naming_its_line(case: str) -> None:
     old, new, word = BAD_FIELDS[case]
     text = replaced(fis_texts()[0], old, new)
-    with pytest.raises(ValueError, match=rf"line {line_of(text, new)}\b.*{word}|{word}.*"
-                                          rf"line {line_of(text, new)}\b") as raised:
+    with pytest.raises(
+        ValueError,
+        match=rf"line {line_of(text, new)}\b.*{word}|{word}.*"
+        rf"line {line_of(text, new)}\b",
+    ) as raised:
         from_fis_texts([text])
     assert getattr(raised.value, "line", None) == line_of(text, new)
 
@@ -130,15 +141,28 @@ def paper_id(client: TestClient, team: Team) -> str:
     return str(response.json()["id"])
 
 
-def upload(client: TestClient, team: Team, texts: list[str], *, robot_id: str,
-           name: str = "probe", dataset_id: str | None = None) -> Any:
-    files = [("files", (f"probe_out{i + 1}.fis", text.encode(), "text/plain"))
-             for i, text in enumerate(texts)]
+def upload(
+    client: TestClient,
+    team: Team,
+    texts: list[str],
+    *,
+    robot_id: str,
+    name: str = "probe",
+    dataset_id: str | None = None,
+) -> Any:
+    files = [
+        ("files", (f"probe_out{i + 1}.fis", text.encode(), "text/plain"))
+        for i, text in enumerate(texts)
+    ]
     data = {"robot_id": robot_id}
     if dataset_id is not None:
         data["dataset_id"] = dataset_id
-    return client.post(f"/api/v1/models/{name}/versions/import", files=files, data=data,
-                       headers=team.headers("write"))
+    return client.post(
+        f"/api/v1/models/{name}/versions/import",
+        files=files,
+        data=data,
+        headers=team.headers("write"),
+    )
 
 
 def assert_nothing_stored(client: TestClient, team: Team, name: str = "probe") -> None:
@@ -147,7 +171,8 @@ def assert_nothing_stored(client: TestClient, team: Team, name: str = "probe") -
 
 @pytest.mark.parametrize("case", sorted(BAD_FIELDS))
 def test_the_import_refuses_a_bad_field_with_422_naming_file_and_line(
-        client: TestClient, team: Team, paper_id: str, case: str) -> None:
+    client: TestClient, team: Team, paper_id: str, case: str
+) -> None:
     old, new, _ = BAD_FIELDS[case]
     texts = fis_texts()
     texts[1] = replaced(texts[1], old, new)
@@ -160,28 +185,32 @@ def test_the_import_refuses_a_bad_field_with_422_naming_file_and_line(
 
 @pytest.mark.parametrize("with_dataset", [False, True])
 def test_a_model_that_overflows_is_refused_before_it_is_stored(
-        client: TestClient, team: Team, database: Database, paper_id: str,
-        with_dataset: bool) -> None:
+    client: TestClient, team: Team, database: Database, paper_id: str, with_dataset: bool
+) -> None:
     texts = fis_texts()
     linear = next(line for line in texts[0].splitlines() if "'linear'" in line)
     first = linear.split("[", 1)[1].split()[0]
     texts[0] = replaced(texts[0], linear, linear.replace(first, "1e308", 1))
     dataset_id = insert_dataset(database, paper_id) if with_dataset else None
-    body = assert_problem(upload(client, team, texts, robot_id=paper_id, dataset_id=dataset_id),
-                          422, field="files")
+    body = assert_problem(
+        upload(client, team, texts, robot_id=paper_id, dataset_id=dataset_id), 422, field="files"
+    )
     assert "finite" in body["detail"], body
     assert_nothing_stored(client, team)
 
 
 def test_the_import_holds_a_model_to_the_training_limits(
-        client: TestClient, team: Team, paper_id: str) -> None:
+    client: TestClient, team: Team, paper_id: str
+) -> None:
     too_many_functions = fis_texts(document(mfs=MAX_MFS_PER_INPUT + 1))
-    body = assert_problem(upload(client, team, too_many_functions, robot_id=paper_id), 422,
-                          field="files")
+    body = assert_problem(
+        upload(client, team, too_many_functions, robot_id=paper_id), 422, field="files"
+    )
     assert str(MAX_MFS_PER_INPUT) in body["detail"], body
     too_many_rules = fis_texts(document(n_rules=limits.MAX_RULES + 1))
-    body = assert_problem(upload(client, team, too_many_rules, robot_id=paper_id), 422,
-                          field="files")
+    body = assert_problem(
+        upload(client, team, too_many_rules, robot_id=paper_id), 422, field="files"
+    )
     assert f"{limits.MAX_RULES} rules" in body["detail"], body
     assert_nothing_stored(client, team)
     at_the_limit = fis_texts(document(n_rules=limits.MAX_RULES))
@@ -189,16 +218,24 @@ def test_the_import_holds_a_model_to_the_training_limits(
 
 
 # -- stored models that are broken or beyond the limits -------------------------------------
-def store_raw(database: Database, team: Team, paper_id: str, name: str,
-              parameters: dict[str, Any]) -> None:
+def store_raw(
+    database: Database, team: Team, paper_id: str, name: str, parameters: dict[str, Any]
+) -> None:
     """A version written straight into the tables, as an older release let it in."""
     parameters = {key: value for key, value in parameters.items() if key != "history"}
     team_id = _team_id(database, team)
     with database.write() as session:
         models.register_version(
-            session, team_id=team_id, name=name, robot_name="paper",
-            robot_id=paper_id, source="imported", parameters=parameters,
-            settings={"format": "fis", "files": []}, metrics={})
+            session,
+            team_id=team_id,
+            name=name,
+            robot_name="paper",
+            robot_id=paper_id,
+            source="imported",
+            parameters=parameters,
+            settings={"format": "fis", "files": []},
+            metrics={},
+        )
 
 
 def _team_id(database: Database, team: Team) -> str:
@@ -218,47 +255,74 @@ POISONED: dict[str, Callable[[], dict[str, Any]]] = {
 
 @pytest.mark.parametrize("case", sorted(POISONED))
 def test_a_stored_model_that_cannot_be_used_is_a_4xx_wherever_it_is_used(
-        client: TestClient, team: Team, database: Database, paper_id: str, case: str) -> None:
+    client: TestClient, team: Team, database: Database, paper_id: str, case: str
+) -> None:
     store_raw(database, team, paper_id, "poisoned", POISONED[case]())
     read = team.headers("read")
-    ik = client.post(f"/api/v1/robots/{paper_id}/ik", headers=read,
-                     json={"poses": [[0, 0, 1]], "surrogate": "poisoned/1"})
+    ik = client.post(
+        f"/api/v1/robots/{paper_id}/ik",
+        headers=read,
+        json={"poses": [[0, 0, 1]], "surrogate": "poisoned/1"},
+    )
     body = assert_problem(ik, 422, field="surrogate")
     assert "poisoned/1" in body["detail"]
-    trajectory = client.post(f"/api/v1/robots/{paper_id}/trajectories/evaluate", headers=read,
-                             json={"path": {"type": "ellipse", "nodes": 10},
-                                   "surrogate": "poisoned/1"})
+    trajectory = client.post(
+        f"/api/v1/robots/{paper_id}/trajectories/evaluate",
+        headers=read,
+        json={"path": {"type": "ellipse", "nodes": 10}, "surrogate": "poisoned/1"},
+    )
     assert_problem(trajectory, 422, field="surrogate")
-    batch = client.post(f"/api/v1/robots/{paper_id}/trajectories/batches",
-                        headers=team.headers("write"),
-                        json={"paths": [{"path": {"type": "ellipse", "nodes": 10}}],
-                              "surrogate": "poisoned/1"})
+    batch = client.post(
+        f"/api/v1/robots/{paper_id}/trajectories/batches",
+        headers=team.headers("write"),
+        json={"paths": [{"path": {"type": "ellipse", "nodes": 10}}], "surrogate": "poisoned/1"},
+    )
     assert_problem(batch, 422, field="surrogate")
     for kind in ("response_surface", "error_histogram"):
-        assert_problem(client.get(f"/api/v1/models/poisoned/versions/1/plots/{kind}",
-                                  headers=read), 409)
-    assert_problem(client.get("/api/v1/models/poisoned/versions/1/export?format=fis",
-                              headers=read), 409)
+        assert_problem(
+            client.get(f"/api/v1/models/poisoned/versions/1/plots/{kind}", headers=read), 409
+        )
+    assert_problem(
+        client.get("/api/v1/models/poisoned/versions/1/export?format=fis", headers=read), 409
+    )
     # The stored document itself can still be read and exported as it is.
     assert client.get("/api/v1/models/poisoned/versions/1/export", headers=read).status_code == 200
 
 
-def test_a_stored_model_with_nan_ranges_is_a_4xx(client: TestClient, team: Team,
-                                                 database: Database, paper_id: str) -> None:
+def test_a_stored_model_with_nan_ranges_is_a_4xx(
+    client: TestClient, team: Team, database: Database, paper_id: str
+) -> None:
     if not database.is_sqlite:
         pytest.skip("PostgreSQL's jsonb cannot hold NaN: such a model was never stored there")
     poisoned = {**document(), "input_range": [[float("nan"), float("nan")]] * 3}
     team_id = _team_id(database, team)
     with database.write() as session:
-        model = models.repository.lock_or_create_model(session, team_id=team_id,
-                                                       name="nan-range", robot_name="paper")
+        model = models.repository.lock_or_create_model(
+            session, team_id=team_id, name="nan-range", robot_name="paper"
+        )
         models.repository.add_version(
-            session, model_id=model.id, version=1, source="imported", robot_id=paper_id,
-            dataset_id=None, job_id=None, code_version="old", settings={}, parameters=poisoned,
-            checksum="0" * 64, metrics={}, history=None, description="", tags=[],
-            created_at=utc_now())
-    ik = client.post(f"/api/v1/robots/{paper_id}/ik", headers=team.headers("read"),
-                     json={"poses": [[0, 0, 1]], "surrogate": "nan-range/1"})
+            session,
+            model_id=model.id,
+            version=1,
+            source="imported",
+            robot_id=paper_id,
+            dataset_id=None,
+            job_id=None,
+            code_version="old",
+            settings={},
+            parameters=poisoned,
+            checksum="0" * 64,
+            metrics={},
+            history=None,
+            description="",
+            tags=[],
+            created_at=utc_now(),
+        )
+    ik = client.post(
+        f"/api/v1/robots/{paper_id}/ik",
+        headers=team.headers("read"),
+        json={"poses": [[0, 0, 1]], "surrogate": "nan-range/1"},
+    )
     assert_problem(ik, 422, field="surrogate")
 
 
@@ -278,8 +342,9 @@ def test_a_surrogate_predicts_in_blocks_of_bounded_size(monkeypatch: pytest.Monk
     expected = model.predict(X)
     monkeypatch.setattr(limits, "PREDICTION_BLOCK_BYTES", 64 * 1024)
     monkeypatch.setattr(ANFIS, "predict", spy)
-    surrogate = surrogates.Surrogate(reference="m/1", name="m", version=1, version_id="x",
-                                     model=model)
+    surrogate = surrogates.Surrogate(
+        reference="m/1", name="m", version=1, version_id="x", model=model
+    )
     # Equal to rounding: the matrix products of another block size add in another order.
     assert_allclose(surrogate.predict(X), expected, rtol=1e-13, atol=0)
     assert max(seen) == rows and sum(seen) == 5000
@@ -287,14 +352,20 @@ def test_a_surrogate_predicts_in_blocks_of_bounded_size(monkeypatch: pytest.Monk
 
 @pytest.mark.parametrize("keep_errors", [True, False])
 def test_the_import_metrics_equal_the_whole_array_ones_and_are_read_in_chunks(
-        client: TestClient, team: Team, database: Database, paper_id: str,
-        monkeypatch: pytest.MonkeyPatch, keep_errors: bool) -> None:
+    client: TestClient,
+    team: Team,
+    database: Database,
+    paper_id: str,
+    monkeypatch: pytest.MonkeyPatch,
+    keep_errors: bool,
+) -> None:
     dataset_id = insert_dataset(database, paper_id, n_train=150, n_check=50)
     texts = fis_texts()
     model = from_fis_texts(texts)
     X, Y = sag_data()
-    expected = models.evaluate(model, {"train": (X[:150], Y[:150]),
-                                       "check": (X[150:200], Y[150:200])})
+    expected = models.evaluate(
+        model, {"train": (X[:150], Y[:150]), "check": (X[150:200], Y[150:200])}
+    )
     seen: list[int] = []
     original = ANFIS.predict
 

@@ -38,14 +38,17 @@ HEALTHZ_LIMIT = 0.1  # s
 
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
-    served = Stack(tmp_path_factory.mktemp("served"), env={
-        "CDPR_MAX_BODY_BYTES": str(MAX_BODY),
-        "CDPR_REQUEST_DEADLINE_SECONDS": "2",
-        "CDPR_COMPUTE_BUDGET_SECONDS": "6",
-        "CDPR_HEADER_TIMEOUT_SECONDS": "1",
-        "CDPR_BODY_TIMEOUT_SECONDS": "1",
-        "CDPR_MAX_CONNECTIONS": "64",
-    })
+    served = Stack(
+        tmp_path_factory.mktemp("served"),
+        env={
+            "CDPR_MAX_BODY_BYTES": str(MAX_BODY),
+            "CDPR_REQUEST_DEADLINE_SECONDS": "2",
+            "CDPR_COMPUTE_BUDGET_SECONDS": "6",
+            "CDPR_HEADER_TIMEOUT_SECONDS": "1",
+            "CDPR_BODY_TIMEOUT_SECONDS": "1",
+            "CDPR_MAX_CONNECTIONS": "64",
+        },
+    )
     served.start_api()
     try:
         yield served
@@ -66,8 +69,9 @@ class HealthProbe:
         self.client = httpx.Client(base_url=stack.base_url, timeout=10)
         self.latencies: list[float] = []
 
-    def measure(self, count: int = 30, pause: float = 0.05,
-                running: threading.Event | None = None) -> list[float]:
+    def measure(
+        self, count: int = 30, pause: float = 0.05, running: threading.Event | None = None
+    ) -> list[float]:
         for _ in range(count):
             start = time.perf_counter()
             assert self.client.get("/healthz").status_code == 200
@@ -93,16 +97,24 @@ def in_threads(count: int, target: Any) -> tuple[list[threading.Thread], list[An
 
 
 # Every API route that takes a body, not only `ik`: the token is authenticated first.
-BODY_ROUTES = [IK, "/api/v1/robots/paper/fk", "/api/v1/robots/paper/trajectories/evaluate",
-               "/api/v1/robots/paper/trajectories/batches", "/api/v1/robots",
-               "/api/v1/robots/paper/datasets", "/api/v1/models/paper-sag/versions/import",
-               "/api/v1/models", "/api/v1/keys"]
+BODY_ROUTES = [
+    IK,
+    "/api/v1/robots/paper/fk",
+    "/api/v1/robots/paper/trajectories/evaluate",
+    "/api/v1/robots/paper/trajectories/batches",
+    "/api/v1/robots",
+    "/api/v1/robots/paper/datasets",
+    "/api/v1/models/paper-sag/versions/import",
+    "/api/v1/models",
+    "/api/v1/keys",
+]
 
 
 @pytest.mark.parametrize("path", BODY_ROUTES)
 @pytest.mark.parametrize("token", [None, "cdpr_not-a-token"])
-def test_a_body_without_a_valid_token_is_401_before_it_is_read(stack: Stack, token: str | None,
-                                                               path: str) -> None:
+def test_a_body_without_a_valid_token_is_401_before_it_is_read(
+    stack: Stack, token: str | None, path: str
+) -> None:
     with connect(stack) as sock:
         # 6 MB announced, 64 kB sent: the answer comes without the rest.
         sock.sendall(head(path, length=6_000_000, token=token) + b'{"poses": [' + b" " * 65536)
@@ -124,8 +136,9 @@ def test_a_body_without_a_length_is_cut_off_at_the_limit(stack: Stack) -> None:
     framed = f"{len(chunk):x}\r\n".encode() + chunk + b"\r\n"
     sent = 0
     with connect(stack) as sock:
-        sock.sendall(head(IK, token=stack.token, extra="Transfer-Encoding: chunked\r\n")
-                     + b'1\r\n{\r\n')
+        sock.sendall(
+            head(IK, token=stack.token, extra="Transfer-Encoding: chunked\r\n") + b"1\r\n{\r\n"
+        )
         sock.settimeout(10)
         try:
             while sent < 4 * MAX_BODY:  # bounded: the server must answer well before
@@ -140,8 +153,9 @@ def test_a_body_without_a_length_is_cut_off_at_the_limit(stack: Stack) -> None:
 
 def _big_body(n: int) -> bytes:
     rng = np.random.default_rng(3)
-    poses = np.round(np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-2, 2, n),
-                                      rng.uniform(0.5, 2.5, n)]), 4).tolist()
+    poses = np.round(
+        np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(0.5, 2.5, n)]), 4
+    ).tolist()
     return orjson.dumps({"poses": poses, "fields": ["cable_length"]})
 
 
@@ -151,8 +165,9 @@ def _post_raw(stack: Stack, body: bytes, token: str | None) -> int:
     data = b""
     with connect(stack, timeout=60) as sock:
         try:
-            sock.sendall(head(IK, length=len(body), token=token,
-                              extra="Connection: close\r\n") + body)
+            sock.sendall(
+                head(IK, length=len(body), token=token, extra="Connection: close\r\n") + body
+            )
             while chunk := sock.recv(1 << 20):
                 data += chunk
         except (BrokenPipeError, ConnectionResetError):
@@ -175,10 +190,12 @@ def test_healthz_stays_fast_while_large_bodies_are_parsed_and_solved(stack: Stac
     assert sorted(results) == [200, 200, 200]
     assert set(refused) <= {401, 0}, refused  # 0: reset while sending, refused unread
     ninetieth = statistics.quantiles(latencies, n=10)[-1]
-    print(f"/healthz during 3 x {len(body) / 1e6:.1f} MB IK bodies (+3 without a token): "
-          f"median {statistics.median(latencies) * 1e3:.1f} ms, 90th percentile "
-          f"{ninetieth * 1e3:.1f} ms, max {max(latencies) * 1e3:.1f} ms; idle: median "
-          f"{statistics.median(idle) * 1e3:.1f} ms, max {max(idle) * 1e3:.1f} ms")
+    print(
+        f"/healthz during 3 x {len(body) / 1e6:.1f} MB IK bodies (+3 without a token): "
+        f"median {statistics.median(latencies) * 1e3:.1f} ms, 90th percentile "
+        f"{ninetieth * 1e3:.1f} ms, max {max(latencies) * 1e3:.1f} ms; idle: median "
+        f"{statistics.median(idle) * 1e3:.1f} ms, max {max(idle) * 1e3:.1f} ms"
+    )
     # Before issue 15 the loop stalled for the whole parse of every body (seconds). The 90th
     # percentile, not the maximum: on a loaded machine the OS alone delays a process by tens
     # of ms now and then (see the idle maximum printed above).
@@ -187,17 +204,20 @@ def test_healthz_stays_fast_while_large_bodies_are_parsed_and_solved(stack: Stac
 
 
 def test_coupled_statics_of_many_cables_run_off_the_loop_and_stop_at_the_deadline(
-        stack: Stack, sixteen: str) -> None:
+    stack: Stack, sixteen: str
+) -> None:
     outcome: dict[str, Any] = {}
     running = threading.Event()
     running.set()
 
     def post() -> None:
         start = time.perf_counter()
-        response = stack.client.post(f"/api/v1/robots/{sixteen}/ik", json={
-            "poses": slow_poses(20), "statics": "coupled"})
-        outcome.update(status=response.status_code, body=response.json(),
-                       seconds=time.perf_counter() - start)
+        response = stack.client.post(
+            f"/api/v1/robots/{sixteen}/ik", json={"poses": slow_poses(20), "statics": "coupled"}
+        )
+        outcome.update(
+            status=response.status_code, body=response.json(), seconds=time.perf_counter() - start
+        )
         running.clear()
 
     thread = threading.Thread(target=post)
@@ -208,13 +228,16 @@ def test_coupled_statics_of_many_cables_run_off_the_loop_and_stop_at_the_deadlin
     assert outcome["status"] == 504, outcome
     assert outcome["body"]["type"] == "/problems/deadline-exceeded"
     assert outcome["seconds"] < 2 + 1.5  # the deadline (2 s) and a checkpoint's time
-    print(f"16 cables, coupled, 20 poses: 504 after {outcome['seconds']:.2f} s; /healthz max "
-          f"{max(latencies) * 1e3:.1f} ms")
+    print(
+        f"16 cables, coupled, 20 poses: 504 after {outcome['seconds']:.2f} s; /healthz max "
+        f"{max(latencies) * 1e3:.1f} ms"
+    )
     assert max(latencies) < HEALTHZ_LIMIT, latencies
 
 
 def test_the_compute_pool_admits_by_estimated_cost_and_frees_abandoned_work(
-        stack: Stack, sixteen: str) -> None:
+    stack: Stack, sixteen: str
+) -> None:
     # About 0.57 s estimated per pose (16 cables, coupled): 8 poses, 4.5 s, are admitted into
     # an idle pool; a second such request would exceed the budget of 6 s.
     poses = slow_poses(8, seed=7)
@@ -234,8 +257,7 @@ def test_the_compute_pool_admits_by_estimated_cost_and_frees_abandoned_work(
     admitted_after = None
     start = time.monotonic()
     while time.monotonic() - start < 3:
-        small = stack.client.post(path, json={"poses": slow_poses(1, seed=9),
-                                              "statics": "coupled"})
+        small = stack.client.post(path, json={"poses": slow_poses(1, seed=9), "statics": "coupled"})
         if small.status_code != 503:
             admitted_after = time.monotonic() - start
             break
@@ -247,13 +269,13 @@ def test_the_compute_pool_admits_by_estimated_cost_and_frees_abandoned_work(
 
 
 def test_a_coupled_workspace_of_many_cables_stops_at_the_deadline(stack: Stack) -> None:
-    body = {**many_cables(16, seed=3), "workspace_box": {"min": [-2, -2, 0.5],
-                                                         "max": [2, 2, 3]}}
+    body = {**many_cables(16, seed=3), "workspace_box": {"min": [-2, -2, 0.5], "max": [2, 2, 3]}}
     robot = stack.call("POST", "/api/v1/robots", 201, json=body).json()["id"]
     start = time.perf_counter()
-    response = stack.client.get(f"/api/v1/robots/{robot}/workspace",
-                                params={"nx": 5, "ny": 5, "nz": 5, "cable_model": "catenary",
-                                        "statics": "coupled"})
+    response = stack.client.get(
+        f"/api/v1/robots/{robot}/workspace",
+        params={"nx": 5, "ny": 5, "nz": 5, "cable_model": "catenary", "statics": "coupled"},
+    )
     seconds = time.perf_counter() - start
     assert response.status_code == 504, response.text
     assert response.json()["type"] == "/problems/deadline-exceeded"

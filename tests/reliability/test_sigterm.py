@@ -39,8 +39,10 @@ def test_sigterm_stops_serve_during_a_heavy_request(tmp_path: Path) -> None:
 
         def heavy() -> None:
             try:
-                response = stack.client.post(f"/api/v1/robots/{robot}/ik", json={
-                    "poses": slow_poses(200), "statics": "coupled"})
+                response = stack.client.post(
+                    f"/api/v1/robots/{robot}/ik",
+                    json={"poses": slow_poses(200), "statics": "coupled"},
+                )
                 answer["status"] = response.status_code
             except httpx.HTTPError as error:
                 answer["error"] = repr(error)
@@ -67,9 +69,17 @@ def test_sigterm_stops_a_worker_during_a_heavy_job(tmp_path: Path) -> None:
     try:
         robot = stack.call("POST", "/api/v1/robots", 201, json=many_cables(16)).json()["id"]
         worker = stack.start_worker(threads=1)
-        job = stack.call("POST", f"/api/v1/robots/{robot}/datasets", 202, json={
-            "n_train": 400, "statics": "coupled", "seed": 1,
-            "workspace_box": {"min": [-2, -2, 0.5], "max": [2, 2, 3]}}).json()["job_id"]
+        job = stack.call(
+            "POST",
+            f"/api/v1/robots/{robot}/datasets",
+            202,
+            json={
+                "n_train": 400,
+                "statics": "coupled",
+                "seed": 1,
+                "workspace_box": {"min": [-2, -2, 0.5], "max": [2, 2, 3]},
+            },
+        ).json()["job_id"]
         stack.wait_job(job, ("running",), timeout=60)
         time.sleep(1.0)
         assert stack.job(job)["status"] == "running"

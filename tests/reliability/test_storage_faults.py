@@ -81,8 +81,11 @@ def disk(tmp_path: Path) -> Iterator[SmallDisk]:
         pytest.skip(f"a full disk needs a small filesystem: {problem}")
     mountpoint = tmp_path / "small-disk"
     mountpoint.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={SIZE_MB}m,mode=0700", "tmpfs",
-                           str(mountpoint)], capture_output=True, text=True)
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={SIZE_MB}m,mode=0700", "tmpfs", str(mountpoint)],
+        capture_output=True,
+        text=True,
+    )
     if done.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip() or done.returncode}")
     try:
@@ -97,20 +100,27 @@ class Deployment:
     database and an admin token."""
 
     def __init__(self, disk: SmallDisk, **settings: Any) -> None:
-        values: dict[str, Any] = {"data_dir": disk.path / "var", "job_heartbeat_seconds": 0.2,
-                                  "job_storage_wait_seconds": 30.0}
+        values: dict[str, Any] = {
+            "data_dir": disk.path / "var",
+            "job_heartbeat_seconds": 0.2,
+            "job_storage_wait_seconds": 30.0,
+        }
         values.update(settings)
         self.settings = Settings(**values)
         self.db = Database.from_settings(self.settings)
         migrate.upgrade(self.db.engine)
         with self.db.write_session() as session:
-            self.token = keys_service.create_key(session, team_name=f"t-{uuid.uuid4().hex[:8]}",
-                                                 scope="admin").token
+            self.token = keys_service.create_key(
+                session, team_name=f"t-{uuid.uuid4().hex[:8]}", scope="admin"
+            ).token
             session.commit()
         self.huey = build_huey(self.settings)
-        self.client = TestClient(create_app(self.settings, database=self.db,
-                                            enqueue=make_enqueue(self.settings, self.huey)),
-                                 raise_server_exceptions=False)
+        self.client = TestClient(
+            create_app(
+                self.settings, database=self.db, enqueue=make_enqueue(self.settings, self.huey)
+            ),
+            raise_server_exceptions=False,
+        )
         self.client.__enter__()
         self.headers = {"Authorization": f"Bearer {self.token}"}
         robot = self.client.post("/api/v1/robots/presets/paper", headers=self.headers)
@@ -123,15 +133,20 @@ class Deployment:
 
     def upload(self, rows: int = 50) -> Any:
         csv = "x,y,z,sag_1,sag_2,sag_3,sag_4\n" + "".join(
-            f"{i * 1e-3},{-i * 1e-3},1.0,0.01,0.011,0.012,0.013\n" for i in range(rows))
-        return self.client.post(f"/api/v1/robots/{self.robot_id}/datasets/upload",
-                                content=csv.encode(),
-                                headers={**self.headers, "Content-Type": "text/csv"})
+            f"{i * 1e-3},{-i * 1e-3},1.0,0.01,0.011,0.012,0.013\n" for i in range(rows)
+        )
+        return self.client.post(
+            f"/api/v1/robots/{self.robot_id}/datasets/upload",
+            content=csv.encode(),
+            headers={**self.headers, "Content-Type": "text/csv"},
+        )
 
     def generate(self, n_train: int = 4000) -> Any:
-        return self.client.post(f"/api/v1/robots/{self.robot_id}/datasets", headers=self.headers,
-                                json={"n_train": n_train, "n_check": 0, "sampling": "sobol",
-                                      "seed": 1})
+        return self.client.post(
+            f"/api/v1/robots/{self.robot_id}/datasets",
+            headers=self.headers,
+            json={"n_train": n_train, "n_check": 0, "sampling": "sobol", "seed": 1},
+        )
 
     def job(self, job_id: str) -> dict[str, Any]:
         response = self.client.get(f"/api/v1/jobs/{job_id}", headers=self.headers)
@@ -154,9 +169,9 @@ def deploy(disk: SmallDisk) -> Iterator[Callable[..., Deployment]]:
         deployment.close()
 
 
-def test_writes_on_a_full_disk_are_507_and_logged(disk: SmallDisk,
-                                                  deploy: Callable[..., Deployment],
-                                                  caplog: pytest.LogCaptureFixture) -> None:
+def test_writes_on_a_full_disk_are_507_and_logged(
+    disk: SmallDisk, deploy: Callable[..., Deployment], caplog: pytest.LogCaptureFixture
+) -> None:
     app = deploy()
     disk.fill()
     with caplog.at_level(logging.WARNING):
@@ -165,16 +180,18 @@ def test_writes_on_a_full_disk_are_507_and_logged(disk: SmallDisk,
             assert body["type"] == "/problems/storage-full", body
             assert "full" in body["detail"] and "nothing was stored" in body["detail"]
     assert not [r for r in caplog.records if "unhandled error" in r.getMessage()]
-    assert any("storage" in r.getMessage() and "full" in r.getMessage()
-               for r in caplog.records if r.levelno >= logging.WARNING)
+    assert any(
+        "storage" in r.getMessage() and "full" in r.getMessage()
+        for r in caplog.records
+        if r.levelno >= logging.WARNING
+    )
     listed = app.client.get("/api/v1/datasets", headers=app.headers).json()
     assert listed["items"] == []  # nothing half-stored
     disk.empty()
     assert app.upload(rows=20_000).status_code == 201
 
 
-def test_readiness_reports_the_storage(disk: SmallDisk,
-                                       deploy: Callable[..., Deployment]) -> None:
+def test_readiness_reports_the_storage(disk: SmallDisk, deploy: Callable[..., Deployment]) -> None:
     app = deploy(min_free_bytes=4 * 1024 * 1024)
     ready = app.client.get("/readyz")
     assert ready.status_code == 200 and ready.json()["checks"]["storage"] == "ok", ready.text
@@ -213,7 +230,8 @@ def _submitted(app: Deployment, n_train: int) -> tuple[str, str]:
 
 
 def test_a_job_whose_result_cannot_be_stored_waits_visibly_then_succeeds(
-        disk: SmallDisk, deploy: Callable[..., Deployment]) -> None:
+    disk: SmallDisk, deploy: Callable[..., Deployment]
+) -> None:
     app = deploy()
     job_id, dataset_id = _submitted(app, n_train=40_000)  # about 2.2 MB of chunks to store
     disk.fill(leave=256 * 1024)  # room for small writes (progress), not for the result
@@ -231,7 +249,8 @@ def test_a_job_whose_result_cannot_be_stored_waits_visibly_then_succeeds(
 
 
 def test_a_job_fails_with_the_reason_when_space_does_not_come_back(
-        disk: SmallDisk, deploy: Callable[..., Deployment]) -> None:
+    disk: SmallDisk, deploy: Callable[..., Deployment]
+) -> None:
     app = deploy(job_storage_wait_seconds=1.0)
     job_id, dataset_id = _submitted(app, n_train=40_000)
     disk.fill(leave=256 * 1024)
@@ -247,11 +266,13 @@ def test_a_job_fails_with_the_reason_when_space_does_not_come_back(
 
 
 def test_a_queue_on_a_full_disk_fails_the_submission_visibly(
-        disk: SmallDisk, deploy: Callable[..., Deployment], tmp_path: Path) -> None:
+    disk: SmallDisk, deploy: Callable[..., Deployment], tmp_path: Path
+) -> None:
     # The database has room (another filesystem); only the queue's file is on the full disk.
     database = tmp_path / "elsewhere" / "cdpr.sqlite3"
-    app = deploy(database_url=f"sqlite:///{database}",
-                 queue_url=f"sqlite:///{disk.path / 'queue.sqlite3'}")
+    app = deploy(
+        database_url=f"sqlite:///{database}", queue_url=f"sqlite:///{disk.path / 'queue.sqlite3'}"
+    )
     disk.fill()
     body = assert_problem(app.generate(), 507)
     assert "queue" in body["detail"], body
@@ -260,11 +281,17 @@ def test_a_queue_on_a_full_disk_fails_the_submission_visibly(
 
 
 def test_the_reaper_does_not_claim_an_enqueue_that_failed(
-        disk: SmallDisk, deploy: Callable[..., Deployment], tmp_path: Path,
-        caplog: pytest.LogCaptureFixture) -> None:
+    disk: SmallDisk,
+    deploy: Callable[..., Deployment],
+    tmp_path: Path,
+    caplog: pytest.LogCaptureFixture,
+) -> None:
     database = tmp_path / "elsewhere" / "cdpr.sqlite3"
-    app = deploy(database_url=f"sqlite:///{database}",
-                 queue_url=f"sqlite:///{disk.path / 'queue.sqlite3'}", job_requeue_seconds=0.01)
+    app = deploy(
+        database_url=f"sqlite:///{database}",
+        queue_url=f"sqlite:///{disk.path / 'queue.sqlite3'}",
+        job_requeue_seconds=0.01,
+    )
     job_id, _ = _submitted(app, n_train=100)
     disk.fill()
     time.sleep(0.05)
@@ -274,8 +301,10 @@ def test_the_reaper_does_not_claim_an_enqueue_that_failed(
     assert not [m for m in messages if m.startswith("reaper enqueued")], messages
     assert any("could not enqueue" in m and "full" in m and job_id in m for m in messages)
     with app.db.read_session() as session:
-        assert jobs_repository.by_id(session, team_id=_team_of(app, job_id),
-                                     job_id=job_id).status == "queued"
+        assert (
+            jobs_repository.by_id(session, team_id=_team_of(app, job_id), job_id=job_id).status
+            == "queued"
+        )
 
 
 def _team_of(app: Deployment, job_id: str) -> str:
@@ -300,8 +329,7 @@ def test_storage_faults_are_recognised_in_every_driver() -> None:
     assert storage.storage_fault(OperationalError("INSERT", {}, full)) is not None
     assert storage.storage_fault(psycopg.errors.DiskFull("could not extend file")) is not None
     assert storage.storage_fault(OSError(28, "No space left on device")) is not None
-    oom = redis.exceptions.ResponseError("OOM command not allowed when used memory > "
-                                         "'maxmemory'.")
+    oom = redis.exceptions.ResponseError("OOM command not allowed when used memory > 'maxmemory'.")
     assert storage.storage_fault(oom) is not None
     locked = sqlite3.OperationalError("database is locked")
     locked.sqlite_errorcode = 5  # type: ignore[attr-defined]

@@ -22,12 +22,15 @@ IK = "/api/v1/robots/paper/ik"
 
 @pytest.fixture
 def paper(client: TestClient, team: Team) -> None:
-    assert client.post("/api/v1/robots/presets/paper",
-                       headers=team.headers("write")).status_code == 201
+    assert (
+        client.post("/api/v1/robots/presets/paper", headers=team.headers("write")).status_code
+        == 201
+    )
 
 
-def post(client: TestClient, team: Team, content: bytes,
-         content_type: str | None = "application/json") -> Any:
+def post(
+    client: TestClient, team: Team, content: bytes, content_type: str | None = "application/json"
+) -> Any:
     headers = team.headers("read")
     if content_type is not None:
         headers["Content-Type"] = content_type
@@ -35,8 +38,9 @@ def post(client: TestClient, team: Team, content: bytes,
 
 
 @pytest.mark.parametrize("value", ['"1.5"', "true", "false", "null", '"0"'])
-def test_a_coordinate_must_be_a_json_number(client: TestClient, team: Team, paper: None,
-                                            value: str) -> None:
+def test_a_coordinate_must_be_a_json_number(
+    client: TestClient, team: Team, paper: None, value: str
+) -> None:
     response = post(client, team, f'{{"poses": [[{value}, 0, 1]]}}'.encode())
     assert_problem(response, 422, field="poses[0][0]")
 
@@ -47,22 +51,28 @@ def test_integers_are_numbers(client: TestClient, team: Team, paper: None) -> No
     assert response.json()["status"] == ["ok"]
 
 
-def test_strict_numbers_in_robot_bodies(client: TestClient, team: Team,
-                                        robot_body: dict[str, Any]) -> None:
+def test_strict_numbers_in_robot_bodies(
+    client: TestClient, team: Team, robot_body: dict[str, Any]
+) -> None:
     # A new list: the fixture's copy is shallow, and its inner lists are shared.
     robot_body["anchors"] = [["4", 4, 4], [-4, 4, 4], [-4, -4, 4], [4, -4, 4]]
     response = client.post("/api/v1/robots", json=robot_body, headers=team.headers("write"))
     assert_problem(response, 422, field="anchors[0][0]")
 
 
-@pytest.mark.parametrize("encoded", [
-    codecs.BOM_UTF8 + b'{"poses": [[0, 0, 1]]}',
-    '{"poses": [[0, 0, 1]]}'.encode("utf-16"),
-    '{"poses": [[0, 0, 1]]}'.encode("utf-16-le"),
-    '{"poses": [[0, 0, 1]]}'.encode("utf-32"),
-], ids=["utf-8-bom", "utf-16", "utf-16-le", "utf-32"])
-def test_json_must_be_utf8_without_a_bom(client: TestClient, team: Team, paper: None,
-                                         encoded: bytes) -> None:
+@pytest.mark.parametrize(
+    "encoded",
+    [
+        codecs.BOM_UTF8 + b'{"poses": [[0, 0, 1]]}',
+        '{"poses": [[0, 0, 1]]}'.encode("utf-16"),
+        '{"poses": [[0, 0, 1]]}'.encode("utf-16-le"),
+        '{"poses": [[0, 0, 1]]}'.encode("utf-32"),
+    ],
+    ids=["utf-8-bom", "utf-16", "utf-16-le", "utf-32"],
+)
+def test_json_must_be_utf8_without_a_bom(
+    client: TestClient, team: Team, paper: None, encoded: bytes
+) -> None:
     assert_problem(post(client, team, encoded), 400)
 
 
@@ -72,7 +82,8 @@ def test_json_without_a_content_type_is_415(client: TestClient, team: Team, pape
 
 
 def test_a_large_body_is_validated_off_the_loop_with_the_same_errors(
-        client: TestClient, team: Team, paper: None) -> None:
+    client: TestClient, team: Team, paper: None
+) -> None:
     poses: list[Any] = [[0.1, 0.2, 1.0]] * 30_000
     poses[12_345] = [0.1, "0.2", 1.0]
     content = orjson.dumps({"poses": poses})
@@ -80,16 +91,20 @@ def test_a_large_body_is_validated_off_the_loop_with_the_same_errors(
     body = assert_problem(post(client, team, content), 422, field="poses[12345][1]")
     assert [entry["field"] for entry in body["errors"]] == ["poses[12345][1]"]
     poses[12_345] = [0.1, 0.2, 1.0]
-    ok = post(client, team, orjson.dumps({"poses": poses, "fields": ["cable_length"],
-                                          "statics": "decoupled"}))
+    ok = post(
+        client,
+        team,
+        orjson.dumps({"poses": poses, "fields": ["cable_length"], "statics": "decoupled"}),
+    )
     assert ok.status_code == 200, ok.text
     assert ok.json()["n_poses"] == 30_000
     wrong = post(client, team, orjson.dumps({"poses": poses, "statics": "exact"}))
     assert_problem(wrong, 422, field="statics")
 
 
-def test_messages_show_plain_numbers(client: TestClient, team: Team,
-                                     robot_body: dict[str, Any]) -> None:
+def test_messages_show_plain_numbers(
+    client: TestClient, team: Team, robot_body: dict[str, Any]
+) -> None:
     robot_body["tension_limits"] = [100, 100]
     response = client.post("/api/v1/robots", json=robot_body, headers=team.headers("write"))
     body = assert_problem(response, 422, field="tension_limits")

@@ -30,8 +30,9 @@ if TYPE_CHECKING:
 
 POSTGRES_URL = os.environ.get("CDPR_TEST_POSTGRES_URL")
 REDIS_URL = os.environ.get("CDPR_TEST_REDIS_URL")
-BACKENDS = ["sqlite"] + ([pytest.param("postgresql", marks=pytest.mark.postgres)]
-                          if POSTGRES_URL else [])
+BACKENDS = ["sqlite"] + (
+    [pytest.param("postgresql", marks=pytest.mark.postgres)] if POSTGRES_URL else []
+)
 
 
 @pytest.fixture(scope="session")
@@ -100,8 +101,12 @@ def database(database_url: str) -> Iterator[Database]:
 def make_settings(database_url: str, data_dir: Path) -> Callable[..., Settings]:
     def build(**overrides: Any) -> Settings:
         values: dict[str, Any] = {
-            "data_dir": data_dir, "database_url": database_url, "queue_url": None,
-            "auth": "on", "bootstrap_token": None, "auth_cache_seconds": 5.0,
+            "data_dir": data_dir,
+            "database_url": database_url,
+            "queue_url": None,
+            "auth": "on",
+            "bootstrap_token": None,
+            "auth_cache_seconds": 5.0,
         }
         values.update(overrides)
         return Settings(**values)
@@ -128,8 +133,9 @@ class JobQueue:
         outcomes: dict[str, str] = {}
         while self.pending:
             job_id = self.pending.pop(0)
-            outcomes[job_id] = runner.execute(self.database, self.settings, job_id,
-                                              enqueue=self.enqueue)
+            outcomes[job_id] = runner.execute(
+                self.database, self.settings, job_id, enqueue=self.enqueue
+            )
         return outcomes
 
 
@@ -139,8 +145,9 @@ def job_queue(make_settings: Callable[..., Settings], database: Database) -> Job
 
 
 @pytest.fixture
-def make_client(make_settings: Callable[..., Settings], database: Database,
-                job_queue: JobQueue) -> Iterator[Callable[..., TestClient]]:
+def make_client(
+    make_settings: Callable[..., Settings], database: Database, job_queue: JobQueue
+) -> Iterator[Callable[..., TestClient]]:
     """``make_client(**settings)``: a client of a fresh app (lifespan run) on the test database;
     its jobs go to ``job_queue`` (``job_queue.run()`` executes them)."""
     from starlette.testclient import TestClient
@@ -148,8 +155,7 @@ def make_client(make_settings: Callable[..., Settings], database: Database,
     clients: list[TestClient] = []
 
     def build(**overrides: Any) -> TestClient:
-        app = create_app(make_settings(**overrides), database=database,
-                         enqueue=job_queue.enqueue)
+        app = create_app(make_settings(**overrides), database=database, enqueue=job_queue.enqueue)
         client = TestClient(app, raise_server_exceptions=False)
         client.__enter__()
         clients.append(client)
@@ -183,8 +189,7 @@ def make_team(database: Database) -> Callable[[], Team]:
         tokens = {}
         for scope in ("read", "write", "admin"):
             with database.write_session() as session:
-                tokens[scope] = keys_service.create_key(session, team_name=name,
-                                                        scope=scope).token
+                tokens[scope] = keys_service.create_key(session, team_name=name, scope=scope).token
         return Team(name=name, tokens=tokens)
 
     return build
@@ -207,8 +212,10 @@ PAPER_BODY: dict[str, Any] = {
 
 @pytest.fixture
 def robot_body() -> dict[str, Any]:
-    return {key: (value.copy() if isinstance(value, dict | list) else value)
-            for key, value in PAPER_BODY.items()}
+    return {
+        key: (value.copy() if isinstance(value, dict | list) else value)
+        for key, value in PAPER_BODY.items()
+    }
 
 
 def assert_problem(response: Any, status: int, *, field: str | None = None) -> dict[str, Any]:

@@ -17,10 +17,15 @@ from tests.service.conftest import Team, assert_problem
 IK = {"poses": [[0, 0, 1]]}
 
 
-@pytest.mark.parametrize("headers", [
-    {}, {"Authorization": "Bearer "}, {"Authorization": "Basic dXNlcjpwYXNz"},
-    {"Authorization": "Bearer cdpr_not-a-real-token"},
-])
+@pytest.mark.parametrize(
+    "headers",
+    [
+        {},
+        {"Authorization": "Bearer "},
+        {"Authorization": "Basic dXNlcjpwYXNz"},
+        {"Authorization": "Bearer cdpr_not-a-real-token"},
+    ],
+)
 def test_missing_or_bad_token_is_401(client: TestClient, headers: dict[str, str]) -> None:
     response = client.get("/api/v1/robots", headers=headers)
     assert_problem(response, 401)
@@ -51,8 +56,16 @@ RANK = {"read": 0, "write": 1, "admin": 2}
 
 @pytest.mark.parametrize(("method", "path", "body", "needed"), ROUTES)
 @pytest.mark.parametrize("scope", ["read", "write", "admin"])
-def test_scope_matrix(client: TestClient, team: Team, robot_body: dict[str, Any], method: str,
-                      path: str, body: Any, needed: str, scope: str) -> None:
+def test_scope_matrix(
+    client: TestClient,
+    team: Team,
+    robot_body: dict[str, Any],
+    method: str,
+    path: str,
+    body: Any,
+    needed: str,
+    scope: str,
+) -> None:
     robot = client.post("/api/v1/robots/presets/paper", headers=team.headers("write")).json()
     url = path.format(robot=robot["id"])
     payload = robot_body if body == "robot" else body
@@ -64,17 +77,22 @@ def test_scope_matrix(client: TestClient, team: Team, robot_body: dict[str, Any]
         assert needed in problem["detail"]
 
 
-def test_admin_creates_lists_and_revokes_keys(make_client: Callable[..., TestClient],
-                                              team: Team) -> None:
+def test_admin_creates_lists_and_revokes_keys(
+    make_client: Callable[..., TestClient], team: Team
+) -> None:
     client = make_client(auth_cache_seconds=0)
-    created = client.post("/api/v1/keys", json={"scope": "write", "label": "ci"},
-                          headers=team.headers("admin"))
+    created = client.post(
+        "/api/v1/keys", json={"scope": "write", "label": "ci"}, headers=team.headers("admin")
+    )
     assert created.status_code == 201
     key = created.json()
     assert key["team"] == team.name and key["scope"] == "write" and key["token"]
     new_headers = {"Authorization": f"Bearer {key['token']}"}
     assert client.get("/api/v1/me", headers=new_headers).json() == {
-        "team": team.name, "scope": "write", "key_id": key["id"]}
+        "team": team.name,
+        "scope": "write",
+        "key_id": key["id"],
+    }
     listed = client.get("/api/v1/keys", headers=team.headers("admin")).json()
     assert key["id"] in [item["id"] for item in listed]
     assert all("token" not in item for item in listed)
@@ -100,7 +118,9 @@ def test_auth_off_acts_as_default_admin(make_client: Callable[..., TestClient]) 
 
 
 def test_team_b_cannot_read_change_or_detect_team_a_robot(
-    client: TestClient, make_team: Callable[[], Team], robot_body: dict[str, Any],
+    client: TestClient,
+    make_team: Callable[[], Team],
+    robot_body: dict[str, Any],
 ) -> None:
     team_a, team_b = make_team(), make_team()
     robot_body["name"] = "secret-rig"
@@ -116,8 +136,9 @@ def test_team_b_cannot_read_change_or_detect_team_a_robot(
         assert foreign.json()["type"] == absent.json()["type"]
         assert_problem(client.post(f"/api/v1/robots/{reference}/ik", json=IK, headers=b), 404)
     assert client.get("/api/v1/robots", headers=b).json()["total"] == 0
-    assert client.get("/api/v1/robots", params={"name": "secret-rig"},
-                      headers=b).json()["items"] == []
+    assert (
+        client.get("/api/v1/robots", params={"name": "secret-rig"}, headers=b).json()["items"] == []
+    )
     # Change: posting the same name in team B makes B's own revision 1; A's robot is untouched.
     robot_body["end_effector_mass"] = 5
     own = client.post("/api/v1/robots", json=robot_body, headers=b).json()

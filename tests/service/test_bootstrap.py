@@ -18,10 +18,10 @@ from service.robots import service as robots_service
 from tests.service.conftest import Team
 
 
-def test_embedded_prepare_makes_paper_once_and_rotates_the_generated_token(
-        tmp_path: Path) -> None:
-    settings = Settings(data_dir=tmp_path, database_url=None, queue_url=None, auth="on",
-                        bootstrap_token=None)
+def test_embedded_prepare_makes_paper_once_and_rotates_the_generated_token(tmp_path: Path) -> None:
+    settings = Settings(
+        data_dir=tmp_path, database_url=None, queue_url=None, auth="on", bootstrap_token=None
+    )
     db = Database.from_settings(settings)
     try:
         first = prepare(settings, db)
@@ -41,8 +41,12 @@ def test_embedded_prepare_makes_paper_once_and_rotates_the_generated_token(
 
 
 def test_prepare_with_a_configured_token_generates_none(tmp_path: Path) -> None:
-    settings = Settings(data_dir=tmp_path, database_url=None, queue_url=None,
-                        bootstrap_token="cdpr_configured-token-0123456789abcdef")
+    settings = Settings(
+        data_dir=tmp_path,
+        database_url=None,
+        queue_url=None,
+        bootstrap_token="cdpr_configured-token-0123456789abcdef",
+    )
     db = Database.from_settings(settings)
     try:
         prepared = prepare(settings, db)
@@ -51,8 +55,9 @@ def test_prepare_with_a_configured_token_generates_none(tmp_path: Path) -> None:
         db.dispose()
 
 
-def test_scale_out_prepare_only_migrates(make_settings: Callable[..., Settings],
-                                         database: Database, database_url: str) -> None:
+def test_scale_out_prepare_only_migrates(
+    make_settings: Callable[..., Settings], database: Database, database_url: str
+) -> None:
     if database_url.startswith("sqlite"):
         settings = make_settings(queue_url="redis://127.0.0.1:1/0")  # anything not embedded
     else:
@@ -74,8 +79,9 @@ def test_concurrent_revisions_get_distinct_numbers(database: Database, team: Tea
         for _ in range(3):
             try:
                 with database.write_session() as session:
-                    numbers.append(robots_service.create_revision(session, principal,
-                                                                  robot).revision)
+                    numbers.append(
+                        robots_service.create_revision(session, principal, robot).revision
+                    )
             except Exception as error:  # reported below
                 failures.append(error)
 

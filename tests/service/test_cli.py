@@ -28,11 +28,13 @@ runner = CliRunner()
 CLI = [sys.executable, "-m", "service.cli"]
 
 
-def test_keys_create_prints_a_working_token(database_url: str, database: Database,
-                                            tmp_path: Path) -> None:
+def test_keys_create_prints_a_working_token(
+    database_url: str, database: Database, tmp_path: Path
+) -> None:
     env = {"CDPR_DATABASE_URL": database_url, "CDPR_DATA_DIR": str(tmp_path)}
-    result = runner.invoke(app, ["keys", "create", "--team", "cli-team", "--scope", "write"],
-                           env=env)
+    result = runner.invoke(
+        app, ["keys", "create", "--team", "cli-team", "--scope", "write"], env=env
+    )
     assert result.exit_code == 0, result.output
     token = result.output.strip().splitlines()[-1]
     with database.read_session() as session:
@@ -85,14 +87,17 @@ def _group_alive(pgid: int) -> list[int]:
     return alive
 
 
-@pytest.mark.parametrize(("api_processes", "stop"), [
-    (1, "ctrl-c"),   # SIGINT to the process group, as a terminal does
-    (2, "ctrl-c"),
-    (1, "sigterm"),  # SIGTERM to serve alone, as `docker stop` and systemd do
-])
+@pytest.mark.parametrize(
+    ("api_processes", "stop"),
+    [
+        (1, "ctrl-c"),  # SIGINT to the process group, as a terminal does
+        (2, "ctrl-c"),
+        (1, "sigterm"),  # SIGTERM to serve alone, as `docker stop` and systemd do
+    ],
+)
 def test_serve_runs_api_and_worker_and_stops_both(
-        database_url: str, database: Database, tmp_path: Path, api_processes: int,
-        stop: str) -> None:
+    database_url: str, database: Database, tmp_path: Path, api_processes: int, stop: str
+) -> None:
     port = _free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("CDPR_")}
     env["CDPR_DATA_DIR"] = str(tmp_path / "var")
@@ -101,10 +106,14 @@ def test_serve_runs_api_and_worker_and_stops_both(
     if not embedded:  # scale-out mode: nothing is generated, the operator sets the token
         token = "cdpr_serve-test-token-0123456789abcdefgh"
         env.update(CDPR_DATABASE_URL=database_url, CDPR_BOOTSTRAP_TOKEN=token)
-    process = subprocess.Popen([*CLI, "serve", "--port", str(port),
-                                "--workers", str(api_processes)], env=env,
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                               start_new_session=True)
+    process = subprocess.Popen(
+        [*CLI, "serve", "--port", str(port), "--workers", str(api_processes)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     assert process.stdout is not None
     output: list[str] = []
     try:
@@ -127,8 +136,14 @@ def test_serve_runs_api_and_worker_and_stops_both(
         # The banner's curl line works as printed, with the token exported (issue 13: it
         # lacked the Content-Type and answered 415).
         curl = next(line.strip() for line in text.splitlines() if line.strip().startswith("curl"))
-        ran = subprocess.run(["bash", "-c", curl], env={**env, "CDPR_TOKEN": str(token)},
-                             capture_output=True, text=True, timeout=30, check=False)
+        ran = subprocess.run(
+            ["bash", "-c", curl],
+            env={**env, "CDPR_TOKEN": str(token)},
+            capture_output=True,
+            text=True,
+            timeout=30,
+            check=False,
+        )
         assert ran.returncode == 0, ran.stderr
         if embedded:
             assert json.loads(ran.stdout)["status"] == ["ok"], ran.stdout

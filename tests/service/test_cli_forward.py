@@ -41,8 +41,9 @@ def test_fk_inverts_coupled_ik_and_equals_the_core() -> None:
 
 def test_fk_csv_in_and_out_and_bad_input(tmp_path: Path) -> None:
     source = tmp_path / "lengths.csv"
-    source.write_text("L1,L2,L3,L4\n" + "\n".join(",".join(map(repr, row))
-                                                  for row in _lengths()) + "\n")
+    source.write_text(
+        "L1,L2,L3,L4\n" + "\n".join(",".join(map(repr, row)) for row in _lengths()) + "\n"
+    )
     out = tmp_path / "fk.csv"
     result = runner.invoke(app, ["fk", "--input", str(source), "--output", str(out)])
     assert result.exit_code == 0, result.output

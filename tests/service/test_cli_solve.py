@@ -33,8 +33,10 @@ def test_negative_coordinates_need_no_double_dash() -> None:
     assert bogus.exit_code == 2 and "no such option: --bogus" in bogus.output
 
 
-@pytest.mark.parametrize("command", [["--help"], ["ik", "--help"], ["train", "--help"],
-                                     ["jobs", "--help"], ["dataset", "--help"]])
+@pytest.mark.parametrize(
+    "command",
+    [["--help"], ["ik", "--help"], ["train", "--help"], ["jobs", "--help"], ["dataset", "--help"]],
+)
 def test_help_shows_no_metavar_on_flags(command: list[str]) -> None:
     result = runner.invoke(app, command)
     assert result.exit_code == 0, result.output
@@ -55,13 +57,15 @@ def test_csv_in_and_out(tmp_path: Path) -> None:
     poses = tmp_path / "poses.csv"
     poses.write_text("name,x,y,z\na,0,0,1\nb,-2.8,0,1\nc,3.9,3.9,0.05\n")
     out = tmp_path / "out.csv"
-    result = runner.invoke(app, ["ik", "--input", str(poses), "--output", str(out),
-                                 "--tension-method", "min_norm"])
+    result = runner.invoke(
+        app, ["ik", "--input", str(poses), "--output", str(out), "--tension-method", "min_norm"]
+    )
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader(out.open()))
     assert [row["status"] for row in rows] == ["ok", "ok", "infeasible"]
-    expected = inverse_kinematics(presets.paper(), np.array([[0, 0, 1], [-2.8, 0, 1]]),
-                                  tension_method="min_norm")
+    expected = inverse_kinematics(
+        presets.paper(), np.array([[0, 0, 1], [-2.8, 0, 1]]), tension_method="min_norm"
+    )
     got = np.array([[float(row[f"cable_length_{c}"]) for c in range(1, 5)] for row in rows[:2]])
     assert_allclose(got, expected.cable_length, rtol=0, atol=0)  # repr: exact round trip
     assert rows[2]["cable_length_1"] == "" and rows[2]["tensions_within_limits"] == ""

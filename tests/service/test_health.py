@@ -17,12 +17,15 @@ def test_healthz_needs_no_token(client: TestClient) -> None:
 def test_readyz_reports_database_and_queue(client: TestClient) -> None:
     response = client.get("/readyz")
     assert response.status_code == 200, response.text
-    assert response.json() == {"status": "ready", "checks": {"database": "ok", "queue": "ok",
-                                                             "storage": "ok"}}
+    assert response.json() == {
+        "status": "ready",
+        "checks": {"database": "ok", "queue": "ok", "storage": "ok"},
+    }
 
 
 def test_readyz_is_503_when_the_queue_is_unreachable(
-        make_client: Callable[..., TestClient]) -> None:
+    make_client: Callable[..., TestClient],
+) -> None:
     client = make_client(queue_url="redis://127.0.0.1:1/0")
     problem = assert_problem(client.get("/readyz"), 503)
     assert problem["checks"]["database"] == "ok"
@@ -32,8 +35,9 @@ def test_readyz_is_503_when_the_queue_is_unreachable(
 def test_metrics_count_requests_per_route_template(client: TestClient, team: Team) -> None:
     robot = client.post("/api/v1/robots/presets/paper", headers=team.headers("write")).json()
     for _ in range(2):
-        client.post(f"/api/v1/robots/{robot['id']}/ik", json={"poses": [[0, 0, 1]]},
-                    headers=team.headers())
+        client.post(
+            f"/api/v1/robots/{robot['id']}/ik", json={"poses": [[0, 0, 1]]}, headers=team.headers()
+        )
     client.get(f"/api/v1/robots/{robot['id']}", headers=team.headers())
     response = client.get("/metrics")
     assert response.status_code == 200

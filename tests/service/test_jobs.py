@@ -68,8 +68,9 @@ def fake_kinds(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
 
 @pytest.fixture
 def settings(make_settings: Callable[..., Settings]) -> Settings:
-    return make_settings(job_heartbeat_seconds=0.05, job_stale_seconds=5.0,
-                         job_requeue_seconds=60.0)
+    return make_settings(
+        job_heartbeat_seconds=0.05, job_stale_seconds=5.0, job_requeue_seconds=60.0
+    )
 
 
 def _team_id(database: Database, team: Team) -> str:
@@ -77,11 +78,18 @@ def _team_id(database: Database, team: Team) -> str:
         return keys_service.ensure_team(session, team.name).id
 
 
-def _job(database: Database, team: Team, kind: str = "quick", max_attempts: int = 3,
-         **params: Any) -> str:
+def _job(
+    database: Database, team: Team, kind: str = "quick", max_attempts: int = 3, **params: Any
+) -> str:
     with database.write() as session:
-        job = repository.create(session, team_id=_team_id(database, team), kind=kind,
-                                params=params, submitted_by=None, max_attempts=max_attempts)
+        job = repository.create(
+            session,
+            team_id=_team_id(database, team),
+            kind=kind,
+            params=params,
+            submitted_by=None,
+            max_attempts=max_attempts,
+        )
         return job.id
 
 
@@ -128,8 +136,11 @@ def test_a_stale_lease_can_neither_beat_nor_finish(database: Database, team: Tea
     assert repository.heartbeat(database, job_id, claim.lease, {"fraction": 0.5}) == "ok"
     assert repository.finish(database, job_id, claim.lease, _artifact(job_id, "a"))
     row = _row(database, job_id)
-    assert (row.status, row.result, row.progress) == ("succeeded", {"artifact": "a"},
-                                                      {"fraction": 0.5})
+    assert (row.status, row.result, row.progress) == (
+        "succeeded",
+        {"artifact": "a"},
+        {"fraction": 0.5},
+    )
     assert _artifacts(database, job_id) == 1
     # A finished job cannot be claimed again (a duplicate message is a no-op).
     assert repository.claim(database, job_id, "w2") is None
@@ -138,8 +149,9 @@ def test_a_stale_lease_can_neither_beat_nor_finish(database: Database, team: Tea
 # -- the runner ---------------------------------------------------------------------------------
 
 
-def test_runner_commits_the_result_with_succeeded(database: Database, team: Team,
-                                                  settings: Settings) -> None:
+def test_runner_commits_the_result_with_succeeded(
+    database: Database, team: Team, settings: Settings
+) -> None:
     job_id = _job(database, team)
     assert runner.execute(database, settings, job_id) == "succeeded"
     assert runner.execute(database, settings, job_id) == "skipped"
@@ -148,13 +160,16 @@ def test_runner_commits_the_result_with_succeeded(database: Database, team: Team
     assert row.progress == {"fraction": 1.0} and _artifacts(database, job_id) == 1
 
 
-@pytest.mark.parametrize(("kind", "message"), [
-    ("refuses", "`n_train` feasible points could not be found in 10 draws"),
-    ("crashes", "internal error (KeyError): 'boom'"),
-])
-def test_runner_fails_a_job_whose_handler_raises(database: Database, team: Team,
-                                                 settings: Settings, kind: str,
-                                                 message: str) -> None:
+@pytest.mark.parametrize(
+    ("kind", "message"),
+    [
+        ("refuses", "`n_train` feasible points could not be found in 10 draws"),
+        ("crashes", "internal error (KeyError): 'boom'"),
+    ],
+)
+def test_runner_fails_a_job_whose_handler_raises(
+    database: Database, team: Team, settings: Settings, kind: str, message: str
+) -> None:
     job_id = _job(database, team, kind=kind)
     assert runner.execute(database, settings, job_id) == "failed"
     row = _row(database, job_id)
@@ -162,11 +177,13 @@ def test_runner_fails_a_job_whose_handler_raises(database: Database, team: Team,
 
 
 def test_a_running_job_stops_at_its_next_progress_after_cancel(
-        database: Database, team: Team, settings: Settings) -> None:
+    database: Database, team: Team, settings: Settings
+) -> None:
     job_id = _job(database, team, kind="slow", steps=400, sleep=0.01)
     outcome: list[str] = []
-    thread = threading.Thread(target=lambda: outcome.append(
-        runner.execute(database, settings, job_id)))
+    thread = threading.Thread(
+        target=lambda: outcome.append(runner.execute(database, settings, job_id))
+    )
     thread.start()
     deadline = time.monotonic() + 10
     while (_row(database, job_id).progress or {}).get("step", 0) < 3:
@@ -181,8 +198,9 @@ def test_a_running_job_stops_at_its_next_progress_after_cancel(
     assert row.progress["step"] < 400 and _artifacts(database, job_id) == 0
 
 
-def test_heartbeats_arrive_while_a_handler_computes(database: Database, team: Team,
-                                                     settings: Settings) -> None:
+def test_heartbeats_arrive_while_a_handler_computes(
+    database: Database, team: Team, settings: Settings
+) -> None:
     job_id = _job(database, team, kind="slow", steps=1, sleep=0.6)
     beats: list[Any] = []
     thread = threading.Thread(target=runner.execute, args=(database, settings, job_id))
@@ -199,12 +217,16 @@ def test_heartbeats_arrive_while_a_handler_computes(database: Database, team: Te
 
 def _age_heartbeat(database: Database, job_id: str, seconds: float) -> None:
     with database.write() as session:
-        session.execute(update(Job).where(Job.id == job_id)
-                        .values(heartbeat_at=utc_now() - timedelta(seconds=seconds)))
+        session.execute(
+            update(Job)
+            .where(Job.id == job_id)
+            .values(heartbeat_at=utc_now() - timedelta(seconds=seconds))
+        )
 
 
-def test_reaper_requeues_a_job_whose_worker_vanished(database: Database, team: Team,
-                                                     settings: Settings) -> None:
+def test_reaper_requeues_a_job_whose_worker_vanished(
+    database: Database, team: Team, settings: Settings
+) -> None:
     job_id = _job(database, team)
     claim = repository.claim(database, job_id, "dead-worker")
     assert claim is not None
@@ -222,8 +244,9 @@ def test_reaper_requeues_a_job_whose_worker_vanished(database: Database, team: T
     assert row.attempts == 2 and _artifacts(database, job_id) == 1
 
 
-def test_reaper_gives_up_after_max_attempts(database: Database, team: Team,
-                                            settings: Settings) -> None:
+def test_reaper_gives_up_after_max_attempts(
+    database: Database, team: Team, settings: Settings
+) -> None:
     job_id = _job(database, team, max_attempts=2)
     for _attempt in range(2):
         assert repository.claim(database, job_id, "dies") is not None
@@ -235,7 +258,8 @@ def test_reaper_gives_up_after_max_attempts(database: Database, team: Team,
 
 
 def test_reaper_cancels_a_lost_job_whose_cancel_was_requested(
-        database: Database, team: Team, settings: Settings) -> None:
+    database: Database, team: Team, settings: Settings
+) -> None:
     job_id = _job(database, team)
     assert repository.claim(database, job_id, "dies") is not None
     with database.write() as session:
@@ -246,12 +270,16 @@ def test_reaper_cancels_a_lost_job_whose_cancel_was_requested(
 
 
 def test_reaper_enqueues_a_queued_job_whose_message_was_lost(
-        database: Database, team: Team, settings: Settings) -> None:
+    database: Database, team: Team, settings: Settings
+) -> None:
     job_id = _job(database, team)
     assert job_id not in reap_once(database, settings, lambda _id: None)
     with database.write() as session:
-        session.execute(update(Job).where(Job.id == job_id)
-                        .values(enqueued_at=utc_now() - timedelta(seconds=600)))
+        session.execute(
+            update(Job)
+            .where(Job.id == job_id)
+            .values(enqueued_at=utc_now() - timedelta(seconds=600))
+        )
     assert job_id in reap_once(database, settings, lambda _id: None)
     assert job_id not in reap_once(database, settings, lambda _id: None)  # once per period
 
@@ -259,16 +287,21 @@ def test_reaper_enqueues_a_queued_job_whose_message_was_lost(
 # -- HTTP ---------------------------------------------------------------------------------------
 
 
-def test_jobs_api_lists_reads_and_cancels(client: TestClient, database: Database,
-                                          team: Team, make_team: Callable[[], Team],
-                                          settings: Settings) -> None:
+def test_jobs_api_lists_reads_and_cancels(
+    client: TestClient,
+    database: Database,
+    team: Team,
+    make_team: Callable[[], Team],
+    settings: Settings,
+) -> None:
     done = _job(database, team)
     runner.execute(database, settings, done)
     queued = [_job(database, team, kind="slow") for _ in range(3)]
     listed = client.get("/api/v1/jobs", headers=team.headers("read")).json()
     assert listed["total"] == 4 and [item["id"] for item in listed["items"]][:1] == [queued[-1]]
-    page = client.get("/api/v1/jobs?status=queued&limit=2&offset=1",
-                      headers=team.headers("read")).json()
+    page = client.get(
+        "/api/v1/jobs?status=queued&limit=2&offset=1", headers=team.headers("read")
+    ).json()
     assert page["total"] == 3 and len(page["items"]) == 2
     assert {item["status"] for item in page["items"]} == {"queued"}
     assert all(item["params"] is None for item in page["items"])
@@ -279,27 +312,32 @@ def test_jobs_api_lists_reads_and_cancels(client: TestClient, database: Database
     cancelled = client.post(f"/api/v1/jobs/{queued[0]}/cancel", headers=team.headers("write"))
     assert cancelled.status_code == 202 and cancelled.json()["status"] == "cancelled"
     assert runner.execute(database, settings, queued[0]) == "skipped"
-    assert_problem(client.post(f"/api/v1/jobs/{done}/cancel", headers=team.headers("write")),
-                   409)
-    assert_problem(client.post(f"/api/v1/jobs/{queued[1]}/cancel",
-                               headers=team.headers("read")), 403)
+    assert_problem(client.post(f"/api/v1/jobs/{done}/cancel", headers=team.headers("write")), 409)
+    assert_problem(
+        client.post(f"/api/v1/jobs/{queued[1]}/cancel", headers=team.headers("read")), 403
+    )
     other = make_team()
     assert_problem(client.get(f"/api/v1/jobs/{done}", headers=other.headers()), 404)
     assert_problem(client.post(f"/api/v1/jobs/{done}/cancel", headers=other.headers()), 404)
     assert client.get("/api/v1/jobs", headers=other.headers()).json()["total"] == 0
-    assert_problem(client.get("/api/v1/jobs/not-an-id", headers=team.headers()), 422,
-                   field="job_id")
-    assert_problem(client.get("/api/v1/jobs?status=done", headers=team.headers()), 422,
-                   field="status")
-
+    assert_problem(
+        client.get("/api/v1/jobs/not-an-id", headers=team.headers()), 422, field="job_id"
+    )
+    assert_problem(
+        client.get("/api/v1/jobs?status=done", headers=team.headers()), 422, field="status"
+    )
 
 
 def test_reaper_leaves_queued_jobs_alone_while_the_queue_holds_their_messages(
-        database: Database, team: Team, settings: Settings) -> None:
+    database: Database, team: Team, settings: Settings
+) -> None:
     job_id = _job(database, team)
     with database.write() as session:
-        session.execute(update(Job).where(Job.id == job_id)
-                        .values(enqueued_at=utc_now() - timedelta(seconds=600)))
+        session.execute(
+            update(Job)
+            .where(Job.id == job_id)
+            .values(enqueued_at=utc_now() - timedelta(seconds=600))
+        )
     with database.read_session() as session:
         queued = len(session.scalars(select(Job.id).where(Job.status == "queued")).all())
     # As many messages waiting as queued jobs: none is lost, nothing is enqueued again.
@@ -308,8 +346,8 @@ def test_reaper_leaves_queued_jobs_alone_while_the_queue_holds_their_messages(
 
 
 def test_a_finish_that_meets_a_busy_database_is_retried(
-        database: Database, team: Team, settings: Settings,
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    database: Database, team: Team, settings: Settings, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from sqlalchemy.exc import OperationalError
 
     real_finish = repository.finish
@@ -339,20 +377,20 @@ def test_artifacts_are_read_back_in_chunks(database: Database, team: Team) -> No
     job_id = _job(database, team)
     data = bytes(range(256)) * 41 + b"tail"
     with database.write() as session:
-        session.add(JobArtifact(job_id=job_id, name="blob.bin", media_type="application/x",
-                                data=data))
+        session.add(
+            JobArtifact(job_id=job_id, name="blob.bin", media_type="application/x", data=data)
+        )
     with database.read_session() as session:
-        assert repository.artifacts(session, job_id) == [("blob.bin", "application/x",
-                                                          len(data))]
+        assert repository.artifacts(session, job_id) == [("blob.bin", "application/x", len(data))]
     for chunk in (7, 256, len(data), 10 * len(data)):
         parts = list(repository.artifact_bytes(database, job_id, "blob.bin", len(data), chunk))
         assert b"".join(parts) == data
         assert len(parts) == -(-len(data) // chunk)
 
 
-def test_the_huey_task_runs_the_job_and_stores_no_result(database: Database, team: Team,
-                                                         settings: Settings,
-                                                         tmp_path: Any) -> None:
+def test_the_huey_task_runs_the_job_and_stores_no_result(
+    database: Database, team: Team, settings: Settings, tmp_path: Any
+) -> None:
     from huey import SqliteHuey
 
     from service.jobs.queue import make_enqueue

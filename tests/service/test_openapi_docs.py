@@ -95,42 +95,69 @@ def _undescribed_properties(document: dict[str, Any]) -> tuple[int, list[str]]:
 
 def test_every_operation_has_a_description(document: dict[str, Any]) -> None:
     operations = list(_operations(document))
-    missing = [f"{method} {path}" for method, path, operation in operations
-               if not str(operation.get("description", "")).strip()]
+    missing = [
+        f"{method} {path}"
+        for method, path, operation in operations
+        if not str(operation.get("description", "")).strip()
+    ]
     assert len(operations) >= 40  # the document really was walked
-    assert not missing, (f"{len(missing)} of {len(operations)} operations have no "
-                         f"description: {missing}")
+    assert not missing, (
+        f"{len(missing)} of {len(operations)} operations have no description: {missing}"
+    )
 
 
 def test_every_parameter_has_a_description(document: dict[str, Any]) -> None:
-    parameters = [(method, path, parameter) for method, path, operation in _operations(document)
-                  for parameter in operation.get("parameters", [])]
-    missing = [f"{method} {path} {parameter['in']} {parameter['name']}"
-               for method, path, parameter in parameters
-               if not str(parameter.get("description", "")).strip()]
+    parameters = [
+        (method, path, parameter)
+        for method, path, operation in _operations(document)
+        for parameter in operation.get("parameters", [])
+    ]
+    missing = [
+        f"{method} {path} {parameter['in']} {parameter['name']}"
+        for method, path, parameter in parameters
+        if not str(parameter.get("description", "")).strip()
+    ]
     assert len(parameters) >= 50
-    assert not missing, (f"{len(missing)} of {len(parameters)} parameters have no "
-                         f"description: {missing}")
+    assert not missing, (
+        f"{len(missing)} of {len(parameters)} parameters have no description: {missing}"
+    )
 
 
 def test_every_schema_property_has_a_description(document: dict[str, Any]) -> None:
     total, missing = _undescribed_properties(document)
     assert total >= 250
-    assert not missing, f"{len(missing)} of {total} schema properties have no description: " \
-        f"{missing}"
+    assert not missing, (
+        f"{len(missing)} of {total} schema properties have no description: {missing}"
+    )
 
 
 def test_the_rules_see_what_is_missing() -> None:
     """The walks above find what they look for (so that they can fail)."""
     document = {
-        "paths": {"/a": {"post": {
-            "summary": "A", "parameters": [],
-            "requestBody": {"content": {"application/json": {
-                "schema": {"$ref": "#/components/schemas/A"}}}}}}},
-        "components": {"schemas": {
-            "A": {"properties": {"b": {"$ref": "#/components/schemas/B"},
-                                 "c": {"type": "integer", "description": "C"}}},
-            "B": {"description": "A B", "properties": {}}}},
+        "paths": {
+            "/a": {
+                "post": {
+                    "summary": "A",
+                    "parameters": [],
+                    "requestBody": {
+                        "content": {
+                            "application/json": {"schema": {"$ref": "#/components/schemas/A"}}
+                        }
+                    },
+                }
+            }
+        },
+        "components": {
+            "schemas": {
+                "A": {
+                    "properties": {
+                        "b": {"$ref": "#/components/schemas/B"},
+                        "c": {"type": "integer", "description": "C"},
+                    }
+                },
+                "B": {"description": "A B", "properties": {}},
+            }
+        },
     }
     assert _undescribed_properties(document) == (2, ["A.b"])
     media = document["paths"]["/a"]["post"]["requestBody"]["content"]["application/json"]
@@ -149,41 +176,55 @@ def _bodies(document: dict[str, Any]) -> Iterator[tuple[str, str, str, list[Any]
 
 def test_every_json_and_csv_body_has_an_example(document: dict[str, Any]) -> None:
     bodies = list(_bodies(document))
-    missing = [f"{method} {path} ({media_type})" for method, path, media_type, examples in bodies
-               if not examples]
+    missing = [
+        f"{method} {path} ({media_type})"
+        for method, path, media_type, examples in bodies
+        if not examples
+    ]
     assert len(bodies) >= 11
-    assert not missing, f"{len(missing)} of {len(bodies)} request bodies have no example: " \
-        f"{missing}"
+    assert not missing, f"{len(missing)} of {len(bodies)} request bodies have no example: {missing}"
 
 
 @pytest.fixture
-def world(make_client: Callable[..., TestClient], team: Team,
-          job_queue: JobQueue) -> tuple[TestClient, dict[str, str], str]:
+def world(
+    make_client: Callable[..., TestClient], team: Team, job_queue: JobQueue
+) -> tuple[TestClient, dict[str, str], str]:
     """An app holding what the examples name: (client, admin headers, the dataset's id)."""
     client = make_client()
     headers = team.headers("admin")
     assert client.post("/api/v1/robots/presets/paper", headers=headers).status_code == 201
-    dataset = client.post("/api/v1/robots/paper/datasets", headers=headers,
-                          json={"n_train": 40, "n_check": 10, "seed": 7})
+    dataset = client.post(
+        "/api/v1/robots/paper/datasets",
+        headers=headers,
+        json={"n_train": 40, "n_check": 10, "seed": 7},
+    )
     assert dataset.status_code == 202, dataset.text
     dataset_id = dataset.json()["dataset_id"]
-    training = client.post("/api/v1/models", headers=headers, json={
-        "name": "paper-sag", "robot_id": "paper", "dataset_id": dataset_id,
-        "anfis": {"mfs_per_input": 2, "epochs": 2}})
+    training = client.post(
+        "/api/v1/models",
+        headers=headers,
+        json={
+            "name": "paper-sag",
+            "robot_id": "paper",
+            "dataset_id": dataset_id,
+            "anfis": {"mfs_per_input": 2, "epochs": 2},
+        },
+    )
     assert training.status_code == 202, training.text
     # The training waits for the dataset's job: claimed before it ends, it is `skipped` once.
     assert "succeeded" in job_queue.run().values()
     version = client.get("/api/v1/models/paper-sag/versions/1", headers=headers)
     assert version.status_code == 200, version.text
-    alias = client.put("/api/v1/models/paper-sag/aliases/production", headers=headers,
-                       json={"version": 1})
+    alias = client.put(
+        "/api/v1/models/paper-sag/aliases/production", headers=headers, json={"version": 1}
+    )
     assert alias.status_code == 200, alias.text
     return client, headers, dataset_id
 
 
-def test_every_example_is_accepted(document: dict[str, Any],
-                                   world: tuple[TestClient, dict[str, str], str],
-                                   job_queue: JobQueue) -> None:
+def test_every_example_is_accepted(
+    document: dict[str, Any], world: tuple[TestClient, dict[str, str], str], job_queue: JobQueue
+) -> None:
     client, headers, dataset_id = world
     sent, refused = 0, []
     for method, path, media_type, examples in _bodies(document):
@@ -195,19 +236,27 @@ def test_every_example_is_accepted(document: dict[str, Any],
                     body["dataset_id"] = dataset_id
                 response = client.request(method, url, headers=headers, json=body)
             else:
-                response = client.request(method, url, content=str(example).encode(),
-                                          headers={**headers, "Content-Type": media_type})
+                response = client.request(
+                    method,
+                    url,
+                    content=str(example).encode(),
+                    headers={**headers, "Content-Type": media_type},
+                )
             sent += 1
             if not 200 <= response.status_code < 300:
-                refused.append(f"{method} {url} ({media_type}) {example!r}: "
-                               f"{response.status_code} {response.text[:300]}")
+                refused.append(
+                    f"{method} {url} ({media_type}) {example!r}: "
+                    f"{response.status_code} {response.text[:300]}"
+                )
     assert sent >= 11
     assert not refused, f"{len(refused)} of {sent} examples refused: {refused}"
     # The jobs the examples submitted (datasets, a training, a trajectory batch) run to success.
     outcomes = job_queue.run()
     assert len(outcomes) >= 4
     jobs = [client.get(f"/api/v1/jobs/{job_id}", headers=headers).json() for job_id in outcomes]
-    failed = [(job["kind"], job["status"], job["error"]) for job in jobs
-              if job["status"] != "succeeded"]
-    assert not failed, f"{len(failed)} of {len(jobs)} jobs of the examples did not succeed: " \
-        f"{failed}"
+    failed = [
+        (job["kind"], job["status"], job["error"]) for job in jobs if job["status"] != "succeeded"
+    ]
+    assert not failed, (
+        f"{len(failed)} of {len(jobs)} jobs of the examples did not succeed: {failed}"
+    )

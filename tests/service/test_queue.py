@@ -53,15 +53,17 @@ def test_unknown_queue_url_is_an_error(tmp_path: Path) -> None:
 
 
 def test_readiness_probes_the_storage_the_workers_use(
-        tmp_path: Path, make_client: Callable[..., TestClient]) -> None:
+    tmp_path: Path, make_client: Callable[..., TestClient]
+) -> None:
     """One module knows the URL rules: a `sqlite:///` queue is probed in its file."""
     path = tmp_path / "elsewhere" / "queue.sqlite3"
     client = make_client(queue_url=f"sqlite:///{path.as_posix()}")
     response = client.get("/readyz")
     assert response.status_code == 200, response.text
     assert response.json()["checks"]["queue"] == "ok" and path.exists()
-    assert isinstance(build_huey(Settings(data_dir=tmp_path, queue_url=f"sqlite:///{path}")),
-                      SqliteHuey)
+    assert isinstance(
+        build_huey(Settings(data_dir=tmp_path, queue_url=f"sqlite:///{path}")), SqliteHuey
+    )
     problem = assert_problem(make_client(queue_url="amqp://localhost").get("/readyz"), 503)
     assert problem["checks"]["queue"] == "unsupported queue URL"
 
@@ -69,7 +71,8 @@ def test_readiness_probes_the_storage_the_workers_use(
 @pytest.mark.redis
 @pytest.mark.skipif(REDIS_URL is None, reason="needs CDPR_TEST_REDIS_URL")
 def test_redis_huey_round_trip_and_readiness(
-        tmp_path: Path, make_client: Callable[..., TestClient]) -> None:
+    tmp_path: Path, make_client: Callable[..., TestClient]
+) -> None:
     assert REDIS_URL is not None
     name = f"cdpr-test-{uuid.uuid4().hex[:10]}"
     settings = Settings(data_dir=tmp_path, queue_url=REDIS_URL, queue_name=name)
@@ -87,7 +90,8 @@ def test_redis_huey_round_trip_and_readiness(
 @pytest.mark.postgres
 @pytest.mark.skipif(POSTGRES_URL is None, reason="needs CDPR_TEST_POSTGRES_URL")
 def test_postgres_huey_round_trip_and_readiness(
-        tmp_path: Path, make_client: Callable[..., TestClient]) -> None:
+    tmp_path: Path, make_client: Callable[..., TestClient]
+) -> None:
     from huey.contrib.sql_huey import SqlStorage
 
     assert POSTGRES_URL is not None

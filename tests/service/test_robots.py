@@ -12,8 +12,9 @@ from cdpr.robot import Robot
 from tests.service.conftest import Team, assert_problem
 
 
-def test_create_returns_the_normalised_configuration(client: TestClient, team: Team,
-                                                      robot_body: dict[str, Any]) -> None:
+def test_create_returns_the_normalised_configuration(
+    client: TestClient, team: Team, robot_body: dict[str, Any]
+) -> None:
     response = client.post("/api/v1/robots", json=robot_body, headers=team.headers("write"))
     assert response.status_code == 201, response.text
     body = response.json()
@@ -24,8 +25,9 @@ def test_create_returns_the_normalised_configuration(client: TestClient, team: T
     assert Robot.from_dict(stored) == presets.paper().with_changes(name="paper-copy")
 
 
-def test_posting_a_name_again_creates_the_next_revision(client: TestClient, team: Team,
-                                                        robot_body: dict[str, Any]) -> None:
+def test_posting_a_name_again_creates_the_next_revision(
+    client: TestClient, team: Team, robot_body: dict[str, Any]
+) -> None:
     headers = team.headers("write")
     first = client.post("/api/v1/robots", json=robot_body, headers=headers).json()
     robot_body["end_effector_mass"] = 120
@@ -66,8 +68,9 @@ def test_presets(client: TestClient, team: Team, preset: str) -> None:
 
 def test_preset_under_another_name_and_unknown_preset(client: TestClient, team: Team) -> None:
     headers = team.headers("write")
-    renamed = client.post("/api/v1/robots/presets/paper", params={"name": "site-a"},
-                          headers=headers)
+    renamed = client.post(
+        "/api/v1/robots/presets/paper", params={"name": "site-a"}, headers=headers
+    )
     assert renamed.status_code == 201 and renamed.json()["name"] == "site-a"
     problem = assert_problem(client.post("/api/v1/robots/presets/nope", headers=headers), 404)
     assert "paper" in problem["detail"]
@@ -88,27 +91,34 @@ def _mutate(body: dict[str, Any], path: str, value: Any) -> dict[str, Any]:
     return body
 
 
-@pytest.mark.parametrize(("path", "value", "field"), [
-    ("anchors.1", [4, 4, 4], "anchors"),                      # anchors coincide (core)
-    ("tension_limits", [3000, 80], "tension_limits"),         # tau_min >= tau_max (core)
-    ("tension_limits", [100, 100], "tension_limits"),
-    ("anchors", [[0, 0, 4], [1, 0, 4]], "anchors"),           # fewer than 3 cables
-    ("anchors.0", [1, 2], "anchors[0]"),                      # wrong shape
-    ("cable.linear_density", -1, "cable.linear_density"),
-    ("cable.axial_stiffness", 0, "cable.axial_stiffness"),
-    ("end_effector_mass", "heavy", "end_effector_mass"),
-    ("tension_limits", [80], "tension_limits"),
-    ("name", "", "name"),
-    ("name", "has space", "name"),
-    ("name", "12345678-1234-1234-1234-123456789abc", "name"),  # shaped like an id
-    ("name", "presets", "name"),
-    ("cable", ..., "cable"),                                  # missing
-    ("workspace_box", {"min": [0, 0, 0], "max": [0, 1, 1]}, "workspace_box.min"),
-    ("external_force", [0, 0, 1e12], "external_force[2]"),
-    ("colour", "red", "colour"),                              # unknown field
-])
+@pytest.mark.parametrize(
+    ("path", "value", "field"),
+    [
+        ("anchors.1", [4, 4, 4], "anchors"),  # anchors coincide (core)
+        ("tension_limits", [3000, 80], "tension_limits"),  # tau_min >= tau_max (core)
+        ("tension_limits", [100, 100], "tension_limits"),
+        ("anchors", [[0, 0, 4], [1, 0, 4]], "anchors"),  # fewer than 3 cables
+        ("anchors.0", [1, 2], "anchors[0]"),  # wrong shape
+        ("cable.linear_density", -1, "cable.linear_density"),
+        ("cable.axial_stiffness", 0, "cable.axial_stiffness"),
+        ("end_effector_mass", "heavy", "end_effector_mass"),
+        ("tension_limits", [80], "tension_limits"),
+        ("name", "", "name"),
+        ("name", "has space", "name"),
+        ("name", "12345678-1234-1234-1234-123456789abc", "name"),  # shaped like an id
+        ("name", "presets", "name"),
+        ("cable", ..., "cable"),  # missing
+        ("workspace_box", {"min": [0, 0, 0], "max": [0, 1, 1]}, "workspace_box.min"),
+        ("external_force", [0, 0, 1e12], "external_force[2]"),
+        ("colour", "red", "colour"),  # unknown field
+    ],
+)
 def test_bad_configurations_are_422_naming_the_field(
-    client: TestClient, team: Team, robot_body: dict[str, Any], path: str, value: Any,
+    client: TestClient,
+    team: Team,
+    robot_body: dict[str, Any],
+    path: str,
+    value: Any,
     field: str,
 ) -> None:
     body = _mutate(robot_body, path, value)
@@ -119,24 +129,35 @@ def test_bad_configurations_are_422_naming_the_field(
 
 @pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity"])
 def test_non_finite_numbers_are_422(client: TestClient, team: Team, literal: str) -> None:
-    text = ('{"name": "x", "anchors": [[4,4,4],[-4,4,4],[-4,-4,4],[4,-4,4]], '
-            '"cable": {"linear_density": 0.24}, "tension_limits": [80, 3000], '
-            f'"end_effector_mass": {literal}}}')
-    response = client.post("/api/v1/robots", content=text, headers={
-        **team.headers("write"), "Content-Type": "application/json"})
+    text = (
+        '{"name": "x", "anchors": [[4,4,4],[-4,4,4],[-4,-4,4],[4,-4,4]], '
+        '"cable": {"linear_density": 0.24}, "tension_limits": [80, 3000], '
+        f'"end_effector_mass": {literal}}}'
+    )
+    response = client.post(
+        "/api/v1/robots",
+        content=text,
+        headers={**team.headers("write"), "Content-Type": "application/json"},
+    )
     assert_problem(response, 422, field="end_effector_mass")
 
 
 def test_malformed_json_is_400(client: TestClient, team: Team) -> None:
-    response = client.post("/api/v1/robots", content=b'{"name": "x",', headers={
-        **team.headers("write"), "Content-Type": "application/json"})
+    response = client.post(
+        "/api/v1/robots",
+        content=b'{"name": "x",',
+        headers={**team.headers("write"), "Content-Type": "application/json"},
+    )
     problem = assert_problem(response, 400, field="body")
     assert problem["type"] == "/problems/malformed-json"
 
 
 def test_form_body_is_415(client: TestClient, team: Team) -> None:
-    response = client.post("/api/v1/robots", content=b"name=x", headers={
-        **team.headers("write"), "Content-Type": "application/x-www-form-urlencoded"})
+    response = client.post(
+        "/api/v1/robots",
+        content=b"name=x",
+        headers={**team.headers("write"), "Content-Type": "application/x-www-form-urlencoded"},
+    )
     assert_problem(response, 415)
 
 

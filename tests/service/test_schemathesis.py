@@ -56,8 +56,9 @@ class _BearerToken:
 @pytest.fixture(autouse=True)
 def _app_on_test_database(make_client: Callable[..., TestClient]) -> None:
     client = make_client(bootstrap_token=TOKEN)
-    robot = client.post("/api/v1/robots/presets/paper",
-                        headers={"Authorization": f"Bearer {TOKEN}"}).json()
+    robot = client.post(
+        "/api/v1/robots/presets/paper", headers={"Authorization": f"Bearer {TOKEN}"}
+    ).json()
     APP.target = client.app
     APP.context = {"robot_id": robot["id"]}
 
@@ -71,8 +72,10 @@ def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
         # Half of the valid cases address the real robot, so that the solver itself is exercised.
         case.path_parameters["robot_id"] = APP.context["robot_id"]
     excluded = []
-    trajectories = case.operation.path in ("/api/v1/robots/{robot_id}/trajectories/evaluate",
-                                           "/api/v1/robots/{robot_id}/trajectories/batches")
+    trajectories = case.operation.path in (
+        "/api/v1/robots/{robot_id}/trajectories/evaluate",
+        "/api/v1/robots/{robot_id}/trajectories/batches",
+    )
     if trajectories:
         # Nor can it say "exactly one of step and nodes_per_segment", "times increase" or how
         # many nodes a step makes (413 beyond the limit): checked in test_trajectories.py.
@@ -85,10 +88,12 @@ def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
         # A JSON schema cannot say "anchors must not coincide", "tau_min < tau_max" or "box
         # min < max": schema-valid robots can rightly be 422 (checked in test_robots.py).
         excluded.append(positive_data_acceptance)
-    if case.operation.path in ("/api/v1/robots/{robot_id}/datasets",
-                               "/api/v1/robots/{robot_id}/datasets/upload",
-                               "/api/v1/robots/{robot_id}/workspace",
-                               "/api/v1/models/{name}/versions/import"):
+    if case.operation.path in (
+        "/api/v1/robots/{robot_id}/datasets",
+        "/api/v1/robots/{robot_id}/datasets/upload",
+        "/api/v1/robots/{robot_id}/workspace",
+        "/api/v1/models/{name}/versions/import",
+    ):
         # Nor "box min < max", nor which CSV rows or .fis files are valid, nor whether the
         # robot a case names (one schemathesis created) has a workspace box to sample or grid:
         # checked in test_datasets.py, test_robots.py and test_models.py.

@@ -17,9 +17,18 @@ def test_migrations_upgrade_downgrade_upgrade(tmp_path: Path) -> None:
     db = Database(make_engine(f"sqlite:///{tmp_path / 'm.sqlite3'}"))
     try:
         migrate.upgrade(db.engine)
-        assert {"teams", "api_keys", "robots", "jobs", "datasets", "dataset_chunks", "models",
-                "model_versions", "model_aliases", "job_artifacts"} <= set(
-                    inspect(db.engine).get_table_names())
+        assert {
+            "teams",
+            "api_keys",
+            "robots",
+            "jobs",
+            "datasets",
+            "dataset_chunks",
+            "models",
+            "model_versions",
+            "model_aliases",
+            "job_artifacts",
+        } <= set(inspect(db.engine).get_table_names())
         migrate.downgrade(db.engine, "base")
         assert "robots" not in inspect(db.engine).get_table_names()
         migrate.upgrade(db.engine)
@@ -47,10 +56,16 @@ def test_sqlite_pragmas_on_every_connection(tmp_path: Path) -> None:
     db = Database(make_engine(f"sqlite:///{tmp_path / 'p.sqlite3'}", busy_timeout_ms=4321))
     try:
         with db.engine.connect() as connection:
-            values = {name: connection.exec_driver_sql(f"PRAGMA {name}").scalar()
-                      for name in ("journal_mode", "busy_timeout", "foreign_keys", "synchronous")}
-        assert values == {"journal_mode": "wal", "busy_timeout": 4321, "foreign_keys": 1,
-                          "synchronous": 1}  # 1 = NORMAL
+            values = {
+                name: connection.exec_driver_sql(f"PRAGMA {name}").scalar()
+                for name in ("journal_mode", "busy_timeout", "foreign_keys", "synchronous")
+            }
+        assert values == {
+            "journal_mode": "wal",
+            "busy_timeout": 4321,
+            "foreign_keys": 1,
+            "synchronous": 1,
+        }  # 1 = NORMAL
     finally:
         db.dispose()
 
@@ -77,7 +92,8 @@ def test_write_sessions_begin_immediate(tmp_path: Path) -> None:
 
 
 def test_migrations_found_in_the_working_directory_when_installed(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A non-editable install (the Docker image) has alembic.ini and migrations/ in its cwd."""
     import shutil
 

@@ -31,8 +31,9 @@ def fitted(seed: int) -> ANFIS:
 
 @pytest.fixture
 def principal(client: TestClient, team: Team, database: Database) -> Principal:
-    robot_id = client.post("/api/v1/robots/presets/paper",
-                           headers=team.headers("write")).json()["id"]
+    robot_id = client.post("/api/v1/robots/presets/paper", headers=team.headers("write")).json()[
+        "id"
+    ]
     with database.read_session() as session:
         row = session.get(RobotRevision, robot_id)
         assert row is not None
@@ -43,9 +44,16 @@ def register(database: Database, principal: Principal, seed: int, *, name: str =
     assert principal.key_id is not None  # the robot's id, kept there by the fixture
     with database.write() as session:
         row = models.register_version(
-            session, team_id=principal.team_id, name=name, robot_name="paper",
-            robot_id=principal.key_id, source="imported",
-            parameters=models.parameters_of(fitted(seed)), settings={}, metrics={})
+            session,
+            team_id=principal.team_id,
+            name=name,
+            robot_name="paper",
+            robot_id=principal.key_id,
+            source="imported",
+            parameters=models.parameters_of(fitted(seed)),
+            settings={},
+            metrics={},
+        )
         return row.version
 
 
@@ -54,14 +62,16 @@ def alias(database: Database, principal: Principal, name: str, version: int) -> 
         models.put_alias(session, principal, "sag", name, version)
 
 
-def load(database: Database, principal: Principal, reference: str,
-         cache: surrogates.SurrogateCache) -> surrogates.Surrogate:
+def load(
+    database: Database, principal: Principal, reference: str, cache: surrogates.SurrogateCache
+) -> surrogates.Surrogate:
     with database.read_session() as session:
         return surrogates.load(session, principal, reference, presets.paper(), cache=cache)
 
 
-def test_references_resolve_and_models_are_rebuilt_once(database: Database,
-                                                        principal: Principal) -> None:
+def test_references_resolve_and_models_are_rebuilt_once(
+    database: Database, principal: Principal
+) -> None:
     for seed in (1, 2, 3):
         register(database, principal, seed)
     alias(database, principal, "production", 2)
@@ -79,7 +89,8 @@ def test_references_resolve_and_models_are_rebuilt_once(database: Database,
 
 
 def test_an_alias_move_is_seen_by_every_process_on_its_next_request(
-        database: Database, principal: Principal) -> None:
+    database: Database, principal: Principal
+) -> None:
     for seed in (1, 2):
         register(database, principal, seed)
     alias(database, principal, "production", 1)
@@ -91,40 +102,56 @@ def test_an_alias_move_is_seen_by_every_process_on_its_next_request(
     assert load(database, principal, "sag@production", process_a).version == 2
 
 
-def test_unknown_other_team_and_wrong_robot(database: Database, principal: Principal,
-                                            make_team: object) -> None:
+def test_unknown_other_team_and_wrong_robot(
+    database: Database, principal: Principal, make_team: object
+) -> None:
     register(database, principal, 1)
     cache = surrogates.SurrogateCache()
     for reference in ("sag/2", "sag@production", "other", "other/1"):
         with pytest.raises(NotFound) as raised:
             load(database, principal, reference, cache)
         assert raised.value.errors is not None and raised.value.errors[0]["field"] == "surrogate"
-    stranger = Principal(team_id="00000000-0000-0000-0000-000000000000", team_name="x",
-                         scope="read", key_id=None)
+    stranger = Principal(
+        team_id="00000000-0000-0000-0000-000000000000", team_name="x", scope="read", key_id=None
+    )
     with pytest.raises(NotFound):
         load(database, stranger, "sag/1", cache)
     with database.read_session() as session:
         with pytest.raises(InvalidInput, match="robot 'paper', not 'site-b'"):
-            surrogates.load(session, principal, "sag/1",
-                            presets.paper().with_changes(name="site-b"), cache=cache)
+            surrogates.load(
+                session,
+                principal,
+                "sag/1",
+                presets.paper().with_changes(name="site-b"),
+                cache=cache,
+            )
         with pytest.raises(InvalidInput, match="4 outputs"):
-            three = presets.paper().with_changes(anchors=np.array(
-                [[4.0, 4, 4], [-4, 4, 4], [0, -4, 4]]))
+            three = presets.paper().with_changes(
+                anchors=np.array([[4.0, 4, 4], [-4, 4, 4], [0, -4, 4]])
+            )
             surrogates.load(session, principal, "sag/1", three, cache=cache)
 
 
-def test_an_archived_version_never_resolves_by_alias(database: Database,
-                                                     principal: Principal) -> None:
+def test_an_archived_version_never_resolves_by_alias(
+    database: Database, principal: Principal
+) -> None:
     register(database, principal, 1)
     alias(database, principal, "production", 1)
     # The routes refuse to archive an aliased version; the resolution holds on its own too.
     with database.write() as session:
         model = repository.model_by_name(session, team_id=principal.team_id, name="sag")
         assert model is not None
-        session.execute(update(ModelVersion).where(ModelVersion.model_id == model.id)
-                        .values(archived_at=ModelVersion.created_at))
-        assert repository.resolve_alias(session, team_id=principal.team_id, name="sag",
-                                        alias_name="production") is None
+        session.execute(
+            update(ModelVersion)
+            .where(ModelVersion.model_id == model.id)
+            .values(archived_at=ModelVersion.created_at)
+        )
+        assert (
+            repository.resolve_alias(
+                session, team_id=principal.team_id, name="sag", alias_name="production"
+            )
+            is None
+        )
     cache = surrogates.SurrogateCache()
     with pytest.raises(NotFound):
         load(database, principal, "sag@production", cache)
@@ -144,15 +171,16 @@ def test_the_cache_is_bounded() -> None:
 
 
 def test_the_cache_belongs_to_the_app_that_serves_the_request(
-        database: Database, principal: Principal, team: Team, client: TestClient,
-        make_client: object) -> None:
+    database: Database, principal: Principal, team: Team, client: TestClient, make_client: object
+) -> None:
     register(database, principal, 1)
     other = make_client()  # type: ignore[operator]
     robot_id = principal.key_id
     body = {"poses": [[0.0, 0.0, 1.0]], "surrogate": "sag/1", "fields": ["sag_predicted"]}
     for _ in range(2):
-        response = client.post(f"/api/v1/robots/{robot_id}/ik", json=body,
-                               headers=team.headers("read"))
+        response = client.post(
+            f"/api/v1/robots/{robot_id}/ik", json=body, headers=team.headers("read")
+        )
         assert response.status_code == 200, response.text
     cache = client.app.state.surrogates.cache  # type: ignore[attr-defined]
     assert cache.loads == 1 and other.app.state.surrogates.cache.loads == 0

@@ -16,8 +16,9 @@ from service.models import service as models
 
 
 def _paper(n_train: int, method: str = "hybrid", mfs: int = 3) -> int:
-    return memory.training_bytes(n_train=n_train, n_check=0, n_outputs=4, mfs_per_input=mfs,
-                                 mf_type="gauss", method=method)
+    return memory.training_bytes(
+        n_train=n_train, n_check=0, n_outputs=4, mfs_per_input=mfs, mf_type="gauss", method=method
+    )
 
 
 @pytest.mark.parametrize("method", ["hybrid", "lm", "backprop"])
@@ -25,8 +26,10 @@ def test_a_million_rows_of_the_paper_train_under_the_default_limit(method: str) 
     default = Settings.model_fields["max_training_bytes"].default
     assert _paper(1_000_000, method) < 1024**3 < default
     anfis = {"mfs_per_input": 3, "mf_type": "gauss", "method": method, "init": "grid"}
-    assert models.memory_problem(anfis, n_train=1_000_000, n_check=100_000, n_outputs=4,
-                                 limit=default) is None
+    assert (
+        models.memory_problem(anfis, n_train=1_000_000, n_check=100_000, n_outputs=4, limit=default)
+        is None
+    )
 
 
 def test_the_estimate_grows_with_the_rows_only_through_the_data() -> None:

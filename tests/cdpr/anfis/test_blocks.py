@@ -28,10 +28,16 @@ def _relative(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
 
 
-@pytest.mark.parametrize(("method", "mf_type", "mfs"), [
-    ("hybrid", "gauss", 3), ("hybrid", "gbell", [2, 3, 2]), ("lm", "gauss", 2),
-    ("lm", "gauss2", [3, 2, 2]), ("backprop", "gbell", 2),
-])
+@pytest.mark.parametrize(
+    ("method", "mf_type", "mfs"),
+    [
+        ("hybrid", "gauss", 3),
+        ("hybrid", "gbell", [2, 3, 2]),
+        ("lm", "gauss", 2),
+        ("lm", "gauss2", [3, 2, 2]),
+        ("backprop", "gbell", 2),
+    ],
+)
 def test_a_fit_in_blocks_equals_the_one_block_fit(method: str, mf_type: str, mfs: Any) -> None:
     """Summation order is all that differs. Levenberg–Marquardt amplifies rounding as its
     damping falls (on these data the one-block fit of rows in another order already differs
@@ -40,9 +46,13 @@ def test_a_fit_in_blocks_equals_the_one_block_fit(method: str, mf_type: str, mfs
     Xc, Yc = _data(150, seed=1)
 
     def fit(block_rows: int) -> ANFIS:
-        model = ANFIS(mfs_per_input=mfs, mf_type=mf_type, method=method,
-                      epochs=3 if method == "lm" else 6,
-                      initial_step_size=0.05)
+        model = ANFIS(
+            mfs_per_input=mfs,
+            mf_type=mf_type,
+            method=method,
+            epochs=3 if method == "lm" else 6,
+            initial_step_size=0.05,
+        )
         return model.fit(X, Y, X_check=Xc, y_check=Yc, block_rows=block_rows)
 
     whole, blocked = fit(600), fit(77)  # 77: blocks of unequal length, the last one short
@@ -78,8 +88,7 @@ def test_a_fit_pins_blas_to_one_thread(monkeypatch: pytest.MonkeyPatch) -> None:
     original = training._train
 
     def spy(*args: object, **kwargs: object) -> object:
-        seen.extend(info["num_threads"] for info in threadpool_info()
-                    if info["user_api"] == "blas")
+        seen.extend(info["num_threads"] for info in threadpool_info() if info["user_api"] == "blas")
         return original(*args, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(training, "_train", spy)
@@ -102,8 +111,7 @@ def _random_system(name: str, n_mfs: list[int], k: int, seed: int):
 @pytest.mark.parametrize("name", ["gauss", "gbell", "gauss2"])
 @pytest.mark.parametrize("n_mfs", [[2], [4], [3, 2], [3, 3], [2, 3, 4], [3, 3, 3]])
 @pytest.mark.parametrize("k", [1, 4])
-def test_the_fast_predictor_equals_the_general_kernel(name: str, n_mfs: list[int],
-                                                      k: int) -> None:
+def test_the_fast_predictor_equals_the_general_kernel(name: str, n_mfs: list[int], k: int) -> None:
     family, premise, rules, consequents = _random_system(name, n_mfs, k, seed=len(n_mfs) + k)
     rng = np.random.default_rng(1)
     d = len(n_mfs)
@@ -111,8 +119,7 @@ def test_the_fast_predictor_equals_the_general_kernel(name: str, n_mfs: list[int
     X = np.vstack([rng.uniform(-0.2, 1.2, (5000, d)), rng.uniform(-40.0, 40.0, (60, d))])
     fast = Predictor(family, premise, rules, consequents)
     # (X[:1], X[:16], X[4995:5005] and X[5000:5010] take the few-pose path of Gaussian systems)
-    for rows in (X, X[:1], X[:16], X[:48], X[5000:5048], X[4990:5010], X[4995:5005],
-                 X[5000:5010]):
+    for rows in (X, X[:1], X[:16], X[:48], X[5000:5048], X[4990:5010], X[4995:5005], X[5000:5010]):
         expected = engine.evaluate(family, premise, rules, consequents, rows)
         got = fast(rows)
         assert got.shape == expected.shape

@@ -55,16 +55,22 @@ def test_grid_firing_equals_general_rule_evaluation(name: str) -> None:
     family, X, premise, consequents = _system(name, [3, 2, 4], k=3)
     rules = engine.grid_rules([3, 2, 4])
     expected = _outputs(family, premise, consequents, X)
-    np.testing.assert_allclose(engine.evaluate(family, premise, rules, consequents, X),
-                               expected, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(
+        engine.evaluate(family, premise, rules, consequents, X), expected, rtol=1e-13, atol=1e-14
+    )
     # and chunking does not change anything
-    np.testing.assert_allclose(engine.evaluate(family, premise, rules, consequents, X, chunk=7),
-                               expected, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(
+        engine.evaluate(family, premise, rules, consequents, X, chunk=7),
+        expected,
+        rtol=1e-13,
+        atol=1e-14,
+    )
 
 
 def test_grid_rules_enumerate_the_last_input_fastest() -> None:
-    np.testing.assert_array_equal(engine.grid_rules([2, 3]),
-                                  [[0, 0], [0, 1], [0, 2], [1, 0], [1, 1], [1, 2]])
+    np.testing.assert_array_equal(
+        engine.grid_rules([2, 3]), [[0, 0], [0, 1], [0, 2], [1, 0], [1, 1], [1, 2]]
+    )
 
 
 def test_far_away_points_give_the_nearest_rules_output_not_nan() -> None:

@@ -33,7 +33,8 @@ def _field(text: str, section: str, key: str) -> str:
 
 
 def test_a_sag_surrogate_names_x_y_z_and_sag_per_cable(
-        sag_model: tuple[ANFIS, np.ndarray], tmp_path: Path) -> None:
+    sag_model: tuple[ANFIS, np.ndarray], tmp_path: Path
+) -> None:
     model, points = sag_model
     texts = to_fis_texts(model, name="paper")
     assert len(texts) == 4
@@ -43,8 +44,7 @@ def test_a_sag_surrogate_names_x_y_z_and_sag_per_cable(
         # Ranges in metres: the span of the training positions and of the cable's sag.
         low, high = (float(v) for v in _field(text, "Input3", "Range").strip("[]").split())
         assert (low, high) == (points[:, 2].min(), points[:, 2].max())
-        out_low, out_high = (float(v) for v in _field(text, "Output1", "Range")
-                             .strip("[]").split())
+        out_low, out_high = (float(v) for v in _field(text, "Output1", "Range").strip("[]").split())
         assert 0 <= out_low < out_high < 0.1  # metres of sag, not millimetres
     back = read_fis(write_fis(model, tmp_path, name="paper"))
     assert_allclose(back.predict(points), model.predict(points), rtol=0, atol=0)
@@ -52,8 +52,7 @@ def test_a_sag_surrogate_names_x_y_z_and_sag_per_cable(
 
 def test_names_can_be_given_and_are_checked(sag_model: tuple[ANFIS, np.ndarray]) -> None:
     model, _ = sag_model
-    text = to_fis_texts(model, input_names=["px", "py", "pz"],
-                        output_names=["a", "b", "c", "d"])[1]
+    text = to_fis_texts(model, input_names=["px", "py", "pz"], output_names=["a", "b", "c", "d"])[1]
     assert _field(text, "Input1", "Name") == "'px'" and _field(text, "Output1", "Name") == "'b'"
     with pytest.raises(ValueError, match="names"):
         to_fis_texts(model, input_names=["x", "y"])

@@ -26,23 +26,24 @@ width = st.floats(0.05, 5.0)
 @settings(max_examples=60, deadline=None)
 @given(mean=finite, sigma=width)
 def test_gaussmf_equals_skfuzzy(mean: float, sigma: float) -> None:
-    np.testing.assert_allclose(gaussmf(X, mean, sigma), skfuzzy.gaussmf(X, mean, sigma),
-                               rtol=1e-14, atol=0)
+    np.testing.assert_allclose(
+        gaussmf(X, mean, sigma), skfuzzy.gaussmf(X, mean, sigma), rtol=1e-14, atol=0
+    )
 
 
 @settings(max_examples=60, deadline=None)
 @given(a=width, b=st.floats(0.2, 6.0), c=finite)
 def test_gbellmf_equals_skfuzzy(a: float, b: float, c: float) -> None:
-    np.testing.assert_allclose(gbellmf(X, a, b, c), skfuzzy.gbellmf(X, a, b, c),
-                               rtol=1e-14, atol=0)
+    np.testing.assert_allclose(gbellmf(X, a, b, c), skfuzzy.gbellmf(X, a, b, c), rtol=1e-14, atol=0)
 
 
 @settings(max_examples=60, deadline=None)
 @given(m1=finite, s1=width, gap=st.floats(0.0, 3.0), s2=width)
 def test_gauss2mf_equals_skfuzzy(m1: float, s1: float, gap: float, s2: float) -> None:
     m2 = m1 + gap
-    np.testing.assert_allclose(gauss2mf(X, m1, s1, m2, s2), skfuzzy.gauss2mf(X, m1, s1, m2, s2),
-                               rtol=1e-14, atol=0)
+    np.testing.assert_allclose(
+        gauss2mf(X, m1, s1, m2, s2), skfuzzy.gauss2mf(X, m1, s1, m2, s2), rtol=1e-14, atol=0
+    )
 
 
 def test_gauss2mf_with_crossed_means_is_the_product_of_its_flanks() -> None:
@@ -96,8 +97,9 @@ def test_log_membership_is_finite_where_the_membership_underflows(name: str) -> 
     log_mu = family.log(x, p)
     assert np.all(np.isfinite(log_mu))
     near = np.abs(x) < 10
-    np.testing.assert_allclose(np.exp(log_mu[near]), family.evaluate(x[near], p),
-                               rtol=1e-12, atol=0)
+    np.testing.assert_allclose(
+        np.exp(log_mu[near]), family.evaluate(x[near], p), rtol=1e-12, atol=0
+    )
 
 
 @pytest.mark.parametrize("name", sorted(FAMILIES))
@@ -110,8 +112,9 @@ def test_grid_parameters_cross_at_one_half_between_centres(name: str) -> None:
         left = family.evaluate(midpoints[m : m + 1], params[m])
         right = family.evaluate(midpoints[m : m + 1], params[m + 1])
         np.testing.assert_allclose([left[0], right[0]], [0.5, 0.5], rtol=1e-12, atol=0)
-    np.testing.assert_allclose(family.evaluate(centres, params[np.arange(4)]), 1.0,
-                               rtol=1e-12, atol=0)
+    np.testing.assert_allclose(
+        family.evaluate(centres, params[np.arange(4)]), 1.0, rtol=1e-12, atol=0
+    )
 
 
 def test_centred_parameters_and_unknown_family() -> None:

@@ -17,16 +17,16 @@ def test_scalar_measures() -> None:
     assert metrics.max_abs_error(TRUE, PRED) == 1.0
     assert metrics.ape(TRUE, PRED) == pytest.approx(100 * (0.5 + 0.25) / 4, rel=1e-15)
     assert metrics.ndei(TRUE, PRED) == pytest.approx(np.sqrt(1.25 / 4) / np.std(TRUE), rel=1e-15)
-    assert metrics.pearson_r(TRUE, PRED) == pytest.approx(np.corrcoef(TRUE, PRED)[0, 1],
-                                                          rel=1e-14)
+    assert metrics.pearson_r(TRUE, PRED) == pytest.approx(np.corrcoef(TRUE, PRED)[0, 1], rel=1e-14)
 
 
 def test_columns_are_independent() -> None:
     T = np.column_stack([TRUE, 2 * TRUE])
     P = np.column_stack([PRED, 2 * TRUE])
     np.testing.assert_allclose(metrics.rmse(T, P), [np.sqrt(1.25 / 4), 0.0], rtol=1e-15, atol=0)
-    np.testing.assert_allclose(metrics.pearson_r(T, P), [np.corrcoef(TRUE, PRED)[0, 1], 1.0],
-                               rtol=1e-14, atol=0)
+    np.testing.assert_allclose(
+        metrics.pearson_r(T, P), [np.corrcoef(TRUE, PRED)[0, 1], 1.0], rtol=1e-14, atol=0
+    )
     counts, edges = metrics.error_histogram(T, P, bins=3)
     assert counts.shape == (3, 2) and edges.shape == (4,)
     np.testing.assert_array_equal(counts.sum(axis=0), [4, 4])

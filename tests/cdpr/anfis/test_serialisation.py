@@ -49,9 +49,7 @@ def test_from_dict_rejects_other_formats_and_broken_shapes(
         ANFIS.from_dict(broken)
 
 
-def test_fis_files_round_trip_per_output(
-    fitted: tuple[ANFIS, np.ndarray], tmp_path: Path
-) -> None:
+def test_fis_files_round_trip_per_output(fitted: tuple[ANFIS, np.ndarray], tmp_path: Path) -> None:
     model, Xc = fitted
     paths = write_fis(model, tmp_path, name="sag")
     assert [p.name for p in paths] == ["sag_out1.fis", "sag_out2.fis"]
@@ -119,8 +117,9 @@ def test_unsupported_fis_content_is_a_clear_error(change: tuple[str, str], messa
 
 def test_numpy_scalar_hyper_parameters_serialise() -> None:
     X, y, _, _ = three_input()
-    model = ANFIS(mfs_per_input=np.int64(2), epochs=np.int64(2),
-                  initial_step_size=np.float64(0.05)).fit(X, y)
+    model = ANFIS(
+        mfs_per_input=np.int64(2), epochs=np.int64(2), initial_step_size=np.float64(0.05)
+    ).fit(X, y)
     data = json.loads(json.dumps(model.to_dict()))
     assert data["hyper_parameters"]["epochs"] == 2
     assert data["hyper_parameters"]["mfs_per_input"] == 2

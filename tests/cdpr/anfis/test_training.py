@@ -42,8 +42,9 @@ def test_step_size_history_follows_the_rule_during_training() -> None:
 
 def test_training_error_decreases_monotonically_with_small_steps() -> None:
     X, y = sinc_surface()
-    model = ANFIS(mfs_per_input=4, epochs=40, initial_step_size=1e-3,
-                  step_size_increase_rate=1.0).fit(X, y)
+    model = ANFIS(
+        mfs_per_input=4, epochs=40, initial_step_size=1e-3, step_size_increase_rate=1.0
+    ).fit(X, y)
     errors = model.history_.train_rmse[:, 0]
     assert np.all(np.diff(errors) <= 1e-12 * errors[0])
     assert errors[-1] < errors[0]
@@ -95,10 +96,12 @@ def test_k_outputs_train_together_exactly_as_separately() -> None:
     assert together.predict(Xc).shape == (125, 3)
     for k in range(3):
         alone = ANFIS(**settings).fit(X, Y[:, k], X_check=Xc, y_check=Yc[:, k])
-        np.testing.assert_allclose(together.history_.train_rmse[:, k],
-                                   alone.history_.train_rmse[:, 0], rtol=1e-9, atol=0)
-        np.testing.assert_allclose(together.predict(Xc)[:, k], alone.predict(Xc),
-                                   rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            together.history_.train_rmse[:, k], alone.history_.train_rmse[:, 0], rtol=1e-9, atol=0
+        )
+        np.testing.assert_allclose(
+            together.predict(Xc)[:, k], alone.predict(Xc), rtol=1e-9, atol=1e-12
+        )
 
 
 def test_callback_sees_each_epoch_and_can_stop() -> None:

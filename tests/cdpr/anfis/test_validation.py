@@ -86,7 +86,7 @@ def test_duplicated_rows_and_huge_offsets_change_nothing() -> None:
     # every row gives the same model.
     reference = ANFIS(mfs_per_input=2, epochs=5).fit(X, Y)
     shifted = ANFIS(mfs_per_input=2, epochs=5).fit(np.repeat(X, 3, axis=0) + 1e6, np.repeat(Y, 3))
-    np.testing.assert_allclose(shifted.history_.train_rmse, reference.history_.train_rmse,
-                               rtol=1e-6, atol=0)
-    np.testing.assert_allclose(shifted.predict(XC + 1e6), reference.predict(XC),
-                               rtol=1e-6, atol=0)
+    np.testing.assert_allclose(
+        shifted.history_.train_rmse, reference.history_.train_rmse, rtol=1e-6, atol=0
+    )
+    np.testing.assert_allclose(shifted.predict(XC + 1e6), reference.predict(XC), rtol=1e-6, atol=0)
