@@ -186,11 +186,17 @@ class Predictor:
     ) -> tuple[list[FloatArray], FloatArray, NDArray[np.bool_]]:
         """:meth:`_memberships` of Gaussian systems with M functions on every input, all
         inputs in each numpy call (one batched product, one exp, one sum)."""
+        w, total = self._equal_weights(X)
+        bad = ~(total < self.limit).all(axis=(0, 1))
+        return list(w), total.prod(axis=0), bad
+
+    def _equal_weights(self, X: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Every input's membership weights (d, M, k, n) relative to its first function, and
+        their sums (d, k, n), for Gaussian systems with M functions on every input."""
         n, d = X.shape
-        k, m = self.k, self.counts[0]
         u = (X - self.centres).T[:, None, None, :]  # (d, 1, 1, n)
         a, b, c = self.quadratic_stack
-        w = np.empty((d, m, k, n))
+        w = np.empty((d, self.counts[0], self.k, n))
         w[:, 0] = 1.0
         rest = w[:, 1:]
         np.multiply(a, u, out=rest)
@@ -200,8 +206,7 @@ class Predictor:
         np.exp(rest, out=rest)
         total = rest.sum(axis=1)
         total += 1.0
-        bad = ~(total < self.limit).all(axis=(0, 1))
-        return list(w), total.prod(axis=0), bad
+        return w, total
 
     def _few(self, X: FloatArray) -> FloatArray:
         """A few poses of a Gaussian grid system with M functions on every input: every rule's
@@ -209,19 +214,9 @@ class Predictor:
         (k, R, n) as one matrix product, and their weighted mean. The same mathematics as
         :meth:`_block` (rounded in another order: equal to 1e-13 of the output's scale)."""
         n, d = X.shape
-        k, m = self.k, self.counts[0]
+        k = self.k
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            u = (X - self.centres).T[:, None, None, :]  # (d, 1, 1, n)
-            a, b, c = self.quadratic_stack
-            w = np.empty((d, m, k, n))
-            w[:, 0] = 1.0
-            rest = w[:, 1:]
-            np.multiply(a, u, out=rest)
-            rest += b
-            rest *= u
-            rest += c
-            np.exp(rest, out=rest)
-            total = w.sum(axis=1)  # (d, k, n)
+            w, total = self._equal_weights(X)
             # NaN fails the comparison too; the per-pose test only when something is off
             bad = None if total.max() < self.limit else ~(total < self.limit).all(axis=(0, 1))
             weights = w[0]

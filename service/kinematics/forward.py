@@ -7,9 +7,7 @@ are (batching.py): the batch is flushed by ``loop.call_soon``, so nothing waits 
 
 from __future__ import annotations
 
-import asyncio
 from collections.abc import Hashable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -17,6 +15,7 @@ import numpy as np
 from cdpr.forward import FK_COLUMNS
 from cdpr.robot import Robot
 from cdpr.statics import FKResult, forward_kinematics
+from service.kinematics.batching import MicroBatcher
 from service.kinematics.forward_schemas import FKRequest
 from service.kit.errors import (
     InvalidInput,
@@ -119,73 +118,32 @@ def solve(robot: Robot, robot_id: str, request: FKRequest) -> dict[str, Any]:
     return columns(compute(robot, lengths, starts, request.cable_model), robot_id, request)
 
 
-@dataclass
-class _Batch:
-    robot: Robot
-    cable_model: str
-    lengths: list[np.ndarray] = field(default_factory=list)
-    starts: list[np.ndarray | None] = field(default_factory=list)
-    futures: list[asyncio.Future[FKResult]] = field(default_factory=list)
+def _solve_sets(
+    context: tuple[Robot, str], items: list[tuple[np.ndarray, np.ndarray | None]]
+) -> FKResult:
+    robot, cable_model = context
+    starts: np.ndarray | None = None
+    if any(s is not None for _, s in items):
+        starts = np.concatenate(
+            [np.full((len(x), 3), np.nan) if s is None else s for x, s in items]
+        )
+    return compute(robot, np.concatenate([x for x, _ in items]), starts, cable_model)
 
 
-class FKBatcher:
-    """Per event loop: queues small requests and solves each group in one core call.
-
-    Requests of the same robot revision and cable model are grouped; a request without
-    ``initial_poses`` gets NaN starts, which the core reads as "the straight-cable start", so
-    its rows are solved exactly as they would be alone.
-    """
+class FKBatcher(MicroBatcher[tuple[np.ndarray, "np.ndarray | None"], FKResult]):
+    """Small FK requests of the same robot revision and cable model, one core call per group
+    (:class:`service.kinematics.batching.MicroBatcher`). A request without ``initial_poses``
+    gets NaN starts, which the core reads as "the straight-cable start", so its rows are solved
+    exactly as they would be alone."""
 
     def __init__(self, max_poses: int = 4096) -> None:
-        self.max_poses = max_poses
-        self._batches: dict[Hashable, _Batch] = {}
-        self._scheduled = False
-        self.calls = 0  # core calls made (for tests and metrics)
+        super().__init__(_solve_sets, max_poses)
 
     async def solve(self, robot: Robot, revision: Hashable, request: FKRequest) -> FKResult:
-        loop = asyncio.get_running_loop()
         lengths, starts = arrays(request)
-        key = (revision, request.cable_model)
-        batch = self._batches.get(key)
-        if batch is None or sum(len(x) for x in batch.lengths) + len(lengths) > self.max_poses:
-            if batch is not None:
-                self._run(batch)
-            batch = self._batches[key] = _Batch(robot=robot, cable_model=request.cable_model)
-        future: asyncio.Future[FKResult] = loop.create_future()
-        batch.lengths.append(lengths)
-        batch.starts.append(starts)
-        batch.futures.append(future)
-        if not self._scheduled:
-            self._scheduled = True
-            loop.call_soon(self._flush)
-        return await future
-
-    def _flush(self) -> None:
-        self._scheduled = False
-        batches, self._batches = self._batches, {}
-        for batch in batches.values():
-            self._run(batch)
-
-    def _run(self, batch: _Batch) -> None:
-        self.calls += 1
-        starts: np.ndarray | None = None
-        if any(s is not None for s in batch.starts):
-            starts = np.concatenate(
-                [
-                    np.full((len(x), 3), np.nan) if s is None else s
-                    for x, s in zip(batch.lengths, batch.starts, strict=True)
-                ]
-            )
-        try:
-            result = compute(batch.robot, np.concatenate(batch.lengths), starts, batch.cable_model)
-        except Exception as error:  # every request of the batch gets the same error
-            for future in batch.futures:
-                if not future.done():
-                    future.set_exception(error)
-            return
-        start = 0
-        for lengths, future in zip(batch.lengths, batch.futures, strict=True):
-            rows = np.arange(start, start + len(lengths))
-            start += len(lengths)
-            if not future.done():  # a client that went away
-                future.set_result(result.take(rows))
+        return await self.submit(
+            (revision, request.cable_model),
+            (robot, request.cable_model),
+            (lengths, starts),
+            len(lengths),
+        )
