@@ -7,6 +7,7 @@ creating their own teams (random names), so nothing is shared between them but t
 
 from __future__ import annotations
 
+import copy
 import os
 import uuid
 from collections.abc import Callable, Iterator
@@ -212,10 +213,8 @@ PAPER_BODY: dict[str, Any] = {
 
 @pytest.fixture
 def robot_body() -> dict[str, Any]:
-    return {
-        key: (value.copy() if isinstance(value, dict | list) else value)
-        for key, value in PAPER_BODY.items()
-    }
+    # A deep copy: a test that edits `anchors[0][0]` must not change the body of later tests.
+    return copy.deepcopy(PAPER_BODY)
 
 
 def assert_problem(response: Any, status: int, *, field: str | None = None) -> dict[str, Any]:
