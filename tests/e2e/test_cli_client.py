@@ -69,7 +69,9 @@ def test_dataset_train_and_jobs_from_the_command_line(make_stack: Callable[..., 
     one = cli(stack, "jobs", job_id[:8])  # a prefix, as the dashboard shows
     assert one.returncode == 0 and one.stdout.startswith(job_id)
     # A training whose dataset fails (no feasible pose above the anchors): --wait exits 1,
-    # saying which job it waited for and why that failed.
+    # naming the dataset's job and saying it failed. The dataset job may fail before the
+    # training is submitted (then the submission is refused: "its job … failed") or after (the
+    # training waited for it: "the dataset job … it waited for failed"); both are asserted.
     doomed = stack.call(
         "POST",
         "/api/v1/robots/paper/datasets",
@@ -78,7 +80,11 @@ def test_dataset_train_and_jobs_from_the_command_line(make_stack: Callable[..., 
     ).json()
     failed = cli(stack, "train", "cli-sag", "--dataset", doomed["dataset_id"], "--wait")
     assert failed.returncode == 1, failed.stderr
-    assert f"the dataset job {doomed['job_id']} it waited for failed" in failed.stderr
+    job = doomed["job_id"]
+    assert (
+        f"the dataset job {job} it waited for failed" in failed.stderr
+        or f"will never be ready: its job {job} failed" in failed.stderr
+    ), failed.stderr
 
 
 def test_the_errors_a_user_meets(make_stack: Callable[..., Stack]) -> None:
