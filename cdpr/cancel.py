@@ -15,6 +15,9 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 StopReason = Callable[[], str | None]
 
@@ -38,6 +41,15 @@ def cancellable(should_stop: StopReason | None) -> Iterator[None]:
         yield
     finally:
         _should_stop.reset(token)
+
+
+def call_cancellable(
+    should_stop: StopReason | None, work: Callable[..., T], *args: Any, **kwargs: Any
+) -> T:
+    """``work(*args, **kwargs)`` inside :func:`cancellable`: how a caller that holds a
+    ``should_stop`` (a request's compute pool) runs any core function under it."""
+    with cancellable(should_stop):
+        return work(*args, **kwargs)
 
 
 def checkpoint() -> None:

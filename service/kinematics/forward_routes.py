@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 from starlette.responses import Response
 
-from cdpr.cancel import StopReason, cancellable
+from cdpr.cancel import call_cancellable
 from service.keys.deps import AuthenticatedRoute
 from service.kinematics import forward
 from service.kinematics.forward_deps import FKCallDep
@@ -49,10 +49,9 @@ async def forward_kinematics(body: FKRequest, call: FKCallDep, request: Request)
         result = await call.batcher.solve(robot, solved_id, body)
         content = dumps(forward.columns(result, solved_id, body))
     else:
-
-        def work(stop: StopReason) -> bytes:
-            with cancellable(stop):
-                return dumps(forward.solve(robot, solved_id, body))
-
-        content = await pool.run(work, cost=cost, request=request)
+        content = await pool.run(
+            lambda stop: dumps(call_cancellable(stop, forward.solve, robot, solved_id, body)),
+            cost=cost,
+            request=request,
+        )
     return Response(content, media_type="application/json")

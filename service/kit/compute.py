@@ -11,13 +11,13 @@ Every solve of a request goes through :class:`ComputePool` (one per app, :func:`
   ``CDPR_COMPUTE_BUDGET_SECONDS``; beyond, 503 problem+json with ``Retry-After`` (an idle pool
   admits one request whatever its estimate: the deadline bounds it);
 - it stops (cooperatively: ``work`` gets a ``should_stop`` callable to hand to the core, e.g.
-  ``inverse_kinematics(..., should_stop=should_stop)`` or ``cdpr.cancel.cancellable``) when
+  ``inverse_kinematics(..., should_stop=should_stop)`` or ``cdpr.cancel.call_cancellable``) when
   the request's deadline
   ``CDPR_REQUEST_DEADLINE_SECONDS`` passes (504 problem+json; 0: no deadline), when the client
   disconnects, or when the process shuts down (:func:`cancel_all`, called on SIGTERM), so that
   an abandoned request frees its thread and its budget within about a checkpoint's time.
 
-Use it from a route (the `/fk` route can do the same)::
+Use it from a route (as `ik`, `fk` and the workspace do)::
 
     pool = compute_of(request)
     cost = estimate_ik_seconds(n_poses, robot.n_cables, cable_model, statics)

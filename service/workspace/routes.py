@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Annotated, Any, TypeVar
+from typing import Annotated
 
 from fastapi import APIRouter, Query, Request
 from starlette.responses import Response
 
-from cdpr.cancel import StopReason, cancellable
+from cdpr.cancel import call_cancellable
 from service.keys.deps import ReadPrincipal
 from service.kit.compute import ComputePool, compute_of, estimate_ik_seconds
 from service.kit.errors import InvalidInput
@@ -20,15 +19,6 @@ from service.robots.deps import RobotDep
 from service.robots.service import LoadedRobot
 from service.workspace import service
 from service.workspace.schemas import WorkspaceQuery
-
-T = TypeVar("T")
-
-
-def stoppable(should_stop: StopReason, work: Callable[..., T], *args: Any, **kwargs: Any) -> T:
-    """``work(*args, **kwargs)`` with the core's long loops checking ``should_stop``."""
-    with cancellable(should_stop):
-        return work(*args, **kwargs)
-
 
 router = APIRouter(prefix="/api/v1/robots", tags=["robots"])
 
@@ -70,13 +60,15 @@ async def robot_workspace(
     )
     if query.format == "png":
         image = await pool.run(
-            lambda stop: stoppable(stop, service.workspace_png, loaded.robot, shape, **methods),
+            lambda stop: call_cancellable(
+                stop, service.workspace_png, loaded.robot, shape, **methods
+            ),
             cost=cost,
             request=request,
         )
         return Response(image, media_type="image/png")
     grid = await pool.run(
-        lambda stop: stoppable(stop, service.workspace_grid, loaded.robot, shape, **methods),
+        lambda stop: call_cancellable(stop, service.workspace_grid, loaded.robot, shape, **methods),
         cost=cost,
         request=request,
     )
@@ -108,7 +100,7 @@ async def _position_error(
     )
     if query.format == "png":
         image = await pool.run(
-            lambda stop: stoppable(
+            lambda stop: call_cancellable(
                 stop,
                 service.position_error_png,
                 loaded.robot,
@@ -123,7 +115,7 @@ async def _position_error(
         )
         return Response(image, media_type="image/png")
     grid = await pool.run(
-        lambda stop: stoppable(
+        lambda stop: call_cancellable(
             stop,
             service.position_error_grid,
             loaded.robot,
