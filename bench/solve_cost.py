@@ -1,5 +1,6 @@
-"""Cost of one inverse kinematics pose against the cable count and the statics: the calibration
-of the compute pool's cost estimate (service.kit.compute.estimate_ik_seconds).
+"""Cost of one inverse kinematics pose against the cable count and the statics, and of one
+forward kinematics set against the cable count: the calibration of the compute pool's cost
+estimates (service.kit.compute.estimate_ik_seconds, estimate_fk_seconds).
 
 For m = 4, 8, 16, 32 cables (m = 4: the `paper` robot; more: anchors on a ring over the same
 8 x 8 x 4 m frame, and for the coupled statics also anchors at random, the slow case of issue
@@ -7,7 +8,8 @@ For m = 4, 8, 16, 32 cables (m = 4: the `paper` robot; more: anchors on a ring o
 paper's workspace box are solved in one call and timed. Printed per line: seconds per pose, the
 estimate, measured / estimate (the estimate should be >= the typical measured cost), and the
 cost as a multiple of the baseline, the decoupled catenary on `paper`, measured in the same run
-(speeds vary several-fold on this shared machine; the ratios are what carries over).
+(speeds vary several-fold on this shared machine; the ratios are what carries over). Then
+``forward_kinematics`` of the lengths of the feasible poses (m = 4, 8, 16), the same columns.
 
 BLAS threads are pinned to one, as in the service. Run: ``python bench/solve_cost.py
 [--quick]``.
@@ -36,8 +38,8 @@ import numpy as np  # noqa: E402
 
 from cdpr import presets  # noqa: E402
 from cdpr.robot import Robot  # noqa: E402
-from cdpr.statics import inverse_kinematics  # noqa: E402
-from service.kit.compute import estimate_ik_seconds  # noqa: E402
+from cdpr.statics import forward_kinematics, inverse_kinematics  # noqa: E402
+from service.kit.compute import estimate_fk_seconds, estimate_ik_seconds  # noqa: E402
 
 
 def ring(m: int) -> Robot:
@@ -118,6 +120,24 @@ def main() -> None:
             f"{robot.name:<14} {robot.n_cables:>3} {model:<22} {n:>6} {measured:>10.2e} "
             f"{estimate:>10.2e} {measured / estimate:>8.2f} {measured / baseline:>11.0f}  "
             f"{counts}"
+        )
+    print("\nforward kinematics (the lengths of the feasible decoupled poses), seconds per set")
+    for m in (4, 8, 16):
+        robot = presets.paper() if m == 4 else ring(m)
+        ik = inverse_kinematics(robot, poses(500 if args.quick else 2000, seed=1))
+        lengths = ik.cable_length[ik.ok]
+        forward_kinematics(robot, lengths[:8])  # first-call costs
+        best = np.inf
+        for _ in range(repeats):
+            start = time.perf_counter()
+            fk = forward_kinematics(robot, lengths)
+            best = min(best, time.perf_counter() - start)
+        measured = best / len(lengths)
+        estimate = estimate_fk_seconds(len(lengths), m) / len(lengths)  # per set, this call
+        print(
+            f"{robot.name:<14} {m:>3} {'fk':<22} {len(lengths):>6} {measured:>10.2e} "
+            f"{estimate:>10.2e} {measured / estimate:>8.2f} {measured / baseline:>11.0f}  "
+            f"ok {float(np.mean(fk.ok)):.3f}"
         )
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
 

@@ -10,7 +10,7 @@ from service.keys.deps import AuthenticatedRoute
 from service.kinematics import forward
 from service.kinematics.forward_deps import FKCallDep
 from service.kinematics.forward_schemas import FKRequest, FKResponse
-from service.kit.compute import compute_of, estimate_ik_seconds
+from service.kit.compute import compute_of, estimate_fk_seconds
 from service.kit.responses import dumps, problem_responses
 
 router = APIRouter(prefix="/api/v1/robots", tags=["kinematics"], route_class=AuthenticatedRoute)
@@ -41,10 +41,7 @@ async def forward_kinematics(body: FKRequest, call: FKCallDep, request: Request)
     forward.check_size(body, robot, ik.settings.max_poses, ik.settings.max_pose_cables)
     forward.check_shape(body, robot)
     pool = compute_of(request)
-    # The vectorised FK of a set costs about what two decoupled IK poses do (bench/fk.py).
-    cost = 2.0 * estimate_ik_seconds(
-        len(body.cable_lengths), robot.n_cables, body.cable_model, "decoupled"
-    )
+    cost = estimate_fk_seconds(len(body.cable_lengths), robot.n_cables)
     if len(body.cable_lengths) <= INLINE_SETS and pool.is_inline(cost):
         result = await call.batcher.solve(robot, solved_id, body)
         content = dumps(forward.columns(result, solved_id, body))

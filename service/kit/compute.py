@@ -3,7 +3,8 @@
 Every solve of a request goes through :class:`ComputePool` (one per app, :func:`compute_of`):
 
 - its cost is estimated first (:func:`estimate_ik_seconds`: poses x a per-pose cost that grows
-  with the cable count m and far more with coupled statics; calibrated by bench/solve_cost.py);
+  with the cable count m and far more with coupled statics; :func:`estimate_fk_seconds`: sets x
+  cables; both calibrated by bench/solve_cost.py);
 - work estimated under ``CDPR_INLINE_COMPUTE_SECONDS`` may run on the event loop (the caller's
   choice: a thread hop costs more than it);
 - other work runs in a bounded pool of ``CDPR_COMPUTE_THREADS`` threads, admitted while the
@@ -79,6 +80,18 @@ def estimate_ik_seconds(n_poses: int, n_cables: int, cable_model: str, statics: 
     else:
         scale = 1.0
     return _PER_CALL + n_poses * per_pose * scale
+
+
+# Forward kinematics (one vectorised Newton solve, its Schur system linear in the cable count):
+# seconds per set of lengths and per cable, measured by bench/solve_cost.py (load 0.3-1: 9.0 to
+# 13.6, 23.4 to 35.0 and 45.9 us per set for 4, 8 and 16 cables, i.e. 2.3-4.4 us per cable),
+# taken high.
+_FK_PER_SET_CABLE = 5e-6
+
+
+def estimate_fk_seconds(n_sets: int, n_cables: int) -> float:
+    """Estimated seconds of one forward kinematics call of ``n_sets`` sets of cable lengths."""
+    return _PER_CALL + n_sets * n_cables * _FK_PER_SET_CABLE
 
 
 class _Token:

@@ -9,7 +9,12 @@ from starlette.responses import Response
 
 from cdpr.cancel import call_cancellable
 from service.keys.deps import ReadPrincipal
-from service.kit.compute import ComputePool, compute_of, estimate_ik_seconds
+from service.kit.compute import (
+    ComputePool,
+    compute_of,
+    estimate_fk_seconds,
+    estimate_ik_seconds,
+)
 from service.kit.errors import InvalidInput
 from service.kit.responses import dumps, problem_responses
 from service.kit.security import Principal
@@ -93,10 +98,11 @@ async def _position_error(
             )
         surrogate = await surrogates.for_request(principal, query.surrogate, loaded.robot)
     methods = query.model_dump(include={"tension_method", "statics"})
-    # The exact IK of every point, the model's lengths, then forward kinematics of the sagging
-    # cables: costed as two catenary solves per point with the query's statics.
-    cost = 2.0 * estimate_ik_seconds(
-        shape[0] * shape[1] * shape[2], loaded.robot.n_cables, "catenary", query.statics
+    # The exact IK of every point, the model's lengths (a second IK), then forward kinematics
+    # of the sagging cables.
+    points, m = shape[0] * shape[1] * shape[2], loaded.robot.n_cables
+    cost = 2.0 * estimate_ik_seconds(points, m, "catenary", query.statics) + estimate_fk_seconds(
+        points, m
     )
     if query.format == "png":
         image = await pool.run(
