@@ -17,29 +17,9 @@ from cdpr.robot import Robot
 from cdpr.statics import FKResult, forward_kinematics
 from service.kinematics.batching import MicroBatcher
 from service.kinematics.forward_schemas import FKRequest
-from service.kit.errors import (
-    InvalidInput,
-    PayloadTooLarge,
-    invalid_from_value_error,
-    problem_entry,
-)
+from service.kit.errors import InvalidInput, invalid_from_value_error, problem_entry
 
 ALL_COLUMNS = ("status", *FK_COLUMNS)  # `status` always
-
-
-def check_size(request: FKRequest, robot: Robot, max_poses: int, max_pose_cables: int) -> None:
-    """413 beyond the same limits as ``ik``: sets of lengths, and sets x cables."""
-    n = len(request.cable_lengths)
-    if n > max_poses:
-        raise PayloadTooLarge(
-            f"`cable_lengths` holds {n} sets; the limit per request is {max_poses}"
-        )
-    cells = n * robot.n_cables
-    if cells > max_pose_cables:
-        raise PayloadTooLarge(
-            f"`cable_lengths` x cables is {n} x {robot.n_cables} = {cells}; the limit per "
-            f"request is {max_pose_cables} (CDPR_MAX_POSE_CABLES)"
-        )
 
 
 def check_shape(request: FKRequest, robot: Robot) -> None:

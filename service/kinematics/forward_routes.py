@@ -7,7 +7,7 @@ from starlette.responses import Response
 
 from cdpr.cancel import call_cancellable
 from service.keys.deps import AuthenticatedRoute
-from service.kinematics import forward
+from service.kinematics import forward, service
 from service.kinematics.forward_deps import FKCallDep
 from service.kinematics.forward_schemas import FKRequest, FKResponse
 from service.kit.compute import compute_of, estimate_fk_seconds
@@ -38,7 +38,15 @@ INLINE_SETS = 32
 async def forward_kinematics(body: FKRequest, call: FKCallDep, request: Request) -> Response:
     ik, loaded = call.ik.services, call.ik.loaded
     robot, solved_id = loaded.robot, loaded.id
-    forward.check_size(body, robot, ik.settings.max_poses, ik.settings.max_pose_cables)
+    settings = ik.settings
+    service.check_size(
+        "cable_lengths",
+        "sets",
+        len(body.cable_lengths),
+        robot.n_cables,
+        settings.max_poses,
+        settings.max_pose_cables,
+    )
     forward.check_shape(body, robot)
     pool = compute_of(request)
     cost = estimate_fk_seconds(len(body.cable_lengths), robot.n_cables)

@@ -39,9 +39,15 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
     `allow_physics_mismatch`)."""
     ik, loaded = call.services, call.loaded
     settings = ik.settings
-    service.check_size(body, settings.max_poses)
     robot, solved_id = loaded.robot, loaded.id
-    service.check_cells(body, robot, settings.max_pose_cables)
+    service.check_size(
+        "poses",
+        "poses",
+        len(body.poses),
+        robot.n_cables,
+        settings.max_poses,
+        settings.max_pose_cables,
+    )
     surrogate: Surrogate | None = None
     if body.surrogate is not None:
         surrogate = await ik.surrogates.for_request(call.principal, body.surrogate, robot)

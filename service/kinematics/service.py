@@ -16,18 +16,17 @@ from service.kit.errors import PayloadTooLarge, invalid_from_value_error
 ALL_COLUMNS = ("status", *IK_COLUMNS)  # `status` always
 
 
-def check_size(request: IKRequest, max_poses: int) -> None:
-    if len(request.poses) > max_poses:
-        raise PayloadTooLarge(
-            f"`poses` holds {len(request.poses)} poses; the limit per request is {max_poses}"
-        )
-
-
-def check_cells(request: IKRequest, robot: Robot, max_pose_cables: int) -> None:
-    cells = len(request.poses) * robot.n_cables
+def check_size(
+    field: str, noun: str, n: int, n_cables: int, max_poses: int, max_pose_cables: int
+) -> None:
+    """413 beyond the request limits of ``ik`` and ``fk``: ``n`` rows of ``field`` (``noun``:
+    what a row is), and rows x cables."""
+    if n > max_poses:
+        raise PayloadTooLarge(f"`{field}` holds {n} {noun}; the limit per request is {max_poses}")
+    cells = n * n_cables
     if cells > max_pose_cables:
         raise PayloadTooLarge(
-            f"`poses` x cables is {len(request.poses)} x {robot.n_cables} = {cells}; the limit "
+            f"`{field}` x cables is {n} x {n_cables} = {cells}; the limit "
             f"per request is {max_pose_cables} (CDPR_MAX_POSE_CABLES)"
         )
 
