@@ -7,11 +7,12 @@ import csv
 import io
 import json
 import math
-import sys
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+
+from service.cli.solve import write_table
 
 LengthsArgument = Annotated[
     list[str] | None,
@@ -118,12 +119,10 @@ def fk(
         ("status", "poses", "residual_force", "within_limits", *PER_CABLE)
     )
     if output is not None:
-        buffer = io.StringIO()
-        writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(
-            ["x", "y", "z", "status", "residual_force", "within_limits"]
-            + [f"{name}_{c + 1}" for name in PER_CABLE for c in range(model.n_cables)]
-        )
+        header = ["x", "y", "z", "status", "residual_force", "within_limits"] + [
+            f"{name}_{c + 1}" for name in PER_CABLE for c in range(model.n_cables)
+        ]
+        rows: list[list[Any]] = []
         for index in range(len(sets)):
             row: list[Any] = [
                 *columns["poses"][index],
@@ -133,17 +132,8 @@ def fk(
             ]
             for name in PER_CABLE:
                 row += columns[name][index]
-            writer.writerow(
-                [
-                    "" if cell is None else repr(cell) if isinstance(cell, float) else cell
-                    for cell in row
-                ]
-            )
-        if str(output) == "-":
-            sys.stdout.write(buffer.getvalue())
-        else:
-            output.write_text(buffer.getvalue(), encoding="utf-8")
-            typer.echo(f"wrote {len(sets)} sets to {output}", err=True)
+            rows.append(row)
+        write_table(output, header, rows, f"{len(sets)} sets")
     if as_json:
         typer.echo(json.dumps(columns, separators=(",", ":")))
         return

@@ -241,12 +241,7 @@ def write_csv(answer: dict[str, Any], poses: list[list[float]], target: Path) ->
         (len(row) for row in answer["cable_length"] if row is not None), default=0
     )
     fields = [name for name in PER_CABLE if answer.get(name) is not None]
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(
-        ["x", "y", "z", "status", "residual_force", "tensions_within_limits"]
-        + [f"{name}_{cable + 1}" for name in fields for cable in range(n_cables)]
-    )
+    rows: list[list[Any]] = []
     for index, point in enumerate(poses):
         flag = answer["tensions_within_limits"][index]
         row: list[Any] = [
@@ -257,6 +252,20 @@ def write_csv(answer: dict[str, Any], poses: list[list[float]], target: Path) ->
         ]
         for name in fields:
             row += answer[name][index]
+        rows.append(row)
+    header = ["x", "y", "z", "status", "residual_force", "tensions_within_limits"] + [
+        f"{name}_{cable + 1}" for name in fields for cable in range(n_cables)
+    ]
+    write_table(target, header, rows, f"{len(poses)} poses")
+
+
+def write_table(target: Path, header: list[str], rows: list[list[Any]], what: str) -> None:
+    """A CSV of ``rows`` under ``header`` (None as an empty cell, floats to the last digit) in
+    ``target``, or on standard output for ``-`` (the ``--output`` of ``ik`` and ``fk``)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    for row in rows:
         writer.writerow(
             [
                 "" if cell is None else repr(cell) if isinstance(cell, float) else cell
@@ -267,7 +276,7 @@ def write_csv(answer: dict[str, Any], poses: list[list[float]], target: Path) ->
         sys.stdout.write(buffer.getvalue())
     else:
         target.write_text(buffer.getvalue(), encoding="utf-8")
-        typer.echo(f"wrote {len(poses)} poses to {target}", err=True)
+        typer.echo(f"wrote {what} to {target}", err=True)
 
 
 def ik(
