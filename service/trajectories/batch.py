@@ -328,6 +328,7 @@ class ArtifactWriter:
         """The files, complete and rewound (the text layer let go of, so that the files
         outlive this writer)."""
         self._text.detach()
+        self._detached = True
         self.files["results.json"].write(b"]}")
         for file in self.files.values():
             file.flush()
