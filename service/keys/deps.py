@@ -34,6 +34,11 @@ def principal_cache_of(request: Request) -> PrincipalCache:
 
 
 async def get_principal(request: Request) -> Principal:
+    # Authenticated once per request: the route class checks the token before the body is
+    # read (AuthenticatedRoute) and keeps the principal; the scope dependency reuses it.
+    known: Principal | None = getattr(request.state, "principal", None)
+    if known is not None:
+        return known
     settings: Settings = request.app.state.settings
     db = database_of(request)
     if not settings.auth_enabled:
