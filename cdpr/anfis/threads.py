@@ -8,8 +8,8 @@ thread (the seed paper's fit took 26.5 s beside a busy process with OpenBLAS's d
 thread, with threadpoolctl, for the duration of a fit or of a large prediction.
 
 A :class:`threadpoolctl.ThreadpoolController` is built once (finding the loaded libraries costs
-milliseconds); entering the limit afterwards costs a few tens of microseconds, so one-pose
-predictions do not enter it (``cdpr.anfis.predictor.SMALL``).
+milliseconds); entering the limit afterwards costs a few tens of microseconds, so predictions
+of at most ``cdpr.anfis.predictor.BLOCK`` poses do not enter it.
 """
 
 from __future__ import annotations
@@ -17,35 +17,35 @@ from __future__ import annotations
 import contextlib
 import threading
 from collections.abc import Iterator
+from typing import Any
 
 from threadpoolctl import ThreadpoolController
 
 _lock = threading.Lock()
 _controller: ThreadpoolController | None = None
-_local = threading.local()
-
-
-def _get_controller() -> ThreadpoolController:
-    global _controller
-    with _lock:
-        if _controller is None:
-            _controller = ThreadpoolController()
-        return _controller
+# The BLAS thread count is one setting of the process, not of a thread: the first user applies
+# the limit and the last one to leave restores it, whichever threads they run in (a worker may
+# fit while the API's threads predict).
+_users = 0
+_limiter: Any = None
 
 
 @contextlib.contextmanager
 def single_blas_thread() -> Iterator[None]:
-    """Run the block with one BLAS thread (re-entrant: an inner use costs nothing)."""
-    if getattr(_local, "depth", 0) > 0:
-        _local.depth += 1
-        try:
-            yield
-        finally:
-            _local.depth -= 1
-        return
-    _local.depth = 1
+    """Run the block with one BLAS thread (re-entrant, and shared by concurrent threads: the
+    limit holds until the last of them leaves)."""
+    global _controller, _users, _limiter
+    with _lock:
+        if _users == 0:
+            if _controller is None:
+                _controller = ThreadpoolController()
+            _limiter = _controller.limit(limits=1, user_api="blas")
+        _users += 1
     try:
-        with _get_controller().limit(limits=1, user_api="blas"):
-            yield
+        yield
     finally:
-        _local.depth = 0
+        with _lock:
+            _users -= 1
+            if _users == 0:
+                _limiter.restore_original_limits()
+                _limiter = None

@@ -125,6 +125,7 @@ def serve(
     ] = True,
 ) -> None:
     """Migrate, then run the API and (unless --no-worker) one background worker until Ctrl-C."""
+    _one_blas_thread()
     from service.bootstrap import prepare
     from service.kit import server
 
@@ -224,6 +225,16 @@ def _redact(url: str) -> str:
         return ("***@" + tail) if sep else url
 
 
+def _one_blas_thread() -> None:
+    """One BLAS thread for the whole process, set before numpy loads (its threads are the
+    parallelism: the compute pool's, the job threads). cdpr.anfis pins BLAS itself, but with
+    OpenBLAS 0.3.31 a limit set from a thread other than the main one does not apply (measured:
+    CPU / wall 1.98 for a product in such a thread under the limit, 0.94 when the main thread
+    set it), and the service computes in threads."""
+    for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(variable, "1")
+
+
 @app.command()
 def worker(
     threads: Annotated[int, typer.Option(min=1, help="Worker threads")] = 2,
@@ -234,9 +245,7 @@ def worker(
     from workers.tasks import bind, create_consumer
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
-    # One BLAS thread per job thread: the worker's threads are the parallelism.
-    for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(variable, "1")
+    _one_blas_thread()
     settings = Settings()
     db = _database(settings)
     huey = build_huey(settings)
