@@ -87,6 +87,13 @@ class RobotRevision(Base):
     revision: Mapped[int]
     config: Mapped[dict[str, Any]] = mapped_column(JSONType)
     created_at: Mapped[datetime] = mapped_column(default=utc_now)
+    # What each cable model costs at the effector (service.robots.report); None: made before
+    # the report existed.
+    physics_report: Mapped[dict[str, Any] | None] = mapped_column(JSONType, default=None)
+    # The statics an `ik` request that leaves it out is solved with, and who chose it
+    # ("report" or "client"); None: "decoupled" (revisions made before the report existed).
+    statics: Mapped[str | None] = mapped_column(String(16), default=None)
+    statics_source: Mapped[str | None] = mapped_column(String(16), default=None)
 
 
 JOB_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
@@ -256,3 +263,6 @@ class ModelAlias(Base):
     alias: Mapped[str] = mapped_column(String(64), primary_key=True)
     version_id: Mapped[str] = mapped_column(ForeignKey("model_versions.id", ondelete="CASCADE"))
     updated_at: Mapped[datetime] = mapped_column(default=utc_now)
+    # The last move made with `force` past the gate: {"by", "at", "version", "reasons"}; None:
+    # the alias was last set without forcing.
+    forced: Mapped[dict[str, Any] | None] = mapped_column(JSONType, default=None)

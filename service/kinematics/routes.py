@@ -49,9 +49,14 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
         settings.max_pose_cables,
     )
     surrogate: Surrogate | None = None
+    given = body.model_fields_set
     if body.surrogate is not None:
         surrogate = await ik.surrogates.for_request(call.principal, body.surrogate, robot)
         body = with_surrogate_physics(body, surrogate, allow_mismatch=body.allow_physics_mismatch)
+    if "statics" not in given and (surrogate is None or not (surrogate.physics or {}).get("statics")):
+        # Left out (and not the surrogate's): the robot revision's default, which its physics
+        # report chose (service.robots.report); the answer's `statics` says which.
+        body = body.model_copy(update={"statics": loaded.statics})
     pool = compute_of(request)
     cost = estimate_ik_seconds(len(body.poses), robot.n_cables, body.cable_model, body.statics)
     if len(body.poses) <= INLINE_POSES and pool.is_inline(cost):

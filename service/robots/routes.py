@@ -32,9 +32,11 @@ router = APIRouter(prefix="/api/v1/robots", tags=["robots"], route_class=Authent
 def create_robot(
     body: RobotCreate, principal: WritePrincipal, session: WriteSessionDep
 ) -> FastJSONResponse:
-    """Store a configuration; an existing `name` gets its next revision."""
+    """Store a configuration; an existing `name` gets its next revision. Its `physics_report`
+    (what straight cables and the decoupled statics cost at the effector) decides its default
+    `statics` unless the body sets one."""
     robot = service.build_robot(body)
-    row = service.create_revision(session, principal, robot)
+    row = service.create_revision(session, principal, robot, statics=body.statics)
     return FastJSONResponse(service.to_public(row), status_code=201)
 
 

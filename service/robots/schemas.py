@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 from datetime import datetime
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import Path
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
@@ -17,7 +17,9 @@ from service.kit.schemas import (
     TOTAL_DESCRIPTION,
     ForceVector,
     Point,
+    Statics,
     StrictModel,
+    TensionMethod,
 )
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
@@ -127,6 +129,12 @@ class RobotCreate(StrictModel):
         description="The box that datasets sample and the workspace grid "
         "covers, m; null: none (give one in the dataset request)",
     )
+    statics: Statics | None = Field(
+        default=None,
+        description="The statics an `ik` request that leaves it out is solved with; null: "
+        "the one the revision's `physics_report` recommends (`decoupled` only where its "
+        "positioning error is small and well below straight cables', else `coupled`)",
+    )
 
 
 class CableOut(BaseModel):
@@ -138,6 +146,47 @@ class CableOut(BaseModel):
 class WorkspaceBoxOut(BaseModel):
     min: list[float] = Field(description="Lower corner [x, y, z], m")
     max: list[float] = Field(description="Upper corner [x, y, z], m")
+
+
+class ErrorSummary(BaseModel):
+    max: float | None = Field(description="Largest positioning error, m (null: no pose)")
+    p99: float | None = Field(description="99th percentile, m")
+    rms: float | None = Field(description="Root mean square, m")
+    n: int = Field(description="Poses measured")
+
+
+class ReportSample(BaseModel):
+    box: WorkspaceBoxOut = Field(description="The box sampled, m")
+    box_source: Literal["workspace_box", "anchors"] = Field(
+        description="`workspace_box`, or a box derived from the anchors (the robot has none)"
+    )
+    shape: list[int] = Field(description="Grid nodes per axis (x, y, z)")
+    poses: int = Field(description="Grid nodes")
+    feasible: int = Field(description="Nodes the decoupled statics solves (its workspace)")
+    compared: int = Field(description="Nodes where every model's lengths have an equilibrium")
+    tension_method: TensionMethod = Field(description="The tensions of the statics solved")
+
+
+class SagSummary(BaseModel):
+    max: float | None = Field(description="Largest sag length (L0 minus chord), m")
+    p99: float | None = Field(description="Its 99th percentile over cables and poses, m")
+    max_deflection: float | None = Field(description="Largest deflection from the chord, m")
+
+
+class PhysicsReport(BaseModel):
+    """What each cable model costs at the end effector over a grid of the workspace
+    (`service.robots.report`, docs/api.md): the effector settles where the exact (coupled)
+    statics puts it for the lengths a model pays out."""
+
+    version: int = Field(description="The report's format")
+    sample: ReportSample = Field(description="The poses measured")
+    sag: SagSummary = Field(description="How much the cables sag there")
+    position_error: dict[str, ErrorSummary] = Field(
+        description="`straight`, `decoupled` and `coupled` (exact: 0), m"
+    )
+    recommended_statics: Statics = Field(description="The default statics it recommends")
+    reason: str = Field(description="Why, with the figures")
+    seconds: float = Field(description="How long the report took")
 
 
 class RobotPublic(BaseModel):
@@ -160,6 +209,17 @@ class RobotPublic(BaseModel):
     gravity: float = Field(description="Acceleration of gravity (along -z), m/s^2")
     workspace_box: WorkspaceBoxOut | None = Field(
         description="The box that datasets sample and the workspace grid covers, m; null: none"
+    )
+    statics: Statics = Field(
+        description="The statics an `ik` request that leaves it out is solved with"
+    )
+    statics_source: Literal["report", "client", "default"] = Field(
+        description="`report` (its `physics_report` chose), `client` (the request set it) or "
+        "`default` (`decoupled`: made before reports existed)"
+    )
+    physics_report: PhysicsReport | None = Field(
+        description="What straight cables and the decoupled statics cost at the effector "
+        "(null: made before reports existed)"
     )
 
 

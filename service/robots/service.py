@@ -20,6 +20,7 @@ from service.kit.errors import NotFound, invalid_from_value_error
 from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.robots import repository
+from service.robots.report import physics_report
 from service.robots.schemas import RobotCreate
 
 _UUID = re.compile(r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$")
@@ -42,9 +43,17 @@ def preset_robot(preset: str, name: str | None) -> Robot:
     return robot if name is None else robot.with_changes(name=name)
 
 
-def create_revision(session: Session, principal: Principal, robot: Robot) -> RobotRevision:
-    """Store ``robot`` as the next revision of its name in the caller's team."""
+def create_revision(
+    session: Session, principal: Principal, robot: Robot, *, statics: str | None = None
+) -> RobotRevision:
+    """Store ``robot`` as the next revision of its name in the caller's team, with its physics
+    report (service.robots.report) and its default statics: ``statics`` if the client set it,
+    else the report's."""
     config = robot.to_dict()
+    report = physics_report(robot)
+    chosen, source = (
+        (statics, "client") if statics is not None else (report["recommended_statics"], "report")
+    )
     for attempt in range(5):
         repository.lock_team(session, principal.team_id)
         revision = (
@@ -59,6 +68,9 @@ def create_revision(session: Session, principal: Principal, robot: Robot) -> Rob
                 revision=revision,
                 config=config,
             )
+            row.physics_report = report
+            row.statics = chosen
+            row.statics_source = source
             session.commit()
             return row
         except IntegrityError:
@@ -78,7 +90,16 @@ def to_public(row: RobotRevision) -> dict[str, Any]:
         "name": row.name,
         "created_at": iso(row.created_at),
         **config,
+        "statics": default_statics(row),
+        "statics_source": row.statics_source or "default",
+        "physics_report": row.physics_report,
     }
+
+
+def default_statics(row: RobotRevision) -> str:
+    """The statics an `ik` request that leaves it out is solved with (``decoupled`` for the
+    revisions made before the physics report existed)."""
+    return row.statics or "decoupled"
 
 
 def resolve(session: Session, principal: Principal, reference: str) -> RobotRevision:
@@ -112,6 +133,7 @@ class LoadedRobot:
     id: str
     team_id: str
     robot: Robot
+    statics: str = "decoupled"  # the revision's default statics (default_statics)
 
 
 class RobotCache:
@@ -127,7 +149,12 @@ class RobotCache:
         return entry if entry is not None and entry.team_id == team_id else None
 
     def put(self, row: RobotRevision) -> LoadedRobot:
-        loaded = LoadedRobot(id=row.id, team_id=row.team_id, robot=Robot.from_dict(row.config))
+        loaded = LoadedRobot(
+            id=row.id,
+            team_id=row.team_id,
+            robot=Robot.from_dict(row.config),
+            statics=default_statics(row),
+        )
         with self._lock:
             self._entries[row.id] = loaded
             while len(self._entries) > self.max_entries:

@@ -1,0 +1,147 @@
+"""A robot revision's physics report: what each cable model costs at the end effector.
+
+When a revision is registered, a fixed grid of its workspace box (about :data:`SAMPLE_POSES`
+nodes; a box derived from the anchors when it has none) is solved by the seed's decoupled
+statics (lp tensions); at the nodes it solves (its workspace), the positioning error of the
+straight cables and of the decoupled statics is measured against the exact coupled statics
+(:func:`cdpr.positioning.positioning_error`: the effector settles where the sagging cables put
+it). The coupled statics is exact by construction (error 0).
+
+The revision's default ``statics`` follows the report (:func:`recommended_statics`):
+``decoupled`` only where its error is small (max at most :data:`SMALL_ERROR`) and well below the
+straight cables' (max and p99 at most :data:`WELL_BELOW` of theirs), or where sag is negligible
+(straight cables' max at most :data:`NEGLIGIBLE_ERROR`: every model agrees); ``coupled``
+otherwise. It takes milliseconds for a few hundred poses of a 4-cable robot (forward kinematics
+costs about 5 µs per pose and cable, ``service.kit.compute``), so it runs in the request.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from cdpr import grid
+from cdpr.positioning import positioning_error
+from cdpr.robot import Robot
+from cdpr.statics import inverse_kinematics
+from cdpr.types import FloatArray
+from cdpr.workspace import grid_points
+
+REPORT_VERSION = 1
+SAMPLE_POSES = 400
+TENSION_METHOD = "lp"
+SMALL_ERROR = 2e-3  # m: the decoupled statics' largest error that counts as small
+WELL_BELOW = 0.2  # the decoupled statics' max and p99 at most this fraction of straight's
+NEGLIGIBLE_ERROR = 1e-4  # m: straight cables this good mean sag does not matter
+
+
+def _box(robot: Robot) -> tuple[FloatArray, FloatArray, str]:
+    """The robot's workspace box, or else the inner part of its anchors' footprint from just
+    below the lowest anchor down by 60 % of the footprint's smaller side (not below z = 0)."""
+    if robot.workspace_box is not None:
+        low, high = robot.workspace_box
+        return np.asarray(low), np.asarray(high), "workspace_box"
+    anchors = robot.anchors
+    low_xy, high_xy = anchors[:, :2].min(axis=0), anchors[:, :2].max(axis=0)
+    extent = high_xy - low_xy
+    side = float(max(np.min(extent), 1e-3))
+    top = float(anchors[:, 2].min()) - 0.1 * side
+    bottom = top - 0.6 * side
+    if top > 0.0:  # not below the floor (z = 0) when the anchors are above it
+        bottom = max(bottom, 0.05 * top)
+    low = np.array([*(low_xy + 0.15 * extent), bottom])
+    high = np.array([*(high_xy - 0.15 * extent), top])
+    return low, high, "anchors"
+
+
+def error_summary(errors: FloatArray) -> dict[str, Any]:
+    """max, p99 and RMS (m) of the finite errors, and how many there are."""
+    finite = errors[np.isfinite(errors)]
+    if finite.size == 0:
+        return {"max": None, "p99": None, "rms": None, "n": 0}
+    return {
+        "max": float(finite.max()),
+        "p99": float(np.percentile(finite, 99)),
+        "rms": float(np.sqrt(np.mean(finite**2))),
+        "n": int(finite.size),
+    }
+
+
+def recommended_statics(straight: dict[str, Any], decoupled: dict[str, Any]) -> tuple[str, str]:
+    """The default statics for these error summaries (m), and why."""
+    if not straight["n"] or not decoupled["n"]:
+        return "coupled", "no pose of the sample was solved: coupled, the exact statics"
+    s_max, s_p99 = straight["max"], straight["p99"]
+    d_max, d_p99 = decoupled["max"], decoupled["p99"]
+    mm = 1e3
+    if s_max <= NEGLIGIBLE_ERROR and d_max <= max(s_max, NEGLIGIBLE_ERROR):
+        return "decoupled", (
+            f"sag is negligible: straight cables err by {s_max * mm:.3g} mm at most, the "
+            f"decoupled statics by {d_max * mm:.3g} mm"
+        )
+    if d_max <= SMALL_ERROR and d_max <= WELL_BELOW * s_max and d_p99 <= WELL_BELOW * s_p99:
+        return "decoupled", (
+            f"the decoupled statics errs by {d_max * mm:.3g} mm at most (p99 "
+            f"{d_p99 * mm:.3g} mm), small and well below straight cables' "
+            f"{s_max * mm:.3g} mm (p99 {s_p99 * mm:.3g} mm)"
+        )
+    return "coupled", (
+        f"the decoupled statics errs by {d_max * mm:.3g} mm at most (p99 {d_p99 * mm:.3g} mm) "
+        f"against straight cables' {s_max * mm:.3g} mm (p99 {s_p99 * mm:.3g} mm): not small "
+        f"(at most {SMALL_ERROR * mm:g} mm) and well below them (at most {WELL_BELOW:g} of "
+        "theirs), so the exact coupled statics is the default"
+    )
+
+
+def physics_report(robot: Robot, *, poses: int = SAMPLE_POSES) -> dict[str, Any]:
+    """The report of ``robot`` (JSON-ready; lengths in m)."""
+    started = time.perf_counter()
+    low, high, source = _box(robot)
+    shape = grid.shape_for(high - low, poses)
+    points = grid_points((low, high), shape)
+    with np.errstate(all="ignore"):
+        ik = inverse_kinematics(
+            robot, points, cable_model="catenary", tension_method=TENSION_METHOD
+        )
+        feasible = ik.ok
+        result = positioning_error(
+            robot,
+            points,
+            ("straight", "decoupled"),
+            tension_method=TENSION_METHOD,
+            where=feasible,
+        )
+    # Both models on the same poses: where the decoupled statics' lengths have an equilibrium.
+    both = np.isfinite(result.error["straight"]) & np.isfinite(result.error["decoupled"])
+    straight = error_summary(np.where(both, result.error["straight"], np.nan))
+    decoupled = error_summary(np.where(both, result.error["decoupled"], np.nan))
+    sag = ik.sag_length[feasible]
+    deflection = ik.max_deflection[feasible]
+    statics, reason = recommended_statics(straight, decoupled)
+    return {
+        "version": REPORT_VERSION,
+        "sample": {
+            "box": {"min": low.tolist(), "max": high.tolist()},
+            "box_source": source,
+            "shape": list(shape),
+            "poses": int(points.shape[0]),
+            "feasible": int(feasible.sum()),
+            "compared": int(both.sum()),
+            "tension_method": TENSION_METHOD,
+        },
+        "sag": {
+            "max": float(np.max(sag)) if sag.size else None,
+            "p99": float(np.percentile(sag, 99)) if sag.size else None,
+            "max_deflection": float(np.max(deflection)) if deflection.size else None,
+        },
+        "position_error": {
+            "straight": straight,
+            "decoupled": decoupled,
+            "coupled": {"max": 0.0, "p99": 0.0, "rms": 0.0, "n": straight["n"]},
+        },
+        "recommended_statics": statics,
+        "reason": reason,
+        "seconds": round(time.perf_counter() - started, 4),
+    }
