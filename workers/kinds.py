@@ -9,12 +9,14 @@ from __future__ import annotations
 from service.datasets.jobs import generate
 from service.jobs.context import Handler
 from service.models.jobs import train
+from service.models.scoring import score_job
 from service.trajectories.jobs import evaluate_batch
 
 HANDLERS: dict[str, Handler] = {
     "dataset": generate,
     "training": train,
     "trajectory_batch": evaluate_batch,
+    "scoring": score_job,
 }
 
 

@@ -14,7 +14,7 @@ from service.kit.schemas import (
 )
 
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
-JobKind = Literal["dataset", "training", "trajectory_batch"]
+JobKind = Literal["dataset", "training", "trajectory_batch", "scoring"]
 JOB_ID_LENGTH = 36
 MIN_PREFIX = 8
 # A full id, or a unique prefix of at least MIN_PREFIX characters (the dashboard shows 8).
@@ -25,7 +25,10 @@ class JobPublic(BaseModel):
     id: str = Field(
         description="The job's id (UUID); a unique prefix of 8 or more characters also addresses it"
     )
-    kind: JobKind = Field(description="`dataset` (generation), `training` or `trajectory_batch`")
+    kind: JobKind = Field(
+        description="`dataset` (generation), `training`, `trajectory_batch` or `scoring` (a "
+        "new version's positioning error)"
+    )
     status: JobStatus = Field(
         description="`queued`, `running`, then `succeeded`, `failed` or `cancelled`"
     )

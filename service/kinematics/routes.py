@@ -53,7 +53,9 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
     if body.surrogate is not None:
         surrogate = await ik.surrogates.for_request(call.principal, body.surrogate, robot)
         body = with_surrogate_physics(body, surrogate, allow_mismatch=body.allow_physics_mismatch)
-    if "statics" not in given and (surrogate is None or not (surrogate.physics or {}).get("statics")):
+    if "statics" not in given and (
+        surrogate is None or not (surrogate.physics or {}).get("statics")
+    ):
         # Left out (and not the surrogate's): the robot revision's default, which its physics
         # report chose (service.robots.report); the answer's `statics` says which.
         body = body.model_copy(update={"statics": loaded.statics})

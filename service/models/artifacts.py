@@ -26,7 +26,7 @@ from service.db.engine import Database
 from service.db.tables import ModelVersion, RobotRevision
 from service.kit.errors import Conflict, InvalidInput, NotFound, ServiceError
 from service.kit.security import Principal
-from service.models import evaluation, limits, service
+from service.models import evaluation, limits, scoring, service
 from service.models.schemas import MAX_MFS_PER_INPUT
 from service.robots import repository as robots_repository
 from service.robots import service as robots
@@ -235,6 +235,22 @@ def import_version(
             except evaluation.NotFinite as error:
                 raise _refused(f"the model cannot be used: {error}") from None
             physics = service.dataset_physics(session, dataset_id)
+        # Scored here, against the robot it is imported for: bounded by the poses scored.
+        poses, source = scoring.dataset_poses(session, dataset_id)
+        try:
+            metrics = scoring.with_score(
+                metrics,
+                scoring.score(
+                    Robot.from_dict(robot.config),
+                    limits.Blocked(model),
+                    physics=physics,
+                    default_statics=robot.statics or "decoupled",
+                    poses=poses,
+                    poses_source=source,
+                ),
+            )
+        except ValueError as error:
+            raise _refused(f"the model cannot be scored: {error}") from None
     with db.write() as session:
         row = service.register_version(
             session,

@@ -9,7 +9,7 @@ from sqlalchemy import ColumnElement, and_, delete, func, select
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session
 
-from service.db.tables import ModelAlias, ModelVersion, RegisteredModel, new_id, utc_now
+from service.db.tables import Job, ModelAlias, ModelVersion, RegisteredModel, new_id, utc_now
 from service.kit.pagination import PageParams, paginate
 
 
@@ -132,21 +132,61 @@ def alias(session: Session, *, model_id: str, name: str) -> ModelAlias | None:
     ).one_or_none()
 
 
-def set_alias(session: Session, *, model_id: str, name: str, version_id: str) -> str | None:
-    """Point ``name`` at ``version_id`` (one row per alias, so the move is one UPDATE); the
-    version id it pointed at before, if any. Call with the model's row locked."""
+def set_alias(
+    session: Session,
+    *,
+    model_id: str,
+    name: str,
+    version_id: str,
+    forced: dict[str, Any] | None = None,
+) -> str | None:
+    """Point ``name`` at ``version_id`` (one row per alias, so the move is one UPDATE), with the
+    record of a forced move (None: not forced); the version id it pointed at before, if any.
+    Call with the model's row locked."""
     row = alias(session, model_id=model_id, name=name)
     if row is None:
         session.add(
-            ModelAlias(model_id=model_id, alias=name, version_id=version_id, updated_at=utc_now())
+            ModelAlias(
+                model_id=model_id,
+                alias=name,
+                version_id=version_id,
+                updated_at=utc_now(),
+                forced=forced,
+            )
         )
         session.flush()
         return None
     previous = row.version_id
     row.version_id = version_id
     row.updated_at = utc_now()
+    row.forced = forced
     session.flush()
     return previous
+
+
+def forced_aliases(session: Session, model_ids: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """model id -> {alias: the record of its last forced move} (aliases set without force are
+    left out)."""
+    if not model_ids:
+        return {}
+    rows = session.execute(
+        # Filtered here: a JSON column may hold JSON null rather than SQL NULL.
+        select(ModelAlias.model_id, ModelAlias.alias, ModelAlias.forced).where(
+            ModelAlias.model_id.in_(list(model_ids))
+        )
+    ).all()
+    out: dict[str, dict[str, Any]] = {}
+    for model_id, name, forced in rows:
+        if forced:
+            out.setdefault(model_id, {})[name] = forced
+    return out
+
+
+def scoring_job_of(session: Session, training_job_id: str) -> str | None:
+    """The ``scoring`` job that waits for a training job, if any."""
+    return session.scalar(
+        select(Job.id).where(Job.depends_on == training_job_id, Job.kind == "scoring").limit(1)
+    )
 
 
 def delete_alias(session: Session, *, model_id: str, name: str) -> bool:

@@ -254,7 +254,8 @@ def export_version(
     format: Annotated[Literal["json", "fis"], Query(description="json or fis (zip)")] = "json",
 ) -> Response:
     """Download a version: `json`, the parameters document (`cdpr.anfis.ANFIS.from_dict` reads
-    it; `X-Checksum-SHA256` is the version's `checksum`), or `fis`, a zip of one MATLAB .fis
+    it) with the version's `physics` (`X-Checksum-SHA256` is the version's `checksum`, of the
+    document without `physics`), or `fis`, a zip of one MATLAB .fis
     file per cable (inputs `x`, `y`, `z`, outputs `sag_1`…, ranges in m)."""
     _, row = service.get_version(session, principal, name, version)
     stem = f"{name}-v{version}"
@@ -264,8 +265,10 @@ def export_version(
             media_type="application/zip",
             headers={"Content-Disposition": f'attachment; filename="{stem}-fis.zip"'},
         )
+    # The parameters document with the physics of the version's dataset, which `cdpr-sag ik
+    # --surrogate file.json` solves with; the checksum is of the document without `physics`.
     return FastJSONResponse(
-        row.parameters,
+        {**row.parameters, "physics": row.physics},
         headers={
             "Content-Disposition": f'attachment; filename="{stem}.json"',
             "X-Checksum-SHA256": row.checksum,
@@ -330,8 +333,13 @@ def set_alias(
     principal: WritePrincipal,
     session: WriteSessionDep,
 ) -> FastJSONResponse:
-    """Point `alias` at a version (one version per alias; moving it is one atomic update)."""
-    return FastJSONResponse(service.put_alias(session, principal, name, alias, body.version))
+    """Point `alias` at a version (one version per alias; moving it is one atomic update).
+    409 naming `force` if the version is worse than straight cables at the effector (its
+    `gate`) or the move changes the physics the alias's clients get; `"force": true` moves it
+    anyway and records who and when with the alias (`forced_aliases` of the model)."""
+    return FastJSONResponse(
+        service.put_alias(session, principal, name, alias, body.version, force=body.force)
+    )
 
 
 @router.delete(

@@ -259,6 +259,11 @@ class ModelSubmitted(BaseModel):
         description="The dataset's job when the dataset was not ready yet: the "
         "training stays `queued` until that job succeeded (null: the dataset was ready)",
     )
+    scoring_job_id: str | None = Field(
+        default=None,
+        description="The job that scores the new version at the end effector once the "
+        "training succeeded (`metrics.position_error`, `gate`)",
+    )
 
 
 class ModelUpdate(StrictModel):
@@ -300,12 +305,20 @@ class VersionUpdate(StrictModel):
 
 
 class AliasSet(StrictModel):
-    model_config = ConfigDict(json_schema_extra={"examples": [{"version": 1}]})
+    model_config = ConfigDict(
+        json_schema_extra={"examples": [{"version": 1}, {"version": 1, "force": True}]}
+    )
 
     version: int = Field(
         ge=1,
         le=MAX_VERSION,
         description="The version the alias points at from now on (not archived)",
+    )
+    force: bool = Field(
+        default=False,
+        description="Move it even where the gate refuses (409): a version worse than "
+        "straight cables at the effector, or a move that changes the physics; the move is "
+        "then recorded with the alias (`forced`: who, when, why)",
     )
 
     _integer = field_validator("version", mode="before")(_not_bool)
@@ -318,6 +331,64 @@ class Histogram(BaseModel):
     counts: list[list[int]] = Field(description="cable x bin")
 
 
+class ErrorSummary(BaseModel):
+    max: float | None = Field(description="Largest positioning error, m (null: no pose)")
+    p99: float | None = Field(description="99th percentile, m")
+    rms: float | None = Field(description="Root mean square, m")
+    n: int = Field(description="Poses measured")
+
+
+class ModelErrors(BaseModel):
+    """At the same poses: the surrogate, straight cables and the exact model of its data."""
+
+    surrogate: ErrorSummary = Field(description="Exact chord plus the version's sag")
+    straight: ErrorSummary = Field(description="The chords (sag ignored)")
+    exact: ErrorSummary = Field(description="The physics of its dataset (0 for coupled)")
+    worse_than_straight_fraction: float | None = Field(
+        description="Share of the poses where the surrogate errs more than straight cables"
+    )
+    n_poses: int = Field(description="Poses asked (some may be outside the workspace)")
+
+
+class Gate(BaseModel):
+    worse_than_straight: bool = Field(
+        description="The surrogate's max or p99 exceeds straight cables' on the poses or a path: "
+        "an alias is moved to it only with `force`"
+    )
+    by: Literal["max", "p99"] | None = Field(description="Which measure (null: not worse)")
+    on: str | None = Field(description="`poses` or the path's name (null: not worse)")
+    surrogate: float | None = Field(description="Its value there, m")
+    straight: float | None = Field(description="Straight cables' value there, m")
+    message: str = Field(description="The verdict in words")
+
+
+class PositionError(BaseModel):
+    """`metrics.position_error`: where the effector settles (exact physics) for the lengths
+    the version pays out, against straight cables and the exact model (docs/api.md)."""
+
+    status: Literal["pending", "scored"] = Field(
+        description="`pending` while its scoring job (`job_id`) has not finished"
+    )
+    job_id: str | None = Field(default=None, description="The scoring job (pending only)")
+    version: int | None = Field(default=None, description="The score's format")
+    exact: dict[str, str] | None = Field(
+        default=None, description="The exact model's cable_model, tension_method, statics"
+    )
+    poses_source: str | None = Field(
+        default=None,
+        description="`check_split` or `train_split` of its dataset (at most 2,000 rows drawn "
+        "with a fixed seed), or `workspace_grid` (no dataset)",
+    )
+    poses: ModelErrors | None = Field(default=None, description="On those poses")
+    paths: dict[str, ModelErrors] | None = Field(
+        default=None,
+        description="Along the seed's `closed_curve` and `table_ii` path, where the robot's "
+        "box holds them",
+    )
+    gate: Gate | None = Field(default=None, description="The verdict")
+    seconds: float | None = Field(default=None, description="How long the scoring took")
+
+
 class SplitMetrics(BaseModel):
     """Per cable: every list is indexed by cable."""
 
@@ -327,6 +398,14 @@ class SplitMetrics(BaseModel):
     max_abs_error: list[float] = Field(description="Largest absolute error of the predicted sag, m")
     r: list[float | None] = Field(description="Pearson r; null where undefined (constant)")
     histogram: Histogram = Field(description="Distribution of the errors, per cable")
+
+
+class VersionMetrics(BaseModel):
+    train: SplitMetrics | None = Field(default=None, description="On the training split")
+    check: SplitMetrics | None = Field(default=None, description="On the checking split")
+    position_error: PositionError | None = Field(
+        default=None, description="At the end effector (null: registered before scores existed)"
+    )
 
 
 class Lineage(BaseModel):
@@ -373,8 +452,12 @@ class VersionSummary(BaseModel):
     physics: VersionPhysics | None = Field(
         description="The physics of its dataset; null for an import without a dataset"
     )
-    metrics: dict[str, SplitMetrics] = Field(
-        description="By split (`train`, `check`); empty for an import without a dataset"
+    metrics: VersionMetrics = Field(
+        description="By split (`train`, `check`; none for an import without a dataset) and "
+        "`position_error`, the score at the end effector"
+    )
+    gate: Gate | None = Field(
+        description="Worse than straight cables at the effector or not (null: not scored yet)"
     )
 
 
@@ -406,6 +489,10 @@ class ModelPublic(BaseModel):
     latest_version: int | None = Field(description="The highest version not archived")
     n_versions: int = Field(description="Versions, archived ones too")
     aliases: dict[str, int] = Field(description="alias -> version")
+    forced_aliases: dict[str, dict[str, Any]] = Field(
+        description="alias -> the record of its last move past the gate (`force`): `by` (key "
+        "id), `at`, `version`, `reasons`, `message`"
+    )
 
 
 class ModelList(BaseModel):
@@ -421,6 +508,11 @@ class AliasPublic(BaseModel):
     version: int = Field(description="The version it points at now")
     previous_version: int | None = Field(
         description="The version it pointed at before (null: the alias is new)"
+    )
+    gate: Gate | None = Field(description="The version's gate (null: not scored yet)")
+    scored: bool = Field(description="Whether the version has been scored at the effector")
+    forced: dict[str, Any] | None = Field(
+        description="The record of this move when `force` passed the gate (null: not needed)"
     )
 
 
@@ -459,3 +551,15 @@ class Comparison(BaseModel):
     mean: dict[str, dict[str, list[float | None]]] = Field(
         description="split -> measure -> the mean over cables, one per version"
     )
+    physics_key: list[str] = Field(
+        description="`cable_model/tension_method/statics` of each version (`?`: unknown)"
+    )
+    position_error: list[PositionError | None] = Field(
+        description="Each version's score at the end effector"
+    )
+    gate: list[Gate | None] = Field(description="Each version's gate")
+    rank: list[int | None] = Field(
+        description="Rank by positioning error (surrogate p99 on its poses, then max) among "
+        "the versions of the same `physics_key` (null: not scored)"
+    )
+    best: list[bool] = Field(description="Rank 1 of its physics")

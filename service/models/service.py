@@ -32,7 +32,7 @@ from service.db.tables import (
 )
 from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
-from service.kit.errors import Conflict, InvalidInput, NotFound
+from service.kit.errors import Conflict, InvalidInput, NotFound, problem_entry
 from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.kit.settings import Settings
@@ -133,6 +133,10 @@ def register_version(
             f"model {name!r} belongs to robot {model.robot_name!r}, not "
             f"{robot_name!r}; use another name"
         )
+    if job_id is not None and "position_error" not in metrics:
+        scoring = repository.scoring_job_of(session, job_id)
+        if scoring is not None:  # the job that will score it at the effector
+            metrics = {**metrics, "position_error": {"status": "pending", "job_id": scoring}}
     return repository.add_version(
         session,
         model_id=model.id,
@@ -284,7 +288,24 @@ def submit_training(
     job = jobs.submit(
         db, settings, enqueue, principal, kind="training", params=params, depends_on=making
     )
-    return {"job_id": job.id, "name": body.name, "version": None, "waits_for": making}
+    # The version is scored at the effector (service.models.scoring) by a job of its own, run
+    # once the training succeeded.
+    scoring = jobs.submit(
+        db,
+        settings,
+        enqueue,
+        principal,
+        kind="scoring",
+        params={"training_job_id": job.id, "name": body.name},
+        depends_on=job.id,
+    )
+    return {
+        "job_id": job.id,
+        "name": body.name,
+        "version": None,
+        "waits_for": making,
+        "scoring_job_id": scoring.id,
+    }
 
 
 # -- reading ---------------------------------------------------------------------------------
@@ -331,7 +352,33 @@ def version_summary(
         },
         "physics": row.physics,
         "metrics": row.metrics or {},
+        "gate": gate_of(row),
     }
+
+
+def score_of(row: ModelVersion) -> dict[str, Any] | None:
+    """The version's ``metrics.position_error`` (None: never scored; ``status`` ``pending``:
+    its scoring job has not finished)."""
+    value = (row.metrics or {}).get("position_error")
+    return dict(value) if isinstance(value, dict) else None
+
+
+def gate_of(row: ModelVersion) -> dict[str, Any] | None:
+    """The gate of a scored version (None: not scored, or not yet)."""
+    scored = score_of(row)
+    if scored is None or scored.get("status") != "scored":
+        return None
+    return dict(scored["gate"])
+
+
+def physics_key(physics: dict[str, Any] | None) -> str:
+    """`cable_model/tension_method/statics` of a version's physics (`?` where unknown): the
+    versions of one key predict the same quantity and may be ranked together."""
+    known = physics or {}
+    return "/".join(str(known.get(field) or "?") for field in PHYSICS_FIELDS)
+
+
+PHYSICS_FIELDS = ("cable_model", "tension_method", "statics")
 
 
 def version_public(session: Session, model: RegisteredModel, row: ModelVersion) -> dict[str, Any]:
@@ -349,6 +396,7 @@ def model_publics(session: Session, models: Sequence[RegisteredModel]) -> list[d
     aliases: dict[str, dict[str, int]] = {model_id: {} for model_id in ids}
     for model_id, alias, number, _ in repository.aliases(session, ids):
         aliases[model_id][alias] = number
+    forced = repository.forced_aliases(session, ids)
     out = []
     for model in models:
         n_versions, latest = counts.get(model.id, (0, None))
@@ -361,6 +409,7 @@ def model_publics(session: Session, models: Sequence[RegisteredModel]) -> list[d
                 "latest_version": latest,
                 "n_versions": n_versions,
                 "aliases": aliases[model.id],
+                "forced_aliases": forced.get(model.id, {}),
             }
         )
     return out
@@ -432,25 +481,101 @@ def set_archived(
     return version_public(session, model, row)
 
 
+def alias_problems(
+    name: str, alias: str, row: ModelVersion, before: ModelVersion | None
+) -> list[dict[str, Any]]:
+    """Why moving ``alias`` from ``before`` to ``row`` needs ``force``: the version is worse
+    than straight cables at the effector (its gate), or the move changes the physics every
+    client of the alias gets (cable model, tension method or statics)."""
+    problems = []
+    gate = gate_of(row)
+    if gate is not None and gate.get("worse_than_straight"):
+        problems.append(
+            {
+                "type": "worse_than_straight",
+                "message": f"version {row.version} of {name!r} is worse than straight cables at "
+                f"the end effector: {gate['message']}",
+                "gate": gate,
+            }
+        )
+    if before is not None and before.id != row.id:
+        old, new = physics_key(before.physics), physics_key(row.physics)
+        if old != new:
+            problems.append(
+                {
+                    "type": "physics_change",
+                    "message": f"moving {alias!r} from version {before.version} ({old}) to "
+                    f"version {row.version} ({new}) changes the physics (cable model/tension "
+                    f"method/statics) every client of {name}@{alias} is solved with",
+                    "from": before.physics,
+                    "to": row.physics,
+                }
+            )
+    return problems
+
+
 def put_alias(
-    session: Session, principal: Principal, name: str, alias: str, number: int
+    session: Session,
+    principal: Principal,
+    name: str,
+    alias: str,
+    number: int,
+    *,
+    force: bool = False,
 ) -> dict[str, Any]:
-    """Point ``alias`` at version ``number`` (created, or moved in one UPDATE)."""
+    """Point ``alias`` at version ``number`` (created, or moved in one UPDATE). A move the gate
+    refuses (:func:`alias_problems`) is 409 naming `force`, unless ``force``: the move is then
+    made and recorded with the alias (who, when, why)."""
     model, row = get_version(session, principal, name, number, lock=True)
     if row.archived_at is not None:
         raise Conflict(f"version {number} of {name!r} is archived; an alias cannot point at it")
     existing = repository.alias(session, model_id=model.id, name=alias)
-    previous = None
+    before = None
     if existing is not None:
         before = repository.version_by_id(session, existing.version_id)
-        previous = before.version if before is not None else None
-    repository.set_alias(session, model_id=model.id, name=alias, version_id=row.id)
+    unchanged = before is not None and before.id == row.id
+    # Put again where it points: nothing changes (nor its record of a forced move).
+    problems = [] if unchanged else alias_problems(name, alias, row, before)
+    if problems and not force:
+        raise Conflict(
+            " ".join(problem["message"] for problem in problems)
+            + '. To move it anyway, send it again with "force": true (the move is recorded).',
+            errors=[
+                problem_entry(
+                    ("body", "force"),
+                    problem["message"],
+                    error_type=problem["type"],
+                    **{
+                        key: value
+                        for key, value in problem.items()
+                        if key not in ("type", "message")
+                    },
+                )
+                for problem in problems
+            ],
+        )
+    forced = None
+    if problems:
+        forced = {
+            "by": principal.key_id,
+            "at": iso(utc_now()),
+            "version": row.version,
+            "reasons": [problem["type"] for problem in problems],
+            "message": " ".join(problem["message"] for problem in problems),
+        }
+    if unchanged and existing is not None:
+        forced = existing.forced
+    repository.set_alias(session, model_id=model.id, name=alias, version_id=row.id, forced=forced)
     session.commit()
+    scored = score_of(row)
     return {
         "name": model.name,
         "alias": alias,
         "version": row.version,
-        "previous_version": previous,
+        "previous_version": before.version if before is not None else None,
+        "gate": gate_of(row),
+        "scored": scored is not None and scored.get("status") == "scored",
+        "forced": forced,
     }
 
 
@@ -474,7 +599,9 @@ def compare(
     if missing:
         raise NotFound(f"model {name!r} has no version {', '.join(map(str, missing))}")
     ordered = [rows[n] for n in wanted]
-    splits = sorted({split for row in ordered for split in (row.metrics or {})})
+    splits = sorted(
+        {split for row in ordered for split in (row.metrics or {}) if split != "position_error"}
+    )
     metrics: dict[str, dict[str, list[Any]]] = {}
     mean: dict[str, dict[str, list[float | None]]] = {}
     for split in splits:
@@ -494,6 +621,44 @@ def compare(
         "settings": [row.settings for row in ordered],
         "metrics": metrics,
         "mean": mean,
+        **ranking(ordered),
+    }
+
+
+RANK_MEASURES = ("p99", "max")
+
+
+def ranking(ordered: Sequence[ModelVersion]) -> dict[str, list[Any]]:
+    """The versions' positioning error side by side, ranked within each physics (only versions
+    of the same `cable_model/tension_method/statics` compete): by the surrogate's p99 on the
+    scored poses, then its max; `best` marks rank 1 of each physics (null rank: not scored)."""
+    scores = [score_of(row) for row in ordered]
+    keys = [physics_key(row.physics) for row in ordered]
+    measured: list[tuple[float, float] | None] = []
+    for scored in scores:
+        surrogate = (
+            (scored or {}).get("poses", {}).get("surrogate")
+            if (scored or {}).get("status") == "scored"
+            else None
+        )
+        if surrogate is None or any(surrogate.get(m) is None for m in RANK_MEASURES):
+            measured.append(None)
+        else:
+            measured.append((float(surrogate["p99"]), float(surrogate["max"])))
+    rank: list[int | None] = [None] * len(ordered)
+    for key in dict.fromkeys(keys):
+        members = sorted(
+            (i for i, k in enumerate(keys) if k == key and measured[i] is not None),
+            key=lambda i: measured[i],  # type: ignore[arg-type,return-value]
+        )
+        for place, index in enumerate(members, start=1):
+            rank[index] = place
+    return {
+        "physics_key": keys,
+        "position_error": scores,
+        "gate": [gate_of(row) for row in ordered],
+        "rank": rank,
+        "best": [value == 1 for value in rank],
     }
 
 

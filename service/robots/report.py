@@ -37,7 +37,7 @@ WELL_BELOW = 0.2  # the decoupled statics' max and p99 at most this fraction of 
 NEGLIGIBLE_ERROR = 1e-4  # m: straight cables this good mean sag does not matter
 
 
-def _box(robot: Robot) -> tuple[FloatArray, FloatArray, str]:
+def sample_box(robot: Robot) -> tuple[FloatArray, FloatArray, str]:
     """The robot's workspace box, or else the inner part of its anchors' footprint from just
     below the lowest anchor down by 60 % of the footprint's smaller side (not below z = 0)."""
     if robot.workspace_box is not None:
@@ -98,7 +98,7 @@ def recommended_statics(straight: dict[str, Any], decoupled: dict[str, Any]) -> 
 def physics_report(robot: Robot, *, poses: int = SAMPLE_POSES) -> dict[str, Any]:
     """The report of ``robot`` (JSON-ready; lengths in m)."""
     started = time.perf_counter()
-    low, high, source = _box(robot)
+    low, high, source = sample_box(robot)
     shape = grid.shape_for(high - low, poses)
     points = grid_points((low, high), shape)
     with np.errstate(all="ignore"):

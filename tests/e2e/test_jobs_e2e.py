@@ -97,7 +97,9 @@ def test_generate_train_alias_predict_export_import(make_stack: Callable[..., St
     )
     assert check_r is None or min(check_r) > 0.9
 
-    stack.call("PUT", "/api/v1/models/paper-sag/aliases/production", json={"version": 1})
+    stack.call(
+        "PUT", "/api/v1/models/paper-sag/aliases/production", json={"version": 1, "force": True}
+    )
     poses = [[0.0, 0.0, 1.0], [2.0, -1.0, 1.5], [-2.5, 2.5, 0.8]]
     by_alias = stack.call(
         "POST",

@@ -339,7 +339,17 @@ def test_reaper_leaves_queued_jobs_alone_while_the_queue_holds_their_messages(
             .values(enqueued_at=utc_now() - timedelta(seconds=600))
         )
     with database.read_session() as session:
-        queued = len(session.scalars(select(Job.id).where(Job.status == "queued")).all())
+        # Queued jobs that wait for another job's end have no message: not counted (as the
+        # reaper does); other tests of the session may leave some (a scoring job whose
+        # training never ran).
+        ready = (Job.depends_on.is_(None)) | Job.depends_on.in_(
+            select(Job.id).where(Job.status.in_(["succeeded", "failed", "cancelled"]))
+        )
+        queued = len(
+            session.scalars(
+                select(Job.id).where(Job.status == "queued", Job.cancel_requested.is_(False), ready)
+            ).all()
+        )
     # As many messages waiting as queued jobs: none is lost, nothing is enqueued again.
     assert job_id not in reap_once(database, settings, lambda _id: None, lambda: queued)
     assert job_id in reap_once(database, settings, lambda _id: None, lambda: queued - 1)

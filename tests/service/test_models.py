@@ -208,6 +208,7 @@ def test_training_registers_versions_with_metrics_lineage_and_progress(
         "latest_version": 2,
         "n_versions": 2,
         "aliases": {},
+        "forced_aliases": {},
     }
     versions = client.get("/api/v1/models/sag/versions", headers=team.headers("read")).json()
     assert [v["version"] for v in versions["items"]] == [1, 2]
@@ -229,19 +230,23 @@ def test_aliases_set_move_delete_and_the_surrogate_follows(
         )
     url = "/api/v1/models/sag/aliases/production"
     write = team.headers("write")
-    first = client.put(url, json={"version": 1}, headers=write)
+    first = client.put(url, json={"version": 1, "force": True}, headers=write)
     assert first.status_code == 200, first.text
-    assert first.json() == {
+    # Forced: a model this small is worse than straight cables at the effector (its gate).
+    assert first.json() | {"gate": None, "forced": None} == {
         "name": "sag",
         "alias": "production",
         "version": 1,
         "previous_version": None,
+        "gate": None,
+        "scored": True,
+        "forced": None,
     }
     by_alias = ik(client, team, paper_id, "sag@production").json()
     by_number = ik(client, team, paper_id, "sag/1").json()
     assert by_alias["sag_predicted"] == by_number["sag_predicted"]
 
-    moved = client.put(url, json={"version": 2}, headers=write).json()
+    moved = client.put(url, json={"version": 2, "force": True}, headers=write).json()
     assert moved["previous_version"] == 1 and moved["version"] == 2
     after = ik(client, team, paper_id, "sag@production").json()
     assert after["sag_predicted"] == ik(client, team, paper_id, "sag/2").json()["sag_predicted"]
@@ -251,13 +256,17 @@ def test_aliases_set_move_delete_and_the_surrogate_follows(
     detail = client.get("/api/v1/models/sag/versions/2", headers=team.headers("read")).json()
     assert detail["aliases"] == ["production"]
 
-    assert_problem(client.put(url, json={"version": 7}, headers=write), 404)
+    assert_problem(client.put(url, json={"version": 7, "force": True}, headers=write), 404)
     assert_problem(
-        client.put("/api/v1/models/sag/aliases/1abc", json={"version": 1}, headers=write),
+        client.put(
+            "/api/v1/models/sag/aliases/1abc", json={"version": 1, "force": True}, headers=write
+        ),
         422,
         field="alias",
     )
-    assert_problem(client.put(url, json={"version": 1}, headers=team.headers("read")), 403)
+    assert_problem(
+        client.put(url, json={"version": 1, "force": True}, headers=team.headers("read")), 403
+    )
     assert client.delete(url, headers=write).status_code == 204
     assert_problem(client.delete(url, headers=write), 404)
     assert_problem(ik(client, team, paper_id, "sag@production"), 404, field="surrogate")
@@ -269,19 +278,26 @@ def test_archive_semantics(
     for _ in range(2):
         train(client, team, job_queue, name="sag", robot_id=paper_id, dataset_id=dataset_id)
     write, read = team.headers("write"), team.headers("read")
-    client.put("/api/v1/models/sag/aliases/staging", json={"version": 2}, headers=write)
+    client.put(
+        "/api/v1/models/sag/aliases/staging", json={"version": 2, "force": True}, headers=write
+    )
     # An alias points at version 2: archiving it is refused until the alias moves.
     problem = assert_problem(
         client.post("/api/v1/models/sag/versions/2/archive", headers=write), 409
     )
     assert "staging" in problem["detail"]
-    client.put("/api/v1/models/sag/aliases/staging", json={"version": 1}, headers=write)
+    client.put(
+        "/api/v1/models/sag/aliases/staging", json={"version": 1, "force": True}, headers=write
+    )
     archived = client.post("/api/v1/models/sag/versions/2/archive", headers=write)
     assert archived.status_code == 200 and archived.json()["archived"] is True
     assert archived.json()["archived_at"] is not None
     # No alias may point at it; it is not the latest; it still resolves by number.
     assert_problem(
-        client.put("/api/v1/models/sag/aliases/staging", json={"version": 2}, headers=write), 409
+        client.put(
+            "/api/v1/models/sag/aliases/staging", json={"version": 2, "force": True}, headers=write
+        ),
+        409,
     )
     model = client.get("/api/v1/models/sag", headers=read).json()
     assert model["latest_version"] == 1 and model["n_versions"] == 2
@@ -419,7 +435,10 @@ def test_export_then_import_predicts_identically(
         headers=write,
     )
     assert second.status_code == 201, second.text
-    assert second.json()["version"] == 2 and second.json()["metrics"] == {}
+    assert second.json()["version"] == 2
+    # No dataset: no split metrics; scored at the effector on a grid of the robot's box.
+    assert set(second.json()["metrics"]) == {"position_error"}
+    assert second.json()["metrics"]["position_error"]["poses_source"] == "workspace_grid"
     assert second.json()["checksum"] == version["checksum"]
 
     as_json = client.get("/api/v1/models/sag/versions/1/export?format=json", headers=read)
@@ -558,7 +577,9 @@ def test_another_team_sees_nothing(
 ) -> None:
     train(client, team, job_queue, name="sag", robot_id=paper_id, dataset_id=dataset_id)
     client.put(
-        "/api/v1/models/sag/aliases/production", json={"version": 1}, headers=team.headers("write")
+        "/api/v1/models/sag/aliases/production",
+        json={"version": 1, "force": True},
+        headers=team.headers("write"),
     )
     other = make_team()
     read, write = other.headers("read"), other.headers("write")
@@ -573,7 +594,12 @@ def test_another_team_sees_nothing(
         assert_problem(client.get(url, headers=read), 404)
     assert client.get("/api/v1/models", headers=read).json()["total"] == 0
     assert_problem(
-        client.put("/api/v1/models/sag/aliases/production", json={"version": 1}, headers=write), 404
+        client.put(
+            "/api/v1/models/sag/aliases/production",
+            json={"version": 1, "force": True},
+            headers=write,
+        ),
+        404,
     )
     assert_problem(client.post("/api/v1/models/sag/versions/1/archive", headers=write), 404)
     own = client.post("/api/v1/robots/presets/paper", headers=write).json()["id"]
@@ -716,7 +742,13 @@ def test_cancel_a_queued_training_registers_nothing(
         f"/api/v1/jobs/{submitted['job_id']}/cancel", headers=team.headers("write")
     )
     assert cancelled.json()["status"] == "cancelled"
-    assert job_queue.run() == {submitted["job_id"]: "skipped"}
+    scoring = submitted["scoring_job_id"]
+    assert job_queue.run() == {submitted["job_id"]: "skipped", scoring: "skipped"}
+    # The job that would have scored the version fails with the training it waited for.
+    assert client.get(f"/api/v1/jobs/{scoring}", headers=team.headers("read")).json()["status"] in (
+        "failed",
+        "cancelled",
+    )
     assert_problem(client.get("/api/v1/models/sag", headers=team.headers("read")), 404)
 
 
@@ -750,7 +782,7 @@ def test_cancel_a_running_training_stops_at_the_next_epoch(
         time.sleep(0.02)
     client.post(f"{job_url}/cancel", headers=team.headers("write"))
     worker.join(timeout=30)
-    assert outcome == {submitted["job_id"]: "cancelled"}
+    assert outcome == {submitted["job_id"]: "cancelled", submitted["scoring_job_id"]: "skipped"}
     job = client.get(job_url, headers=team.headers("read")).json()
     assert job["status"] == "cancelled" and job["progress"]["epoch"] < 10_000
     with database.read_session() as session:

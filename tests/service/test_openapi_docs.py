@@ -216,7 +216,9 @@ def world(
     version = client.get("/api/v1/models/paper-sag/versions/1", headers=headers)
     assert version.status_code == 200, version.text
     alias = client.put(
-        "/api/v1/models/paper-sag/aliases/production", headers=headers, json={"version": 1}
+        "/api/v1/models/paper-sag/aliases/production",
+        headers=headers,
+        json={"version": 1, "force": True},  # a model this small fails the gate
     )
     assert alias.status_code == 200, alias.text
     return client, headers, dataset_id
