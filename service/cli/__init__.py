@@ -343,6 +343,7 @@ def keys_revoke(
 
 
 from service.cli import client, forward, solve  # noqa: E402 (they need `app`'s module loaded)
+from service.cli.models import models_app  # noqa: E402
 
 # `ik -1,0,1`: a negative coordinate is a pose, not an unknown option.
 app.command(context_settings={"ignore_unknown_options": True})(solve.ik)
@@ -350,6 +351,7 @@ app.command()(forward.fk)
 app.command()(client.dataset)
 app.command()(client.train)
 app.command()(client.jobs)
+app.add_typer(models_app, name="models")
 
 
 if __name__ == "__main__":

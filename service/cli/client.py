@@ -99,7 +99,11 @@ def describe(job: dict[str, Any]) -> str:
     elif isinstance(progress.get("fraction"), int | float) and job["status"] == "running":
         parts.append(f"{100 * progress['fraction']:.0f} %")
     result = job.get("result") or {}
-    if result.get("version"):
+    if result.get("scored") and result.get("version"):
+        gate = result.get("gate") or {}
+        verdict = "WORSE than straight cables" if gate.get("worse_than_straight") else "ok"
+        parts.append(f"scored {result.get('name')} version {result['version']}: {verdict}")
+    elif result.get("version"):
         parts.append(f"made {result['name']} version {result['version']}")
     elif result.get("dataset_id"):
         parts.append(f"made dataset {result['dataset_id']}")

@@ -104,6 +104,26 @@ def load_surrogate(path: Path) -> Any:
         ) from None
 
 
+def load_surrogate_file(path: Path) -> tuple[Any, dict[str, Any] | None]:
+    """The model of a file and the physics it carries (an exported JSON version's `physics`:
+    cable_model, tension_method, statics; None: the file does not say)."""
+    model = load_surrogate(path)
+    if path.suffix.lower() != ".json":
+        return model, None
+    try:
+        physics = json.loads(path.read_text(encoding="utf-8")).get("physics")
+    except (ValueError, OSError, AttributeError):
+        return model, None
+    if not isinstance(physics, dict):
+        return model, None
+    known = {
+        key: physics[key]
+        for key in METHOD_DEFAULTS
+        if isinstance(physics.get(key), str) and physics[key]
+    }
+    return model, known or None
+
+
 def _natural(name: str) -> list[Any]:
     import re
 
@@ -128,7 +148,23 @@ def solve_here(
     from service.kinematics.service import within_limits
     from service.kit.responses import dumps
 
-    chosen = {key: value or METHOD_DEFAULTS[key] for key, value in methods.items()}
+    model, physics = (None, None) if surrogate is None else load_surrogate_file(surrogate)
+    # Left out: the surrogate file's physics (an exported version carries it), else the defaults.
+    known = physics or {}
+    chosen = {
+        key: value or known.get(key) or METHOD_DEFAULTS[key] for key, value in methods.items()
+    }
+    mismatch = [
+        f"--{key.replace('_', '-')} {value} (the model's data: {known[key]})"
+        for key, value in methods.items()
+        if value and known.get(key) and value != known[key]
+    ]
+    if mismatch:
+        typer.echo(
+            f"note: {surrogate.name if surrogate else ''} was trained on other physics than "
+            f"asked: {'; '.join(mismatch)}; its sag is compared with the asked physics",
+            err=True,
+        )
     try:
         robot = (
             Robot.from_dict(json.loads(robot_file.read_text()))
@@ -151,7 +187,6 @@ def solve_here(
     flags = within_limits(result, robot)
     out["tensions_within_limits"] = [None if np.isnan(v) else bool(v) for v in flags]
     if surrogate is not None:
-        model = load_surrogate(surrogate)
         if getattr(model, "n_outputs_", robot.n_cables) != robot.n_cables:
             raise typer.BadParameter(
                 f"{surrogate} predicts {model.n_outputs_} cables; robot "
@@ -161,11 +196,12 @@ def solve_here(
         predicted = predict_sag(model, result, robot=robot)
         out["sag_predicted"] = np.ascontiguousarray(predicted.sag)
         out["cable_length_predicted"] = np.ascontiguousarray(predicted.cable_length)
-        typer.echo(
-            f"note: {surrogate.name} does not say which physics it was trained on; "
-            f"the exact solve uses {', '.join(chosen.values())}",
-            err=True,
-        )
+        if physics is None:
+            typer.echo(
+                f"note: {surrogate.name} does not say which physics it was trained on; "
+                f"the exact solve uses {', '.join(chosen.values())}",
+                err=True,
+            )
     out["tension_limits"] = [float(v) for v in robot.tension_limits]
     return dict(json.loads(dumps(out)))
 

@@ -243,8 +243,10 @@ def score_job(ctx: JobContext) -> Commit:
             raise JobFailed("the version was deleted before its score was stored")
         stored.metrics = with_score(stored.metrics, scored)
         return {
+            "name": ctx.params.get("name"),
             "model_version_id": version_id,
             "version": stored.version,
+            "scored": True,
             "gate": scored["gate"],
         }
 
