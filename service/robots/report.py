@@ -17,6 +17,9 @@ costs about 5 µs per pose and cable, ``service.kit.compute``), so it runs in th
 
 from __future__ import annotations
 
+import copy
+import functools
+import json
 import time
 from typing import Any
 
@@ -96,7 +99,21 @@ def recommended_statics(straight: dict[str, Any], decoupled: dict[str, Any]) -> 
 
 
 def physics_report(robot: Robot, *, poses: int = SAMPLE_POSES) -> dict[str, Any]:
-    """The report of ``robot`` (JSON-ready; lengths in m)."""
+    """The report of ``robot`` (JSON-ready; lengths in m). A function of the configuration
+    alone (the robot's name aside), so the reports of the last configurations seen are kept:
+    registering the same robot again (a preset, a new name) costs nothing."""
+    config = robot.to_dict()
+    config.pop("name", None)
+    return copy.deepcopy(_report(json.dumps(config, sort_keys=True), poses))
+
+
+@functools.lru_cache(maxsize=256)
+def _report(config: str, poses: int) -> dict[str, Any]:
+    return compute_report(Robot.from_dict(json.loads(config)), poses=poses)
+
+
+def compute_report(robot: Robot, *, poses: int = SAMPLE_POSES) -> dict[str, Any]:
+    """The report of ``robot``, computed."""
     started = time.perf_counter()
     low, high, source = sample_box(robot)
     shape = grid.shape_for(high - low, poses)

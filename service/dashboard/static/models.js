@@ -42,19 +42,61 @@ function metricCell(metrics, split, measure, inMm, best) {
     h("span", { class: "small muted" }, values.map((v, i) => `${i + 1}: ${show(v)}`).join("  ")));
 }
 
-/** Index of the best mean among ``versions`` (lowest, or highest with ``largest``), or -1. */
-function bestIndex(versions, split, measure, largest) {
-  let best = -1;
-  let bestValue = null;
+/** `cable_model/tension_method/statics` of a version: only versions of the same physics
+ * predict the same quantity, so only they compete for ★ best. */
+export function physicsKey(physics) {
+  return ["cable_model", "tension_method", "statics"].map((k) => physics?.[k] || "?").join("/");
+}
+
+/** Indices of the best of ``versions`` by ``valueOf`` (lowest, or highest with ``largest``),
+ * one per physics that has more than one version with a value. */
+function bestIndices(versions, valueOf, largest = false) {
+  const groups = new Map();
   versions.forEach((v, index) => {
-    const value = mean(v.metrics?.[split]?.[measure]);
-    if (value === null) return;
-    if (bestValue === null || (largest ? value > bestValue : value < bestValue)) {
-      best = index;
-      bestValue = value;
-    }
+    const value = valueOf(v);
+    if (value === null || value === undefined) return;
+    const key = physicsKey(v.physics);
+    if (!groups.has(key)) groups.set(key, []);
+    groups.get(key).push([index, value]);
   });
-  return versions.length > 1 ? best : -1;
+  const best = new Set();
+  for (const members of groups.values()) {
+    if (members.length < 2) continue;
+    const [index] = members.reduce((a, b) => {
+      const better = largest ? b[1] > a[1] : b[1] < a[1];
+      return better ? b : a;
+    });
+    best.add(index);
+  }
+  return best;
+}
+
+/** The version's score at the effector, once scored (null: pending or never scored). */
+function scoreOf(v) {
+  const score = v.metrics?.position_error;
+  return score?.status === "scored" ? score : null;
+}
+
+/** The surrogate's p99 and max on the scored poses, the key that ranks versions (then max). */
+function rankValue(v) {
+  const surrogate = scoreOf(v)?.poses?.surrogate;
+  if (!surrogate || surrogate.p99 === null) return null;
+  return surrogate.p99 + 1e-9 * surrogate.max;
+}
+
+/** "max / p99" of one model at one place of a score, in mm. */
+function errorPair(errors) {
+  if (!errors || errors.max === null || errors.max === undefined) return "–";
+  return `${mmValue(errors.max)} / ${mmValue(errors.p99)}`;
+}
+
+export function gateText(v) {
+  const score = v.metrics?.position_error;
+  if (!score) return "not scored";
+  if (score.status !== "scored") return "scoring…";
+  return v.gate?.worse_than_straight
+    ? `worse than straight cables (${v.gate.by} on ${v.gate.on})`
+    : "no worse than straight cables";
 }
 
 /** "min_norm tensions · catenary · decoupled · sobol sampling", or what is unknown. */
@@ -180,8 +222,12 @@ export class ModelsView {
         "aria-pressed": String(model.name === this.selected) }, model.name),
       model.robot_name,
       model.n_versions,
-      Object.entries(model.aliases || {}).map(([alias, v]) =>
-        h("span", { class: "chip" }, `${alias} → ${v}`)),
+      Object.entries(model.aliases || {}).map(([alias, v]) => {
+        const forced = model.forced_aliases?.[alias];
+        return h("span", { class: "chip", title: forced
+          ? `forced at ${forced.at}: ${forced.message}` : "" },
+        `${alias} → ${v}${forced ? " (forced)" : ""}`);
+      }),
     ]), { numeric: [2] }));
     const chosen = models.some((m) => m.name === this.selected) ? this.selected : models[0].name;
     await this.select(chosen, this.version);
@@ -262,13 +308,14 @@ export class ModelsView {
       ["Description", ...versions.map((v) => v.description || "–")],
       ["Tags", ...versions.map((v) => (v.tags || []).map((tag) => h("span", { class: "chip" }, tag)))],
     ];
+    rows.push(...this.effectorRows(versions));
     for (const split of ["check", "train"]) {
       rows.push([h("strong", {}, `${split === "check" ? "Checking" : "Training"} data`),
         ...versions.map((v) => (v.metrics?.[split] ? `${v.metrics[split].n} points` : "–"))]);
       for (const [measure, label, inMm, largest] of MEASURES) {
-        const best = bestIndex(versions, split, measure, largest);
+        const best = bestIndices(versions, (v) => mean(v.metrics?.[split]?.[measure]), largest);
         rows.push([label, ...versions.map((v, index) =>
-          metricCell(v.metrics, split, measure, inMm, index === best))]);
+          metricCell(v.metrics, split, measure, inMm, best.has(index)))]);
       }
     }
     const trained = versions.filter((v) => v.source === "trained");
@@ -287,8 +334,43 @@ export class ModelsView {
     return h("section", { class: "subsection" },
       h("h3", {}, "Versions side by side"),
       h("p", { class: "small muted" },
-        "Each metric: the mean over cables, then per cable; ★ marks the best version."),
+        "At the effector: where the robot settles (exact physics) for the lengths each " +
+        "model pays out, max / p99 in mm. Each metric: the mean over cables, then per cable. " +
+        "★ marks the best version among those of the same physics."),
       table(header, rows, { caption: `Metrics of ${model.name}` }), compared);
+  }
+
+  /** Rows of the positioning error at the effector: the surrogate (★ best by p99, then max,
+   * within one physics), straight cables and the exact model, on the scored poses and along
+   * the standard paths, and the gate. */
+  effectorRows(versions) {
+    const best = bestIndices(versions, rankValue);
+    const paths = [...new Set(versions.flatMap((v) => Object.keys(scoreOf(v)?.paths || {})))];
+    const rows = [[h("strong", {}, "At the effector (mm)"),
+      ...versions.map((v) => {
+        const score = scoreOf(v);
+        return score ? `${score.poses.n_poses} poses (${score.poses_source.replace("_", " ")})`
+          : "–";
+      })]];
+    rows.push(["Surrogate max / p99", ...versions.map((v, index) => {
+      const text = errorPair(scoreOf(v)?.poses?.surrogate);
+      const mark = best.has(index);
+      return h("span", { class: mark ? "metric best" : "metric", dataset: { testid: "effector" } },
+        h("strong", {}, text, mark ? h("span", { class: "best-mark" }, " ★ best") : null));
+    })]);
+    rows.push(["Straight cables", ...versions.map((v) => errorPair(scoreOf(v)?.poses?.straight))]);
+    rows.push(["Exact (its data)", ...versions.map((v) => errorPair(scoreOf(v)?.poses?.exact))]);
+    for (const path of paths) {
+      rows.push([`${path.replace("_", " ")}: surrogate / straight max`, ...versions.map((v) => {
+        const errors = scoreOf(v)?.paths?.[path];
+        return errors
+          ? `${mmValue(errors.surrogate.max)} / ${mmValue(errors.straight.max)}` : "–";
+      })]);
+    }
+    rows.push(["Gate", ...versions.map((v) => h("span", {
+      class: v.gate?.worse_than_straight ? "error" : "",
+      dataset: { testid: `gate-${v.version}` } }, gateText(v)))]);
+    return rows;
   }
 
   async moveAlias(model, alias, version) {
@@ -306,15 +388,34 @@ export class ModelsView {
     const moving = from === undefined ? `Point ${alias} of ${model.name} at version ${version}?`
       : `Move ${alias} of ${model.name} from version ${from} to version ${version}?`;
     if (!(await confirmDialog(moving, `Set ${alias}`))) return;
+    const url = `${modelPath(model.name)}/aliases/${encodeURIComponent(alias)}`;
+    let forced = false;
     try {
-      await api.put(`${modelPath(model.name)}/aliases/${encodeURIComponent(alias)}`, { version });
+      await api.put(url, { version });
     } catch (error) {
-      this.ctx.notify(`Could not set ${alias}: ${error.message}`, "error");
-      return;
+      // The gate: a version worse than straight cables at the effector, or a move that
+      // changes the physics every client of the alias gets. Say why and ask again.
+      const reasons = (error.problem?.errors || []).filter((e) =>
+        ["worse_than_straight", "physics_change"].includes(e.type));
+      if (error.status !== 409 || !reasons.length) {
+        this.ctx.notify(`Could not set ${alias}: ${error.message}`, "error");
+        return;
+      }
+      const again = `${reasons.map((e) => e.message).join(". ")}. Move ${alias} anyway? ` +
+        "(The move is recorded with the alias.)";
+      if (!(await confirmDialog(again, `Move ${alias} anyway`))) return;
+      try {
+        await api.put(url, { version, force: true });
+        forced = true;
+      } catch (again) {
+        this.ctx.notify(`Could not set ${alias}: ${again.message}`, "error");
+        return;
+      }
     }
     this.ctx.emit("models-changed");
     await this.refresh();
-    this.ctx.notify(`${model.name}@${alias} is now version ${version}.`);
+    this.ctx.notify(`${model.name}@${alias} is now version ${version}` +
+      (forced ? " (forced past the gate)." : "."));
   }
 
   async showVersion(model, version) {
@@ -361,6 +462,7 @@ export class ModelsView {
           .map(([k, v]) => `${k} = ${v}`).join(", ") || "–"],
         ["Dataset", detail.lineage?.dataset_id ? h("code", {}, detail.lineage.dataset_id) : "–"],
         ["Physics", physicsText(detail.physics)],
+        ["At the effector", this.effectorText(detail)],
         ["Robot revision", h("code", {}, detail.lineage?.robot_id ?? "–")],
         ["Job", detail.lineage?.job_id ? h("code", {}, detail.lineage.job_id) : "–"],
         ["Checksum", h("code", { class: "small" }, detail.checksum)],
@@ -372,6 +474,17 @@ export class ModelsView {
           onclick: () => this.export(model.name, version, "json", "json") }, "Download JSON")),
       aliasForm,
       h("div", { class: "plots" }, figures)));
+  }
+
+  /** One line: the surrogate's, straight cables' and the exact model's max / p99 (mm), and
+   * the gate. */
+  effectorText(detail) {
+    const score = scoreOf(detail);
+    if (!score) return gateText(detail);
+    const p = score.poses;
+    return h("span", { dataset: { testid: "version-effector" } },
+      `surrogate ${errorPair(p.surrogate)} · straight ${errorPair(p.straight)} · exact ` +
+      `${errorPair(p.exact)} mm (max / p99, ${p.n_poses} poses) — ${gateText(detail)}`);
   }
 
   /** The response surface's cable and height, and a button that draws it again. */

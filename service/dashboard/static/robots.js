@@ -4,7 +4,7 @@
 
 import * as api from "./api.js";
 import { busy, definitions, empty, fill, formValues, h, plot, slot, svg, table } from "./dom.js";
-import { num, vector, when } from "./format.js";
+import { mmValue, num, vector, when } from "./format.js";
 
 const GRID = 41; // workspace slice: GRID x GRID poses, one IK request
 // The positioning error map: the workspace route's grid over the robot's workspace box.
@@ -88,8 +88,38 @@ export class RobotsView {
         error.message));
       return;
     }
-    fill(detail, ...configuration(robot), workspaceSection(robot, this.ctx));
+    fill(detail, ...configuration(robot), physicsReport(robot), workspaceSection(robot, this.ctx));
   }
+}
+
+/** The revision's physics report: what straight cables and the decoupled statics cost at the
+ * effector over its workspace, and the default statics it chose (issue 19). */
+function physicsReport(robot) {
+  const report = robot.physics_report;
+  const chosen = `${robot.statics} (${robot.statics_source === "client" ? "set when registered"
+    : robot.statics_source === "report" ? "chosen by the report" : "the default"})`;
+  if (!report) {
+    return h("section", { class: "subsection", dataset: { testid: "physics-report" } },
+      h("h3", {}, "Physics report"), definitions([["Default statics", chosen]]));
+  }
+  const errors = report.position_error;
+  const pair = (e) => (e && e.max !== null ? `${mmValue(e.max)} / ${mmValue(e.p99)} mm` : "–");
+  return h("section", { class: "subsection", dataset: { testid: "physics-report" } },
+    h("h3", {}, "Physics report"),
+    h("p", { class: "small muted" },
+      `Where the effector settles (the exact coupled statics) for the lengths each model pays ` +
+      `out, over ${report.sample.compared} poses of a grid of the ` +
+      (report.sample.box_source === "anchors" ? "anchors' footprint" : "workspace box") +
+      ": max / p99."),
+    definitions([
+      ["Default statics", chosen],
+      ["Straight cables", pair(errors.straight)],
+      ["Decoupled statics", pair(errors.decoupled)],
+      ["Coupled statics", "exact (0 mm)"],
+      ["Sag", report.sag.max === null ? "–"
+        : `up to ${mmValue(report.sag.max)} mm (p99 ${mmValue(report.sag.p99)} mm)`],
+      ["Why", report.reason],
+    ]));
 }
 
 function cableText(cable) {
