@@ -186,7 +186,7 @@ def solve_here(
     out.update(result.to_columns(("status", *IK_COLUMNS), as_lists=False))
     flags = within_limits(result, robot)
     out["tensions_within_limits"] = [None if np.isnan(v) else bool(v) for v in flags]
-    if surrogate is not None:
+    if surrogate is not None and model is not None:
         if getattr(model, "n_outputs_", robot.n_cables) != robot.n_cables:
             raise typer.BadParameter(
                 f"{surrogate} predicts {model.n_outputs_} cables; robot "

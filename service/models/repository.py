@@ -178,7 +178,7 @@ def forced_aliases(session: Session, model_ids: Sequence[str]) -> dict[str, dict
     out: dict[str, dict[str, Any]] = {}
     for model_id, name, forced in rows:
         if forced:
-            out.setdefault(model_id, {})[name] = forced
+            out.setdefault(str(model_id), {})[str(name)] = forced
     return out
 
 

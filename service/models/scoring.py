@@ -68,7 +68,13 @@ def effector_errors(
     """Per model (``surrogate``, ``straight``, ``exact``): the positioning error (n,) m at
     ``poses`` (n, 3); NaN where the exact solve rejects the pose or no equilibrium is found."""
     with np.errstate(all="ignore"):
-        ik = inverse_kinematics(robot, poses, **methods)
+        ik = inverse_kinematics(
+            robot,
+            poses,
+            cable_model=methods["cable_model"],
+            tension_method=methods["tension_method"],
+            statics=methods["statics"],
+        )
         lengths = {
             "surrogate": predict_sag(model, ik, robot=robot).cable_length,
             "straight": ik.chord_length,

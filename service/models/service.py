@@ -487,7 +487,7 @@ def alias_problems(
     """Why moving ``alias`` from ``before`` to ``row`` needs ``force``: the version is worse
     than straight cables at the effector (its gate), or the move changes the physics every
     client of the alias gets (cable model, tension method or statics)."""
-    problems = []
+    problems: list[dict[str, Any]] = []
     gate = gate_of(row)
     if gate is not None and gate.get("worse_than_straight"):
         problems.append(

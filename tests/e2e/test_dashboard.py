@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import time
 import zipfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -154,6 +155,8 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     assert_text(page.locator("#status"), re.compile(r"Robot paper revision \d+ created"))
     detail = view.locator("[data-slot=detail]")
     assert_text(detail, "Tension limits")
+    # Its physics report: `paper` keeps the decoupled statics (small, far below straight).
+    assert_text(detail.get_by_test_id("physics-report"), "decoupled (chosen by the report)")
     assert_text(detail.locator("table"), "Anchors")
     workspace = detail.get_by_role("img", name=re.compile("Workspace slice at z = 1 m"))
     label = workspace.get_attribute("aria-label") or ""
@@ -229,11 +232,29 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     expect(zoom).to_be_hidden()
 
     # Aliases: production on version 1, then moved to version 2 (a cancelled dialog changes
-    # nothing).
+    # nothing). A version worse than straight cables at the effector (its gate, once its
+    # scoring job ended) is refused first: the dialog says why and asks again.
+    def gate(number: int) -> dict[str, Any]:
+        deadline = time.monotonic() + 60
+        while True:
+            version = stack.call("GET", f"/api/v1/models/paper-sag/versions/{number}").json()
+            if version["gate"] is not None:
+                return dict(version["gate"])
+            assert time.monotonic() < deadline, version["metrics"].get("position_error")
+            time.sleep(0.2)
+
+    gates = {number: gate(number) for number in (1, 2)}
+
+    def past_the_gate(number: int) -> None:
+        if gates[number]["worse_than_straight"]:
+            assert_text(dialog, "worse than straight cables at the end effector")
+            dialog.get_by_role("button", name="Move production anyway").click()
+
     dialog = page.locator("dialog#confirm")
     detail.get_by_test_id("promote-1").click()
     assert_text(dialog, "Point production of paper-sag at version 1?")
     dialog.get_by_role("button", name="Set production").click()
+    past_the_gate(1)
     assert_text(page.locator("#status"), "paper-sag@production is now version 1")
     detail.get_by_test_id("promote-2").click()
     assert_text(dialog, "Move production of paper-sag from version 1 to version 2?")
@@ -241,6 +262,7 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     assert stack.call("GET", "/api/v1/models/paper-sag").json()["aliases"] == {"production": 1}
     detail.get_by_test_id("promote-2").click()
     dialog.get_by_role("button", name="Set production").click()
+    past_the_gate(2)
     assert_text(page.locator("#status"), "paper-sag@production is now version 2")
     assert stack.call("GET", "/api/v1/models/paper-sag").json()["aliases"] == {"production": 2}
 
@@ -306,7 +328,9 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     view = open_view(page, "Jobs")
     assert_text(view.locator("table"), "training")
     assert_text(view.locator("table"), "dataset")
-    assert view.locator("tbody tr").filter(has_text="succeeded").count() == 3
+    assert_text(view.locator("table"), "scoring")
+    # A dataset, two trainings and the two scoring jobs that followed them.
+    assert view.locator("tbody tr").filter(has_text="succeeded").count() == 5
     training_id = stack.call("GET", "/api/v1/jobs", params={"kind": "training"}).json()["items"][0][
         "id"
     ]

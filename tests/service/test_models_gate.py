@@ -113,7 +113,10 @@ def test_robot_report_sets_the_default_statics(client: TestClient, team: Team) -
     low, high = (
         np.array(v) for v in (report["sample"]["box"]["min"], report["sample"]["box"]["max"])
     )
-    axes = [np.linspace(lo, hi, n) for lo, hi, n in zip(low, high, report["sample"]["shape"])]
+    axes = [
+        np.linspace(lo, hi, n)
+        for lo, hi, n in zip(low, high, report["sample"]["shape"], strict=True)
+    ]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     ok = inverse_kinematics(robot, grid).ok
     again = positioning_error(robot, grid[ok], ("straight", "decoupled"))

@@ -49,6 +49,10 @@ export function progressDetail(job) {
 /** What a finished job made, in words ("paper-sag version 2", "dataset 1a2b3c4d"). */
 export function resultText(job) {
   const result = job.result || {};
+  if (result.scored) {
+    return `scored ${result.name} version ${result.version}: ` +
+      (result.gate?.worse_than_straight ? "worse than straight cables" : "no worse than straight");
+  }
   if (result.name && result.version) return `made ${result.name} version ${result.version}`;
   if (result.dataset_id) return `made dataset ${shortId(result.dataset_id)}`;
   return "";
