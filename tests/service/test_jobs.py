@@ -338,6 +338,9 @@ def test_reaper_leaves_queued_jobs_alone_while_the_queue_holds_their_messages(
             .where(Job.id == job_id)
             .values(enqueued_at=utc_now() - timedelta(seconds=600))
         )
+    # Jobs other tests of the session left running are recovered first (failing a job fails
+    # the jobs that wait for it, e.g. a training's scoring job), so the count below holds.
+    reap_once(database, settings, lambda _id: None, lambda: 10**9)
     with database.read_session() as session:
         # Queued jobs that wait for another job's end have no message: not counted (as the
         # reaper does); other tests of the session may leave some (a scoring job whose
