@@ -381,7 +381,7 @@ def test_the_import_metrics_equal_the_whole_array_ones_and_are_read_in_chunks(
     metrics = response.json()["metrics"]
     block = limits.prediction_rows(model, budget=16 * 1024)
     assert block < 50 and max(seen) <= block
-    assert set(metrics) == {"train", "check"}
+    assert set(metrics) == {"train", "check", "position_error"}  # and its score at the effector
     for split in ("train", "check"):
         got, want = metrics[split], expected[split]
         assert got["n"] == want["n"]
