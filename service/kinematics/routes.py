@@ -36,7 +36,8 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
     """Cable lengths, sag and tensions for a batch of poses, in one vectorised core call;
     with `surrogate`, also the model's predicted sag and cable length (the methods left out
     are then the surrogate's; one set to another value is 422 unless
-    `allow_physics_mismatch`)."""
+    `allow_physics_mismatch`). `statics` left out (and not the surrogate's) is the robot
+    revision's default, which its physics report chose; the answer says which."""
     ik, loaded = call.services, call.loaded
     settings = ik.settings
     robot, solved_id = loaded.robot, loaded.id

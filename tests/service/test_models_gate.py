@@ -274,3 +274,41 @@ def test_versions_are_scored_gated_and_ranked_within_their_physics(
     assert exported.headers["x-checksum-sha256"] == good["checksum"]
     with zipfile.ZipFile(io.BytesIO(fis)) as archive:
         assert len(archive.namelist()) == 4
+
+
+def test_a_version_is_pending_until_its_scoring_job_ends(
+    client: TestClient, team: Team, job_queue: JobQueue, database: Database
+) -> None:
+    from workers import runner
+
+    write, read = team.headers("write"), team.headers("read")
+    paper_id = client.post("/api/v1/robots/presets/paper", headers=write).json()["id"]
+    rough = add_dataset(database, paper_id, "lp", n_train=120, n_check=60)
+    submitted = client.post(
+        "/api/v1/models",
+        json={"name": "sag", "robot_id": "paper", "dataset_id": rough, "anfis": TINY},
+        headers=write,
+    ).json()
+    # The training alone: the version exists, its score is pending, its gate unknown.
+    runner.execute(database, job_queue.settings, submitted["job_id"], enqueue=lambda _id: None)
+    version = client.get("/api/v1/models/sag/versions/1", headers=read).json()
+    assert version["metrics"]["position_error"] == {
+        "status": "pending",
+        "job_id": submitted["scoring_job_id"],
+    }
+    assert version["gate"] is None
+    # An unscored version is not gated; the answer says it is not scored.
+    early = client.put("/api/v1/models/sag/aliases/staging", json={"version": 1}, headers=write)
+    assert early.status_code == 200 and early.json()["scored"] is False
+    job_queue.pending.clear()
+    job_queue.enqueue(submitted["scoring_job_id"])
+    job_queue.run()
+    scored = client.get("/api/v1/models/sag/versions/1", headers=read).json()
+    assert scored["metrics"]["position_error"]["status"] == "scored"
+    assert scored["gate"]["worse_than_straight"] is True
+    # Now it is: moving another alias to it is refused.
+    assert_problem(
+        client.put("/api/v1/models/sag/aliases/production", json={"version": 1}, headers=write),
+        409,
+        field="force",
+    )
