@@ -18,7 +18,7 @@ from service.kit.schemas import (
     StrictModel,
     TensionMethod,
 )
-from service.robots.schemas import NAME_PATTERN, REFERENCE_PATTERN
+from service.robots.schemas import NAME_PATTERN, REFERENCE_PATTERN, ErrorSummary
 
 # The choices of cdpr.anfis (MF_TYPES, INITS, METHODS), spelled out for the OpenAPI schema;
 # a test keeps them equal.
@@ -329,13 +329,6 @@ class Histogram(BaseModel):
         description="Bin edges of surrogate minus target sag, m (shared by every cable)"
     )
     counts: list[list[int]] = Field(description="cable x bin")
-
-
-class ErrorSummary(BaseModel):
-    max: float | None = Field(description="Largest positioning error, m (null: no pose)")
-    p99: float | None = Field(description="99th percentile, m")
-    rms: float | None = Field(description="Root mean square, m")
-    n: int = Field(description="Poses measured")
 
 
 class ModelErrors(BaseModel):

@@ -107,12 +107,14 @@ def test_the_readmes_shell_blocks_work_as_written(
         assert np.allclose(first[column], readme_answer[column], rtol=1e-12, atol=1e-15), column
     assert (tmp_path / "sag.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "training: succeeded" in output
-    assert {
+    moved = next(item for item in answers if "alias" in item)
+    assert {key: moved[key] for key in ("name", "alias", "version", "previous_version")} == {
         "name": "paper-sag",
         "alias": "production",
         "version": 1,
         "previous_version": None,
-    } in answers
+    }
+    assert moved["forced"] is None  # the README's model passes the gate (no force needed)
     predicted = next(item for item in answers if "sag_predicted" in item)
     assert predicted["tension_method"] == "min_norm"  # the surrogate's physics
     assert all(value >= 0 for value in predicted["sag_predicted"][0])  # clipped, never < 0
