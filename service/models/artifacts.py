@@ -247,6 +247,7 @@ def import_version(
                     default_statics=robot.statics or "decoupled",
                     poses=poses,
                     poses_source=source,
+                    budget_seconds=scoring.IMPORT_BUDGET_SECONDS,
                 ),
             )
         except ValueError as error:

@@ -42,7 +42,7 @@ from service.datasets import service as datasets
 from service.db.tables import ModelVersion, RobotRevision
 from service.jobs.context import Commit, JobContext, JobFailed
 from service.models import limits
-from service.robots.report import SAMPLE_POSES, error_summary, sample_box
+from service.robots.report import SAMPLE_POSES, affordable_poses, error_summary, sample_box
 
 SCORE_VERSION = 1
 MAX_POSES = 2000
@@ -160,15 +160,32 @@ def score(
     default_statics: str,
     poses: FloatArray | None,
     poses_source: str,
+    budget_seconds: float = 60.0,
 ) -> dict[str, Any]:
     """``metrics.position_error`` of ``model`` on ``poses`` (None: the robot's grid) and the
-    standard paths (JSON-ready; lengths in m)."""
+    standard paths (JSON-ready; lengths in m), within about ``budget_seconds`` of estimated
+    cost (fewer poses beyond; the paths only if they fit too, or the robot has 4 cables, whose
+    solves are vectorised)."""
     started = time.perf_counter()
     methods = physics_methods(physics, default_statics)
+    # Robots of many cables (coupled statics above all) solve pose by pose: as many poses as
+    # the estimated cost allows within `budget_seconds`, drawn with a fixed seed.
+    allowed = affordable_poses(
+        robot,
+        cable_model=methods["cable_model"],
+        statics=methods["statics"],
+        models=len(MODELS),
+        seconds=budget_seconds,
+    )
     if poses is None:
         low, high, _ = sample_box(robot)
-        poses = grid_points((low, high), shape_for(high - low, SAMPLE_POSES))
+        poses = grid_points((low, high), shape_for(high - low, min(SAMPLE_POSES, allowed)))
         poses_source = "workspace_grid"
+    if poses.shape[0] > allowed:
+        rows = np.random.default_rng(SAMPLE_SEED).choice(poses.shape[0], allowed, replace=False)
+        poses = poses[np.sort(rows)]
+    paths = standard_paths(robot)
+    left = allowed - poses.shape[0]
     result: dict[str, Any] = {
         "status": "scored",
         "version": SCORE_VERSION,
@@ -177,7 +194,8 @@ def score(
         "poses": summary(effector_errors(robot, poses, model, methods)),
         "paths": {
             name: summary(effector_errors(robot, nodes, model, methods))
-            for name, nodes in standard_paths(robot).items()
+            for name, nodes in paths.items()
+            if sum(len(n) for n in paths.values()) <= max(left, 0) or robot.n_cables <= 4
         },
     }
     result["gate"] = gate(result)
@@ -202,6 +220,10 @@ def dataset_poses(session: Session, dataset_id: str | None) -> tuple[FloatArray 
     return np.asarray(inputs, dtype=np.float64), f"{split}_split"
 
 
+IMPORT_BUDGET_SECONDS = 5.0  # an import is scored in its request
+JOB_BUDGET_SECONDS = 60.0  # a trained version, by its scoring job
+
+
 def score_row(session: Session, row: ModelVersion, model: ANFIS) -> dict[str, Any]:
     """The score of a stored version (its robot revision, dataset and physics)."""
     revision = session.get(RobotRevision, row.robot_id)
@@ -216,6 +238,7 @@ def score_row(session: Session, row: ModelVersion, model: ANFIS) -> dict[str, An
         default_statics=revision.statics or "decoupled",
         poses=poses,
         poses_source=source,
+        budget_seconds=JOB_BUDGET_SECONDS,
     )
 
 

@@ -31,6 +31,7 @@ from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
 from cdpr.types import FloatArray
 from cdpr.workspace import grid_points
+from service.kit.compute import estimate_fk_seconds, estimate_ik_seconds
 
 REPORT_VERSION = 1
 SAMPLE_POSES = 400
@@ -38,6 +39,8 @@ TENSION_METHOD = "lp"
 SMALL_ERROR = 2e-3  # m: the decoupled statics' largest error that counts as small
 WELL_BELOW = 0.2  # the decoupled statics' max and p99 at most this fraction of straight's
 NEGLIGIBLE_ERROR = 1e-4  # m: straight cables this good mean sag does not matter
+BUDGET_SECONDS = 0.5  # the report's estimated cost at most (robots of many cables: fewer poses)
+MIN_POSES = 27
 
 
 def sample_box(robot: Robot) -> tuple[FloatArray, FloatArray, str]:
@@ -112,10 +115,31 @@ def _report(config: str, poses: int) -> dict[str, Any]:
     return compute_report(Robot.from_dict(json.loads(config)), poses=poses)
 
 
+def affordable_poses(
+    robot: Robot, *, cable_model: str, statics: str, models: int, seconds: float
+) -> int:
+    """How many poses an inverse kinematics (``statics``) and ``models`` forward kinematics
+    solve within about ``seconds`` (``service.kit.compute``'s estimates; at least
+    :data:`MIN_POSES`): robots of more than 4 cables solve pose by pose."""
+    m = robot.n_cables
+    per_pose = (
+        estimate_ik_seconds(1000, m, cable_model, statics)
+        - estimate_ik_seconds(0, m, cable_model, statics)
+    ) / 1000 + models * (estimate_fk_seconds(1000, m) - estimate_fk_seconds(0, m)) / 1000
+    return max(MIN_POSES, int(seconds / per_pose))
+
+
 def compute_report(robot: Robot, *, poses: int = SAMPLE_POSES) -> dict[str, Any]:
-    """The report of ``robot``, computed."""
+    """The report of ``robot``, computed (on fewer poses where they would take more than
+    :data:`BUDGET_SECONDS`)."""
     started = time.perf_counter()
     low, high, source = sample_box(robot)
+    poses = min(
+        poses,
+        affordable_poses(
+            robot, cable_model="catenary", statics="decoupled", models=2, seconds=BUDGET_SECONDS
+        ),
+    )
     shape = grid.shape_for(high - low, poses)
     points = grid_points((low, high), shape)
     with np.errstate(all="ignore"):
