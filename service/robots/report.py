@@ -78,7 +78,10 @@ def error_summary(errors: FloatArray) -> dict[str, Any]:
 def recommended_statics(straight: dict[str, Any], decoupled: dict[str, Any]) -> tuple[str, str]:
     """The default statics for these error summaries (m), and why."""
     if not straight["n"] or not decoupled["n"]:
-        return "coupled", "no pose of the sample was solved: coupled, the exact statics"
+        return "coupled", (
+            "no pose of the sample was solved with an equilibrium for both models: coupled, "
+            "the exact statics"
+        )
     s_max, s_p99 = straight["max"], straight["p99"]
     d_max, d_p99 = decoupled["max"], decoupled["p99"]
     mm = 1e3

@@ -219,7 +219,7 @@ class RobotPublic(BaseModel):
     )
     physics_report: PhysicsReport | None = Field(
         description="What straight cables and the decoupled statics cost at the effector "
-        "(null: made before reports existed)"
+        "(null: made before reports existed, or it could not be computed: then `coupled`)"
     )
 
 

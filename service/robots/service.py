@@ -8,6 +8,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
@@ -50,10 +51,13 @@ def create_revision(
     report (service.robots.report) and its default statics: ``statics`` if the client set it,
     else the report's."""
     config = robot.to_dict()
-    report = physics_report(robot)
-    chosen, source = (
-        (statics, "client") if statics is not None else (report["recommended_statics"], "report")
-    )
+    report: dict[str, Any] | None
+    try:
+        report = physics_report(robot)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        report = None  # the core reports poses it cannot solve per pose; this is a safeguard
+    recommended = "coupled" if report is None else report["recommended_statics"]
+    chosen, source = (statics, "client") if statics is not None else (recommended, "report")
     for attempt in range(5):
         repository.lock_team(session, principal.team_id)
         revision = (
