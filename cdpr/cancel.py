@@ -8,6 +8,11 @@ call :func:`checkpoint`, which raises :class:`Cancelled` once the callable retur
 The callable lives in a context variable, so it follows the computation into the functions it
 calls (and into a thread started with ``contextvars.copy_context().run``) without every
 signature carrying it; outside :func:`cancellable` a checkpoint costs one lookup.
+
+A solver call that cannot checkpoint (one HiGHS run) bounds itself instead: the callable may
+carry the caller's deadline (a ``deadline`` attribute, in ``time.monotonic()`` seconds), and
+:func:`time_left` tells such a call how long it may run (HiGHS's ``time_limit``); outside any
+deadline it is :data:`SOLVER_CALL_SECONDS`, so that no single call runs unbounded.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
+from time import monotonic
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -50,6 +56,27 @@ def call_cancellable(
     ``should_stop`` (a request's compute pool) runs any core function under it."""
     with cancellable(should_stop):
         return work(*args, **kwargs)
+
+
+# The longest one solver call without checkpoints (a HiGHS LP or QP of one pose, ms when it
+# goes well) may run when no deadline is nearer: past it the call gives up (its pose is solved
+# another way, or reported unsolved) rather than hold its thread.
+SOLVER_CALL_SECONDS = 10.0
+
+
+def time_left() -> float:
+    """Seconds one solver call without checkpoints may run: the time to the running
+    computation's deadline (the ``deadline`` attribute of its ``should_stop``, if any), at most
+    :data:`SOLVER_CALL_SECONDS`; raises :class:`Cancelled` once the caller asks to stop."""
+    checkpoint()
+    should_stop = _should_stop.get()
+    deadline = getattr(should_stop, "deadline", None)
+    if deadline is None:
+        return SOLVER_CALL_SECONDS
+    left = float(deadline) - monotonic()
+    if left <= 0:
+        raise Cancelled("deadline")
+    return min(SOLVER_CALL_SECONDS, left)
 
 
 def checkpoint() -> None:

@@ -16,15 +16,35 @@ from cdpr.bounded.problem import (
     STATUS_DTYPE,
     STATUS_INFEASIBLE,
     STATUS_INVALID,
+    STATUS_NOT_CONVERGED,
     STATUS_OK,
     TIE_RTOL,
     BoundedProblem,
     full_rank_rows,
 )
-from cdpr.cancel import checkpoint
+from cdpr.cancel import checkpoint, time_left
 from cdpr.types import FloatArray
 
 Function = Callable[[FloatArray], Any]
+
+# HiGHS runs without checkpoints: each call is bounded by cdpr.cancel.time_left() (the
+# caller's deadline, at most SOLVER_CALL_SECONDS) and its QP by an iteration limit: HiGHS's
+# active-set QP cycles on some poses of many cables (seen at 21 and 32 cables: it never
+# returns with its default limit of 2^31 - 1), where a solved QP takes at most a few dozen
+# iterations (tests/reliability/test_stuck_compute.py holds such a case).
+QP_ITERATION_LIMIT = 1000
+_LIMIT_STATUS = 1  # linprog: an iteration or time limit was reached
+
+
+def _highs_lp(cost: FloatArray, qp: _QP, bounds: FloatArray) -> OptimizeResult:
+    """``linprog`` by HiGHS within :func:`cdpr.cancel.time_left`; raises
+    :class:`~cdpr.cancel.Cancelled` if it stopped for the caller's deadline."""
+    options = {"time_limit": time_left()}
+    result = linprog(
+        cost, A_eq=qp.matrix, b_eq=qp.rhs, bounds=bounds, method="highs", options=options
+    )
+    checkpoint()
+    return result
 
 
 def solve_per_pose(problem: BoundedProblem) -> tuple[FloatArray, np.ndarray]:
@@ -56,9 +76,9 @@ def solve_per_pose(problem: BoundedProblem) -> tuple[FloatArray, np.ndarray]:
             continue
         cost = problem.linear_cost[p]
         bounds = np.stack([qp.lower, qp.upper], axis=1)
-        lp = linprog(cost, A_eq=qp.matrix, b_eq=qp.rhs, bounds=bounds, method="highs")
+        lp = _highs_lp(cost, qp, bounds)
         if lp.status != 0:
-            status[p] = STATUS_INFEASIBLE
+            status[p] = STATUS_NOT_CONVERGED if lp.status == _LIMIT_STATUS else STATUS_INFEASIBLE
             continue
         optimum = float(lp.fun)
         scale = 1.0 + abs(optimum)
@@ -163,9 +183,7 @@ def qp_slsqp_iterations(m: int) -> int:
 def _slsqp_qp(qp: _QP) -> FloatArray | None:
     """SLSQP from a feasible point of HiGHS's LP; None where the LP finds none."""
     bounds = np.stack([qp.lower, qp.upper], axis=1)
-    feasible = linprog(
-        np.zeros_like(qp.gradient), A_eq=qp.matrix, b_eq=qp.rhs, bounds=bounds, method="highs"
-    )
+    feasible = _highs_lp(np.zeros_like(qp.gradient), qp, bounds)
     if feasible.status != 0:
         return None
     result = slsqp(
@@ -241,8 +259,11 @@ def _highs_qp(qp: _QP) -> FloatArray | None:
     model.hessian_ = hessian
     solver = highspy.Highs()
     solver.setOptionValue("output_flag", False)
+    solver.setOptionValue("time_limit", time_left())
+    solver.setOptionValue("qp_iteration_limit", QP_ITERATION_LIMIT)
     solver.passModel(model)
     solver.run()
+    checkpoint()  # a run stopped by the caller's deadline raises here
     if solver.getModelStatus() != highspy.HighsModelStatus.kOptimal:
         return None
     return np.array(solver.getSolution().col_value, dtype=np.float64)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
 from service.db.deps import DatabaseDep
 from service.health import service as checks
+from service.kit.compute import compute_of
 from service.kit.deps import SettingsDep
 from service.kit.errors import problem_response
 from service.kit.prometheus import render
@@ -25,7 +26,8 @@ async def healthz() -> dict[str, str]:
 
 @router.get(
     "/readyz",
-    summary="The database and the queue are reachable, the storage has room",
+    summary="The database and the queue are reachable, the storage has room, the compute pool "
+    "is not jammed",
     responses={
         503: {
             "description": "Not ready (problem+json with `checks`)",
@@ -35,13 +37,16 @@ async def healthz() -> dict[str, str]:
         }
     },
 )
-async def readyz(db: DatabaseDep, settings: SettingsDep) -> Response:
-    """Readiness: `{"status": "ready", "checks": {...}}` when the database, the queue and the
-    storage are fine, else 503 problem+json whose `checks` say which is not; needs no token."""
+async def readyz(db: DatabaseDep, settings: SettingsDep, request: Request) -> Response:
+    """Readiness: `{"status": "ready", "checks": {...}}` when the database, the queue, the
+    storage and the compute pool are fine, else 503 problem+json whose `checks` say which is
+    not (`compute`: `jammed: …` while compute threads are stuck past their deadline); needs no
+    token."""
     results = {
         "database": await run_in_threadpool(checks.check_database, db),
         "queue": await run_in_threadpool(checks.check_queue, settings),
         "storage": await run_in_threadpool(checks.check_storage, settings, db),
+        "compute": compute_of(request).jammed() or "ok",
     }
     if all(value == "ok" for value in results.values()):
         return FastJSONResponse({"status": "ready", "checks": results})

@@ -16,7 +16,16 @@ Every solve of a request goes through :class:`ComputePool` (one per app, :func:`
   the request's deadline
   ``CDPR_REQUEST_DEADLINE_SECONDS`` passes (504 problem+json; 0: no deadline), when the client
   disconnects, or when the process shuts down (:func:`cancel_all`, called on SIGTERM), so that
-  an abandoned request frees its thread and its budget within about a checkpoint's time.
+  an abandoned request frees its thread and its budget within about a checkpoint's time;
+- a computation that does not stop within :data:`STUCK_GRACE_SECONDS` of its deadline (a
+  solver call without checkpoints that does not return) is answered 504 all the same and its
+  budget freed; its thread is *stuck*, counted apart (:meth:`ComputePool.jammed`, which
+  ``/readyz`` reports) until it returns, and while as many threads are stuck as the pool has,
+  new work is refused (503) rather than piled on them.
+
+The ``should_stop`` handed to ``work`` carries the deadline (its ``deadline`` attribute, in
+``time.monotonic()`` seconds), which the core's solver calls without checkpoints read to bound
+themselves (``cdpr.cancel.time_left``: HiGHS's ``time_limit``).
 
 Use it from a route (as `ik`, `fk` and the workspace do)::
 
@@ -94,10 +103,23 @@ def estimate_fk_seconds(n_sets: int, n_cables: int) -> float:
     return _PER_CALL + n_sets * n_cables * _FK_PER_SET_CABLE
 
 
+# How long past its deadline a computation may take to stop before its request is answered
+# and its thread counted as stuck (a checkpoint is milliseconds away in the core).
+STUCK_GRACE_SECONDS = 0.5
+
+
 class _Token:
-    def __init__(self, deadline: float | None) -> None:
+    """The ``should_stop`` of one computation (callable), with its deadline and its state."""
+
+    def __init__(self, deadline: float | None, cost: float) -> None:
         self.deadline = deadline
+        self.cost = cost
         self.reason: str | None = None
+        self.started: float | None = None  # monotonic time its thread took it up
+        self.finished = False
+
+    def __call__(self) -> str | None:
+        return self.should_stop()
 
     def should_stop(self) -> str | None:
         if self.reason is None and self.deadline is not None and time.monotonic() > self.deadline:
@@ -125,6 +147,7 @@ class ComputePool:
         self.admitted = 0
         self._lock = threading.Lock()
         self._tokens: set[_Token] = set()
+        self._stuck: set[_Token] = set()  # answered, their threads still running
         self._limiter: anyio.CapacityLimiter | None = None
         _pools.add(self)
 
@@ -143,13 +166,38 @@ class ComputePool:
 
     def cancel_running(self, reason: str) -> int:
         with self._lock:
-            tokens = list(self._tokens)
+            tokens = list(self._tokens | self._stuck)
         for token in tokens:
             token.reason = reason
         return len(tokens)
 
+    @property
+    def stuck(self) -> int:
+        """Threads still running a computation whose request was answered (past its deadline)."""
+        with self._lock:
+            return len(self._stuck)
+
+    def jammed(self) -> str | None:
+        """None, or why the pool is jammed: threads stuck past their deadline (``/readyz``)."""
+        with self._lock:
+            stuck = list(self._stuck)
+        if not stuck:
+            return None
+        now = time.monotonic()
+        oldest = max(now - (token.deadline or now) for token in stuck)
+        return (
+            f"jammed: {len(stuck)} of {self.threads} compute threads stuck in a computation "
+            f"past its deadline (the oldest by {oldest:.0f} s)"
+        )
+
     def _admit(self, cost: float) -> None:
         with self._lock:
+            if len(self._stuck) >= self.threads:
+                raise Unavailable(
+                    f"the compute pool is jammed: {len(self._stuck)} threads are stuck in "
+                    "computations past their deadline; try again later",
+                    headers={"Retry-After": "30"},
+                )
             if self.admitted and self.admitted_seconds + cost > self.budget_seconds:
                 wait = max(1, min(60, math.ceil(self.admitted_seconds / self.threads)))
                 raise Unavailable(
@@ -175,16 +223,21 @@ class ComputePool:
         ``work`` passes ``should_stop`` to the core, which raises once it returns a reason."""
         self._admit(cost)
         deadline = time.monotonic() + self.deadline_seconds if self.deadline_seconds > 0 else None
-        token = _Token(deadline)
+        token = _Token(deadline, cost)
         if self._limiter is None:
             self._limiter = anyio.CapacityLimiter(self.threads)
 
         def call() -> tuple[bool, T | BaseException]:
             # The outcome is returned, never raised, so that it crosses the task group as is.
+            token.started = time.monotonic()
             try:
-                return True, work(token.should_stop)
+                return True, work(token)
             except BaseException as error:
                 return False, error
+            finally:
+                with self._lock:
+                    token.finished = True
+                    self._stuck.discard(token)
 
         outcome: tuple[bool, T | BaseException] | None = None
         with self._lock:
@@ -193,18 +246,28 @@ class ComputePool:
             async with anyio.create_task_group() as group:
                 if request is not None:
                     group.start_soon(_watch_disconnect, request, token)
-                wait = None if deadline is None else max(0.0, deadline - time.monotonic())
-                # The thread is never abandoned: cancelled, it stops at its next checkpoint,
-                # and only then are its thread and budget free again. The timeout bounds the
-                # wait for a free thread (a running computation checks the deadline itself).
+                wait = (
+                    None
+                    if deadline is None
+                    else max(0.0, deadline - time.monotonic()) + STUCK_GRACE_SECONDS
+                )
+                # A running computation checks the deadline itself and stops at its next
+                # checkpoint; one that has not stopped STUCK_GRACE_SECONDS after it is
+                # abandoned (answered, its thread counted as stuck until it returns). The
+                # timeout also bounds the wait for a free thread.
                 with anyio.move_on_after(wait):
-                    outcome = await anyio.to_thread.run_sync(call, limiter=self._limiter)
+                    outcome = await anyio.to_thread.run_sync(
+                        call, limiter=self._limiter, abandon_on_cancel=True
+                    )
                 group.cancel_scope.cancel()
         finally:
             with self._lock:
                 self._tokens.discard(token)
+                if outcome is None and token.started is not None and not token.finished:
+                    self._stuck.add(token)
+                    token.reason = token.reason or "deadline"
             self._release(cost)
-        if outcome is None:  # the wait for a thread timed out; the work never started
+        if outcome is None:  # past the deadline: still waiting for a thread, or stuck
             token.reason = "deadline"
         else:
             ok, value = outcome

@@ -19,7 +19,7 @@ def test_readyz_reports_database_and_queue(client: TestClient) -> None:
     assert response.status_code == 200, response.text
     assert response.json() == {
         "status": "ready",
-        "checks": {"database": "ok", "queue": "ok", "storage": "ok"},
+        "checks": {"database": "ok", "queue": "ok", "storage": "ok", "compute": "ok"},
     }
 
 
