@@ -12,6 +12,8 @@ import signal
 import subprocess
 import sys
 import threading
+import time
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Annotated, Literal, cast
 
 import typer
@@ -72,16 +74,31 @@ def migrate() -> None:
 
 
 class _WorkerProcess:
-    """The background worker beside the API: restarted if it dies, stopped with the API."""
+    """The background worker beside the API: restarted if it dies, stopped with the API, and
+    dying with it if this process is killed (``kill -9``): on Linux the kernel sends it SIGTERM
+    when its parent dies (``PR_SET_PDEATHSIG``); elsewhere it polls its parent's pid
+    (``--parent-pid``) and stops once it has gone."""
 
     def __init__(self, threads: int) -> None:
-        self.command = [sys.executable, "-m", "service.cli", "worker", "--threads", str(threads)]
+        self.command = [
+            sys.executable,
+            "-m",
+            "service.cli",
+            "worker",
+            "--threads",
+            str(threads),
+            "--parent-pid",
+            str(os.getpid()),
+        ]
         self.process: subprocess.Popen[bytes] | None = None
         self._stopping = threading.Event()
         self._watchdog = threading.Thread(target=self._watch, name="worker-watchdog", daemon=True)
 
+    def _spawn(self) -> subprocess.Popen[bytes]:
+        return subprocess.Popen(self.command, preexec_fn=_die_with_parent(os.getpid()))
+
     def start(self) -> None:
-        self.process = subprocess.Popen(self.command)
+        self.process = self._spawn()
         self._watchdog.start()
 
     def _watch(self) -> None:
@@ -89,7 +106,7 @@ class _WorkerProcess:
             process = self.process
             if process is not None and process.poll() is not None and not self._stopping.is_set():
                 typer.echo(f"worker exited with {process.returncode}; restarting", err=True)
-                self.process = subprocess.Popen(self.command)
+                self.process = self._spawn()
 
     def stop(self, timeout: float = 15.0) -> None:
         self._stopping.set()
@@ -106,6 +123,40 @@ class _WorkerProcess:
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait()
+
+
+def _die_with_parent(parent: int) -> Callable[[], None] | None:
+    """A ``preexec_fn`` that has the kernel send the child SIGTERM when its parent dies
+    (Linux ``prctl(PR_SET_PDEATHSIG)``; it follows the child through ``exec``), and ends it
+    at once if the parent died before; None where there is no prctl."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+
+    prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up here, not in the child
+    pr_set_pdeathsig, sigterm = 1, int(signal.SIGTERM)
+
+    def arrange() -> None:
+        prctl(pr_set_pdeathsig, sigterm, 0, 0, 0)
+        if os.getppid() != parent:  # the parent died before prctl
+            os._exit(1)
+
+    return arrange
+
+
+def _watch_parent(parent: int, interval: float = 1.0) -> None:
+    """Stop this worker (SIGTERM to itself, its graceful path) once ``parent`` has gone: the
+    fallback of PR_SET_PDEATHSIG (another OS, or a parent thread that exited)."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(interval)
+        logging.getLogger("cdpr.worker").warning(
+            "the serve process %d that started this worker is gone: stopping", parent
+        )
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 @app.command()
@@ -161,6 +212,7 @@ def serve(
         if background is not None:
             background.stop()
         typer.echo("stopped API and worker" if background is not None else "stopped API")
+        server.exit_if_threads_remain()
 
 
 def _exit_on_sigterm(_signum: int, _frame: object) -> None:
@@ -238,6 +290,10 @@ def _one_blas_thread() -> None:
 @app.command()
 def worker(
     threads: Annotated[int, typer.Option(min=1, help="Worker threads")] = 2,
+    parent_pid: Annotated[
+        int | None,
+        typer.Option(hidden=True, help="Stop when this process (the serve that started it) ends"),
+    ] = None,
 ) -> None:
     """Run one background worker (huey consumer and a reaper) until SIGINT/SIGTERM."""
     from service.jobs.queue import build_huey, make_enqueue
@@ -245,6 +301,8 @@ def worker(
     from workers.tasks import bind, create_consumer
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
+    if parent_pid is not None:
+        _watch_parent(parent_pid)
     _one_blas_thread()
     settings = Settings()
     db = _database(settings)

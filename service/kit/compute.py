@@ -42,6 +42,7 @@ reason being set when ``work`` raises.)
 
 from __future__ import annotations
 
+import asyncio
 import math
 import threading
 import time
@@ -117,6 +118,17 @@ class _Token:
         self.reason: str | None = None
         self.started: float | None = None  # monotonic time its thread took it up
         self.finished = False
+        self._scope: anyio.CancelScope | None = None  # the wait for its outcome
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    def stop(self, reason: str) -> None:
+        """Ask the computation to stop (at its next checkpoint); if its thread has not come
+        back :data:`STUCK_GRACE_SECONDS` later, its request is answered without it (any
+        thread may call this)."""
+        self.reason = reason
+        scope, loop = self._scope, self._loop
+        if scope is not None and loop is not None and not loop.is_closed():
+            loop.call_soon_threadsafe(_shorten, scope, STUCK_GRACE_SECONDS)
 
     def __call__(self) -> str | None:
         return self.should_stop()
@@ -168,7 +180,7 @@ class ComputePool:
         with self._lock:
             tokens = list(self._tokens | self._stuck)
         for token in tokens:
-            token.reason = reason
+            token.stop(reason)
         return len(tokens)
 
     @property
@@ -252,13 +264,17 @@ class ComputePool:
                     else max(0.0, deadline - time.monotonic()) + STUCK_GRACE_SECONDS
                 )
                 # A running computation checks the deadline itself and stops at its next
-                # checkpoint; one that has not stopped STUCK_GRACE_SECONDS after it is
-                # abandoned (answered, its thread counted as stuck until it returns). The
-                # timeout also bounds the wait for a free thread.
-                with anyio.move_on_after(wait):
+                # checkpoint; one that has not stopped STUCK_GRACE_SECONDS after it (or after
+                # token.stop) is abandoned (answered, its thread counted as stuck until it
+                # returns). The timeout also bounds the wait for a free thread.
+                with anyio.move_on_after(wait) as scope:
+                    token._scope, token._loop = scope, asyncio.get_running_loop()
+                    if token.reason is not None:  # stopped before it started
+                        _shorten(scope, STUCK_GRACE_SECONDS)
                     outcome = await anyio.to_thread.run_sync(
                         call, limiter=self._limiter, abandon_on_cancel=True
                     )
+                token._scope = None
                 group.cancel_scope.cancel()
         finally:
             with self._lock:
@@ -267,8 +283,8 @@ class ComputePool:
                     self._stuck.add(token)
                     token.reason = token.reason or "deadline"
             self._release(cost)
-        if outcome is None:  # past the deadline: still waiting for a thread, or stuck
-            token.reason = "deadline"
+        if outcome is None:  # stopped or past the deadline: waiting for a thread, or stuck
+            token.reason = token.reason or "deadline"
         else:
             ok, value = outcome
             if ok:
@@ -293,8 +309,13 @@ async def _watch_disconnect(request: Request, token: _Token) -> None:
     while True:
         message = await request.receive()
         if message["type"] == "http.disconnect":
-            token.reason = "client disconnected"
+            token.stop("client disconnected")
             return
+
+
+def _shorten(scope: anyio.CancelScope, seconds: float) -> None:
+    """End ``scope`` within ``seconds`` (in the event loop's thread)."""
+    scope.deadline = min(scope.deadline, anyio.current_time() + seconds)
 
 
 def compute_of(request: Request) -> ComputePool:

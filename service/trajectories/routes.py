@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Query
-from starlette.concurrency import run_in_threadpool
+from fastapi import APIRouter, Query, Request
 from starlette.responses import Response
 
+from cdpr.cancel import call_cancellable
 from service.keys.deps import AuthenticatedRoute, ReadPrincipal
+from service.kit.compute import ShouldStop, compute_of
 from service.kit.deps import SettingsDep
 from service.kit.errors import InvalidInput
 from service.kit.responses import dumps, problem_responses
@@ -27,7 +28,7 @@ MAX_PLOT_NODES = 20_000
 @router.post(
     "/{robot_id}/trajectories/evaluate",
     responses={
-        **problem_responses(400, 401, 403, 404, 413, 422),
+        **problem_responses(400, 401, 403, 404, 413, 422, 503, 504),
         200: {
             "content": {"application/json": {}, "image/png": {}},
             "description": "Per-node columns and a summary, or the plot as PNG",
@@ -48,11 +49,15 @@ async def evaluate_trajectory(
             "of the body's `position_error`)"
         ),
     ] = "sag",
+    *,
+    request: Request,
 ) -> Response:
     """Solve every node of a path (nodes outside the workspace are flagged, not dropped); with
     `surrogate`, compare its sag (the methods left out are then the surrogate's; one set to
     another value is 422 unless `allow_physics_mismatch`); with `position_error`, how far each
-    cable model's lengths put the end effector from every node."""
+    cable model's lengths put the end effector from every node. The solve and the plot run in
+    the compute pool: admitted by their estimated cost (503 beyond the budget), stopped at the
+    request deadline (504) or when the client leaves."""
     service.check_position_error(body.position_error, body.surrogate is not None)
     if format == "png" and plot == "position_error" and not body.position_error:
         raise InvalidInput.at(
@@ -64,8 +69,17 @@ async def evaluate_trajectory(
         surrogate = await surrogates.for_request(principal, body.surrogate, loaded.robot)
         body = with_surrogate_physics(body, surrogate, allow_mismatch=body.allow_physics_mismatch)
     limit = MAX_PLOT_NODES if format == "png" else settings.max_poses
-    result = await run_in_threadpool(service.run, loaded.robot, body, limit, surrogate)
-    if format == "png":
-        image = await run_in_threadpool(service.png, result, plot, loaded.robot)
-        return Response(image, media_type="image/png")
-    return Response(dumps(service.columns(result, loaded.id, body)), media_type="application/json")
+    path = service.build_path(body, limit)
+    pool = compute_of(request)
+    robot = loaded.robot
+    cost = service.estimate_seconds(robot, body, path, surrogate, plot=format == "png")
+
+    def solve(stop: ShouldStop) -> bytes:
+        # The plot renders here too, in the pool's thread, off the event loop.
+        result = call_cancellable(stop, service.evaluate_path, robot, body, path, surrogate)
+        if format == "png":
+            return service.png(result, plot, robot)
+        return dumps(service.columns(result, loaded.id, body))
+
+    content = await pool.run(solve, cost=cost, request=request)
+    return Response(content, media_type="image/png" if format == "png" else "application/json")

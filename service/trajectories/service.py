@@ -21,6 +21,7 @@ from cdpr.trajectory import (
 )
 from cdpr.trajectory import timed as with_timing
 from cdpr.trajectory import waypoints as waypoint_path
+from service.kit.compute import estimate_fk_seconds, estimate_ik_seconds
 from service.kit.errors import InvalidInput, PayloadTooLarge, invalid_from_value_error
 from service.trajectories.schemas import (
     EllipsePath,
@@ -104,6 +105,36 @@ def run(
     robot: Robot, request: TrajectoryRequest, max_nodes: int, surrogate: SagModel | None = None
 ) -> TrajectoryEvaluation:
     return evaluate_path(robot, request, build_path(request, max_nodes), surrogate)
+
+
+# Seconds to render a trajectory plot: fixed, and per node and cable (matplotlib draws a line
+# per cable; 6.5 s measured for 12,712 nodes of 8 cables, issue 23), taken high.
+PNG_SECONDS = 0.5
+PNG_PER_NODE_CABLE = 1e-4
+
+
+def estimate_seconds(
+    robot: Robot,
+    request: TrajectoryRequest,
+    path: Path,
+    surrogate: SagModel | None,
+    *,
+    plot: bool,
+) -> float:
+    """Estimated seconds of :func:`evaluate_path` (and its plot) for the compute pool: the IK of
+    every node, the surrogate's (a straight IK), and per ``position_error`` model its lengths
+    and the forward kinematics of the sagging cables."""
+    n, m = int(path.nodes.shape[0]), robot.n_cables
+    cost = estimate_ik_seconds(n, m, request.cable_model, request.statics)
+    if surrogate is not None:
+        cost += estimate_ik_seconds(n, m, "straight", request.statics)
+    for model in request.position_error:
+        kind = "straight" if model in ("straight", "surrogate") else "catenary"
+        statics = "coupled" if model == "coupled" else "decoupled"
+        cost += estimate_ik_seconds(n, m, kind, statics) + estimate_fk_seconds(n, m)
+    if plot:
+        cost += PNG_SECONDS + PNG_PER_NODE_CABLE * n * m
+    return cost
 
 
 def evaluate_path(

@@ -51,7 +51,10 @@ def _highs_status(iteration_limit: int) -> Any:
     qp = _cycling_qp()
     scale = qp.scale
     scaled = per_pose.replace(
-        qp, gradient=qp.gradient / scale, rhs=qp.rhs / scale, lower=qp.lower / scale,
+        qp,
+        gradient=qp.gradient / scale,
+        rhs=qp.rhs / scale,
+        lower=qp.lower / scale,
         upper=qp.upper / scale,
     )
     statuses: list[Any] = []
@@ -63,11 +66,9 @@ def _highs_status(iteration_limit: int) -> Any:
         statuses.append(solver.getModelStatus())
         return result
 
-    highspy.Highs.run = run  # type: ignore[method-assign]
-    try:
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(highspy.Highs, "run", run)
         per_pose._highs_qp(scaled)
-    finally:
-        highspy.Highs.run = original_run  # type: ignore[method-assign]
     return statuses[0]
 
 
@@ -75,7 +76,8 @@ def test_the_cycling_qp_is_real_and_now_bounded() -> None:
     import highspy
 
     # 50 times the bound, HiGHS still has not finished: it cycles (solved QPs take < 40).
-    assert _highs_status(50 * per_pose.QP_ITERATION_LIMIT) == highspy.HighsModelStatus.kIterationLimit
+    cycling = _highs_status(50 * per_pose.QP_ITERATION_LIMIT)
+    assert cycling == highspy.HighsModelStatus.kIterationLimit
     start = time.monotonic()
     solution = per_pose._solve_qp(_cycling_qp())  # HiGHS gives up, SLSQP solves it
     seconds = time.monotonic() - start
@@ -124,7 +126,7 @@ def test_a_stuck_thread_frees_the_pool_at_the_deadline() -> None:
         took = time.monotonic() - start
         assert took < 0.3 + STUCK_GRACE_SECONDS + 0.5, took
         assert (pool.admitted, pool.admitted_seconds, pool.stuck) == (0, 0.0, 1)
-        assert pool.jammed() is not None and pool.jammed().startswith("jammed: 1 of 2")
+        assert (pool.jammed() or "").startswith("jammed: 1 of 2")
         assert await pool.run(lambda stop: "served", cost=9.0) == "served"  # the budget is free
         with pytest.raises(DeadlineExceeded):
             await pool.run(stuck, cost=1.0)
@@ -203,3 +205,29 @@ def test_the_issues_workspace_answers_by_its_deadline_and_leaves_the_pool_free(
     )
     assert ik.status_code == 200, ik.text
     assert client.get("/readyz").status_code == 200
+
+
+def test_a_stop_answers_a_stuck_computation_within_the_grace() -> None:
+    """Shutdown (cancel_all) or a client that left: a computation that ignores the stop is
+    answered (503) and its budget freed STUCK_GRACE_SECONDS later, not at its deadline."""
+    pool = ComputePool(threads=2, budget_seconds=10, deadline_seconds=30, inline_seconds=0)
+    release = threading.Event()
+
+    async def scenario() -> float:
+        async def stop_soon() -> None:
+            await anyio.sleep(0.2)
+            assert pool.cancel_running("the server is shutting down") == 1
+
+        start = time.monotonic()
+        async with anyio.create_task_group() as group:
+            group.start_soon(stop_soon)
+            with pytest.raises(Unavailable, match="shutting down"):
+                await pool.run(lambda stop: release.wait(30), cost=5.0)
+        return time.monotonic() - start
+
+    try:
+        took = anyio.run(scenario)
+    finally:
+        release.set()
+    assert took < 0.2 + STUCK_GRACE_SECONDS + 0.3, took
+    assert pool.admitted == 0
