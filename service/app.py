@@ -27,7 +27,7 @@ from service.kinematics.forward import FKBatcher
 from service.kinematics.forward_routes import router as forward_router
 from service.kinematics.routes import router as kinematics_router
 from service.kit.errors import install_error_handlers
-from service.kit.limits import BodyLimitMiddleware
+from service.kit.limits import BodyLimitMiddleware, NoSniffMiddleware
 from service.kit.prometheus import MetricsMiddleware
 from service.kit.responses import FastJSONResponse
 from service.kit.security import PrincipalCache
@@ -146,6 +146,7 @@ def create_app(
         body_timeout=settings.body_timeout_seconds,
     )
     app.add_middleware(MetricsMiddleware)
+    app.add_middleware(NoSniffMiddleware)  # issue 23
     # The hot route first: routes are matched in order.
     app.include_router(kinematics_router)
     app.include_router(forward_router)

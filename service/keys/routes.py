@@ -50,7 +50,9 @@ def create_key(
         session, team_name=principal.team_name, scope=body.scope, label=body.label
     )
     return FastJSONResponse(
-        {**_public(created.key, principal), "token": created.token}, status_code=201
+        {**_public(created.key, principal), "token": created.token},
+        status_code=201,
+        headers={"Cache-Control": "no-store"},  # it carries the token
     )
 
 

@@ -1,5 +1,6 @@
 """Request body limits: size (413 problem+json, from Content-Length before the body is read, or
-while it streams) and stalls (408 when no byte arrives for ``body_timeout`` seconds)."""
+while it streams) and stalls (408 when no byte arrives for ``body_timeout`` seconds); and the
+``X-Content-Type-Options: nosniff`` of every answer (:class:`NoSniffMiddleware`)."""
 
 from __future__ import annotations
 
@@ -71,3 +72,26 @@ class BodyLimitMiddleware:
             return message
 
         await self.app(scope, counting_receive, send)
+
+
+NOSNIFF = (b"x-content-type-options", b"nosniff")
+
+
+class NoSniffMiddleware:
+    """``X-Content-Type-Options: nosniff`` on every answer: a browser never takes a JSON (or
+    CSV, or problem+json) answer for another type."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+
+        async def send_with_header(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                message["headers"] = [*message.get("headers", ()), NOSNIFF]
+            await send(message)
+
+        await self.app(scope, receive, send_with_header)

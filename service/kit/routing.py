@@ -7,8 +7,11 @@ from the body decoded as UTF-8, so that such a number is answered by a 422 namin
 truly malformed JSON by a 400 with the position of the error, and a body in another encoding
 (a UTF-8 byte-order mark, UTF-16: RFC 8259 asks for UTF-8 without one) by a 400.
 
-A body larger than :data:`OFF_LOOP_BYTES` is parsed, and validated against the route's body
-model, in a worker thread (``anyio.to_thread``): a 30 MB body takes about a second of CPU,
+A body larger than :data:`OFF_LOOP_BYTES` has its JSON values counted first (commas and
+brackets, a scan of the bytes) and is refused (413) beyond ``CDPR_MAX_BODY_VALUES``, before any
+object is made: a parse makes about 80 bytes of Python objects per value (30 MB of empty
+arrays took 5 s and 820 MB, then a 422), so the count bounds its memory. It is then parsed,
+and validated against the route's body model, in a worker thread (``anyio.to_thread``): a 30 MB body takes about a second of CPU,
 which on the event loop would stall every other request (``/healthz`` included). FastAPI then
 receives the validated model, which it does not validate again.
 
@@ -137,7 +140,21 @@ def _item_list_adapter(model: type[BaseModel], name: str) -> TypeAdapter[list[An
     return TypeAdapter(list[item_type])  # type: ignore[valid-type]
 
 
-def _parse_and_validate(body: bytes, model: type[BaseModel] | None) -> Any:
+def count_values(body: bytes) -> int:
+    """About how many JSON values ``body`` holds (at least; commas in strings count too)."""
+    return body.count(b",") + body.count(b"[") + body.count(b"{") + 1
+
+
+def _parse_and_validate(
+    body: bytes, model: type[BaseModel] | None, max_values: int | None = None
+) -> Any:
+    if max_values is not None and (values := count_values(body)) > max_values:
+        raise HTTPException(
+            413,
+            f"the request body holds about {values} JSON values; the limit is {max_values} "
+            "(CDPR_MAX_BODY_VALUES)",
+            headers={"Connection": "close"},
+        )
     with _gc_paused():
         data = loads(body)
         if model is None:
@@ -186,8 +203,13 @@ class FastJSONRequest(Request):
         if not hasattr(self, "_json"):
             body = await self.body()
             if len(body) > OFF_LOOP_BYTES:
+                settings = getattr(self.app.state, "settings", None)
                 self._json = await anyio.to_thread.run_sync(
-                    _parse_and_validate, body, self.body_model, limiter=_parse_limiter()
+                    _parse_and_validate,
+                    body,
+                    self.body_model,
+                    getattr(settings, "max_body_values", None),
+                    limiter=_parse_limiter(),
                 )
             else:
                 self._json = loads(body)

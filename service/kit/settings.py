@@ -117,6 +117,13 @@ class Settings(BaseSettings):
     keep_alive_seconds: int = Field(
         default=5, ge=1, description="An idle keep-alive connection is closed after this long."
     )
+    # -- rel-compute (issue 23): the parse of a large body -----------------------------------------
+    max_body_values: int = Field(
+        default=3_000_000,
+        ge=1000,
+        description="JSON values (counted by their separators, before parsing) in a request body "
+        "over 256 KiB; 413 beyond: bounds the memory of a parse (about 80 bytes per value).",
+    )
     # -------------------------------------------------------------------------------------------
     sqlite_busy_timeout_ms: int = Field(default=5000, ge=0)
     job_heartbeat_seconds: float = Field(
