@@ -12,6 +12,7 @@ from typing import Any
 from service.kit.routing import OFF_LOOP_BYTES, count_values
 from tests.service.conftest import Team, assert_problem
 
+
 def test_post_keys_is_not_cached_and_answers_are_nosniff(
     client: Any, team: Team, make_client: Callable[..., Any]
 ) -> None:
