@@ -12,8 +12,9 @@ brackets, a scan of the bytes) and is refused (413) beyond ``CDPR_MAX_BODY_VALUE
 object is made: a parse makes about 80 bytes of Python objects per value (30 MB of empty
 arrays took 5 s and 820 MB, then a 422), so the count bounds its memory. It is then parsed,
 and validated against the route's body model, in a worker thread (``anyio.to_thread``): a
-30 MB body takes about a second of CPU, which on the event loop would stall every other request (``/healthz`` included). FastAPI then
-receives the validated model, which it does not validate again.
+30 MB body takes about a second of CPU, which on the event loop would stall every other
+request (``/healthz`` included). FastAPI then receives the validated model, which it does not
+validate again.
 
 A router whose routes need a token names the check in ``before_body`` (see :func:`json_route`):
 it runs before the body is read, so a request without a valid token is answered 401 whatever
