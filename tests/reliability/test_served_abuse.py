@@ -272,13 +272,27 @@ def _serve_stuck(stack: Stack) -> subprocess.Popen[bytes]:
     raise AssertionError(stack.log_text())
 
 
-def test_sigterm_ends_serve_with_a_stuck_compute_thread_and_its_worker(tmp_path: Path) -> None:
+def test_kill_9_takes_the_worker_and_sigterm_ends_serve_with_a_stuck_thread(
+    tmp_path: Path,
+) -> None:
+    """`kill -9` of serve: its worker goes too, and the restart has one worker. Then, with a
+    compute thread stuck for good (the fake solver), the request is 504 by its deadline,
+    `/readyz` says jammed, `/healthz` still answers, and SIGTERM ends serve (and its worker)
+    within seconds."""
     stack = Stack(tmp_path, env={"CDPR_REQUEST_DEADLINE_SECONDS": str(DEADLINE)})
     process = _serve_stuck(stack)
     try:
-        robot = stack.call("POST", "/api/v1/robots", 201, json=many_cables(8)).json()["id"]
+        first = _children(process.pid)
+        assert len(first) == 1, first
+        os.kill(process.pid, signal.SIGKILL)  # serve alone, not its process group
+        process.wait(10)
+        start = time.monotonic()
+        assert _wait_gone(first[0], 10), "the worker is an orphan"
+        print(f"worker gone {time.monotonic() - start:.2f} s after kill -9 of serve")
+        process = _serve_stuck(stack)
         workers = _children(process.pid)
-        assert len(workers) == 1, workers
+        assert len(workers) == 1 and workers[0] != first[0], workers
+        robot = stack.call("POST", "/api/v1/robots", 201, json=many_cables(8)).json()["id"]
         start = time.monotonic()
         stuck = stack.client.post(
             f"/api/v1/robots/{robot}/ik", json={"poses": slow_poses(50), "cable_model": "straight"}
@@ -310,24 +324,3 @@ def test_sigterm_ends_serve_with_a_stuck_compute_thread_and_its_worker(tmp_path:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait()
         stack.client.close()
-
-
-def test_kill_9_of_serve_takes_its_worker_and_a_restart_has_one(tmp_path: Path) -> None:
-    stack = Stack(tmp_path)
-    stack.start_api(with_worker=True)
-    assert stack.api is not None
-    try:
-        workers = _children(stack.api.pid)
-        assert len(workers) == 1, workers
-        os.kill(stack.api.pid, signal.SIGKILL)  # serve alone, not its process group
-        stack.api.wait(10)
-        start = time.monotonic()
-        assert _wait_gone(workers[0], 10), "the worker is an orphan"
-        print(f"worker gone {time.monotonic() - start:.2f} s after kill -9 of serve")
-        stack.start_api(with_worker=True)
-        again = _children(stack.api.pid)
-        assert len(again) == 1 and again[0] != workers[0], again
-        strays = [pid for pid in _children(1) if pid == workers[0]]
-        assert not strays
-    finally:
-        stack.stop()
