@@ -205,6 +205,29 @@ def test_a_trajectory_plot_renders_off_the_event_loop(stack: Stack) -> None:
     assert watch.max <= HEALTHZ_LIMIT
 
 
+def test_a_30_mb_body_of_too_many_values_is_413_at_once(stack: Stack) -> None:
+    """Authenticated, under the body limit (32 MiB), 2 M poses: refused before it is parsed
+    (it took 10.7 s and 1.7 GB before its 413 in the issue, `/healthz` max 614 ms)."""
+    n = 30_000_000 // 16
+    body = ('{"poses": [' + ",".join(["[0.12,0.34,1.5]"] * n) + "]}").encode()
+    with HealthWatch(stack) as watch:
+        start = time.monotonic()
+        response = stack.client.post(
+            "/api/v1/robots/paper/ik",
+            content=body,
+            headers={"Content-Type": "application/json"},
+        )
+        seconds = time.monotonic() - start
+    print(
+        f"{len(body) / 1e6:.0f} MB body: {response.status_code} in {seconds:.2f} s; "
+        f"/healthz max {watch.max:.3f} s"
+    )
+    assert response.status_code == 413, response.text[:300]
+    assert "CDPR_MAX_BODY_VALUES" in response.json()["detail"]
+    assert seconds < 2.0
+    assert watch.max <= HEALTHZ_LIMIT
+
+
 # -- a compute thread stuck for good, SIGTERM, kill -9 -----------------------------------------
 def _children(pid: int) -> list[int]:
     found = []
