@@ -142,6 +142,11 @@ class _Token:
 _pools: weakref.WeakSet[ComputePool] = weakref.WeakSet()
 
 
+def stuck_threads() -> int:
+    """Threads of this process stuck in a computation whose request was answered."""
+    return sum(pool.stuck for pool in list(_pools))
+
+
 def cancel_all(reason: str = "shutdown") -> int:
     """Stop every running computation of this process (on SIGTERM); how many were running."""
     return sum(pool.cancel_running(reason) for pool in list(_pools))

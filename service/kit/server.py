@@ -215,20 +215,17 @@ def arm_exit_watchdog(seconds: float = EXIT_WITHIN_SECONDS) -> None:
 
 
 def exit_if_threads_remain(grace: float = 1.0) -> None:
-    """Called once the server has stopped: if threads other than daemons are still running
-    after ``grace`` seconds (a computation stuck in a solver call, answered and abandoned by the
-    compute pool), log them and exit at once rather than wait for them forever."""
+    """Called once the server has stopped: if compute threads are still stuck after ``grace``
+    seconds (a computation in a solver call that never returns, answered and abandoned by the
+    compute pool), log the threads and exit at once rather than wait for them forever (the
+    interpreter joins its threads at exit)."""
+    from service.kit.compute import stuck_threads
+
     end = time.monotonic() + grace
-    others = [
-        thread
-        for thread in threading.enumerate()
-        if thread is not threading.current_thread() and not thread.daemon
-    ]
-    for thread in others:
-        thread.join(max(0.0, end - time.monotonic()))
-    stuck = [thread for thread in others if thread.is_alive()]
-    if stuck:
-        _force_exit(f"{len(stuck)} threads did not stop with the server")
+    while stuck_threads() and time.monotonic() < end:
+        time.sleep(0.05)
+    if stuck := stuck_threads():
+        _force_exit(f"{stuck} compute threads did not stop with the server")
 
 
 def _listening_socket(host: str, port: int) -> socket.socket:
