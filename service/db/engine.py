@@ -17,6 +17,7 @@ from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
+from service.db import jsoncodec
 from service.kit import storage
 from service.kit.settings import Settings
 
@@ -43,7 +44,12 @@ def _configure_sqlite(engine: Engine, busy_timeout_ms: int) -> None:
 def make_engine(url: str, *, busy_timeout_ms: int = 5000, pool_size: int = 5) -> Engine:
     """An engine for ``url``; SQLite files get their directory created."""
     parsed = make_url(url)
-    kwargs: dict[str, Any] = {"pool_pre_ping": False}
+    # JSON columns read back as written on both backends (floats stay floats: db/jsoncodec.py).
+    kwargs: dict[str, Any] = {
+        "pool_pre_ping": False,
+        "json_serializer": jsoncodec.dumps,
+        "json_deserializer": jsoncodec.loads,
+    }
     if parsed.get_backend_name() == "sqlite":
         database = parsed.database
         if database and database != ":memory:":

@@ -1,0 +1,84 @@
+"""How the JSON columns are written and read, alike on SQLite and PostgreSQL.
+
+PostgreSQL's ``jsonb`` keeps a number as ``numeric``, which drops the exponent: ``2.5e+55`` comes
+back as ``25000…0`` (56 digits), an integer, which orjson cannot answer ("Integer exceeds 64-bit
+range") and which is no longer a float. So :func:`dumps` writes every float whose shortest form
+has a positive exponent in positional notation with a fraction (``25000…0.0``), which ``numeric``
+keeps as it is and every JSON reader parses as the same float (the decimal is the float's
+shortest round-trip form, and parsing rounds correctly). Floats with a negative exponent
+(``1e-07``) come back from ``jsonb`` as ``0.0000001``, a float already.
+
+Non-finite floats (NaN, ±Infinity), which ``jsonb`` cannot hold, are written as ``null``: the
+API answers ``null`` for them anyway (orjson), so what is read back is what was answered.
+Integers beyond 64 bits (which no API answer can carry) are written as floats.
+
+:func:`loads` parses integers beyond 64 bits as floats (orjson does), so a row written before
+this codec, with ``25000…0`` in it, reads back as the float ``2.5e+55``; SQLite rows written by
+the standard library with ``NaN`` in them are parsed by it (as NaN).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from decimal import Decimal
+from typing import Any
+
+import orjson
+
+INT64_MIN = -(2**63)
+INT64_MAX = 2**63 - 1
+
+# A JSON string (skipped as it is) or a number with a positive exponent, as orjson writes them.
+_TOKEN = re.compile(rb'"(?:[^"\\]|\\.)*"|(-?[0-9]+(?:\.[0-9]+)?e\+[0-9]+)')
+
+
+def _positional(match: re.Match[bytes]) -> bytes:
+    number = match.group(1)
+    if number is None:
+        return match.group(0)
+    text = format(Decimal(number.decode("ascii")), "f")
+    return (text if "." in text else text + ".0").encode("ascii")
+
+
+def _wide_ints_as_floats(value: Any) -> Any:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int):
+        return value if INT64_MIN <= value <= INT64_MAX else float(value)
+    if isinstance(value, dict):
+        return {key: _wide_ints_as_floats(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_wide_ints_as_floats(item) for item in value]
+    return value
+
+
+def dumps_bytes(value: Any) -> bytes:
+    """``value`` as JSON that reads back equal on both backends (see the module docstring)."""
+    try:
+        data = orjson.dumps(value, option=orjson.OPT_NON_STR_KEYS)
+    except TypeError as error:
+        if "64-bit" not in str(error):
+            raise
+        data = orjson.dumps(_wide_ints_as_floats(value), option=orjson.OPT_NON_STR_KEYS)
+    if b"e+" not in data:
+        return data
+    return _TOKEN.sub(_positional, data)
+
+
+def dumps(value: Any) -> str:
+    return dumps_bytes(value).decode("utf-8")
+
+
+def loads(text: str | bytes) -> Any:
+    """Parsed JSON; integers beyond 64 bits become floats (see the module docstring)."""
+    try:
+        return orjson.loads(text)
+    except orjson.JSONDecodeError:
+        # NaN or Infinity (written by json.dumps before this codec), or a lone surrogate.
+        return json.loads(text, parse_int=_int_or_float)
+
+
+def _int_or_float(text: str) -> int | float:
+    number = int(text)
+    return number if INT64_MIN <= number <= INT64_MAX else float(number)
