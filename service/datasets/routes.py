@@ -178,7 +178,7 @@ async def upload_dataset(
                 (value for key, value in upload.headers.raw if key == b"content-disposition"), None
             )
         )
-    elif content_type in ("text/csv", "text/plain", "application/csv"):
+    elif content_type in ("text/csv", "application/csv"):  # not text/plain (issue 23)
         data = await request.body()
     else:
         raise UnsupportedMediaType(

@@ -16,6 +16,7 @@ from service.kit.schemas import (
     Statics,
     StrictModel,
     TensionMethod,
+    WholeNumber,
 )
 from service.robots.schemas import WorkspaceBox
 
@@ -62,15 +63,15 @@ class DatasetCreate(IKMethods, StrictModel):
         }
     )
 
-    n_train: int = Field(ge=2, le=MAX_TRAIN, description="Training points")
-    n_check: int = Field(default=0, ge=0, le=MAX_CHECK, description="Checking points")
+    n_train: WholeNumber = Field(ge=2, le=MAX_TRAIN, description="Training points")
+    n_check: WholeNumber = Field(default=0, ge=0, le=MAX_CHECK, description="Checking points")
     sampling: Sampling = Field(
         default="uniform",
         description="`uniform`: independent draws; `sobol`: one scrambled Sobol sequence; "
         "`grid`: the coarsest regular grid with enough feasible nodes, thinned "
         "evenly (the seed then only picks the checking nodes)",
     )
-    seed: int | None = Field(
+    seed: WholeNumber | None = Field(
         default=None,
         ge=0,
         le=MAX_SEED,

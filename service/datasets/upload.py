@@ -16,7 +16,7 @@ from python_multipart.multipart import parse_options_header
 
 from service.datasets.schemas import DATASET_NAME_PATTERN
 from service.kit.errors import InvalidInput, problem_entry
-from service.kit.schemas import MAX_COORDINATE
+from service.kit.schemas import MAX_COORDINATE, has_control_character
 
 MAX_REPORTED_ROWS = 100
 MAX_UPLOAD_ROWS = 5_000_000
@@ -92,7 +92,10 @@ def _header(lines: list[str], n_cables: int) -> tuple[int, list[str], bool]:
         f"after a first column `split`"
     )
     problem = None
-    if names[:3] != ["x", "y", "z"]:
+    if any(has_control_character(cell) for cell in columns):
+        # Stored in the dataset's spec: PostgreSQL cannot store a NUL (issue 23).
+        problem = f"line {index + 1}: a header cell holds a control character (such as NUL)"
+    elif names[:3] != ["x", "y", "z"]:
         problem = (
             f"line {index + 1}: the header must name the columns: {expected}; got "
             f"{','.join(columns)[:200]!r}"

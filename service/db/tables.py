@@ -11,6 +11,7 @@ from sqlalchemy import (
     Boolean,
     CheckConstraint,
     DateTime,
+    Float,
     ForeignKey,
     Index,
     Integer,
@@ -70,6 +71,9 @@ class ApiKey(Base):
     label: Mapped[str] = mapped_column(String(128), default="")
     created_at: Mapped[datetime] = mapped_column(default=utc_now)
     revoked_at: Mapped[datetime | None] = mapped_column(default=None)
+    # Which bootstrap key this is ("env": CDPR_BOOTSTRAP_TOKEN, "generated": made by serve);
+    # None for every key made otherwise. A rotation revokes by this flag, never by the label.
+    bootstrap: Mapped[str | None] = mapped_column(String(16), default=None)
 
 
 class RobotRevision(Base):
@@ -127,6 +131,9 @@ class Job(Base):
     worker: Mapped[str | None] = mapped_column(String(128), default=None)
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
     submitted_by: Mapped[str | None] = mapped_column(String(36), default=None)
+    # The compute the job was estimated to need at submission (null: not estimated); the
+    # per-team quota on queued work sums it (service/jobs/service.py).
+    estimated_seconds: Mapped[float | None] = mapped_column(Float, default=None)
     # A job that waits for another (training for the dataset it is given): claimed only once
     # that one succeeded, failed when it fails or is cancelled (service/jobs/repository.py).
     depends_on: Mapped[str | None] = mapped_column(

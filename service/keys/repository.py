@@ -35,8 +35,18 @@ def key_by_hash(session: Session, token_hash: str) -> ApiKey | None:
     return session.scalars(select(ApiKey).where(ApiKey.token_hash == token_hash)).one_or_none()
 
 
-def add_key(session: Session, *, team: Team, scope: str, token_hash: str, label: str) -> ApiKey:
-    key = ApiKey(team_id=team.id, scope=scope, token_hash=token_hash, label=label)
+def add_key(
+    session: Session,
+    *,
+    team: Team,
+    scope: str,
+    token_hash: str,
+    label: str,
+    bootstrap: str | None = None,
+) -> ApiKey:
+    key = ApiKey(
+        team_id=team.id, scope=scope, token_hash=token_hash, label=label, bootstrap=bootstrap
+    )
     session.add(key)
     session.flush()
     return key
@@ -64,6 +74,13 @@ def active_keys_with_label(session: Session, *, team_id: str, label: str) -> Seq
         select(ApiKey).where(
             ApiKey.team_id == team_id, ApiKey.label == label, ApiKey.revoked_at.is_(None)
         )
+    ).all()
+
+
+def active_bootstrap_keys(session: Session, *, kind: str) -> Sequence[ApiKey]:
+    """The active keys flagged as the ``kind`` bootstrap key (``env`` or ``generated``)."""
+    return session.scalars(
+        select(ApiKey).where(ApiKey.bootstrap == kind, ApiKey.revoked_at.is_(None))
     ).all()
 
 

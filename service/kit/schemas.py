@@ -4,9 +4,9 @@ workspace requests)."""
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 # Bounds keep every number far from float overflow in the core; they are documented in api.md.
 MAX_COORDINATE = 1e5  # m
@@ -23,6 +23,31 @@ Point = Annotated[
     Field(min_length=3, max_length=3, description="[x, y, z] in m, world frame, z up"),
 ]
 ForceVector = Annotated[list[Force], Field(min_length=3, max_length=3, description="N")]
+
+# Text that both backends store alike and that is safe in CSV, logs and terminals: no NUL
+# (PostgreSQL cannot store it in text nor jsonb: it was a 500 there, issue 23), no other
+# control character, C0 or C1 (ESC and CSI start terminal escape sequences).
+NO_CONTROL_PATTERN = r"^[^\x00-\x1f\x7f-\x9f]*$"
+# Free text (descriptions): tab and line ends allowed, no other control character.
+TEXT_NO_CONTROL_PATTERN = r"^[^\x00-\x08\x0b\x0c\x0e-\x1f\x7f]*$"
+PlainName = Annotated[str, Field(pattern=NO_CONTROL_PATTERN)]
+
+
+def has_control_character(value: str) -> bool:
+    """Whether ``value`` holds a character :data:`NO_CONTROL_PATTERN` refuses."""
+    return any(ord(c) < 0x20 or 0x7F <= ord(c) <= 0x9F for c in value)
+
+
+def _whole_number(value: Any) -> Any:
+    # Lax validation takes `true` for 1 and `"5"` for 5 (issue 23); a JSON number only.
+    if isinstance(value, bool | str | bytes):
+        raise ValueError("must be an integer (a JSON number), not a boolean or a string")
+    return value
+
+
+# A count or a seed in a request body: an integer (an integral float such as 2.0 too), never
+# `true` or `"5"`.
+WholeNumber = Annotated[int, BeforeValidator(_whole_number)]
 
 # The fields every paginated list answers with (kit/pagination.py), described once.
 ITEMS_DESCRIPTION = "This page of the list"

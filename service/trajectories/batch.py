@@ -21,7 +21,7 @@ from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
 from service.kit.errors import PayloadTooLarge, field_name
 from service.kit.responses import dumps
-from service.kit.schemas import IKMethods, StrictModel
+from service.kit.schemas import IKMethods, PlainName, StrictModel
 from service.kit.security import Principal
 from service.kit.settings import Settings
 from service.models.schemas import (
@@ -49,8 +49,10 @@ ARTIFACTS = {"results.json": "application/json", "results.csv": "text/csv"}
 
 
 class BatchPath(StrictModel):
-    name: str | None = Field(
-        default=None, max_length=128, description="Shown in the results (default: `path-<index>`)"
+    name: PlainName | None = Field(
+        default=None,
+        max_length=128,
+        description="Shown in the results (default: `path-<index>`); no control characters",
     )
     path: PathSpec = Field(
         description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "

@@ -6,7 +6,14 @@ from typing import Annotated, Literal
 
 from pydantic import ConfigDict, Field
 
-from service.kit.schemas import MAX_COORDINATE, Coordinate, IKMethods, Point, StrictModel
+from service.kit.schemas import (
+    MAX_COORDINATE,
+    Coordinate,
+    IKMethods,
+    Point,
+    StrictModel,
+    WholeNumber,
+)
 from service.models.schemas import (
     ALLOW_PHYSICS_MISMATCH_DESCRIPTION,
     SURROGATE_DESCRIPTION,
@@ -41,7 +48,7 @@ class EllipsePath(StrictModel):
         default_factory=lambda: [2.8, 1.5],
         description="[a, b] along x and y, m (default: the seed's, [2.8, 1.5])",
     )
-    nodes: int = Field(
+    nodes: WholeNumber = Field(
         default=360,
         ge=3,
         le=MAX_PATH_NODES,
@@ -60,7 +67,7 @@ class WaypointsPath(StrictModel):
     step: Length | None = Field(
         default=None, description="Cut each segment every `step` m (or give `nodes_per_segment`)"
     )
-    nodes_per_segment: int | None = Field(
+    nodes_per_segment: WholeNumber | None = Field(
         default=None,
         ge=1,
         le=MAX_PATH_NODES,
