@@ -20,10 +20,12 @@ the standard library with ``NaN`` in them are parsed by it (as NaN).
 from __future__ import annotations
 
 import json
+import math
 import re
 from decimal import Decimal
 from typing import Any
 
+import numpy as np
 import orjson
 
 INT64_MIN = -(2**63)
@@ -41,26 +43,34 @@ def _positional(match: re.Match[bytes]) -> bytes:
     return (text if "." in text else text + ".0").encode("ascii")
 
 
-def _wide_ints_as_floats(value: Any) -> Any:
-    if isinstance(value, bool):
+_OPTIONS = orjson.OPT_NON_STR_KEYS | orjson.OPT_SERIALIZE_NUMPY
+
+
+def _portable(value: Any) -> Any:
+    """``value`` with wide ints as floats and non-finite floats as None (for the fallback)."""
+    if isinstance(value, np.generic | np.ndarray):
+        value = value.tolist()
+    if isinstance(value, bool) or value is None or isinstance(value, str):
         return value
     if isinstance(value, int):
-        return value if INT64_MIN <= value <= INT64_MAX else float(value)
+        return int(value) if INT64_MIN <= value <= INT64_MAX else float(value)
+    if isinstance(value, float):
+        return float(value) if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {key: _wide_ints_as_floats(item) for key, item in value.items()}
+        return {key: _portable(item) for key, item in value.items()}
     if isinstance(value, list | tuple):
-        return [_wide_ints_as_floats(item) for item in value]
+        return [_portable(item) for item in value]
     return value
 
 
 def dumps_bytes(value: Any) -> bytes:
     """``value`` as JSON that reads back equal on both backends (see the module docstring)."""
     try:
-        data = orjson.dumps(value, option=orjson.OPT_NON_STR_KEYS)
-    except TypeError as error:
-        if "64-bit" not in str(error):
-            raise
-        data = orjson.dumps(_wide_ints_as_floats(value), option=orjson.OPT_NON_STR_KEYS)
+        data = orjson.dumps(value, option=_OPTIONS)
+    except TypeError:
+        # A wide int, or a type orjson does not take (a float or int subclass): the standard
+        # library writes it, after the same cleaning orjson does (and shortest float forms).
+        data = json.dumps(_portable(value), allow_nan=False, ensure_ascii=False).encode()
     if b"e+" not in data:
         return data
     return _TOKEN.sub(_positional, data)

@@ -76,57 +76,120 @@ def _is_zip(filename: str, content: bytes) -> bool:
     return filename.lower().endswith(".zip") or content[:4] == b"PK\x03\x04"
 
 
-def _unzip(filename: str, content: bytes) -> list[Upload]:
-    try:
-        archive = zipfile.ZipFile(io.BytesIO(content))
-        members = [
-            info
-            for info in archive.infolist()
-            if not info.is_dir()
-            and info.filename.lower().endswith(".fis")
-            and not info.filename.startswith("__MACOSX/")
-        ]
-        if len(members) > MAX_FIS_FILES:
+# An archive is checked from its directory before any member is expanded: the members of all
+# the request's archives count together (MAX_FIS_FILES, MAX_UNZIPPED_BYTES), and a member that
+# claims more than MAX_ZIP_RATIO times its compressed size (beyond RATIO_FREE_BYTES) is refused;
+# members are then read within what is left of the request's byte budget, since a declared
+# size may lie. The request thus never expands more than MAX_UNZIPPED_BYTES in all.
+MAX_ZIP_RATIO = 100
+RATIO_FREE_BYTES = 64 * 1024
+_ZIP_ERRORS = (
+    zipfile.BadZipFile,
+    zipfile.LargeZipFile,
+    NotImplementedError,
+    EOFError,
+    RuntimeError,
+    ValueError,
+    OSError,
+    zlib.error,
+)
+
+
+def _unreadable(filename: str, error: Exception) -> InvalidInput:
+    return InvalidInput.at(FILES, f"`files`: {filename!r} is not a readable zip archive ({error})")
+
+
+def _fis_members(filename: str, archive: zipfile.ZipFile) -> list[zipfile.ZipInfo]:
+    members = [
+        info
+        for info in archive.infolist()
+        if not info.is_dir()
+        and info.filename.lower().endswith(".fis")
+        and not info.filename.startswith("__MACOSX/")
+    ]
+    for info in members:
+        declared = max(info.file_size, 0)
+        if declared > MAX_FIS_BYTES:
+            raise InvalidInput.at(
+                FILES, f"`files`: {info.filename!r} in {filename!r} is larger than "
+                f"{MAX_FIS_BYTES} bytes"
+            )
+        if declared > RATIO_FREE_BYTES and declared > MAX_ZIP_RATIO * max(info.compress_size, 1):
             raise InvalidInput.at(
                 FILES,
-                f"`files`: {filename!r} holds {len(members)} .fis files; at most {MAX_FIS_FILES}",
+                f"`files`: {info.filename!r} in {filename!r} expands more than "
+                f"{MAX_ZIP_RATIO} times its compressed size",
             )
-        if sum(info.file_size for info in members) > MAX_UNZIPPED_BYTES:
+    return members
+
+
+def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, budget: int) -> bytes:
+    """The member's bytes, read in pieces and never more than ``min(MAX_FIS_BYTES, budget)``
+    + 1 (the caller refuses that one byte too many)."""
+    limit = min(MAX_FIS_BYTES, budget) + 1
+    pieces, size = [], 0
+    with archive.open(info) as member:
+        while size < limit and (piece := member.read(min(1 << 16, limit - size))):
+            pieces.append(piece)
+            size += len(piece)
+    return b"".join(pieces)
+
+
+def _expand(uploads: Sequence[Upload]) -> list[Upload]:
+    """Every .fis file of the request, the archives' members checked first (see above)."""
+    plain: list[Upload] = []
+    archives: list[tuple[str, zipfile.ZipFile, list[zipfile.ZipInfo]]] = []
+    count, declared = 0, 0
+    for filename, content in uploads:
+        if not _is_zip(filename, content):
+            plain.append((filename, content))
+            count += 1
+            declared += len(content)
+            continue
+        try:
+            archive = zipfile.ZipFile(io.BytesIO(content))
+            members = _fis_members(filename, archive)
+        except _ZIP_ERRORS as error:
+            raise _unreadable(filename, error) from None
+        archives.append((filename, archive, members))
+        count += len(members)
+        declared += sum(max(info.file_size, 0) for info in members)
+        if count > MAX_FIS_FILES:
             raise InvalidInput.at(
-                FILES, f"`files`: {filename!r} unpacks to more than {MAX_UNZIPPED_BYTES} bytes"
+                FILES, f"`files`: at most {MAX_FIS_FILES} .fis files in all, got more than "
+                f"that by {filename!r}"
             )
-        out = []
+        if declared > MAX_UNZIPPED_BYTES:
+            raise InvalidInput.at(
+                FILES,
+                f"`files`: the .fis files would take more than {MAX_UNZIPPED_BYTES} bytes in "
+                f"all (at {filename!r})",
+            )
+    budget = MAX_UNZIPPED_BYTES - sum(len(content) for _, content in plain)
+    files = list(plain)
+    for filename, archive, members in archives:
         for info in members:
-            with archive.open(info) as member:
-                data = member.read(MAX_FIS_BYTES + 1)  # the declared size may lie
+            try:
+                data = _read_member(archive, info, budget)
+            except _ZIP_ERRORS as error:
+                raise _unreadable(filename, error) from None
             if len(data) > MAX_FIS_BYTES:
                 raise InvalidInput.at(
                     FILES, f"`files`: {info.filename!r} is larger than {MAX_FIS_BYTES} bytes"
                 )
-            out.append((info.filename.rsplit("/", 1)[-1], data))
-        return out
-    except (
-        zipfile.BadZipFile,
-        zipfile.LargeZipFile,
-        NotImplementedError,
-        EOFError,
-        RuntimeError,
-        ValueError,
-        OSError,
-        zlib.error,
-    ) as error:
-        raise InvalidInput.at(
-            FILES, f"`files`: {filename!r} is not a readable zip archive ({error})"
-        ) from None
+            if len(data) > budget:
+                raise InvalidInput.at(
+                    FILES,
+                    f"`files`: the .fis files take more than {MAX_UNZIPPED_BYTES} bytes in all",
+                )
+            budget -= len(data)
+            files.append((info.filename.rsplit("/", 1)[-1], data))
+    return files
 
 
 def fis_files(uploads: Sequence[Upload]) -> list[tuple[str, str]]:
     """(name, text) of every .fis file uploaded, directly or in zips, in natural name order."""
-    files: list[Upload] = []
-    for filename, content in uploads:
-        files.extend(
-            _unzip(filename, content) if _is_zip(filename, content) else [(filename, content)]
-        )
+    files = _expand(uploads)
     if not files:
         raise InvalidInput.at(FILES, "`files` holds no .fis file")
     if len(files) > MAX_FIS_FILES:
