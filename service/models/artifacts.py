@@ -111,8 +111,8 @@ def _fis_members(filename: str, archive: zipfile.ZipFile) -> list[zipfile.ZipInf
         declared = max(info.file_size, 0)
         if declared > MAX_FIS_BYTES:
             raise InvalidInput.at(
-                FILES, f"`files`: {info.filename!r} in {filename!r} is larger than "
-                f"{MAX_FIS_BYTES} bytes"
+                FILES,
+                f"`files`: {info.filename!r} in {filename!r} is larger than {MAX_FIS_BYTES} bytes",
             )
         if declared > RATIO_FREE_BYTES and declared > MAX_ZIP_RATIO * max(info.compress_size, 1):
             raise InvalidInput.at(
@@ -156,8 +156,9 @@ def _expand(uploads: Sequence[Upload]) -> list[Upload]:
         declared += sum(max(info.file_size, 0) for info in members)
         if count > MAX_FIS_FILES:
             raise InvalidInput.at(
-                FILES, f"`files`: at most {MAX_FIS_FILES} .fis files in all, got more than "
-                f"that by {filename!r}"
+                FILES,
+                f"`files`: at most {MAX_FIS_FILES} .fis files in all, got more than "
+                f"that by {filename!r}",
             )
         if declared > MAX_UNZIPPED_BYTES:
             raise InvalidInput.at(

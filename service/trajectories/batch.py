@@ -4,9 +4,9 @@ JSON artifacts of the job (``GET /api/v1/jobs/{job_id}/artifacts/{name}``)."""
 from __future__ import annotations
 
 import csv
-import io
 import tempfile
 from collections.abc import Sequence
+from pathlib import Path as FilePath
 from typing import IO, Annotated, Any
 
 import numpy as np
@@ -19,6 +19,7 @@ from service.db.engine import Database
 from service.db.tables import Job
 from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
+from service.kit import storage
 from service.kit.errors import PayloadTooLarge, field_name
 from service.kit.responses import dumps
 from service.kit.schemas import IKMethods, PlainName, StrictModel
@@ -288,13 +289,35 @@ def json_path(
     return dumps({"name": name, **columns(result, robot_id, single(request, index))})
 
 
+class _Utf8Sink:
+    """What ``csv.writer`` writes to: each row encoded straight into the binary file (no text
+    layer holding bytes of its own, so that a failed write can be undone by :meth:`rewind`)."""
+
+    def __init__(self, file: IO[bytes]) -> None:
+        self.file = file
+
+    def write(self, text: str) -> int:
+        self.file.write(text.encode("utf-8"))
+        return len(text)
+
+
+def temp_dir(settings: Settings) -> FilePath:
+    """Where a batch's artifact files are written before they are stored: under the data
+    directory (``tmp``, private), so that a full disk there is the storage's fault the jobs
+    handle (``waiting_for_storage``), never the system's temporary directory."""
+    directory = settings.data_dir / "tmp"
+    storage.private_dir(directory)
+    return directory
+
+
 class ArtifactWriter:
     """``results.csv`` and ``results.json`` written path by path into temporary files, so that
     a batch's memory holds one path's evaluation at a time, never the whole text.
 
     The bytes equal those of building both in memory (one ``csv.writer``, one
     ``dumps({"robot_id": …, "paths": [...]})``): the JSON is written as its opening, each
-    path's object, commas, and its closing.
+    path's object, commas, and its closing. :meth:`mark` and :meth:`rewind` undo a path whose
+    writing failed (a full disk), so it can be written again once there is space.
     """
 
     def __init__(
@@ -305,18 +328,32 @@ class ArtifactWriter:
         directory: str | None = None,
     ) -> None:
         self.request, self.robot_id, self.n_cables = request, robot_id, n_cables
-        self.files: dict[str, IO[bytes]] = {
-            name: tempfile.TemporaryFile(prefix="cdpr-batch-", dir=directory) for name in ARTIFACTS
-        }
-        # newline="": the csv module's "\n" rows are written as they are.
-        self._text = io.TextIOWrapper(
-            self.files["results.csv"], encoding="utf-8", newline="", write_through=True
-        )
-        self._csv = csv.writer(self._text, lineterminator="\n")
-        self._csv.writerow(csv_header(n_cables, request.position_error))
-        self.files["results.json"].write(b'{"robot_id":' + dumps(robot_id) + b',"paths":[')
+        self.files: dict[str, IO[bytes]] = {}
+        try:
+            for name in ARTIFACTS:
+                self.files[name] = tempfile.TemporaryFile(prefix="cdpr-batch-", dir=directory)
+            self._csv = csv.writer(_Utf8Sink(self.files["results.csv"]), lineterminator="\n")
+            self._csv.writerow(csv_header(n_cables, request.position_error))
+            self.files["results.json"].write(b'{"robot_id":' + dumps(robot_id) + b',"paths":[')
+        except BaseException:
+            self.close()
+            raise
         self._paths = 0
-        self._detached = False
+
+    def mark(self) -> tuple[int, dict[str, int]]:
+        """Where the files end now (written through to the disk: raises on a full disk)."""
+        for file in self.files.values():
+            file.flush()
+        return self._paths, {name: file.tell() for name, file in self.files.items()}
+
+    def rewind(self, mark: tuple[int, dict[str, int]]) -> None:
+        """Cut the files back to ``mark`` (what a failed :meth:`add` left is dropped)."""
+        paths, ends = mark
+        for name, file in self.files.items():
+            file.flush()
+            file.seek(ends[name])
+            file.truncate()
+        self._paths = paths
 
     def add(self, index: int, name: str, result: TrajectoryEvaluation) -> None:
         write_csv_rows(self._csv, index, name, result, self.n_cables)
@@ -326,20 +363,19 @@ class ArtifactWriter:
         out.write(json_path(self.robot_id, self.request, index, name, result))
         self._paths += 1
 
-    def finish(self) -> dict[str, IO[bytes]]:
-        """The files, complete and rewound (the text layer let go of, so that the files
-        outlive this writer)."""
-        self._text.detach()
-        self._detached = True
+    def end(self) -> None:
+        """Write the JSON's closing and everything through to the disk."""
         self.files["results.json"].write(b"]}")
         for file in self.files.values():
             file.flush()
+
+    def finish(self) -> dict[str, IO[bytes]]:
+        """The files, complete (:meth:`end`) and rewound."""
+        self.end()
+        for file in self.files.values():
             file.seek(0)
         return self.files
 
     def close(self) -> None:
-        if not self._detached:
-            self._text.detach()
-            self._detached = True
         for file in self.files.values():
             file.close()

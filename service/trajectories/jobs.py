@@ -3,20 +3,27 @@
 from __future__ import annotations
 
 import io
-from typing import IO, Any
+import logging
+import time
+from collections.abc import Callable
+from functools import partial
+from typing import IO, Any, TypeVar
 
 from sqlalchemy import func, insert, select, text
 from sqlalchemy.orm import Session
 
 from cdpr.robot import Robot
-from service.db.tables import JobArtifact, utc_now
+from service.db.tables import JobArtifact, iso, utc_now
 from service.jobs.context import Commit, JobContext, JobFailed
+from service.kit import storage
 from service.kit.errors import ServiceError
 from service.kit.security import Principal
 from service.models import surrogates
 from service.robots import repository as robots_repository
 from service.trajectories import batch
 from service.trajectories.service import evaluate_path
+
+logger = logging.getLogger("service.trajectories")
 
 
 def evaluate_batch(ctx: JobContext) -> Commit:
@@ -36,12 +43,18 @@ def evaluate_batch(ctx: JobContext) -> Commit:
     # Each path is written to the artifacts' files as soon as it is evaluated and then
     # dropped: memory holds one path's evaluation, not the batch's text (about 1 GB at the
     # node limit when both artifacts were built in memory; bench/trajectory.py --batch).
-    writer = batch.ArtifactWriter(robot_id, request, robot.n_cables)
+    writer = _on_storage(
+        ctx,
+        0.0,
+        lambda: batch.ArtifactWriter(
+            robot_id, request, robot.n_cables, directory=str(batch.temp_dir(ctx.settings))
+        ),
+    )
     try:
         for index, path in enumerate(paths):
             ctx.check()
             result = evaluate_path(robot, batch.single(request, index), path, surrogate)
-            writer.add(index, names[index], result)
+            _write(ctx, writer, done / total, partial(writer.add, index, names[index], result))
             summaries.append(
                 {
                     "name": names[index],
@@ -58,7 +71,7 @@ def evaluate_batch(ctx: JobContext) -> Commit:
                 nodes_done=done,
                 nodes_total=total,
             )
-        files = writer.finish()
+        files = _write(ctx, writer, 1.0, writer.finish)
     except BaseException:
         writer.close()
         raise
@@ -79,6 +92,68 @@ def evaluate_batch(ctx: JobContext) -> Commit:
         }
 
     return commit
+
+
+# While the disk of the data directory is full, a batch tries to write again this often.
+STORAGE_RETRY_SECONDS = 1.0
+T = TypeVar("T")
+
+
+def _on_storage(
+    ctx: JobContext,
+    fraction: float,
+    action: Callable[[], T],
+    undo: Callable[[], None] | None = None,
+) -> T:
+    """``action()``; while it fails because the storage is full, the job waits as a dataset's
+    does (its progress `waiting_for_storage`, its heartbeat kept), undoing what the failed try
+    left (``undo``) and trying again every second; after ``job_storage_wait_seconds`` it fails
+    saying so (never "worker lost")."""
+    started, deadline, reason = None, 0.0, ""
+    while True:
+        try:
+            if started is not None and undo is not None:
+                undo()
+            value = action()
+        except OSError as error:
+            fault = storage.storage_fault(error)
+            if fault is None:
+                raise
+            if started is None:
+                wait = ctx.settings.job_storage_wait_seconds
+                started, deadline, reason = utc_now(), time.monotonic() + wait, fault
+                storage.faults.record(fault)
+                logger.error(
+                    "job %s: its results cannot be written: %s; waiting up to %g s for space",
+                    ctx.job_id,
+                    fault,
+                    wait,
+                )
+            if time.monotonic() >= deadline:
+                raise JobFailed(
+                    f"the results could not be written: the storage stayed full for "
+                    f"{ctx.settings.job_storage_wait_seconds:g} s ({reason}); nothing was "
+                    "stored. Free space, then submit the job again"
+                ) from None
+            ctx.progress(
+                stage="waiting_for_storage",
+                reason=f"the results are written when space is back: {reason}",
+                since=iso(started),
+                fraction=fraction,
+            )
+            time.sleep(min(STORAGE_RETRY_SECONDS, max(0.0, deadline - time.monotonic())))
+            continue
+        if started is not None:
+            logger.info("job %s: space is back, its results are written", ctx.job_id)
+        return value
+
+
+def _write(
+    ctx: JobContext, writer: batch.ArtifactWriter, fraction: float, action: Callable[[], T]
+) -> T:
+    """``action()`` on the writer's files, undone and tried again while the disk is full."""
+    mark = _on_storage(ctx, fraction, writer.mark)
+    return _on_storage(ctx, fraction, action, lambda: writer.rewind(mark))
 
 
 # Artifacts are copied from their files into the database this many bytes at a time.

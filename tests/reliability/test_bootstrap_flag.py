@@ -47,7 +47,5 @@ def test_a_key_labelled_like_the_bootstrap_key_survives_a_rotation(
     assert me(client, generated_lookalike) == 200
     with database.read_session() as session:
         env_keys = repository.active_bootstrap_keys(session, kind=keys_service.BOOTSTRAP_ENV)
-        generated = repository.active_bootstrap_keys(
-            session, kind=keys_service.BOOTSTRAP_GENERATED
-        )
+        generated = repository.active_bootstrap_keys(session, kind=keys_service.BOOTSTRAP_GENERATED)
     assert len(env_keys) == 1 and len(generated) == 1

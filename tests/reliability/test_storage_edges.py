@@ -74,9 +74,7 @@ def test_counts_and_seeds_are_json_numbers(
     assert_problem(response, 422, field=field)
 
 
-def test_an_ellipse_node_count_is_a_json_number(
-    client: TestClient, team: Team, paper: str
-) -> None:
+def test_an_ellipse_node_count_is_a_json_number(client: TestClient, team: Team, paper: str) -> None:
     response = client.post(
         f"/api/v1/robots/{paper}/trajectories/evaluate",
         json={"path": {"type": "ellipse", "nodes": True}},
@@ -85,9 +83,7 @@ def test_an_ellipse_node_count_is_a_json_number(
     assert_problem(response, 422, field="path.ellipse.nodes")
 
 
-def test_the_workspace_png_of_a_robot_without_a_box_is_422(
-    client: TestClient, team: Team
-) -> None:
+def test_the_workspace_png_of_a_robot_without_a_box_is_422(client: TestClient, team: Team) -> None:
     body = copy.deepcopy(PAPER_BODY)
     body["name"] = "boxless"
     body.pop("workspace_box")

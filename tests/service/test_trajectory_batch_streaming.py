@@ -126,7 +126,8 @@ def _reference(robot_id: str, body: dict[str, Any]) -> dict[str, bytes]:
         {
             "paths": [
                 {
-                    "name": 'tab\tand "quotes", commas\nand é',
+                    # Control characters are refused in names (issue 23): quotes, commas, non-ASCII.
+                    "name": 'say "quotes", commas, and é',
                     "path": {"type": "ellipse", "nodes": 7},
                 }
             ]
