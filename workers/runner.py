@@ -116,7 +116,7 @@ def execute(
     longer queued (a duplicate message) or it waits for another job. Once it succeeded, the
     jobs that waited for it are put on the queue with ``enqueue`` (else the reaper finds them)."""
     try:
-        claim = repository.claim(db, job_id, worker or worker_name())
+        claim = repository.claim(db, job_id, worker or worker_name(), fair=settings.job_fair_claim)
     except OperationalError as error:
         reason = storage.storage_fault(error)
         if reason is None:
@@ -126,6 +126,16 @@ def execute(
         return "skipped"
     if claim is None:
         return "skipped"
+    if claim.job_id != job_id:
+        # A fairer job was claimed instead (another team's: repository.fairer_job); the one
+        # this message named stays queued and goes back on the queue (else a reaper's).
+        logger.info("job %s waits: job %s of a less served team goes first", job_id, claim.job_id)
+        if enqueue is not None:
+            try:
+                enqueue(job_id)
+            except Exception:
+                logger.exception("could not enqueue job %s again; a reaper will", job_id)
+        job_id = claim.job_id
     job = RunningJob(db, settings, claim)
     logger.info("job %s (%s) attempt %d started", job_id, claim.kind, claim.attempt)
     job.start()

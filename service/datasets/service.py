@@ -29,6 +29,7 @@ from service.db.engine import Database
 from service.db.tables import Dataset, Job, aware, new_id, utc_now
 from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
+from service.kit.compute import estimate_ik_seconds
 from service.kit.errors import Conflict, InvalidInput, NotFound
 from service.kit.pagination import PageParams
 from service.kit.security import Principal
@@ -188,6 +189,10 @@ def submit_generation(
         kind="dataset",
         params={"dataset_id": dataset_id, **spec},
         prepare=prepare,
+        # The IK of the points kept (the candidates drawn are more): for the team's quota.
+        estimated_seconds=estimate_ik_seconds(
+            body.n_train + body.n_check, robot.n_cables, body.cable_model, body.statics
+        ),
     )
     return job.id, dataset_id
 

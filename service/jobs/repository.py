@@ -27,7 +27,7 @@ from sqlalchemy import ColumnElement, and_, exists, func, or_, select, update
 from sqlalchemy.orm import Session, aliased
 
 from service.db.engine import Database
-from service.db.tables import TERMINAL_STATUSES, Job, JobArtifact, utc_now
+from service.db.tables import TERMINAL_STATUSES, Job, JobArtifact, Team, utc_now
 from service.jobs.context import Commit
 from service.kit.pagination import PageParams, paginate
 
@@ -53,6 +53,7 @@ def create(
     submitted_by: str | None,
     max_attempts: int,
     depends_on: str | None = None,
+    estimated_seconds: float | None = None,
 ) -> Job:
     now = utc_now()
     job = Job(
@@ -65,12 +66,30 @@ def create(
         cancel_requested=False,
         submitted_by=submitted_by,
         depends_on=depends_on,
+        estimated_seconds=estimated_seconds,
         created_at=now,
         enqueued_at=now,
     )
     session.add(job)
     session.flush()
     return job
+
+
+def lock_team(session: Session, team_id: str) -> None:
+    """Lock the team's row until the transaction ends (PostgreSQL; SQLite's write transactions
+    are serial already)."""
+    if session.get_bind().dialect.name != "sqlite":
+        session.execute(select(Team.id).where(Team.id == team_id).with_for_update())
+
+
+def queued_load(session: Session, team_id: str) -> tuple[int, float]:
+    """How many jobs the team has ``queued``, and their estimated seconds together."""
+    count, seconds = session.execute(
+        select(func.count(), func.coalesce(func.sum(Job.estimated_seconds), 0.0)).where(
+            Job.team_id == team_id, Job.status == "queued"
+        )
+    ).one()
+    return int(count), float(seconds)
 
 
 def by_id(session: Session, *, team_id: str, job_id: str) -> Job | None:
@@ -169,22 +188,61 @@ def ready_dependents(db: Database, job_id: str) -> list[str]:
         )
 
 
-def claim(db: Database, job_id: str, worker: str) -> Claim | None:
+def _claimable() -> ColumnElement[bool]:
+    return and_(
+        Job.status == "queued",
+        Job.cancel_requested.is_(False),
+        Job.attempts < Job.max_attempts,
+        _may_run(),
+    )
+
+
+def fairer_job(session: Session, job_id: str) -> str | None:
+    """A job to run instead of ``job_id``, for fairness across teams: if the team of
+    ``job_id`` (claimable) already runs jobs, the oldest claimable job of the team that runs
+    the fewest, provided that is fewer; None if ``job_id`` is as fair as any.
+
+    So one team's many queued jobs (or its long ones) do not hold every worker while another
+    team waits: each time a worker frees up, the least served team's oldest job goes first.
+    """
+    row = session.execute(select(Job.team_id).where(Job.id == job_id, _claimable())).one_or_none()
+    if row is None:
+        return None
+    running = (
+        select(Job.team_id, func.count().label("n"))
+        .where(Job.status == "running")
+        .group_by(Job.team_id)
+        .subquery()
+    )
+    mine = session.scalar(select(running.c.n).where(running.c.team_id == row.team_id)) or 0
+    if mine == 0:
+        return None  # no team runs fewer
+    load = func.coalesce(running.c.n, 0)
+    return session.scalar(
+        select(Job.id)
+        .outerjoin(running, running.c.team_id == Job.team_id)
+        .where(_claimable(), load < mine)
+        .order_by(load, Job.created_at, Job.id)
+        .limit(1)
+    )
+
+
+def claim(db: Database, job_id: str, worker: str, *, fair: bool = False) -> Claim | None:
     """Claim a queued job whose dependency (if any) succeeded; None if another worker won, the
     job is no longer queued, or it still waits (its dependency's end enqueues it again). A job
-    whose dependency failed or was cancelled is failed here, saying so."""
+    whose dependency failed or was cancelled is failed here, saying so.
+
+    With ``fair``, the claim may be of another job (:func:`fairer_job`): the returned
+    ``Claim.job_id`` says which, and ``job_id`` stays queued (the caller enqueues it again).
+    """
     lease = str(uuid.uuid4())
     now = utc_now()
     with db.write() as session:
+        if fair:
+            job_id = fairer_job(session, job_id) or job_id
         result = session.execute(
             update(Job)
-            .where(
-                Job.id == job_id,
-                Job.status == "queued",
-                Job.cancel_requested.is_(False),
-                Job.attempts < Job.max_attempts,
-                _may_run(),
-            )
+            .where(Job.id == job_id, _claimable())
             .values(
                 status="running",
                 lease=lease,

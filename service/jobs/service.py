@@ -14,7 +14,7 @@ from service.jobs import repository
 from service.jobs.queue import Enqueue
 from service.jobs.schemas import JOB_ID_LENGTH
 from service.kit import storage
-from service.kit.errors import Conflict, InvalidInput, NotFound, StorageFull
+from service.kit.errors import Conflict, InvalidInput, NotFound, ServiceError, StorageFull
 from service.kit.security import Principal
 from service.kit.settings import Settings
 
@@ -32,6 +32,7 @@ def submit(
     params: dict[str, Any],
     prepare: Prepare | None = None,
     depends_on: str | None = None,
+    estimated_seconds: float | None = None,
 ) -> Job:
     """Store a ``queued`` job (and whatever ``prepare`` adds in the same transaction, e.g. the
     dataset row it will fill), then enqueue its id. With ``depends_on`` (a job id) it runs only
@@ -39,8 +40,12 @@ def submit(
 
     If the queue is unreachable the job is still stored: a worker's reaper enqueues jobs that
     stayed queued for ``job_requeue_seconds``, so nothing is lost.
+
+    The team's quota on queued work is checked in the same transaction (:func:`check_quota`):
+    beyond it the job is not stored and the answer is 429.
     """
     with db.write() as session:
+        check_quota(session, settings, principal.team_id, estimated_seconds)
         job = repository.create(
             session,
             team_id=principal.team_id,
@@ -49,6 +54,7 @@ def submit(
             submitted_by=principal.key_id,
             max_attempts=settings.job_max_attempts,
             depends_on=depends_on,
+            estimated_seconds=estimated_seconds,
         )
         if prepare is not None:
             prepare(session, job)
@@ -69,6 +75,64 @@ def submit(
         logger.error("job %s: %s", job.id, message)
         raise StorageFull(f"job {job.id} could not be queued: {message}") from None
     return job
+
+
+class QuotaExceeded(ServiceError):
+    """The team already has as much queued work as its quota allows (429, Retry-After)."""
+
+    status = 429
+    slug = "job-quota-exceeded"
+    title = "The team's quota of queued jobs is used up"
+
+
+# A team at its quota is told to try again after this many seconds (a queued job of the team
+# is claimed, or cancelled, meanwhile).
+QUOTA_RETRY_AFTER_SECONDS = 30
+
+
+def _quota_error(setting: str, message: str, limit: float, current: float) -> QuotaExceeded:
+    return QuotaExceeded(
+        f"{message}; the quota is {setting} = {limit:g}. Wait for queued jobs to start (or "
+        "cancel some), then submit again",
+        errors=[
+            {
+                "loc": ["quota", setting],
+                "field": setting,
+                "message": message,
+                "type": "quota_exceeded",
+                "limit": limit,
+                "current": current,
+            }
+        ],
+        headers={"Retry-After": str(QUOTA_RETRY_AFTER_SECONDS)},
+    )
+
+
+def check_quota(
+    session: Session, settings: Settings, team_id: str, estimated_seconds: float | None
+) -> None:
+    """QuotaExceeded if the team has ``job_team_max_queued`` jobs queued, or if this job's
+    estimated seconds would take its queued jobs' sum beyond ``job_team_max_queued_seconds``
+    (a job alone may be larger: the quota bounds what waits, not one job's size). The team's
+    row is locked first (PostgreSQL), so that concurrent submissions count one after another."""
+    repository.lock_team(session, team_id)
+    count, seconds = repository.queued_load(session, team_id)
+    if count >= settings.job_team_max_queued:
+        raise _quota_error(
+            "CDPR_JOB_TEAM_MAX_QUEUED",
+            f"the team has {count} jobs queued",
+            settings.job_team_max_queued,
+            count,
+        )
+    extra = estimated_seconds or 0.0
+    if count and seconds + extra > settings.job_team_max_queued_seconds:
+        raise _quota_error(
+            "CDPR_JOB_TEAM_MAX_QUEUED_SECONDS",
+            f"the team's queued jobs are estimated at {seconds:.0f} s of compute and this one "
+            f"at {extra:.0f} s",
+            settings.job_team_max_queued_seconds,
+            seconds,
+        )
 
 
 def get(session: Session, principal: Principal, job_id: str) -> Job:

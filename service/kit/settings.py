@@ -167,6 +167,24 @@ class Settings(BaseSettings):
         "a larger `POST /models` is 422. Each job "
         "thread of a worker may use this much at once.",
     )
+    # -- rel-storage (issue 23): per-team quota on queued work --------------------------------
+    job_team_max_queued: int = Field(
+        default=50,
+        ge=1,
+        description="Jobs one team may have `queued` at once; one more is 429 (Retry-After).",
+    )
+    job_team_max_queued_seconds: float = Field(
+        default=4 * 3600.0,
+        gt=0,
+        description="Estimated compute seconds of one team's `queued` jobs together; a job that "
+        "would go beyond is 429 (a single job larger than this is accepted when the "
+        "team has nothing queued).",
+    )
+    job_fair_claim: bool = Field(
+        default=True,
+        description="A worker given a job of a team that already runs jobs claims instead the "
+        "oldest queued job of the team that runs the fewest, if that is fewer.",
+    )
 
     @cached_property
     def resolved_database_url(self) -> str:

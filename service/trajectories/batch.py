@@ -20,6 +20,7 @@ from service.db.tables import Job
 from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
 from service.kit import storage
+from service.kit.compute import estimate_fk_seconds, estimate_ik_seconds
 from service.kit.errors import PayloadTooLarge, field_name
 from service.kit.responses import dumps
 from service.kit.schemas import IKMethods, PlainName, StrictModel
@@ -197,7 +198,7 @@ def submit(
     """Check every path and pin the surrogate (so a bad batch is refused now), then store and
     enqueue the ``trajectory_batch`` job."""
     check_position_error(request.position_error, request.surrogate is not None)
-    build_paths(request, loaded.robot.n_cables)
+    nodes = sum(path.nodes.shape[0] for path in build_paths(request, loaded.robot.n_cables))
     with db.read_session() as session:
         request, pinned = pin_surrogate(session, principal, request, loaded.robot, surrogates)
     params: dict[str, Any] = {
@@ -205,7 +206,21 @@ def submit(
         "request": request.model_dump(mode="json"),
         "surrogate": pinned,
     }
-    return jobs.submit(db, settings, enqueue, principal, kind="trajectory_batch", params=params)
+    # What the per-team quota on queued work counts (the IK of every node; positioning
+    # error adds forward kinematics of each node per model).
+    m = loaded.robot.n_cables
+    estimate = estimate_ik_seconds(nodes, m, request.cable_model, request.statics) + len(
+        request.position_error
+    ) * estimate_fk_seconds(nodes, m)
+    return jobs.submit(
+        db,
+        settings,
+        enqueue,
+        principal,
+        kind="trajectory_batch",
+        params=params,
+        estimated_seconds=estimate,
+    )
 
 
 def names(request: TrajectoryBatchRequest) -> list[str]:
