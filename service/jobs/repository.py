@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any, Literal
 
-from sqlalchemy import ColumnElement, and_, exists, func, or_, select, update
+from sqlalchemy import ColumnElement, and_, delete, exists, func, or_, select, update
 from sqlalchemy.orm import Session, aliased
 
 from service.db.engine import Database
@@ -508,6 +508,29 @@ def artifact_bytes(
         if part is None:  # deleted meanwhile
             return
         yield bytes(part)
+
+
+def delete_artifacts(session: Session, job_id: str) -> tuple[int, int]:
+    """Delete a job's artifacts: (how many, their bytes)."""
+    found = artifacts(session, job_id)
+    session.execute(
+        delete(JobArtifact)
+        .where(JobArtifact.job_id == job_id)
+        .execution_options(synchronize_session=False)
+    )
+    return len(found), sum(size for _name, _type, size in found)
+
+
+def delete_job(session: Session, job_id: str) -> None:
+    """Delete a job row; its artifacts go with it (ON DELETE CASCADE)."""
+    session.execute(
+        delete(JobArtifact)
+        .where(JobArtifact.job_id == job_id)
+        .execution_options(synchronize_session=False)
+    )
+    session.execute(
+        delete(Job).where(Job.id == job_id).execution_options(synchronize_session=False)
+    )
 
 
 def _rowcount(result: Any) -> int:

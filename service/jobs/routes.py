@@ -9,7 +9,14 @@ from starlette.responses import StreamingResponse
 
 from service.db.deps import DatabaseDep, SessionDep, WriteSessionDep
 from service.jobs import repository, service
-from service.jobs.schemas import JOB_ID_PATTERN, JobKind, JobList, JobPublic, JobStatus
+from service.jobs.schemas import (
+    JOB_FULL_ID_PATTERN,
+    JOB_ID_PATTERN,
+    JobKind,
+    JobList,
+    JobPublic,
+    JobStatus,
+)
 from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.errors import NotFound
 from service.kit.pagination import Page
@@ -67,6 +74,47 @@ def cancel_job(
     the next epoch) and then reads `cancelled`."""
     job = service.cancel(session, principal, job_id)
     return FastJSONResponse(service.to_public(job), status_code=202)
+
+
+FullJobId = Annotated[
+    str,
+    Path(pattern=JOB_FULL_ID_PATTERN, description="The job's full id (UUID): no prefix here"),
+]
+
+
+@router.delete(
+    "/{job_id}",
+    responses={
+        **problem_responses(401, 403, 404, 422),
+        200: {"description": "Deleted: the artifacts and bytes freed"},
+        409: {"description": "Not a trajectory batch (problem+json)"},
+    },
+)
+def delete_job(
+    job_id: FullJobId, principal: WritePrincipal, session: WriteSessionDep
+) -> FastJSONResponse:
+    """Delete a trajectory batch and its artifacts. A queued batch never runs; a running one
+    stops at its next check and stores nothing. Datasets' and models' jobs are not deleted
+    this way (409)."""
+    count, size = service.delete(session, principal, job_id)
+    return FastJSONResponse({"id": job_id, "artifacts_deleted": count, "bytes_freed": size})
+
+
+@router.delete(
+    "/{job_id}/artifacts",
+    responses={
+        **problem_responses(401, 403, 404, 422),
+        200: {"description": "Deleted: the artifacts and bytes freed"},
+        409: {"description": "The job has not ended (problem+json)"},
+    },
+)
+def delete_artifacts(
+    job_id: FullJobId, principal: WritePrincipal, session: WriteSessionDep
+) -> FastJSONResponse:
+    """Delete the artifacts of an ended job (the job stays; its `result.artifacts` is then
+    empty), freeing their storage."""
+    count, size = service.delete_artifacts(session, principal, job_id)
+    return FastJSONResponse({"id": job_id, "artifacts_deleted": count, "bytes_freed": size})
 
 
 @router.get("/{job_id}/artifacts", responses=problem_responses(401, 403, 404, 422))

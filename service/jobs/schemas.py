@@ -19,6 +19,7 @@ JOB_ID_LENGTH = 36
 MIN_PREFIX = 8
 # A full id, or a unique prefix of at least MIN_PREFIX characters (the dashboard shows 8).
 JOB_ID_PATTERN = r"^[0-9a-fA-F-]{8,36}$"
+JOB_FULL_ID_PATTERN = r"^[0-9a-fA-F-]{36}$"
 
 
 class JobPublic(BaseModel):

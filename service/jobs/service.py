@@ -168,6 +168,46 @@ def cancel(session: Session, principal: Principal, job_id: str) -> Job:
     return job
 
 
+# The one kind whose job a client deletes itself: a dataset's or a model version's job is part
+# of that resource's history (removed with it).
+DELETABLE_KINDS = frozenset({"trajectory_batch"})
+
+
+def delete(session: Session, principal: Principal, job_id: str) -> tuple[int, int]:
+    """Delete a trajectory batch: its job row and its artifacts, (artifacts, bytes) freed. A
+    queued batch never runs; a running one loses its lease, so its worker stops at its next
+    check (or heartbeat) and stores nothing."""
+    job = get(session, principal, job_id)
+    if job.kind not in DELETABLE_KINDS:
+        raise Conflict(
+            f"job {job.id!r} is a {job.kind} job: only trajectory batches are deleted this way "
+            "(a dataset's or a model's job belongs to that dataset or model)"
+        )
+    freed = repository.delete_artifacts(session, job.id)
+    repository.delete_job(session, job.id)
+    session.commit()
+    logger.info(
+        "job %s (%s, %s) deleted with %d artifact(s)", job.id, job.kind, job.status, freed[0]
+    )
+    return freed
+
+
+def delete_artifacts(session: Session, principal: Principal, job_id: str) -> tuple[int, int]:
+    """Delete an ended job's artifacts (the job stays, its result's `artifacts` emptied):
+    (artifacts, bytes) freed. A queued or running job has none yet: 409."""
+    job = get(session, principal, job_id)
+    if job.status not in ("succeeded", "failed", "cancelled"):
+        raise Conflict(
+            f"job {job.id!r} is {job.status}: it stores its artifacts when it succeeds; cancel "
+            "it, or delete the batch (`DELETE /api/v1/jobs/{job_id}`)"
+        )
+    freed = repository.delete_artifacts(session, job.id)
+    if isinstance(job.result, dict) and "artifacts" in job.result:
+        job.result = {**job.result, "artifacts": {}}
+    session.commit()
+    return freed
+
+
 def to_public(job: Job, *, params: bool = True) -> dict[str, Any]:
     """The job resource; ``params=False`` (lists) leaves out what was asked, which can be a
     whole request body (a batch's explicit nodes)."""
