@@ -1,6 +1,10 @@
 """Property-based checks over the app's own OpenAPI schema: no input produces a 500, and every
 answer conforms to the schema (status codes, media types, bodies). Bounded: a few dozen
-examples per operation, so the suite stays fast."""
+examples per operation, so the suite stays fast.
+
+The examples are derandomized (drawn from a seed fixed by the test), so that with
+CDPR_TEST_POSTGRES_URL set the very same cases are replayed against SQLite and PostgreSQL
+(issue 23: PostgreSQL-only 500s such as jsonb's big integers or a NUL in stored text)."""
 
 from __future__ import annotations
 
@@ -64,7 +68,13 @@ def _app_on_test_database(make_client: Callable[..., TestClient]) -> None:
 
 
 @schema.parametrize()
-@settings(max_examples=MAX_EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(
+    max_examples=MAX_EXAMPLES,
+    deadline=None,
+    suppress_health_check=list(HealthCheck),
+    derandomize=True,
+    database=None,
+)
 def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
     positive = case.meta is None or case.meta.generation.mode == GenerationMode.POSITIVE
     real_robot = zlib.crc32(repr(case.body).encode()) % 2 == 1
