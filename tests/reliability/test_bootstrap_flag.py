@@ -11,7 +11,7 @@ from starlette.testclient import TestClient
 from service.db.engine import Database
 from service.keys import repository
 from service.keys import service as keys_service
-from service.kit.security import generate_token
+from service.kit.security import generate_token, hash_token
 
 
 def me(client: TestClient, token: str) -> int:
@@ -49,3 +49,9 @@ def test_a_key_labelled_like_the_bootstrap_key_survives_a_rotation(
         env_keys = repository.active_bootstrap_keys(session, kind=keys_service.BOOTSTRAP_ENV)
         generated = repository.active_bootstrap_keys(session, kind=keys_service.BOOTSTRAP_GENERATED)
     assert len(env_keys) == 1 and len(generated) == 1
+    # Leave team `default` as other tests expect it: the two lookalikes revoked.
+    for token in (lookalike, generated_lookalike):
+        with database.read_session() as session:
+            key = repository.key_by_hash(session, hash_token(token))
+        assert key is not None
+        keys_service.revoke_any_key(database, key.id)

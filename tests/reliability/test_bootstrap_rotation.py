@@ -26,14 +26,9 @@ def me(client: TestClient, token: str) -> int:
 
 
 def active_bootstrap_keys(database: Database) -> int:
+    # By the flag (issue 23): a key that merely carries the bootstrap label is not one.
     with database.read_session() as session:
-        team = repository.team_by_name(session, keys_service.DEFAULT_TEAM)
-        assert team is not None
-        return len(
-            repository.active_keys_with_label(
-                session, team_id=team.id, label=keys_service.BOOTSTRAP_LABEL
-            )
-        )
+        return len(repository.active_bootstrap_keys(session, kind=keys_service.BOOTSTRAP_ENV))
 
 
 def test_a_new_bootstrap_token_replaces_the_old_one(
