@@ -23,6 +23,7 @@ from service.datasets.schemas import (
 from service.datasets.upload import file_name
 from service.db.deps import DatabaseDep, SessionDep
 from service.jobs.deps import EnqueueDep
+from service.jobs.schemas import QUOTA_RESPONSES
 from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.deps import SettingsDep
 from service.kit.errors import InvalidInput, UnsupportedMediaType
@@ -96,7 +97,7 @@ _UPLOAD_BODY = {
     "/robots/{robot_id}/datasets",
     status_code=202,
     response_model=DatasetSubmitted,
-    responses=problem_responses(400, 401, 403, 404, 422),
+    responses={**problem_responses(400, 401, 403, 404, 422), **QUOTA_RESPONSES},
 )
 def generate_dataset(
     body: DatasetCreate,

@@ -69,3 +69,15 @@ class JobList(BaseModel):
 
 class JobSubmitted(BaseModel):
     job_id: str = Field(description="The job: poll `GET /api/v1/jobs/{job_id}`")
+
+
+# The answer of a job submission beyond the team's quota on queued work (jobs/service.py).
+QUOTA_RESPONSES: dict[int | str, dict[str, Any]] = {
+    429: {
+        "description": "The team's quota of queued jobs (or of their estimated compute) is "
+        "used up: `errors[0].field` names it; Retry-After says when to try again (problem+json)",
+        "content": {
+            "application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}
+        },
+    }
+}

@@ -10,6 +10,7 @@ from starlette.responses import Response
 
 from service.db.deps import DatabaseDep, SessionDep, WriteSessionDep
 from service.jobs.deps import EnqueueDep
+from service.jobs.schemas import QUOTA_RESPONSES
 from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.deps import SettingsDep
 from service.kit.pagination import Page
@@ -57,7 +58,7 @@ _WRITE = {**problem_responses(400, 401, 403, 404, 422), **_CONFLICT}
     "",
     status_code=202,
     response_model=ModelSubmitted,
-    responses={**problem_responses(400, 401, 403, 404, 413, 422), **_CONFLICT},
+    responses={**problem_responses(400, 401, 403, 404, 413, 422), **_CONFLICT, **QUOTA_RESPONSES},
 )
 def train_model(
     body: ModelCreate,

@@ -7,7 +7,7 @@ from starlette.concurrency import run_in_threadpool
 
 from service.db.deps import DatabaseDep
 from service.jobs.deps import EnqueueDep
-from service.jobs.schemas import JobSubmitted
+from service.jobs.schemas import QUOTA_RESPONSES, JobSubmitted
 from service.keys.deps import AuthenticatedRoute, WritePrincipal
 from service.kit.deps import SettingsDep
 from service.kit.responses import FastJSONResponse, problem_responses
@@ -22,7 +22,7 @@ router = APIRouter(prefix="/api/v1/robots", tags=["trajectories"], route_class=A
     "/{robot_id}/trajectories/batches",
     status_code=202,
     response_model=JobSubmitted,
-    responses=problem_responses(400, 401, 403, 404, 413, 422),
+    responses={**problem_responses(400, 401, 403, 404, 413, 422), **QUOTA_RESPONSES},
 )
 async def submit_batch(
     body: batch.TrajectoryBatchRequest,
