@@ -238,21 +238,25 @@ def claim(db: Database, job_id: str, worker: str, *, fair: bool = False) -> Clai
     lease = str(uuid.uuid4())
     now = utc_now()
     with db.write() as session:
-        if fair:
-            job_id = fairer_job(session, job_id) or job_id
-        result = session.execute(
-            update(Job)
-            .where(Job.id == job_id, _claimable())
-            .values(
-                status="running",
-                lease=lease,
-                worker=worker[:128],
-                attempts=Job.attempts + 1,
-                heartbeat_at=now,
-                started_at=func.coalesce(Job.started_at, now),
+        named = job_id
+        # The fairer job first; if another worker took it meanwhile, the job named.
+        candidates = [found] if fair and (found := fairer_job(session, named)) else []
+        for job_id in [*candidates, named]:  # the one claimed is used below
+            result = session.execute(
+                update(Job)
+                .where(Job.id == job_id, _claimable())
+                .values(
+                    status="running",
+                    lease=lease,
+                    worker=worker[:128],
+                    attempts=Job.attempts + 1,
+                    heartbeat_at=now,
+                    started_at=func.coalesce(Job.started_at, now),
+                )
+                .execution_options(synchronize_session=False)
             )
-            .execution_options(synchronize_session=False)
-        )
+            if _rowcount(result) == 1:
+                break
         if _rowcount(result) != 1:
             dependency = session.scalar(
                 select(Job.depends_on).where(
