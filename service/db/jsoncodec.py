@@ -80,13 +80,14 @@ def dumps(value: Any) -> str:
     return dumps_bytes(value).decode("utf-8")
 
 
-def loads(text: str | bytes) -> Any:
+def loads(text: str | bytes | memoryview) -> Any:
     """Parsed JSON; integers beyond 64 bits become floats (see the module docstring)."""
     try:
         return orjson.loads(text)
     except orjson.JSONDecodeError:
         # NaN or Infinity (written by json.dumps before this codec), or a lone surrogate.
-        return json.loads(text, parse_int=_int_or_float)
+        data = bytes(text) if isinstance(text, memoryview) else text
+        return json.loads(data, parse_int=_int_or_float)
 
 
 def _int_or_float(text: str) -> int | float:
