@@ -2,19 +2,22 @@
 answer conforms to the schema (status codes, media types, bodies). Bounded: a few dozen
 examples per operation, so the suite stays fast.
 
-The examples are derandomized (drawn from a seed fixed by the test), so that with
-CDPR_TEST_POSTGRES_URL set the very same cases are replayed against SQLite and PostgreSQL
-(issue 23: PostgreSQL-only 500s such as jsonb's big integers or a NUL in stored text)."""
+The examples are drawn from one seed per run (random, or CDPR_SCHEMATHESIS_SEED to replay a
+run; printed in the header), so that with CDPR_TEST_POSTGRES_URL set the very same cases are
+replayed against SQLite and PostgreSQL (issue 23: PostgreSQL-only 500s such as jsonb's big
+integers or a NUL in stored text), while each run still draws new ones."""
 
 from __future__ import annotations
 
+import os
+import random
 import zlib
 from collections.abc import Callable
 from typing import Any
 
 import pytest
 import schemathesis
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, seed, settings
 from schemathesis.generation import GenerationMode
 from schemathesis.specs.openapi.checks import positive_data_acceptance
 from starlette.testclient import TestClient
@@ -24,6 +27,8 @@ from service.app import create_app
 from service.kit.settings import Settings
 
 MAX_EXAMPLES = 40
+# One seed for the run: the same cases for every backend (see the module docstring).
+RUN_SEED = int(os.environ.get("CDPR_SCHEMATHESIS_SEED") or random.SystemRandom().randrange(2**32))
 TOKEN = "cdpr_schemathesis-bootstrap-token-0123456789"
 
 
@@ -72,9 +77,9 @@ def _app_on_test_database(make_client: Callable[..., TestClient]) -> None:
     max_examples=MAX_EXAMPLES,
     deadline=None,
     suppress_health_check=list(HealthCheck),
-    derandomize=True,
     database=None,
 )
+@seed(RUN_SEED)
 def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
     positive = case.meta is None or case.meta.generation.mode == GenerationMode.POSITIVE
     real_robot = zlib.crc32(repr(case.body).encode()) % 2 == 1
@@ -108,4 +113,8 @@ def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
         # robot a case names (one schemathesis created) has a workspace box to sample or grid:
         # checked in test_datasets.py, test_robots.py and test_models.py.
         excluded.append(positive_data_acceptance)
-    case.call_and_validate(excluded_checks=excluded)
+    try:
+        case.call_and_validate(excluded_checks=excluded)
+    except Exception as error:
+        error.add_note(f"replay the run's cases with CDPR_SCHEMATHESIS_SEED={RUN_SEED}")
+        raise
