@@ -4,6 +4,7 @@ JSON artifacts of the job (``GET /api/v1/jobs/{job_id}/artifacts/{name}``)."""
 from __future__ import annotations
 
 import csv
+import logging
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path as FilePath
@@ -42,6 +43,7 @@ from service.trajectories.schemas import (
 )
 from service.trajectories.service import build_path, check_position_error
 
+logger = logging.getLogger("service.trajectories")
 MAX_BATCH_PATHS = 1000
 # Results are stored as one CSV and one JSON artifact of about 120 bytes each per node and
 # cable: 2,000,000 node-cables (500,000 nodes of 4 cables) make about 0.5 GB in all.
@@ -316,12 +318,24 @@ class _Utf8Sink:
         return len(text)
 
 
-def temp_dir(settings: Settings) -> FilePath:
+def temp_dir(settings: Settings) -> FilePath | None:
     """Where a batch's artifact files are written before they are stored: under the data
     directory (``tmp``, private), so that a full disk there is the storage's fault the jobs
-    handle (``waiting_for_storage``), never the system's temporary directory."""
+    handle (``waiting_for_storage``), not the system's temporary directory. None (the system's,
+    with a warning) only if the data directory cannot be written for another reason than a
+    full disk (a read-only working directory of a worker)."""
     directory = settings.data_dir / "tmp"
-    storage.private_dir(directory)
+    try:
+        storage.private_dir(directory)
+    except OSError as error:
+        if storage.storage_fault(error) is not None:
+            raise
+        logger.warning(
+            "batch files go to the system's temporary directory: %s cannot be used (%s)",
+            directory,
+            error,
+        )
+        return None
     return directory
 
 

@@ -47,7 +47,7 @@ def evaluate_batch(ctx: JobContext) -> Commit:
         ctx,
         0.0,
         lambda: batch.ArtifactWriter(
-            robot_id, request, robot.n_cables, directory=str(batch.temp_dir(ctx.settings))
+            robot_id, request, robot.n_cables, directory=_as_text(batch.temp_dir(ctx.settings))
         ),
     )
     try:
@@ -92,6 +92,10 @@ def evaluate_batch(ctx: JobContext) -> Commit:
         }
 
     return commit
+
+
+def _as_text(path: Any) -> str | None:
+    return None if path is None else str(path)
 
 
 # While the disk of the data directory is full, a batch tries to write again this often.
