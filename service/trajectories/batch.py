@@ -4,9 +4,10 @@ JSON artifacts of the job (``GET /api/v1/jobs/{job_id}/artifacts/{name}``)."""
 from __future__ import annotations
 
 import csv
-import io
+import logging
 import tempfile
 from collections.abc import Sequence
+from pathlib import Path as FilePath
 from typing import IO, Annotated, Any
 
 import numpy as np
@@ -19,9 +20,11 @@ from service.db.engine import Database
 from service.db.tables import Job
 from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
+from service.kit import storage
+from service.kit.compute import estimate_fk_seconds, estimate_ik_seconds
 from service.kit.errors import PayloadTooLarge, field_name
 from service.kit.responses import dumps
-from service.kit.schemas import IKMethods, StrictModel
+from service.kit.schemas import IKMethods, PlainName, StrictModel
 from service.kit.security import Principal
 from service.kit.settings import Settings
 from service.models.schemas import (
@@ -40,6 +43,7 @@ from service.trajectories.schemas import (
 )
 from service.trajectories.service import build_path, check_position_error
 
+logger = logging.getLogger("service.trajectories")
 MAX_BATCH_PATHS = 1000
 # Results are stored as one CSV and one JSON artifact of about 120 bytes each per node and
 # cable: 2,000,000 node-cables (500,000 nodes of 4 cables) make about 0.5 GB in all.
@@ -49,8 +53,10 @@ ARTIFACTS = {"results.json": "application/json", "results.csv": "text/csv"}
 
 
 class BatchPath(StrictModel):
-    name: str | None = Field(
-        default=None, max_length=128, description="Shown in the results (default: `path-<index>`)"
+    name: PlainName | None = Field(
+        default=None,
+        max_length=128,
+        description="Shown in the results (default: `path-<index>`); no control characters",
     )
     path: PathSpec = Field(
         description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "
@@ -194,7 +200,7 @@ def submit(
     """Check every path and pin the surrogate (so a bad batch is refused now), then store and
     enqueue the ``trajectory_batch`` job."""
     check_position_error(request.position_error, request.surrogate is not None)
-    build_paths(request, loaded.robot.n_cables)
+    nodes = sum(path.nodes.shape[0] for path in build_paths(request, loaded.robot.n_cables))
     with db.read_session() as session:
         request, pinned = pin_surrogate(session, principal, request, loaded.robot, surrogates)
     params: dict[str, Any] = {
@@ -202,7 +208,21 @@ def submit(
         "request": request.model_dump(mode="json"),
         "surrogate": pinned,
     }
-    return jobs.submit(db, settings, enqueue, principal, kind="trajectory_batch", params=params)
+    # What the per-team quota on queued work counts (the IK of every node; positioning
+    # error adds forward kinematics of each node per model).
+    m = loaded.robot.n_cables
+    estimate = estimate_ik_seconds(nodes, m, request.cable_model, request.statics) + len(
+        request.position_error
+    ) * estimate_fk_seconds(nodes, m)
+    return jobs.submit(
+        db,
+        settings,
+        enqueue,
+        principal,
+        kind="trajectory_batch",
+        params=params,
+        estimated_seconds=estimate,
+    )
 
 
 def names(request: TrajectoryBatchRequest) -> list[str]:
@@ -286,13 +306,47 @@ def json_path(
     return dumps({"name": name, **columns(result, robot_id, single(request, index))})
 
 
+class _Utf8Sink:
+    """What ``csv.writer`` writes to: each row encoded straight into the binary file (no text
+    layer holding bytes of its own, so that a failed write can be undone by :meth:`rewind`)."""
+
+    def __init__(self, file: IO[bytes]) -> None:
+        self.file = file
+
+    def write(self, text: str) -> int:
+        self.file.write(text.encode("utf-8"))
+        return len(text)
+
+
+def temp_dir(settings: Settings) -> FilePath | None:
+    """Where a batch's artifact files are written before they are stored: under the data
+    directory (``tmp``, private), so that a full disk there is the storage's fault the jobs
+    handle (``waiting_for_storage``), not the system's temporary directory. None (the system's,
+    with a warning) only if the data directory cannot be written for another reason than a
+    full disk (a read-only working directory of a worker)."""
+    directory = settings.data_dir / "tmp"
+    try:
+        storage.private_dir(directory)
+    except OSError as error:
+        if storage.storage_fault(error) is not None:
+            raise
+        logger.warning(
+            "batch files go to the system's temporary directory: %s cannot be used (%s)",
+            directory,
+            error,
+        )
+        return None
+    return directory
+
+
 class ArtifactWriter:
     """``results.csv`` and ``results.json`` written path by path into temporary files, so that
     a batch's memory holds one path's evaluation at a time, never the whole text.
 
     The bytes equal those of building both in memory (one ``csv.writer``, one
     ``dumps({"robot_id": …, "paths": [...]})``): the JSON is written as its opening, each
-    path's object, commas, and its closing.
+    path's object, commas, and its closing. :meth:`mark` and :meth:`rewind` undo a path whose
+    writing failed (a full disk), so it can be written again once there is space.
     """
 
     def __init__(
@@ -303,18 +357,32 @@ class ArtifactWriter:
         directory: str | None = None,
     ) -> None:
         self.request, self.robot_id, self.n_cables = request, robot_id, n_cables
-        self.files: dict[str, IO[bytes]] = {
-            name: tempfile.TemporaryFile(prefix="cdpr-batch-", dir=directory) for name in ARTIFACTS
-        }
-        # newline="": the csv module's "\n" rows are written as they are.
-        self._text = io.TextIOWrapper(
-            self.files["results.csv"], encoding="utf-8", newline="", write_through=True
-        )
-        self._csv = csv.writer(self._text, lineterminator="\n")
-        self._csv.writerow(csv_header(n_cables, request.position_error))
-        self.files["results.json"].write(b'{"robot_id":' + dumps(robot_id) + b',"paths":[')
+        self.files: dict[str, IO[bytes]] = {}
+        try:
+            for name in ARTIFACTS:
+                self.files[name] = tempfile.TemporaryFile(prefix="cdpr-batch-", dir=directory)
+            self._csv = csv.writer(_Utf8Sink(self.files["results.csv"]), lineterminator="\n")
+            self._csv.writerow(csv_header(n_cables, request.position_error))
+            self.files["results.json"].write(b'{"robot_id":' + dumps(robot_id) + b',"paths":[')
+        except BaseException:
+            self.close()
+            raise
         self._paths = 0
-        self._detached = False
+
+    def mark(self) -> tuple[int, dict[str, int]]:
+        """Where the files end now (written through to the disk: raises on a full disk)."""
+        for file in self.files.values():
+            file.flush()
+        return self._paths, {name: file.tell() for name, file in self.files.items()}
+
+    def rewind(self, mark: tuple[int, dict[str, int]]) -> None:
+        """Cut the files back to ``mark`` (what a failed :meth:`add` left is dropped)."""
+        paths, ends = mark
+        for name, file in self.files.items():
+            file.flush()
+            file.seek(ends[name])
+            file.truncate()
+        self._paths = paths
 
     def add(self, index: int, name: str, result: TrajectoryEvaluation) -> None:
         write_csv_rows(self._csv, index, name, result, self.n_cables)
@@ -324,20 +392,19 @@ class ArtifactWriter:
         out.write(json_path(self.robot_id, self.request, index, name, result))
         self._paths += 1
 
-    def finish(self) -> dict[str, IO[bytes]]:
-        """The files, complete and rewound (the text layer let go of, so that the files
-        outlive this writer)."""
-        self._text.detach()
-        self._detached = True
+    def end(self) -> None:
+        """Write the JSON's closing and everything through to the disk."""
         self.files["results.json"].write(b"]}")
         for file in self.files.values():
             file.flush()
+
+    def finish(self) -> dict[str, IO[bytes]]:
+        """The files, complete (:meth:`end`) and rewound."""
+        self.end()
+        for file in self.files.values():
             file.seek(0)
         return self.files
 
     def close(self) -> None:
-        if not self._detached:
-            self._text.detach()
-            self._detached = True
         for file in self.files.values():
             file.close()
