@@ -7,7 +7,7 @@ here, once (what the label rule found before), so a rotation right after the upg
 revokes the previous bootstrap key; from then on only the flag counts.
 
 Revision ID: 0005
-Revises: 0003
+Revises: 0004
 Create Date: 2026-12-24
 """
 
@@ -17,7 +17,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision = "0005"
-down_revision = "0003"
+down_revision = "0004"
 branch_labels = None
 depends_on = None
 
