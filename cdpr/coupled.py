@@ -31,6 +31,7 @@ from cdpr.bounded import (
     STATUS_OK,
     BoundedProblem,
     closed_form,
+    full_rank_rows,
     null_vector_3x4,
     slsqp,
     solve_bounded,
@@ -329,22 +330,27 @@ def _interior_minimum(
     def on_curve(t: FloatArray, H: FloatArray) -> tuple[FloatArray, FloatArray, np.ndarray]:
         """The equilibrium point with direction . (H - end_a) = t, and the sum's slope there."""
         ok = np.ones(idx.size, dtype=bool)
+        singular = np.zeros(idx.size, dtype=bool)
         for _ in range(30):
             lin = problem.linearise(idx, H)
             system = np.concatenate([lin.matrix, direction[:, None, :]], axis=1)
             rhs = np.concatenate(
                 [lin.rhs, (t + np.einsum("nj,nj->n", direction, end_a))[:, None]], axis=1
             )
-            H_new = np.linalg.solve(system, rhs[..., None])[..., 0]
-            moved = np.max(np.abs(H_new - H) / (1.0 + np.abs(H)), axis=1)
+            H_new, solvable = _solve_rows(system, rhs)
+            # A singular system (a slack cable, no curve through the point) fails that pose
+            # only: it keeps its H and goes to the fallback.
+            singular |= ~solvable
+            H_new = np.where(singular[:, None], H, H_new)
+            moved = np.where(singular, 0.0, np.max(np.abs(H_new - H) / (1.0 + np.abs(H)), axis=1))
             H = H_new
-            ok = lin.converged & np.all(H > 0, axis=1)
+            ok = lin.converged & np.all(H > 0, axis=1) & ~singular
             if np.all(moved <= RTOL):
                 break
         lin = problem.linearise(idx, H)
         null, _ = null_vector_3x4(lin.matrix)
         slope = np.einsum("nj,nj->n", lin.slope, null) / np.einsum("nj,nj->n", direction, null)
-        return H, slope, ok & lin.converged
+        return H, slope, ok & lin.converged & ~singular
 
     t_lo = np.zeros(idx.size)
     t_hi = span.copy()
@@ -375,6 +381,17 @@ def _interior_minimum(
     # Only a bracketed, settled search found the minimum; the others go to the fallback.
     ok = settled & np.all(np.isfinite(H), axis=1) & np.all(H > 0, axis=1)
     return H, ok
+
+
+def _solve_rows(system: FloatArray, rhs: FloatArray) -> tuple[FloatArray, np.ndarray]:
+    """x (k, n) with system x = rhs for a (k, n, n) stack, and which rows could be solved:
+    a singular or non-finite row gives NaN and False instead of raising for the whole stack."""
+    eye = np.eye(system.shape[-1])
+    usable = np.all(np.isfinite(system), axis=(1, 2)) & np.all(np.isfinite(rhs), axis=1)
+    usable &= full_rank_rows(np.where(usable[:, None, None], system, eye))
+    safe = np.where(usable[:, None, None], system, eye)
+    x = np.linalg.solve(safe, np.where(usable[:, None], rhs, 0.0)[..., None])[..., 0]
+    return np.where(usable[:, None], x, np.nan), usable
 
 
 def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[FloatArray, np.ndarray]:
