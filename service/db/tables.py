@@ -87,6 +87,9 @@ class RobotRevision(Base):
     revision: Mapped[int]
     config: Mapped[dict[str, Any]] = mapped_column(JSONType)
     created_at: Mapped[datetime] = mapped_column(default=utc_now)
+    # Set (on every revision of the name) by DELETE /robots/{robot}: hidden from lists, no
+    # new work (migration 0006).
+    archived_at: Mapped[datetime | None] = mapped_column(default=None)
 
 
 JOB_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")

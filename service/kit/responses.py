@@ -28,6 +28,7 @@ def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
         401: "Missing or invalid token (problem+json)",
         403: "Token scope too low (problem+json)",
         404: "Not found, or another team's (problem+json)",
+        409: "Conflict: e.g. the robot is archived (problem+json)",
         408: "The request body stalled past CDPR_BODY_TIMEOUT_SECONDS (problem+json)",
         413: "Request too large (problem+json)",
         415: "The body is not sent as `Content-Type: application/json` (problem+json)",

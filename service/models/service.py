@@ -269,6 +269,7 @@ def submit_training(
     (``depends_on``) and fails, saying so, if that job fails or is cancelled."""
     with db.read_session() as session:
         robot = robots.resolve(session, principal, body.robot_id)
+        robots.require_active(robot.name, robot.archived_at)
         dataset, making = training_dataset(session, principal, body.dataset_id, robot)
         check_model_robot(session, principal, body.name, robot.name)
         check_training_memory(settings, body.anfis, dataset)

@@ -10,7 +10,7 @@ from service.db.deps import database_of
 from service.keys.deps import ReadPrincipal
 from service.kit.security import Principal
 from service.robots.schemas import RobotRef
-from service.robots.service import LoadedRobot, RobotCache, load_for_request
+from service.robots.service import LoadedRobot, RobotCache, load_for_request, require_active
 
 
 def robot_cache_of(request: Request) -> RobotCache:
@@ -20,10 +20,13 @@ def robot_cache_of(request: Request) -> RobotCache:
 
 async def load_robot(request: Request, principal: Principal, reference: str) -> LoadedRobot:
     """The caller's robot revision (from the app's cache, else the database); 404 if the
-    team has none of that reference."""
-    return await load_for_request(
+    team has none of that reference, 409 if it is archived (every user of this takes new
+    work: solves, datasets, paths)."""
+    loaded = await load_for_request(
         database_of(request), robot_cache_of(request), principal, reference
     )
+    require_active(loaded.robot.name, loaded.archived_at)
+    return loaded
 
 
 async def get_robot(robot_id: RobotRef, principal: ReadPrincipal, request: Request) -> LoadedRobot:

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from datetime import datetime
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from service.db.tables import RobotRevision, Team
@@ -54,12 +55,41 @@ def add(
     return row
 
 
+def archive_name(session: Session, *, team_id: str, name: str, when: datetime) -> list[str]:
+    """Mark every revision of ``name`` archived at ``when`` (those not archived yet); their ids."""
+    ids = list(
+        session.scalars(
+            select(RobotRevision.id).where(
+                RobotRevision.team_id == team_id, RobotRevision.name == name
+            )
+        )
+    )
+    session.execute(
+        update(RobotRevision)
+        .where(
+            RobotRevision.team_id == team_id,
+            RobotRevision.name == name,
+            RobotRevision.archived_at.is_(None),
+        )
+        .values(archived_at=when)
+    )
+    return ids
+
+
 def page(
-    session: Session, *, team_id: str, name: str | None, page: PageParams
+    session: Session,
+    *,
+    team_id: str,
+    name: str | None,
+    page: PageParams,
+    archived: bool = False,
 ) -> tuple[list[RobotRevision], int]:
-    """All revisions of ``name``, or else the latest revision of every name."""
+    """All revisions of ``name``, or else the latest revision of every name; archived robots
+    only with ``archived`` (a name's revisions are archived together)."""
     if name is not None:
         condition = (RobotRevision.team_id == team_id) & (RobotRevision.name == name)
+        if not archived:
+            condition = condition & RobotRevision.archived_at.is_(None)
         query = select(RobotRevision).where(condition).order_by(RobotRevision.revision)
     else:
         latest = (
@@ -78,4 +108,6 @@ def page(
             .where(RobotRevision.team_id == team_id)
             .order_by(RobotRevision.name)
         )
+        if not archived:
+            query = query.where(RobotRevision.archived_at.is_(None))
     return paginate(session, query, page)

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
-from fastapi import APIRouter, Path, Query
+from fastapi import APIRouter, Body, Path, Query, Request
 
 from service.db.deps import SessionDep, WriteSessionDep
 from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.robots import service
+from service.robots.deps import robot_cache_of
 from service.robots.schemas import (
     NAME_PATTERN,
     RobotCreate,
@@ -20,6 +21,10 @@ from service.robots.schemas import (
     RobotRef,
 )
 
+PATCH_DESCRIPTION = (
+    "A JSON merge patch of the latest revision (RFC 7386): the fields given replace theirs "
+    "(objects are merged, null removes an optional field)"
+)
 router = APIRouter(prefix="/api/v1/robots", tags=["robots"], route_class=AuthenticatedRoute)
 
 
@@ -32,10 +37,17 @@ router = APIRouter(prefix="/api/v1/robots", tags=["robots"], route_class=Authent
 def create_robot(
     body: RobotCreate, principal: WritePrincipal, session: WriteSessionDep
 ) -> FastJSONResponse:
-    """Store a configuration; an existing `name` gets its next revision."""
+    """Store a configuration; an existing `name` gets its next revision. The physics checks
+    answer 422 naming the field for what cannot be (a cable too heavy to hold its own weight
+    at tau_max, a box outside the frame, a load beyond the cables) and list what is merely
+    unusual in `warnings` (docs/physics.md, Plausibility checks)."""
     robot = service.build_robot(body)
+    warnings = service.check_physics(robot)
+    existing = service.repository.by_name(session, team_id=principal.team_id, name=robot.name)
+    if existing is not None:
+        service.require_active(existing.name, existing.archived_at)
     row = service.create_revision(session, principal, robot)
-    return FastJSONResponse(service.to_public(row), status_code=201)
+    return FastJSONResponse(service.to_public(row, warnings), status_code=201)
 
 
 @router.post(
@@ -54,8 +66,12 @@ def create_from_preset(
 ) -> FastJSONResponse:
     """Store a named preset (e.g. the seed paper's robot) as a revision for the caller's team."""
     robot = service.preset_robot(preset, name)
+    warnings = service.check_physics(robot)
+    existing = service.repository.by_name(session, team_id=principal.team_id, name=robot.name)
+    if existing is not None:
+        service.require_active(existing.name, existing.archived_at)
     row = service.create_revision(session, principal, robot)
-    return FastJSONResponse(service.to_public(row), status_code=201)
+    return FastJSONResponse(service.to_public(row, warnings), status_code=201)
 
 
 @router.get("", response_model=RobotList, responses=problem_responses(401, 403, 422))
@@ -67,9 +83,15 @@ def list_robots(
         str | None,
         Query(max_length=64, pattern=NAME_PATTERN, description="All revisions of this name"),
     ] = None,
+    archived: Annotated[
+        bool, Query(description="Include archived robots (`archived_at` set)")
+    ] = False,
 ) -> FastJSONResponse:
-    """The latest revision of every robot of the team, or every revision of `name`."""
-    return FastJSONResponse(service.list_page(session, principal, name=name, page=page))
+    """The latest revision of every robot of the team, or every revision of `name`; archived
+    robots only with `archived=true`."""
+    return FastJSONResponse(
+        service.list_page(session, principal, name=name, page=page, archived=archived)
+    )
 
 
 @router.get(
@@ -81,3 +103,58 @@ def get_robot(
     """One revision, by id, by name (latest) or by `name@revision`."""
     row = service.resolve(session, principal, robot_id)
     return FastJSONResponse(service.to_public(row))
+
+
+@router.delete(
+    "/{robot_id}", response_model=RobotPublic, responses=problem_responses(401, 403, 404, 422)
+)
+def archive_robot(
+    robot_id: RobotRef, principal: WritePrincipal, session: WriteSessionDep, request: Request
+) -> FastJSONResponse:
+    """Archive the robot (every revision of its name; idempotent): hidden from lists unless
+    `archived=true`, still readable by id or name, and refused (409) for new ik, fk,
+    datasets, trainings and paths. Its models and datasets stay listed and downloadable."""
+    row = service.archive(session, principal, robot_id, robot_cache_of(request))
+    return FastJSONResponse(service.to_public(row))
+
+
+@router.put(
+    "/{name}",
+    response_model=RobotPublic,
+    responses=problem_responses(400, 401, 403, 409, 413, 422),
+)
+def replace_robot(
+    name: Annotated[str, Path(max_length=64, pattern=NAME_PATTERN, description="The robot's name")],
+    body: RobotCreate,
+    principal: WritePrincipal,
+    session: WriteSessionDep,
+) -> FastJSONResponse:
+    """The whole configuration of `name`: its next revision (201), or the latest unchanged
+    (200) when it is the same; `body.name` must be `name`."""
+    if body.name != name:
+        raise service.InvalidInput.at(
+            ("body", "name"), f"`name` {body.name!r} differs from the path's {name!r}"
+        )
+    row, created, warnings = service.update(
+        session, principal, name, body.model_dump(), replace=True
+    )
+    return FastJSONResponse(service.to_public(row, warnings), status_code=201 if created else 200)
+
+
+@router.patch(
+    "/{name}",
+    response_model=RobotPublic,
+    responses=problem_responses(400, 401, 403, 404, 409, 413, 422),
+)
+def patch_robot(
+    name: Annotated[str, Path(max_length=64, pattern=NAME_PATTERN, description="The robot's name")],
+    principal: WritePrincipal,
+    session: WriteSessionDep,
+    body: Annotated[dict[str, Any], Body(description=PATCH_DESCRIPTION)],
+) -> FastJSONResponse:
+    """Merge the fields given into the latest revision of `name` (JSON merge patch): its next
+    revision (201), or the latest unchanged (200)."""
+    if "name" in body and body["name"] != name:
+        raise service.InvalidInput.at(("body", "name"), "a patch cannot rename a robot")
+    row, created, warnings = service.update(session, principal, name, body, replace=False)
+    return FastJSONResponse(service.to_public(row, warnings), status_code=201 if created else 200)

@@ -140,6 +140,12 @@ class WorkspaceBoxOut(BaseModel):
     max: list[float] = Field(description="Upper corner [x, y, z], m")
 
 
+class RobotWarning(BaseModel):
+    field: str = Field(description="The field the warning is about, e.g. `tension_limits`")
+    code: str = Field(description="Stable name of the check, e.g. `mostly_infeasible`")
+    message: str = Field(description="What is unusual, with the numbers")
+
+
 class RobotPublic(BaseModel):
     """A stored revision: the configuration as the core normalised it, with id and revision."""
 
@@ -160,6 +166,17 @@ class RobotPublic(BaseModel):
     gravity: float = Field(description="Acceleration of gravity (along -z), m/s^2")
     workspace_box: WorkspaceBoxOut | None = Field(
         description="The box that datasets sample and the workspace grid covers, m; null: none"
+    )
+    archived_at: datetime | None = Field(
+        default=None,
+        description="When the robot was archived (`DELETE`), UTC; null: active. An archived "
+        "robot takes no new ik, fk, datasets, trainings or paths (409)",
+    )
+    warnings: list[RobotWarning] | None = Field(
+        default=None,
+        description="Only in the answer of a registration, and only when there are some: what "
+        "the physics checks found unusual (docs/physics.md, Plausibility checks); what cannot "
+        "be is 422",
     )
 
 

@@ -13,10 +13,17 @@ from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
 from cdpr import presets
+from cdpr.checks import Finding, check_robot
 from cdpr.robot import Robot
 from service.db.engine import Database
-from service.db.tables import RobotRevision, iso
-from service.kit.errors import NotFound, invalid_from_value_error
+from service.db.tables import RobotRevision, iso, utc_now
+from service.kit.errors import (
+    Conflict,
+    InvalidInput,
+    NotFound,
+    invalid_from_value_error,
+    problem_entry,
+)
 from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.robots import repository
@@ -32,6 +39,23 @@ def build_robot(payload: RobotCreate) -> Robot:
         return Robot.from_dict(payload.model_dump())
     except ValueError as error:
         raise invalid_from_value_error(error) from None
+
+
+def check_physics(robot: Robot) -> list[dict[str, Any]]:
+    """The core's plausibility checks (``cdpr.checks``): a 422 naming every field that cannot
+    be; else the warnings of the answer, each ``{field, code, message}``."""
+    findings = check_robot(robot)
+    errors = [f for f in findings if f.severity == "error"]
+    if errors:
+        entries = [problem_entry(("body", *f.field), f.message, error_type=f.code) for f in errors]
+        shown = "; ".join(f"`{entry['field']}`: {entry['message']}" for entry in entries[:3])
+        raise InvalidInput(shown, errors=entries)
+    return [_warning(f) for f in findings if f.severity == "warning"]
+
+
+def _warning(finding: Finding) -> dict[str, Any]:
+    entry = problem_entry(finding.field, finding.message, error_type=finding.code)
+    return {"field": entry["field"], "code": finding.code, "message": finding.message}
 
 
 def preset_robot(preset: str, name: str | None) -> Robot:
@@ -69,16 +93,20 @@ def create_revision(session: Session, principal: Principal, robot: Robot) -> Rob
     raise AssertionError("unreachable")
 
 
-def to_public(row: RobotRevision) -> dict[str, Any]:
+def to_public(row: RobotRevision, warnings: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     config = dict(row.config)
     config.pop("name", None)
-    return {
+    out = {
         "id": row.id,
         "revision": row.revision,
         "name": row.name,
         "created_at": iso(row.created_at),
+        "archived_at": iso(row.archived_at),
         **config,
     }
+    if warnings:
+        out["warnings"] = warnings
+    return out
 
 
 def resolve(session: Session, principal: Principal, reference: str) -> RobotRevision:
@@ -101,10 +129,84 @@ def resolve(session: Session, principal: Principal, reference: str) -> RobotRevi
 
 
 def list_page(
-    session: Session, principal: Principal, *, name: str | None, page: PageParams
+    session: Session,
+    principal: Principal,
+    *,
+    name: str | None,
+    page: PageParams,
+    archived: bool = False,
 ) -> dict[str, Any]:
-    rows, total = repository.page(session, team_id=principal.team_id, name=name, page=page)
+    rows, total = repository.page(
+        session, team_id=principal.team_id, name=name, page=page, archived=archived
+    )
     return page.answer([to_public(row) for row in rows], total)
+
+
+def require_active(name: str, archived_at: Any) -> None:
+    """409 naming the robot if it is archived: no new work (ik, fk, datasets, trainings, paths)
+    on an archived robot."""
+    if archived_at is not None:
+        when = archived_at if isinstance(archived_at, str) else iso(archived_at)
+        raise Conflict(
+            f"robot {name!r} is archived (since {when}): it takes no new solves, datasets or "
+            "trainings; its models and datasets stay readable"
+        )
+
+
+def archive(
+    session: Session, principal: Principal, reference: str, cache: RobotCache
+) -> RobotRevision:
+    """Archive every revision of the robot ``reference`` names (idempotent); the latest row."""
+    row = resolve(session, principal, reference)
+    moment = row.archived_at or utc_now()
+    ids = repository.archive_name(session, team_id=principal.team_id, name=row.name, when=moment)
+    session.commit()
+    forget_revisions(cache, ids)
+    latest = repository.by_name(session, team_id=principal.team_id, name=row.name)
+    assert latest is not None
+    return latest
+
+
+def forget_revisions(cache: RobotCache, ids: list[str]) -> None:
+    """Hook: drop these revisions from the process's robot cache (called on archive; the
+    robot-revision cache of another change plugs in here)."""
+    cache.forget(ids)
+
+
+def update(
+    session: Session, principal: Principal, name: str, changes: dict[str, Any], *, replace: bool
+) -> tuple[RobotRevision, bool, list[dict[str, Any]]]:
+    """PUT (``replace``: ``changes`` is the whole configuration) or PATCH (merged into the
+    latest revision's) of ``name``: a new revision unless the configuration is unchanged.
+    Returns the row, whether it is new, and the warnings of the checks."""
+    latest = repository.by_name(session, team_id=principal.team_id, name=name)
+    if latest is None and not replace:
+        raise NotFound(f"no robot {name!r}")
+    if latest is not None:
+        require_active(latest.name, latest.archived_at)
+    config = dict(changes) if replace or latest is None else _merged(latest.config, changes)
+    config["name"] = name
+    try:
+        robot = Robot.from_dict(RobotCreate.model_validate(config).model_dump())
+    except ValueError as error:
+        raise invalid_from_value_error(error) from None
+    warnings = check_physics(robot)
+    if latest is not None and Robot.from_dict(latest.config) == robot:
+        return latest, False, warnings
+    return create_revision(session, principal, robot), True, warnings
+
+
+def _merged(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
+    """JSON merge patch (RFC 7386) of ``changes`` into ``base``."""
+    out = dict(base)
+    for key, value in changes.items():
+        if value is None:
+            out.pop(key, None)
+        elif isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merged(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 @dataclass(frozen=True)
@@ -112,6 +214,7 @@ class LoadedRobot:
     id: str
     team_id: str
     robot: Robot
+    archived_at: str | None = None
 
 
 class RobotCache:
@@ -126,8 +229,18 @@ class RobotCache:
         entry = self._entries.get(robot_id)
         return entry if entry is not None and entry.team_id == team_id else None
 
+    def forget(self, robot_ids: list[str]) -> None:
+        with self._lock:
+            for robot_id in robot_ids:
+                self._entries.pop(robot_id, None)
+
     def put(self, row: RobotRevision) -> LoadedRobot:
-        loaded = LoadedRobot(id=row.id, team_id=row.team_id, robot=Robot.from_dict(row.config))
+        loaded = LoadedRobot(
+            id=row.id,
+            team_id=row.team_id,
+            robot=Robot.from_dict(row.config),
+            archived_at=iso(row.archived_at),
+        )
         with self._lock:
             self._entries[row.id] = loaded
             while len(self._entries) > self.max_entries:
