@@ -479,3 +479,21 @@ def profile(
     s = Lb[..., None] * fraction
     Vb = (Vab - wb * Lb)[..., None]
     return _point_at(Hb[..., None], Vb, s, wb[..., None], eb[..., None])
+
+
+def elastic_stretch(
+    H: ArrayLike, V: ArrayLike, L0: ArrayLike, w: ArrayLike, inv_ea: ArrayLike
+) -> FloatArray:
+    """The elastic elongation e = (1/EA) integral of T over the unstrained length, m: the
+    stretched cable is L0 + e long. Zero for an inextensible cable.
+
+    With T(s) = sqrt(H^2 + (V - w s)^2): e = (L0 sqrt(H^2+V^2) + Vb rise + H span) / (2 EA), Vb =
+    V - w L0 and ``rise``, ``span`` the catenary brackets (stable as w -> 0, where e = T L0 / EA);
+    a vertical cable (H = 0) gives e = L0 (V + Vb) / (2 EA).
+    """
+    Hb, Vb_, Lb, wb, eb = _broadcast(H, V, L0, w, inv_ea)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        t = _terms(np.where(Hb > 0, Hb, 1.0), Vb_, Lb, wb)
+        sloped = Lb * t.root_anchor + t.effector_force * t.rise_term + Hb * t.span_term
+        vertical = Lb * (Vb_ + (Vb_ - wb * Lb))
+        return np.asarray(0.5 * eb * np.where(Hb > 0, sloped, vertical))

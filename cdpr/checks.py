@@ -41,7 +41,7 @@ __all__ = [
 
 # min over u of cosh(u) / (2 u), at u = 1.19968: the least peak tension of a level catenary
 # across span d is this times w d.
-CATENARY_MIN_PEAK = 0.754439
+CATENARY_MIN_PEAK = 0.75443978
 # Anchors farther apart than this, m, look like millimetres (the largest cable robots, stadium
 # cameras, span a few hundred metres).
 MM_SPAN = 1000.0

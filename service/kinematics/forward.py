@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from cdpr.forward import FK_COLUMNS
+from cdpr.reasons import fk_reasons
 from cdpr.robot import Robot
 from cdpr.statics import FKResult, forward_kinematics
 from service.kinematics.batching import MicroBatcher
@@ -72,9 +73,12 @@ def compute(
         raise invalid_from_value_error(error) from None
 
 
-def columns(result: FKResult, robot_id: str, request: FKRequest) -> dict[str, Any]:
+def columns(
+    result: FKResult, robot_id: str, request: FKRequest, robot: Robot | None = None
+) -> dict[str, Any]:
     """The response body: numpy arrays for numbers (orjson writes NaN as null), lists for
-    ``status`` and ``within_limits`` (null where the set is not ok)."""
+    ``status`` and ``within_limits`` (null where the set is not ok); with ``robot``, the
+    ``reason`` of every set and the ``hints`` of the batch (``cdpr.reasons.fk_reasons``)."""
     wanted = None if request.fields is None else set(request.fields)
     names = [name for name in ALL_COLUMNS if wanted is None or name in wanted or name == "status"]
     out: dict[str, Any] = {
@@ -85,6 +89,10 @@ def columns(result: FKResult, robot_id: str, request: FKRequest) -> dict[str, An
     out.update(
         result.to_columns([name for name in names if name != "within_limits"], as_lists=False)
     )
+    if robot is not None:
+        reason, hints = fk_reasons(robot, result)
+        out["reason"] = reason.tolist()
+        out["hints"] = hints
     if "within_limits" in names:
         out["within_limits"] = [
             bool(flag) if ok else None
@@ -95,7 +103,7 @@ def columns(result: FKResult, robot_id: str, request: FKRequest) -> dict[str, An
 
 def solve(robot: Robot, robot_id: str, request: FKRequest) -> dict[str, Any]:
     lengths, starts = arrays(request)
-    return columns(compute(robot, lengths, starts, request.cable_model), robot_id, request)
+    return columns(compute(robot, lengths, starts, request.cable_model), robot_id, request, robot)
 
 
 def _solve_sets(

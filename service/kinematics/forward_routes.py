@@ -52,7 +52,7 @@ async def forward_kinematics(body: FKRequest, call: FKCallDep, request: Request)
     cost = estimate_fk_seconds(len(body.cable_lengths), robot.n_cables)
     if len(body.cable_lengths) <= INLINE_SETS and pool.is_inline(cost):
         result = await call.batcher.solve(robot, solved_id, body)
-        content = dumps(forward.columns(result, solved_id, body))
+        content = dumps(forward.columns(result, solved_id, body, robot))
     else:
         content = await pool.run(
             lambda stop: dumps(call_cancellable(stop, forward.solve, robot, solved_id, body)),

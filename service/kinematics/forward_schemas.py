@@ -23,6 +23,7 @@ FKColumn = Literal[
 ]
 FKCableModel = Literal["catenary", "straight"]
 FKStatus = Literal["ok", "not_converged", "invalid", "unreachable"]
+FKReason = Literal["invalid_lengths", "lengths_cannot_reach", "not_converged", "below_floor"]
 
 # An unstrained length: finite, positive, bounded like every coordinate (docs/api.md).
 CableLength = Annotated[float, Field(allow_inf_nan=False, gt=0, le=MAX_COORDINATE)]
@@ -83,7 +84,8 @@ class FKRequest(StrictModel):
         default=None,
         min_length=1,
         max_length=11,
-        description="Only these columns in the answer (`status` always); default: all",
+        description="Only these columns in the answer (`status`, `reason` and `hints` always); "
+        "default: all",
     )
 
 
@@ -101,6 +103,16 @@ class FKResponse(BaseModel):
     status: list[FKStatus] = Field(
         description="`ok`; `not_converged`; `invalid` (a length the core cannot use); "
         "`unreachable` (the inextensible cables cannot all reach one point)"
+    )
+    reason: list[FKReason | None] = Field(
+        description="Per set: null where `ok` above the floor; else `invalid_lengths`, "
+        "`lengths_cannot_reach` (status `unreachable`), `not_converged`, or `below_floor` (an "
+        "`ok` set that settles under the floor, z = min(0, lowest anchor, box bottom): where "
+        "the lengths put the effector were there no floor; lengths in mm do this)"
+    )
+    hints: list[str] = Field(
+        description="Hints about the batch: lengths far longer than the frame (mm?), sets that "
+        "cannot reach, most sets below the floor; empty when none"
     )
     poses: list[list[float | None]] | None = Field(
         default=None, description="Where the end effector settles, [x, y, z] per set, m"

@@ -26,7 +26,32 @@ Column = Literal[
     "tensions_within_limits",
     "sag_predicted",
     "cable_length_predicted",
+    "elastic_stretch",
+    "sag_curve",
 ]
+Reason = Literal[
+    "not_finite",
+    "on_anchor",
+    "singular",
+    "outside_frame",
+    "below_floor",
+    "outside_box",
+    "tension_infeasible",
+    "cable_below_floor",
+    "not_converged",
+]
+REASON_DESCRIPTION = (
+    "Per pose: null where `ok`, else why not (docs/api.md, Reasons): `not_finite`, `on_anchor`, "
+    "`singular` (status `invalid`); `outside_frame` (outside the anchors' x-y box or above the "
+    "highest anchor), `below_floor` (under the floor, z = min(0, lowest anchor, box bottom)), "
+    "`outside_box` (outside the robot's workspace box), `tension_infeasible` (inside, but no "
+    "tensions within the limits), `cable_below_floor` (solved, but a cable would dip below the "
+    "floor: made `infeasible`), `not_converged`"
+)
+HINTS_DESCRIPTION = (
+    "Hints about the whole batch, e.g. most poses outside the frame (are they in mm?); empty "
+    "when none"
+)
 
 
 class IKRequest(IKMethods, StrictModel):
@@ -59,8 +84,9 @@ class IKRequest(IKMethods, StrictModel):
     fields: list[Column] | None = Field(
         default=None,
         min_length=1,
-        max_length=12,
-        description="Only these columns in the answer (`status` always); default: all. "
+        max_length=14,
+        description="Only these columns in the answer (`status`, `reason` and `hints` always); "
+        "default: all. "
         "A 100,000-pose answer with every column is about 64 MB of JSON.",
     )
 
@@ -88,8 +114,11 @@ class IKResponse(BaseModel):
     status: list[Literal["ok", "infeasible", "invalid", "not_converged"]] = Field(
         description="Per pose: `ok`; `infeasible` (no tensions within the limits: outside the "
         "wrench-feasible workspace); `invalid` (on an anchor, not finite, or a singular "
-        "structure matrix); `not_converged`. A pose not `ok` has nulls in its row"
+        "structure matrix); `not_converged`. A pose not `ok` has nulls in its row, and its "
+        "`reason`"
     )
+    reason: list[Reason | None] = Field(description=REASON_DESCRIPTION)
+    hints: list[str] = Field(description=HINTS_DESCRIPTION)
     chord_length: PerCable | None = Field(
         default=None, description="|A_i - P|, the straight distance from anchor to effector, m"
     )
@@ -99,7 +128,18 @@ class IKResponse(BaseModel):
     sag_length: PerCable | None = Field(
         default=None,
         description="L0 minus the chord: the length sag adds (what the ANFIS "
-        "surrogates predict), m",
+        "surrogates predict), m. For an elastic cable it is `sag_curve - elastic_stretch` and "
+        "can be negative (the stretch exceeds the sag)",
+    )
+    elastic_stretch: PerCable | None = Field(
+        default=None,
+        description="e, the cable's elastic elongation under its tension, m (>= 0; 0 for an "
+        "inextensible cable): the hanging cable is L0 + e long",
+    )
+    sag_curve: PerCable | None = Field(
+        default=None,
+        description="How much longer the hanging cable is than its chord, L0 + e - chord, m "
+        "(>= 0): the sag alone, without the stretch",
     )
     max_deflection: PerCable | None = Field(
         default=None,

@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from cdpr.cancel import StopReason
+from cdpr.reasons import ik_reasons, split_sag, unit_hints
 from cdpr.robot import Robot
 from cdpr.statics import IK_COLUMNS, IKResult, inverse_kinematics
 from cdpr.surrogate import SagModel, predict_sag
@@ -14,6 +15,8 @@ from service.kinematics.schemas import IKRequest
 from service.kit.errors import PayloadTooLarge, invalid_from_value_error
 
 ALL_COLUMNS = ("status", *IK_COLUMNS)  # `status` always
+# The sag of elastic cables split (cdpr.reasons.split_sag): sag_length = sag_curve - stretch.
+SPLIT_COLUMNS = ("elastic_stretch", "sag_curve")
 
 
 def check_size(
@@ -94,7 +97,14 @@ def columns(
 ) -> dict[str, Any]:
     """The response body of a request from its rows of a core result (and, with a surrogate,
     its predicted sag, clipped at zero for ``robot``'s inextensible cables, and the cable
-    length it implies)."""
+    length it implies). With ``robot``: a pose whose cable dips below the floor is made
+    ``infeasible``, every pose not ``ok`` gets its ``reason``, the batch its ``hints``
+    (``cdpr.reasons``), and the sag is split into stretch and curve."""
+    reason = None
+    hints: list[str] = []
+    if robot is not None:
+        result, reason = ik_reasons(robot, result)
+        hints = unit_hints(robot, result.poses, reason)
     out: dict[str, Any] = {
         "robot_id": robot_id,
         "n_poses": int(result.poses.shape[0]),
@@ -109,6 +119,15 @@ def columns(
         else [name for name in ALL_COLUMNS if name in wanted or name == "status"]
     )
     out.update(result.to_columns(names, as_lists=False))
+    if reason is not None:
+        out["reason"] = reason.tolist()
+        out["hints"] = hints
+        split = [name for name in SPLIT_COLUMNS if wanted is None or name in wanted]
+        if split:
+            stretch, curve = split_sag(robot, result)  # type: ignore[arg-type]
+            values = {"elastic_stretch": stretch, "sag_curve": curve}
+            for name in split:
+                out[name] = np.ascontiguousarray(values[name])
     if robot is not None and (wanted is None or "tensions_within_limits" in wanted):
         flags = within_limits(result, robot)
         out["tensions_within_limits"] = [None if np.isnan(v) else bool(v) for v in flags]

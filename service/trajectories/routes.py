@@ -68,4 +68,6 @@ async def evaluate_trajectory(
     if format == "png":
         image = await run_in_threadpool(service.png, result, plot, loaded.robot)
         return Response(image, media_type="image/png")
-    return Response(dumps(service.columns(result, loaded.id, body)), media_type="application/json")
+    return Response(
+        dumps(service.columns(result, loaded.id, body, loaded.robot)), media_type="application/json"
+    )

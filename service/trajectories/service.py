@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from cdpr import plots
+from cdpr.reasons import MOSTLY, ik_reasons, outside_frame, unit_hints
 from cdpr.robot import Robot
 from cdpr.surrogate import SagModel
 from cdpr.trajectory import (
@@ -100,9 +101,39 @@ def build_path(request: TrajectoryRequest, max_nodes: int) -> Path:
     return path
 
 
+def check_in_frame(robot: Robot, request: TrajectoryRequest) -> None:
+    """422 naming the path's points when most of them lie outside the robot's frame (before a
+    path in mm is cut into a hundred thousand nodes outside it)."""
+    spec = request.path
+    if isinstance(spec, WaypointsPath):
+        points, field = np.asarray(spec.points, dtype=float), "points"
+    elif isinstance(spec, NodesPath):
+        points, field = np.asarray(spec.nodes, dtype=float), "nodes"
+    elif isinstance(spec, EllipsePath):
+        c, (a, b) = spec.center, spec.radii
+        points = np.array(
+            [
+                [c[0] + a, c[1], c[2]],
+                [c[0] - a, c[1], c[2]],
+                [c[0], c[1] + b, c[2]],
+                [c[0], c[1] - b, c[2]],
+            ]
+        )
+        field = "center"
+    else:
+        return
+    outside = outside_frame(robot, points)
+    if np.sum(outside) < MOSTLY * len(points) or not np.any(outside):
+        return
+    reason = np.where(outside, "outside_frame", None)
+    hint = unit_hints(robot, points, reason, noun="points of the path")
+    raise InvalidInput.at(("body", "path", field), hint[0] if hint else "outside the frame")
+
+
 def run(
     robot: Robot, request: TrajectoryRequest, max_nodes: int, surrogate: SagModel | None = None
 ) -> TrajectoryEvaluation:
+    check_in_frame(robot, request)
     return evaluate_path(robot, request, build_path(request, max_nodes), surrogate)
 
 
@@ -124,10 +155,22 @@ def evaluate_path(
 
 
 def columns(
-    result: TrajectoryEvaluation, robot_id: str, request: TrajectoryRequest
+    result: TrajectoryEvaluation,
+    robot_id: str,
+    request: TrajectoryRequest,
+    robot: Robot | None = None,
 ) -> dict[str, Any]:
-    """Per-node columns (lists indexed by node) and the summary, ready for orjson."""
+    """Per-node columns (lists indexed by node) and the summary, ready for orjson; with
+    ``robot``, the ``reason`` of every node not ``ok`` and the ``hints`` of the path
+    (``cdpr.reasons``: a node whose cable dips below the floor is made ``infeasible``)."""
     ik = result.ik
+    reasons: dict[str, Any] = {}
+    if robot is not None:
+        ik, reason = ik_reasons(robot, ik)
+        reasons = {
+            "reason": reason.tolist(),
+            "hints": unit_hints(robot, ik.poses, reason, noun="nodes"),
+        }
     out: dict[str, Any] = {
         "robot_id": robot_id,
         "path": result.path.name,
@@ -151,6 +194,7 @@ def columns(
             ),
             as_lists=False,
         ),
+        **reasons,
         "cable_speed": result.cable_speed,
         # orjson serialises C-contiguous arrays only.
         "sag_predicted": _contiguous(result.sag_predicted),

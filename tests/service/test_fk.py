@@ -127,7 +127,16 @@ def test_fields_select_columns(client: TestClient, team: Team, paper_id: str) ->
     )
     assert response.status_code == 200, response.text
     answer = response.json()
-    assert set(answer) == {"robot_id", "n_poses", "cable_model", "status", "poses", "within_limits"}
+    assert set(answer) == {
+        "robot_id",
+        "n_poses",
+        "cable_model",
+        "status",
+        "reason",
+        "hints",
+        "poses",
+        "within_limits",
+    }
     bad = client.post(
         f"/api/v1/robots/{paper_id}/fk",
         json={"cable_lengths": lengths, "fields": ["colour"]},

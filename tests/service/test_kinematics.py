@@ -308,6 +308,8 @@ def test_fields_selects_columns(client: TestClient, team: Team, paper_id: str) -
         "tension_method",
         "statics",
         "status",
+        "reason",
+        "hints",
         "cable_length",
         "sag_length",
     }

@@ -89,3 +89,79 @@ def test_presets_register_without_warnings(client: TestClient, team: Team) -> No
         response = client.post(f"/api/v1/robots/presets/{preset}", headers=team.headers("write"))
         assert response.status_code == 201, response.text
         assert "warnings" not in response.json()
+
+
+def _registered(client: TestClient, team: Team, **changes: Any) -> str:
+    response = client.post("/api/v1/robots", json=_rig(**changes), headers=team.headers("write"))
+    assert response.status_code == 201, response.text
+    return str(response.json()["id"])
+
+
+def test_ik_says_why_per_pose_and_hints_at_mm(client: TestClient, team: Team) -> None:
+    robot = _registered(client, team)
+    poses = [[0, 0, 8000]] * 37 + [[0, 0, 2], [0, 0, 8], [30, 0, 5]]
+    for statics in ("decoupled", "coupled"):
+        answer = client.post(
+            f"/api/v1/robots/{robot}/ik",
+            json={"poses": poses, "statics": statics},
+            headers=team.headers("read"),
+        )
+        assert answer.status_code == 200, answer.text
+        body = answer.json()
+        assert body["reason"][:37] == ["outside_frame"] * 37
+        assert body["reason"][39] == "outside_frame"
+        assert body["status"][38] == "ok" and body["reason"][38] is None
+        assert body["reason"][37] == "tension_infeasible"  # z = 2 m: under tau_min = 100 N
+        (hint,) = body["hints"]
+        assert hint.startswith("38 of 40 poses are outside the frame") and "mm?" in hint
+
+
+def test_the_issue_robot_coupled_answers_statuses_not_singular_matrix(
+    client: TestClient, team: Team
+) -> None:
+    robot = _registered(client, team, tension_limits=[1, 5000], name="slack-rig")
+    answer = client.post(
+        f"/api/v1/robots/{robot}/ik",
+        json={"poses": [[0, -7, 0.5], [0, 0, 5]], "statics": "coupled"},
+        headers=team.headers("read"),
+    )
+    assert answer.status_code == 200, answer.text
+    assert len(answer.json()["status"]) == 2
+
+
+def test_cable_below_floor_and_the_sag_split(client: TestClient, team: Team) -> None:
+    robot = _registered(client, team, tension_limits=[10, 5000], name="low-floor-rig")
+    answer = client.post(
+        f"/api/v1/robots/{robot}/ik",
+        json={"poses": [[-9, 6, 2], [0, 0, 5]]},
+        headers=team.headers("read"),
+    ).json()
+    assert answer["status"] == ["infeasible", "ok"]
+    assert answer["reason"] == ["cable_below_floor", None]
+    assert answer["cable_length"][0] == [None] * 4
+    stretch, curve, sag = (answer[k][1] for k in ("elastic_stretch", "sag_curve", "sag_length"))
+    for e, c, s in zip(stretch, curve, sag, strict=True):
+        assert e > 0 and c > 0 and abs((c - e) - s) < 1e-12
+
+
+def test_a_waypoints_path_in_mm_is_422(client: TestClient, team: Team) -> None:
+    robot = _registered(client, team, name="path-rig")
+    body = {"path": {"type": "waypoints", "points": [[0, 0, 8000], [5000, 0, 8000]], "step": 0.1}}
+    answer = client.post(
+        f"/api/v1/robots/{robot}/trajectories/evaluate", json=body, headers=team.headers("read")
+    )
+    problem = assert_problem(answer, 422, field="path.points")
+    assert "mm?" in problem["detail"]
+
+
+def test_fk_of_lengths_in_mm_says_so(client: TestClient, team: Team) -> None:
+    robot = _registered(client, team, name="fk-rig")
+    answer = client.post(
+        f"/api/v1/robots/{robot}/fk",
+        json={"cable_lengths": [[13000, 13000, 13000, 13000]]},
+        headers=team.headers("read"),
+    )
+    assert answer.status_code == 200, answer.text
+    body = answer.json()
+    assert body["reason"] == ["below_floor"]
+    assert any("mm?" in hint for hint in body["hints"])
