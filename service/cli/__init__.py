@@ -57,6 +57,22 @@ def _database(settings: Settings) -> Database:
     return Database.from_settings(settings)
 
 
+def _existing_database(settings: Settings) -> Database:
+    """The database of a command that only reads or changes what is there (`keys list`,
+    `keys revoke`): with the embedded SQLite file missing, a clear message and exit 1, instead
+    of creating an empty `./var/cdpr.sqlite3` wherever the command was run."""
+    if settings.database_url is None:
+        path = (settings.data_dir / "cdpr.sqlite3").resolve()
+        if not path.is_file():
+            typer.echo(
+                f"no database at {path}: run this where `cdpr-sag serve` runs (its data "
+                "directory is ./var there), or set CDPR_DATA_DIR or CDPR_DATABASE_URL",
+                err=True,
+            )
+            raise typer.Exit(1)
+    return _database(settings)
+
+
 @app.command()
 def migrate() -> None:
     """Bring the database schema to the latest migration."""
@@ -175,6 +191,14 @@ def banner_curl(base: str) -> str:
     )
 
 
+def banner_preset_curl(base: str) -> str:
+    """Registers the `paper` preset (a new revision each time): the line printed before
+    :func:`banner_curl` where serve did not create the robot (PostgreSQL, Redis)."""
+    return (
+        f'curl -s -X POST -H "Authorization: Bearer $CDPR_TOKEN" {base}/api/v1/robots/presets/paper'
+    )
+
+
 def _banner(
     settings: Settings,
     *,
@@ -207,6 +231,11 @@ def _banner(
     elif settings.bootstrap_token is not None:
         lines += [
             "token: the one in CDPR_BOOTSTRAP_TOKEN (admin, team default); with it in CDPR_TOKEN:",
+            *(
+                []
+                if paper_robot_id
+                else [f"    {banner_preset_curl(base)}   # once: registers the `paper` robot"]
+            ),
             f"    {banner_curl(base)}",
             "more: `cdpr-sag keys create --team <team> --scope read|write|admin`",
         ]
@@ -306,7 +335,7 @@ def keys_list(
     from service.keys import service as keys_service
     from service.kit.security import Principal
 
-    db = _database(Settings())
+    db = _existing_database(Settings())
     try:
         with db.read_session() as session:
             found = repository.team_by_name(session, team)
@@ -331,7 +360,7 @@ def keys_revoke(
     """Revoke a key; API processes stop accepting it within CDPR_AUTH_CACHE_SECONDS."""
     from service.keys import service as keys_service
 
-    db = _database(Settings())
+    db = _existing_database(Settings())
     try:
         found = keys_service.revoke_any_key(db, key_id)
     finally:

@@ -135,20 +135,22 @@ def test_serve_runs_api_and_worker_and_stops_both(
         assert httpx.get(f"{base}/readyz", timeout=10).status_code == 200
         # The banner's curl line works as printed, with the token exported (issue 13: it
         # lacked the Content-Type and answered 415).
-        curl = next(line.strip() for line in text.splitlines() if line.strip().startswith("curl"))
-        ran = subprocess.run(
-            ["bash", "-c", curl],
-            env={**env, "CDPR_TOKEN": str(token)},
-            capture_output=True,
-            text=True,
-            timeout=30,
-            check=False,
-        )
-        assert ran.returncode == 0, ran.stderr
-        if embedded:
-            assert json.loads(ran.stdout)["status"] == ["ok"], ran.stdout
-        else:  # the `paper` robot is made for team default by the embedded bootstrap only
-            assert json.loads(ran.stdout)["status"] in (["ok"], 404), ran.stdout
+        # Every curl line works as printed, in order: under PostgreSQL the first registers
+        # the `paper` robot, which serve makes only in the embedded mode (issue 24).
+        curls = [line.strip() for line in text.splitlines() if line.strip().startswith("curl")]
+        assert len(curls) == (1 if embedded else 2), text
+        for curl in curls:
+            ran = subprocess.run(
+                ["bash", "-c", curl],
+                env={**env, "CDPR_TOKEN": str(token)},
+                capture_output=True,
+                text=True,
+                timeout=30,
+                check=False,
+            )
+            assert ran.returncode == 0, ran.stderr
+        assert json.loads(ran.stdout)["status"] == ["ok"], ran.stdout
+        if not embedded:
             me = httpx.get(f"{base}/api/v1/me", headers=headers, timeout=10)
             assert me.json()["team"] == "default" and me.json()["scope"] == "admin"
         assert len(_group_alive(process.pid)) >= 1 + api_processes  # the API and the worker
