@@ -255,8 +255,12 @@ def response_surface(
     cable: int = 0,
     box: ArrayLike | None = None,
     resolution: int = 60,
+    data: ArrayLike | None = None,
 ) -> Figure:
-    """A surrogate's predicted sag of one cable over the horizontal plane at height z."""
+    """A surrogate's predicted sag of one cable over the horizontal plane at height z.
+
+    ``data`` (k, 3), m: the inputs the model was trained on; the surface is drawn only inside
+    their convex hull (where the model interpolates), not where it extrapolates."""
     low, high = resolve_box(robot, box)
     xs = np.linspace(low[0], high[0], resolution)
     ys = np.linspace(low[1], high[1], resolution)
@@ -268,7 +272,8 @@ def response_surface(
     if not 0 <= cable < prediction.shape[1]:
         raise ValueError(f"`cable` must be in [0, {prediction.shape[1] - 1}], got {cable}")
     clipped_sag, clipped = clip_sag(prediction, robot)
-    sag = clipped_sag[:, cable].reshape(grid_x.shape) * MM
+    inside = _inside_hull(data, points)
+    sag = np.where(inside, clipped_sag[:, cable], np.nan).reshape(grid_x.shape) * MM
     figure = Figure(figsize=(6.5, 5.0), layout="constrained")
     ax = figure.add_subplot(projection="3d")
     surface = ax.plot_surface(grid_x, grid_y, sag, cmap="viridis", linewidth=0)
@@ -277,7 +282,10 @@ def response_surface(
     ax.set_ylabel("y (m)")
     ax.set_zlabel("sag (mm)")
     title = f"Predicted sag of cable {cable + 1} at z = {z:g} m"
-    share = float(np.mean(clipped[:, cable]))
+    masked = float(np.mean(~inside))
+    if masked > 0:
+        title += f"\nshown only inside the training data's hull ({1 - masked:.0%} of the plane)"
+    share = float(np.mean(clipped[:, cable] & inside))
     if share > 0:  # say it: the surface is flat at zero there by clipping, not by the model
         title += (
             f"\nclipped at 0 on {share:.0%} of the plane (the model predicts a negative "
@@ -285,6 +293,27 @@ def response_surface(
         )
     ax.set_title(title, fontsize="medium")
     return figure
+
+
+def _inside_hull(data: ArrayLike | None, points: FloatArray) -> np.ndarray:
+    """(n,) bool: which points lie in the convex hull of ``data`` (k, 3); all of them without
+    data, or when the data are flat (a plane: their hull in x, y then) or too few."""
+    from scipy.spatial import Delaunay, QhullError
+
+    everywhere = np.ones(points.shape[0], dtype=bool)
+    if data is None:
+        return everywhere
+    cloud = np.asarray(data, dtype=np.float64).reshape(-1, 3)
+    cloud = cloud[np.all(np.isfinite(cloud), axis=1)]
+    for columns in ((0, 1, 2), (0, 1)):
+        try:
+            hull = Delaunay(cloud[:, columns])
+        except (QhullError, ValueError, IndexError):
+            continue
+        tolerance = 1e-9 * (1.0 + float(np.max(np.abs(cloud))))
+        inside: np.ndarray = hull.find_simplex(points[:, columns], tol=tolerance) >= 0
+        return inside
+    return everywhere
 
 
 def error_histogram(
@@ -315,7 +344,10 @@ def error_histogram(
             color=f"C{i + first_cable - 1}",
         )
     ax.set_xlabel("surrogate − exact sag (mm)")
-    ax.set_ylabel("count")
+    # A log scale shows the tails, where a linear one shows only the peak.
+    ax.set_yscale("log")
+    ax.set_ylim(bottom=0.8)
+    ax.set_ylabel("count (log scale)")
     ax.set_title(
         f"Error histogram: {title} ({finite.shape[0]} points)"
         if title

@@ -306,9 +306,27 @@ def plot(
         low, high = resolve_box(robot, None)
         height = float(0.5 * (low[2] + high[2])) if z is None else z
         figure = plots.response_surface(
-            limits.Blocked(model), robot, z=height, cable=(cable or 1) - 1
+            limits.Blocked(model),
+            robot,
+            z=height,
+            cable=(cable or 1) - 1,
+            data=_training_inputs(session, row),
         )
     return plots.to_png(figure)
+
+
+def _training_inputs(session: Session, row: ModelVersion) -> np.ndarray | None:
+    """The inputs (k, 3) of the version's training split (up to HISTOGRAM_ROWS, fixed seed),
+    for masking the response surface outside their hull; None without a readable dataset."""
+    if row.dataset_id is None:
+        return None
+    try:
+        inputs, _, _ = datasets.sample_split(
+            session, row.dataset_id, "train", limit=HISTOGRAM_ROWS, seed=HISTOGRAM_SEED
+        )
+    except ServiceError:
+        return None
+    return np.asarray(inputs, dtype=np.float64) if len(inputs) else None
 
 
 def _errors(

@@ -129,3 +129,17 @@ def test_the_response_surface_says_where_it_clipped() -> None:
     figure = plots.response_surface(Negative(), robot, z=1.0, resolution=6)
     assert "clipped at 0 on 100% of the plane" in figure.axes[0].get_title()
     _decode(plots.to_png(figure))
+
+
+def test_response_surface_is_masked_outside_the_data_and_the_histogram_is_log() -> None:
+    robot = presets.paper()
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (0.5, 1.5)])
+    inside = plots._inside_hull(corners, np.array([[0.0, 0.0, 1.0], [2.0, 0.0, 1.0]]))
+    assert inside.tolist() == [True, False]
+    figure = plots.response_surface(_Exact(robot), robot, z=1.0, resolution=15, data=corners)
+    title = figure.axes[0].get_title()
+    assert "shown only inside the training data's hull" in title
+    # 15 x 15 over [-3.5, 3.5]^2; the hull [-1, 1]^2 holds 5 x 5 of them (11 %).
+    assert "(11% of the plane)" in title
+    histogram = plots.error_histogram(np.array([0.001, 0.002, 0.0021, 0.05]))
+    assert histogram.axes[0].get_yscale() == "log"
