@@ -125,7 +125,8 @@ def check_in_frame(robot: Robot, request: TrajectoryRequest) -> None:
     outside = outside_frame(robot, points)
     if np.sum(outside) < MOSTLY * len(points) or not np.any(outside):
         return
-    reason = np.where(outside, "outside_frame", None)
+    reason = np.full(len(points), None, dtype=object)
+    reason[outside] = "outside_frame"
     hint = unit_hints(robot, points, reason, noun="points of the path")
     raise InvalidInput.at(("body", "path", field), hint[0] if hint else "outside the frame")
 
