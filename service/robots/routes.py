@@ -19,6 +19,7 @@ from service.robots.schemas import (
     RobotName,
     RobotPublic,
     RobotRef,
+    RobotReplace,
 )
 
 PATCH_DESCRIPTION = (
@@ -125,13 +126,13 @@ def archive_robot(
 )
 def replace_robot(
     name: Annotated[str, Path(max_length=64, pattern=NAME_PATTERN, description="The robot's name")],
-    body: RobotCreate,
+    body: RobotReplace,
     principal: WritePrincipal,
     session: WriteSessionDep,
 ) -> FastJSONResponse:
     """The whole configuration of `name`: its next revision (201), or the latest unchanged
-    (200) when it is the same; `body.name` must be `name`."""
-    if body.name != name:
+    (200) when it is the same; `body.name`, if given, must be `name`."""
+    if body.name is not None and body.name != name:
         raise service.InvalidInput.at(
             ("body", "name"), f"`name` {body.name!r} differs from the path's {name!r}"
         )
@@ -150,7 +151,10 @@ def patch_robot(
     name: Annotated[str, Path(max_length=64, pattern=NAME_PATTERN, description="The robot's name")],
     principal: WritePrincipal,
     session: WriteSessionDep,
-    body: Annotated[dict[str, Any], Body(description=PATCH_DESCRIPTION)],
+    body: Annotated[
+        dict[str, Any],
+        Body(description=PATCH_DESCRIPTION, examples=[{"end_effector_mass": 120}]),
+    ],
 ) -> FastJSONResponse:
     """Merge the fields given into the latest revision of `name` (JSON merge patch): its next
     revision (201), or the latest unchanged (200)."""

@@ -129,6 +129,29 @@ class RobotCreate(StrictModel):
     )
 
 
+class RobotReplace(RobotCreate):
+    """The whole configuration of the robot the path names (`name` may be left out; given, it
+    must be the path's)."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "anchors": [[4, 4, 4], [-4, 4, 4], [-4, -4, 4], [4, -4, 4]],
+                    "cable": {"linear_density": 0.24, "axial_stiffness": None, "diameter": 0.008},
+                    "tension_limits": [80, 3000],
+                    "end_effector_mass": 110,
+                    "workspace_box": {"min": [-3.5, -3.5, 0.2], "max": [3.5, 3.5, 3.0]},
+                }
+            ]
+        }
+    )
+
+    name: RobotName | None = Field(  # type: ignore[assignment]
+        default=None, description="Leave out, or the path's name"
+    )
+
+
 class CableOut(BaseModel):
     linear_density: float = Field(description="rho, kg per m of unstrained cable")
     axial_stiffness: float | None = Field(description="EA in N; null = inextensible")
