@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import re
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Path, Query, Request
+from sqlalchemy.orm import Session
 
 from service.db.deps import SessionDep, WriteSessionDep
 from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
+from service.kit.security import Principal
 from service.robots import service
 from service.robots.deps import robot_cache_of
 from service.robots.schemas import (
+    _ID_SHAPED,
     NAME_PATTERN,
     RobotCreate,
     RobotList,
@@ -44,9 +48,6 @@ def create_robot(
     unusual in `warnings` (docs/physics.md, Plausibility checks)."""
     robot = service.build_robot(body)
     warnings = service.check_physics(robot)
-    existing = service.repository.by_name(session, team_id=principal.team_id, name=robot.name)
-    if existing is not None:
-        service.require_active(existing.name, existing.archived_at)
     row = service.create_revision(session, principal, robot)
     return FastJSONResponse(service.to_public(row, warnings), status_code=201)
 
@@ -68,9 +69,6 @@ def create_from_preset(
     """Store a named preset (e.g. the seed paper's robot) as a revision for the caller's team."""
     robot = service.preset_robot(preset, name)
     warnings = service.check_physics(robot)
-    existing = service.repository.by_name(session, team_id=principal.team_id, name=robot.name)
-    if existing is not None:
-        service.require_active(existing.name, existing.archived_at)
     row = service.create_revision(session, principal, robot)
     return FastJSONResponse(service.to_public(row, warnings), status_code=201)
 
@@ -119,19 +117,36 @@ def archive_robot(
     return FastJSONResponse(service.to_public(row))
 
 
+_UNCHANGED: dict[int | str, dict[str, Any]] = {
+    200: {"model": RobotPublic, "description": "Unchanged: the latest revision, nothing stored"}
+}
+
+
+def _name_of(session: Session, principal: Principal, reference: str) -> str:
+    """The name PUT and PATCH make a revision of: the reference itself if it is a name, else
+    the name of the revision an id or `name@revision` addresses (404 if none)."""
+    if re.fullmatch(NAME_PATTERN.strip("^$"), reference) and not _ID_SHAPED.match(reference):
+        return reference
+    return service.resolve(session, principal, reference).name
+
+
 @router.put(
-    "/{name}",
+    "/{robot_id}",
+    status_code=201,
     response_model=RobotPublic,
-    responses=problem_responses(400, 401, 403, 409, 413, 422),
+    responses={**_UNCHANGED, **problem_responses(400, 401, 403, 404, 413, 422)},
 )
 def replace_robot(
-    name: Annotated[str, Path(max_length=64, pattern=NAME_PATTERN, description="The robot's name")],
+    robot_id: RobotRef,
     body: RobotReplace,
     principal: WritePrincipal,
     session: WriteSessionDep,
 ) -> FastJSONResponse:
-    """The whole configuration of `name`: its next revision (201), or the latest unchanged
-    (200) when it is the same; `body.name`, if given, must be `name`."""
+    """The whole configuration of the robot `robot_id` names (a name, an id or
+    `name@revision`: that revision's name; 404 if none, POST registers new robots): its next
+    revision (201), or the latest unchanged (200) when it is the same; `body.name`, if given,
+    must be that name."""
+    name = _name_of(session, principal, robot_id)
     if body.name is not None and body.name != name:
         raise service.InvalidInput.at(
             ("body", "name"), f"`name` {body.name!r} differs from the path's {name!r}"
@@ -143,12 +158,13 @@ def replace_robot(
 
 
 @router.patch(
-    "/{name}",
+    "/{robot_id}",
+    status_code=201,
     response_model=RobotPublic,
-    responses=problem_responses(400, 401, 403, 404, 409, 413, 422),
+    responses={**_UNCHANGED, **problem_responses(400, 401, 403, 404, 413, 422)},
 )
 def patch_robot(
-    name: Annotated[str, Path(max_length=64, pattern=NAME_PATTERN, description="The robot's name")],
+    robot_id: RobotRef,
     principal: WritePrincipal,
     session: WriteSessionDep,
     body: Annotated[
@@ -156,8 +172,9 @@ def patch_robot(
         Body(description=PATCH_DESCRIPTION, examples=[{"end_effector_mass": 120}]),
     ],
 ) -> FastJSONResponse:
-    """Merge the fields given into the latest revision of `name` (JSON merge patch): its next
-    revision (201), or the latest unchanged (200)."""
+    """Merge the fields given into the latest revision of the robot `robot_id` names (JSON
+    merge patch): its next revision (201), or the latest unchanged (200)."""
+    name = _name_of(session, principal, robot_id)
     if "name" in body and body["name"] != name:
         raise service.InvalidInput.at(("body", "name"), "a patch cannot rename a robot")
     row, created, warnings = service.update(session, principal, name, body, replace=False)

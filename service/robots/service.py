@@ -177,21 +177,24 @@ def update(
     session: Session, principal: Principal, name: str, changes: dict[str, Any], *, replace: bool
 ) -> tuple[RobotRevision, bool, list[dict[str, Any]]]:
     """PUT (``replace``: ``changes`` is the whole configuration) or PATCH (merged into the
-    latest revision's) of ``name``: a new revision unless the configuration is unchanged.
+    latest revision's) of the existing robot ``name`` (404 if none): a new revision unless the
+    configuration is unchanged.
     Returns the row, whether it is new, and the warnings of the checks."""
     latest = repository.by_name(session, team_id=principal.team_id, name=name)
-    if latest is None and not replace:
-        raise NotFound(f"no robot {name!r}")
-    if latest is not None:
-        require_active(latest.name, latest.archived_at)
-    config = dict(changes) if replace or latest is None else _merged(latest.config, changes)
+    if latest is None:
+        raise NotFound(f"no robot {name!r} (POST /api/v1/robots registers a new one)")
+    config = dict(changes) if replace else _merged(latest.config, changes)
     config["name"] = name
     try:
         robot = Robot.from_dict(RobotCreate.model_validate(config).model_dump())
     except ValueError as error:
         raise invalid_from_value_error(error) from None
     warnings = check_physics(robot)
-    if latest is not None and Robot.from_dict(latest.config) == robot:
+    if (
+        latest is not None
+        and latest.archived_at is None
+        and Robot.from_dict(latest.config) == robot
+    ):
         return latest, False, warnings
     return create_revision(session, principal, robot), True, warnings
 

@@ -35,10 +35,18 @@ def test_archive_hides_the_robot_and_refuses_new_work(
         assert "paper-copy" in problem["detail"] and "archived" in problem["detail"]
     refused = client.post("/api/v1/robots/paper-copy/datasets", json={"n_train": 10}, headers=write)
     assert_problem(refused, 409)
-    assert_problem(client.post("/api/v1/robots", json=robot_body, headers=write), 409)
     # Idempotent.
     again = client.delete("/api/v1/robots/paper-copy", headers=write)
     assert again.json()["archived_at"] == answer.json()["archived_at"]
+    # Registering the name again makes an active revision; the archived ones stay archived.
+    restored = client.post("/api/v1/robots", json=robot_body, headers=write).json()
+    assert restored["revision"] == 2 and restored["archived_at"] is None
+    ik = client.post("/api/v1/robots/paper-copy/ik", json={"poses": [[0, 0, 1]]}, headers=write)
+    assert ik.status_code == 200
+    old = client.post(
+        f"/api/v1/robots/{first['id']}/ik", json={"poses": [[0, 0, 1]]}, headers=write
+    )
+    assert_problem(old, 409)
     assert_problem(client.delete("/api/v1/robots/no-such", headers=write), 404)
 
 
@@ -46,7 +54,8 @@ def test_put_and_patch_make_a_revision_only_when_something_changes(
     client: TestClient, team: Team, robot_body: dict[str, Any]
 ) -> None:
     write = team.headers("write")
-    created = client.put("/api/v1/robots/paper-copy", json=robot_body, headers=write)
+    assert_problem(client.put("/api/v1/robots/paper-copy", json=robot_body, headers=write), 404)
+    created = client.post("/api/v1/robots", json=robot_body, headers=write)
     assert created.status_code == 201 and created.json()["revision"] == 1
     same = client.put("/api/v1/robots/paper-copy", json=robot_body, headers=write)
     assert same.status_code == 200 and same.json()["id"] == created.json()["id"]

@@ -84,6 +84,12 @@ def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
         # Nor "one length per cable of the robot" or "one start per set of lengths": 422s
         # naming `cable_lengths[i]` and `initial_poses` (checked in test_fk.py).
         excluded.append(positive_data_acceptance)
+    if case.operation.method.upper() in ("PUT", "PATCH") and case.operation.path == (
+        "/api/v1/robots/{robot_id}"
+    ):
+        # As for POST below, and a schema cannot say "`name` is the path's", nor which fields
+        # a merge patch may hold (checked in test_archive.py).
+        excluded.append(positive_data_acceptance)
     if case.operation.method.upper() == "POST" and case.operation.path == "/api/v1/robots":
         # A JSON schema cannot say "anchors must not coincide", "tau_min < tau_max" or "box
         # min < max": schema-valid robots can rightly be 422 (checked in test_robots.py).
