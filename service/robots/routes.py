@@ -42,13 +42,15 @@ router = APIRouter(prefix="/api/v1/robots", tags=["robots"], route_class=Authent
 def create_robot(
     body: RobotCreate, principal: WritePrincipal, session: WriteSessionDep
 ) -> FastJSONResponse:
-    """Store a configuration; an existing `name` gets its next revision. The physics checks
-    answer 422 naming the field for what cannot be (a cable too heavy to hold its own weight
-    at tau_max, a box outside the frame, a load beyond the cables) and list what is merely
-    unusual in `warnings` (docs/physics.md, Plausibility checks)."""
+    """Store a configuration; an existing `name` gets its next revision. Its `physics_report`
+    (what straight cables and the decoupled statics cost at the effector) decides its default
+    `statics` unless the body sets one. The physics checks answer 422 naming the field for
+    what cannot be (a cable too heavy to hold its own weight at tau_max, a box outside the
+    frame, a load beyond the cables) and list what is merely unusual in `warnings`
+    (docs/physics.md, Plausibility checks)."""
     robot = service.build_robot(body)
     warnings = service.check_physics(robot)
-    row = service.create_revision(session, principal, robot)
+    row = service.create_revision(session, principal, robot, statics=body.statics)
     return FastJSONResponse(service.to_public(row, warnings), status_code=201)
 
 

@@ -8,6 +8,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
@@ -27,6 +28,7 @@ from service.kit.errors import (
 from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.robots import repository
+from service.robots.report import physics_report
 from service.robots.schemas import RobotCreate
 
 _UUID = re.compile(r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$")
@@ -66,9 +68,20 @@ def preset_robot(preset: str, name: str | None) -> Robot:
     return robot if name is None else robot.with_changes(name=name)
 
 
-def create_revision(session: Session, principal: Principal, robot: Robot) -> RobotRevision:
-    """Store ``robot`` as the next revision of its name in the caller's team."""
+def create_revision(
+    session: Session, principal: Principal, robot: Robot, *, statics: str | None = None
+) -> RobotRevision:
+    """Store ``robot`` as the next revision of its name in the caller's team, with its physics
+    report (service.robots.report) and its default statics: ``statics`` if the client set it,
+    else the report's."""
     config = robot.to_dict()
+    report: dict[str, Any] | None
+    try:
+        report = physics_report(robot)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        report = None  # the core reports poses it cannot solve per pose; this is a safeguard
+    recommended = "coupled" if report is None else report["recommended_statics"]
+    chosen, source = (statics, "client") if statics is not None else (recommended, "report")
     for attempt in range(5):
         repository.lock_team(session, principal.team_id)
         revision = (
@@ -83,6 +96,9 @@ def create_revision(session: Session, principal: Principal, robot: Robot) -> Rob
                 revision=revision,
                 config=config,
             )
+            row.physics_report = report
+            row.statics = chosen
+            row.statics_source = source
             session.commit()
             return row
         except IntegrityError:
@@ -103,10 +119,19 @@ def to_public(row: RobotRevision, warnings: list[dict[str, Any]] | None = None) 
         "created_at": iso(row.created_at),
         "archived_at": iso(row.archived_at),
         **config,
+        "statics": default_statics(row),
+        "statics_source": row.statics_source or "default",
+        "physics_report": row.physics_report,
     }
     if warnings:
         out["warnings"] = warnings
     return out
+
+
+def default_statics(row: RobotRevision) -> str:
+    """The statics an `ik` request that leaves it out is solved with (``decoupled`` for the
+    revisions made before the physics report existed)."""
+    return row.statics or "decoupled"
 
 
 def resolve(session: Session, principal: Principal, reference: str) -> RobotRevision:
@@ -186,17 +211,20 @@ def update(
     config = dict(changes) if replace else _merged(latest.config, changes)
     config["name"] = name
     try:
-        robot = Robot.from_dict(RobotCreate.model_validate(config).model_dump())
+        payload = RobotCreate.model_validate(config)
+        robot = Robot.from_dict(payload.model_dump())
     except ValueError as error:
         raise invalid_from_value_error(error) from None
     warnings = check_physics(robot)
-    if (
-        latest is not None
-        and latest.archived_at is None
+    statics = payload.statics
+    unchanged = (
+        latest.archived_at is None
         and Robot.from_dict(latest.config) == robot
-    ):
+        and (statics is None or statics == latest.statics)
+    )
+    if unchanged:
         return latest, False, warnings
-    return create_revision(session, principal, robot), True, warnings
+    return create_revision(session, principal, robot, statics=statics), True, warnings
 
 
 def _merged(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
@@ -218,6 +246,7 @@ class LoadedRobot:
     team_id: str
     robot: Robot
     archived_at: str | None = None
+    statics: str = "decoupled"  # the revision's default statics (default_statics)
 
 
 class RobotCache:
@@ -243,6 +272,7 @@ class RobotCache:
             team_id=row.team_id,
             robot=Robot.from_dict(row.config),
             archived_at=iso(row.archived_at),
+            statics=default_statics(row),
         )
         with self._lock:
             self._entries[row.id] = loaded
