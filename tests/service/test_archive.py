@@ -35,6 +35,8 @@ def test_archive_hides_the_robot_and_refuses_new_work(
         assert "paper-copy" in problem["detail"] and "archived" in problem["detail"]
     refused = client.post("/api/v1/robots/paper-copy/datasets", json={"n_train": 10}, headers=write)
     assert_problem(refused, 409)
+    training = {"name": "copy-sag", "robot_id": "paper-copy", "dataset_id": first["id"]}
+    assert_problem(client.post("/api/v1/models", json=training, headers=write), 409)
     # Idempotent.
     again = client.delete("/api/v1/robots/paper-copy", headers=write)
     assert again.json()["archived_at"] == answer.json()["archived_at"]
