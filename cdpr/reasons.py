@@ -179,6 +179,20 @@ def unit_hints(
             f"{outside} of {n} {noun} are outside the frame (the anchors span x "
             f"{low[0]:g}..{high[0]:g}, y {low[1]:g}..{high[1]:g}, z up to {high[2]:g} m){guess}"
         )
+    tension = reason == "tension_infeasible"
+    if n and int(np.sum(tension)) >= MOSTLY * n:
+        low_t, high_t = (float(v) for v in robot.tension_limits)
+        text = (
+            f"{int(np.sum(tension))} of {n} {noun} are inside the frame but have no tensions "
+            f"within the limits [{low_t:g}, {high_t:g}] N"
+        )
+        solved = reason == None  # noqa: E711 (elementwise)
+        if np.any(solved) and np.max(poses[tension, 2]) < np.min(poses[solved, 2]):
+            text += (
+                f"; every solved one is higher (z >= {np.min(poses[solved, 2]):.3g} m): with a "
+                "light end effector the lower limit keeps low poses out of reach"
+            )
+        hints.append(text)
     if n and below >= MOSTLY * n:
         hints.append(f"{below} of {n} {noun} are below the floor (z = {floor_height(robot):g} m)")
     return hints

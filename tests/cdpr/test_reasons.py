@@ -71,7 +71,16 @@ def test_a_batch_in_mm_gets_a_hint() -> None:
     result, reason = ik_reasons(RIG, inverse_kinematics(RIG, poses))
     (hint,) = unit_hints(RIG, result.poses, reason)
     assert hint.startswith("37 of 40 poses are outside the frame") and "in mm?" in hint
-    assert unit_hints(RIG, poses[37:], reason[37:]) == []
+    assert not any("outside" in hint for hint in unit_hints(RIG, poses[37:], reason[37:]))
+
+
+def test_a_batch_under_the_tension_floor_gets_a_hint() -> None:
+    poses = np.array([[0, 0, z] for z in (1.0, 2.0, 3.0, 4.0, 8.0)])
+    result, reason = ik_reasons(RIG, inverse_kinematics(RIG, poses))
+    assert reason.tolist() == ["tension_infeasible"] * 4 + [None]
+    (hint,) = unit_hints(RIG, result.poses, reason)
+    assert hint.startswith("4 of 5 poses are inside the frame but have no tensions")
+    assert "every solved one is higher (z >= 8 m)" in hint
 
 
 def test_fk_of_lengths_in_mm_says_so() -> None:
