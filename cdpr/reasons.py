@@ -41,9 +41,9 @@ IK_REASONS = (
     "singular",
     "outside_frame",
     "below_floor",
+    "cable_below_floor",
     "outside_box",
     "tension_infeasible",
-    "cable_below_floor",
     "not_converged",
 )
 FK_REASONS = ("invalid_lengths", "lengths_cannot_reach", "not_converged", "below_floor")
@@ -70,7 +70,7 @@ def floor_height(robot: Robot) -> float:
 
 
 def _tolerance(robot: Robot) -> float:
-    return 1e-9 * (1.0 + float(np.max(np.abs(robot.anchors))))
+    return 1e-9 * (1.0 + float(np.abs(robot.anchors).max()))
 
 
 def outside_frame(robot: Robot, poses: FloatArray) -> np.ndarray:
@@ -134,26 +134,34 @@ def ik_reasons(
         )
     if np.all(result.ok):
         return result, reason
-    poses = result.poses
-    status = result.status
+    # Only the rows not ok are examined (usually few).
+    rows = np.flatnonzero(~result.ok)
+    poses = result.poses[rows]
+    status = result.status[rows]
+    k = rows.size
     finite = np.all(np.isfinite(poses), axis=1)
     safe = np.where(finite[:, None], poses, 0.0)
     chord = cable_geometry(robot, safe).chord_length
+    everywhere = np.ones(k, dtype=bool)
     with np.errstate(invalid="ignore"):
         checks = (
             ("not_finite", status != "ok", ~finite),
             ("on_anchor", status == "invalid", np.any(chord <= ANCHOR_CLEARANCE, axis=1)),
-            ("singular", status == "invalid", np.ones(n, dtype=bool)),
-            ("outside_frame", status != "ok", outside_frame(robot, safe)),
-            ("below_floor", status != "ok", safe[:, 2] < floor - _tolerance(robot)),
+            ("singular", status == "invalid", everywhere),
+            ("outside_frame", everywhere, outside_frame(robot, safe)),
+            ("below_floor", everywhere, safe[:, 2] < floor - _tolerance(robot)),
+            ("cable_below_floor", dips[rows], everywhere),
             ("outside_box", status == "infeasible", outside_box(robot, safe)),
-            ("cable_below_floor", dips, np.ones(n, dtype=bool)),
-            ("tension_infeasible", status == "infeasible", np.ones(n, dtype=bool)),
-            ("not_converged", status == "not_converged", np.ones(n, dtype=bool)),
+            ("tension_infeasible", status == "infeasible", everywhere),
+            ("not_converged", status == "not_converged", everywhere),
         )
+    picked = np.full(k, None, dtype=object)
+    assigned = np.zeros(k, dtype=bool)
     for name, applies, condition in checks:
-        pick = applies & condition & (reason == None)  # noqa: E711 (elementwise)
-        reason[pick] = name
+        pick = applies & condition & ~assigned
+        picked[pick] = name
+        assigned |= pick
+    reason[rows] = picked
     return result, reason
 
 
@@ -186,7 +194,7 @@ def unit_hints(
             f"{int(np.sum(tension))} of {n} {noun} are inside the frame but have no tensions "
             f"within the limits [{low_t:g}, {high_t:g}] N"
         )
-        solved = reason == None  # noqa: E711 (elementwise)
+        solved = np.array([r is None for r in reason.tolist()], dtype=bool)
         if np.any(solved) and np.max(poses[tension, 2]) < np.min(poses[solved, 2]):
             text += (
                 f"; every solved one is higher (z >= {np.min(poses[solved, 2]):.3g} m): with a "
@@ -243,6 +251,9 @@ def split_sag(robot: Robot, result: IKResult) -> tuple[FloatArray, FloatArray]:
     how much longer the hanging cable is than its chord, L0 + e - chord (>= 0). Their
     difference is the length change: ``sag_length = L0 - chord = sag_curve - elastic_stretch``.
     Zero stretch for inextensible cables; NaN where the pose is not ``ok``."""
+    if not robot.is_elastic:
+        stretch = np.where(np.isfinite(result.cable_length), 0.0, np.nan)
+        return stretch, result.sag_length.copy()
     stretch = catenary.elastic_stretch(
         result.horizontal_tension,
         result.vertical_force,

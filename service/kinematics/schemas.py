@@ -35,18 +35,18 @@ Reason = Literal[
     "singular",
     "outside_frame",
     "below_floor",
+    "cable_below_floor",
     "outside_box",
     "tension_infeasible",
-    "cable_below_floor",
     "not_converged",
 ]
 REASON_DESCRIPTION = (
     "Per pose: null where `ok`, else why not (docs/api.md, Reasons): `not_finite`, `on_anchor`, "
     "`singular` (status `invalid`); `outside_frame` (outside the anchors' x-y box or above the "
     "highest anchor), `below_floor` (under the floor, z = min(0, lowest anchor, box bottom)), "
+    "`cable_below_floor` (solved, but a cable would dip below the floor: made `infeasible`), "
     "`outside_box` (outside the robot's workspace box), `tension_infeasible` (inside, but no "
-    "tensions within the limits), `cable_below_floor` (solved, but a cable would dip below the "
-    "floor: made `infeasible`), `not_converged`"
+    "tensions within the limits), `not_converged`; the first that applies, in this order"
 )
 HINTS_DESCRIPTION = (
     "Hints about the whole batch, e.g. most poses outside the frame (are they in mm?); empty "
