@@ -137,6 +137,29 @@ class RobotCreate(StrictModel):
     )
 
 
+class RobotReplace(RobotCreate):
+    """The whole configuration of the robot the path names (`name` may be left out; given, it
+    must be the path's)."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "anchors": [[4, 4, 4], [-4, 4, 4], [-4, -4, 4], [4, -4, 4]],
+                    "cable": {"linear_density": 0.24, "axial_stiffness": None, "diameter": 0.008},
+                    "tension_limits": [80, 3000],
+                    "end_effector_mass": 110,
+                    "workspace_box": {"min": [-3.5, -3.5, 0.2], "max": [3.5, 3.5, 3.0]},
+                }
+            ]
+        }
+    )
+
+    name: RobotName | None = Field(  # type: ignore[assignment]
+        default=None, description="Leave out, or the path's name"
+    )
+
+
 class CableOut(BaseModel):
     linear_density: float = Field(description="rho, kg per m of unstrained cable")
     axial_stiffness: float | None = Field(description="EA in N; null = inextensible")
@@ -146,6 +169,12 @@ class CableOut(BaseModel):
 class WorkspaceBoxOut(BaseModel):
     min: list[float] = Field(description="Lower corner [x, y, z], m")
     max: list[float] = Field(description="Upper corner [x, y, z], m")
+
+
+class RobotWarning(BaseModel):
+    field: str = Field(description="The field the warning is about, e.g. `tension_limits`")
+    code: str = Field(description="Stable name of the check, e.g. `mostly_infeasible`")
+    message: str = Field(description="What is unusual, with the numbers")
 
 
 class ErrorSummary(BaseModel):
@@ -209,6 +238,17 @@ class RobotPublic(BaseModel):
     gravity: float = Field(description="Acceleration of gravity (along -z), m/s^2")
     workspace_box: WorkspaceBoxOut | None = Field(
         description="The box that datasets sample and the workspace grid covers, m; null: none"
+    )
+    archived_at: datetime | None = Field(
+        default=None,
+        description="When the robot was archived (`DELETE`), UTC; null: active. An archived "
+        "robot takes no new ik, fk, datasets, trainings or paths (409)",
+    )
+    warnings: list[RobotWarning] | None = Field(
+        default=None,
+        description="Only in the answer of a registration, and only when there are some: what "
+        "the physics checks found unusual (docs/physics.md, Plausibility checks); what cannot "
+        "be is 422",
     )
     statics: Statics = Field(
         description="The statics an `ik` request that leaves it out is solved with"

@@ -69,9 +69,10 @@ async def evaluate_trajectory(
         surrogate = await surrogates.for_request(principal, body.surrogate, loaded.robot)
         body = with_surrogate_physics(body, surrogate, allow_mismatch=body.allow_physics_mismatch)
     limit = MAX_PLOT_NODES if format == "png" else settings.max_poses
+    robot = loaded.robot
+    service.check_in_frame(robot, body)
     path = service.build_path(body, limit)
     pool = compute_of(request)
-    robot = loaded.robot
     cost = service.estimate_seconds(robot, body, path, surrogate, plot=format == "png")
 
     def solve(stop: ShouldStop) -> bytes:
@@ -79,7 +80,7 @@ async def evaluate_trajectory(
         result = call_cancellable(stop, service.evaluate_path, robot, body, path, surrogate)
         if format == "png":
             return service.png(result, plot, robot)
-        return dumps(service.columns(result, loaded.id, body))
+        return dumps(service.columns(result, loaded.id, body, robot))
 
     content = await pool.run(solve, cost=cost, request=request)
     return Response(content, media_type="image/png" if format == "png" else "application/json")
