@@ -1,7 +1,7 @@
 """A robot can be archived (`robots.archived_at`): hidden from lists, no new work.
 
 Revision ID: 0006
-Revises: 0004 (0003 before main was merged into this branch)
+Revises: 0005 (0003 before main was merged into this branch)
 Create Date: 2026-12-24
 """
 
@@ -11,7 +11,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision = "0006"
-down_revision = "0004"
+down_revision = "0005"
 branch_labels = None
 depends_on = None
 
