@@ -1,7 +1,7 @@
 """A robot can be archived (`robots.archived_at`): hidden from lists, no new work.
 
 Revision ID: 0006
-Revises: 0005 (0003 before main was merged into this branch)
+Revises: 0005
 Create Date: 2026-12-24
 """
 
