@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpr import catenary
+from cdpr import catenary, compiled
 from cdpr.bounded import (
     STATUS_DTYPE,
     STATUS_NOT_CONVERGED,
@@ -201,6 +201,12 @@ def inverse_kinematics(
 
 
 def _inverse_kinematics(robot: Robot, poses: ArrayLike, options: IKOptions) -> IKResult:
+    if compiled.enabled():
+        from cdpr.compiled import ik as compiled_ik
+
+        found = compiled_ik.inverse_kinematics(robot, as_poses(poses), options)
+        if found is not None:
+            return found
     geometry = cable_geometry(robot, poses)
     method = options.method
     if options.cable_model == "straight":
