@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from cdpr.catenary import NEWTON_MAX_ITER, NEWTON_POLISH, NEWTON_RTOL
 from cdpr.compiled._jit import jit
+from cdpr.types import FloatArray
 
 INF = math.inf
 NAN = math.nan
@@ -92,52 +95,50 @@ def inextensible_given_horizontal(H: float, d: float, h: float, w: float) -> tup
 
 
 @jit
-def newton_given_horizontal(
-    H: float, d: float, h: float, w: float, inv_ea: float, V: float, L0: float
-) -> tuple[float, float, bool]:
-    """``catenary._newton_given_horizontal`` for one cable."""
-    scale = 1.0 + math.hypot(d, h)
-    done = False
+def newton_given_horizontal_batch(
+    H: FloatArray,
+    d: FloatArray,
+    h: FloatArray,
+    w: FloatArray,
+    inv_ea: FloatArray,
+    V: FloatArray,
+    L0: FloatArray,
+    converged: np.ndarray,
+) -> None:
+    """``catenary._newton_given_horizontal`` on arrays, in place, with the reference's stopping
+    rule for the whole batch: every cable steps until all are within tolerance, then once more
+    (a cable's last digits depend on how many steps it took, so the batch's rule is kept)."""
+    k = H.shape[0]
+    done = np.zeros(k, dtype=np.bool_)
+    step_v = np.empty(k)
+    step_l = np.empty(k)
     polish = NEWTON_POLISH
     for _ in range(NEWTON_MAX_ITER):
-        Vb, root_a, root_p, span, rise, slope = terms(H, V, L0, w)
-        f_span = H * L0 * inv_ea + span - d
-        f_rise = (V * L0 - 0.5 * w * L0 * L0) * inv_ea + rise - h
-        size = scale + (H + abs(V)) * L0 * inv_ea
-        done = fmax(abs(f_span), abs(f_rise)) <= NEWTON_RTOL * size
-        if done:
+        all_done = True
+        for i in range(k):
+            Vb, root_a, root_p, span, rise, slope = terms(H[i], V[i], L0[i], w[i])
+            e = inv_ea[i]
+            f_span = H[i] * L0[i] * e + span - d[i]
+            f_rise = (V[i] * L0[i] - 0.5 * w[i] * L0[i] * L0[i]) * e + rise - h[i]
+            size = (1.0 + math.hypot(d[i], h[i])) + (H[i] + abs(V[i])) * L0[i] * e
+            done[i] = fmax(abs(f_span), abs(f_rise)) <= NEWTON_RTOL * size
+            all_done = all_done and done[i]
+            j11 = -H[i] * rise / (root_a * root_p)
+            j12 = H[i] * e + H[i] / root_p
+            j21 = L0[i] * e + slope
+            j22 = Vb * (e + 1.0 / root_p)
+            det = j11 * j22 - j12 * j21
+            step_v[i] = (j22 * f_span - j12 * f_rise) / det
+            step_l[i] = (j11 * f_rise - j21 * f_span) / det
+        if all_done:
             if polish == 0:
                 break
             polish -= 1
-        j11 = -H * rise / (root_a * root_p)
-        j12 = H * inv_ea + H / root_p
-        j21 = L0 * inv_ea + slope
-        j22 = Vb * (inv_ea + 1.0 / root_p)
-        det = j11 * j22 - j12 * j21
-        step_v = (j22 * f_span - j12 * f_rise) / det
-        step_l = (j11 * f_rise - j21 * f_span) / det
-        V = V - (step_v if isfinite(step_v) else 0.0)
-        L0 = fmax(L0 - (step_l if isfinite(step_l) else 0.0), 0.5 * L0)
-    return V, L0, done and isfinite(V) and isfinite(L0)
-
-
-@jit
-def solve_given_horizontal(
-    H: float, d: float, h: float, w: float, inv_ea: float
-) -> tuple[float, float, bool]:
-    """(V, L0, converged) of ``catenary.solve_given_horizontal`` for one cable."""
-    V, L0 = inextensible_given_horizontal(H, d, h, w)
-    converged = isfinite(V) and isfinite(L0) and H > 0 and d > 0
-    if inv_ea > 0 and H > 0 and d > 0:
-        mean_tension = 0.5 * (math.hypot(H, V) + math.hypot(H, V - w * L0))
-        L00 = L0 / (1.0 + mean_tension * inv_ea)
-        V0 = V
-        stretch_bound = d / (H * inv_ea)
-        if not isfinite(L00) or L00 > 0.5 * stretch_bound:
-            L00 = 0.9 * stretch_bound
-            V0 = 0.5 * w * L00 + H * h / d
-        V, L0, converged = newton_given_horizontal(H, d, h, w, inv_ea, V0, L00)
-    return V, L0, converged
+        for i in range(k):
+            V[i] = V[i] - (step_v[i] if isfinite(step_v[i]) else 0.0)
+            L0[i] = fmax(L0[i] - (step_l[i] if isfinite(step_l[i]) else 0.0), 0.5 * L0[i])
+    for i in range(k):
+        converged[i] = done[i] and isfinite(V[i]) and isfinite(L0[i])
 
 
 @jit

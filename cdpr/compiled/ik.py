@@ -25,17 +25,19 @@ from cdpr.compiled.catenary import (
     fmax,
     fmin,
     isfinite,
+    inextensible_given_horizontal,
     max_deflection,
-    solve_given_horizontal,
+    newton_given_horizontal_batch,
     vertical_cable_length,
 )
 from cdpr.geometry import ANCHOR_CLEARANCE
 from cdpr.types import FloatArray
 
+from cdpr.statics import VERTICAL_SPAN, IKResult
+
 if TYPE_CHECKING:
     from cdpr.options import IKOptions
     from cdpr.robot import Robot
-    from cdpr.statics import IKResult
 
 # Status codes of the kernels, indices into STATUS_NAMES (the order of cdpr.statics.STATUSES).
 OK, INFEASIBLE, INVALID, NOT_CONVERGED = 0, 1, 2, 3
@@ -54,7 +56,6 @@ PLANES = (
     "tension_anchor",
     "tension_effector",
 )
-VERTICAL_SPAN = 1e-9  # cdpr.statics.VERTICAL_SPAN (statics imports this module's caller)
 
 
 @jit
@@ -190,111 +191,123 @@ def _geometry(
 
 
 @jit
-def solve(
+def _solve(
     poses: FloatArray,
-    anchors: FloatArray,
-    w: FloatArray,
-    inv_ea: FloatArray,
-    wrench: FloatArray,
-    low: float,
-    high: float,
+    cables: FloatArray,
+    load: FloatArray,
     lp: bool,
     mode: int,
+    given: bool,
     tau_given: FloatArray,
     status_given: np.ndarray,
     residual_given: FloatArray,
-) -> tuple[np.ndarray, FloatArray, FloatArray]:
-    """Inverse kinematics of n poses: status codes (n,), the (8, n, m) planes of PLANES and the
-    residual force (n,). Tensions from :func:`tension_four` when ``tau_given`` has no rows,
-    else the given tensions, statuses and residuals of the straight model."""
+) -> tuple[np.ndarray, FloatArray]:
     n = poses.shape[0]
-    m = anchors.shape[0]
-    given = tau_given.shape[0] == n and n > 0
+    m = cables.shape[0]
+    anchors = cables[:, :3]
+    w = cables[:, 3]
+    inv_ea = cables[:, 4]
+    wrench = load[:3]
+    low = load[3]
+    high = load[4]
     status = np.empty(n, dtype=np.int8)
-    out = np.full((8, n, m), NAN)
-    residual_out = np.full(n, NAN)
-    dx = np.empty(m)
-    dy = np.empty(m)
-    dz = np.empty(m)
-    chord = np.empty(m)
-    d = np.empty(m)
+    buffer = np.full(8 * n * m + n, NAN)
+    out = buffer[: 8 * n * m].reshape((8, n, m))
+    residual_out = buffer[8 * n * m :]
+    # per pose and cable: the geometry, then H, V, L0 and whether the catenary converged
+    dx = np.empty((n, m))
+    dy = np.empty((n, m))
+    dz = np.empty((n, m))
+    chord = np.empty((n, m))
+    d = np.empty((n, m))
+    tau = np.empty((n, m))
+    H = np.empty((n, m))
+    V = np.empty((n, m))
+    L0 = np.empty((n, m))
+    converged = np.empty((n, m), dtype=np.bool_)
     A = np.empty((3, 4))
-    tau = np.empty(m)
-    H = np.empty(m)
-    V = np.empty(m)
-    L0 = np.empty(m)
     r0, r1, r2 = -wrench[0], -wrench[1], -wrench[2]
+    elastic = 0
     for p in range(n):
-        valid = _geometry(poses[p], anchors, dx, dy, dz, chord, d)
-        # -- the straight model's tensions
+        valid = _geometry(poses[p], anchors, dx[p], dy[p], dz[p], chord[p], d[p])
+        # -- the straight model's tensions (cdpr.tension._distribute_four)
         if given:
             code = status_given[p]
             for i in range(m):
-                tau[i] = tau_given[p, i]
+                tau[p, i] = tau_given[p, i]
             tension_residual = residual_given[p]
         else:
             for j in range(4):
-                inv_chord = 1.0 / (chord[j] if chord[j] > 0 else INF)
-                A[0, j] = dx[j] * inv_chord
-                A[1, j] = dy[j] * inv_chord
-                A[2, j] = dz[j] * inv_chord
-            code = tension_four(A, r0, r1, r2, low, high, lp, tau)
+                inv_chord = 1.0 / (chord[p, j] if chord[p, j] > 0 else INF)
+                A[0, j] = dx[p, j] * inv_chord
+                A[1, j] = dy[p, j] * inv_chord
+                A[2, j] = dz[p, j] * inv_chord
+            t = tau[p]
+            code = tension_four(A, r0, r1, r2, low, high, lp, t)
             if not valid:
                 code = INVALID
                 for j in range(4):
-                    tau[j] = NAN
-            f0 = A[0, 0] * tau[0] + A[0, 1] * tau[1] + A[0, 2] * tau[2] + A[0, 3] * tau[3]
-            f1 = A[1, 0] * tau[0] + A[1, 1] * tau[1] + A[1, 2] * tau[2] + A[1, 3] * tau[3]
-            f2 = A[2, 0] * tau[0] + A[2, 1] * tau[1] + A[2, 2] * tau[2] + A[2, 3] * tau[3]
+                    t[j] = NAN
+            f0 = A[0, 0] * t[0] + A[0, 1] * t[1] + A[0, 2] * t[2] + A[0, 3] * t[3]
+            f1 = A[1, 0] * t[0] + A[1, 1] * t[1] + A[1, 2] * t[2] + A[1, 3] * t[3]
+            f2 = A[2, 0] * t[0] + A[2, 1] * t[1] + A[2, 2] * t[2] + A[2, 3] * t[3]
             f0 += wrench[0]
             f1 += wrench[1]
             f2 += wrench[2]
             tension_residual = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+        status[p] = code
         if mode != DECOUPLED:
             # cdpr.statics._straight
-            status[p] = code
             if code != OK:
                 continue
             for i in range(m):
-                t = tau[i]
-                c = chord[i]
+                t_i = tau[p, i]
+                c = chord[p, i]
                 safe = c if c > 0 else 1.0
                 out[0, p, i] = c
-                length = c / (1.0 + t * inv_ea[i]) if mode == STRETCHED else c
-                out[1, p, i] = length if isfinite(t) else NAN
+                length = c / (1.0 + t_i * inv_ea[i]) if mode == STRETCHED else c
+                out[1, p, i] = length if isfinite(t_i) else NAN
                 out[2, p, i] = out[1, p, i] - c
-                out[3, p, i] = 0.0 if isfinite(t) else NAN
-                out[4, p, i] = t * (d[i] / safe)
-                out[5, p, i] = t * (dz[i] / safe)
-                out[6, p, i] = t
-                out[7, p, i] = t
+                out[3, p, i] = 0.0 if isfinite(t_i) else NAN
+                out[4, p, i] = t_i * (d[p, i] / safe)
+                out[5, p, i] = t_i * (dz[p, i] / safe)
+                out[6, p, i] = t_i
+                out[7, p, i] = t_i
             residual_out[p] = tension_residual
             continue
-        # -- cdpr.statics._decoupled_cables: each cable keeps its horizontal force
-        if code == OK:
-            for i in range(m):
-                t = tau[i]
-                H[i] = t * d[i] / chord[i]
-                sloped = d[i] > VERTICAL_SPAN
-                Vi, Li, ok = solve_given_horizontal(
-                    H[i] if (sloped and H[i] > 0) else 1.0,
-                    d[i] if sloped else 1.0,
-                    dz[i],
-                    w[i],
-                    inv_ea[i],
-                )
-                converged = (ok and H[i] > 0) or not sloped
-                if not sloped:
-                    Li = vertical_cable_length(t, dz[i], w[i], inv_ea[i])
-                    Vi = t + w[i] * Li
-                if w[i] == 0:
-                    Li = chord[i] / (1.0 + t * inv_ea[i])
-                    Vi = t * dz[i] / chord[i]
-                    converged = True
-                V[i] = Vi
-                L0[i] = Li
-                if not converged:
-                    code = NOT_CONVERGED
+        if code != OK:
+            continue
+        # -- cdpr.statics._decoupled_cables: each cable keeps its horizontal force; the
+        # inextensible catenary here, the elastic ones' Newton below for all poses together
+        for i in range(m):
+            H[p, i] = tau[p, i] * d[p, i] / chord[p, i]
+            sloped = d[p, i] > VERTICAL_SPAN
+            H_in = H[p, i] if (sloped and H[p, i] > 0) else 1.0
+            d_in = d[p, i] if sloped else 1.0
+            V[p, i], L0[p, i] = inextensible_given_horizontal(H_in, d_in, dz[p, i], w[i])
+            converged[p, i] = isfinite(V[p, i]) and isfinite(L0[p, i])
+            if inv_ea[i] > 0:
+                elastic += 1
+    if elastic:
+        _elastic_cables(status, d, dz, H, V, L0, converged, w, inv_ea, elastic)
+    if mode != DECOUPLED:
+        return status, buffer
+    for p in range(n):
+        if status[p] != OK:
+            continue
+        code = OK
+        for i in range(m):
+            sloped = d[p, i] > VERTICAL_SPAN
+            ok = (converged[p, i] and H[p, i] > 0) or not sloped
+            if not sloped:
+                L0[p, i] = vertical_cable_length(tau[p, i], dz[p, i], w[i], inv_ea[i])
+                V[p, i] = tau[p, i] + w[i] * L0[p, i]
+            if w[i] == 0:
+                L0[p, i] = chord[p, i] / (1.0 + tau[p, i] * inv_ea[i])
+                V[p, i] = tau[p, i] * dz[p, i] / chord[p, i]
+                ok = True
+            if not ok:
+                code = NOT_CONVERGED
         status[p] = code
         if code != OK:
             continue
@@ -303,39 +316,126 @@ def solve(
         fy = 0.0
         fz = 0.0
         for i in range(m):
-            effector = V[i] - w[i] * L0[i]
-            pull = H[i] / (d[i] if d[i] > 0 else INF)
-            fx += pull * dx[i]
-            fy += pull * dy[i]
+            Hi, Vi, Li, di = H[p, i], V[p, i], L0[p, i], d[p, i]
+            effector = Vi - w[i] * Li
+            pull = Hi / (di if di > 0 else INF)
+            fx += pull * dx[p, i]
+            fy += pull * dy[p, i]
             fz += effector
-            out[0, p, i] = chord[i]
-            out[1, p, i] = L0[i]
-            out[2, p, i] = L0[i] - chord[i]
-            out[3, p, i] = max_deflection(H[i], V[i], L0[i], d[i], dz[i], w[i], inv_ea[i])
-            out[4, p, i] = H[i]
-            out[5, p, i] = V[i]
-            out[6, p, i] = math.sqrt(H[i] * H[i] + V[i] * V[i])
-            out[7, p, i] = math.sqrt(H[i] * H[i] + effector * effector)
+            out[0, p, i] = chord[p, i]
+            out[1, p, i] = Li
+            out[2, p, i] = Li - chord[p, i]
+            out[3, p, i] = max_deflection(Hi, Vi, Li, di, dz[p, i], w[i], inv_ea[i])
+            out[4, p, i] = Hi
+            out[5, p, i] = Vi
+            out[6, p, i] = math.sqrt(Hi * Hi + Vi * Vi)
+            out[7, p, i] = math.sqrt(Hi * Hi + effector * effector)
         fx += wrench[0]
         fy += wrench[1]
         fz += wrench[2]
         residual_out[p] = math.sqrt(fx * fx + fy * fy + fz * fz)
-    return status, out, residual_out
+    return status, buffer
+
+
+@jit
+def _elastic_cables(
+    status: np.ndarray,
+    d: FloatArray,
+    dz: FloatArray,
+    H: FloatArray,
+    V: FloatArray,
+    L0: FloatArray,
+    converged: np.ndarray,
+    w: FloatArray,
+    inv_ea: FloatArray,
+    count: int,
+) -> None:
+    """``catenary._solve_given_horizontal``'s elastic branch for every elastic cable of the ok
+    poses at once (the reference's batch), from the inextensible (V, L0) in place."""
+    n, m = H.shape
+    index = np.empty(count, dtype=np.int64)
+    Hs = np.empty(count)
+    ds = np.empty(count)
+    hs = np.empty(count)
+    ws = np.empty(count)
+    es = np.empty(count)
+    Vs = np.empty(count)
+    Ls = np.empty(count)
+    ok = np.empty(count, dtype=np.bool_)
+    k = 0
+    for p in range(n):
+        if status[p] != OK:
+            continue
+        for i in range(m):
+            if not inv_ea[i] > 0:
+                continue
+            sloped = d[p, i] > VERTICAL_SPAN
+            H_in = H[p, i] if (sloped and H[p, i] > 0) else 1.0
+            d_in = d[p, i] if sloped else 1.0
+            e = inv_ea[i]
+            V0 = V[p, i]
+            L00 = L0[p, i]
+            # Start from the inextensible cable shortened by its mean stretch; a very slack
+            # cable from its stretch bound.
+            mean_tension = 0.5 * (math.hypot(H_in, V0) + math.hypot(H_in, V0 - w[i] * L00))
+            L00 = L00 / (1.0 + mean_tension * e)
+            stretch_bound = d_in / (H_in * e)
+            if not isfinite(L00) or L00 > 0.5 * stretch_bound:
+                L00 = 0.9 * stretch_bound
+                V0 = 0.5 * w[i] * L00 + H_in * dz[p, i] / d_in
+            index[k] = p * m + i
+            Hs[k], ds[k], hs[k], ws[k], es[k], Vs[k], Ls[k] = H_in, d_in, dz[p, i], w[i], e, V0, L00
+            k += 1
+    newton_given_horizontal_batch(Hs, ds, hs, ws, es, Vs, Ls, ok)
+    for j in range(count):
+        p, i = index[j] // m, index[j] % m
+        V[p, i] = Vs[j]
+        L0[p, i] = Ls[j]
+        converged[p, i] = ok[j]
+
+
+@jit
+def solve(
+    poses: FloatArray, cables: FloatArray, load: FloatArray, lp: bool, mode: int
+) -> tuple[np.ndarray, FloatArray]:
+    """Inverse kinematics of n poses (n, 3) of a robot given as ``cables`` (m, 5: anchor x, y,
+    z, w, 1/EA) and ``load`` (5: the wrench, the tension limits), tensions by
+    :func:`tension_four`: the status codes (n,) and one buffer holding the (8, n, m) planes of
+    PLANES and the residual force (n,)."""
+    return _solve(poses, cables, load, lp, mode, False, poses, np.empty(0, np.int8), load)
+
+
+@jit
+def solve_given(
+    poses: FloatArray,
+    cables: FloatArray,
+    load: FloatArray,
+    mode: int,
+    tau: FloatArray,
+    status: np.ndarray,
+    residual: FloatArray,
+) -> tuple[np.ndarray, FloatArray]:
+    """:func:`solve` with the straight model's tensions, status codes and residuals given."""
+    return _solve(poses, cables, load, False, mode, True, tau, status, residual)
+
+
 
 
 class Parameters:
     """A robot's arrays as the kernels take them, computed once per robot."""
 
-    __slots__ = ("anchors", "high", "inv_ea", "low", "m", "massless", "w", "wrench")
+    __slots__ = ("cables", "load", "m", "massless")
 
     def __init__(self, robot: Robot) -> None:
-        self.anchors = np.ascontiguousarray(robot.anchors, dtype=np.float64)
-        self.w = np.ascontiguousarray(robot.weight_per_length, dtype=np.float64)
-        self.inv_ea = np.ascontiguousarray(robot.inverse_stiffness, dtype=np.float64)
-        self.wrench = np.ascontiguousarray(robot.wrench, dtype=np.float64)
-        self.low, self.high = (float(x) for x in robot.tension_limits)
-        self.m = int(self.anchors.shape[0])
-        self.massless = not bool(np.any(self.w > 0))
+        w = robot.weight_per_length
+        self.cables = np.ascontiguousarray(
+            np.column_stack([robot.anchors, w, robot.inverse_stiffness]), dtype=np.float64
+        )
+        self.load = np.ascontiguousarray(
+            np.concatenate([robot.wrench, robot.tension_limits]), dtype=np.float64
+        )
+        self.m = int(self.cables.shape[0])
+        self.massless = not bool(np.any(w > 0))
 
 
 _KEY = "_compiled_parameters"
@@ -350,15 +450,8 @@ def parameters(robot: Robot) -> Parameters:
     return found
 
 
-_NO_TAU = np.empty((0, 0))
-_NO_STATUS = np.empty(0, dtype=np.int8)
-_NO_RESIDUAL = np.empty(0)
-
-
 def inverse_kinematics(robot: Robot, points: FloatArray, options: IKOptions) -> IKResult | None:
     """:func:`cdpr.statics._inverse_kinematics` compiled, or None where it does not apply."""
-    from cdpr.statics import IKResult
-
     prm = parameters(robot)
     if options.cable_model == "straight":
         mode = STRAIGHT
@@ -371,32 +464,27 @@ def inverse_kinematics(robot: Robot, points: FloatArray, options: IKOptions) -> 
     method = options.method
     poses = points if points.flags.c_contiguous else np.ascontiguousarray(points)
     if prm.m == 4 and not method.pott_closed_form:
-        tau, codes, residual = _NO_TAU, _NO_STATUS, _NO_RESIDUAL
+        codes, buffer = solve(poses, prm.cables, prm.load, method.linear, mode)
     else:
         from cdpr.geometry import cable_geometry
         from cdpr.tension import distribute_on
 
-        result = distribute_on(robot, cable_geometry(robot, poses), method)
-        tau = np.ascontiguousarray(result.tensions)
-        codes = _codes(result.status)
-        residual = np.ascontiguousarray(result.residual)
-    status, planes, residual_force = solve(
-        poses,
-        prm.anchors,
-        prm.w,
-        prm.inv_ea,
-        prm.wrench,
-        prm.low,
-        prm.high,
-        method.linear,
-        mode,
-        tau,
-        codes,
-        residual,
-    )
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+            result = distribute_on(robot, cable_geometry(robot, poses), method)
+        codes, buffer = solve_given(
+            poses,
+            prm.cables,
+            prm.load,
+            mode,
+            np.ascontiguousarray(result.tensions),
+            _codes(result.status),
+            np.ascontiguousarray(result.residual),
+        )
+    n, m = poses.shape[0], prm.m
+    planes = buffer[: 8 * n * m].reshape(8, n, m)
     return IKResult(
         poses,
-        STATUS_NAMES[status],
+        STATUS_NAMES[codes],
         planes[0],
         planes[1],
         planes[2],
@@ -405,7 +493,7 @@ def inverse_kinematics(robot: Robot, points: FloatArray, options: IKOptions) -> 
         planes[5],
         planes[6],
         planes[7],
-        residual_force,
+        buffer[8 * n * m :],
     )
 
 
@@ -418,11 +506,10 @@ def _codes(status: np.ndarray) -> np.ndarray:
 
 
 def warm() -> None:
-    """Compile (or load) :func:`solve` for the argument types the wrapper passes."""
+    """Compile (or load) the kernels for the argument types the wrapper passes."""
     anchors = np.array([[1.0, 1.0, 1.0], [-1.0, 1.0, 1.0], [-1.0, -1.0, 1.0], [1.0, -1.0, 1.0]])
-    ones = np.ones(4)
-    wrench = np.array([0.0, 0.0, -1.0])
-    solve(
-        np.zeros((1, 3)), anchors, ones, ones, wrench, 0.0, 10.0, True, DECOUPLED,
-        _NO_TAU, _NO_STATUS, _NO_RESIDUAL,
-    )  # fmt: skip
+    cables = np.column_stack([anchors, np.ones(4), np.zeros(4)])
+    load = np.array([0.0, 0.0, -1.0, 0.0, 10.0])
+    poses = np.zeros((1, 3))
+    solve(poses, cables, load, True, DECOUPLED)
+    solve_given(poses, cables, load, DECOUPLED, np.ones((1, 4)), np.zeros(1, np.int8), np.ones(1))

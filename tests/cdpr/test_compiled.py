@@ -1,0 +1,150 @@
+"""The compiled kernels (cdpr.compiled) against the numpy reference they stand for.
+
+Every field of every pose must agree to 1e-12 relative: |compiled - reference| <= 1e-12 (|reference|
++ scale), the scale being the cable's chord for lengths (the sag and the deflection are small
+differences of lengths, so their own size is no measure of the rounding) and 1 + |W| for forces;
+the statuses must be equal, including infeasible, invalid and not-converged rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cdpr import compiled, presets
+from cdpr.robot import Cable, Robot
+from cdpr.statics import IK_FIELDS, IKResult, inverse_kinematics
+from tests.cdpr.conftest import robot_and_poses
+
+pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+
+RTOL = 1e-12
+LENGTHS = ("chord_length", "cable_length", "sag_length", "max_deflection")
+
+
+def assert_same_ik(robot: Robot, got: IKResult, want: IKResult) -> None:
+    np.testing.assert_array_equal(got.status, want.status)
+    np.testing.assert_array_equal(got.poses, want.poses)
+    chord = want.chord_length
+    load = 1.0 + float(np.linalg.norm(robot.wrench))
+    for name in IK_FIELDS[2:]:
+        a, b = getattr(got, name), getattr(want, name)
+        assert a.shape == b.shape, name
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=name)
+        scale = chord if name in LENGTHS else load
+        error = np.where(np.isnan(b), 0.0, np.abs(a - b) / (np.abs(b) + scale))
+        assert np.all(error <= RTOL), f"{name}: {np.nanmax(error):.2e}"
+
+
+def both(robot: Robot, poses: np.ndarray, **options: str) -> tuple[IKResult, IKResult]:
+    with compiled.use_compiled(True):
+        got = inverse_kinematics(robot, poses, **options)
+    with compiled.use_compiled(False):
+        want = inverse_kinematics(robot, poses, **options)
+    return got, want
+
+
+def eight_cables() -> Robot:
+    """The paper's frame with four more anchors at mid-edges, lower (an 8-cable robot)."""
+    base = presets.paper()
+    extra = np.array([[0.0, 4.0, 3.0], [-4.0, 0.0, 3.0], [0.0, -4.0, 3.0], [4.0, 0.0, 3.0]])
+    return base.with_changes(name="eight", anchors=np.vstack([base.anchors, extra]))
+
+
+def mixed_cables() -> Robot:
+    """Four cables of different kinds: elastic, inextensible, weightless, stiff and heavy."""
+    base = presets.paper()
+    return base.with_changes(
+        name="mixed",
+        cable_overrides=(
+            Cable(linear_density=0.24, axial_stiffness=2.5e6),
+            None,
+            Cable(linear_density=0.0),
+            Cable(linear_density=2.0, axial_stiffness=1e8),
+        ),
+    )
+
+
+ROBOTS = {
+    "paper": presets.paper,
+    "paper-elastic": presets.paper_elastic,
+    "eight": eight_cables,
+    "mixed": mixed_cables,
+    "weightless": lambda: presets.paper().with_changes(cable=Cable(linear_density=0.0)),
+    "weightless-elastic": lambda: presets.paper().with_changes(
+        cable=Cable(linear_density=0.0, axial_stiffness=1e6)
+    ),
+}
+
+
+def grid_poses(robot: Robot, n: int = 400) -> np.ndarray:
+    """Poses over and beyond the frame (feasible, infeasible), on and near anchors, NaN."""
+    rng = np.random.default_rng(5)
+    low = robot.anchors.min(axis=0) - 0.5
+    high = robot.anchors.max(axis=0) + 0.2
+    low[2] = -1.0
+    poses = rng.uniform(low, high, (n, 3))
+    poses[0] = robot.anchors[0]  # on an anchor: invalid
+    poses[1] = robot.anchors[1] - [0.0, 0.0, 0.5]  # right under an anchor: a vertical cable
+    poses[2] = [np.nan, 0.0, 1.0]
+    poses[3] = [np.inf, 0.0, 1.0]
+    poses[4] = [0.0, 0.0, 1.0]
+    return poses
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+@pytest.mark.parametrize("method", ["lp", "min_norm", "closed_form"])
+@pytest.mark.parametrize("cable_model", ["catenary", "straight"])
+def test_ik_equals_reference_on_every_robot_kind(name: str, method: str, cable_model: str) -> None:
+    robot = ROBOTS[name]()
+    n = 60 if (robot.n_cables != 4 or method == "closed_form") else 400
+    got, want = both(robot, grid_poses(robot, n), tension_method=method, cable_model=cable_model)
+    statuses = set(want.status.tolist())
+    assert {"ok", "invalid"} <= statuses
+    assert_same_ik(robot, got, want)
+
+
+def test_ik_statuses_cover_infeasible_and_not_converged() -> None:
+    # Heavy, soft cables whose tension may fall to zero: many catenaries do not converge.
+    for cable, low in ((Cable(20.0, 1e5), 0.0), (Cable(50.0, 1e3), 1e-6), (Cable(1.0, 1e5), 1e-3)):
+        robot = presets.paper().with_changes(cable=cable, tension_limits=(low, 3000.0))
+        for method in ("lp", "min_norm"):
+            got, want = both(robot, grid_poses(robot, 400), tension_method=method)
+            assert {"ok", "infeasible", "invalid"} <= set(want.status.tolist())
+            assert_same_ik(robot, got, want)
+    robot = presets.paper().with_changes(cable=Cable(20.0, 1e5), tension_limits=(0.0, 3000.0))
+    got, want = both(robot, grid_poses(robot, 400))
+    assert (want.status == "not_converged").sum() > 100
+    assert_same_ik(robot, got, want)
+
+
+@settings(max_examples=60, deadline=None)
+@given(case=robot_and_poses(massless=None), method=st.sampled_from(["lp", "min_norm"]))
+def test_ik_equals_reference_on_random_robots(case: tuple[Robot, np.ndarray], method: str) -> None:
+    robot, poses = case
+    got, want = both(robot, poses, tension_method=method)
+    assert_same_ik(robot, got, want)
+
+
+def test_one_pose_and_a_batch_agree_and_results_are_independent() -> None:
+    robot = presets.paper()
+    poses = grid_poses(robot, 50)
+    batch = inverse_kinematics(robot, poses)
+    for p in (4, 10, 20):
+        single = inverse_kinematics(robot, poses[p])
+        assert_same_ik(robot, single, batch.take([p]))
+    single.status[0] = "invalid"  # a result owns its arrays: no kernel state is shared
+    assert inverse_kinematics(robot, poses[20]).status[0] == batch.status[20]
+
+
+def test_switch_forces_the_reference(monkeypatch: pytest.MonkeyPatch) -> None:
+    from cdpr.compiled import ik
+
+    calls = []
+    monkeypatch.setattr(ik, "solve", lambda *a: calls.append(1) or ik.solve(*a))
+    with compiled.use_compiled(False):
+        inverse_kinematics(presets.paper(), [0.0, 0.0, 1.0])
+    assert not calls
+    assert compiled.enabled() == compiled.AVAILABLE
