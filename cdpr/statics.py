@@ -187,6 +187,11 @@ def inverse_kinematics(
     # The vectorised code evaluates branches everywhere and selects with np.where; values of
     # unselected branches may overflow for extreme cables. Failures are reported as statuses.
     points = as_poses(poses)
+    if points.shape[0] <= CHUNK_POSES and compiled.enabled():
+        # One block straight into the compiled kernel (it sets no floating-point flags).
+        found = _compiled_ik(robot, points, chosen)
+        if found is not None:
+            return found
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         if points.shape[0] <= CHUNK_POSES:
             return _inverse_kinematics(robot, points, chosen)
@@ -202,9 +207,7 @@ def inverse_kinematics(
 
 def _inverse_kinematics(robot: Robot, poses: ArrayLike, options: IKOptions) -> IKResult:
     if compiled.enabled():
-        from cdpr.compiled import ik as compiled_ik
-
-        found = compiled_ik.inverse_kinematics(robot, as_poses(poses), options)
+        found = _compiled_ik(robot, as_poses(poses), options)
         if found is not None:
             return found
     geometry = cable_geometry(robot, poses)
@@ -217,6 +220,13 @@ def _inverse_kinematics(robot: Robot, poses: ArrayLike, options: IKOptions) -> I
     if options.statics == "decoupled":
         return _decoupled(robot, geometry, method)
     return _coupled(robot, geometry, method)
+
+
+def _compiled_ik(robot: Robot, points: FloatArray, options: IKOptions) -> IKResult | None:
+    """The compiled kernels' result (:mod:`cdpr.compiled.ik`), None where they do not apply."""
+    from cdpr.compiled import ik
+
+    return ik.inverse_kinematics(robot, points, options)
 
 
 def _straight(

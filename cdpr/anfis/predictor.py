@@ -44,6 +44,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from cdpr import compiled
 from cdpr.anfis import engine
 from cdpr.anfis.membership import MembershipFamily
 from cdpr.anfis.threads import single_blas_thread
@@ -123,11 +124,14 @@ class Predictor:
         self.quadratic_stack = (
             np.stack(self.quadratic, axis=1) if self.small else np.zeros((3, 0, 0, 0, 1))
         )
+        self._compiled = _compiled_arrays(self)
 
     def __call__(self, X: FloatArray) -> FloatArray:
         """Outputs (k, n) at (n, d) finite inputs."""
         if not self.grid:
             return engine.evaluate(self.family, self.premise, self.rules, self.consequents, X)
+        if self._compiled is not None and compiled.enabled():
+            return self._kernel(X)
         n = X.shape[0]
         if n <= SMALL and self.small:
             return self._few(X)
@@ -138,6 +142,24 @@ class Predictor:
             for start in range(0, n, BLOCK):
                 stop = min(start + BLOCK, n)
                 out[:, start:stop] = self._block(X[start:stop])
+        return out
+
+    def _kernel(self, X: FloatArray) -> FloatArray:
+        """The compiled evaluation (:mod:`cdpr.compiled.anfis`), the same flagged poses sent to
+        :func:`cdpr.anfis.engine.evaluate`."""
+        from cdpr.compiled import anfis
+
+        arrays = self._compiled
+        assert arrays is not None
+        X = X if X.flags.c_contiguous and X.dtype == np.float64 else np.ascontiguousarray(X, float)
+        if self.gauss:
+            out, bad = anfis.gauss_grid(X, self.centres, *arrays, self.limit)
+        else:
+            out, bad = anfis.bell_grid(X, *arrays, _UNDERFLOW)
+        if bad.any():
+            out[:, bad] = engine.evaluate(
+                self.family, self.premise, self.rules, self.consequents, X[bad]
+            )
         return out
 
     def _memberships(self, X: FloatArray) -> tuple[list[FloatArray], FloatArray, NDArray[np.bool_]]:
@@ -263,3 +285,27 @@ class Predictor:
                 self.family, self.premise, self.rules, self.consequents, X[bad]
             )
         return out
+
+
+def _compiled_arrays(predictor: Predictor) -> tuple[np.ndarray, ...] | None:
+    """The arrays the compiled kernels take after the inputs: Gaussian grid systems (quadratic
+    (d, 3, M - 1, k), counts, consequents, rules), bell grid systems (premise (d, M, k, 3),
+    counts, consequents, rules); None for the others (the numpy path)."""
+    if not (compiled.AVAILABLE and predictor.grid):
+        return None
+    counts = np.asarray(predictor.counts, dtype=np.int64)
+    largest = int(counts.max())
+    consequents = np.ascontiguousarray(predictor.consequents, dtype=np.float64)
+    rules = np.ascontiguousarray(predictor.rules, dtype=np.int64)
+    k, d = predictor.k, predictor.d
+    if predictor.gauss:
+        quadratic = np.zeros((d, 3, max(largest - 1, 1), k))
+        for j, q in enumerate(predictor.quadratic):
+            quadratic[j, :, : q.shape[1]] = q[..., 0]
+        return quadratic, counts, consequents, rules
+    if predictor.family.name == "gbell":
+        premise = np.ones((d, largest, k, 3))
+        for j, params in enumerate(predictor.premise):  # (k, M_j, 3)
+            premise[j, : params.shape[1]] = params.transpose(1, 0, 2)
+        return premise, counts, consequents, rules
+    return None

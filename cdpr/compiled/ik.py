@@ -68,12 +68,21 @@ def _det3(
 
 @jit
 def tension_four(
-    A: FloatArray, r0: float, r1: float, r2: float, low: float, high: float, lp: bool, x: FloatArray
+    A: FloatArray,
+    r0: float,
+    r1: float,
+    r2: float,
+    low: float,
+    high: float,
+    lp: bool,
+    x: FloatArray,
+    null: FloatArray,
+    part: FloatArray,
 ) -> int:
     """``segment.solve_redundancy_one_rows`` for one pose of the straight model: A (3, 4), the
     load r, limits [low, high] for every cable, the least sum (``lp``, ties by least norm) or
-    the least norm. Writes x (4,) (NaN unless ok); returns the status code."""
-    null = np.empty(4)
+    the least norm. Writes x (4,) (NaN unless ok); returns the status code. ``null`` and
+    ``part`` (4,) are scratch space."""
     null[0] = _det3(A[0, 1], A[1, 1], A[2, 1], A[0, 2], A[1, 2], A[2, 2], A[0, 3], A[1, 3], A[2, 3])
     null[1] = -_det3(A[0, 0], A[1, 0], A[2, 0], A[0, 2], A[1, 2], A[2, 2], A[0, 3], A[1, 3], A[2, 3])
     null[2] = _det3(A[0, 0], A[1, 0], A[2, 0], A[0, 1], A[1, 1], A[2, 1], A[0, 3], A[1, 3], A[2, 3])
@@ -107,7 +116,6 @@ def tension_four(
     y0 = (a00 * r0 + a01 * r1 + a02 * r2) / det
     y1 = (a01 * r0 + a11 * r1 + a12 * r2) / det
     y2 = (a02 * r0 + a12 * r1 + a22 * r2) / det
-    part = np.empty(4)
     for j in range(4):
         part[j] = A[0, j] * y0 + A[1, j] * y1 + A[2, j] * y2
     along = part[0] * null[0] + part[1] * null[1] + part[2] * null[2] + part[3] * null[3]
@@ -201,7 +209,7 @@ def _solve(
     tau_given: FloatArray,
     status_given: np.ndarray,
     residual_given: FloatArray,
-) -> tuple[np.ndarray, FloatArray]:
+) -> FloatArray:
     n = poses.shape[0]
     m = cables.shape[0]
     anchors = cables[:, :3]
@@ -210,10 +218,10 @@ def _solve(
     wrench = load[:3]
     low = load[3]
     high = load[4]
-    status = np.empty(n, dtype=np.int8)
-    buffer = np.full(8 * n * m + n, NAN)
+    buffer = np.full(8 * n * m + 2 * n, NAN)
     out = buffer[: 8 * n * m].reshape((8, n, m))
-    residual_out = buffer[8 * n * m :]
+    residual_out = buffer[8 * n * m : 8 * n * m + n]
+    status = np.empty(n, dtype=np.int8)
     # per pose and cable: the geometry, then H, V, L0 and whether the catenary converged
     dx = np.empty((n, m))
     dy = np.empty((n, m))
@@ -226,6 +234,8 @@ def _solve(
     L0 = np.empty((n, m))
     converged = np.empty((n, m), dtype=np.bool_)
     A = np.empty((3, 4))
+    null = np.empty(4)
+    part = np.empty(4)
     r0, r1, r2 = -wrench[0], -wrench[1], -wrench[2]
     elastic = 0
     for p in range(n):
@@ -243,7 +253,7 @@ def _solve(
                 A[1, j] = dy[p, j] * inv_chord
                 A[2, j] = dz[p, j] * inv_chord
             t = tau[p]
-            code = tension_four(A, r0, r1, r2, low, high, lp, t)
+            code = tension_four(A, r0, r1, r2, low, high, lp, t, null, part)
             if not valid:
                 code = INVALID
                 for j in range(4):
@@ -291,7 +301,8 @@ def _solve(
     if elastic:
         _elastic_cables(status, d, dz, H, V, L0, converged, w, inv_ea, elastic)
     if mode != DECOUPLED:
-        return status, buffer
+        buffer[8 * n * m + n :] = status
+        return buffer
     for p in range(n):
         if status[p] != OK:
             continue
@@ -334,7 +345,8 @@ def _solve(
         fy += wrench[1]
         fz += wrench[2]
         residual_out[p] = math.sqrt(fx * fx + fy * fy + fz * fz)
-    return status, buffer
+    buffer[8 * n * m + n :] = status
+    return buffer
 
 
 @jit
@@ -397,11 +409,11 @@ def _elastic_cables(
 @jit
 def solve(
     poses: FloatArray, cables: FloatArray, load: FloatArray, lp: bool, mode: int
-) -> tuple[np.ndarray, FloatArray]:
+) -> FloatArray:
     """Inverse kinematics of n poses (n, 3) of a robot given as ``cables`` (m, 5: anchor x, y,
     z, w, 1/EA) and ``load`` (5: the wrench, the tension limits), tensions by
-    :func:`tension_four`: the status codes (n,) and one buffer holding the (8, n, m) planes of
-    PLANES and the residual force (n,)."""
+    :func:`tension_four`: one buffer holding the (8, n, m) planes of PLANES, the residual force
+    (n,) and the status codes (n,)."""
     return _solve(poses, cables, load, lp, mode, False, poses, np.empty(0, np.int8), load)
 
 
@@ -414,7 +426,7 @@ def solve_given(
     tau: FloatArray,
     status: np.ndarray,
     residual: FloatArray,
-) -> tuple[np.ndarray, FloatArray]:
+) -> FloatArray:
     """:func:`solve` with the straight model's tensions, status codes and residuals given."""
     return _solve(poses, cables, load, False, mode, True, tau, status, residual)
 
@@ -464,14 +476,14 @@ def inverse_kinematics(robot: Robot, points: FloatArray, options: IKOptions) -> 
     method = options.method
     poses = points if points.flags.c_contiguous else np.ascontiguousarray(points)
     if prm.m == 4 and not method.pott_closed_form:
-        codes, buffer = solve(poses, prm.cables, prm.load, method.linear, mode)
+        buffer = solve(poses, prm.cables, prm.load, method.linear, mode)
     else:
         from cdpr.geometry import cable_geometry
         from cdpr.tension import distribute_on
 
         with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
             result = distribute_on(robot, cable_geometry(robot, poses), method)
-        codes, buffer = solve_given(
+        buffer = solve_given(
             poses,
             prm.cables,
             prm.load,
@@ -482,19 +494,25 @@ def inverse_kinematics(robot: Robot, points: FloatArray, options: IKOptions) -> 
         )
     n, m = poses.shape[0], prm.m
     planes = buffer[: 8 * n * m].reshape(8, n, m)
-    return IKResult(
-        poses,
-        STATUS_NAMES[codes],
-        planes[0],
-        planes[1],
-        planes[2],
-        planes[3],
-        planes[4],
-        planes[5],
-        planes[6],
-        planes[7],
-        buffer[8 * n * m :],
+    size = 8 * n * m
+    codes = buffer[size + n :].astype(np.intp)
+    # IKResult's fields set directly: its __init__ (a frozen dataclass's, no checks) costs
+    # more than the kernel for one pose.
+    result = object.__new__(IKResult)
+    result.__dict__.update(
+        poses=poses,
+        status=STATUS_NAMES[codes],
+        chord_length=planes[0],
+        cable_length=planes[1],
+        sag_length=planes[2],
+        max_deflection=planes[3],
+        horizontal_tension=planes[4],
+        vertical_force=planes[5],
+        tension_anchor=planes[6],
+        tension_effector=planes[7],
+        residual_force=buffer[size : size + n],
     )
+    return result
 
 
 def _codes(status: np.ndarray) -> np.ndarray:
