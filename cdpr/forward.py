@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpr import catenary
+from cdpr import catenary, compiled
 from cdpr.bounded import STATUS_DTYPE, STATUS_INVALID, STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.cancel import checkpoint
 from cdpr.forward_globalised import STATUS_UNREACHABLE, descend, settle
@@ -300,9 +300,14 @@ def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Soluti
         np.broadcast_to(robot.weight_per_length, (k, m)),
         np.broadcast_to(robot.inverse_stiffness, (k, m)),
     )
-    P0 = _start(robot, L0, start)
-    P1, H0, V0 = first_order_start(robot, cables, P0)
-    result = catenary_newton(robot, cables, P1, H0, V0)
+    if compiled.enabled():
+        from cdpr.compiled import forward as compiled_forward
+
+        P0, result = compiled_forward.start_and_newton(robot, cables, start)
+    else:
+        P0 = _start(robot, L0, start)
+        P1, H0, V0 = first_order_start(robot, cables, P0)
+        result = catenary_newton(robot, cables, P1, H0, V0)
     status = np.where(result.converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     failed = np.flatnonzero(~result.converged)
     if failed.size:
