@@ -379,6 +379,12 @@ def _straight_elastic(robot: Robot, L0: FloatArray, start: FloatArray | None) ->
 def _assemble(
     robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.ndarray, solution: _Solution
 ) -> FKResult:
+    if solution.newton is not None and compiled.enabled():
+        from cdpr.compiled import forward as compiled_forward
+
+        return compiled_forward.assemble_result(
+            robot, lengths, rows, status, solution.P, solution.H, solution.V, solution.newton
+        )
     n, m = lengths.shape
     out = {
         name: np.full((n, m), np.nan)

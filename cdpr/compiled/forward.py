@@ -10,6 +10,7 @@ step), so each row here takes the reference's iterations. What Newton does not s
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,8 +34,12 @@ from cdpr.forward_numerics import (
     Cables,
     NewtonResult,
 )
+from cdpr.bounded import STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.robot import Robot
 from cdpr.types import FloatArray
+
+if TYPE_CHECKING:
+    from cdpr.forward import FKResult
 
 EPS = float(np.finfo(float).eps)
 
@@ -562,13 +567,94 @@ def solve(
     return P0, out, converged, iterations
 
 
+@jit
+def assemble(
+    lengths: FloatArray,
+    rows: np.ndarray,
+    ok_in: np.ndarray,
+    P: FloatArray,
+    H: FloatArray,
+    V: FloatArray,
+    span_residual: FloatArray,
+    rise_residual: FloatArray,
+    effector_force: FloatArray,
+    force: FloatArray,
+    force_floor: FloatArray,
+    cables: FloatArray,
+    constants: FloatArray,
+) -> tuple[FloatArray, np.ndarray, np.ndarray]:
+    """``forward._assemble`` for sagging cables: the rows ``rows`` of the n lengths solved (P,
+    H, V and Newton's last evaluation), ``ok_in`` those whose status is ``ok``; ``constants``:
+    (FORCE_TOLERANCE (1 + |W|), CLOSURE_TOLERANCE, LIMITS_RTOL (1 + tau_max), tau_min,
+    tau_max).
+
+    Returns one array (n, 3 + 7m + 1): the poses, the (n, m) fields chord_length, sag_length,
+    length_residual, horizontal_tension, vertical_force, tension_anchor, tension_effector, and
+    the residual force (NaN where not ok); ``within_limits`` (n,); and which of ``rows`` fail
+    the equilibrium contract (their ``ok`` becomes ``not_converged``)."""
+    n, m = lengths.shape
+    anchors = cables[:, :3]
+    w = cables[:, 3]
+    out = np.full((n, 3 + 7 * m + 1), NAN)
+    within = np.zeros(n, dtype=np.bool_)
+    failed = np.zeros(rows.shape[0], dtype=np.bool_)
+    dx = np.empty(m)
+    dy = np.empty(m)
+    dz = np.empty(m)
+    chord = np.empty(m)
+    d = np.empty(m)
+    ex = np.empty(m)
+    ey = np.empty(m)
+    low, high = constants[3], constants[4]
+    tol = constants[2]
+    for q in range(rows.shape[0]):
+        if not ok_in[q]:
+            continue
+        _chords(anchors, P[q], dx, dy, dz, chord, d, ex, ey)
+        residual = math.sqrt(force[q, 0] ** 2 + force[q, 1] ** 2 + force[q, 2] ** 2)
+        balanced = residual <= constants[0] + 2.0 * force_floor[q]
+        for i in range(m):
+            spanned = math.hypot(d[i] + span_residual[q, i], dz[i] + rise_residual[q, i])
+            if not abs(chord[i] - spanned) <= constants[1] * (1.0 + chord[i]):
+                balanced = False
+        if not balanced:
+            failed[q] = True
+            continue
+        p = rows[q]
+        inside = True
+        for j in range(3):
+            out[p, j] = P[q, j]
+        for i in range(m):
+            Hi, Vi, Li = H[q, i], V[q, i], lengths[p, i]
+            spanned = math.hypot(d[i] + span_residual[q, i], dz[i] + rise_residual[q, i])
+            at_anchor = math.hypot(Hi, Vi)
+            at_effector = math.hypot(Hi, Vi - w[i] * Li)
+            if (Vi - w[i] * Li) < 0 and Vi > 0:
+                smallest = Hi
+            else:
+                smallest = fmin(at_anchor, at_effector)
+            largest = fmax(at_anchor, at_effector)
+            if not (smallest >= low - tol and largest <= high + tol):
+                inside = False
+            out[p, 3 + i] = chord[i]
+            out[p, 3 + m + i] = Li - chord[i]
+            out[p, 3 + 2 * m + i] = chord[i] - spanned
+            out[p, 3 + 3 * m + i] = Hi
+            out[p, 3 + 4 * m + i] = Vi
+            out[p, 3 + 5 * m + i] = at_anchor
+            out[p, 3 + 6 * m + i] = math.hypot(Hi, effector_force[q, i])
+        out[p, 3 + 7 * m] = residual
+        within[p] = inside
+    return out, within, failed
+
+
 class Parameters:
     """A robot's constant arrays for :func:`solve`, computed once per robot."""
 
-    __slots__ = ("cables", "constants", "nodes", "plane", "trilateration", "wrench")
+    __slots__ = ("assembly", "cables", "constants", "nodes", "plane", "trilateration", "wrench")
 
     def __init__(self, robot: Robot) -> None:
-        from cdpr.forward import START_RTOL
+        from cdpr.forward import CLOSURE_TOLERANCE, FORCE_TOLERANCE, LIMITS_RTOL, START_RTOL
 
         anchors = np.asarray(robot.anchors, dtype=np.float64)
         m = anchors.shape[0]
@@ -596,6 +682,16 @@ class Parameters:
         size = float(np.max(np.abs(anchors)))
         load_norm = float(np.linalg.norm(robot.wrench))
         self.constants = np.array([START_RTOL * (1.0 + size), load_norm, 1.0 + load_norm, size])
+        low, high = (float(x) for x in robot.tension_limits)
+        self.assembly = np.array(
+            [
+                FORCE_TOLERANCE * (1.0 + load_norm),
+                CLOSURE_TOLERANCE,
+                LIMITS_RTOL * (1.0 + high),
+                low,
+                high,
+            ]
+        )
         self.nodes = 0.5 * (
             1.0 - np.cos(np.pi * (np.arange(BRACKET_NODES) + 0.5) / BRACKET_NODES)
         )
@@ -642,10 +738,62 @@ def start_and_newton(
     return P0, result
 
 
-def warm() -> None:
-    """Compile (or load) :func:`solve`."""
-    from cdpr import presets
+def assemble_result(
+    robot: Robot,
+    lengths: FloatArray,
+    rows: np.ndarray,
+    status: np.ndarray,
+    P: FloatArray,
+    H: FloatArray,
+    V: FloatArray,
+    newton: NewtonResult,
+) -> FKResult:
+    """``forward._assemble`` for sagging cables, compiled; ``status`` updated in place."""
+    from cdpr.forward import FKResult
 
-    robot = presets.paper()
-    cables = Cables(np.full((1, 4), 5.5), np.full((1, 4), 2.35), np.zeros((1, 4)))
-    start_and_newton(robot, cables, None)
+    prm = parameters(robot)
+    n, m = lengths.shape
+    ok_in = status[rows] == STATUS_OK
+    out, within, failed = assemble(
+        np.ascontiguousarray(lengths, dtype=np.float64),
+        np.ascontiguousarray(rows, dtype=np.int64),
+        ok_in,
+        *(np.ascontiguousarray(a, dtype=np.float64) for a in (P, H, V)),
+        *(
+            np.ascontiguousarray(a, dtype=np.float64)
+            for a in (
+                newton.span_residual,
+                newton.rise_residual,
+                newton.effector_force,
+                newton.force,
+                newton.force_floor,
+            )
+        ),
+        prm.cables,
+        prm.assembly,
+    )
+    if failed.any():
+        status[rows[failed]] = STATUS_NOT_CONVERGED
+    fields = [out[:, 3 + j * m : 3 + (j + 1) * m] for j in range(7)]
+    return FKResult(
+        poses=out[:, 0:3],
+        status=status,
+        cable_length=lengths,
+        chord_length=fields[0],
+        sag_length=fields[1],
+        length_residual=fields[2],
+        horizontal_tension=fields[3],
+        vertical_force=fields[4],
+        tension_anchor=fields[5],
+        tension_effector=fields[6],
+        residual_force=out[:, 3 + 7 * m],
+        within_limits=within,
+    )
+
+
+def warm() -> None:
+    """Compile (or load) :func:`solve` and :func:`assemble`."""
+    from cdpr import presets
+    from cdpr.forward import forward_kinematics
+
+    forward_kinematics(presets.paper(), np.full(4, 5.5))
