@@ -310,6 +310,10 @@ def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Soluti
         result = catenary_newton(robot, cables, P1, H0, V0)
     status = np.where(result.converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     failed = np.flatnonzero(~result.converged)
+    if failed.size and compiled.enabled():
+        # The globalised solver starts from the reference's own straight poses (they differ
+        # from the compiled ones in the last bits, which absurd lengths amplify).
+        P0[failed] = _start(robot, L0[failed], None if start is None else start[failed])
     if failed.size:
         status[failed], found = settle(robot, cables.take(failed), P0[failed])
         if found is not None:

@@ -14,8 +14,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cdpr import compiled, presets
+from cdpr.anfis import ANFIS
+from cdpr.forward import FK_FIELDS, FORCE_TOLERANCE, FKResult
 from cdpr.robot import Cable, Robot
-from cdpr.statics import IK_FIELDS, IKResult, inverse_kinematics
+from cdpr.statics import IK_FIELDS, IKResult, forward_kinematics, inverse_kinematics
 from tests.cdpr.conftest import robot_and_poses
 
 pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
@@ -148,3 +150,99 @@ def test_switch_forces_the_reference(monkeypatch: pytest.MonkeyPatch) -> None:
         inverse_kinematics(presets.paper(), [0.0, 0.0, 1.0])
     assert not calls
     assert compiled.enabled() == compiled.AVAILABLE
+
+
+# -- forward kinematics ----------------------------------------------------------------------
+
+FK_LENGTHS = ("poses", "cable_length", "chord_length", "sag_length", "length_residual")
+
+
+def assert_same_fk(robot: Robot, got: FKResult, want: FKResult) -> None:
+    """Statuses equal, poses and lengths to RTOL of the robot's size; the forces to the forward
+    problem's own contract, FORCE_TOLERANCE (1 + |W|): a taut cable is so stiff that one ulp
+    of P moves its pull by up to 1e-11 of the load (the reference's force floor), so the two
+    paths' last-bit differences in P show in H and V above 1e-12."""
+    np.testing.assert_array_equal(got.status, want.status)
+    np.testing.assert_array_equal(got.within_limits, want.within_limits)
+    size = 1.0 + float(np.max(np.abs(robot.anchors)))
+    load = 1.0 + float(np.linalg.norm(robot.wrench))
+    for name in FK_FIELDS:
+        a, b = np.asarray(getattr(got, name)), np.asarray(getattr(want, name))
+        if b.dtype.kind != "f":
+            continue
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=name)
+        scale = size if name in FK_LENGTHS else load
+        error = np.where(np.isnan(b), 0.0, np.abs(a - b) / (np.abs(b) + scale))
+        bound = RTOL if name in FK_LENGTHS else FORCE_TOLERANCE
+        assert np.all(error <= bound), f"{name}: {np.nanmax(error):.2e}"
+
+
+def fk_both(robot: Robot, lengths: np.ndarray, **options: object) -> tuple[FKResult, FKResult]:
+    with compiled.use_compiled(True):
+        got = forward_kinematics(robot, lengths, **options)  # type: ignore[arg-type]
+    with compiled.use_compiled(False):
+        want = forward_kinematics(robot, lengths, **options)  # type: ignore[arg-type]
+    return got, want
+
+
+def fk_lengths(robot: Robot, n: int, statics: str = "decoupled") -> np.ndarray:
+    """Lengths of feasible poses, some stretched and shortened (unreachable), and a NaN row."""
+    ik = inverse_kinematics(robot, grid_poses(robot, 4 * n), statics=statics)
+    lengths = ik.cable_length[ik.ok][:n]
+    m = robot.n_cables
+    return np.vstack([lengths, lengths[:4] * 1.3, lengths[:4] * 0.7, np.full((1, m), np.nan)])
+
+
+@pytest.mark.parametrize("name", ["paper", "paper-elastic", "eight", "mixed"])
+def test_fk_equals_reference(name: str) -> None:
+    robot = ROBOTS[name]()
+    lengths = fk_lengths(robot, 40)
+    got, want = fk_both(robot, lengths)
+    assert {"ok", "invalid"} <= set(want.status.tolist()) or name == "mixed"
+    assert_same_fk(robot, got, want)
+    # warm starts, some given and some not
+    starts = np.where(np.arange(lengths.shape[0])[:, None] % 2, want.poses, np.nan)
+    got, want = fk_both(robot, lengths, initial_poses=starts)
+    assert_same_fk(robot, got, want)
+
+
+def test_fk_statuses_cover_unreachable_and_not_converged() -> None:
+    robot = presets.paper()
+    got, want = fk_both(robot, fk_lengths(robot, 20))
+    assert "unreachable" in set(want.status.tolist())
+    assert_same_fk(robot, got, want)
+    robot = mixed_cables()
+    got, want = fk_both(robot, fk_lengths(robot, 10))
+    assert "not_converged" in set(want.status.tolist())
+    assert_same_fk(robot, got, want)
+
+
+@settings(max_examples=15, deadline=None)
+@given(case=robot_and_poses(max_poses=3))
+def test_fk_equals_reference_on_random_robots(case: tuple[Robot, np.ndarray]) -> None:
+    robot, poses = case
+    lengths = inverse_kinematics(robot, poses).cable_length
+    got, want = fk_both(robot, lengths)
+    assert_same_fk(robot, got, want)
+
+
+# -- ANFIS -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("mf_type", "mfs"), [("gauss", 3), ("gauss", 2), ("gbell", 3)])
+def test_anfis_prediction_equals_reference(mf_type: str, mfs: int) -> None:
+    robot = presets.paper()
+    rng = np.random.default_rng(3)
+    X = rng.uniform(robot.workspace_box[0], robot.workspace_box[1], (300, 3))  # type: ignore[index]
+    Y = inverse_kinematics(robot, X, cable_model="straight").chord_length
+    model = ANFIS(mfs_per_input=mfs, mf_type=mf_type, epochs=2).fit(X, Y)
+    assert model._predictor()._compiled is not None
+    tests = rng.uniform(-8.0, 8.0, (200, 3))
+    tests[:3] *= 1e4  # far outside: the poses the predictor hands to engine.evaluate
+    for Z in (tests, tests[:1], tests[5:12], X):
+        with compiled.use_compiled(True):
+            got = model.predict(Z)
+        with compiled.use_compiled(False):
+            want = model.predict(Z)
+        scale = float(np.max(np.abs(want)))
+        assert np.max(np.abs(got - want)) <= RTOL * scale
