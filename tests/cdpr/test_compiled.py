@@ -8,6 +8,8 @@ the statuses must be equal, including infeasible, invalid and not-converged rows
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -246,3 +248,23 @@ def test_anfis_prediction_equals_reference(mf_type: str, mfs: int) -> None:
             want = model.predict(Z)
         scale = float(np.max(np.abs(want)))
         assert np.max(np.abs(got - want)) <= RTOL * scale
+
+
+def test_fk_rows_the_compiled_newton_leaves_go_to_the_globalised_solver(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Every row reported failed by the compiled Newton is settled as by the reference."""
+    from cdpr.compiled import forward as compiled_forward
+
+    robot = presets.paper()
+    lengths = fk_lengths(robot, 6, statics="coupled")[:6]
+    original = compiled_forward.start_and_newton
+
+    def failing(*args: object) -> object:
+        P0, result = original(*args)  # type: ignore[arg-type]
+        return P0, dataclasses.replace(result, converged=np.zeros_like(result.converged))
+
+    monkeypatch.setattr(compiled_forward, "start_and_newton", failing)
+    got, want = fk_both(robot, lengths)
+    assert np.all(want.ok)
+    assert_same_fk(robot, got, want)

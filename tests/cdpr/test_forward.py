@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from numpy.testing import assert_allclose
 
-from cdpr import forward, presets
+from cdpr import compiled, forward, presets
 from cdpr.forward import FK_CABLE_MODELS
 from cdpr.forward_numerics import Cables, linearise
 from cdpr.robot import Cable, Robot
@@ -207,6 +207,7 @@ def test_the_globalised_solver_settles_what_newton_does_not(monkeypatch) -> None
         return dataclasses.replace(result, converged=np.zeros_like(result.converged))
 
     monkeypatch.setattr(forward, "catenary_newton", failing_once)
+    monkeypatch.setattr(compiled, "_enabled", False)  # the patched reference Newton runs first
     starts = ik.poses + np.array([0.3, -0.4, 0.5])
     fk = forward_kinematics(robot, ik.cable_length, initial_poses=starts)
     assert len(calls) == 1
