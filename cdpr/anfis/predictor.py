@@ -55,6 +55,9 @@ BLOCK = 2048
 # Up to this many poses (a control loop's one pose) the rule weights are formed whole, (R, k, n),
 # in a dozen numpy calls: a few microseconds of work against the block path's tens of calls.
 SMALL = 16
+# Up to this many poses the compiled kernel (cdpr.compiled.anfis) evaluates them; above, the
+# block path's vectorised exponentials are quicker than the kernel's scalar ones.
+COMPILED_POSES = 128
 # Inputs above this magnitude go to engine.evaluate (ANFIS.predict checks): below it, and with
 # Gaussian widths and centres within the bounds below, no intermediate can overflow.
 MAX_INPUT = 1e100
@@ -130,9 +133,9 @@ class Predictor:
         """Outputs (k, n) at (n, d) finite inputs."""
         if not self.grid:
             return engine.evaluate(self.family, self.premise, self.rules, self.consequents, X)
-        if self._compiled is not None and compiled.enabled():
-            return self._kernel(X)
         n = X.shape[0]
+        if n <= COMPILED_POSES and self._compiled is not None and compiled.enabled():
+            return self._kernel(X)
         if n <= SMALL and self.small:
             return self._few(X)
         if n <= BLOCK:

@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cdpr import compiled, presets
-from cdpr.anfis import ANFIS
+from cdpr.anfis import ANFIS, predictor
 from cdpr.forward import FK_FIELDS, FORCE_TOLERANCE, FKResult
 from cdpr.robot import Cable, Robot
 from cdpr.statics import IK_FIELDS, IKResult, forward_kinematics, inverse_kinematics
@@ -241,7 +241,8 @@ def test_anfis_prediction_equals_reference(mf_type: str, mfs: int) -> None:
     assert model._predictor()._compiled is not None
     tests = rng.uniform(-8.0, 8.0, (200, 3))
     tests[:3] *= 1e4  # far outside: the poses the predictor hands to engine.evaluate
-    for Z in (tests, tests[:1], tests[5:12], X):
+    assert predictor.COMPILED_POSES >= 100
+    for Z in (tests[:100], tests[:1], tests[5:12], X[:100], X):
         with compiled.use_compiled(True):
             got = model.predict(Z)
         with compiled.use_compiled(False):
