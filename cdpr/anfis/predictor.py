@@ -151,10 +151,11 @@ class Predictor:
         """The compiled evaluation (:mod:`cdpr.compiled.anfis`), the same flagged poses sent to
         :func:`cdpr.anfis.engine.evaluate`."""
         from cdpr.compiled import anfis
+        from cdpr.compiled._jit import c_array
 
         arrays = self._compiled
         assert arrays is not None
-        X = X if X.flags.c_contiguous and X.dtype == np.float64 else np.ascontiguousarray(X, float)
+        X = c_array(X)
         if self.gauss:
             out, bad = anfis.gauss_grid(X, self.centres, *arrays, self.limit)
         else:
@@ -298,8 +299,9 @@ def _compiled_arrays(predictor: Predictor) -> tuple[np.ndarray, ...] | None:
         return None
     counts = np.asarray(predictor.counts, dtype=np.int64)
     largest = int(counts.max())
-    consequents = np.ascontiguousarray(predictor.consequents, dtype=np.float64)
-    rules = np.ascontiguousarray(predictor.rules, dtype=np.int64)
+    # copies: C-contiguous and writable, as the kernels are compiled for them
+    consequents = np.array(predictor.consequents, dtype=np.float64, order="C")
+    rules = np.array(predictor.rules, dtype=np.int64, order="C")
     k, d = predictor.k, predictor.d
     if predictor.gauss:
         quadratic = np.zeros((d, 3, max(largest - 1, 1), k))

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import numba
+import numpy as np
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -14,3 +15,11 @@ F = TypeVar("F", bound=Callable[..., Any])
 def jit(function: F) -> F:
     """``numba.njit(cache=True, error_model="numpy", nogil=True)``."""
     return numba.njit(cache=True, error_model="numpy", nogil=True)(function)  # type: ignore[no-any-return]
+
+
+def c_array(array: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+    """``array`` as the kernels are compiled for it: C-contiguous, writable, of ``dtype`` (numba
+    compiles a kernel again for a read-only or strided array: seconds, not microseconds)."""
+    if array.dtype == dtype and array.flags.c_contiguous and array.flags.writeable:
+        return array
+    return np.array(array, dtype=dtype, order="C")

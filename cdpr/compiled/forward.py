@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cdpr.compiled._jit import jit
+from cdpr.compiled._jit import c_array, jit
 from cdpr.compiled.catenary import (
     INF,
     NAN,
@@ -715,11 +715,9 @@ def start_and_newton(
     """``forward._start``, ``first_order_start`` and ``catenary_newton`` of the rows of
     ``cables`` compiled: the straight poses P0 (k, 3) and Newton's result."""
     prm = parameters(robot)
-    L0 = np.ascontiguousarray(cables.L0, dtype=np.float64)
+    L0 = c_array(cables.L0)
     k, m = L0.shape
-    starts = (
-        np.full((k, 3), np.nan) if start is None else np.ascontiguousarray(start, dtype=np.float64)
-    )
+    starts = np.full((k, 3), np.nan) if start is None else c_array(start)
     P0, out, converged, iterations = solve(
         L0, starts, prm.cables, prm.wrench, prm.trilateration, prm.plane, prm.constants, prm.nodes
     )
@@ -755,12 +753,12 @@ def assemble_result(
     n, m = lengths.shape
     ok_in = status[rows] == STATUS_OK
     out, within, failed = assemble(
-        np.ascontiguousarray(lengths, dtype=np.float64),
-        np.ascontiguousarray(rows, dtype=np.int64),
+        c_array(lengths),
+        c_array(rows, np.int64),
         ok_in,
-        *(np.ascontiguousarray(a, dtype=np.float64) for a in (P, H, V)),
+        *(c_array(a) for a in (P, H, V)),
         *(
-            np.ascontiguousarray(a, dtype=np.float64)
+            c_array(a)
             for a in (
                 newton.span_residual,
                 newton.rise_residual,

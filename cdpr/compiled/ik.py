@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cdpr.bounded.problem import FEASIBILITY_RTOL, SINGULAR_RTOL, STATUS_DTYPE, TIE_RTOL
-from cdpr.compiled._jit import jit
+from cdpr.compiled._jit import c_array, jit
 from cdpr.compiled.catenary import (
     INF,
     NAN,
@@ -199,7 +199,7 @@ def _geometry(
 
 
 @jit
-def _solve(
+def solve(
     poses: FloatArray,
     cables: FloatArray,
     load: FloatArray,
@@ -210,6 +210,11 @@ def _solve(
     status_given: np.ndarray,
     residual_given: FloatArray,
 ) -> FloatArray:
+    """Inverse kinematics of n poses (n, 3) of a robot given as ``cables`` (m, 5: anchor x, y,
+    z, w, 1/EA) and ``load`` (5: the wrench, the tension limits): the straight model's
+    tensions by :func:`tension_four` (four cables, ``lp`` or the least norm), or, when
+    ``given``, the tensions, status codes and residuals passed. Returns one buffer holding the
+    (8, n, m) planes of PLANES, the residual force (n,) and the status codes (n,)."""
     n = poses.shape[0]
     m = cables.shape[0]
     anchors = cables[:, :3]
@@ -406,33 +411,6 @@ def _elastic_cables(
         converged[p, i] = ok[j]
 
 
-@jit
-def solve(
-    poses: FloatArray, cables: FloatArray, load: FloatArray, lp: bool, mode: int
-) -> FloatArray:
-    """Inverse kinematics of n poses (n, 3) of a robot given as ``cables`` (m, 5: anchor x, y,
-    z, w, 1/EA) and ``load`` (5: the wrench, the tension limits), tensions by
-    :func:`tension_four`: one buffer holding the (8, n, m) planes of PLANES, the residual force
-    (n,) and the status codes (n,)."""
-    return _solve(poses, cables, load, lp, mode, False, poses, np.empty(0, np.int8), load)
-
-
-@jit
-def solve_given(
-    poses: FloatArray,
-    cables: FloatArray,
-    load: FloatArray,
-    mode: int,
-    tau: FloatArray,
-    status: np.ndarray,
-    residual: FloatArray,
-) -> FloatArray:
-    """:func:`solve` with the straight model's tensions, status codes and residuals given."""
-    return _solve(poses, cables, load, False, mode, True, tau, status, residual)
-
-
-
-
 class Parameters:
     """A robot's arrays as the kernels take them, computed once per robot."""
 
@@ -462,6 +440,9 @@ def parameters(robot: Robot) -> Parameters:
     return found
 
 
+_NO_CODES = np.empty(0, dtype=np.int8)
+
+
 def inverse_kinematics(robot: Robot, points: FloatArray, options: IKOptions) -> IKResult | None:
     """:func:`cdpr.statics._inverse_kinematics` compiled, or None where it does not apply."""
     prm = parameters(robot)
@@ -474,23 +455,27 @@ def inverse_kinematics(robot: Robot, points: FloatArray, options: IKOptions) -> 
     else:
         return None
     method = options.method
-    poses = points if points.flags.c_contiguous else np.ascontiguousarray(points)
+    poses = c_array(points)
     if prm.m == 4 and not method.pott_closed_form:
-        buffer = solve(poses, prm.cables, prm.load, method.linear, mode)
+        buffer = solve(
+            poses, prm.cables, prm.load, method.linear, mode, False, poses, _NO_CODES, prm.load
+        )
     else:
         from cdpr.geometry import cable_geometry
         from cdpr.tension import distribute_on
 
         with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
             result = distribute_on(robot, cable_geometry(robot, poses), method)
-        buffer = solve_given(
+        buffer = solve(
             poses,
             prm.cables,
             prm.load,
+            False,
             mode,
-            np.ascontiguousarray(result.tensions),
+            True,
+            c_array(result.tensions),
             _codes(result.status),
-            np.ascontiguousarray(result.residual),
+            c_array(result.residual),
         )
     n, m = poses.shape[0], prm.m
     planes = buffer[: 8 * n * m].reshape(8, n, m)
@@ -529,5 +514,4 @@ def warm() -> None:
     cables = np.column_stack([anchors, np.ones(4), np.zeros(4)])
     load = np.array([0.0, 0.0, -1.0, 0.0, 10.0])
     poses = np.zeros((1, 3))
-    solve(poses, cables, load, True, DECOUPLED)
-    solve_given(poses, cables, load, DECOUPLED, np.ones((1, 4)), np.zeros(1, np.int8), np.ones(1))
+    solve(poses, cables, load, True, DECOUPLED, False, poses, _NO_CODES, load)
