@@ -295,26 +295,32 @@ def _start(robot: Robot, L0: FloatArray, start: FloatArray | None) -> FloatArray
 
 def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
     k, m = L0.shape
-    cables = Cables(
-        L0,
-        np.broadcast_to(robot.weight_per_length, (k, m)),
-        np.broadcast_to(robot.inverse_stiffness, (k, m)),
-    )
+
+    def every_cable() -> Cables:
+        return Cables(
+            L0,
+            np.broadcast_to(robot.weight_per_length, (k, m)),
+            np.broadcast_to(robot.inverse_stiffness, (k, m)),
+        )
+
+    cables: Cables | None = None
     if compiled.enabled():
         from cdpr.compiled import forward as compiled_forward
 
-        P0, result = compiled_forward.start_and_newton(robot, cables, start)
+        P0, result = compiled_forward.start_and_newton(robot, L0, start)
     else:
+        cables = every_cable()
         P0 = _start(robot, L0, start)
         P1, H0, V0 = first_order_start(robot, cables, P0)
         result = catenary_newton(robot, cables, P1, H0, V0)
     status = np.where(result.converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     failed = np.flatnonzero(~result.converged)
-    if failed.size and compiled.enabled():
-        # The globalised solver starts from the reference's own straight poses (they differ
-        # from the compiled ones in the last bits, which absurd lengths amplify).
-        P0[failed] = _start(robot, L0[failed], None if start is None else start[failed])
     if failed.size:
+        if cables is None:
+            cables = every_cable()
+            # The globalised solver starts from the reference's own straight poses (they
+            # differ from the compiled ones in the last bits, which absurd lengths amplify).
+            P0[failed] = _start(robot, L0[failed], None if start is None else start[failed])
         status[failed], found = settle(robot, cables.take(failed), P0[failed])
         if found is not None:
             again, rows = found

@@ -31,7 +31,6 @@ from cdpr.forward_numerics import (
     FORCE_RTOL,
     MAX_MOVE,
     NEWTON_MAX_ITER,
-    Cables,
     NewtonResult,
 )
 from cdpr.bounded import STATUS_NOT_CONVERGED, STATUS_OK
@@ -710,12 +709,12 @@ def parameters(robot: Robot) -> Parameters:
 
 
 def start_and_newton(
-    robot: Robot, cables: Cables, start: FloatArray | None
+    robot: Robot, lengths: FloatArray, start: FloatArray | None
 ) -> tuple[FloatArray, NewtonResult]:
     """``forward._start``, ``first_order_start`` and ``catenary_newton`` of the rows of
-    ``cables`` compiled: the straight poses P0 (k, 3) and Newton's result."""
+    unstrained lengths (k, m) compiled: the straight poses P0 (k, 3) and Newton's result."""
     prm = parameters(robot)
-    L0 = c_array(cables.L0)
+    L0 = c_array(lengths)
     k, m = L0.shape
     starts = np.full((k, 3), np.nan) if start is None else c_array(start)
     P0, out, converged, iterations = solve(
@@ -773,7 +772,9 @@ def assemble_result(
     if failed.any():
         status[rows[failed]] = STATUS_NOT_CONVERGED
     fields = [out[:, 3 + j * m : 3 + (j + 1) * m] for j in range(7)]
-    return FKResult(
+    # FKResult's fields set directly, as cdpr.compiled.ik does for IKResult.
+    result = object.__new__(FKResult)
+    result.__dict__.update(
         poses=out[:, 0:3],
         status=status,
         cable_length=lengths,
@@ -787,6 +788,7 @@ def assemble_result(
         residual_force=out[:, 3 + 7 * m],
         within_limits=within,
     )
+    return result
 
 
 def warm() -> None:
