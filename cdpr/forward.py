@@ -34,6 +34,7 @@ from cdpr.forward_numerics import (
     first_order_start,
     least_norm_tensions,
     rows_all,
+    rows_any,
     rows_sum,
     straight_pose,
 )
@@ -54,6 +55,9 @@ FORCE_TOLERANCE = 1e-9
 CLOSURE_TOLERANCE = 1e-10
 # Tension limits are met to this fraction of (1 + tau_max), as in the coupled statics.
 LIMITS_RTOL = 1e-7
+# Lengths beyond this many times the robot's size (1 + max |A_i|) are solved by the numpy
+# reference even when the compiled kernels are on (cdpr.compiled.forward).
+ABSURD_LENGTH = 1e6
 # The sagging solve starts from the straight least-squares pose found to this fraction of the
 # robot's size (a start: Newton's first step moves it by the sag anyway).
 START_RTOL = 1e-6
@@ -304,10 +308,25 @@ def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Soluti
         )
 
     cables: Cables | None = None
+    reference_start: FloatArray | None = None
     if compiled.enabled():
         from cdpr.compiled import forward as compiled_forward
 
         P0, result = compiled_forward.start_and_newton(robot, L0, start)
+        # Absurd lengths (a catenary of next to no tension can be 1e50 m long) leave the
+        # start and Newton at the mercy of the last bits: the reference solves those rows.
+        limit = ABSURD_LENGTH * (1.0 + np.abs(robot.anchors).max())
+        absurd = np.flatnonzero(rows_any(L0 > limit))
+        if absurd.size:
+            cables = every_cable()
+            sub = cables.take(absurd)
+            # the reference's starts of the whole block: their rounding depends on its shape
+            reference_start = _start(robot, L0, start)
+            P0[absurd] = reference_start[absurd]
+            P1, H0, V0 = first_order_start(robot, sub, P0[absurd])
+            again = catenary_newton(robot, sub, P1, H0, V0)
+            for f in fields(NewtonResult):
+                getattr(result, f.name)[absurd] = getattr(again, f.name)
     else:
         cables = every_cable()
         P0 = _start(robot, L0, start)
@@ -316,11 +335,15 @@ def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Soluti
     status = np.where(result.converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     failed = np.flatnonzero(~result.converged)
     if failed.size:
-        if cables is None:
+        if compiled.enabled():
+            # The globalised solver starts from the reference's own straight poses of the
+            # block (they differ from the compiled ones in the last bits, which absurd lengths
+            # amplify).
             cables = every_cable()
-            # The globalised solver starts from the reference's own straight poses (they
-            # differ from the compiled ones in the last bits, which absurd lengths amplify).
-            P0[failed] = _start(robot, L0[failed], None if start is None else start[failed])
+            if reference_start is None:
+                reference_start = _start(robot, L0, start)
+            P0[failed] = reference_start[failed]
+        assert cables is not None
         status[failed], found = settle(robot, cables.take(failed), P0[failed])
         if found is not None:
             again, rows = found
