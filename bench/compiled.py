@@ -34,13 +34,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from fk import baseline as fk_baseline  # noqa: E402
-from ik import baseline_decoupled  # noqa: E402
+from fk import baseline as fk_baseline
+from ik import baseline_decoupled
 
-from cdpr import compiled, presets  # noqa: E402
-from cdpr.anfis import ANFIS  # noqa: E402
-from cdpr.statics import forward_kinematics, inverse_kinematics  # noqa: E402
-from cdpr.workspace import sample_workspace  # noqa: E402
+from cdpr import compiled, presets
+from cdpr.anfis import ANFIS
+from cdpr.statics import forward_kinematics, inverse_kinematics
+from cdpr.workspace import sample_workspace
 
 
 def per_call(call: Callable[[object], object], items: list, budget: float = 0.2) -> float:
@@ -149,9 +149,7 @@ def main() -> None:
         args.rounds,
     )  # fmt: skip
     print(f"  compiled {us(fast)}   scipy HiGHS + fsolve {us(slow)}   ratio {ratio:8.1f}x")
-    fast_ref, _, ratio_ref = side_by_side(
-        exact, reference(exact), singles, singles, args.rounds
-    )
+    fast_ref, _, ratio_ref = side_by_side(exact, reference(exact), singles, singles, args.rounds)
     print(f"  compiled {us(fast_ref)}   numpy reference {us(fast_ref * ratio_ref)}   "
           f"ratio {ratio_ref:8.1f}x")  # fmt: skip
 

@@ -156,10 +156,13 @@ class Predictor:
         arrays = self._compiled
         assert arrays is not None
         X = c_array(X)
+        first, counts, consequents, rules = arrays
         if self.gauss:
-            out, bad = anfis.gauss_grid(X, self.centres, *arrays, self.limit)
+            out, bad = anfis.gauss_grid(
+                X, self.centres, first, counts, consequents, rules, self.limit
+            )
         else:
-            out, bad = anfis.bell_grid(X, *arrays, _UNDERFLOW)
+            out, bad = anfis.bell_grid(X, first, counts, consequents, rules, _UNDERFLOW)
         if bad.any():
             out[:, bad] = engine.evaluate(
                 self.family, self.premise, self.rules, self.consequents, X[bad]
@@ -291,7 +294,9 @@ class Predictor:
         return out
 
 
-def _compiled_arrays(predictor: Predictor) -> tuple[np.ndarray, ...] | None:
+def _compiled_arrays(
+    predictor: Predictor,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """The arrays the compiled kernels take after the inputs: Gaussian grid systems (quadratic
     (d, 3, M - 1, k), counts, consequents, rules), bell grid systems (premise (d, M, k, 3),
     counts, consequents, rules); None for the others (the numpy path)."""

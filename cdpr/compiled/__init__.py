@@ -20,8 +20,8 @@ from __future__ import annotations
 import importlib.util
 import os
 import tempfile
-from contextlib import contextmanager
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 _OFF = {"0", "false", "no", "off"}

@@ -14,7 +14,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def jit(function: F) -> F:
     """``numba.njit(cache=True, error_model="numpy", nogil=True)``."""
-    return numba.njit(cache=True, error_model="numpy", nogil=True)(function)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, error_model="numpy", nogil=True)(function)  # type: ignore[return-value]
 
 
 def c_array(array: np.ndarray, dtype: type = np.float64) -> np.ndarray:

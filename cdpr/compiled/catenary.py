@@ -46,7 +46,9 @@ def isfinite(x: float) -> bool:
 
 
 @jit
-def terms(H: float, V: float, L0: float, w: float) -> tuple[float, float, float, float, float, float]:
+def terms(
+    H: float, V: float, L0: float, w: float
+) -> tuple[float, float, float, float, float, float]:
     """(effector_force, root_anchor, root_effector, span, rise, slope) of ``catenary._terms``."""
     Vb = V - w * L0
     root_a = math.sqrt(H * H + V * V)

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cdpr.bounded import STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.compiled._jit import c_array, jit
 from cdpr.compiled.catenary import (
     INF,
@@ -33,7 +34,6 @@ from cdpr.forward_numerics import (
     NEWTON_MAX_ITER,
     NewtonResult,
 )
-from cdpr.bounded import STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.robot import Robot
 from cdpr.types import FloatArray
 
@@ -451,7 +451,14 @@ def _newton(
         finished = polishing
         floor = NAN
         if finished or (closes and not close):
-            a00, a01, a02, a11, a12, a22 = abs(s00), abs(s01), abs(s02), abs(s11), abs(s12), abs(s22)
+            a00, a01, a02, a11, a12, a22 = (
+                abs(s00),
+                abs(s01),
+                abs(s02),
+                abs(s11),
+                abs(s12),
+                abs(s22),
+            )
             norm = fmax(fmax(a00 + a01 + a02, a01 + a11 + a12), a02 + a12 + a22)
             largest = fmax(fmax(abs(P[0]), abs(P[1])), abs(P[2]))
             floor = 8.0 * EPS * (1.0 + largest + anchor_size) * norm
@@ -691,9 +698,7 @@ class Parameters:
                 high,
             ]
         )
-        self.nodes = 0.5 * (
-            1.0 - np.cos(np.pi * (np.arange(BRACKET_NODES) + 0.5) / BRACKET_NODES)
-        )
+        self.nodes = 0.5 * (1.0 - np.cos(np.pi * (np.arange(BRACKET_NODES) + 0.5) / BRACKET_NODES))
 
 
 _KEY = "_compiled_forward_parameters"
@@ -749,23 +754,20 @@ def assemble_result(
     from cdpr.forward import FKResult
 
     prm = parameters(robot)
-    n, m = lengths.shape
+    m = lengths.shape[1]
     ok_in = status[rows] == STATUS_OK
     out, within, failed = assemble(
         c_array(lengths),
         c_array(rows, np.int64),
         ok_in,
-        *(c_array(a) for a in (P, H, V)),
-        *(
-            c_array(a)
-            for a in (
-                newton.span_residual,
-                newton.rise_residual,
-                newton.effector_force,
-                newton.force,
-                newton.force_floor,
-            )
-        ),
+        c_array(P),
+        c_array(H),
+        c_array(V),
+        c_array(newton.span_residual),
+        c_array(newton.rise_residual),
+        c_array(newton.effector_force),
+        c_array(newton.force),
+        c_array(newton.force_floor),
         prm.cables,
         prm.assembly,
     )

@@ -24,16 +24,15 @@ from cdpr.compiled.catenary import (
     clip,
     fmax,
     fmin,
-    isfinite,
     inextensible_given_horizontal,
+    isfinite,
     max_deflection,
     newton_given_horizontal_batch,
     vertical_cable_length,
 )
 from cdpr.geometry import ANCHOR_CLEARANCE
-from cdpr.types import FloatArray
-
 from cdpr.statics import VERTICAL_SPAN, IKResult
+from cdpr.types import FloatArray
 
 if TYPE_CHECKING:
     from cdpr.options import IKOptions
@@ -60,7 +59,15 @@ PLANES = (
 
 @jit
 def _det3(
-    a0: float, a1: float, a2: float, b0: float, b1: float, b2: float, c0: float, c1: float, c2: float
+    a0: float,
+    a1: float,
+    a2: float,
+    b0: float,
+    b1: float,
+    b2: float,
+    c0: float,
+    c1: float,
+    c2: float,
 ) -> float:
     """``segment._det3`` of the columns a, b, c."""
     return a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0)
@@ -84,15 +91,21 @@ def tension_four(
     the least norm. Writes x (4,) (NaN unless ok); returns the status code. ``null`` and
     ``part`` (4,) are scratch space."""
     null[0] = _det3(A[0, 1], A[1, 1], A[2, 1], A[0, 2], A[1, 2], A[2, 2], A[0, 3], A[1, 3], A[2, 3])
-    null[1] = -_det3(A[0, 0], A[1, 0], A[2, 0], A[0, 2], A[1, 2], A[2, 2], A[0, 3], A[1, 3], A[2, 3])
+    null[1] = -_det3(
+        A[0, 0], A[1, 0], A[2, 0], A[0, 2], A[1, 2], A[2, 2], A[0, 3], A[1, 3], A[2, 3]
+    )
     null[2] = _det3(A[0, 0], A[1, 0], A[2, 0], A[0, 1], A[1, 1], A[2, 1], A[0, 3], A[1, 3], A[2, 3])
-    null[3] = -_det3(A[0, 0], A[1, 0], A[2, 0], A[0, 1], A[1, 1], A[2, 1], A[0, 2], A[1, 2], A[2, 2])
+    null[3] = -_det3(
+        A[0, 0], A[1, 0], A[2, 0], A[0, 1], A[1, 1], A[2, 1], A[0, 2], A[1, 2], A[2, 2]
+    )
     largest = NAN
     for j in range(4):
         column = A[0, j] * A[0, j] + A[1, j] * A[1, j] + A[2, j] * A[2, j]
         largest = column if j == 0 else fmax(largest, column)
     scale = largest**1.5
-    length = math.sqrt(null[0] * null[0] + null[1] * null[1] + null[2] * null[2] + null[3] * null[3])
+    length = math.sqrt(
+        null[0] * null[0] + null[1] * null[1] + null[2] * null[2] + null[3] * null[3]
+    )
     full_rank = length > SINGULAR_RTOL * fmax(scale, 2.2250738585072014e-308)
     divisor = length if full_rank else 1.0
     for j in range(4):
@@ -153,9 +166,10 @@ def tension_four(
         span = lam_hi - lam_lo
         bounded = isfinite(span)
         reach = fmax(abs(lam_lo), abs(lam_hi)) if bounded else 0.0
-        objective = abs(part[0] + part[1] + part[2] + part[3]) + (
-            abs(null[0]) + abs(null[1]) + abs(null[2]) + abs(null[3])
-        ) * reach
+        objective = (
+            abs(part[0] + part[1] + part[2] + part[3])
+            + (abs(null[0]) + abs(null[1]) + abs(null[2]) + abs(null[3])) * reach
+        )
         tie = bounded and abs(slope) * span <= TIE_RTOL * (1.0 + objective)
         end = lam_lo if slope > 0 else lam_hi
         lam = lam_q if (tie or not isfinite(end)) else end
@@ -465,7 +479,7 @@ def inverse_kinematics(robot: Robot, points: FloatArray, options: IKOptions) -> 
         from cdpr.tension import distribute_on
 
         with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
-            result = distribute_on(robot, cable_geometry(robot, poses), method)
+            straight = distribute_on(robot, cable_geometry(robot, poses), method)
         buffer = solve(
             poses,
             prm.cables,
@@ -473,9 +487,9 @@ def inverse_kinematics(robot: Robot, points: FloatArray, options: IKOptions) -> 
             False,
             mode,
             True,
-            c_array(result.tensions),
-            _codes(result.status),
-            c_array(result.residual),
+            c_array(straight.tensions),
+            _codes(straight.status),
+            c_array(straight.residual),
         )
     n, m = poses.shape[0], prm.m
     planes = buffer[: 8 * n * m].reshape(8, n, m)
