@@ -41,6 +41,8 @@ the rule weights whole: the same mathematics in a dozen numpy calls, equal to ro
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -128,6 +130,7 @@ class Predictor:
             np.stack(self.quadratic, axis=1) if self.small else np.zeros((3, 0, 0, 0, 1))
         )
         self._compiled = _compiled_arrays(self)
+        self._kernels: tuple[Any, Any] | None = None  # the compiled kernel, on first use
 
     def __call__(self, X: FloatArray) -> FloatArray:
         """Outputs (k, n) at (n, d) finite inputs."""
@@ -150,20 +153,23 @@ class Predictor:
     def _kernel(self, X: FloatArray) -> FloatArray:
         """The compiled evaluation (:mod:`cdpr.compiled.anfis`), the same flagged poses sent to
         :func:`cdpr.anfis.engine.evaluate`."""
-        from cdpr.compiled import anfis
-        from cdpr.compiled._jit import c_array
-
         arrays = self._compiled
         assert arrays is not None
-        X = c_array(X)
+        if self._kernels is None:
+            from cdpr.compiled import anfis
+            from cdpr.compiled._jit import c_array
+
+            self._kernels = (anfis.gauss_grid if self.gauss else anfis.bell_grid, c_array)
+        kernel: Any = self._kernels[0]
+        X = self._kernels[1](X)
         first, counts, consequents, rules = arrays
         if self.gauss:
-            out, bad = anfis.gauss_grid(
-                X, self.centres, first, counts, consequents, rules, self.limit
-            )
+            full = kernel(X, self.centres, first, counts, consequents, rules, self.limit)
         else:
-            out, bad = anfis.bell_grid(X, first, counts, consequents, rules, _UNDERFLOW)
-        if bad.any():
+            full = kernel(X, first, counts, consequents, rules, _UNDERFLOW)
+        out = full[: self.k]
+        if full[self.k].any():
+            bad = full[self.k] != 0.0
             out[:, bad] = engine.evaluate(
                 self.family, self.premise, self.rules, self.consequents, X[bad]
             )

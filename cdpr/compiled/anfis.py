@@ -51,8 +51,9 @@ def gauss_grid(
     consequents: FloatArray,
     rules: IntArray,
     limit: float,
-) -> tuple[FloatArray, np.ndarray]:
-    """Outputs (k, n) and the poses to evaluate otherwise (n,) of a Gaussian grid system:
+) -> FloatArray:
+    """Outputs (k, n), and in row k 1.0 for the poses to evaluate otherwise, of a Gaussian grid
+    system:
     ``quadratic`` (d, 3, M - 1, k) the coefficients a, b, c of t_0^2 - t_m^2 in u = x - centre
     (M the largest count), ``limit`` the largest per-input sum the reference accepts."""
     n, d = X.shape
@@ -62,9 +63,9 @@ def gauss_grid(
         largest = max(largest, counts[j])
     weights = np.empty((d, largest, k))
     totals = np.empty(k)
-    out = np.empty((k, n))
-    bad = np.zeros(n, dtype=np.bool_)
+    out = np.empty((k + 1, n))
     for p in range(n):
+        out[k, p] = 0.0
         for kk in range(k):
             totals[kk] = 1.0
         for j in range(d):
@@ -81,11 +82,11 @@ def gauss_grid(
                     total = e if m == 1 else total + e
                 total += 1.0
                 if not total < limit:
-                    bad[p] = True
+                    out[k, p] = 1.0
                 totals[kk] *= total
         for kk in range(k):
             out[kk, p] = _contract(X, p, weights, consequents, rules, kk) / totals[kk]
-    return out, bad
+    return out
 
 
 @jit
@@ -96,7 +97,7 @@ def bell_grid(
     consequents: FloatArray,
     rules: IntArray,
     underflow: float,
-) -> tuple[FloatArray, np.ndarray]:
+) -> FloatArray:
     """:func:`gauss_grid` for generalised bells 1 / (1 + |(x - c) / a|^(2 b)): ``premise``
     (d, M, k, 3) the (a, b, c) of each function, each input's memberships normalised by their
     sum (a pose whose sum is not above ``underflow`` is flagged)."""
@@ -104,9 +105,9 @@ def bell_grid(
     k = consequents.shape[0]
     largest = premise.shape[1]
     weights = np.empty((d, largest, k))
-    out = np.empty((k, n))
-    bad = np.zeros(n, dtype=np.bool_)
+    out = np.empty((k + 1, n))
     for p in range(n):
+        out[k, p] = 0.0
         for j in range(d):
             x = X[p, j]
             for kk in range(k):
@@ -119,12 +120,12 @@ def bell_grid(
                     weights[j, m, kk] = mu
                     total = mu if m == 0 else total + mu
                 if not total > underflow:
-                    bad[p] = True
+                    out[k, p] = 1.0
                 for m in range(counts[j]):
                     weights[j, m, kk] /= total
         for kk in range(k):
             out[kk, p] = _contract(X, p, weights, consequents, rules, kk)
-    return out, bad
+    return out
 
 
 def warm() -> None:
