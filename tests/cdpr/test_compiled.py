@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from cdpr import compiled, presets
 from cdpr.anfis import ANFIS, predictor
 from cdpr.forward import FK_FIELDS, FORCE_TOLERANCE, FKResult
+from cdpr.forward_numerics import Cables, force_floor, linearise
 from cdpr.robot import Cable, Robot
 from cdpr.statics import IK_FIELDS, IKResult, forward_kinematics, inverse_kinematics
 from tests.cdpr.conftest import robot_and_poses
@@ -160,23 +161,41 @@ FK_LENGTHS = ("poses", "cable_length", "chord_length", "sag_length", "length_res
 
 
 def assert_same_fk(robot: Robot, got: FKResult, want: FKResult) -> None:
-    """Statuses equal, poses and lengths to RTOL of the robot's size; the forces to the forward
-    problem's own contract, FORCE_TOLERANCE (1 + |W|): a taut cable is so stiff that one ulp
-    of P moves its pull by up to 1e-11 of the load (the reference's force floor), so the two
-    paths' last-bit differences in P show in H and V above 1e-12."""
+    """Statuses equal, poses and lengths to RTOL of the robot's size; the forces to what the
+    forward problem can resolve: FORCE_TOLERANCE (1 + |W|), its own contract, or twice the
+    reference's force floor at its solution where that is larger (a taut cable is so stiff that
+    one ulp of P moves its pull by up to 1e-11 of the load, a light one's far more: the two
+    paths' last-bit differences in P show in H and V above 1e-12)."""
     np.testing.assert_array_equal(got.status, want.status)
     np.testing.assert_array_equal(got.within_limits, want.within_limits)
     size = 1.0 + float(np.max(np.abs(robot.anchors)))
     load = 1.0 + float(np.linalg.norm(robot.wrench))
+    floor = np.zeros(want.status.shape[0])
+    ok = want.ok
+    if ok.any():
+        L0 = want.cable_length[ok]
+        cables = Cables(
+            L0,
+            np.broadcast_to(robot.weight_per_length, L0.shape),
+            np.broadcast_to(robot.inverse_stiffness, L0.shape),
+        )
+        lin = linearise(
+            robot, cables, want.poses[ok], want.horizontal_tension[ok], want.vertical_force[ok]
+        )
+        floor[ok] = force_floor(lin.stiffness, want.poses[ok], robot.anchors)
+    resolvable = np.maximum(FORCE_TOLERANCE * load, 2.0 * floor)[:, None]
     for name in FK_FIELDS:
         a, b = np.asarray(getattr(got, name)), np.asarray(getattr(want, name))
         if b.dtype.kind != "f":
             continue
         np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=name)
-        scale = size if name in FK_LENGTHS else load
-        error = np.where(np.isnan(b), 0.0, np.abs(a - b) / (np.abs(b) + scale))
-        bound = RTOL if name in FK_LENGTHS else FORCE_TOLERANCE
-        assert np.all(error <= bound), f"{name}: {np.nanmax(error):.2e}"
+        difference = np.where(np.isnan(b), 0.0, np.abs(a - b))
+        if name in FK_LENGTHS:
+            assert np.all(difference <= RTOL * (np.abs(np.nan_to_num(b)) + size)), name
+        else:
+            bound = resolvable if difference.ndim == 2 else resolvable[:, 0]
+            excess = difference / bound
+            assert np.all(excess <= 1.0), f"{name}: {np.max(excess):.2e} of what is resolvable"
 
 
 def fk_both(robot: Robot, lengths: np.ndarray, **options: object) -> tuple[FKResult, FKResult]:
