@@ -11,7 +11,8 @@ numpy reference, side by side in one process (issue 20's targets).
 - the numpy reference (``CDPR_COMPILED=0``'s path) on the same calls, and 100,000-pose batches.
 
 The machine is shared: every ratio is the median of rounds in which the two sides run one
-after the other on the same poses, so that both see the same load. Compile times are measured
+after the other on the same poses, so that both see the same load, each side timed the same
+way (the best of 5 short runs, the least disturbed by other processes). Compile times are measured
 in fresh processes (cold: an empty numba cache; warm: loaded from it).
 
 Run: ``.venv/bin/python bench/compiled.py [--rounds N] [--skip-compile]``.
@@ -43,16 +44,17 @@ from cdpr.statics import forward_kinematics, inverse_kinematics
 from cdpr.workspace import sample_workspace
 
 
-def per_call(call: Callable[[object], object], items: list, budget: float = 0.2) -> float:
-    """Best seconds per item of calling ``call`` on each of ``items`` in turn (3 runs, each
-    repeated for about ``budget`` seconds)."""
+def per_call(call: Callable[[object], object], items: list, budget: float = 0.05) -> float:
+    """Best seconds per item of calling ``call`` on each of ``items`` in turn (5 runs, each
+    repeated for about ``budget`` seconds: short runs, so that the best one is the least
+    disturbed by the other processes of a shared machine)."""
     start = time.perf_counter()
     for item in items:
         call(item)
     once = max(time.perf_counter() - start, 1e-7)
     repeats = max(1, int(budget / once))
     best = np.inf
-    for _ in range(3):
+    for _ in range(5):
         start = time.perf_counter()
         for _ in range(repeats):
             for item in items:
@@ -68,10 +70,11 @@ def side_by_side(
     slow_items: list,
     rounds: int,
 ) -> tuple[float, float, float]:
-    """(median fast seconds per item, median slow, median of the per-round ratios)."""
+    """(median fast seconds per item, median slow, median of the per-round ratios), both
+    sides timed the same way."""
     fasts, slows, ratios = [], [], []
     for _ in range(rounds):
-        s = per_call(slow, slow_items, budget=0.0)
+        s = per_call(slow, slow_items)
         f = per_call(fast, items)
         fasts.append(f)
         slows.append(s)
