@@ -182,7 +182,8 @@ def assert_same_fk(robot: Robot, got: FKResult, want: FKResult) -> None:
         lin = linearise(
             robot, cables, want.poses[ok], want.horizontal_tension[ok], want.vertical_force[ok]
         )
-        floor[ok] = force_floor(lin.stiffness, want.poses[ok], robot.anchors)
+        # NaN for straight (weightless) cables, whose forces are not the catenary's
+        floor[ok] = np.nan_to_num(force_floor(lin.stiffness, want.poses[ok], robot.anchors))
     resolvable = np.maximum(FORCE_TOLERANCE * load, 2.0 * floor)[:, None]
     for name in FK_FIELDS:
         a, b = np.asarray(getattr(got, name)), np.asarray(getattr(want, name))
@@ -287,4 +288,32 @@ def test_fk_rows_the_compiled_newton_leaves_go_to_the_globalised_solver(
     monkeypatch.setattr(compiled_forward, "start_and_newton", failing)
     got, want = fk_both(robot, lengths)
     assert np.all(want.ok)
+    assert_same_fk(robot, got, want)
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_extreme_inputs_equal_reference(name: str) -> None:
+    """Huge, tiny and boundary poses and lengths: the same statuses and numbers."""
+    robot = ROBOTS[name]()
+    a = robot.anchors[0]
+    poses = np.array(
+        [
+            [1e300, 0.0, 0.0],
+            [-1e300, 1e300, 1e300],
+            [1e-300, 0.0, 1.0],
+            [0.0, 0.0, 1e154],
+            [0.0, 0.0, -1e154],
+            a - [0.0, 0.0, 1e-12],
+            a - [0.0, 0.0, 1e-6],
+            [0.0, 0.0, a[2]],
+            a - [0.5, 0.5, 0.1],
+        ]
+    )
+    for method in ("lp", "min_norm", "closed_form"):
+        for cable_model in ("catenary", "straight"):
+            got, want = both(robot, poses, tension_method=method, cable_model=cable_model)
+            assert_same_ik(robot, got, want)
+    m = robot.n_cables
+    lengths = np.array([[1e300] * m, [1e-300] * m, [5.0] * m, [1e10] * m, [0.0] * m, [-1.0] * m])
+    got, want = fk_both(robot, lengths)
     assert_same_fk(robot, got, want)
