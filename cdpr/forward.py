@@ -256,7 +256,13 @@ def _forward(
     status = np.full(n, STATUS_INVALID, dtype=STATUS_DTYPE)
     L0 = lengths[rows]
     start = None if starts is None else starts[rows]
-    if not np.any(robot.weight_per_length > 0):
+    if compiled.enabled():
+        from cdpr.compiled import forward as compiled_forward
+
+        weightless = compiled_forward.parameters(robot).weightless
+    else:
+        weightless = not np.any(robot.weight_per_length > 0)
+    if weightless:
         cable_model = "straight"  # weightless cables hang straight, as in inverse_kinematics
     if rows.size == 0:
         nothing = np.empty((0, m))

@@ -657,7 +657,16 @@ def assemble(
 class Parameters:
     """A robot's constant arrays for :func:`solve`, computed once per robot."""
 
-    __slots__ = ("assembly", "cables", "constants", "nodes", "plane", "trilateration", "wrench")
+    __slots__ = (
+        "assembly",
+        "cables",
+        "constants",
+        "nodes",
+        "plane",
+        "trilateration",
+        "weightless",
+        "wrench",
+    )
 
     def __init__(self, robot: Robot) -> None:
         from cdpr.forward import CLOSURE_TOLERANCE, FORCE_TOLERANCE, LIMITS_RTOL, START_RTOL
@@ -668,6 +677,7 @@ class Parameters:
             np.column_stack([anchors, robot.weight_per_length, robot.inverse_stiffness])
         )
         self.wrench = np.ascontiguousarray(robot.wrench, dtype=np.float64)
+        self.weightless = not bool(np.any(self.cables[:, 3] > 0))
         # forward_numerics.trilateration's constants
         centre = anchors.mean(axis=0)
         spread = anchors - centre
