@@ -4,8 +4,8 @@ Each kernel computes, pose by pose, the same arithmetic as the vectorised numpy 
 for (the same formulas, branches and iteration rules), so that the two agree to rounding; the
 tests (tests/cdpr/test_compiled*.py) hold them equal. The kernels are compiled lazily on first
 use with ``cache=True``: the machine code is written to numba's cache and later processes load
-it instead of compiling (:func:`warm` compiles or loads every kernel at once: the service calls
-it at start-up).
+it instead of compiling (:func:`warm` compiles or loads every kernel at once, for a process to
+call before it serves).
 
 ``CDPR_COMPILED=0`` (or ``false``/``no``/``off``) in the environment forces the numpy reference
 everywhere; :func:`use_compiled` switches it at run time (tests, debugging). Without numba the
