@@ -8,7 +8,12 @@ token, the `paper` robot), then measures
    on the same machine); the baseline is the same single-pose call of ``inverse_kinematics`` in
    this process;
 2. one 100,000-pose decoupled/lp batch end to end: JSON request built, sent, solved, answered
-   and parsed by the client; the baseline is the core call alone.
+   and parsed by the client; the baseline is the core call alone;
+3. each route a client names a robot by, against ``/healthz`` of the same server (the same 16
+   clients, in alternating rounds: ``--ratio-rounds``): single-pose IK with the robot by name
+   (``paper``, as the README does), by ``name@revision`` and by id, and ``GET /robots/{id}``
+   (by id and by name); the ratio of each rate to the ``/healthz`` rate of its round is printed
+   (``--only-ratios``: just this).
 
 With ``--against DIR`` (another source tree of the project, e.g. ``git archive main`` unpacked),
 a second service is started from that tree and the single-pose load is measured on both, in
@@ -131,6 +136,11 @@ class Service:
         except (ProcessLookupError, subprocess.TimeoutExpired):
             os.killpg(self.process.pid, signal.SIGKILL)
         self.data_dir.cleanup()
+
+
+def get_bytes(path: str, token: str | None) -> bytes:
+    auth = "" if token is None else f"Authorization: Bearer {token}\r\n"
+    return f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n{auth}\r\n".encode()
 
 
 def request_bytes(path: str, body: bytes, token: str) -> bytes:
@@ -382,6 +392,72 @@ def single_pose_load(
     return len(latencies) / args.duration, latencies, errors, counts
 
 
+def route_targets(service: Service, poses: np.ndarray) -> dict[str, list[bytes]]:
+    """The requests of each measured route (``healthz`` first: the baseline)."""
+    robot = httpx.get(
+        f"{service.base}/api/v1/robots/paper", headers=service.headers, timeout=10
+    ).json()
+    bodies = [orjson.dumps({"poses": [pose.tolist()]}) for pose in poses]
+
+    def ik(reference: str) -> list[bytes]:
+        path = f"/api/v1/robots/{reference}/ik"
+        return [request_bytes(path, body, service.token) for body in bodies]
+
+    return {
+        "healthz": [get_bytes("/healthz", None)],
+        "ik by name": ik(robot["name"]),
+        "ik by name@revision": ik(f"{robot['name']}@{robot['revision']}"),
+        "ik by id": ik(robot["id"]),
+        "GET robot by id": [get_bytes(f"/api/v1/robots/{robot['id']}", service.token)],
+        "GET robot by name": [get_bytes(f"/api/v1/robots/{robot['name']}", service.token)],
+    }
+
+
+def route_ratios(service: Service, poses: np.ndarray, args: argparse.Namespace) -> None:
+    """Each route's rate over the ``/healthz`` rate of the same server and round."""
+    targets = route_targets(service, poses)
+    rates: dict[str, list[float]] = {name: [] for name in targets}
+    ratios: dict[str, list[float]] = {name: [] for name in targets if name != "healthz"}
+    for round_index in range(args.ratio_rounds):
+        names = [name for name in targets if name != "healthz"]
+        if round_index % 2:
+            names.reverse()
+        healthz = 0.0
+        for name in ["healthz", *names]:
+            latencies, errors, _ = asyncio.run(
+                load(
+                    service.port,
+                    targets[name],
+                    clients=args.clients,
+                    warmup=1.0,
+                    duration=args.ratio_duration,
+                )
+            )
+            rate = len(latencies) / args.ratio_duration
+            rates[name].append(rate)
+            if name == "healthz":
+                healthz = rate
+            else:
+                ratios[name].append(rate / healthz)
+            print(
+                f"round {round_index + 1} {name:20} {rate:7,.0f} req/s"
+                + ("" if name == "healthz" else f" = {rate / healthz:.2f} x healthz")
+                + f", p50 {1e3 * percentile(latencies, 50):.2f} ms, "
+                f"p99 {1e3 * percentile(latencies, 99):.2f} ms, non-200: {len(errors)}"
+            )
+    print(
+        f"median of {args.ratio_rounds} rounds ({args.clients} keep-alive clients, "
+        f"{args.workers} API processes, {args.ratio_duration:.0f} s each): healthz "
+        f"{statistics.median(rates['healthz']):,.0f} req/s"
+    )
+    for name, values in ratios.items():
+        print(
+            f"  {name:20} {statistics.median(rates[name]):7,.0f} req/s, "
+            f"ratio to healthz {statistics.median(values):.2f} "
+            f"(rounds: {', '.join(f'{v:.2f}' for v in values)})"
+        )
+
+
 def compare(poses: np.ndarray, args: argparse.Namespace) -> None:
     """The single-pose load on this tree and on ``--against``, in alternating rounds."""
     services = {
@@ -459,6 +535,15 @@ def main() -> None:
         metavar="N",
         help="with --against: also N in-process ASGI requests per tree and round (CPU per request)",
     )
+    parser.add_argument(
+        "--ratio-rounds", type=int, default=3, help="rounds of the routes against /healthz"
+    )
+    parser.add_argument(
+        "--ratio-duration", type=float, default=4.0, help="measured seconds per route and round"
+    )
+    parser.add_argument(
+        "--only-ratios", action="store_true", help="only the routes against /healthz"
+    )
     args = parser.parse_args()
 
     rng = np.random.default_rng(2026)
@@ -471,6 +556,13 @@ def main() -> None:
     service = Service(workers=args.workers)
     try:
         service.wait_ready()
+        route_ratios(service, poses, args)
+        if args.only_ratios:
+            print(
+                "load average after (1, 5, 15 min): "
+                + ", ".join(f"{v:.2f}" for v in os.getloadavg())
+            )
+            return
         rate, latencies, errors, counts = single_pose_load(service, poses, args)
         print(
             f"single-pose IK over HTTP ({args.clients} clients, {args.workers} API processes, "

@@ -34,8 +34,8 @@ from service.kit.security import PrincipalCache
 from service.kit.settings import Settings
 from service.models.routes import router as models_router
 from service.models.surrogates import Surrogates
+from service.robots.cache import RobotCache
 from service.robots.routes import router as robots_router
-from service.robots.service import RobotCache
 from service.trajectories.batch_routes import router as trajectory_batches_router
 from service.trajectories.routes import router as trajectories_router
 from service.workspace.routes import router as workspace_router
@@ -114,6 +114,7 @@ def create_app(
         try:
             yield
         finally:
+            app.state.robot_cache.close()
             if database is None:
                 db.dispose()
 

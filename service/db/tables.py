@@ -89,6 +89,18 @@ class RobotRevision(Base):
     created_at: Mapped[datetime] = mapped_column(default=utc_now)
 
 
+class RobotGeneration(Base):
+    """One row (``id`` 1): a counter that every write changing what a robot reference resolves
+    to (a new revision, an archive) bumps in its transaction; each API process's robot cache
+    (service.robots.cache) holds its entries only while the counter stays the one they were
+    resolved at."""
+
+    __tablename__ = "robot_generation"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=False)
+    value: Mapped[int] = mapped_column(Integer, default=0)
+
+
 JOB_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
 TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled"})
 

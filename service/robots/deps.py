@@ -9,8 +9,9 @@ from fastapi import Depends, Request
 from service.db.deps import database_of
 from service.keys.deps import ReadPrincipal
 from service.kit.security import Principal
+from service.robots.cache import CachedRobot, RobotCache, lookup
 from service.robots.schemas import RobotRef
-from service.robots.service import LoadedRobot, RobotCache, load_for_request
+from service.robots.service import LoadedRobot
 
 
 def robot_cache_of(request: Request) -> RobotCache:
@@ -18,12 +19,16 @@ def robot_cache_of(request: Request) -> RobotCache:
     return cache
 
 
+async def lookup_robot(request: Request, principal: Principal, reference: str) -> CachedRobot:
+    """The caller's robot revision and its public body (from the app's cache, else the
+    database); 404 if the team has none of that reference."""
+    return await lookup(database_of(request), robot_cache_of(request), principal, reference)
+
+
 async def load_robot(request: Request, principal: Principal, reference: str) -> LoadedRobot:
     """The caller's robot revision (from the app's cache, else the database); 404 if the
     team has none of that reference."""
-    return await load_for_request(
-        database_of(request), robot_cache_of(request), principal, reference
-    )
+    return (await lookup_robot(request, principal, reference)).loaded
 
 
 async def get_robot(robot_id: RobotRef, principal: ReadPrincipal, request: Request) -> LoadedRobot:
@@ -32,4 +37,12 @@ async def get_robot(robot_id: RobotRef, principal: ReadPrincipal, request: Reque
     return await load_robot(request, principal, robot_id)
 
 
+async def get_cached_robot(
+    robot_id: RobotRef, principal: ReadPrincipal, request: Request
+) -> CachedRobot:
+    return await lookup_robot(request, principal, robot_id)
+
+
 RobotDep = Annotated[LoadedRobot, Depends(get_robot)]
+CachedRobotDep = Annotated[CachedRobot, Depends(get_cached_robot)]
+"""The robot revision of ``{robot_id}`` with its public body (``GET /robots/{robot_id}``)."""

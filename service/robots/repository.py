@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
-from service.db.tables import RobotRevision, Team
+from service.db.tables import RobotGeneration, RobotRevision, Team
 from service.kit.pagination import PageParams, paginate
 
 
@@ -79,3 +79,31 @@ def page(
             .order_by(RobotRevision.name)
         )
     return paginate(session, query, page)
+
+
+# The robot generation (one row, ``id`` 1), read by each API process's robot cache on a DBAPI
+# connection of its own (service.robots.cache): one primary-key lookup.
+GENERATION_ROW = 1
+GENERATION_SQL = f"SELECT value FROM robot_generation WHERE id = {GENERATION_ROW}"
+
+
+def invalidate(session: Session) -> None:
+    """Bump the robot generation in the session's transaction: once it commits, every API
+    process drops its cached robot resolutions at its next lookup. Call it in every write that
+    changes what a robot reference (id, name, ``name@revision``) resolves to: a new revision, an
+    archive."""
+    updated = session.execute(
+        update(RobotGeneration)
+        .where(RobotGeneration.id == GENERATION_ROW)
+        .values(value=RobotGeneration.value + 1)
+    )
+    if getattr(updated, "rowcount", 1) == 0:  # a database made without the migration's row
+        session.add(RobotGeneration(id=GENERATION_ROW, value=1))
+        session.flush()
+
+
+def read_generation(cursor: Any) -> int:
+    """The robot generation, on a DBAPI ``cursor`` (0 if the row is missing)."""
+    cursor.execute(GENERATION_SQL)
+    row = cursor.fetchone()
+    return 0 if row is None else int(row[0])

@@ -11,13 +11,13 @@ from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.robots import service
+from service.robots.deps import CachedRobotDep
 from service.robots.schemas import (
     NAME_PATTERN,
     RobotCreate,
     RobotList,
     RobotName,
     RobotPublic,
-    RobotRef,
 )
 
 router = APIRouter(prefix="/api/v1/robots", tags=["robots"], route_class=AuthenticatedRoute)
@@ -75,9 +75,7 @@ def list_robots(
 @router.get(
     "/{robot_id}", response_model=RobotPublic, responses=problem_responses(401, 403, 404, 422)
 )
-def get_robot(
-    robot_id: RobotRef, principal: ReadPrincipal, session: SessionDep
-) -> FastJSONResponse:
+async def get_robot(robot: CachedRobotDep) -> FastJSONResponse:
     """One revision, by id, by name (latest) or by `name@revision`."""
-    row = service.resolve(session, principal, robot_id)
-    return FastJSONResponse(service.to_public(row))
+    # From the process's robot cache (service.robots.cache), as the solve routes.
+    return FastJSONResponse(robot.public)

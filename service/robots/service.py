@@ -3,18 +3,14 @@
 from __future__ import annotations
 
 import re
-import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
-from starlette.concurrency import run_in_threadpool
 
 from cdpr import presets
 from cdpr.robot import Robot
-from service.db.engine import Database
 from service.db.tables import RobotRevision, iso
 from service.kit.errors import NotFound, invalid_from_value_error
 from service.kit.pagination import PageParams
@@ -59,6 +55,7 @@ def create_revision(session: Session, principal: Principal, robot: Robot) -> Rob
                 revision=revision,
                 config=config,
             )
+            repository.invalidate(session)  # the name's latest revision changes
             session.commit()
             return row
         except IntegrityError:
@@ -79,6 +76,12 @@ def to_public(row: RobotRevision) -> dict[str, Any]:
         "created_at": iso(row.created_at),
         **config,
     }
+
+
+def canonical(reference: str) -> str:
+    """``reference`` as :func:`resolve` reads it (an id in lower case): the same robot, the
+    same key."""
+    return reference.lower() if _UUID.match(reference) else reference
 
 
 def resolve(session: Session, principal: Principal, reference: str) -> RobotRevision:
@@ -112,54 +115,3 @@ class LoadedRobot:
     id: str
     team_id: str
     robot: Robot
-
-
-class RobotCache:
-    """Revisions never change, so a loaded revision can be kept for the life of the process."""
-
-    def __init__(self, max_entries: int = 1024) -> None:
-        self.max_entries = max_entries
-        self._entries: OrderedDict[str, LoadedRobot] = OrderedDict()
-        self._lock = threading.Lock()
-
-    def get(self, robot_id: str, team_id: str) -> LoadedRobot | None:
-        entry = self._entries.get(robot_id)
-        return entry if entry is not None and entry.team_id == team_id else None
-
-    def put(self, row: RobotRevision) -> LoadedRobot:
-        loaded = LoadedRobot(id=row.id, team_id=row.team_id, robot=Robot.from_dict(row.config))
-        with self._lock:
-            self._entries[row.id] = loaded
-            while len(self._entries) > self.max_entries:
-                self._entries.popitem(last=False)
-        return loaded
-
-
-def load(session: Session, cache: RobotCache, principal: Principal, reference: str) -> LoadedRobot:
-    """The core Robot behind ``reference`` (from the cache when the id is known)."""
-    if _UUID.match(reference):
-        cached = cache.get(reference.lower(), principal.team_id)
-        if cached is not None:
-            return cached
-    return cache.put(resolve(session, principal, reference))
-
-
-def cached(cache: RobotCache, principal: Principal, reference: str) -> LoadedRobot | None:
-    """The cached robot for an id reference, without touching the database."""
-    return cache.get(reference.lower(), principal.team_id) if _UUID.match(reference) else None
-
-
-async def load_for_request(
-    db: Database, cache: RobotCache, principal: Principal, reference: str
-) -> LoadedRobot:
-    """The robot of a request: from the cache on the event loop, else from the database in the
-    thread pool (so that the loop keeps answering)."""
-    loaded = cached(cache, principal, reference)
-    if loaded is not None:
-        return loaded
-
-    def from_database() -> LoadedRobot:
-        with db.read_session() as session:
-            return load(session, cache, principal, reference)
-
-    return await run_in_threadpool(from_database)
