@@ -11,10 +11,11 @@ no ORM) and trusts its entries only if they were resolved at the same value; oth
 them all and resolves again. A change is therefore seen by every lookup that starts after the
 writer's commit, in every process, with no time window.
 
-On SQLite the counter is read on the event loop (a few microseconds, in process). On
-PostgreSQL it is a round trip, read in a worker thread: lookups that arrive while a read is in
-flight share the next read (which starts after they arrived, so it sees every commit before
-them), so a burst of requests costs about one read per round trip.
+On SQLite the counter is read on the event loop (about 10 microseconds, in process). On
+PostgreSQL it is a round trip, awaited on the event loop on an asynchronous psycopg connection
+(another driver: in a worker thread); lookups that arrive while a read is in flight share the
+next read (which starts after they arrived, so it sees every commit before them), so a burst of
+requests costs about one read per round trip.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import anyio.to_thread
+import psycopg
 from starlette.concurrency import run_in_threadpool
 
 from cdpr.robot import Robot
@@ -51,6 +53,13 @@ class _GenerationReader:
     def __init__(self, db: Database) -> None:
         self.db = db
         self.inline = db.is_sqlite
+        url = db.engine.url
+        self._async_dsn: str | None = None
+        if url.get_backend_name() == "postgresql" and url.get_driver_name() == "psycopg":
+            self._async_dsn = url.set(drivername="postgresql").render_as_string(
+                hide_password=False
+            )
+        self._async: psycopg.AsyncConnection[Any] | None = None  # on self._loop
         self._connection: Any = None
         self._lock = threading.Lock()
         # Coalesced reads (PostgreSQL), on the event loop that asks.
@@ -64,9 +73,9 @@ class _GenerationReader:
             try:
                 if self._connection is None:
                     connection = self.db.engine.raw_connection()
-                    connection.detach()  # held for the life of the cache, not the pool's
-                    if not self.inline:
+                    if not self.inline:  # no transaction left open between reads
                         connection.driver_connection.autocommit = True  # type: ignore[union-attr]
+                    connection.detach()  # held for the life of the cache, not the pool's
                     self._connection = connection
                 cursor = self._connection.cursor()
                 try:
@@ -83,6 +92,7 @@ class _GenerationReader:
             return self.read()
         loop = asyncio.get_running_loop()
         if self._loop is not loop:  # first use, or a new event loop (tests)
+            self._drop_async()
             self._loop, self._running, self._next = loop, None, None
         if self._running is None:
             future = self._running = loop.create_future()
@@ -93,9 +103,28 @@ class _GenerationReader:
             future = self._next
         return await asyncio.shield(future)
 
+    async def _read_async(self) -> int:
+        """The value, on the asynchronous connection of this event loop."""
+        if self._async_dsn is None:
+            return await anyio.to_thread.run_sync(self.read)
+        try:
+            if self._async is None:
+                self._async = await psycopg.AsyncConnection.connect(
+                    self._async_dsn, autocommit=True
+                )
+            return await repository.read_generation_async(self._async)
+        except Exception:
+            self._drop_async()
+            raise
+
+    def _drop_async(self) -> None:
+        connection, self._async = self._async, None
+        if connection is not None:
+            connection.pgconn.finish()  # closes the socket without the loop it was made on
+
     async def _run(self, future: asyncio.Future[int]) -> None:
         try:
-            future.set_result(await anyio.to_thread.run_sync(self.read))
+            future.set_result(await self._read_async())
         except BaseException as error:  # every waiter gets it; the next read reconnects
             future.set_exception(error)
             future.exception()  # marked retrieved: a waiter may have gone away
@@ -116,6 +145,7 @@ class _GenerationReader:
     def close(self) -> None:
         with self._lock:
             self._close()
+        self._drop_async()
 
 
 class RobotCache:

@@ -107,3 +107,10 @@ def read_generation(cursor: Any) -> int:
     cursor.execute(GENERATION_SQL)
     row = cursor.fetchone()
     return 0 if row is None else int(row[0])
+
+
+async def read_generation_async(connection: Any) -> int:
+    """The robot generation, on an asynchronous psycopg ``connection``."""
+    cursor = await connection.execute(GENERATION_SQL)
+    row = await cursor.fetchone()
+    return 0 if row is None else int(row[0])
