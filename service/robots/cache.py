@@ -56,9 +56,7 @@ class _GenerationReader:
         url = db.engine.url
         self._async_dsn: str | None = None
         if url.get_backend_name() == "postgresql" and url.get_driver_name() == "psycopg":
-            self._async_dsn = url.set(drivername="postgresql").render_as_string(
-                hide_password=False
-            )
+            self._async_dsn = url.set(drivername="postgresql").render_as_string(hide_password=False)
         self._async: psycopg.AsyncConnection[Any] | None = None  # on self._loop
         self._connection: Any = None
         self._lock = threading.Lock()
