@@ -26,6 +26,7 @@ from service.kinematics.deps import IKServices
 from service.kinematics.forward import FKBatcher
 from service.kinematics.forward_routes import router as forward_router
 from service.kinematics.routes import router as kinematics_router
+from service.kinematics.stream import router as stream_router
 from service.kit.errors import install_error_handlers
 from service.kit.limits import BodyLimitMiddleware
 from service.kit.prometheus import MetricsMiddleware
@@ -149,6 +150,7 @@ def create_app(
     app.add_middleware(MetricsMiddleware)
     # The hot route first: routes are matched in order.
     app.include_router(kinematics_router)
+    app.include_router(stream_router)
     app.include_router(forward_router)
     app.include_router(robots_router)
     app.include_router(workspace_router)

@@ -42,12 +42,18 @@ class IKCall:
     services: IKServices
 
 
-async def get_ik_call(robot_id: RobotRef, request: Request) -> IKCall:
+async def ik_call(request: Request, robot_id: str) -> IKCall:
+    """The principal (a read token), the robot and the app's IK objects of ``request`` (and
+    of each message of an IK stream, service.kinematics.stream)."""
     # Checked already, before the body was read, by the route class (service.kit.routing).
     principal = getattr(request.state, "principal", None) or await require_read(request)
     loaded = await load_robot(request, principal, robot_id)
     services: IKServices = request.app.state.ik
     return IKCall(principal=principal, loaded=loaded, services=services)
+
+
+async def get_ik_call(robot_id: RobotRef, request: Request) -> IKCall:
+    return await ik_call(request, robot_id)
 
 
 IKCallDep = Annotated[IKCall, Depends(get_ik_call)]

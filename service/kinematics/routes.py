@@ -7,9 +7,9 @@ from starlette.responses import Response
 
 from service.keys.deps import require_read
 from service.kinematics import service
-from service.kinematics.deps import IKCallDep
+from service.kinematics.deps import IKCall, IKCallDep
 from service.kinematics.schemas import IKRequest, IKResponse
-from service.kit.compute import compute_of, estimate_ik_seconds
+from service.kit.compute import ComputePool, compute_of, estimate_ik_seconds
 from service.kit.prometheus import IK_POSES
 from service.kit.responses import dumps, problem_responses
 from service.kit.routing import json_route
@@ -37,6 +37,16 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
     with `surrogate`, also the model's predicted sag and cable length (the methods left out
     are then the surrogate's; one set to another value is 422 unless
     `allow_physics_mismatch`)."""
+    content = await answer(body, call, compute_of(request), request)
+    return Response(content, media_type="application/json")
+
+
+async def answer(
+    body: IKRequest, call: IKCall, pool: ComputePool, request: Request | None
+) -> bytes:
+    """The JSON answer of an ``ik`` body: the route's, and each message's of the stream
+    (service.kinematics.stream); ``request``: stop the computation when its client goes away
+    (None: no such watch)."""
     ik, loaded = call.services, call.loaded
     settings = ik.settings
     robot, solved_id = loaded.robot, loaded.id
@@ -52,7 +62,6 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
     if body.surrogate is not None:
         surrogate = await ik.surrogates.for_request(call.principal, body.surrogate, robot)
         body = with_surrogate_physics(body, surrogate, allow_mismatch=body.allow_physics_mismatch)
-    pool = compute_of(request)
     cost = estimate_ik_seconds(len(body.poses), robot.n_cables, body.cable_model, body.statics)
     if len(body.poses) <= INLINE_POSES and pool.is_inline(cost):
         result = await ik.batcher.solve(robot, solved_id, body)
@@ -65,4 +74,4 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
             request=request,
         )
     IK_POSES.labels(body.cable_model, body.tension_method, body.statics).inc(len(body.poses))
-    return Response(content, media_type="application/json")
+    return content

@@ -168,6 +168,15 @@ class Settings(BaseSettings):
         "thread of a worker may use this much at once.",
     )
 
+    # -- stream-cache (issue 20): the IK stream ---------------------------------------------------
+    stream_idle_seconds: float = Field(
+        default=60.0,
+        gt=0,
+        description="A `WS /robots/{robot_id}/stream` that has sent no message for this long is "
+        "closed by the server (code 1000, reason `idle`).",
+    )
+    # -------------------------------------------------------------------------------------------
+
     @cached_property
     def resolved_database_url(self) -> str:
         if self.database_url:

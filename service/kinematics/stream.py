@@ -1,0 +1,157 @@
+"""``WS /api/v1/robots/{robot_id}/stream``: inverse kinematics over one connection, for
+control loops.
+
+Each message is an ``ik`` body and gets, in order, exactly the answer ``POST …/ik`` would
+give: the message is parsed by the route's JSON reader and validated against the same
+:class:`IKRequest`, solved by the same :func:`service.kinematics.routes.answer` (limits,
+surrogate, micro-batching, compute pool), and any error becomes the route's problem document
+(:func:`service.kit.errors.problem_handler`), sent as a message; the stream goes on.
+
+The token (``Authorization: Bearer …``, scope ``read``) and the robot are checked before the
+handshake is accepted: a refusal is the route's 401/403/404 problem+json as the handshake's
+HTTP answer (servers without the denial-response extension: close code 1008). They are looked
+up again for each message (the principal and robot caches make that microseconds), so a
+message sees a new revision of a robot named by name as the route does, and a revoked token
+ends the stream (1008) once the process's principal cache lets it go. A stream silent for
+``CDPR_STREAM_IDLE_SECONDS`` is closed (1000, ``idle``); the server closes every stream on
+shutdown (1012, uvicorn).
+"""
+
+from __future__ import annotations
+
+import asyncio
+from typing import Any
+
+import anyio.to_thread
+from fastapi import APIRouter, WebSocket
+from fastapi.exceptions import RequestValidationError
+from pydantic import ValidationError
+from starlette.requests import Request
+from starlette.websockets import WebSocketDisconnect
+
+from service.kinematics.deps import IKCall, ik_call
+from service.kinematics.routes import answer
+from service.kinematics.schemas import IKRequest
+from service.kit.compute import compute_of
+from service.kit.errors import (
+    InvalidInput,
+    MalformedJSON,
+    PayloadTooLarge,
+    ServiceError,
+    Unauthenticated,
+    problem_handler,
+)
+from service.kit.routing import OFF_LOOP_BYTES, loads
+from service.robots.schemas import RobotRef
+
+router = APIRouter(prefix="/api/v1/robots", tags=["kinematics"])
+
+POLICY_VIOLATION = 1008
+NORMAL = 1000
+
+
+def _as_request(websocket: WebSocket) -> Request:
+    """The handshake as an HTTP request, for the dependencies the ``ik`` route uses (they
+    read its headers and its app only)."""
+    return Request({**websocket.scope, "type": "http", "method": "GET"}, websocket.receive)
+
+
+def _parse(raw: bytes) -> IKRequest:
+    """A message as the route reads a body: UTF-8 JSON (NaN and Infinity become the 422 of
+    their field), an object validated against :class:`IKRequest`."""
+    try:
+        data = loads(raw)
+    except ValueError as error:  # json.JSONDecodeError
+        position = getattr(error, "pos", None)
+        raise MalformedJSON(
+            "the message is not valid JSON",
+            errors=[
+                {
+                    "loc": ["body"],
+                    "field": "body",
+                    "message": f"invalid JSON at position {position}: {error}",
+                    "type": "json_invalid",
+                }
+            ],
+        ) from None
+    if not isinstance(data, dict):
+        raise InvalidInput.at(
+            ("body",), "a message is an `ik` body: a JSON object with `poses`", error_type="type"
+        )
+    try:
+        return IKRequest.model_validate(data)
+    except ValidationError as error:
+        raise RequestValidationError(
+            [
+                {**entry, "loc": ("body", *entry["loc"])}
+                for entry in error.errors(include_url=False, include_context=False)
+            ]
+        ) from None
+
+
+async def _refuse(websocket: WebSocket, request: Request, error: Exception) -> None:
+    """Refuse the handshake with the route's problem (or close 1008 where the server cannot
+    answer a handshake with a response)."""
+    response = await problem_handler(request, error)
+    if "websocket.http.response" in websocket.scope.get("extensions", {}):
+        await websocket.send_denial_response(response)
+    else:
+        await websocket.close(POLICY_VIOLATION, reason=str(getattr(error, "detail", ""))[:120])
+
+
+async def _one(raw: bytes, request: Request, robot_id: str) -> bytes:
+    """The answer of one message, as ``POST …/ik`` would give it (an error raises)."""
+    call: IKCall = await ik_call(request, robot_id)
+    if len(raw) > call.services.settings.max_body_bytes:
+        raise PayloadTooLarge(
+            f"the message is {len(raw)} bytes; the limit is "
+            f"{call.services.settings.max_body_bytes} (CDPR_MAX_BODY_BYTES)"
+        )
+    if len(raw) > OFF_LOOP_BYTES:  # as the route: a large body is parsed off the event loop
+        body = await anyio.to_thread.run_sync(_parse, raw)
+    else:
+        body = _parse(raw)
+    return await answer(body, call, compute_of(request), None)
+
+
+@router.websocket("/{robot_id}/stream", name="ik_stream")
+async def ik_stream(websocket: WebSocket, robot_id: RobotRef) -> None:
+    """Each message an `ik` body, each answer the `ik` answer (or a problem document), in
+    order. See docs/api.md, Streaming."""
+    request = _as_request(websocket)
+    try:
+        first = await ik_call(request, robot_id)
+    except Exception as error:
+        await _refuse(websocket, request, error)
+        return
+    idle = first.services.settings.stream_idle_seconds
+    await websocket.accept()
+    while True:
+        try:
+            async with asyncio.timeout(idle):
+                message = await websocket.receive()
+        except TimeoutError:
+            await websocket.close(NORMAL, reason="idle")
+            return
+        if message["type"] == "websocket.disconnect":
+            return
+        text: str | None = message.get("text")
+        raw: Any = text.encode() if text is not None else (message.get("bytes") or b"")
+        try:
+            content = await _one(raw, request, robot_id)
+        except Exception as error:
+            problem = await problem_handler(request, error)
+            try:
+                await websocket.send_text(bytes(problem.body).decode())
+                if isinstance(error, Unauthenticated) or (
+                    isinstance(error, ServiceError) and error.status == 403
+                ):
+                    await websocket.close(POLICY_VIOLATION, reason="token refused")
+                    return
+            except (WebSocketDisconnect, RuntimeError):
+                return
+            continue
+        try:
+            await websocket.send_text(content.decode())
+        except (WebSocketDisconnect, RuntimeError):  # the client went away meanwhile
+            return
