@@ -56,6 +56,14 @@ class _Guarded:
         if self.cycle is waiting_since and not self.transport.is_closing():
             self.transport.close()
 
+    def handle_websocket_upgrade(self, *args: Any) -> None:
+        # The connection becomes the WebSocket protocol's (IK stream): no head is awaited any
+        # more, and the timer must not close the transport under it.
+        if self._head_timer is not None:
+            self._head_timer.cancel()
+            self._head_timer = None
+        super().handle_websocket_upgrade(*args)  # type: ignore[misc]
+
     def on_response_complete(self) -> None:
         super().on_response_complete()  # type: ignore[misc]
         if not self.transport.is_closing():
