@@ -33,6 +33,7 @@ import time
 import numpy as np
 import orjson
 from websockets.asyncio.client import connect
+from websockets.exceptions import ConnectionClosed
 
 from cdpr import presets
 from cdpr.statics import inverse_kinematics
@@ -58,7 +59,12 @@ async def stream_load(
     sent_at: list[float] = [0.0] * total
     round_trips: list[float] = []
     bad: list[str] = []
-    async with connect(url, additional_headers=headers, compression=None, max_size=None) as ws:
+    closed: list[str] = []
+    # No compression (it costs both ends CPU on messages of a few hundred bytes); no client
+    # pings (a pong queued behind a backlog would end the run instead of measuring it).
+    async with connect(
+        url, additional_headers=headers, compression=None, max_size=None, ping_interval=None
+    ) as ws:
         # Warm-up: the robot cache, the principal, the batcher's first call.
         for body in bodies[:200]:
             await ws.send(body.decode())
@@ -66,7 +72,11 @@ async def stream_load(
 
         async def receive() -> None:
             for index in range(total):
-                answer = await ws.recv()
+                try:
+                    answer = await ws.recv()
+                except ConnectionClosed as error:
+                    closed.append(repr(error))
+                    return
                 round_trips.append(time.perf_counter() - sent_at[index])
                 parsed = orjson.loads(answer)
                 if not isinstance(parsed.get("status"), list) or parsed.get("n_poses") != 1:
@@ -83,7 +93,10 @@ async def stream_load(
             elif delay < -0.005:
                 late += 1
             sent_at[index] = time.perf_counter()
-            await ws.send(bodies[index % len(bodies)].decode())
+            try:
+                await ws.send(bodies[index % len(bodies)].decode())
+            except ConnectionClosed:
+                break
         sending = time.perf_counter() - start
         try:
             await asyncio.wait_for(receiver, timeout=30)
@@ -96,6 +109,7 @@ async def stream_load(
         "round_trips": round_trips,
         "send_seconds": sending,
         "late_sends": late,
+        "closed": closed,
     }
 
 
@@ -170,6 +184,8 @@ def main() -> None:
     )
     if bad:
         print(f"  first bad answer: {bad[0]}")
+    if run["closed"]:
+        print(f"  the stream was closed: {run['closed'][0]}")
     print(f"  round trip: {percentiles(round_trips)}")
     print(
         f"baseline, same server: {args.http:,} sequential POST …/ik on one keep-alive "

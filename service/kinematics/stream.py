@@ -48,6 +48,7 @@ router = APIRouter(prefix="/api/v1/robots", tags=["kinematics"])
 
 POLICY_VIOLATION = 1008
 NORMAL = 1000
+MAX_IN_FLIGHT = 256  # messages of one stream being solved or answered at once
 
 
 def _as_request(websocket: WebSocket) -> Request:
@@ -114,6 +115,93 @@ async def _one(raw: bytes, request: Request, robot_id: str) -> bytes:
     return await answer(body, call, compute_of(request), None)
 
 
+async def _problem(request: Request, error: Exception) -> tuple[str, bool]:
+    """The problem document of ``error`` and whether the stream must end (its token is no
+    longer accepted)."""
+    problem = await problem_handler(request, error)
+    refused = isinstance(error, Unauthenticated) or (
+        isinstance(error, ServiceError) and error.status == 403
+    )
+    return bytes(problem.body).decode(), refused
+
+
+class _Stream:
+    """One accepted stream: messages are solved as they arrive, each in a task of its own (so
+    that those waiting together share one core call, service.kinematics.batching), and
+    answered in arrival order by the writer; at most ``MAX_IN_FLIGHT`` at once (the reader
+    then waits)."""
+
+    def __init__(self, websocket: WebSocket, request: Request, robot_id: str) -> None:
+        self.websocket, self.request, self.robot_id = websocket, request, robot_id
+        self.answers: asyncio.Queue[asyncio.Task[bytes] | None] = asyncio.Queue(MAX_IN_FLIGHT)
+        self.writer_waits = True  # the writer has answered everything it was given
+
+    async def run(self, idle: float) -> None:
+        writer = asyncio.create_task(self.write())
+        try:
+            closing = await self.read(writer, idle)
+            if closing is not None:  # idle: answer what was asked, then close
+                await self.answers.put(None)
+                if await writer:
+                    await self.websocket.close(NORMAL, reason=closing)
+        finally:  # the client went away, or the stream is over: nothing more to answer
+            writer.cancel()
+            while not self.answers.empty():
+                task = self.answers.get_nowait()
+                if task is not None:
+                    task.cancel()
+
+    async def read(self, writer: asyncio.Task[bool], idle: float) -> str | None:
+        """Receive until the client goes away or the writer ends (None), or until nothing has
+        come nor is being answered for ``idle`` seconds (the close reason)."""
+        while not writer.done():
+            try:
+                async with asyncio.timeout(idle):
+                    message = await self.websocket.receive()
+            except TimeoutError:
+                if self.answers.empty() and self.writer_waits:
+                    return "idle"
+                continue
+            if message["type"] == "websocket.disconnect":
+                return None
+            text: str | None = message.get("text")
+            raw: Any = text.encode() if text is not None else (message.get("bytes") or b"")
+            await self.answers.put(asyncio.create_task(_one(raw, self.request, self.robot_id)))
+        return None
+
+    async def write(self) -> bool:
+        """Send each answer in order; False once the stream is over (the client went away,
+        or its token was refused: closed 1008), True when told to stop (None)."""
+        while True:
+            self.writer_waits = True
+            solving = await self.answers.get()
+            self.writer_waits = False
+            if solving is None:
+                return True
+            refused = False
+            try:
+                text = (await solving).decode()
+            except Exception as error:
+                text, refused = await _problem(self.request, error)
+            try:
+                await self.websocket.send_text(text)
+                if refused:
+                    await self.websocket.close(POLICY_VIOLATION, reason="token refused")
+                    return False
+            except (WebSocketDisconnect, RuntimeError):  # the client went away meanwhile
+                return False
+
+
+async def _problem(request: Request, error: Exception) -> tuple[str, bool]:
+    """The problem document of ``error`` and whether the stream must end (its token is no
+    longer accepted)."""
+    problem = await problem_handler(request, error)
+    refused = isinstance(error, Unauthenticated) or (
+        isinstance(error, ServiceError) and error.status == 403
+    )
+    return bytes(problem.body).decode(), refused
+
+
 @router.websocket("/{robot_id}/stream", name="ik_stream")
 async def ik_stream(websocket: WebSocket, robot_id: RobotRef) -> None:
     """Each message an `ik` body, each answer the `ik` answer (or a problem document), in
@@ -124,34 +212,5 @@ async def ik_stream(websocket: WebSocket, robot_id: RobotRef) -> None:
     except Exception as error:
         await _refuse(websocket, request, error)
         return
-    idle = first.services.settings.stream_idle_seconds
     await websocket.accept()
-    while True:
-        try:
-            async with asyncio.timeout(idle):
-                message = await websocket.receive()
-        except TimeoutError:
-            await websocket.close(NORMAL, reason="idle")
-            return
-        if message["type"] == "websocket.disconnect":
-            return
-        text: str | None = message.get("text")
-        raw: Any = text.encode() if text is not None else (message.get("bytes") or b"")
-        try:
-            content = await _one(raw, request, robot_id)
-        except Exception as error:
-            problem = await problem_handler(request, error)
-            try:
-                await websocket.send_text(bytes(problem.body).decode())
-                if isinstance(error, Unauthenticated) or (
-                    isinstance(error, ServiceError) and error.status == 403
-                ):
-                    await websocket.close(POLICY_VIOLATION, reason="token refused")
-                    return
-            except (WebSocketDisconnect, RuntimeError):
-                return
-            continue
-        try:
-            await websocket.send_text(content.decode())
-        except (WebSocketDisconnect, RuntimeError):  # the client went away meanwhile
-            return
+    await _Stream(websocket, request, robot_id).run(first.services.settings.stream_idle_seconds)

@@ -65,6 +65,7 @@ class _GenerationReader:
         self._running: asyncio.Future[int] | None = None
         self._next: asyncio.Future[int] | None = None
         self._task: asyncio.Task[None] | None = None  # the read in flight (held: not collected)
+        self._turn_value: int | None = None  # SQLite: the value read in this turn of the loop
 
     def read(self) -> int:
         with self._lock:
@@ -85,10 +86,17 @@ class _GenerationReader:
                 raise
 
     async def current(self) -> int:
-        """A value read after this call began."""
-        if self.inline:
-            return self.read()
+        """A value read after the request asking for it arrived."""
         loop = asyncio.get_running_loop()
+        if self.inline:
+            # One read per turn of the event loop: whatever runs in this turn, or in the next
+            # before the reset (scheduled right after the read, so queued before the next
+            # turn's I/O callbacks), was started by I/O the loop saw before the read.
+            if self._turn_value is None or self._loop is not loop:
+                self._loop = loop
+                self._turn_value = self.read()
+                loop.call_soon(self._end_turn)
+            return self._turn_value
         if self._loop is not loop:  # first use, or a new event loop (tests)
             self._drop_async()
             self._loop, self._running, self._next = loop, None, None
@@ -100,6 +108,9 @@ class _GenerationReader:
                 self._next = loop.create_future()
             future = self._next
         return await asyncio.shield(future)
+
+    def _end_turn(self) -> None:
+        self._turn_value = None
 
     async def _read_async(self) -> int:
         """The value, on the asynchronous connection of this event loop."""
