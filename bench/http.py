@@ -111,9 +111,7 @@ class Service:
             env=env,
             start_new_session=True,
             stdout=subprocess.DEVNULL,
-            stderr=open(os.environ["BENCH_SERVE_LOG"], "wb")  # noqa: SIM115
-            if os.environ.get("BENCH_SERVE_LOG")
-            else subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
         )
         self.base = f"http://127.0.0.1:{self.port}"
         self.headers = {"Authorization": f"Bearer {self.token}"}

@@ -2,7 +2,8 @@
 control loops.
 
 Each message is an ``ik`` body and gets, in order, exactly the answer ``POST …/ik`` would
-give: the message is parsed by the route's JSON reader and validated against the same
+give (messages are solved as they arrive, several at once when the client sends faster than
+one is answered, and answered in the order they came): the message is parsed by the route's JSON reader and validated against the same
 :class:`IKRequest`, solved by the same :func:`service.kinematics.routes.answer` (limits,
 surrogate, micro-batching, compute pool), and any error becomes the route's problem document
 (:func:`service.kit.errors.problem_handler`), sent as a message; the stream goes on.
@@ -190,16 +191,6 @@ class _Stream:
                     return False
             except (WebSocketDisconnect, RuntimeError):  # the client went away meanwhile
                 return False
-
-
-async def _problem(request: Request, error: Exception) -> tuple[str, bool]:
-    """The problem document of ``error`` and whether the stream must end (its token is no
-    longer accepted)."""
-    problem = await problem_handler(request, error)
-    refused = isinstance(error, Unauthenticated) or (
-        isinstance(error, ServiceError) and error.status == 403
-    )
-    return bytes(problem.body).decode(), refused
 
 
 @router.websocket("/{robot_id}/stream", name="ik_stream")
