@@ -350,6 +350,10 @@ app.command()(forward.fk)
 app.command()(client.dataset)
 app.command()(client.train)
 app.command()(client.jobs)
+# -- stream-cache (issue 20): the IK stream's client
+from service.cli import stream as stream_client  # noqa: E402
+
+app.command()(stream_client.stream)
 
 
 if __name__ == "__main__":

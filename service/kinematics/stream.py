@@ -3,10 +3,11 @@ control loops.
 
 Each message is an ``ik`` body and gets, in order, exactly the answer ``POST …/ik`` would
 give (messages are solved as they arrive, several at once when the client sends faster than
-one is answered, and answered in the order they came): the message is parsed by the route's JSON reader and validated against the same
-:class:`IKRequest`, solved by the same :func:`service.kinematics.routes.answer` (limits,
-surrogate, micro-batching, compute pool), and any error becomes the route's problem document
-(:func:`service.kit.errors.problem_handler`), sent as a message; the stream goes on.
+one is answered, and answered in the order they came): the message is parsed by the route's
+JSON reader and validated against the same :class:`IKRequest`, solved by the same
+:func:`service.kinematics.routes.answer` (limits, surrogate, micro-batching, compute pool),
+and any error becomes the route's problem document (:func:`service.kit.errors.problem_handler`),
+sent as a message; the stream goes on.
 
 The token (``Authorization: Bearer …``, scope ``read``) and the robot are checked before the
 handshake is accepted: a refusal is the route's 401/403/404 problem+json as the handshake's
