@@ -79,7 +79,7 @@ def stream(
     from websockets.exceptions import ConnectionClosed, InvalidStatus
     from websockets.sync.client import connect
 
-    methods = {
+    methods: dict[str, Any] = {
         key: value
         for key, value in (
             ("cable_model", cable_model),
