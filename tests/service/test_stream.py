@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
+import httpx
 import pytest
 from starlette.testclient import TestClient, WebSocketDenialResponse
 from starlette.websockets import WebSocketDisconnect
+from websockets.exceptions import ConnectionClosed
 
 from tests.service.conftest import Team
 
@@ -117,3 +119,83 @@ def test_an_idle_stream_is_closed(make_client: Callable[..., TestClient], team: 
             ws.receive_text()
     assert closed.value.code == 1000 and closed.value.reason == "idle"
     assert 0.2 < time.monotonic() - started < 5
+
+
+@pytest.fixture
+def served(
+    make_settings: Callable[..., Any], database: Any, job_queue: Any
+) -> Iterator[tuple[str, Any]]:
+    """The app behind a real uvicorn on loopback (with serve's header-timeout guard, short),
+    in a thread: (base URL, the uvicorn server)."""
+    import socket
+    import threading
+
+    import uvicorn
+
+    from service.app import create_app
+    from service.kit.server import guarded_protocol
+
+    app = create_app(make_settings(), database=database, enqueue=job_queue.enqueue)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    config = uvicorn.Config(
+        app, host="127.0.0.1", port=port, log_level="warning", http=guarded_protocol(0.3, 100)
+    )
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 10
+    while not server.started and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert server.started
+    try:
+        yield f"http://127.0.0.1:{port}", server
+    finally:
+        server.should_exit = True
+        thread.join(10)
+
+
+def test_the_cli_client_and_the_server_closes_streams_on_shutdown(
+    served: tuple[str, Any], team: Team
+) -> None:
+    from typer.testing import CliRunner
+    from websockets.sync.client import connect
+
+    from service.cli import app as cli
+
+    url, server = served
+    token = team.tokens["write"]
+    created = httpx.post(
+        f"{url}/api/v1/robots/presets/paper", headers={"Authorization": f"Bearer {token}"}
+    )
+    assert created.status_code == 201, created.text
+    expected = httpx.post(
+        f"{url}/api/v1/robots/paper/ik",
+        json={"poses": [[0.5, 0.2, 1.0], [4, 4, 4]], "fields": ["cable_length"]},
+        headers={"Authorization": f"Bearer {token}"},
+    ).json()
+    lines = "# a comment\n0.5 0.2 1.0\n\n[[0.5, 0.2, 1.0], [4, 4, 4]]\n1 2\n"
+    result = CliRunner().invoke(
+        cli, ["stream", "--url", url, "--token", token], input=lines, catch_exceptions=False
+    )
+    assert result.exit_code == 1, result.output  # the bad line
+    printed = result.stdout.splitlines()
+    lengths = " ".join(repr(v) for v in expected["cable_length"][0])
+    assert printed == [f"ok {lengths}", f"ok {lengths}", "invalid null null null null"]
+    assert "line 5" in result.stderr and "three finite numbers" in result.stderr
+
+    refused = CliRunner().invoke(cli, ["stream", "--url", url, "--token", "cdpr_nope"], input="")
+    assert refused.exit_code == 1 and "HTTP 401" in refused.stderr
+
+    with connect(
+        f"{url.replace('http', 'ws')}/api/v1/robots/paper/stream",
+        additional_headers={"Authorization": f"Bearer {token}"},
+    ) as ws:
+        time.sleep(0.6)  # past the server's header timeout: the stream stays open
+        ws.send('{"poses": [[0.5, 0.2, 1.0]]}')
+        assert json.loads(ws.recv())["status"] == ["ok"]
+        server.should_exit = True
+        with pytest.raises(ConnectionClosed) as closed:
+            ws.recv(timeout=10)
+    assert closed.value.rcvd is not None and closed.value.rcvd.code == 1012
