@@ -212,7 +212,7 @@ async def load(
 
 
 def percentile(values: list[float], q: float) -> float:
-    return float(np.percentile(np.asarray(values), q))
+    return float(np.percentile(np.asarray(values), q)) if values else float("nan")
 
 
 def single_pose_baseline(poses: np.ndarray, seconds: float = 3.0) -> float:
@@ -416,6 +416,16 @@ def route_targets(service: Service, poses: np.ndarray) -> dict[str, list[bytes]]
 def route_ratios(service: Service, poses: np.ndarray, args: argparse.Namespace) -> None:
     """Each route's rate over the ``/healthz`` rate of the same server and round."""
     targets = route_targets(service, poses)
+    # Warm every API process up first (new connections spread over them): caches, and a
+    # core compiled at its first call must not fall into a measured window.
+    for _ in range(8):
+        response = httpx.post(
+            f"{service.base}/api/v1/robots/paper/ik",
+            json={"poses": [[0.5, 0.2, 1.0]]},
+            headers=service.headers,
+            timeout=300,
+        )
+        assert response.status_code == 200, response.text
     rates: dict[str, list[float]] = {name: [] for name in targets}
     ratios: dict[str, list[float]] = {name: [] for name in targets if name != "healthz"}
     for round_index in range(args.ratio_rounds):
