@@ -10,10 +10,11 @@ token, the `paper` robot), then measures
 2. one 100,000-pose decoupled/lp batch end to end: JSON request built, sent, solved, answered
    and parsed by the client; the baseline is the core call alone;
 3. each route a client names a robot by, against ``/healthz`` of the same server (the same 16
-   clients, in alternating rounds: ``--ratio-rounds``): single-pose IK with the robot by name
-   (``paper``, as the README does), by ``name@revision`` and by id, and ``GET /robots/{id}``
-   (by id and by name); the ratio of each rate to the ``/healthz`` rate of its round is printed
-   (``--only-ratios``: just this).
+   clients; each route's run paired with a ``/healthz`` run beside it, ``--ratio-rounds``
+   pairs): single-pose IK with the robot by name (``paper``, as the README does), by
+   ``name@revision`` and by id, and ``GET /robots/{id}`` (by id and by name); the median ratio
+   of each route's rate to its paired ``/healthz`` rate is printed (``--only-ratios``: just
+   this).
 
 With ``--against DIR`` (another source tree of the project, e.g. ``git archive main`` unpacked),
 a second service is started from that tree and the single-pose load is measured on both, in
@@ -428,36 +429,40 @@ def route_ratios(service: Service, poses: np.ndarray, args: argparse.Namespace) 
         assert response.status_code == 200, response.text
     rates: dict[str, list[float]] = {name: [] for name in targets}
     ratios: dict[str, list[float]] = {name: [] for name in targets if name != "healthz"}
-    for round_index in range(args.ratio_rounds):
-        names = [name for name in targets if name != "healthz"]
-        if round_index % 2:
-            names.reverse()
-        healthz = 0.0
-        for name in ["healthz", *names]:
-            latencies, errors, _ = asyncio.run(
-                load(
-                    service.port,
-                    targets[name],
-                    clients=args.clients,
-                    warmup=1.0,
-                    duration=args.ratio_duration,
-                )
+
+    def measure(name: str) -> tuple[float, list[float], list[int]]:
+        latencies, errors, _ = asyncio.run(
+            load(
+                service.port,
+                targets[name],
+                clients=args.clients,
+                warmup=0.5,
+                duration=args.ratio_duration,
             )
-            rate = len(latencies) / args.ratio_duration
-            rates[name].append(rate)
-            if name == "healthz":
-                healthz = rate
-            else:
-                ratios[name].append(rate / healthz)
+        )
+        rate = len(latencies) / args.ratio_duration
+        rates[name].append(rate)
+        return rate, latencies, errors
+
+    # Each route is measured right beside a /healthz run of its own (the order alternating by
+    # round), so that the machine's load drifts as little as possible within a pair.
+    for round_index in range(args.ratio_rounds):
+        for name in ratios:
+            pair = ["healthz", name] if round_index % 2 == 0 else [name, "healthz"]
+            measured = {label: measure(label) for label in pair}
+            healthz = measured["healthz"][0]
+            rate, latencies, errors = measured[name]
+            ratios[name].append(rate / healthz)
             print(
-                f"round {round_index + 1} {name:20} {rate:7,.0f} req/s"
-                + ("" if name == "healthz" else f" = {rate / healthz:.2f} x healthz")
-                + f", p50 {1e3 * percentile(latencies, 50):.2f} ms, "
-                f"p99 {1e3 * percentile(latencies, 99):.2f} ms, non-200: {len(errors)}"
+                f"round {round_index + 1} {name:20} {rate:7,.0f} req/s = "
+                f"{rate / healthz:.2f} x healthz ({healthz:,.0f} req/s), "
+                f"p50 {1e3 * percentile(latencies, 50):.2f} ms, "
+                f"p99 {1e3 * percentile(latencies, 99):.2f} ms, "
+                f"non-200: {len(errors) + len(measured['healthz'][2])}"
             )
     print(
         f"median of {args.ratio_rounds} rounds ({args.clients} keep-alive clients, "
-        f"{args.workers} API processes, {args.ratio_duration:.0f} s each): healthz "
+        f"{args.workers} API processes, {args.ratio_duration:g} s a run): healthz "
         f"{statistics.median(rates['healthz']):,.0f} req/s"
     )
     for name, values in ratios.items():
@@ -546,10 +551,10 @@ def main() -> None:
         help="with --against: also N in-process ASGI requests per tree and round (CPU per request)",
     )
     parser.add_argument(
-        "--ratio-rounds", type=int, default=3, help="rounds of the routes against /healthz"
+        "--ratio-rounds", type=int, default=5, help="rounds of the routes against /healthz"
     )
     parser.add_argument(
-        "--ratio-duration", type=float, default=4.0, help="measured seconds per route and round"
+        "--ratio-duration", type=float, default=2.0, help="measured seconds per route and round"
     )
     parser.add_argument(
         "--only-ratios", action="store_true", help="only the routes against /healthz"
