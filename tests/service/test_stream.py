@@ -199,3 +199,24 @@ def test_the_cli_client_and_the_server_closes_streams_on_shutdown(
         with pytest.raises(ConnectionClosed) as closed:
             ws.recv(timeout=10)
     assert closed.value.rcvd is not None and closed.value.rcvd.code == 1012
+
+
+def test_a_revoked_token_ends_the_stream(
+    make_client: Callable[..., TestClient], database: Any, team: Team
+) -> None:
+    from service.keys import service as keys_service
+
+    client = make_client(auth_cache_seconds=0)  # every message asks the database
+    assert client.post("/api/v1/robots/presets/paper", headers=team.headers("write")).is_success
+    with database.write_session() as session:
+        created = keys_service.create_key(session, team_name=team.name, scope="read")
+    headers = {"Authorization": f"Bearer {created.token}"}
+    with client.websocket_connect("/api/v1/robots/paper/stream", headers=headers) as ws:
+        ws.send_text('{"poses": [[0.5, 0.2, 1.0]]}')
+        assert json.loads(ws.receive_text())["status"] == ["ok"]
+        assert keys_service.revoke_any_key(database, created.key.id)
+        ws.send_text('{"poses": [[0.5, 0.2, 1.0]]}')
+        assert json.loads(ws.receive_text())["status"] == 401
+        with pytest.raises(WebSocketDisconnect) as closed:
+            ws.receive_text()
+    assert closed.value.code == 1008
