@@ -2,7 +2,7 @@
 process's cache of resolved robot revisions (service.robots.cache) knows when to drop them.
 
 Revision ID: 0020
-Revises: 0003
+Revises: 0004
 Create Date: 2026-12-24
 """
 
@@ -12,7 +12,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision = "0020"
-down_revision = "0003"
+down_revision = "0004"
 branch_labels = None
 depends_on = None
 

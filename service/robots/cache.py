@@ -34,7 +34,13 @@ from cdpr.robot import Robot
 from service.db.engine import Database
 from service.kit.security import Principal
 from service.robots import repository
-from service.robots.service import LoadedRobot, canonical, resolve, to_public
+from service.robots.service import (
+    LoadedRobot,
+    canonical,
+    default_statics,
+    resolve,
+    to_public,
+)
 
 
 @dataclass(frozen=True)
@@ -218,7 +224,12 @@ def _resolve(
     with db.read_session() as session:
         row = resolve(session, principal, reference)
         entry = CachedRobot(
-            loaded=LoadedRobot(id=row.id, team_id=row.team_id, robot=Robot.from_dict(row.config)),
+            loaded=LoadedRobot(
+                id=row.id,
+                team_id=row.team_id,
+                robot=Robot.from_dict(row.config),
+                statics=default_statics(row),
+            ),
             public=to_public(row),
             generation=generation,
         )

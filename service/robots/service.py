@@ -6,6 +6,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -16,6 +17,7 @@ from service.kit.errors import NotFound, invalid_from_value_error
 from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.robots import repository
+from service.robots.report import physics_report
 from service.robots.schemas import RobotCreate
 
 _UUID = re.compile(r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$")
@@ -38,9 +40,20 @@ def preset_robot(preset: str, name: str | None) -> Robot:
     return robot if name is None else robot.with_changes(name=name)
 
 
-def create_revision(session: Session, principal: Principal, robot: Robot) -> RobotRevision:
-    """Store ``robot`` as the next revision of its name in the caller's team."""
+def create_revision(
+    session: Session, principal: Principal, robot: Robot, *, statics: str | None = None
+) -> RobotRevision:
+    """Store ``robot`` as the next revision of its name in the caller's team, with its physics
+    report (service.robots.report) and its default statics: ``statics`` if the client set it,
+    else the report's."""
     config = robot.to_dict()
+    report: dict[str, Any] | None
+    try:
+        report = physics_report(robot)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        report = None  # the core reports poses it cannot solve per pose; this is a safeguard
+    recommended = "coupled" if report is None else report["recommended_statics"]
+    chosen, source = (statics, "client") if statics is not None else (recommended, "report")
     for attempt in range(5):
         repository.lock_team(session, principal.team_id)
         revision = (
@@ -55,6 +68,9 @@ def create_revision(session: Session, principal: Principal, robot: Robot) -> Rob
                 revision=revision,
                 config=config,
             )
+            row.physics_report = report
+            row.statics = chosen
+            row.statics_source = source
             repository.invalidate(session)  # the name's latest revision changes
             session.commit()
             return row
@@ -75,6 +91,9 @@ def to_public(row: RobotRevision) -> dict[str, Any]:
         "name": row.name,
         "created_at": iso(row.created_at),
         **config,
+        "statics": default_statics(row),
+        "statics_source": row.statics_source or "default",
+        "physics_report": row.physics_report,
     }
 
 
@@ -82,6 +101,12 @@ def canonical(reference: str) -> str:
     """``reference`` as :func:`resolve` reads it (an id in lower case): the same robot, the
     same key."""
     return reference.lower() if _UUID.match(reference) else reference
+
+
+def default_statics(row: RobotRevision) -> str:
+    """The statics an `ik` request that leaves it out is solved with (``decoupled`` for the
+    revisions made before the physics report existed)."""
+    return row.statics or "decoupled"
 
 
 def resolve(session: Session, principal: Principal, reference: str) -> RobotRevision:
@@ -115,3 +140,4 @@ class LoadedRobot:
     id: str
     team_id: str
     robot: Robot
+    statics: str = "decoupled"  # the revision's default statics (default_statics)
