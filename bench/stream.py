@@ -113,6 +113,26 @@ async def stream_load(
     }
 
 
+async def stream_sequential(
+    service: object, reference: str, bodies: list[bytes], count: int
+) -> list[float]:
+    """Round trips of ``count`` single-pose messages on one stream, each sent after the
+    previous answer (the same closed loop as :func:`http_sequential`)."""
+    url = f"ws://127.0.0.1:{service.port}/api/v1/robots/{reference}/stream"  # type: ignore[attr-defined]
+    headers = {"Authorization": f"Bearer {service.token}"}  # type: ignore[attr-defined]
+    times: list[float] = []
+    async with connect(
+        url, additional_headers=headers, compression=None, max_size=None, ping_interval=None
+    ) as ws:
+        for index in range(count + 200):
+            started = time.perf_counter()
+            await ws.send(bodies[index % len(bodies)].decode())
+            await ws.recv()
+            if index >= 200:
+                times.append(time.perf_counter() - started)
+    return times
+
+
 async def http_sequential(
     service: object, reference: str, bodies: list[bytes], count: int
 ) -> list[float]:
@@ -171,6 +191,7 @@ def main() -> None:
             stream_load(service, args.reference, bodies, rate=args.rate, duration=args.duration)
         )
         http = asyncio.run(http_sequential(service, args.reference, bodies, args.http))
+        closed_loop = asyncio.run(stream_sequential(service, args.reference, bodies, args.http))
     finally:
         service.stop()
     round_trips: list[float] = run["round_trips"]  # type: ignore[assignment]
