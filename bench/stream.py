@@ -209,6 +209,11 @@ def main() -> None:
         print(f"  the stream was closed: {run['closed'][0]}")
     print(f"  round trip: {percentiles(round_trips)}")
     print(
+        f"the same stream, closed loop ({args.http:,} messages, each sent after the previous "
+        f"answer): {percentiles(closed_loop)}; closed-loop p50 / HTTP p50 "
+        f"{np.median(closed_loop) / np.median(http):.2f}"
+    )
+    print(
         f"baseline, same server: {args.http:,} sequential POST …/ik on one keep-alive "
         f"connection: {percentiles(http)}; stream p50 / HTTP p50 "
         f"{np.median(round_trips) / np.median(http):.2f}"
