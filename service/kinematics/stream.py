@@ -12,7 +12,7 @@ sent as a message; the stream goes on.
 The token (``Authorization: Bearer …``, scope ``read``) and the robot are checked before the
 handshake is accepted: a refusal is the route's 401/403/404 problem+json as the handshake's
 HTTP answer (servers without the denial-response extension: close code 1008). They are looked
-up again for each message (the principal and robot caches make that microseconds), so a
+up again for each message (from the principal and robot caches), so a
 message sees a new revision of a robot named by name as the route does, and a revoked token
 ends the stream (1008) once the process's principal cache lets it go. A stream silent for
 ``CDPR_STREAM_IDLE_SECONDS`` is closed (1000, ``idle``); the server closes every stream on

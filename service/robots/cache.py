@@ -1,8 +1,9 @@
 """Robot revisions of requests, resolved once per process and kept while no robot changes.
 
-Resolving a reference (an id, a name, ``name@revision``) costs a query, the row's JSON config
-and ``Robot.from_dict``: about a millisecond, more than a single-pose solve. So each API process
-keeps what its requests resolved, keyed by (team, reference): a team never sees another's.
+Resolving a reference (an id, a name, ``name@revision``) costs a thread hop, a query, the row's
+JSON config and ``Robot.from_dict`` (more than a single-pose solve: docs/benchmarks.md). So each
+API process keeps what its requests resolved, keyed by (team, reference): a team never sees
+another's.
 
 Every write that changes what a reference resolves to (a new revision; an archive) bumps the
 robot generation, a one-row counter, in its own transaction (``repository.invalidate``). Each
@@ -11,11 +12,11 @@ no ORM) and trusts its entries only if they were resolved at the same value; oth
 them all and resolves again. A change is therefore seen by every lookup that starts after the
 writer's commit, in every process, with no time window.
 
-On SQLite the counter is read on the event loop (about 10 microseconds, in process). On
-PostgreSQL it is a round trip, awaited on the event loop on an asynchronous psycopg connection
-(another driver: in a worker thread); lookups that arrive while a read is in flight share the
-next read (which starts after they arrived, so it sees every commit before them), so a burst of
-requests costs about one read per round trip.
+On SQLite the counter is read on the event loop (in process, no thread hop), once per turn of
+the loop. On PostgreSQL it is a round trip, awaited on the event loop on an asynchronous
+psycopg connection (another driver: in a worker thread); lookups that arrive while a read is in
+flight share the next read (which starts after they arrived, so it sees every commit before
+them), so a burst of requests costs about one read per round trip.
 """
 
 from __future__ import annotations
