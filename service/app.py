@@ -26,6 +26,7 @@ from service.kinematics.deps import IKServices
 from service.kinematics.forward import FKBatcher
 from service.kinematics.forward_routes import router as forward_router
 from service.kinematics.routes import router as kinematics_router
+from service.kinematics.stream import router as stream_router
 from service.kit.errors import install_error_handlers
 from service.kit.limits import BodyLimitMiddleware, NoSniffMiddleware
 from service.kit.prometheus import MetricsMiddleware
@@ -34,8 +35,8 @@ from service.kit.security import PrincipalCache
 from service.kit.settings import Settings
 from service.models.routes import router as models_router
 from service.models.surrogates import Surrogates
+from service.robots.cache import RobotCache
 from service.robots.routes import router as robots_router
-from service.robots.service import RobotCache
 from service.trajectories.batch_routes import router as trajectory_batches_router
 from service.trajectories.routes import router as trajectories_router
 from service.workspace.routes import router as workspace_router
@@ -114,6 +115,7 @@ def create_app(
         try:
             yield
         finally:
+            app.state.robot_cache.close()
             if database is None:
                 db.dispose()
 
@@ -149,6 +151,7 @@ def create_app(
     app.add_middleware(NoSniffMiddleware)  # issue 23
     # The hot route first: routes are matched in order.
     app.include_router(kinematics_router)
+    app.include_router(stream_router)
     app.include_router(forward_router)
     app.include_router(robots_router)
     app.include_router(workspace_router)

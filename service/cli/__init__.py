@@ -439,6 +439,10 @@ app.command()(client.dataset)
 app.command()(client.train)
 app.command()(client.jobs)
 app.add_typer(models_app, name="models")
+# -- stream-cache (issue 20): the IK stream's client
+from service.cli import stream as stream_client  # noqa: E402
+
+app.command()(stream_client.stream)
 
 
 if __name__ == "__main__":

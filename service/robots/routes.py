@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, Path, Query, Request
+from fastapi import APIRouter, Body, Path, Query
 from sqlalchemy.orm import Session
 
 from service.db.deps import SessionDep, WriteSessionDep
@@ -14,7 +14,7 @@ from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.security import Principal
 from service.robots import service
-from service.robots.deps import robot_cache_of
+from service.robots.deps import CachedRobotDep
 from service.robots.schemas import (
     _ID_SHAPED,
     NAME_PATTERN,
@@ -98,24 +98,22 @@ def list_robots(
 @router.get(
     "/{robot_id}", response_model=RobotPublic, responses=problem_responses(401, 403, 404, 422)
 )
-def get_robot(
-    robot_id: RobotRef, principal: ReadPrincipal, session: SessionDep
-) -> FastJSONResponse:
+async def get_robot(robot: CachedRobotDep) -> FastJSONResponse:
     """One revision, by id, by name (latest) or by `name@revision`."""
-    row = service.resolve(session, principal, robot_id)
-    return FastJSONResponse(service.to_public(row))
+    # From the process's robot cache (service.robots.cache), as the solve routes.
+    return FastJSONResponse(robot.public)
 
 
 @router.delete(
     "/{robot_id}", response_model=RobotPublic, responses=problem_responses(401, 403, 404, 422)
 )
 def archive_robot(
-    robot_id: RobotRef, principal: WritePrincipal, session: WriteSessionDep, request: Request
+    robot_id: RobotRef, principal: WritePrincipal, session: WriteSessionDep
 ) -> FastJSONResponse:
     """Archive the robot (every revision of its name; idempotent): hidden from lists unless
     `archived=true`, still readable by id or name, and refused (409) for new ik, fk,
     datasets, trainings and paths. Its models and datasets stay listed and downloadable."""
-    row = service.archive(session, principal, robot_id, robot_cache_of(request))
+    row = service.archive(session, principal, robot_id)
     return FastJSONResponse(service.to_public(row))
 
 

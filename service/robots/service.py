@@ -3,20 +3,16 @@
 from __future__ import annotations
 
 import re
-import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
-from starlette.concurrency import run_in_threadpool
 
 from cdpr import presets
 from cdpr.checks import Finding, check_robot
 from cdpr.robot import Robot
-from service.db.engine import Database
 from service.db.tables import RobotRevision, iso, utc_now
 from service.kit.errors import (
     Conflict,
@@ -99,6 +95,7 @@ def create_revision(
             row.physics_report = report
             row.statics = chosen
             row.statics_source = source
+            repository.invalidate(session)  # the name's latest revision changes
             session.commit()
             return row
         except IntegrityError:
@@ -126,6 +123,12 @@ def to_public(row: RobotRevision, warnings: list[dict[str, Any]] | None = None) 
     if warnings:
         out["warnings"] = warnings
     return out
+
+
+def canonical(reference: str) -> str:
+    """``reference`` as :func:`resolve` reads it (an id in lower case): the same robot, the
+    same key."""
+    return reference.lower() if _UUID.match(reference) else reference
 
 
 def default_statics(row: RobotRevision) -> str:
@@ -178,24 +181,16 @@ def require_active(name: str, archived_at: Any) -> None:
         )
 
 
-def archive(
-    session: Session, principal: Principal, reference: str, cache: RobotCache
-) -> RobotRevision:
+def archive(session: Session, principal: Principal, reference: str) -> RobotRevision:
     """Archive every revision of the robot ``reference`` names (idempotent); the latest row."""
     row = resolve(session, principal, reference)
     moment = row.archived_at or utc_now()
-    ids = repository.archive_name(session, team_id=principal.team_id, name=row.name, when=moment)
+    repository.archive_name(session, team_id=principal.team_id, name=row.name, when=moment)
+    repository.invalidate(session)  # every API process drops its cached resolutions
     session.commit()
-    forget_revisions(cache, ids)
     latest = repository.by_name(session, team_id=principal.team_id, name=row.name)
     assert latest is not None
     return latest
-
-
-def forget_revisions(cache: RobotCache, ids: list[str]) -> None:
-    """Hook: drop these revisions from the process's robot cache (called on archive; the
-    robot-revision cache of another change plugs in here)."""
-    cache.forget(ids)
 
 
 def update(
@@ -247,65 +242,3 @@ class LoadedRobot:
     robot: Robot
     archived_at: str | None = None
     statics: str = "decoupled"  # the revision's default statics (default_statics)
-
-
-class RobotCache:
-    """Revisions never change, so a loaded revision can be kept for the life of the process."""
-
-    def __init__(self, max_entries: int = 1024) -> None:
-        self.max_entries = max_entries
-        self._entries: OrderedDict[str, LoadedRobot] = OrderedDict()
-        self._lock = threading.Lock()
-
-    def get(self, robot_id: str, team_id: str) -> LoadedRobot | None:
-        entry = self._entries.get(robot_id)
-        return entry if entry is not None and entry.team_id == team_id else None
-
-    def forget(self, robot_ids: list[str]) -> None:
-        with self._lock:
-            for robot_id in robot_ids:
-                self._entries.pop(robot_id, None)
-
-    def put(self, row: RobotRevision) -> LoadedRobot:
-        loaded = LoadedRobot(
-            id=row.id,
-            team_id=row.team_id,
-            robot=Robot.from_dict(row.config),
-            archived_at=iso(row.archived_at),
-            statics=default_statics(row),
-        )
-        with self._lock:
-            self._entries[row.id] = loaded
-            while len(self._entries) > self.max_entries:
-                self._entries.popitem(last=False)
-        return loaded
-
-
-def load(session: Session, cache: RobotCache, principal: Principal, reference: str) -> LoadedRobot:
-    """The core Robot behind ``reference`` (from the cache when the id is known)."""
-    if _UUID.match(reference):
-        cached = cache.get(reference.lower(), principal.team_id)
-        if cached is not None:
-            return cached
-    return cache.put(resolve(session, principal, reference))
-
-
-def cached(cache: RobotCache, principal: Principal, reference: str) -> LoadedRobot | None:
-    """The cached robot for an id reference, without touching the database."""
-    return cache.get(reference.lower(), principal.team_id) if _UUID.match(reference) else None
-
-
-async def load_for_request(
-    db: Database, cache: RobotCache, principal: Principal, reference: str
-) -> LoadedRobot:
-    """The robot of a request: from the cache on the event loop, else from the database in the
-    thread pool (so that the loop keeps answering)."""
-    loaded = cached(cache, principal, reference)
-    if loaded is not None:
-        return loaded
-
-    def from_database() -> LoadedRobot:
-        with db.read_session() as session:
-            return load(session, cache, principal, reference)
-
-    return await run_in_threadpool(from_database)
