@@ -13,16 +13,29 @@ can dip below zero where the exact sag is near zero (short, taut cables: −0.31
 [1, 1, 1] for a model of the paper's robot, docs/physics.md), so :func:`clip_sag` clips it
 at zero for inextensible cables and says where it did. An elastic cable's sag can be
 negative (the stretch of a taut cable exceeds its sag), and is left as predicted.
+
+A model knows the box of its training inputs (``input_range_`` of :class:`~cdpr.anfis.ANFIS`,
+or :meth:`in_domain` of any model that has one): a pose outside it is flagged
+(``out_of_domain``), and with ``fallback`` its sag is the exact solve's rather than an
+extrapolation.
+
+:func:`fit_surrogate` trains the service's surrogate: the rule base learns ln H per cable and
+predicts the sag through the catenary (:mod:`cdpr.anfis.targets`, target
+``"horizontal_force"``), or the sag itself (``"sag"``, the seed's).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cdpr.anfis import ANFIS
+from cdpr.anfis.targets import TARGETS, HorizontalForce
+from cdpr.anfis.training import Callback
+from cdpr.geometry import check_choice
 from cdpr.robot import Robot
 from cdpr.statics import IKResult
 from cdpr.types import FloatArray
@@ -49,11 +62,15 @@ class PredictedSag:
         The exact chord plus the predicted sag.
     clipped : (n, m) bool array
         Where the model predicted a negative sag for an inextensible cable, now zero.
+    out_of_domain : (n,) bool array
+        Poses outside the box of the model's training inputs (False for a model that does
+        not know its box); with ``fallback`` their sag and length are the exact solve's.
     """
 
     sag: FloatArray
     cable_length: FloatArray
     clipped: BoolArray
+    out_of_domain: BoolArray
 
 
 def clip_sag(sag: ArrayLike, robot: Robot | None) -> tuple[FloatArray, BoolArray]:
@@ -70,11 +87,33 @@ def clip_sag(sag: ArrayLike, robot: Robot | None) -> tuple[FloatArray, BoolArray
     return np.where(clipped, 0.0, values), clipped
 
 
-def predict_sag(model: SagModel, result: IKResult, *, robot: Robot | None = None) -> PredictedSag:
+def out_of_domain(model: SagModel, X: ArrayLike) -> BoolArray:
+    """(n,) True where a pose lies outside the box ``model`` was trained on: its
+    ``in_domain(X)`` if it has one, else its ``input_range_`` (d, 2); all False for a model
+    with neither. A non-finite pose is out of the domain."""
+    points = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+    in_domain = getattr(model, "in_domain", None)
+    if callable(in_domain):
+        return ~np.asarray(in_domain(points), dtype=bool)
+    bounds = getattr(model, "input_range_", None)
+    if bounds is None:
+        return np.zeros(points.shape[0], dtype=bool)
+    box = np.asarray(bounds, dtype=np.float64)
+    slack = 1e-9 * (box[:, 1] - box[:, 0])
+    with np.errstate(invalid="ignore"):
+        inside = np.all((points >= box[:, 0] - slack) & (points <= box[:, 1] + slack), axis=1)
+    return ~inside
+
+
+def predict_sag(
+    model: SagModel, result: IKResult, *, robot: Robot | None = None, fallback: bool = False
+) -> PredictedSag:
     """``model``'s sag at ``result``'s poses, masked by its status, and the length it implies.
 
     With ``robot`` (the robot ``result`` was solved for), a negative sag of an inextensible
     cable is clipped at zero (:func:`clip_sag`); every caller that knows the robot passes it.
+    Poses outside the model's training box are flagged (``out_of_domain``); with
+    ``fallback`` their sag is ``result``'s exact sag (and the length the exact chord plus it).
 
     Raises
     ------
@@ -89,4 +128,74 @@ def predict_sag(model: SagModel, result: IKResult, *, robot: Robot | None = None
             f"`surrogate` predicts shape {raw.shape}, expected {result.sag_length.shape}"
         )
     sag, clipped = clip_sag(np.where(result.ok[:, None], raw, np.nan), robot)
-    return PredictedSag(sag=sag, cable_length=result.chord_length + sag, clipped=clipped)
+    outside = out_of_domain(model, result.poses)
+    if fallback and np.any(outside):
+        sag = np.where(outside[:, None], result.sag_length, sag)
+        clipped = clipped & ~outside[:, None]
+    return PredictedSag(
+        sag=sag, cable_length=result.chord_length + sag, clipped=clipped, out_of_domain=outside
+    )
+
+
+def fit_surrogate(
+    robot: Robot | None,
+    X: ArrayLike,
+    sag: ArrayLike,
+    X_check: ArrayLike | None = None,
+    sag_check: ArrayLike | None = None,
+    *,
+    target: str = "horizontal_force",
+    statics: str = "decoupled",
+    callback: Callback | None = None,
+    **params: Any,
+) -> ANFIS:
+    """An ANFIS sag surrogate of ``robot`` fitted on poses X (n, 3) and their sag (n, m)
+    (``robot`` may be None for the ``sag`` target).
+
+    ``target="horizontal_force"`` fits ln H per cable (H inverted from the sag through the
+    catenary of ``robot``'s cables) and attaches the
+    :class:`~cdpr.anfis.targets.HorizontalForce` that turns it back into sag, projected onto
+    the equilibrium of ``statics`` (the statics the data were made with); ``"sag"`` fits the
+    sag itself (the seed's). ``params`` are :class:`~cdpr.anfis.ANFIS`'s hyper-parameters; the
+    training history is in the units of the rule base's outputs (ln H, or m).
+    """
+    check_choice("target", target, TARGETS)
+    check_choice("statics", statics, ("decoupled", "coupled"))
+    points = np.asarray(X, dtype=np.float64)
+    values = np.asarray(sag, dtype=np.float64)
+    has_check = X_check is not None and sag_check is not None and len(X_check) > 0
+    model = ANFIS(**params)
+    if target == "sag":
+        model.fit(
+            points,
+            values,
+            X_check=X_check if has_check else None,
+            y_check=sag_check if has_check else None,
+            callback=callback,
+        )
+        return model
+    if robot is None:
+        raise ValueError("`robot` is required for the target 'horizontal_force'")
+    if values.ndim != 2 or values.shape[1] != robot.n_cables:
+        raise ValueError(f"`sag` must be (n, {robot.n_cables}), got shape {values.shape}")
+    physics, outputs = HorizontalForce.for_data(
+        anchors=robot.anchors,
+        weight_per_length=robot.weight_per_length,
+        inverse_stiffness=robot.inverse_stiffness,
+        wrench=robot.wrench,
+        statics=statics,
+        X=points,
+        sag=values,
+    )
+    check_outputs = None
+    if has_check:
+        check_outputs = np.log(physics.horizontal_force(X_check, sag_check))  # type: ignore[arg-type]
+    model.fit(
+        points,
+        outputs,
+        X_check=X_check if has_check else None,
+        y_check=check_outputs,
+        callback=callback,
+    )
+    model.target_ = physics
+    return model

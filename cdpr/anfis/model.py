@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from cdpr.anfis import engine, predictor, training
 from cdpr.anfis.least_squares import LeastSquares
 from cdpr.anfis.membership import MF_TYPES, get_family
+from cdpr.anfis.targets import HorizontalForce
 
 FloatArray = NDArray[np.float64]
 
@@ -86,7 +87,14 @@ class ANFIS:
     output_range_ : (k, 2) array, training range of each output
     history_ : TrainingHistory
     n_features_in_, n_outputs_ : int
+    target_ : HorizontalForce or None
+        What the rule base predicts (:mod:`cdpr.anfis.targets`): None, the outputs themselves
+        (a sag model's sag); a :class:`~cdpr.anfis.targets.HorizontalForce`, ln H per cable,
+        which :meth:`predict` turns into the sag. Set after :meth:`fit` (``fit`` leaves it
+        None), saved by :meth:`to_dict`.
     """
+
+    target_: HorizontalForce | None = None
 
     def __init__(
         self,
@@ -260,6 +268,7 @@ class ANFIS:
             output_range=np.column_stack([Y_arr.min(axis=0), Y_arr.max(axis=0)]),
         )
         self.history_ = history
+        self.target_ = None
         return self
 
     def _set_state(
@@ -290,7 +299,36 @@ class ANFIS:
             raise RuntimeError("this ANFIS is not fitted yet: call `fit` or load a model first")
 
     def predict(self, X: ArrayLike) -> FloatArray:
-        """Outputs for inputs X.
+        """Outputs for inputs X: the rule base's (:meth:`predict_rules`), or with a
+        :attr:`target_` the sag they imply.
+
+        Parameters
+        ----------
+        X : (n, d) or (d,) array.
+
+        Returns
+        -------
+        (n,) array if the model was fitted on a 1-D ``y``, else (n, k).
+        """
+        out = self.predict_rules(X)
+        if self.target_ is None:
+            return out
+        X_arr = np.asarray(X, dtype=float).reshape(-1, self.n_features_in_)
+        sag = self.target_.sag(X_arr, out.reshape(X_arr.shape[0], -1))
+        return sag[:, 0] if self._single_output else sag
+
+    def in_domain(self, X: ArrayLike) -> NDArray[np.bool_]:
+        """(n,) True where a pose lies inside the box of the training inputs
+        (:attr:`input_range_`, widened by 1e-9 of each span for rounding)."""
+        self._check_fitted()
+        X_arr = np.asarray(X, dtype=float).reshape(-1, self.n_features_in_)
+        low, high = self.input_range_[:, 0], self.input_range_[:, 1]
+        slack = 1e-9 * (high - low)
+        with np.errstate(invalid="ignore"):
+            return np.all((X_arr >= low - slack) & (X_arr <= high + slack), axis=1)
+
+    def predict_rules(self, X: ArrayLike) -> FloatArray:
+        """The rule base's outputs for inputs X (what a ``.fis`` export computes).
 
         Parameters
         ----------
@@ -360,6 +398,7 @@ class ANFIS:
             "premise": [p.tolist() for p in self.premise_],
             "consequents": self.consequents_.tolist(),
             "history": None if history is None else history.to_dict(),
+            **({} if self.target_ is None else {"target": self.target_.to_dict()}),
         }
 
     @classmethod
@@ -386,6 +425,15 @@ class ANFIS:
         )
         if data.get("history") is not None:
             model.history_ = training.TrainingHistory.from_dict(data["history"])
+        if data.get("target") is not None:
+            target = HorizontalForce.from_dict(data["target"])
+            if target.n_cables != model.n_outputs_:
+                raise ValueError(
+                    f"`target` has {target.n_cables} cables, the model {model.n_outputs_} outputs"
+                )
+            if model.n_features_in_ != 3:
+                raise ValueError("a model with a `target` must have 3 inputs (x, y, z)")
+            model.target_ = target
         return model
 
     def to_fis(self, name: str = "anfis") -> list[str]:

@@ -7,14 +7,19 @@ leaves nothing behind, and the re-run job registers exactly one version.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from sqlalchemy.orm import Session
 
 from cdpr.anfis import ANFIS, TrainingHistory
+from cdpr.anfis.training import Callback
+from cdpr.robot import Robot
+from cdpr.surrogate import fit_surrogate
 from service.datasets import repository as datasets_repository
 from service.datasets import service as datasets
+from service.db.tables import RobotRevision
 from service.jobs.context import Commit, JobContext, JobFailed
 from service.kit.errors import ServiceError
 from service.models import service
@@ -22,6 +27,68 @@ from service.models import service
 
 def _mean(values: np.ndarray) -> float:
     return float(np.mean(values))
+
+
+@dataclass(frozen=True)
+class Fitted:
+    """A trained model (its ``predict`` gives the sag, whatever its target), the target it
+    learned and the statics its physics projects onto (None for the ``sag`` target)."""
+
+    model: ANFIS
+    target: str
+    statics: str | None
+
+    @property
+    def sag_model(self) -> ANFIS:
+        return self.model
+
+
+def resolve_target(
+    settings: dict[str, Any], physics: dict[str, Any] | None, robot: Robot | None
+) -> str:
+    """``anfis.target`` made definite: ``auto`` is ``horizontal_force`` for catenary data (or
+    measured data, whose cable model is unknown) of a known robot, ``sag`` otherwise."""
+    target = str(settings.get("target", "sag"))
+    if target != "auto":
+        return target
+    cable_model = (physics or {}).get("cable_model")
+    return "horizontal_force" if robot is not None and cable_model != "straight" else "sag"
+
+
+def fit_model(
+    settings: dict[str, Any],
+    X: np.ndarray,
+    Y: np.ndarray,
+    X_check: np.ndarray | None,
+    Y_check: np.ndarray | None,
+    *,
+    robot: Robot | None = None,
+    physics: dict[str, Any] | None = None,
+    callback: Callback | None = None,
+) -> Fitted:
+    """The fit the training job runs: ``settings`` (``AnfisSettings`` as a dict) on the
+    dataset's splits, for ``robot`` (the revision the data were made for) and the
+    ``physics`` of the data (``statics``: onto which equilibrium the ``horizontal_force``
+    target projects; unknown, as for measurements, is ``coupled``, the exact statics)."""
+    params = dict(settings)
+    params.pop("target", None)
+    target = resolve_target(settings, physics, robot)
+    if target == "horizontal_force" and robot is None:
+        raise ValueError("`anfis.target` 'horizontal_force' needs the robot the data were made for")
+    statics = str((physics or {}).get("statics") or "coupled")
+    has_check = X_check is not None and len(X_check) > 0
+    model = fit_surrogate(
+        robot,
+        X,
+        Y,
+        X_check if has_check else None,
+        Y_check if has_check else None,
+        target=target,
+        statics=statics,
+        callback=callback,
+        **params,
+    )
+    return Fitted(model=model, target=target, statics=statics if target != "sag" else None)
 
 
 def train(ctx: JobContext) -> Commit:
@@ -47,6 +114,10 @@ def train(ctx: JobContext) -> Commit:
                     raise JobFailed(problem)
             X, Y, X_check, Y_check = datasets.load_arrays(session, params["dataset_id"])
             physics = service.dataset_physics(session, params["dataset_id"])
+            # The robot revision the data were made for: its geometry turns a horizontal-force
+            # target into sag.
+            revision = None if dataset is None else session.get(RobotRevision, dataset.robot_id)
+            robot = None if revision is None else Robot.from_dict(revision.config)
     except ServiceError as error:  # the dataset went away since the submission
         raise JobFailed(f"dataset {params['dataset_id']!r}: {error.detail}") from None
     has_check = X_check is not None and len(X_check) > 0
@@ -67,14 +138,13 @@ def train(ctx: JobContext) -> Commit:
             check_rmse_mean=None if check_rmse is None else _mean(check_rmse),
         )
 
-    model = ANFIS(**settings)
-    model.fit(
-        X,
-        Y,
-        X_check=X_check if has_check else None,
-        y_check=Y_check if has_check else None,
-        callback=on_epoch,
-    )
+    try:
+        fitted = fit_model(
+            settings, X, Y, X_check, Y_check, robot=robot, physics=physics, callback=on_epoch
+        )
+    except ValueError as error:  # data the target cannot take (e.g. a pose under an anchor)
+        raise JobFailed(f"`anfis.target`: {error}") from None
+    model = fitted.model
     splits = {"train": (X, Y)}
     if has_check:
         splits["check"] = (X_check, Y_check)
@@ -84,6 +154,8 @@ def train(ctx: JobContext) -> Commit:
     # The hyper-parameters as given, and what the fit made of them.
     version_settings = {
         **settings,
+        "target": fitted.target,
+        "target_statics": fitted.statics,
         "epochs_run": model.history_.n_epochs,
         "n_train": len(X),
         "n_check": len(X_check) if has_check else 0,

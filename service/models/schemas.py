@@ -108,8 +108,22 @@ VersionsQuery = Annotated[
 ]
 
 
+Target = Literal["auto", "sag", "horizontal_force"]
+
+
 class AnfisSettings(StrictModel):
-    """Hyper-parameters of ``cdpr.anfis.ANFIS``, by the same names and defaults."""
+    """Hyper-parameters of ``cdpr.anfis.ANFIS``, by the same names (the defaults are the
+    service's: see docs/api.md, "Training"), and what the rule base learns (``target``)."""
+
+    target: Target = Field(
+        default="auto",
+        description="What the rule base learns: `sag` (the sag of every cable, m: the seed "
+        "paper's); `horizontal_force` (ln H of every cable, from which the sag follows "
+        "through the catenary after H is projected onto the equilibrium of the data's "
+        'statics: docs/api.md, "What a surrogate predicts"); `auto`: `horizontal_force` '
+        "unless the data are of straight cables. The training curves are in the target's "
+        "units (ln H, or m); the version's metrics are always of the sag, m",
+    )
 
     mfs_per_input: MfCount | Annotated[list[MfCount], Field(min_length=3, max_length=3)] = Field(
         default=3, description="Membership functions per input (x, y, z): one count, or three"
