@@ -124,6 +124,8 @@ class Measured:
     rows: dict[str, dict[str, float]]  # model -> figure -> mm
     worse_fraction: float
     feasible: int
+    check_rmse: float  # mm, the largest over cables: the sag against the data's
+    speed: dict[str, float]  # poses/s of the surrogate and of the exact statics
 
 
 def dataset(robot: Robot, tension_method: str, statics: str) -> tuple[np.ndarray, ...]:
@@ -185,6 +187,8 @@ def measure(case: str, *, seed_anfis: bool) -> Measured:
     )
     seconds = time.perf_counter() - started
     surrogate = fitted.sag_model
+    check_rmse = float(np.sqrt(np.mean((surrogate.predict(Xc) - Yc) ** 2, axis=0)).max()) * MM
+    speed = throughput(robot, surrogate, tension_method, statics)
     rows: dict[str, dict[str, float]] = {model: {} for model in MODELS}
     for label, nodes in PATHS[robot_name]().items():
         errors, _ = errors_at(robot, nodes, surrogate, tension_method, statics)
@@ -211,7 +215,35 @@ def measure(case: str, *, seed_anfis: bool) -> Measured:
         rows=rows,
         worse_fraction=float(np.mean(worse)),
         feasible=int(feasible.sum()),
+        check_rmse=check_rmse,
+        speed=speed,
     )
+
+
+def throughput(
+    robot: Robot, surrogate: SagModel, tension_method: str, statics: str, n: int = 20_000
+) -> dict[str, float]:
+    """Poses per second (best of 3, this process) of the surrogate's sag and of the exact
+    inverse kinematics of the data's statics, at n random poses of the box."""
+    low, high = robot.workspace_box  # type: ignore[misc]
+    poses = np.random.default_rng(0).uniform(low, high, size=(n, 3))
+    out = {}
+    for name, run in (
+        ("surrogate", lambda: surrogate.predict(poses)),
+        (
+            f"exact {statics}",
+            lambda: inverse_kinematics(
+                robot, poses[: n // 10], tension_method=tension_method, statics=statics
+            ),
+        ),
+    ):
+        best = np.inf
+        for _ in range(3):
+            started = time.perf_counter()
+            run()
+            best = min(best, time.perf_counter() - started)
+        out[name] = (n if name == "surrogate" else n // 10) / best
+    return out
 
 
 def seed_settings() -> AnfisSettings:
@@ -240,18 +272,19 @@ def main() -> None:
     )
     print(
         "| case | model | path 1 max | path 2 max | grid max | grid p99 | "
-        "grid unsolved | grid: worse than straight | training s |"
+        "grid unsolved | grid: worse than straight | training s | check sag RMSE |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    speeds = []
     for name in cases:
         measured = measure(name, seed_anfis=args.seed_anfis)
         for model in MODELS:
             row = measured.rows[model]
             extra = (
                 f"{measured.worse_fraction * 100:.2f} % of {measured.feasible} | "
-                f"{measured.train_seconds:.1f}"
+                f"{measured.train_seconds:.1f} | {measured.check_rmse:.2f}"
                 if model == "surrogate"
-                else "— | —"
+                else "— | — | —"
             )
             print(
                 f"| {name} | {model} | {row['path 1']:.2f} | {row['path 2']:.2f} | "
@@ -259,6 +292,16 @@ def main() -> None:
                 f"{extra} |",
                 flush=True,
             )
+        speeds.append(
+            f"{name}: surrogate {measured.speed['surrogate']:,.0f} poses/s, "
+            + ", ".join(
+                f"{k} {v:,.0f} poses/s" for k, v in measured.speed.items() if k != "surrogate"
+            )
+            + f" (ratio {measured.speed['surrogate'] / min(measured.speed.values()):.1f})"
+        )
+    print("check sag RMSE: mm, the largest of the cables, against the checking split's sag")
+    print("prediction speed (best of 3, 20,000 poses; exact IK on 2,000):")
+    print("\n".join(speeds))
     print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 

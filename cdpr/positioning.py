@@ -72,7 +72,7 @@ def model_cable_lengths(
     ik = inverse_kinematics(
         robot, points, cable_model="catenary", tension_method=tension_method, statics="decoupled"
     )
-    lengths = predict_sag(surrogate, ik).cable_length
+    lengths = predict_sag(surrogate, ik, robot=robot).cable_length
     status = ik.status.copy()
     status[(status == STATUS_OK) & ~np.all(np.isfinite(lengths), axis=1)] = STATUS_INVALID
     return lengths, status

@@ -184,6 +184,7 @@ def fit_surrogate(
         inverse_stiffness=robot.inverse_stiffness,
         wrench=robot.wrench,
         statics=statics,
+        minimum_tension=float(robot.tension_limits[0]),
         X=points,
         sag=values,
     )

@@ -60,12 +60,20 @@ def to_fis_texts(
     Inputs and outputs are named by ``input_names`` and ``output_names`` (default
     :func:`default_names`: ``x``, ``y``, ``z`` and ``sag_<cable>`` for a sag surrogate); their
     ``Range`` is the span of the training data, in the data's units (metres for the sag).
+
+    A model with a target (:attr:`ANFIS.target_`, :mod:`cdpr.anfis.targets`) exports its rule
+    base: each file computes ln(H / 1 N) of its cable (outputs ``ln_H_<cable>`` by default),
+    not the sag; the sag follows from H by the projection and catenary of
+    :class:`~cdpr.anfis.targets.HorizontalForce`, which a ``.fis`` file cannot hold (a file
+    read back is a rule base without a target).
     """
     model._check_fitted()
     family = model._family
     d = model.n_features_in_
     n_rules = model.n_rules_
     inputs, outputs = default_names(d, model.n_outputs_)
+    if getattr(model, "target_", None) is not None:
+        outputs = [f"ln_H_{o + 1}" for o in range(model.n_outputs_)]
     inputs = list(input_names) if input_names is not None else inputs
     outputs = list(output_names) if output_names is not None else outputs
     if len(inputs) != d or len(outputs) != model.n_outputs_:

@@ -11,8 +11,10 @@ horizontal force, ln(H_i / 1 N). The sag then follows from the physics:
    change of H (weights H_i^2) that makes the forces of the cables balance the load W exactly,
    ``sum_i H_i l_i / d_i = -W`` (``decoupled``, the seed's statics: chord directions, linear
    in H, one solve) or ``sum_i H_i e_i = -W_xy, sum_i (V_i - w_i L0_i) = -W_z`` (``coupled``,
-   the catenaries' own directions, Gauss-Newton with the catenary's derivatives); H is kept
-   at or above ``minimum_force``;
+   the catenaries' own directions, Gauss-Newton with the catenary's derivatives), with every
+   cable's tension kept at or above 90 % of the robot's lower limit (``minimum_tension``:
+   H_i >= 0.9 tau_min d_i / |l_i|, the cables that would fall below it held there and the
+   others moved: the tensions stay on the feasible segment of the equilibrium);
 3. the unstrained length L0_i of the catenary with that H through the cable's exact ends
    (:func:`cdpr.catenary.solve_given_horizontal`, closed form for inextensible cables), and the
    sag L0_i - |A_i - P|.
@@ -53,6 +55,7 @@ _BISECTIONS = 80
 # Gauss-Newton steps of the coupled projection, and the residual (relative to |W|) that ends it.
 _COUPLED_STEPS = 12
 _COUPLED_TOLERANCE = 1e-11
+_WEIGHT_POWER = 2.0
 
 
 def _array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> FloatArray:
@@ -87,8 +90,8 @@ class HorizontalForce:
     wrench : (3,) array, N, the load on the effector, (0, 0, -M g) + F_ext
     statics : {"decoupled", "coupled"}
         The statics of the data, onto whose equilibrium H is projected.
-    minimum_force : (m,) array, N
-        H is kept at or above this (a quarter of the smallest H of the training data).
+    minimum_tension : float, N
+        The robot's lower tension limit; H is kept at or above 90 % of its horizontal part.
     """
 
     anchors: FloatArray
@@ -96,7 +99,7 @@ class HorizontalForce:
     inverse_stiffness: FloatArray
     wrench: FloatArray
     statics: str
-    minimum_force: FloatArray
+    minimum_tension: float
 
     def __post_init__(self) -> None:
         anchors = _array("anchors", self.anchors)
@@ -104,7 +107,11 @@ class HorizontalForce:
             raise ValueError(f"`target.anchors` must be (m >= 3, 3), got {anchors.shape}")
         m = anchors.shape[0]
         object.__setattr__(self, "anchors", anchors)
-        for name in ("weight_per_length", "inverse_stiffness", "minimum_force"):
+        tension = float(self.minimum_tension)
+        if not np.isfinite(tension) or tension < 0:
+            raise ValueError(f"`target.minimum_tension` must be >= 0, got {self.minimum_tension!r}")
+        object.__setattr__(self, "minimum_tension", tension)
+        for name in ("weight_per_length", "inverse_stiffness"):
             value = _array(name, self.__getattribute__(name), (m,))
             if np.any(value < 0) or (name != "inverse_stiffness" and np.any(value <= 0)):
                 raise ValueError(f"`target.{name}` must be > 0")
@@ -129,7 +136,7 @@ class HorizontalForce:
             "inverse_stiffness": self.inverse_stiffness.tolist(),
             "wrench": self.wrench.tolist(),
             "statics": self.statics,
-            "minimum_force": self.minimum_force.tolist(),
+            "minimum_tension": self.minimum_tension,
         }
 
     @classmethod
@@ -143,7 +150,7 @@ class HorizontalForce:
                 inverse_stiffness=np.asarray(data["inverse_stiffness"], dtype=float),
                 wrench=np.asarray(data["wrench"], dtype=float),
                 statics=str(data["statics"]),
-                minimum_force=np.asarray(data["minimum_force"], dtype=float),
+                minimum_tension=float(data["minimum_tension"]),
             )
         except KeyError as error:
             raise ValueError(f"`target` lacks {error}") from None
@@ -159,6 +166,7 @@ class HorizontalForce:
         inverse_stiffness: ArrayLike,
         wrench: ArrayLike,
         statics: str,
+        minimum_tension: float,
         X: ArrayLike,
         sag: ArrayLike,
     ) -> tuple[HorizontalForce, FloatArray]:
@@ -169,25 +177,15 @@ class HorizontalForce:
         m = anchor_array.shape[0]
         w = np.broadcast_to(np.asarray(weight_per_length, dtype=np.float64), (m,))
         e = np.broadcast_to(np.asarray(inverse_stiffness, dtype=np.float64), (m,))
-        provisional = cls(
+        target = cls(
             anchors=anchor_array,
             weight_per_length=w.copy(),
             inverse_stiffness=e.copy(),
             wrench=np.asarray(wrench, dtype=np.float64),
             statics=statics,
-            minimum_force=np.ones(m),
+            minimum_tension=minimum_tension,
         )
-        H = provisional.horizontal_force(points, sag)
-        floor = 0.25 * H.min(axis=0)
-        target = cls(
-            anchors=provisional.anchors,
-            weight_per_length=provisional.weight_per_length,
-            inverse_stiffness=provisional.inverse_stiffness,
-            wrench=provisional.wrench,
-            statics=statics,
-            minimum_force=floor,
-        )
-        return target, np.log(H)
+        return target, np.log(target.horizontal_force(points, sag))
 
     # -- physics ----------------------------------------------------------------------------
     def geometry(self, X: FloatArray) -> Geometry:
@@ -231,54 +229,73 @@ class HorizontalForce:
                 high = np.where(too_long, high, middle)
         return np.exp(0.5 * (low + high))
 
+    def lower_bound(self, g: Geometry) -> FloatArray:
+        """(n, m) N: the least H a cable keeps, 90 % of the lower tension limit's horizontal
+        part (at least 1 mN, so that H stays positive)."""
+        d = np.maximum(g.d, _SPAN_FLOOR)
+        return np.maximum(0.9 * self.minimum_tension, 1e-3) * d / np.maximum(g.chord, d)
+
     def project(self, X: FloatArray, H: FloatArray, g: Geometry | None = None) -> FloatArray:
         """H (n, m) moved onto the equilibrium of the statics at the poses X (see above)."""
         geometry = self.geometry(X) if g is None else g
         d = np.maximum(geometry.d, _SPAN_FLOOR)
         load = -self.wrench  # what the cables must supply
-        H = np.maximum(H, self.minimum_force)
+        low = self.lower_bound(geometry)
+        H = np.maximum(H, low)
         with np.errstate(all="ignore"):
             if self.statics == "decoupled":
-                # sum_i H_i l_i / d_i = -W: linear in H
+                # sum_i H_i l_i / d_i = -W: linear in H, one bounded step is exact
                 A = (geometry.vectors / d[..., None]).transpose(0, 2, 1)  # (n, 3, m)
                 residual = np.einsum("nkm,nm->nk", A, H) - load
-                H = self._step(A, H, residual)
-            else:
-                unit = geometry.vectors[..., :2] / d[..., None]  # (n, m, 2)
-                scale = 1e-300 + float(np.linalg.norm(load))
-                for _ in range(_COUPLED_STEPS):
-                    V, L0 = self._lengths(H, geometry)
-                    residual = np.empty(H.shape[:1] + (3,))
-                    residual[:, :2] = np.einsum("nm,nmk->nk", H, unit) - load[:2]
-                    residual[:, 2] = np.sum(V - self.weight_per_length * L0, axis=1) - load[2]
-                    if not np.nanmax(np.abs(residual), initial=0.0) > _COUPLED_TOLERANCE * scale:
-                        break
-                    dV, dL0 = horizontal_derivatives(
-                        H,
-                        V,
-                        L0,
-                        np.broadcast_to(self.weight_per_length, H.shape),
-                        np.broadcast_to(self.inverse_stiffness, H.shape),
-                    )
-                    J = np.empty(H.shape[:1] + (3, H.shape[1]))
-                    J[:, :2, :] = unit.transpose(0, 2, 1)
-                    J[:, 2, :] = dV - self.weight_per_length * dL0
-                    H = self._step(J, H, residual)
+                return self._step(A, H, residual, low)
+            unit = geometry.vectors[..., :2] / d[..., None]  # (n, m, 2)
+            scale = 1e-300 + float(np.linalg.norm(load))
+            for _ in range(_COUPLED_STEPS):
+                V, L0 = self._lengths(H, geometry)
+                residual = np.empty(H.shape[:1] + (3,))
+                residual[:, :2] = np.einsum("nm,nmk->nk", H, unit) - load[:2]
+                residual[:, 2] = np.sum(V - self.weight_per_length * L0, axis=1) - load[2]
+                if not np.nanmax(np.abs(residual), initial=0.0) > _COUPLED_TOLERANCE * scale:
+                    break
+                dV, dL0 = horizontal_derivatives(
+                    H,
+                    V,
+                    L0,
+                    np.broadcast_to(self.weight_per_length, H.shape),
+                    np.broadcast_to(self.inverse_stiffness, H.shape),
+                )
+                J = np.empty(H.shape[:1] + (3, H.shape[1]))
+                J[:, :2, :] = unit.transpose(0, 2, 1)
+                J[:, 2, :] = dV - self.weight_per_length * dL0
+                H = self._step(J, H, residual, low)
         return H
 
-    def _step(self, A: FloatArray, H: FloatArray, residual: FloatArray) -> FloatArray:
-        """H - D A^T (A D A^T)^-1 r with D = diag(H^2), kept at or above the floor; a pose
-        whose system is singular keeps its H."""
-        D = H * H
-        normal = np.einsum("nkm,nm,njm->nkj", A, D, A)
-        ok = np.isfinite(normal).all(axis=(1, 2)) & np.isfinite(residual).all(axis=1)
-        ok &= np.abs(np.linalg.det(np.where(ok[:, None, None], normal, np.eye(3)))) > 0
-        solved = np.zeros_like(residual)
-        if np.any(ok):
-            solved[ok] = np.linalg.solve(normal[ok], residual[ok][..., None])[..., 0]
-        moved = H - D * np.einsum("nkm,nk->nm", A, solved)
-        moved = np.where(np.isfinite(moved), moved, H)
-        return np.maximum(moved, self.minimum_force)
+    @staticmethod
+    def _step(J: FloatArray, H: FloatArray, residual: FloatArray, low: FloatArray) -> FloatArray:
+        """The least relative change dH (weights D = diag(H^2)) with J dH = -residual, cables
+        that would fall below ``low`` held there (an active set: at most m rounds); a pose
+        whose system is singular keeps its clipped H."""
+        n, m = H.shape
+        fixed = np.zeros((n, m), dtype=bool)
+        moved = H
+        for _ in range(m):
+            move_fixed = np.where(fixed, low - H, 0.0)
+            rhs = -residual - np.einsum("nkm,nm->nk", J, move_fixed)
+            D = np.where(fixed, 0.0, H**_WEIGHT_POWER)
+            normal = np.einsum("nkm,nm,njm->nkj", J, D, J)
+            ok = np.isfinite(normal).all(axis=(1, 2)) & np.isfinite(rhs).all(axis=1)
+            safe = np.where(ok[:, None, None], normal, np.eye(3))
+            ok &= np.abs(np.linalg.det(safe)) > 1e-300
+            solved = np.zeros_like(rhs)
+            if np.any(ok):
+                solved[ok] = np.linalg.solve(safe[ok], rhs[ok][..., None])[..., 0]
+            step = move_fixed + D * np.einsum("nkm,nk->nm", J, solved)
+            moved = np.where(ok[:, None] & np.isfinite(step), H + step, H)
+            below = ~fixed & (moved < low)
+            if not np.any(below):
+                break
+            fixed |= below
+        return np.maximum(moved, low)
 
     def sag(self, X: ArrayLike, outputs: ArrayLike) -> FloatArray:
         """The sag (n, m), m, that rule-base outputs ln H (n, m) at poses X (n, 3) imply."""

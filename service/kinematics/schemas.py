@@ -26,6 +26,7 @@ Column = Literal[
     "tensions_within_limits",
     "sag_predicted",
     "cable_length_predicted",
+    "out_of_domain",
 ]
 
 
@@ -56,10 +57,16 @@ class IKRequest(IKMethods, StrictModel):
     allow_physics_mismatch: bool = Field(
         default=False, description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION
     )
+    surrogate_fallback: bool = Field(
+        default=False,
+        description="With `surrogate`: at the poses outside the box the model was trained on "
+        "(`out_of_domain`), `sag_predicted` and `cable_length_predicted` are the exact "
+        "solve's instead of the model's extrapolation",
+    )
     fields: list[Column] | None = Field(
         default=None,
         min_length=1,
-        max_length=12,
+        max_length=13,
         description="Only these columns in the answer (`status` always); default: all. "
         "A 100,000-pose answer with every column is about 64 MB of JSON.",
     )
@@ -143,4 +150,10 @@ class IKResponse(BaseModel):
     )
     cable_length_predicted: PerCable | None = Field(
         default=None, description="With `surrogate`: exact chord plus predicted sag, m"
+    )
+    out_of_domain: list[bool] | None = Field(
+        default=None,
+        description="With `surrogate`, per pose: outside the box of the model's training "
+        "inputs (its prediction there is an extrapolation; with `surrogate_fallback` the "
+        "predicted columns hold the exact solve's values there)",
     )

@@ -93,8 +93,8 @@ def columns(
     robot: Robot | None = None,
 ) -> dict[str, Any]:
     """The response body of a request from its rows of a core result (and, with a surrogate,
-    its predicted sag, clipped at zero for ``robot``'s inextensible cables, and the cable
-    length it implies)."""
+    its predicted sag, clipped at zero for ``robot``'s inextensible cables, the cable length
+    it implies and which poses lie outside the model's training box)."""
     out: dict[str, Any] = {
         "robot_id": robot_id,
         "n_poses": int(result.poses.shape[0]),
@@ -113,9 +113,13 @@ def columns(
         flags = within_limits(result, robot)
         out["tensions_within_limits"] = [None if np.isnan(v) else bool(v) for v in flags]
     if surrogate is not None:
-        predicted = predict_sag(surrogate, result, robot=robot)
+        predicted = predict_sag(
+            surrogate, result, robot=robot, fallback=request.surrogate_fallback
+        )
         if wanted is None or "sag_predicted" in wanted:
             out["sag_predicted"] = predicted.sag
         if wanted is None or "cable_length_predicted" in wanted:
             out["cable_length_predicted"] = predicted.cable_length
+        if wanted is None or "out_of_domain" in wanted:
+            out["out_of_domain"] = predicted.out_of_domain.tolist()
     return out

@@ -139,14 +139,14 @@ class AnfisSettings(StrictModel):
         "input's range; `fcm`: fuzzy c-means centres per input",
     )
     method: Method = Field(
-        default="hybrid",
+        default="lm",
         description="`hybrid` (Jang's: least squares for "
         "the consequents, gradient descent for the premise), `lm` "
         "(Levenberg-Marquardt on the premise) or `backprop` (gradient "
         "descent on everything)",
     )
     epochs: int = Field(
-        default=10,
+        default=20,
         ge=1,
         le=10_000,
         description="Training epochs (passes over "

@@ -48,6 +48,10 @@ class Surrogate:
         memory (:func:`service.models.limits.predict`)."""
         return limits.predict(self.model, X)
 
+    def in_domain(self, X: ArrayLike) -> NDArray[np.bool_]:
+        """(n,) True where a position lies inside the box of the model's training inputs."""
+        return self.model.in_domain(X)
+
 
 class SurrogateCache:
     """(team, name, version) -> rebuilt model; bounded, least recently used out first."""

@@ -142,7 +142,12 @@ def test_choices_are_the_cores() -> None:
     for name, choices in (("mf_type", MF_TYPES), ("init", INITS), ("method", METHODS)):
         assert set(fields[name].annotation.__args__) == set(choices), name  # type: ignore[union-attr]
     defaults = ANFIS().get_params()
-    assert schemas.AnfisSettings().model_dump() == defaults
+    # `target` is the service's (what the rule base learns), not a hyper-parameter of ANFIS;
+    # the service trains with Levenberg-Marquardt for 20 epochs by default (docs/api.md).
+    settings = schemas.AnfisSettings().model_dump()
+    assert settings.pop("target") == "auto"
+    assert (settings.pop("method"), settings.pop("epochs")) == ("lm", 20)
+    assert settings == {k: v for k, v in defaults.items() if k not in ("method", "epochs")}
 
 
 def test_training_registers_versions_with_metrics_lineage_and_progress(
