@@ -137,6 +137,19 @@ def predict_sag(
     )
 
 
+def horizontal_force_target(robot: Robot, statics: str) -> HorizontalForce:
+    """The target ``horizontal_force`` of ``robot``'s data made with ``statics``: its geometry,
+    cable weights and stiffness, load and lower tension limit."""
+    return HorizontalForce(
+        anchors=robot.anchors,
+        weight_per_length=robot.weight_per_length,
+        inverse_stiffness=robot.inverse_stiffness,
+        wrench=robot.wrench,
+        statics=check_choice("statics", statics, ("decoupled", "coupled")),
+        minimum_tension=float(robot.tension_limits[0]),
+    )
+
+
 def fit_surrogate(
     robot: Robot | None,
     X: ArrayLike,
@@ -163,7 +176,8 @@ def fit_surrogate(
     check_choice("statics", statics, ("decoupled", "coupled"))
     points = np.asarray(X, dtype=np.float64)
     values = np.asarray(sag, dtype=np.float64)
-    has_check = X_check is not None and sag_check is not None and len(X_check) > 0
+    check_points = None if X_check is None else np.asarray(X_check, dtype=np.float64)
+    has_check = check_points is not None and sag_check is not None and len(check_points) > 0
     model = ANFIS(**params)
     if target == "sag":
         model.fit(
@@ -178,19 +192,11 @@ def fit_surrogate(
         raise ValueError("`robot` is required for the target 'horizontal_force'")
     if values.ndim != 2 or values.shape[1] != robot.n_cables:
         raise ValueError(f"`sag` must be (n, {robot.n_cables}), got shape {values.shape}")
-    physics, outputs = HorizontalForce.for_data(
-        anchors=robot.anchors,
-        weight_per_length=robot.weight_per_length,
-        inverse_stiffness=robot.inverse_stiffness,
-        wrench=robot.wrench,
-        statics=statics,
-        minimum_tension=float(robot.tension_limits[0]),
-        X=points,
-        sag=values,
-    )
+    physics = horizontal_force_target(robot, statics)
+    outputs = np.log(physics.horizontal_force(points, values))
     check_outputs = None
     if has_check:
-        check_outputs = np.log(physics.horizontal_force(X_check, sag_check))  # type: ignore[arg-type]
+        check_outputs = np.log(physics.horizontal_force(check_points, sag_check))  # type: ignore[arg-type]
     model.fit(
         points,
         outputs,

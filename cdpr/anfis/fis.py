@@ -89,7 +89,16 @@ def to_fis_texts(
     texts = []
     for o in range(model.n_outputs_):
         system = f"{name}_out{o + 1}" if model.n_outputs_ > 1 else name
-        lines = [
+        lines = (
+            []
+            if getattr(model, "target_", None) is None
+            else [
+                f"% The output is ln(H / 1 N), H the horizontal force of cable {o + 1} (N); its",
+                "% sag follows from H through the catenary after H is projected onto the",
+                "% equilibrium of the data's statics (cdpr.anfis.targets.HorizontalForce).",
+            ]
+        )
+        lines += [
             "[System]",
             f"Name='{system}'",
             "Type='sugeno'",
@@ -149,6 +158,22 @@ def read_fis(paths: str | Path | Sequence[str | Path]) -> ANFIS:
     if isinstance(paths, str | Path):
         return from_fis_texts([Path(paths).read_text(encoding="utf-8")], single_output=True)
     return from_fis_texts([Path(p).read_text(encoding="utf-8") for p in paths])
+
+
+LN_H_OUTPUT = re.compile(r"^ln_H_[1-9][0-9]*$")
+
+
+def output_names(texts: Sequence[str]) -> list[str]:
+    """The name of each text's output (``[Output1] Name``; empty if it has none)."""
+    return [_keys(_sections(text).get("Output1", [])).get("Name", "") for text in texts]
+
+
+def is_horizontal_force(texts: Sequence[str]) -> bool:
+    """True if every file's output is ``ln_H_<cable>``: the rule base of a model with the
+    target ``horizontal_force`` (:mod:`cdpr.anfis.targets`), which a reader gives that target
+    again from the robot and statics it is for."""
+    names = output_names(texts)
+    return bool(names) and all(LN_H_OUTPUT.match(name) for name in names)
 
 
 def _sections(text: str) -> dict[str, list[str]]:

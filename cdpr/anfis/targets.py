@@ -157,36 +157,6 @@ class HorizontalForce:
         except TypeError as error:
             raise ValueError(f"`target` cannot be read: {error}") from None
 
-    @classmethod
-    def for_data(
-        cls,
-        *,
-        anchors: ArrayLike,
-        weight_per_length: ArrayLike,
-        inverse_stiffness: ArrayLike,
-        wrench: ArrayLike,
-        statics: str,
-        minimum_tension: float,
-        X: ArrayLike,
-        sag: ArrayLike,
-    ) -> tuple[HorizontalForce, FloatArray]:
-        """The target of a robot's data (poses X (n, 3), sag (n, m)) and the training outputs
-        ln H (n, m) it implies. ValueError where a pose has a vertical cable."""
-        points = np.asarray(X, dtype=np.float64)
-        anchor_array = np.asarray(anchors, dtype=np.float64)
-        m = anchor_array.shape[0]
-        w = np.broadcast_to(np.asarray(weight_per_length, dtype=np.float64), (m,))
-        e = np.broadcast_to(np.asarray(inverse_stiffness, dtype=np.float64), (m,))
-        target = cls(
-            anchors=anchor_array,
-            weight_per_length=w.copy(),
-            inverse_stiffness=e.copy(),
-            wrench=np.asarray(wrench, dtype=np.float64),
-            statics=statics,
-            minimum_tension=minimum_tension,
-        )
-        return target, np.log(target.horizontal_force(points, sag))
-
     # -- physics ----------------------------------------------------------------------------
     def geometry(self, X: FloatArray) -> Geometry:
         vectors = self.anchors[None, :, :] - X[:, None, :]
@@ -252,7 +222,7 @@ class HorizontalForce:
             scale = 1e-300 + float(np.linalg.norm(load))
             for _ in range(_COUPLED_STEPS):
                 V, L0 = self._lengths(H, geometry)
-                residual = np.empty(H.shape[:1] + (3,))
+                residual = np.empty((H.shape[0], 3))
                 residual[:, :2] = np.einsum("nm,nmk->nk", H, unit) - load[:2]
                 residual[:, 2] = np.sum(V - self.weight_per_length * L0, axis=1) - load[2]
                 if not np.nanmax(np.abs(residual), initial=0.0) > _COUPLED_TOLERANCE * scale:
@@ -264,7 +234,7 @@ class HorizontalForce:
                     np.broadcast_to(self.weight_per_length, H.shape),
                     np.broadcast_to(self.inverse_stiffness, H.shape),
                 )
-                J = np.empty(H.shape[:1] + (3, H.shape[1]))
+                J = np.empty((H.shape[0], 3, H.shape[1]))
                 J[:, :2, :] = unit.transpose(0, 2, 1)
                 J[:, 2, :] = dV - self.weight_per_length * dL0
                 H = self._step(J, H, residual, low)

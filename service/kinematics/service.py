@@ -113,9 +113,7 @@ def columns(
         flags = within_limits(result, robot)
         out["tensions_within_limits"] = [None if np.isnan(v) else bool(v) for v in flags]
     if surrogate is not None:
-        predicted = predict_sag(
-            surrogate, result, robot=robot, fallback=request.surrogate_fallback
-        )
+        predicted = predict_sag(surrogate, result, robot=robot, fallback=request.surrogate_fallback)
         if wanted is None or "sag_predicted" in wanted:
             out["sag_predicted"] = predicted.sag
         if wanted is None or "cable_length_predicted" in wanted:

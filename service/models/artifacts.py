@@ -16,9 +16,10 @@ from sqlalchemy.orm import Session
 
 from cdpr import plots
 from cdpr.anfis import ANFIS
-from cdpr.anfis.fis import from_fis_texts, to_fis_texts
+from cdpr.anfis.fis import from_fis_texts, is_horizontal_force, to_fis_texts
 from cdpr.anfis.fis_checks import FisError
 from cdpr.robot import Robot
+from cdpr.surrogate import horizontal_force_target
 from cdpr.workspace import resolve_box
 from service.datasets import repository as datasets_repository
 from service.datasets import service as datasets
@@ -225,7 +226,18 @@ def import_version(
         robot = robots.resolve(session, principal, robot_ref)
         service.check_model_robot(session, principal, name, robot.name)
         files = fis_files(uploads)
-        document, model = stored_model(read_model(files), robot)
+        read = read_model(files)
+        if is_horizontal_force([text for _, text in files]):
+            # ln H outputs (a horizontal-force model's export): the target again, for this
+            # robot and the named dataset's statics (coupled, the exact one, without).
+            known: dict[str, Any] = {}
+            if dataset_id is not None:
+                service.ready_dataset(session, principal, dataset_id, robot)
+                known = service.dataset_physics(session, dataset_id) or {}
+            read.target_ = horizontal_force_target(
+                Robot.from_dict(robot.config), str(known.get("statics") or "coupled")
+            )
+        document, model = stored_model(read, robot)
         metrics: dict[str, Any] = {}
         physics = None
         if dataset_id is not None:
