@@ -19,8 +19,8 @@ from service.kit.errors import InvalidInput, NotFound
 from service.kit.security import Principal
 from service.models import repository, surrogates
 from service.models import service as models
-from tests.service.conftest import Team
-from tests.service.test_models import sag_data
+from tests.service.conftest import JobQueue, Team
+from tests.service.test_models import insert_dataset, sag_data, train
 
 
 @cache
@@ -188,3 +188,68 @@ def test_the_cache_belongs_to_the_app_that_serves_the_request(
     with database.read_session() as session:
         found = surrogates.load(session, principal, "sag/1", presets.paper())
     assert found.version == 1 and cache.loads == 1
+
+
+def test_ik_flags_poses_outside_the_models_box_and_falls_back_to_the_exact_solve(
+    database: Database, principal: Principal, team: Team, client: TestClient
+) -> None:
+    register(database, principal, 1)
+    low, high = fitted(1).input_range_[:, 0], fitted(1).input_range_[:, 1]
+    inside = (0.5 * (low + high)).tolist()
+    poses = [inside, [3.3, 3.3, 1.0], [0.0, 0.0, 2.9]]
+    url = f"/api/v1/robots/{principal.key_id}/ik"
+    body = {"poses": poses, "surrogate": "sag/1"}
+    plain = client.post(url, json=body, headers=team.headers("read"))
+    assert plain.status_code == 200, plain.text
+    answer = plain.json()
+    assert answer["out_of_domain"] == [False, True, True]
+    assert answer["sag_predicted"][1] != answer["sag_length"][1]
+    body["surrogate_fallback"] = True
+    body["fields"] = ["sag_length", "cable_length", "sag_predicted", "cable_length_predicted"]
+    fallback = client.post(url, json=body, headers=team.headers("read")).json()
+    assert "out_of_domain" not in fallback
+    assert fallback["sag_predicted"][0] == answer["sag_predicted"][0]
+    for row in (1, 2):
+        assert fallback["sag_predicted"][row] == fallback["sag_length"][row]
+        assert_allclose(
+            fallback["cable_length_predicted"][row], fallback["cable_length"][row], rtol=1e-12
+        )
+
+
+def test_the_default_training_learns_the_horizontal_force_and_predicts_sag(
+    database: Database, principal: Principal, team: Team, client: TestClient, job_queue: JobQueue
+) -> None:
+    """No `anfis` block: the version records the target it learned, its parameters carry the
+    physics, its metrics are of the sag and the IK answer's predicted sag is never negative;
+    the seed's target stays available as `sag`."""
+    robot_id = principal.key_id
+    assert robot_id is not None
+    dataset_id = insert_dataset(database, robot_id)
+    for name, anfis in (("hforce", {"epochs": 3}), ("seed", {"target": "sag", "epochs": 3})):
+        train(
+            client,
+            team,
+            job_queue,
+            name=name,
+            robot_id=robot_id,
+            dataset_id=dataset_id,
+            anfis=anfis,
+        )
+    version = client.get("/api/v1/models/hforce/versions/1", headers=team.headers("read")).json()
+    # An uploaded dataset's statics is unknown: the projection is onto the exact (coupled) one.
+    assert version["settings"]["target"] == "horizontal_force"
+    assert version["settings"]["target_statics"] == "coupled"
+    assert version["settings"]["method"] == "lm"
+    assert version["parameters"]["target"]["kind"] == "horizontal_force"
+    X, Y = sag_data()
+    model = ANFIS.from_dict(version["parameters"])
+    errors = model.predict(X[120:160]) - Y[120:160]
+    assert_allclose(
+        version["metrics"]["check"]["rmse"], np.sqrt(np.mean(errors**2, axis=0)), rtol=1e-12
+    )
+    seed = client.get("/api/v1/models/seed/versions/1", headers=team.headers("read")).json()
+    assert seed["settings"]["target"] == "sag" and "target" not in seed["parameters"]
+    body = {"poses": X[:20].tolist(), "surrogate": "hforce/1", "fields": ["sag_predicted"]}
+    answer = client.post(f"/api/v1/robots/{robot_id}/ik", json=body, headers=team.headers("read"))
+    assert answer.status_code == 200, answer.text
+    assert np.min(np.array(answer.json()["sag_predicted"], dtype=float)) >= 0.0
