@@ -9,7 +9,7 @@ positioning error (:mod:`cdpr.positioning`: where the effector settles, exact sa
 for the lengths each model pays out) of straight cables, of the decoupled statics and of the
 surrogate, along the seed's closed curve (360 nodes) and Table II path (5 cm steps) and over a
 25 x 25 x 12 grid of the workspace box. ``--seed-anfis`` trains the seed's own setting instead
-(27 Gaussian rules, hybrid, 100 epochs, sag target).
+(27 Gaussian rules, hybrid, 100 epochs, sag target), ``--anfis JSON`` any ``anfis`` block.
 
 Prints one table (mm): max along both paths per model; over the grid, the fraction of feasible
 points where the surrogate is worse than straight cables, and max and 99th percentile per model;
@@ -33,6 +33,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import json  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
@@ -175,11 +176,10 @@ def errors_at(
     return errors, feasible
 
 
-def measure(case: str, *, seed_anfis: bool) -> Measured:
+def measure(case: str, *, settings: AnfisSettings) -> Measured:
     robot_name, tension_method, statics = CASES[case]
     robot = ROBOTS[robot_name]()
     X, Y, Xc, Yc = dataset(robot, tension_method, statics)
-    settings = seed_settings() if seed_anfis else AnfisSettings()
     physics = {"cable_model": "catenary", "tension_method": tension_method, "statics": statics}
     started = time.perf_counter()
     fitted = training_jobs.fit_model(
@@ -255,6 +255,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", default=",".join(CASES))
     parser.add_argument("--seed-anfis", action="store_true", help="the seed's 27-rule setting")
+    parser.add_argument(
+        "--anfis",
+        default=None,
+        help="an `anfis` block as JSON instead of the defaults, e.g. the defaults before issue "
+        '19: \'{"target": "sag", "method": "hybrid", "epochs": 10}\'',
+    )
     args = parser.parse_args()
     cases = [name for name in args.cases.split(",") if name]
     for name in cases:
@@ -264,7 +270,10 @@ def main() -> None:
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
         f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
     )
-    settings = seed_settings() if args.seed_anfis else AnfisSettings()
+    if args.anfis is not None:
+        settings = AnfisSettings(**json.loads(args.anfis))
+    else:
+        settings = seed_settings() if args.seed_anfis else AnfisSettings()
     print(f"training settings: {settings.model_dump()}")
     print(
         "paths: `paper` and `frame12` path 1 = the seed's closed curve, path 2 = Table II; "
@@ -277,7 +286,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
     speeds = []
     for name in cases:
-        measured = measure(name, seed_anfis=args.seed_anfis)
+        measured = measure(name, settings=settings)
         for model in MODELS:
             row = measured.rows[model]
             extra = (
@@ -297,7 +306,13 @@ def main() -> None:
             + ", ".join(
                 f"{k} {v:,.0f} poses/s" for k, v in measured.speed.items() if k != "surrogate"
             )
-            + f" (ratio {measured.speed['surrogate'] / min(measured.speed.values()):.1f})"
+            + " (surrogate / exact: "
+            + ", ".join(
+                f"{measured.speed['surrogate'] / v:.2f}"
+                for k, v in measured.speed.items()
+                if k != "surrogate"
+            )
+            + ")"
         )
     print("check sag RMSE: mm, the largest of the cables, against the checking split's sag")
     print("prediction speed (best of 3, 20,000 poses; exact IK on 2,000):")
