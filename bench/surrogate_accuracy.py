@@ -248,7 +248,9 @@ def throughput(
 
 def seed_settings() -> AnfisSettings:
     """The seed paper's ANFIS: 27 Gaussian rules, hybrid, 100 epochs, the sag as target."""
-    return AnfisSettings(target="sag", mfs_per_input=3, mf_type="gauss", epochs=100, seed=0)
+    return AnfisSettings(
+        target="sag", mfs_per_input=3, mf_type="gauss", method="hybrid", epochs=100, seed=0
+    )
 
 
 def main() -> None:

@@ -77,6 +77,11 @@ class Geometry:
     chord: FloatArray
     vectors: FloatArray  # (n, m, 3), A_i - P
 
+    def take(self, rows: NDArray[np.intp]) -> Geometry:
+        return Geometry(
+            d=self.d[rows], h=self.h[rows], chord=self.chord[rows], vectors=self.vectors[rows]
+        )
+
 
 @dataclass(frozen=True)
 class HorizontalForce:
@@ -220,24 +225,31 @@ class HorizontalForce:
                 return self._step(A, H, residual, low)
             unit = geometry.vectors[..., :2] / d[..., None]  # (n, m, 2)
             scale = 1e-300 + float(np.linalg.norm(load))
+            H = np.array(H, copy=True)
+            rows = np.arange(H.shape[0])
             for _ in range(_COUPLED_STEPS):
-                V, L0 = self._lengths(H, geometry)
-                residual = np.empty((H.shape[0], 3))
-                residual[:, :2] = np.einsum("nm,nmk->nk", H, unit) - load[:2]
+                # Only the poses not yet in equilibrium take another step.
+                sub = geometry.take(rows)
+                Hs = H[rows]
+                V, L0 = self._lengths(Hs, sub)
+                residual = np.empty((rows.size, 3))
+                residual[:, :2] = np.einsum("nm,nmk->nk", Hs, unit[rows]) - load[:2]
                 residual[:, 2] = np.sum(V - self.weight_per_length * L0, axis=1) - load[2]
-                if not np.nanmax(np.abs(residual), initial=0.0) > _COUPLED_TOLERANCE * scale:
+                going = np.max(np.abs(residual), axis=1) > _COUPLED_TOLERANCE * scale
+                if not np.any(going):
                     break
+                rows, Hs, residual = rows[going], Hs[going], residual[going]
                 dV, dL0 = horizontal_derivatives(
-                    H,
-                    V,
-                    L0,
-                    np.broadcast_to(self.weight_per_length, H.shape),
-                    np.broadcast_to(self.inverse_stiffness, H.shape),
+                    Hs,
+                    V[going],
+                    L0[going],
+                    np.broadcast_to(self.weight_per_length, Hs.shape),
+                    np.broadcast_to(self.inverse_stiffness, Hs.shape),
                 )
-                J = np.empty((H.shape[0], 3, H.shape[1]))
-                J[:, :2, :] = unit.transpose(0, 2, 1)
+                J = np.empty((rows.size, 3, H.shape[1]))
+                J[:, :2, :] = unit[rows].transpose(0, 2, 1)
                 J[:, 2, :] = dV - self.weight_per_length * dL0
-                H = self._step(J, H, residual, low)
+                H[rows] = self._step(J, Hs, residual, low[rows])
         return H
 
     @staticmethod
