@@ -333,10 +333,13 @@ def training_curves(
     best_epoch: ArrayLike | None = None,
     title: str | None = None,
     first_cable: int = 1,
+    target: str = "sag",
 ) -> Figure:
     """Training (solid) and checking (dashed) RMSE per epoch, (epochs, k) arrays, m, one colour
     per cable (numbered from ``first_cable``); ``best_epoch`` (k,) 0-based marks the epoch whose
-    parameters each cable kept (the least checking error)."""
+    parameters each cable kept (the least checking error). ``target`` ``"horizontal_force"``:
+    the RMSE is of ln H (cdpr.anfis.targets), drawn as it is."""
+    scale, unit = (1.0, "RMSE of ln H") if target == "horizontal_force" else (MM, "RMSE (mm)")
     train = np.asarray(train_rmse, dtype=np.float64)
     if train.ndim == 1:
         train = train[:, None]
@@ -352,15 +355,15 @@ def training_curves(
     for i in range(train.shape[1]):
         name = f"cable {i + first_cable}"
         color = f"C{i + first_cable - 1}"
-        ax.plot(epochs, train[:, i] * MM, color=color, label=f"{name} training")
+        ax.plot(epochs, train[:, i] * scale, color=color, label=f"{name} training")
         curve = train
         if check is not None:
-            ax.plot(epochs, check[:, i] * MM, color=color, ls="--", label=f"{name} checking")
+            ax.plot(epochs, check[:, i] * scale, color=color, ls="--", label=f"{name} checking")
             curve = check
         if kept is not None and i < kept.size and 0 <= kept[i] < train.shape[0]:
             ax.plot(
                 kept[i] + 1,
-                curve[kept[i], i] * MM,
+                curve[kept[i], i] * scale,
                 marker="o",
                 ms=7,
                 mfc="none",
@@ -371,7 +374,7 @@ def training_curves(
     if kept is not None:
         ax.plot([], [], marker="o", ms=7, mfc="none", mec="black", ls="none", label="epoch kept")
     ax.set_xlabel("epoch")
-    ax.set_ylabel("RMSE (mm)")
+    ax.set_ylabel(unit)
     _log_axis_in_plain_numbers(ax)
     ax.set_title(f"Training curves: {title}" if title else "Training curves")
     ax.legend(fontsize="x-small", ncol=2)
@@ -399,26 +402,38 @@ def _plain(value: float, _position: Any = None) -> str:
 
 
 def training_curves_compared(
-    curves: dict[str, tuple[ArrayLike, ArrayLike | None]], *, title: str = ""
+    curves: dict[str, tuple[ArrayLike, ArrayLike | None]],
+    *,
+    title: str = "",
+    targets: dict[str, str] | None = None,
 ) -> Figure:
     """Several versions' training (solid) and checking (dashed) RMSE per epoch, their mean
-    over cables, m: ``{label: (train (epochs,), check (epochs,) or None)}``, one colour each."""
+    over cables, m: ``{label: (train (epochs,), check (epochs,) or None)}``, one colour each;
+    a label whose ``targets`` entry is ``"horizontal_force"`` is of ln H, drawn as it is."""
     figure = Figure(figsize=(7.0, 4.0), layout="constrained")
     ax = figure.subplots()
+    kinds = targets or {}
     for i, (label, (train, check)) in enumerate(curves.items()):
         values = np.asarray(train, dtype=np.float64)
         epochs = np.arange(1, values.size + 1)
-        ax.plot(epochs, values * MM, color=f"C{i}", label=f"{label} training")
+        scale = 1.0 if kinds.get(label) == "horizontal_force" else MM
+        if kinds.get(label) == "horizontal_force":
+            label = f"{label} (ln H)"
+        ax.plot(epochs, values * scale, color=f"C{i}", label=f"{label} training")
         if check is not None:
             ax.plot(
                 epochs,
-                np.asarray(check, dtype=np.float64) * MM,
+                np.asarray(check, dtype=np.float64) * scale,
                 color=f"C{i}",
                 ls="--",
                 label=f"{label} checking",
             )
     ax.set_xlabel("epoch")
-    ax.set_ylabel("RMSE, mean over cables (mm)")
+    ax.set_ylabel(
+        "RMSE, mean over cables (mm; ln H where marked)"
+        if "horizontal_force" in kinds.values()
+        else "RMSE, mean over cables (mm)"
+    )
     _log_axis_in_plain_numbers(ax)
     ax.set_title(f"Training curves compared: {title}" if title else "Training curves compared")
     ax.legend(fontsize="x-small", ncol=2)

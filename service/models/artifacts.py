@@ -300,6 +300,7 @@ def plot(
             best_epoch=None if best is None else np.atleast_1d(best)[columns],
             title=f"{name} version {number}",
             first_cable=cable or 1,
+            target=str((row.settings or {}).get("target") or "sag"),
         )
     elif kind == "error_histogram":
         chosen, errors = _errors(session, row, model, name, split)
@@ -353,11 +354,13 @@ def compared_curves(
     """PNG of several versions' training curves overlaid (mean over cables); versions without
     a training history (imports) are left out, and 409 if none has one."""
     curves: dict[str, tuple[Any, Any]] = {}
+    targets: dict[str, str] = {}
     for number in dict.fromkeys(numbers):
         _, row = service.get_version(session, principal, name, number)
         if row.history and row.history.get("train_rmse"):
             train = np.asarray(row.history["train_rmse"], dtype=np.float64)
             check = row.history.get("check_rmse")
+            targets[f"version {number}"] = str((row.settings or {}).get("target") or "sag")
             curves[f"version {number}"] = (
                 train.reshape(len(train), -1).mean(axis=1),
                 None
@@ -369,4 +372,4 @@ def compared_curves(
             f"none of versions {', '.join(map(str, numbers))} of {name!r} has a "
             "training history (imports have none)"
         )
-    return plots.to_png(plots.training_curves_compared(curves, title=name))
+    return plots.to_png(plots.training_curves_compared(curves, title=name, targets=targets))

@@ -253,3 +253,8 @@ def test_the_default_training_learns_the_horizontal_force_and_predicts_sag(
     answer = client.post(f"/api/v1/robots/{robot_id}/ik", json=body, headers=team.headers("read"))
     assert answer.status_code == 200, answer.text
     assert np.min(np.array(answer.json()["sag_predicted"], dtype=float)) >= 0.0
+    # Its training curves are drawn in its own units (ln H), not as millimetres.
+    plot = client.get(
+        "/api/v1/models/hforce/versions/1/plots/training_curves", headers=team.headers("read")
+    )
+    assert plot.status_code == 200 and plot.content[:8] == b"\x89PNG\r\n\x1a\n"
