@@ -193,10 +193,14 @@ def fit_surrogate(
     if values.ndim != 2 or values.shape[1] != robot.n_cables:
         raise ValueError(f"`sag` must be (n, {robot.n_cables}), got shape {values.shape}")
     physics = horizontal_force_target(robot, statics)
-    outputs = np.log(physics.horizontal_force(points, values))
+    # A sag at or below zero (a measurement's noise) means an unbounded H: kept at twice the
+    # upper tension limit, which no valid pose reaches.
+    ceiling = 2.0 * float(robot.tension_limits[1])
+    outputs = np.log(np.minimum(physics.horizontal_force(points, values), ceiling))
     check_outputs = None
     if has_check:
-        check_outputs = np.log(physics.horizontal_force(check_points, sag_check))  # type: ignore[arg-type]
+        check_force = physics.horizontal_force(check_points, sag_check)  # type: ignore[arg-type]
+        check_outputs = np.log(np.minimum(check_force, ceiling))
     model.fit(
         points,
         outputs,

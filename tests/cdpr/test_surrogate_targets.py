@@ -167,3 +167,17 @@ def test_the_sag_target_is_the_seeds_and_a_target_needs_the_robot() -> None:
         fit_surrogate(presets.paper(), X[:100], Y[:100], target="tension")
     with pytest.raises(ValueError, match=r"target\.statics"):
         target_of(presets.paper(), "exact")
+
+
+def test_measured_sag_at_or_below_zero_is_learned_as_a_bounded_force() -> None:
+    """Noisy measurements (a sag of 0 or below: no finite H) neither fail nor dominate the fit."""
+    robot = presets.paper()
+    X, Y = data("decoupled")
+    noisy = Y[:300].copy()
+    noisy[::25] = -2e-4
+    noisy[1::25] = 0.0
+    model = fit_surrogate(robot, X[:300], noisy, statics="coupled", epochs=3, method="lm")
+    assert np.isfinite(model.predict_rules(X)).all()
+    assert model.predict_rules(X).max() <= np.log(2 * robot.tension_limits[1]) + 1.0
+    sag = model.predict(X)
+    assert np.isfinite(sag).all() and sag.min() >= 0
