@@ -178,7 +178,7 @@ def test_measured_sag_at_or_below_zero_is_learned_as_a_bounded_force() -> None:
     noisy[1::25] = 0.0
     model = fit_surrogate(robot, X[:300], noisy, statics="coupled", epochs=3, method="lm")
     assert np.isfinite(model.predict_rules(X)).all()
-    # The outputs learned stay near the capped targets (ln 6000 N = 8.7 at most).
-    assert np.median(model.predict_rules(X[:300])) < np.log(2 * robot.tension_limits[1])
+    # The targets learned were capped at ln(2 x 3000 N) (the fit records their range).
+    assert_allclose(model.output_range_[:, 1], np.log(2 * robot.tension_limits[1]), rtol=1e-12)
     sag = model.predict(X)
     assert np.isfinite(sag).all() and sag.min() >= 0
