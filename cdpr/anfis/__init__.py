@@ -2,7 +2,9 @@
 
 ``ANFIS`` is a scikit-learn style estimator trained by Jang's hybrid rule, Levenberg–Marquardt
 or back-propagation, k outputs at once; ``metrics`` holds the error measures of the benchmarks;
-``fis`` reads and writes MATLAB ``.fis`` files; ``datasets`` builds Jang's 1993 benchmarks.
+``fis`` reads and writes MATLAB ``.fis`` files; ``datasets`` builds Jang's 1993 benchmarks;
+``targets`` holds what a sag surrogate's rule base may learn instead of the sag (ln H per
+cable, turned into sag by the catenary: :class:`~cdpr.anfis.targets.HorizontalForce`).
 
 Example (the seed paper's four parallel models, trained together)::
 
