@@ -118,8 +118,10 @@ class HorizontalForce:
         object.__setattr__(self, "minimum_tension", tension)
         for name in ("weight_per_length", "inverse_stiffness"):
             value = _array(name, self.__getattribute__(name), (m,))
-            if np.any(value < 0) or (name != "inverse_stiffness" and np.any(value <= 0)):
-                raise ValueError(f"`target.{name}` must be > 0")
+            if name == "inverse_stiffness" and np.any(value < 0):
+                raise ValueError("`target.inverse_stiffness` must be >= 0")
+            if name == "weight_per_length" and np.any(value <= 0):
+                raise ValueError("`target.weight_per_length` must be > 0 (a cable that weighs)")
             object.__setattr__(self, name, value)
         object.__setattr__(self, "wrench", _array("wrench", self.wrench, (3,)))
         if self.statics not in STATICS:

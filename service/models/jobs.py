@@ -47,12 +47,14 @@ def resolve_target(
     settings: dict[str, Any], physics: dict[str, Any] | None, robot: Robot | None
 ) -> str:
     """``anfis.target`` made definite: ``auto`` is ``horizontal_force`` for catenary data (or
-    measured data, whose cable model is unknown) of a known robot, ``sag`` otherwise."""
+    measured data, whose cable model is unknown) of a known robot whose cables weigh
+    something, ``sag`` otherwise (straight or weightless cables have no catenary to invert)."""
     target = str(settings.get("target", "sag"))
     if target != "auto":
         return target
     cable_model = (physics or {}).get("cable_model")
-    return "horizontal_force" if robot is not None and cable_model != "straight" else "sag"
+    catenary = robot is not None and bool(np.all(robot.weight_per_length > 0))
+    return "horizontal_force" if catenary and cable_model != "straight" else "sag"
 
 
 def fit_model(

@@ -258,3 +258,19 @@ def test_the_default_training_learns_the_horizontal_force_and_predicts_sag(
         "/api/v1/models/hforce/versions/1/plots/training_curves", headers=team.headers("read")
     )
     assert plot.status_code == 200 and plot.content[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_auto_is_the_horizontal_force_where_there_is_a_catenary_to_invert() -> None:
+    from cdpr.robot import Cable
+    from service.models.jobs import resolve_target
+
+    paper = presets.paper()
+    weightless = paper.with_changes(cable=Cable(linear_density=0.0))
+    catenary = {"cable_model": "catenary", "statics": "decoupled"}
+    auto = {"target": "auto"}
+    assert resolve_target(auto, catenary, paper) == "horizontal_force"
+    assert resolve_target(auto, None, paper) == "horizontal_force"  # measurements
+    assert resolve_target(auto, {"cable_model": "straight"}, paper) == "sag"
+    assert resolve_target(auto, catenary, weightless) == "sag"
+    assert resolve_target(auto, catenary, None) == "sag"
+    assert resolve_target({"target": "sag"}, catenary, paper) == "sag"
