@@ -93,7 +93,9 @@ def describe(job: dict[str, Any]) -> str:
         parts.append(f"epoch {progress.get('epoch', 0)}/{progress['epochs']}")
         for split in ("train", "check"):
             if progress.get(f"{split}_rmse_mean") is not None:
-                parts.append(f"{split} RMSE {_mm(progress[f'{split}_rmse_mean'])}")
+                value = progress[f"{split}_rmse_mean"]
+                shown = f"{value:.4g} (ln H)" if progress.get("rmse_unit") == "ln H" else _mm(value)
+                parts.append(f"{split} RMSE {shown}")
     elif progress.get("points_total"):
         parts.append(f"{progress.get('points_done', 0)}/{progress['points_total']} points")
     elif isinstance(progress.get("fraction"), int | float) and job["status"] == "running":

@@ -123,6 +123,8 @@ def train(ctx: JobContext) -> Commit:
     except ServiceError as error:  # the dataset went away since the submission
         raise JobFailed(f"dataset {params['dataset_id']!r}: {error.detail}") from None
     has_check = X_check is not None and len(X_check) > 0
+    # The RMSEs of the progress are of what the rule base learns: m of sag, or ln H.
+    rmse_unit = "ln H" if resolve_target(settings, physics, robot) == "horizontal_force" else "m"
 
     def on_epoch(epoch: int, history: TrainingHistory) -> None:
         # ctx.progress raises JobStopped once the job is cancelled: training stops here.
@@ -138,6 +140,7 @@ def train(ctx: JobContext) -> Commit:
             check_rmse=None if check_rmse is None else check_rmse.tolist(),
             train_rmse_mean=_mean(train_rmse),
             check_rmse_mean=None if check_rmse is None else _mean(check_rmse),
+            rmse_unit=rmse_unit,
         )
 
     try:

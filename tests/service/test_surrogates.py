@@ -225,8 +225,9 @@ def test_the_default_training_learns_the_horizontal_force_and_predicts_sag(
     robot_id = principal.key_id
     assert robot_id is not None
     dataset_id = insert_dataset(database, robot_id)
+    units = {}
     for name, anfis in (("hforce", {"epochs": 3}), ("seed", {"target": "sag", "epochs": 3})):
-        train(
+        units[name] = train(
             client,
             team,
             job_queue,
@@ -234,7 +235,8 @@ def test_the_default_training_learns_the_horizontal_force_and_predicts_sag(
             robot_id=robot_id,
             dataset_id=dataset_id,
             anfis=anfis,
-        )
+        )["progress"]["rmse_unit"]
+    assert units == {"hforce": "ln H", "seed": "m"}  # what the training curves measure
     version = client.get("/api/v1/models/hforce/versions/1", headers=team.headers("read")).json()
     # An uploaded dataset's statics is unknown: the projection is onto the exact (coupled) one.
     assert version["settings"]["target"] == "horizontal_force"

@@ -41,7 +41,11 @@ export function progressDetail(job) {
   // Per-cable RMSEs: their mean (the jobs give it as *_mean too).
   for (const split of ["train", "check"]) {
     const rmse = progress[`${split}_rmse_mean`] ?? meanOf(progress[`${split}_rmse`]);
-    if (typeof rmse === "number") parts.push(`${split} RMSE ${mm(rmse)}`);
+    if (typeof rmse === "number") {
+      // A horizontal-force model learns ln H: its RMSE is no length.
+      const shown = progress.rmse_unit === "ln H" ? `${rmse.toPrecision(4)} (ln H)` : mm(rmse);
+      parts.push(`${split} RMSE ${shown}`);
+    }
   }
   return parts.join(" · ");
 }
