@@ -4,6 +4,7 @@ models rebuilt once per process and version, an alias move seen at once."""
 from __future__ import annotations
 
 from functools import cache
+from typing import Any
 
 import numpy as np
 import pytest
@@ -198,7 +199,7 @@ def test_ik_flags_poses_outside_the_models_box_and_falls_back_to_the_exact_solve
     inside = (0.5 * (low + high)).tolist()
     poses = [inside, [3.3, 3.3, 1.0], [0.0, 0.0, 2.9]]
     url = f"/api/v1/robots/{principal.key_id}/ik"
-    body = {"poses": poses, "surrogate": "sag/1"}
+    body: dict[str, Any] = {"poses": poses, "surrogate": "sag/1"}
     plain = client.post(url, json=body, headers=team.headers("read"))
     assert plain.status_code == 200, plain.text
     answer = plain.json()
