@@ -60,12 +60,20 @@ def to_fis_texts(
     Inputs and outputs are named by ``input_names`` and ``output_names`` (default
     :func:`default_names`: ``x``, ``y``, ``z`` and ``sag_<cable>`` for a sag surrogate); their
     ``Range`` is the span of the training data, in the data's units (metres for the sag).
+
+    A model with a target (:attr:`ANFIS.target_`, :mod:`cdpr.anfis.targets`) exports its rule
+    base: each file computes ln(H / 1 N) of its cable (outputs ``ln_H_<cable>`` by default),
+    not the sag; the sag follows from H by the projection and catenary of
+    :class:`~cdpr.anfis.targets.HorizontalForce`, which a ``.fis`` file cannot hold (a file
+    read back is a rule base without a target).
     """
     model._check_fitted()
     family = model._family
     d = model.n_features_in_
     n_rules = model.n_rules_
     inputs, outputs = default_names(d, model.n_outputs_)
+    if getattr(model, "target_", None) is not None:
+        outputs = [f"ln_H_{o + 1}" for o in range(model.n_outputs_)]
     inputs = list(input_names) if input_names is not None else inputs
     outputs = list(output_names) if output_names is not None else outputs
     if len(inputs) != d or len(outputs) != model.n_outputs_:
@@ -81,7 +89,16 @@ def to_fis_texts(
     texts = []
     for o in range(model.n_outputs_):
         system = f"{name}_out{o + 1}" if model.n_outputs_ > 1 else name
-        lines = [
+        lines = (
+            []
+            if getattr(model, "target_", None) is None
+            else [
+                f"% The output is ln(H / 1 N), H the horizontal force of cable {o + 1} (N); its",
+                "% sag follows from H through the catenary after H is projected onto the",
+                "% equilibrium of the data's statics (cdpr.anfis.targets.HorizontalForce).",
+            ]
+        )
+        lines += [
             "[System]",
             f"Name='{system}'",
             "Type='sugeno'",
@@ -141,6 +158,22 @@ def read_fis(paths: str | Path | Sequence[str | Path]) -> ANFIS:
     if isinstance(paths, str | Path):
         return from_fis_texts([Path(paths).read_text(encoding="utf-8")], single_output=True)
     return from_fis_texts([Path(p).read_text(encoding="utf-8") for p in paths])
+
+
+LN_H_OUTPUT = re.compile(r"^ln_H_[1-9][0-9]*$")
+
+
+def output_names(texts: Sequence[str]) -> list[str]:
+    """The name of each text's output (``[Output1] Name``; empty if it has none)."""
+    return [_keys(_sections(text).get("Output1", [])).get("Name", "") for text in texts]
+
+
+def is_horizontal_force(texts: Sequence[str]) -> bool:
+    """True if every file's output is ``ln_H_<cable>``: the rule base of a model with the
+    target ``horizontal_force`` (:mod:`cdpr.anfis.targets`), which a reader gives that target
+    again from the robot and statics it is for."""
+    names = output_names(texts)
+    return bool(names) and all(LN_H_OUTPUT.match(name) for name in names)
 
 
 def _sections(text: str) -> dict[str, list[str]]:

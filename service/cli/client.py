@@ -93,7 +93,9 @@ def describe(job: dict[str, Any]) -> str:
         parts.append(f"epoch {progress.get('epoch', 0)}/{progress['epochs']}")
         for split in ("train", "check"):
             if progress.get(f"{split}_rmse_mean") is not None:
-                parts.append(f"{split} RMSE {_mm(progress[f'{split}_rmse_mean'])}")
+                value = progress[f"{split}_rmse_mean"]
+                shown = f"{value:.4g} (ln H)" if progress.get("rmse_unit") == "ln H" else _mm(value)
+                parts.append(f"{split} RMSE {shown}")
     elif progress.get("points_total"):
         parts.append(f"{progress.get('points_done', 0)}/{progress['points_total']} points")
     elif isinstance(progress.get("fraction"), int | float) and job["status"] == "running":
@@ -186,8 +188,8 @@ def train(
     robot: Annotated[str, typer.Option(help="Robot: id, name or name@revision")] = "paper",
     mfs_per_input: Annotated[int, typer.Option("--mfs", help="Membership functions per input")] = 3,
     mf_type: Annotated[str, typer.Option(help="gbell, gauss or gauss2")] = "gbell",
-    method: Annotated[str, typer.Option(help="hybrid, lm or backprop")] = "hybrid",
-    epochs: Annotated[int, typer.Option(help="Epochs")] = 10,
+    method: Annotated[str, typer.Option(help="lm, hybrid or backprop")] = "lm",
+    epochs: Annotated[int, typer.Option(help="Epochs")] = 20,
     description: Annotated[str, typer.Option(help="What the version is for")] = "",
     wait: WaitOption = False,
     quiet: QuietOption = False,

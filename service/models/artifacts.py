@@ -16,9 +16,10 @@ from sqlalchemy.orm import Session
 
 from cdpr import plots
 from cdpr.anfis import ANFIS
-from cdpr.anfis.fis import from_fis_texts, to_fis_texts
+from cdpr.anfis.fis import from_fis_texts, is_horizontal_force, to_fis_texts
 from cdpr.anfis.fis_checks import FisError
 from cdpr.robot import Robot
+from cdpr.surrogate import horizontal_force_target
 from cdpr.workspace import resolve_box
 from service.datasets import repository as datasets_repository
 from service.datasets import service as datasets
@@ -289,7 +290,18 @@ def import_version(
         robot = robots.resolve(session, principal, robot_ref)
         service.check_model_robot(session, principal, name, robot.name)
         files = fis_files(uploads)
-        document, model = stored_model(read_model(files), robot)
+        read = read_model(files)
+        if is_horizontal_force([text for _, text in files]):
+            # ln H outputs (a horizontal-force model's export): the target again, for this
+            # robot and the named dataset's statics (coupled, the exact one, without).
+            known: dict[str, Any] = {}
+            if dataset_id is not None:
+                service.ready_dataset(session, principal, dataset_id, robot)
+                known = service.dataset_physics(session, dataset_id) or {}
+            read.target_ = horizontal_force_target(
+                Robot.from_dict(robot.config), str(known.get("statics") or "coupled")
+            )
+        document, model = stored_model(read, robot)
         metrics: dict[str, Any] = {}
         physics = None
         if dataset_id is not None:
@@ -369,6 +381,7 @@ def plot(
             best_epoch=None if best is None else np.atleast_1d(best)[columns],
             title=f"{name} version {number}",
             first_cable=cable or 1,
+            target=str((row.settings or {}).get("target") or "sag"),
         )
     elif kind == "error_histogram":
         chosen, errors = _errors(session, row, model, name, split)
@@ -440,11 +453,13 @@ def compared_curves(
     """PNG of several versions' training curves overlaid (mean over cables); versions without
     a training history (imports) are left out, and 409 if none has one."""
     curves: dict[str, tuple[Any, Any]] = {}
+    targets: dict[str, str] = {}
     for number in dict.fromkeys(numbers):
         _, row = service.get_version(session, principal, name, number)
         if row.history and row.history.get("train_rmse"):
             train = np.asarray(row.history["train_rmse"], dtype=np.float64)
             check = row.history.get("check_rmse")
+            targets[f"version {number}"] = str((row.settings or {}).get("target") or "sag")
             curves[f"version {number}"] = (
                 train.reshape(len(train), -1).mean(axis=1),
                 None
@@ -456,4 +471,4 @@ def compared_curves(
             f"none of versions {', '.join(map(str, numbers))} of {name!r} has a "
             "training history (imports have none)"
         )
-    return plots.to_png(plots.training_curves_compared(curves, title=name))
+    return plots.to_png(plots.training_curves_compared(curves, title=name, targets=targets))
