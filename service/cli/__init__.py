@@ -1,6 +1,6 @@
 """The ``cdpr-sag`` command: serve, worker, migrate, keys (here); ik (``solve.py``) and fk
-(``forward.py``), in this process; dataset, train, jobs (``client.py``, over a running
-service's HTTP API)."""
+(``forward.py``), in this process; dataset, train, jobs (``client.py``), robots
+(``robots.py``) and trajectories (``trajectories.py``), over a running service's HTTP API."""
 
 from __future__ import annotations
 
@@ -342,14 +342,16 @@ def keys_revoke(
     typer.echo(f"revoked {key_id}")
 
 
-from service.cli import client, forward, solve  # noqa: E402 (they need `app`'s module loaded)
+from service.cli import client, forward, robots, solve, trajectories  # noqa: E402 (they need `app`'s module loaded)
 
 # `ik -1,0,1`: a negative coordinate is a pose, not an unknown option.
 app.command(context_settings={"ignore_unknown_options": True})(solve.ik)
 app.command()(forward.fk)
 app.command()(client.dataset)
 app.command()(client.train)
-app.command()(client.jobs)
+app.add_typer(client.jobs_app, name="jobs")
+app.add_typer(robots.app, name="robots")
+app.add_typer(trajectories.app, name="trajectories")
 
 
 if __name__ == "__main__":

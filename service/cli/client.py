@@ -1,6 +1,7 @@
 """Commands that talk to a running service over its HTTP API (httpx): generate a dataset,
-train a model, follow jobs. The service is ``--url`` (or ``CDPR_URL``, default
-http://127.0.0.1:8000); the token is ``CDPR_TOKEN`` (or ``--token``)."""
+train a model, follow and cancel jobs. The service is ``--url`` (or ``CDPR_URL``, default
+http://127.0.0.1:8000); the token is ``CDPR_TOKEN`` (or ``--token``). ``robots.py`` and
+``trajectories.py`` use the same helpers."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from typing import Annotated, Any
 
 import httpx
 import typer
+from typer.core import TyperGroup
 
 DEFAULT_URL = "http://127.0.0.1:8000"
 TERMINAL = ("succeeded", "failed", "cancelled")
@@ -39,6 +41,25 @@ QuietOption = Annotated[
 WaitOption = Annotated[
     bool, typer.Option("--wait", help="Follow the job until it ends; exit 1 unless it succeeded")
 ]
+RobotOption = Annotated[
+    str | None,
+    typer.Option(
+        "--robot", help="The robot on the service: its name (latest revision), name@revision or id"
+    ),
+]
+
+
+def problem_text(status: int, problem: Any, fallback: str) -> str:
+    """``HTTP 422 Invalid input: detail`` and one ``  field: message`` line per entry of the
+    problem's ``errors``."""
+    if not isinstance(problem, dict):
+        problem = {}
+    lines = [f"HTTP {status} {problem.get('title', 'error')}: {problem.get('detail', fallback)}"]
+    for entry in problem.get("errors") or []:
+        if isinstance(entry, dict) and entry.get("message"):
+            field = entry.get("field")
+            lines.append(f"  {field}: {entry['message']}" if field else f"  {entry['message']}")
+    return "\n".join(lines)
 
 
 class Service:
@@ -49,6 +70,14 @@ class Service:
         self.client = client
 
     def call(self, method: str, path: str, **kwargs: Any) -> Any:
+        """The JSON answer (None when it has no body)."""
+        response = self.send(method, path, **kwargs)
+        if not response.content:
+            return None
+        return response.json()
+
+    def send(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
+        """The successful response as it came (a PNG, a JSON document, no body)."""
         try:
             response = self.client.request(method, path, **kwargs)
         except httpx.HTTPError as error:
@@ -59,23 +88,28 @@ class Service:
             )
             raise typer.Exit(3) from None
         if response.is_success:
-            return response.json()
+            return response
         try:
             problem = response.json()
         except ValueError:
             problem = {}
-        text = f"{problem.get('title', 'error')}: {problem.get('detail', response.text)}"
+        text = problem_text(response.status_code, problem, response.text)
         if response.status_code == 401:
-            text += " (set CDPR_TOKEN to a token of the service, or pass --token)"
-        typer.echo(f"error: HTTP {response.status_code} {text}", err=True)
+            text += "\n(set CDPR_TOKEN to a token of the service, or pass --token)"
+        typer.echo(f"error: {text}", err=True)
         raise typer.Exit(1)
+
+
+def http_client(base_url: str, headers: dict[str, str]) -> httpx.Client:
+    """The HTTP client of every command (tests put one on an in-process app here)."""
+    return httpx.Client(base_url=base_url, headers=headers, timeout=60)
 
 
 @contextmanager
 def service_client(url: str | None, token: str | None) -> Iterator[Service]:
     headers = {"Authorization": f"Bearer {token}"} if token else {}
     base = (url or DEFAULT_URL).rstrip("/") + "/api/v1"
-    with httpx.Client(base_url=base, headers=headers, timeout=60) as client:
+    with http_client(base, headers) as client:
         yield Service(client)
 
 
@@ -133,7 +167,11 @@ def follow(
 
 
 def dataset(
-    robot: Annotated[str, typer.Argument(help="Robot: id, name or name@revision")] = "paper",
+    robot_argument: Annotated[
+        str,
+        typer.Argument(metavar="[ROBOT]", help="Robot: id, name or name@revision (or --robot)"),
+    ] = "paper",
+    robot_option: RobotOption = None,
     n_train: Annotated[int, typer.Option(help="Training points")] = 3998,
     n_check: Annotated[int, typer.Option(help="Checking points")] = 1001,
     sampling: Annotated[str, typer.Option(help="uniform, sobol or grid")] = "uniform",
@@ -150,6 +188,7 @@ def dataset(
     token: TokenOption = None,
 ) -> None:
     """Generate a training dataset on the service (a job); prints its id."""
+    robot = robot_option or robot_argument
     body: dict[str, Any] = {
         "n_train": n_train,
         "n_check": n_check,
@@ -179,7 +218,9 @@ def train(
             "--dataset", help="Dataset id (ready, or still being generated: the training waits)"
         ),
     ],
-    robot: Annotated[str, typer.Option(help="Robot: id, name or name@revision")] = "paper",
+    robot: Annotated[
+        str, typer.Option("--robot", help="Robot on the service: id, name or name@revision")
+    ] = "paper",
     mfs_per_input: Annotated[int, typer.Option("--mfs", help="Membership functions per input")] = 3,
     mf_type: Annotated[str, typer.Option(help="gbell, gauss or gauss2")] = "gbell",
     method: Annotated[str, typer.Option(help="hybrid, lm or backprop")] = "hybrid",
@@ -220,6 +261,24 @@ def train(
     typer.echo(f"{job['result']['name']}/{job['result']['version']}")
 
 
+class _JobsGroup(TyperGroup):
+    """``jobs [ID]`` shows (or lists) as before; ``jobs cancel ID`` and ``jobs show ID`` are
+    subcommands: anything else first is read as ``show``'s."""
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        if not args or (args[0] not in self.commands and args[0] not in ("--help", "-h")):
+            args = ["show", *args]
+        return list(super().parse_args(ctx, args))
+
+
+jobs_app = typer.Typer(
+    cls=_JobsGroup,
+    help="The team's jobs: `jobs` lists them, `jobs ID` shows one, `jobs cancel ID` cancels it.",
+    rich_markup_mode=None,
+)
+
+
+@jobs_app.command("show")
 def jobs(
     job_id: Annotated[
         str | None,
@@ -255,3 +314,18 @@ def jobs(
         if wait:
             follow(service, job_id)
         typer.echo(describe(service.call("GET", f"/jobs/{job_id}")))
+
+
+@jobs_app.command("cancel")
+def jobs_cancel(
+    job_id: Annotated[str, typer.Argument(help="The job (its id or a unique prefix)")],
+    url: ServiceOption = None,
+    token: TokenOption = None,
+) -> None:
+    """Cancel a job: a queued one at once, a running one at its next check (training: the next
+    epoch); prints its line. A job that already ended is a 409 (exit 1)."""
+    with service_client(url, token) as service:
+        job = service.call("POST", f"/jobs/{job_id}/cancel")
+    typer.echo(describe(job))
+    if job["status"] == "running":
+        typer.echo("it stops at its next check (`cdpr-sag jobs ID` shows when)", err=True)

@@ -12,7 +12,15 @@ from typing import Annotated, Any
 
 import typer
 
-from service.cli.solve import write_table
+from service.cli.client import TokenOption, service_client
+from service.cli.solve import (
+    PRESET_HELP,
+    ROBOT_HELP,
+    UrlOption,
+    choose_robot,
+    local_robot,
+    write_table,
+)
 
 LengthsArgument = Annotated[
     list[str] | None,
@@ -74,22 +82,15 @@ def fk(
         Path | None,
         typer.Option("--output", "-o", help="Write a CSV (one row per set; `-`: standard output)"),
     ] = None,
-    preset: Annotated[str, typer.Option(help="Robot preset")] = "paper",
-    robot: Annotated[
-        Path | None,
-        typer.Option(help="Robot JSON file (API body format)", exists=True, dir_okay=False),
-    ] = None,
+    robot: Annotated[str | None, typer.Option(help=ROBOT_HELP, show_default=False)] = None,
+    preset: Annotated[str | None, typer.Option(help=PRESET_HELP, hidden=True)] = None,
     cable_model: Annotated[str, typer.Option(help="catenary or straight")] = "catenary",
     as_json: Annotated[bool, typer.Option("--json", help="Print the JSON columns")] = False,
+    url: UrlOption = None,
+    token: TokenOption = None,
 ) -> None:
-    """Forward kinematics here (no server): where the end effector settles for given cable
-    lengths, with the cables' sag and tensions."""
-    import numpy as np
-
-    from cdpr import presets
-    from cdpr.robot import Robot
-    from cdpr.statics import forward_kinematics
-
+    """Forward kinematics here (no server), or with --url on a running service: where the end
+    effector settles for given cable lengths, with the cables' sag and tensions."""
     sets = [parse_lengths(text, f"set {index}") for index, text in enumerate(lengths or [])]
     if input is not None:
         sets += read_lengths_csv(input)
@@ -97,41 +98,44 @@ def fk(
         raise typer.BadParameter(
             "give cable lengths (L1,L2,… per set) or --input lengths.csv", param_hint="LENGTHS"
         )
-    try:
-        model = (
-            Robot.from_dict(json.loads(robot.read_text()))
-            if robot is not None
-            else presets.get(preset)
-        )
-        if any(len(row) != model.n_cables for row in sets):
-            raise ValueError(
-                f"robot {model.name!r} has {model.n_cables} cables: give "
-                f"{model.n_cables} lengths per set"
+    name, robot_file = choose_robot(robot, preset)
+    if url is not None:
+        if robot_file is not None:
+            raise typer.BadParameter(
+                "with --url the robot is one of the service's: --robot NAME", param_hint="--robot"
             )
-        with np.errstate(all="ignore"):
-            result = forward_kinematics(
-                model, np.array(sets, dtype=np.float64), cable_model=cable_model
+        with service_client(url, token) as service:
+            described = service.call("GET", f"/robots/{name}")
+            columns = dict(
+                service.call(
+                    "POST",
+                    f"/robots/{name}/fk",
+                    json={
+                        "cable_lengths": sets,
+                        "cable_model": cable_model,
+                        "fields": ["poses", "residual_force", "within_limits", *PER_CABLE],
+                    },
+                )
             )
-    except (ValueError, KeyError) as error:
-        typer.echo(f"error: {error}", err=True)
-        raise typer.Exit(2) from None
-    columns: dict[str, Any] = result.to_columns(
-        ("status", "poses", "residual_force", "within_limits", *PER_CABLE)
-    )
+        label = f"{described['name']} (revision {described['revision']})"
+        n_cables, limits = len(described["anchors"]), described["tension_limits"]
+        columns.pop("robot_id", None)
+    else:
+        columns, label, n_cables, limits = _solve_here(sets, name, robot_file, cable_model)
     if output is not None:
         header = ["x", "y", "z", "status", "residual_force", "within_limits"] + [
-            f"{name}_{c + 1}" for name in PER_CABLE for c in range(model.n_cables)
+            f"{name}_{c + 1}" for name in PER_CABLE for c in range(n_cables)
         ]
         rows: list[list[Any]] = []
         for index in range(len(sets)):
             row: list[Any] = [
-                *columns["poses"][index],
+                *(columns["poses"][index] or [None] * 3),
                 columns["status"][index],
                 columns["residual_force"][index],
                 str(columns["within_limits"][index]).lower(),
             ]
-            for name in PER_CABLE:
-                row += columns[name][index]
+            for column in PER_CABLE:
+                row += columns[column][index] or [None] * n_cables
             rows.append(row)
         write_table(output, header, rows, f"{len(sets)} sets")
     if as_json:
@@ -139,7 +143,7 @@ def fk(
         return
     if output is not None and str(output) == "-":
         return
-    typer.echo(f"robot {model.name}: {cable_model} cables")
+    typer.echo(f"robot {label}: {cable_model} cables")
     flagged = False
     for index in range(len(sets)):
         pose, status = columns["poses"][index], columns["status"][index]
@@ -155,7 +159,7 @@ def fk(
         if not columns["within_limits"][index]:
             flagged = True
         typer.echo("  cable  length [m]  chord [m]  sag [mm]  tension anchor [N]  effector [N]")
-        for cable in range(model.n_cables):
+        for cable in range(n_cables):
             typer.echo(
                 f"  {cable + 1:5d}  {columns['cable_length'][index][cable]:10.4f}  "
                 f"{columns['chord_length'][index][cable]:9.4f}  "
@@ -165,7 +169,35 @@ def fk(
             )
     if flagged:
         typer.echo(
-            f"tensions OUTSIDE the limits ({model.tension_limits[0]:g} to "
-            f"{model.tension_limits[1]:g} N) are reported, not enforced: the effector "
+            f"tensions OUTSIDE the limits ({limits[0]:g} to "
+            f"{limits[1]:g} N) are reported, not enforced: the effector "
             "settles where its lengths put it"
         )
+
+
+def _solve_here(
+    sets: list[list[float]], name: str, robot_file: Path | None, cable_model: str
+) -> tuple[dict[str, Any], str, int, list[float]]:
+    """The columns, the robot's name, cable count and tension limits, solved here."""
+    import numpy as np
+
+    from cdpr.statics import forward_kinematics
+
+    try:
+        model = local_robot(name, robot_file)
+        if any(len(row) != model.n_cables for row in sets):
+            raise ValueError(
+                f"robot {model.name!r} has {model.n_cables} cables: give "
+                f"{model.n_cables} lengths per set"
+            )
+        with np.errstate(all="ignore"):
+            result = forward_kinematics(
+                model, np.array(sets, dtype=np.float64), cable_model=cable_model
+            )
+    except (ValueError, KeyError) as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from None
+    columns: dict[str, Any] = result.to_columns(
+        ("status", "poses", "residual_force", "within_limits", *PER_CABLE)
+    )
+    return columns, model.name, model.n_cables, [float(v) for v in model.tension_limits]

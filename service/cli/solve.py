@@ -47,6 +47,45 @@ PER_CABLE = (
     "cable_length_predicted",
 )
 METHOD_DEFAULTS = {"cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"}
+ROBOT_HELP = (
+    "The robot: with --url its name on the service (name, name@revision or id); here a "
+    "preset (paper, paper-elastic) or a robot JSON file (API body format) [default: paper]"
+)
+PRESET_HELP = "Deprecated: use --robot NAME"
+
+
+def choose_robot(robot: str | None, preset: str | None) -> tuple[str, Path | None]:
+    """(name, file) from ``--robot`` (a name, or a JSON file when one is there or it ends in
+    .json) and the deprecated ``--preset`` (a name)."""
+    if preset is not None:
+        if robot is not None:
+            raise typer.BadParameter("give --robot, not --robot and --preset", param_hint="--robot")
+        typer.echo("note: --preset is deprecated: use --robot NAME", err=True)
+        return preset, None
+    if robot is None:
+        return "paper", None
+    candidate = Path(robot)
+    if candidate.is_file():
+        return robot, candidate
+    if candidate.suffix.lower() == ".json" or candidate.is_dir():
+        raise typer.BadParameter(f"no robot file {robot!r}", param_hint="--robot")
+    return robot, None
+
+
+def local_robot(name: str, robot_file: Path | None) -> Any:
+    """The robot of a solve in this process: the file's, else the preset ``name``; a
+    ValueError naming the choices (a robot of a service needs ``--url``)."""
+    from cdpr import presets
+    from cdpr.robot import Robot
+
+    if robot_file is not None:
+        return Robot.from_dict(json.loads(robot_file.read_text()))
+    if name not in presets.PRESETS:
+        raise ValueError(
+            f"robot {name!r} is not a preset here ({', '.join(sorted(presets.PRESETS))}) nor a "
+            "robot JSON file; a robot registered on a service needs --url (the service's address)"
+        )
+    return presets.get(name)
 
 
 def parse_pose(text: str, where: str) -> list[float]:
@@ -121,8 +160,6 @@ def solve_here(
     """The ``ik`` route's JSON columns, computed in this process."""
     import numpy as np
 
-    from cdpr import presets
-    from cdpr.robot import Robot
     from cdpr.statics import IK_COLUMNS, inverse_kinematics
     from cdpr.surrogate import predict_sag
     from service.kinematics.service import within_limits
@@ -130,11 +167,7 @@ def solve_here(
 
     chosen = {key: value or METHOD_DEFAULTS[key] for key, value in methods.items()}
     try:
-        robot = (
-            Robot.from_dict(json.loads(robot_file.read_text()))
-            if robot_file is not None
-            else presets.get(preset)
-        )
+        robot = local_robot(preset, robot_file)
         with np.errstate(all="ignore"):
             result = inverse_kinematics(
                 robot,
@@ -295,13 +328,8 @@ def ik(
         Path | None,
         typer.Option("--output", "-o", help="Write a CSV (one row per pose; `-`: standard output)"),
     ] = None,
-    preset: Annotated[
-        str, typer.Option(help="Robot preset (with --url: the robot's name on the service)")
-    ] = "paper",
-    robot: Annotated[
-        Path | None,
-        typer.Option(help="Robot JSON file (API body format)", exists=True, dir_okay=False),
-    ] = None,
+    robot: Annotated[str | None, typer.Option(help=ROBOT_HELP, show_default=False)] = None,
+    preset: Annotated[str | None, typer.Option(help=PRESET_HELP, hidden=True)] = None,
     cable_model: Annotated[
         str | None,
         typer.Option(help="straight or catenary [default: catenary, or the surrogate's]"),
@@ -333,9 +361,16 @@ def ik(
     if not points:
         raise typer.BadParameter("give poses (x,y,z ...) or --input poses.csv", param_hint="POSES")
     methods = {"cable_model": cable_model, "tension_method": tension_method, "statics": statics}
+    name, robot_file = choose_robot(robot, preset)
     if url is not None:
+        if robot_file is not None:
+            raise typer.BadParameter(
+                "with --url the robot is one of the service's: --robot NAME (register a file "
+                "with `cdpr-sag robots create --file`)",
+                param_hint="--robot",
+            )
         answer = solve_on_service(
-            points, robot=preset, methods=methods, surrogate=surrogate, url=url, token=token
+            points, robot=name, methods=methods, surrogate=surrogate, url=url, token=token
         )
     else:
         model_file = None
@@ -348,7 +383,7 @@ def ik(
                     param_hint="--surrogate",
                 )
         answer = solve_here(
-            points, preset=preset, robot_file=robot, methods=methods, surrogate=model_file
+            points, preset=name, robot_file=robot_file, methods=methods, surrogate=model_file
         )
     if output is not None:
         write_csv(answer, points, output)
