@@ -80,6 +80,13 @@ export async function put(path, body) {
   return (await send("PUT", path, { body })).json();
 }
 
+/** DELETE; the answer's JSON, or null when it has no body (204). */
+export async function del(path, query) {
+  const response = await send("DELETE", path, { query });
+  const text = await response.text();
+  return text ? JSON.parse(text) : null;
+}
+
 /** A binary answer (PNG plot, export) as a Blob. */
 export async function blob(method, path, { body, query } = {}) {
   return (await send(method, path, { body, query })).blob();

@@ -42,3 +42,67 @@ export function mm(metres, digits = 3) {
 export function mmValue(metres, digits = 3) {
   return mm(metres, digits).replace(/ mm$/, "");
 }
+
+/** Three numbers "x, y, z" (commas or spaces) as an array, or null when it is not that. */
+export function parsePoint(text) {
+  const parts = String(text).trim().split(/[\s,;]+/).filter(Boolean);
+  if (parts.length !== 3) return null;
+  const values = parts.map(Number);
+  return values.every(Number.isFinite) ? values : null;
+}
+
+/** Points one a line ("x, y, z"): {points} or {error} naming the first bad line. */
+export function parsePoints(text) {
+  const points = [];
+  const lines = String(text).split("\n");
+  for (let i = 0; i < lines.length; i += 1) {
+    if (!lines[i].trim()) continue;
+    const point = parsePoint(lines[i]);
+    if (point === null) return { error: `line ${i + 1}: three numbers x, y, z, got “${lines[i].trim()}”` };
+    points.push(point);
+  }
+  return { points };
+}
+
+export function pointsText(points) {
+  return points.map((p) => p.map((v) => num(v, 6)).join(", ")).join("\n");
+}
+
+/** The seed's closed curve (centre [0, 0, 1] m, radii 2.8 and 1.5 m) where it fits the
+ * robot's workspace box (or there is none), else one centred in the box at its mid height with
+ * radii 35 % of the box's extent (as `cdpr-sag trajectories evaluate`). */
+export function closedCurveIn(box) {
+  const seed = { center: [0, 0, 1], radii: [2.8, 1.5] };
+  if (!box) return seed;
+  const [low, high] = [box.min, box.max];
+  const fits = low[0] <= -2.8 && 2.8 <= high[0] && low[1] <= -1.5 && 1.5 <= high[1] &&
+    low[2] <= 1 && 1 <= high[2];
+  if (fits) return seed;
+  return {
+    center: [0, 1, 2].map((i) => round((low[i] + high[i]) / 2)),
+    radii: [0, 1].map((i) => round(0.35 * (high[i] - low[i]))),
+  };
+}
+
+/** Waypoints inside the box: a rectangle at 70 % of its extent, at mid height, closed. */
+export function waypointsIn(box) {
+  if (!box) return [[-2, -1, 1], [2, -1, 1], [2, 1, 1.5], [-2, 1, 1.5], [-2, -1, 1]];
+  const c = [0, 1, 2].map((i) => (box.min[i] + box.max[i]) / 2);
+  const d = [0, 1].map((i) => 0.35 * (box.max[i] - box.min[i]));
+  return [[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]].map(([sx, sy]) =>
+    [round(c[0] + sx * d[0]), round(c[1] + sy * d[1]), round(c[2])]);
+}
+
+function round(value) {
+  return Number(value.toPrecision(6));
+}
+
+/** A model name for a training of ``robot``'s data: ``<robot>-sag``, unless a model of
+ * another robot holds that name (the service would refuse it, 409): then -2, -3, … */
+export function defaultModelName(robot, models) {
+  const owner = new Map(models.map((m) => [m.name, m.robot_name]));
+  const base = `${robot.slice(0, 56)}-sag`;
+  let name = base;
+  for (let n = 2; owner.has(name) && owner.get(name) !== robot; n += 1) name = `${base}-${n}`;
+  return name;
+}

@@ -6,7 +6,7 @@ import * as api from "./api.js";
 import {
   busy, confirmDialog, definitions, empty, fill, formValues, h, plot, slot, table,
 } from "./dom.js";
-import { mm, mmValue, num, shortId, when } from "./format.js";
+import { defaultModelName, mm, mmValue, num, shortId, when } from "./format.js";
 
 const PRODUCTION = "production";
 const MAX_SIDE_BY_SIDE = 6;
@@ -78,7 +78,12 @@ export class ModelsView {
       event.preventDefault();
       busy(this.form, () => this.train());
     });
-    this.form.elements.robot_id.addEventListener("change", () => this.fillDatasets());
+    this.form.elements.robot_id.addEventListener("change", () => {
+      this.fillDatasets();
+      this.defaultName();
+    });
+    // The name follows the robot (`<robot>-sag`) until the user types one.
+    this.form.elements.name.addEventListener("input", () => { this.nameTyped = true; });
     ctx.on("robots-changed", () => this.active && this.fillForm());
     ctx.on("datasets-changed", () => this.active && this.fillDatasets());
   }
@@ -99,7 +104,16 @@ export class ModelsView {
     } catch (error) {
       this.ctx.notify(error.message, "error");
     }
-    await this.fillDatasets();
+    await Promise.all([this.fillDatasets(), this.defaultName()]);
+  }
+
+  async defaultName() {
+    const robot = this.form.elements.robot_id.value;
+    if (this.nameTyped || !robot) return;
+    const models = await api.listAll("/models").catch(() => []);
+    if (!this.nameTyped && this.form.elements.robot_id.value === robot) {
+      this.form.elements.name.value = defaultModelName(robot, models);
+    }
   }
 
   /** Datasets of the chosen robot's name that are ready or being generated, newest first. */

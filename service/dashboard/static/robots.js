@@ -1,10 +1,14 @@
-// Robots: the team's robots, one robot's configuration and its wrench-feasible workspace
-// (a horizontal slice, computed with the public IK route) or the map of a cable model's
-// positioning error (the workspace route's PNG), and creation from a preset.
+// Robots: the team's robots, one robot's configuration (and the service's warnings about it)
+// and its wrench-feasible workspace (a horizontal slice, computed with the public IK route) or
+// the map of a cable model's or a surrogate's positioning error (the workspace route's PNG);
+// registration of your own robot (a form or JSON, the 422's errors shown at their fields),
+// editing (a new revision), archiving, and creation from a preset.
 
 import * as api from "./api.js";
-import { busy, definitions, empty, fill, formValues, h, plot, slot, svg, table } from "./dom.js";
-import { num, vector, when } from "./format.js";
+import {
+  busy, confirmDialog, definitions, empty, fill, formValues, h, plot, slot, svg, table,
+} from "./dom.js";
+import { num, parsePoint, parsePoints, pointsText, vector, when } from "./format.js";
 
 const GRID = 41; // workspace slice: GRID x GRID poses, one IK request
 // The positioning error map: the workspace route's grid over the robot's workspace box.
@@ -14,6 +18,16 @@ const QUANTITIES = [
   ["feasible", "wrench-feasible poses"],
   ["straight", "positioning error: straight cables"],
   ["decoupled", "positioning error: decoupled statics"],
+  ["surrogate", "positioning error: a surrogate"],
+];
+// Where each field the API names (`errors[].field`, by prefix) is typed in the form.
+const FIELD_INPUTS = [
+  ["name", "name"], ["anchors", "anchors"],
+  ["cable.linear_density", "linear_density"], ["cable.axial_stiffness", "axial_stiffness"],
+  ["cable.diameter", "diameter"], ["cable", "linear_density"],
+  ["tension_limits[1]", "tau_max"], ["tension_limits", "tau_min"],
+  ["end_effector_mass", "end_effector_mass"],
+  ["workspace_box.max", "box_max"], ["workspace_box", "box_min"],
 ];
 
 export class RobotsView {
@@ -26,6 +40,19 @@ export class RobotsView {
       event.preventDefault();
       busy(form, () => this.createFromPreset(form));
     });
+    this.editor = new RobotEditor(slot(root, "robot-form"), ctx, (robot) => this.created(robot));
+  }
+
+  /** After a registration or a new revision: the list, the robot and its warnings. */
+  async created(robot) {
+    const warnings = robot.warnings || [];
+    this.ctx.notify(`Robot ${robot.name} revision ${robot.revision} created` +
+      (warnings.length ? ` with ${warnings.length} warning(s): see its configuration.` : "."),
+    warnings.length ? "warn" : "info");
+    this.selected = robot.name;
+    this.ctx.emit("robots-changed");
+    await this.refresh();
+    await this.select(robot.name, robot);
   }
 
   show() {
@@ -74,22 +101,256 @@ export class RobotsView {
     }
   }
 
-  async select(name) {
+  async select(name, known = null) {
     this.selected = name;
     for (const button of slot(this.root, "list").querySelectorAll("button.link")) {
       button.setAttribute("aria-pressed", String(button.textContent === name));
     }
     const detail = slot(this.root, "detail");
-    let robot;
+    let robot = known;
     try {
-      robot = await api.get(`/robots/${encodeURIComponent(name)}`);
+      robot = robot ?? await api.get(`/robots/${encodeURIComponent(name)}`);
     } catch (error) {
       fill(detail, h("h2", {}, "Configuration"), h("p", { class: "error" },
         error.message));
       return;
     }
-    fill(detail, ...configuration(robot), workspaceSection(robot, this.ctx));
+    const actions = h("div", { class: "actions" },
+      h("button", { type: "button", class: "secondary", onclick: () => this.editor.edit(robot) },
+        "Edit (new revision)"),
+      h("button", { type: "button", class: "danger", onclick: () => this.archive(robot) },
+        "Archive…"));
+    fill(detail, ...configuration(robot), actions, workspaceSection(robot, this.ctx));
   }
+
+  /** Archive every revision of the robot's name (DELETE), after a confirmation. */
+  async archive(robot) {
+    const ok = await confirmDialog(`Archive robot ${robot.name} (every revision)? It leaves ` +
+      "the robot lists and forms of your team (the API still lists it with ?archived=true); " +
+      "its datasets and models are not deleted.", "Archive");
+    if (!ok) return;
+    let answer;
+    try {
+      answer = await api.del(`/robots/${encodeURIComponent(robot.name)}`);
+    } catch (error) {
+      this.ctx.notify(`Could not archive ${robot.name}: ${error.message}`, "error");
+      return;
+    }
+    const said = answer && typeof answer.detail === "string" ? ` ${answer.detail}` : "";
+    this.ctx.notify(`Robot ${robot.name} archived.${said}`);
+    if (this.editor.editing?.name === robot.name) this.editor.reset();
+    this.selected = null;
+    this.ctx.emit("robots-changed");
+    fill(slot(this.root, "detail"), h("h2", {}, "Configuration"),
+      h("p", { class: "muted" }, "Select a robot to see its configuration and workspace."));
+    await this.refresh();
+  }
+}
+
+/** The registration form: fields, or JSON; the 422's errors shown at the fields they name. */
+class RobotEditor {
+  constructor(form, ctx, done) {
+    this.form = form;
+    this.ctx = ctx;
+    this.done = done;
+    this.editing = null; // the robot whose next revision the form makes
+    form.addEventListener("submit", (event) => {
+      event.preventDefault();
+      busy(form, () => this.submitFields());
+    });
+    slot(form, "robot-form-cancel").addEventListener("click", () => this.reset());
+    slot(form, "json-from-form").addEventListener("click", () => {
+      const { body } = this.fromFields(false);
+      form.elements.json.value = JSON.stringify(body, null, 2);
+    });
+    slot(form, "json-submit").addEventListener("click", () => busy(form, () => this.submitJson()));
+  }
+
+  /** Fill the form with ``robot`` for its next revision (the name kept). */
+  edit(robot) {
+    this.clearErrors();
+    this.editing = robot;
+    const e = this.form.elements;
+    e.name.value = robot.name;
+    e.name.readOnly = true;
+    e.anchors.value = pointsText(robot.anchors);
+    e.linear_density.value = robot.cable.linear_density;
+    e.axial_stiffness.value = robot.cable.axial_stiffness ?? "";
+    e.diameter.value = robot.cable.diameter ?? "";
+    [e.tau_min.value, e.tau_max.value] = robot.tension_limits;
+    e.end_effector_mass.value = robot.end_effector_mass;
+    e.box_min.value = robot.workspace_box ? robot.workspace_box.min.join(", ") : "";
+    e.box_max.value = robot.workspace_box ? robot.workspace_box.max.join(", ") : "";
+    slot(this.form, "robot-form-title").textContent =
+      `Edit ${robot.name}: revision ${robot.revision + 1}`;
+    slot(this.form, "robot-form-submit").textContent = `Save revision ${robot.revision + 1}`;
+    slot(this.form, "robot-form-cancel").hidden = false;
+    this.form.scrollIntoView({ block: "start" });
+    e.anchors.focus();
+  }
+
+  reset() {
+    this.editing = null;
+    this.form.reset();
+    this.form.elements.name.readOnly = false;
+    this.clearErrors();
+    slot(this.form, "robot-form-title").textContent = "Register a robot";
+    slot(this.form, "robot-form-submit").textContent = "Register robot";
+    slot(this.form, "robot-form-cancel").hidden = true;
+  }
+
+  clearErrors() {
+    for (const node of this.form.querySelectorAll("[data-error-for]")) fill(node);
+    for (const input of this.form.querySelectorAll("[aria-invalid]")) {
+      input.removeAttribute("aria-invalid");
+    }
+    slot(this.form, "robot-form-error").textContent = "";
+  }
+
+  /** The request body from the fields; ``errors`` for what cannot be read as numbers. */
+  fromFields(strict = true) {
+    const v = formValues(this.form);
+    const errors = [];
+    const number = (field, text, required = true) => {
+      if (String(text).trim() === "") {
+        if (required && strict) errors.push([field, "required"]);
+        return null;
+      }
+      const value = Number(text);
+      if (!Number.isFinite(value)) errors.push([field, "a number"]);
+      return value;
+    };
+    const anchors = parsePoints(v.anchors);
+    if (anchors.error) errors.push(["anchors", anchors.error]);
+    else if (strict && anchors.points.length < 3) {
+      errors.push(["anchors", "at least 3 anchors, one x, y, z a line"]);
+    }
+    const cable = { linear_density: number("linear_density", v.linear_density) };
+    const stiffness = number("axial_stiffness", v.axial_stiffness, false);
+    cable.axial_stiffness = stiffness;
+    const diameter = number("diameter", v.diameter, false);
+    if (diameter !== null) cable.diameter = diameter;
+    const body = {
+      name: v.name.trim(),
+      anchors: anchors.points || [],
+      cable,
+      tension_limits: [number("tau_min", v.tau_min), number("tau_max", v.tau_max)],
+      end_effector_mass: number("end_effector_mass", v.end_effector_mass),
+    };
+    if (strict && !body.name) errors.push(["name", "required"]);
+    const low = v.box_min.trim();
+    const high = v.box_max.trim();
+    if (low || high) {
+      const min = parsePoint(low);
+      const max = parsePoint(high);
+      if (!min) errors.push(["box_min", "three numbers x, y, z"]);
+      if (!max) errors.push(["box_max", "three numbers x, y, z"]);
+      body.workspace_box = { min: min || low, max: max || high };
+    } else body.workspace_box = null;
+    // What the form does not show is kept from the revision being edited.
+    const base = this.editing;
+    if (base) {
+      body.external_force = base.external_force;
+      body.gravity = base.gravity;
+      if (base.cable_overrides) body.cable_overrides = base.cable_overrides;
+    }
+    return { body, errors };
+  }
+
+  async submitFields() {
+    this.clearErrors();
+    const { body, errors } = this.fromFields();
+    if (errors.length) {
+      for (const [field, message] of errors) this.showError(field, message);
+      this.focusFirstError();
+      return;
+    }
+    await this.send(body, false);
+  }
+
+  async submitJson() {
+    this.clearErrors();
+    let body;
+    try {
+      body = JSON.parse(this.form.elements.json.value);
+    } catch (error) {
+      this.showError("json", `not JSON: ${error.message}`);
+      this.form.elements.json.focus();
+      return;
+    }
+    if (!body || typeof body !== "object" || Array.isArray(body)) {
+      this.showError("json", "one JSON object: name, anchors, cable, tension_limits, …");
+      return;
+    }
+    await this.send(body, true);
+  }
+
+  async send(body, asJson) {
+    let robot;
+    try {
+      robot = await api.post("/robots", body);
+    } catch (error) {
+      const entries = error.problem?.errors;
+      if (error.status === 422 && Array.isArray(entries) && entries.length) {
+        for (const entry of entries) {
+          if (asJson) this.showError("json", `${entry.field}: ${entry.message}`);
+          else this.showApiError(entry);
+        }
+        slot(this.form, "robot-form-error").textContent =
+          `Not registered: ${error.problem.detail || "invalid fields"}.`;
+        this.focusFirstError();
+      } else {
+        slot(this.form, "robot-form-error").textContent = `Not registered: ${error.message}`;
+      }
+      return;
+    }
+    this.reset();
+    this.form.elements.json.value = "";
+    await this.done(robot);
+  }
+
+  /** An API error at the input holding its field; anchors' as "anchor 2: …". */
+  showApiError(entry) {
+    const field = String(entry.field || "");
+    const found = FIELD_INPUTS.find(([prefix]) => field === prefix ||
+      field.startsWith(`${prefix}.`) || field.startsWith(`${prefix}[`));
+    if (!found) {
+      this.showError(null, field ? `${field}: ${entry.message}` : entry.message);
+      return;
+    }
+    const anchor = /^anchors\[(\d+)\]/.exec(field);
+    const prefix = anchor ? `anchor ${Number(anchor[1]) + 1}: ` : "";
+    this.showError(found[1], `${prefix}${entry.message}`);
+  }
+
+  showError(field, message) {
+    const target = field === null ? null
+      : this.form.querySelector(`[data-error-for="${field}"]`);
+    if (!target) {
+      const general = slot(this.form, "robot-form-error");
+      general.textContent = [general.textContent, message].filter(Boolean).join(" ");
+      return;
+    }
+    target.append(h("span", { class: "line" }, message));
+    const input = this.form.elements[field];
+    if (input) input.setAttribute("aria-invalid", "true");
+  }
+
+  focusFirstError() {
+    const input = this.form.querySelector("[aria-invalid=true]");
+    if (input) input.focus();
+  }
+}
+
+/** The service's plausibility warnings about a robot (text, or {field, message}). */
+function warningList(robot) {
+  const warnings = robot.warnings || [];
+  if (!warnings.length) return null;
+  return h("div", { class: "warnings", role: "note", dataset: { testid: "robot-warnings" } },
+    h("h3", {}, "Warnings"),
+    h("ul", {}, warnings.map((w) => h("li", {}, typeof w === "string" ? w
+      : [w.field ? h("code", {}, w.field) : null, w.field ? ": " : null,
+        w.message ?? JSON.stringify(w)]))));
 }
 
 function cableText(cable) {
@@ -118,6 +379,7 @@ function configuration(robot) {
         : [`Cable ${i + 1}`, cableText(override)])).filter(Boolean),
       ["Created", when(robot.created_at)],
     ]),
+    warningList(robot),
     anchors,
   ];
 }
@@ -139,6 +401,10 @@ function workspaceSection(robot, ctx) {
   const box = bounds(robot);
   const zDefault = Math.min(Math.max(1, box.min[2]), box.max[2]);
   const figure = h("figure", { class: "workspace", dataset: { testid: "workspace" } });
+  const surrogateField = h("div", { class: "field", hidden: true },
+    h("label", { for: "ws-surrogate" }, "Surrogate"),
+    h("select", { id: "ws-surrogate", name: "surrogate" },
+      h("option", { value: "" }, "loading the models…")));
   const form = h("form", { class: "inline-form" },
     h("div", { class: "field" },
       h("label", { for: "ws-z" }, "Height z (m)"),
@@ -147,26 +413,66 @@ function workspaceSection(robot, ctx) {
       h("label", { for: "ws-quantity" }, "Show"),
       h("select", { id: "ws-quantity", name: "quantity" },
         ...QUANTITIES.map(([value, text]) => h("option", { value }, text)))),
+    surrogateField,
+    h("div", { class: "field" },
+      h("label", { for: "ws-statics" }, "Statics"),
+      h("select", { id: "ws-statics", name: "statics" },
+        h("option", { value: "decoupled" }, "decoupled (the paper's)"),
+        h("option", { value: "coupled" }, "coupled (exact)"))),
     h("button", { type: "submit" }, "Plot workspace"));
+  let surrogatesLoaded = false;
+  form.elements.quantity.addEventListener("change", () => {
+    const wanted = form.elements.quantity.value === "surrogate";
+    surrogateField.hidden = !wanted;
+    if (wanted && !surrogatesLoaded) {
+      surrogatesLoaded = true;
+      fillSurrogateSelect(form.elements.surrogate, robot.name);
+    }
+  });
   form.addEventListener("submit", (event) => {
     event.preventDefault();
     const z = Number(form.elements.z.value);
-    const quantity = form.elements.quantity.value;
-    busy(form, () => (quantity === "feasible" ? plotWorkspace(robot, box, z, figure, ctx)
-      : plotPositionError(robot, quantity, z, figure, ctx)));
+    const { quantity, statics, surrogate } = formValues(form);
+    busy(form, () => (quantity === "feasible"
+      ? plotWorkspace(robot, box, z, statics, figure, ctx)
+      : plotPositionError(robot, { model: quantity, statics, surrogate }, z, figure, ctx)));
   });
-  queueMicrotask(() => busy(form, () => plotWorkspace(robot, box, zDefault, figure, ctx)));
+  queueMicrotask(() => busy(form,
+    () => plotWorkspace(robot, box, zDefault, "decoupled", figure, ctx)));
   return h("section", { class: "subsection" },
     h("h3", {}, "Workspace"),
     h("p", { class: "muted small" },
       "Poses of a horizontal slice that the inverse kinematics solves with tensions within " +
-      "the limits (catenary cables, lp tensions), seen from above, with the anchors; or a " +
-      "model's positioning error over the slice (mm): the distance of each pose to where the " +
-      "end effector settles when the winches pay out that model's cable lengths."),
+      "the limits (catenary cables, lp tensions, the statics chosen), seen from above, with " +
+      "the anchors; or a model's positioning error over the slice (mm): the distance of each " +
+      "pose to where the end effector settles when the winches pay out that model's (straight " +
+      "cables', the decoupled statics' or a registered surrogate's) cable lengths."),
     form, figure);
 }
 
-async function plotWorkspace(robot, box, z, figure, ctx) {
+/** Options "name@alias" and "name/version" (latest) of the models of robot ``name``. */
+export async function fillSurrogateSelect(select, name) {
+  let models = [];
+  try {
+    models = await api.listAll("/models");
+  } catch {
+    models = [];
+  }
+  const options = [];
+  for (const model of models.filter((m) => m.robot_name === name)) {
+    for (const [alias, version] of Object.entries(model.aliases || {})) {
+      options.push([`${model.name}@${alias}`, `${model.name}@${alias} (version ${version})`]);
+    }
+    if (model.latest_version) {
+      options.push([`${model.name}/${model.latest_version}`,
+        `${model.name}/${model.latest_version} (latest)`]);
+    }
+  }
+  fill(select, ...(options.length ? options.map(([value, text]) => h("option", { value }, text))
+    : [h("option", { value: "" }, "no model of this robot: train one (Models)")]));
+}
+
+async function plotWorkspace(robot, box, z, statics, figure, ctx) {
   if (!Number.isFinite(z)) {
     ctx.notify("The height must be a number.", "error");
     return;
@@ -182,7 +488,7 @@ async function plotWorkspace(robot, box, z, figure, ctx) {
   let answer;
   try {
     answer = await api.post(`/robots/${encodeURIComponent(robot.id)}/ik`,
-      { poses, fields: ["residual_force"] });
+      { poses, fields: ["residual_force"], statics });
   } catch (error) {
     fill(figure, h("p", { class: "error" }, error.message));
     return;
@@ -210,7 +516,7 @@ async function plotWorkspace(robot, box, z, figure, ctx) {
     svg("text", { x: tx(p[0]) + marker * 1.4, y: ty(p[1]) - marker * 1.4,
       "font-size": marker * 2.6, class: "ws-label" }, `A${i + 1}`)));
   const label = `Workspace slice at z = ${num(z)} m: ${feasible} of ${poses.length} poses ` +
-    "feasible (green); dashed: the workspace box.";
+    `feasible (green, ${statics} statics); dashed: the workspace box.`;
   fill(figure,
     svg("svg", { viewBox: `0 0 ${width} ${height}`, role: "img", "aria-label": label,
       class: "ws-plot", preserveAspectRatio: "xMidYMid meet" },
@@ -225,8 +531,9 @@ async function plotWorkspace(robot, box, z, figure, ctx) {
       ` Sampled x ${num(x0)} … ${num(x1)} m, y ${num(y0)} … ${num(y1)} m.`));
 }
 
-/** The positioning error of ``model`` over the workspace box's layer nearest ``z`` (PNG). */
-async function plotPositionError(robot, model, z, figure, ctx) {
+/** The positioning error of ``choice.model`` (straight, decoupled or surrogate, with
+ * ``choice.surrogate``) over the workspace box's layer nearest ``z`` (PNG). */
+async function plotPositionError(robot, choice, z, figure, ctx) {
   if (!Number.isFinite(z)) {
     ctx.notify("The height must be a number.", "error");
     return;
@@ -236,15 +543,25 @@ async function plotPositionError(robot, model, z, figure, ctx) {
       "This robot has no workspace box: the positioning error map grids it."));
     return;
   }
-  const label = `Positioning error of ${model === "straight" ? "straight cables"
-    : "the decoupled statics"} at z ≈ ${num(z)} m (mm; blank: outside the workspace)`;
+  const { model, statics, surrogate } = choice;
+  if (model === "surrogate" && !surrogate) {
+    fill(figure, h("p", { class: "error" },
+      "Choose a surrogate (a registered model of this robot) for its positioning error."));
+    return;
+  }
+  const what = { straight: "straight cables", decoupled: "the decoupled statics",
+    surrogate: `surrogate ${surrogate}` }[model];
+  const label = `Positioning error of ${what} at z ≈ ${num(z)} m (mm; blank: outside the ` +
+    "workspace)";
   const shown = plot({ alt: label, dataset: { testid: "position-error-map" } },
     `${label}. Grid ${ERROR_GRID.nx} × ${ERROR_GRID.ny} × ${ERROR_GRID.nz} over the ` +
-    "workspace box; the slice is its layer nearest z.");
+    `workspace box, ${statics} statics; the slice is its layer nearest z.`);
   fill(figure, shown.figure);
+  const query = { quantity: "position_error", model, format: "png", z, statics, ...ERROR_GRID };
+  if (model === "surrogate") query.surrogate = surrogate;
   try {
     const image = await api.blob("GET", `/robots/${encodeURIComponent(robot.id)}/workspace`,
-      { query: { quantity: "position_error", model, format: "png", z, ...ERROR_GRID } });
+      { query });
     shown.show(URL.createObjectURL(image));
   } catch (error) {
     shown.fail(error.message);

@@ -1,10 +1,14 @@
-// Trajectories: evaluate the seed's closed curve or the Table II path for a robot, optionally
-// against a registered surrogate; show the plot (PNG, fetched with the token) and the summary,
-// and, for the models ticked, the positioning error along the path (a plot and a table in mm).
+// Trajectories: evaluate a closed curve (the seed's, or one inside the chosen robot's workspace
+// box), the Table II path or your own waypoints for a robot, with the statics chosen and
+// optionally against a registered surrogate; show the plot (PNG, fetched with the token) and
+// the summary, and, for the models ticked, the positioning error along the path (a plot and a
+// table in mm).
 
 import * as api from "./api.js";
 import { busy, empty, fill, formValues, h, plot, slot, table } from "./dom.js";
-import { mm, mmValue, num, vector } from "./format.js";
+import {
+  closedCurveIn, mm, mmValue, num, parsePoints, pointsText, vector, waypointsIn,
+} from "./format.js";
 
 const POSITION_MODELS = { straight: "Straight cables", decoupled: "Decoupled statics",
   surrogate: "Surrogate", coupled: "Coupled statics (exact)" };
@@ -48,8 +52,11 @@ export class TrajectoriesView {
     this.imageUrl = null;
     this.form = slot(root, "form");
     this.form.addEventListener("change", (event) => {
-      if (event.target.name === "path") this.togglePathFields();
-      if (event.target.name === "robot") this.fillSurrogates();
+      if (event.target.name === "path") this.togglePathFields(true);
+      if (event.target.name === "robot") {
+        this.fillSurrogates();
+        this.pathDefaults();
+      }
     });
     this.form.addEventListener("submit", (event) => {
       event.preventDefault();
@@ -66,17 +73,37 @@ export class TrajectoriesView {
     } catch (error) {
       this.ctx.notify(error.message, "error");
     }
-    await this.fillSurrogates();
+    await Promise.all([this.fillSurrogates(), this.pathDefaults()]);
+  }
+
+  /** The path's defaults for the chosen robot: a closed curve and waypoints inside its
+   * workspace box (the seed's curve where it fits), set when the robot changes. */
+  async pathDefaults() {
+    const name = this.form.elements.robot.value;
+    if (!name || name === this.defaultsFor) return;
+    const robots = await this.ctx.robots().catch(() => []);
+    const robot = robots.find((r) => r.name === name);
+    if (!robot || this.form.elements.robot.value !== name) return;
+    this.defaultsFor = name;
+    const box = robot.workspace_box;
+    const { center, radii } = closedCurveIn(box);
+    const e = this.form.elements;
+    [e.cx.value, e.cy.value, e.cz.value] = center;
+    [e.a.value, e.b.value] = radii;
+    e.waypoints.value = pointsText(waypointsIn(box));
   }
 
   hide() {
     this.active = false;
   }
 
-  togglePathFields() {
-    const ellipse = this.form.elements.path.value === "ellipse";
-    slot(this.form, "ellipse-fields").hidden = !ellipse;
-    slot(this.form, "table-fields").hidden = ellipse;
+  togglePathFields(chosen = false) {
+    const kind = this.form.elements.path.value;
+    slot(this.form, "ellipse-fields").hidden = kind !== "ellipse";
+    slot(this.form, "table-fields").hidden = kind !== "table_ii";
+    slot(this.form, "waypoint-fields").hidden = kind !== "waypoints";
+    // Your waypoints are typed in the path parameters: open them.
+    if (chosen && kind === "waypoints") this.form.querySelector("details.path-options").open = true;
   }
 
   /** Options "name@alias" for each alias and "name/version" for each latest version, of the
@@ -107,16 +134,24 @@ export class TrajectoriesView {
 
   request() {
     const values = formValues(this.form);
-    const path = values.path === "ellipse"
-      ? { type: "ellipse", center: [Number(values.cx), Number(values.cy), Number(values.cz)],
-        radii: [Number(values.a), Number(values.b)], nodes: Number(values.nodes) }
-      : { type: "table_ii", step: Number(values.step) };
+    let path;
+    if (values.path === "ellipse") {
+      path = { type: "ellipse", center: [Number(values.cx), Number(values.cy), Number(values.cz)],
+        radii: [Number(values.a), Number(values.b)], nodes: Number(values.nodes) };
+    } else if (values.path === "waypoints") {
+      const read = parsePoints(values.waypoints);
+      if (read.error) return { error: read.error };
+      if (read.points.length < 2) return { error: "at least 2 waypoints, one x, y, z a line" };
+      path = { type: "waypoints", points: read.points,
+        nodes_per_segment: Number(values.nodes_per_segment) };
+    } else path = { type: "table_ii", step: Number(values.step) };
     // A method left at "default" is not sent: the service then uses the surrogate's (the
     // physics of its dataset) or its own default; one sent that differs from the surrogate's
     // is a 422 that the page shows.
     const body = { path };
     if (values.cable_model) body.cable_model = values.cable_model;
     if (values.tension_method) body.tension_method = values.tension_method;
+    if (values.statics) body.statics = values.statics;
     if (values.surrogate) body.surrogate = values.surrogate;
     const models = new FormData(this.form).getAll("position_error");
     if (models.length) body.position_error = models;
@@ -124,7 +159,15 @@ export class TrajectoriesView {
   }
 
   async evaluate() {
-    const { robot, plot: kind, body, label } = this.request();
+    const error = slot(this.form, "waypoint-fields").querySelector("[data-error-for]");
+    fill(error);
+    const request = this.request();
+    if (request.error) {
+      error.textContent = request.error;
+      this.form.elements.waypoints.focus();
+      return;
+    }
+    const { robot, plot: kind, body, label } = request;
     if (!robot) {
       this.ctx.notify("Create a robot first (Robots).", "error");
       return;
@@ -160,7 +203,8 @@ export class TrajectoriesView {
     result.hidden = false;
     if (this.imageUrl) URL.revokeObjectURL(this.imageUrl);
     this.imageUrl = URL.createObjectURL(image);
-    const pathName = label === "ellipse" ? "closed curve" : "Table II path";
+    const pathName = { ellipse: "closed curve", table_ii: "Table II path",
+      waypoints: "waypoints path" }[label];
     const figure = plot({ alt: `${kind} plot along the ${pathName} of ${answer.n_nodes} nodes`,
       dataset: { slot: "plot" } },
     `${answer.n_nodes} nodes, ${answer.cable_model} cables, ${answer.tension_method} tensions, ` +
@@ -174,7 +218,13 @@ export class TrajectoriesView {
       .filter(([key]) => key !== "position_error")
       .sort(([a], [b]) => rank(a) - rank(b))
       .map(([key, value]) => [SUMMARY_LABELS[key] || key, summaryValue(key, value)]);
+    // What the service says about the request as a whole (e.g. a hint about units).
+    const notes = [answer.hint, ...(Array.isArray(answer.warnings) ? answer.warnings : [])]
+      .filter(Boolean).map((note) => (typeof note === "string" ? note
+        : note.message ?? JSON.stringify(note)));
     fill(slot(result, "summary"),
+      notes.length ? h("ul", { class: "warnings", role: "note" },
+        notes.map((note) => h("li", {}, note))) : null,
       pairs.length ? table(["Quantity", "Value"], pairs) : empty("No summary."));
     fill(slot(result, "position-summary"), ...positionSummary(summary.position_error));
   }
