@@ -235,11 +235,13 @@ def print_table(answer: dict[str, Any], poses: list[list[float]]) -> None:
         f"{answer['tension_method']}, {answer['statics']}"
     )
     flagged = False
+    reasons = answer.get("reason") or [None] * len(poses)
     for index, point in enumerate(poses):
         residual = answer["residual_force"][index]
         typer.echo(
             f"pose {index} ({point[0]:g}, {point[1]:g}, {point[2]:g}) m: "
             f"{answer['status'][index]}"
+            + (f" ({reasons[index]})" if reasons[index] else "")
             + ("" if residual is None else f", residual {residual:.3g} N")
         )
         if answer["status"][index] != "ok":

@@ -99,9 +99,13 @@ def summary_lines(answer: dict[str, Any]) -> list[str]:
             f"positioning error of {model}: max {_mm(stats.get('max'))}, "
             f"RMSE {_mm(stats.get('rmse'))}"
         )
-    for key in ("hint", "warnings"):
-        if answer.get(key):
-            lines.append(f"{key}: {answer[key]}")
+    warnings = answer.get("warnings")
+    notes: list[Any] = warnings if isinstance(warnings, list) else []
+    for note in [answer.get("hint"), *notes]:
+        if isinstance(note, dict):
+            note = note.get("message") or note.get("detail")
+        if note:
+            lines.append(f"note: {note}")
     return lines
 
 
