@@ -210,6 +210,7 @@ def test_your_own_robot_in_the_dashboard(
     ).to_be_visible()
     outside = view.locator("[data-slot=summary] tr").filter(has_text="outside the workspace")
     assert_text(outside, re.compile(r"\b0\b|none"))
+    assert page.evaluate(CUT_LABELS, "#view-trajectories select") == []
     waypoints.fill("-4, -3\n4, -3, 8")
     view.get_by_role("button", name="Evaluate").click()
     assert_text(view.locator("#tj-waypoints-error"), "line 1: three numbers")
@@ -220,6 +221,7 @@ def test_your_own_robot_in_the_dashboard(
     train_form = view.locator("form[data-slot=train-form]")
     train_form.get_by_label("Robot").select_option("camera-rig")
     expect(train_form.get_by_label("Model name")).to_have_value("camera-rig-sag")
+    assert page.evaluate(CUT_LABELS, "#view-models form select") == []
     train_form.get_by_label("Robot").select_option("paper")
     expect(train_form.get_by_label("Model name")).to_have_value("paper-sag")
 
