@@ -148,7 +148,8 @@ def fk(
     for index in range(len(sets)):
         pose, status = columns["poses"][index], columns["status"][index]
         if status != "ok":
-            typer.echo(f"set {index}: {status}")
+            reason = (columns.get("reason") or [None] * len(sets))[index]
+            typer.echo(f"set {index}: {status}" + (f" ({reason})" if reason else ""))
             continue
         limits = "within" if columns["within_limits"][index] else "OUTSIDE"
         typer.echo(
@@ -167,6 +168,8 @@ def fk(
                 f"{columns['tension_anchor'][index][cable]:18.1f}  "
                 f"{columns['tension_effector'][index][cable]:12.1f}"
             )
+    for hint in columns.get("hints") or []:
+        typer.echo(f"note: {hint}", err=True)
     if flagged:
         typer.echo(
             f"tensions OUTSIDE the limits ({limits[0]:g} to "

@@ -186,9 +186,11 @@ def archive(
         typer.confirm(f"Archive robot {robot}?", abort=True, err=True)
     with service_client(url, token) as service:
         answer = service.call("DELETE", f"/robots/{robot}")
-    typer.echo(f"archived robot {robot}")
-    if isinstance(answer, dict):
-        for key in ("detail", "message", "models", "note"):
-            if answer.get(key):
-                value = answer[key]
-                typer.echo(f"  {key}: {value if isinstance(value, str) else json.dumps(value)}")
+    name = answer.get("name", robot) if isinstance(answer, dict) else robot
+    typer.echo(f"archived robot {name}")
+    typer.echo(
+        "  hidden from `robots list` (--archived shows it); new ik, fk, datasets, trainings "
+        "and paths on it are refused (409); its datasets and models stay listed and "
+        "downloadable",
+        err=True,
+    )

@@ -262,6 +262,8 @@ def print_table(answer: dict[str, Any], poses: list[list[float]]) -> None:
                 + (f"  {1e3 * predicted[index][cable]:18.3f}" if predicted is not None else "")
                 + f"  {answer['tension_anchor'][index][cable]:18.1f}  {effector:12.1f}{mark}"
             )
+    for hint in answer.get("hints") or []:
+        typer.echo(f"note: {hint}", err=True)
     if flagged:
         typer.echo(
             f"* effector tension under the lower limit ({low:g} N): decoupled statics "

@@ -99,14 +99,23 @@ def summary_lines(answer: dict[str, Any]) -> list[str]:
             f"positioning error of {model}: max {_mm(stats.get('max'))}, "
             f"RMSE {_mm(stats.get('rmse'))}"
         )
-    warnings = answer.get("warnings")
-    notes: list[Any] = warnings if isinstance(warnings, list) else []
-    for note in [answer.get("hint"), *notes]:
-        if isinstance(note, dict):
-            note = note.get("message") or note.get("detail")
-        if note:
-            lines.append(f"note: {note}")
+    lines += [f"note: {hint}" for hint in hint_texts(answer)]
     return lines
+
+
+def hint_texts(answer: dict[str, Any]) -> list[str]:
+    """The service's ``hints`` about a whole request (e.g. most poses outside the frame: are
+    they in mm?), as text."""
+    hints = answer.get("hints")
+    if not isinstance(hints, list):
+        return []
+    texts = []
+    for hint in hints:
+        if isinstance(hint, dict):
+            hint = hint.get("message") or hint.get("detail")
+        if hint:
+            texts.append(str(hint))
+    return texts
 
 
 def write_nodes_csv(answer: dict[str, Any], target: Path) -> None:

@@ -133,7 +133,7 @@ def test_robots_archive_sends_delete_and_prints_the_answer(
                 json={"title": "Not found", "detail": "no robot 'missing'", "status": 404},
                 headers={"content-type": "application/problem+json"},
             )
-        return httpx.Response(200, json={"detail": "its models and datasets are kept"})
+        return httpx.Response(200, json={"name": "camera-rig", "revision": 2})
 
     def make(base_url: str, headers: dict[str, str]) -> httpx.Client:
         return httpx.Client(
@@ -145,7 +145,7 @@ def test_robots_archive_sends_delete_and_prints_the_answer(
     assert done.exit_code == 0, done.output
     assert seen == [("DELETE", "/api/v1/robots/camera-rig")]
     assert "archived robot camera-rig" in done.stdout
-    assert "its models and datasets are kept" in done.stdout
+    assert "refused (409)" in done.stderr and "stay listed" in done.stderr
     declined = runner.invoke(app, ["robots", "archive", "camera-rig"], input="n\n")
     assert declined.exit_code == 1 and len(seen) == 1  # asked, refused: nothing sent
     missing = runner.invoke(app, ["robots", "archive", "missing", "-y"])

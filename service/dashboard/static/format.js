@@ -106,3 +106,15 @@ export function defaultModelName(robot, models) {
   for (let n = 2; owner.has(name) && owner.get(name) !== robot; n += 1) name = `${base}-${n}`;
   return name;
 }
+
+/** "3 outside_box, 1 tension_infeasible": the reasons of the rows not ``ok`` (or their status
+ * where the service gives no reason); empty when every row is ``ok``. */
+export function reasonCounts(status, reason) {
+  const counts = new Map();
+  (status || []).forEach((s, i) => {
+    if (s === "ok") return;
+    const why = (reason && reason[i]) || s;
+    counts.set(why, (counts.get(why) || 0) + 1);
+  });
+  return [...counts].map(([why, n]) => `${n} ${why}`).join(", ");
+}

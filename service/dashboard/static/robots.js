@@ -8,7 +8,9 @@ import * as api from "./api.js";
 import {
   busy, confirmDialog, definitions, empty, fill, formValues, h, plot, slot, svg, table,
 } from "./dom.js";
-import { num, parsePoint, parsePoints, pointsText, vector, when } from "./format.js";
+import {
+  num, parsePoint, parsePoints, pointsText, reasonCounts, vector, when,
+} from "./format.js";
 
 const GRID = 41; // workspace slice: GRID x GRID poses, one IK request
 // The positioning error map: the workspace route's grid over the robot's workspace box.
@@ -126,8 +128,9 @@ export class RobotsView {
   /** Archive every revision of the robot's name (DELETE), after a confirmation. */
   async archive(robot) {
     const ok = await confirmDialog(`Archive robot ${robot.name} (every revision)? It leaves ` +
-      "the robot lists and forms of your team (the API still lists it with ?archived=true); " +
-      "its datasets and models are not deleted.", "Archive");
+      "the robot lists and forms of your team (the API lists it with ?archived=true) and " +
+      "takes no new IK, FK, datasets, trainings or paths; it stays readable, and its " +
+      "datasets and models stay listed and downloadable.", "Archive");
     if (!ok) return;
     let answer;
     try {
@@ -517,6 +520,7 @@ async function plotWorkspace(robot, box, z, statics, figure, ctx) {
       "font-size": marker * 2.6, class: "ws-label" }, `A${i + 1}`)));
   const label = `Workspace slice at z = ${num(z)} m: ${feasible} of ${poses.length} poses ` +
     `feasible (green, ${statics} statics); dashed: the workspace box.`;
+  const why = reasonCounts(answer.status, answer.reason);
   fill(figure,
     svg("svg", { viewBox: `0 0 ${width} ${height}`, role: "img", "aria-label": label,
       class: "ws-plot", preserveAspectRatio: "xMidYMid meet" },
@@ -528,7 +532,9 @@ async function plotWorkspace(robot, box, z, statics, figure, ctx) {
       "stroke-width": Math.max(width, height) * 0.004 }) : null,
     ...anchors),
     h("figcaption", { class: "small" }, label,
-      ` Sampled x ${num(x0)} … ${num(x1)} m, y ${num(y0)} … ${num(y1)} m.`));
+      ` Sampled x ${num(x0)} … ${num(x1)} m, y ${num(y0)} … ${num(y1)} m.`,
+      why ? ` Not feasible: ${why}.` : "",
+      ...(answer.hints || []).map((hint) => ` ${hint}`)));
 }
 
 /** The positioning error of ``choice.model`` (straight, decoupled or surrogate, with

@@ -7,7 +7,7 @@
 import * as api from "./api.js";
 import { busy, empty, fill, formValues, h, plot, slot, table } from "./dom.js";
 import {
-  closedCurveIn, mm, mmValue, num, parsePoints, pointsText, vector, waypointsIn,
+  closedCurveIn, mm, mmValue, num, parsePoints, pointsText, reasonCounts, vector, waypointsIn,
 } from "./format.js";
 
 const POSITION_MODELS = { straight: "Straight cables", decoupled: "Decoupled statics",
@@ -219,9 +219,10 @@ export class TrajectoriesView {
       .sort(([a], [b]) => rank(a) - rank(b))
       .map(([key, value]) => [SUMMARY_LABELS[key] || key, summaryValue(key, value)]);
     // What the service says about the request as a whole (e.g. a hint about units).
-    const notes = [answer.hint, ...(Array.isArray(answer.warnings) ? answer.warnings : [])]
-      .filter(Boolean).map((note) => (typeof note === "string" ? note
-        : note.message ?? JSON.stringify(note)));
+    const notes = (Array.isArray(answer.hints) ? answer.hints : []).filter(Boolean)
+      .map((note) => (typeof note === "string" ? note : note.message ?? JSON.stringify(note)));
+    const reasons = reasonCounts(answer.status, answer.reason);
+    if (reasons) notes.push(`Nodes not solved: ${reasons}.`);
     fill(slot(result, "summary"),
       notes.length ? h("ul", { class: "warnings", role: "note" },
         notes.map((note) => h("li", {}, note))) : null,
