@@ -125,17 +125,22 @@ def test_your_own_robot_in_the_dashboard(
             posted.append(body)
             body.setdefault("warnings", [])
             if not body["warnings"]:
-                body["warnings"] = [{"field": "anchors", "message": "they look like mm"}]
+                body["warnings"] = [
+                    {"field": "workspace_box", "code": "test", "message": "mostly infeasible"}
+                ]
         route.fulfill(response=answer, json=body)
 
     page.route(re.compile(r".*/api/v1/robots$"), with_warning)
     form.get_by_text("Or paste the robot as JSON").click()
+    # The rig with a box down to 1 m: with tau_min = 100 N nothing below about 5.5 m is
+    # feasible, a warning (not a refusal) of the API's checks.
     rig = {
-        "name": "mm-rig",
-        "anchors": [[10000, 7500, 10000], [-10000, 7500, 10000], [-10000, -7500, 10000]],
-        "cable": {"linear_density": 0.3},
+        "name": "low-rig",
+        "anchors": [[10, 7.5, 10], [-10, 7.5, 10], [-10, -7.5, 10], [10, -7.5, 10]],
+        "cable": {"linear_density": 0.3, "axial_stiffness": 8e6},
         "tension_limits": [100, 50],
         "end_effector_mass": 15,
+        "workspace_box": {"min": [-8, -6, 1], "max": [8, 6, 9]},
     }
     form.get_by_label("Robot JSON").fill(json.dumps(rig)[:-1])
     form.get_by_role("button", name="Register from JSON").click()
@@ -146,8 +151,10 @@ def test_your_own_robot_in_the_dashboard(
     rig["tension_limits"] = [100, 5000]
     form.get_by_label("Robot JSON").fill(json.dumps(rig))
     form.get_by_role("button", name="Register from JSON").click()
-    assert_text(page.locator("#status"), re.compile(r"Robot mm-rig revision 1 created with \d"))
-    assert_text(detail.get_by_test_id("robot-warnings"), "anchors")
+    assert_text(page.locator("#status"), re.compile(r"Robot low-rig revision 1 created with \d"))
+    warnings = detail.get_by_test_id("robot-warnings")
+    assert_text(warnings, "Warnings")
+    assert warnings.locator("li").count() == len(posted[0]["warnings"]) >= 1
     page.unroute(re.compile(r".*/api/v1/robots$"))
     assert len(posted) == 1
 
@@ -165,18 +172,19 @@ def test_your_own_robot_in_the_dashboard(
         else:
             route.fulfill(response=answer)
 
-    page.route(re.compile(r".*/api/v1/robots/mm-rig$"), archive)
+    page.route(re.compile(r".*/api/v1/robots/low-rig$"), archive)
     dialog = page.locator("dialog#confirm")
     detail.get_by_role("button", name="Archive…").click()
-    assert_text(dialog, "Archive robot mm-rig (every revision)?")
+    assert_text(dialog, "Archive robot low-rig (every revision)?")
     dialog.get_by_role("button", name="Cancel").click()
     assert deletes == []
     detail.get_by_role("button", name="Archive…").click()
     dialog.get_by_role("button", name="Archive").click()
-    assert_text(page.locator("#status"), "Robot mm-rig archived.")
+    assert_text(page.locator("#status"), "Robot low-rig archived.")
     assert len(deletes) == 1
-    if stack.call("GET", "/api/v1/robots", params={"name": "mm-rig"}).json()["total"] == 0:
-        expect(view.locator("[data-slot=list]")).not_to_contain_text("mm-rig")
+    listed = [robot["name"] for robot in stack.call("GET", "/api/v1/robots").json()["items"]]
+    if "low-rig" not in listed:  # archived by the API: gone from the page's list too
+        expect(view.locator("[data-slot=list]")).not_to_contain_text("low-rig")
 
     # A surrogate of the rig, trained by the worker (a small dataset, two epochs).
     dataset = stack.call(
