@@ -153,13 +153,13 @@ def test_robots_archive_sends_delete_and_prints_the_answer(
 
 
 def test_jobs_cancel(cli: Callable[..., Any], client: TestClient, team: Team) -> None:
-    assert cli("robots", "create", "--preset", "paper").exit_code == 0
-    submitted = client.post(
-        "/api/v1/robots/paper/datasets",
-        json={"n_train": 20, "n_check": 5, "seed": 1},
-        headers=team.headers(),
-    ).json()
-    job_id = submitted["job_id"]
+    assert cli("robots", "create", "--preset", "paper", "--name", "rig").exit_code == 0
+    # `dataset --robot NAME` (the positional ROBOT still works); its job stays queued here.
+    made = cli("dataset", "--robot", "rig", "--n-train", "20", "--n-check", "5", "-q")
+    assert made.exit_code == 0, made.output
+    dataset = client.get(f"/api/v1/datasets/{made.stdout.strip()}", headers=team.headers())
+    assert dataset.json()["robot_name"] == "rig"
+    job_id = dataset.json()["job_id"]
     cancelled = cli("jobs", "cancel", job_id)
     assert cancelled.exit_code == 0, cancelled.output
     assert f"{job_id} · dataset · cancelled" in cancelled.stdout
