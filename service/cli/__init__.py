@@ -57,22 +57,6 @@ def _database(settings: Settings) -> Database:
     return Database.from_settings(settings)
 
 
-def _existing_database(settings: Settings) -> Database:
-    """The database of a command that only reads or changes what is there (`keys list`,
-    `keys revoke`): where the embedded SQLite file is missing (run from another directory),
-    one message and exit 1, creating nothing."""
-    if not settings.database_url:
-        path = settings.data_dir / "cdpr.sqlite3"
-        if not path.is_file():
-            typer.echo(
-                f"error: no database at {path.resolve()}: run this where `cdpr-sag serve` "
-                "runs, or set CDPR_DATA_DIR (or CDPR_DATABASE_URL) to the service's",
-                err=True,
-            )
-            raise typer.Exit(1)
-    return _database(settings)
-
-
 @app.command()
 def migrate() -> None:
     """Bring the database schema to the latest migration."""
@@ -322,7 +306,7 @@ def keys_list(
     from service.keys import service as keys_service
     from service.kit.security import Principal
 
-    db = _existing_database(Settings())
+    db = _database(Settings())
     try:
         with db.read_session() as session:
             found = repository.team_by_name(session, team)
@@ -347,7 +331,7 @@ def keys_revoke(
     """Revoke a key; API processes stop accepting it within CDPR_AUTH_CACHE_SECONDS."""
     from service.keys import service as keys_service
 
-    db = _existing_database(Settings())
+    db = _database(Settings())
     try:
         found = keys_service.revoke_any_key(db, key_id)
     finally:

@@ -213,14 +213,3 @@ def _no_stray_files(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator
     monkeypatch.chdir(tmp_path)
     yield
     assert not (tmp_path / "var").exists()
-
-
-def test_keys_list_where_there_is_no_data_directory(tmp_path: Path) -> None:
-    """Run from another directory: one message naming where it looked, and no stray database."""
-    env = {"CDPR_DATA_DIR": str(tmp_path / "var"), "CDPR_DATABASE_URL": ""}
-    for args in (["keys", "list"], ["keys", "revoke", "some-key"]):
-        result = runner.invoke(app, args, env=env)
-        assert result.exit_code == 1, result.output
-        assert "no database at" in result.stderr and "CDPR_DATA_DIR" in result.stderr
-        assert "Traceback" not in result.output
-    assert not (tmp_path / "var").exists()
