@@ -192,7 +192,8 @@ def test_ik_and_fk_name_a_service_robot(
     local = cli("ik", "0,0,8", "--robot", "camera-rig")
     assert local.exit_code == 2 and "needs --url" in local.output
     # A file here, and the deprecated --preset still works.
-    here = cli("ik", "0,0,8", "--robot", str(rig_file), "--json")
+    # (with the statics the service chose for the rig: its revision's default)
+    here = cli("ik", "0,0,8", "--robot", str(rig_file), "--statics", answer["statics"], "--json")
     assert json.loads(here.stdout)["cable_length"][0] == pytest.approx(lengths, rel=1e-9)
     old = cli("ik", "0,0,1", "--preset", "paper")
     assert old.exit_code == 0 and "--preset is deprecated" in old.stderr

@@ -9,7 +9,7 @@ import {
   busy, confirmDialog, definitions, empty, fill, formValues, h, plot, slot, svg, table,
 } from "./dom.js";
 import {
-  num, parsePoint, parsePoints, pointsText, reasonCounts, vector, when,
+  mmValue, num, parsePoint, parsePoints, pointsText, reasonCounts, vector, when,
 } from "./format.js";
 
 const GRID = 41; // workspace slice: GRID x GRID poses, one IK request
@@ -122,7 +122,8 @@ export class RobotsView {
         "Edit (new revision)"),
       h("button", { type: "button", class: "danger", onclick: () => this.archive(robot) },
         "Archive…"));
-    fill(detail, ...configuration(robot), actions, workspaceSection(robot, this.ctx));
+    fill(detail, ...configuration(robot), actions, physicsReport(robot),
+      workspaceSection(robot, this.ctx));
   }
 
   /** Archive every revision of the robot's name (DELETE), after a confirmation. */
@@ -256,6 +257,8 @@ class RobotEditor {
       body.external_force = base.external_force;
       body.gravity = base.gravity;
       if (base.cable_overrides) body.cable_overrides = base.cable_overrides;
+      // A default statics the client chose is kept (else the service's report chooses again).
+      if (base.statics_source === "client" && base.statics) body.statics = base.statics;
     }
     return { body, errors };
   }
@@ -356,6 +359,36 @@ function warningList(robot) {
         w.message ?? JSON.stringify(w)]))));
 }
 
+/** The revision's physics report: what straight cables and the decoupled statics cost at the
+ * effector over its workspace, and the default statics it chose (issue 19). */
+function physicsReport(robot) {
+  const report = robot.physics_report;
+  const chosen = `${robot.statics} (${robot.statics_source === "client" ? "set when registered"
+    : robot.statics_source === "report" ? "chosen by the report" : "the default"})`;
+  if (!report) {
+    return h("section", { class: "subsection", dataset: { testid: "physics-report" } },
+      h("h3", {}, "Physics report"), definitions([["Default statics", chosen]]));
+  }
+  const errors = report.position_error;
+  const pair = (e) => (e && e.max !== null ? `${mmValue(e.max)} / ${mmValue(e.p99)} mm` : "–");
+  return h("section", { class: "subsection", dataset: { testid: "physics-report" } },
+    h("h3", {}, "Physics report"),
+    h("p", { class: "small muted" },
+      `Where the effector settles (the exact coupled statics) for the lengths each model pays ` +
+      `out, over ${report.sample.compared} poses of a grid of the ` +
+      (report.sample.box_source === "anchors" ? "anchors' footprint" : "workspace box") +
+      ": max / p99."),
+    definitions([
+      ["Default statics", chosen],
+      ["Straight cables", pair(errors.straight)],
+      ["Decoupled statics", pair(errors.decoupled)],
+      ["Coupled statics", "exact (0 mm)"],
+      ["Sag", report.sag.max === null ? "–"
+        : `up to ${mmValue(report.sag.max)} mm (p99 ${mmValue(report.sag.p99)} mm)`],
+      ["Why", report.reason],
+    ]));
+}
+
 function cableText(cable) {
   return `ρ = ${num(cable.linear_density)} kg/m, ` +
     (cable.axial_stiffness === null ? "inextensible" : `EA = ${num(cable.axial_stiffness)} N`) +
@@ -403,6 +436,7 @@ function bounds(robot) {
 function workspaceSection(robot, ctx) {
   const box = bounds(robot);
   const zDefault = Math.min(Math.max(1, box.min[2]), box.max[2]);
+  const statics = robot.statics === "coupled" ? "coupled" : "decoupled"; // the robot's default
   const figure = h("figure", { class: "workspace", dataset: { testid: "workspace" } });
   const surrogateField = h("div", { class: "field", hidden: true },
     h("label", { for: "ws-surrogate" }, "Surrogate"),
@@ -420,8 +454,9 @@ function workspaceSection(robot, ctx) {
     h("div", { class: "field" },
       h("label", { for: "ws-statics" }, "Statics"),
       h("select", { id: "ws-statics", name: "statics" },
-        h("option", { value: "decoupled" }, "decoupled (the paper's)"),
-        h("option", { value: "coupled" }, "coupled (exact)"))),
+        h("option", { value: "decoupled", selected: statics === "decoupled" },
+          "decoupled (the paper's)"),
+        h("option", { value: "coupled", selected: statics === "coupled" }, "coupled (exact)"))),
     h("button", { type: "submit" }, "Plot workspace"));
   let surrogatesLoaded = false;
   form.elements.quantity.addEventListener("change", () => {
@@ -435,13 +470,14 @@ function workspaceSection(robot, ctx) {
   form.addEventListener("submit", (event) => {
     event.preventDefault();
     const z = Number(form.elements.z.value);
-    const { quantity, statics, surrogate } = formValues(form);
-    busy(form, () => (quantity === "feasible"
-      ? plotWorkspace(robot, box, z, statics, figure, ctx)
-      : plotPositionError(robot, { model: quantity, statics, surrogate }, z, figure, ctx)));
+    const chosen = formValues(form);
+    busy(form, () => (chosen.quantity === "feasible"
+      ? plotWorkspace(robot, box, z, chosen.statics, figure, ctx)
+      : plotPositionError(robot, { model: chosen.quantity, statics: chosen.statics,
+        surrogate: chosen.surrogate }, z, figure, ctx)));
   });
   queueMicrotask(() => busy(form,
-    () => plotWorkspace(robot, box, zDefault, "decoupled", figure, ctx)));
+    () => plotWorkspace(robot, box, zDefault, statics, figure, ctx)));
   return h("section", { class: "subsection" },
     h("h3", {}, "Workspace"),
     h("p", { class: "muted small" },
