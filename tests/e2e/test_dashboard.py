@@ -679,6 +679,8 @@ def test_your_own_robot_in_the_dashboard(
     assert_text(detail.locator("h2").first, "camera-rig revision 2")
     detail.get_by_label("Show").select_option("surrogate")
     detail.get_by_label("Surrogate").select_option("camera-rig-sag/1")
+    # (decoupled: the rig's default statics is coupled, 20 times the cost over this grid)
+    detail.get_by_label("Statics", exact=True).select_option("decoupled")
     detail.get_by_label("Height z (m)").fill("8.5")
     detail.get_by_role("button", name="Plot workspace").click()
     expect(
