@@ -358,10 +358,11 @@ def test_dashboard_cancels_a_running_job(make_stack: Callable[..., Stack], page:
     assert_text(item.locator(".badge"), "cancelled")
     job_id = item.get_attribute("data-job-id")
     assert stack.job(str(job_id))["status"] == "cancelled"
-    # The Jobs view shows it too, without a Cancel button.
+    # The Jobs view shows it too, without a Cancel button (its scoring job, cancelled with it,
+    # is a row of its own).
     view = open_view(page, "Jobs")
-    row = view.locator("tbody tr").filter(has_text="cancelled")
-    assert_text(row, "training")
+    row = view.get_by_role("row", name=re.compile(rf"^{job_id} training cancelled"))
+    expect(row).to_be_visible()
     assert row.get_by_role("button").count() == 0
 
 
