@@ -19,6 +19,7 @@ JOB_ID_LENGTH = 36
 MIN_PREFIX = 8
 # A full id, or a unique prefix of at least MIN_PREFIX characters (the dashboard shows 8).
 JOB_ID_PATTERN = r"^[0-9a-fA-F-]{8,36}$"
+JOB_FULL_ID_PATTERN = r"^[0-9a-fA-F-]{36}$"
 
 
 class JobPublic(BaseModel):
@@ -71,3 +72,15 @@ class JobList(BaseModel):
 
 class JobSubmitted(BaseModel):
     job_id: str = Field(description="The job: poll `GET /api/v1/jobs/{job_id}`")
+
+
+# The answer of a job submission beyond the team's quota on queued work (jobs/service.py).
+QUOTA_RESPONSES: dict[int | str, dict[str, Any]] = {
+    429: {
+        "description": "The team's quota of queued jobs (or of their estimated compute) is "
+        "used up: `errors[0].field` names it; Retry-After says when to try again (problem+json)",
+        "content": {
+            "application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}
+        },
+    }
+}

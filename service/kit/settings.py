@@ -117,6 +117,13 @@ class Settings(BaseSettings):
     keep_alive_seconds: int = Field(
         default=5, ge=1, description="An idle keep-alive connection is closed after this long."
     )
+    # -- rel-compute (issue 23): the parse of a large body -----------------------------------------
+    max_body_values: int = Field(
+        default=3_000_000,
+        ge=1000,
+        description="JSON values (counted by their separators, before parsing) in a request body "
+        "over 256 KiB; 413 beyond: bounds the memory of a parse (about 80 bytes per value).",
+    )
     # -------------------------------------------------------------------------------------------
     sqlite_busy_timeout_ms: int = Field(default=5000, ge=0)
     job_heartbeat_seconds: float = Field(
@@ -166,6 +173,24 @@ class Settings(BaseSettings):
         "normal equations of rules x cables, and the data: service.models.memory); "
         "a larger `POST /models` is 422. Each job "
         "thread of a worker may use this much at once.",
+    )
+    # -- rel-storage (issue 23): per-team quota on queued work --------------------------------
+    job_team_max_queued: int = Field(
+        default=50,
+        ge=1,
+        description="Jobs one team may have `queued` at once; one more is 429 (Retry-After).",
+    )
+    job_team_max_queued_seconds: float = Field(
+        default=4 * 3600.0,
+        gt=0,
+        description="Estimated compute seconds of one team's `queued` jobs together; a job that "
+        "would go beyond is 429 (a single job larger than this is accepted when the "
+        "team has nothing queued).",
+    )
+    job_fair_claim: bool = Field(
+        default=True,
+        description="A worker given a job of a team that already runs jobs claims instead the "
+        "oldest queued job of the team that runs the fewest, if that is fewer.",
     )
 
     @cached_property
