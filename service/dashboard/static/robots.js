@@ -97,7 +97,7 @@ export class RobotsView {
       this.selected = robot.name;
       this.ctx.emit("robots-changed");
       await this.refresh();
-      await this.select(robot.name);
+      await this.select(robot.name, robot);
     } catch (error) {
       this.ctx.notify(`Could not create the robot: ${error.message}`, "error");
     }
@@ -108,15 +108,23 @@ export class RobotsView {
     for (const button of slot(this.root, "list").querySelectorAll("button.link")) {
       button.setAttribute("aria-pressed", String(button.textContent === name));
     }
+    // The robot shown (or being fetched) is not drawn again, so that a second click, or the
+    // list's own first selection, never resets a form the user is filling in.
+    if (!known && name === this.displayed) return;
+    this.displayed = name;
+    const token = (this.selectToken = (this.selectToken || 0) + 1);
     const detail = slot(this.root, "detail");
     let robot = known;
     try {
       robot = robot ?? await api.get(`/robots/${encodeURIComponent(name)}`);
     } catch (error) {
+      if (token !== this.selectToken) return;
+      this.displayed = null;
       fill(detail, h("h2", {}, "Configuration"), h("p", { class: "error" },
         error.message));
       return;
     }
+    if (token !== this.selectToken) return; // another robot was chosen meanwhile
     const actions = h("div", { class: "actions" },
       h("button", { type: "button", class: "secondary", onclick: () => this.editor.edit(robot) },
         "Edit (new revision)"),
@@ -144,6 +152,7 @@ export class RobotsView {
     this.ctx.notify(`Robot ${robot.name} archived.${said}`);
     if (this.editor.editing?.name === robot.name) this.editor.reset();
     this.selected = null;
+    this.displayed = null;
     this.ctx.emit("robots-changed");
     fill(slot(this.root, "detail"), h("h2", {}, "Configuration"),
       h("p", { class: "muted" }, "Select a robot to see its configuration and workspace."));
