@@ -144,7 +144,13 @@ def dataset(
     seed: Annotated[int | None, typer.Option(help="Seed (default: drawn by the server)")] = None,
     cable_model: Annotated[str, typer.Option(help="straight or catenary")] = "catenary",
     tension_method: Annotated[str, typer.Option(help="lp, min_norm or closed_form")] = "lp",
-    statics: Annotated[str, typer.Option(help="decoupled or coupled")] = "decoupled",
+    statics: Annotated[
+        str | None,
+        typer.Option(
+            help="decoupled or coupled (default: the robot revision's default statics, see its "
+            "physics report)"
+        ),
+    ] = None,
     name: Annotated[
         str | None, typer.Option(help="Default: made of the sampling, method, counts and seed")
     ] = None,
@@ -160,8 +166,9 @@ def dataset(
         "sampling": sampling,
         "cable_model": cable_model,
         "tension_method": tension_method,
-        "statics": statics,
     }
+    if statics is not None:
+        body["statics"] = statics
     if seed is not None:
         body["seed"] = seed
     if name is not None:

@@ -58,6 +58,9 @@ def generate(ctx: JobContext) -> Commit:
             "n_train": n_train,
             "n_check": n_check,
             "checksum": row.checksum,
+            # The methods of its targets (`statics`: the request's or the robot revision's
+            # default, resolved at submission).
+            **{key: params.get(key) for key in ("cable_model", "tension_method", "statics")},
         }
 
     return commit

@@ -34,6 +34,7 @@ from service.kit.errors import Conflict, InvalidInput, NotFound
 from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.kit.settings import Settings
+from service.robots.defaults import with_default_statics
 from service.robots.service import LoadedRobot
 
 CHUNK_ROWS = 100_000
@@ -137,6 +138,9 @@ def submit_generation(
     """Check the request, then store the pending dataset and its queued job in one
     transaction and enqueue the job: (job_id, dataset_id)."""
     robot = loaded.robot
+    # `statics` left out: the robot revision's default (its physics report's); the spec, the
+    # job's params and the dataset's `physics` say which.
+    body = with_default_statics(body, loaded)
     total = body.n_train + body.n_check
     if total * (3 + robot.n_cables) > MAX_VALUES:
         raise InvalidInput.at(

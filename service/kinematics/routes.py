@@ -14,6 +14,7 @@ from service.kit.prometheus import IK_POSES
 from service.kit.responses import dumps, problem_responses
 from service.kit.routing import json_route
 from service.models.surrogates import Surrogate, with_surrogate_physics
+from service.robots.defaults import with_default_statics
 
 # The read token is checked before the body is read (service.kit.routing).
 router = APIRouter(
@@ -50,16 +51,14 @@ async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request)
         settings.max_pose_cables,
     )
     surrogate: Surrogate | None = None
-    given = body.model_fields_set
     if body.surrogate is not None:
         surrogate = await ik.surrogates.for_request(call.principal, body.surrogate, robot)
         body = with_surrogate_physics(body, surrogate, allow_mismatch=body.allow_physics_mismatch)
-    if "statics" not in given and (
-        surrogate is None or not (surrogate.physics or {}).get("statics")
-    ):
-        # Left out (and not the surrogate's): the robot revision's default, which its physics
-        # report chose (service.robots.report); the answer's `statics` says which.
-        body = body.model_copy(update={"statics": loaded.statics})
+    # Left out (and not the surrogate's): the robot revision's default, which its physics
+    # report chose; the answer's `statics` says which.
+    body = with_default_statics(
+        body, loaded, surrogate_physics=None if surrogate is None else surrogate.physics
+    )
     pool = compute_of(request)
     cost = estimate_ik_seconds(len(body.poses), robot.n_cables, body.cable_model, body.statics)
     if len(body.poses) <= INLINE_POSES and pool.is_inline(cost):

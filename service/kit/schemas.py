@@ -70,6 +70,18 @@ TensionMethod = Literal["lp", "min_norm", "closed_form"]
 Statics = Literal["decoupled", "coupled"]
 
 
+STATICS_DEFAULT = "default: the robot revision's default statics (see its physics report)"
+STATICS_DESCRIPTION = (
+    f"`decoupled` (the paper's) or `coupled` (exact); {STATICS_DEFAULT}. In a request that "
+    "names a `surrogate`, left out: the surrogate's"
+)
+
+
+def _decoupled() -> Statics:
+    """The core's default statics (``cdpr.options.IKOptions``), for requests built in code."""
+    return "decoupled"
+
+
 class IKMethods(BaseModel):
     """The three method choices of a solve, with their one set of defaults.
 
@@ -92,10 +104,7 @@ class IKMethods(BaseModel):
             "`surrogate`, left out: the surrogate's"
         ),
     )
-    statics: Statics = Field(
-        default="decoupled",
-        description=(
-            "`decoupled` (the paper's) or `coupled` (exact). In a request that names a "
-            "`surrogate`, left out: the surrogate's"
-        ),
-    )
+    # Left out, a route solves with the robot revision's default statics
+    # (service.robots.defaults.with_default_statics); a factory, so that the OpenAPI schema
+    # shows no fixed default.
+    statics: Statics = Field(default_factory=_decoupled, description=STATICS_DESCRIPTION)

@@ -14,7 +14,6 @@ import numpy as np
 from pydantic import ConfigDict, Field
 from sqlalchemy.orm import Session
 
-from cdpr.robot import Robot
 from cdpr.trajectory import Path, TrajectoryEvaluation
 from service.db.engine import Database
 from service.db.tables import Job
@@ -33,6 +32,7 @@ from service.models.schemas import (
     SurrogateRef,
 )
 from service.models.surrogates import Surrogates, with_surrogate_physics
+from service.robots.defaults import with_default_statics
 from service.robots.service import LoadedRobot
 from service.trajectories.schemas import (
     POSITION_ERROR_DESCRIPTION,
@@ -174,16 +174,18 @@ def pin_surrogate(
     session: Session,
     principal: Principal,
     request: TrajectoryBatchRequest,
-    robot: Robot,
+    loaded: LoadedRobot,
     surrogates: Surrogates,
 ) -> tuple[TrajectoryBatchRequest, dict[str, Any] | None]:
     """``name@alias`` resolved now to a version, so that the batch is reproducible, and the
     request with the surrogate's methods where it leaves them out (422 where it sets one
-    differently, unless ``allow_physics_mismatch``)."""
+    differently, unless ``allow_physics_mismatch``), and with the robot revision's default
+    statics where neither the request nor the surrogate sets it (stored in the job's params)."""
     if request.surrogate is None:
-        return request, None
-    found = surrogates.load(session, principal, request.surrogate, robot)
+        return with_default_statics(request, loaded), None
+    found = surrogates.load(session, principal, request.surrogate, loaded.robot)
     request = with_surrogate_physics(request, found, allow_mismatch=request.allow_physics_mismatch)
+    request = with_default_statics(request, loaded, surrogate_physics=found.physics)
     return request, {"reference": request.surrogate, "name": found.name, "version": found.version}
 
 
@@ -202,7 +204,7 @@ def submit(
     check_position_error(request.position_error, request.surrogate is not None)
     nodes = sum(path.nodes.shape[0] for path in build_paths(request, loaded.robot.n_cables))
     with db.read_session() as session:
-        request, pinned = pin_surrogate(session, principal, request, loaded.robot, surrogates)
+        request, pinned = pin_surrogate(session, principal, request, loaded, surrogates)
     params: dict[str, Any] = {
         "robot_id": loaded.id,
         "request": request.model_dump(mode="json"),

@@ -87,6 +87,9 @@ def evaluate_batch(ctx: JobContext) -> Commit:
             "paths": len(paths),
             "nodes": total,
             "surrogate": ctx.params.get("surrogate"),
+            # The methods every path was solved with (`statics`: the request's, the
+            # surrogate's or the robot revision's default, resolved at submission).
+            **request.model_dump(include={"cable_model", "tension_method", "statics"}),
             "summaries": summaries,
             "artifacts": {name: f"/api/v1/jobs/{ctx.job_id}/artifacts/{name}" for name in files},
         }

@@ -15,6 +15,7 @@ from service.kit.errors import InvalidInput
 from service.kit.responses import dumps, problem_responses
 from service.models.deps import SurrogateDep
 from service.models.surrogates import Surrogate, with_surrogate_physics
+from service.robots.defaults import with_default_statics
 from service.robots.deps import RobotDep
 from service.trajectories import service
 from service.trajectories.schemas import TrajectoryRequest
@@ -54,7 +55,8 @@ async def evaluate_trajectory(
 ) -> Response:
     """Solve every node of a path (nodes outside the workspace are flagged, not dropped); with
     `surrogate`, compare its sag (the methods left out are then the surrogate's; one set to
-    another value is 422 unless `allow_physics_mismatch`); with `position_error`, how far each
+    another value is 422 unless `allow_physics_mismatch`; `statics` left out otherwise is the
+    robot revision's default, and the answer says which); with `position_error`, how far each
     cable model's lengths put the end effector from every node. The solve and the plot run in
     the compute pool: admitted by their estimated cost (503 beyond the budget), stopped at the
     request deadline (504) or when the client leaves."""
@@ -68,6 +70,9 @@ async def evaluate_trajectory(
     if body.surrogate is not None:
         surrogate = await surrogates.for_request(principal, body.surrogate, loaded.robot)
         body = with_surrogate_physics(body, surrogate, allow_mismatch=body.allow_physics_mismatch)
+    body = with_default_statics(
+        body, loaded, surrogate_physics=None if surrogate is None else surrogate.physics
+    )
     limit = MAX_PLOT_NODES if format == "png" else settings.max_poses
     path = service.build_path(body, limit)
     pool = compute_of(request)

@@ -20,6 +20,7 @@ from service.kit.responses import dumps, problem_responses
 from service.kit.security import Principal
 from service.models.deps import SurrogateDep
 from service.models.surrogates import Surrogate, Surrogates
+from service.robots.defaults import with_default_statics
 from service.robots.deps import RobotDep
 from service.robots.service import LoadedRobot
 from service.workspace import service
@@ -52,8 +53,11 @@ async def robot_workspace(
     `workspace_box`, each point solved; `feasible` is indexed like `points`. With
     `quantity=position_error`: the positioning error of `model` at each feasible point
     (`position_error`, m, indexed like `points`, null outside; `summary`: max and RMSE), or
-    as PNG a horizontal slice at `z` in mm."""
-    # RobotDep asks for a read token.
+    as PNG a horizontal slice at `z` in mm. `statics` left out is the robot revision's
+    default statics (its physics report's); the answer says which."""
+    # RobotDep asks for a read token. `statics` left out: the robot revision's default (the
+    # answer's `statics` says which).
+    query = with_default_statics(query, loaded)
     shape = service.grid_shape(query)
     # Admitted, bounded by the deadline and stopped if the client leaves (service.kit.compute).
     pool = compute_of(request)

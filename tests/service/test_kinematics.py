@@ -59,7 +59,10 @@ def test_method_choices_are_the_cores_with_one_set_of_defaults() -> None:
     assert IKMethods().model_dump() == defaults
     for request in (IKRequest, TrajectoryRequest, TrajectoryBatchRequest, DatasetCreate):
         assert issubclass(request, IKMethods), request
-        assert {name: request.model_fields[name].default for name in defaults} == defaults
+        fields = request.model_fields
+        assert {
+            name: fields[name].get_default(call_default_factory=True) for name in defaults
+        } == defaults
     # The workspace route keeps its straight-cable default (docs/api.md).
     assert issubclass(WorkspaceQuery, IKMethods)
     assert WorkspaceQuery().model_dump(include=set(defaults)) == {

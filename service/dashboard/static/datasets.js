@@ -38,8 +38,10 @@ export class DatasetsView {
     const body = {
       n_train: Number(values.n_train), n_check: Number(values.n_check),
       sampling: values.sampling, cable_model: values.cable_model,
-      tension_method: values.tension_method, statics: values.statics,
+      tension_method: values.tension_method,
     };
+    // Left out: the robot revision's default statics (its physics report's).
+    if (values.statics !== "") body.statics = values.statics;
     if (values.seed !== "") body.seed = Number(values.seed);
     let submitted;
     try {
