@@ -15,7 +15,7 @@ from service.cli import client
 from service.cli.client import ServiceOption, TokenOption
 
 models_app = typer.Typer(
-    help="The model registry: list, show, compare, alias, export, import (over HTTP).",
+    help="The model registry: list, show, compare, score, alias, export, import (over HTTP).",
     no_args_is_help=True,
     rich_markup_mode=None,
 )
@@ -206,6 +206,35 @@ def alias(
     )
     if not moved.get("scored"):
         typer.echo(f"note: version {moved['version']} is not scored at the effector yet", err=True)
+
+
+@models_app.command("score")
+def score(
+    name: Annotated[str, typer.Argument(help="Model name")],
+    version: Annotated[int, typer.Argument(help="The version to score")],
+    force: Annotated[
+        bool, typer.Option("--force", help="Score it again though it is scored already")
+    ] = False,
+    wait: client.WaitOption = False,
+    url: ServiceOption = None,
+    token: TokenOption = None,
+) -> None:
+    """Score a version at the end effector (e.g. one registered before scores existed) by a
+    scoring job; prints the job's id, or with --wait the score and the gate."""
+    with client.service_client(url, token) as service:
+        response = send(
+            service, "POST", f"/models/{name}/versions/{version}/score", json={"force": force}
+        )
+        submitted = answer(response)
+        typer.echo(f"scoring job {submitted['job_id']}", err=True)
+        if not wait:
+            typer.echo(submitted["job_id"])
+            return
+        client.follow(service, submitted["job_id"], quiet=True)
+        row = service.call("GET", f"/models/{name}/versions/{version}")
+    typer.echo(f"version {row['version']} · {gate_text(row.get('gate'))}")
+    for line in score_lines((row.get("metrics") or {}).get("position_error")):
+        typer.echo(line)
 
 
 def send(service: client.Service, method: str, path: str, **kwargs: Any) -> httpx.Response:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, File, Form, Path, Query, UploadFile
+from fastapi import APIRouter, Body, File, Form, Path, Query, UploadFile
 from starlette.responses import Response
 
 from service.db.deps import DatabaseDep, SessionDep, WriteSessionDep
@@ -30,6 +30,8 @@ from service.models.schemas import (
     ModelSubmitted,
     ModelUpdate,
     PlotKind,
+    ScoreRequest,
+    ScoringSubmitted,
     Split,
     Tag,
     VersionList,
@@ -232,6 +234,29 @@ def unarchive_version(
     """Undo an archive: the version resolves as the latest again (if highest) and may be given
     an alias."""
     return FastJSONResponse(service.set_archived(session, principal, name, version, False))
+
+
+@router.post(
+    "/{name}/versions/{version:int}/score",
+    status_code=202,
+    response_model=ScoringSubmitted,
+    responses={**_WRITE, **QUOTA_RESPONSES},
+)
+def score_version(
+    name: ModelNamePath,
+    version: VersionPath,
+    principal: WritePrincipal,
+    db: DatabaseDep,
+    settings: SettingsDep,
+    enqueue: EnqueueDep,
+    body: Annotated[ScoreRequest | None, Body(examples=[{"force": True}])] = None,
+) -> FastJSONResponse:
+    """Score a version at the end effector (`metrics.position_error` and its `gate`) by a
+    `scoring` job, e.g. one registered before scores existed. 409 while a scoring job of it
+    is queued or running, or if it is scored already unless `"force": true`."""
+    force = body is not None and body.force
+    submitted = service.submit_scoring(db, settings, enqueue, principal, name, version, force=force)
+    return FastJSONResponse(submitted, status_code=202)
 
 
 @router.get(

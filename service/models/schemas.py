@@ -246,6 +246,23 @@ class ModelCreate(StrictModel):
     tags: Tags = Field(default_factory=list)
 
 
+class ScoreRequest(StrictModel):
+    force: bool = Field(
+        default=False,
+        description="Score it again though it is scored already (without it: 409 naming "
+        "`force`); the score, and its gate, stay until the job replaces them",
+    )
+
+
+class ScoringSubmitted(BaseModel):
+    job_id: str = Field(
+        description="The `scoring` job: poll `GET /api/v1/jobs/{job_id}`; its `result` has the gate"
+    )
+    name: str = Field(description="The model's name")
+    version: int = Field(description="The version scored")
+    model_version_id: str = Field(description="Its id")
+
+
 class ModelSubmitted(BaseModel):
     job_id: str = Field(description="The training job: poll `GET /api/v1/jobs/{job_id}`")
     name: str = Field(description="The model's name")

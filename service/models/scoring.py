@@ -39,7 +39,7 @@ from cdpr.surrogate import predict_sag
 from cdpr.types import FloatArray
 from service.datasets import repository as datasets_repository
 from service.datasets import service as datasets
-from service.db.tables import ModelVersion, RobotRevision
+from service.db.tables import ModelVersion, RegisteredModel, RobotRevision
 from service.jobs.context import Commit, JobContext, JobFailed
 from service.models import limits
 from service.robots.report import SAMPLE_POSES, affordable_poses, error_summary, sample_box
@@ -249,15 +249,11 @@ def with_score(metrics: dict[str, Any] | None, scored: dict[str, Any]) -> dict[s
 
 def score_job(ctx: JobContext) -> Commit:
     """The ``scoring`` job: score the version the training job ``params.training_job_id``
-    registered, and store it in the version's ``metrics.position_error``."""
-    training = ctx.params["training_job_id"]
+    registered (or the version ``params.model_version_id``: ``POST …/versions/{version}/score``),
+    and store it in the version's ``metrics.position_error``."""
     ctx.progress(stage="scoring", fraction=0.0)
     with ctx.db.read_session() as session:
-        row = session.scalars(
-            select(ModelVersion).where(ModelVersion.job_id == training)
-        ).one_or_none()
-        if row is None:
-            raise JobFailed(f"the training job {training} registered no version")
+        row = _version_to_score(session, ctx)
         version_id = row.id
         try:
             model = limits.rebuild(row.parameters)
@@ -280,3 +276,20 @@ def score_job(ctx: JobContext) -> Commit:
         }
 
     return commit
+
+
+def _version_to_score(session: Session, ctx: JobContext) -> ModelVersion:
+    version_id = ctx.params.get("model_version_id")
+    if version_id is not None:
+        row = session.get(ModelVersion, version_id)
+        model = None if row is None else session.get(RegisteredModel, row.model_id)
+        if row is None or model is None or model.team_id != ctx.team_id:
+            raise JobFailed(f"the model version {version_id} no longer exists")
+        return row
+    training = ctx.params["training_job_id"]
+    found = session.scalars(
+        select(ModelVersion).where(ModelVersion.job_id == training)
+    ).one_or_none()
+    if found is None:
+        raise JobFailed(f"the training job {training} registered no version")
+    return found

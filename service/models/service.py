@@ -24,6 +24,7 @@ from service.datasets import service as datasets
 from service.db.engine import Database
 from service.db.tables import (
     Dataset,
+    Job,
     ModelVersion,
     RegisteredModel,
     RobotRevision,
@@ -306,6 +307,78 @@ def submit_training(
         "waits_for": making,
         "scoring_job_id": scoring.id,
     }
+
+
+def scoring_refusal(session: Session, name: str, row: ModelVersion, *, force: bool) -> str | None:
+    """Why a new scoring job of ``row`` is refused (409), or None: a scoring job of it is
+    still queued or running; or it is scored already and ``force`` is not set."""
+    scored = score_of(row)
+    if scored is None:
+        return None
+    if scored.get("status") == "pending":
+        job = session.get(Job, scored["job_id"]) if scored.get("job_id") else None
+        if job is not None and job.status in ("queued", "running"):
+            return (
+                f"version {row.version} of {name!r} is being scored by job {job.id} "
+                f"({job.status}): wait for it (GET /api/v1/jobs/{job.id}) or cancel it"
+            )
+        return None  # its scoring job failed or was cancelled: scored anew
+    if not force:
+        return (
+            f"version {row.version} of {name!r} is scored already; to score it again, send "
+            f'the request again with "force": true'
+        )
+    return None
+
+
+def submit_scoring(
+    db: Database,
+    settings: Settings,
+    enqueue: Enqueue,
+    principal: Principal,
+    name: str,
+    number: int,
+    *,
+    force: bool = False,
+) -> dict[str, Any]:
+    """Score version ``number`` of ``name`` at the effector (``metrics.position_error``) by a
+    ``scoring`` job (service.models.scoring), e.g. a version registered before scores existed.
+    409 (naming `force`) where :func:`scoring_refusal` says why. A version without a score is
+    marked ``pending`` with the job; a scored one keeps its score (and gate) until the job
+    replaces it."""
+
+    def refuse(session: Session, row: ModelVersion) -> None:
+        why = scoring_refusal(session, name, row, force=force)
+        if why is not None:
+            raise Conflict(
+                why, errors=[problem_entry(("body", "force"), why, error_type="already_scored")]
+            )
+
+    with db.read_session() as session:
+        _, row = get_version(session, principal, name, number)
+        refuse(session, row)
+        version_id = row.id
+
+    def prepare(session: Session, job: Job) -> None:
+        # Checked again with the model locked: two requests never submit two jobs.
+        _, locked = get_version(session, principal, name, number, lock=True)
+        refuse(session, locked)
+        if (score_of(locked) or {}).get("status") != "scored":
+            locked.metrics = {
+                **(locked.metrics or {}),
+                "position_error": {"status": "pending", "job_id": job.id},
+            }
+
+    job = jobs.submit(
+        db,
+        settings,
+        enqueue,
+        principal,
+        kind="scoring",
+        params={"model_version_id": version_id, "name": name, "version": number, "force": force},
+        prepare=prepare,
+    )
+    return {"job_id": job.id, "name": name, "version": number, "model_version_id": version_id}
 
 
 # -- reading ---------------------------------------------------------------------------------

@@ -38,9 +38,7 @@ def test_the_revision_default_statics_everywhere_and_an_explicit_one_wins(
     assert evaluate("paper", path={"type": "ellipse", "nodes": 8})["statics"] == "decoupled"
 
     def workspace(robot: str, query: str = "") -> dict[str, Any]:
-        answer = client.get(
-            f"/api/v1/robots/{robot}/workspace?nx=2&ny=2&nz=2{query}", headers=read
-        )
+        answer = client.get(f"/api/v1/robots/{robot}/workspace?nx=2&ny=2&nz=2{query}", headers=read)
         assert answer.status_code == 200, answer.text
         return dict(answer.json())
 
