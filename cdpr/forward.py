@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpr import catenary
+from cdpr import catenary, compiled
 from cdpr.bounded import STATUS_DTYPE, STATUS_INVALID, STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.cancel import checkpoint
 from cdpr.forward_globalised import STATUS_UNREACHABLE, descend, settle
@@ -34,6 +34,7 @@ from cdpr.forward_numerics import (
     first_order_start,
     least_norm_tensions,
     rows_all,
+    rows_any,
     rows_sum,
     straight_pose,
 )
@@ -54,6 +55,9 @@ FORCE_TOLERANCE = 1e-9
 CLOSURE_TOLERANCE = 1e-10
 # Tension limits are met to this fraction of (1 + tau_max), as in the coupled statics.
 LIMITS_RTOL = 1e-7
+# Lengths beyond this many times the robot's size (1 + max |A_i|) are solved by the numpy
+# reference even when the compiled kernels are on (cdpr.compiled.forward).
+ABSURD_LENGTH = 1e6
 # The sagging solve starts from the straight least-squares pose found to this fraction of the
 # robot's size (a start: Newton's first step moves it by the sag anyway).
 START_RTOL = 1e-6
@@ -252,7 +256,13 @@ def _forward(
     status = np.full(n, STATUS_INVALID, dtype=STATUS_DTYPE)
     L0 = lengths[rows]
     start = None if starts is None else starts[rows]
-    if not np.any(robot.weight_per_length > 0):
+    if compiled.enabled():
+        from cdpr.compiled import forward as compiled_forward
+
+        weightless = compiled_forward.parameters(robot).weightless
+    else:
+        weightless = not np.any(robot.weight_per_length > 0)
+    if weightless:
         cable_model = "straight"  # weightless cables hang straight, as in inverse_kinematics
     if rows.size == 0:
         nothing = np.empty((0, m))
@@ -295,17 +305,51 @@ def _start(robot: Robot, L0: FloatArray, start: FloatArray | None) -> FloatArray
 
 def _catenary(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
     k, m = L0.shape
-    cables = Cables(
-        L0,
-        np.broadcast_to(robot.weight_per_length, (k, m)),
-        np.broadcast_to(robot.inverse_stiffness, (k, m)),
-    )
-    P0 = _start(robot, L0, start)
-    P1, H0, V0 = first_order_start(robot, cables, P0)
-    result = catenary_newton(robot, cables, P1, H0, V0)
+
+    def every_cable() -> Cables:
+        return Cables(
+            L0,
+            np.broadcast_to(robot.weight_per_length, (k, m)),
+            np.broadcast_to(robot.inverse_stiffness, (k, m)),
+        )
+
+    cables: Cables | None = None
+    reference_start: FloatArray | None = None
+    if compiled.enabled():
+        from cdpr.compiled import forward as compiled_forward
+
+        P0, result = compiled_forward.start_and_newton(robot, L0, start)
+        # Absurd lengths (a catenary of next to no tension can be 1e50 m long) leave the
+        # start and Newton at the mercy of the last bits: the reference solves those rows.
+        limit = ABSURD_LENGTH * (1.0 + np.abs(robot.anchors).max())
+        absurd = np.flatnonzero(rows_any(L0 > limit))
+        if absurd.size:
+            cables = every_cable()
+            sub = cables.take(absurd)
+            # the reference's starts of the whole block: their rounding depends on its shape
+            reference_start = _start(robot, L0, start)
+            P0[absurd] = reference_start[absurd]
+            P1, H0, V0 = first_order_start(robot, sub, P0[absurd])
+            again = catenary_newton(robot, sub, P1, H0, V0)
+            for f in fields(NewtonResult):
+                getattr(result, f.name)[absurd] = getattr(again, f.name)
+    else:
+        cables = every_cable()
+        P0 = _start(robot, L0, start)
+        P1, H0, V0 = first_order_start(robot, cables, P0)
+        result = catenary_newton(robot, cables, P1, H0, V0)
     status = np.where(result.converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     failed = np.flatnonzero(~result.converged)
     if failed.size:
+        if compiled.enabled():
+            # The globalised solver starts from the reference's own straight poses of the
+            # block (they differ from the compiled ones in the last bits, which absurd lengths
+            # amplify).
+            cables = every_cable()
+            if reference_start is None:
+                reference_start = _start(robot, L0, start)
+            P0[failed] = reference_start[failed]
+        assert cables is not None
         status[failed], found = settle(robot, cables.take(failed), P0[failed])
         if found is not None:
             again, rows = found
@@ -374,6 +418,12 @@ def _straight_elastic(robot: Robot, L0: FloatArray, start: FloatArray | None) ->
 def _assemble(
     robot: Robot, lengths: FloatArray, rows: np.ndarray, status: np.ndarray, solution: _Solution
 ) -> FKResult:
+    if solution.newton is not None and compiled.enabled():
+        from cdpr.compiled import forward as compiled_forward
+
+        return compiled_forward.assemble_result(
+            robot, lengths, rows, status, solution.P, solution.H, solution.V, solution.newton
+        )
     n, m = lengths.shape
     out = {
         name: np.full((n, m), np.nan)

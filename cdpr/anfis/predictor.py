@@ -41,9 +41,12 @@ the rule weights whole: the same mathematics in a dozen numpy calls, equal to ro
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
+from cdpr import compiled
 from cdpr.anfis import engine
 from cdpr.anfis.membership import MembershipFamily
 from cdpr.anfis.threads import single_blas_thread
@@ -54,6 +57,9 @@ BLOCK = 2048
 # Up to this many poses (a control loop's one pose) the rule weights are formed whole, (R, k, n),
 # in a dozen numpy calls: a few microseconds of work against the block path's tens of calls.
 SMALL = 16
+# Up to this many poses the compiled kernel (cdpr.compiled.anfis) evaluates them; above, the
+# block path's vectorised exponentials are quicker than the kernel's scalar ones.
+COMPILED_POSES = 128
 # Inputs above this magnitude go to engine.evaluate (ANFIS.predict checks): below it, and with
 # Gaussian widths and centres within the bounds below, no intermediate can overflow.
 MAX_INPUT = 1e100
@@ -123,12 +129,16 @@ class Predictor:
         self.quadratic_stack = (
             np.stack(self.quadratic, axis=1) if self.small else np.zeros((3, 0, 0, 0, 1))
         )
+        self._compiled = _compiled_arrays(self)
+        self._kernels: tuple[Any, Any] | None = None  # the compiled kernel, on first use
 
     def __call__(self, X: FloatArray) -> FloatArray:
         """Outputs (k, n) at (n, d) finite inputs."""
         if not self.grid:
             return engine.evaluate(self.family, self.premise, self.rules, self.consequents, X)
         n = X.shape[0]
+        if n <= COMPILED_POSES and self._compiled is not None and compiled.enabled():
+            return self._kernel(X)
         if n <= SMALL and self.small:
             return self._few(X)
         if n <= BLOCK:
@@ -138,6 +148,31 @@ class Predictor:
             for start in range(0, n, BLOCK):
                 stop = min(start + BLOCK, n)
                 out[:, start:stop] = self._block(X[start:stop])
+        return out
+
+    def _kernel(self, X: FloatArray) -> FloatArray:
+        """The compiled evaluation (:mod:`cdpr.compiled.anfis`), the same flagged poses sent to
+        :func:`cdpr.anfis.engine.evaluate`."""
+        arrays = self._compiled
+        assert arrays is not None
+        if self._kernels is None:
+            from cdpr.compiled import anfis
+            from cdpr.compiled._jit import c_array
+
+            self._kernels = (anfis.gauss_grid if self.gauss else anfis.bell_grid, c_array)
+        kernel: Any = self._kernels[0]
+        X = self._kernels[1](X)
+        first, counts, consequents, rules = arrays
+        if self.gauss:
+            full = kernel(X, self.centres, first, counts, consequents, rules, self.limit)
+        else:
+            full = kernel(X, first, counts, consequents, rules, _UNDERFLOW)
+        out = full[: self.k]
+        if full[self.k].any():
+            bad = full[self.k] != 0.0
+            out[:, bad] = engine.evaluate(
+                self.family, self.premise, self.rules, self.consequents, X[bad]
+            )
         return out
 
     def _memberships(self, X: FloatArray) -> tuple[list[FloatArray], FloatArray, NDArray[np.bool_]]:
@@ -263,3 +298,30 @@ class Predictor:
                 self.family, self.premise, self.rules, self.consequents, X[bad]
             )
         return out
+
+
+def _compiled_arrays(
+    predictor: Predictor,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The arrays the compiled kernels take after the inputs: Gaussian grid systems (quadratic
+    (d, 3, M - 1, k), counts, consequents, rules), bell grid systems (premise (d, M, k, 3),
+    counts, consequents, rules); None for the others (the numpy path)."""
+    if not (compiled.AVAILABLE and predictor.grid):
+        return None
+    counts = np.asarray(predictor.counts, dtype=np.int64)
+    largest = int(counts.max())
+    # copies: C-contiguous and writable, as the kernels are compiled for them
+    consequents = np.array(predictor.consequents, dtype=np.float64, order="C")
+    rules = np.array(predictor.rules, dtype=np.int64, order="C")
+    k, d = predictor.k, predictor.d
+    if predictor.gauss:
+        quadratic = np.zeros((d, 3, max(largest - 1, 1), k))
+        for j, q in enumerate(predictor.quadratic):
+            quadratic[j, :, : q.shape[1]] = q[..., 0]
+        return quadratic, counts, consequents, rules
+    if predictor.family.name == "gbell":
+        premise = np.ones((d, largest, k, 3))
+        for j, params in enumerate(predictor.premise):  # (k, M_j, 3)
+            premise[j, : params.shape[1]] = params.transpose(1, 0, 2)
+        return premise, counts, consequents, rules
+    return None

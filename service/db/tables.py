@@ -91,6 +91,9 @@ class RobotRevision(Base):
     revision: Mapped[int]
     config: Mapped[dict[str, Any]] = mapped_column(JSONType)
     created_at: Mapped[datetime] = mapped_column(default=utc_now)
+    # Set (on every revision of the name) by DELETE /robots/{robot}: hidden from lists, no
+    # new work (migration 0006).
+    archived_at: Mapped[datetime | None] = mapped_column(default=None)
     # What each cable model costs at the effector (service.robots.report); None: made before
     # the report existed.
     physics_report: Mapped[dict[str, Any] | None] = mapped_column(JSONType, default=None)
