@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
@@ -12,6 +13,7 @@ from fastapi.openapi.utils import get_openapi
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
+from cdpr import compiled
 from service.dashboard.docs import router as docs_router
 from service.dashboard.routes import router as dashboard_router
 from service.datasets.routes import router as datasets_router
@@ -66,8 +68,15 @@ class Problem(BaseModel):
     )
 
 
+logger = logging.getLogger(__name__)
+
+
 def _startup(app: FastAPI) -> None:
     settings: Settings = app.state.settings
+    # The compiled kernels (cdpr.compiled) are compiled, or loaded from their cache, before
+    # the first request, so no request pays for it (a cold cache takes tens of seconds).
+    seconds = compiled.warm()
+    logger.info("compiled kernels ready in %.2f s (enabled: %s)", seconds, compiled.enabled())
     if settings.bootstrap_token is not None:
         keys_service.ensure_bootstrap_token(
             app.state.db, settings.bootstrap_token.get_secret_value()

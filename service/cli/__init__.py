@@ -333,6 +333,9 @@ def worker(
     if parent_pid is not None:
         _watch_parent(parent_pid)
     _one_blas_thread()
+    from cdpr import compiled
+
+    logging.getLogger(__name__).info("compiled kernels ready in %.2f s", compiled.warm())
     settings = Settings()
     db = _database(settings)
     huey = build_huey(settings)

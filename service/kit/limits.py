@@ -78,8 +78,9 @@ NOSNIFF = (b"x-content-type-options", b"nosniff")
 
 
 class NoSniffMiddleware:
-    """``X-Content-Type-Options: nosniff`` on every answer: a browser never takes a JSON (or
-    CSV, or problem+json) answer for another type."""
+    """``X-Content-Type-Options: nosniff`` on every answer (once: not added where the answer
+    has it already): a browser never takes a JSON (or CSV, or problem+json) answer for another
+    type."""
 
     def __init__(self, app: ASGIApp) -> None:
         self.app = app
@@ -91,7 +92,11 @@ class NoSniffMiddleware:
 
         async def send_with_header(message: Message) -> None:
             if message["type"] == "http.response.start":
-                message["headers"] = [*message.get("headers", ()), NOSNIFF]
+                headers = list(message.get("headers", ()))
+                # A route that sets it itself (the dashboard's assets) keeps its one header.
+                if not any(name.lower() == NOSNIFF[0] for name, _ in headers):
+                    headers.append(NOSNIFF)
+                message["headers"] = headers
             await send(message)
 
         await self.app(scope, receive, send_with_header)

@@ -27,6 +27,10 @@ def test_post_keys_is_not_cached_and_answers_are_nosniff(
     assert problem.status_code == 401
     assert problem.headers["x-content-type-options"] == "nosniff"
     assert client.get("/healthz").headers["x-content-type-options"] == "nosniff"
+    # Once, also where a route sets it itself (the dashboard's page and assets).
+    for path in ("/healthz", "/", "/api/v1/robots"):
+        answer = client.get(path, headers=team.headers("read"))
+        assert answer.headers.get_list("x-content-type-options") == ["nosniff"], path
 
 
 def _poses_body(n: int) -> bytes:
