@@ -228,6 +228,9 @@ class TrajectoryEvaluation:
     positioning : PositioningError or None
         With ``position_error``: where the effector settles for each model's lengths (NaN
         outside the workspace); see :attr:`position_error` and :attr:`position_offset`.
+    out_of_domain : (n,) bool array or None
+        With a surrogate: the nodes outside the box it was trained on, where its sag is an
+        extrapolation (their indices also in ``summary["nodes_out_of_domain"]``).
     """
 
     path: Path
@@ -239,6 +242,7 @@ class TrajectoryEvaluation:
     cable_speed: FloatArray | None
     summary: dict[str, Any] = field(default_factory=dict)
     positioning: PositioningError | None = None
+    out_of_domain: np.ndarray | None = None
 
     @property
     def position_error(self) -> dict[str, FloatArray]:
@@ -293,15 +297,18 @@ def evaluate(
     inside = ik.ok
     low, high = (float(x) for x in robot.tension_limits)
     threshold = None if jump_threshold is None else _positive("jump_threshold", jump_threshold)
-    predicted = error = predicted_length = None
+    predicted = error = predicted_length = out_of_domain = None
     if surrogate is not None:
         prediction = predict_sag(surrogate, ik, robot=robot)
         predicted, predicted_length = prediction.sag, prediction.cable_length
+        out_of_domain = prediction.out_of_domain
         error = predicted - ik.sag_length
     speed = None
     if path.time is not None and path.nodes.shape[0] >= 2:
         speed = np.gradient(ik.cable_length, path.time, axis=0)
     summary = _summary(ik, inside, error, threshold, 0.01 * (high - low))
+    if out_of_domain is not None:
+        summary["nodes_out_of_domain"] = np.flatnonzero(out_of_domain).tolist()
     positioning = None
     if models:
         method = IKOptions.of(options, tension_method=tension_method).tension_method
@@ -319,6 +326,7 @@ def evaluate(
         cable_speed=speed,
         summary=summary,
         positioning=positioning,
+        out_of_domain=out_of_domain,
     )
 
 

@@ -238,6 +238,7 @@ def columns(
         "sag_predicted": _contiguous(result.sag_predicted),
         "cable_length_predicted": _contiguous(result.cable_length_predicted),
         "error": _contiguous(result.error),
+        "out_of_domain": None if result.out_of_domain is None else result.out_of_domain.tolist(),
         "summary": result.summary,
     }
     if result.positioning is not None:

@@ -187,6 +187,28 @@ def test_surrogate_of_the_wrong_shape_is_a_value_error() -> None:
         evaluate(presets.paper(), ellipse(nodes=10), surrogate=Bad())
 
 
+class _BoxedSag:
+    """A sag model trained (it says) on x, y in [-1, 1], z in [0.5, 2]: zero sag inside."""
+
+    def __init__(self, robot) -> None:
+        self.robot = robot
+        self.input_range_ = np.array([[-1.0, 1.0], [-1.0, 1.0], [0.5, 2.0]])
+
+    def predict(self, X):
+        return np.zeros((len(X), self.robot.n_cables))
+
+
+def test_nodes_outside_the_surrogates_training_box_are_flagged() -> None:
+    robot = presets.paper()
+    path = waypoints([[0, 0, 1], [2.5, 0, 1]], nodes_per_segment=10)  # x 0 .. 2.5
+    result = evaluate(robot, path, surrogate=_BoxedSag(robot))
+    assert result.out_of_domain is not None
+    expected = path.nodes[:, 0] > 1.0
+    assert result.out_of_domain.tolist() == expected.tolist()
+    assert result.summary["nodes_out_of_domain"] == np.flatnonzero(expected).tolist()
+    assert evaluate(robot, path).out_of_domain is None
+
+
 class _DecoupledSag:
     def __init__(self, robot) -> None:
         self.robot = robot

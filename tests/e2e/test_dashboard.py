@@ -562,23 +562,17 @@ def test_your_own_robot_in_the_dashboard(
     expect(detail.get_by_role("img", name=re.compile("coupled statics"))).to_be_attached()
     assert page.evaluate(CUT_LABELS, "#view-robots select") == []
 
-    # From JSON: a refused field is listed under the editor; the service's warnings are shown
-    # with the robot (the answer here carries one, as the API's contract has them).
+    # From JSON: a refused field is listed under the editor; the service's warnings (its
+    # physics checks: this box is mostly infeasible) are shown with the robot.
     posted: list[Any] = []
 
-    def with_warning(route: Route) -> None:
+    def record(route: Route) -> None:
         answer = route.fetch()
-        body = answer.json()
         if answer.status == 201:
-            posted.append(body)
-            body.setdefault("warnings", [])
-            if not body["warnings"]:
-                body["warnings"] = [
-                    {"field": "workspace_box", "code": "test", "message": "mostly infeasible"}
-                ]
-        route.fulfill(response=answer, json=body)
+            posted.append(answer.json())
+        route.fulfill(response=answer)
 
-    page.route(re.compile(r".*/api/v1/robots$"), with_warning)
+    page.route(re.compile(r".*/api/v1/robots$"), record)
     form.get_by_text("Or paste the robot as JSON").click()
     # The rig with a box down to 1 m: with tau_min = 100 N nothing below about 5.5 m is
     # feasible, a warning (not a refusal) of the API's checks.
@@ -615,10 +609,8 @@ def test_your_own_robot_in_the_dashboard(
             return
         deletes.append(route.request.url)
         answer = route.fetch()
-        if answer.status == 405:  # the route is not in this build: answer as its contract
-            route.fulfill(status=204)
-        else:
-            route.fulfill(response=answer)
+        assert answer.ok, answer.text()
+        route.fulfill(response=answer)
 
     page.route(re.compile(r".*/api/v1/robots/low-rig$"), archive)
     dialog = page.locator("dialog#confirm")
@@ -631,8 +623,8 @@ def test_your_own_robot_in_the_dashboard(
     assert_text(page.locator("#status"), "Robot low-rig archived.")
     assert len(deletes) == 1
     listed = [robot["name"] for robot in stack.call("GET", "/api/v1/robots").json()["items"]]
-    if "low-rig" not in listed:  # archived by the API: gone from the page's list too
-        expect(view.locator("[data-slot=list]")).not_to_contain_text("low-rig")
+    assert "low-rig" not in listed  # archived by the API: gone from the page's list too
+    expect(view.locator("[data-slot=list]")).not_to_contain_text("low-rig")
 
     # A surrogate of the rig: trained here (small, two epochs) and imported as .fis files, so
     # that no worker is needed.

@@ -21,7 +21,7 @@ from starlette.testclient import TestClient
 from cdpr import presets
 from cdpr.anfis import ANFIS, INITS, METHODS, MF_TYPES
 from cdpr.statics import inverse_kinematics
-from cdpr.surrogate import clip_sag
+from cdpr.surrogate import clip_sag, out_of_domain
 from service.db.engine import Database
 from service.db.tables import Dataset, DatasetChunk, ModelVersion, RobotRevision, utc_now
 from service.models import limits, schemas
@@ -556,6 +556,9 @@ def test_surrogate_in_ik_and_trajectories(
     assert_allclose(_array(data["sag_predicted"]), along, rtol=0, atol=0)
     assert_allclose(_array(data["error"]), along - _array(data["sag_length"]), rtol=0, atol=0)
     assert data["summary"]["rmse"] > 0 and data["cable_length_predicted"] is not None
+    outside = out_of_domain(model, nodes)  # the model's own training box
+    assert data["out_of_domain"] == outside.tolist()
+    assert data["summary"]["nodes_out_of_domain"] == np.flatnonzero(outside).tolist()
 
     # A model of another robot name, or a revision with another number of cables: 422.
     other = client.post("/api/v1/robots", json=robot_body, headers=team.headers("write")).json()
