@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Iterator
+
 import pytest
 
 
@@ -9,3 +12,14 @@ def pytest_configure(config: pytest.Config) -> None:
     # Starlette's TestClient drives apps through httpx and now suggests httpx2 instead; httpx is
     # what the project depends on, so the suggestion is noise.
     config.addinivalue_line("filterwarnings", "ignore:Using `httpx` with `starlette.testclient`")
+
+
+@pytest.fixture(autouse=True)
+def _no_storage_fault_left_behind() -> Iterator[None]:
+    """The last storage fault is process state (service.kit.storage.faults, shown by /readyz
+    for CDPR_STORAGE_FAULT_SECONDS): a test that fills a disk must not make the next test's
+    app look unready."""
+    yield
+    storage = sys.modules.get("service.kit.storage")
+    if storage is not None:
+        storage.faults.clear()

@@ -20,11 +20,14 @@ from typing import Any
 import anyio
 import numpy as np
 import pytest
+from sqlalchemy import select
 
 from cdpr import cancel
 from cdpr.bounded import per_pose
+from service.db.tables import Team as TeamRow
 from service.kit.compute import STUCK_GRACE_SECONDS, ComputePool
 from service.kit.errors import DeadlineExceeded, Unavailable
+from service.robots import repository as robots_repository
 from tests.service.conftest import Team, assert_problem
 
 CASE = json.loads((Path(__file__).parent / "data" / "highs_cycling_qp.json").read_text())
@@ -171,6 +174,19 @@ def test_readyz_reports_a_jammed_pool(make_client: Callable[..., Any]) -> None:
     assert ready.status_code == 200 and ready.json()["checks"]["compute"] == "ok", ready.text
 
 
+def _stored_without_checks(client: Any, team: Team, config: dict[str, Any]) -> str:
+    """A robot revision written straight to the database (as one registered before the
+    physics checks); its id."""
+    db = client.app.state.db
+    with db.write() as session:
+        team_id = session.scalars(select(TeamRow.id).where(TeamRow.name == team.name)).one()
+        row = robots_repository.add(
+            session, team_id=team_id, name=config["name"], revision=1, config=config
+        )
+        robots_repository.invalidate(session)
+        return str(row.id)
+
+
 def test_the_issues_workspace_answers_by_its_deadline_and_leaves_the_pool_free(
     make_client: Callable[..., Any], team: Team
 ) -> None:
@@ -179,9 +195,12 @@ def test_the_issues_workspace_answers_by_its_deadline_and_leaves_the_pool_free(
     deadline = 1.5
     client = make_client(request_deadline_seconds=deadline)
     headers = team.headers("write")
+    # The fuzzer's robot (47.8 t on 21 cables of 3 kN) is refused at registration now (the
+    # physics checks: 422 naming end_effector_mass); a revision stored before those checks
+    # existed still reaches the solvers, so it is written here as such a revision.
     created = client.post("/api/v1/robots", json=CASE["robot"], headers=headers)
-    assert created.status_code == 201, created.text
-    robot = created.json()["id"]
+    assert_problem(created, 422, field="end_effector_mass")
+    robot = _stored_without_checks(client, team, CASE["robot"])
     start = time.monotonic()
     answer = client.get(
         f"/api/v1/robots/{robot}/workspace",
