@@ -44,7 +44,9 @@ def test_closed_curve_with_positioning_error_to_csv_and_png(
         "--position-error", "--output", str(out),
     )  # fmt: skip
     assert done.exit_code == 0, done.output
-    assert "24 nodes (ellipse), catenary cables, lp tensions, decoupled statics" in done.stdout
+    # The rig's cables weigh as much as its camera: its physics report makes `coupled` its
+    # default statics, which the evaluation follows when no --statics is given.
+    assert "24 nodes (ellipse), catenary cables, lp tensions, coupled statics" in done.stdout
     assert "not solved" not in done.stdout  # inside the rig's box: every node solves
     assert "positioning error of straight: max" in done.stdout
     rows = list(csv.DictReader(io.StringIO(out.read_text())))

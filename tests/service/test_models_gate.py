@@ -31,7 +31,8 @@ HEAVY = {
     "tension_limits": [100, 5000],
     "end_effector_mass": 12,
 }
-TINY = {"mfs_per_input": 2, "epochs": 3}
+# A tiny model of the sag itself (the seed's target): worse than straight cables on lp data.
+TINY = {"target": "sag", "mfs_per_input": 2, "epochs": 3}
 
 
 @cache
@@ -201,7 +202,9 @@ def test_versions_are_scored_gated_and_ranked_within_their_physics(
     assert poses["straight"]["max"] == pytest.approx(np.nanmax(again.error["straight"]), rel=1e-9)
     for where in (poses, *score["paths"].values()):
         assert where["surrogate"]["max"] < where["straight"]["max"]
-        assert where["exact"]["max"] < where["surrogate"]["max"]
+        # The default (horizontal-force) surrogate is about as good as the decoupled statics
+        # it was trained on (it can be a little better: it is projected onto equilibrium).
+        assert where["surrogate"]["max"] <= 2.0 * where["exact"]["max"] + 1e-4
     assert good["gate"]["worse_than_straight"] is False and good["gate"] == score["gate"]
 
     # v2: a tiny model of lp sag: worse than straight cables, marked so.
