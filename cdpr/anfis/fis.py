@@ -96,6 +96,7 @@ def to_fis_texts(
                 f"% The output is ln(H / 1 N), H the horizontal force of cable {o + 1} (N); its",
                 "% sag follows from H through the catenary after H is projected onto the",
                 "% equilibrium of the data's statics (cdpr.anfis.targets.HorizontalForce).",
+                f"% statics: {model.target_.statics}",
             ]
         )
         lines += [
@@ -166,6 +167,16 @@ LN_H_OUTPUT = re.compile(r"^ln_H_[1-9][0-9]*$")
 def output_names(texts: Sequence[str]) -> list[str]:
     """The name of each text's output (``[Output1] Name``; empty if it has none)."""
     return [_keys(_sections(text).get("Output1", [])).get("Name", "") for text in texts]
+
+
+_STATICS_LINE = re.compile(r"^%\s*statics:\s*(decoupled|coupled)\s*$", re.MULTILINE)
+
+
+def stated_statics(texts: Sequence[str]) -> str | None:
+    """The statics a horizontal-force model's files say their data had (the ``% statics:``
+    comment its export writes), if every file says the same; else None."""
+    found = {match.group(1) for text in texts for match in _STATICS_LINE.finditer(text)}
+    return found.pop() if len(found) == 1 else None
 
 
 def is_horizontal_force(texts: Sequence[str]) -> bool:

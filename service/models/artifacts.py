@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 
 from cdpr import plots
 from cdpr.anfis import ANFIS
-from cdpr.anfis.fis import from_fis_texts, is_horizontal_force, to_fis_texts
+from cdpr.anfis.fis import from_fis_texts, is_horizontal_force, stated_statics, to_fis_texts
 from cdpr.anfis.fis_checks import FisError
 from cdpr.robot import Robot
 from cdpr.surrogate import horizontal_force_target
@@ -293,13 +293,15 @@ def import_version(
         read = read_model(files)
         if is_horizontal_force([text for _, text in files]):
             # ln H outputs (a horizontal-force model's export): the target again, for this
-            # robot and the named dataset's statics (coupled, the exact one, without).
+            # robot and the statics of the named dataset, else the one the files state (their
+            # export writes it), else coupled (the exact one).
             known: dict[str, Any] = {}
             if dataset_id is not None:
                 service.ready_dataset(session, principal, dataset_id, robot)
                 known = service.dataset_physics(session, dataset_id) or {}
+            statics = known.get("statics") or stated_statics([text for _, text in files])
             read.target_ = horizontal_force_target(
-                Robot.from_dict(robot.config), str(known.get("statics") or "coupled")
+                Robot.from_dict(robot.config), str(statics or "coupled")
             )
         document, model = stored_model(read, robot)
         metrics: dict[str, Any] = {}

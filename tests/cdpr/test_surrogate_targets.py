@@ -13,6 +13,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from cdpr import presets
 from cdpr.anfis import ANFIS, read_fis
+from cdpr.anfis.fis import stated_statics
 from cdpr.anfis.targets import HorizontalForce
 from cdpr.forward import forward_kinematics
 from cdpr.statics import inverse_kinematics
@@ -94,6 +95,12 @@ def test_a_fitted_model_round_trips_with_its_target_and_exports_its_rule_base(tm
     # The .fis files hold the rule base: its outputs are ln H, named so.
     texts = model.to_fis("sag")
     assert "Name='ln_H_1'" in texts[0]
+    # ... and say the statics of their data, which an import gives the target back with.
+    assert stated_statics(texts) == model.target_.statics == "decoupled"
+    assert (
+        stated_statics([texts[0], texts[1].replace("statics: decoupled", "statics: coupled")])
+        is None
+    )
     paths = []
     for i, text in enumerate(texts):
         path = tmp_path / f"sag_{i}.fis"

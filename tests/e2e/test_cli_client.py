@@ -60,7 +60,8 @@ def test_dataset_train_and_jobs_from_the_command_line(make_stack: Callable[..., 
     )
     assert trained.returncode == 0, trained.stderr
     assert trained.stdout.strip() == "cli-sag/1"
-    assert "train RMSE" in trained.stderr and " mm" in trained.stderr
+    # The default model learns ln H per cable: its training RMSE is in ln H, said so.
+    assert "train RMSE" in trained.stderr and "(ln H)" in trained.stderr
     version = stack.call("GET", "/api/v1/models/cli-sag/versions/1").json()
     assert version["physics"]["tension_method"] == "min_norm"
     listed = cli(stack, "jobs", "--kind", "training")

@@ -276,7 +276,8 @@ def test_dashboard_end_to_end(make_stack: Callable[..., Stack], page: Page) -> N
     assert zipfile.is_zipfile(download_info.value.path())
     with zipfile.ZipFile(download_info.value.path()) as archive:
         first = archive.read(sorted(archive.namelist())[0]).decode()
-    assert "Name='x'" in first and "Name='sag_1'" in first
+    # The default model learns ln H per cable (docs/api.md, "What a surrogate predicts").
+    assert "Name='x'" in first and "Name='ln_H_1'" in first
     assert_text(page.locator("#status"), "Downloaded")
     for kind in ("training_curves", "error_histogram", "response_surface", "compared_curves"):
         image_loaded(page, f"img[data-plot={kind}]")
