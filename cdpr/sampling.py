@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.stats import qmc
 
 from cdpr import grid
 from cdpr.geometry import check_choice
@@ -167,6 +166,8 @@ def _draw(
     if sampling == "uniform":
         rng = np.random.default_rng(seed)
         return lambda count: rng.uniform(low, high, size=(count, 3))
+    from scipy.stats import qmc  # scipy.stats: imported by the first Sobol draw only
+
     sobol = qmc.Sobol(d=3, scramble=True, seed=seed)
     # Sobol points keep their balance in blocks of a power of two.
     return lambda count: qmc.scale(sobol.random(1 << math.ceil(math.log2(count))), low, high)

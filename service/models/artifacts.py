@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
-from cdpr import plots
 from cdpr.anfis import ANFIS
 from cdpr.anfis.fis import from_fis_texts, to_fis_texts
 from cdpr.anfis.fis_checks import FisError
@@ -350,6 +349,8 @@ def plot(
 ) -> bytes:
     """PNG of one figure of a version; ``cable`` is 1-based (None: every cable, or the first
     for a response surface)."""
+    from cdpr import plots  # matplotlib: only for those who ask for a plot
+
     _, row = service.get_version(session, principal, name, number)
     model = rebuild(name, row)
     if cable is not None and cable > model.n_outputs_:
@@ -421,6 +422,8 @@ def compared_curves(
 ) -> bytes:
     """PNG of several versions' training curves overlaid (mean over cables); versions without
     a training history (imports) are left out, and 409 if none has one."""
+    from cdpr import plots
+
     curves: dict[str, tuple[Any, Any]] = {}
     for number in dict.fromkeys(numbers):
         _, row = service.get_version(session, principal, name, number)

@@ -5,10 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import matplotlib
 import numpy as np
 
-from cdpr import plots
 from cdpr.robot import Robot
 from cdpr.surrogate import SagModel
 from cdpr.trajectory import (
@@ -32,16 +30,13 @@ from service.trajectories.schemas import (
     WaypointsPath,
 )
 
-# Agg draws a line in one call that holds the GIL (a 6,000-node line: up to 180 ms, which the
-# event loop waits for even with the plot in another thread); drawn in chunks of this many
-# points, the GIL is released between them (max hold 48 ms measured, same render time).
-matplotlib.rcParams["agg.path.chunksize"] = 1000
-
+# The plot names and the `cdpr.plots` function drawing each (matplotlib is imported by the
+# first plot asked for, not by the service's start-up).
 PLOTS = {
-    "sag": plots.trajectory_sag,
-    "lengths": plots.trajectory_lengths,
-    "tensions": plots.trajectory_tensions,
-    "position_error": plots.position_error_along_path,
+    "sag": "trajectory_sag",
+    "lengths": "trajectory_lengths",
+    "tensions": "trajectory_tensions",
+    "position_error": "position_error_along_path",
 }
 
 
@@ -222,6 +217,14 @@ def _contiguous(values: np.ndarray | None) -> np.ndarray | None:
 
 def png(result: TrajectoryEvaluation, plot: str, robot: Robot | None = None) -> bytes:
     """The plot as PNG; the tensions plot draws ``robot``'s tension limits."""
+    import matplotlib
+
+    from cdpr import plots
+
+    # Agg draws a line in one call that holds the GIL (a 6,000-node line: up to 180 ms, which the
+    # event loop waits for even with the plot in another thread); drawn in chunks of this many
+    # points, the GIL is released between them (max hold 48 ms measured, same render time).
+    matplotlib.rcParams["agg.path.chunksize"] = 1000
     if plot == "tensions":
         return plots.to_png(plots.trajectory_tensions(result, robot))
     if plot == "position_error" and result.positioning is None:
@@ -229,4 +232,4 @@ def png(result: TrajectoryEvaluation, plot: str, robot: Robot | None = None) -> 
             ("query", "plot"),
             "`plot=position_error` needs the models in the body's `position_error`",
         )
-    return plots.to_png(PLOTS[plot](result))
+    return plots.to_png(getattr(plots, PLOTS[plot])(result))
