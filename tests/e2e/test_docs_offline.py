@@ -5,7 +5,7 @@ the service (Playwright routes abort every other request)."""
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 import pytest
@@ -21,7 +21,18 @@ if TYPE_CHECKING:
 # never leaves the browser) and ReDoc drops the image on the error: the one message expected.
 REDOC_LOGO = "https://cdn.redoc.ly/redoc/logo-mini.svg"
 
-pytestmark = [pytest.mark.e2e, pytest.mark.parametrize("stack_env", ["sqlite"], indirect=True)]
+pytestmark = pytest.mark.e2e
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
+    """One API (embedded SQLite, no worker) for the file: its tests only read."""
+    served = Stack(tmp_path_factory.mktemp("docs-stack"))
+    try:
+        served.start_api()
+        yield served
+    finally:
+        served.stop()
 
 
 @pytest.mark.parametrize(
@@ -32,12 +43,11 @@ pytestmark = [pytest.mark.e2e, pytest.mark.parametrize("stack_env", ["sqlite"], 
     ],
 )
 def test_the_api_docs_render_offline(
-    make_stack: Callable[..., Stack],
+    stack: Stack,
     browser: Browser,  # noqa: F811
     path: str,
     rendered: str,
 ) -> None:
-    stack = make_stack(workers=0)
     context = browser.new_context(viewport={"width": 1300, "height": 900})
     context.set_default_timeout(TIMEOUT_MS)
     outside: list[str] = []
@@ -75,8 +85,7 @@ def test_the_api_docs_render_offline(
     assert problems == [], problems
 
 
-def test_the_docs_assets_are_an_allow_list(make_stack: Callable[..., Stack]) -> None:
-    stack = make_stack(workers=0)
+def test_the_docs_assets_are_an_allow_list(stack: Stack) -> None:
     for name in (
         "swagger-ui-bundle.js",
         "swagger-ui.css",

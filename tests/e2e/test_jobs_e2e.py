@@ -139,7 +139,8 @@ def test_a_worker_killed_mid_training_is_replaced_and_one_version_appears(
     stack = make_stack(workers=1)
     robot_id = _paper(stack)
     dataset_id = _dataset(stack, robot_id, n_train=3000, n_check=300)
-    job_id = _train(stack, "killed", robot_id, dataset_id, epochs=400)
+    # 200 epochs: most of the training is left when epoch 3 is seen; all is done again after.
+    job_id = _train(stack, "killed", robot_id, dataset_id, epochs=200)
     stack.wait_job(job_id, ["running"], predicate=_epoch_at_least(3))
     stack.kill(stack.workers[0])  # SIGKILL: no goodbye, the job row says `running`
     assert stack.job(job_id)["status"] == "running"
@@ -194,13 +195,15 @@ def test_the_api_killed_mid_upload_stores_nothing(make_stack: Callable[..., Stac
 
 
 def test_a_trajectory_batch_survives_a_worker_restart(make_stack: Callable[..., Stack]) -> None:
+    nodes = 2500
     stack = make_stack(workers=1)
     robot_id = _paper(stack)
-    # Coupled statics (~30k nodes/s) so that the batch runs long enough to be interrupted.
+    # Coupled statics (~30k nodes/s) so that the batch runs long enough to be interrupted: 29
+    # paths are left when the first is seen done.
     paths = [
         {
             "name": f"ellipse-{k}",
-            "path": {"type": "ellipse", "nodes": 5000, "radii": [2.8 - 0.02 * k, 1.5]},
+            "path": {"type": "ellipse", "nodes": nodes, "radii": [2.8 - 0.02 * k, 1.5]},
         }
         for k in range(30)
     ]
@@ -220,7 +223,7 @@ def test_a_trajectory_batch_survives_a_worker_restart(make_stack: Callable[..., 
     job = stack.wait_job(job_id, ["succeeded"], timeout=180)
     assert job["attempts"] == 2 and job["result"]["paths"] == 30
     csv_text = stack.call("GET", f"/api/v1/jobs/{job_id}/artifacts/results.csv").text
-    assert csv_text.count("\n") == 1 + 30 * 5000
+    assert csv_text.count("\n") == 1 + 30 * nodes
 
 
 def test_jobs_queued_while_no_worker_runs_are_done_after_restarts(
