@@ -87,16 +87,17 @@ def to_fis_texts(
                 f"a `.fis` variable name is a letter then letters, digits or `_`, got {label!r}"
             )
     texts = []
+    target = getattr(model, "target_", None)
     for o in range(model.n_outputs_):
         system = f"{name}_out{o + 1}" if model.n_outputs_ > 1 else name
         lines = (
             []
-            if getattr(model, "target_", None) is None
+            if target is None
             else [
                 f"% The output is ln(H / 1 N), H the horizontal force of cable {o + 1} (N); its",
                 "% sag follows from H through the catenary after H is projected onto the",
                 "% equilibrium of the data's statics (cdpr.anfis.targets.HorizontalForce).",
-                f"% statics: {model.target_.statics}",
+                f"% statics: {target.statics}",
             ]
         )
         lines += [
