@@ -89,6 +89,11 @@ def test_a_worker_sharing_only_the_urls_runs_every_job_kind(stack: Stack, tmp_pa
     job = stack.wait_job(training["job_id"], ["succeeded"])
     done["training"] = job["kind"]
     assert job["result"]["version"] == 1
+    # The version is scored at the effector by a job of its own, after the training.
+    scoring = stack.wait_job(training["scoring_job_id"], ["succeeded"])
+    done["scoring"] = scoring["kind"]
+    version = stack.call("GET", "/api/v1/models/remote/versions/1").json()
+    assert version["metrics"]["position_error"]["status"] == "scored"
 
     paths = [
         {
@@ -121,7 +126,7 @@ def test_a_worker_sharing_only_the_urls_runs_every_job_kind(stack: Stack, tmp_pa
     assert job["result"]["surrogate"]["name"] == "remote"
 
     assert set(done) == set(HANDLERS), "every job kind ran on the remote worker"
-    assert list(worker_data.iterdir()) == [] and list(worker_cwd.iterdir()) == [], (
-        list(worker_data.iterdir()),
-        list(worker_cwd.iterdir()),
-    )
+    # Nothing stays on the worker's host: its data directory holds at most the empty scratch
+    # directory of batch files (`tmp`, emptied when each batch is stored).
+    left = [path for path in worker_data.rglob("*") if path != worker_data / "tmp"]
+    assert left == [] and list(worker_cwd.iterdir()) == [], (left, list(worker_cwd.iterdir()))
