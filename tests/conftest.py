@@ -23,3 +23,13 @@ def _no_storage_fault_left_behind() -> Iterator[None]:
     storage = sys.modules.get("service.kit.storage")
     if storage is not None:
         storage.faults.clear()
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _compiled_kernels_ready() -> None:
+    """Compile the numba kernels (or load them from their cache) once, before any test: as
+    `cdpr-sag serve` and the worker do at start-up, so that no test's first solve pays the
+    compile (tens of seconds on a cold cache) inside a deadline it checks."""
+    from cdpr import compiled
+
+    compiled.warm()

@@ -20,12 +20,14 @@ from __future__ import annotations
 import copy
 import functools
 import json
+import threading
 import time
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 
-from cdpr import grid
+from cdpr import cancel, grid
 from cdpr.positioning import positioning_error
 from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
@@ -189,3 +191,63 @@ def compute_report(robot: Robot, *, poses: int = SAMPLE_POSES) -> dict[str, Any]
         "reason": reason,
         "seconds": round(time.perf_counter() - started, 4),
     }
+
+
+T = TypeVar("T")
+
+# Registration computes the checks and the report in the request: each runs in a thread of its
+# own under this deadline (cdpr.cancel: the core's checkpoints and HiGHS's time limits), and
+# the request goes on without it if it has not finished by then (a solver call that never
+# returns leaves its thread behind, at most MAX_ABANDONED of them: then none is started).
+BOUNDED_SECONDS = 10.0
+MAX_ABANDONED = 2
+_abandoned = 0
+_abandoned_lock = threading.Lock()
+
+
+class _Deadline:
+    def __init__(self, seconds: float) -> None:
+        self.deadline = time.monotonic() + seconds
+
+    def __call__(self) -> str | None:
+        return "deadline" if time.monotonic() >= self.deadline else None
+
+
+def bounded(work: Callable[[], T], *, seconds: float = BOUNDED_SECONDS) -> tuple[bool, T | None]:
+    """``(True, work())`` if it ends within about ``seconds``; ``(False, None)`` if it does
+    not (or hit its deadline, or too many earlier ones never ended). An exception of ``work``
+    is raised here."""
+    global _abandoned
+    with _abandoned_lock:
+        if _abandoned >= MAX_ABANDONED:
+            return False, None
+    outcome: dict[str, Any] = {}
+    done = threading.Event()
+
+    def run() -> None:
+        global _abandoned
+        try:
+            outcome["value"] = cancel.call_cancellable(_Deadline(seconds), work)
+        except cancel.Cancelled:
+            pass
+        except BaseException as error:  # raised in the caller's thread
+            outcome["error"] = error
+        finally:
+            with _abandoned_lock:
+                if outcome.get("abandoned"):
+                    _abandoned -= 1
+                done.set()
+
+    thread = threading.Thread(target=run, name="robot-registration-check", daemon=True)
+    thread.start()
+    if not done.wait(seconds + 0.5):
+        with _abandoned_lock:
+            if not done.is_set():
+                outcome["abandoned"] = True
+                _abandoned += 1
+                return False, None
+    if "error" in outcome:
+        raise outcome["error"]
+    if "value" not in outcome:
+        return False, None
+    return True, outcome["value"]

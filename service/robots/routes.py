@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session
 
 from service.db.deps import SessionDep, WriteSessionDep
 from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
+from service.kit.deps import SettingsDep
 from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
 from service.kit.security import Principal
@@ -40,7 +41,7 @@ router = APIRouter(prefix="/api/v1/robots", tags=["robots"], route_class=Authent
     responses=problem_responses(400, 401, 403, 413, 422),
 )
 def create_robot(
-    body: RobotCreate, principal: WritePrincipal, session: WriteSessionDep
+    body: RobotCreate, principal: WritePrincipal, session: WriteSessionDep, settings: SettingsDep
 ) -> FastJSONResponse:
     """Store a configuration; an existing `name` gets its next revision. Its `physics_report`
     (what straight cables and the decoupled statics cost at the effector) decides its default
@@ -49,8 +50,9 @@ def create_robot(
     frame, a load beyond the cables) and list what is merely unusual in `warnings`
     (docs/physics.md, Plausibility checks)."""
     robot = service.build_robot(body)
-    warnings = service.check_physics(robot)
-    row = service.create_revision(session, principal, robot, statics=body.statics)
+    seconds = service.registration_seconds(settings.request_deadline_seconds)
+    warnings = service.check_physics(robot, seconds=seconds)
+    row = service.create_revision(session, principal, robot, statics=body.statics, seconds=seconds)
     return FastJSONResponse(service.to_public(row, warnings), status_code=201)
 
 
@@ -64,14 +66,16 @@ def create_from_preset(
     preset: Annotated[str, Path(max_length=64, description="`paper` or `paper-elastic`")],
     principal: WritePrincipal,
     session: WriteSessionDep,
+    settings: SettingsDep,
     name: Annotated[
         RobotName | None, Query(description="Store under this name (default: the preset's)")
     ] = None,
 ) -> FastJSONResponse:
     """Store a named preset (e.g. the seed paper's robot) as a revision for the caller's team."""
     robot = service.preset_robot(preset, name)
-    warnings = service.check_physics(robot)
-    row = service.create_revision(session, principal, robot)
+    seconds = service.registration_seconds(settings.request_deadline_seconds)
+    warnings = service.check_physics(robot, seconds=seconds)
+    row = service.create_revision(session, principal, robot, seconds=seconds)
     return FastJSONResponse(service.to_public(row, warnings), status_code=201)
 
 
@@ -141,6 +145,7 @@ def replace_robot(
     body: RobotReplace,
     principal: WritePrincipal,
     session: WriteSessionDep,
+    settings: SettingsDep,
 ) -> FastJSONResponse:
     """The whole configuration of the robot `robot_id` names (a name, an id or
     `name@revision`: that revision's name; 404 if none, POST registers new robots): its next
@@ -152,7 +157,12 @@ def replace_robot(
             ("body", "name"), f"`name` {body.name!r} differs from the path's {name!r}"
         )
     row, created, warnings = service.update(
-        session, principal, name, body.model_dump(), replace=True
+        session,
+        principal,
+        name,
+        body.model_dump(),
+        replace=True,
+        seconds=service.registration_seconds(settings.request_deadline_seconds),
     )
     return FastJSONResponse(service.to_public(row, warnings), status_code=201 if created else 200)
 
@@ -167,6 +177,7 @@ def patch_robot(
     robot_id: RobotRef,
     principal: WritePrincipal,
     session: WriteSessionDep,
+    settings: SettingsDep,
     body: Annotated[
         dict[str, Any],
         Body(description=PATCH_DESCRIPTION, examples=[{"end_effector_mass": 120}]),
@@ -177,5 +188,12 @@ def patch_robot(
     name = _name_of(session, principal, robot_id)
     if "name" in body and body["name"] != name:
         raise service.InvalidInput.at(("body", "name"), "a patch cannot rename a robot")
-    row, created, warnings = service.update(session, principal, name, body, replace=False)
+    row, created, warnings = service.update(
+        session,
+        principal,
+        name,
+        body,
+        replace=False,
+        seconds=service.registration_seconds(settings.request_deadline_seconds),
+    )
     return FastJSONResponse(service.to_public(row, warnings), status_code=201 if created else 200)

@@ -24,7 +24,7 @@ from service.kit.errors import (
 from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.robots import repository
-from service.robots.report import physics_report
+from service.robots.report import BOUNDED_SECONDS, bounded, physics_report
 from service.robots.schemas import RobotCreate
 
 _UUID = re.compile(r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$")
@@ -39,16 +39,33 @@ def build_robot(payload: RobotCreate) -> Robot:
         raise invalid_from_value_error(error) from None
 
 
-def check_physics(robot: Robot) -> list[dict[str, Any]]:
+def registration_seconds(deadline: float) -> float:
+    """How long each of a registration's two computations (the checks, the report) may take
+    within a request of this deadline (s)."""
+    return min(BOUNDED_SECONDS, deadline / 2)
+
+
+def check_physics(robot: Robot, *, seconds: float = BOUNDED_SECONDS) -> list[dict[str, Any]]:
     """The core's plausibility checks (``cdpr.checks``): a 422 naming every field that cannot
     be; else the warnings of the answer, each ``{field, code, message}``."""
-    findings = check_robot(robot)
+    finished, found = bounded(lambda: check_robot(robot), seconds=seconds)
+    findings = found if finished and found is not None else []
     errors = [f for f in findings if f.severity == "error"]
     if errors:
         entries = [problem_entry(("body", *f.field), f.message, error_type=f.code) for f in errors]
         shown = "; ".join(f"`{entry['field']}`: {entry['message']}" for entry in entries[:3])
         raise InvalidInput(shown, errors=entries)
-    return [_warning(f) for f in findings if f.severity == "warning"]
+    warnings = [_warning(f) for f in findings if f.severity == "warning"]
+    if not finished:
+        warnings.append(
+            {
+                "field": "",
+                "code": "checks_unfinished",
+                "message": f"the plausibility checks did not finish within {seconds:g} s "
+                "(a solver did not return); the robot is stored unchecked",
+            }
+        )
+    return warnings
 
 
 def _warning(finding: Finding) -> dict[str, Any]:
@@ -65,7 +82,12 @@ def preset_robot(preset: str, name: str | None) -> Robot:
 
 
 def create_revision(
-    session: Session, principal: Principal, robot: Robot, *, statics: str | None = None
+    session: Session,
+    principal: Principal,
+    robot: Robot,
+    *,
+    statics: str | None = None,
+    seconds: float = BOUNDED_SECONDS,
 ) -> RobotRevision:
     """Store ``robot`` as the next revision of its name in the caller's team, with its physics
     report (service.robots.report) and its default statics: ``statics`` if the client set it,
@@ -73,7 +95,8 @@ def create_revision(
     config = robot.to_dict()
     report: dict[str, Any] | None
     try:
-        report = physics_report(robot)
+        # None if it does not finish in time: the default statics is then the exact one.
+        report = bounded(lambda: physics_report(robot), seconds=seconds)[1]
     except (ValueError, ArithmeticError, np.linalg.LinAlgError):
         report = None  # the core reports poses it cannot solve per pose; this is a safeguard
     recommended = "coupled" if report is None else report["recommended_statics"]
@@ -194,7 +217,13 @@ def archive(session: Session, principal: Principal, reference: str) -> RobotRevi
 
 
 def update(
-    session: Session, principal: Principal, name: str, changes: dict[str, Any], *, replace: bool
+    session: Session,
+    principal: Principal,
+    name: str,
+    changes: dict[str, Any],
+    *,
+    replace: bool,
+    seconds: float = BOUNDED_SECONDS,
 ) -> tuple[RobotRevision, bool, list[dict[str, Any]]]:
     """PUT (``replace``: ``changes`` is the whole configuration) or PATCH (merged into the
     latest revision's) of the existing robot ``name`` (404 if none): a new revision unless the
@@ -210,7 +239,7 @@ def update(
         robot = Robot.from_dict(payload.model_dump())
     except ValueError as error:
         raise invalid_from_value_error(error) from None
-    warnings = check_physics(robot)
+    warnings = check_physics(robot, seconds=seconds)
     statics = payload.statics
     unchanged = (
         latest.archived_at is None
@@ -219,7 +248,8 @@ def update(
     )
     if unchanged:
         return latest, False, warnings
-    return create_revision(session, principal, robot, statics=statics), True, warnings
+    row = create_revision(session, principal, robot, statics=statics, seconds=seconds)
+    return row, True, warnings
 
 
 def _merged(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:

@@ -315,7 +315,12 @@ def test_kill_9_takes_the_worker_and_sigterm_ends_serve_with_a_stuck_thread(
         process = _serve_stuck(stack)
         workers = _children(process.pid)
         assert len(workers) == 1 and workers[0] != first[0], workers
-        robot = stack.call("POST", "/api/v1/robots", 201, json=many_cables(8)).json()["id"]
+        # Registration's checks and report are solves too: bounded, the robot stored unchecked.
+        start = time.monotonic()
+        registered = stack.call("POST", "/api/v1/robots", 201, json=many_cables(8)).json()
+        assert time.monotonic() - start < DEADLINE + 1.0
+        assert registered["physics_report"] is None and registered["statics"] == "coupled"
+        robot = registered["id"]
         start = time.monotonic()
         stuck = stack.client.post(
             f"/api/v1/robots/{robot}/ik", json={"poses": slow_poses(50), "cable_model": "straight"}
@@ -340,7 +345,8 @@ def test_kill_9_takes_the_worker_and_sigterm_ends_serve_with_a_stuck_thread(
             f"(code {process.returncode})"
         )
         assert stopped < 10.0, stack.log_text()
-        assert "did not stop with the server" in stack.log_text()
+        # The whole log (log_text shows its tail, which the stuck threads' stacks fill).
+        assert "did not stop with the server" in (stack.data_dir / "api.log").read_text()
         assert _wait_gone(workers[0], 10), "the worker outlived serve"
     finally:
         if process.poll() is None:

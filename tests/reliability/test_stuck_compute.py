@@ -250,3 +250,41 @@ def test_a_stop_answers_a_stuck_computation_within_the_grace() -> None:
         release.set()
     assert took < 0.2 + STUCK_GRACE_SECONDS + 0.3, took
     assert pool.admitted == 0
+
+
+def test_registration_is_bounded_when_its_checks_or_report_never_return(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A robot's checks and physics report are solves in the request: one that never returns
+    is left behind after its bound, the robot stored unchecked (a warning says so) and without
+    a report (the exact coupled statics its default)."""
+    from cdpr import presets
+    from service.robots import report, service
+
+    release = threading.Event()
+
+    def never(*_args: Any, **_kwargs: Any) -> Any:
+        release.wait(30)
+        raise AssertionError("released")
+
+    monkeypatch.setattr(service, "check_robot", never)
+    try:
+        start = time.monotonic()
+        warnings = service.check_physics(presets.paper(), seconds=0.2)
+        assert time.monotonic() - start < 1.5
+        assert [w["code"] for w in warnings] == ["checks_unfinished"]
+        monkeypatch.setattr(report, "MAX_ABANDONED", 1)
+        # One thread is left behind now: the next bounded call starts none and says so at once.
+        start = time.monotonic()
+        assert report.bounded(lambda: 1, seconds=5) == (False, None)
+        assert time.monotonic() - start < 0.1
+    finally:
+        release.set()
+    for _ in range(100):  # the thread ends once released, and the count goes back
+        if report.bounded(lambda: 1, seconds=1) == (True, 1):
+            break
+        time.sleep(0.02)
+    else:
+        raise AssertionError("the abandoned thread was never counted off")
+    with pytest.raises(ZeroDivisionError):
+        report.bounded(lambda: 1 / 0, seconds=1)
