@@ -151,10 +151,10 @@ def fk(
             reason = (columns.get("reason") or [None] * len(sets))[index]
             typer.echo(f"set {index}: {status}" + (f" ({reason})" if reason else ""))
             continue
-        limits = "within" if columns["within_limits"][index] else "OUTSIDE"
+        within = "within" if columns["within_limits"][index] else "OUTSIDE"
         typer.echo(
             f"set {index}: ok, P = ({pose[0]:.4f}, {pose[1]:.4f}, {pose[2]:.4f}) m, "
-            f"residual {columns['residual_force'][index]:.3g} N, tensions {limits} "
+            f"residual {columns['residual_force'][index]:.3g} N, tensions {within} "
             "the limits"
         )
         if not columns["within_limits"][index]:
@@ -200,7 +200,13 @@ def _solve_here(
     except (ValueError, KeyError) as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from None
+    from cdpr.reasons import fk_reasons
+
     columns: dict[str, Any] = result.to_columns(
         ("status", "poses", "residual_force", "within_limits", *PER_CABLE)
     )
+    # The reason of every set not solved and the batch's hints (lengths in mm?), as the
+    # service's `fk` answers them.
+    reason, hints = fk_reasons(model, result)
+    columns["reason"], columns["hints"] = reason.tolist(), hints
     return columns, model.name, model.n_cables, [float(v) for v in model.tension_limits]

@@ -55,3 +55,16 @@ def test_fk_csv_in_and_out_and_bad_input(tmp_path: Path) -> None:
     assert wrong.exit_code == 2 and "4 cables" in wrong.output
     bad = runner.invoke(app, ["fk", "6,six,6,6"])
     assert bad.exit_code == 2 and "set 0" in bad.output
+
+
+def test_fk_of_lengths_in_mm_and_too_short_says_why_and_never_a_traceback() -> None:
+    # Lengths typed in mm: the effector settles far below the floor with tensions beyond the
+    # limits; the table ends with the hints and the limits' note, not a formatting error.
+    mm = runner.invoke(app, ["fk", "6000,6000,6000,6000", "--robot", "paper"])
+    assert mm.exit_code == 0, mm.output
+    assert "are they in mm?" in mm.output and "below the floor" in mm.output
+    assert "tensions OUTSIDE the limits (80 to 3000 N)" in mm.output
+    short = runner.invoke(app, ["fk", "5.5,5.5,5.5,5.5", "--robot", "paper"])
+    assert short.exit_code == 0, short.output
+    assert "set 0: unreachable (lengths_cannot_reach)" in short.output
+    assert "cannot reach" in short.output
