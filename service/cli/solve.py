@@ -180,6 +180,7 @@ def solve_here(
     """The ``ik`` route's JSON columns, computed in this process."""
     import numpy as np
 
+    from cdpr.reasons import ik_reasons, unit_hints
     from cdpr.statics import IK_COLUMNS, inverse_kinematics
     from cdpr.surrogate import predict_sag
     from service.kinematics.service import within_limits
@@ -215,8 +216,13 @@ def solve_here(
     except (ValueError, KeyError) as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from None
+    # As the service answers: a cable below the floor makes its pose infeasible, every pose
+    # not ok says why, the batch gets its hints (poses in mm?).
+    result, reason = ik_reasons(robot, result)
     out: dict[str, Any] = {"robot_id": robot.name, "n_poses": len(poses), **chosen}
     out.update(result.to_columns(("status", *IK_COLUMNS), as_lists=False))
+    out["reason"] = reason.tolist()
+    out["hints"] = unit_hints(robot, result.poses, reason)
     flags = within_limits(result, robot)
     out["tensions_within_limits"] = [None if np.isnan(v) else bool(v) for v in flags]
     if surrogate is not None and model is not None:

@@ -94,3 +94,14 @@ def test_a_surrogate_file_predicts_the_sag(tmp_path: Path) -> None:
     assert "predicted sag [mm]" in table.stdout
     missing = runner.invoke(app, ["ik", "0,0,1", "--surrogate", "paper-sag@production"])
     assert missing.exit_code == 2 and "needs --url" in missing.output
+
+
+def test_ik_here_says_why_a_pose_is_not_solved_and_hints_at_mm() -> None:
+    from typer.testing import CliRunner
+
+    from service.cli import app
+
+    done = CliRunner().invoke(app, ["ik", "0,0,8000", "1000,500,2000", "--robot", "paper"])
+    assert done.exit_code == 0, done.output
+    assert "pose 0 (0, 0, 8000) m: infeasible (outside_frame)" in done.output
+    assert "are they in mm?" in done.output
