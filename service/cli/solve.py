@@ -21,6 +21,7 @@ from typing import Annotated, Any
 import typer
 
 from service.cli.client import TokenOption, service_client
+from service.cli.options import CableModelOption, StaticsOption, TensionMethodOption
 
 PosesArgument = Annotated[
     list[str] | None,
@@ -376,18 +377,9 @@ def ik(
     ] = None,
     robot: Annotated[str | None, typer.Option(help=ROBOT_HELP, show_default=False)] = None,
     preset: Annotated[str | None, typer.Option(help=PRESET_HELP, hidden=True)] = None,
-    cable_model: Annotated[
-        str | None,
-        typer.Option(help="straight or catenary [default: catenary, or the surrogate's]"),
-    ] = None,
-    tension_method: Annotated[
-        str | None,
-        typer.Option(help="lp, min_norm or closed_form [default: lp, or the surrogate's]"),
-    ] = None,
-    statics: Annotated[
-        str | None,
-        typer.Option(help="decoupled or coupled [default: decoupled, or the surrogate's]"),
-    ] = None,
+    cable_model: CableModelOption = None,
+    tension_method: TensionMethodOption = None,
+    statics: StaticsOption = None,
     surrogate: Annotated[
         str | None,
         typer.Option(

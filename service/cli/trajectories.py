@@ -12,6 +12,7 @@ from typing import Annotated, Any
 import typer
 
 from service.cli.client import RobotOption, ServiceOption, TokenOption, service_client
+from service.cli.options import CableModelOption, StaticsOption, TensionMethodOption
 from service.cli.solve import read_poses_csv, write_table
 
 app = typer.Typer(
@@ -187,18 +188,9 @@ def evaluate(
             "the surrogate, with --surrogate): how far their lengths put the effector",
         ),
     ] = False,
-    cable_model: Annotated[
-        str | None,
-        typer.Option(help="straight or catenary [default: catenary, or the surrogate's]"),
-    ] = None,
-    tension_method: Annotated[
-        str | None,
-        typer.Option(help="lp, min_norm or closed_form [default: lp, or the surrogate's]"),
-    ] = None,
-    statics: Annotated[
-        str | None,
-        typer.Option(help="decoupled or coupled [default: decoupled, or the surrogate's]"),
-    ] = None,
+    cable_model: CableModelOption = None,
+    tension_method: TensionMethodOption = None,
+    statics: StaticsOption = None,
     plot: Annotated[
         str | None,
         typer.Option(
