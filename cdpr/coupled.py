@@ -18,7 +18,7 @@ minimum is found by a bracketed secant search (Illinois) on the slope of the sum
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -240,6 +240,13 @@ def coupled_horizontal_forces(
             break
         Ha = H[a]
         lin = problem.linearise(a, Ha)
+        # A linearisation with a non-finite entry is a numerical failure of that pose, not an
+        # empty workspace: it leaves the linearised steps as not converged (SLSQP may solve it).
+        broken = lin.converged & ~(
+            np.all(np.isfinite(lin.matrix), axis=(1, 2)) & np.all(np.isfinite(lin.rhs), axis=1)
+        )
+        if np.any(broken):
+            lin = replace(lin, converged=lin.converged & ~broken)
         H_new, sub_status = problem.step(Ha, lin)
         solved = sub_status == STATUS_OK
         step = np.where(solved[:, None], H_new - Ha, 0.0)
@@ -269,6 +276,8 @@ def coupled_horizontal_forces(
         # current H (it would have to be slack): the pose is outside the workspace.
         status[a[~solved]] = STATUS_INFEASIBLE
         stuck[a[~solved]] = True
+        status[a[broken]] = STATUS_NOT_CONVERGED
+        stuck[a[broken]] = False
         previous[a] = Ha
         H[a] = H_next
         status[a[small]] = STATUS_OK
@@ -480,7 +489,12 @@ def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[Float
             residual = state.matrix[0] @ H - state.rhs[0]
             if np.max(np.abs(residual)) <= 0.1 * tolerance:
                 break
-            H = H - np.linalg.lstsq(state.matrix[0], residual, rcond=None)[0]
+            if not (np.all(np.isfinite(state.matrix[0])) and np.all(np.isfinite(residual))):
+                break
+            try:
+                H = H - np.linalg.lstsq(state.matrix[0], residual, rcond=None)[0]
+            except np.linalg.LinAlgError:
+                break
         state = lin(H)
         balanced = state.converged[0] and np.max(np.abs(state.matrix[0] @ H - state.rhs[0])) <= (
             tolerance

@@ -73,9 +73,29 @@ def with_statuses(
 
 
 def full_rank_rows(matrix: FloatArray) -> np.ndarray:
-    """(n,) bool: which (k, m) matrices of an (n, k, m) stack have full row rank."""
-    singular_values = np.linalg.svd(matrix, compute_uv=False)
-    return np.asarray(singular_values[:, -1] > SINGULAR_RTOL * singular_values[:, 0])
+    """(n,) bool: which (k, m) matrices of an (n, k, m) stack have full row rank.
+
+    A matrix with a non-finite entry, or whose SVD does not converge, is False: it fails its
+    own pose only, never the whole stack (numpy raises for the stack otherwise).
+    """
+    finite = np.all(np.isfinite(matrix), axis=(1, 2))
+    full_rank = np.zeros(matrix.shape[0], dtype=bool)
+    rows = np.flatnonzero(finite)
+    if rows.size == 0:
+        return full_rank
+    try:
+        singular_values = np.linalg.svd(matrix[rows], compute_uv=False)
+    except np.linalg.LinAlgError:
+        # Finite but too large for LAPACK (an overflow inside the SVD): one matrix at a time.
+        for p in rows:
+            try:
+                values = np.linalg.svd(matrix[p], compute_uv=False)
+            except np.linalg.LinAlgError:
+                continue
+            full_rank[p] = values[-1] > SINGULAR_RTOL * values[0]
+        return full_rank
+    full_rank[rows] = singular_values[:, -1] > SINGULAR_RTOL * singular_values[:, 0]
+    return full_rank
 
 
 def solve_square(problem: BoundedProblem) -> tuple[FloatArray, np.ndarray]:
