@@ -39,10 +39,9 @@ def test_full_rank_rows_fails_only_the_non_finite_matrix() -> None:
     assert full_rank_rows(np.full((2, 3, 4), np.nan)).tolist() == [False, False]
 
 
-@pytest.fixture
-def poisoned_linearisation(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
-    """The coupled linearisation of pose POISONED has a NaN in its equilibrium matrix, as a
-    catenary that overflows would give; the other poses are untouched."""
+def poison_linearisation(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The coupled linearisation of pose POISONED of ROBOT gets a NaN in its equilibrium matrix,
+    as a catenary that overflows would give; the other poses are untouched."""
     original = coupled._Coupled.linearise
     target = np.hypot(*(ROBOT.anchors[0, :2] - POSES[POISONED, :2]))
 
@@ -58,6 +57,11 @@ def poisoned_linearisation(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
         return lin
 
     monkeypatch.setattr(coupled._Coupled, "linearise", linearise)
+
+
+@pytest.fixture
+def poisoned_linearisation(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    poison_linearisation(monkeypatch)
     yield
 
 

@@ -13,6 +13,7 @@ from starlette.testclient import TestClient
 
 from cdpr import presets
 from cdpr.statics import inverse_kinematics
+from tests.cdpr import test_linalg_failures as linalg_failures
 from tests.service.conftest import Team, assert_problem
 
 PER_CABLE = (
@@ -396,3 +397,32 @@ def test_concurrent_small_requests_share_core_calls_and_get_their_own_rows(
     assert_problem(responses[-1], 422, field="poses[0]")
     # the 24 requests (two method groups) took fewer core calls than requests
     assert 2 <= calls < 24
+
+
+def test_coupled_pose_whose_svd_fails_is_a_status_not_a_500(
+    client: TestClient, team: Team, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A NaN reaching the coupled solver's SVD for one pose (issues 23/24): 200, that pose
+    # not_converged with NaN lengths, the others as the core solves them.
+    robot = linalg_failures.ROBOT
+    body = {
+        "name": "twelve",
+        "anchors": robot.anchors.tolist(),
+        "cable": {"linear_density": robot.cable.linear_density},
+        "tension_limits": robot.tension_limits.tolist(),
+        "end_effector_mass": robot.end_effector_mass,
+    }
+    created = client.post("/api/v1/robots", json=body, headers=team.headers("write"))
+    assert created.status_code == 201, created.text
+    linalg_failures.poison_linearisation(monkeypatch)
+    response = client.post(
+        f"/api/v1/robots/{created.json()['id']}/ik",
+        json={"poses": linalg_failures.POSES.tolist(), "statics": "coupled"},
+        headers=team.headers("read"),
+    )
+    assert response.status_code == 200, response.text
+    answer = response.json()
+    expected = ["ok"] * len(linalg_failures.POSES)
+    expected[linalg_failures.POISONED] = "not_converged"
+    assert answer["status"] == expected
+    assert all(x is None for x in answer["cable_length"][linalg_failures.POISONED])
