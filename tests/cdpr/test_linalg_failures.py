@@ -45,9 +45,7 @@ def poison_linearisation(monkeypatch: pytest.MonkeyPatch) -> None:
     original = coupled._Coupled.linearise
     target = np.hypot(*(ROBOT.anchors[0, :2] - POSES[POISONED, :2]))
 
-    def linearise(
-        self: coupled._Coupled, idx: np.ndarray, H: np.ndarray
-    ) -> coupled._Linearisation:
+    def linearise(self: coupled._Coupled, idx: np.ndarray, H: np.ndarray) -> coupled._Linearisation:
         lin = original(self, idx, H)
         hit = np.isclose(self.d[idx, 0], target, rtol=0.0, atol=1e-12)
         if np.any(hit):
