@@ -57,6 +57,24 @@ def poison_linearisation(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(coupled._Coupled, "linearise", linearise)
 
 
+def test_full_rank_rows_when_lapack_fails_on_a_finite_matrix(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # LAPACK not converging on finite data fails that matrix only (an SVD that raises for any
+    # stack holding the marked matrix stands in for it).
+    real_svd = np.linalg.svd
+
+    def svd(a: np.ndarray, **kwargs: bool) -> np.ndarray:
+        if np.any(a == 7.0):
+            raise np.linalg.LinAlgError("SVD did not converge")
+        return np.asarray(real_svd(a, **kwargs))
+
+    monkeypatch.setattr(np.linalg, "svd", svd)
+    stack = np.random.default_rng(1).normal(size=(3, 3, 12))
+    stack[2, 1, 1] = 7.0
+    assert full_rank_rows(stack).tolist() == [True, True, False]
+
+
 @pytest.fixture
 def poisoned_linearisation(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
     poison_linearisation(monkeypatch)
