@@ -97,7 +97,7 @@ _UPLOAD_BODY = {
     "/robots/{robot_id}/datasets",
     status_code=202,
     response_model=DatasetSubmitted,
-    responses={**problem_responses(400, 401, 403, 404, 422), **QUOTA_RESPONSES},
+    responses={**problem_responses(400, 401, 403, 404, 409, 422), **QUOTA_RESPONSES},
 )
 def generate_dataset(
     body: DatasetCreate,
@@ -140,7 +140,7 @@ def _check_fraction(value: Any, loc: list[str | int]) -> float:
     response_model=DatasetPublic,
     openapi_extra={"requestBody": _UPLOAD_BODY},
     responses={
-        **problem_responses(400, 401, 403, 404, 413, 422),
+        **problem_responses(400, 401, 403, 404, 409, 413, 422),
         **_problem(415, "Neither a text/csv nor a multipart/form-data body"),
     },
 )

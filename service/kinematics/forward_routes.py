@@ -26,7 +26,7 @@ INLINE_SETS = 32
 @router.post(
     "/{robot_id}/fk",
     response_model=FKResponse,
-    responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503, 504),
+    responses=problem_responses(400, 401, 403, 404, 409, 413, 415, 422, 503, 504),
     summary="Forward kinematics: where the end effector settles for given cable lengths",
     description="For each set of unstrained cable lengths L0 (what the winches paid out), the "
     "end-effector position and the cable forces of the exact static equilibrium with sagging "

@@ -31,7 +31,7 @@ INLINE_POSES = 256
 @router.post(
     "/{robot_id}/ik",
     response_model=IKResponse,
-    responses=problem_responses(400, 401, 403, 404, 413, 415, 422, 503, 504),
+    responses=problem_responses(400, 401, 403, 404, 409, 413, 415, 422, 503, 504),
 )
 async def inverse_kinematics(body: IKRequest, call: IKCallDep, request: Request) -> Response:
     """Cable lengths, sag and tensions for a batch of poses, in one vectorised core call;

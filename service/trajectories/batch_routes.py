@@ -22,7 +22,7 @@ router = APIRouter(prefix="/api/v1/robots", tags=["trajectories"], route_class=A
     "/{robot_id}/trajectories/batches",
     status_code=202,
     response_model=JobSubmitted,
-    responses={**problem_responses(400, 401, 403, 404, 413, 422), **QUOTA_RESPONSES},
+    responses={**problem_responses(400, 401, 403, 404, 409, 413, 422), **QUOTA_RESPONSES},
 )
 async def submit_batch(
     body: batch.TrajectoryBatchRequest,

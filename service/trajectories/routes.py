@@ -29,7 +29,7 @@ MAX_PLOT_NODES = 20_000
 @router.post(
     "/{robot_id}/trajectories/evaluate",
     responses={
-        **problem_responses(400, 401, 403, 404, 413, 422, 503, 504),
+        **problem_responses(400, 401, 403, 404, 409, 413, 422, 503, 504),
         200: {
             "content": {"application/json": {}, "image/png": {}},
             "description": "Per-node columns and a summary, or the plot as PNG",

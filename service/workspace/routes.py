@@ -32,7 +32,7 @@ router = APIRouter(prefix="/api/v1/robots", tags=["robots"])
 @router.get(
     "/{robot_id}/workspace",
     responses={
-        **problem_responses(401, 403, 404, 422, 503, 504),
+        **problem_responses(401, 403, 404, 409, 422, 503, 504),
         200: {
             "content": {"application/json": {}, "image/png": {}},
             "description": "The grid and which points are feasible, or a 3-D "

@@ -80,3 +80,21 @@ def test_put_and_patch_make_a_revision_only_when_something_changes(
     assert_problem(
         client.put("/api/v1/robots/paper-copy", json=renamed, headers=write), 422, field="name"
     )
+
+
+def test_every_route_that_refuses_an_archived_robot_documents_its_409(client: TestClient) -> None:
+    # Found by schemathesis: an archived robot's 409 was undocumented on the routes that take
+    # new work for a robot (an answer a client could not read from the OpenAPI document).
+    paths = client.get("/openapi.json").json()["paths"]
+    new_work = [
+        ("post", "/api/v1/robots/{robot_id}/ik"),
+        ("post", "/api/v1/robots/{robot_id}/fk"),
+        ("get", "/api/v1/robots/{robot_id}/workspace"),
+        ("post", "/api/v1/robots/{robot_id}/trajectories/evaluate"),
+        ("post", "/api/v1/robots/{robot_id}/trajectories/batches"),
+        ("post", "/api/v1/robots/{robot_id}/datasets"),
+        ("post", "/api/v1/robots/{robot_id}/datasets/upload"),
+        ("post", "/api/v1/models"),
+    ]
+    missing = [(m, p) for m, p in new_work if "409" not in paths[p][m]["responses"]]
+    assert missing == []
