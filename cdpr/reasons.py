@@ -21,7 +21,7 @@ from cdpr import catenary
 from cdpr.forward import FKResult
 from cdpr.geometry import ANCHOR_CLEARANCE, cable_geometry
 from cdpr.robot import Robot
-from cdpr.statics import IKResult
+from cdpr.statics import IK_CABLE_COLUMNS, IKResult
 from cdpr.types import FloatArray
 
 __all__ = [
@@ -49,16 +49,6 @@ IK_REASONS = (
 FK_REASONS = ("invalid_lengths", "lengths_cannot_reach", "not_converged", "below_floor")
 # A batch with at least this share of its poses outside the frame gets a hint about units.
 MOSTLY = 0.5
-_IK_FIELDS = (
-    "chord_length",
-    "cable_length",
-    "sag_length",
-    "max_deflection",
-    "horizontal_tension",
-    "vertical_force",
-    "tension_anchor",
-    "tension_effector",
-)
 
 
 def floor_height(robot: Robot) -> float:
@@ -124,7 +114,8 @@ def ik_reasons(
         status = result.status.copy()
         status[dips] = "infeasible"
         cleared = {
-            name: np.where(dips[:, None], np.nan, getattr(result, name)) for name in _IK_FIELDS
+            name: np.where(dips[:, None], np.nan, getattr(result, name))
+            for name in IK_CABLE_COLUMNS
         }
         result = replace(
             result,

@@ -121,8 +121,8 @@ class IKResult(Rows):
 
 
 IK_FIELDS = tuple(f.name for f in fields(IKResult))
-# The numeric columns of a result, per pose: what the HTTP API and the CLI print (with status).
-IK_COLUMNS = (
+# The (n, m) columns of a result, one value per pose and cable, in IKResult's order.
+IK_CABLE_COLUMNS = (
     "chord_length",
     "cable_length",
     "sag_length",
@@ -131,8 +131,9 @@ IK_COLUMNS = (
     "vertical_force",
     "tension_anchor",
     "tension_effector",
-    "residual_force",
 )
+# The numeric columns of a result, per pose: what the HTTP API and the CLI print (with status).
+IK_COLUMNS = (*IK_CABLE_COLUMNS, "residual_force")
 
 CHUNK_POSES = 16_384
 

@@ -10,6 +10,7 @@ import numba
 import numpy as np
 
 F = TypeVar("F", bound=Callable[..., Any])
+T = TypeVar("T")
 
 
 def jit(function: F) -> F:
@@ -23,3 +24,12 @@ def c_array(array: np.ndarray, dtype: type = np.float64) -> np.ndarray:
     if array.dtype == dtype and array.flags.c_contiguous and array.flags.writeable:
         return array
     return np.array(array, dtype=dtype, order="C")
+
+
+def kept_on(robot: Any, key: str, build: Callable[[Any], T]) -> T:
+    """``build(robot)``, kept on the (immutable) robot under ``key`` after the first call."""
+    found = robot.__dict__.get(key)
+    if found is None:
+        found = build(robot)
+        object.__setattr__(robot, key, found)
+    return found

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cdpr.bounded import STATUS_NOT_CONVERGED, STATUS_OK
-from cdpr.compiled._jit import c_array, jit
+from cdpr.compiled._jit import c_array, jit, kept_on
 from cdpr.compiled.catenary import (
     INF,
     NAN,
@@ -711,16 +711,9 @@ class Parameters:
         self.nodes = 0.5 * (1.0 - np.cos(np.pi * (np.arange(BRACKET_NODES) + 0.5) / BRACKET_NODES))
 
 
-_KEY = "_compiled_forward_parameters"
-
-
 def parameters(robot: Robot) -> Parameters:
     """The robot's :class:`Parameters`, kept on the (immutable) robot after the first call."""
-    found = robot.__dict__.get(_KEY)
-    if found is None:
-        found = Parameters(robot)
-        object.__setattr__(robot, _KEY, found)
-    return found
+    return kept_on(robot, "_compiled_forward_parameters", Parameters)
 
 
 def start_and_newton(

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cdpr.bounded.problem import FEASIBILITY_RTOL, SINGULAR_RTOL, STATUS_DTYPE, TIE_RTOL
-from cdpr.compiled._jit import c_array, jit
+from cdpr.compiled._jit import c_array, jit, kept_on
 from cdpr.compiled.catenary import (
     INF,
     NAN,
@@ -31,7 +31,7 @@ from cdpr.compiled.catenary import (
     vertical_cable_length,
 )
 from cdpr.geometry import ANCHOR_CLEARANCE
-from cdpr.statics import VERTICAL_SPAN, IKResult
+from cdpr.statics import IK_CABLE_COLUMNS, VERTICAL_SPAN, IKResult
 from cdpr.types import FloatArray
 
 if TYPE_CHECKING:
@@ -45,16 +45,7 @@ STATUS_NAMES = np.array(["ok", "infeasible", "invalid", "not_converged"], dtype=
 # Modes of the cable stage.
 DECOUPLED, STRAIGHT, STRETCHED = 0, 1, 2
 # Output planes of the (10, n, m) result array, in IKResult's order of its (n, m) fields.
-PLANES = (
-    "chord_length",
-    "cable_length",
-    "sag_length",
-    "max_deflection",
-    "horizontal_tension",
-    "vertical_force",
-    "tension_anchor",
-    "tension_effector",
-)
+PLANES = IK_CABLE_COLUMNS
 
 
 @jit
@@ -442,16 +433,9 @@ class Parameters:
         self.massless = not bool(np.any(w > 0))
 
 
-_KEY = "_compiled_parameters"
-
-
 def parameters(robot: Robot) -> Parameters:
     """The robot's :class:`Parameters`, kept on the (immutable) robot after the first call."""
-    found = robot.__dict__.get(_KEY)
-    if found is None:
-        found = Parameters(robot)
-        object.__setattr__(robot, _KEY, found)
-    return found
+    return kept_on(robot, "_compiled_parameters", Parameters)
 
 
 _NO_CODES = np.empty(0, dtype=np.int8)
