@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cdpr import presets
+from cdpr import compiled, presets
 from service.db import migrate
 from service.db.engine import Database
 from service.keys import service as keys_service
@@ -38,6 +38,10 @@ def prepare(settings: Settings, db: Database) -> Prepared:
         keys_service.ensure_bootstrap_token(db, settings.bootstrap_token.get_secret_value())
     if not settings.is_embedded:
         return Prepared(generated_token=None, paper_robot_id=None)
+    # The preset's physics report is solves under a time bound (service.robots.report): the
+    # compiled kernels are made ready first, so that a cold cache's compile (tens of seconds)
+    # is not taken for a solve that never ends (the report would be lost, the default coupled).
+    compiled.warm()
     robot_id = ensure_preset(db, team_name=keys_service.DEFAULT_TEAM, preset="paper")
     token = None
     if settings.bootstrap_token is None and settings.auth_enabled:
