@@ -1,7 +1,7 @@
 """Memory of a model's metrics on a stored dataset: whole arrays against chunk by chunk.
 
 What an import with a ``dataset_id`` did before (``load_arrays`` of the whole dataset, then
-``ANFIS.predict`` of each split at once: ``service.models.service.evaluate``) and what it does
+``ANFIS.predict`` of each split at once: ``service.models.metrics.evaluate``) and what it does
 now (``service.models.evaluation.metrics``: one stored chunk at a time, predictions in blocks of
 ``service.models.limits.PREDICTION_BLOCK_BYTES``), on the same stored dataset and model in this
 process, with the peak of traced memory (tracemalloc) and the time of each; then the same for
@@ -37,12 +37,12 @@ import numpy as np  # noqa: E402
 
 from cdpr import presets  # noqa: E402
 from cdpr.anfis import ANFIS  # noqa: E402
-from service.datasets import service as datasets  # noqa: E402
+from service.datasets import storage as datasets  # noqa: E402
 from service.db import migrate  # noqa: E402
 from service.db.engine import Database, make_engine  # noqa: E402
 from service.db.tables import Dataset, RobotRevision, Team, utc_now  # noqa: E402
 from service.models import evaluation, limits  # noqa: E402
-from service.models import service as models  # noqa: E402
+from service.models import metrics as models  # noqa: E402
 
 BOX = (np.array([-3.5, -3.5, 0.2]), np.array([3.5, 3.5, 3.0]))
 

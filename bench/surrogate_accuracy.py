@@ -51,6 +51,7 @@ from cdpr.surrogate import SagModel, predict_sag  # noqa: E402
 from cdpr.trajectory import ellipse, table_ii  # noqa: E402
 from cdpr.workspace import grid_points  # noqa: E402
 from service.datasets.jobs import sample_arrays  # noqa: E402
+from service.datasets.params import DatasetParams  # noqa: E402
 from service.models import jobs as training_jobs  # noqa: E402
 from service.models.schemas import AnfisSettings  # noqa: E402
 
@@ -133,6 +134,7 @@ def dataset(robot: Robot, tension_method: str, statics: str) -> tuple[np.ndarray
     """The splits the service's dataset job draws for this spec (uniform, seed 1)."""
     low, high = robot.workspace_box  # type: ignore[misc]
     params: dict[str, Any] = {
+        "dataset_id": "bench",
         "n_train": N_TRAIN,
         "n_check": N_CHECK,
         "workspace_box": {"min": list(low), "max": list(high)},
@@ -142,7 +144,7 @@ def dataset(robot: Robot, tension_method: str, statics: str) -> tuple[np.ndarray
         "tension_method": tension_method,
         "statics": statics,
     }
-    arrays, _ = sample_arrays(robot, params, lambda done, fraction: None)
+    arrays, _ = sample_arrays(robot, DatasetParams(**params), lambda done, fraction: None)
     return arrays.X_train, arrays.Y_train, arrays.X_check, arrays.Y_check
 
 
@@ -182,9 +184,7 @@ def measure(case: str, *, settings: AnfisSettings) -> Measured:
     X, Y, Xc, Yc = dataset(robot, tension_method, statics)
     physics = {"cable_model": "catenary", "tension_method": tension_method, "statics": statics}
     started = time.perf_counter()
-    fitted = training_jobs.fit_model(
-        settings.model_dump(), X, Y, Xc, Yc, robot=robot, physics=physics
-    )
+    fitted = training_jobs.fit_model(settings, X, Y, Xc, Yc, robot=robot, physics=physics)
     seconds = time.perf_counter() - started
     surrogate = fitted.sag_model
     check_rmse = float(np.sqrt(np.mean((surrogate.predict(Xc) - Yc) ** 2, axis=0)).max()) * MM

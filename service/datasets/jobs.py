@@ -20,15 +20,16 @@ from sqlalchemy.orm import Session
 from cdpr.robot import Robot
 from cdpr.sampling import Progress, feasible_chunks
 from service.datasets import repository
-from service.datasets.service import Arrays, store
+from service.datasets.params import DatasetParams
+from service.datasets.storage import Arrays, store
 from service.db.tables import Dataset, RobotRevision
 from service.jobs.context import Commit, JobContext, JobFailed
 
 
 def generate(ctx: JobContext) -> Commit:
-    """The handler of kind ``dataset`` (params: ``dataset_id`` and the stored spec)."""
-    params = ctx.params
-    dataset_id = str(params["dataset_id"])
+    """The handler of kind ``dataset``."""
+    params = DatasetParams.from_stored(ctx.params)
+    dataset_id = params.dataset_id
     with ctx.db.read_session() as session:
         dataset = repository.by_id(session, dataset_id)
         if dataset is None or dataset.team_id != ctx.team_id:
@@ -36,7 +37,7 @@ def generate(ctx: JobContext) -> Commit:
         robot_row = session.get(RobotRevision, dataset.robot_id)
         assert robot_row is not None  # robots.id is ON DELETE RESTRICT
         robot = Robot.from_dict(robot_row.config)
-    n_train, n_check = int(params["n_train"]), int(params["n_check"])
+    n_train, n_check = params.n_train, params.n_check
     total = n_train + n_check
 
     def progress(done: int, fraction: float) -> None:
@@ -60,20 +61,20 @@ def generate(ctx: JobContext) -> Commit:
             "checksum": row.checksum,
             # The methods of its targets (`statics`: the request's or the robot revision's
             # default, resolved at submission).
-            **{key: params.get(key) for key in ("cable_model", "tension_method", "statics")},
+            **params.model_dump(include={"cable_model", "tension_method", "statics"}),
         }
 
     return commit
 
 
 def sample_arrays(
-    robot: Robot, params: dict[str, Any], progress: Progress
+    robot: Robot, params: DatasetParams, progress: Progress
 ) -> tuple[Arrays, dict[str, Any]]:
-    """The dataset's splits drawn by the core sampler for the stored spec ``params``, and the
+    """The dataset's splits drawn by the core sampler for the spec ``params``, and the
     sampling summary (candidates solved, acceptance); JobFailed where the core refuses."""
-    n_train, n_check = int(params["n_train"]), int(params["n_check"])
+    n_train, n_check = params.n_train, params.n_check
     total = n_train + n_check
-    box = (params["workspace_box"]["min"], params["workspace_box"]["max"])
+    box = (params.workspace_box.min, params.workspace_box.max)
     points: list[np.ndarray] = []
     sags: list[np.ndarray] = []
     solved = 0
@@ -82,11 +83,11 @@ def sample_arrays(
             robot,
             total,
             box=box,
-            sampling=params["sampling"],
-            seed=int(params["seed"]),
-            cable_model=params["cable_model"],
-            tension_method=params["tension_method"],
-            statics=params["statics"],
+            sampling=params.sampling,
+            seed=params.seed,
+            cable_model=params.cable_model,
+            tension_method=params.tension_method,
+            statics=params.statics,
             fields=("sag_length",),
             progress=progress,
         ):
@@ -96,11 +97,9 @@ def sample_arrays(
     except ValueError as error:  # a box with too few feasible points (the spec was checked)
         raise JobFailed(str(error)) from None
     inputs, targets = np.concatenate(points), np.concatenate(sags)
-    if params["sampling"] == "grid":
+    if params.sampling == "grid":
         is_check = np.zeros(total, dtype=bool)
-        chosen = np.random.default_rng(int(params["seed"])).choice(
-            total, size=n_check, replace=False
-        )
+        chosen = np.random.default_rng(params.seed).choice(total, size=n_check, replace=False)
         is_check[chosen] = True
         arrays = Arrays(
             X_train=inputs[~is_check],

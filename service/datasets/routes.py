@@ -10,7 +10,8 @@ from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 from starlette.responses import StreamingResponse
 
-from service.datasets import service
+from service.datasets import export, generation, reading
+from service.datasets import upload as uploads
 from service.datasets.schemas import (
     DATASET_ID_PATTERN,
     DATASET_NAME_PATTERN,
@@ -20,7 +21,6 @@ from service.datasets.schemas import (
     DatasetSubmitted,
     Source,
 )
-from service.datasets.upload import file_name
 from service.db.deps import DatabaseDep, SessionDep
 from service.jobs.deps import EnqueueDep
 from service.jobs.schemas import QUOTA_RESPONSES
@@ -109,7 +109,7 @@ def generate_dataset(
 ) -> FastJSONResponse:
     """Generate feasible points and their sag as a job; poll `GET /jobs/{job_id}` or
     `GET /datasets/{dataset_id}`."""
-    job_id, dataset_id = service.submit_generation(
+    job_id, dataset_id = generation.submit_generation(
         db, settings, enqueue, principal, loaded=loaded, body=body
     )
     return FastJSONResponse({"job_id": job_id, "dataset_id": dataset_id}, status_code=202)
@@ -174,12 +174,12 @@ async def upload_dataset(
         if not isinstance(upload, UploadFile):
             raise InvalidInput.at(("body", "file"), "`file` is required: the CSV as a file field")
         data = await upload.read()
-        filename = file_name(
+        filename = uploads.file_name(
             next(
                 (value for key, value in upload.headers.raw if key == b"content-disposition"), None
             )
         )
-    elif content_type in ("text/csv", "application/csv"):  # not text/plain (issue 23)
+    elif content_type in ("text/csv", "application/csv"):  # not text/plain: a CSV is sent as CSV
         data = await request.body()
     else:
         raise UnsupportedMediaType(
@@ -195,7 +195,7 @@ async def upload_dataset(
     fraction = _check_fraction(fraction_value, fraction_loc)
 
     def store() -> dict[str, Any]:
-        return service.create_upload(
+        return uploads.create_upload(
             db,
             principal,
             robot_id=loaded.id,
@@ -233,7 +233,7 @@ def list_datasets(
     """The team's datasets, newest first."""
     revision = None if robot_id is None else robots.resolve(session, principal, robot_id).id
     return FastJSONResponse(
-        service.list_page(session, principal, robot_id=revision, source=source, page=page)
+        reading.list_page(session, principal, robot_id=revision, source=source, page=page)
     )
 
 
@@ -246,7 +246,7 @@ def get_dataset(
     dataset_id: DatasetId, principal: ReadPrincipal, session: SessionDep
 ) -> FastJSONResponse:
     """One dataset: its spec, status and summary statistics."""
-    return FastJSONResponse(service.to_public(service.get(session, principal, dataset_id)))
+    return FastJSONResponse(reading.to_public(reading.get(session, principal, dataset_id)))
 
 
 @router.get(
@@ -271,12 +271,12 @@ def download_dataset(
     format: Annotated[Literal["csv"], Query(description="Only `csv` so far")] = "csv",
 ) -> StreamingResponse:
     """The data as CSV, streamed chunk by chunk; 409 until the dataset is ready."""
-    dataset = service.get_ready(session, principal.team_id, dataset_id)
+    dataset = reading.get_ready(session, principal.team_id, dataset_id)
     session.close()  # the stream reads with a session of its own
     splits = ("train", "check") if split == "all" else (split,)
     filename = f"dataset-{dataset.id}-{split}.csv"
     return StreamingResponse(
-        service.csv_stream(db, dataset, splits),
+        export.csv_stream(db, dataset, splits),
         media_type="text/csv; charset=utf-8",
         headers={"Content-Disposition": f'attachment; filename="{filename}"'},
     )

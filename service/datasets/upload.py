@@ -1,4 +1,5 @@
-"""The CSV of an uploaded dataset, parsed and checked row by row.
+"""An uploaded dataset: its CSV parsed and checked row by row, split into train and check
+rows, and stored with all its chunks in one transaction.
 
 The header names ``x,y,z`` and one sag column per cable (``sag_1,…``), optionally after a first
 column ``split`` (``train`` or ``check``); every value is a finite number within ±1e5 m. Every
@@ -8,15 +9,24 @@ the line numbers (the header is line 1), so nothing is stored until all of it is
 
 from __future__ import annotations
 
+import hashlib
 import re
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from python_multipart.multipart import parse_options_header
 
+from cdpr.robot import Robot
+from service.datasets import repository
+from service.datasets.reading import to_public
 from service.datasets.schemas import DATASET_NAME_PATTERN
+from service.datasets.storage import Arrays, store
+from service.db.engine import Database
+from service.db.tables import Dataset, new_id, utc_now
 from service.kit.errors import InvalidInput, problem_entry
 from service.kit.schemas import MAX_COORDINATE, has_control_character
+from service.kit.security import Principal
 
 MAX_REPORTED_ROWS = 100
 MAX_UPLOAD_ROWS = 5_000_000
@@ -211,3 +221,82 @@ def parse_csv(data: bytes, *, n_cables: int) -> Table:
         is_check=is_check,
         lines=lines_of,
     )
+
+
+def split_upload(
+    table: Table, check_fraction: float, check_fraction_loc: list[str | int]
+) -> Arrays:
+    """Train and check rows: by the ``split`` column, else every k-th row goes to check so that
+    ``round(check_fraction * n)`` check rows are spread evenly over the file."""
+    n = table.inputs.shape[0]
+    if table.is_check is not None:
+        if check_fraction > 0:
+            raise InvalidInput.at(
+                check_fraction_loc, "`check_fraction` must be 0 when the CSV has a `split` column"
+            )
+        is_check = table.is_check
+    else:
+        n_check = round(check_fraction * n)
+        is_check = np.zeros(n, dtype=bool)
+        if n_check:
+            is_check[((np.arange(n_check) + 0.5) * n / n_check).astype(np.int64)] = True
+    if n - int(is_check.sum()) < 2:
+        raise InvalidInput.at(
+            ("body",),
+            f"the CSV needs at least 2 training rows; it has "
+            f"{n - int(is_check.sum())} (of {n} rows)",
+        )
+    return Arrays(
+        X_train=table.inputs[~is_check],
+        Y_train=table.targets[~is_check],
+        X_check=table.inputs[is_check],
+        Y_check=table.targets[is_check],
+    )
+
+
+def create_upload(
+    db: Database,
+    principal: Principal,
+    *,
+    robot_id: str,
+    robot: Robot,
+    data: bytes,
+    name: str | None,
+    check_fraction: float,
+    check_fraction_loc: list[str | int],
+    filename: str | None,
+    media_type: str,
+) -> dict[str, Any]:
+    """Validate the CSV, then store the dataset and all its chunks in one transaction."""
+    table = parse_csv(data, n_cables=robot.n_cables)
+    arrays = split_upload(table, check_fraction, check_fraction_loc)
+    spec = {
+        "format": "csv",
+        "filename": filename,
+        "media_type": media_type,
+        "bytes": len(data),
+        "sha256": hashlib.sha256(data).hexdigest(),
+        "columns": table.columns,
+        "split_column": table.is_check is not None,
+        "check_fraction": check_fraction,
+        "rows": int(table.inputs.shape[0]),
+        "target": "sag_length",
+    }
+    with db.write() as session:
+        dataset = repository.add(
+            session,
+            Dataset(
+                id=new_id(),
+                team_id=principal.team_id,
+                robot_id=robot_id,
+                name=name or filename or "upload",
+                source="uploaded",
+                spec=spec,
+                n_cables=robot.n_cables,
+                created_at=utc_now(),
+            ),
+        )
+        store(session, dataset, arrays, robot=robot)
+        view = repository.view(session, team_id=principal.team_id, dataset_id=dataset.id)
+        assert view is not None
+        return to_public(view)

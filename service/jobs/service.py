@@ -11,6 +11,7 @@ from sqlalchemy.orm import Session
 from service.db.engine import Database
 from service.db.tables import Job, iso
 from service.jobs import repository
+from service.jobs.params import JobParams
 from service.jobs.queue import Enqueue
 from service.jobs.schemas import JOB_ID_LENGTH
 from service.kit import storage
@@ -29,7 +30,7 @@ def submit(
     principal: Principal,
     *,
     kind: str,
-    params: dict[str, Any],
+    params: JobParams | dict[str, Any],
     prepare: Prepare | None = None,
     depends_on: str | None = None,
     estimated_seconds: float | None = None,
@@ -43,14 +44,18 @@ def submit(
 
     The team's quota on queued work is checked in the same transaction (:func:`check_quota`):
     beyond it the job is not stored and the answer is 429.
+
+    ``params`` are the kind's typed parameters (validated when they were built); a plain
+    dict is stored as it is.
     """
+    stored = params.stored() if isinstance(params, JobParams) else dict(params)
     with db.write() as session:
         check_quota(session, settings, principal.team_id, estimated_seconds)
         job = repository.create(
             session,
             team_id=principal.team_id,
             kind=kind,
-            params=params,
+            params=stored,
             submitted_by=principal.key_id,
             max_attempts=settings.job_max_attempts,
             depends_on=depends_on,

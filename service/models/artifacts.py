@@ -21,13 +21,24 @@ from cdpr.robot import Robot
 from cdpr.surrogate import horizontal_force_target
 from cdpr.workspace import resolve_box
 from service.datasets import repository as datasets_repository
-from service.datasets import service as datasets
+from service.datasets import storage
 from service.db.engine import Database
 from service.db.tables import ModelVersion, RobotRevision
 from service.kit.errors import Conflict, InvalidInput, NotFound, ServiceError
 from service.kit.security import Principal
-from service.models import evaluation, limits, scoring, service
+from service.models import evaluation, limits, scoring
+from service.models.reading import get_model, get_version, version_public
+from service.models.registry import (
+    Lineage,
+    NewVersion,
+    canonical_json,
+    check_model_robot,
+    dataset_physics,
+    parameters_of,
+    register_version,
+)
 from service.models.schemas import MAX_MFS_PER_INPUT
+from service.models.training import ready_dataset
 from service.robots import repository as robots_repository
 from service.robots import service as robots
 
@@ -251,7 +262,7 @@ def stored_model(model: ANFIS, robot: RobotRevision) -> tuple[dict[str, Any], AN
             f"({n_cables}) with the 3 inputs x, y, z"
         )
     try:
-        document = json.loads(service.canonical_json(service.parameters_of(model)))
+        document = json.loads(canonical_json(parameters_of(model)))
         stored = limits.rebuild(document)
     except (limits.UnusableModel, ValueError) as error:
         raise _refused(f"the model cannot be used: {error}") from None
@@ -287,7 +298,7 @@ def import_version(
     """
     with db.read_session() as session:
         robot = robots.resolve(session, principal, robot_ref)
-        service.check_model_robot(session, principal, name, robot.name)
+        check_model_robot(session, principal, name, robot.name)
         files = fis_files(uploads)
         read = read_model(files)
         if is_horizontal_force([text for _, text in files]):
@@ -296,8 +307,8 @@ def import_version(
             # export writes it), else coupled (the exact one).
             known: dict[str, Any] = {}
             if dataset_id is not None:
-                service.ready_dataset(session, principal, dataset_id, robot)
-                known = service.dataset_physics(session, dataset_id) or {}
+                ready_dataset(session, principal, dataset_id, robot)
+                known = dataset_physics(session, dataset_id) or {}
             statics = known.get("statics") or stated_statics([text for _, text in files])
             read.target_ = horizontal_force_target(
                 Robot.from_dict(robot.config), str(statics or "coupled")
@@ -306,12 +317,12 @@ def import_version(
         metrics: dict[str, Any] = {}
         physics = None
         if dataset_id is not None:
-            dataset = service.ready_dataset(session, principal, dataset_id, robot)
+            dataset = ready_dataset(session, principal, dataset_id, robot)
             try:
                 metrics = evaluation.metrics(session, dataset, model)
             except evaluation.NotFinite as error:
                 raise _refused(f"the model cannot be used: {error}") from None
-            physics = service.dataset_physics(session, dataset_id)
+            physics = dataset_physics(session, dataset_id)
         # Scored here, against the robot it is imported for: bounded by the poses scored.
         poses, source = scoring.dataset_poses(session, dataset_id)
         try:
@@ -330,23 +341,24 @@ def import_version(
         except ValueError as error:
             raise _refused(f"the model cannot be scored: {error}") from None
     with db.write() as session:
-        row = service.register_version(
+        row = register_version(
             session,
             team_id=principal.team_id,
-            name=name,
-            robot_name=robot.name,
-            robot_id=robot.id,
-            source="imported",
-            parameters=document,
-            settings={"format": "fis", "files": [filename for filename, _ in files]},
-            metrics=metrics,
-            dataset_id=dataset_id,
-            description=description,
-            tags=tags,
-            physics=physics,
+            version=NewVersion(
+                name=name,
+                robot_name=robot.name,
+                source="imported",
+                parameters=document,
+                settings={"format": "fis", "files": [filename for filename, _ in files]},
+                metrics=metrics,
+                lineage=Lineage(robot_id=robot.id, dataset_id=dataset_id),
+                description=description,
+                tags=tags,
+                physics=physics,
+            ),
         )
-        registered = service.get_model(session, principal, name)
-        return service.version_public(session, registered, row)
+        registered = get_model(session, principal, name)
+        return version_public(session, registered, row)
 
 
 # -- plots -----------------------------------------------------------------------------------
@@ -365,7 +377,7 @@ def plot(
     for a response surface)."""
     from cdpr import plots  # matplotlib: only for those who ask for a plot
 
-    _, row = service.get_version(session, principal, name, number)
+    _, row = get_version(session, principal, name, number)
     model = rebuild(name, row)
     if cable is not None and cable > model.n_outputs_:
         raise InvalidInput.at(
@@ -418,7 +430,7 @@ def _training_inputs(session: Session, row: ModelVersion) -> np.ndarray | None:
     if row.dataset_id is None:
         return None
     try:
-        inputs, _, _ = datasets.sample_split(
+        inputs, _, _ = storage.sample_split(
             session, row.dataset_id, "train", limit=HISTOGRAM_ROWS, seed=HISTOGRAM_SEED
         )
     except ServiceError:
@@ -437,7 +449,7 @@ def _errors(
     dataset = datasets_repository.by_id(session, row.dataset_id)
     chosen = split or ("check" if dataset is not None and dataset.n_check else "train")
     try:
-        inputs, targets, _ = datasets.sample_split(
+        inputs, targets, _ = storage.sample_split(
             session, row.dataset_id, chosen, limit=HISTOGRAM_ROWS, seed=HISTOGRAM_SEED
         )
     except ServiceError as error:
@@ -460,7 +472,7 @@ def compared_curves(
     curves: dict[str, tuple[Any, Any]] = {}
     targets: dict[str, str] = {}
     for number in dict.fromkeys(numbers):
-        _, row = service.get_version(session, principal, name, number)
+        _, row = get_version(session, principal, name, number)
         if row.history and row.history.get("train_rmse"):
             train = np.asarray(row.history["train_rmse"], dtype=np.float64)
             check = row.history.get("check_rmse")

@@ -18,11 +18,21 @@ from cdpr.anfis.training import Callback
 from cdpr.robot import Robot
 from cdpr.surrogate import fit_surrogate
 from service.datasets import repository as datasets_repository
-from service.datasets import service as datasets
+from service.datasets import storage
 from service.db.tables import RobotRevision
 from service.jobs.context import Commit, JobContext, JobFailed
 from service.kit.errors import ServiceError
-from service.models import service
+from service.models import memory
+from service.models.metrics import evaluate
+from service.models.params import TrainingParams
+from service.models.registry import (
+    Lineage,
+    NewVersion,
+    dataset_physics,
+    parameters_of,
+    register_version,
+)
+from service.models.schemas import AnfisSettings
 
 
 def _mean(values: np.ndarray) -> float:
@@ -43,13 +53,10 @@ class Fitted:
         return self.model
 
 
-def resolve_target(
-    settings: dict[str, Any], physics: dict[str, Any] | None, robot: Robot | None
-) -> str:
+def resolve_target(target: str, physics: dict[str, Any] | None, robot: Robot | None) -> str:
     """``anfis.target`` made definite: ``auto`` is ``horizontal_force`` for catenary data (or
     measured data, whose cable model is unknown) of a known robot whose cables weigh
     something, ``sag`` otherwise (straight or weightless cables have no catenary to invert)."""
-    target = str(settings.get("target", "sag"))
     if target != "auto":
         return target
     cable_model = (physics or {}).get("cable_model")
@@ -58,7 +65,7 @@ def resolve_target(
 
 
 def fit_model(
-    settings: dict[str, Any],
+    settings: AnfisSettings,
     X: np.ndarray,
     Y: np.ndarray,
     X_check: np.ndarray | None,
@@ -68,13 +75,12 @@ def fit_model(
     physics: dict[str, Any] | None = None,
     callback: Callback | None = None,
 ) -> Fitted:
-    """The fit the training job runs: ``settings`` (``AnfisSettings`` as a dict) on the
-    dataset's splits, for ``robot`` (the revision the data were made for) and the
-    ``physics`` of the data (``statics``: onto which equilibrium the ``horizontal_force``
-    target projects; unknown, as for measurements, is ``coupled``, the exact statics)."""
-    params = dict(settings)
-    params.pop("target", None)
-    target = resolve_target(settings, physics, robot)
+    """The fit the training job runs: ``settings`` on the dataset's splits, for ``robot`` (the
+    revision the data were made for) and the ``physics`` of the data (``statics``: onto which
+    equilibrium the ``horizontal_force`` target projects; unknown, as for measurements, is
+    ``coupled``, the exact statics)."""
+    params = settings.model_dump(exclude={"target"})
+    target = resolve_target(settings.target, physics, robot)
     if target == "horizontal_force" and robot is None:
         raise ValueError("`anfis.target` 'horizontal_force' needs the robot the data were made for")
     statics = str((physics or {}).get("statics") or "coupled")
@@ -94,18 +100,18 @@ def fit_model(
 
 
 def train(ctx: JobContext) -> Commit:
-    params = ctx.params
-    settings: dict[str, Any] = dict(params["anfis"])
-    epochs = int(settings["epochs"])
+    params = TrainingParams.from_stored(ctx.params)
+    settings = params.anfis
+    epochs = settings.epochs
     ctx.progress(stage="loading", epoch=0, epochs=epochs, fraction=0.0)
     try:
         with ctx.db.read_session() as session:
-            dataset = datasets_repository.by_id(session, params["dataset_id"])
+            dataset = datasets_repository.by_id(session, params.dataset_id)
             if dataset is not None:
                 # Checked at submission too; again with this worker's limit (a job queued
                 # before the limit was lowered, or by an API process with another setting),
                 # before the data are loaded.
-                problem = service.memory_problem(
+                problem = memory.memory_problem(
                     settings,
                     n_train=int(dataset.n_train),
                     n_check=int(dataset.n_check),
@@ -114,17 +120,18 @@ def train(ctx: JobContext) -> Commit:
                 )
                 if problem is not None:
                     raise JobFailed(problem)
-            X, Y, X_check, Y_check = datasets.load_arrays(session, params["dataset_id"])
-            physics = service.dataset_physics(session, params["dataset_id"])
+            X, Y, X_check, Y_check = storage.load_arrays(session, params.dataset_id)
+            physics = dataset_physics(session, params.dataset_id)
             # The robot revision the data were made for: its geometry turns a horizontal-force
             # target into sag.
             revision = None if dataset is None else session.get(RobotRevision, dataset.robot_id)
             robot = None if revision is None else Robot.from_dict(revision.config)
     except ServiceError as error:  # the dataset went away since the submission
-        raise JobFailed(f"dataset {params['dataset_id']!r}: {error.detail}") from None
+        raise JobFailed(f"dataset {params.dataset_id!r}: {error.detail}") from None
     has_check = X_check is not None and len(X_check) > 0
     # The RMSEs of the progress are of what the rule base learns: m of sag, or ln H.
-    rmse_unit = "ln H" if resolve_target(settings, physics, robot) == "horizontal_force" else "m"
+    target = resolve_target(settings.target, physics, robot)
+    rmse_unit = "ln H" if target == "horizontal_force" else "m"
 
     def on_epoch(epoch: int, history: TrainingHistory) -> None:
         # ctx.progress raises JobStopped once the job is cancelled: training stops here.
@@ -153,12 +160,12 @@ def train(ctx: JobContext) -> Commit:
     splits = {"train": (X, Y)}
     if has_check:
         splits["check"] = (X_check, Y_check)
-    metrics = service.evaluate(model, splits)
+    metrics = evaluate(model, splits)
     history = model.history_.to_dict()
-    parameters = service.parameters_of(model)
+    parameters = parameters_of(model)
     # The hyper-parameters as given, and what the fit made of them.
     version_settings = {
-        **settings,
+        **settings.model_dump(),
         "target": fitted.target,
         "target_statics": fitted.statics,
         "epochs_run": model.history_.n_epochs,
@@ -168,25 +175,27 @@ def train(ctx: JobContext) -> Commit:
 
     def commit(session: Session) -> dict[str, Any]:
         try:
-            row = service.register_version(
+            row = register_version(
                 session,
                 team_id=ctx.team_id,
-                name=params["name"],
-                robot_name=params["robot_name"],
-                robot_id=params["robot_id"],
-                source="trained",
-                parameters=parameters,
-                settings=version_settings,
-                metrics=metrics,
-                history=history,
-                dataset_id=params["dataset_id"],
-                job_id=ctx.job_id,
-                description=params.get("description", ""),
-                tags=params.get("tags", []),
-                physics=physics,
+                version=NewVersion(
+                    name=params.name,
+                    robot_name=params.robot_name,
+                    source="trained",
+                    parameters=parameters,
+                    settings=version_settings,
+                    metrics=metrics,
+                    lineage=Lineage(
+                        robot_id=params.robot_id, dataset_id=params.dataset_id, job_id=ctx.job_id
+                    ),
+                    history=history,
+                    physics=physics,
+                    description=params.description,
+                    tags=params.tags,
+                ),
             )
         except ServiceError as error:  # the name was taken for another robot meanwhile
             raise JobFailed(error.detail) from None
-        return {"name": params["name"], "version": row.version, "model_version_id": row.id}
+        return {"name": params.name, "version": row.version, "model_version_id": row.id}
 
     return commit

@@ -14,14 +14,10 @@
   arrays, the fit's transposed targets, the metrics' predictions);
 - ``init="fcm"``: 512 bytes per training row (fuzzy c-means, once for every output).
 
-So it no longer grows with the rules times the rows, only with the rows through the data
-itself. The factors are rounded up from the peak of traced allocations (tracemalloc, 2 epochs,
-2,000 to 60,000 rows, 8 to 216 rules, 2 to 4 outputs, every method and family: the estimate is
-1.1 to 2.4 times it; tests/service/test_models.py); the peak RSS of 1,000,000 rows of 27 rules
-and 4 outputs rose by 66 MB during the fit (bench/anfis.py measures it). For example (gbell,
-hybrid, 4 cables): 1,000,000 rows of 27 rules are estimated at 230 MB (9.4 GB measured before
-fits ran in blocks), 20,000 rows of 216 rules at 135 MB, 1,000,000 rows of 1,000 rules at
-1.8 GB; the paper's dataset (3,998 + 1,001 rows, 27 rules) at 42 MB.
+So it grows with the rows only through the data itself, not with the rules times the rows.
+The factors are rounded up from the peak of traced allocations, so that the estimate stays
+above it (tests/service/test_models.py holds it there; bench/anfis.py measures the fit's
+peak, docs/benchmarks.md has the figures).
 """
 
 from __future__ import annotations
@@ -31,6 +27,7 @@ from collections.abc import Sequence
 
 from cdpr.anfis import training
 from cdpr.anfis.membership import get_family
+from service.models.schemas import AnfisSettings
 
 BLOCK_FACTOR = {"hybrid": 0.9, "lm": 1.3, "backprop": 0.7}
 NORMAL_COPIES = {"hybrid": 3, "lm": 3, "backprop": 0}
@@ -77,3 +74,34 @@ def human(n_bytes: float) -> str:
         if n_bytes >= size:
             return f"{n_bytes / size:.1f} {unit}"
     return f"{n_bytes / 1024:.1f} KiB"
+
+
+def training_memory(anfis: AnfisSettings, *, n_train: int, n_check: int, n_outputs: int) -> int:
+    """Estimated peak bytes of the fit of ``anfis``."""
+    return training_bytes(
+        n_train=n_train,
+        n_check=n_check,
+        n_outputs=n_outputs,
+        mfs_per_input=anfis.mfs_per_input,
+        mf_type=anfis.mf_type,
+        method=anfis.method,
+        init=anfis.init,
+    )
+
+
+def memory_problem(
+    anfis: AnfisSettings, *, n_train: int, n_check: int, n_outputs: int, limit: int
+) -> str | None:
+    """Why the fit of ``anfis`` on such a dataset is refused, or None if it fits ``limit``."""
+    needed = training_memory(anfis, n_train=n_train, n_check=n_check, n_outputs=n_outputs)
+    if needed <= limit:
+        return None
+    rules = math.prod(mfs_of(anfis.mfs_per_input))
+    return (
+        f"`anfis.mfs_per_input` = {anfis.mfs_per_input} gives {rules} rules; fitting "
+        f"them ({anfis.method}, {anfis.mf_type}) on {n_train:,} training + "
+        f"{n_check:,} checking rows of {n_outputs} cables needs about "
+        f"{human(needed)} ({needed:,} bytes), more than the limit of "
+        f"{human(limit)} ({limit:,} bytes, CDPR_MAX_TRAINING_BYTES): use fewer "
+        f"membership functions or a smaller dataset"
+    )

@@ -189,6 +189,11 @@ def scoring_job_of(session: Session, training_job_id: str) -> str | None:
     )
 
 
+def version_of_job(session: Session, job_id: str) -> ModelVersion | None:
+    """The version the training job ``job_id`` registered, if it did."""
+    return session.scalars(select(ModelVersion).where(ModelVersion.job_id == job_id)).one_or_none()
+
+
 def delete_alias(session: Session, *, model_id: str, name: str) -> bool:
     result = session.execute(
         delete(ModelAlias)

@@ -15,7 +15,7 @@ from service.keys.deps import AuthenticatedRoute, ReadPrincipal, WritePrincipal
 from service.kit.deps import SettingsDep
 from service.kit.pagination import Page
 from service.kit.responses import FastJSONResponse, problem_responses
-from service.models import artifacts, service
+from service.models import aliases, artifacts, comparison, reading, registry, training
 from service.models.schemas import (
     OPTIONAL_UUID_PATTERN,
     TEXT_PATTERN,
@@ -71,7 +71,7 @@ def train_model(
 ) -> FastJSONResponse:
     """Train the next version of `name` as a job. The version number is allocated when the
     job succeeds and is then in the job's `result` (`name`, `version`, `model_version_id`)."""
-    submitted = service.submit_training(db, settings, enqueue, principal, body)
+    submitted = training.submit_training(db, settings, enqueue, principal, body)
     return FastJSONResponse(submitted, status_code=202)
 
 
@@ -87,7 +87,7 @@ def list_models(
 ) -> FastJSONResponse:
     """The team's models by name, each with its latest version and aliases."""
     return FastJSONResponse(
-        service.list_models(session, principal, robot_name=robot_name, page=page)
+        reading.list_models(session, principal, robot_name=robot_name, page=page)
     )
 
 
@@ -96,8 +96,8 @@ def get_model(
     name: ModelNamePath, principal: ReadPrincipal, session: SessionDep
 ) -> FastJSONResponse:
     """One model: its robot name, description, latest version (not archived) and aliases."""
-    model = service.get_model(session, principal, name)
-    return FastJSONResponse(service.model_publics(session, [model])[0])
+    model = reading.get_model(session, principal, name)
+    return FastJSONResponse(reading.model_publics(session, [model])[0])
 
 
 @router.patch("/{name}", response_model=ModelPublic, responses=_WRITE)
@@ -105,7 +105,7 @@ def update_model(
     name: ModelNamePath, body: ModelUpdate, principal: WritePrincipal, session: WriteSessionDep
 ) -> FastJSONResponse:
     """Change the model's description."""
-    return FastJSONResponse(service.update_model(session, principal, name, body.description))
+    return FastJSONResponse(registry.update_model(session, principal, name, body.description))
 
 
 @router.get("/{name}/versions", response_model=VersionList, responses=_READ)
@@ -118,7 +118,7 @@ def list_versions(
 ) -> FastJSONResponse:
     """Versions in order (1, 2, …), without their parameters, settings and history."""
     return FastJSONResponse(
-        service.list_versions(
+        reading.list_versions(
             session, principal, name, include_archived=include_archived, page=page
         )
     )
@@ -198,8 +198,8 @@ def get_version(
     name: ModelNamePath, version: VersionPath, principal: ReadPrincipal, session: SessionDep
 ) -> FastJSONResponse:
     """Parameters, settings, metrics, lineage, checksum, aliases, tags (archived too)."""
-    model, row = service.get_version(session, principal, name, version)
-    return FastJSONResponse(service.version_public(session, model, row))
+    model, row = reading.get_version(session, principal, name, version)
+    return FastJSONResponse(reading.version_public(session, model, row))
 
 
 @router.patch("/{name}/versions/{version:int}", response_model=VersionPublic, responses=_WRITE)
@@ -211,7 +211,7 @@ def update_version(
     session: WriteSessionDep,
 ) -> FastJSONResponse:
     """Change the description or the tags (the parameters never change)."""
-    return FastJSONResponse(service.update_version(session, principal, name, version, body))
+    return FastJSONResponse(registry.update_version(session, principal, name, version, body))
 
 
 @router.post(
@@ -222,7 +222,7 @@ def archive_version(
 ) -> FastJSONResponse:
     """Soft delete: still resolves by number, never by alias nor as the latest. 409 while an
     alias points at it."""
-    return FastJSONResponse(service.set_archived(session, principal, name, version, True))
+    return FastJSONResponse(registry.set_archived(session, principal, name, version, True))
 
 
 @router.post(
@@ -233,7 +233,7 @@ def unarchive_version(
 ) -> FastJSONResponse:
     """Undo an archive: the version resolves as the latest again (if highest) and may be given
     an alias."""
-    return FastJSONResponse(service.set_archived(session, principal, name, version, False))
+    return FastJSONResponse(registry.set_archived(session, principal, name, version, False))
 
 
 @router.post(
@@ -255,7 +255,9 @@ def score_version(
     `scoring` job, e.g. one registered before scores existed. 409 while a scoring job of it
     is queued or running, or if it is scored already unless `"force": true`."""
     force = body is not None and body.force
-    submitted = service.submit_scoring(db, settings, enqueue, principal, name, version, force=force)
+    submitted = training.submit_scoring(
+        db, settings, enqueue, principal, name, version, force=force
+    )
     return FastJSONResponse(submitted, status_code=202)
 
 
@@ -283,7 +285,7 @@ def export_version(
     it) with the version's `physics` (`X-Checksum-SHA256` is the version's `checksum`, of the
     document without `physics`), or `fis`, a zip of one MATLAB .fis
     file per cable (inputs `x`, `y`, `z`, outputs `sag_1`…, ranges in m)."""
-    _, row = service.get_version(session, principal, name, version)
+    _, row = reading.get_version(session, principal, name, version)
     stem = f"{name}-v{version}"
     if format == "fis":
         return Response(
@@ -364,7 +366,7 @@ def set_alias(
     `gate`) or the move changes the physics the alias's clients get; `"force": true` moves it
     anyway and records who and when with the alias (`forced_aliases` of the model)."""
     return FastJSONResponse(
-        service.put_alias(session, principal, name, alias, body.version, force=body.force)
+        aliases.put_alias(session, principal, name, alias, body.version, force=body.force)
     )
 
 
@@ -375,7 +377,7 @@ def delete_alias(
     name: ModelNamePath, alias: AliasPath, principal: WritePrincipal, session: WriteSessionDep
 ) -> Response:
     """Remove an alias (the version it pointed at stays); 204."""
-    service.delete_alias(session, principal, name, alias)
+    aliases.delete_alias(session, principal, name, alias)
     return Response(status_code=204)
 
 
@@ -405,4 +407,4 @@ def compare_versions(
 ) -> FastJSONResponse:
     """Metrics of several versions side by side (`?versions=1,2`)."""
     numbers = [int(part) for part in versions.split(",")]
-    return FastJSONResponse(service.compare(session, principal, name, numbers))
+    return FastJSONResponse(comparison.compare(session, principal, name, numbers))

@@ -26,7 +26,6 @@ import time
 from typing import Any
 
 import numpy as np
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from cdpr import trajectory
@@ -38,10 +37,11 @@ from cdpr.statics import inverse_kinematics
 from cdpr.surrogate import predict_sag
 from cdpr.types import FloatArray
 from service.datasets import repository as datasets_repository
-from service.datasets import service as datasets
+from service.datasets import storage
 from service.db.tables import ModelVersion, RegisteredModel, RobotRevision
 from service.jobs.context import Commit, JobContext, JobFailed
-from service.models import limits
+from service.models import limits, repository
+from service.models.params import ScoringParams
 from service.robots.report import SAMPLE_POSES, affordable_poses, error_summary, sample_box
 
 SCORE_VERSION = 1
@@ -212,7 +212,7 @@ def dataset_poses(session: Session, dataset_id: str | None) -> tuple[FloatArray 
     if dataset is None or dataset.ready_at is None:
         return None, "workspace_grid"
     split = "check" if int(dataset.n_check or 0) > 0 else "train"
-    inputs, _, _ = datasets.sample_split(
+    inputs, _, _ = storage.sample_split(
         session, dataset_id, split, limit=MAX_POSES, seed=SAMPLE_SEED
     )
     if len(inputs) == 0:
@@ -251,9 +251,10 @@ def score_job(ctx: JobContext) -> Commit:
     """The ``scoring`` job: score the version the training job ``params.training_job_id``
     registered (or the version ``params.model_version_id``: ``POST …/versions/{version}/score``),
     and store it in the version's ``metrics.position_error``."""
+    params = ScoringParams.from_stored(ctx.params)
     ctx.progress(stage="scoring", fraction=0.0)
     with ctx.db.read_session() as session:
-        row = _version_to_score(session, ctx)
+        row = _version_to_score(session, ctx.team_id, params)
         version_id = row.id
         try:
             model = limits.rebuild(row.parameters)
@@ -268,7 +269,7 @@ def score_job(ctx: JobContext) -> Commit:
             raise JobFailed("the version was deleted before its score was stored")
         stored.metrics = with_score(stored.metrics, scored)
         return {
-            "name": ctx.params.get("name"),
+            "name": params.name,
             "model_version_id": version_id,
             "version": stored.version,
             "scored": True,
@@ -278,18 +279,17 @@ def score_job(ctx: JobContext) -> Commit:
     return commit
 
 
-def _version_to_score(session: Session, ctx: JobContext) -> ModelVersion:
-    version_id = ctx.params.get("model_version_id")
+def _version_to_score(session: Session, team_id: str, params: ScoringParams) -> ModelVersion:
+    version_id = params.model_version_id
     if version_id is not None:
         row = session.get(ModelVersion, version_id)
         model = None if row is None else session.get(RegisteredModel, row.model_id)
-        if row is None or model is None or model.team_id != ctx.team_id:
+        if row is None or model is None or model.team_id != team_id:
             raise JobFailed(f"the model version {version_id} no longer exists")
         return row
-    training = ctx.params["training_job_id"]
-    found = session.scalars(
-        select(ModelVersion).where(ModelVersion.job_id == training)
-    ).one_or_none()
+    training = params.training_job_id
+    assert training is not None  # ScoringParams holds one of the two
+    found = repository.version_of_job(session, training)
     if found is None:
         raise JobFailed(f"the training job {training} registered no version")
     return found

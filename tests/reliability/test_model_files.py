@@ -21,7 +21,9 @@ from service.db.engine import Database
 from service.db.tables import utc_now
 from service.keys import repository as keys_repository
 from service.models import evaluation, limits, surrogates
-from service.models import service as models
+from service.models import repository as models_repository
+from service.models.metrics import evaluate
+from service.models.registry import Lineage, NewVersion, register_version
 from service.models.schemas import MAX_MFS_PER_INPUT
 from tests.service.conftest import Team, assert_problem
 from tests.service.test_models import insert_dataset, sag_data
@@ -225,16 +227,18 @@ def store_raw(
     parameters = {key: value for key, value in parameters.items() if key != "history"}
     team_id = _team_id(database, team)
     with database.write() as session:
-        models.register_version(
+        register_version(
             session,
             team_id=team_id,
-            name=name,
-            robot_name="paper",
-            robot_id=paper_id,
-            source="imported",
-            parameters=parameters,
-            settings={"format": "fis", "files": []},
-            metrics={},
+            version=NewVersion(
+                name=name,
+                robot_name="paper",
+                source="imported",
+                parameters=parameters,
+                settings={"format": "fis", "files": []},
+                metrics={},
+                lineage=Lineage(robot_id=paper_id),
+            ),
         )
 
 
@@ -297,10 +301,10 @@ def test_a_stored_model_with_nan_ranges_is_a_4xx(
     poisoned = {**document(), "input_range": [[float("nan"), float("nan")]] * 3}
     team_id = _team_id(database, team)
     with database.write() as session:
-        model = models.repository.lock_or_create_model(
+        model = models_repository.lock_or_create_model(
             session, team_id=team_id, name="nan-range", robot_name="paper"
         )
-        models.repository.add_version(
+        models_repository.add_version(
             session,
             model_id=model.id,
             version=1,
@@ -363,9 +367,7 @@ def test_the_import_metrics_equal_the_whole_array_ones_and_are_read_in_chunks(
     texts = fis_texts()
     model = from_fis_texts(texts)
     X, Y = sag_data()
-    expected = models.evaluate(
-        model, {"train": (X[:150], Y[:150]), "check": (X[150:200], Y[150:200])}
-    )
+    expected = evaluate(model, {"train": (X[:150], Y[:150]), "check": (X[150:200], Y[150:200])})
     seen: list[int] = []
     original = ANFIS.predict
 

@@ -15,7 +15,8 @@ from starlette.testclient import TestClient
 
 from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
-from service.datasets import service as datasets
+from service.datasets import reading as datasets_reading
+from service.datasets import storage as datasets
 from service.datasets.jobs import generate
 from service.db.engine import Database
 from service.db.tables import Dataset, DatasetChunk, Job, RobotRevision
@@ -233,9 +234,9 @@ def test_not_ready_download_is_409_and_get_ready_raises(
     with database.read_session() as session:
         team_id = session.get(Dataset, submitted["dataset_id"]).team_id  # type: ignore[union-attr]
         with pytest.raises(Conflict, match="queued"):
-            datasets.get_ready(session, team_id, submitted["dataset_id"])
+            datasets_reading.get_ready(session, team_id, submitted["dataset_id"])
         with pytest.raises(NotFound):
-            datasets.get_ready(session, "another-team", submitted["dataset_id"])
+            datasets_reading.get_ready(session, "another-team", submitted["dataset_id"])
         with pytest.raises(Conflict):
             datasets.load_arrays(session, submitted["dataset_id"])
 

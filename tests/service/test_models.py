@@ -25,7 +25,8 @@ from cdpr.surrogate import clip_sag, out_of_domain
 from service.db.engine import Database
 from service.db.tables import Dataset, DatasetChunk, ModelVersion, RobotRevision, utc_now
 from service.models import limits, schemas
-from service.models import service as models
+from service.models.metrics import HISTOGRAM_BINS
+from service.models.registry import Lineage, NewVersion, parameters_of, register_version
 from tests.service.conftest import JobQueue, Team, assert_problem
 
 FAST = {"mfs_per_input": 2, "epochs": 3}
@@ -198,7 +199,7 @@ def test_training_registers_versions_with_metrics_lineage_and_progress(
         assert len(metrics["mae"]) == len(metrics["r"]) == 4
         assert all(0.5 < r <= 1 for r in metrics["r"])
         histogram = metrics["histogram"]
-        assert len(histogram["edges"]) == models.HISTOGRAM_BINS + 1
+        assert len(histogram["edges"]) == HISTOGRAM_BINS + 1
         assert [sum(c) for c in histogram["counts"]] == [metrics["n"]] * 4
 
     second = train(client, team, job_queue, name="sag", robot_id=paper_id, dataset_id=dataset_id)
@@ -805,7 +806,7 @@ def test_concurrent_registrations_get_versions_1_to_50(
         assert robot is not None
         team_id = robot.team_id
     X, Y = sag_data()
-    parameters = models.parameters_of(ANFIS(mfs_per_input=2, epochs=1).fit(X[:50], Y[:50]))
+    parameters = parameters_of(ANFIS(mfs_per_input=2, epochs=1).fit(X[:50], Y[:50]))
     barrier = threading.Barrier(50)
     numbers: list[int] = []
     errors: list[BaseException] = []
@@ -814,16 +815,18 @@ def test_concurrent_registrations_get_versions_1_to_50(
         try:
             barrier.wait(timeout=30)
             with database.write() as session:
-                row = models.register_version(
+                row = register_version(
                     session,
                     team_id=team_id,
-                    name="raced",
-                    robot_name="paper",
-                    robot_id=paper_id,
-                    source="imported",
-                    parameters=parameters,
-                    settings={},
-                    metrics={},
+                    version=NewVersion(
+                        name="raced",
+                        robot_name="paper",
+                        source="imported",
+                        parameters=parameters,
+                        settings={},
+                        metrics={},
+                        lineage=Lineage(robot_id=paper_id),
+                    ),
                 )
                 numbers.append(row.version)
         except BaseException as error:  # reported below

@@ -19,7 +19,8 @@ from service.db.tables import ModelVersion, RobotRevision
 from service.kit.errors import InvalidInput, NotFound
 from service.kit.security import Principal
 from service.models import repository, surrogates
-from service.models import service as models
+from service.models.aliases import put_alias
+from service.models.registry import Lineage, NewVersion, parameters_of, register_version
 from tests.service.conftest import JobQueue, Team
 from tests.service.test_models import insert_dataset, sag_data, train
 
@@ -44,23 +45,25 @@ def principal(client: TestClient, team: Team, database: Database) -> Principal:
 def register(database: Database, principal: Principal, seed: int, *, name: str = "sag") -> int:
     assert principal.key_id is not None  # the robot's id, kept there by the fixture
     with database.write() as session:
-        row = models.register_version(
+        row = register_version(
             session,
             team_id=principal.team_id,
-            name=name,
-            robot_name="paper",
-            robot_id=principal.key_id,
-            source="imported",
-            parameters=models.parameters_of(fitted(seed)),
-            settings={},
-            metrics={},
+            version=NewVersion(
+                name=name,
+                robot_name="paper",
+                source="imported",
+                parameters=parameters_of(fitted(seed)),
+                settings={},
+                metrics={},
+                lineage=Lineage(robot_id=principal.key_id),
+            ),
         )
         return row.version
 
 
 def alias(database: Database, principal: Principal, name: str, version: int) -> None:
     with database.write() as session:
-        models.put_alias(session, principal, "sag", name, version)
+        put_alias(session, principal, "sag", name, version)
 
 
 def load(
@@ -270,10 +273,10 @@ def test_auto_is_the_horizontal_force_where_there_is_a_catenary_to_invert() -> N
     paper = presets.paper()
     weightless = paper.with_changes(cable=Cable(linear_density=0.0))
     catenary = {"cable_model": "catenary", "statics": "decoupled"}
-    auto = {"target": "auto"}
+    auto = "auto"
     assert resolve_target(auto, catenary, paper) == "horizontal_force"
     assert resolve_target(auto, None, paper) == "horizontal_force"  # measurements
     assert resolve_target(auto, {"cable_model": "straight"}, paper) == "sag"
     assert resolve_target(auto, catenary, weightless) == "sag"
     assert resolve_target(auto, catenary, None) == "sag"
-    assert resolve_target({"target": "sag"}, catenary, paper) == "sag"
+    assert resolve_target("sag", catenary, paper) == "sag"

@@ -12,7 +12,7 @@ import pytest
 from cdpr.anfis import ANFIS
 from service.kit.settings import Settings
 from service.models import memory
-from service.models import service as models
+from service.models.schemas import AnfisSettings
 
 
 def _paper(n_train: int, method: str = "hybrid", mfs: int = 3) -> int:
@@ -25,9 +25,9 @@ def _paper(n_train: int, method: str = "hybrid", mfs: int = 3) -> int:
 def test_a_million_rows_of_the_paper_train_under_the_default_limit(method: str) -> None:
     default = Settings.model_fields["max_training_bytes"].default
     assert _paper(1_000_000, method) < 1024**3 < default
-    anfis = {"mfs_per_input": 3, "mf_type": "gauss", "method": method, "init": "grid"}
+    anfis = AnfisSettings(mfs_per_input=3, mf_type="gauss", method=method, init="grid")
     assert (
-        models.memory_problem(anfis, n_train=1_000_000, n_check=100_000, n_outputs=4, limit=default)
+        memory.memory_problem(anfis, n_train=1_000_000, n_check=100_000, n_outputs=4, limit=default)
         is None
     )
 
