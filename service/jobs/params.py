@@ -25,10 +25,15 @@ class JobParams(BaseModel):
 
     @classmethod
     def build(cls, *, loc: Sequence[str | int] = ("body",), **fields: Any) -> Self:
-        """The parameters from ``fields``, validated; InvalidInput (422) naming every bad
-        field under ``loc`` (where the request carried them)."""
+        """The parameters from ``fields``, validated (a model among them is validated again
+        from its fields); InvalidInput (422) naming every bad field under ``loc`` (where the
+        request carried them)."""
+        document = {
+            key: value.model_dump() if isinstance(value, BaseModel) else value
+            for key, value in fields.items()
+        }
         try:
-            return cls.model_validate(fields)
+            return cls.model_validate(document)
         except ValidationError as error:
             entries = [
                 problem_entry(
