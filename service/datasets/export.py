@@ -21,7 +21,7 @@ def csv_header(n_cables: int) -> bytes:
 
 def csv_rows(split: str, inputs: np.ndarray, targets: np.ndarray) -> bytes:
     """CSV lines ``split,x,y,z,sag_1..`` with the shortest text that reads back to the same
-    float64 (orjson's float formatting, about 5x faster than a Python loop)."""
+    float64: orjson formats the whole block of numbers at once, and its rows become lines."""
     if inputs.shape[0] == 0:
         return b""
     matrix = orjson.dumps(np.hstack([inputs, targets]), option=orjson.OPT_SERIALIZE_NUMPY)

@@ -103,7 +103,7 @@ def _header(lines: list[str], n_cables: int) -> tuple[int, list[str], bool]:
     )
     problem = None
     if any(has_control_character(cell) for cell in columns):
-        # Stored in the dataset's spec: PostgreSQL cannot store a NUL (issue 23).
+        # The header is stored in the dataset's spec, and PostgreSQL cannot store a NUL.
         problem = f"line {index + 1}: a header cell holds a control character (such as NUL)"
     elif names[:3] != ["x", "y", "z"]:
         problem = (

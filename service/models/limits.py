@@ -31,9 +31,9 @@ N_INPUTS = 3
 MAX_RULES = MAX_MFS_PER_INPUT**N_INPUTS
 MAX_OUTPUTS = 64  # cables; a robot has no more (service.robots.schemas)
 PREDICTION_BLOCK_BYTES = 32 * 1024**2
-# Peak bytes of ANFIS.predict per row, per rule and output: measured with tracemalloc 24.1 to
-# 25.4 (1,000 to 8,000 rows, 27 to 1,000 rules, 4 and 8 outputs; three (outputs, rules, rows)
-# float64 arrays), rounded up; and per row and output for what does not grow with the rules.
+# Peak bytes of ANFIS.predict per row, per rule and output: three (outputs, rules, rows)
+# float64 arrays, rounded up so that the traced peak stays below it (docs/benchmarks.md); and
+# per row and output for what does not grow with the rules.
 PREDICTION_ROW_RULE_BYTES = 32
 PREDICTION_ROW_BYTES = 8 * (4 * N_INPUTS + 8)
 PROBES_PER_AXIS = 3  # a 3 x 3 x 3 grid over a box: corners, edge and face centres, centre
