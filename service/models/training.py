@@ -91,13 +91,10 @@ def submit_training(
         check_model_robot(session, principal, body.name, robot.name)
         check_training_memory(settings, body.anfis, dataset)
     params = TrainingParams.build(
-        name=body.name,
         robot_id=robot.id,
         robot_name=robot.name,
         dataset_id=dataset.id,
-        anfis=body.anfis,
-        description=body.description,
-        tags=list(body.tags),
+        **body.model_dump(include={"name", "anfis", "description", "tags"}),
     )
     job = jobs.submit(
         db, settings, enqueue, principal, kind="training", params=params, depends_on=making
@@ -152,7 +149,7 @@ def submit_scoring(
     name: str,
     number: int,
     *,
-    force: bool = False,
+    force: bool,
 ) -> dict[str, Any]:
     """Score version ``number`` of ``name`` at the effector (``metrics.position_error``) by a
     ``scoring`` job (service.models.scoring), e.g. a version registered before scores existed.
