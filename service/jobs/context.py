@@ -6,6 +6,9 @@ calling :meth:`JobContext.progress` (or :meth:`JobContext.check`) now and then, 
 that marks the job ``succeeded`` (and only if this worker still holds the job's lease), so a
 handler's output (a dataset, a model version) is stored exactly when the job succeeds.
 
+``JobContext.params`` is the stored JSON of the job's parameters; a handler reads it once,
+into its kind's :class:`service.jobs.params.JobParams` (``Params.from_stored(ctx.params)``).
+
 A handler reports a bad request it can only detect while running (an infeasible setting, a
 dataset too small) by raising :class:`JobFailed` or ``ValueError``: the job fails with that
 message and is not retried.
