@@ -24,11 +24,6 @@ import numpy as np
 
 from cdpr import catenary
 from cdpr.bounded import (
-    STATUS_DTYPE,
-    STATUS_INFEASIBLE,
-    STATUS_INVALID,
-    STATUS_NOT_CONVERGED,
-    STATUS_OK,
     BoundedProblem,
     closed_form,
     full_rank_rows,
@@ -40,6 +35,13 @@ from cdpr.cancel import checkpoint
 from cdpr.geometry import CableGeometry
 from cdpr.options import METHODS, TensionMethod
 from cdpr.robot import Robot
+from cdpr.status import (
+    STATUS_DTYPE,
+    STATUS_INFEASIBLE,
+    STATUS_INVALID,
+    STATUS_NOT_CONVERGED,
+    STATUS_OK,
+)
 from cdpr.tension import distribute_on
 from cdpr.types import FloatArray
 

@@ -1,10 +1,13 @@
 """How inverse kinematics is solved: one validated options value, and one table of tension methods.
 
 :class:`IKOptions` holds the three choices every solve makes (``cable_model``, ``tension_method``,
-``statics``) with the core's one set of defaults (``catenary``, ``lp``, ``decoupled``: the seed
-paper's method). The public functions (``inverse_kinematics``, ``is_feasible``,
-``sample_workspace``, ``evaluate``, ``plots.workspace``) take the three as keywords, or an
-``options=`` value, and resolve them here once: :meth:`IKOptions.of`.
+``statics``). The core's one set of defaults is here: :data:`DEFAULT_CABLE_MODEL`,
+:data:`DEFAULT_TENSION_METHOD`, :data:`DEFAULT_STATICS` (``catenary``, ``lp``, ``decoupled``: the
+seed paper's method), also as :data:`DEFAULTS` (by keyword, for the service and the command line)
+and :data:`DEFAULT` (an :class:`IKOptions`). The public functions (``inverse_kinematics``,
+``is_feasible``, ``sample_workspace``, ``evaluate``, ``plots.workspace``, ``trajectory.solve``, the
+positioning) take the three as keywords, None meaning the default, and resolve them here once:
+:meth:`IKOptions.of`.
 
 :data:`METHODS` maps each tension method to what it minimises (:class:`TensionMethod`); the
 straight model (:mod:`cdpr.tension`), the coupled statics (:mod:`cdpr.coupled`) and its SLSQP
@@ -13,7 +16,9 @@ fallback read the objective from there instead of testing the method's name.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -22,6 +27,17 @@ from cdpr.types import FloatArray
 
 CABLE_MODELS = ("straight", "catenary")
 STATICS = ("decoupled", "coupled")
+
+DEFAULT_CABLE_MODEL = "catenary"
+DEFAULT_TENSION_METHOD = "lp"
+DEFAULT_STATICS = "decoupled"
+DEFAULTS: Mapping[str, str] = MappingProxyType(
+    {
+        "cable_model": DEFAULT_CABLE_MODEL,
+        "tension_method": DEFAULT_TENSION_METHOD,
+        "statics": DEFAULT_STATICS,
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -94,9 +110,9 @@ class IKOptions:
         exact equilibrium with the sagging cables. Ignored by the straight model.
     """
 
-    cable_model: str = "catenary"
-    tension_method: str = "lp"
-    statics: str = "decoupled"
+    cable_model: str = DEFAULT_CABLE_MODEL
+    tension_method: str = DEFAULT_TENSION_METHOD
+    statics: str = DEFAULT_STATICS
 
     def __post_init__(self) -> None:
         check_choice("cable_model", self.cable_model, CABLE_MODELS)
@@ -117,7 +133,7 @@ class IKOptions:
         tension_method: str | None = None,
         statics: str | None = None,
     ) -> IKOptions:
-        """``options`` (default: the defaults) with the keywords that are not None replaced:
+        """``options`` (default: :data:`DEFAULT`) with the keywords that are not None replaced:
         how every public function turns its keywords into one validated value."""
         if options is None:
             options = DEFAULT

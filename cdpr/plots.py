@@ -27,7 +27,6 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from numpy.typing import ArrayLike
 
-from cdpr.options import IKOptions
 from cdpr.positioning import PositioningMap
 from cdpr.robot import Robot
 from cdpr.surrogate import SagModel, clip_sag
@@ -202,7 +201,6 @@ def workspace(
     cable_model: str | None = None,
     tension_method: str | None = None,
     statics: str | None = None,
-    options: IKOptions | None = None,
 ) -> Figure:
     """The wrench-feasible points of a grid over the box, in 3-D, with the anchors.
 
@@ -218,7 +216,6 @@ def workspace(
         cable_model=cable_model,
         tension_method=tension_method,
         statics=statics,
-        options=options,
     )
     figure = Figure(figsize=(6.5, 6.0), layout="constrained")
     ax = figure.add_subplot(projection="3d")

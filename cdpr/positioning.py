@@ -18,11 +18,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpr.bounded import STATUS_DTYPE, STATUS_INVALID, STATUS_OK
 from cdpr.forward import forward_kinematics
 from cdpr.geometry import as_poses, cable_geometry, check_choice
+from cdpr.options import DEFAULT_STATICS, DEFAULT_TENSION_METHOD
 from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
+from cdpr.status import STATUS_DTYPE, STATUS_INVALID, STATUS_OK
 from cdpr.surrogate import SagModel, predict_sag
 from cdpr.types import FloatArray
 from cdpr.workspace import grid_points, resolve_box
@@ -51,7 +52,7 @@ def model_cable_lengths(
     poses: ArrayLike,
     model: str,
     *,
-    tension_method: str = "lp",
+    tension_method: str = DEFAULT_TENSION_METHOD,
     surrogate: SagModel | None = None,
 ) -> tuple[FloatArray, np.ndarray]:
     """The unstrained lengths (n, m) a model pays out for the poses, and its status (n,)."""
@@ -155,7 +156,7 @@ def positioning_error(
     poses: ArrayLike,
     models: Sequence[str] = ("straight", "decoupled", "surrogate"),
     *,
-    tension_method: str = "lp",
+    tension_method: str = DEFAULT_TENSION_METHOD,
     surrogate: SagModel | None = None,
     where: ArrayLike | None = None,
 ) -> PositioningError:
@@ -274,8 +275,8 @@ def workspace_map(
     *,
     box: ArrayLike | None = None,
     shape: tuple[int, int, int] = (25, 25, 12),
-    tension_method: str = "lp",
-    statics: str = "decoupled",
+    tension_method: str = DEFAULT_TENSION_METHOD,
+    statics: str = DEFAULT_STATICS,
     surrogate: SagModel | None = None,
 ) -> PositioningMap:
     """The positioning error of each model at the feasible nodes of a grid over the box.

@@ -90,7 +90,6 @@ def feasible_chunks(
     cable_model: str | None = None,
     tension_method: str | None = None,
     statics: str | None = None,
-    options: IKOptions | None = None,
     fields: Collection[str] | None = None,
     progress: Progress | None = None,
     batch: int = BATCH,
@@ -114,7 +113,7 @@ def feasible_chunks(
         ``GRID_KEEP * n + batch`` feasible nodes).
     seed : int, optional
         Same seed and arguments, same points.
-    cable_model, tension_method, statics, options
+    cable_model, tension_method, statics
         As in :func:`cdpr.statics.inverse_kinematics` (defaults ``catenary``, ``lp``,
         ``decoupled``).
     fields : collection of str, optional
@@ -142,16 +141,20 @@ def feasible_chunks(
     check_choice("sampling", sampling, SAMPLINGS)
     if isinstance(batch, bool) or not isinstance(batch, int | np.integer) or batch < 1:
         raise ValueError(f"`batch` must be an integer >= 1, got {batch!r}")
-    chosen = IKOptions.of(
-        options, cable_model=cable_model, tension_method=tension_method, statics=statics
-    )
+    chosen = IKOptions.of(cable_model=cable_model, tension_method=tension_method, statics=statics)
     wanted = IK_FIELDS if fields is None else ("poses", *(f for f in fields if f != "poses"))
     for name in wanted:
         check_choice("fields", name, IK_FIELDS)
     low, high = resolve_box(robot, box)
 
     def solve(points: FloatArray) -> IKResult:
-        return inverse_kinematics(robot, points, options=chosen)
+        return inverse_kinematics(
+            robot,
+            points,
+            cable_model=chosen.cable_model,
+            tension_method=chosen.tension_method,
+            statics=chosen.statics,
+        )
 
     sampler = _Sampler(solve, int(n), low, high, tuple(wanted), progress, int(batch))
     if sampling == "grid":

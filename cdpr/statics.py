@@ -18,27 +18,20 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cdpr import catenary, compiled
-from cdpr.bounded import (
-    STATUS_DTYPE,
-    STATUS_NOT_CONVERGED,
-    STATUS_OK,
-)
 from cdpr.cancel import StopReason, cancellable, checkpoint
 from cdpr.coupled import coupled_horizontal_forces
 from cdpr.geometry import CableGeometry, as_poses, cable_geometry
 from cdpr.options import CABLE_MODELS, STATICS, IKOptions, TensionMethod
 from cdpr.robot import Robot
+from cdpr.status import STATUS_DTYPE, STATUS_INVALID, STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.tension import distribute_on
 from cdpr.types import FloatArray, Rows
-
-STATUSES = ("ok", "infeasible", "invalid", "not_converged")
 
 __all__ = [
     "CABLE_MODELS",
     "IK_COLUMNS",
     "IK_FIELDS",
     "STATICS",
-    "STATUSES",
     "IKOptions",
     "IKResult",
     "cable_curves",
@@ -145,7 +138,6 @@ def inverse_kinematics(
     cable_model: str | None = None,
     tension_method: str | None = None,
     statics: str | None = None,
-    options: IKOptions | None = None,
     should_stop: StopReason | None = None,
 ) -> IKResult:
     """Cable lengths and tensions for end-effector positions.
@@ -155,13 +147,12 @@ def inverse_kinematics(
     robot : Robot
     poses : (3,) or (n, 3) array, m
     cable_model : {"catenary", "straight"}, optional
-        Default ``catenary``.
+        Default (None): :data:`cdpr.options.DEFAULT_CABLE_MODEL`, ``catenary``.
     tension_method : {"lp", "min_norm", "closed_form"}, optional
-        Default ``lp``.
+        Default (None): :data:`cdpr.options.DEFAULT_TENSION_METHOD`, ``lp``.
     statics : {"decoupled", "coupled"}, optional
-        Default ``decoupled``. Ignored for the straight model, where both are the same.
-    options : IKOptions, optional
-        The three choices as one value; a keyword given as well replaces its field.
+        Default (None): :data:`cdpr.options.DEFAULT_STATICS`, ``decoupled``. Ignored for the
+        straight model, where both are the same.
     should_stop : callable, optional
         Asked between blocks of poses and inside the long loops: None to go on, or a reason
         to stop, raised as :class:`cdpr.cancel.Cancelled` (a deadline, a caller gone away).
@@ -180,11 +171,8 @@ def inverse_kinematics(
                 cable_model=cable_model,
                 tension_method=tension_method,
                 statics=statics,
-                options=options,
             )
-    chosen = IKOptions.of(
-        options, cable_model=cable_model, tension_method=tension_method, statics=statics
-    )
+    chosen = IKOptions.of(cable_model=cable_model, tension_method=tension_method, statics=statics)
     # The vectorised code evaluates branches everywhere and selects with np.where; values of
     # unselected branches may overflow for extreme cables. Failures are reported as statuses.
     points = as_poses(poses)
@@ -197,7 +185,7 @@ def inverse_kinematics(
         if points.shape[0] <= CHUNK_POSES:
             return _inverse_kinematics(robot, points, chosen)
         # Poses are independent; blocks of CHUNK_POSES keep the intermediate (n, m) arrays in
-        # cache: 1.4x faster than one block at 100,000 poses, 1.6x at 1,000,000 (measured).
+        # cache (docs/benchmarks.md has the gain over one block).
         # Between blocks (and inside the long loops) the caller may stop it (cdpr.cancel).
         parts = []
         for start in range(0, points.shape[0], CHUNK_POSES):
@@ -391,7 +379,7 @@ def _coupled(robot: Robot, geometry: CableGeometry, method: TensionMethod) -> IK
     to rounding and the step is optimal for the chosen method.
     """
     n, m = geometry.chord_length.shape
-    status = np.where(geometry.valid, STATUS_OK, "invalid").astype(STATUS_DTYPE)
+    status = np.where(geometry.valid, STATUS_OK, STATUS_INVALID).astype(STATUS_DTYPE)
     H_all = np.full((n, m), np.nan)
     V_all = np.full((n, m), np.nan)
     L0_all = np.full((n, m), np.nan)
@@ -441,7 +429,3 @@ def cable_curves(robot: Robot, result: IKResult, n_points: int = 50) -> FloatArr
     points = np.where(straight[:, :, None, None], chord, points)
     points[~result.ok] = np.nan
     return points
-
-
-# The forward problem of the same statics (cdpr.forward must not import this module).
-from cdpr.forward import FKResult, forward_kinematics  # noqa: E402, F401

@@ -36,6 +36,7 @@ from cdpr.anfis import ANFIS
 from cdpr.anfis.targets import TARGETS, HorizontalForce
 from cdpr.anfis.training import Callback
 from cdpr.geometry import check_choice
+from cdpr.options import DEFAULT_STATICS
 from cdpr.robot import Robot
 from cdpr.statics import IKResult
 from cdpr.types import FloatArray
@@ -158,7 +159,7 @@ def fit_surrogate(
     sag_check: ArrayLike | None = None,
     *,
     target: str = "horizontal_force",
-    statics: str = "decoupled",
+    statics: str = DEFAULT_STATICS,
     callback: Callback | None = None,
     **params: Any,
 ) -> ANFIS:

@@ -14,18 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpr.bounded import (
-    STATUS_INFEASIBLE,
-    STATUS_INVALID,
-    STATUS_OK,
-    BoundedProblem,
-    closed_form,
-    solve_bounded,
-    solve_redundancy_one_rows,
-)
+from cdpr.bounded import BoundedProblem, closed_form, solve_bounded, solve_redundancy_one_rows
 from cdpr.geometry import CableGeometry, cable_geometry
 from cdpr.options import DEFAULT, TENSION_METHODS, TensionMethod, tension_method
 from cdpr.robot import Robot
+from cdpr.status import STATUS_INFEASIBLE, STATUS_INVALID, STATUS_OK
 from cdpr.types import FloatArray
 
 __all__ = [

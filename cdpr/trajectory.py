@@ -264,14 +264,13 @@ def evaluate(
     statics: str | None = None,
     surrogate: SagModel | None = None,
     jump_threshold: float | None = None,
-    options: IKOptions | None = None,
     position_error: Sequence[str] = (),
 ) -> TrajectoryEvaluation:
     """Solve every node exactly and, with ``surrogate``, compare its sag.
 
     Parameters
     ----------
-    cable_model, tension_method, statics, options
+    cable_model, tension_method, statics
         As in :func:`cdpr.statics.inverse_kinematics` (defaults ``catenary``, ``lp``,
         ``decoupled``).
     jump_threshold : float, N, optional
@@ -292,7 +291,6 @@ def evaluate(
         cable_model=cable_model,
         tension_method=tension_method,
         statics=statics,
-        options=options,
     )
     inside = ik.ok
     low, high = (float(x) for x in robot.tension_limits)
@@ -311,7 +309,7 @@ def evaluate(
         summary["nodes_out_of_domain"] = np.flatnonzero(out_of_domain).tolist()
     positioning = None
     if models:
-        method = IKOptions.of(options, tension_method=tension_method).tension_method
+        method = IKOptions.of(tension_method=tension_method).tension_method
         positioning = positioning_error(
             robot, path.nodes, models, tension_method=method, surrogate=surrogate, where=inside
         )

@@ -17,7 +17,6 @@ from numpy.typing import ArrayLike
 
 from cdpr import grid
 from cdpr.grid import grid_points
-from cdpr.options import IKOptions
 from cdpr.robot import Robot
 from cdpr.sampling import (
     BATCH,
@@ -76,7 +75,6 @@ def is_feasible(
     cable_model: str | None = None,
     tension_method: str | None = None,
     statics: str | None = None,
-    options: IKOptions | None = None,
 ) -> np.ndarray:
     """(n,) bool: which points are solved with status ``ok``.
 
@@ -89,7 +87,6 @@ def is_feasible(
         cable_model=cable_model,
         tension_method=tension_method,
         statics=statics,
-        options=options,
     )
     return ik.ok
 
@@ -104,7 +101,6 @@ def sample_workspace(
     cable_model: str | None = None,
     tension_method: str | None = None,
     statics: str | None = None,
-    options: IKOptions | None = None,
     progress: Progress | None = None,
 ) -> WorkspaceSample:
     """Exactly ``n`` feasible points of the box with their inverse kinematics.
@@ -127,7 +123,6 @@ def sample_workspace(
         cable_model=cable_model,
         tension_method=tension_method,
         statics=statics,
-        options=options,
         progress=progress,
     ):
         for name, rows in chunk.columns.items():
@@ -172,7 +167,6 @@ def probe_grid(
     cable_model: str | None = None,
     tension_method: str | None = None,
     statics: str | None = None,
-    options: IKOptions | None = None,
 ) -> GridProbe:
     """Solve a probe grid of the box, to judge before sampling whether ``sampling="grid"`` can
     find n feasible points within the cap (:attr:`GridProbe.may_suffice`). Arguments as in
@@ -187,6 +181,5 @@ def probe_grid(
         cable_model=cable_model,
         tension_method=tension_method,
         statics=statics,
-        options=options,
     )
     return GridProbe(n=int(n), nodes=nodes, feasible=int(feasible.sum()), cap=grid.cap(int(n)))

@@ -11,9 +11,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from cdpr.types import FloatArray
 
 
 def _grid(values: FloatArray, dims: int) -> FloatArray:

@@ -21,8 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cdpr.anfis.membership import MembershipFamily
+from cdpr.types import FloatArray
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 # Below this total firing strength a sample is recomputed in the log domain (a softmax of log w),

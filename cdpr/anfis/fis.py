@@ -12,40 +12,18 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cdpr.anfis.fis_checks import FisError, check_text
 from cdpr.anfis.membership import FAMILIES
-
-if TYPE_CHECKING:
-    from cdpr.anfis.model import ANFIS
+from cdpr.anfis.model import ANFIS
+from cdpr.anfis.rule_base import RuleBase
 
 _MATLAB_TO_FAMILY = {f.matlab_name: f for f in FAMILIES.values()}
 _SECTION = re.compile(r"^\[(\w+)\]\s*$")
 _MF = re.compile(r"^MF(\d+)\s*=\s*'([^']*)'\s*:\s*'([^']*)'\s*,\s*\[([^\]]*)\]\s*$")
 _RULE = re.compile(r"^([-\d\s.]+),([-\d\s.]+)\(([-\d\s.eE+]+)\)\s*:\s*(\d+)\s*$")
-
-
-def _num(x: float) -> str:
-    return repr(float(x))
-
-
-def _vector(values: Sequence[float] | np.ndarray) -> str:
-    return "[" + " ".join(_num(v) for v in values) + "]"
-
-
-SAG_INPUTS = ("x", "y", "z")
-
-
-def default_names(n_inputs: int, n_outputs: int) -> tuple[list[str], list[str]]:
-    """Variable names of a ``.fis`` file: a sag surrogate's (3 inputs) are ``x``, ``y``, ``z``
-    (the end effector's position, m) and ``sag_1``, ``sag_2``, … (m); other models get
-    ``input1``, … and ``output1``, …"""
-    if n_inputs == len(SAG_INPUTS):
-        return list(SAG_INPUTS), [f"sag_{o + 1}" for o in range(n_outputs)]
-    return [f"input{j + 1}" for j in range(n_inputs)], [f"output{o + 1}" for o in range(n_outputs)]
 
 
 def to_fis_texts(
@@ -55,91 +33,9 @@ def to_fis_texts(
     input_names: Sequence[str] | None = None,
     output_names: Sequence[str] | None = None,
 ) -> list[str]:
-    """The ``.fis`` text of each output of a fitted model.
-
-    Inputs and outputs are named by ``input_names`` and ``output_names`` (default
-    :func:`default_names`: ``x``, ``y``, ``z`` and ``sag_<cable>`` for a sag surrogate); their
-    ``Range`` is the span of the training data, in the data's units (metres for the sag).
-
-    A model with a target (:attr:`ANFIS.target_`, :mod:`cdpr.anfis.targets`) exports its rule
-    base: each file computes ln(H / 1 N) of its cable (outputs ``ln_H_<cable>`` by default),
-    not the sag; the sag follows from H by the projection and catenary of
-    :class:`~cdpr.anfis.targets.HorizontalForce`, which a ``.fis`` file cannot hold (a file
-    read back is a rule base without a target).
-    """
-    model._check_fitted()
-    family = model._family
-    d = model.n_features_in_
-    n_rules = model.n_rules_
-    inputs, outputs = default_names(d, model.n_outputs_)
-    if getattr(model, "target_", None) is not None:
-        outputs = [f"ln_H_{o + 1}" for o in range(model.n_outputs_)]
-    inputs = list(input_names) if input_names is not None else inputs
-    outputs = list(output_names) if output_names is not None else outputs
-    if len(inputs) != d or len(outputs) != model.n_outputs_:
-        raise ValueError(
-            f"`input_names` and `output_names` need {d} and {model.n_outputs_} "
-            f"names, got {len(inputs)} and {len(outputs)}"
-        )
-    for label in (*inputs, *outputs):
-        if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", label):
-            raise ValueError(
-                f"a `.fis` variable name is a letter then letters, digits or `_`, got {label!r}"
-            )
-    texts = []
-    target = getattr(model, "target_", None)
-    for o in range(model.n_outputs_):
-        system = f"{name}_out{o + 1}" if model.n_outputs_ > 1 else name
-        lines = (
-            []
-            if target is None
-            else [
-                f"% The output is ln(H / 1 N), H the horizontal force of cable {o + 1} (N); its",
-                "% sag follows from H through the catenary after H is projected onto the",
-                "% equilibrium of the data's statics (cdpr.anfis.targets.HorizontalForce).",
-                f"% statics: {target.statics}",
-            ]
-        )
-        lines += [
-            "[System]",
-            f"Name='{system}'",
-            "Type='sugeno'",
-            "Version=2.0",
-            f"NumInputs={d}",
-            "NumOutputs=1",
-            f"NumRules={n_rules}",
-            "AndMethod='prod'",
-            "OrMethod='probor'",
-            "ImpMethod='prod'",
-            "AggMethod='sum'",
-            "DefuzzMethod='wtaver'",
-        ]
-        for j, params in enumerate(model.premise_):
-            lines += [
-                "",
-                f"[Input{j + 1}]",
-                f"Name='{inputs[j]}'",
-                f"Range={_vector(model.input_range_[j])}",
-                f"NumMFs={params.shape[1]}",
-            ]
-            for m, p in enumerate(params[o]):
-                matlab = _vector(p[list(family.matlab_order)])
-                lines.append(f"MF{m + 1}='in{j + 1}mf{m + 1}':'{family.matlab_name}',{matlab}")
-        lines += [
-            "",
-            "[Output1]",
-            f"Name='{outputs[o]}'",
-            f"Range={_vector(model.output_range_[o])}",
-            f"NumMFs={n_rules}",
-        ]
-        for r in range(n_rules):
-            lines.append(f"MF{r + 1}='out1mf{r + 1}':'linear',{_vector(model.consequents_[o, r])}")
-        lines += ["", "[Rules]"]
-        for r in range(n_rules):
-            antecedent = " ".join(str(int(i) + 1) for i in model.rules_[r])
-            lines.append(f"{antecedent}, {r + 1} (1) : 1")
-        texts.append("\n".join(lines) + "\n")
-    return texts
+    """The ``.fis`` text of each output of a fitted model: :meth:`ANFIS.to_fis`
+    (:func:`cdpr.anfis.fis_text.write_texts` has the names and the target's export)."""
+    return model.to_fis(name, input_names=input_names, output_names=output_names)
 
 
 def write_fis(model: ANFIS, directory: str | Path, name: str = "anfis") -> list[Path]:
@@ -318,8 +214,6 @@ def from_fis_texts(
     ``line`` and its index ``text``; ``max_rules`` and ``max_mfs`` (per input) refuse larger
     systems before they are built.
     """
-    from cdpr.anfis.model import ANFIS, check_structure
-
     if len(texts) == 0:
         raise ValueError("need at least one `.fis` text")
     parsed = []
@@ -342,15 +236,16 @@ def from_fis_texts(
             raise mismatch
     premise = [np.stack([p[1][j] for p in parsed]) for j in range(len(premise0))]
     consequents = np.stack([p[3] for p in parsed])
-    check_structure(FAMILIES[family].n_params, premise, consequents, rules)
-    model = ANFIS(mfs_per_input=[p.shape[1] for p in premise0], mf_type=family)
-    model._set_state(
-        premise,
-        consequents,
-        rules,
-        ranges,
-        single_output and len(texts) == 1,
-        family,
-        output_range=np.stack([p[5] for p in parsed]),
+    return ANFIS.from_rule_base(
+        RuleBase(
+            premise=premise,
+            consequents=consequents,
+            rules=rules,
+            input_range=ranges,
+            output_range=np.stack([p[5] for p in parsed]),
+            single_output=single_output and len(texts) == 1,
+            mf_type=family,
+        ),
+        mfs_per_input=[p.shape[1] for p in premise0],
+        mf_type=family,
     )
-    return model

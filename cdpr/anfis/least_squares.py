@@ -9,9 +9,8 @@ output whatever the number of rows.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from cdpr.types import FloatArray
 
 
 class LeastSquares:

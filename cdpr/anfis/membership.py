@@ -23,9 +23,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
+from cdpr.types import FloatArray
 
 
 def gaussmf(x: ArrayLike, mean: ArrayLike, sigma: ArrayLike) -> FloatArray:

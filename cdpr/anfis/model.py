@@ -9,12 +9,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cdpr.anfis import engine, predictor, training
+from cdpr.anfis import engine, fis_text, predictor, training
 from cdpr.anfis.least_squares import LeastSquares
 from cdpr.anfis.membership import MF_TYPES, get_family
+from cdpr.anfis.rule_base import RuleBase
 from cdpr.anfis.targets import HorizontalForce
-
-FloatArray = NDArray[np.float64]
+from cdpr.types import FloatArray
 
 FORMAT = "cdpr.anfis/1"
 INITS = ("grid", "fcm")
@@ -258,40 +258,57 @@ class ANFIS:
             family, X_arr, n_mfs, Y_arr.shape[1], init=self.init, seed=self.seed
         )
         premise, consequents, history = training.train(problem, settings, premise, callback)
-        self._set_state(
-            premise,
-            consequents,
-            problem.rules,
-            np.column_stack([low, high]),
-            single,
-            self.mf_type,
-            output_range=np.column_stack([Y_arr.min(axis=0), Y_arr.max(axis=0)]),
+        self._adopt(
+            RuleBase(
+                premise=premise,
+                consequents=consequents,
+                rules=problem.rules,
+                input_range=np.column_stack([low, high]),
+                output_range=np.column_stack([Y_arr.min(axis=0), Y_arr.max(axis=0)]),
+                single_output=single,
+                mf_type=self.mf_type,
+            )
         )
         self.history_ = history
         self.target_ = None
         return self
 
-    def _set_state(
-        self,
-        premise: list[FloatArray],
-        consequents: FloatArray,
-        rules: NDArray[np.int64],
-        input_range: FloatArray,
-        single_output: bool,
-        mf_type: str,
-        *,
-        output_range: FloatArray,
-    ) -> None:
-        self.premise_ = premise
-        self.consequents_ = consequents
-        self.rules_ = rules
-        self.input_range_ = input_range
-        self.output_range_ = output_range
-        self.n_features_in_ = int(rules.shape[1])
-        self.n_outputs_ = int(consequents.shape[0])
-        self._single_output = single_output
-        self._family = get_family(mf_type)
-        self.mf_type = mf_type
+    def _adopt(self, rule_base: RuleBase) -> None:
+        """Take ``rule_base`` as the learned parameters."""
+        self.premise_ = rule_base.premise
+        self.consequents_ = rule_base.consequents
+        self.rules_ = rule_base.rules
+        self.input_range_ = rule_base.input_range
+        self.output_range_ = rule_base.output_range
+        self.n_features_in_ = rule_base.n_inputs
+        self.n_outputs_ = rule_base.n_outputs
+        self._single_output = rule_base.single_output
+        self._family = rule_base.family
+        self.mf_type = rule_base.mf_type
+
+    def rule_base(self) -> RuleBase:
+        """The learned parameters as one value (what a ``.fis`` export writes)."""
+        self._check_fitted()
+        return RuleBase(
+            premise=self.premise_,
+            consequents=self.consequents_,
+            rules=self.rules_,
+            input_range=self.input_range_,
+            output_range=self.output_range_,
+            single_output=self._single_output,
+            mf_type=self.mf_type,
+        )
+
+    @classmethod
+    def from_rule_base(cls, rule_base: RuleBase, **hyper_parameters: Any) -> ANFIS:
+        """A fitted model of ``rule_base`` (checked), with these hyper-parameters (default:
+        one membership function count per input, as the rule base has, and its family)."""
+        rule_base.check()
+        hyper_parameters.setdefault("mfs_per_input", [p.shape[1] for p in rule_base.premise])
+        hyper_parameters.setdefault("mf_type", rule_base.mf_type)
+        model = cls(**hyper_parameters)
+        model._adopt(rule_base)
+        return model
 
     # -- inference ----------------------------------------------------------------------------
     def _check_fitted(self) -> None:
@@ -407,22 +424,18 @@ class ANFIS:
         if data.get("format") != FORMAT:
             raise ValueError(f"`format` must be {FORMAT!r}, got {data.get('format')!r}")
         model = cls(**data["hyper_parameters"])
-        family = get_family(data["mf_type"])
         premise = [np.array(p, dtype=float) for p in data["premise"]]
-        consequents = np.array(data["consequents"], dtype=float)
-        rules = np.array(data["rules"], dtype=np.int64).reshape(-1, len(premise))
-        input_range = np.array(data["input_range"], dtype=float).reshape(len(premise), 2)
-        check_structure(family.n_params, premise, consequents, rules)
-        output_range = np.array(data["output_range"], dtype=float).reshape(-1, 2)
-        model._set_state(
-            premise,
-            consequents,
-            rules,
-            input_range,
-            bool(data["single_output"]),
-            family.name,
-            output_range=output_range,
+        rule_base = RuleBase(
+            premise=premise,
+            consequents=np.array(data["consequents"], dtype=float),
+            rules=np.array(data["rules"], dtype=np.int64).reshape(-1, len(premise)),
+            input_range=np.array(data["input_range"], dtype=float).reshape(len(premise), 2),
+            output_range=np.array(data["output_range"], dtype=float).reshape(-1, 2),
+            single_output=bool(data["single_output"]),
+            mf_type=get_family(data["mf_type"]).name,
         )
+        rule_base.check()
+        model._adopt(rule_base)
         if data.get("history") is not None:
             model.history_ = training.TrainingHistory.from_dict(data["history"])
         if data.get("target") is not None:
@@ -436,36 +449,27 @@ class ANFIS:
             model.target_ = target
         return model
 
-    def to_fis(self, name: str = "anfis") -> list[str]:
-        """MATLAB ``.fis`` texts, one per output (see :mod:`cdpr.anfis.fis`)."""
-        from cdpr.anfis.fis import to_fis_texts
-
-        return to_fis_texts(self, name=name)
+    def to_fis(
+        self,
+        name: str = "anfis",
+        *,
+        input_names: Sequence[str] | None = None,
+        output_names: Sequence[str] | None = None,
+    ) -> list[str]:
+        """MATLAB ``.fis`` texts, one per output (see :mod:`cdpr.anfis.fis`); the variable
+        names as in :func:`cdpr.anfis.fis_text.write_texts`. A model with a :attr:`target_`
+        exports its rule base (ln H per cable) and states the target's statics."""
+        return fis_text.write_texts(
+            self.rule_base(),
+            name=name,
+            input_names=input_names,
+            output_names=output_names,
+            statics=None if self.target_ is None else self.target_.statics,
+        )
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
         return f"ANFIS({args})"
-
-
-def check_structure(
-    n_params: int, premise: list[FloatArray], consequents: FloatArray, rules: NDArray[np.int64]
-) -> None:
-    """ValueError unless premise, consequents and rules describe one consistent system."""
-    d = len(premise)
-    if d == 0 or consequents.ndim != 3:
-        raise ValueError("a model needs at least one input and (k, R, d + 1) consequents")
-    k, n_rules, width = consequents.shape
-    if width != d + 1 or rules.shape != (n_rules, d):
-        raise ValueError(
-            f"consequents {consequents.shape} and rules {rules.shape} do not fit {d} inputs"
-        )
-    for j, p in enumerate(premise):
-        if p.ndim != 3 or p.shape[0] != k or p.shape[2] != n_params:
-            raise ValueError(f"premise of input {j} must be (k, M, {n_params}), got {p.shape}")
-        if rules[:, j].min() < 0 or rules[:, j].max() >= p.shape[1]:
-            raise ValueError(f"rules refer to a membership function input {j} does not have")
-    if not all(np.isfinite(p).all() for p in premise) or not np.isfinite(consequents).all():
-        raise ValueError("model parameters must be finite")
 
 
 def _as_training_data(

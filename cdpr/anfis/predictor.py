@@ -50,8 +50,7 @@ from cdpr import compiled
 from cdpr.anfis import engine
 from cdpr.anfis.membership import MembershipFamily
 from cdpr.anfis.threads import single_blas_thread
-
-FloatArray = NDArray[np.float64]
+from cdpr.types import FloatArray
 
 BLOCK = 2048
 # Up to this many poses (a control loop's one pose) the rule weights are formed whole, (R, k, n),

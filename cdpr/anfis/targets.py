@@ -41,11 +41,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cdpr.catenary import horizontal_derivatives, solve_given_horizontal
-
-FloatArray = NDArray[np.float64]
+from cdpr.options import STATICS
+from cdpr.types import FloatArray
 
 TARGETS = ("sag", "horizontal_force")
-STATICS = ("decoupled", "coupled")
+
 KIND = "horizontal_force"
 # Below this horizontal span a cable is taken as vertical (cdpr.statics.VERTICAL_SPAN).
 _SPAN_FLOOR = 1e-9

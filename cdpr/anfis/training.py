@@ -17,8 +17,7 @@ from cdpr.anfis import engine, predictor
 from cdpr.anfis.least_squares import LeastSquares, NormalEquations
 from cdpr.anfis.membership import MembershipFamily, centred_parameters, grid_parameters
 from cdpr.anfis.threads import single_blas_thread
-
-FloatArray = NDArray[np.float64]
+from cdpr.types import FloatArray
 
 # Levenberg–Marquardt damping: start, factor on failure / success, trials per epoch.
 _LM_INITIAL_DAMPING = 1e-2

@@ -26,27 +26,18 @@ from cdpr.bounded.per_pose import slsqp, solve_per_pose
 from cdpr.bounded.problem import (
     FEASIBILITY_RTOL,
     SINGULAR_RTOL,
-    STATUS_DTYPE,
-    STATUS_INFEASIBLE,
-    STATUS_INVALID,
-    STATUS_NOT_CONVERGED,
-    STATUS_OK,
     TIE_RTOL,
     BoundedProblem,
     full_rank_rows,
     solve_square,
 )
 from cdpr.bounded.segment import null_vector_3x4, solve_redundancy_one, solve_redundancy_one_rows
+from cdpr.status import STATUS_DTYPE, STATUS_INVALID, STATUS_OK
 from cdpr.types import FloatArray
 
 __all__ = [
     "FEASIBILITY_RTOL",
     "SINGULAR_RTOL",
-    "STATUS_DTYPE",
-    "STATUS_INFEASIBLE",
-    "STATUS_INVALID",
-    "STATUS_NOT_CONVERGED",
-    "STATUS_OK",
     "TIE_RTOL",
     "BoundedProblem",
     "closed_form",

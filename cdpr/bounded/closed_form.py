@@ -4,13 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cdpr.bounded.problem import (
-    STATUS_DTYPE,
-    STATUS_INFEASIBLE,
-    STATUS_INVALID,
-    STATUS_OK,
-    full_rank_rows,
-)
+from cdpr.bounded.problem import full_rank_rows
+from cdpr.status import STATUS_DTYPE, STATUS_INFEASIBLE, STATUS_INVALID, STATUS_OK
 from cdpr.types import FloatArray
 
 

@@ -12,17 +12,15 @@ from typing import Any
 import numpy as np
 from scipy.optimize import OptimizeResult, linprog, minimize
 
-from cdpr.bounded.problem import (
+from cdpr.bounded.problem import TIE_RTOL, BoundedProblem, full_rank_rows
+from cdpr.cancel import checkpoint, time_left
+from cdpr.status import (
     STATUS_DTYPE,
     STATUS_INFEASIBLE,
     STATUS_INVALID,
     STATUS_NOT_CONVERGED,
     STATUS_OK,
-    TIE_RTOL,
-    BoundedProblem,
-    full_rank_rows,
 )
-from cdpr.cancel import checkpoint, time_left
 from cdpr.types import FloatArray
 
 Function = Callable[[FloatArray], Any]

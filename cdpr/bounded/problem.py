@@ -9,13 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cdpr.status import STATUS_DTYPE, STATUS_INFEASIBLE, STATUS_INVALID, STATUS_OK
 from cdpr.types import FloatArray
-
-STATUS_OK = "ok"
-STATUS_INFEASIBLE = "infeasible"
-STATUS_INVALID = "invalid"
-STATUS_NOT_CONVERGED = "not_converged"
-STATUS_DTYPE = "<U13"
 
 # Relative tolerances. Feasibility: a bound may be missed by this fraction of the upper limit
 # (HiGHS's own primal tolerance is 1e-7 absolute). Ties: optima whose objective values differ by

@@ -13,6 +13,7 @@ from cdpr.bounded.problem import (
     feasibility_tolerance,
     with_statuses,
 )
+from cdpr.linalg import SYMMETRIC3_ENTRIES, adjugate_symmetric3, cofactor_null_vector
 from cdpr.types import FloatArray
 
 
@@ -26,23 +27,9 @@ def _rows_last(array: FloatArray) -> FloatArray:
     return np.ascontiguousarray(np.moveaxis(array, 0, -1))
 
 
-def _det3(c0: FloatArray, c1: FloatArray, c2: FloatArray) -> FloatArray:
-    """Determinants of 3 x 3 matrices given as columns of shape (3, n)."""
-    return (
-        c0[0] * (c1[1] * c2[2] - c1[2] * c2[1])
-        + c0[1] * (c1[2] * c2[0] - c1[0] * c2[2])
-        + c0[2] * (c1[0] * c2[1] - c1[1] * c2[0])
-    )
-
-
 def _null_vector_rows(A: FloatArray) -> tuple[FloatArray, np.ndarray]:
     """Null vectors (4, n) of (3, 4, n) matrices by cofactors, and the full-rank mask (n,)."""
-    c0, c1, c2, c3 = (A[:, j] for j in range(4))
-    null = np.empty((4, A.shape[2]))
-    null[0] = _det3(c1, c2, c3)
-    null[1] = -_det3(c0, c2, c3)
-    null[2] = _det3(c0, c1, c3)
-    null[3] = -_det3(c0, c1, c2)
+    null = cofactor_null_vector(A)
     # A minor is at most the product of three column norms: compare with the largest cubed.
     scale = np.max(np.sum(A * A, axis=0), axis=0) ** 1.5
     length = np.sqrt(np.sum(null * null, axis=0))
@@ -65,19 +52,8 @@ def _particular_rows(A: FloatArray, r: FloatArray, usable: np.ndarray) -> FloatA
 
     x = A^T (A A^T)^-1 r, the symmetric 3 x 3 system solved by its adjugate.
     """
-    g00 = np.sum(A[0] * A[0], axis=0)
-    g01 = np.sum(A[0] * A[1], axis=0)
-    g02 = np.sum(A[0] * A[2], axis=0)
-    g11 = np.sum(A[1] * A[1], axis=0)
-    g12 = np.sum(A[1] * A[2], axis=0)
-    g22 = np.sum(A[2] * A[2], axis=0)
-    a00 = g11 * g22 - g12 * g12
-    a01 = g02 * g12 - g01 * g22
-    a02 = g01 * g12 - g02 * g11
-    a11 = g00 * g22 - g02 * g02
-    a12 = g01 * g02 - g00 * g12
-    a22 = g00 * g11 - g01 * g01
-    det = g00 * a00 + g01 * a01 + g02 * a02
+    gram = tuple(np.sum(A[i] * A[j], axis=0) for i, j in SYMMETRIC3_ENTRIES)
+    (a00, a01, a02, a11, a12, a22), det = adjugate_symmetric3(gram)
     det = np.where(usable & (det != 0), det, 1.0)
     y0 = (a00 * r[0] + a01 * r[1] + a02 * r[2]) / det
     y1 = (a01 * r[0] + a11 * r[1] + a12 * r[2]) / det

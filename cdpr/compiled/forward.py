@@ -1,10 +1,11 @@
 """Forward kinematics of sagging cables, row by row: the compiled form of the start and the
-Newton solve of :mod:`cdpr.forward_numerics` (``straight_pose`` from the trilateration,
+Newton solve of :mod:`cdpr.forward` (:mod:`~cdpr.forward.straight`, :mod:`~cdpr.forward.start`,
+:mod:`~cdpr.forward.newton`) (``straight_pose`` from the trilateration,
 ``first_order_start`` with the four-cable compatible tensions, ``catenary_newton``).
 
 Rows are independent in the reference too (each has its own convergence test and polishing
 step), so each row here takes the reference's iterations. What Newton does not settle goes to
-:func:`cdpr.forward_globalised.settle` as before (numpy: rare, and its cost is its iterations).
+:func:`cdpr.forward.globalised.settle` as before (numpy: rare, and its cost is its iterations).
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cdpr.bounded import STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.compiled._jit import c_array, jit, kept_on
 from cdpr.compiled.catenary import (
     INF,
@@ -25,16 +25,17 @@ from cdpr.compiled.catenary import (
     inextensible_given_horizontal,
     isfinite,
 )
-from cdpr.forward_numerics import (
-    BRACKET_NODES,
-    BRACKET_REFINEMENTS,
+from cdpr.compiled.linalg import det3
+from cdpr.forward.newton import (
     CLOSURE_RTOL,
     FORCE_RTOL,
     MAX_MOVE,
     NEWTON_MAX_ITER,
     NewtonResult,
 )
+from cdpr.forward.start import BRACKET_NODES, BRACKET_REFINEMENTS
 from cdpr.robot import Robot
+from cdpr.status import STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.types import FloatArray
 
 if TYPE_CHECKING:
@@ -55,7 +56,7 @@ def _chords(
     ex: FloatArray,
     ey: FloatArray,
 ) -> None:
-    """``forward_numerics.chords`` for one pose."""
+    """``cdpr.forward.chords.chords`` for one pose."""
     for i in range(anchors.shape[0]):
         dx[i] = anchors[i, 0] - P[0]
         dy[i] = anchors[i, 1] - P[1]
@@ -80,7 +81,7 @@ def _solve3(
     r2: float,
     x: FloatArray,
 ) -> None:
-    """``forward_numerics.solve_symmetric3`` for one matrix: x (3,), NaN where det is 0."""
+    """``cdpr.linalg.solve_symmetric3`` for one matrix: x (3,), NaN where det is 0."""
     a00 = s11 * s22 - s12 * s12
     a01 = s02 * s12 - s01 * s22
     a02 = s01 * s12 - s02 * s11
@@ -104,7 +105,7 @@ def _straight_pose(
     P: FloatArray,
     scratch: FloatArray,
 ) -> None:
-    """``forward_numerics.straight_pose`` (from ``trilateration``) for one row, into P (3,).
+    """``cdpr.forward.straight.straight_pose`` (from ``trilateration``) for one row, into P (3,).
 
     ``trilateration``: (3 + 3 + m) the anchors' centre, the normal, then |A_i|^2 - mean;
     ``plane``: (3, m) the linear map, with ``trilateration``'s flags in ``plane_flags``."""
@@ -210,14 +211,11 @@ def _compatible_tensions(
     inv_ea: FloatArray,
     nodes: FloatArray,
 ) -> None:
-    """``forward_numerics._compatible_tensions`` for one row of four cables, tau in place."""
-    x, y, z = u[0], u[1], u[2]
+    """``cdpr.forward.start._compatible_tensions`` for one row of four cables, tau in place."""
     null = np.empty(4)
     for slot, (i, j, q) in enumerate(((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))):
-        minor = (
-            x[i] * (y[j] * z[q] - y[q] * z[j])
-            - x[j] * (y[i] * z[q] - y[q] * z[i])
-            + x[q] * (y[i] * z[j] - y[j] * z[i])
+        minor = det3(
+            u[0, i], u[1, i], u[2, i], u[0, j], u[1, j], u[2, j], u[0, q], u[1, q], u[2, q]
         )
         null[slot] = minor if slot % 2 == 0 else -minor
     length = math.sqrt(null[0] ** 2 + null[1] ** 2 + null[2] ** 2 + null[3] ** 2)
@@ -289,7 +287,7 @@ def _least_norm(
     tau: FloatArray,
     gram: FloatArray,
 ) -> None:
-    """``forward_numerics.least_norm_tensions`` for one pose: u (3, m), tau (m,), gram (6,)."""
+    """``cdpr.forward.chords.least_norm_tensions`` for one pose: u (3, m), tau (m,), gram (6,)."""
     m = dx.shape[0]
     for i in range(m):
         u[0, i] = dx[i] / chord[i]
@@ -321,7 +319,7 @@ def _first_order_start(
     V: FloatArray,
     scratch: FloatArray,
 ) -> None:
-    """``forward_numerics.first_order_start`` for one row: P (3,) moved in place, H and V."""
+    """``cdpr.forward.start.first_order_start`` for one row: P (3,) moved in place, H and V."""
     m = anchors.shape[0]
     dx = scratch[0]
     dy = scratch[1]
@@ -388,7 +386,7 @@ def _newton(
     final_force: FloatArray,
     scratch: FloatArray,
 ) -> tuple[bool, int, float]:
-    """``forward_numerics.catenary_newton`` for one row, (P, H, V) in place; returns (converged,
+    """``cdpr.forward.newton.catenary_newton`` for one row, (P, H, V) in place; returns (converged,
     iterations, force floor) and, when converged, fills final (3, m) with the closure
     residuals and effector forces and final_force (3,)."""
     m = anchors.shape[0]
@@ -669,7 +667,7 @@ class Parameters:
     )
 
     def __init__(self, robot: Robot) -> None:
-        from cdpr.forward import CLOSURE_TOLERANCE, FORCE_TOLERANCE, LIMITS_RTOL, START_RTOL
+        from cdpr.forward.solve import CLOSURE_TOLERANCE, FORCE_TOLERANCE, LIMITS_RTOL, START_RTOL
 
         anchors = np.asarray(robot.anchors, dtype=np.float64)
         m = anchors.shape[0]
@@ -678,7 +676,7 @@ class Parameters:
         )
         self.wrench = np.ascontiguousarray(robot.wrench, dtype=np.float64)
         self.weightless = not bool(np.any(self.cables[:, 3] > 0))
-        # forward_numerics.trilateration's constants
+        # cdpr.forward.straight.trilateration's constants
         centre = anchors.mean(axis=0)
         spread = anchors - centre
         norms2 = np.sum(anchors * anchors, axis=1)

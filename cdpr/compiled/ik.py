@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cdpr.bounded.problem import FEASIBILITY_RTOL, SINGULAR_RTOL, STATUS_DTYPE, TIE_RTOL
+from cdpr.bounded.problem import FEASIBILITY_RTOL, SINGULAR_RTOL, TIE_RTOL
 from cdpr.compiled._jit import c_array, jit, kept_on
 from cdpr.compiled.catenary import (
     INF,
@@ -30,38 +30,24 @@ from cdpr.compiled.catenary import (
     newton_given_horizontal_batch,
     vertical_cable_length,
 )
+from cdpr.compiled.linalg import det3
 from cdpr.geometry import ANCHOR_CLEARANCE
 from cdpr.statics import IK_CABLE_COLUMNS, VERTICAL_SPAN, IKResult
+from cdpr.status import IK_STATUSES, STATUS_DTYPE
 from cdpr.types import FloatArray
 
 if TYPE_CHECKING:
     from cdpr.options import IKOptions
     from cdpr.robot import Robot
 
-# Status codes of the kernels, indices into STATUS_NAMES (the order of cdpr.statics.STATUSES).
+# Status codes of the kernels, indices into STATUS_NAMES (the order of cdpr.status.IK_STATUSES).
 OK, INFEASIBLE, INVALID, NOT_CONVERGED = 0, 1, 2, 3
-STATUS_NAMES = np.array(["ok", "infeasible", "invalid", "not_converged"], dtype=STATUS_DTYPE)
+STATUS_NAMES = np.array(IK_STATUSES, dtype=STATUS_DTYPE)
 
 # Modes of the cable stage.
 DECOUPLED, STRAIGHT, STRETCHED = 0, 1, 2
 # Output planes of the (10, n, m) result array, in IKResult's order of its (n, m) fields.
 PLANES = IK_CABLE_COLUMNS
-
-
-@jit
-def _det3(
-    a0: float,
-    a1: float,
-    a2: float,
-    b0: float,
-    b1: float,
-    b2: float,
-    c0: float,
-    c1: float,
-    c2: float,
-) -> float:
-    """``segment._det3`` of the columns a, b, c."""
-    return a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0)
 
 
 @jit
@@ -81,14 +67,10 @@ def tension_four(
     load r, limits [low, high] for every cable, the least sum (``lp``, ties by least norm) or
     the least norm. Writes x (4,) (NaN unless ok); returns the status code. ``null`` and
     ``part`` (4,) are scratch space."""
-    null[0] = _det3(A[0, 1], A[1, 1], A[2, 1], A[0, 2], A[1, 2], A[2, 2], A[0, 3], A[1, 3], A[2, 3])
-    null[1] = -_det3(
-        A[0, 0], A[1, 0], A[2, 0], A[0, 2], A[1, 2], A[2, 2], A[0, 3], A[1, 3], A[2, 3]
-    )
-    null[2] = _det3(A[0, 0], A[1, 0], A[2, 0], A[0, 1], A[1, 1], A[2, 1], A[0, 3], A[1, 3], A[2, 3])
-    null[3] = -_det3(
-        A[0, 0], A[1, 0], A[2, 0], A[0, 1], A[1, 1], A[2, 1], A[0, 2], A[1, 2], A[2, 2]
-    )
+    null[0] = det3(A[0, 1], A[1, 1], A[2, 1], A[0, 2], A[1, 2], A[2, 2], A[0, 3], A[1, 3], A[2, 3])
+    null[1] = -det3(A[0, 0], A[1, 0], A[2, 0], A[0, 2], A[1, 2], A[2, 2], A[0, 3], A[1, 3], A[2, 3])
+    null[2] = det3(A[0, 0], A[1, 0], A[2, 0], A[0, 1], A[1, 1], A[2, 1], A[0, 3], A[1, 3], A[2, 3])
+    null[3] = -det3(A[0, 0], A[1, 0], A[2, 0], A[0, 1], A[1, 1], A[2, 1], A[0, 2], A[1, 2], A[2, 2])
     largest = NAN
     for j in range(4):
         column = A[0, j] * A[0, j] + A[1, j] * A[1, j] + A[2, j] * A[2, j]

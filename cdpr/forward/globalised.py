@@ -3,9 +3,9 @@
 :func:`settle` takes rows of sagging cables through three stages: :func:`reach` finds a point
 every inextensible cable reaches (or proves there is none: ``unreachable``), :func:`descend`
 minimises the effector's potential energy from there, which is convex (docs/physics.md), and
-:func:`cdpr.forward_numerics.catenary_newton` finishes from where it ends. :func:`descend` also
-solves elastic straight cables. Rare (none of 100,000 ``paper`` poses needs it) and slower
-(about 50 ms a pose); vectorised over the rows all the same.
+:func:`cdpr.forward.newton.catenary_newton` finishes from where it ends. :func:`descend` also
+solves elastic straight cables. Few rows get here, and each costs far more than Newton's
+(docs/benchmarks.md); vectorised over the rows all the same.
 """
 
 from __future__ import annotations
@@ -15,27 +15,15 @@ from collections.abc import Callable
 import numpy as np
 
 from cdpr import catenary
-from cdpr.bounded import STATUS_DTYPE, STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.cancel import checkpoint
-from cdpr.forward_numerics import (
-    Cables,
-    Chords,
-    NewtonResult,
-    catenary_newton,
-    chords,
-    linearise,
-    positive_definite3,
-    rows_all,
-    rows_any,
-    rows_max,
-    rows_min,
-    rows_sum,
-    solve_symmetric3,
-)
+from cdpr.forward.chords import Cables, Chords, chords
+from cdpr.forward.newton import NewtonResult, catenary_newton, linearise
+from cdpr.forward.rows import rows_all, rows_any, rows_max, rows_min, rows_sum
+from cdpr.linalg import positive_definite3, solve_symmetric3
 from cdpr.robot import Robot
+from cdpr.status import STATUS_DTYPE, STATUS_NOT_CONVERGED, STATUS_OK, STATUS_UNREACHABLE
 from cdpr.types import FloatArray
 
-STATUS_UNREACHABLE = "unreachable"
 DESCENT_MAX_ITER = 200
 LINE_SEARCH_HALVINGS = 40
 # The descent hands over to Newton once its steps are this small (relative to the robot's size),
