@@ -31,21 +31,27 @@ IntArray = NDArray[np.int64]
 _UNDERFLOW = 1e-200
 
 
-Workspace = dict[str, FloatArray]
-
-
-def _buffer(workspace: Workspace | None, name: str, shape: tuple[int, ...]) -> FloatArray:
-    """A scratch array, reused across calls when a workspace is given.
+class Scratch:
+    """Named scratch arrays, reused across calls.
 
     Training repeats the same large temporaries every epoch; allocating them afresh costs more
-    than the arithmetic (page faults), so the hot loop passes a workspace dict that keeps them.
+    than the arithmetic (page faults), so the hot loop passes one of these, which keeps them.
     """
-    if workspace is None:
-        return np.empty(shape)
-    array = workspace.get(name)
-    if array is None or array.shape != shape:
-        array = workspace[name] = np.empty(shape)
-    return array
+
+    def __init__(self) -> None:
+        self._arrays: dict[str, FloatArray] = {}
+
+    def array(self, name: str, shape: tuple[int, ...]) -> FloatArray:
+        """The array ``name`` of this shape (its contents are whatever the last use left)."""
+        array = self._arrays.get(name)
+        if array is None or array.shape != shape:
+            array = self._arrays[name] = np.empty(shape)
+        return array
+
+
+def _buffer(scratch: Scratch | None, name: str, shape: tuple[int, ...]) -> FloatArray:
+    """A scratch array: ``scratch``'s when given, else a new one."""
+    return np.empty(shape) if scratch is None else scratch.array(name, shape)
 
 
 @dataclass
@@ -105,7 +111,7 @@ def fire(
     X: FloatArray,
     *,
     with_grad: bool = False,
-    workspace: Workspace | None = None,
+    scratch: Scratch | None = None,
 ) -> Firing:
     """Memberships and normalised firing strengths of grid-partition systems.
 
@@ -117,7 +123,7 @@ def fire(
     premise : list of d (k, M_j, n_params) arrays.
     X : (n, d) array of inputs.
     with_grad : also return the membership derivatives.
-    workspace : scratch arrays reused between calls (the returned arrays live in it).
+    scratch : scratch arrays reused between calls (the returned arrays live in it).
     """
     k, n = premise[0].shape[0], X.shape[0]
     nus: list[FloatArray] = []
@@ -142,7 +148,7 @@ def fire(
         nus.append(mu)
         sums.append(total)
     R = int(np.prod([nu.shape[1] for nu in nus]))
-    normalized = _outer(nus, out=_buffer(workspace, "normalized", (k, R, n)))
+    normalized = _outer(nus, out=_buffer(scratch, "normalized", (k, R, n)))
     return Firing(normalized, nus, sums, dead, dmu)
 
 
@@ -169,11 +175,11 @@ def _log_domain_weights(
 
 
 def rule_outputs(
-    consequents: FloatArray, X: FloatArray, workspace: Workspace | None = None
+    consequents: FloatArray, X: FloatArray, scratch: Scratch | None = None
 ) -> FloatArray:
     """Linear rule outputs f_r(x), (k, R, n), from (k, R, d + 1) consequents and (n, d) inputs."""
     d = X.shape[1]
-    f = _buffer(workspace, "rule_out", (*consequents.shape[:2], X.shape[0]))
+    f = _buffer(scratch, "rule_out", (*consequents.shape[:2], X.shape[0]))
     np.matmul(consequents[:, :, :d], X.T, out=f)
     f += consequents[:, :, d, None]
     return f

@@ -263,7 +263,7 @@ def _projected_products(
     terms: _Pass,
     coefficients: FloatArray,
     blocks: list[slice],
-    workspace: engine.Workspace,
+    scratch: engine.Scratch,
 ) -> tuple[FloatArray, FloatArray]:
     """J_p J_p^T (k, P, P) and J_p r (k, P) of the variable-projection Jacobian
     J_p = J - K^T A^T, block by block (the only block's arrays are reused)."""
@@ -275,8 +275,8 @@ def _projected_products(
             J, design_t, residual = terms.single
         else:
             X = problem.X[rows]
-            firing = engine.fire(problem.family, premise, X, with_grad=True, workspace=workspace)
-            rule_out = engine.rule_outputs(consequents, X, workspace)
+            firing = engine.fire(problem.family, premise, X, with_grad=True, scratch=scratch)
+            rule_out = engine.rule_outputs(consequents, X, scratch)
             pred = engine.weighted_sum(firing.normalized, rule_out)
             residual = problem.Y[:, rows] - pred
             J = _stacked(engine.output_jacobian(firing, rule_out, pred))
@@ -294,7 +294,7 @@ def _solve_consequents(
     problem: Problem,
     premise: list[FloatArray],
     blocks: list[slice],
-    workspace: engine.Workspace,
+    scratch: engine.Scratch,
     *,
     with_grad: bool,
 ) -> tuple[FloatArray, NormalEquations, engine.Firing | None]:
@@ -312,7 +312,7 @@ def _solve_consequents(
     for rows in blocks:
         X = problem.X[rows]
         firing = engine.fire(
-            problem.family, premise, X, with_grad=with_grad and single, workspace=workspace
+            problem.family, premise, X, with_grad=with_grad and single, scratch=scratch
         )
         design_t = problem.lse.design(firing.normalized, X)
         normal.add(design_t, problem.Y[:, rows])
@@ -324,7 +324,7 @@ def _solve_consequents(
         product = np.zeros_like(theta)
         for rows in blocks:
             X = problem.X[rows]
-            normalized = engine.fire(problem.family, premise, X, workspace=workspace).normalized
+            normalized = engine.fire(problem.family, premise, X, scratch=scratch).normalized
             product += normal.residual_product(
                 problem.lse.design(normalized, X), problem.Y[:, rows], theta
             )
@@ -336,7 +336,7 @@ def _pass(
     premise: list[FloatArray],
     consequents: FloatArray,
     blocks: list[slice],
-    workspace: engine.Workspace,
+    scratch: engine.Scratch,
     *,
     method: str | None,
     firing: engine.Firing | None = None,
@@ -349,9 +349,9 @@ def _pass(
         X, Y = problem.X[rows], problem.Y[:, rows]
         if firing is None or len(blocks) > 1:
             firing = engine.fire(
-                problem.family, premise, X, with_grad=method is not None, workspace=workspace
+                problem.family, premise, X, with_grad=method is not None, scratch=scratch
             )
-        rule_out = engine.rule_outputs(consequents, X, workspace)
+        rule_out = engine.rule_outputs(consequents, X, scratch)
         pred = engine.weighted_sum(firing.normalized, rule_out)
         residual = Y - pred
         result.sse += np.einsum("kn,kn->k", residual, residual)
@@ -430,20 +430,20 @@ def _train(
     consequents = np.zeros((k, problem.rules.shape[0], problem.X.shape[1] + 1))
     best_consequents = consequents.copy()
 
-    workspace: engine.Workspace = {}
+    scratch = engine.Scratch()
     for epoch in range(settings.epochs):
         last = epoch == settings.epochs - 1
         firing = normal = None
         if settings.method != "backprop":
             consequents, normal, firing = _solve_consequents(
-                problem, premise, blocks, workspace, with_grad=not last
+                problem, premise, blocks, scratch, with_grad=not last
             )
         terms = _pass(
             problem,
             premise,
             consequents,
             blocks,
-            workspace,
+            scratch,
             method=None if last else settings.method,
             firing=firing,
         )
@@ -490,7 +490,7 @@ def _train(
                 step,
                 active,
                 blocks,
-                workspace,
+                scratch,
             )
             # A damping this large means no step lowers the error any more: converged.
             active &= step < _LM_CONVERGED_DAMPING
@@ -539,7 +539,7 @@ def _levenberg_marquardt_step(
     damping: FloatArray,
     active: NDArray[np.bool_],
     blocks: list[slice],
-    workspace: engine.Workspace,
+    scratch: engine.Scratch,
 ) -> FloatArray:
     """One Levenberg–Marquardt step on the premise, consequents re-solved at each trial point.
 
@@ -555,7 +555,7 @@ def _levenberg_marquardt_step(
     assert terms.dj is not None
     coefficients = normal.solve_system(terms.dj)  # K, (k, size, P)
     jtj, jtr = _projected_products(
-        problem, premise, consequents, terms, coefficients, blocks, workspace
+        problem, premise, consequents, terms, coefficients, blocks, scratch
     )
     n = problem.X.shape[0]
     floor = 1e-12 * (1.0 + np.trace(jtj, axis1=1, axis2=2))
@@ -568,9 +568,9 @@ def _levenberg_marquardt_step(
         trial = engine.unflatten(start + np.where(pending[:, None], delta, 0.0), premise)
         clip_widths(problem.family, trial, problem.spans)
         consequents, _, firing = _solve_consequents(
-            problem, trial, blocks, workspace, with_grad=False
+            problem, trial, blocks, scratch, with_grad=False
         )
-        sse = _pass(problem, trial, consequents, blocks, workspace, method=None, firing=firing).sse
+        sse = _pass(problem, trial, consequents, blocks, scratch, method=None, firing=firing).sse
         better = pending & (np.sqrt(sse / n) < current_rmse)
         for p, t in zip(premise, trial, strict=True):
             p[better] = t[better]

@@ -17,10 +17,11 @@ from hypothesis import strategies as st
 
 from cdpr import compiled, presets
 from cdpr.anfis import ANFIS, predictor
-from cdpr.forward import FK_FIELDS, FORCE_TOLERANCE, FKResult
-from cdpr.forward_numerics import Cables, force_floor, linearise
+from cdpr.forward import FK_FIELDS, FORCE_TOLERANCE, FKResult, forward_kinematics
+from cdpr.forward.chords import Cables
+from cdpr.forward.newton import force_floor, linearise
 from cdpr.robot import Cable, Robot
-from cdpr.statics import IK_FIELDS, IKResult, forward_kinematics, inverse_kinematics
+from cdpr.statics import IK_FIELDS, IKResult, inverse_kinematics
 from tests.cdpr.conftest import robot_and_poses
 
 pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")

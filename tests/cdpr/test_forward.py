@@ -12,11 +12,14 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from numpy.testing import assert_allclose
 
-from cdpr import compiled, forward, presets
-from cdpr.forward import FK_CABLE_MODELS
-from cdpr.forward_numerics import Cables, linearise
+from cdpr import compiled, presets
+from cdpr.forward import FKResult, forward_kinematics
+from cdpr.forward import solve as forward
+from cdpr.forward.chords import Cables
+from cdpr.forward.newton import linearise
+from cdpr.options import CABLE_MODELS
 from cdpr.robot import Cable, Robot
-from cdpr.statics import FKResult, forward_kinematics, inverse_kinematics
+from cdpr.statics import inverse_kinematics
 from cdpr.tension import TENSION_METHODS
 from tests.cdpr import reference as ref
 from tests.cdpr.conftest import robot_and_poses
@@ -195,7 +198,7 @@ def test_the_start_does_not_change_the_answer() -> None:
 
 def test_the_globalised_solver_settles_what_newton_does_not(monkeypatch) -> None:
     """Every row through the fallback (the first Newton reported as failing): into the
-    lengths' reach, down the energy, then Newton again from there (cdpr.forward_globalised)."""
+    lengths' reach, down the energy, then Newton again from there (cdpr.forward.globalised)."""
     robot = presets.paper()
     ik = coupled(robot, paper_poses(12, seed=9))
     original = forward.catenary_newton
@@ -248,7 +251,7 @@ def test_tension_limits_are_reported_not_enforced() -> None:
     assert fk.residual_force[0] <= equilibrium_tolerance(robot)
 
 
-@pytest.mark.parametrize("cable_model", FK_CABLE_MODELS)
+@pytest.mark.parametrize("cable_model", CABLE_MODELS)
 def test_bad_rows_are_a_status_and_do_not_touch_the_others(cable_model: str) -> None:
     robot = presets.paper()
     good = coupled(robot, paper_poses(2, seed=3)).cable_length
@@ -376,7 +379,7 @@ def test_straight_elastic_round_trip_and_reference() -> None:
     poses = paper_poses(40, seed=11)
     ik = inverse_kinematics(robot, poses, tension_method="min_norm")  # stretched straight cables
     ik = ik.take(ik.ok)
-    for cable_model in FK_CABLE_MODELS:  # weightless cables hang straight in either model
+    for cable_model in CABLE_MODELS:  # weightless cables hang straight in either model
         fk = forward_kinematics(robot, ik.cable_length, cable_model=cable_model)
         assert fk.ok.all()
         assert_allclose(fk.poses, ik.poses, rtol=0, atol=POSE_ATOL)

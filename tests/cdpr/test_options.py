@@ -1,4 +1,5 @@
-"""One options value (IKOptions) with one set of defaults, and one table of tension methods."""
+"""One options surface: the three method keywords, one set of defaults (cdpr.options), one
+validated value (IKOptions) and one table of tension methods."""
 
 from __future__ import annotations
 
@@ -9,8 +10,28 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from cdpr import plots, presets, statics, tension, trajectory, workspace
-from cdpr.options import DEFAULT, METHODS, TENSION_METHODS, IKOptions, tension_method
+from cdpr import (
+    forward,
+    plots,
+    positioning,
+    presets,
+    statics,
+    surrogate,
+    tension,
+    trajectory,
+    workspace,
+)
+from cdpr.options import (
+    DEFAULT,
+    DEFAULT_CABLE_MODEL,
+    DEFAULT_STATICS,
+    DEFAULT_TENSION_METHOD,
+    DEFAULTS,
+    METHODS,
+    TENSION_METHODS,
+    IKOptions,
+    tension_method,
+)
 from cdpr.statics import inverse_kinematics
 
 PUBLIC = [
@@ -26,17 +47,46 @@ PUBLIC = [
 
 def test_the_defaults_are_the_seed_papers_method() -> None:
     assert DEFAULT == IKOptions() == IKOptions("catenary", "lp", "decoupled")
+    assert (DEFAULT_CABLE_MODEL, DEFAULT_TENSION_METHOD, DEFAULT_STATICS) == (
+        "catenary",
+        "lp",
+        "decoupled",
+    )
+    assert dict(DEFAULTS) == dataclasses.asdict(DEFAULT)
+    with pytest.raises(TypeError):
+        DEFAULTS["statics"] = "coupled"  # type: ignore[index]
     assert tension.TENSION_METHODS == TENSION_METHODS == ("lp", "min_norm", "closed_form")
 
 
 @pytest.mark.parametrize("function", PUBLIC, ids=lambda f: f"{f.__module__}.{f.__name__}")
-def test_every_public_function_takes_the_three_keywords_and_options_without_own_defaults(
+def test_every_public_function_takes_the_three_keywords_without_own_defaults(
     function: object,
 ) -> None:
     parameters = inspect.signature(function).parameters  # type: ignore[arg-type]
-    for name in ("cable_model", "tension_method", "statics", "options"):
+    for name in ("cable_model", "tension_method", "statics"):
         assert parameters[name].default is None, name
         assert parameters[name].kind is inspect.Parameter.KEYWORD_ONLY, name
+    assert "options" not in parameters
+
+
+@pytest.mark.parametrize(
+    ("function", "name", "default"),
+    [
+        (forward.forward_kinematics, "cable_model", DEFAULT_CABLE_MODEL),
+        (positioning.model_cable_lengths, "tension_method", DEFAULT_TENSION_METHOD),
+        (positioning.positioning_error, "tension_method", DEFAULT_TENSION_METHOD),
+        (positioning.workspace_map, "tension_method", DEFAULT_TENSION_METHOD),
+        (positioning.workspace_map, "statics", DEFAULT_STATICS),
+        (surrogate.fit_surrogate, "statics", DEFAULT_STATICS),
+    ],
+    ids=lambda value: getattr(value, "__name__", str(value)),
+)
+def test_functions_with_a_stated_default_read_it_from_the_options(
+    function: object, name: str, default: str
+) -> None:
+    parameters = inspect.signature(function).parameters  # type: ignore[arg-type]
+    assert parameters[name].default == default
+    assert "options" not in parameters
 
 
 def test_defaults_keywords_and_options_give_the_same_solve() -> None:
@@ -46,22 +96,16 @@ def test_defaults_keywords_and_options_give_the_same_solve() -> None:
     explicit = inverse_kinematics(
         robot, poses, cable_model="catenary", tension_method="lp", statics="decoupled"
     )
-    given = inverse_kinematics(robot, poses, options=IKOptions())
     for field in dataclasses.fields(implicit):
-        for other in (explicit, given):
-            assert_array_equal(getattr(other, field.name), getattr(implicit, field.name))
+        assert_array_equal(getattr(explicit, field.name), getattr(implicit, field.name))
     # is_feasible now defaults to the sagging cables too.
     assert_array_equal(workspace.is_feasible(robot, poses), implicit.ok)
 
 
-def test_a_keyword_replaces_its_field_of_options() -> None:
-    robot = presets.paper()
-    poses = np.array([[0.5, 0.5, 2.0]])
+def test_a_keyword_replaces_its_field_of_the_validated_value() -> None:
     coupled = IKOptions(statics="coupled", tension_method="min_norm")
-    mixed = inverse_kinematics(robot, poses, options=coupled, cable_model="straight")
-    straight = inverse_kinematics(robot, poses, cable_model="straight", tension_method="min_norm")
-    assert_array_equal(mixed.tension_anchor, straight.tension_anchor)
     assert IKOptions.of(coupled, statics="decoupled") == IKOptions(tension_method="min_norm")
+    assert IKOptions.of(statics="coupled", tension_method="min_norm") == coupled
     assert IKOptions.of(coupled) is coupled and IKOptions.of() is DEFAULT
 
 

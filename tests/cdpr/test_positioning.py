@@ -11,6 +11,7 @@ from matplotlib.image import imread
 from numpy.testing import assert_allclose
 
 from cdpr import plots, presets
+from cdpr.forward import forward_kinematics
 from cdpr.positioning import (
     POSITION_MODELS,
     model_cable_lengths,
@@ -18,7 +19,7 @@ from cdpr.positioning import (
     workspace_map,
 )
 from cdpr.robot import Robot
-from cdpr.statics import forward_kinematics, inverse_kinematics
+from cdpr.statics import inverse_kinematics
 from cdpr.trajectory import ellipse, evaluate
 
 

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from cdpr import presets
+from cdpr.forward import forward_kinematics
 from cdpr.reasons import fk_reasons, ik_reasons, lowest_points, split_sag, unit_hints
 from cdpr.robot import Cable, Robot
-from cdpr.statics import cable_curves, forward_kinematics, inverse_kinematics
+from cdpr.statics import cable_curves, inverse_kinematics
 
 RIG = Robot(
     name="rig",
