@@ -40,7 +40,8 @@ from ik import baseline_decoupled
 
 from cdpr import compiled, presets
 from cdpr.anfis import ANFIS
-from cdpr.statics import forward_kinematics, inverse_kinematics
+from cdpr.forward import forward_kinematics
+from cdpr.statics import inverse_kinematics
 from cdpr.workspace import sample_workspace
 
 

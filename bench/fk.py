@@ -24,7 +24,8 @@ from scipy.optimize import fsolve, least_squares
 
 from cdpr import catenary, forward, presets
 from cdpr.robot import Robot
-from cdpr.statics import forward_kinematics, inverse_kinematics
+from cdpr.forward import forward_kinematics
+from cdpr.statics import inverse_kinematics
 from cdpr.workspace import sample_workspace
 
 

@@ -54,7 +54,7 @@ SLSQP_MAX_ITER = 100
 SLSQP_ROUNDS = 4
 # Beyond 8 cables every linearisation step is a QP per pose (HiGHS, SLSQP where it fails) and
 # each SLSQP iteration costs about m^2: the steps and the fallback's rounds shrink with m, so a
-# 32-cable pose ends (`not_converged` at worst) in seconds, not minutes (issue 15).
+# many-cable pose ends (`not_converged` at worst) in bounded time.
 MANY_CABLES = 8
 
 

@@ -3,8 +3,8 @@
 The matrices of a fit and of a prediction are small (rules x (inputs + 1) by a block of rows, or
 rules² normal equations): a BLAS that splits them over every core gains little when the machine
 is idle, and when another process is busy on the other core each product waits for the slower
-thread (the seed paper's fit took 26.5 s beside a busy process with OpenBLAS's default threads,
-5.5 s single-threaded on the same machine). So :func:`single_blas_thread` limits BLAS to one
+thread (docs/benchmarks.md, "ANFIS training", has the fit idle and loaded with and without the
+limit). So :func:`single_blas_thread` limits BLAS to one
 thread, with threadpoolctl, for the duration of a fit or of a large prediction.
 
 A :class:`threadpoolctl.ThreadpoolController` is built once (finding the loaded libraries costs

@@ -166,10 +166,9 @@ def _polish(x: FloatArray, qp: _QP) -> FloatArray:
 
 
 # SLSQP's iterations on the QP where HiGHS fails (badly scaled, near-slack cables of the
-# coupled statics): each costs about m^2 (1.3 ms at 32 cables, with its line search) and the
-# coupled statics may ask for one such QP per linearisation step, so the budget shrinks with
-# the cable count m: 500 up to 11 cables, 250 for 16, 62 for 32, never under 50 (a 32-cable
-# pose took 35 s with 500; see bench/solve_cost.py).
+# coupled statics): each costs about m^2 and the coupled statics may ask for one such QP per
+# linearisation step, so the budget shrinks with the cable count m: 500 up to 11 cables, 250
+# for 16, 62 for 32, never under 50 (docs/benchmarks.md, "Figures behind the core's limits").
 QP_SLSQP_MAX_ITER = 500
 QP_SLSQP_WORK = 64_000  # iterations x cables^2
 

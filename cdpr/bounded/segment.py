@@ -21,8 +21,8 @@ def _rows_last(array: FloatArray) -> FloatArray:
     """Move the pose axis last and make the array contiguous: (n, ...) -> (..., n).
 
     The redundancy-one solver works on whole rows of n numbers: for 4 cables, elementwise
-    arithmetic on contiguous rows is several times faster than on (n, 4) arrays and their
-    reductions over an axis of length 4.
+    arithmetic on contiguous rows is quicker than on (n, 4) arrays and their reductions over an
+    axis of length 4.
     """
     return np.ascontiguousarray(np.moveaxis(array, 0, -1))
 

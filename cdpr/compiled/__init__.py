@@ -44,7 +44,7 @@ def _configure_cache() -> None:
 
 _configure_cache()
 
-# numba itself is imported with the first kernel module (about 0.3 s), not here.
+# numba itself is imported with the first kernel module, not here (it is slow to import).
 AVAILABLE = importlib.util.find_spec("numba") is not None
 
 _enabled = AVAILABLE and os.environ.get("CDPR_COMPILED", "1").strip().lower() not in _OFF

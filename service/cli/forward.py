@@ -184,7 +184,7 @@ def _solve_here(
     """The columns, the robot's name, cable count and tension limits, solved here."""
     import numpy as np
 
-    from cdpr.statics import forward_kinematics
+    from cdpr.forward import forward_kinematics
 
     try:
         model = local_robot(name, robot_file)

@@ -15,7 +15,7 @@ import numpy as np
 from cdpr.forward import FK_COLUMNS
 from cdpr.reasons import fk_reasons
 from cdpr.robot import Robot
-from cdpr.statics import FKResult, forward_kinematics
+from cdpr.forward import FKResult, forward_kinematics
 from service.kinematics.batching import MicroBatcher
 from service.kinematics.forward_schemas import FKRequest
 from service.kit.errors import InvalidInput, invalid_from_value_error, problem_entry

@@ -12,7 +12,8 @@ from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
 from cdpr import presets
-from cdpr.statics import forward_kinematics, inverse_kinematics
+from cdpr.forward import forward_kinematics
+from cdpr.statics import inverse_kinematics
 from service.cli import app
 
 runner = CliRunner()

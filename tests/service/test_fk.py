@@ -14,7 +14,7 @@ from numpy.testing import assert_allclose
 from starlette.testclient import TestClient
 
 from cdpr import presets
-from cdpr.statics import forward_kinematics
+from cdpr.forward import forward_kinematics
 from service.kinematics.forward_schemas import FKRequest
 from tests.service.conftest import Team, assert_problem
 
