@@ -23,8 +23,8 @@ import numpy as np
 from scipy.optimize import fsolve, least_squares
 
 from cdpr import catenary, forward, presets
-from cdpr.robot import Robot
 from cdpr.forward import forward_kinematics
+from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
 from cdpr.workspace import sample_workspace
 

@@ -37,8 +37,8 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cdpr import presets  # noqa: E402
-from cdpr.robot import Robot  # noqa: E402
 from cdpr.forward import forward_kinematics  # noqa: E402
+from cdpr.robot import Robot  # noqa: E402
 from cdpr.statics import inverse_kinematics  # noqa: E402
 from service.kit.compute import estimate_fk_seconds, estimate_ik_seconds  # noqa: E402
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import TypedDict
 
 import numpy as np
 
@@ -95,6 +96,14 @@ def tension_method(name: str, argument: str = "tension_method") -> TensionMethod
     return METHODS[check_choice(argument, name, TENSION_METHODS)]
 
 
+class MethodKeywords(TypedDict):
+    """The three method keywords of the public functions, as a ``**`` argument."""
+
+    cable_model: str
+    tension_method: str
+    statics: str
+
+
 @dataclass(frozen=True)
 class IKOptions:
     """The choices of an inverse kinematics solve, validated on construction.
@@ -118,6 +127,12 @@ class IKOptions:
         check_choice("cable_model", self.cable_model, CABLE_MODELS)
         check_choice("tension_method", self.tension_method, TENSION_METHODS)
         check_choice("statics", self.statics, STATICS)
+
+    def keywords(self) -> MethodKeywords:
+        """The three choices as keywords: ``inverse_kinematics(robot, P, **options.keywords())``."""
+        return MethodKeywords(
+            cable_model=self.cable_model, tension_method=self.tension_method, statics=self.statics
+        )
 
     @property
     def method(self) -> TensionMethod:

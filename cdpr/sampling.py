@@ -148,13 +148,7 @@ def feasible_chunks(
     low, high = resolve_box(robot, box)
 
     def solve(points: FloatArray) -> IKResult:
-        return inverse_kinematics(
-            robot,
-            points,
-            cable_model=chosen.cable_model,
-            tension_method=chosen.tension_method,
-            statics=chosen.statics,
-        )
+        return inverse_kinematics(robot, points, **chosen.keywords())
 
     sampler = _Sampler(solve, int(n), low, high, tuple(wanted), progress, int(batch))
     if sampling == "grid":

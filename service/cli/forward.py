@@ -1,5 +1,5 @@
 """``cdpr-sag fk``: forward kinematics in this process, where the end effector settles for
-given cable lengths (``cdpr.statics.forward_kinematics``), from the command line or a CSV."""
+given cable lengths (``cdpr.forward.forward_kinematics``), from the command line or a CSV."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Forward kinematics over HTTP: validate, one vectorised ``cdpr.statics.forward_kinematics``
+"""Forward kinematics over HTTP: validate, one vectorised ``cdpr.forward.forward_kinematics``
 call per batch, and the column-oriented answer.
 
 Small requests that reach the event loop together are solved in one core call, as ``ik``'s
@@ -12,10 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from cdpr.forward import FK_COLUMNS
+from cdpr.forward import FK_COLUMNS, FKResult, forward_kinematics
 from cdpr.reasons import fk_reasons
 from cdpr.robot import Robot
-from cdpr.forward import FKResult, forward_kinematics
 from service.kinematics.batching import MicroBatcher
 from service.kinematics.forward_schemas import FKRequest
 from service.kit.errors import InvalidInput, invalid_from_value_error, problem_entry

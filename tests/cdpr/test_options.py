@@ -52,7 +52,7 @@ def test_the_defaults_are_the_seed_papers_method() -> None:
         "lp",
         "decoupled",
     )
-    assert dict(DEFAULTS) == dataclasses.asdict(DEFAULT)
+    assert dict(DEFAULTS) == dataclasses.asdict(DEFAULT) == DEFAULT.keywords()
     with pytest.raises(TypeError):
         DEFAULTS["statics"] = "coupled"  # type: ignore[index]
     assert tension.TENSION_METHODS == TENSION_METHODS == ("lp", "min_norm", "closed_form")
