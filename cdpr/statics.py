@@ -10,9 +10,7 @@ problem as the straight model (one exact one-dimensional problem per pose for 4 
 
 from __future__ import annotations
 
-from collections.abc import Iterable
 from dataclasses import dataclass, fields
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -78,39 +76,6 @@ class IKResult(Rows):
     tension_anchor: FloatArray
     tension_effector: FloatArray
     residual_force: FloatArray
-
-    @property
-    def ok(self) -> np.ndarray:
-        return np.asarray(self.status == STATUS_OK)
-
-    def to_columns(
-        self, fields: Iterable[str] | None = None, *, as_lists: bool = True
-    ) -> dict[str, Any]:
-        """Column-oriented output, one entry per field: the one serialiser of IK results.
-
-        Parameters
-        ----------
-        fields : iterable of str, optional
-            Names of fields, in the order wanted (default: every field in order; the HTTP
-            API's columns are ``("status", *IK_COLUMNS)``).
-        as_lists : bool
-            True: JSON-ready lists, None for NaN (for ``json.dumps``). False: ``status`` as a
-            list of str and the numbers as C-contiguous float64 arrays, for orjson with
-            ``OPT_SERIALIZE_NUMPY`` (which writes NaN as null): no Python object per number,
-            the service's fast path.
-        """
-        out: dict[str, Any] = {}
-        for name in IK_FIELDS if fields is None else fields:
-            value: np.ndarray = getattr(self, name)
-            if value.dtype.kind in "US":
-                out[name] = value.tolist()
-            elif not as_lists:
-                out[name] = np.ascontiguousarray(value, dtype=np.float64)
-            else:
-                cleaned = value.astype(object)
-                cleaned[~np.isfinite(value)] = None
-                out[name] = cleaned.tolist()
-        return out
 
 
 IK_FIELDS = tuple(f.name for f in fields(IKResult))

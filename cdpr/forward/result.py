@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
 from dataclasses import dataclass, fields
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from cdpr.robot import Robot
-from cdpr.status import STATUS_OK
 from cdpr.types import FloatArray, Rows
 
 
@@ -60,36 +57,6 @@ class FKResult(Rows):
     tension_effector: FloatArray
     residual_force: FloatArray
     within_limits: np.ndarray
-
-    @property
-    def ok(self) -> np.ndarray:
-        return np.asarray(self.status == STATUS_OK)
-
-    def to_columns(
-        self, fields: Iterable[str] | None = None, *, as_lists: bool = True
-    ) -> dict[str, Any]:
-        """Column-oriented output, one entry per field, as :meth:`cdpr.statics.IKResult.to_columns`.
-
-        Parameters
-        ----------
-        fields : iterable of str, optional
-            Names of fields, in the order wanted (default: :data:`FK_FIELDS`).
-        as_lists : bool
-            True: JSON-ready lists, None for NaN. False: ``status`` and ``within_limits`` as
-            lists, the numbers as C-contiguous float64 arrays (for orjson's numpy support).
-        """
-        out: dict[str, Any] = {}
-        for name in FK_FIELDS if fields is None else fields:
-            value: np.ndarray = np.asarray(getattr(self, name))
-            if value.dtype.kind in "USb":
-                out[name] = value.tolist()
-            elif not as_lists:
-                out[name] = np.ascontiguousarray(value, dtype=np.float64)
-            else:
-                cleaned = value.astype(object)
-                cleaned[~np.isfinite(value)] = None
-                out[name] = cleaned.tolist()
-        return out
 
 
 FK_FIELDS = tuple(f.name for f in fields(FKResult))

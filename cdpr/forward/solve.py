@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 
 from cdpr import catenary, compiled
 from cdpr.cancel import checkpoint
-from cdpr.forward.chords import Cables, chords, least_norm_tensions
+from cdpr.forward.chords import Cables, Chords, chords, least_norm_tensions
 from cdpr.forward.globalised import descend, settle
 from cdpr.forward.newton import NewtonResult, catenary_newton
 from cdpr.forward.result import FKResult, as_cable_lengths
@@ -250,15 +250,7 @@ def _straight_rigid(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _
     P, converged = straight_pose(robot, L0, start=start)
     tau = _straight_tensions(robot, P)
     c = chords(robot.anchors, P)
-    status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
-    return _Solution(
-        P,
-        tau * c.d / c.chord,
-        tau * c.dz / c.chord,
-        status,
-        length_residual=c.chord - L0,
-        tension=tau,
-    )
+    return _straight_solution(P, converged, c, tau, length_residual=c.chord - L0)
 
 
 def _straight_elastic(robot: Robot, L0: FloatArray, start: FloatArray | None) -> _Solution:
@@ -290,14 +282,21 @@ def _straight_elastic(robot: Robot, L0: FloatArray, start: FloatArray | None) ->
     size = 1.0 + float(np.max(np.abs(anchors)))
     P, converged = descend(force, P0, step_tol=np.full(P0.shape[0], 1e-14 * size))
     c, tau, _ = tensions(np.arange(P.shape[0]), P)
-    status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     stretched = L0 * (1.0 + tau * robot.inverse_stiffness)
+    return _straight_solution(P, converged, c, tau, length_residual=c.chord - stretched)
+
+
+def _straight_solution(
+    P: FloatArray, converged: np.ndarray, c: Chords, tau: FloatArray, *, length_residual: FloatArray
+) -> _Solution:
+    """A straight model's solution: tensions tau along the chords c, and its own misfit."""
+    status = np.where(converged, STATUS_OK, STATUS_NOT_CONVERGED).astype(STATUS_DTYPE)
     return _Solution(
         P,
         tau * c.d / c.chord,
         tau * c.dz / c.chord,
         status,
-        length_residual=c.chord - stretched,
+        length_residual=length_residual,
         tension=tau,
     )
 
