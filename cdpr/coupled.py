@@ -24,11 +24,6 @@ import numpy as np
 
 from cdpr import catenary
 from cdpr.bounded import (
-    STATUS_DTYPE,
-    STATUS_INFEASIBLE,
-    STATUS_INVALID,
-    STATUS_NOT_CONVERGED,
-    STATUS_OK,
     BoundedProblem,
     closed_form,
     full_rank_rows,
@@ -40,6 +35,13 @@ from cdpr.cancel import checkpoint
 from cdpr.geometry import CableGeometry
 from cdpr.options import METHODS, TensionMethod
 from cdpr.robot import Robot
+from cdpr.status import (
+    STATUS_DTYPE,
+    STATUS_INFEASIBLE,
+    STATUS_INVALID,
+    STATUS_NOT_CONVERGED,
+    STATUS_OK,
+)
 from cdpr.tension import distribute_on
 from cdpr.types import FloatArray
 
@@ -52,7 +54,7 @@ SLSQP_MAX_ITER = 100
 SLSQP_ROUNDS = 4
 # Beyond 8 cables every linearisation step is a QP per pose (HiGHS, SLSQP where it fails) and
 # each SLSQP iteration costs about m^2: the steps and the fallback's rounds shrink with m, so a
-# 32-cable pose ends (`not_converged` at worst) in seconds, not minutes (issue 15).
+# many-cable pose ends (`not_converged` at worst) in bounded time.
 MANY_CABLES = 8
 
 

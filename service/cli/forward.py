@@ -1,5 +1,5 @@
 """``cdpr-sag fk``: forward kinematics in this process, where the end effector settles for
-given cable lengths (``cdpr.statics.forward_kinematics``), from the command line or a CSV."""
+given cable lengths (``cdpr.forward.forward_kinematics``), from the command line or a CSV."""
 
 from __future__ import annotations
 
@@ -184,7 +184,7 @@ def _solve_here(
     """The columns, the robot's name, cable count and tension limits, solved here."""
     import numpy as np
 
-    from cdpr.statics import forward_kinematics
+    from cdpr.forward import forward_kinematics
 
     try:
         model = local_robot(name, robot_file)
