@@ -7,6 +7,7 @@ COPY pyproject.toml README.md ./
 COPY cdpr ./cdpr
 COPY service ./service
 COPY workers ./workers
+COPY cdpr_cli ./cdpr_cli
 RUN python -m venv /opt/venv && /opt/venv/bin/pip install .
 
 FROM python:3.11-slim

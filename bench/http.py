@@ -96,7 +96,7 @@ class Service:
             [
                 sys.executable,
                 "-m",
-                "service.cli",
+                "cdpr_cli",
                 "serve",
                 "--host",
                 "127.0.0.1",

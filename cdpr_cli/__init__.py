@@ -99,7 +99,7 @@ class _WorkerProcess:
         self.command = [
             sys.executable,
             "-m",
-            "service.cli",
+            "cdpr_cli",
             "worker",
             "--threads",
             str(threads),
@@ -432,9 +432,9 @@ def keys_revoke(
     typer.echo(f"revoked {key_id}")
 
 
-from service.cli import client, forward, robots, solve, trajectories  # noqa: E402 (they need `app`'s module loaded)
-from service.cli import stream as stream_client  # noqa: E402
-from service.cli.models import models_app  # noqa: E402
+from cdpr_cli import client, forward, robots, solve, trajectories  # noqa: E402 (they need `app`'s module loaded)
+from cdpr_cli import stream as stream_client  # noqa: E402
+from cdpr_cli.models import models_app  # noqa: E402
 
 # `ik -1,0,1`: a negative coordinate is a pose, not an unknown option.
 app.command(context_settings={"ignore_unknown_options": True})(solve.ik)

@@ -1,5 +1,5 @@
-"""``python -m service.cli``: the ``cdpr-sag`` command."""
+"""``python -m cdpr_cli``: the ``cdpr-sag`` command."""
 
-from service.cli import app
+from cdpr_cli import app
 
 app()

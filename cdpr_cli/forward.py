@@ -12,8 +12,8 @@ from typing import Annotated, Any
 
 import typer
 
-from service.cli.client import TokenOption, service_client
-from service.cli.solve import (
+from cdpr_cli.client import TokenOption, service_client
+from cdpr_cli.solve import (
     PRESET_HELP,
     ROBOT_HELP,
     UrlOption,

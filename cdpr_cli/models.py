@@ -11,8 +11,8 @@ from typing import Annotated, Any
 import httpx
 import typer
 
-from service.cli import client
-from service.cli.client import ServiceOption, TokenOption
+from cdpr_cli import client
+from cdpr_cli.client import ServiceOption, TokenOption
 
 models_app = typer.Typer(
     help="The model registry: list, show, compare, score, alias, export, import (over HTTP).",

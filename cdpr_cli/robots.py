@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
-from service.cli.client import QuietOption, ServiceOption, TokenOption, service_client
+from cdpr_cli.client import QuietOption, ServiceOption, TokenOption, service_client
 
 app = typer.Typer(
     help="Robots on the service: create (from a JSON file or a preset), list, show, archive.",

@@ -20,8 +20,8 @@ from typing import Annotated, Any
 
 import typer
 
-from service.cli.client import TokenOption, service_client
-from service.cli.options import CableModelOption, StaticsOption, TensionMethodOption
+from cdpr_cli.client import TokenOption, service_client
+from cdpr_cli.options import CableModelOption, StaticsOption, TensionMethodOption
 
 PosesArgument = Annotated[
     list[str] | None,

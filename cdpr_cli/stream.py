@@ -17,7 +17,7 @@ from typing import Annotated, Any
 
 import typer
 
-from service.cli.client import DEFAULT_URL, ServiceOption, TokenOption
+from cdpr_cli.client import DEFAULT_URL, ServiceOption, TokenOption
 
 
 def parse_line(line: str) -> list[list[float]]:

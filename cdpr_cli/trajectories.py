@@ -11,9 +11,9 @@ from typing import Annotated, Any
 
 import typer
 
-from service.cli.client import RobotOption, ServiceOption, TokenOption, service_client
-from service.cli.options import CableModelOption, StaticsOption, TensionMethodOption
-from service.cli.solve import read_poses_csv, write_table
+from cdpr_cli.client import RobotOption, ServiceOption, TokenOption, service_client
+from cdpr_cli.options import CableModelOption, StaticsOption, TensionMethodOption
+from cdpr_cli.solve import read_poses_csv, write_table
 
 app = typer.Typer(
     help="Trajectories on the service: evaluate a path node by node (CSV or PNG out).",

@@ -18,7 +18,7 @@ from typing import Any
 
 import httpx
 
-CLI = [sys.executable, "-m", "service.cli"]
+CLI = [sys.executable, "-m", "cdpr_cli"]
 TERMINAL = ("succeeded", "failed", "cancelled")
 
 

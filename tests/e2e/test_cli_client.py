@@ -26,7 +26,7 @@ def cli(
     if url is not None:
         env["CDPR_URL"] = url
     return subprocess.run(
-        [sys.executable, "-m", "service.cli", *args],
+        [sys.executable, "-m", "cdpr_cli", *args],
         env=env,
         capture_output=True,
         text=True,

@@ -7,7 +7,7 @@ from __future__ import annotations
 import threading
 
 from cdpr.bounded import per_pose
-from service.cli import app
+from cdpr_cli import app
 
 
 def _stuck(_qp: object) -> None:

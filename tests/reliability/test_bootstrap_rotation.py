@@ -75,7 +75,7 @@ def test_the_cli_stops_with_a_clear_error_on_a_short_token(
     env = {key: value for key, value in os.environ.items() if not key.startswith("CDPR_")}
     env.update(CDPR_DATA_DIR=str(tmp_path), CDPR_BOOTSTRAP_TOKEN="short-secret")
     done = subprocess.run(
-        [sys.executable, "-m", "service.cli", *command],
+        [sys.executable, "-m", "cdpr_cli", *command],
         env=env,
         capture_output=True,
         text=True,

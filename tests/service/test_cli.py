@@ -20,12 +20,12 @@ from typer.testing import CliRunner
 
 from cdpr import presets
 from cdpr.statics import inverse_kinematics
-from service.cli import app
+from cdpr_cli import app
 from service.db.engine import Database
 from service.keys import service as keys_service
 
 runner = CliRunner()
-CLI = [sys.executable, "-m", "service.cli"]
+CLI = [sys.executable, "-m", "cdpr_cli"]
 
 
 def test_keys_create_prints_a_working_token(

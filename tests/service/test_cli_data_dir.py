@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from service.cli import app
+from cdpr_cli import app
 
 
 def test_keys_list_elsewhere_says_where_it_looked(

@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from cdpr import presets
 from cdpr.statics import forward_kinematics, inverse_kinematics
-from service.cli import app
+from cdpr_cli import app
 
 runner = CliRunner()
 POSES = np.array([[1.0, 1.0, 1.0], [-2.0, 0.5, 2.0]])

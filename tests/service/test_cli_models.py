@@ -13,8 +13,8 @@ import pytest
 from starlette.testclient import TestClient
 from typer.testing import CliRunner
 
-from service.cli import app
-from service.cli import client as cli_client
+from cdpr_cli import app
+from cdpr_cli import client as cli_client
 from service.db.engine import Database
 from tests.service.conftest import JobQueue, Team
 from tests.service.test_models_gate import TINY, add_dataset, train

@@ -17,7 +17,7 @@ from cdpr.anfis import ANFIS
 from cdpr.statics import inverse_kinematics
 from cdpr.surrogate import predict_sag
 from cdpr.workspace import sample_workspace
-from service.cli import app
+from cdpr_cli import app
 
 runner = CliRunner()
 
@@ -99,7 +99,7 @@ def test_a_surrogate_file_predicts_the_sag(tmp_path: Path) -> None:
 def test_ik_here_says_why_a_pose_is_not_solved_and_hints_at_mm() -> None:
     from typer.testing import CliRunner
 
-    from service.cli import app
+    from cdpr_cli import app
 
     done = CliRunner().invoke(app, ["ik", "0,0,8000", "1000,500,2000", "--robot", "paper"])
     assert done.exit_code == 0, done.output

@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from service.cli.trajectories import closed_curve_in
+from cdpr_cli.trajectories import closed_curve_in
 from tests.service.test_cli_robots import CAMERA_RIG, cli, on_app  # noqa: F401 (fixtures)
 
 

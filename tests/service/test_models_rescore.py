@@ -11,8 +11,8 @@ import pytest
 from starlette.testclient import TestClient
 from typer.testing import CliRunner
 
-from service.cli import app
-from service.cli import client as cli_client
+from cdpr_cli import app
+from cdpr_cli import client as cli_client
 from service.db.engine import Database
 from service.db.tables import ModelVersion
 from tests.service.conftest import JobQueue, Team, assert_problem

@@ -162,7 +162,7 @@ def test_the_cli_client_and_the_server_closes_streams_on_shutdown(
     from typer.testing import CliRunner
     from websockets.sync.client import connect
 
-    from service.cli import app as cli
+    from cdpr_cli import app as cli
 
     url, server = served
     token = team.tokens["write"]
