@@ -17,27 +17,36 @@ from cdpr import compiled
 from service.dashboard.docs import router as docs_router
 from service.dashboard.routes import router as dashboard_router
 from service.datasets.routes import router as datasets_router
+from service.db.deps import DATABASE
 from service.db.engine import Database
 from service.health.routes import router as health_router
+from service.jobs.deps import ENQUEUE
 from service.jobs.queue import Enqueue, make_enqueue
 from service.jobs.routes import router as jobs_router
 from service.keys import service as keys_service
+from service.keys.deps import DEFAULT_PRINCIPAL, PRINCIPAL_CACHE, DefaultPrincipal
 from service.keys.routes import router as keys_router
 from service.kinematics.batching import IKBatcher
-from service.kinematics.deps import IKServices
+from service.kinematics.deps import IK_SERVICES, IKServices
 from service.kinematics.forward import FKBatcher
+from service.kinematics.forward_deps import FK_BATCHER
 from service.kinematics.forward_routes import router as forward_router
 from service.kinematics.routes import router as kinematics_router
 from service.kinematics.stream import router as stream_router
+from service.kit.compute import COMPUTE, ComputePool
+from service.kit.deps import SETTINGS
 from service.kit.errors import install_error_handlers
 from service.kit.limits import BodyLimitMiddleware, NoSniffMiddleware
 from service.kit.prometheus import MetricsMiddleware
 from service.kit.responses import FastJSONResponse
 from service.kit.security import PrincipalCache
 from service.kit.settings import Settings
+from service.kit.state import AppState, install
+from service.models.deps import SURROGATES
 from service.models.routes import router as models_router
 from service.models.surrogates import Surrogates
 from service.robots.cache import RobotCache
+from service.robots.deps import ROBOT_CACHE
 from service.robots.routes import router as robots_router
 from service.trajectories.batch_routes import router as trajectory_batches_router
 from service.trajectories.routes import router as trajectories_router
@@ -71,16 +80,13 @@ class Problem(BaseModel):
 logger = logging.getLogger(__name__)
 
 
-def _startup(app: FastAPI) -> None:
-    settings: Settings = app.state.settings
+def _startup(settings: Settings, db: Database) -> None:
     # The compiled kernels (cdpr.compiled) are compiled, or loaded from their cache, before
-    # the first request, so no request pays for it (a cold cache takes tens of seconds).
+    # the first request, so that no request pays for the compile.
     seconds = compiled.warm()
     logger.info("compiled kernels ready in %.2f s (enabled: %s)", seconds, compiled.enabled())
     if settings.bootstrap_token is not None:
-        keys_service.ensure_bootstrap_token(
-            app.state.db, settings.bootstrap_token.get_secret_value()
-        )
+        keys_service.ensure_bootstrap_token(db, settings.bootstrap_token.get_secret_value())
 
 
 def _custom_openapi(app: FastAPI) -> dict[str, Any]:
@@ -114,17 +120,18 @@ def create_app(
     """
     settings = settings if settings is not None else Settings()
     db = database if database is not None else Database.from_settings(settings)
+    robot_cache = RobotCache()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        await run_in_threadpool(_startup, app)
+        await run_in_threadpool(_startup, settings, db)
         # Objects alive after startup (modules, the app) never become garbage: keep them out of
         # the cyclic collector's scans, which large batches (100k lists) trigger often.
         gc.freeze()
         try:
             yield
         finally:
-            app.state.robot_cache.close()
+            robot_cache.close()
             if database is None:
                 db.dispose()
 
@@ -139,17 +146,22 @@ def create_app(
         docs_url=None,
         redoc_url=None,
     )
-    # Read by the typed dependencies in each layer's deps.py; the routes never read app.state.
-    app.state.settings = settings
-    app.state.db = db
-    app.state.principal_cache = PrincipalCache(settings.auth_cache_seconds)
-    app.state.robot_cache = RobotCache()
-    app.state.surrogates = Surrogates(db)
-    app.state.ik = IKServices(
-        settings=settings, batcher=IKBatcher(), surrogates=app.state.surrogates
+    # Read by the typed dependencies in each layer's deps.py; the routes never read the state.
+    surrogates = Surrogates(db)
+    state = AppState()
+    state.put(SETTINGS, settings)
+    state.put(DATABASE, db)
+    state.put(COMPUTE, ComputePool.from_settings(settings))
+    state.put(PRINCIPAL_CACHE, PrincipalCache(settings.auth_cache_seconds))
+    state.put(DEFAULT_PRINCIPAL, DefaultPrincipal())
+    state.put(ROBOT_CACHE, robot_cache)
+    state.put(SURROGATES, surrogates)
+    state.put(
+        IK_SERVICES, IKServices(settings=settings, batcher=IKBatcher(), surrogates=surrogates)
     )
-    app.state.fk_batcher = FKBatcher()
-    app.state.enqueue = enqueue if enqueue is not None else make_enqueue(settings)
+    state.put(FK_BATCHER, FKBatcher())
+    state.put(ENQUEUE, enqueue if enqueue is not None else make_enqueue(settings))
+    install(app, state)
     install_error_handlers(app)
     app.add_middleware(
         BodyLimitMiddleware,
@@ -157,7 +169,7 @@ def create_app(
         body_timeout=settings.body_timeout_seconds,
     )
     app.add_middleware(MetricsMiddleware)
-    app.add_middleware(NoSniffMiddleware)  # issue 23
+    app.add_middleware(NoSniffMiddleware)
     # The hot route first: routes are matched in order.
     app.include_router(kinematics_router)
     app.include_router(stream_router)

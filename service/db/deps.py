@@ -9,12 +9,14 @@ from fastapi import Depends, Request
 from sqlalchemy.orm import Session
 
 from service.db.engine import Database
+from service.kit.state import StateKey
+
+DATABASE: StateKey[Database] = StateKey("database")
 
 
 def database_of(request: Request) -> Database:
     """The app's database (for the dependencies of other layers, which take the request)."""
-    db: Database = request.app.state.db
-    return db
+    return DATABASE.of(request.app)
 
 
 async def get_database(request: Request) -> Database:

@@ -7,11 +7,13 @@ from typing import Annotated
 from fastapi import Depends, Request
 
 from service.jobs.queue import Enqueue
+from service.kit.state import StateKey
+
+ENQUEUE: StateKey[Enqueue] = StateKey("queue")
 
 
 async def get_enqueue(request: Request) -> Enqueue:
-    enqueue: Enqueue = request.app.state.enqueue
-    return enqueue
+    return ENQUEUE.of(request.app)
 
 
 EnqueueDep = Annotated[Enqueue, Depends(get_enqueue)]

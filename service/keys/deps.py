@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Request
@@ -11,10 +12,22 @@ from starlette.concurrency import run_in_threadpool
 from service.db.deps import database_of
 from service.db.engine import Database
 from service.keys import service as keys_service
+from service.kit.deps import SETTINGS
 from service.kit.errors import Forbidden, Unauthenticated
 from service.kit.routing import json_route
 from service.kit.security import Principal, PrincipalCache, Scope, hash_token
-from service.kit.settings import Settings
+from service.kit.state import StateKey
+
+
+@dataclass
+class DefaultPrincipal:
+    """The principal of every request while auth is off, read from the database once."""
+
+    principal: Principal | None = None
+
+
+PRINCIPAL_CACHE: StateKey[PrincipalCache] = StateKey("principal cache")
+DEFAULT_PRINCIPAL: StateKey[DefaultPrincipal] = StateKey("default principal")
 
 
 def _bearer_token(request: Request) -> str:
@@ -29,8 +42,7 @@ def _bearer_token(request: Request) -> str:
 
 
 def principal_cache_of(request: Request) -> PrincipalCache:
-    cache: PrincipalCache = request.app.state.principal_cache
-    return cache
+    return PRINCIPAL_CACHE.of(request.app)
 
 
 async def get_principal(request: Request) -> Principal:
@@ -39,14 +51,13 @@ async def get_principal(request: Request) -> Principal:
     known: Principal | None = getattr(request.state, "principal", None)
     if known is not None:
         return known
-    settings: Settings = request.app.state.settings
+    settings = SETTINGS.of(request.app)
     db = database_of(request)
     if not settings.auth_enabled:
-        default: Principal | None = getattr(request.app.state, "default_principal", None)
-        if default is None:
-            default = await run_in_threadpool(_default_principal, db)
-            request.app.state.default_principal = default
-        return default
+        default = DEFAULT_PRINCIPAL.of(request.app)
+        if default.principal is None:
+            default.principal = await run_in_threadpool(_default_principal, db)
+        return default.principal
     token = _bearer_token(request)
     token_hash = hash_token(token)
     cache = principal_cache_of(request)

@@ -18,6 +18,7 @@ from service.keys.deps import require_read
 from service.kinematics.batching import IKBatcher
 from service.kit.security import Principal
 from service.kit.settings import Settings
+from service.kit.state import StateKey
 from service.models.surrogates import Surrogates
 from service.robots.deps import load_robot
 from service.robots.schemas import RobotRef
@@ -26,11 +27,14 @@ from service.robots.service import LoadedRobot
 
 @dataclass(frozen=True)
 class IKServices:
-    """The app's objects of the IK route (``app.state.ik``)."""
+    """The app's objects of the IK route (:data:`IK_SERVICES`)."""
 
     settings: Settings  # the request limits
     batcher: IKBatcher  # small requests that arrive together share one core call
     surrogates: Surrogates
+
+
+IK_SERVICES: StateKey[IKServices] = StateKey("IK services")
 
 
 @dataclass(frozen=True)
@@ -48,8 +52,7 @@ async def ik_call(request: Request, robot_id: str) -> IKCall:
     # Checked already, before the body was read, by the route class (service.kit.routing).
     principal = getattr(request.state, "principal", None) or await require_read(request)
     loaded = await load_robot(request, principal, robot_id)
-    services: IKServices = request.app.state.ik
-    return IKCall(principal=principal, loaded=loaded, services=services)
+    return IKCall(principal=principal, loaded=loaded, services=IK_SERVICES.of(request.app))
 
 
 async def get_ik_call(robot_id: RobotRef, request: Request) -> IKCall:

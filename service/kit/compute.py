@@ -56,6 +56,7 @@ from starlette.requests import Request
 
 from service.kit.errors import DeadlineExceeded, Unavailable
 from service.kit.settings import Settings
+from service.kit.state import StateKey
 
 T = TypeVar("T")
 ShouldStop = Callable[[], str | None]  # None: go on; else the reason to stop
@@ -323,10 +324,9 @@ def _shorten(scope: anyio.CancelScope, seconds: float) -> None:
     scope.deadline = min(scope.deadline, anyio.current_time() + seconds)
 
 
+COMPUTE: StateKey[ComputePool] = StateKey("compute pool")
+
+
 def compute_of(request: Request) -> ComputePool:
-    """The app's pool, made on first use from its settings."""
-    state = request.app.state
-    pool: ComputePool | None = getattr(state, "compute", None)
-    if pool is None:
-        pool = state.compute = ComputePool.from_settings(state.settings)
-    return pool
+    """The app's pool."""
+    return COMPUTE.of(request.app)

@@ -39,6 +39,8 @@ from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import Response
 
+from service.kit.deps import SETTINGS
+
 # Bodies up to this size are parsed on the event loop (a thread hop costs more than parsing).
 OFF_LOOP_BYTES = 256 * 1024
 
@@ -204,12 +206,11 @@ class FastJSONRequest(Request):
         if not hasattr(self, "_json"):
             body = await self.body()
             if len(body) > OFF_LOOP_BYTES:
-                settings = getattr(self.app.state, "settings", None)
                 self._json = await anyio.to_thread.run_sync(
                     _parse_and_validate,
                     body,
                     self.body_model,
-                    getattr(settings, "max_body_values", None),
+                    SETTINGS.of(self.app).max_body_values,
                     limiter=_parse_limiter(),
                 )
             else:

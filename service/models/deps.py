@@ -6,12 +6,14 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
+from service.kit.state import StateKey
 from service.models.surrogates import Surrogates
+
+SURROGATES: StateKey[Surrogates] = StateKey("surrogates")
 
 
 async def get_surrogates(request: Request) -> Surrogates:
-    surrogates: Surrogates = request.app.state.surrogates
-    return surrogates
+    return SURROGATES.of(request.app)
 
 
 SurrogateDep = Annotated[Surrogates, Depends(get_surrogates)]

@@ -9,14 +9,16 @@ from fastapi import Depends, Request
 from service.db.deps import database_of
 from service.keys.deps import ReadPrincipal
 from service.kit.security import Principal
+from service.kit.state import StateKey
 from service.robots.cache import CachedRobot, RobotCache, lookup
 from service.robots.schemas import RobotRef
 from service.robots.service import LoadedRobot, require_active
 
+ROBOT_CACHE: StateKey[RobotCache] = StateKey("robot cache")
+
 
 def robot_cache_of(request: Request) -> RobotCache:
-    cache: RobotCache = request.app.state.robot_cache
-    return cache
+    return ROBOT_CACHE.of(request.app)
 
 
 async def lookup_robot(request: Request, principal: Principal, reference: str) -> CachedRobot:

@@ -24,8 +24,9 @@ from sqlalchemy import select
 
 from cdpr import cancel
 from cdpr.bounded import per_pose
+from service.db.deps import DATABASE
 from service.db.tables import Team as TeamRow
-from service.kit.compute import STUCK_GRACE_SECONDS, ComputePool
+from service.kit.compute import COMPUTE, STUCK_GRACE_SECONDS, ComputePool
 from service.kit.errors import DeadlineExceeded, Unavailable
 from service.robots import repository as robots_repository
 from tests.service.conftest import Team, assert_problem
@@ -153,10 +154,13 @@ def test_a_stuck_thread_frees_the_pool_at_the_deadline() -> None:
 
 
 def test_readyz_reports_a_jammed_pool(make_client: Callable[..., Any]) -> None:
-    client = make_client()
-    pool = client.app.state.compute = ComputePool(
-        threads=1, budget_seconds=10, deadline_seconds=0.2, inline_seconds=0
+    client = make_client(
+        compute_threads=1,
+        compute_budget_seconds=10,
+        request_deadline_seconds=0.2,
+        inline_compute_seconds=0,
     )
+    pool = COMPUTE.of(client.app)
     release = threading.Event()
     try:
         with pytest.raises(DeadlineExceeded):
@@ -177,7 +181,7 @@ def test_readyz_reports_a_jammed_pool(make_client: Callable[..., Any]) -> None:
 def _stored_without_checks(client: Any, team: Team, config: dict[str, Any]) -> str:
     """A robot revision written straight to the database (as one registered before the
     physics checks); its id."""
-    db = client.app.state.db
+    db = DATABASE.of(client.app)
     with db.write() as session:
         team_id = session.scalars(select(TeamRow.id).where(TeamRow.name == team.name)).one()
         row = robots_repository.add(
@@ -211,7 +215,7 @@ def test_the_issues_workspace_answers_by_its_deadline_and_leaves_the_pool_free(
     print(f"21-cable coupled workspace: {answer.status_code} after {seconds:.2f} s")
     assert_problem(answer, 504)
     assert seconds < deadline + 1.0
-    pool = client.app.state.compute
+    pool = COMPUTE.of(client.app)
     for _ in range(50):
         if pool.stuck == 0:
             break

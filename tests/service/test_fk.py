@@ -15,6 +15,7 @@ from starlette.testclient import TestClient
 
 from cdpr import presets
 from cdpr.statics import forward_kinematics
+from service.kinematics.forward_deps import FK_BATCHER
 from service.kinematics.forward_schemas import FKRequest
 from tests.service.conftest import Team, assert_problem
 
@@ -268,7 +269,7 @@ def test_concurrent_requests_share_core_calls_and_get_their_own_rows(
 ) -> None:
     lengths = _coupled_lengths(client, team, paper_id)
     app = client.app
-    batcher = app.state.fk_batcher  # type: ignore[attr-defined]
+    batcher = FK_BATCHER.of(app)
     url = f"/api/v1/robots/{paper_id}/fk"
 
     async def burst() -> list[httpx.Response]:

@@ -13,6 +13,8 @@ from starlette.testclient import TestClient
 
 from cdpr import presets
 from cdpr.statics import inverse_kinematics
+from service.kinematics.deps import IK_SERVICES
+from service.kit.deps import SETTINGS
 from tests.cdpr import test_linalg_failures as linalg_failures
 from tests.service.conftest import Team, assert_problem
 
@@ -258,7 +260,7 @@ def test_poses_times_cables_limit_is_413(
 
 
 def test_default_limit_is_200000_poses(client: TestClient, team: Team, paper_id: str) -> None:
-    assert client.app.state.settings.max_poses == 200_000  # type: ignore[attr-defined]
+    assert SETTINGS.of(client.app).max_poses == 200_000
     text = b'{"poses": [' + b",".join([b"[0,0,1]"] * 200_001) + b"]}"
     response = client.post(
         f"/api/v1/robots/{paper_id}/ik",
@@ -352,7 +354,7 @@ def test_concurrent_small_requests_share_core_calls_and_get_their_own_rows(
     import httpx
 
     app = client.app
-    batcher = app.state.ik.batcher  # type: ignore[attr-defined]
+    batcher = IK_SERVICES.of(app).batcher
     robot = presets.paper()
     rng = np.random.default_rng(5)
     bodies: list[dict[str, Any]] = []

@@ -14,6 +14,7 @@ from starlette.testclient import TestClient
 
 from service.db.engine import Database
 from service.robots import repository
+from service.robots.deps import ROBOT_CACHE
 from tests.service.conftest import Team, assert_problem
 
 
@@ -28,7 +29,7 @@ def _ik(client: TestClient, team: Team, reference: str) -> dict[str, Any]:
 
 
 def _resolutions(client: TestClient) -> int:
-    return int(client.app.state.robot_cache.resolutions)  # type: ignore[attr-defined]
+    return int(ROBOT_CACHE.of(client.app).resolutions)
 
 
 def test_each_reference_is_resolved_once_while_no_robot_changes(

@@ -20,6 +20,7 @@ from service.kit.errors import InvalidInput, NotFound
 from service.kit.security import Principal
 from service.models import repository, surrogates
 from service.models import service as models
+from service.models.deps import SURROGATES
 from tests.service.conftest import JobQueue, Team
 from tests.service.test_models import insert_dataset, sag_data, train
 
@@ -183,8 +184,8 @@ def test_the_cache_belongs_to_the_app_that_serves_the_request(
             f"/api/v1/robots/{robot_id}/ik", json=body, headers=team.headers("read")
         )
         assert response.status_code == 200, response.text
-    cache = client.app.state.surrogates.cache  # type: ignore[attr-defined]
-    assert cache.loads == 1 and other.app.state.surrogates.cache.loads == 0
+    cache = SURROGATES.of(client.app).cache
+    assert cache.loads == 1 and SURROGATES.of(other.app).cache.loads == 0
     # Without a cache (a job's one load) nothing is kept anywhere.
     with database.read_session() as session:
         found = surrogates.load(session, principal, "sag/1", presets.paper())
