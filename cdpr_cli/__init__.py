@@ -308,10 +308,9 @@ def _redact(url: str) -> str:
 
 def _one_blas_thread() -> None:
     """One BLAS thread for the whole process, set before numpy loads (its threads are the
-    parallelism: the compute pool's, the job threads). cdpr.anfis pins BLAS itself, but with
-    OpenBLAS 0.3.31 a limit set from a thread other than the main one does not apply (measured:
-    CPU / wall 1.98 for a product in such a thread under the limit, 0.94 when the main thread
-    set it), and the service computes in threads."""
+    parallelism: the compute pool's, the job threads). cdpr.anfis pins BLAS itself, but
+    OpenBLAS ignores a limit set from a thread other than the main one, and the service
+    computes in threads."""
     for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(variable, "1")
 

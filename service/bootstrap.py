@@ -39,8 +39,8 @@ def prepare(settings: Settings, db: Database) -> Prepared:
     if not settings.is_embedded:
         return Prepared(generated_token=None, paper_robot_id=None)
     # The preset's physics report is solves under a time bound (service.robots.report): the
-    # compiled kernels are made ready first, so that a cold cache's compile (tens of seconds)
-    # is not taken for a solve that never ends (the report would be lost, the default coupled).
+    # compiled kernels are made ready first, so that a cold cache's compile is not taken for
+    # a solve that never ends (the report would be lost, the default coupled).
     compiled.warm()
     robot_id = ensure_preset(db, team_name=keys_service.DEFAULT_TEAM, preset="paper")
     token = None

@@ -43,16 +43,15 @@ class _Guarded:
     protocols): a connection that has not sent a whole request head within ``header_timeout``
     of connecting (or of its previous response) is closed. uvicorn has neither: its keep-alive
     timer starts only after a first response, and ``limit_concurrency`` answers 503 to a request
-    but never closes a connection that sends none (1,000 trickling connections stayed open,
-    issue 15).
+    but never closes a connection that sends none (connections that trickle bytes stay open).
 
     At the cap of ``max_connections`` open at once, a new connection first closes the
     connection that has been idle longest (waiting for a request head: never sent one, sent
     part of one, or between keep-alive requests), so that idle connections never lock out a
-    client with a request to send (issue 23: 1,000 idle connections refused every
-    ``/healthz``). When none is idle (every connection has a request in flight), the new one
-    is kept, up to :data:`RESERVED_CONNECTIONS` more, for the health probes only
-    (:data:`HEALTH_PATHS`; any other request there is 503 and closed); beyond, it is closed."""
+    client with a request to send, nor the health probes. When none is idle (every connection
+    has a request in flight), the new one is kept, up to :data:`RESERVED_CONNECTIONS` more, for
+    the health probes only (:data:`HEALTH_PATHS`; any other request there is 503 and closed);
+    beyond, it is closed."""
 
     header_timeout: float = 10.0
     max_connections: int = 1000
