@@ -76,10 +76,11 @@ class Service:
             return None
         return response.json()
 
-    def send(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
-        """The successful response as it came (a PNG, a JSON document, no body)."""
+    def request(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
+        """The answer, a problem too (the caller's to read); exit 3 if the service is not
+        reachable."""
         try:
-            response = self.client.request(method, path, **kwargs)
+            return self.client.request(method, path, **kwargs)
         except httpx.HTTPError as error:
             typer.echo(
                 f"error: cannot reach the service at {self.client.base_url} ({error}); "
@@ -87,6 +88,10 @@ class Service:
                 err=True,
             )
             raise typer.Exit(3) from None
+
+    def send(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
+        """The successful response as it came (a PNG, a JSON document, no body)."""
+        response = self.request(method, path, **kwargs)
         if response.is_success:
             return response
         try:

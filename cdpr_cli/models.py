@@ -185,8 +185,7 @@ def alias(
 ) -> None:
     """Point an alias at a version; refused (exit 1) where the gate says why, unless --force."""
     with client.service_client(url, token) as service:
-        response = send(
-            service,
+        response = service.request(
             "PUT",
             f"/models/{name}/aliases/{alias_name}",
             json={"version": version, "force": force},
@@ -222,8 +221,8 @@ def score(
     """Score a version at the end effector (e.g. one registered before scores existed) by a
     scoring job; prints the job's id, or with --wait the score and the gate."""
     with client.service_client(url, token) as service:
-        response = send(
-            service, "POST", f"/models/{name}/versions/{version}/score", json={"force": force}
+        response = service.request(
+            "POST", f"/models/{name}/versions/{version}/score", json={"force": force}
         )
         submitted = answer(response)
         typer.echo(f"scoring job {submitted['job_id']}", err=True)
@@ -235,20 +234,6 @@ def score(
     typer.echo(f"version {row['version']} · {gate_text(row.get('gate'))}")
     for line in score_lines((row.get("metrics") or {}).get("position_error")):
         typer.echo(line)
-
-
-def send(service: client.Service, method: str, path: str, **kwargs: Any) -> httpx.Response:
-    """The raw answer (a problem is the caller's to read); exit 3 if the service is not
-    reachable, as every client command."""
-    try:
-        return service.client.request(method, path, **kwargs)
-    except httpx.HTTPError as error:
-        typer.echo(
-            f"error: cannot reach the service at {service.client.base_url} ({error}); is "
-            "`cdpr-sag serve` running there? (--url, CDPR_URL)",
-            err=True,
-        )
-        raise typer.Exit(3) from None
 
 
 def answer(response: httpx.Response) -> Any:
@@ -288,7 +273,7 @@ def export(
     target = output or Path(f"{name}-v{version}" + ("-fis.zip" if fis else ".json"))
     with client.service_client(url, token) as service:
         path = f"/models/{name}/versions/{version}/export"
-        response = send(service, "GET", path, params={"format": "fis" if fis else "json"})
+        response = service.request("GET", path, params={"format": "fis" if fis else "json"})
     if not response.is_success:
         answer(response)  # prints the problem, exit 1
     target.write_bytes(response.content)
