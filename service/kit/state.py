@@ -9,7 +9,7 @@ where it is read.
 
 from __future__ import annotations
 
-from typing import Any, Generic, TypeVar, cast
+from typing import Any, Generic, TypeVar
 
 from starlette.applications import Starlette
 
@@ -29,34 +29,27 @@ class StateKey(Generic[T]):
 
     def of(self, app: Starlette) -> T:
         """This key's object in ``app`` (``request.app``)."""
-        return state_of(app).get(self)
+        objects: dict[StateKey[Any], Any] = app.state.objects.objects
+        try:
+            return objects[self]
+        except KeyError:
+            raise LookupError(f"the app has no {self.name} (create_app puts it)") from None
 
 
 class AppState:
     """The app's objects by key; each key is put once."""
 
-    __slots__ = ("_objects",)
+    __slots__ = ("objects",)
 
     def __init__(self) -> None:
-        self._objects: dict[StateKey[Any], Any] = {}
+        self.objects: dict[StateKey[Any], Any] = {}
 
     def put(self, key: StateKey[T], value: T) -> None:
-        if key in self._objects:
+        if key in self.objects:
             raise RuntimeError(f"the app's {key.name} is set already")
-        self._objects[key] = value
-
-    def get(self, key: StateKey[T]) -> T:
-        try:
-            return cast(T, self._objects[key])
-        except KeyError:
-            raise LookupError(f"the app has no {key.name} (create_app puts it)") from None
+        self.objects[key] = value
 
 
 def install(app: Starlette, state: AppState) -> None:
     """Make ``state`` the app's (``app.state`` holds nothing else)."""
     app.state.objects = state
-
-
-def state_of(app: Starlette) -> AppState:
-    state: AppState = app.state.objects
-    return state
