@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from cdpr import presets
 from cdpr.forward import forward_kinematics
 from cdpr.statics import inverse_kinematics
-from service.cli import app
+from cdpr_cli import app
 
 runner = CliRunner()
 POSES = np.array([[1.0, 1.0, 1.0], [-2.0, 0.5, 2.0]])

@@ -99,7 +99,7 @@ class _WorkerProcess:
         self.command = [
             sys.executable,
             "-m",
-            "service.cli",
+            "cdpr_cli",
             "worker",
             "--threads",
             str(threads),
@@ -308,10 +308,9 @@ def _redact(url: str) -> str:
 
 def _one_blas_thread() -> None:
     """One BLAS thread for the whole process, set before numpy loads (its threads are the
-    parallelism: the compute pool's, the job threads). cdpr.anfis pins BLAS itself, but with
-    OpenBLAS 0.3.31 a limit set from a thread other than the main one does not apply (measured:
-    CPU / wall 1.98 for a product in such a thread under the limit, 0.94 when the main thread
-    set it), and the service computes in threads."""
+    parallelism: the compute pool's, the job threads). cdpr.anfis pins BLAS itself, but
+    OpenBLAS ignores a limit set from a thread other than the main one, and the service
+    computes in threads."""
     for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(variable, "1")
 
@@ -432,9 +431,9 @@ def keys_revoke(
     typer.echo(f"revoked {key_id}")
 
 
-from service.cli import client, forward, robots, solve, trajectories  # noqa: E402 (they need `app`'s module loaded)
-from service.cli import stream as stream_client  # noqa: E402
-from service.cli.models import models_app  # noqa: E402
+from cdpr_cli import client, forward, robots, solve, trajectories  # noqa: E402 (they need `app`'s module loaded)
+from cdpr_cli import stream as stream_client  # noqa: E402
+from cdpr_cli.models import models_app  # noqa: E402
 
 # `ik -1,0,1`: a negative coordinate is a pose, not an unknown option.
 app.command(context_settings={"ignore_unknown_options": True})(solve.ik)

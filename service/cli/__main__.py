@@ -1,5 +1,0 @@
-"""``python -m service.cli``: the ``cdpr-sag`` command."""
-
-from service.cli import app
-
-app()
