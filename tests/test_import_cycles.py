@@ -17,21 +17,18 @@ PACKAGES = ("cdpr", "cdpr_cli", "service", "workers")
 # The cycles the project has today, each with why it stands. An entry that no longer matches a
 # cycle of the graph fails the test as well: remove it.
 KNOWN_CYCLES: dict[frozenset[str], str] = {
-    frozenset({"cdpr.anfis.fis", "cdpr.anfis.model"}): (
-        "fis.py builds a model from FIS text and sets its private state; model.py writes its "
-        "FIS text with fis.to_fis_texts (a lazy import)"
-    ),
     frozenset(
         {
             "cdpr.compiled",
             "cdpr.compiled.forward",
             "cdpr.compiled.ik",
             "cdpr.forward",
+            "cdpr.forward.solve",
             "cdpr.statics",
         }
     ): (
         "the compiled kernels import the result types and tolerances of the solvers that call "
-        "them (cdpr.statics, cdpr.forward), and cdpr.statics re-exports cdpr.forward"
+        "them (cdpr.statics, cdpr.forward.solve), and cdpr.compiled.warm calls the solvers"
     ),
 }
 
