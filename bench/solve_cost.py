@@ -1,6 +1,6 @@
 """Cost of one inverse kinematics pose against the cable count and the statics, and of one
 forward kinematics set against the cable count: the calibration of the compute pool's cost
-estimates (service.kit.compute.estimate_ik_seconds, estimate_fk_seconds).
+estimates (cdpr.costs.estimate_ik_seconds, estimate_fk_seconds).
 
 For m = 4, 8, 16, 32 cables (m = 4: the `paper` robot; more: anchors on a ring over the same
 8 x 8 x 4 m frame, and for the coupled statics also anchors at random, the slow case of issue
@@ -37,9 +37,9 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cdpr import presets  # noqa: E402
+from cdpr.costs import estimate_fk_seconds, estimate_ik_seconds  # noqa: E402
 from cdpr.robot import Robot  # noqa: E402
 from cdpr.statics import forward_kinematics, inverse_kinematics  # noqa: E402
-from service.kit.compute import estimate_fk_seconds, estimate_ik_seconds  # noqa: E402
 
 
 def ring(m: int) -> Robot:

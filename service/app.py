@@ -23,11 +23,11 @@ from service.jobs.queue import Enqueue, make_enqueue
 from service.jobs.routes import router as jobs_router
 from service.keys import service as keys_service
 from service.keys.routes import router as keys_router
-from service.kinematics.batching import IKBatcher
-from service.kinematics.deps import IKServices
-from service.kinematics.forward import FKBatcher
-from service.kinematics.forward_routes import router as forward_router
-from service.kinematics.routes import router as kinematics_router
+from service.kinematics.deps import KinematicsServices
+from service.kinematics.fk.routes import router as forward_router
+from service.kinematics.fk.service import fk_batcher
+from service.kinematics.ik.routes import router as kinematics_router
+from service.kinematics.ik.service import ik_batcher
 from service.kinematics.stream import router as stream_router
 from service.kit.errors import install_error_handlers
 from service.kit.limits import BodyLimitMiddleware, NoSniffMiddleware
@@ -145,10 +145,12 @@ def create_app(
     app.state.principal_cache = PrincipalCache(settings.auth_cache_seconds)
     app.state.robot_cache = RobotCache()
     app.state.surrogates = Surrogates(db)
-    app.state.ik = IKServices(
-        settings=settings, batcher=IKBatcher(), surrogates=app.state.surrogates
+    app.state.kinematics = KinematicsServices(
+        settings=settings,
+        ik_batcher=ik_batcher(),
+        fk_batcher=fk_batcher(),
+        surrogates=app.state.surrogates,
     )
-    app.state.fk_batcher = FKBatcher()
     app.state.enqueue = enqueue if enqueue is not None else make_enqueue(settings)
     install_error_handlers(app)
     app.add_middleware(

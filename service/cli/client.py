@@ -14,6 +14,8 @@ import httpx
 import typer
 from typer.core import TyperGroup
 
+from cdpr.options import DEFAULT
+
 DEFAULT_URL = "http://127.0.0.1:8000"
 TERMINAL = ("succeeded", "failed", "cancelled")
 ServiceOption = Annotated[
@@ -182,8 +184,10 @@ def dataset(
     n_check: Annotated[int, typer.Option(help="Checking points")] = 1001,
     sampling: Annotated[str, typer.Option(help="uniform, sobol or grid")] = "uniform",
     seed: Annotated[int | None, typer.Option(help="Seed (default: drawn by the server)")] = None,
-    cable_model: Annotated[str, typer.Option(help="straight or catenary")] = "catenary",
-    tension_method: Annotated[str, typer.Option(help="lp, min_norm or closed_form")] = "lp",
+    cable_model: Annotated[str, typer.Option(help="straight or catenary")] = DEFAULT.cable_model,
+    tension_method: Annotated[
+        str, typer.Option(help="lp, min_norm or closed_form")
+    ] = DEFAULT.tension_method,
     statics: Annotated[
         str | None,
         typer.Option(

@@ -184,7 +184,7 @@ def solve_here(
     from cdpr.reasons import ik_reasons, unit_hints
     from cdpr.statics import IK_COLUMNS, inverse_kinematics
     from cdpr.surrogate import predict_sag
-    from service.kinematics.service import within_limits
+    from service.kinematics.ik.service import within_limits
     from service.kit.responses import dumps
 
     model, physics = (None, None) if surrogate is None else load_surrogate_file(surrogate)

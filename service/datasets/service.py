@@ -21,6 +21,7 @@ import orjson
 from sqlalchemy.orm import Session
 
 from cdpr import grid
+from cdpr.costs import estimate_ik_seconds
 from cdpr.robot import Robot
 from cdpr.workspace import probe_grid, resolve_box
 from service.datasets import repository, upload
@@ -29,7 +30,6 @@ from service.db.engine import Database
 from service.db.tables import Dataset, Job, aware, new_id, utc_now
 from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
-from service.kit.compute import estimate_ik_seconds
 from service.kit.errors import Conflict, InvalidInput, NotFound
 from service.kit.pagination import PageParams
 from service.kit.security import Principal

@@ -5,7 +5,7 @@ Each message is an ``ik`` body and gets, in order, exactly the answer ``POST …
 give (messages are solved as they arrive, several at once when the client sends faster than
 one is answered, and answered in the order they came): the message is parsed by the route's
 JSON reader and validated against the same :class:`IKRequest`, solved by the same
-:func:`service.kinematics.routes.answer` (limits, surrogate, micro-batching, compute pool),
+:func:`service.kinematics.ik.service.answer` (limits, surrogate, micro-batching, compute pool),
 and any error becomes the route's problem document (:func:`service.kit.errors.problem_handler`),
 sent as a message; the stream goes on.
 
@@ -31,9 +31,9 @@ from pydantic import ValidationError
 from starlette.requests import Request
 from starlette.websockets import WebSocketDisconnect
 
-from service.kinematics.deps import IKCall, ik_call
-from service.kinematics.routes import answer
-from service.kinematics.schemas import IKRequest
+from service.kinematics.deps import KinematicsCall, kinematics_call
+from service.kinematics.ik.schemas import IKRequest
+from service.kinematics.ik.service import answer
 from service.kit.compute import compute_of
 from service.kit.errors import (
     InvalidInput,
@@ -104,7 +104,7 @@ async def _refuse(websocket: WebSocket, request: Request, error: Exception) -> N
 
 async def _one(raw: bytes, request: Request, robot_id: str) -> bytes:
     """The answer of one message, as ``POST …/ik`` would give it (an error raises)."""
-    call: IKCall = await ik_call(request, robot_id)
+    call: KinematicsCall = await kinematics_call(request, robot_id)
     if len(raw) > call.services.settings.max_body_bytes:
         raise PayloadTooLarge(
             f"the message is {len(raw)} bytes; the limit is "
@@ -200,7 +200,7 @@ async def ik_stream(websocket: WebSocket, robot_id: RobotRef) -> None:
     order. See docs/api.md, Streaming."""
     request = _as_request(websocket)
     try:
-        first = await ik_call(request, robot_id)
+        first = await kinematics_call(request, robot_id)
     except Exception as error:
         await _refuse(websocket, request, error)
         return

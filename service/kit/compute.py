@@ -2,9 +2,8 @@
 
 Every solve of a request goes through :class:`ComputePool` (one per app, :func:`compute_of`):
 
-- its cost is estimated first (:func:`estimate_ik_seconds`: poses x a per-pose cost that grows
-  with the cable count m and far more with coupled statics; :func:`estimate_fk_seconds`: sets x
-  cables; both calibrated by bench/solve_cost.py);
+- its cost, in estimated seconds, is the caller's: a number it hands to :meth:`ComputePool.run`
+  and :meth:`ComputePool.is_inline` (the core estimates its solvers: ``cdpr.costs``);
 - work estimated under ``CDPR_INLINE_COMPUTE_SECONDS`` may run on the event loop (the caller's
   choice: a thread hop costs more than it);
 - other work runs in a bounded pool of ``CDPR_COMPUTE_THREADS`` threads, admitted while the
@@ -30,7 +29,7 @@ themselves (``cdpr.cancel.time_left``: HiGHS's ``time_limit``).
 Use it from a route (as `ik`, `fk` and the workspace do)::
 
     pool = compute_of(request)
-    cost = estimate_ik_seconds(n_poses, robot.n_cables, cable_model, statics)
+    cost = cdpr.costs.estimate_ik_seconds(n_poses, robot.n_cables, cable_model, statics)
     if pool.is_inline(cost):
         result = solve(lambda: None)
     else:
@@ -59,50 +58,6 @@ from service.kit.settings import Settings
 
 T = TypeVar("T")
 ShouldStop = Callable[[], str | None]  # None: go on; else the reason to stop
-
-# Seconds per pose, measured by bench/solve_cost.py (2 cores at load 6.5: about twice the idle
-# times; the estimate errs high). 4 cables solve in closed form, vectorised (the paper robot:
-# 0.9 us straight, 2.5 us decoupled, 80 us coupled per pose); more cables go to HiGHS one pose
-# at a time (4-6 ms per pose whatever m from 8 to 32: HiGHS's per-call cost dominates); their
-# coupled statics take a QP per linearisation step and SLSQP fallbacks (0.24-0.35 s per pose
-# at m = 8 to 32, bounded by the core's step and iteration budgets).
-_PER_CALL = 5e-4
-_PER_POSE = {  # (kind, more than 4 cables) -> seconds per pose
-    ("straight", False): 2e-6,
-    ("straight", True): 6e-3,
-    ("decoupled", False): 5e-6,
-    ("decoupled", True): 6e-3,
-    ("coupled", False): 1.5e-4,
-    ("coupled", True): 0.4,
-}
-
-
-def estimate_ik_seconds(n_poses: int, n_cables: int, cable_model: str, statics: str) -> float:
-    """Estimated seconds of one inverse kinematics call of ``n_poses`` poses (on the high side
-    of the measured typical cost: a coupled pose of many cables varies tenfold)."""
-    kind = "straight" if cable_model == "straight" else statics
-    redundant = n_cables > 4
-    per_pose = _PER_POSE[(kind, redundant)]
-    if not redundant:
-        scale = n_cables / 4
-    elif kind == "coupled":
-        scale = (n_cables / 8) ** 0.5  # 8 cables 0.4 s, 16: 0.57 s, 32: 0.8 s per pose
-    else:
-        scale = 1.0
-    return _PER_CALL + n_poses * per_pose * scale
-
-
-# Forward kinematics (one vectorised Newton solve, its Schur system linear in the cable count):
-# seconds per set of lengths and per cable, measured by bench/solve_cost.py (load 0.3-1: 9.0 to
-# 13.6, 23.4 to 35.0 and 45.9 us per set for 4, 8 and 16 cables, i.e. 2.3-4.4 us per cable),
-# taken high.
-_FK_PER_SET_CABLE = 5e-6
-
-
-def estimate_fk_seconds(n_sets: int, n_cables: int) -> float:
-    """Estimated seconds of one forward kinematics call of ``n_sets`` sets of cable lengths."""
-    return _PER_CALL + n_sets * n_cables * _FK_PER_SET_CABLE
-
 
 # How long past its deadline a computation may take to stop before its request is answered
 # and its thread counted as stuck (a checkpoint is milliseconds away in the core).

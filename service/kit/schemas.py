@@ -13,7 +13,7 @@ MAX_COORDINATE = 1e5  # m
 MAX_FORCE = 1e9  # N
 
 # Strict: a JSON number only (an integer or a float), never a string such as "1.5" or a
-# boolean, which lax validation would turn into 1.5 or 1.0 (issue 15).
+# boolean, which lax validation would turn into 1.5 or 1.0.
 Coordinate = Annotated[
     float, Field(strict=True, allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)
 ]
@@ -25,7 +25,7 @@ Point = Annotated[
 ForceVector = Annotated[list[Force], Field(min_length=3, max_length=3, description="N")]
 
 # Text that both backends store alike and that is safe in CSV, logs and terminals: no NUL
-# (PostgreSQL cannot store it in text nor jsonb: it was a 500 there, issue 23), no other
+# (PostgreSQL stores it in neither text nor jsonb), no other
 # control character, C0 or C1 (ESC and CSI start terminal escape sequences).
 NO_CONTROL_PATTERN = r"^[^\x00-\x1f\x7f-\x9f]*$"
 # Free text (descriptions): tab and line ends allowed, no other control character.
@@ -39,7 +39,7 @@ def has_control_character(value: str) -> bool:
 
 
 def _whole_number(value: Any) -> Any:
-    # Lax validation takes `true` for 1 and `"5"` for 5 (issue 23); a JSON number only.
+    # Lax validation takes `true` for 1 and `"5"` for 5; a JSON number only.
     if isinstance(value, bool | str | bytes):
         raise ValueError("must be an integer (a JSON number), not a boolean or a string")
     return value
@@ -63,8 +63,12 @@ class StrictModel(BaseModel):
 
 
 # The choices of cdpr.options (CABLE_MODELS, TENSION_METHODS, STATICS), spelled out for the
-# OpenAPI schema; a test keeps them, and IKMethods' defaults, equal to the core's (IKOptions).
-# docs/physics.md says what each is.
+# OpenAPI schema, and below IKMethods' defaults, the core's (cdpr.options.IKOptions()). kit is
+# the plumbing every layer builds on and imports no core (pyproject.toml's import-linter
+# contracts), while IKMethods is used from the robots layer up (the base of the datasets',
+# trajectories', kinematics' and workspace's requests), so the names are written here and
+# tests/service/test_kinematics.py holds them, and every request's defaults, equal to the
+# core's. docs/physics.md says what each is.
 CableModel = Literal["straight", "catenary"]
 TensionMethod = Literal["lp", "min_norm", "closed_form"]
 Statics = Literal["decoupled", "coupled"]

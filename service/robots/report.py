@@ -12,7 +12,7 @@ The revision's default ``statics`` follows the report (:func:`recommended_static
 straight cables' (max and p99 at most :data:`WELL_BELOW` of theirs), or where sag is negligible
 (straight cables' max at most :data:`NEGLIGIBLE_ERROR`: every model agrees); ``coupled``
 otherwise. It takes milliseconds for a few hundred poses of a 4-cable robot (forward kinematics
-costs about 5 µs per pose and cable, ``service.kit.compute``), so it runs in the request.
+costs about 5 µs per pose and cable, ``cdpr.costs``), so it runs in the request.
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ from typing import Any, TypeVar
 import numpy as np
 
 from cdpr import cancel, grid
+from cdpr.costs import estimate_fk_seconds, estimate_ik_seconds
 from cdpr.positioning import positioning_error
 from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
 from cdpr.types import FloatArray
 from cdpr.workspace import grid_points
-from service.kit.compute import estimate_fk_seconds, estimate_ik_seconds
 
 REPORT_VERSION = 1
 SAMPLE_POSES = 400
@@ -124,7 +124,7 @@ def affordable_poses(
     robot: Robot, *, cable_model: str, statics: str, models: int, seconds: float
 ) -> int:
     """How many poses an inverse kinematics (``statics``) and ``models`` forward kinematics
-    solve within about ``seconds`` (``service.kit.compute``'s estimates; at least
+    solve within about ``seconds`` (``cdpr.costs``' estimates; at least
     :data:`MIN_POSES`): robots of more than 4 cables solve pose by pose."""
     m = robot.n_cables
     per_pose = (

@@ -14,13 +14,13 @@ import numpy as np
 from pydantic import ConfigDict, Field
 from sqlalchemy.orm import Session
 
+from cdpr.costs import estimate_fk_seconds, estimate_ik_seconds
 from cdpr.trajectory import Path, TrajectoryEvaluation
 from service.db.engine import Database
 from service.db.tables import Job
 from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
 from service.kit import storage
-from service.kit.compute import estimate_fk_seconds, estimate_ik_seconds
 from service.kit.errors import PayloadTooLarge, field_name
 from service.kit.responses import dumps
 from service.kit.schemas import IKMethods, PlainName, StrictModel

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from cdpr.costs import estimate_fk_seconds, estimate_ik_seconds
 from cdpr.reasons import MOSTLY, ik_reasons, outside_frame, unit_hints
 from cdpr.robot import Robot
 from cdpr.surrogate import SagModel
@@ -21,7 +22,6 @@ from cdpr.trajectory import (
 )
 from cdpr.trajectory import timed as with_timing
 from cdpr.trajectory import waypoints as waypoint_path
-from service.kit.compute import estimate_fk_seconds, estimate_ik_seconds
 from service.kit.errors import InvalidInput, PayloadTooLarge, invalid_from_value_error
 from service.trajectories.schemas import (
     EllipsePath,

@@ -8,13 +8,9 @@ from fastapi import APIRouter, Query, Request
 from starlette.responses import Response
 
 from cdpr.cancel import call_cancellable
+from cdpr.costs import estimate_fk_seconds, estimate_ik_seconds
 from service.keys.deps import ReadPrincipal
-from service.kit.compute import (
-    ComputePool,
-    compute_of,
-    estimate_fk_seconds,
-    estimate_ik_seconds,
-)
+from service.kit.compute import ComputePool, compute_of
 from service.kit.errors import InvalidInput
 from service.kit.responses import dumps, problem_responses
 from service.kit.security import Principal

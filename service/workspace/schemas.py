@@ -23,8 +23,10 @@ class WorkspaceQuery(IKMethods, WorkspaceGrid):
     """An ``nx`` × ``ny`` × ``nz`` grid over the robot's ``workspace_box``, solved with the
     methods; unknown query parameters are ignored, as on every route."""
 
-    # The one method default that differs from IKMethods': this route has always drawn the
-    # straight-cable workspace (as `cdpr.workspace.is_feasible` and `plots.workspace` do).
+    # The one method default that differs from IKMethods' (and from the core's: `catenary`,
+    # cdpr.options.IKOptions, which `cdpr.workspace.is_feasible` and `plots.workspace` use):
+    # this route draws the straight-cable workspace of the seed's Fig. 3 unless asked for the
+    # catenary's, as docs/api.md says.
     cable_model: CableModel = Field(
         default="straight",
         description=(

@@ -64,7 +64,7 @@ def workspace_png(
 ) -> bytes:
     from cdpr import plots  # matplotlib: only for those who ask for a plot
 
-    if robot.workspace_box is None:  # the same 422 as the JSON form (issue 23, item 6)
+    if robot.workspace_box is None:  # the same 422 as the JSON form
         raise InvalidInput.at(("path", "robot_id"), "the robot has no `workspace_box` to grid")
     with np.errstate(all="ignore"):
         return plots.to_png(

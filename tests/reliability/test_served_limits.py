@@ -20,7 +20,7 @@ import numpy as np
 import orjson
 import pytest
 
-from service.kit.compute import estimate_ik_seconds
+from cdpr.costs import estimate_ik_seconds
 from tests.e2e.harness import Stack
 from tests.reliability.served import (
     closed_by_server,

@@ -111,7 +111,7 @@ def test_the_openapi_statics_says_the_default_is_the_revisions(client: TestClien
 
 def test_a_surrogates_statics_wins_over_the_revisions() -> None:
     from cdpr import presets
-    from service.kinematics.schemas import IKRequest
+    from service.kinematics.ik.schemas import IKRequest
     from service.robots.defaults import with_default_statics
     from service.robots.service import LoadedRobot
 

@@ -15,7 +15,7 @@ from starlette.testclient import TestClient
 
 from cdpr import presets
 from cdpr.statics import forward_kinematics
-from service.kinematics.forward_schemas import FKRequest
+from service.kinematics.fk.schemas import FKRequest
 from tests.service.conftest import Team, assert_problem
 
 POSES = [[0.0, 0.0, 1.0], [2.0, -1.0, 1.5], [-1.5, 2.0, 2.5], [1.0, 1.0, 0.5]]
@@ -268,7 +268,7 @@ def test_concurrent_requests_share_core_calls_and_get_their_own_rows(
 ) -> None:
     lengths = _coupled_lengths(client, team, paper_id)
     app = client.app
-    batcher = app.state.fk_batcher  # type: ignore[attr-defined]
+    batcher = app.state.kinematics.fk_batcher  # type: ignore[attr-defined]
     url = f"/api/v1/robots/{paper_id}/fk"
 
     async def burst() -> list[httpx.Response]:

@@ -41,7 +41,7 @@ def test_method_choices_are_the_cores_with_one_set_of_defaults() -> None:
 
     from cdpr.options import CABLE_MODELS, STATICS, TENSION_METHODS, IKOptions
     from service.datasets.schemas import DatasetCreate
-    from service.kinematics.schemas import IKRequest
+    from service.kinematics.ik.schemas import IKRequest
     from service.kit.schemas import CableModel, IKMethods, Statics, TensionMethod
     from service.trajectories.batch import TrajectoryBatchRequest
     from service.trajectories.schemas import TrajectoryRequest
@@ -352,7 +352,7 @@ def test_concurrent_small_requests_share_core_calls_and_get_their_own_rows(
     import httpx
 
     app = client.app
-    batcher = app.state.ik.batcher  # type: ignore[attr-defined]
+    batcher = app.state.kinematics.ik_batcher  # type: ignore[attr-defined]
     robot = presets.paper()
     rng = np.random.default_rng(5)
     bodies: list[dict[str, Any]] = []

@@ -1,9 +1,6 @@
-"""Forward kinematics over HTTP: validate, one vectorised ``cdpr.statics.forward_kinematics``
-call per batch, and the column-oriented answer.
-
-Small requests that reach the event loop together are solved in one core call, as ``ik``'s
-are (batching.py): the batch is flushed by ``loop.call_soon``, so nothing waits on a timer.
-"""
+"""Forward kinematics as a use-case: a validated ``fk`` body checked against the robot, one
+vectorised ``cdpr.forward.forward_kinematics`` call (small requests that arrive together share
+one, service.kinematics.batching), and the column-oriented answer."""
 
 from __future__ import annotations
 
@@ -11,16 +8,46 @@ from collections.abc import Hashable
 from typing import Any
 
 import numpy as np
+from starlette.requests import Request
 
-from cdpr.forward import FK_COLUMNS
+from cdpr.cancel import call_cancellable
+from cdpr.costs import estimate_fk_seconds
+from cdpr.forward import FK_COLUMNS, FKResult, forward_kinematics
 from cdpr.reasons import fk_reasons
 from cdpr.robot import Robot
-from cdpr.statics import FKResult, forward_kinematics
-from service.kinematics.batching import MicroBatcher
-from service.kinematics.forward_schemas import FKRequest
+from service.kinematics.batching import Batcher
+from service.kinematics.deps import FKBatcher, FKSets, KinematicsCall
+from service.kinematics.fk.schemas import FKRequest
+from service.kit.compute import ComputePool
 from service.kit.errors import InvalidInput, invalid_from_value_error, problem_entry
+from service.kit.responses import dumps
 
 ALL_COLUMNS = ("status", *FK_COLUMNS)  # `status` always
+
+# As for `ik`: requests of at most this many sets whose estimated cost (cdpr.costs) is under
+# the pool's inline threshold are solved on the event loop, those that arrive together in one
+# core call; the rest in the bounded compute pool (service.kit.compute). An FK set costs more
+# than an IK pose (docs/benchmarks.md), hence the lower bound than ``ik``'s.
+INLINE_SETS = 32
+
+
+async def answer(
+    body: FKRequest, call: KinematicsCall, pool: ComputePool, request: Request
+) -> bytes:
+    """The JSON answer of an ``fk`` body; the computation stops when ``request``'s client goes
+    away."""
+    robot, solved_id = call.loaded.robot, call.loaded.id
+    call.check_size("cable_lengths", "sets", len(body.cable_lengths))
+    check_shape(body, robot)
+    cost = estimate_fk_seconds(len(body.cable_lengths), robot.n_cables)
+    if len(body.cable_lengths) <= INLINE_SETS and pool.is_inline(cost):
+        result = await call.services.fk_batcher.solve(robot, solved_id, body)
+        return dumps(columns(result, solved_id, body, robot))
+    return await pool.run(
+        lambda stop: dumps(call_cancellable(stop, solve, robot, solved_id, body)),
+        cost=cost,
+        request=request,
+    )
 
 
 def check_shape(request: FKRequest, robot: Robot) -> None:
@@ -106,32 +133,23 @@ def solve(robot: Robot, robot_id: str, request: FKRequest) -> dict[str, Any]:
     return columns(compute(robot, lengths, starts, request.cable_model), robot_id, request, robot)
 
 
-def _solve_sets(
-    context: tuple[Robot, str], items: list[tuple[np.ndarray, np.ndarray | None]]
-) -> FKResult:
-    robot, cable_model = context
+def _split(body: FKRequest) -> tuple[Hashable, FKSets, int]:
+    lengths, starts = arrays(body)
+    return body.cable_model, (lengths, starts), len(lengths)
+
+
+def _solve_group(robot: Robot, body: FKRequest, items: list[FKSets]) -> FKResult:
+    """One core call for the sets of a group; a request without ``initial_poses`` gets NaN
+    starts, which the core reads as "the straight-cable start", so its rows are solved exactly
+    as they would be alone."""
     starts: np.ndarray | None = None
     if any(s is not None for _, s in items):
         starts = np.concatenate(
             [np.full((len(x), 3), np.nan) if s is None else s for x, s in items]
         )
-    return compute(robot, np.concatenate([x for x, _ in items]), starts, cable_model)
+    return compute(robot, np.concatenate([x for x, _ in items]), starts, body.cable_model)
 
 
-class FKBatcher(MicroBatcher[tuple[np.ndarray, "np.ndarray | None"], FKResult]):
-    """Small FK requests of the same robot revision and cable model, one core call per group
-    (:class:`service.kinematics.batching.MicroBatcher`). A request without ``initial_poses``
-    gets NaN starts, which the core reads as "the straight-cable start", so its rows are solved
-    exactly as they would be alone."""
-
-    def __init__(self, max_poses: int = 4096) -> None:
-        super().__init__(_solve_sets, max_poses)
-
-    async def solve(self, robot: Robot, revision: Hashable, request: FKRequest) -> FKResult:
-        lengths, starts = arrays(request)
-        return await self.submit(
-            (revision, request.cable_model),
-            (robot, request.cable_model),
-            (lengths, starts),
-            len(lengths),
-        )
+def fk_batcher() -> FKBatcher:
+    """The batcher of small FK requests: one core call per robot revision and cable model."""
+    return Batcher(_split, _solve_group)

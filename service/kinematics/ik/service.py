@@ -1,37 +1,91 @@
-"""Turn a validated request into one ``cdpr.statics.inverse_kinematics`` call, and back."""
+"""Inverse kinematics as a use-case: a validated ``ik`` body (of the route or of a stream's
+message) turned into one ``cdpr.statics.inverse_kinematics`` call, and back into columns."""
 
 from __future__ import annotations
 
+from collections.abc import Hashable
 from typing import Any
 
 import numpy as np
+from starlette.requests import Request
 
 from cdpr.cancel import StopReason
+from cdpr.costs import estimate_ik_seconds
 from cdpr.reasons import ik_reasons, split_sag, unit_hints
 from cdpr.robot import Robot
 from cdpr.statics import IK_COLUMNS, IKResult, inverse_kinematics
 from cdpr.surrogate import SagModel, predict_sag
-from service.kinematics.schemas import IKRequest
-from service.kit.errors import PayloadTooLarge, invalid_from_value_error
+from service.kinematics.batching import Batcher
+from service.kinematics.deps import IKBatcher, KinematicsCall
+from service.kinematics.ik.schemas import IKRequest
+from service.kit.compute import ComputePool
+from service.kit.errors import invalid_from_value_error
+from service.kit.prometheus import IK_POSES
+from service.kit.responses import dumps
+from service.models.surrogates import Surrogate, with_surrogate_physics
+from service.robots.defaults import with_default_statics
 
 ALL_COLUMNS = ("status", *IK_COLUMNS)  # `status` always
 # The sag of elastic cables split (cdpr.reasons.split_sag): sag_length = sag_curve - stretch.
 SPLIT_COLUMNS = ("elastic_stretch", "sag_curve")
 
+# Requests of at most this many poses whose estimated cost is under the pool's inline
+# threshold (cdpr.costs) are solved on the event loop, where a thread hop would cost more than
+# the solve, those that arrive together in one core call (service.kinematics.batching); the
+# rest in the bounded compute pool (service.kit.compute), admitted by their estimated cost and
+# stopped at the request deadline or when the client goes away.
+INLINE_POSES = 256
 
-def check_size(
-    field: str, noun: str, n: int, n_cables: int, max_poses: int, max_pose_cables: int
-) -> None:
-    """413 beyond the request limits of ``ik`` and ``fk``: ``n`` rows of ``field`` (``noun``:
-    what a row is), and rows x cables."""
-    if n > max_poses:
-        raise PayloadTooLarge(f"`{field}` holds {n} {noun}; the limit per request is {max_poses}")
-    cells = n * n_cables
-    if cells > max_pose_cables:
-        raise PayloadTooLarge(
-            f"`{field}` x cables is {n} x {n_cables} = {cells}; the limit "
-            f"per request is {max_pose_cables} (CDPR_MAX_POSE_CABLES)"
+
+async def answer(
+    body: IKRequest, call: KinematicsCall, pool: ComputePool, request: Request | None
+) -> bytes:
+    """The JSON answer of an ``ik`` body: the route's, and each message's of the stream
+    (service.kinematics.stream); ``request``: stop the computation when its client goes away
+    (None: no such watch)."""
+    services, loaded = call.services, call.loaded
+    robot, solved_id = loaded.robot, loaded.id
+    call.check_size("poses", "poses", len(body.poses))
+    surrogate: Surrogate | None = None
+    if body.surrogate is not None:
+        surrogate = await services.surrogates.for_request(call.principal, body.surrogate, robot)
+        body = with_surrogate_physics(body, surrogate, allow_mismatch=body.allow_physics_mismatch)
+    # Left out (and not the surrogate's): the robot revision's default, which its physics
+    # report chose; the answer's `statics` says which.
+    body = with_default_statics(
+        body, loaded, surrogate_physics=None if surrogate is None else surrogate.physics
+    )
+    cost = estimate_ik_seconds(len(body.poses), robot.n_cables, body.cable_model, body.statics)
+    if len(body.poses) <= INLINE_POSES and pool.is_inline(cost):
+        result = await services.ik_batcher.solve(robot, solved_id, body)
+        content = dumps(columns(result, solved_id, body, surrogate, robot=robot))
+    else:
+        final = body
+        content = await pool.run(
+            lambda stop: dumps(solve(robot, solved_id, final, surrogate, should_stop=stop)),
+            cost=cost,
+            request=request,
         )
+    IK_POSES.labels(body.cable_model, body.tension_method, body.statics).inc(len(body.poses))
+    return content
+
+
+def _poses(body: IKRequest) -> np.ndarray:
+    return np.asarray(body.poses, dtype=np.float64).reshape(-1, 3)
+
+
+def _split(body: IKRequest) -> tuple[Hashable, np.ndarray, int]:
+    poses = _poses(body)
+    return (body.cable_model, body.tension_method, body.statics), poses, len(poses)
+
+
+def _solve_group(robot: Robot, body: IKRequest, items: list[np.ndarray]) -> IKResult:
+    return compute(robot, np.concatenate(items), body)
+
+
+def ik_batcher() -> IKBatcher:
+    """The batcher of small IK requests: one core call per robot revision and methods."""
+    return Batcher(_split, _solve_group)
 
 
 def solve(
@@ -43,9 +97,8 @@ def solve(
     should_stop: StopReason | None = None,
 ) -> dict[str, Any]:
     """Columns ready for orjson (NaN -> null): numpy arrays for numbers, lists for status."""
-    poses = np.asarray(request.poses, dtype=np.float64).reshape(-1, 3)
     return columns(
-        compute(robot, poses, request, should_stop=should_stop),
+        compute(robot, _poses(request), request, should_stop=should_stop),
         robot_id,
         request,
         surrogate,

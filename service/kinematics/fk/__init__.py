@@ -1,0 +1,2 @@
+"""Forward kinematics over HTTP: where the end effector settles for cable lengths
+(``POST …/fk``)."""

@@ -1,0 +1,1 @@
+"""Inverse kinematics over HTTP: cable lengths, sag and tensions for poses (``POST …/ik``)."""
