@@ -12,12 +12,12 @@ from service.kit.schemas import (
     OFFSET_DESCRIPTION,
     TOTAL_DESCRIPTION,
     CableModel,
-    IKMethods,
     Statics,
     StrictModel,
     TensionMethod,
     WholeNumber,
 )
+from service.robots.defaults import IKMethods
 from service.robots.schemas import WorkspaceBox
 
 Sampling = Literal["uniform", "sobol", "grid"]

@@ -1,6 +1,5 @@
-"""Field types shared by the domains' schemas: finite, bounded SI numbers, and the method
-choices of every solve (one set of names and defaults for the IK, trajectory, dataset and
-workspace requests)."""
+"""Field types shared by the domains' schemas: finite, bounded SI numbers, and the names of
+the method choices of every solve (their defaults: service.robots.defaults.IKMethods)."""
 
 from __future__ import annotations
 
@@ -63,52 +62,10 @@ class StrictModel(BaseModel):
 
 
 # The choices of cdpr.options (CABLE_MODELS, TENSION_METHODS, STATICS), spelled out for the
-# OpenAPI schema, and below IKMethods' defaults, the core's (cdpr.options.IKOptions()). kit is
-# the plumbing every layer builds on and imports no core (pyproject.toml's import-linter
-# contracts), while IKMethods is used from the robots layer up (the base of the datasets',
-# trajectories', kinematics' and workspace's requests), so the names are written here and
-# tests/service/test_kinematics.py holds them, and every request's defaults, equal to the
-# core's. docs/physics.md says what each is.
+# OpenAPI schema: kit is the plumbing every layer builds on and imports no core (pyproject.toml's
+# import-linter contracts), so tests/service/test_kinematics.py holds them equal to the core's.
+# The defaults are read from the core by service.robots.defaults.IKMethods. docs/physics.md says
+# what each is.
 CableModel = Literal["straight", "catenary"]
 TensionMethod = Literal["lp", "min_norm", "closed_form"]
 Statics = Literal["decoupled", "coupled"]
-
-
-STATICS_DEFAULT = "default: the robot revision's default statics (see its physics report)"
-STATICS_DESCRIPTION = (
-    f"`decoupled` (the paper's) or `coupled` (exact); {STATICS_DEFAULT}. In a request that "
-    "names a `surrogate`, left out: the surrogate's"
-)
-
-
-def _decoupled() -> Statics:
-    """The core's default statics (``cdpr.options.IKOptions``), for requests built in code."""
-    return "decoupled"
-
-
-class IKMethods(BaseModel):
-    """The three method choices of a solve, with their one set of defaults.
-
-    A mixin of request bodies (``class IKRequest(IKMethods, StrictModel)``) and of query models;
-    it forbids nothing itself, so that a query model built on it ignores unknown parameters as
-    every route does.
-    """
-
-    cable_model: CableModel = Field(
-        default="catenary",
-        description=(
-            "`catenary` (Irvine's sagging cable) or `straight` (docs/physics.md). In a request "
-            "that names a `surrogate`, left out: the surrogate's"
-        ),
-    )
-    tension_method: TensionMethod = Field(
-        default="lp",
-        description=(
-            "`lp`, `min_norm` or `closed_form` (docs/physics.md). In a request that names a "
-            "`surrogate`, left out: the surrogate's"
-        ),
-    )
-    # Left out, a route solves with the robot revision's default statics
-    # (service.robots.defaults.with_default_statics); a factory, so that the OpenAPI schema
-    # shows no fixed default.
-    statics: Statics = Field(default_factory=_decoupled, description=STATICS_DESCRIPTION)

@@ -25,9 +25,9 @@ from cdpr.anfis import ANFIS
 from cdpr.robot import Robot
 from service.db.engine import Database
 from service.kit.errors import InvalidInput, NotFound, ServiceError, problem_entry
-from service.kit.schemas import IKMethods
 from service.kit.security import Principal
 from service.models import limits, repository
+from service.robots.defaults import IKMethods
 
 _REFERENCE = re.compile(r"^(?P<name>[^@/]+)(?:@(?P<alias>[^@/]+)|/(?P<version>[1-9][0-9]*))?$")
 

@@ -23,7 +23,7 @@ from service.jobs.queue import Enqueue
 from service.kit import storage
 from service.kit.errors import PayloadTooLarge, field_name
 from service.kit.responses import dumps
-from service.kit.schemas import IKMethods, PlainName, StrictModel
+from service.kit.schemas import PlainName, StrictModel
 from service.kit.security import Principal
 from service.kit.settings import Settings
 from service.models.schemas import (
@@ -32,7 +32,7 @@ from service.models.schemas import (
     SurrogateRef,
 )
 from service.models.surrogates import Surrogates, with_surrogate_physics
-from service.robots.defaults import with_default_statics
+from service.robots.defaults import IKMethods, with_default_statics
 from service.robots.service import LoadedRobot
 from service.trajectories.schemas import (
     POSITION_ERROR_DESCRIPTION,

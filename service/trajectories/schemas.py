@@ -9,7 +9,6 @@ from pydantic import ConfigDict, Field
 from service.kit.schemas import (
     MAX_COORDINATE,
     Coordinate,
-    IKMethods,
     Point,
     StrictModel,
     WholeNumber,
@@ -19,6 +18,7 @@ from service.models.schemas import (
     SURROGATE_DESCRIPTION,
     SurrogateRef,
 )
+from service.robots.defaults import IKMethods
 
 Length = Annotated[float, Field(allow_inf_nan=False, gt=0, le=MAX_COORDINATE)]
 Rate = Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)]

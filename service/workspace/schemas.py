@@ -6,8 +6,9 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, Field
 
-from service.kit.schemas import MAX_COORDINATE, CableModel, IKMethods
+from service.kit.schemas import MAX_COORDINATE, CableModel
 from service.models.schemas import SurrogateRef
+from service.robots.defaults import IKMethods
 
 GridCount = Annotated[int, Field(ge=2, le=60)]
 

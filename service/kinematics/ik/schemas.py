@@ -6,12 +6,13 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from service.kit.schemas import CableModel, IKMethods, Point, Statics, StrictModel, TensionMethod
+from service.kit.schemas import CableModel, Point, Statics, StrictModel, TensionMethod
 from service.models.schemas import (
     ALLOW_PHYSICS_MISMATCH_DESCRIPTION,
     SURROGATE_DESCRIPTION,
     SurrogateRef,
 )
+from service.robots.defaults import IKMethods
 
 Column = Literal[
     "chord_length",
