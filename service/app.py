@@ -26,12 +26,11 @@ from service.jobs.routes import router as jobs_router
 from service.keys import service as keys_service
 from service.keys.deps import DEFAULT_PRINCIPAL, PRINCIPAL_CACHE, DefaultPrincipal
 from service.keys.routes import router as keys_router
-from service.kinematics.batching import IKBatcher
-from service.kinematics.deps import IK_SERVICES, IKServices
-from service.kinematics.forward import FKBatcher
-from service.kinematics.forward_deps import FK_BATCHER
-from service.kinematics.forward_routes import router as forward_router
-from service.kinematics.routes import router as kinematics_router
+from service.kinematics.deps import KINEMATICS, KinematicsServices
+from service.kinematics.fk.routes import router as forward_router
+from service.kinematics.fk.service import fk_batcher
+from service.kinematics.ik.routes import router as kinematics_router
+from service.kinematics.ik.service import ik_batcher
 from service.kinematics.stream import router as stream_router
 from service.kit.compute import COMPUTE, ComputePool
 from service.kit.deps import SETTINGS
@@ -157,9 +156,14 @@ def create_app(
     state.put(ROBOT_CACHE, robot_cache)
     state.put(SURROGATES, surrogates)
     state.put(
-        IK_SERVICES, IKServices(settings=settings, batcher=IKBatcher(), surrogates=surrogates)
+        KINEMATICS,
+        KinematicsServices(
+            settings=settings,
+            ik_batcher=ik_batcher(),
+            fk_batcher=fk_batcher(),
+            surrogates=surrogates,
+        ),
     )
-    state.put(FK_BATCHER, FKBatcher())
     state.put(ENQUEUE, enqueue if enqueue is not None else make_enqueue(settings))
     install(app, state)
     install_error_handlers(app)

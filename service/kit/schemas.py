@@ -1,6 +1,5 @@
-"""Field types shared by the domains' schemas: finite, bounded SI numbers, and the method
-choices of every solve (one set of names and defaults for the IK, trajectory, dataset and
-workspace requests)."""
+"""Field types shared by the domains' schemas: finite, bounded SI numbers, and the names of
+the method choices of every solve (their defaults: service.robots.defaults.IKMethods)."""
 
 from __future__ import annotations
 
@@ -13,7 +12,7 @@ MAX_COORDINATE = 1e5  # m
 MAX_FORCE = 1e9  # N
 
 # Strict: a JSON number only (an integer or a float), never a string such as "1.5" or a
-# boolean, which lax validation would turn into 1.5 or 1.0 (issue 15).
+# boolean, which lax validation would turn into 1.5 or 1.0.
 Coordinate = Annotated[
     float, Field(strict=True, allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)
 ]
@@ -25,7 +24,7 @@ Point = Annotated[
 ForceVector = Annotated[list[Force], Field(min_length=3, max_length=3, description="N")]
 
 # Text that both backends store alike and that is safe in CSV, logs and terminals: no NUL
-# (PostgreSQL cannot store it in text nor jsonb: it was a 500 there, issue 23), no other
+# (PostgreSQL stores it in neither text nor jsonb), no other
 # control character, C0 or C1 (ESC and CSI start terminal escape sequences).
 NO_CONTROL_PATTERN = r"^[^\x00-\x1f\x7f-\x9f]*$"
 # Free text (descriptions): tab and line ends allowed, no other control character.
@@ -39,7 +38,7 @@ def has_control_character(value: str) -> bool:
 
 
 def _whole_number(value: Any) -> Any:
-    # Lax validation takes `true` for 1 and `"5"` for 5 (issue 23); a JSON number only.
+    # Lax validation takes `true` for 1 and `"5"` for 5; a JSON number only.
     if isinstance(value, bool | str | bytes):
         raise ValueError("must be an integer (a JSON number), not a boolean or a string")
     return value
@@ -63,48 +62,10 @@ class StrictModel(BaseModel):
 
 
 # The choices of cdpr.options (CABLE_MODELS, TENSION_METHODS, STATICS), spelled out for the
-# OpenAPI schema; a test keeps them, and IKMethods' defaults, equal to the core's (IKOptions).
-# docs/physics.md says what each is.
+# OpenAPI schema: kit is the plumbing every layer builds on and imports no core (pyproject.toml's
+# import-linter contracts), so tests/service/test_kinematics.py holds them equal to the core's.
+# The defaults are read from the core by service.robots.defaults.IKMethods. docs/physics.md says
+# what each is.
 CableModel = Literal["straight", "catenary"]
 TensionMethod = Literal["lp", "min_norm", "closed_form"]
 Statics = Literal["decoupled", "coupled"]
-
-
-STATICS_DEFAULT = "default: the robot revision's default statics (see its physics report)"
-STATICS_DESCRIPTION = (
-    f"`decoupled` (the paper's) or `coupled` (exact); {STATICS_DEFAULT}. In a request that "
-    "names a `surrogate`, left out: the surrogate's"
-)
-
-
-def _decoupled() -> Statics:
-    """The core's default statics (``cdpr.options.IKOptions``), for requests built in code."""
-    return "decoupled"
-
-
-class IKMethods(BaseModel):
-    """The three method choices of a solve, with their one set of defaults.
-
-    A mixin of request bodies (``class IKRequest(IKMethods, StrictModel)``) and of query models;
-    it forbids nothing itself, so that a query model built on it ignores unknown parameters as
-    every route does.
-    """
-
-    cable_model: CableModel = Field(
-        default="catenary",
-        description=(
-            "`catenary` (Irvine's sagging cable) or `straight` (docs/physics.md). In a request "
-            "that names a `surrogate`, left out: the surrogate's"
-        ),
-    )
-    tension_method: TensionMethod = Field(
-        default="lp",
-        description=(
-            "`lp`, `min_norm` or `closed_form` (docs/physics.md). In a request that names a "
-            "`surrogate`, left out: the surrogate's"
-        ),
-    )
-    # Left out, a route solves with the robot revision's default statics
-    # (service.robots.defaults.with_default_statics); a factory, so that the OpenAPI schema
-    # shows no fixed default.
-    statics: Statics = Field(default_factory=_decoupled, description=STATICS_DESCRIPTION)

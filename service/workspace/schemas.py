@@ -6,8 +6,9 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, Field
 
-from service.kit.schemas import MAX_COORDINATE, CableModel, IKMethods
+from service.kit.schemas import MAX_COORDINATE, CableModel
 from service.models.schemas import SurrogateRef
+from service.robots.defaults import IKMethods
 
 GridCount = Annotated[int, Field(ge=2, le=60)]
 
@@ -23,8 +24,10 @@ class WorkspaceQuery(IKMethods, WorkspaceGrid):
     """An ``nx`` × ``ny`` × ``nz`` grid over the robot's ``workspace_box``, solved with the
     methods; unknown query parameters are ignored, as on every route."""
 
-    # The one method default that differs from IKMethods': this route has always drawn the
-    # straight-cable workspace (as `cdpr.workspace.is_feasible` and `plots.workspace` do).
+    # The one method default that differs from IKMethods' (and from the core's: `catenary`,
+    # cdpr.options.IKOptions, which `cdpr.workspace.is_feasible` and `plots.workspace` use):
+    # this route draws the straight-cable workspace of the seed's Fig. 3 unless asked for the
+    # catenary's, as docs/api.md says.
     cable_model: CableModel = Field(
         default="straight",
         description=(

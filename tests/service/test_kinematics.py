@@ -13,7 +13,7 @@ from starlette.testclient import TestClient
 
 from cdpr import presets
 from cdpr.statics import inverse_kinematics
-from service.kinematics.deps import IK_SERVICES
+from service.kinematics.deps import KINEMATICS
 from service.kit.deps import SETTINGS
 from tests.cdpr import test_linalg_failures as linalg_failures
 from tests.service.conftest import Team, assert_problem
@@ -43,8 +43,9 @@ def test_method_choices_are_the_cores_with_one_set_of_defaults() -> None:
 
     from cdpr.options import CABLE_MODELS, STATICS, TENSION_METHODS, IKOptions
     from service.datasets.schemas import DatasetCreate
-    from service.kinematics.schemas import IKRequest
-    from service.kit.schemas import CableModel, IKMethods, Statics, TensionMethod
+    from service.kinematics.ik.schemas import IKRequest
+    from service.kit.schemas import CableModel, Statics, TensionMethod
+    from service.robots.defaults import IKMethods
     from service.trajectories.batch import TrajectoryBatchRequest
     from service.trajectories.schemas import TrajectoryRequest
     from service.workspace.schemas import WorkspaceQuery
@@ -354,7 +355,7 @@ def test_concurrent_small_requests_share_core_calls_and_get_their_own_rows(
     import httpx
 
     app = client.app
-    batcher = IK_SERVICES.of(app).batcher
+    batcher = KINEMATICS.of(app).ik_batcher
     robot = presets.paper()
     rng = np.random.default_rng(5)
     bodies: list[dict[str, Any]] = []
