@@ -9,6 +9,7 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from cdpr import grid
+from cdpr.costs import estimate_ik_seconds
 from cdpr.robot import Robot
 from cdpr.workspace import probe_grid, resolve_box
 from service.datasets import repository
@@ -18,7 +19,6 @@ from service.db.engine import Database
 from service.db.tables import Dataset, Job, new_id, utc_now
 from service.jobs import service as jobs
 from service.jobs.queue import Enqueue
-from service.kit.compute import estimate_ik_seconds
 from service.kit.errors import InvalidInput
 from service.kit.security import Principal
 from service.kit.settings import Settings
