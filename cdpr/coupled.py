@@ -4,6 +4,10 @@ Unknowns are the horizontal cable forces H_i. Each H_i fixes its catenary (PHYSI
 vertical force V_i - w L0_i the cable exerts on P. Equilibrium is linear in H horizontally,
 sum H_i e_i = -W_xy, and nonlinear vertically, sum (V_i - w L0_i) = -W_z.
 
+A rigid platform (:mod:`cdpr.platform`) adds the moments about its origin: with r_i = R b_i
+the arm to cable i's end, sum r_i x (H_i e_i + (V_i - w L0_i) z) = -(R c) x W, three more
+equations, linear in H_i and in the vertical forces, so the same linearisation holds them.
+
 Sequential linearisation: about the current H, the vertical forces, the end-effector tensions and
 the tension extremes along each cable are linearised in H_i, and the resulting bounded problem
 (the same one the straight model solves, exactly in one dimension for 4 cables) gives the next H.
@@ -70,8 +74,8 @@ class _Linearisation:
     V: FloatArray
     L0: FloatArray
     converged: np.ndarray  # (k,) all cables solved
-    matrix: FloatArray  # (k, 3, m) linearised equilibrium
-    rhs: FloatArray  # (k, 3)
+    matrix: FloatArray  # (k, 3, m) linearised equilibrium ((k, 6, m) with the moments)
+    rhs: FloatArray  # (k, 3) or (k, 6)
     lower: FloatArray  # (k, m) linearised tension limits as bounds on H
     upper: FloatArray
     tension: FloatArray  # (k, m) end-effector tensions
@@ -99,6 +103,16 @@ class _Coupled:
         self.w = np.broadcast_to(robot.weight_per_length, (k, m))
         self.inv_ea = np.broadcast_to(robot.inverse_stiffness, (k, m))
         self.e_xy = np.swapaxes(geometry.horizontal_unit[rows][..., :2], 1, 2)  # (k, 2, m)
+        self.load = np.ascontiguousarray(geometry.load(robot)[rows])  # (k, 3) or (k, 6)
+        arms = geometry.lever_arms
+        if arms is None:
+            self.arm_moments: tuple[FloatArray, FloatArray] | None = None
+        else:
+            # Moment per unit H (r_i x e_i) and per unit upward force (r_i x z), (k, 3, m).
+            r = arms[rows]
+            per_h = np.cross(r, geometry.horizontal_unit[rows])
+            per_up = np.stack([r[..., 1], -r[..., 0], np.zeros_like(r[..., 0])], axis=-1)
+            self.arm_moments = (np.swapaxes(per_h, 1, 2), np.swapaxes(per_up, 1, 2))
         self.low, self.high = (float(x) for x in robot.tension_limits)
         # Smallest horizontal force considered, per cable: below w d / 40 a cable would hang in a
         # loop some e^20 times longer than its span, which no tension limit admits.
@@ -141,11 +155,15 @@ class _Coupled:
         if self.relaxed:
             lower = floor.copy()
             upper = np.full_like(H, np.inf)
-        wrench = self.robot.wrench
+        load = self.load[idx]
+        offset = Vb - dVb * H  # the vertical forces' part that does not move with H
         matrix = np.concatenate([self.e_xy[idx], dVb[:, None, :]], axis=1)
-        rhs = np.empty((idx.size, 3))
-        rhs[:, :2] = -wrench[:2]
-        rhs[:, 2] = -wrench[2] - np.sum(Vb - dVb * H, axis=1)
+        rhs = -load.copy()
+        rhs[:, 2] -= np.sum(offset, axis=1)
+        if self.arm_moments is not None:
+            per_h, per_up = self.arm_moments[0][idx], self.arm_moments[1][idx]
+            matrix = np.concatenate([matrix, per_h + per_up * dVb[:, None, :]], axis=1)
+            rhs[:, 3:] -= np.einsum("kjm,km->kj", per_up, offset)
         return _Linearisation(
             V,
             L0,
@@ -189,7 +207,7 @@ def _initial(
         count = int(missing.sum())
         relaxed, _ = closed_form(
             geometry.structure_matrix[rows[missing]],
-            np.broadcast_to(-robot.wrench, (count, 3)),
+            -geometry.load(robot)[rows[missing]],
             np.full((count, robot.n_cables), 1e-3 * max(low, 1.0)),
             np.full((count, robot.n_cables), 1e3 * high),
             np.ones(count, dtype=bool),
@@ -256,7 +274,9 @@ def coupled_horizontal_forces(
         H_next = Ha + np.min(shrink, axis=1, keepdims=True) * step
         small = solved & np.all(np.abs(step) <= RTOL * (1.0 + Ha), axis=1)
         # Still jumping after a few steps: an interior optimum of lp (see the module docstring).
-        jumping = solved & ~small & (iteration >= CYCLE_AFTER) & (m == 4) & method.linear
+        jumping = (
+            solved & ~small & (iteration >= CYCLE_AFTER) & (lin.matrix.shape[1:] == (3, 4))
+        ) & method.linear
         if np.any(jumping):
             # Bracket it by the two iterates farthest apart among the last three.
             j = np.flatnonzero(jumping)
@@ -408,7 +428,7 @@ def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[Float
     H_out = np.full_like(start, np.nan)
     ok = np.zeros(idx.size, dtype=bool)
     middle = 0.5 * (problem.low + problem.high)
-    tolerance = 1e-9 * (1.0 + float(np.linalg.norm(problem.robot.wrench)))
+    tolerance = 1e-9 * (1.0 + float(np.max(np.linalg.norm(problem.load[idx], axis=1))))
     for j, p in enumerate(idx):
         checkpoint()
         row = np.array([p])

@@ -93,6 +93,28 @@ class CableGeometry:
         d = np.where(self.horizontal_distance > 0.0, self.horizontal_distance, np.inf)
         return np.stack([self.dx / d, self.dy / d, np.zeros_like(d)], axis=-1)
 
+    # The load the cables balance. A point mass: the force W, 3 equations, every cable at P.
+    # A platform (cdpr.platform.geometry) adds the moments about its origin: 6 equations.
+    @property
+    def lever_arms(self) -> FloatArray | None:
+        """(n, m, 3) arms R b_i from the platform's origin to each cable's end, m; None for a
+        point mass."""
+        return None
+
+    @property
+    def effector_points(self) -> FloatArray:
+        """(n, m, 3) the world point where each cable ends, m: P for every cable here."""
+        return np.broadcast_to(self.poses[:, None, :3], self.vectors.shape)
+
+    def load(self, robot: Robot) -> FloatArray:
+        """(n, k) the load the cables hold, W (k = 3: N)."""
+        return np.broadcast_to(robot.wrench, (self.poses.shape[0], 3))
+
+    def residual_moment(self, robot: Robot, forces: FloatArray) -> FloatArray:
+        """(n,) |sum of the moments of the cable forces (n, m, 3) and of the load|, N m: zero
+        for a point mass (NaN where a force is)."""
+        return np.where(np.all(np.isfinite(forces), axis=(1, 2)), 0.0, np.nan)
+
 
 def cable_geometry(robot: Robot, poses: ArrayLike) -> CableGeometry:
     """Chord vectors, lengths and directions of every cable at every pose."""

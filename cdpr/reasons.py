@@ -121,6 +121,7 @@ def ik_reasons(
             result,
             status=status,
             residual_force=np.where(dips, np.nan, result.residual_force),
+            residual_moment=np.where(dips, np.nan, result.residual_moment),
             **cleared,
         )
     if np.all(result.ok):

@@ -17,7 +17,7 @@ from cdpr.types import FloatArray
 
 STANDARD_GRAVITY = 9.80665
 
-__all__ = ["STANDARD_GRAVITY", "Cable", "FloatArray", "Robot", "finite_number"]
+__all__ = ["STANDARD_GRAVITY", "Cable", "FloatArray", "Platform", "Robot", "finite_number"]
 
 
 def finite_number(
@@ -104,6 +104,58 @@ class Cable:
 
 
 @dataclass(frozen=True, eq=False)
+class Platform:
+    """A rigid platform (6 DOF): where the cables attach and where its weight acts.
+
+    Parameters
+    ----------
+    attachments : (m, 3) array, m
+        b_i, the point of the platform where cable i attaches, in the platform frame.
+    center_of_mass : (3,) array, m
+        c, in the platform frame; the weight and the external force act there.
+
+    The robot checks that ``attachments`` has one row per anchor.
+    """
+
+    attachments: FloatArray
+    center_of_mass: FloatArray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "attachments", _frozen_array("attachments", self.attachments, (None, 3))
+        )
+        object.__setattr__(
+            self, "center_of_mass", _frozen_array("center_of_mass", self.center_of_mass, (3,))
+        )
+
+    @property
+    def is_point(self) -> bool:
+        """Every attachment and the centre of mass at the origin: a point mass in effect."""
+        return not (np.any(self.attachments) or np.any(self.center_of_mass))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "attachments": self.attachments.tolist(),
+            "center_of_mass": self.center_of_mass.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Platform:
+        return cls(
+            attachments=data["attachments"],
+            center_of_mass=data.get("center_of_mass", (0.0, 0.0, 0.0)),
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Platform):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(repr(self.to_dict()))
+
+
+@dataclass(frozen=True, eq=False)
 class Robot:
     """A cable-driven parallel robot with a point-mass end effector (3 translational DOF).
 
@@ -124,6 +176,9 @@ class Robot:
     workspace_box : ((3,), (3,)) arrays, m, optional
         Axis-aligned box used for sampling the workspace.
     name : str
+    platform : Platform, optional
+        A rigid platform (poses of 6 numbers: position and orientation); None for the point
+        mass (poses of 3 numbers), the default. ``end_effector_mass`` is the platform's mass.
     """
 
     anchors: FloatArray
@@ -135,6 +190,7 @@ class Robot:
     cable_overrides: tuple[Cable | None, ...] | None = None
     workspace_box: tuple[FloatArray, FloatArray] | None = None
     name: str = "robot"
+    platform: Platform | None = None
 
     def __post_init__(self) -> None:
         anchors = _frozen_array("anchors", self.anchors, (None, 3))
@@ -191,11 +247,27 @@ class Robot:
             object.__setattr__(self, "workspace_box", (low, high))
         if not isinstance(self.name, str) or not self.name:
             raise ValueError("`name` must be a non-empty string")
+        if self.platform is not None:
+            if not isinstance(self.platform, Platform):
+                raise ValueError(
+                    f"`platform` must be a Platform or None, got {type(self.platform).__name__}"
+                )
+            if self.platform.attachments.shape[0] != anchors.shape[0]:
+                raise ValueError(
+                    f"`platform.attachments` must have one row per anchor ({anchors.shape[0]}), "
+                    f"got {self.platform.attachments.shape[0]}"
+                )
 
     # -- derived quantities -------------------------------------------------------------
     @property
     def n_cables(self) -> int:
         return int(self.anchors.shape[0])
+
+    @property
+    def pose_size(self) -> int:
+        """Numbers per pose: 3 (x, y, z) for a point mass, 6 (and roll, pitch, yaw) for a
+        platform."""
+        return 3 if self.platform is None else 6
 
     @property
     def cables(self) -> tuple[Cable, ...]:
@@ -236,8 +308,10 @@ class Robot:
 
     # -- interchange --------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """JSON-safe description; ``Robot.from_dict(r.to_dict())`` rebuilds an equal robot."""
-        return {
+        """JSON-safe description; ``Robot.from_dict(r.to_dict())`` rebuilds an equal robot.
+
+        ``platform`` is present only for a platform robot."""
+        out: dict[str, Any] = {
             "name": self.name,
             "anchors": self.anchors.tolist(),
             "cable": self.cable.to_dict(),
@@ -252,11 +326,15 @@ class Robot:
             if self.workspace_box is None
             else {"min": self.workspace_box[0].tolist(), "max": self.workspace_box[1].tolist()},
         }
+        if self.platform is not None:
+            out["platform"] = self.platform.to_dict()
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Robot:
         box = data.get("workspace_box")
         overrides = data.get("cable_overrides")
+        platform = data.get("platform")
         return cls(
             name=data.get("name", "robot"),
             anchors=data["anchors"],
@@ -269,6 +347,7 @@ class Robot:
             external_force=data.get("external_force", (0.0, 0.0, 0.0)),
             gravity=data.get("gravity", STANDARD_GRAVITY),
             workspace_box=None if box is None else (box["min"], box["max"]),
+            platform=None if platform is None else Platform.from_dict(platform),
         )
 
     def __eq__(self, other: object) -> bool:

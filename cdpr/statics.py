@@ -25,8 +25,10 @@ from cdpr.bounded import (
 )
 from cdpr.cancel import StopReason, cancellable, checkpoint
 from cdpr.coupled import coupled_horizontal_forces
-from cdpr.geometry import CableGeometry, as_poses, cable_geometry
+from cdpr.geometry import CableGeometry, as_poses
 from cdpr.options import CABLE_MODELS, STATICS, IKOptions, TensionMethod
+from cdpr.platform.geometry import robot_geometry
+from cdpr.platform.pose import robot_poses
 from cdpr.robot import Robot
 from cdpr.tension import distribute_on
 from cdpr.types import FloatArray, Rows
@@ -55,7 +57,7 @@ class IKResult(Rows):
 
     Attributes
     ----------
-    poses : (n, 3) array, m
+    poses : (n, 3) array, m, or (n, 6), m and rad, for a platform robot
     status : (n,) str array
         ``ok``, ``infeasible``, ``invalid`` or ``not_converged``.
     chord_length : (n, m) array, m
@@ -72,6 +74,9 @@ class IKResult(Rows):
     tension_anchor, tension_effector : (n, m) arrays, N
     residual_force : (n,) array, N
         |sum of the cable forces on P + W|.
+    residual_moment : (n,) array, N m
+        |sum of the moments of the cable forces and of W about the platform's origin|; zero
+        for a point mass.
     """
 
     poses: FloatArray
@@ -85,6 +90,7 @@ class IKResult(Rows):
     tension_anchor: FloatArray
     tension_effector: FloatArray
     residual_force: FloatArray
+    residual_moment: FloatArray
 
     @property
     def ok(self) -> np.ndarray:
@@ -133,7 +139,7 @@ IK_CABLE_COLUMNS = (
     "tension_effector",
 )
 # The numeric columns of a result, per pose: what the HTTP API and the CLI print (with status).
-IK_COLUMNS = (*IK_CABLE_COLUMNS, "residual_force")
+IK_COLUMNS = (*IK_CABLE_COLUMNS, "residual_force", "residual_moment")
 
 CHUNK_POSES = 16_384
 
@@ -153,7 +159,9 @@ def inverse_kinematics(
     Parameters
     ----------
     robot : Robot
-    poses : (3,) or (n, 3) array, m
+    poses : (3,) or (n, 3) array, m; for a platform robot also (6,) or (n, 6), m and rad
+        (x, y, z, roll, pitch, yaw: :mod:`cdpr.platform.pose`; three numbers are zero
+        orientation).
     cable_model : {"catenary", "straight"}, optional
         Default ``catenary``.
     tension_method : {"lp", "min_norm", "closed_form"}, optional
@@ -187,7 +195,7 @@ def inverse_kinematics(
     )
     # The vectorised code evaluates branches everywhere and selects with np.where; values of
     # unselected branches may overflow for extreme cables. Failures are reported as statuses.
-    points = as_poses(poses)
+    points = robot_poses(robot, poses)
     if points.shape[0] <= CHUNK_POSES and compiled.enabled():
         # One block straight into the compiled kernel (it sets no floating-point flags).
         found = _compiled_ik(robot, points, chosen)
@@ -207,11 +215,11 @@ def inverse_kinematics(
 
 
 def _inverse_kinematics(robot: Robot, poses: ArrayLike, options: IKOptions) -> IKResult:
-    if compiled.enabled():
+    if compiled.enabled() and robot.platform is None:
         found = _compiled_ik(robot, as_poses(poses), options)
         if found is not None:
             return found
-    geometry = cable_geometry(robot, poses)
+    geometry = robot_geometry(robot, poses)
     method = options.method
     if options.cable_model == "straight":
         return _straight(robot, geometry, method, stretch=False)
@@ -225,6 +233,8 @@ def _inverse_kinematics(robot: Robot, poses: ArrayLike, options: IKOptions) -> I
 
 def _compiled_ik(robot: Robot, points: FloatArray, options: IKOptions) -> IKResult | None:
     """The compiled kernels' result (:mod:`cdpr.compiled.ik`), None where they do not apply."""
+    if robot.platform is not None:
+        return None
     from cdpr.compiled import ik
 
     return ik.inverse_kinematics(robot, points, options)
@@ -249,6 +259,7 @@ def _straight(
         tension_anchor=tau,
         tension_effector=tau,
         residual=result.residual,
+        residual_moment=geometry.residual_moment(robot, tau[..., None] * geometry.unit),
     )
 
 
@@ -322,6 +333,11 @@ def _from_catenary(
     force_y = np.sum(pull * geometry.dy, axis=1) + robot.wrench[1]
     force_z = np.sum(effector_force, axis=1) + robot.wrench[2]
     residual_force = np.sqrt(force_x * force_x + force_y * force_y + force_z * force_z)
+    if geometry.lever_arms is None:
+        residual_moment = np.where(np.isfinite(residual_force), 0.0, np.nan)
+    else:
+        forces = np.stack([pull * geometry.dx, pull * geometry.dy, effector_force], axis=-1)
+        residual_moment = geometry.residual_moment(robot, forces)
     with np.errstate(invalid="ignore"):
         deflection = catenary.max_deflection(
             H, V, L0, geometry.horizontal_distance, geometry.height, w, inv_ea
@@ -336,6 +352,7 @@ def _from_catenary(
         tension_anchor=np.sqrt(H * H + V * V),
         tension_effector=np.sqrt(H * H + effector_force * effector_force),
         residual=residual_force,
+        residual_moment=residual_moment,
     )
 
 
@@ -350,6 +367,7 @@ def _assemble(
     tension_anchor: FloatArray,
     tension_effector: FloatArray,
     residual: FloatArray,
+    residual_moment: FloatArray,
 ) -> IKResult:
     ok = (status == STATUS_OK)[:, None]
     chord = np.where(ok, geometry.chord_length, np.nan)
@@ -366,6 +384,7 @@ def _assemble(
             tension_anchor=tension_anchor,
             tension_effector=tension_effector,
             residual_force=residual,
+            residual_moment=residual_moment,
         )
     return IKResult(
         poses=geometry.poses,
@@ -379,6 +398,7 @@ def _assemble(
         tension_anchor=np.where(ok, tension_anchor, np.nan),
         tension_effector=np.where(ok, tension_effector, np.nan),
         residual_force=np.where(ok[:, 0], residual, np.nan),
+        residual_moment=np.where(ok[:, 0], residual_moment, np.nan),
     )
 
 
@@ -419,7 +439,7 @@ def cable_curves(robot: Robot, result: IKResult, n_points: int = 50) -> FloatArr
     (n, m, n_points, 3) array, m
         NaN for poses whose status is not ``ok``. Straight cables are their chords.
     """
-    geometry = cable_geometry(robot, result.poses)
+    geometry = robot_geometry(robot, result.poses)
     x, z = catenary.profile(
         result.horizontal_tension,
         result.vertical_force,
@@ -429,11 +449,12 @@ def cable_curves(robot: Robot, result: IKResult, n_points: int = 50) -> FloatArr
         n_points,
     )
     horizontal = geometry.horizontal_unit[:, :, None, :]  # (n, m, 1, 3)
-    points = geometry.poses[:, None, None, :] + x[..., None] * horizontal
+    start = geometry.effector_points[:, :, None, :]  # (n, m, 1, 3)
+    points = start + x[..., None] * horizontal
     points[..., 2] += z
     # Weightless or vertical cables: the profile degenerates, the chord is exact.
     fraction = np.linspace(0.0, 1.0, n_points)[None, None, :, None]
-    chord = geometry.poses[:, None, None, :] + fraction * geometry.vectors[:, :, None, :]
+    chord = start + fraction * geometry.vectors[:, :, None, :]
     straight = (robot.weight_per_length[None, :] == 0) | (
         geometry.horizontal_distance <= VERTICAL_SPAN
     )

@@ -23,7 +23,8 @@ from cdpr.bounded import (
     solve_bounded,
     solve_redundancy_one_rows,
 )
-from cdpr.geometry import CableGeometry, cable_geometry
+from cdpr.geometry import CableGeometry
+from cdpr.platform.geometry import robot_geometry
 from cdpr.options import DEFAULT, TENSION_METHODS, TensionMethod, tension_method
 from cdpr.robot import Robot
 from cdpr.types import FloatArray
@@ -69,7 +70,7 @@ def distribute(robot: Robot, poses: ArrayLike, method: str | None = None) -> Ten
     Parameters
     ----------
     robot : Robot
-    poses : (3,) or (n, 3) array, m
+    poses : (3,) or (n, 3) array, m; (6,) or (n, 6), m and rad, for a platform robot
     method : {"lp", "min_norm", "closed_form"}, optional
         Default: :class:`~cdpr.options.IKOptions`' ``tension_method`` (``lp``).
 
@@ -79,16 +80,18 @@ def distribute(robot: Robot, poses: ArrayLike, method: str | None = None) -> Ten
     """
     entry = tension_method(DEFAULT.tension_method if method is None else method, "method")
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
-        return distribute_on(robot, cable_geometry(robot, poses), entry)
+        return distribute_on(robot, robot_geometry(robot, poses), entry)
 
 
 def distribute_on(robot: Robot, geometry: CableGeometry, method: TensionMethod) -> TensionResult:
     """:func:`distribute` for a precomputed :class:`~cdpr.geometry.CableGeometry`."""
     n, m = geometry.chord_length.shape
-    if m == 4 and not method.pott_closed_form:
+    if m == 4 and geometry.lever_arms is None and not method.pott_closed_form:
         return _distribute_four(robot, geometry, method)
+    # (n, 3, m) and W for a point mass; (n, 6, m) and the wrench for a platform.
     structure = geometry.structure_matrix
-    rhs = np.broadcast_to(-robot.wrench, (n, 3))
+    load = geometry.load(robot)
+    rhs = -load
     low, high = (float(x) for x in robot.tension_limits)
     lower = np.full((n, m), low)
     upper = np.full((n, m), high)
@@ -108,8 +111,8 @@ def distribute_on(robot: Robot, geometry: CableGeometry, method: TensionMethod) 
             quad_scale=quad_scale,
         )
         tensions, status = solve_bounded(problem, geometry.valid)
-    # NaN rows (not ok) stay NaN.
-    force = np.einsum("nij,nj->ni", structure, tensions) + robot.wrench
+    # The force rows' residual (NaN rows, not ok, stay NaN).
+    force = np.einsum("nij,nj->ni", structure[:, :3], tensions) + load[:, :3]
     residual = np.sqrt(np.sum(force * force, axis=1))
     return TensionResult(tensions=tensions, status=status, residual=residual)
 

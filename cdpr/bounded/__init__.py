@@ -8,8 +8,10 @@ A :class:`BoundedProblem` is, for each of n poses,
 
 with A of shape (k, m). Where m = k + 1 (one degree of redundancy, the paper's 4 cables and 3 DOF)
 the feasible set is a segment x = x_p + lambda n of the null-space line and every objective is
-solved exactly and in closed form for all poses at once. Where m = k the solution is unique. Other
-shapes are solved per pose with HiGHS: the LP through ``scipy.optimize.linprog`` and the QP
+solved exactly and in closed form for all poses at once. For other k, one or two degrees of
+redundancy (a rigid platform's 6 x 7 or 6 x 8) are solved exactly for all poses at once by
+enumerating the candidate optima in the null space (:mod:`cdpr.bounded.vertices`). Where m = k
+the solution is unique. Other shapes are solved per pose with HiGHS: the LP through ``scipy.optimize.linprog`` and the QP
 (the least-norm tie-break and the quadratic objectives) through ``highspy``.
 
 Pott's improved closed form (:func:`closed_form`), the straight model's ``closed_form`` method,
@@ -37,6 +39,7 @@ from cdpr.bounded.problem import (
     solve_square,
 )
 from cdpr.bounded.segment import null_vector_3x4, solve_redundancy_one, solve_redundancy_one_rows
+from cdpr.bounded.vertices import MAX_REDUNDANCY, solve_small_redundancy
 from cdpr.types import FloatArray
 
 __all__ = [
@@ -73,8 +76,10 @@ def solve_bounded(problem: BoundedProblem, valid: np.ndarray) -> tuple[FloatArra
     if idx.size == 0:
         return x, status
     sub = problem if idx.size == n else problem.take(idx)
-    if m == k + 1:
+    if m == k + 1 and k == 3:
         x_sub, status_sub = solve_redundancy_one(sub)
+    elif k < m <= k + MAX_REDUNDANCY:
+        x_sub, status_sub = solve_small_redundancy(sub)
     elif m == k:
         x_sub, status_sub = solve_square(sub)
     else:

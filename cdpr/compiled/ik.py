@@ -494,6 +494,7 @@ def inverse_kinematics(robot: Robot, points: FloatArray, options: IKOptions) -> 
         tension_anchor=planes[6],
         tension_effector=planes[7],
         residual_force=buffer[size : size + n],
+        residual_moment=buffer[size : size + n] * 0.0,  # a point mass: 0, NaN where not ok
     )
     return result
 
