@@ -24,8 +24,8 @@ from cdpr.bounded import (
     solve_redundancy_one_rows,
 )
 from cdpr.geometry import CableGeometry
-from cdpr.platform.geometry import robot_geometry
 from cdpr.options import DEFAULT, TENSION_METHODS, TensionMethod, tension_method
+from cdpr.platform.geometry import robot_geometry
 from cdpr.robot import Robot
 from cdpr.types import FloatArray
 

@@ -114,7 +114,8 @@ def platform_geometry(robot: Robot, poses: ArrayLike) -> PlatformGeometry:
 
 
 def robot_geometry(robot: Robot, poses: ArrayLike) -> CableGeometry:
-    """The cable geometry of any robot: a point mass's, or a platform's (:class:`PlatformGeometry`)."""
+    """The cable geometry of any robot: a point mass's or a platform's
+    (:class:`PlatformGeometry`)."""
     if robot.platform is None:
         return cable_geometry(robot, poses)
     return platform_geometry(robot, poses)

@@ -132,7 +132,7 @@ def test_paper_elastic_preset_adds_stiffness_only() -> None:
 
 
 def test_preset_registry() -> None:
-    assert set(presets.PRESETS) == {"paper", "paper-elastic"}
+    assert set(presets.PRESETS) == {"paper", "paper-elastic", "cogiro"}
     assert presets.get("paper") == presets.paper()
     assert presets.get("paper-elastic") == presets.paper_elastic()
     with pytest.raises(ValueError, match="paper"):
