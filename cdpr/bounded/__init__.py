@@ -12,7 +12,8 @@ solved exactly and in closed form for all poses at once. For other k, one or two
 redundancy (a rigid platform's 6 x 7 or 6 x 8) are solved exactly for all poses at once by
 enumerating the candidate optima in the null space (:mod:`cdpr.bounded.vertices`). Where m = k
 the solution is unique. Other shapes are solved per pose with HiGHS: the LP through
-``scipy.optimize.linprog`` and the QP (the least-norm tie-break and the quadratic objectives) through ``highspy``.
+``scipy.optimize.linprog`` and the QP (the least-norm tie-break and the quadratic objectives)
+through ``highspy``.
 
 Pott's improved closed form (:func:`closed_form`), the straight model's ``closed_form`` method,
 and :func:`slsqp`, the one SLSQP call of the core, live here too: every bounded solver has this
