@@ -8,9 +8,8 @@ equations. It uses only the robot's data (anchors, platform, cable values, limit
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import fsolve, linprog, minimize

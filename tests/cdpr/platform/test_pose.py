@@ -51,9 +51,9 @@ def test_bad_poses_name_the_field(bad: object) -> None:
 
 
 def test_point_mass_robot_refuses_an_orientation() -> None:
-    with pytest.raises(ValueError, match="`poses`.*platform"):
+    with pytest.raises(ValueError, match=r"`poses`.*platform"):
         as_platform_poses(presets.paper(), [0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
-    with pytest.raises(ValueError, match="`poses`.*platform"):
+    with pytest.raises(ValueError, match=r"`poses`.*platform"):
         robot_poses(presets.paper(), [0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
     assert robot_poses(presets.paper(), [0.0, 0.0, 1.0]).shape == (1, 3)
     assert robot_poses(presets.cogiro(), [0.0, 0.0, 1.0]).shape == (1, 6)
@@ -99,7 +99,7 @@ def test_platform_validation_names_the_field() -> None:
         Platform(attachments=np.full((8, 3), np.nan))
     with pytest.raises(ValueError, match="`center_of_mass`"):
         Platform(attachments=np.zeros((8, 3)), center_of_mass=[0.0, np.inf, 0.0])
-    with pytest.raises(ValueError, match="`platform.attachments`.*8"):
+    with pytest.raises(ValueError, match=r"`platform\.attachments`.*8"):
         robot.with_changes(platform=Platform(attachments=np.zeros((4, 3))))
     with pytest.raises(ValueError, match="`platform`"):
         robot.with_changes(platform="flat")
