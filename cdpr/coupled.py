@@ -52,6 +52,8 @@ MAX_ITER = 40
 RTOL = 1e-12
 SEARCH_ITER = 60
 CYCLE_AFTER = 6
+# Steps of the second order (curved_step) converge linearly: they may take this many more.
+CURVED_STEPS = 40
 SLSQP_MAX_ITER = 100
 SLSQP_ROUNDS = 4
 # Beyond 8 cables every linearisation step is a QP per pose (HiGHS, SLSQP where it fails) and
@@ -193,6 +195,32 @@ class _Coupled:
         )
         return solve_bounded(problem, lin.converged)
 
+    def curved_step(
+        self, idx: np.ndarray, H: FloatArray, lin: _Linearisation
+    ) -> tuple[FloatArray, np.ndarray]:
+        """The ``lp`` step with the sum of tensions modelled to second order in H, for poses
+        ``idx`` whose linear steps wander: sum t + t' dH + 1/2 t'' dH^2, t'' (diagonal, the
+        objective is separable) by a difference of slopes, kept positive. Its fixed points
+        are those of the linear step, and it can stop inside a face of the linearised set."""
+        delta = 1e-6 * (1.0 + H)
+        shifted = self.linearise(idx, H + delta)
+        floor = 1e-6 * np.abs(lin.slope) / (1.0 + H)
+        curvature = (shifted.slope - lin.slope) / delta
+        curvature = np.where(np.isfinite(curvature) & (curvature > floor), curvature, floor)
+        curvature = np.maximum(curvature, np.finfo(float).tiny)
+        scale = np.sqrt(curvature)
+        problem = BoundedProblem(
+            matrix=lin.matrix,
+            rhs=lin.rhs,
+            lower=lin.lower,
+            upper=lin.upper,
+            linear_cost=None,
+            # 1/2 (a + b x)^2 = 1/2 t'' (x - H)^2 + t' (x - H) + const.
+            quad_offset=(lin.slope - curvature * H) / scale,
+            quad_scale=scale,
+        )
+        return solve_bounded(problem, lin.converged & shifted.converged)
+
 
 def _initial(
     robot: Robot, geometry: CableGeometry, rows: np.ndarray, method: TensionMethod
@@ -251,8 +279,11 @@ def coupled_horizontal_forces(
     stuck = np.zeros(k, dtype=bool)
     end_a = np.full((k, m), np.nan)
     end_b = np.full((k, m), np.nan)
-    for iteration in range(max_steps(m)):
+    curved = np.zeros(k, dtype=bool)
+    for iteration in range(max_steps(m) + CURVED_STEPS):
         checkpoint()
+        if iteration == max_steps(m):
+            active &= curved
         a = np.flatnonzero(active)
         if a.size == 0:
             break
@@ -266,6 +297,11 @@ def coupled_horizontal_forces(
         if np.any(broken):
             lin = replace(lin, converged=lin.converged & ~broken)
         H_new, sub_status = problem.step(Ha, lin)
+        second = np.flatnonzero(curved[a])
+        if second.size:
+            H_new[second], sub_status[second] = problem.curved_step(
+                a[second], Ha[second], _take(lin, second)
+            )
         solved = sub_status == STATUS_OK
         step = np.where(solved[:, None], H_new - Ha, 0.0)
         # Damping: never shrink an H by more than 90 % in one step.
@@ -292,6 +328,10 @@ def coupled_horizontal_forces(
             end_a[a[j]] = points[rows_j, first]
             end_b[a[j]] = points[rows_j, second]
             cycling[a[j]] = True
+        # Other shapes than 3 x 4 (more cables, a platform's moments) go on with steps of the
+        # second order in the sum of tensions (_Coupled.curved_step).
+        wandering = solved & ~small & (iteration >= CYCLE_AFTER) & method.linear & ~jumping
+        curved[a[wandering]] = True
         # No step: the linearised limits admit no tensions, or a cable cannot hang at the
         # current H (it would have to be slack): the pose is outside the workspace.
         status[a[~solved]] = STATUS_INFEASIBLE
@@ -346,6 +386,23 @@ def coupled_horizontal_forces(
         status[ok[~within]] = STATUS_INFEASIBLE
         status[ok[~converged]] = STATUS_NOT_CONVERGED
     return H, V, L0, status
+
+
+def _take(lin: _Linearisation, rows: np.ndarray) -> _Linearisation:
+    """The linearisation of the poses ``rows`` of ``lin``."""
+    t_min, dt_min, t_max, dt_max = lin.extremes
+    return _Linearisation(
+        lin.V[rows],
+        lin.L0[rows],
+        lin.converged[rows],
+        lin.matrix[rows],
+        lin.rhs[rows],
+        lin.lower[rows],
+        lin.upper[rows],
+        lin.tension[rows],
+        lin.slope[rows],
+        (t_min[rows], dt_min[rows], t_max[rows], dt_max[rows]),
+    )
 
 
 def _interior_minimum(

@@ -73,6 +73,22 @@ def null_space_rows(A: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArra
     return particular, Q[:, k:], full_rank
 
 
+def _stationary(gram: FloatArray, gradient: FloatArray) -> FloatArray:
+    """The quadratic's unconstrained minimum -G^-1 g, (q, n); NaN where G is singular."""
+    tiny = np.finfo(float).tiny
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if gram.shape[0] == 1:
+            return -gradient / np.where(gram[0] > tiny, gram[0], np.nan)
+        det = gram[0, 0] * gram[1, 1] - gram[0, 1] * gram[1, 0]
+        det = np.where(det > tiny, det, np.nan)
+        return np.stack(
+            [
+                -(gram[1, 1] * gradient[0] - gram[0, 1] * gradient[1]) / det,
+                -(gram[0, 0] * gradient[1] - gram[1, 0] * gradient[0]) / det,
+            ]
+        )
+
+
 def _candidates(
     null: FloatArray, offsets: FloatArray, gram: FloatArray, gradient: FloatArray
 ) -> FloatArray:
@@ -87,8 +103,7 @@ def _candidates(
         if q == 1:
             ends = offsets / null[:, 0, None]  # (m, 2, n)
             ends = np.where(np.abs(null[:, 0, None]) > 1e-13, ends, np.nan).reshape(2 * m, n)
-            stationary = -gradient[0] / np.where(gram[0, 0] > tiny, gram[0, 0], np.nan)
-            return np.concatenate([ends, stationary[None]])[:, None, :]
+            return np.concatenate([ends, _stationary(gram, gradient)])[:, None, :]
         # Vertices: two bounds of two different cables met.
         first, second = np.triu_indices(m, 1)
         side_a = np.repeat([0, 0, 1, 1], first.size)
@@ -111,45 +126,125 @@ def _candidates(
         curvature = np.einsum("can,abn,cbn->cn", along, gram, along)
         t = -np.sum(along * g_foot, axis=1) / np.where(curvature > tiny, curvature, np.nan)
         on_lines = foot + t[:, None] * along
-        det_g = gram[0, 0] * gram[1, 1] - gram[0, 1] * gram[1, 0]
-        det_g = np.where(det_g > tiny, det_g, np.nan)
-        stationary = np.stack(
-            [
-                -(gram[1, 1] * gradient[0] - gram[0, 1] * gradient[1]) / det_g,
-                -(gram[0, 0] * gradient[1] - gram[1, 0] * gradient[0]) / det_g,
-            ]
-        )
-        return np.concatenate([vertices, on_lines, stationary[None]])
+        return np.concatenate([vertices, on_lines, _stationary(gram, gradient)[None]])
 
 
-def _solve_block(problem: BoundedProblem) -> tuple[FloatArray, np.ndarray]:
-    A = _rows_last(problem.matrix)
-    lower, upper = _rows_last(problem.lower), _rows_last(problem.upper)
-    a, b = _rows_last(problem.quad_offset), _rows_last(problem.quad_scale)
-    particular, null, full_rank = null_space_rows(A, _rows_last(problem.rhs))
-    residual = a + b * particular
-    scaled = b[:, None] * null  # (m, q, n)
+def _enumerate(
+    columns: np.ndarray,
+    particular: FloatArray,
+    null: FloatArray,
+    arrays: dict[str, FloatArray],
+    tie_rtol: FloatArray | float,
+) -> tuple[FloatArray, np.ndarray]:
+    """Every candidate of the poses ``columns``: the best feasible point (m, c) and whether
+    one was found (c,)."""
+    p, N = particular[:, columns], null[..., columns]
+    lower, upper = arrays["lower"][:, columns], arrays["upper"][:, columns]
+    a, b = arrays["quad_offset"][:, columns], arrays["quad_scale"][:, columns]
+    residual = a + b * p
+    scaled = b[:, None] * N  # (m, q, c)
     gram = np.einsum("man,mbn->abn", scaled, scaled)
     gradient = np.einsum("man,mn->an", scaled, residual)
-    offsets = np.stack([lower - particular, upper - particular], axis=1)
-    lam = _candidates(null, offsets, gram, gradient)  # (C, q, n)
-    x = particular[None] + np.einsum("cqn,mqn->cmn", lam, null)
+    offsets = np.stack([lower - p, upper - p], axis=1)
+    lam = _candidates(N, offsets, gram, gradient)  # (C, q, c)
+    x = p[None] + np.einsum("cqn,mqn->cmn", lam, N)
     tolerance = feasibility_tolerance(upper, axis=0)
     with np.errstate(invalid="ignore"):
         feasible = np.all((x >= lower - tolerance) & (x <= upper + tolerance), axis=1)
-    quadratic = 0.5 * np.sum((a + b * x) ** 2, axis=1)  # (C, n)
+    quadratic = 0.5 * np.sum((a + b * x) ** 2, axis=1)  # (C, c)
     score = np.where(feasible, quadratic, np.inf)
-    if problem.linear_cost is not None:
-        cost = np.sum(_rows_last(problem.linear_cost) * x, axis=1)
+    if "linear_cost" in arrays:
+        cost = np.sum(arrays["linear_cost"][:, columns] * x, axis=1)
         best = np.min(np.where(feasible, cost, np.inf), axis=0)
-        tie_rtol = TIE_RTOL if problem.tie_rtol is None else problem.tie_rtol
-        scale = 1.0 + np.abs(best)
-        score = np.where(feasible & (cost <= best + tie_rtol * scale), quadratic, np.inf)
+        width = tie_rtol if np.isscalar(tie_rtol) else np.asarray(tie_rtol)[columns]
+        score = np.where(
+            feasible & (cost <= best + width * (1.0 + np.abs(best))), quadratic, np.inf
+        )
     chosen = np.argmin(score, axis=0)
-    columns = np.arange(x.shape[2])
-    found = np.isfinite(score[chosen, columns]) & full_rank
-    solution = np.clip(x[chosen, :, columns], problem.lower, problem.upper)
-    return with_statuses(solution, found, full_rank)
+    index = np.arange(x.shape[2])
+    return x[chosen, :, index].T, np.isfinite(score[chosen, index])
+
+
+def _feasible(x: FloatArray, lower: FloatArray, upper: FloatArray) -> np.ndarray:
+    tolerance = feasibility_tolerance(upper, axis=0)
+    with np.errstate(invalid="ignore"):
+        return np.all((x >= lower - tolerance) & (x <= upper + tolerance), axis=0)
+
+
+def _least_cost_vertex(
+    particular: FloatArray, null: FloatArray, arrays: dict[str, FloatArray], tie_rtol: float
+) -> tuple[FloatArray, np.ndarray]:
+    """The linear problem's optimum by its dual, q = 2: (m, n) and where it is sure (n,).
+
+    In lambda the bounds are 2m half-planes a_j . lambda <= beta_j and the cost is
+    c~ = N^T c. A pair of bounds whose normals hold -c~ in their cone (multipliers mu >= 0) is
+    a dual basis; the one of greatest dual value -mu . beta is the optimum, and its vertex is
+    the primal optimum, with no feasibility test of the other vertices (2m - 2 numbers per pair
+    instead of 2m per vertex). Sure where that vertex is feasible and neither multiplier is
+    nearly zero (an optimal edge: a tie, left to the full enumeration).
+    """
+    lower, upper, cost = arrays["lower"], arrays["upper"], arrays["linear_cost"]
+    m, _, n = null.shape
+    normals = np.concatenate([-null, null])  # (2m, 2, n): lower bounds, then upper
+    levels = np.concatenate([particular - lower, upper - particular])  # (2m, n)
+    reduced = np.einsum("mqn,mn->qn", null, cost)
+    first, second = np.triu_indices(2 * m, 1)
+    keep = second != first + m  # a cable's two bounds are parallel
+    first, second = first[keep], second[keep]
+    na, nb = normals[first], normals[second]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        det = na[:, 0] * nb[:, 1] - na[:, 1] * nb[:, 0]
+        mu_a = (-reduced[0] * nb[:, 1] + reduced[1] * nb[:, 0]) / det
+        mu_b = (-na[:, 0] * reduced[1] + na[:, 1] * reduced[0]) / det
+        value = -(mu_a * levels[first] + mu_b * levels[second])
+        dual = (mu_a >= 0) & (mu_b >= 0) & (np.abs(det) > 1e-13) & np.isfinite(value)
+        best = np.argmax(np.where(dual, value, -np.inf), axis=0)
+        index = np.arange(n)
+        ja, jb = first[best], second[best]
+        a_vec, b_vec = normals[ja, :, index].T, normals[jb, :, index].T  # (2, n)
+        la, lb = levels[ja, index], levels[jb, index]
+        d = det[best, index]
+        lam = np.stack([(b_vec[1] * la - a_vec[1] * lb) / d, (a_vec[0] * lb - b_vec[0] * la) / d])
+        x = particular + np.einsum("mqn,qn->mn", null, lam)
+        # How much the cost changes along each of the two edges, over the largest range.
+        along_a = np.abs(mu_b[best, index] * (b_vec[0] * a_vec[1] - b_vec[1] * a_vec[0]))
+        along_b = np.abs(mu_a[best, index] * (a_vec[0] * b_vec[1] - a_vec[1] * b_vec[0]))
+        finite = np.where(np.isfinite(upper - lower), upper - lower, np.nan)
+        reach = np.sqrt(m) * np.nanmax(np.where(np.isnan(finite), -np.inf, finite), axis=0)
+        objective = np.abs(np.sum(cost * x, axis=0))
+        flat = np.minimum(along_a, along_b) * reach <= 1e3 * tie_rtol * (1.0 + objective)
+        sure = dual[best, index] & np.isfinite(reach) & ~flat & _feasible(x, lower, upper)
+    return x, sure
+
+
+def _solve_block(problem: BoundedProblem) -> tuple[FloatArray, np.ndarray]:
+    names = ["lower", "upper", "quad_offset", "quad_scale"]
+    if problem.linear_cost is not None:
+        names.append("linear_cost")
+    arrays = {name: _rows_last(getattr(problem, name)) for name in names}
+    A = _rows_last(problem.matrix)
+    particular, null, full_rank = null_space_rows(A, _rows_last(problem.rhs))
+    n = A.shape[2]
+    x = np.full((A.shape[1], n), np.nan)
+    found = np.zeros(n, dtype=bool)
+    # Fast paths, exact where they apply: the linear problem's optimal vertex by its dual
+    # (two degrees of redundancy, no tie), or the quadratic's unconstrained minimum.
+    if "linear_cost" in arrays and null.shape[1] == 2 and problem.tie_rtol is None:
+        x, found = _least_cost_vertex(particular, null, arrays, TIE_RTOL)
+    elif "linear_cost" not in arrays:
+        a, b = arrays["quad_offset"], arrays["quad_scale"]
+        scaled = b[:, None] * null
+        gram = np.einsum("man,mbn->abn", scaled, scaled)
+        gradient = np.einsum("man,mn->an", scaled, a + b * particular)
+        lam = _stationary(gram, gradient)
+        x = particular + np.einsum("mqn,qn->mn", null, lam)
+        found = np.all(np.isfinite(x), axis=0) & _feasible(x, arrays["lower"], arrays["upper"])
+    rest = np.flatnonzero(~found & full_rank)
+    if rest.size:
+        tie_rtol = TIE_RTOL if problem.tie_rtol is None else problem.tie_rtol
+        x[:, rest], found[rest] = _enumerate(rest, particular, null, arrays, tie_rtol)
+    solution = np.clip(x.T, problem.lower, problem.upper)
+    return with_statuses(solution, found & full_rank, full_rank)
 
 
 def solve_small_redundancy(problem: BoundedProblem) -> tuple[FloatArray, np.ndarray]:
