@@ -176,44 +176,53 @@ def _least_cost_vertex(
 ) -> tuple[FloatArray, np.ndarray]:
     """The linear problem's optimum by its dual, q = 2: (m, n) and where it is sure (n,).
 
-    In lambda the bounds are 2m half-planes a_j . lambda <= beta_j and the cost is
-    c~ = N^T c. A pair of bounds whose normals hold -c~ in their cone (multipliers mu >= 0) is
-    a dual basis; the one of greatest dual value -mu . beta is the optimum, and its vertex is
-    the primal optimum, with no feasibility test of the other vertices (2m - 2 numbers per pair
-    instead of 2m per vertex). Sure where that vertex is feasible and neither multiplier is
-    nearly zero (an optimal edge: a tie, left to the full enumeration).
+    In lambda cable i's bounds are the half-planes -N_i . lambda <= x_p,i - lower_i and
+    N_i . lambda <= upper_i - x_p,i, and the cost is c~ = N^T c. A vertex where a bound of
+    cable i and one of cable k meet is dual feasible when -c~ lies in the cone of their
+    normals: the multipliers are C_k / (s_i D_ik) and -C_i / (s_k D_ik) with D_ik = N_i x N_k,
+    C_i = N_i x c~ and s = +1 for an upper bound, -1 for a lower, so of the four vertices of
+    each pair of cables only the one with both signs right can be. The dual basis of greatest
+    value is the optimum and its vertex the primal optimum: one number per pair of cables
+    instead of a feasibility test of every vertex. Sure where that vertex is feasible and
+    neither edge through it is nearly level (a tie, left to the full enumeration).
     """
     lower, upper, cost = arrays["lower"], arrays["upper"], arrays["linear_cost"]
     m, _, n = null.shape
-    normals = np.concatenate([-null, null])  # (2m, 2, n): lower bounds, then upper
-    levels = np.concatenate([particular - lower, upper - particular])  # (2m, n)
     reduced = np.einsum("mqn,mn->qn", null, cost)
-    first, second = np.triu_indices(2 * m, 1)
-    keep = second != first + m  # a cable's two bounds are parallel
-    first, second = first[keep], second[keep]
-    na, nb = normals[first], normals[second]
+    cross = null[:, 0] * reduced[1] - null[:, 1] * reduced[0]  # C_i, (m, n)
+    room_up, room_down = upper - particular, particular - lower
+    first, second = np.triu_indices(m, 1)
+    index = np.arange(n)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        det = na[:, 0] * nb[:, 1] - na[:, 1] * nb[:, 0]
-        mu_a = (-reduced[0] * nb[:, 1] + reduced[1] * nb[:, 0]) / det
-        mu_b = (-na[:, 0] * reduced[1] + na[:, 1] * reduced[0]) / det
-        value = -(mu_a * levels[first] + mu_b * levels[second])
-        dual = (mu_a >= 0) & (mu_b >= 0) & (np.abs(det) > 1e-13) & np.isfinite(value)
-        best = np.argmax(np.where(dual, value, -np.inf), axis=0)
-        index = np.arange(n)
-        ja, jb = first[best], second[best]
-        a_vec, b_vec = normals[ja, :, index].T, normals[jb, :, index].T  # (2, n)
-        la, lb = levels[ja, index], levels[jb, index]
+        det = null[first, 0] * null[second, 1] - null[first, 1] * null[second, 0]
+        det = np.where(np.abs(det) > 1e-13, det, np.nan)
+        mu_first = cross[second] / det  # s_i times the multiplier of cable i's bound
+        mu_second = -cross[first] / det
+        up_first, up_second = mu_first > 0, mu_second > 0
+        level_first = np.where(up_first, room_up[first], room_down[first])
+        level_second = np.where(up_second, room_up[second], room_down[second])
+        value = -(np.abs(mu_first) * level_first + np.abs(mu_second) * level_second)
+        best = np.argmax(np.where(np.isfinite(value), value, -np.inf), axis=0)
+        i, k = first[best], second[best]
+        bound_i = np.where(up_first[best, index], upper[i, index], lower[i, index])
+        bound_k = np.where(up_second[best, index], upper[k, index], lower[k, index])
+        rhs_i, rhs_k = bound_i - particular[i, index], bound_k - particular[k, index]
+        n_i, n_k = null[i, :, index].T, null[k, :, index].T  # (2, n)
         d = det[best, index]
-        lam = np.stack([(b_vec[1] * la - a_vec[1] * lb) / d, (a_vec[0] * lb - b_vec[0] * la) / d])
+        lam = np.stack(
+            [(n_k[1] * rhs_i - n_i[1] * rhs_k) / d, (n_i[0] * rhs_k - n_k[0] * rhs_i) / d]
+        )
         x = particular + np.einsum("mqn,qn->mn", null, lam)
         # How much the cost changes along each of the two edges, over the largest range.
-        along_a = np.abs(mu_b[best, index] * (b_vec[0] * a_vec[1] - b_vec[1] * a_vec[0]))
-        along_b = np.abs(mu_a[best, index] * (a_vec[0] * b_vec[1] - a_vec[1] * b_vec[0]))
-        finite = np.where(np.isfinite(upper - lower), upper - lower, np.nan)
-        reach = np.sqrt(m) * np.nanmax(np.where(np.isnan(finite), -np.inf, finite), axis=0)
+        along = np.minimum(np.abs(mu_first[best, index]), np.abs(mu_second[best, index])) * np.abs(
+            d
+        )
+        finite = np.where(np.isfinite(upper - lower), upper - lower, -np.inf)
+        reach = np.sqrt(m) * np.max(finite, axis=0)
         objective = np.abs(np.sum(cost * x, axis=0))
-        flat = np.minimum(along_a, along_b) * reach <= 1e3 * tie_rtol * (1.0 + objective)
-        sure = dual[best, index] & np.isfinite(reach) & ~flat & _feasible(x, lower, upper)
+        flat = along * reach <= 1e3 * tie_rtol * (1.0 + objective)
+        sure = np.isfinite(value[best, index]) & np.isfinite(reach) & ~flat
+        sure &= _feasible(x, lower, upper)
     return x, sure
 
 
