@@ -18,35 +18,22 @@ import os
 import sys
 
 # Run as a script, this file's directory comes first on sys.path and its name would shadow the
-# standard library's ``platform`` (which numpy imports): take the directory off first.
+# standard library's ``platform`` (which numpy imports): move the directory to the end.
 _HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [entry for entry in sys.path if os.path.abspath(entry or ".") != _HERE]
+sys.path[:] = [entry for entry in sys.path if os.path.abspath(entry or ".") != _HERE] + [_HERE]
 
 import argparse  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from scipy.optimize import fsolve, linprog, minimize  # noqa: E402
+from ik import _catenary_fsolve as _catenary  # noqa: E402  (bench/ik.py's per-cable fsolve)
+from scipy.optimize import linprog, minimize  # noqa: E402
 
 from cdpr import presets  # noqa: E402
 from cdpr.platform import platform_geometry  # noqa: E402
 from cdpr.robot import Robot  # noqa: E402
 from cdpr.statics import inverse_kinematics  # noqa: E402
-
-
-def _catenary(H: float, d: float, h: float, w: float, inv_ea: float) -> tuple[float, float]:
-    def equations(x: np.ndarray) -> list[float]:
-        V, L0 = x
-        Vb = V - w * L0
-        return [
-            H * L0 * inv_ea + H / w * (np.arcsinh(V / H) - np.arcsinh(Vb / H)) - d,
-            (V * L0 - 0.5 * w * L0 * L0) * inv_ea + (np.hypot(H, V) - np.hypot(H, Vb)) / w - h,
-        ]
-
-    chord = float(np.hypot(d, h))
-    V, L0 = fsolve(equations, [H * h / d + 0.5 * w * chord, chord], xtol=1e-12)
-    return float(V), float(L0)
 
 
 def baseline_decoupled(robot: Robot, poses: np.ndarray) -> np.ndarray:

@@ -184,16 +184,7 @@ class _Coupled:
         linear_cost, quad_offset, quad_scale = self.method.costs(
             lin.tension - lin.slope * H, lin.slope, 0.5 * (self.low + self.high)
         )
-        problem = BoundedProblem(
-            matrix=lin.matrix,
-            rhs=lin.rhs,
-            lower=lin.lower,
-            upper=lin.upper,
-            linear_cost=linear_cost,
-            quad_offset=quad_offset,
-            quad_scale=quad_scale,
-        )
-        return solve_bounded(problem, lin.converged)
+        return _solve_step(lin, linear_cost, quad_offset, quad_scale, lin.converged)
 
     def curved_step(
         self, idx: np.ndarray, H: FloatArray, lin: _Linearisation
@@ -209,17 +200,29 @@ class _Coupled:
         curvature = np.where(np.isfinite(curvature) & (curvature > floor), curvature, floor)
         curvature = np.maximum(curvature, np.finfo(float).tiny)
         scale = np.sqrt(curvature)
-        problem = BoundedProblem(
-            matrix=lin.matrix,
-            rhs=lin.rhs,
-            lower=lin.lower,
-            upper=lin.upper,
-            linear_cost=None,
-            # 1/2 (a + b x)^2 = 1/2 t'' (x - H)^2 + t' (x - H) + const.
-            quad_offset=(lin.slope - curvature * H) / scale,
-            quad_scale=scale,
-        )
-        return solve_bounded(problem, lin.converged & shifted.converged)
+        # 1/2 (a + b x)^2 = 1/2 t'' (x - H)^2 + t' (x - H) + const.
+        offset = (lin.slope - curvature * H) / scale
+        return _solve_step(lin, None, offset, scale, lin.converged & shifted.converged)
+
+
+def _solve_step(
+    lin: _Linearisation,
+    linear_cost: FloatArray | None,
+    quad_offset: FloatArray,
+    quad_scale: FloatArray,
+    valid: np.ndarray,
+) -> tuple[FloatArray, np.ndarray]:
+    """The bounded problem of a linearisation with the given objective."""
+    problem = BoundedProblem(
+        matrix=lin.matrix,
+        rhs=lin.rhs,
+        lower=lin.lower,
+        upper=lin.upper,
+        linear_cost=linear_cost,
+        quad_offset=quad_offset,
+        quad_scale=quad_scale,
+    )
+    return solve_bounded(problem, valid)
 
 
 def _initial(

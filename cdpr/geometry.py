@@ -128,15 +128,20 @@ def cable_geometry(robot: Robot, poses: ArrayLike) -> CableGeometry:
     dx = anchors[:, 0] - points_safe[:, 0:1]
     dy = anchors[:, 1] - points_safe[:, 1:2]
     dz = anchors[:, 2] - points_safe[:, 2:3]
+    return CableGeometry(poses=points, **chords(dx, dy, dz, finite))
+
+
+def chords(dx: FloatArray, dy: FloatArray, dz: FloatArray, finite: np.ndarray) -> dict:
+    """The chords' fields of a :class:`CableGeometry` from its (n, m) components and the
+    (n,) finite poses: ``dx``, ``dy``, ``dz``, ``chord_length``, ``horizontal_distance``,
+    ``valid``."""
     horizontal2 = dx * dx + dy * dy
     chord = np.sqrt(horizontal2 + dz * dz)
-    valid = finite & np.all(chord > ANCHOR_CLEARANCE, axis=1)
-    return CableGeometry(
-        poses=points,
-        dx=dx,
-        dy=dy,
-        dz=dz,
-        chord_length=chord,
-        horizontal_distance=np.sqrt(horizontal2),
-        valid=valid,
-    )
+    return {
+        "dx": dx,
+        "dy": dy,
+        "dz": dz,
+        "chord_length": chord,
+        "horizontal_distance": np.sqrt(horizontal2),
+        "valid": finite & np.all(chord > ANCHOR_CLEARANCE, axis=1),
+    }

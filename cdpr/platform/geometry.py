@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpr.geometry import ANCHOR_CLEARANCE, CableGeometry, cable_geometry
+from cdpr.geometry import CableGeometry, cable_geometry, chords
 from cdpr.platform.pose import as_platform_poses, rotation_matrices
 from cdpr.robot import Robot
 from cdpr.types import FloatArray
@@ -96,17 +96,9 @@ def platform_geometry(robot: Robot, poses: ArrayLike) -> PlatformGeometry:
     arms = np.einsum("nij,mj->nmi", rotation, platform.attachments)
     mass_arm = rotation @ platform.center_of_mass
     vectors = robot.anchors[None, :, :] - (safe[:, None, :3] + arms)
-    dx, dy, dz = vectors[..., 0], vectors[..., 1], vectors[..., 2]
-    horizontal2 = dx * dx + dy * dy
-    chord = np.sqrt(horizontal2 + dz * dz)
     return PlatformGeometry(
         poses=full,
-        dx=dx,
-        dy=dy,
-        dz=dz,
-        chord_length=chord,
-        horizontal_distance=np.sqrt(horizontal2),
-        valid=finite & np.all(chord > ANCHOR_CLEARANCE, axis=1),
+        **chords(vectors[..., 0], vectors[..., 1], vectors[..., 2], finite),
         arms=arms,
         mass_arm=mass_arm,
         moments=not platform.is_point,

@@ -3,19 +3,20 @@
 Written apart from the vectorised code (``cdpr.platform``, ``cdpr.bounded``, ``cdpr.coupled``):
 one pose at a time, the orientation from ``scipy.spatial.transform.Rotation``, the tensions by
 ``scipy.optimize.linprog`` and ``minimize``, each catenary by ``fsolve`` on Irvine's two
-equations. It uses only the robot's data (anchors, platform, cable values, limits).
+equations (the point mass's reference, tests/cdpr/reference.py). It uses only the robot's data
+(anchors, platform, cable values, limits).
 """
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import fsolve, linprog, minimize
+from scipy.optimize import linprog, minimize
 from scipy.spatial.transform import Rotation
 
 from cdpr.robot import Robot
+from tests.cdpr import reference as point_reference
 
 
 @dataclass(frozen=True)
@@ -118,25 +119,7 @@ def _least_norm_on_face(
     return exact
 
 
-def catenary(H: float, d: float, h: float, w: float, inv_ea: float) -> tuple[float, float]:
-    """(V, L0) of the elastic catenary with horizontal force H over span d and rise h."""
-
-    def equations(x: np.ndarray) -> list[float]:
-        V, L0 = x
-        Vb = V - w * L0
-        return [
-            H * L0 * inv_ea + H / w * (np.arcsinh(V / H) - np.arcsinh(Vb / H)) - d,
-            (V * L0 - 0.5 * w * L0 * L0) * inv_ea + (np.hypot(H, V) - np.hypot(H, Vb)) / w - h,
-        ]
-
-    chord = float(np.hypot(d, h))
-    start = [H * h / d + 0.5 * w * chord, chord]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # "not making good progress" at 1e-13
-        solution = fsolve(equations, start, xtol=1e-13)
-    # fsolve may stop short of its xtol near machine precision; what counts is the residual.
-    assert np.max(np.abs(equations(solution))) <= 1e-11 * (1.0 + chord), "fsolve did not converge"
-    return float(solution[0]), float(solution[1])
+catenary = point_reference.catenary_from_horizontal  # (V, L0) from H by fsolve
 
 
 @dataclass(frozen=True)
@@ -235,7 +218,7 @@ def coupled_tensions(
             {"type": "eq", "fun": equilibrium},
             {"type": "ineq", "fun": lambda H: effector(H) - low},
         ],
-        options={"ftol": 1e-12, "maxiter": 200},
+        options={"ftol": 1e-12, "maxiter": 600},
     )
     balanced = np.linalg.norm(equilibrium(result.x)) <= 1e-6 * (1.0 + abs(state.load[2]))
     if result.status not in (0, 8) or not balanced:

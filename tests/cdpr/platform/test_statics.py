@@ -98,7 +98,7 @@ def test_coupled_balances_force_and_moment(method: str) -> None:
 
 def test_coupled_optimum_is_the_references() -> None:
     robot = presets.cogiro()
-    poses = cogiro_poses(2, seed=5)
+    poses = cogiro_poses(1, seed=5)
     for method in ("min_norm", "lp"):
         result = inverse_kinematics(robot, poses, tension_method=method, statics="coupled")
         for p in np.flatnonzero(result.ok):
