@@ -4,6 +4,10 @@ Unknowns are the horizontal cable forces H_i. Each H_i fixes its catenary (PHYSI
 vertical force V_i - w L0_i the cable exerts on P. Equilibrium is linear in H horizontally,
 sum H_i e_i = -W_xy, and nonlinear vertically, sum (V_i - w L0_i) = -W_z.
 
+A rigid platform (:mod:`cdpr.platform`) adds the moments about its origin: with r_i = R b_i
+the arm to cable i's end, sum r_i x (H_i e_i + (V_i - w L0_i) z) = -(R c) x W, three more
+equations, linear in H_i and in the vertical forces, so the same linearisation holds them.
+
 Sequential linearisation: about the current H, the vertical forces, the end-effector tensions and
 the tension extremes along each cable are linearised in H_i, and the resulting bounded problem
 (the same one the straight model solves, exactly in one dimension for 4 cables) gives the next H.
@@ -50,6 +54,8 @@ MAX_ITER = 40
 RTOL = 1e-12
 SEARCH_ITER = 60
 CYCLE_AFTER = 6
+# Steps of the second order (curved_step) converge linearly: they may take this many more.
+CURVED_STEPS = 40
 SLSQP_MAX_ITER = 100
 SLSQP_ROUNDS = 4
 # Beyond 8 cables every linearisation step is a QP per pose (HiGHS, SLSQP where it fails) and
@@ -72,8 +78,8 @@ class _Linearisation:
     V: FloatArray
     L0: FloatArray
     converged: np.ndarray  # (k,) all cables solved
-    matrix: FloatArray  # (k, 3, m) linearised equilibrium
-    rhs: FloatArray  # (k, 3)
+    matrix: FloatArray  # (k, 3, m) linearised equilibrium ((k, 6, m) with the moments)
+    rhs: FloatArray  # (k, 3) or (k, 6)
     lower: FloatArray  # (k, m) linearised tension limits as bounds on H
     upper: FloatArray
     tension: FloatArray  # (k, m) end-effector tensions
@@ -101,6 +107,16 @@ class _Coupled:
         self.w = np.broadcast_to(robot.weight_per_length, (k, m))
         self.inv_ea = np.broadcast_to(robot.inverse_stiffness, (k, m))
         self.e_xy = np.swapaxes(geometry.horizontal_unit[rows][..., :2], 1, 2)  # (k, 2, m)
+        self.load = np.ascontiguousarray(geometry.load(robot)[rows])  # (k, 3) or (k, 6)
+        arms = geometry.lever_arms
+        if arms is None:
+            self.arm_moments: tuple[FloatArray, FloatArray] | None = None
+        else:
+            # Moment per unit H (r_i x e_i) and per unit upward force (r_i x z), (k, 3, m).
+            r = arms[rows]
+            per_h = np.cross(r, geometry.horizontal_unit[rows])
+            per_up = np.stack([r[..., 1], -r[..., 0], np.zeros_like(r[..., 0])], axis=-1)
+            self.arm_moments = (np.swapaxes(per_h, 1, 2), np.swapaxes(per_up, 1, 2))
         self.low, self.high = (float(x) for x in robot.tension_limits)
         # Smallest horizontal force considered, per cable: below w d / 40 a cable would hang in a
         # loop some e^20 times longer than its span, which no tension limit admits.
@@ -143,11 +159,15 @@ class _Coupled:
         if self.relaxed:
             lower = floor.copy()
             upper = np.full_like(H, np.inf)
-        wrench = self.robot.wrench
+        load = self.load[idx]
+        offset = Vb - dVb * H  # the vertical forces' part that does not move with H
         matrix = np.concatenate([self.e_xy[idx], dVb[:, None, :]], axis=1)
-        rhs = np.empty((idx.size, 3))
-        rhs[:, :2] = -wrench[:2]
-        rhs[:, 2] = -wrench[2] - np.sum(Vb - dVb * H, axis=1)
+        rhs = -load.copy()
+        rhs[:, 2] -= np.sum(offset, axis=1)
+        if self.arm_moments is not None:
+            per_h, per_up = self.arm_moments[0][idx], self.arm_moments[1][idx]
+            matrix = np.concatenate([matrix, per_h + per_up * dVb[:, None, :]], axis=1)
+            rhs[:, 3:] -= np.einsum("kjm,km->kj", per_up, offset)
         return _Linearisation(
             V,
             L0,
@@ -166,16 +186,45 @@ class _Coupled:
         linear_cost, quad_offset, quad_scale = self.method.costs(
             lin.tension - lin.slope * H, lin.slope, 0.5 * (self.low + self.high)
         )
-        problem = BoundedProblem(
-            matrix=lin.matrix,
-            rhs=lin.rhs,
-            lower=lin.lower,
-            upper=lin.upper,
-            linear_cost=linear_cost,
-            quad_offset=quad_offset,
-            quad_scale=quad_scale,
-        )
-        return solve_bounded(problem, lin.converged)
+        return _solve_step(lin, linear_cost, quad_offset, quad_scale, lin.converged)
+
+    def curved_step(
+        self, idx: np.ndarray, H: FloatArray, lin: _Linearisation
+    ) -> tuple[FloatArray, np.ndarray]:
+        """The ``lp`` step with the sum of tensions modelled to second order in H, for poses
+        ``idx`` whose linear steps wander: sum t + t' dH + 1/2 t'' dH^2, t'' (diagonal, the
+        objective is separable) by a difference of slopes, kept positive. Its fixed points
+        are those of the linear step, and it can stop inside a face of the linearised set."""
+        delta = 1e-6 * (1.0 + H)
+        shifted = self.linearise(idx, H + delta)
+        floor = 1e-6 * np.abs(lin.slope) / (1.0 + H)
+        curvature = (shifted.slope - lin.slope) / delta
+        curvature = np.where(np.isfinite(curvature) & (curvature > floor), curvature, floor)
+        curvature = np.maximum(curvature, np.finfo(float).tiny)
+        scale = np.sqrt(curvature)
+        # 1/2 (a + b x)^2 = 1/2 t'' (x - H)^2 + t' (x - H) + const.
+        offset = (lin.slope - curvature * H) / scale
+        return _solve_step(lin, None, offset, scale, lin.converged & shifted.converged)
+
+
+def _solve_step(
+    lin: _Linearisation,
+    linear_cost: FloatArray | None,
+    quad_offset: FloatArray,
+    quad_scale: FloatArray,
+    valid: np.ndarray,
+) -> tuple[FloatArray, np.ndarray]:
+    """The bounded problem of a linearisation with the given objective."""
+    problem = BoundedProblem(
+        matrix=lin.matrix,
+        rhs=lin.rhs,
+        lower=lin.lower,
+        upper=lin.upper,
+        linear_cost=linear_cost,
+        quad_offset=quad_offset,
+        quad_scale=quad_scale,
+    )
+    return solve_bounded(problem, valid)
 
 
 def _initial(
@@ -191,7 +240,7 @@ def _initial(
         count = int(missing.sum())
         relaxed, _ = closed_form(
             geometry.structure_matrix[rows[missing]],
-            np.broadcast_to(-robot.wrench, (count, 3)),
+            -geometry.load(robot)[rows[missing]],
             np.full((count, robot.n_cables), 1e-3 * max(low, 1.0)),
             np.full((count, robot.n_cables), 1e3 * high),
             np.ones(count, dtype=bool),
@@ -235,8 +284,11 @@ def coupled_horizontal_forces(
     stuck = np.zeros(k, dtype=bool)
     end_a = np.full((k, m), np.nan)
     end_b = np.full((k, m), np.nan)
-    for iteration in range(max_steps(m)):
+    curved = np.zeros(k, dtype=bool)
+    for iteration in range(max_steps(m) + CURVED_STEPS):
         checkpoint()
+        if iteration == max_steps(m):
+            active &= curved
         a = np.flatnonzero(active)
         if a.size == 0:
             break
@@ -250,6 +302,11 @@ def coupled_horizontal_forces(
         if np.any(broken):
             lin = replace(lin, converged=lin.converged & ~broken)
         H_new, sub_status = problem.step(Ha, lin)
+        second = np.flatnonzero(curved[a])
+        if second.size:
+            H_new[second], sub_status[second] = problem.curved_step(
+                a[second], Ha[second], _take(lin, second)
+            )
         solved = sub_status == STATUS_OK
         step = np.where(solved[:, None], H_new - Ha, 0.0)
         # Damping: never shrink an H by more than 90 % in one step.
@@ -258,7 +315,9 @@ def coupled_horizontal_forces(
         H_next = Ha + np.min(shrink, axis=1, keepdims=True) * step
         small = solved & np.all(np.abs(step) <= RTOL * (1.0 + Ha), axis=1)
         # Still jumping after a few steps: an interior optimum of lp (see the module docstring).
-        jumping = solved & ~small & (iteration >= CYCLE_AFTER) & (m == 4) & method.linear
+        jumping = (
+            solved & ~small & (iteration >= CYCLE_AFTER) & (lin.matrix.shape[1:] == (3, 4))
+        ) & method.linear
         if np.any(jumping):
             # Bracket it by the two iterates farthest apart among the last three.
             j = np.flatnonzero(jumping)
@@ -274,6 +333,10 @@ def coupled_horizontal_forces(
             end_a[a[j]] = points[rows_j, first]
             end_b[a[j]] = points[rows_j, second]
             cycling[a[j]] = True
+        # Other shapes than 3 x 4 (more cables, a platform's moments) go on with steps of the
+        # second order in the sum of tensions (_Coupled.curved_step).
+        wandering = solved & ~small & (iteration >= CYCLE_AFTER) & method.linear & ~jumping
+        curved[a[wandering]] = True
         # No step: the linearised limits admit no tensions, or a cable cannot hang at the
         # current H (it would have to be slack): the pose is outside the workspace.
         status[a[~solved]] = STATUS_INFEASIBLE
@@ -328,6 +391,23 @@ def coupled_horizontal_forces(
         status[ok[~within]] = STATUS_INFEASIBLE
         status[ok[~converged]] = STATUS_NOT_CONVERGED
     return H, V, L0, status
+
+
+def _take(lin: _Linearisation, rows: np.ndarray) -> _Linearisation:
+    """The linearisation of the poses ``rows`` of ``lin``."""
+    t_min, dt_min, t_max, dt_max = lin.extremes
+    return _Linearisation(
+        lin.V[rows],
+        lin.L0[rows],
+        lin.converged[rows],
+        lin.matrix[rows],
+        lin.rhs[rows],
+        lin.lower[rows],
+        lin.upper[rows],
+        lin.tension[rows],
+        lin.slope[rows],
+        (t_min[rows], dt_min[rows], t_max[rows], dt_max[rows]),
+    )
 
 
 def _interior_minimum(
@@ -410,7 +490,7 @@ def _slsqp(problem: _Coupled, idx: np.ndarray, start: FloatArray) -> tuple[Float
     H_out = np.full_like(start, np.nan)
     ok = np.zeros(idx.size, dtype=bool)
     middle = 0.5 * (problem.low + problem.high)
-    tolerance = 1e-9 * (1.0 + float(np.linalg.norm(problem.robot.wrench)))
+    tolerance = 1e-9 * (1.0 + float(np.max(np.linalg.norm(problem.load[idx], axis=1))))
     for j, p in enumerate(idx):
         checkpoint()
         row = np.array([p])
