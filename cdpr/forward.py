@@ -212,6 +212,12 @@ def forward_kinematics(
     -------
     FKResult
     """
+    if robot.platform is not None:  # 6-number poses: cdpr.platform.forward
+        from cdpr.platform.forward import platform_forward_kinematics
+
+        return platform_forward_kinematics(
+            robot, cable_lengths, cable_model=cable_model, initial_poses=initial_poses
+        )
     check_choice("cable_model", cable_model, FK_CABLE_MODELS)
     lengths = as_cable_lengths(robot, cable_lengths)
     starts = _as_starts(initial_poses, lengths.shape[0])
