@@ -9,7 +9,7 @@ Method (:mod:`cdpr.platform.forward_newton`): the straight-cable least-squares p
 on the chords), the equilibrium linearised about it (tensions compatible with the lengths, and
 the pose step their sag asks for), then Newton on the whole system with every cable's 2 x 2 block
 eliminated (a 6 x 6 solve per step). Rows Newton does not settle are tried again from the straight
-pose with steps a fifth as long; inextensible cables whose chords cannot all be spanned at any
+pose linearised about repeatedly, with steps a fifth as long; inextensible cables whose chords cannot all be spanned at any
 pose (a one-sided least squares of the chords over their lengths that stays positive) are
 ``unreachable``. Poses are returned as [x, y, z, roll, pitch, yaw], angles in (-pi, pi].
 
@@ -61,7 +61,9 @@ from cdpr.types import FloatArray
 
 __all__ = ["PLATFORM_FK_FIELDS", "PlatformFKResult", "platform_forward_kinematics"]
 
-# Newton's second try, from the straight pose, moves a fifth as far per step, for longer.
+# Newton's second try starts from the straight pose linearised about RETRY_PASSES times (each
+# pass from where the last one put the platform) and moves a fifth as far per step, for longer.
+RETRY_PASSES = 3
 RETRY_SHORTEN = 0.2
 RETRY_MAX_ITER = 300
 # One-sided misfit (m) above this fraction of (1 + chord): the cables cannot reach.
@@ -232,12 +234,11 @@ def _catenary(robot: Robot, cables: Cables, p: FloatArray, R: FloatArray) -> _So
     if failed.size:
         sub = cables.take(failed)
         ps, Rs, _, _ = straight_pose(robot, sub.L0)
+        p2, R2 = ps, Rs
+        for _ in range(RETRY_PASSES):  # the linearised equilibrium, linearised again
+            p2, R2, H2, V2 = first_order_start(robot, sub, p2, R2)
         again = catenary_newton(
-            robot,
-            sub,
-            *first_order_start(robot, sub, ps, Rs),
-            max_iter=RETRY_MAX_ITER,
-            shorten=RETRY_SHORTEN,
+            robot, sub, p2, R2, H2, V2, max_iter=RETRY_MAX_ITER, shorten=RETRY_SHORTEN
         )
         for f in fields(again):
             getattr(result, f.name)[failed] = getattr(again, f.name)
@@ -394,8 +395,9 @@ def _assemble(
         low, high = (float(x) for x in robot.tension_limits)
         tol = LIMITS_RTOL * (1.0 + high)
         within[keep] = np.all((t_min >= low - tol) & (t_max <= high + tol), axis=1)
-        angles = wrap_angles(Rotation.from_matrix(s.R[ok]).as_euler("xyz")) if keep.size else 0
-        poses[keep] = np.concatenate([s.p[ok], np.reshape(angles, (-1, 3))], axis=1)
+        if keep.size:
+            angles = wrap_angles(Rotation.from_matrix(s.R[ok]).as_euler("xyz"))
+            poses[keep] = np.concatenate([s.p[ok], angles], axis=1)
         out["chord_length"][keep] = f.chord[ok]
         out["sag_length"][keep] = L0[ok] - f.chord[ok]
         out["length_residual"][keep] = s.length_residual[ok]

@@ -20,6 +20,7 @@ load W. The cost is linear in m.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -227,10 +228,12 @@ def straight_pose(
             f = _take(f, keep)
         cost[active] = new_cost
         A = f.wrench_matrix()
-        if one_sided:
-            A = A * (residual > 0)[:, None, :]
         # chord_i changes by -w_i . dq: Gauss-Newton solves A^T dq = residual
-        move = least_squares6(A, residual)
+        if one_sided:  # fewer than six chords may be too long: the least-norm step
+            A = A * (residual > 0)[:, None, :]
+            move = np.einsum("kim,km->ki", np.linalg.pinv(np.swapaxes(A, 1, 2)), residual)
+        else:
+            move = least_squares6(A, residual)
         move = np.where(np.isfinite(move), move, 0.0)
         step[active] = move
         p[active] += move[:, :3]
@@ -280,9 +283,13 @@ def compatible_tensions(
     bending = (cables.w * f.d) ** 2 * f.chord / 24.0
     stretch = f.chord * cables.inv_ea
     lam = np.zeros((k, m - 6))
-    # start inside: the least-norm tensions raised along the null space where it helps
     t = t_p.copy()
     positive = np.all(t > 0, axis=1)
+    rows = np.flatnonzero(~positive)
+    if rows.size:
+        lam[rows] = _inside(t_p[rows], N[rows])
+        t[rows] = t_p[rows] + np.einsum("kmj,kj->km", N[rows], lam[rows])
+        positive[rows] = np.all(t[rows] > 0, axis=1)
     solved = np.zeros(k, dtype=bool)
     for _ in range(COMPATIBLE_MAX_ITER):
         rows = np.flatnonzero(positive & ~solved)
@@ -312,6 +319,31 @@ def compatible_tensions(
         size = np.abs(scale[:, None] * step).max(axis=1)
         solved[rows[~good | (size <= 1e-10 * (1.0 + np.abs(t[rows]).max(axis=1)))]] = True
     return np.where(np.isfinite(t) & positive[:, None], t, t_p)
+
+
+def _inside(t_p: FloatArray, N: FloatArray) -> FloatArray:
+    """lam (k, r) with t_p + N lam > 0 where the tensions can all be positive: the mean of the
+    vertices of the polytope {lam : t_p + N lam >= 0} (each where r tensions are zero), which
+    lies inside it; NaN where it has no vertex."""
+    k, m, r = N.shape
+    total = np.zeros((k, r))
+    count = np.zeros(k)
+    for subset in itertools.combinations(range(m), r):
+        chosen = list(subset)
+        block = N[:, chosen, :]
+        solvable = np.abs(np.linalg.det(block)) > 1e-12
+        vertex = np.zeros((k, r))
+        if np.any(solvable):
+            vertex[solvable] = np.linalg.solve(block[solvable], -t_p[solvable][:, chosen, None])[
+                ..., 0
+            ]
+        tension = t_p + np.einsum("kmj,kj->km", N, vertex)
+        scale = 1e-9 * (1.0 + np.abs(t_p).max(axis=1))
+        feasible = solvable & np.all(tension >= -scale[:, None], axis=1)
+        total[feasible] += vertex[feasible]
+        count[feasible] += 1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return total / count[:, None]
 
 
 def first_order_start(
