@@ -63,11 +63,15 @@ __all__ = ["PLATFORM_FK_FIELDS", "PlatformFKResult", "platform_forward_kinematic
 
 # Newton's second try starts from the straight pose linearised about RETRY_PASSES times (each
 # pass from where the last one put the platform) and moves a fifth as far per step, for longer.
-RETRY_PASSES = 3
+RETRY_PASSES = 8
 RETRY_SHORTEN = 0.2
 RETRY_MAX_ITER = 300
 # One-sided misfit (m) above this fraction of (1 + chord): the cables cannot reach.
 REACH_RTOL = 1e-9
+# The one-sided least squares has settled when its steps are this fraction of the robot's size.
+REACH_STEP_RTOL = 1e-9
+# Elastic straight cables: Newton has converged when its step is this fraction of that size.
+STEP_RTOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -150,6 +154,8 @@ def platform_forward_kinematics(
     check_choice("cable_model", cable_model, FK_CABLE_MODELS)
     lengths = as_cable_lengths(robot, cable_lengths)
     starts = _as_starts(initial_poses, lengths.shape[0])
+    if robot.platform.is_point:  # a point mass: its orientation is free, reported as zero
+        return _as_point(robot, lengths, starts, cable_model)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         parts = [
             _forward(
@@ -161,6 +167,25 @@ def platform_forward_kinematics(
             for s in range(0, max(lengths.shape[0], 1), CHUNK_POSES)
         ]
     return parts[0] if len(parts) == 1 else PlatformFKResult.concatenate(parts)
+
+
+def _as_point(
+    robot: Robot, lengths: FloatArray, starts: FloatArray | None, cable_model: str
+) -> PlatformFKResult:
+    from cdpr.forward import forward_kinematics
+
+    point = forward_kinematics(
+        robot.with_changes(platform=None),
+        lengths,
+        cable_model=cable_model,
+        initial_poses=None if starts is None else starts[:, :3],
+    )
+    columns = {f.name: getattr(point, f.name) for f in fields(point)}
+    finite = np.isfinite(point.residual_force)
+    columns["poses"] = np.concatenate(
+        [point.poses, np.where(finite[:, None], 0.0, np.nan) * np.ones((1, 3))], axis=1
+    )
+    return PlatformFKResult(**columns, residual_moment=np.where(finite, 0.0, np.nan))
 
 
 @dataclass
@@ -195,12 +220,17 @@ def _forward(
         np.broadcast_to(robot.weight_per_length, L0.shape),
         np.broadcast_to(robot.inverse_stiffness, L0.shape),
     )
-    p, R = _start(robot, L0, None if starts is None else starts[rows])
+    elastic = cable_model == "straight" and bool(np.all(robot.inverse_stiffness > 0))
+    start_lengths = L0
+    if elastic:  # start where every cable is taut: the lengths stretched by an even share
+        share = np.linalg.norm(robot.wrench) / m
+        start_lengths = L0 * (1.0 + share * robot.inverse_stiffness)
+    p, R = _start(robot, start_lengths, None if starts is None else starts[rows])
     if rows.size == 0:
         solution = None
     elif cable_model == "catenary":
         solution = _catenary(robot, cables, p, R)
-    elif np.all(robot.inverse_stiffness > 0):
+    elif elastic:
         solution = _straight_elastic(robot, cables, p, R)
     else:
         solution = _straight_rigid(robot, cables, p, R)
@@ -264,14 +294,23 @@ def _catenary(robot: Robot, cables: Cables, p: FloatArray, R: FloatArray) -> _So
 
 
 def _unreachable(robot: Robot, cables: Cables, p: FloatArray) -> np.ndarray:
-    """Rows (k,) where no pose lets every inextensible cable span its chord: the one-sided
-    least squares of chord - L0 over the rigid cables converges to a positive misfit."""
+    """Rows (k,) where no pose lets every inextensible cable span its chord: two anchors further
+    apart than their cables and the platform between them can reach, or the one-sided least
+    squares of chord - L0 over the rigid cables converges to a positive misfit."""
     rigid = robot.inverse_stiffness == 0
+    # |A_i - A_j| <= L0_i + |b_i - b_j| + L0_j for every pair of cables that cannot stretch
+    platform = robot.platform
+    assert platform is not None
+    apart = np.linalg.norm(robot.anchors[:, None] - robot.anchors[None], axis=2)
+    spread = np.linalg.norm(platform.attachments[:, None] - platform.attachments[None], axis=2)
+    pair = rigid[:, None] & rigid[None, :]
+    gap = apart - spread - cables.L0[:, :, None] - cables.L0[:, None, :]
+    apart_rows = np.any((gap > REACH_RTOL * (1.0 + apart)) & pair, axis=(1, 2))
     L0 = np.where(rigid, cables.L0, np.inf)
-    p, R, converged, cost = straight_pose(robot, L0, p, one_sided=True)
+    p, R, converged, cost = straight_pose(robot, L0, p, rtol=REACH_STEP_RTOL, one_sided=True)
     chord = frame(robot, p, R).chord
     limit = REACH_RTOL * (1.0 + chord.max(axis=1))
-    return np.asarray(converged & (np.sqrt(cost) > limit))
+    return np.asarray(apart_rows | (converged & (np.sqrt(cost) > limit)))
 
 
 def _straight_forces(f: Frame, tension: FloatArray) -> FloatArray:
@@ -307,7 +346,7 @@ def _straight_elastic(robot: Robot, cables: Cables, p: FloatArray, R: FloatArray
     size = 1.0 + float(np.max(np.abs(robot.anchors)))
     running = np.ones(k, dtype=bool)
     p, R = p.copy(), R.copy()
-    for _ in range(4 * NEWTON_MAX_ITER):
+    for iteration in range(4 * NEWTON_MAX_ITER):
         rows = np.flatnonzero(running)
         if rows.size == 0:
             break
@@ -321,10 +360,12 @@ def _straight_elastic(robot: Robot, cables: Cables, p: FloatArray, R: FloatArray
         )[..., None, None] * np.eye(3)
         wrench, S = pose_system(robot, f, _straight_forces(f, tension), K)
         step = solve6(S, wrench)
-        ratio = limit_ratio(step, f, np.ones(rows.size))
+        # a cable that goes slack and taut by turns: shorter steps after the first half
+        fraction = 1.0 if iteration < 2 * NEWTON_MAX_ITER else RETRY_SHORTEN
+        ratio = limit_ratio(step, f, np.ones(rows.size), fraction)
         good = np.all(np.isfinite(step), axis=1) & np.isfinite(ratio)
         small = np.linalg.norm(step[:, :3], axis=1) + size * np.linalg.norm(step[:, 3:], axis=1)
-        done = good & (small <= 1e-14 * size)
+        done = good & (small <= STEP_RTOL * size)
         converged[rows[done]] = True
         move = rows[good]
         p[move] += ratio[good, None] * step[good, :3]
