@@ -22,11 +22,11 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from cdpr import presets  # noqa: E402
-from cdpr.forward import forward_kinematics  # noqa: E402
-from cdpr.platform.pose import orientation_error, rotation_matrices  # noqa: E402
-from cdpr.statics import inverse_kinematics  # noqa: E402
-from tests.cdpr.platform.reference_forward import forward as reference_forward  # noqa: E402
+from cdpr import presets
+from cdpr.forward import forward_kinematics
+from cdpr.platform.pose import orientation_error, rotation_matrices
+from cdpr.statics import inverse_kinematics
+from tests.cdpr.platform.reference_forward import forward as reference_forward
 
 
 def main() -> None:
@@ -60,7 +60,8 @@ def main() -> None:
         both = converged & fk.ok[: subset.shape[0]]
         position = np.abs(ref[both, :3] - fk.poses[: subset.shape[0]][both, :3]).max()
         angle = orientation_error(
-            rotation_matrices(ref[both, 3:]), rotation_matrices(fk.poses[: subset.shape[0]][both, 3:])
+            rotation_matrices(ref[both, 3:]),
+            rotation_matrices(fk.poses[: subset.shape[0]][both, 3:]),
         ).max()
         print(
             f"{statics} lengths: {lengths.shape[0]} rows, vectorised {fast:,.0f} poses/s "

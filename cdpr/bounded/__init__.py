@@ -29,11 +29,6 @@ from cdpr.bounded.per_pose import slsqp, solve_per_pose
 from cdpr.bounded.problem import (
     FEASIBILITY_RTOL,
     SINGULAR_RTOL,
-    STATUS_DTYPE,
-    STATUS_INFEASIBLE,
-    STATUS_INVALID,
-    STATUS_NOT_CONVERGED,
-    STATUS_OK,
     TIE_RTOL,
     BoundedProblem,
     full_rank_rows,
@@ -41,16 +36,12 @@ from cdpr.bounded.problem import (
 )
 from cdpr.bounded.segment import null_vector_3x4, solve_redundancy_one, solve_redundancy_one_rows
 from cdpr.bounded.vertices import MAX_REDUNDANCY, solve_small_redundancy
+from cdpr.status import STATUS_DTYPE, STATUS_INVALID, STATUS_OK
 from cdpr.types import FloatArray
 
 __all__ = [
     "FEASIBILITY_RTOL",
     "SINGULAR_RTOL",
-    "STATUS_DTYPE",
-    "STATUS_INFEASIBLE",
-    "STATUS_INVALID",
-    "STATUS_NOT_CONVERGED",
-    "STATUS_OK",
     "TIE_RTOL",
     "BoundedProblem",
     "closed_form",

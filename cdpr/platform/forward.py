@@ -8,10 +8,12 @@ and the cable forces balance the platform's weight in force and moment: 6 + 2m e
 Method (:mod:`cdpr.platform.forward_newton`): the straight-cable least-squares pose (Gauss-Newton
 on the chords), the equilibrium linearised about it (tensions compatible with the lengths, and
 the pose step their sag asks for), then Newton on the whole system with every cable's 2 x 2 block
-eliminated (a 6 x 6 solve per step). Rows Newton does not settle are tried again from the straight
-pose linearised about repeatedly, with steps a fifth as long; inextensible cables whose chords cannot all be spanned at any
-pose (a one-sided least squares of the chords over their lengths that stays positive) are
-``unreachable``. Poses are returned as [x, y, z, roll, pitch, yaw], angles in (-pi, pi].
+eliminated (a 6 x 6 solve per step). Rows Newton does not settle are tried again from the
+straight pose linearised about repeatedly, with steps a fifth as long. Inextensible cables that
+cannot all span their chords at any pose (two anchors further apart than their cables and the
+platform between them reach, or a one-sided least squares of the chords over their lengths that
+stays positive) are ``unreachable``. Poses are returned as [x, y, z, roll, pitch, yaw], angles
+in (-pi, pi].
 
 :func:`cdpr.forward.forward_kinematics` calls :func:`platform_forward_kinematics` for robots with
 a ``platform``.
@@ -19,30 +21,26 @@ a ``platform``.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
 from dataclasses import dataclass, fields
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from cdpr import catenary
-from cdpr.bounded import STATUS_DTYPE, STATUS_INVALID, STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.cancel import checkpoint
-from cdpr.forward import (
+from cdpr.forward.chords import Cables
+from cdpr.forward.newton import NEWTON_MAX_ITER
+from cdpr.forward.result import FKResult, as_cable_lengths
+from cdpr.forward.solve import (
     CHUNK_POSES,
     CLOSURE_TOLERANCE,
-    FK_CABLE_MODELS,
     FORCE_TOLERANCE,
     LIMITS_RTOL,
     START_RTOL,
-    FKResult,
-    as_cable_lengths,
 )
-from cdpr.forward_globalised import STATUS_UNREACHABLE
-from cdpr.forward_numerics import NEWTON_MAX_ITER, Cables
 from cdpr.geometry import check_choice
+from cdpr.options import CABLE_MODELS, DEFAULT_CABLE_MODEL
 from cdpr.platform.forward_newton import (
     Frame,
     catenary_newton,
@@ -57,6 +55,13 @@ from cdpr.platform.forward_newton import (
 )
 from cdpr.platform.pose import rotation_matrices, wrap_angles
 from cdpr.robot import Robot
+from cdpr.status import (
+    STATUS_DTYPE,
+    STATUS_INVALID,
+    STATUS_NOT_CONVERGED,
+    STATUS_OK,
+    STATUS_UNREACHABLE,
+)
 from cdpr.types import FloatArray
 
 __all__ = ["PLATFORM_FK_FIELDS", "PlatformFKResult", "platform_forward_kinematics"]
@@ -90,12 +95,6 @@ class PlatformFKResult(FKResult):
 
     residual_moment: FloatArray
 
-    def to_columns(
-        self, fields: Iterable[str] | None = None, *, as_lists: bool = True
-    ) -> dict[str, Any]:
-        """As :meth:`cdpr.forward.FKResult.to_columns`, by default every field of this class."""
-        return super().to_columns(PLATFORM_FK_FIELDS if fields is None else fields, as_lists=as_lists)
-
 
 PLATFORM_FK_FIELDS = tuple(f.name for f in fields(PlatformFKResult))
 
@@ -126,7 +125,7 @@ def platform_forward_kinematics(
     robot: Robot,
     cable_lengths: ArrayLike,
     *,
-    cable_model: str = "catenary",
+    cable_model: str = DEFAULT_CABLE_MODEL,
     initial_poses: ArrayLike | None = None,
 ) -> PlatformFKResult:
     """Where a platform robot settles, and the cable forces, for given unstrained lengths.
@@ -151,7 +150,7 @@ def platform_forward_kinematics(
     """
     if robot.platform is None:
         raise ValueError("`robot` has no `platform`: use cdpr.forward.forward_kinematics")
-    check_choice("cable_model", cable_model, FK_CABLE_MODELS)
+    check_choice("cable_model", cable_model, CABLE_MODELS)
     lengths = as_cable_lengths(robot, cable_lengths)
     starts = _as_starts(initial_poses, lengths.shape[0])
     if robot.platform.is_point:  # a point mass: its orientation is free, reported as zero
@@ -355,9 +354,9 @@ def _straight_elastic(robot: Robot, cables: Cables, p: FloatArray, R: FloatArray
         tension = np.maximum(stiffness * (f.chord / L0 - 1.0), 0.0)
         u = f.unit
         axial = np.where(tension > 0, stiffness / L0, 0.0) - tension / f.chord
-        K = axial[..., None, None] * np.einsum("kmi,kmj->kmij", u, u) + (
-            tension / f.chord
-        )[..., None, None] * np.eye(3)
+        K = axial[..., None, None] * np.einsum("kmi,kmj->kmij", u, u) + (tension / f.chord)[
+            ..., None, None
+        ] * np.eye(3)
         wrench, S = pose_system(robot, f, _straight_forces(f, tension), K)
         step = solve6(S, wrench)
         # a cable that goes slack and taut by turns: shorter steps after the first half

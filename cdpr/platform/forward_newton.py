@@ -7,7 +7,7 @@ The unknowns of a row are the platform's pose (its origin p and rotation R) and 
 A pose step is dq = (dp, dphi), dphi a small rotation in the world frame (R <- exp([dphi]) R),
 which moves B_i by E_i dq = dp + dphi x a_i, a_i = R b_i. Each cable's 2 x 2 block in (H_i, V_i)
 depends on the pose only, so it is eliminated as in the point mass
-(:mod:`cdpr.forward_numerics`): with K_i the cable's 3 x 3 stiffness at B_i, the Newton step
+(:mod:`cdpr.forward.newton`): with K_i the cable's 3 x 3 stiffness at B_i, the Newton step
 solves the 6 x 6 system
 
     (sum_i E_i^T K_i E_i - G) dq = r - sum_i E_i^T C_i^T J_i^-1 g_i,
@@ -28,14 +28,9 @@ from scipy.spatial.transform import Rotation
 
 from cdpr import catenary
 from cdpr.cancel import checkpoint
-from cdpr.forward_numerics import (
-    CLOSURE_RTOL,
-    FORCE_RTOL,
-    MAX_MOVE,
-    NEWTON_MAX_ITER,
-    Cables,
-    trilateration,
-)
+from cdpr.forward.chords import Cables
+from cdpr.forward.newton import CLOSURE_RTOL, FORCE_RTOL, MAX_MOVE, NEWTON_MAX_ITER
+from cdpr.forward.straight import trilateration
 from cdpr.robot import Robot
 from cdpr.types import FloatArray
 
@@ -244,7 +239,9 @@ def straight_pose(
 
 def _length(step: FloatArray, size: float) -> FloatArray:
     """A pose step's size in metres: the move of p, or of a point at the robot's size."""
-    return np.maximum(np.linalg.norm(step[:, :3], axis=1), size * np.linalg.norm(step[:, 3:], axis=1))
+    return np.maximum(
+        np.linalg.norm(step[:, :3], axis=1), size * np.linalg.norm(step[:, 3:], axis=1)
+    )
 
 
 def _take(f: Frame, rows: np.ndarray) -> Frame:

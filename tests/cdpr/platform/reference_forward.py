@@ -93,9 +93,9 @@ def straight_start(robot: Robot, L0: np.ndarray) -> tuple[np.ndarray, np.ndarray
     unit = span / np.linalg.norm(span, axis=1)[:, None]
     matrix = np.vstack([unit.T, np.cross(arms, unit).T])
     load = _load(robot)
-    tension = np.linalg.lstsq(matrix, -np.concatenate([load, np.cross(mass_arm, load)]), rcond=None)[
-        0
-    ]
+    tension = np.linalg.lstsq(
+        matrix, -np.concatenate([load, np.cross(mass_arm, load)]), rcond=None
+    )[0]
     w = np.array([c.linear_density * robot.gravity for c in robot.cables])
     tension = np.maximum(tension, 0.1 * float(np.linalg.norm(load)) / robot.n_cables)
     d = np.hypot(span[:, 0], span[:, 1])

@@ -17,9 +17,7 @@ from tests.cdpr.platform.reference_forward import forward as reference_forward
 
 ROBOTS = {
     "cogiro": presets.cogiro,  # elastic, as its robot file gives it
-    "cogiro-inextensible": lambda: presets.cogiro().with_changes(
-        cable=Cable(linear_density=0.023)
-    ),
+    "cogiro-inextensible": lambda: presets.cogiro().with_changes(cable=Cable(linear_density=0.023)),
     "cogiro-heavy-rope": lambda: presets.cogiro().with_changes(
         cable=Cable(linear_density=0.2, axial_stiffness=5e6)
     ),
