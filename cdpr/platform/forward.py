@@ -269,16 +269,16 @@ def _catenary(robot: Robot, cables: Cables, p: FloatArray, R: FloatArray) -> _So
         again = catenary_newton(
             robot, sub, p2, R2, H2, V2, max_iter=RETRY_MAX_ITER, shorten=RETRY_SHORTEN
         )
-        for f in fields(again):
-            getattr(result, f.name)[failed] = getattr(again, f.name)
+        for name in (field.name for field in fields(again)):
+            getattr(result, name)[failed] = getattr(again, name)
         status[failed[again.converged]] = STATUS_OK
         still = failed[~again.converged]
         if still.size and np.any(robot.inverse_stiffness == 0):
             status[still[_unreachable(robot, cables.take(still), ps[~again.converged])]] = (
                 STATUS_UNREACHABLE
             )
-    f = frame(robot, result.p, result.R)
-    spanned = np.hypot(f.d + result.span_residual, f.dz + result.rise_residual)
+    at = frame(robot, result.p, result.R)
+    spanned = np.hypot(at.d + result.span_residual, at.dz + result.rise_residual)
     return _Solution(
         result.p,
         result.R,
@@ -286,7 +286,7 @@ def _catenary(robot: Robot, cables: Cables, p: FloatArray, R: FloatArray) -> _So
         result.V,
         status,
         result.effector_force,
-        f.chord - spanned,
+        at.chord - spanned,
         result.wrench,
         floor=result.floor,
     )
