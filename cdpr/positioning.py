@@ -12,15 +12,18 @@ several models, :func:`workspace_map` over a grid of the workspace box.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from cdpr.forward import forward_kinematics
-from cdpr.geometry import as_poses, cable_geometry, check_choice
+from cdpr.geometry import check_choice
 from cdpr.options import DEFAULT_STATICS, DEFAULT_TENSION_METHOD
+from cdpr.platform.geometry import robot_geometry
+from cdpr.platform.orientations import resolve_orientation, with_orientation
+from cdpr.platform.pose import orientation_error, robot_poses, rotation_matrices
 from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
 from cdpr.status import STATUS_DTYPE, STATUS_INVALID, STATUS_OK
@@ -56,7 +59,7 @@ def model_cable_lengths(
     surrogate: SagModel | None = None,
 ) -> tuple[FloatArray, np.ndarray]:
     """The unstrained lengths (n, m) a model pays out for the poses, and its status (n,)."""
-    points = as_poses(poses)
+    points = robot_poses(robot, poses)
     check_choice("model", model, POSITION_MODELS)
     if model in ("decoupled", "coupled"):
         ik = inverse_kinematics(
@@ -64,7 +67,7 @@ def model_cable_lengths(
         )
         return ik.cable_length, ik.status
     if model == "straight":
-        geometry = cable_geometry(robot, points)
+        geometry = robot_geometry(robot, points)
         status = np.where(geometry.valid, STATUS_OK, STATUS_INVALID).astype(STATUS_DTYPE)
         return np.where(geometry.valid[:, None], geometry.chord_length, np.nan), status
     if surrogate is None:
@@ -90,15 +93,18 @@ class PositioningError:
     models : tuple of str
     cable_length : dict of (n, m) arrays, m
         What each model paid out.
-    reached : dict of (n, 3) arrays, m
+    reached : dict of (n, 3) arrays, m ((n, 6), m and rad, for a platform robot)
         Where the effector settles for those lengths (exact, sagging cables).
     offset : dict of (n, 3) arrays, m
-        reached - commanded.
+        reached - commanded, of the position.
     error : dict of (n,) arrays, m
         |offset|. NaN where the model gave no lengths or the lengths no equilibrium.
     status : dict of (n,) str arrays
         The model's own status where it gave no lengths (e.g. ``infeasible``), else the forward
         kinematics' (``ok``, ``unreachable``, ...); ``skipped`` for rows left out.
+    orientation_error : dict of (n,) arrays, rad
+        Platform robots only (empty for a point mass): the angle of R_commanded^T R_reached,
+        reported apart from the position's error.
     """
 
     poses: FloatArray
@@ -108,6 +114,7 @@ class PositioningError:
     offset: dict[str, FloatArray]
     error: dict[str, FloatArray]
     status: dict[str, np.ndarray]
+    orientation_error: dict[str, FloatArray] = field(default_factory=dict)
 
     def summary(self, where: ArrayLike | None = None) -> dict[str, dict[str, Any]]:
         """Per model: ``max`` and ``rmse`` (m) and the ``max_node`` over the rows ``where``
@@ -127,6 +134,10 @@ class PositioningError:
                 "max_node": node,
                 "nodes": int(finite.sum()),
             }
+            if model in self.orientation_error:  # a platform: the orientation's, in rad
+                angle = self.orientation_error[model][finite & mask]
+                out[model]["orientation_max"] = float(angle.max())
+                out[model]["orientation_rmse"] = float(np.sqrt(np.mean(angle**2)))
         return out
 
     def to_columns(self) -> dict[str, Any]:
@@ -147,6 +158,11 @@ class PositioningError:
                 "reached": listed(self.reached[model]),
                 "cable_length": listed(self.cable_length[model]),
             }
+            | (
+                {"orientation_error": listed(self.orientation_error[model])}
+                if model in self.orientation_error
+                else {}
+            )
             for model in self.models
         }
 
@@ -165,7 +181,7 @@ def positioning_error(
     Parameters
     ----------
     robot : Robot
-    poses : (3,) or (n, 3) array, m
+    poses : (3,) or (n, 3) array, m; (6,) or (n, 6), m and rad, for a platform robot
         Commanded poses.
     models : sequence of {"straight", "decoupled", "surrogate", "coupled"}
     tension_method : {"lp", "min_norm", "closed_form"}
@@ -181,7 +197,7 @@ def positioning_error(
         Each forward kinematics starts at the commanded pose (the effector lands near it).
     """
     chosen = check_models(models, surrogate, name="models")
-    points = as_poses(poses)
+    points = robot_poses(robot, poses)
     n = points.shape[0]
     selected = np.ones(n, dtype=bool) if where is None else np.asarray(where, dtype=bool)
     if selected.shape != (n,):
@@ -190,10 +206,11 @@ def positioning_error(
     fields: dict[str, dict[str, Any]] = {
         key: {} for key in ("cable_length", "reached", "offset", "error", "status")
     }
+    turned: dict[str, FloatArray] = {}
     rows = np.flatnonzero(selected)
     for model in chosen:
         lengths = np.full((n, m), np.nan)
-        reached = np.full((n, 3), np.nan)
+        reached = np.full((n, points.shape[1]), np.nan)
         status = np.full(n, STATUS_SKIPPED, dtype=STATUS_DTYPE)
         if rows.size:
             paid, paid_status = model_cable_lengths(
@@ -206,13 +223,20 @@ def positioning_error(
                 fk = forward_kinematics(robot, lengths[solve], initial_poses=points[solve])
                 reached[solve] = fk.poses
                 status[solve] = fk.status
-        offset = reached - points
+        offset = reached[:, :3] - points[:, :3]
+        if robot.platform is not None:
+            angle = np.full(n, np.nan)
+            both = np.all(np.isfinite(reached), axis=1)
+            angle[both] = orientation_error(
+                rotation_matrices(points[both, 3:]), rotation_matrices(reached[both, 3:])
+            )
+            turned[model] = angle
         fields["cable_length"][model] = lengths
         fields["reached"][model] = reached
         fields["offset"][model] = offset
         fields["error"][model] = np.sqrt(np.sum(offset * offset, axis=1))
         fields["status"][model] = status
-    return PositioningError(poses=points, models=chosen, **fields)
+    return PositioningError(poses=points, models=chosen, orientation_error=turned, **fields)
 
 
 @dataclass(frozen=True)
@@ -278,6 +302,7 @@ def workspace_map(
     tension_method: str = DEFAULT_TENSION_METHOD,
     statics: str = DEFAULT_STATICS,
     surrogate: SagModel | None = None,
+    orientation: ArrayLike | None = None,
 ) -> PositioningMap:
     """The positioning error of each model at the feasible nodes of a grid over the box.
 
@@ -289,11 +314,17 @@ def workspace_map(
         Nodes per axis, corners included (an axis of one node is at the middle of the box).
     statics : {"decoupled", "coupled"}
         Which inverse kinematics decides the workspace (as in ``trajectory.evaluate``).
+    orientation : (3,) array, rad, optional
+        A platform robot's (roll, pitch, yaw) at every node (default zero): a
+        constant-orientation map; ``points`` are then 6-number poses.
     """
     chosen = check_models(models, surrogate, name="models")
     low, high = resolve_box(robot, box)
     counts = tuple(int(s) for s in shape)
-    points = grid_points((low, high), counts)  # type: ignore[arg-type]
+    points = with_orientation(
+        grid_points((low, high), counts),  # type: ignore[arg-type]
+        resolve_orientation(robot, orientation),
+    )
     feasible = inverse_kinematics(
         robot, points, cable_model="catenary", tension_method=tension_method, statics=statics
     ).ok

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike
 from cdpr import grid
 from cdpr.geometry import check_choice
 from cdpr.options import IKOptions
+from cdpr.platform.orientations import resolve_orientation_box, with_orientation
 from cdpr.robot import Robot
 from cdpr.statics import IK_FIELDS, IKResult, inverse_kinematics
 from cdpr.types import FloatArray
@@ -45,7 +46,8 @@ class SampleChunk:
     Attributes
     ----------
     columns : dict of str to array
-        The :class:`~cdpr.statics.IKResult` fields asked for (always ``poses``, (k, 3) m), one
+        The :class:`~cdpr.statics.IKResult` fields asked for (always ``poses``, (k, 3) m, or
+        (k, 6) m and rad for a platform robot), one
         row per point; every point's status is ``ok``.
     candidates : int
         Candidates drawn up to this chunk's last point (for ``grid``, the nodes solved).
@@ -93,6 +95,7 @@ def feasible_chunks(
     fields: Collection[str] | None = None,
     progress: Progress | None = None,
     batch: int = BATCH,
+    orientation_box: ArrayLike | None = None,
 ) -> Iterator[SampleChunk]:
     """Exactly ``n`` feasible points of the box, chunk by chunk (memory: a batch, not the sample).
 
@@ -124,6 +127,11 @@ def feasible_chunks(
         from it: the exception propagates to the caller (or stop iterating).
     batch : int
         Candidates per core call, at most.
+    orientation_box : ((3,), (3,)) arrays, rad, optional
+        A platform robot's (roll, pitch, yaw) between these bounds, drawn with the position
+        (``uniform``, ``sobol``: one stream of 6-number poses); an angle whose bounds are equal
+        is held, and ``grid`` takes only a box that holds every angle. Default: zero
+        orientation (the poses are still 6 numbers for a platform robot).
 
     Yields
     ------
@@ -146,13 +154,22 @@ def feasible_chunks(
     for name in wanted:
         check_choice("fields", name, IK_FIELDS)
     low, high = resolve_box(robot, box)
+    angles = resolve_orientation_box(robot, orientation_box)
+    held = None if angles is None or np.any(angles[0] < angles[1]) else angles[0]
+    if angles is not None and held is None and sampling == "grid":
+        raise ValueError(
+            "`orientation_box` varies an angle: `sampling` `grid` holds one orientation "
+            "(give equal bounds), use `uniform` or `sobol`"
+        )
 
     def solve(points: FloatArray) -> IKResult:
-        return inverse_kinematics(robot, points, **chosen.keywords())
+        return inverse_kinematics(robot, with_orientation(points, held), **chosen.keywords())
 
     sampler = _Sampler(solve, int(n), low, high, tuple(wanted), progress, int(batch))
     if sampling == "grid":
         return sampler.grid_chunks()
+    if angles is not None and held is None:  # draw the angles with the position
+        low, high = np.concatenate([low, angles[0]]), np.concatenate([high, angles[1]])
     return sampler.stream_chunks(_draw(sampling, low, high, seed))
 
 
@@ -160,12 +177,13 @@ def _draw(
     sampling: str, low: FloatArray, high: FloatArray, seed: int | None
 ) -> Callable[[int], FloatArray]:
     """``draw(count)``: the next ``count`` or more candidates of the seeded stream."""
+    dimensions = low.shape[0]  # 3 (positions) or 6 (and angles)
     if sampling == "uniform":
         rng = np.random.default_rng(seed)
-        return lambda count: rng.uniform(low, high, size=(count, 3))
+        return lambda count: rng.uniform(low, high, size=(count, dimensions))
     from scipy.stats import qmc  # scipy.stats: imported by the first Sobol draw only
 
-    sobol = qmc.Sobol(d=3, scramble=True, seed=seed)
+    sobol = qmc.Sobol(d=dimensions, scramble=True, seed=seed)
     # Sobol points keep their balance in blocks of a power of two.
     return lambda count: qmc.scale(sobol.random(1 << math.ceil(math.log2(count))), low, high)
 

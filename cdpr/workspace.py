@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from cdpr import grid
 from cdpr.grid import grid_points
+from cdpr.platform.orientations import resolve_orientation, with_orientation
 from cdpr.robot import Robot
 from cdpr.sampling import (
     BATCH,
@@ -50,7 +51,7 @@ class WorkspaceSample:
 
     Attributes
     ----------
-    points : (n, 3) array, m
+    points : (n, 3) array, m ((n, 6), m and rad, for a platform robot)
     ik : IKResult
         All rows have status ``ok``.
     n_candidates : int
@@ -75,15 +76,19 @@ def is_feasible(
     cable_model: str | None = None,
     tension_method: str | None = None,
     statics: str | None = None,
+    orientation: ArrayLike | None = None,
 ) -> np.ndarray:
     """(n,) bool: which points are solved with status ``ok``.
 
     The methods are those of :func:`cdpr.statics.inverse_kinematics`, with its defaults
     (``catenary``, ``lp``, ``decoupled``): the wrench-feasible workspace of the sagging cables.
+    ``orientation`` (roll, pitch, yaw, rad; platform robots only, default zero) holds the
+    platform at one orientation for (n, 3) points: the constant-orientation workspace.
     """
+    angles = resolve_orientation(robot, orientation)
     ik = inverse_kinematics(
         robot,
-        points,
+        with_orientation(points, angles),
         cable_model=cable_model,
         tension_method=tension_method,
         statics=statics,
@@ -102,14 +107,16 @@ def sample_workspace(
     tension_method: str | None = None,
     statics: str | None = None,
     progress: Progress | None = None,
+    orientation_box: ArrayLike | None = None,
 ) -> WorkspaceSample:
     """Exactly ``n`` feasible points of the box with their inverse kinematics.
 
     The chunks of :func:`cdpr.sampling.feasible_chunks` (every IK field), collected; the
     arguments are its arguments: the box (default the robot's ``workspace_box``), ``sampling``
     (``uniform``, ``sobol`` or ``grid``), ``seed`` (same seed and arguments, same points), the
-    IK methods (defaults ``catenary``, ``lp``, ``decoupled``) and ``progress(found,
-    fraction)``. A ValueError names a bad argument, or says how many candidates were tried in
+    IK methods (defaults ``catenary``, ``lp``, ``decoupled``), ``progress(found,
+    fraction)`` and a platform's ``orientation_box`` (default zero orientation). A ValueError
+    names a bad argument, or says how many candidates were tried in
     a box with too few feasible points.
     """
     parts: dict[str, list[np.ndarray]] = {name: [] for name in IK_FIELDS}
@@ -124,6 +131,7 @@ def sample_workspace(
         tension_method=tension_method,
         statics=statics,
         progress=progress,
+        orientation_box=orientation_box,
     ):
         for name, rows in chunk.columns.items():
             parts[name].append(rows)
@@ -167,10 +175,11 @@ def probe_grid(
     cable_model: str | None = None,
     tension_method: str | None = None,
     statics: str | None = None,
+    orientation: ArrayLike | None = None,
 ) -> GridProbe:
     """Solve a probe grid of the box, to judge before sampling whether ``sampling="grid"`` can
     find n feasible points within the cap (:attr:`GridProbe.may_suffice`). Arguments as in
-    :func:`feasible_chunks`."""
+    :func:`feasible_chunks`, and ``orientation`` as in :func:`is_feasible`."""
     low, high = resolve_box(robot, box)
     shape = grid.shape_for(high - low, grid.PROBE_NODES)
     nodes = math.prod(shape)
@@ -181,5 +190,6 @@ def probe_grid(
         cable_model=cable_model,
         tension_method=tension_method,
         statics=statics,
+        orientation=orientation,
     )
     return GridProbe(n=int(n), nodes=nodes, feasible=int(feasible.sum()), cap=grid.cap(int(n)))
