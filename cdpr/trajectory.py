@@ -1,8 +1,10 @@
 """Trajectories as data, and their evaluation exactly and with a sag surrogate (seed section IV).
 
-A :class:`Path` is a sequence of nodes (n, 3) with, optionally, the time at each node. Paths
+A :class:`Path` is a sequence of nodes (n, 3), or (n, 6) poses of a platform robot (x, y, z,
+roll, pitch, yaw), with, optionally, the time at each node. Paths
 are built by :func:`ellipse` (the seed's closed curve, eq. 7), :func:`waypoints` (linear motion
-between points, the seed's Table II by :func:`table_ii`) or :func:`explicit`; :func:`timed` adds
+between points, the seed's Table II by :func:`table_ii`; orientations by spherical linear
+interpolation) or :func:`explicit`; :func:`timed` adds
 a constant-speed or trapezoidal velocity profile along the arc length. :func:`evaluate` solves
 every node (nodes outside the workspace are flagged, never dropped) and, with a surrogate,
 compares its predicted sag with the exact one.
@@ -16,9 +18,10 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.spatial.transform import Rotation
 
-from cdpr.geometry import as_poses
 from cdpr.options import IKOptions
+from cdpr.platform.pose import wrap_angles
 from cdpr.positioning import PositioningError, check_models, positioning_error
 from cdpr.robot import Robot, finite_number
 from cdpr.statics import IKResult, inverse_kinematics
@@ -51,7 +54,7 @@ class Path:
 
     Attributes
     ----------
-    nodes : (n, 3) array, m
+    nodes : (n, 3) array, m, or (n, 6), m and rad (a platform's poses)
     segment : (n,) int array
         Index of the segment (between two waypoints) each node belongs to; 0 for curves.
     time : (n,) array, s, or None
@@ -66,9 +69,38 @@ class Path:
 
     @property
     def arc_length(self) -> FloatArray:
-        """(n,) distance along the path from its first node, m."""
-        steps = np.linalg.norm(np.diff(self.nodes, axis=0), axis=1)
+        """(n,) distance along the path from its first node, m (of the position)."""
+        steps = np.linalg.norm(np.diff(self.nodes[:, :3], axis=0), axis=1)
         return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def _as_nodes(name: str, value: ArrayLike) -> FloatArray:
+    """(n, 3) points or (n, 6) poses (one (3,) or (6,) row becomes (1, .)), as floats."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"`{name}` must be an array of numbers of shape (n, 3) or (n, 6)"
+        ) from None
+    if array.ndim == 1:
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] not in (3, 6):
+        raise ValueError(f"`{name}` must have shape (n, 3) or (n, 6), got {array.shape}")
+    return array
+
+
+def _slerp(corners: FloatArray, segment: np.ndarray, fraction: FloatArray) -> FloatArray:
+    """(n, 3) roll, pitch, yaw along the geodesics between the corners' orientations: node j at
+    ``fraction[j]`` of the way from corner ``segment[j]`` to the next (the corners' own angles
+    where the fraction is 0)."""
+    rotations = Rotation.from_euler("xyz", corners[:, 3:])
+    start = rotations[segment]
+    turn = (start.inv() * rotations[np.minimum(segment + 1, corners.shape[0] - 1)]).as_rotvec()
+    between = start * Rotation.from_rotvec(fraction[:, None] * turn)
+    angles = wrap_angles(between.as_euler("xyz"))
+    at_corner = fraction == 0
+    angles[at_corner] = corners[segment[at_corner], 3:]
+    return angles
 
 
 def _positive(name: str, value: Any) -> float:
@@ -107,17 +139,19 @@ def ellipse(
 def waypoints(
     points: ArrayLike, *, step: float | None = None, nodes_per_segment: int | None = None
 ) -> Path:
-    """Linear motion through ``points`` (k >= 2, (k, 3), m).
+    """Linear motion through ``points`` (k >= 2, (k, 3), m, or (k, 6) poses, m and rad).
 
-    Each segment is cut into equal pieces no longer than ``step`` (m), or into
-    ``nodes_per_segment`` pieces; every waypoint is a node, once.
+    Each segment is cut into equal pieces no longer than ``step`` (m, of the position), or into
+    ``nodes_per_segment`` pieces; every waypoint is a node, once. Poses turn along the shortest
+    rotation between their waypoints' orientations at the rate the position moves (spherical
+    linear interpolation).
     """
-    corners = as_poses(points)
+    corners = _as_nodes("points", points)
     if corners.shape[0] < 2 or not np.all(np.isfinite(corners)):
-        raise ValueError("`points` must be at least 2 finite points (k, 3)")
+        raise ValueError("`points` must be at least 2 finite points (k, 3) or poses (k, 6)")
     if (step is None) == (nodes_per_segment is None):
         raise ValueError("give exactly one of `step` and `nodes_per_segment`")
-    lengths = np.linalg.norm(np.diff(corners, axis=0), axis=1)
+    lengths = np.linalg.norm(np.diff(corners[:, :3], axis=0), axis=1)
     if step is not None:
         size = _positive("step", step)
         with np.errstate(over="ignore"):  # a subnormal step: infinitely many pieces, refused
@@ -132,13 +166,19 @@ def waypoints(
         pieces = np.full(lengths.size, count)
     chunks = []
     segments = []
+    fractions = []
     for i, count in enumerate(pieces):
         fraction = np.arange(count)[:, None] / count
         chunks.append(corners[i] + fraction * (corners[i + 1] - corners[i]))
         segments.append(np.full(count, i))
+        fractions.append(fraction[:, 0])
     chunks.append(corners[-1:])
     segments.append(np.array([lengths.size - 1]))
-    return Path(nodes=np.concatenate(chunks), segment=np.concatenate(segments), name="waypoints")
+    fractions.append(np.array([1.0]))
+    nodes, segment = np.concatenate(chunks), np.concatenate(segments)
+    if corners.shape[1] == 6:  # the angles were interpolated linearly above: slerp them
+        nodes[:-1, 3:] = _slerp(corners, segment[:-1], np.concatenate(fractions)[:-1])
+    return Path(nodes=nodes, segment=segment, name="waypoints")
 
 
 def table_ii(step: float = 0.05) -> Path:
@@ -148,8 +188,9 @@ def table_ii(step: float = 0.05) -> Path:
 
 
 def explicit(nodes: ArrayLike, time: ArrayLike | None = None) -> Path:
-    """A path given node by node (n >= 1), optionally with increasing times (s)."""
-    points = as_poses(nodes)
+    """A path given node by node (n >= 1; (n, 3) points or (n, 6) poses), optionally with
+    increasing times (s)."""
+    points = _as_nodes("nodes", nodes)
     if points.shape[0] < 1:
         raise ValueError("`nodes` must hold at least one node")
     times = None
