@@ -46,7 +46,8 @@ BoolArray = NDArray[np.bool_]
 
 class SagModel(Protocol):
     """Anything that predicts the sag of every cable: ``predict(X (n, 3) m) -> (n, m)`` m
-    (``(n,)`` for a one-cable model)."""
+    (``(n,)`` for a one-cable model); a platform surrogate reads the pose columns its
+    ``input_columns_`` names (:func:`model_inputs`)."""
 
     def predict(self, X: ArrayLike) -> FloatArray: ...
 
@@ -88,11 +89,20 @@ def clip_sag(sag: ArrayLike, robot: Robot | None) -> tuple[FloatArray, BoolArray
     return np.where(clipped, 0.0, values), clipped
 
 
+def model_inputs(model: SagModel, poses: ArrayLike) -> FloatArray:
+    """The columns of poses (n, 3) or (n, 6) that ``model`` reads: its ``input_columns_``
+    (a platform surrogate: the position and the angles its data varied), else x, y, z."""
+    array = np.atleast_2d(np.asarray(poses, dtype=np.float64))
+    columns = getattr(model, "input_columns_", None)
+    return array[:, :3] if columns is None else array[:, list(columns)]
+
+
 def out_of_domain(model: SagModel, X: ArrayLike) -> BoolArray:
-    """(n,) True where a pose lies outside the box ``model`` was trained on: its
+    """(n,) True where a model input lies outside the box ``model`` was trained on: its
     ``in_domain(X)`` if it has one, else its ``input_range_`` (d, 2); all False for a model
-    with neither. A non-finite pose is out of the domain."""
-    points = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+    with neither. A non-finite input is out of the domain. ``X`` is (n, d), d the model's
+    inputs (:func:`model_inputs`)."""
+    points = np.atleast_2d(np.asarray(X, dtype=np.float64))
     in_domain = getattr(model, "in_domain", None)
     if callable(in_domain):
         return ~np.asarray(in_domain(points), dtype=bool)
@@ -121,7 +131,8 @@ def predict_sag(
     ValueError
         If the model predicts another shape than ``result.sag_length``'s, naming ``surrogate``.
     """
-    raw = np.asarray(model.predict(result.poses), dtype=np.float64)
+    inputs = model_inputs(model, result.poses)
+    raw = np.asarray(model.predict(inputs), dtype=np.float64)
     if raw.ndim == 1:
         raw = raw[:, None]
     if raw.shape != result.sag_length.shape:
@@ -129,7 +140,7 @@ def predict_sag(
             f"`surrogate` predicts shape {raw.shape}, expected {result.sag_length.shape}"
         )
     sag, clipped = clip_sag(np.where(result.ok[:, None], raw, np.nan), robot)
-    outside = out_of_domain(model, result.poses)
+    outside = out_of_domain(model, inputs)
     if fallback and np.any(outside):
         sag = np.where(outside[:, None], result.sag_length, sag)
         clipped = clipped & ~outside[:, None]
@@ -151,6 +162,26 @@ def horizontal_force_target(robot: Robot, statics: str) -> HorizontalForce:
     )
 
 
+# A grid partition for six inputs: three membership functions per position coordinate and two
+# per varied angle (27 x 8 = 216 rules for three angles, against 729 with three per input).
+ANGLE_MFS = 2
+
+
+def pose_partition(
+    poses: FloatArray, params: dict[str, Any]
+) -> tuple[tuple[int, ...], dict[str, Any]]:
+    """The pose columns a surrogate of 6-number poses reads (x, y, z and every angle the data
+    vary; a constant angle cannot be partitioned) and its hyper-parameters, with
+    ``mfs_per_input`` defaulting to 3 per position and :data:`ANGLE_MFS` per angle (an int
+    given applies to the position, the angles keep :data:`ANGLE_MFS`)."""
+    varied = [3 + j for j in range(3) if np.ptp(poses[:, 3 + j]) > 0]
+    columns = (0, 1, 2, *varied)
+    mfs = params.get("mfs_per_input", 3)
+    if isinstance(mfs, int | np.integer):
+        params = {**params, "mfs_per_input": [int(mfs)] * 3 + [ANGLE_MFS] * len(varied)}
+    return columns, params
+
+
 def fit_surrogate(
     robot: Robot | None,
     X: ArrayLike,
@@ -164,7 +195,8 @@ def fit_surrogate(
     **params: Any,
 ) -> ANFIS:
     """An ANFIS sag surrogate of ``robot`` fitted on poses X (n, 3) and their sag (n, m)
-    (``robot`` may be None for the ``sag`` target).
+    (``robot`` may be None for the ``sag`` target). Poses of a platform robot (n, 6) are fitted
+    on x, y, z and the angles they vary (:func:`pose_partition`), target ``sag`` only.
 
     ``target="horizontal_force"`` fits ln H per cable (H inverted from the sag through the
     catenary of ``robot``'s cables) and attaches the
@@ -178,6 +210,18 @@ def fit_surrogate(
     points = np.asarray(X, dtype=np.float64)
     values = np.asarray(sag, dtype=np.float64)
     check_points = None if X_check is None else np.asarray(X_check, dtype=np.float64)
+    columns = None
+    if points.ndim == 2 and points.shape[1] == 6:  # poses of a platform robot
+        if target != "sag":
+            raise ValueError(
+                "`target` 'horizontal_force' projects onto a point mass's statics: "
+                "use 'sag' for a platform robot's poses"
+            )
+        columns, params = pose_partition(points, params)
+        points = points[:, list(columns)]
+        if check_points is not None:
+            check_points = check_points[:, list(columns)]
+            X_check = check_points
     has_check = check_points is not None and sag_check is not None and len(check_points) > 0
     model = ANFIS(**params)
     if target == "sag":
@@ -188,6 +232,7 @@ def fit_surrogate(
             y_check=sag_check if has_check else None,
             callback=callback,
         )
+        model.input_columns_ = columns
         return model
     if robot is None:
         raise ValueError("`robot` is required for the target 'horizontal_force'")

@@ -17,6 +17,8 @@ from cdpr.anfis.targets import HorizontalForce
 from cdpr.types import FloatArray
 
 FORMAT = "cdpr.anfis/1"
+# The names of a pose's numbers: what a platform surrogate's inputs are called.
+POSE_INPUTS = ("x", "y", "z", "roll", "pitch", "yaw")
 INITS = ("grid", "fcm")
 METHODS = ("hybrid", "lm", "backprop")
 
@@ -92,9 +94,15 @@ class ANFIS:
         (a sag model's sag); a :class:`~cdpr.anfis.targets.HorizontalForce`, ln H per cable,
         which :meth:`predict` turns into the sag. Set after :meth:`fit` (``fit`` leaves it
         None), saved by :meth:`to_dict`.
+    input_columns_ : tuple of int or None
+        A surrogate of a platform robot: which columns of its poses (x, y, z, roll, pitch, yaw)
+        the inputs are (:func:`cdpr.surrogate.fit_surrogate` sets it: the position and the
+        angles its data vary); None: the first three (x, y, z). Saved by :meth:`to_dict` and
+        names the inputs of :meth:`to_fis`.
     """
 
     target_: HorizontalForce | None = None
+    input_columns_: tuple[int, ...] | None = None
 
     def __init__(
         self,
@@ -271,6 +279,7 @@ class ANFIS:
         )
         self.history_ = history
         self.target_ = None
+        self.input_columns_ = None
         return self
 
     def _adopt(self, rule_base: RuleBase) -> None:
@@ -416,6 +425,7 @@ class ANFIS:
             "consequents": self.consequents_.tolist(),
             "history": None if history is None else history.to_dict(),
             **({} if self.target_ is None else {"target": self.target_.to_dict()}),
+            **({} if self.input_columns_ is None else {"input_columns": list(self.input_columns_)}),
         }
 
     @classmethod
@@ -447,6 +457,14 @@ class ANFIS:
             if model.n_features_in_ != 3:
                 raise ValueError("a model with a `target` must have 3 inputs (x, y, z)")
             model.target_ = target
+        if data.get("input_columns") is not None:
+            columns = tuple(int(c) for c in data["input_columns"])
+            if len(columns) != model.n_features_in_ or not set(columns) <= set(range(6)):
+                raise ValueError(
+                    f"`input_columns` must name one pose column (0-5) per input "
+                    f"({model.n_features_in_}), got {list(columns)}"
+                )
+            model.input_columns_ = columns
         return model
 
     def to_fis(
@@ -458,7 +476,10 @@ class ANFIS:
     ) -> list[str]:
         """MATLAB ``.fis`` texts, one per output (see :mod:`cdpr.anfis.fis`); the variable
         names as in :func:`cdpr.anfis.fis_text.write_texts`. A model with a :attr:`target_`
-        exports its rule base (ln H per cable) and states the target's statics."""
+        exports its rule base (ln H per cable) and states the target's statics; one with
+        :attr:`input_columns_` names its inputs after the pose (x, y, z, roll, pitch, yaw)."""
+        if input_names is None and self.input_columns_ is not None:
+            input_names = [POSE_INPUTS[column] for column in self.input_columns_]
         return fis_text.write_texts(
             self.rule_base(),
             name=name,
