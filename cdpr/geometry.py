@@ -13,6 +13,8 @@ from cdpr.types import FloatArray
 
 # A pose closer than this to an anchor has no defined cable direction.
 ANCHOR_CLEARANCE = 1e-9
+# Cables closer to vertical than this (horizontal span, m) hang straight down.
+VERTICAL_SPAN = 1e-9
 
 
 def as_poses(poses: ArrayLike) -> FloatArray:

@@ -20,8 +20,8 @@ import numpy as np
 from cdpr import catenary
 from cdpr.forward import FKResult
 from cdpr.geometry import ANCHOR_CLEARANCE, cable_geometry
+from cdpr.ik_result import IK_CABLE_COLUMNS, IKResult
 from cdpr.robot import Robot
-from cdpr.statics import IK_CABLE_COLUMNS, IKResult
 from cdpr.types import FloatArray
 
 __all__ = [

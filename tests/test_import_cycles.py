@@ -16,21 +16,7 @@ PACKAGES = ("cdpr", "cdpr_cli", "service", "workers")
 
 # The cycles the project has today, each with why it stands. An entry that no longer matches a
 # cycle of the graph fails the test as well: remove it.
-KNOWN_CYCLES: dict[frozenset[str], str] = {
-    frozenset(
-        {
-            "cdpr.compiled",
-            "cdpr.compiled.forward",
-            "cdpr.compiled.ik",
-            "cdpr.forward",
-            "cdpr.forward.solve",
-            "cdpr.statics",
-        }
-    ): (
-        "the compiled kernels import the result types and tolerances of the solvers that call "
-        "them (cdpr.statics, cdpr.forward.solve), and cdpr.compiled.warm calls the solvers"
-    ),
-}
+KNOWN_CYCLES: dict[frozenset[str], str] = {}
 
 
 def import_cycles(graph: grimp.ImportGraph) -> set[frozenset[str]]:

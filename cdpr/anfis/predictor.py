@@ -46,10 +46,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cdpr import compiled
 from cdpr.anfis import engine
 from cdpr.anfis.membership import MembershipFamily
 from cdpr.anfis.threads import single_blas_thread
+from cdpr.compiled import switch as compiled
 from cdpr.types import FloatArray
 
 BLOCK = 2048

@@ -17,70 +17,25 @@ The cache lives beside the modules (``__pycache__``) when that directory is writ
 
 from __future__ import annotations
 
-import importlib.util
-import os
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
-from pathlib import Path
+import time
 
-_OFF = {"0", "false", "no", "off"}
+from cdpr.compiled.switch import AVAILABLE, enabled, set_enabled, use_compiled
 
-
-def _configure_cache() -> None:
-    """Point numba's cache at a writable directory before numba is imported."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return
-    here = Path(__file__).resolve().parent
-    target = here / "__pycache__"
-    try:
-        target.mkdir(exist_ok=True)
-        writable = os.access(target, os.W_OK | os.X_OK)
-    except OSError:
-        writable = False
-    if not writable:
-        os.environ["NUMBA_CACHE_DIR"] = str(Path(tempfile.gettempdir()) / "cdpr-numba-cache")
-
-
-_configure_cache()
-
-# numba itself is imported with the first kernel module, not here (it is slow to import).
-AVAILABLE = importlib.util.find_spec("numba") is not None
-
-_enabled = AVAILABLE and os.environ.get("CDPR_COMPILED", "1").strip().lower() not in _OFF
-
-
-def enabled() -> bool:
-    """Whether the compiled kernels are used (numba importable and not switched off)."""
-    return _enabled
-
-
-def set_enabled(value: bool) -> None:
-    """Switch the compiled path on or off for this process (off: the numpy reference)."""
-    global _enabled
-    _enabled = bool(value) and AVAILABLE
-
-
-@contextmanager
-def use_compiled(value: bool) -> Iterator[None]:
-    """Run a block with the compiled path on (True) or off (False), then restore it."""
-    before = _enabled
-    set_enabled(value)
-    try:
-        yield
-    finally:
-        set_enabled(before)
+__all__ = ["AVAILABLE", "enabled", "set_enabled", "use_compiled", "warm"]
 
 
 def warm() -> float:
     """Compile (or load from the cache) every kernel; returns the seconds it took."""
-    import time
-
     start = time.perf_counter()
     if AVAILABLE:
-        from cdpr.compiled import anfis, forward, ik
+        import numpy as np
+
+        from cdpr import presets
+        from cdpr.compiled import anfis, ik
+        from cdpr.forward import forward_kinematics
 
         ik.warm()
-        forward.warm()
+        # The FK kernels are warmed through the solver, with the argument types it passes.
+        forward_kinematics(presets.paper(), np.full(4, 5.5))
         anfis.warm()
     return time.perf_counter() - start

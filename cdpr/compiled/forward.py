@@ -39,7 +39,7 @@ from cdpr.status import STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.types import FloatArray
 
 if TYPE_CHECKING:
-    from cdpr.forward import FKResult
+    from cdpr.forward.result import FKResult
 
 EPS = float(np.finfo(float).eps)
 
@@ -667,7 +667,12 @@ class Parameters:
     )
 
     def __init__(self, robot: Robot) -> None:
-        from cdpr.forward.solve import CLOSURE_TOLERANCE, FORCE_TOLERANCE, LIMITS_RTOL, START_RTOL
+        from cdpr.forward.tolerances import (
+            CLOSURE_TOLERANCE,
+            FORCE_TOLERANCE,
+            LIMITS_RTOL,
+            START_RTOL,
+        )
 
         anchors = np.asarray(robot.anchors, dtype=np.float64)
         m = anchors.shape[0]
@@ -752,7 +757,7 @@ def assemble_result(
     newton: NewtonResult,
 ) -> FKResult:
     """``forward._assemble`` for sagging cables, compiled; ``status`` updated in place."""
-    from cdpr.forward import FKResult
+    from cdpr.forward.result import FKResult
 
     prm = parameters(robot)
     m = lengths.shape[1]
@@ -792,11 +797,3 @@ def assemble_result(
         within_limits=within,
     )
     return result
-
-
-def warm() -> None:
-    """Compile (or load) :func:`solve` and :func:`assemble`."""
-    from cdpr import presets
-    from cdpr.forward import forward_kinematics
-
-    forward_kinematics(presets.paper(), np.full(4, 5.5))

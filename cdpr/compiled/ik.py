@@ -31,8 +31,8 @@ from cdpr.compiled.catenary import (
     vertical_cable_length,
 )
 from cdpr.compiled.linalg import det3
-from cdpr.geometry import ANCHOR_CLEARANCE
-from cdpr.statics import IK_CABLE_COLUMNS, VERTICAL_SPAN, IKResult
+from cdpr.geometry import ANCHOR_CLEARANCE, VERTICAL_SPAN
+from cdpr.ik_result import IK_CABLE_COLUMNS, IKResult
 from cdpr.status import IK_STATUSES, STATUS_DTYPE
 from cdpr.types import FloatArray
 

@@ -21,8 +21,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpr import catenary, compiled
+from cdpr import catenary
 from cdpr.cancel import checkpoint
+from cdpr.compiled import switch as compiled
 from cdpr.forward.chords import Cables, Chords, chords, least_norm_tensions
 from cdpr.forward.globalised import descend, settle
 from cdpr.forward.newton import NewtonResult, catenary_newton
@@ -30,27 +31,19 @@ from cdpr.forward.result import FKResult, as_cable_lengths
 from cdpr.forward.rows import rows_all, rows_any, rows_sum
 from cdpr.forward.start import first_order_start
 from cdpr.forward.straight import straight_pose
+from cdpr.forward.tolerances import (
+    ABSURD_LENGTH,
+    CHUNK_POSES,
+    CLOSURE_TOLERANCE,
+    FORCE_TOLERANCE,
+    LIMITS_RTOL,
+    START_RTOL,
+)
 from cdpr.geometry import check_choice
 from cdpr.options import CABLE_MODELS, DEFAULT_CABLE_MODEL
 from cdpr.robot import Robot
 from cdpr.status import STATUS_DTYPE, STATUS_INVALID, STATUS_NOT_CONVERGED, STATUS_OK
 from cdpr.types import FloatArray
-
-# Poses are independent; blocks keep the (poses x cables) temporaries in cache, as in
-# inverse_kinematics (docs/benchmarks.md has the timings of other block sizes).
-CHUNK_POSES = 8_192
-# A row is ``ok`` when its equilibrium holds to the coupled statics' contract: residual force
-# below FORCE_TOLERANCE (1 + |W|) N, every cable closing to CLOSURE_TOLERANCE (1 + chord) m.
-FORCE_TOLERANCE = 1e-9
-CLOSURE_TOLERANCE = 1e-10
-# Tension limits are met to this fraction of (1 + tau_max), as in the coupled statics.
-LIMITS_RTOL = 1e-7
-# Lengths beyond this many times the robot's size (1 + max |A_i|) are solved by the numpy
-# reference even when the compiled kernels are on (cdpr.compiled.forward).
-ABSURD_LENGTH = 1e6
-# The sagging solve starts from the straight least-squares pose found to this fraction of the
-# robot's size (a start: Newton's first step moves it by the sag anyway).
-START_RTOL = 1e-6
 
 
 def _as_starts(initial_poses: ArrayLike | None, n: int) -> FloatArray | None:
@@ -100,11 +93,23 @@ def forward_kinematics(
     FKResult
     """
     if robot.platform is not None:  # 6-number poses: cdpr.platform.forward
-        from cdpr.platform.forward import platform_forward_kinematics
+        from cdpr.platform import forward as platform
 
-        return platform_forward_kinematics(
-            robot, cable_lengths, cable_model=cable_model, initial_poses=initial_poses
+        if not robot.platform.is_point:
+            return platform.platform_forward_kinematics(
+                robot, cable_lengths, cable_model=cable_model, initial_poses=initial_poses
+            )
+        # Every attachment at the origin: the point mass, its free orientation reported as zero.
+        check_choice("cable_model", cable_model, CABLE_MODELS)
+        lengths = as_cable_lengths(robot, cable_lengths)
+        starts6 = platform.as_starts(initial_poses, lengths.shape[0])
+        point = forward_kinematics(
+            robot.with_changes(platform=None),
+            lengths,
+            cable_model=cable_model,
+            initial_poses=None if starts6 is None else starts6[:, :3],
         )
+        return platform.with_zero_orientation(point)
     check_choice("cable_model", cable_model, CABLE_MODELS)
     lengths = as_cable_lengths(robot, cable_lengths)
     starts = _as_starts(initial_poses, lengths.shape[0])

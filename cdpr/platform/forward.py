@@ -32,7 +32,7 @@ from cdpr.cancel import checkpoint
 from cdpr.forward.chords import Cables
 from cdpr.forward.newton import NEWTON_MAX_ITER
 from cdpr.forward.result import FKResult, as_cable_lengths
-from cdpr.forward.solve import (
+from cdpr.forward.tolerances import (
     CHUNK_POSES,
     CLOSURE_TOLERANCE,
     FORCE_TOLERANCE,
@@ -64,7 +64,13 @@ from cdpr.status import (
 )
 from cdpr.types import FloatArray
 
-__all__ = ["PLATFORM_FK_FIELDS", "PlatformFKResult", "platform_forward_kinematics"]
+__all__ = [
+    "PLATFORM_FK_FIELDS",
+    "PlatformFKResult",
+    "as_starts",
+    "platform_forward_kinematics",
+    "with_zero_orientation",
+]
 
 # Newton's second try starts from the straight pose linearised about RETRY_PASSES times (each
 # pass from where the last one put the platform) and moves a fifth as far per step, for longer.
@@ -99,7 +105,7 @@ class PlatformFKResult(FKResult):
 PLATFORM_FK_FIELDS = tuple(f.name for f in fields(PlatformFKResult))
 
 
-def _as_starts(initial_poses: ArrayLike | None, n: int) -> FloatArray | None:
+def as_starts(initial_poses: ArrayLike | None, n: int) -> FloatArray | None:
     """(n, 6) starts from (3,), (6,), (n, 3) or (n, 6); three numbers mean zero orientation."""
     if initial_poses is None:
         return None
@@ -152,9 +158,12 @@ def platform_forward_kinematics(
         raise ValueError("`robot` has no `platform`: use cdpr.forward.forward_kinematics")
     check_choice("cable_model", cable_model, CABLE_MODELS)
     lengths = as_cable_lengths(robot, cable_lengths)
-    starts = _as_starts(initial_poses, lengths.shape[0])
-    if robot.platform.is_point:  # a point mass: its orientation is free, reported as zero
-        return _as_point(robot, lengths, starts, cable_model)
+    if robot.platform.is_point:
+        raise ValueError(
+            "`robot.platform` is a point (every attachment and the centre of mass at the "
+            "origin): use cdpr.forward.forward_kinematics, which solves it as a point mass"
+        )
+    starts = as_starts(initial_poses, lengths.shape[0])
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         parts = [
             _forward(
@@ -168,17 +177,9 @@ def platform_forward_kinematics(
     return parts[0] if len(parts) == 1 else PlatformFKResult.concatenate(parts)
 
 
-def _as_point(
-    robot: Robot, lengths: FloatArray, starts: FloatArray | None, cable_model: str
-) -> PlatformFKResult:
-    from cdpr.forward import forward_kinematics
-
-    point = forward_kinematics(
-        robot.with_changes(platform=None),
-        lengths,
-        cable_model=cable_model,
-        initial_poses=None if starts is None else starts[:, :3],
-    )
+def with_zero_orientation(point: FKResult) -> PlatformFKResult:
+    """A point platform's answer from the point mass's: its orientation is free, reported as
+    zero where the row is solved (NaN where not), and the moments vanish."""
     columns = {f.name: getattr(point, f.name) for f in fields(point)}
     finite = np.isfinite(point.residual_force)
     columns["poses"] = np.concatenate(

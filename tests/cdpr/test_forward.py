@@ -210,7 +210,9 @@ def test_the_globalised_solver_settles_what_newton_does_not(monkeypatch) -> None
         return dataclasses.replace(result, converged=np.zeros_like(result.converged))
 
     monkeypatch.setattr(forward, "catenary_newton", failing_once)
-    monkeypatch.setattr(compiled, "_enabled", False)  # the patched reference Newton runs first
+    monkeypatch.setattr(
+        compiled.switch, "_enabled", False
+    )  # the patched reference Newton runs first
     starts = ik.poses + np.array([0.3, -0.4, 0.5])
     fk = forward_kinematics(robot, ik.cable_length, initial_poses=starts)
     assert len(calls) == 1
