@@ -15,9 +15,12 @@ errors
     the highest anchor (no cable pulls upward from there).
 warnings
     ``anchors``: they span more than ``MM_SPAN`` m (in mm?).
-    ``tension_limits``: on a small grid of the workspace box (``FEASIBILITY_GRID`` per axis,
-    decoupled catenary statics) less than half of the poses are feasible: the fraction, and the
-    height below which none is.
+    ``tension_limits``: on a small grid (``FEASIBILITY_GRID`` per axis, decoupled catenary
+    statics, the floor applied) of the workspace box, or without one of the region under the
+    anchors down to the floor, less than half of the poses are feasible: the fraction, the
+    height below which none is, and which limit keeps the others out (tau_min, tau_max, the
+    floor).
+    ``workspace_box.min``: the box reaches below the robot's ``floor``.
 """
 
 from __future__ import annotations
@@ -27,16 +30,21 @@ from typing import Literal
 
 import numpy as np
 
+from cdpr.reasons import floor_height, ik_reasons
 from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
+from cdpr.types import FloatArray
 
 __all__ = [
     "CATENARY_MIN_PEAK",
     "FEASIBILITY_GRID",
     "MM_SPAN",
+    "Feasibility",
     "Finding",
     "check_robot",
+    "feasibility",
     "feasible_fraction",
+    "sample_region",
 ]
 
 # min over u of cosh(u) / (2 u), at u = 1.19968: the least peak tension of a level catenary
@@ -46,6 +54,10 @@ CATENARY_MIN_PEAK = 0.75443978
 # cameras, span a few hundred metres).
 MM_SPAN = 1000.0
 FEASIBILITY_GRID = 7
+# Which limit binds: the infeasible poses solved again with tau_min this many times smaller,
+# or tau_max this many times larger.
+RELAXED_MIN = 0.01
+RELAXED_MAX = 1000.0
 MOSTLY_INFEASIBLE = 0.5
 
 Severity = Literal["error", "warning"]
@@ -163,34 +175,163 @@ def _mass_findings(robot: Robot) -> list[Finding]:
     ]
 
 
+@dataclass(frozen=True)
+class Feasibility:
+    """The feasibility sample of :func:`feasibility`.
+
+    Attributes
+    ----------
+    fraction : float
+        Share of the grid's poses that are feasible (``ok`` after the floor, ``cdpr.reasons``).
+    lowest, below : float or None, m
+        z of the lowest layer holding a feasible pose (None: none) and of the layer under it
+        (None: there is none).
+    region : ((3,), (3,)) arrays, m
+        The box sampled; ``source`` says whether it is the ``workspace_box`` or the region
+        under the ``anchors`` (no box).
+    infeasible : int
+        Grid poses that are not feasible.
+    binding : dict of str to int
+        Of those, how many each limit keeps out: ``tau_min`` (solved with a hundredth of it),
+        ``tau_max`` (solved with a thousand times it), ``cable_below_floor`` (a cable would dip
+        below the floor), ``below_floor`` (the pose is), ``other`` (none of these alone).
+    tau_min_then_below_floor : int
+        Of the ``tau_min`` ones, how many would then have a cable dipping below the floor.
+    """
+
+    fraction: float
+    lowest: float | None
+    below: float | None
+    region: tuple[FloatArray, FloatArray]
+    source: Literal["workspace_box", "anchors"]
+    infeasible: int
+    binding: dict[str, int]
+    tau_min_then_below_floor: int
+
+
+def sample_region(
+    robot: Robot,
+) -> tuple[FloatArray, FloatArray, Literal["workspace_box", "anchors"]]:
+    """The box the feasibility sample covers: the workspace box; without one, the anchors' x-y
+    bounding box from the floor (``cdpr.reasons.floor_height``) up to the lowest anchor (down
+    from it by the footprint's smaller side where the lowest anchor is on the floor)."""
+    if robot.workspace_box is not None:
+        low, high = robot.workspace_box
+        return low, high, "workspace_box"
+    anchors = robot.anchors
+    low_xy, high_xy = anchors[:, :2].min(axis=0), anchors[:, :2].max(axis=0)
+    top = float(anchors[:, 2].min())
+    bottom = floor_height(robot)
+    if top - bottom < 1e-3 * (1.0 + _frame_span(robot)):
+        bottom = top - max(float(np.min(high_xy - low_xy)), 1e-3)
+    return np.array([*low_xy, bottom]), np.array([*high_xy, top]), "anchors"
+
+
+def _grid_axes(low: FloatArray, high: FloatArray, points: int, corners: bool) -> list[FloatArray]:
+    if corners:
+        return [np.linspace(low[k], high[k], points) for k in range(3)]
+    # Cell centres: never on the frame's edges (where no cable can pull inward, so that no
+    # tension >= tau_min > 0 balances), on the floor nor at the anchors' height.
+    return [low[k] + (np.arange(points) + 0.5) / points * (high[k] - low[k]) for k in range(3)]
+
+
+def _ok(robot: Robot, grid: FloatArray) -> tuple[np.ndarray, np.ndarray]:
+    """(ok, reason) of every grid pose, decoupled catenary statics, the floor applied."""
+    with np.errstate(all="ignore"):
+        result, reason = ik_reasons(robot, inverse_kinematics(robot, grid))
+    return result.ok, reason
+
+
+def feasibility(robot: Robot, points: int = FEASIBILITY_GRID) -> Feasibility:
+    """On a ``points``^3 grid of :func:`sample_region` (the box's corners included; without a
+    box, the centres of its cells), decoupled catenary statics with the floor: the feasible
+    share, the lowest feasible layer, and which limit keeps the other poses out (the
+    tension-infeasible ones solved again with tau_min ``RELAXED_MIN`` times smaller, and with
+    tau_max ``RELAXED_MAX`` times larger)."""
+    low, high, source = sample_region(robot)
+    axes = _grid_axes(low, high, points, corners=source == "workspace_box")
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    ok, reason = _ok(robot, grid)
+    layers = ok.reshape(points, points, points).any(axis=(0, 1))
+    first = int(np.argmax(layers))
+    tension = reason == "tension_infeasible"
+    tau_min, tau_max = (float(v) for v in robot.tension_limits)
+    without_min = without_max = then_dips = np.zeros(0, dtype=bool)
+    if np.any(tension):
+        rows = grid[tension]
+        # tau_min = 0 leaves a slack cable that no catenary solves: a hundredth stands in.
+        slacker = robot.with_changes(tension_limits=[RELAXED_MIN * tau_min, tau_max])
+        stronger = robot.with_changes(tension_limits=[tau_min, RELAXED_MAX * tau_max])
+        with np.errstate(all="ignore"):
+            relaxed = inverse_kinematics(slacker, rows)
+            without_min = relaxed.ok
+            then_dips = without_min & ~ik_reasons(slacker, relaxed)[0].ok
+            without_max = inverse_kinematics(stronger, rows).ok & ~without_min
+    infeasible = int(np.sum(~ok))
+    binding = {
+        "tau_min": int(np.sum(without_min)),
+        "tau_max": int(np.sum(without_max)),
+        "cable_below_floor": int(np.sum(reason == "cable_below_floor")),
+        "below_floor": int(np.sum(reason == "below_floor")),
+    }
+    binding["other"] = infeasible - sum(binding.values())
+    return Feasibility(
+        fraction=float(ok.mean()),
+        lowest=float(axes[2][first]) if layers.any() else None,
+        below=float(axes[2][first - 1]) if layers.any() and first > 0 else None,
+        region=(low, high),
+        source=source,
+        infeasible=infeasible,
+        binding=binding,
+        tau_min_then_below_floor=int(np.sum(then_dips)),
+    )
+
+
 def feasible_fraction(
     robot: Robot, points: int = FEASIBILITY_GRID
 ) -> tuple[float, float | None, float | None]:
-    """On a ``points``^3 grid of the workspace box, decoupled catenary statics: the fraction of
-    feasible poses, the height of the lowest layer holding a feasible one (None: none) and of
-    the layer below it (None: there is none). The box is required."""
-    assert robot.workspace_box is not None
-    low, high = robot.workspace_box
-    axes = [np.linspace(low[k], high[k], points) for k in range(3)]
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    with np.errstate(all="ignore"):
-        ok = inverse_kinematics(robot, grid).ok
-    layers = ok.reshape(points, points, points).any(axis=(0, 1))
-    first = int(np.argmax(layers))
-    lowest = float(axes[2][first]) if layers.any() else None
-    below = float(axes[2][first - 1]) if layers.any() and first > 0 else None
-    return float(ok.mean()), lowest, below
+    """:func:`feasibility`'s fraction, lowest feasible layer and the layer under it."""
+    found = feasibility(robot, points)
+    return found.fraction, found.lowest, found.below
+
+
+def _binding_text(robot: Robot, found: Feasibility) -> str:
+    """Which limit keeps the infeasible poses out, the largest count first, with remedies."""
+    tau_min, tau_max = (float(v) for v in robot.tension_limits)
+    load = float(np.linalg.norm(robot.wrench))
+    floor = f"the floor (z = {floor_height(robot):g} m)"
+    sagging = found.tau_min_then_below_floor
+    then = (
+        f", though at {sagging} of them a cable would then dip below {floor}: a heavier end "
+        "effector or a lighter cable"
+        if sagging
+        else ""
+    )
+    remedies = {
+        "tau_min": f"tau_min binds (solved with tau_min = {RELAXED_MIN * tau_min:g} N): the "
+        f"{load:.4g} N load cannot pull {robot.n_cables} cables to {tau_min:g} N there; a lower "
+        f"tau_min or a heavier end effector{then}",
+        "tau_max": f"tau_max binds (solved with tau_max = {RELAXED_MAX * tau_max:g} N): a "
+        "higher tau_max or a lighter end effector",
+        "cable_below_floor": f"a cable would dip below {floor}: a higher tau_min keeps the "
+        "cables tauter",
+        "below_floor": f"the pose is below {floor}",
+        "other": "neither limit alone keeps them out",
+    }
+    counts = sorted(((n, name) for name, n in found.binding.items() if n), reverse=True)
+    return "; ".join(
+        f"at {n} of the {found.infeasible} infeasible poses {remedies[name]}" for n, name in counts
+    )
 
 
 def _feasibility_findings(robot: Robot) -> list[Finding]:
-    if robot.workspace_box is None:
-        return []
-    fraction, lowest, below = feasible_fraction(robot)
-    if fraction >= MOSTLY_INFEASIBLE:
+    found = feasibility(robot)
+    if found.fraction >= MOSTLY_INFEASIBLE:
         return []
     low, high = (float(v) for v in robot.tension_limits)
+    lowest, below = found.lowest, found.below
     if lowest is None:
-        where = "no pose of the box is feasible"
+        where = "no pose of it is feasible"
     elif below is None:
         where = f"the lowest feasible poses are at z = {lowest:.3g} m"
     else:
@@ -198,15 +339,40 @@ def _feasibility_findings(robot: Robot) -> list[Finding]:
             f"nothing below z = {lowest:.3g} m is feasible (no grid pose at z = {below:.3g} m "
             "or lower)"
         )
+    if found.source == "workspace_box":
+        region = f"a {FEASIBILITY_GRID}^3 grid of the workspace box"
+    else:
+        a, b = found.region
+        region = (
+            f"a {FEASIBILITY_GRID}^3 grid under the anchors (no `workspace_box` is set: x "
+            f"{a[0]:g}..{b[0]:g}, y {a[1]:g}..{b[1]:g}, z {a[2]:g}..{b[2]:g} m)"
+        )
     return [
         Finding(
             "warning",
             ("tension_limits",),
             "mostly_infeasible",
-            f"with tension limits [{low:g}, {high:g}] N only {100 * fraction:.0f} % of a "
-            f"{FEASIBILITY_GRID}^3 grid of the workspace box is feasible (decoupled catenary "
-            f"statics) and {where}; a lower tau_min, a smaller box or a heavier end effector "
-            "widens the workspace",
+            f"with tension limits [{low:g}, {high:g}] N only {100 * found.fraction:.0f} % of "
+            f"{region} is feasible (decoupled catenary statics) and {where}; "
+            f"{_binding_text(robot, found)}",
+        )
+    ]
+
+
+def _floor_findings(robot: Robot) -> list[Finding]:
+    if robot.floor is None or robot.workspace_box is None:
+        return []
+    bottom = float(robot.workspace_box[0][2])
+    if bottom >= robot.floor:
+        return []
+    return [
+        Finding(
+            "warning",
+            ("workspace_box", "min"),
+            "box_below_floor",
+            f"the workspace box reaches z = {bottom:g} m, below the floor (z = "
+            f"{robot.floor:g} m): its poses under the floor are infeasible (`below_floor`); "
+            "raise the box's bottom, or lower the `floor`",
         )
     ]
 
@@ -230,6 +396,7 @@ def check_robot(robot: Robot) -> list[Finding]:
                 f"the anchors span {span:.4g} m; coordinates are in metres: are they in mm?",
             )
         )
+    warnings += _floor_findings(robot)
     if not errors:
         warnings += _feasibility_findings(robot)
     return errors + warnings

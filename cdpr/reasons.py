@@ -4,9 +4,10 @@ elastic stretch and the sag of a solved cable, apart; hints about units for a wh
 Nothing here changes a solver: it reads an :class:`cdpr.statics.IKResult` or
 :class:`cdpr.forward.FKResult` and the robot.
 
-The floor (docs/physics.md, "Reasons and the floor") is at z = min(0, lowest anchor, bottom of
-the workspace box): where the ground is when the frame stands on z = 0, or the lowest part of a
-frame set up below it. A cable whose lowest point dips below the floor cannot hang as the
+The floor (docs/physics.md, "Reasons and the floor") is the robot's ``floor`` where it has one;
+else it is at z = min(0, lowest anchor, bottom of the workspace box): where the ground is when
+the frame stands on z = 0, or the lowest part of a frame set up below it. A pose below it is
+``below_floor``; a cable whose lowest point dips below the floor cannot hang as the
 catenary says (it would lie on the ground): inverse kinematics calls such a pose
 ``infeasible`` with the reason ``cable_below_floor``.
 """
@@ -29,6 +30,7 @@ __all__ = [
     "IK_REASONS",
     "fk_reasons",
     "floor_height",
+    "floor_hint",
     "ik_reasons",
     "lowest_points",
     "split_sag",
@@ -52,7 +54,10 @@ MOSTLY = 0.5
 
 
 def floor_height(robot: Robot) -> float:
-    """z of the floor, m: min(0, the lowest anchor, the bottom of the workspace box)."""
+    """z of the floor, m: the robot's ``floor``; without one, min(0, the lowest anchor, the
+    bottom of the workspace box)."""
+    if robot.floor is not None:
+        return robot.floor
     lowest = min(0.0, float(robot.anchors[:, 2].min()))
     if robot.workspace_box is not None:
         lowest = min(lowest, float(robot.workspace_box[0][2]))
@@ -101,26 +106,32 @@ def lowest_points(robot: Robot, result: IKResult) -> FloatArray:
 def ik_reasons(
     robot: Robot, result: IKResult, *, floor: float | None = None
 ) -> tuple[IKResult, np.ndarray]:
-    """The result with the poses whose cables dip below the floor made ``infeasible`` (their
-    rows NaN), and the reason of every pose: None where ``ok``, else one of
-    :data:`IK_REASONS` (the first that applies, in that order)."""
-    floor = floor_height(robot) if floor is None else floor
+    """The result with the poses below the floor, or whose cables dip below it, made
+    ``infeasible`` (their rows NaN), and the reason of every pose: None where ``ok``, else one
+    of :data:`IK_REASONS` (the first that applies, in that order). Poses below the floor are
+    made ``infeasible`` only where it is declared (the robot's ``floor``, or ``floor``)."""
     n = result.poses.shape[0]
     reason = np.full(n, None, dtype=object)
     lowest = lowest_points(robot, result)
+    declared = robot.floor is not None or floor is not None
+    floor = floor_height(robot) if floor is None else floor
     with np.errstate(invalid="ignore"):
         dips = result.ok & np.any(lowest < floor - _tolerance(robot), axis=1)
-    if np.any(dips):
+        # Below a floor the robot declares, a pose cannot be; the derived floor (no `floor`
+        # field) only names the reason of poses that are not ok anyway.
+        sunk = declared & result.ok & (result.poses[:, 2] < floor - _tolerance(robot))
+    cleared_rows = dips | sunk
+    if np.any(cleared_rows):
         status = result.status.copy()
-        status[dips] = "infeasible"
+        status[cleared_rows] = "infeasible"
         cleared = {
-            name: np.where(dips[:, None], np.nan, getattr(result, name))
+            name: np.where(cleared_rows[:, None], np.nan, getattr(result, name))
             for name in IK_CABLE_COLUMNS
         }
         result = replace(
             result,
             status=status,
-            residual_force=np.where(dips, np.nan, result.residual_force),
+            residual_force=np.where(cleared_rows, np.nan, result.residual_force),
             **cleared,
         )
     if np.all(result.ok):
@@ -192,9 +203,23 @@ def unit_hints(
                 "light end effector the lower limit keeps low poses out of reach"
             )
         hints.append(text)
-    if n and below >= MOSTLY * n:
-        hints.append(f"{below} of {n} {noun} are below the floor (z = {floor_height(robot):g} m)")
+    if below:
+        hints.append(floor_hint(robot, below, n, noun))
     return hints
+
+
+def floor_hint(robot: Robot, below: int, n: int, noun: str) -> str:
+    """``below`` of the ``n`` poses are under the floor: where it is and where it comes from."""
+    floor = floor_height(robot)
+    source = (
+        "the robot's `floor`"
+        if robot.floor is not None
+        else "no `floor` is set: min(0, the lowest anchor, the box's bottom)"
+    )
+    return (
+        f"{below} of {n} {noun} are below the floor (z = {floor:g} m, {source}): the "
+        "effector cannot be in the ground; are the z coordinates measured from another origin?"
+    )
 
 
 def fk_reasons(

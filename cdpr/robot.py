@@ -123,6 +123,10 @@ class Robot:
         Per-cable properties; ``None`` entries use ``cable``.
     workspace_box : ((3,), (3,)) arrays, m, optional
         Axis-aligned box used for sampling the workspace.
+    floor : float or None, m
+        World z of the ground, below every anchor: poses and cables below it cannot be.
+        ``None``: min(0, the lowest anchor, the bottom of the workspace box)
+        (:func:`cdpr.reasons.floor_height`).
     name : str
     """
 
@@ -134,6 +138,7 @@ class Robot:
     gravity: float = STANDARD_GRAVITY
     cable_overrides: tuple[Cable | None, ...] | None = None
     workspace_box: tuple[FloatArray, FloatArray] | None = None
+    floor: float | None = None
     name: str = "robot"
 
     def __post_init__(self) -> None:
@@ -189,6 +194,14 @@ class Robot:
             if np.any(low >= high):
                 raise ValueError("`workspace_box.min` must be < `workspace_box.max` on every axis")
             object.__setattr__(self, "workspace_box", (low, high))
+        if self.floor is not None:
+            floor = finite_number("floor", self.floor)
+            if floor >= anchors[:, 2].min():
+                raise ValueError(
+                    f"`floor` must be below every anchor (the lowest is at z = "
+                    f"{anchors[:, 2].min():g} m), got {floor!r}"
+                )
+            object.__setattr__(self, "floor", floor)
         if not isinstance(self.name, str) or not self.name:
             raise ValueError("`name` must be a non-empty string")
 
@@ -237,7 +250,7 @@ class Robot:
     # -- interchange --------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe description; ``Robot.from_dict(r.to_dict())`` rebuilds an equal robot."""
-        return {
+        out: dict[str, Any] = {
             "name": self.name,
             "anchors": self.anchors.tolist(),
             "cable": self.cable.to_dict(),
@@ -252,6 +265,9 @@ class Robot:
             if self.workspace_box is None
             else {"min": self.workspace_box[0].tolist(), "max": self.workspace_box[1].tolist()},
         }
+        if self.floor is not None:  # only when set: older descriptions stay as they were
+            out["floor"] = self.floor
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Robot:
@@ -269,6 +285,7 @@ class Robot:
             external_force=data.get("external_force", (0.0, 0.0, 0.0)),
             gravity=data.get("gravity", STANDARD_GRAVITY),
             workspace_box=None if box is None else (box["min"], box["max"]),
+            floor=data.get("floor"),
         )
 
     def __eq__(self, other: object) -> bool:

@@ -123,3 +123,33 @@ def test_coupled_statics_never_raise_singular_matrix() -> None:
     result = inverse_kinematics(slack, [[0, -7, 0.5], [0, 0, 5]], statics="coupled")
     assert set(result.status.tolist()) <= {"ok", "infeasible", "not_converged"}
     assert np.all(result.residual_force[result.ok] < 1e-6)
+
+
+def test_a_declared_floor_makes_poses_below_it_infeasible_with_a_hint() -> None:
+    paper = presets.paper()
+    poses = [[0, 0, 0.3], [0, 0, 1]]
+    # Without a `floor` both solve: the derived floor is z = 0.
+    result, reason = ik_reasons(paper, inverse_kinematics(paper, poses))
+    assert result.status.tolist() == ["ok", "ok"] and reason.tolist() == [None, None]
+    floored = paper.with_changes(floor=0.5)
+    result, reason = ik_reasons(floored, inverse_kinematics(floored, poses))
+    assert result.status.tolist() == ["infeasible", "ok"]
+    assert reason.tolist() == ["below_floor", None]
+    assert np.all(np.isnan(result.cable_length[0])) and np.all(np.isfinite(result.cable_length[1]))
+    (hint,) = unit_hints(floored, result.poses, reason)
+    assert hint.startswith("1 of 2 poses are below the floor (z = 0.5 m, the robot's `floor`)")
+
+
+def test_the_declared_floor_decides_where_a_cable_lies_on_the_ground() -> None:
+    slack = RIG.with_changes(tension_limits=[10.0, 5000.0], workspace_box=None)
+    solved = inverse_kinematics(slack, [[-9, 6, 2]])
+    deepest = float(np.min(lowest_points(slack, solved)))
+    assert deepest < -5
+    # The derived floor (z = 0): the cable lies on the ground.
+    assert ik_reasons(slack, solved)[1].tolist() == ["cable_below_floor"]
+    # A floor below the cable's lowest point (a rig over a pit): it hangs free.
+    pit = slack.with_changes(floor=deepest - 1)
+    result, reason = ik_reasons(pit, solved)
+    assert result.status.tolist() == ["ok"] and reason.tolist() == [None]
+    shallow = slack.with_changes(floor=deepest + 1)
+    assert ik_reasons(shallow, solved)[1].tolist() == ["cable_below_floor"]
