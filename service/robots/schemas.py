@@ -15,6 +15,7 @@ from service.kit.schemas import (
     MAX_FORCE,
     OFFSET_DESCRIPTION,
     TOTAL_DESCRIPTION,
+    MAX_COORDINATE,
     ForceVector,
     Point,
     Statics,
@@ -38,6 +39,11 @@ RobotRef = Annotated[
 _ID_SHAPED = re.compile(r"^[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}$", re.I)
 RESERVED_NAMES = frozenset({"presets"})
 MAX_ANCHORS = 64
+FLOOR_DESCRIPTION = (
+    "World z of the ground, m, below every anchor: a pose below it is `infeasible` "
+    "(`below_floor`), and so is one whose cable would dip below it (`cable_below_floor`); "
+    "null: min(0, the lowest anchor, the bottom of `workspace_box`)"
+)
 
 
 def _not_id_shaped(name: str) -> str:
@@ -128,6 +134,13 @@ class RobotCreate(StrictModel):
         default=None,
         description="The box that datasets sample and the workspace grid "
         "covers, m; null: none (give one in the dataset request)",
+    )
+    floor: float | None = Field(
+        default=None,
+        ge=-MAX_COORDINATE,
+        le=MAX_COORDINATE,
+        allow_inf_nan=False,
+        description=FLOOR_DESCRIPTION,
     )
     statics: Statics | None = Field(
         default=None,
@@ -239,6 +252,7 @@ class RobotPublic(BaseModel):
     workspace_box: WorkspaceBoxOut | None = Field(
         description="The box that datasets sample and the workspace grid covers, m; null: none"
     )
+    floor: float | None = Field(default=None, description=FLOOR_DESCRIPTION)
     archived_at: datetime | None = Field(
         default=None,
         description="When the robot was archived (`DELETE`), UTC; null: active. An archived "

@@ -132,6 +132,7 @@ def create_revision(
 def to_public(row: RobotRevision, warnings: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     config = dict(row.config)
     config.pop("name", None)
+    config.setdefault("floor", None)  # the core describes a floor only when one is set
     out = {
         "id": row.id,
         "revision": row.revision,

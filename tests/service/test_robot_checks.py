@@ -53,11 +53,28 @@ def test_a_high_tension_floor_is_a_warning_with_the_feasible_fraction(
     (warning,) = response.json()["warnings"]
     assert warning["field"] == "tension_limits" and warning["code"] == "mostly_infeasible"
     assert "% of" in warning["message"] and "nothing below z = " in warning["message"]
-    # A lower floor: no warning.
+    assert "tau_min binds" in warning["message"]
+    # A lower tension floor: no warning (at 10 N the cables would sag onto the ground).
     lower = client.post(
-        "/api/v1/robots", json=_rig(tension_limits=[10, 5000]), headers=team.headers("write")
+        "/api/v1/robots", json=_rig(tension_limits=[30, 5000]), headers=team.headers("write")
     )
     assert lower.status_code == 201 and "warnings" not in lower.json()
+
+
+def test_without_a_box_a_mostly_infeasible_robot_is_still_warned(
+    client: TestClient, team: Team
+) -> None:
+    for name, limits, says in (
+        ("boxless-rig", [100, 5000], "nothing below z = 6.43 m"),
+        ("boxless-slack-rig", [10, 5000], "a cable would dip below the floor (z = 0 m)"),
+    ):
+        body = _rig(name=name, tension_limits=limits, workspace_box=None)
+        response = client.post("/api/v1/robots", json=body, headers=team.headers("write"))
+        assert response.status_code == 201, response.text
+        (warning,) = response.json()["warnings"]
+        assert warning["code"] == "mostly_infeasible" and warning["field"] == "tension_limits"
+        assert "no `workspace_box` is set: x -10..10, y -7.5..7.5, z 0..10 m" in warning["message"]
+        assert says in warning["message"]
 
 
 def test_anchors_in_mm_are_a_warning_or_an_error_that_says_so(
@@ -81,7 +98,12 @@ def test_anchors_in_mm_are_a_warning_or_an_error_that_says_so(
     )
     response = client.post("/api/v1/robots", json=light, headers=team.headers("write"))
     assert response.status_code == 201, response.text
-    assert [w["code"] for w in response.json()["warnings"]] == ["anchors_in_mm"]
+    # With no box, the region under the anchors is sampled too: tau_min = 100 N is too high
+    # for the 15 kg camera there, whatever the unit.
+    assert [w["code"] for w in response.json()["warnings"]] == [
+        "anchors_in_mm",
+        "mostly_infeasible",
+    ]
 
 
 def test_presets_register_without_warnings(client: TestClient, team: Team) -> None:
