@@ -12,10 +12,10 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 from service.kit.schemas import (
     ITEMS_DESCRIPTION,
     LIMIT_DESCRIPTION,
+    MAX_COORDINATE,
     MAX_FORCE,
     OFFSET_DESCRIPTION,
     TOTAL_DESCRIPTION,
-    MAX_COORDINATE,
     ForceVector,
     Point,
     Statics,

@@ -7,6 +7,7 @@ import csv
 import logging
 import tempfile
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path as FilePath
 from typing import IO, Annotated, Any
 
@@ -14,6 +15,8 @@ import numpy as np
 from pydantic import ConfigDict, Field
 from sqlalchemy.orm import Session
 
+from cdpr.reasons import ik_reasons, unit_hints
+from cdpr.robot import Robot
 from cdpr.trajectory import Path, TrajectoryEvaluation
 from service.db.engine import Database
 from service.db.tables import Job
@@ -252,16 +255,44 @@ def csv_header(n_cables: int, position_models: Sequence[str] = ()) -> list[str]:
     """Per-cable fields as ``<field>_<cable>`` (1-based); with positioning error, one
     ``position_error_<model>`` column (m) per model."""
     return (
-        ["path", "name", "node", "x", "y", "z", "time", "segment", "in_workspace", "status"]
+        [
+            "path",
+            "name",
+            "node",
+            "x",
+            "y",
+            "z",
+            "time",
+            "segment",
+            "in_workspace",
+            "status",
+            "reason",
+        ]
         + [f"{field}_{c + 1}" for field in CSV_FIELDS for c in range(n_cables)]
         + [f"position_error_{model}" for model in position_models]
     )
 
 
+def with_reasons(
+    robot: Robot, result: TrajectoryEvaluation
+) -> tuple[TrajectoryEvaluation, np.ndarray, list[str]]:
+    """The evaluation with ``cdpr.reasons`` applied (a node below the floor, or whose cable
+    dips below it, made ``infeasible``), each node's ``reason`` (None where ``ok``) and the
+    path's ``hints``: what a single evaluation answers."""
+    ik, reason = ik_reasons(robot, result.ik)
+    return replace(result, ik=ik), reason, unit_hints(robot, ik.poses, reason, noun="nodes")
+
+
 def write_csv_rows(
-    writer: Any, index: int, name: str, result: TrajectoryEvaluation, n_cables: int
+    writer: Any,
+    index: int,
+    name: str,
+    result: TrajectoryEvaluation,
+    n_cables: int,
+    reason: np.ndarray,
 ) -> None:
-    """One row per node of one path (the header is :func:`csv_header`)."""
+    """One row per node of one path (the header is :func:`csv_header`); ``reason`` per node
+    (:func:`with_reasons`; empty where ``ok``)."""
     ik, path = result.ik, result.path
     status = np.asarray(ik.status)
     columns = [
@@ -286,6 +317,7 @@ def write_csv_rows(
             int(path.segment[node]),
             bool(result.in_workspace[node]),
             str(status[node]),
+            reason[node],
         ]
         for values in columns:
             row += _cells(values, node) if values is not None else blank
@@ -301,11 +333,15 @@ def json_path(
     index: int,
     name: str,
     result: TrajectoryEvaluation,
+    reason: np.ndarray,
+    hints: list[str],
 ) -> bytes:
-    """One path's entry of ``results.json``."""
+    """One path's entry of ``results.json``: the evaluate answer's columns, with ``reason``
+    and ``hints`` (``result`` and both from :func:`with_reasons`)."""
     from service.trajectories.service import columns
 
-    return dumps({"name": name, **columns(result, robot_id, single(request, index))})
+    out = columns(result, robot_id, single(request, index))
+    return dumps({"name": name, **out, "reason": reason.tolist(), "hints": hints})
 
 
 class _Utf8Sink:
@@ -355,10 +391,11 @@ class ArtifactWriter:
         self,
         robot_id: str,
         request: TrajectoryBatchRequest,
-        n_cables: int,
+        robot: Robot,
         directory: str | None = None,
     ) -> None:
-        self.request, self.robot_id, self.n_cables = request, robot_id, n_cables
+        self.request, self.robot_id, self.robot = request, robot_id, robot
+        self.n_cables = n_cables = robot.n_cables
         self.files: dict[str, IO[bytes]] = {}
         try:
             for name in ARTIFACTS:
@@ -387,11 +424,12 @@ class ArtifactWriter:
         self._paths = paths
 
     def add(self, index: int, name: str, result: TrajectoryEvaluation) -> None:
-        write_csv_rows(self._csv, index, name, result, self.n_cables)
+        result, reason, hints = with_reasons(self.robot, result)
+        write_csv_rows(self._csv, index, name, result, self.n_cables, reason)
         out = self.files["results.json"]
         if self._paths:
             out.write(b",")
-        out.write(json_path(self.robot_id, self.request, index, name, result))
+        out.write(json_path(self.robot_id, self.request, index, name, result, reason, hints))
         self._paths += 1
 
     def end(self) -> None:

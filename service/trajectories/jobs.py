@@ -47,7 +47,7 @@ def evaluate_batch(ctx: JobContext) -> Commit:
         ctx,
         0.0,
         lambda: batch.ArtifactWriter(
-            robot_id, request, robot.n_cables, directory=_as_text(batch.temp_dir(ctx.settings))
+            robot_id, request, robot, directory=_as_text(batch.temp_dir(ctx.settings))
         ),
     )
     try:

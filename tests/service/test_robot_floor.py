@@ -65,7 +65,9 @@ def test_a_box_below_the_floor_is_a_warning(client: TestClient, team: Team) -> N
 
 
 def test_ik_below_the_floor_says_so(client: TestClient, team: Team) -> None:
-    robot = client.post("/api/v1/robots", json=_body(name="ik-floor"), headers=team.headers("write"))
+    robot = client.post(
+        "/api/v1/robots", json=_body(name="ik-floor"), headers=team.headers("write")
+    )
     assert robot.status_code == 201, robot.text
     answer = client.post(
         "/api/v1/robots/ik-floor/ik",

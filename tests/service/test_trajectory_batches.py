@@ -87,11 +87,17 @@ def test_a_batch_job_stores_every_node_as_csv_and_json(
         )
         assert_allclose(sag, expected, rtol=1e-12, equal_nan=True)
         assert [row["in_workspace"] == "True" for row in mine] == single["in_workspace"]
+        # The reason of every node, as a single evaluation answers it (empty where ok).
+        assert [row["reason"] or None for row in mine] == single["reason"]
+        assert [row["status"] for row in mine] == single["status"]
     as_json = client.get(result["artifacts"]["results.json"], headers=team.headers("read"))
     paths = as_json.json()["paths"]
     assert [path["name"] for path in paths] == ["closed curve", "path-1", "with an outsider"]
     assert paths[1]["cable_speed"] is not None and paths[0]["cable_speed"] is None
     assert paths[0]["sag_length"] == singles[0]["sag_length"]
+    for path, single in zip(paths, singles, strict=True):
+        assert path["reason"] == single["reason"] and path["hints"] == single["hints"]
+    assert singles[2]["reason"][1] == "outside_box" and rows[-2]["reason"] == "outside_box"
 
 
 def test_a_bad_path_is_refused_at_submission_naming_its_index(
@@ -144,3 +150,45 @@ def test_artifacts_of_another_team_are_not_found(
     assert_problem(
         client.get(f"/api/v1/jobs/{job_id}/artifacts/nope.csv", headers=team.headers("read")), 404
     )
+
+
+def test_a_batch_says_why_a_node_is_not_ok_below_the_floor(
+    client: TestClient, team: Team, job_queue: JobQueue
+) -> None:
+    # A declared floor at 1 m: a node under it, and a slack cable (tau_min = 10 N) that
+    # would lie on the ground at (-9, 6, 2).
+    rig = {
+        "name": "batch-floor-rig",
+        "anchors": [[10, 7.5, 10], [-10, 7.5, 10], [-10, -7.5, 10], [10, -7.5, 10]],
+        "cable": {"linear_density": 0.3, "axial_stiffness": 8e6},
+        "tension_limits": [10, 5000],
+        "end_effector_mass": 15,
+        "floor": 1.0,
+    }
+    created = client.post("/api/v1/robots", json=rig, headers=team.headers("write"))
+    assert created.status_code == 201, created.text
+    nodes = [[0, 0, 5], [-9, 6, 2], [0, 0, 0.5], [30, 0, 5]]
+    submitted = client.post(
+        "/api/v1/robots/batch-floor-rig/trajectories/batches",
+        json={"paths": [{"name": "floor", "path": {"type": "nodes", "nodes": nodes}}]},
+        headers=team.headers("write"),
+    )
+    assert submitted.status_code == 202, submitted.text
+    job_id = submitted.json()["job_id"]
+    assert job_queue.run() == {job_id: "succeeded"}
+    result = client.get(f"/api/v1/jobs/{job_id}", headers=team.headers("read")).json()["result"]
+    text = client.get(result["artifacts"]["results.csv"], headers=team.headers("read")).text
+    rows = list(csv.DictReader(io.StringIO(text)))
+    assert [row["reason"] for row in rows] == [
+        "",
+        "cable_below_floor",
+        "below_floor",
+        "outside_frame",
+    ]
+    assert [row["status"] for row in rows] == ["ok", "infeasible", "infeasible", "infeasible"]
+    assert rows[1]["cable_length_1"] == "" and rows[0]["cable_length_1"] != ""
+    (path,) = client.get(result["artifacts"]["results.json"], headers=team.headers("read")).json()[
+        "paths"
+    ]
+    assert path["reason"] == [None, "cable_below_floor", "below_floor", "outside_frame"]
+    assert any("below the floor (z = 1 m, the robot's `floor`)" in hint for hint in path["hints"])
