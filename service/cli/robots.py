@@ -71,6 +71,8 @@ def _describe(robot: dict[str, Any]) -> list[str]:
         f"  effector mass:   {robot['end_effector_mass']:g} kg",
         "  workspace box:   "
         + ("not set" if not box else f"{_point(box['min'])} – {_point(box['max'])} m"),
+        "  floor:           "
+        + ("not set" if robot.get("floor") is None else f"z = {robot['floor']:g} m"),
         "  anchors (m):",
     ]
     lines += [
@@ -100,6 +102,13 @@ def create(
     name: Annotated[
         str | None, typer.Option(help="Store under this name (instead of the file's or preset's)")
     ] = None,
+    floor: Annotated[
+        float | None,
+        typer.Option(
+            help="With --file: the world z of the ground, m, below every anchor (instead of "
+            "the file's `floor`; unset: min(0, lowest anchor, box bottom))"
+        ),
+    ] = None,
     quiet: QuietOption = False,
     url: ServiceOption = None,
     token: TokenOption = None,
@@ -108,11 +117,17 @@ def create(
     the service's warnings about it on standard error."""
     if (file is None) == (preset is None):
         raise typer.BadParameter("give --file robot.json or --preset NAME", param_hint="--file")
+    if floor is not None and file is None:
+        raise typer.BadParameter(
+            "--floor goes with --file (a preset has none)", param_hint="--floor"
+        )
     with service_client(url, token) as service:
         if file is not None:
             body = read_robot_file(file)
             if name is not None:
                 body["name"] = name
+            if floor is not None:
+                body["floor"] = floor
             robot = service.call("POST", "/robots", json=body)
         else:
             params = {"name": name} if name is not None else {}

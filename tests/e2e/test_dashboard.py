@@ -479,6 +479,7 @@ def fill_robot_form(form: Locator, **values: str) -> None:
         "mass": "End-effector mass (kg)",
         "box_min": "Workspace box, lower corner",
         "box_max": "Workspace box, upper corner",
+        "floor": "Floor z (m",
     }
     for key, value in values.items():
         form.get_by_label(labels[key]).fill(value)
@@ -550,12 +551,15 @@ def test_your_own_robot_in_the_dashboard(
     detail.get_by_role("button", name="Edit (new revision)").click()
     assert_text(form.locator("h2"), "Edit camera-rig: revision 2")
     expect(form.get_by_label("Name")).to_have_attribute("readonly", "")
-    fill_robot_form(form, mass="20")
+    assert_text(detail, "not set (z = 0 m: min(0, lowest anchor, box bottom))")
+    fill_robot_form(form, mass="20", floor="0.5")
     form.get_by_role("button", name="Save revision 2").click()
     assert_text(page.locator("#status"), "Robot camera-rig revision 2 created")
     assert_text(detail.locator("h2").first, "camera-rig revision 2")
     assert_text(detail, "20 kg")
-    assert stack.call("GET", "/api/v1/robots/camera-rig").json()["end_effector_mass"] == 20
+    assert_text(detail, "z = 0.5 m")
+    stored = stack.call("GET", "/api/v1/robots/camera-rig").json()
+    assert stored["end_effector_mass"] == 20 and stored["floor"] == 0.5
 
     # The statics selector of the workspace slice; the "Show" select's label is not cut.
     detail.get_by_label("Statics", exact=True).select_option("coupled")

@@ -82,6 +82,7 @@ def test_robots_create_list_show_and_revise(
     assert shown.exit_code == 0, shown.output
     assert "rho = 0.3 kg/m, EA = 8e+06 N" in shown.stdout
     assert "(-6, -4.5, 7.5) – (6, 4.5, 9.5) m" in shown.stdout
+    assert "floor:           not set" in shown.stdout
     assert json.loads(cli("robots", "show", "camera-rig", "--json").stdout)["revision"] == 1
     # The same name again: its next revision; --quiet prints the id only.
     again = cli("robots", "create", "-f", str(rig_file), "-q")
@@ -91,6 +92,20 @@ def test_robots_create_list_show_and_revise(
     preset = cli("robots", "create", "--preset", "paper", "--name", "my-paper")
     assert preset.exit_code == 0 and preset.stdout.strip() == "my-paper@1", preset.output
     assert "my-paper" in cli("robots", "list").stdout
+
+
+def test_robots_create_takes_a_floor(cli: Callable[..., Any], rig_file: Path) -> None:
+    made = cli("robots", "create", "--file", str(rig_file), "--floor", "-0.5")
+    assert made.exit_code == 0, made.output
+    shown = cli("robots", "show", "camera-rig")
+    assert "floor:           z = -0.5 m" in shown.stdout
+    assert json.loads(cli("robots", "show", "camera-rig", "--json").stdout)["floor"] == -0.5
+    high = cli("robots", "create", "--file", str(rig_file), "--floor", "12")
+    assert (
+        high.exit_code == 1 and "  floor: " in high.stderr and "below every anchor" in high.stderr
+    )
+    preset = cli("robots", "create", "--preset", "paper", "--floor", "0")
+    assert preset.exit_code == 2 and "--floor goes with --file" in preset.output
 
 
 def test_robots_create_errors_name_the_field(

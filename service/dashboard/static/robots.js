@@ -29,7 +29,7 @@ const FIELD_INPUTS = [
   ["cable.diameter", "diameter"], ["cable", "linear_density"],
   ["tension_limits[1]", "tau_max"], ["tension_limits", "tau_min"],
   ["end_effector_mass", "end_effector_mass"],
-  ["workspace_box.max", "box_max"], ["workspace_box", "box_min"],
+  ["workspace_box.max", "box_max"], ["workspace_box", "box_min"], ["floor", "floor"],
 ];
 
 export class RobotsView {
@@ -194,6 +194,7 @@ class RobotEditor {
     e.end_effector_mass.value = robot.end_effector_mass;
     e.box_min.value = robot.workspace_box ? robot.workspace_box.min.join(", ") : "";
     e.box_max.value = robot.workspace_box ? robot.workspace_box.max.join(", ") : "";
+    e.floor.value = robot.floor ?? "";
     slot(this.form, "robot-form-title").textContent =
       `Edit ${robot.name}: revision ${robot.revision + 1}`;
     slot(this.form, "robot-form-submit").textContent = `Save revision ${robot.revision + 1}`;
@@ -260,6 +261,7 @@ class RobotEditor {
       if (!max) errors.push(["box_max", "three numbers x, y, z"]);
       body.workspace_box = { min: min || low, max: max || high };
     } else body.workspace_box = null;
+    body.floor = number("floor", v.floor, false); // null: the service derives it
     // What the form does not show is kept from the revision being edited.
     const base = this.editing;
     if (base) {
@@ -404,6 +406,14 @@ function cableText(cable) {
     (cable.diameter ? `, ⌀ ${num(cable.diameter)} m` : "");
 }
 
+/** The robot's floor, or the one the service derives: min(0, lowest anchor, box bottom). */
+function floorText(robot) {
+  if (robot.floor !== null && robot.floor !== undefined) return `z = ${num(robot.floor)} m`;
+  const box = robot.workspace_box;
+  const lowest = Math.min(0, ...robot.anchors.map((p) => p[2]), box ? box.min[2] : Infinity);
+  return `not set (z = ${num(lowest)} m: min(0, lowest anchor, box bottom))`;
+}
+
 function configuration(robot) {
   const cable = robot.cable;
   const anchors = table(["Cable", "x (m)", "y (m)", "z (m)"],
@@ -420,6 +430,7 @@ function configuration(robot) {
       ["External force", `${vector(robot.external_force)} N`],
       ["Gravity", `${num(robot.gravity)} m/s²`],
       ["Workspace box", box ? `${vector(box.min)} – ${vector(box.max)} m` : "not set"],
+      ["Floor", floorText(robot)],
       ...(robot.cable_overrides || []).map((override, i) => (override === null ? null
         : [`Cable ${i + 1}`, cableText(override)])).filter(Boolean),
       ["Created", when(robot.created_at)],
