@@ -240,6 +240,7 @@ def _cells(values: np.ndarray | None, row: int) -> list[Any]:
     return [None if not np.isfinite(v) else float(v) for v in values[row]]
 
 
+NODE_FIELDS = ("path", "name", "node", "x", "y", "z", "time", "segment", "in_workspace")
 CSV_FIELDS = (
     "chord_length",
     "cable_length",
@@ -255,19 +256,7 @@ def csv_header(n_cables: int, position_models: Sequence[str] = ()) -> list[str]:
     """Per-cable fields as ``<field>_<cable>`` (1-based); with positioning error, one
     ``position_error_<model>`` column (m) per model."""
     return (
-        [
-            "path",
-            "name",
-            "node",
-            "x",
-            "y",
-            "z",
-            "time",
-            "segment",
-            "in_workspace",
-            "status",
-            "reason",
-        ]
+        [*NODE_FIELDS, "status", "reason"]
         + [f"{field}_{c + 1}" for field in CSV_FIELDS for c in range(n_cables)]
         + [f"position_error_{model}" for model in position_models]
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 from starlette.testclient import TestClient
 
 from cdpr import presets
+from cdpr.reasons import ik_reasons, unit_hints
 from cdpr.trajectory import TrajectoryEvaluation
 from service.db.engine import Database
 from service.db.tables import Job, utc_now
@@ -24,14 +26,17 @@ from tests.service.test_trajectory_batches import PATHS
 
 
 # The in-memory build as it was before streaming (service/trajectories/batch.py at f6ac7b4),
-# kept verbatim as the reference the streamed bytes must equal.
+# kept as the reference the streamed bytes must equal; since then with the `reason` of every
+# node (after `status` in the CSV; `reason` and `hints` last in each path's JSON).
 def _cells(values: np.ndarray | None, row: int) -> list[Any]:
     if values is None:
         return []
     return [None if not np.isfinite(v) else float(v) for v in values[row]]
 
 
-def old_to_csv(named: list[tuple[str, TrajectoryEvaluation]], n_cables: int) -> bytes:
+def old_to_csv(
+    named: list[tuple[str, TrajectoryEvaluation]], n_cables: int, reasons: list[np.ndarray]
+) -> bytes:
     fields = [
         "chord_length",
         "cable_length",
@@ -52,6 +57,7 @@ def old_to_csv(named: list[tuple[str, TrajectoryEvaluation]], n_cables: int) -> 
         "segment",
         "in_workspace",
         "status",
+        "reason",
     ] + [f"{field}_{c + 1}" for field in fields for c in range(n_cables)]
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
@@ -80,6 +86,7 @@ def old_to_csv(named: list[tuple[str, TrajectoryEvaluation]], n_cables: int) -> 
                 int(path.segment[node]),
                 bool(result.in_workspace[node]),
                 str(status[node]),
+                reasons[index][node],
             ]
             for values in columns:
                 row += _cells(values, node) if values is not None else blank
@@ -91,6 +98,8 @@ def old_to_json(
     robot_id: str,
     request: batch.TrajectoryBatchRequest,
     named: list[tuple[str, TrajectoryEvaluation]],
+    reasons: list[np.ndarray],
+    hints: list[list[str]],
 ) -> bytes:
     from service.trajectories.service import columns
 
@@ -98,7 +107,12 @@ def old_to_json(
         {
             "robot_id": robot_id,
             "paths": [
-                {"name": name, **columns(result, robot_id, batch.single(request, index))}
+                {
+                    "name": name,
+                    **columns(result, robot_id, batch.single(request, index)),
+                    "reason": reasons[index].tolist(),
+                    "hints": hints[index],
+                }
                 for index, (name, result) in enumerate(named)
             ],
         }
@@ -109,13 +123,16 @@ def _reference(robot_id: str, body: dict[str, Any]) -> dict[str, bytes]:
     request = batch.TrajectoryBatchRequest.model_validate(body)
     robot = presets.paper()
     paths = batch.build_paths(request, robot.n_cables)
-    named = [
-        (name, evaluate_path(robot, batch.single(request, index), path))
-        for index, (name, path) in enumerate(zip(batch.names(request), paths, strict=True))
-    ]
+    named, reasons, hints = [], [], []
+    for index, (name, path) in enumerate(zip(batch.names(request), paths, strict=True)):
+        result = evaluate_path(robot, batch.single(request, index), path)
+        ik, reason = ik_reasons(robot, result.ik)
+        named.append((name, replace(result, ik=ik)))
+        reasons.append(reason)
+        hints.append(unit_hints(robot, ik.poses, reason, noun="nodes"))
     return {
-        "results.csv": old_to_csv(named, robot.n_cables),
-        "results.json": old_to_json(robot_id, request, named),
+        "results.csv": old_to_csv(named, robot.n_cables, reasons),
+        "results.json": old_to_json(robot_id, request, named, reasons, hints),
     }
 
 

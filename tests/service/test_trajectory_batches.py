@@ -11,6 +11,7 @@ from numpy.testing import assert_allclose
 from starlette.testclient import TestClient
 
 from tests.service.conftest import JobQueue, Team, assert_problem
+from tests.service.test_robot_checks import RIG
 
 PATHS: list[dict[str, Any]] = [
     {"name": "closed curve", "path": {"type": "ellipse", "nodes": 40}},
@@ -157,14 +158,9 @@ def test_a_batch_says_why_a_node_is_not_ok_below_the_floor(
 ) -> None:
     # A declared floor at 1 m: a node under it, and a slack cable (tau_min = 10 N) that
     # would lie on the ground at (-9, 6, 2).
-    rig = {
-        "name": "batch-floor-rig",
-        "anchors": [[10, 7.5, 10], [-10, 7.5, 10], [-10, -7.5, 10], [10, -7.5, 10]],
-        "cable": {"linear_density": 0.3, "axial_stiffness": 8e6},
-        "tension_limits": [10, 5000],
-        "end_effector_mass": 15,
-        "floor": 1.0,
-    }
+    rig = dict(
+        RIG, name="batch-floor-rig", tension_limits=[10, 5000], workspace_box=None, floor=1.0
+    )
     created = client.post("/api/v1/robots", json=rig, headers=team.headers("write"))
     assert created.status_code == 201, created.text
     nodes = [[0, 0, 5], [-9, 6, 2], [0, 0, 0.5], [30, 0, 5]]
