@@ -246,8 +246,8 @@ def feasibility(robot: Robot, points: int = FEASIBILITY_GRID) -> Feasibility:
     """On a ``points``^3 grid of :func:`sample_region` (the box's corners included; without a
     box, the centres of its cells), decoupled catenary statics with the floor: the feasible
     share, the lowest feasible layer, and which limit keeps the other poses out (the
-    tension-infeasible ones solved again with tau_min ``RELAXED_MIN`` times smaller, and with
-    tau_max ``RELAXED_MAX`` times larger)."""
+    tension-infeasible ones solved again with tau_min times ``RELAXED_MIN``, and with tau_max
+    times ``RELAXED_MAX``)."""
     low, high, source = sample_region(robot)
     axes = _grid_axes(low, high, points, corners=source == "workspace_box")
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
