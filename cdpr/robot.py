@@ -175,6 +175,10 @@ class Robot:
         Per-cable properties; ``None`` entries use ``cable``.
     workspace_box : ((3,), (3,)) arrays, m, optional
         Axis-aligned box used for sampling the workspace.
+    floor : float or None, m
+        World z of the ground, below every anchor: poses and cables below it cannot be.
+        ``None``: min(0, the lowest anchor, the bottom of the workspace box)
+        (:func:`cdpr.reasons.floor_height`).
     name : str
     platform : Platform, optional
         A rigid platform (poses of 6 numbers: position and orientation); None for the point
@@ -189,6 +193,7 @@ class Robot:
     gravity: float = STANDARD_GRAVITY
     cable_overrides: tuple[Cable | None, ...] | None = None
     workspace_box: tuple[FloatArray, FloatArray] | None = None
+    floor: float | None = None
     name: str = "robot"
     platform: Platform | None = None
 
@@ -245,6 +250,14 @@ class Robot:
             if np.any(low >= high):
                 raise ValueError("`workspace_box.min` must be < `workspace_box.max` on every axis")
             object.__setattr__(self, "workspace_box", (low, high))
+        if self.floor is not None:
+            floor = finite_number("floor", self.floor)
+            if floor >= anchors[:, 2].min():
+                raise ValueError(
+                    f"`floor` must be below every anchor (the lowest is at z = "
+                    f"{anchors[:, 2].min():g} m), got {floor!r}"
+                )
+            object.__setattr__(self, "floor", floor)
         if not isinstance(self.name, str) or not self.name:
             raise ValueError("`name` must be a non-empty string")
         if self.platform is not None:
@@ -310,7 +323,8 @@ class Robot:
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe description; ``Robot.from_dict(r.to_dict())`` rebuilds an equal robot.
 
-        ``platform`` is present only for a platform robot."""
+        ``platform`` and ``floor`` are present only when set (older descriptions stay as they
+        were)."""
         out: dict[str, Any] = {
             "name": self.name,
             "anchors": self.anchors.tolist(),
@@ -328,6 +342,8 @@ class Robot:
         }
         if self.platform is not None:
             out["platform"] = self.platform.to_dict()
+        if self.floor is not None:
+            out["floor"] = self.floor
         return out
 
     @classmethod
@@ -348,6 +364,7 @@ class Robot:
             gravity=data.get("gravity", STANDARD_GRAVITY),
             workspace_box=None if box is None else (box["min"], box["max"]),
             platform=None if platform is None else Platform.from_dict(platform),
+            floor=data.get("floor"),
         )
 
     def __eq__(self, other: object) -> bool:

@@ -18,7 +18,7 @@ from cdpr.cancel import StopReason, cancellable, checkpoint
 from cdpr.compiled import switch as compiled
 from cdpr.coupled import coupled_horizontal_forces
 from cdpr.geometry import VERTICAL_SPAN, CableGeometry, as_poses
-from cdpr.ik_result import IK_COLUMNS, IK_FIELDS, IKResult
+from cdpr.ik_result import IK_CABLE_COLUMNS, IK_COLUMNS, IK_FIELDS, IKResult
 from cdpr.options import CABLE_MODELS, STATICS, IKOptions, TensionMethod
 from cdpr.platform.geometry import robot_geometry
 from cdpr.platform.pose import robot_poses
@@ -29,6 +29,7 @@ from cdpr.types import FloatArray
 
 __all__ = [
     "CABLE_MODELS",
+    "IK_CABLE_COLUMNS",
     "IK_COLUMNS",
     "IK_FIELDS",
     "STATICS",
