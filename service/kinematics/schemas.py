@@ -23,6 +23,7 @@ Column = Literal[
     "tension_anchor",
     "tension_effector",
     "residual_force",
+    "residual_moment",
     "tensions_within_limits",
     "sag_predicted",
     "cable_length_predicted",
@@ -176,6 +177,11 @@ class IKResponse(BaseModel):
         default=None,
         description="|sum of the cable forces on the effector + its load|, N "
         "(what decoupled statics neglect, about 30 N for `paper`)",
+    )
+    residual_moment: list[float | None] | None = Field(
+        default=None,
+        description="|sum of the moments of the cable forces and of the load about the "
+        "platform's origin|, N m; 0 for a robot without a platform",
     )
     tensions_within_limits: list[bool | None] | None = Field(
         default=None,
