@@ -7,9 +7,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cdpr import presets
-from cdpr.platform import platform_geometry
+from cdpr.platform import attachment_points, platform_geometry
 from cdpr.robot import Platform, Robot
-from cdpr.statics import IK_CABLE_COLUMNS, IK_COLUMNS, inverse_kinematics
+from cdpr.statics import IK_CABLE_COLUMNS, IK_COLUMNS, cable_curves, inverse_kinematics
 from cdpr.tension import distribute
 from tests.cdpr.platform import reference
 
@@ -212,3 +212,19 @@ def test_a_point_platform_gives_the_point_mass_answers(robot: Robot) -> None:
                 )
             assert_allclose(got.residual_force, expected.residual_force, rtol=0, atol=1e-8)
             assert_allclose(got.residual_moment, expected.residual_moment, rtol=0, atol=0)
+
+
+def test_cable_curves_run_from_the_attachments_to_the_anchors() -> None:
+    robot = presets.cogiro()
+    poses = cogiro_poses(3, seed=8)
+    result = inverse_kinematics(robot, poses, statics="coupled")
+    curves = cable_curves(robot, result, n_points=20)
+    assert curves.shape == (3, 8, 20, 3)
+    assert_allclose(curves[:, :, 0], attachment_points(robot, poses), rtol=0, atol=1e-9)
+    assert_allclose(curves[:, :, -1], np.broadcast_to(robot.anchors, (3, 8, 3)), atol=1e-6)
+    # The cables sag: every inner point lies below the chord at its horizontal distance.
+    start, end = curves[:, :, :1], curves[:, :, -1:]
+    span = np.linalg.norm((end - start)[..., :2], axis=-1)
+    along = np.linalg.norm((curves - start)[..., :2], axis=-1) / span
+    chord_height = start[..., 2] + along * (end - start)[..., 2]
+    assert np.all(curves[:, :, 1:-1, 2] < chord_height[:, :, 1:-1])
