@@ -1,7 +1,7 @@
 """CDPR-Sag numerical core: tension distribution, Irvine catenary, sag-aware inverse kinematics,
 workspace sampling, ANFIS surrogates and trajectories. Pure numpy/scipy; no web imports."""
 
-from cdpr.robot import Cable, Platform, Robot
+from cdpr.robot import Cable, Robot
 
-__all__ = ["Cable", "Platform", "Robot"]
+__all__ = ["Cable", "Robot"]
 __version__ = "0.1.0"
