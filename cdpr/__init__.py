@@ -9,8 +9,9 @@ The front door::
     ik = inverse_kinematics(robot, [0.5, 0.0, 1.5])  # IKResult
     fk = forward_kinematics(robot, ik.cable_length)  # FKResult: back to the pose
 
-``Robot`` and ``Cable`` are imported with the package; the solvers, their results and
-``presets`` on first use (the solvers pull in scipy, which ``import cdpr`` alone need not).
+``Robot``, ``Cable`` and ``Platform`` (a rigid 6-DOF platform) are imported with the package;
+the solvers, their results and ``presets`` on first use (the solvers pull in scipy, which
+``import cdpr`` alone need not).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from cdpr.robot import Cable, Robot
+from cdpr.robot import Cable, Platform, Robot
 
 if TYPE_CHECKING:
     from cdpr import presets
@@ -29,6 +30,7 @@ __all__ = [
     "Cable",
     "FKResult",
     "IKResult",
+    "Platform",
     "Robot",
     "forward_kinematics",
     "inverse_kinematics",
