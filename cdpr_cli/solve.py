@@ -20,6 +20,7 @@ from typing import Annotated, Any
 
 import typer
 
+from cdpr.options import DEFAULTS
 from cdpr_cli.client import TokenOption, service_client
 from cdpr_cli.options import CableModelOption, StaticsOption, TensionMethodOption
 
@@ -47,7 +48,7 @@ PER_CABLE = (
     "sag_predicted",
     "cable_length_predicted",
 )
-METHOD_DEFAULTS = {"cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"}
+METHOD_DEFAULTS = dict(DEFAULTS)  # the core's one set of method defaults
 ROBOT_HELP = (
     "The robot: with --url its name on the service (name, name@revision or id); here a "
     "preset (paper, paper-elastic) or a robot JSON file (API body format) [default: paper]"
