@@ -8,7 +8,8 @@ baseline is the independent reference of the tests (``tests/cdpr/platform/refere
 ``fsolve`` on the same 6 + 2m equations per pose from its own straight-cable least-squares start
 (``least_squares``), on a subset. Prints poses/s, the ratio and how far the answers are apart.
 
-Run: ``.venv/bin/python bench/platform_fk.py [--poses N] [--baseline N]``.
+Run: ``.venv/bin/python -m bench.platform_fk [--poses N] [--baseline N]`` from the repository
+(as a module: the tests' reference is imported from ``tests``).
 """
 
 from __future__ import annotations

@@ -93,11 +93,14 @@ def forward_kinematics(
         exact equilibrium with Hooke's stretch.
     initial_poses : (3,) or (n, 3) array, m, optional
         Where each solve starts (a warm start along a path); a non-finite row, or none given,
-        starts from the straight-cable least-squares pose.
+        starts from the straight-cable least-squares pose. (6,) or (n, 6) poses for a robot
+        with a ``platform``.
 
     Returns
     -------
     FKResult
+        For a robot with a ``platform``, a :class:`cdpr.platform.forward.PlatformFKResult`
+        (6-number poses, and the residual moment).
     """
     if robot.platform is not None:  # 6-number poses: cdpr.platform.forward
         from cdpr.platform.forward import platform_forward_kinematics

@@ -31,7 +31,7 @@ from cdpr import catenary
 from cdpr.cancel import checkpoint
 from cdpr.forward.chords import Cables
 from cdpr.forward.newton import NEWTON_MAX_ITER
-from cdpr.forward.result import FKResult, as_cable_lengths
+from cdpr.forward.result import FK_FIELDS, FKResult, as_cable_lengths
 from cdpr.forward.solve import (
     CHUNK_POSES,
     CLOSURE_TOLERANCE,
@@ -97,6 +97,12 @@ class PlatformFKResult(FKResult):
 
 
 PLATFORM_FK_FIELDS = tuple(f.name for f in fields(PlatformFKResult))
+# The (n, m) columns computed from the solution (the lengths themselves are the input).
+_PER_CABLE = tuple(
+    name
+    for name in FK_FIELDS
+    if name not in ("poses", "status", "cable_length", "residual_force", "within_limits")
+)
 
 
 def _as_starts(initial_poses: ArrayLike | None, n: int) -> FloatArray | None:
@@ -130,19 +136,11 @@ def platform_forward_kinematics(
 ) -> PlatformFKResult:
     """Where a platform robot settles, and the cable forces, for given unstrained lengths.
 
-    Parameters
-    ----------
-    robot : Robot
-        With a ``platform``.
-    cable_lengths : (m,) or (n, m) array, m
-        Unstrained lengths L0.
-    cable_model : {"catenary", "straight"}
-        ``catenary``: the exact equilibrium of sagging cables. ``straight``: weightless straight
-        cables; inextensible ones give the least-squares pose and the least-norm tensions that
-        hold it (which may be negative), elastic ones the equilibrium with Hooke's stretch.
-    initial_poses : (6,) or (n, 6) array, m and rad, optional
-        Where each solve starts; a non-finite row, or none given, starts from the straight-cable
-        least-squares pose.
+    The arguments are :func:`cdpr.forward.forward_kinematics`'s (which calls this for a robot
+    with a ``platform``); ``initial_poses`` are (6,) or (n, 6) poses (3 numbers: zero
+    orientation). ``cable_model="straight"``: inextensible cables give the least-squares pose
+    and the least-norm tensions there (which may be negative), elastic ones the equilibrium with
+    Hooke's stretch.
 
     Returns
     -------
@@ -390,16 +388,7 @@ def _assemble(
     solution: _Solution | None,
 ) -> PlatformFKResult:
     n, m = lengths.shape
-    per_cable = (
-        "chord_length",
-        "sag_length",
-        "length_residual",
-        "horizontal_tension",
-        "vertical_force",
-        "tension_anchor",
-        "tension_effector",
-    )
-    out = {name: np.full((n, m), np.nan) for name in per_cable}
+    out = {name: np.full((n, m), np.nan) for name in _PER_CABLE}
     poses = np.full((n, 6), np.nan)
     residual_force = np.full(n, np.nan)
     residual_moment = np.full(n, np.nan)
