@@ -63,4 +63,8 @@ def with_orientation(points: ArrayLike, orientation: FloatArray | None) -> Float
     if orientation is None:
         return array
     array = np.atleast_2d(array)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise ValueError(
+            f"`points` must have shape (n, 3) when an `orientation` is given, got {array.shape}"
+        )
     return np.concatenate([array, np.broadcast_to(orientation, (array.shape[0], 3))], axis=1)

@@ -42,6 +42,8 @@ def test_orientation_needs_a_platform() -> None:
         is_feasible(presets.cogiro(), [[0.0, 0.0, 1.0]], orientation=(0.0, 1.0))
     with pytest.raises(ValueError, match="`orientation_box`"):
         sample_workspace(presets.cogiro(), 5, orientation_box=((0, 0, 1), (0, 0, 0)))
+    with pytest.raises(ValueError, match="`points`"):
+        is_feasible(presets.cogiro(), np.zeros((2, 6)), orientation=TILT)
 
 
 @pytest.mark.parametrize("sampling", ["uniform", "sobol"])
