@@ -21,7 +21,7 @@ import os
 import sys
 from pathlib import Path
 
-# bench/http.py would shadow the standard library's http (starlette imports it): run with the
+# bench/http_routes.py would shadow the standard library's http (starlette imports it): run with the
 # repository, not this folder, on the path.
 _here = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _here]

@@ -1,6 +1,6 @@
 """Benchmark: the IK stream (``WS /api/v1/robots/{robot_id}/stream``) at a control loop's rate.
 
-Starts ``cdpr-sag serve`` on 127.0.0.1 (bench/http.py's ``Service``: a temporary embedded data
+Starts ``cdpr-sag serve`` on 127.0.0.1 (bench/http_routes.py's ``Service``: a temporary embedded data
 dir, a bootstrap token, the `paper` robot), opens one stream to ``paper`` and sends single-pose
 ``ik`` messages at a fixed rate (``--rate``, default 1,000 a second, open loop: message i leaves
 at start + i / rate whether or not the answers keep up) for ``--duration`` seconds, reading the
@@ -20,7 +20,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-# bench/ on the path would make bench/http.py shadow the standard library's http.
+# bench/ on the path would make bench/http_routes.py shadow the standard library's http.
 if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().parent:
     del sys.path[0]
 

@@ -24,7 +24,7 @@ import os
 import sys
 from pathlib import Path
 
-# bench/http.py would shadow the standard library's http: run from the repository root.
+# bench/http_routes.py would shadow the standard library's http: run from the repository root.
 if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().parent:
     del sys.path[0]
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))

@@ -79,7 +79,7 @@ def _batch_run(mode: str, nodes: int, directory: str) -> None:
     import sys
     from pathlib import Path
 
-    # bench/http.py must not shadow the standard library's http (the service imports it).
+    # bench/http_routes.py must not shadow the standard library's http (the service imports it).
     here = Path(__file__).resolve()
     sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != here.parent]
     sys.path.insert(0, str(here.parents[1]))

@@ -9,31 +9,24 @@ Irvine's elastic catenary per cable. The baselines, one pose at a time, in this 
 - coupled: SLSQP over the horizontal forces H (least sum of the tensions at the platform),
   subject to the six equations of force and moment balance, each catenary by ``fsolve``.
 
-Baselines run on a subset and are scaled per pose. Run: ``.venv/bin/python bench/platform.py``.
+Baselines run on a subset and are scaled per pose. Run: ``.venv/bin/python bench/platform_ik.py``.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
-import sys
+import platform
+import time
 
-# Run as a script, this file's directory comes first on sys.path and its name would shadow the
-# standard library's ``platform`` (which numpy imports): move the directory to the end.
-_HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [entry for entry in sys.path if os.path.abspath(entry or ".") != _HERE] + [_HERE]
+import numpy as np
+from ik import _catenary_fsolve as _catenary  # bench/ik.py's per-cable fsolve
+from scipy.optimize import linprog, minimize
 
-import argparse  # noqa: E402
-import platform  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-from ik import _catenary_fsolve as _catenary  # noqa: E402  (bench/ik.py's per-cable fsolve)
-from scipy.optimize import linprog, minimize  # noqa: E402
-
-from cdpr import presets  # noqa: E402
-from cdpr.platform import platform_geometry  # noqa: E402
-from cdpr.robot import Robot  # noqa: E402
-from cdpr.statics import inverse_kinematics  # noqa: E402
+from cdpr import presets
+from cdpr.platform import platform_geometry
+from cdpr.robot import Robot
+from cdpr.statics import inverse_kinematics
 
 
 def baseline_decoupled(robot: Robot, poses: np.ndarray) -> np.ndarray:

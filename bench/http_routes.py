@@ -24,18 +24,10 @@ each round also drives each tree's app in a process of its own without any netwo
 calls alone, one request at a time) and reports its CPU time per single-pose IK request: the
 cost of the service's own code, far less sensitive to the machine's load than requests/s.
 
-Run: ``.venv/bin/python bench/http.py`` (or ``make bench``); ``--help`` for the knobs.
+Run: ``.venv/bin/python bench/http_routes.py`` (or ``make bench``); ``--help`` for the knobs.
 """
 
 from __future__ import annotations
-
-import sys
-from pathlib import Path
-
-# This file is named http.py (like the other benchmarks, after what it measures): keep its
-# folder off the import path, or `import http.client` inside httpx would find this file.
-if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().parent:
-    del sys.path[0]
 
 import argparse
 import asyncio
