@@ -1,7 +1,7 @@
 """Benchmark: the IK stream (``WS /api/v1/robots/{robot_id}/stream``) at a control loop's rate.
 
-Starts ``cdpr-sag serve`` on 127.0.0.1 (bench/http_routes.py's ``Service``: a temporary embedded data
-dir, a bootstrap token, the `paper` robot), opens one stream to ``paper`` and sends single-pose
+Starts ``cdpr-sag serve`` on 127.0.0.1 (bench/http_routes.py's ``Service``: a temporary embedded
+data dir, a bootstrap token, the `paper` robot), opens one stream to ``paper`` and sends single-pose
 ``ik`` messages at a fixed rate (``--rate``, default 1,000 a second, open loop: message i leaves
 at start + i / rate whether or not the answers keep up) for ``--duration`` seconds, reading the
 answers on another task. Reports messages sent, answered and lost (none may be), answers that
