@@ -36,10 +36,7 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
-# Off the import path: this folder (its http.py would shadow the standard library's `http`).
-# On it: the repository root, for the end-to-end harness in tests/e2e.
-if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().parent:
-    del sys.path[0]
+# On the import path: the repository root, for the end-to-end harness in tests/e2e.
 sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402

@@ -16,9 +16,7 @@ import os
 import sys
 from pathlib import Path
 
-# Off the import path: this folder (its http.py would shadow the standard library's `http`).
-if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().parent:
-    del sys.path[0]
+# On the import path: the repository root (tests/ helpers).
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):

@@ -17,19 +17,12 @@ Run: ``.venv/bin/python bench/stream.py`` (``--help`` for the knobs).
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-# bench/ on the path would make bench/http_routes.py shadow the standard library's http.
-if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().parent:
-    del sys.path[0]
-
 import argparse
 import asyncio
-import importlib.util
 import os
 import time
 
+import http_routes as bench_http  # bench/http_routes.py: the served process
 import numpy as np
 import orjson
 from websockets.asyncio.client import connect
@@ -37,11 +30,6 @@ from websockets.exceptions import ConnectionClosed
 
 from cdpr import presets
 from cdpr.statics import inverse_kinematics
-
-_spec = importlib.util.spec_from_file_location("bench_http", Path(__file__).with_name("http.py"))
-assert _spec is not None and _spec.loader is not None
-bench_http = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bench_http)
 
 
 def percentiles(values: list[float]) -> str:
