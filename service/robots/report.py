@@ -11,7 +11,9 @@ The revision's default ``statics`` follows the report (:func:`recommended_static
 ``decoupled`` only where its error is small (max at most :data:`SMALL_ERROR`) and well below the
 straight cables' (max and p99 at most :data:`WELL_BELOW` of theirs), or where sag is negligible
 (straight cables' max at most :data:`NEGLIGIBLE_ERROR`: every model agrees); ``coupled``
-otherwise. It takes milliseconds for a few hundred poses of a 4-cable robot (forward kinematics
+otherwise. A robot with a rigid platform is measured the same way at zero orientation (the
+grid is of positions; the effector's position error decides the statics), and its report also
+gives the orientation error of both models (rad, ``orientation_error``). It takes milliseconds for a few hundred poses of a 4-cable robot (forward kinematics
 costs about 5 µs per pose and cable, ``cdpr.costs``), so it runs in the request.
 """
 
@@ -166,7 +168,7 @@ def compute_report(robot: Robot, *, poses: int = SAMPLE_POSES) -> dict[str, Any]
     sag = ik.sag_length[feasible]
     deflection = ik.max_deflection[feasible]
     statics, reason = recommended_statics(straight, decoupled)
-    return {
+    report: dict[str, Any] = {
         "version": REPORT_VERSION,
         "sample": {
             "box": {"min": low.tolist(), "max": high.tolist()},
@@ -189,8 +191,14 @@ def compute_report(robot: Robot, *, poses: int = SAMPLE_POSES) -> dict[str, Any]
         },
         "recommended_statics": statics,
         "reason": reason,
-        "seconds": round(time.perf_counter() - started, 4),
     }
+    if robot.platform is not None:  # rad, on the same poses as the position's
+        report["orientation_error"] = {
+            model: error_summary(np.where(both, result.orientation_error[model], np.nan))
+            for model in ("straight", "decoupled")
+        }
+    report["seconds"] = round(time.perf_counter() - started, 4)
+    return report
 
 
 T = TypeVar("T")

@@ -63,7 +63,9 @@ def create_robot(
     responses=problem_responses(401, 403, 404, 422),
 )
 def create_from_preset(
-    preset: Annotated[str, Path(max_length=64, description="`paper` or `paper-elastic`")],
+    preset: Annotated[
+        str, Path(max_length=64, description="`paper`, `paper-elastic` or `cogiro` (a platform)")
+    ],
     principal: WritePrincipal,
     session: WriteSessionDep,
     settings: SettingsDep,

@@ -79,6 +79,21 @@ class WorkspaceBox(StrictModel):
     max: Point = Field(description="Upper corner [x, y, z], m")
 
 
+class PlatformIn(StrictModel):
+    """A rigid platform (6 DOF): its poses are [x, y, z, roll, pitch, yaw] (m, rad)."""
+
+    attachments: list[Point] = Field(
+        min_length=3,
+        max_length=MAX_ANCHORS,
+        description="m x 3 points b_i where cable i attaches, platform frame, m: one row per "
+        "anchor, in the anchors' order (else 422 naming `platform.attachments`)",
+    )
+    center_of_mass: Point = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        description="c, where the weight and `external_force` act, platform frame, m",
+    )
+
+
 class RobotCreate(StrictModel):
     """A robot configuration. Posting an existing name creates its next revision."""
 
@@ -129,6 +144,12 @@ class RobotCreate(StrictModel):
         description="The box that datasets sample and the workspace grid "
         "covers, m; null: none (give one in the dataset request)",
     )
+    platform: PlatformIn | None = Field(
+        default=None,
+        description="A rigid platform whose cables attach at different points (poses of 6 "
+        "numbers: position and orientation, docs/api.md, Rigid platforms); null or left out: "
+        "a point mass (poses of 3 numbers). `end_effector_mass` is the platform's mass",
+    )
     statics: Statics | None = Field(
         default=None,
         description="The statics an `ik` request that leaves it out is solved with; null: "
@@ -171,6 +192,11 @@ class WorkspaceBoxOut(BaseModel):
     max: list[float] = Field(description="Upper corner [x, y, z], m")
 
 
+class PlatformOut(BaseModel):
+    attachments: list[list[float]] = Field(description="m x 3 points b_i, platform frame, m")
+    center_of_mass: list[float] = Field(description="c, platform frame, m")
+
+
 class RobotWarning(BaseModel):
     field: str = Field(description="The field the warning is about, e.g. `tension_limits`")
     code: str = Field(description="Stable name of the check, e.g. `mostly_infeasible`")
@@ -178,9 +204,11 @@ class RobotWarning(BaseModel):
 
 
 class ErrorSummary(BaseModel):
-    max: float | None = Field(description="Largest positioning error, m (null: no pose)")
-    p99: float | None = Field(description="99th percentile, m")
-    rms: float | None = Field(description="Root mean square, m")
+    max: float | None = Field(
+        description="Largest positioning error, m (orientation: rad; null: no pose)"
+    )
+    p99: float | None = Field(description="99th percentile, m (orientation: rad)")
+    rms: float | None = Field(description="Root mean square, m (orientation: rad)")
     n: int = Field(description="Poses measured")
 
 
@@ -213,6 +241,11 @@ class PhysicsReport(BaseModel):
     position_error: dict[str, ErrorSummary] = Field(
         description="`straight`, `decoupled` and `coupled` (exact: 0), m"
     )
+    orientation_error: dict[str, ErrorSummary] | None = Field(
+        default=None,
+        description="A platform robot's only: `straight` and `decoupled`, the angle between "
+        "the orientation the lengths settle at and the pose's, rad (`max`, `p99`, `rms`)",
+    )
     recommended_statics: Statics = Field(description="The default statics it recommends")
     reason: str = Field(description="Why, with the figures")
     seconds: float = Field(description="How long the report took")
@@ -238,6 +271,11 @@ class RobotPublic(BaseModel):
     gravity: float = Field(description="Acceleration of gravity (along -z), m/s^2")
     workspace_box: WorkspaceBoxOut | None = Field(
         description="The box that datasets sample and the workspace grid covers, m; null: none"
+    )
+    platform: PlatformOut | None = Field(
+        default=None,
+        description="The rigid platform (poses of 6 numbers); absent for a point mass (poses "
+        "of 3 numbers)",
     )
     archived_at: datetime | None = Field(
         default=None,

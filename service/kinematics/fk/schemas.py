@@ -6,7 +6,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from service.kit.schemas import MAX_COORDINATE, Point, StrictModel
+from service.kinematics.poses import Pose
+from service.kit.schemas import MAX_COORDINATE, StrictModel
 
 FKColumn = Literal[
     "poses",
@@ -19,6 +20,7 @@ FKColumn = Literal[
     "tension_anchor",
     "tension_effector",
     "residual_force",
+    "residual_moment",
     "within_limits",
 ]
 FKCableModel = Literal["catenary", "straight"]
@@ -66,10 +68,11 @@ class FKRequest(StrictModel):
         "be finite and positive (else 422 naming `cable_lengths[i]` or `cable_lengths[i][j]`). "
         "n up to the server's pose limit, as for `ik` (413 beyond it)",
     )
-    initial_poses: list[Point] | None = Field(
+    initial_poses: list[Pose] | None = Field(
         default=None,
         min_length=1,
-        description="Where each solve starts, one [x, y, z] per "
+        description="Where each solve starts, one [x, y, z] (a platform robot: or [x, y, z, "
+        "roll, pitch, yaw], m and rad) per "
         "set of `cable_lengths` (a warm start, e.g. the previous pose along a path), m; "
         "default: the straight-cable least-squares pose. The equilibrium found is the same "
         "from any start where it is unique (docs/physics.md)",
@@ -83,7 +86,7 @@ class FKRequest(StrictModel):
     fields: list[FKColumn] | None = Field(
         default=None,
         min_length=1,
-        max_length=11,
+        max_length=12,
         description="Only these columns in the answer (`status`, `reason` and `hints` always); "
         "default: all",
     )
@@ -115,7 +118,10 @@ class FKResponse(BaseModel):
         "cannot reach, most sets below the floor; empty when none"
     )
     poses: list[list[float | None]] | None = Field(
-        default=None, description="Where the end effector settles, [x, y, z] per set, m"
+        default=None,
+        description="Where the end effector settles, [x, y, z] per set, m; a platform robot's "
+        "[x, y, z, roll, pitch, yaw], m and rad (R = Rz(yaw) Ry(pitch) Rx(roll), angles in "
+        "(-pi, pi])",
     )
     cable_length: PerCable | None = Field(
         default=None, description="The lengths L0 that were given, m"
@@ -146,6 +152,11 @@ class FKResponse(BaseModel):
     )
     residual_force: list[float | None] | None = Field(
         default=None, description="|sum of the cable forces on the effector + its load|, N"
+    )
+    residual_moment: list[float | None] | None = Field(
+        default=None,
+        description="Platform robots only: |sum of the moments of the cable forces and of the "
+        "load about the platform's origin|, N m",
     )
     within_limits: list[bool | None] | None = Field(
         default=None,

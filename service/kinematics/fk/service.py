@@ -5,6 +5,7 @@ one, service.kinematics.batching), and the column-oriented answer."""
 from __future__ import annotations
 
 from collections.abc import Hashable
+from dataclasses import fields as dataclass_fields
 from typing import Any
 
 import numpy as np
@@ -18,11 +19,12 @@ from cdpr.robot import Robot
 from service.kinematics.batching import Batcher
 from service.kinematics.deps import FKBatcher, FKSets, KinematicsCall
 from service.kinematics.fk.schemas import FKRequest
+from service.kinematics.poses import check_poses, pose_rows, widen
 from service.kit.compute import ComputePool
 from service.kit.errors import InvalidInput, invalid_from_value_error, problem_entry
 from service.kit.responses import dumps
 
-ALL_COLUMNS = ("status", *FK_COLUMNS)  # `status` always
+ALL_COLUMNS = ("status", *FK_COLUMNS, "residual_moment")  # `status` always
 
 # As for `ik`: requests of at most this many sets whose estimated cost (cdpr.costs) is under
 # the pool's inline threshold are solved on the event loop, those that arrive together in one
@@ -51,8 +53,11 @@ async def answer(
 
 
 def check_shape(request: FKRequest, robot: Robot) -> None:
-    """422 naming every set of the wrong size (`cable_lengths[i]`) and `initial_poses` of
-    another length than `cable_lengths`."""
+    """422 naming every set of the wrong size (`cable_lengths[i]`), `initial_poses` of
+    another length than `cable_lengths` and 6-number starts of a point-mass robot
+    (`initial_poses[i]`)."""
+    if request.initial_poses is not None:
+        check_poses(robot, request.initial_poses, "initial_poses")
     m = robot.n_cables
     errors = [
         problem_entry(
@@ -79,13 +84,9 @@ def check_shape(request: FKRequest, robot: Robot) -> None:
 
 
 def arrays(request: FKRequest) -> tuple[np.ndarray, np.ndarray | None]:
-    """The lengths (n, m) and the starts (n, 3) or None, as float arrays."""
+    """The lengths (n, m) and the starts (n, 3) or (n, 6), or None, as float arrays."""
     lengths = np.asarray(request.cable_lengths, dtype=np.float64)
-    starts = (
-        None
-        if request.initial_poses is None
-        else np.asarray(request.initial_poses, dtype=np.float64)
-    )
+    starts = None if request.initial_poses is None else pose_rows(request.initial_poses)
     return lengths, starts
 
 
@@ -107,7 +108,14 @@ def columns(
     ``status`` and ``within_limits`` (null where the set is not ok); with ``robot``, the
     ``reason`` of every set and the ``hints`` of the batch (``cdpr.reasons.fk_reasons``)."""
     wanted = None if request.fields is None else set(request.fields)
-    names = [name for name in ALL_COLUMNS if wanted is None or name in wanted or name == "status"]
+    # A platform robot's result has `residual_moment` too (cdpr.platform.forward); a point
+    # mass's has not (asked for in `fields`, it is left out), its answer the one it always was.
+    result_fields = {f.name for f in dataclass_fields(result)}
+    names = [
+        name
+        for name in ALL_COLUMNS
+        if name == "status" or (name in result_fields and (wanted is None or name in wanted))
+    ]
     out: dict[str, Any] = {
         "robot_id": robot_id,
         "n_poses": int(result.poses.shape[0]),
@@ -144,8 +152,9 @@ def _solve_group(robot: Robot, body: FKRequest, items: list[FKSets]) -> FKResult
     as they would be alone."""
     starts: np.ndarray | None = None
     if any(s is not None for _, s in items):
+        size = robot.pose_size
         starts = np.concatenate(
-            [np.full((len(x), 3), np.nan) if s is None else s for x, s in items]
+            [np.full((len(x), size), np.nan) if s is None else widen(s, size) for x, s in items]
         )
     return compute(robot, np.concatenate([x for x, _ in items]), starts, body.cable_model)
 

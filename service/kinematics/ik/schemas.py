@@ -6,7 +6,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from service.kit.schemas import CableModel, Point, Statics, StrictModel, TensionMethod
+from service.kinematics.poses import Pose
+from service.kit.schemas import CableModel, Statics, StrictModel, TensionMethod
 from service.models.schemas import (
     ALLOW_PHYSICS_MISMATCH_DESCRIPTION,
     SURROGATE_DESCRIPTION,
@@ -15,6 +16,7 @@ from service.models.schemas import (
 from service.robots.defaults import IKMethods
 
 Column = Literal[
+    "poses",
     "chord_length",
     "cable_length",
     "sag_length",
@@ -24,6 +26,7 @@ Column = Literal[
     "tension_anchor",
     "tension_effector",
     "residual_force",
+    "residual_moment",
     "tensions_within_limits",
     "sag_predicted",
     "cable_length_predicted",
@@ -74,10 +77,12 @@ class IKRequest(IKMethods, StrictModel):
         }
     )
 
-    poses: list[Point] = Field(
+    poses: list[Pose] = Field(
         min_length=1,
-        description="n x 3 end-effector positions P, m (n up to the server's "
-        "limit, 200,000 by default; beyond it the answer is 413)",
+        description="n end-effector poses: n x 3 positions P, m; for a robot with a "
+        "`platform` also n x 6 [x, y, z, roll, pitch, yaw], m and rad (3 numbers: zero "
+        "orientation; 6 for a point-mass robot is 422 naming `poses[i]`). n up to the "
+        "server's limit, 200,000 by default; beyond it the answer is 413",
     )
     surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
     allow_physics_mismatch: bool = Field(
@@ -92,9 +97,9 @@ class IKRequest(IKMethods, StrictModel):
     fields: list[Column] | None = Field(
         default=None,
         min_length=1,
-        max_length=15,
+        max_length=17,
         description="Only these columns in the answer (`status`, `reason` and `hints` always); "
-        "default: all. "
+        "default: all (`poses` and `residual_moment` only for a platform robot). "
         "A 100,000-pose answer with every column is about 64 MB of JSON.",
     )
 
@@ -127,8 +132,15 @@ class IKResponse(BaseModel):
     )
     reason: list[Reason | None] = Field(description=REASON_DESCRIPTION)
     hints: list[str] = Field(description=HINTS_DESCRIPTION)
+    poses: list[list[float]] | None = Field(
+        default=None,
+        description="Platform robots (or asked for in `fields`): the poses solved, 6 numbers "
+        "each [x, y, z, roll, pitch, yaw] (m, rad; a 3-number pose with zero orientation)",
+    )
     chord_length: PerCable | None = Field(
-        default=None, description="|A_i - P|, the straight distance from anchor to effector, m"
+        default=None,
+        description="|A_i - P| (a platform: |A_i - B_i|, B_i its attachment point), the "
+        "straight distance from anchor to effector, m",
     )
     cable_length: PerCable | None = Field(
         default=None, description="L0, the unstrained cable length the winch pays out, m"
@@ -177,6 +189,12 @@ class IKResponse(BaseModel):
         default=None,
         description="|sum of the cable forces on the effector + its load|, N "
         "(what decoupled statics neglect, about 30 N for `paper`)",
+    )
+    residual_moment: list[float | None] | None = Field(
+        default=None,
+        description="Platform robots (or asked for in `fields`: 0 for a point mass): |sum of "
+        "the moments of the cable forces and of the load about the platform's origin|, N m "
+        "(coupled statics: zero to rounding)",
     )
     tensions_within_limits: list[bool | None] | None = Field(
         default=None,

@@ -18,6 +18,7 @@ from cdpr.surrogate import SagModel, predict_sag
 from service.kinematics.batching import Batcher
 from service.kinematics.deps import IKBatcher, KinematicsCall
 from service.kinematics.ik.schemas import IKRequest
+from service.kinematics.poses import check_poses, pose_rows, widen
 from service.kit.compute import ComputePool
 from service.kit.errors import invalid_from_value_error
 from service.kit.prometheus import IK_POSES
@@ -25,7 +26,10 @@ from service.kit.responses import dumps
 from service.models.surrogates import Surrogate, with_surrogate_physics
 from service.robots.defaults import with_default_statics
 
-ALL_COLUMNS = ("status", *IK_COLUMNS)  # `status` always
+ALL_COLUMNS = ("status", "poses", *IK_COLUMNS)  # `status` always
+# Columns of platform robots only, unless the request's `fields` asks for them: a point-mass
+# robot's answer is the one it always was.
+PLATFORM_COLUMNS = frozenset({"poses", "residual_moment"})
 # The sag of elastic cables split (cdpr.reasons.split_sag): sag_length = sag_curve - stretch.
 SPLIT_COLUMNS = ("elastic_stretch", "sag_curve")
 
@@ -46,6 +50,7 @@ async def answer(
     services, loaded = call.services, call.loaded
     robot, solved_id = loaded.robot, loaded.id
     call.check_size("poses", "poses", len(body.poses))
+    check_poses(robot, body.poses, "poses")
     surrogate: Surrogate | None = None
     if body.surrogate is not None:
         surrogate = await services.surrogates.for_request(call.principal, body.surrogate, robot)
@@ -71,7 +76,7 @@ async def answer(
 
 
 def _poses(body: IKRequest) -> np.ndarray:
-    return np.asarray(body.poses, dtype=np.float64).reshape(-1, 3)
+    return pose_rows(body.poses)
 
 
 def _split(body: IKRequest) -> tuple[Hashable, np.ndarray, int]:
@@ -80,7 +85,8 @@ def _split(body: IKRequest) -> tuple[Hashable, np.ndarray, int]:
 
 
 def _solve_group(robot: Robot, body: IKRequest, items: list[np.ndarray]) -> IKResult:
-    return compute(robot, np.concatenate(items), body)
+    size = max(item.shape[1] for item in items)  # 3-number poses beside 6-number ones
+    return compute(robot, np.concatenate([widen(item, size) for item in items]), body)
 
 
 def ik_batcher() -> IKBatcher:
@@ -109,7 +115,8 @@ def solve(
 def compute(
     robot: Robot, poses: np.ndarray, request: IKRequest, *, should_stop: StopReason | None = None
 ) -> IKResult:
-    """One vectorised core call for the poses (n, 3); ``should_stop`` as the core's (the
+    """One vectorised core call for the poses (n, 3) or, of a platform robot, (n, 6);
+    ``should_stop`` as the core's (the
     compute pool's deadline and disconnect, service.kit.compute)."""
     try:
         # Degenerate and infeasible poses are reported per row by `status`; numpy's floating-
@@ -167,11 +174,13 @@ def columns(
         "statics": request.statics,
     }
     wanted = None if request.fields is None else set(request.fields)
-    names = (
-        ALL_COLUMNS
-        if wanted is None
-        else [name for name in ALL_COLUMNS if name in wanted or name == "status"]
-    )
+    platform = robot is not None and robot.platform is not None
+    names = [
+        name
+        for name in ALL_COLUMNS
+        if name == "status"
+        or (name in wanted if wanted is not None else platform or name not in PLATFORM_COLUMNS)
+    ]
     out.update(result.to_columns(names, as_lists=False))
     if reason is not None:
         out["reason"] = reason.tolist()
