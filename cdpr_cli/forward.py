@@ -14,6 +14,7 @@ import typer
 
 from cdpr_cli.client import TokenOption, service_client
 from cdpr_cli.solve import (
+    ANGLES,
     PRESET_HELP,
     ROBOT_HELP,
     UrlOption,
@@ -122,14 +123,16 @@ def fk(
         columns.pop("robot_id", None)
     else:
         columns, label, n_cables, limits = _solve_here(sets, name, robot_file, cable_model)
+    # A platform robot's poses have 6 numbers: x, y, z, roll, pitch, yaw (m, rad).
+    angles = ANGLES if columns["poses"] and len(columns["poses"][0]) == 6 else []
     if output is not None:
-        header = ["x", "y", "z", "status", "residual_force", "within_limits"] + [
+        header = ["x", "y", "z", *angles, "status", "residual_force", "within_limits"] + [
             f"{name}_{c + 1}" for name in PER_CABLE for c in range(n_cables)
         ]
         rows: list[list[Any]] = []
         for index in range(len(sets)):
             row: list[Any] = [
-                *(columns["poses"][index] or [None] * 3),
+                *(columns["poses"][index] or [None] * (3 + len(angles))),
                 columns["status"][index],
                 columns["residual_force"][index],
                 str(columns["within_limits"][index]).lower(),
@@ -152,8 +155,13 @@ def fk(
             typer.echo(f"set {index}: {status}" + (f" ({reason})" if reason else ""))
             continue
         within = "within" if columns["within_limits"][index] else "OUTSIDE"
+        orientation = (
+            f", (roll, pitch, yaw) = ({pose[3]:.5f}, {pose[4]:.5f}, {pose[5]:.5f}) rad"
+            if angles
+            else ""
+        )
         typer.echo(
-            f"set {index}: ok, P = ({pose[0]:.4f}, {pose[1]:.4f}, {pose[2]:.4f}) m, "
+            f"set {index}: ok, P = ({pose[0]:.4f}, {pose[1]:.4f}, {pose[2]:.4f}) m{orientation}, "
             f"residual {columns['residual_force'][index]:.3g} N, tensions {within} "
             "the limits"
         )

@@ -22,25 +22,24 @@ NameArgument = Annotated[
 ]
 
 
-def read_robot_file(path: Path) -> dict[str, Any]:
-    """The JSON body of ``POST /robots`` from ``path``; a clear message (exit 2) when the file
-    cannot be read or is not a JSON object."""
+def read_robot_file(
+    path: Path,
+    *,
+    option: str = "--file",
+    what: str = "the robot: name, anchors, cable, tension_limits, end_effector_mass, …",
+) -> dict[str, Any]:
+    """The JSON body of ``POST /robots`` (or another object, ``what``) from ``path``; a clear
+    message (exit 2) naming ``option`` when the file cannot be read or is not a JSON object."""
     try:
         text = path.read_text(encoding="utf-8-sig")
     except OSError as error:
-        raise typer.BadParameter(
-            f"cannot read {path}: {error.strerror}", param_hint="--file"
-        ) from None
+        raise typer.BadParameter(f"cannot read {path}: {error.strerror}", param_hint=option) from None
     try:
         body = json.loads(text)
     except ValueError as error:
-        raise typer.BadParameter(f"{path} is not JSON: {error}", param_hint="--file") from None
+        raise typer.BadParameter(f"{path} is not JSON: {error}", param_hint=option) from None
     if not isinstance(body, dict):
-        raise typer.BadParameter(
-            f"{path} must hold one JSON object (the robot: name, anchors, cable, "
-            "tension_limits, end_effector_mass, …)",
-            param_hint="--file",
-        )
+        raise typer.BadParameter(f"{path} must hold one JSON object ({what})", param_hint=option)
     return body
 
 
@@ -71,8 +70,22 @@ def _describe(robot: dict[str, Any]) -> list[str]:
         f"  effector mass:   {robot['end_effector_mass']:g} kg",
         "  workspace box:   "
         + ("not set" if not box else f"{_point(box['min'])} – {_point(box['max'])} m"),
-        "  anchors (m):",
     ]
+    platform = robot.get("platform")
+    if platform:
+        lines.append(
+            "  platform:        rigid (poses x, y, z, roll, pitch, yaw), centre of mass "
+            f"{_point(platform['center_of_mass'])} m"
+        )
+        lines.append("  anchors (m)                   attachments (m, platform frame):")
+        lines += [
+            f"    {index + 1:3d}  {_point(point):24}  {_point(attached)}"
+            for index, (point, attached) in enumerate(
+                zip(robot["anchors"], platform["attachments"], strict=True)
+            )
+        ]
+        return lines
+    lines.append("  anchors (m):")
     lines += [
         f"    {index + 1:3d}  {_point(point)}" for index, point in enumerate(robot["anchors"])
     ]
@@ -95,7 +108,16 @@ def create(
         ),
     ] = None,
     preset: Annotated[
-        str | None, typer.Option(help="Instead of --file: a preset (paper, paper-elastic)")
+        str | None,
+        typer.Option(help="Instead of --file: a preset (paper, paper-elastic, cogiro)"),
+    ] = None,
+    platform: Annotated[
+        Path | None,
+        typer.Option(
+            help="With --file: a rigid platform as JSON, {\"attachments\": m x 3, "
+            "\"center_of_mass\": 3} (m, platform frame), set as the robot's `platform`",
+            dir_okay=False,
+        ),
     ] = None,
     name: Annotated[
         str | None, typer.Option(help="Store under this name (instead of the file's or preset's)")
@@ -108,11 +130,17 @@ def create(
     the service's warnings about it on standard error."""
     if (file is None) == (preset is None):
         raise typer.BadParameter("give --file robot.json or --preset NAME", param_hint="--file")
+    if platform is not None and file is None:
+        raise typer.BadParameter("--platform goes with --file", param_hint="--platform")
     with service_client(url, token) as service:
         if file is not None:
             body = read_robot_file(file)
             if name is not None:
                 body["name"] = name
+            if platform is not None:
+                body["platform"] = read_robot_file(
+                    platform, option="--platform", what="attachments, center_of_mass"
+                )
             robot = service.call("POST", "/robots", json=body)
         else:
             params = {"name": name} if name is not None else {}
@@ -150,6 +178,7 @@ def list_robots(
         box = robot.get("workspace_box")
         typer.echo(
             f"{robot['name']:24} rev {robot['revision']:<3} {len(robot['anchors'])} cables  "
+            + ("platform  " if robot.get("platform") else "")
             + (f"box {_point(box['min'])} – {_point(box['max'])} m" if box else "no box")
             + f"  {robot['id']}"
             + ("  archived" if robot.get("archived_at") else "")

@@ -26,9 +26,10 @@ from cdpr_cli.options import CableModelOption, StaticsOption, TensionMethodOptio
 PosesArgument = Annotated[
     list[str] | None,
     typer.Argument(
-        help="Poses as x,y,z in m, e.g. 0,0,1 -2.8,0,1 (negative numbers need no `--`)",
+        help="Poses as x,y,z in m, e.g. 0,0,1 -2.8,0,1 (negative numbers need no `--`); a "
+        "platform robot's also x,y,z,roll,pitch,yaw (m, rad)",
         show_default=False,
-        metavar="X,Y,Z...",
+        metavar="X,Y,Z[,ROLL,PITCH,YAW]...",
     ),
 ]
 # Not read from CDPR_URL (as the client commands are): `ik` without --url always solves here.
@@ -50,9 +51,11 @@ PER_CABLE = (
 METHOD_DEFAULTS = {"cable_model": "catenary", "tension_method": "lp", "statics": "decoupled"}
 ROBOT_HELP = (
     "The robot: with --url its name on the service (name, name@revision or id); here a "
-    "preset (paper, paper-elastic) or a robot JSON file (API body format) [default: paper]"
+    "preset (paper, paper-elastic, cogiro) or a robot JSON file (API body format) "
+    "[default: paper]"
 )
 PRESET_HELP = "Deprecated: use --robot NAME"
+ANGLES = ["roll", "pitch", "yaw"]  # a platform pose's orientation, rad
 
 
 def choose_robot(robot: str | None, preset: str | None) -> tuple[str, Path | None]:
@@ -94,27 +97,30 @@ def parse_pose(text: str, where: str) -> list[float]:
         values = [float(part) for part in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+    if len(values) not in (3, 6) or not all(math.isfinite(v) for v in values):
         if text.startswith("--"):
             raise typer.BadParameter(f"no such option: {text}", param_hint="POSES")
         raise typer.BadParameter(
-            f"{where}: a pose is x,y,z (three finite numbers), got {text!r}", param_hint="POSES"
+            f"{where}: a pose is x,y,z (three finite numbers, m) or, of a platform robot, "
+            f"x,y,z,roll,pitch,yaw (six: m and rad), got {text!r}",
+            param_hint="POSES",
         )
     return values
 
 
 def read_poses_csv(path: Path) -> list[list[float]]:
-    """Rows ``x,y,z`` (a header naming x, y and z is used if present; other columns are
-    ignored then)."""
+    """Rows ``x,y,z`` or ``x,y,z,roll,pitch,yaw`` (a header naming x, y and z, and roll, pitch
+    and yaw if it has them, is used if present; other columns are ignored then)."""
     rows = list(csv.reader(io.StringIO(path.read_text(encoding="utf-8-sig"))))
     rows = [row for row in rows if any(cell.strip() for cell in row)]
     if not rows:
         raise typer.BadParameter(f"{path} holds no pose", param_hint="--input")
     header = [cell.strip().lower() for cell in rows[0]]
-    columns = [0, 1, 2]
+    columns = list(range(6 if len(rows[0]) == 6 else 3))
     start = 0
     if {"x", "y", "z"} <= set(header):
-        columns = [header.index(axis) for axis in "xyz"]
+        names = ["x", "y", "z"] + (ANGLES if set(ANGLES) <= set(header) else [])
+        columns = [header.index(name) for name in names]
         start = 1
     poses = []
     for number, row in enumerate(rows[start:], start=start + 1):
@@ -184,7 +190,8 @@ def solve_here(
     from cdpr.reasons import ik_reasons, unit_hints
     from cdpr.statics import IK_COLUMNS, inverse_kinematics
     from cdpr.surrogate import predict_sag
-    from service.kinematics.ik.service import within_limits
+    from service.kinematics.ik.service import PLATFORM_COLUMNS, within_limits
+    from service.kinematics.poses import pose_rows
     from service.kit.responses import dumps
 
     model, physics = (None, None) if surrogate is None else load_surrogate_file(surrogate)
@@ -209,7 +216,7 @@ def solve_here(
         with np.errstate(all="ignore"):
             result = inverse_kinematics(
                 robot,
-                np.array(poses, dtype=np.float64),
+                pose_rows(poses),
                 cable_model=chosen["cable_model"],
                 tension_method=chosen["tension_method"],
                 statics=chosen["statics"],
@@ -221,7 +228,9 @@ def solve_here(
     # not ok says why, the batch gets its hints (poses in mm?).
     result, reason = ik_reasons(robot, result)
     out: dict[str, Any] = {"robot_id": robot.name, "n_poses": len(poses), **chosen}
-    out.update(result.to_columns(("status", *IK_COLUMNS), as_lists=False))
+    # As the service: a platform robot's answer has its 6-number poses and residual moments.
+    names = [n for n in ("poses", *IK_COLUMNS) if robot.platform or n not in PLATFORM_COLUMNS]
+    out.update(result.to_columns(("status", *names), as_lists=False))
     out["reason"] = reason.tolist()
     out["hints"] = unit_hints(robot, result.poses, reason)
     flags = within_limits(result, robot)
@@ -279,13 +288,16 @@ def print_table(answer: dict[str, Any], poses: list[list[float]]) -> None:
     )
     flagged = False
     reasons = answer.get("reason") or [None] * len(poses)
-    for index, point in enumerate(poses):
+    moments = answer.get("residual_moment")
+    for index, point in enumerate(answer.get("poses") or poses):
         residual = answer["residual_force"][index]
+        moment = None if moments is None else moments[index]
         typer.echo(
-            f"pose {index} ({point[0]:g}, {point[1]:g}, {point[2]:g}) m: "
+            f"pose {index} {pose_text(point)}: "
             f"{answer['status'][index]}"
             + (f" ({reasons[index]})" if reasons[index] else "")
             + ("" if residual is None else f", residual {residual:.3g} N")
+            + ("" if moment is None else f", {moment:.3g} N m")
         )
         if answer["status"][index] != "ok":
             continue
@@ -316,24 +328,39 @@ def print_table(answer: dict[str, Any], poses: list[list[float]]) -> None:
         )
 
 
+def pose_text(pose: list[float]) -> str:
+    """``(x, y, z) m``, and ``(roll, pitch, yaw) rad`` for a 6-number pose."""
+    text = f"({pose[0]:g}, {pose[1]:g}, {pose[2]:g}) m"
+    if len(pose) == 6:
+        text += f" ({pose[3]:g}, {pose[4]:g}, {pose[5]:g}) rad"
+    return text
+
+
 def write_csv(answer: dict[str, Any], poses: list[list[float]], target: Path) -> None:
     n_cables = len(answer["status"]) and max(
         (len(row) for row in answer["cable_length"] if row is not None), default=0
     )
     fields = [name for name in PER_CABLE if answer.get(name) is not None]
     rows: list[list[Any]] = []
-    for index, point in enumerate(poses):
+    platform = answer.get("poses") is not None and answer.get("residual_moment") is not None
+    for index, point in enumerate(answer["poses"] if platform else poses):
         flag = answer["tensions_within_limits"][index]
         row: list[Any] = [
             *point,
             answer["status"][index],
             answer["residual_force"][index],
+            *([answer["residual_moment"][index]] if platform else []),
             "" if flag is None else str(flag).lower(),
         ]
         for name in fields:
             row += answer[name][index]
         rows.append(row)
-    header = ["x", "y", "z", "status", "residual_force", "tensions_within_limits"] + [
+    angles = ANGLES if platform else []
+    moment = ["residual_moment"] if platform else []
+    header = [
+        *["x", "y", "z", *angles, "status", "residual_force", *moment],
+        "tensions_within_limits",
+    ] + [
         f"{name}_{cable + 1}" for name in fields for cable in range(n_cables)
     ]
     write_table(target, header, rows, f"{len(poses)} poses")
@@ -366,7 +393,8 @@ def ik(
         typer.Option(
             "--input",
             "-i",
-            help="CSV of poses (x,y,z per row; a header naming x, y, z is used)",
+            help="CSV of poses (x,y,z or x,y,z,roll,pitch,yaw per row; a header naming x, y, "
+            "z (roll, pitch, yaw) is used)",
             exists=True,
             dir_okay=False,
         ),
