@@ -33,7 +33,9 @@ def read_robot_file(
     try:
         text = path.read_text(encoding="utf-8-sig")
     except OSError as error:
-        raise typer.BadParameter(f"cannot read {path}: {error.strerror}", param_hint=option) from None
+        raise typer.BadParameter(
+            f"cannot read {path}: {error.strerror}", param_hint=option
+        ) from None
     try:
         body = json.loads(text)
     except ValueError as error:
@@ -114,8 +116,8 @@ def create(
     platform: Annotated[
         Path | None,
         typer.Option(
-            help="With --file: a rigid platform as JSON, {\"attachments\": m x 3, "
-            "\"center_of_mass\": 3} (m, platform frame), set as the robot's `platform`",
+            help='With --file: a rigid platform as JSON, {"attachments": m x 3, '
+            '"center_of_mass": 3} (m, platform frame), set as the robot\'s `platform`',
             dir_okay=False,
         ),
     ] = None,

@@ -360,9 +360,7 @@ def write_csv(answer: dict[str, Any], poses: list[list[float]], target: Path) ->
     header = [
         *["x", "y", "z", *angles, "status", "residual_force", *moment],
         "tensions_within_limits",
-    ] + [
-        f"{name}_{cable + 1}" for name in fields for cable in range(n_cables)
-    ]
+    ] + [f"{name}_{cable + 1}" for name in fields for cable in range(n_cables)]
     write_table(target, header, rows, f"{len(poses)} poses")
 
 

@@ -13,8 +13,9 @@ straight cables' (max and p99 at most :data:`WELL_BELOW` of theirs), or where sa
 (straight cables' max at most :data:`NEGLIGIBLE_ERROR`: every model agrees); ``coupled``
 otherwise. A robot with a rigid platform is measured the same way at zero orientation (the
 grid is of positions; the effector's position error decides the statics), and its report also
-gives the orientation error of both models (rad, ``orientation_error``). It takes milliseconds for a few hundred poses of a 4-cable robot (forward kinematics
-costs about 5 µs per pose and cable, ``cdpr.costs``), so it runs in the request.
+gives the orientation error of both models (rad, ``orientation_error``). It takes
+milliseconds for a few hundred poses of a 4-cable robot (forward kinematics costs about 5 µs
+per pose and cable, ``cdpr.costs``), so it runs in the request.
 """
 
 from __future__ import annotations

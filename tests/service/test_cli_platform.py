@@ -13,10 +13,9 @@ from numpy.testing import assert_allclose
 
 from cdpr import presets
 from cdpr.statics import inverse_kinematics
+from cdpr_cli import app
 from tests.service.test_cli_robots import cli, on_app, runner  # noqa: F401 (fixtures)
 from tests.service.test_platform_http import _box8
-
-from cdpr_cli import app
 
 POSES = ["0,0,2", "1,-0.5,2.5,0.05,-0.03,0.2"]
 SIX = np.array([[0, 0, 2, 0, 0, 0], [1, -0.5, 2.5, 0.05, -0.03, 0.2]], dtype=float)
@@ -28,7 +27,9 @@ def _json(result: Any) -> dict[str, Any]:
 
 
 def test_ik_here_takes_6_number_poses_and_fk_recovers_them() -> None:
-    answer = _json(runner.invoke(app, ["ik", *POSES, "--robot", "cogiro", "--statics", "coupled", "--json"]))
+    answer = _json(
+        runner.invoke(app, ["ik", *POSES, "--robot", "cogiro", "--statics", "coupled", "--json"])
+    )
     expected = inverse_kinematics(presets.get("cogiro"), SIX, statics="coupled")
     assert answer["status"] == ["ok", "ok"]
     assert_allclose(answer["poses"], SIX, rtol=0, atol=0)

@@ -72,7 +72,9 @@ def test_cogiro_preset_is_stored_with_its_platform_and_report(cogiro: dict[str, 
     assert report is not None, "the report of a platform robot is computed"
     assert report["sample"]["feasible"] > 0
     assert set(report["orientation_error"]) == {"straight", "decoupled"}
-    assert report["orientation_error"]["decoupled"]["n"] == report["position_error"]["straight"]["n"]
+    assert (
+        report["orientation_error"]["decoupled"]["n"] == report["position_error"]["straight"]["n"]
+    )
     assert cogiro["statics"] == report["recommended_statics"]
 
 
@@ -238,6 +240,7 @@ def test_small_requests_batched_together_mix_pose_sizes(
 ) -> None:
     """Requests of 3-number and of 6-number poses solved in one core call (the batcher) each
     get their own rows."""
+
     async def both() -> list[dict[str, Any]]:
         transport = httpx.ASGITransport(app=client.app)
         async with httpx.AsyncClient(transport=transport, base_url="http://test") as http:
