@@ -121,6 +121,13 @@ def test_the_readmes_shell_blocks_work_as_written(
     assert "paper-sag/2" in output
     assert "made paper-sag version 1" in output + ran.stderr
     assert "predicted sag [mm]" in output
+    # Rigid platforms: the cogiro preset, its 6-number poses and moments, the CLI's orientation.
+    assert next(item for item in answers if "platform" in item)["name"] == "cogiro"
+    platform = next(item for item in answers if "residual_moment" in item)
+    assert platform["status"] == ["ok", "ok"]
+    assert platform["poses"] == [[0, 0, 2, 0, 0, 0], [1, -0.5, 2.5, 0.05, -0.03, 0.2]]
+    assert max(platform["residual_moment"]) < 1e-6
+    assert "(1, -0.5, 2.5) m (0.05, -0.03, 0.2) rad: ok" in output
 
 
 def test_the_readmes_python_blocks_work_as_written() -> None:
