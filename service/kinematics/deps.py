@@ -31,7 +31,7 @@ from service.robots.schemas import RobotRef
 from service.robots.service import LoadedRobot
 
 IKBatcher = Batcher[IKRequest, np.ndarray, IKResult]
-FKSets = tuple[np.ndarray, np.ndarray | None]  # an fk request's lengths (n, m), starts (n, 3)
+FKSets = tuple[np.ndarray, np.ndarray | None]  # an fk request's lengths (n, m), starts (n, 3|6)
 FKBatcher = Batcher[FKRequest, FKSets, FKResult]
 
 
