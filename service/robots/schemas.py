@@ -12,6 +12,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 from service.kit.schemas import (
     ITEMS_DESCRIPTION,
     LIMIT_DESCRIPTION,
+    MAX_COORDINATE,
     MAX_FORCE,
     OFFSET_DESCRIPTION,
     TOTAL_DESCRIPTION,
@@ -38,6 +39,11 @@ RobotRef = Annotated[
 _ID_SHAPED = re.compile(r"^[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}$", re.I)
 RESERVED_NAMES = frozenset({"presets"})
 MAX_ANCHORS = 64
+FLOOR_DESCRIPTION = (
+    "World z of the ground, m, below every anchor: a pose below it is `infeasible` "
+    "(`below_floor`), and so is one whose cable would dip below it (`cable_below_floor`); "
+    "null: min(0, the lowest anchor, the bottom of `workspace_box`)"
+)
 
 
 def _not_id_shaped(name: str) -> str:
@@ -149,6 +155,13 @@ class RobotCreate(StrictModel):
         description="A rigid platform whose cables attach at different points (poses of 6 "
         "numbers: position and orientation, docs/api.md, Rigid platforms); null or left out: "
         "a point mass (poses of 3 numbers). `end_effector_mass` is the platform's mass",
+    )
+    floor: float | None = Field(
+        default=None,
+        ge=-MAX_COORDINATE,
+        le=MAX_COORDINATE,
+        allow_inf_nan=False,
+        description=FLOOR_DESCRIPTION,
     )
     statics: Statics | None = Field(
         default=None,
@@ -277,6 +290,7 @@ class RobotPublic(BaseModel):
         description="The rigid platform (poses of 6 numbers); absent for a point mass (poses "
         "of 3 numbers)",
     )
+    floor: float | None = Field(default=None, description=FLOOR_DESCRIPTION)
     archived_at: datetime | None = Field(
         default=None,
         description="When the robot was archived (`DELETE`), UTC; null: active. An archived "

@@ -116,8 +116,8 @@ def compute(
     robot: Robot, poses: np.ndarray, request: IKRequest, *, should_stop: StopReason | None = None
 ) -> IKResult:
     """One vectorised core call for the poses (n, 3) or, of a platform robot, (n, 6);
-    ``should_stop`` as the core's (the
-    compute pool's deadline and disconnect, service.kit.compute)."""
+    ``should_stop`` as the core's (the compute pool's deadline and disconnect,
+    service.kit.compute)."""
     try:
         # Degenerate and infeasible poses are reported per row by `status`; numpy's floating-
         # point warnings about them would only be noise in the server log.
