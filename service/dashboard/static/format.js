@@ -43,22 +43,26 @@ export function mmValue(metres, digits = 3) {
   return mm(metres, digits).replace(/ mm$/, "");
 }
 
-/** Three numbers "x, y, z" (commas or spaces) as an array, or null when it is not that. */
-export function parsePoint(text) {
+/** Three numbers "x, y, z" (commas or spaces) as an array, or null when it is not that;
+ * ``sizes`` [3, 6] also takes a platform's pose "x, y, z, roll, pitch, yaw" (m, rad). */
+export function parsePoint(text, sizes = [3]) {
   const parts = String(text).trim().split(/[\s,;]+/).filter(Boolean);
-  if (parts.length !== 3) return null;
+  if (!sizes.includes(parts.length)) return null;
   const values = parts.map(Number);
   return values.every(Number.isFinite) ? values : null;
 }
 
-/** Points one a line ("x, y, z"): {points} or {error} naming the first bad line. */
-export function parsePoints(text) {
+/** Points one a line ("x, y, z"; with ``sizes`` [3, 6] also "x, y, z, roll, pitch, yaw"):
+ * {points} or {error} naming the first bad line. */
+export function parsePoints(text, sizes = [3]) {
   const points = [];
   const lines = String(text).split("\n");
+  const wanted = sizes.length > 1 ? "three numbers x, y, z or six x, y, z, roll, pitch, yaw"
+    : "three numbers x, y, z";
   for (let i = 0; i < lines.length; i += 1) {
     if (!lines[i].trim()) continue;
-    const point = parsePoint(lines[i]);
-    if (point === null) return { error: `line ${i + 1}: three numbers x, y, z, got “${lines[i].trim()}”` };
+    const point = parsePoint(lines[i], sizes);
+    if (point === null) return { error: `line ${i + 1}: ${wanted}, got “${lines[i].trim()}”` };
     points.push(point);
   }
   return { points };
@@ -117,4 +121,37 @@ export function reasonCounts(status, reason) {
     counts.set(why, (counts.get(why) || 0) + 1);
   });
   return [...counts].map(([why, n]) => `${n} ${why}`).join(", ");
+}
+
+/** Where a platform's cables attach at ``pose`` [x, y, z] or [x, y, z, roll, pitch, yaw]
+ * (m, rad): B_i = p + R b_i with R = Rz(yaw) Ry(pitch) Rx(roll), as the service
+ * (docs/api.md, Rigid platforms); and its centre of mass, p + R c. */
+export function platformPoints(platform, pose) {
+  const [roll, pitch, yaw] = pose.length === 6 ? pose.slice(3) : [0, 0, 0];
+  const [cr, sr, cp, sp, cy, sy] = [Math.cos(roll), Math.sin(roll), Math.cos(pitch),
+    Math.sin(pitch), Math.cos(yaw), Math.sin(yaw)];
+  const R = [
+    [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+    [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+    [-sp, cp * sr, cp * cr],
+  ];
+  const place = (b) => R.map((row, k) => pose[k] + row[0] * b[0] + row[1] * b[1] + row[2] * b[2]);
+  return { attachments: platform.attachments.map(place), center: place(platform.center_of_mass) };
+}
+
+/** The convex hull of 2-D points (x, y), counter-clockwise (Andrew's monotone chain): the
+ * outline of a platform seen from above. */
+export function hull(points) {
+  const sorted = [...points].sort((a, b) => a[0] - b[0] || a[1] - b[1]);
+  if (sorted.length < 3) return sorted;
+  const cross = (o, a, b) => (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+  const half = (list) => {
+    const out = [];
+    for (const p of list) {
+      while (out.length >= 2 && cross(out[out.length - 2], out[out.length - 1], p) <= 0) out.pop();
+      out.push(p);
+    }
+    return out.slice(0, -1);
+  };
+  return [...half(sorted), ...half([...sorted].reverse())];
 }

@@ -9,7 +9,8 @@ import {
   busy, confirmDialog, definitions, empty, fill, formValues, h, plot, slot, svg, table,
 } from "./dom.js";
 import {
-  mmValue, num, parsePoint, parsePoints, pointsText, reasonCounts, vector, when,
+  hull, mmValue, num, parsePoint, parsePoints, platformPoints, pointsText, reasonCounts, vector,
+  when,
 } from "./format.js";
 
 const GRID = 41; // workspace slice: GRID x GRID poses, one IK request
@@ -268,6 +269,7 @@ class RobotEditor {
       body.external_force = base.external_force;
       body.gravity = base.gravity;
       if (base.cable_overrides) body.cable_overrides = base.cable_overrides;
+      if (base.platform) body.platform = base.platform;
       // A default statics the client chose is kept (else the service's report chooses again).
       if (base.statics_source === "client" && base.statics) body.statics = base.statics;
     }
@@ -416,9 +418,17 @@ function floorText(robot) {
 
 function configuration(robot) {
   const cable = robot.cable;
-  const anchors = table(["Cable", "x (m)", "y (m)", "z (m)"],
-    robot.anchors.map((point, i) => [i + 1, ...point.map((v) => num(v))]),
-    { caption: "Anchors (cable exit points)", numeric: [0, 1, 2, 3] });
+  // A platform robot: each anchor beside the point of the platform its cable attaches to.
+  const platform = robot.platform;
+  const anchors = platform
+    ? table(["Cable", "x (m)", "y (m)", "z (m)", "b x (m)", "b y (m)", "b z (m)"],
+      robot.anchors.map((point, i) => [i + 1, ...point.map((v) => num(v)),
+        ...platform.attachments[i].map((v) => num(v))]),
+      { caption: "Anchors A_i (world frame) and attachments b_i (platform frame)",
+        numeric: [0, 1, 2, 3, 4, 5, 6] })
+    : table(["Cable", "x (m)", "y (m)", "z (m)"],
+      robot.anchors.map((point, i) => [i + 1, ...point.map((v) => num(v))]),
+      { caption: "Anchors (cable exit points)", numeric: [0, 1, 2, 3] });
   const box = robot.workspace_box;
   return [
     h("h2", {}, `${robot.name} `, h("span", { class: "muted" }, `revision ${robot.revision}`)),
@@ -431,6 +441,9 @@ function configuration(robot) {
       ["Gravity", `${num(robot.gravity)} m/s²`],
       ["Workspace box", box ? `${vector(box.min)} – ${vector(box.max)} m` : "not set"],
       ["Floor", floorText(robot)],
+      ...(platform ? [["Platform", `rigid, ${platform.attachments.length} attachments, ` +
+        `centre of mass ${vector(platform.center_of_mass)} m; poses x, y, z, roll, pitch, yaw`]]
+        : []),
       ...(robot.cable_overrides || []).map((override, i) => (override === null ? null
         : [`Cable ${i + 1}`, cableText(override)])).filter(Boolean),
       ["Created", when(robot.created_at)],
@@ -574,8 +587,11 @@ async function plotWorkspace(robot, box, z, statics, figure, ctx) {
     svg("circle", { cx: tx(p[0]), cy: ty(p[1]), r: marker, class: "ws-anchor" }),
     svg("text", { x: tx(p[0]) + marker * 1.4, y: ty(p[1]) - marker * 1.4,
       "font-size": marker * 2.6, class: "ws-label" }, `A${i + 1}`)));
+  const drawn = platformShape(robot, [(x0 + x1) / 2, (y0 + y1) / 2, z], tx, ty, marker);
   const label = `Workspace slice at z = ${num(z)} m: ${feasible} of ${poses.length} poses ` +
-    `feasible (green, ${statics} statics); dashed: the workspace box.`;
+    `feasible (green, ${statics} statics); dashed: the workspace box.` +
+    (drawn.length ? " The platform is drawn at the slice's centre (zero orientation, the " +
+      "orientation of the slice's poses) with its cables." : "");
   const why = reasonCounts(answer.status, answer.reason);
   fill(figure,
     svg("svg", { viewBox: `0 0 ${width} ${height}`, role: "img", "aria-label": label,
@@ -586,11 +602,32 @@ async function plotWorkspace(robot, box, z, statics, figure, ctx) {
       width: robot.workspace_box.max[0] - robot.workspace_box.min[0],
       height: robot.workspace_box.max[1] - robot.workspace_box.min[1], class: "ws-box",
       "stroke-width": Math.max(width, height) * 0.004 }) : null,
+    ...drawn,
     ...anchors),
     h("figcaption", { class: "small" }, label,
       ` Sampled x ${num(x0)} … ${num(x1)} m, y ${num(y0)} … ${num(y1)} m.`,
       why ? ` Not feasible: ${why}.` : "",
       ...(answer.hints || []).map((hint) => ` ${hint}`)));
+}
+
+/** A platform robot's platform seen from above at ``pose`` (3 or 6 numbers): the outline of
+ * its attachment points, its centre of mass and a cable from each anchor to its attachment;
+ * nothing for a point mass. ``tx``, ``ty``: the plot's coordinates. */
+function platformShape(robot, pose, tx, ty, marker) {
+  if (!robot.platform) return [];
+  const { attachments, center } = platformPoints(robot.platform, pose);
+  const outline = hull(attachments.map((b) => [tx(b[0]), ty(b[1])]));
+  const stroke = marker * 0.25;
+  return [
+    ...robot.anchors.map((a, i) => svg("line", { x1: tx(a[0]), y1: ty(a[1]),
+      x2: tx(attachments[i][0]), y2: ty(attachments[i][1]), class: "ws-cable",
+      "stroke-width": stroke })),
+    svg("polygon", { points: outline.map((p) => p.join(",")).join(" "), class: "ws-platform",
+      "stroke-width": stroke, "data-testid": "platform-outline" }),
+    ...attachments.map((b) => svg("circle", { cx: tx(b[0]), cy: ty(b[1]), r: marker * 0.45,
+      class: "ws-attachment" })),
+    svg("circle", { cx: tx(center[0]), cy: ty(center[1]), r: marker * 0.6, class: "ws-center" }),
+  ];
 }
 
 /** The positioning error of ``choice.model`` (straight, decoupled or surrogate, with

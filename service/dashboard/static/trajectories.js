@@ -139,9 +139,12 @@ export class TrajectoriesView {
       path = { type: "ellipse", center: [Number(values.cx), Number(values.cy), Number(values.cz)],
         radii: [Number(values.a), Number(values.b)], nodes: Number(values.nodes) };
     } else if (values.path === "waypoints") {
-      const read = parsePoints(values.waypoints);
+      // A platform robot's waypoints may carry an orientation (the service checks the robot).
+      const read = parsePoints(values.waypoints, [3, 6]);
       if (read.error) return { error: read.error };
-      if (read.points.length < 2) return { error: "at least 2 waypoints, one x, y, z a line" };
+      if (read.points.length < 2) {
+        return { error: "at least 2 waypoints, one x, y, z (or x, y, z, roll, pitch, yaw) a line" };
+      }
       path = { type: "waypoints", points: read.points,
         nodes_per_segment: Number(values.nodes_per_segment) };
     } else path = { type: "table_ii", step: Number(values.step) };
