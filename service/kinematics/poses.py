@@ -33,7 +33,13 @@ def _three_or_six(pose: list[float]) -> list[float]:
 
 Pose = Annotated[
     list[Coordinate],
-    Field(min_length=3, max_length=6, description=POSE_DESCRIPTION),
+    Field(
+        min_length=3,
+        max_length=6,
+        description=POSE_DESCRIPTION,
+        # 3 or 6 items, said in the schema as well (the validator below says it to the client).
+        json_schema_extra={"anyOf": [{"maxItems": 3}, {"minItems": 6}]},
+    ),
     AfterValidator(_three_or_six),
 ]
 

@@ -99,6 +99,10 @@ def test_no_input_gives_a_server_error_and_answers_conform(case: Any) -> None:
         # Nor "one length per cable of the robot" or "one start per set of lengths": 422s
         # naming `cable_lengths[i]` and `initial_poses` (checked in test_fk.py).
         excluded.append(positive_data_acceptance)
+    if case.operation.path == "/api/v1/robots/{robot_id}/ik":
+        # Nor "6-number poses for a robot with a platform only": a 422 naming `poses[i]`
+        # (checked in test_platform_http.py).
+        excluded.append(positive_data_acceptance)
     if case.operation.method.upper() in ("PUT", "PATCH") and case.operation.path == (
         "/api/v1/robots/{robot_id}"
     ):
