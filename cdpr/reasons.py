@@ -20,8 +20,9 @@ import numpy as np
 
 from cdpr import catenary
 from cdpr.forward import FKResult
-from cdpr.geometry import ANCHOR_CLEARANCE, cable_geometry
+from cdpr.geometry import ANCHOR_CLEARANCE
 from cdpr.ik_result import IK_CABLE_COLUMNS, IKResult
+from cdpr.platform.geometry import robot_geometry
 from cdpr.robot import Robot
 from cdpr.types import FloatArray
 
@@ -83,7 +84,8 @@ def outside_box(robot: Robot, poses: FloatArray) -> np.ndarray:
     low, high = robot.workspace_box
     tol = _tolerance(robot)
     with np.errstate(invalid="ignore"):
-        return np.asarray(np.any((poses < low - tol) | (poses > high + tol), axis=1))
+        position = poses[:, :3]  # a platform's pose: the box bounds its origin
+        return np.asarray(np.any((position < low - tol) | (position > high + tol), axis=1))
 
 
 def lowest_points(robot: Robot, result: IKResult) -> FloatArray:
@@ -144,7 +146,7 @@ def ik_reasons(
     k = rows.size
     finite = np.all(np.isfinite(poses), axis=1)
     safe = np.where(finite[:, None], poses, 0.0)
-    chord = cable_geometry(robot, safe).chord_length
+    chord = robot_geometry(robot, safe).chord_length
     everywhere = np.ones(k, dtype=bool)
     with np.errstate(invalid="ignore"):
         checks = (

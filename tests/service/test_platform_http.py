@@ -261,3 +261,15 @@ def test_small_requests_batched_together_mix_pose_sizes(
     for i, answer in enumerate(answers):
         assert answer["status"] == ["ok"], answer
         assert_allclose(_array(answer["cable_length"])[0], expected.cable_length[i], atol=1e-12)
+
+
+def test_platform_poses_not_solved_say_why(
+    client: TestClient, team: Team, cogiro: dict[str, Any]
+) -> None:
+    poses = [[0, 0, 2, 0, 0, 0.1], [20, 9, 1, 0, 0, 0], [0, 0, -3], [4.9, 3.4, 3.49, 0.3, 0, 0]]
+    body = client.post(
+        "/api/v1/robots/cogiro/ik", json={"poses": poses}, headers=team.headers("read")
+    ).json()
+    assert body["status"][:3] == ["ok", "infeasible", "infeasible"]
+    assert body["reason"][:3] == [None, "outside_frame", "below_floor"]
+    assert body["poses"][1] == [20, 9, 1, 0, 0, 0] and body["residual_moment"][1] is None
