@@ -44,7 +44,9 @@ def test_attachment_points_at_a_pose_are_the_services(tmp_path: Path) -> None:
     assert_allclose(got["attachments"], expected, rtol=0, atol=1e-12)
     assert_allclose(got["center"], pose[:3] + R @ platform.center_of_mass, rtol=0, atol=1e-12)
     level = _run(tmp_path, f"f.platformPoints({json.dumps(platform.to_dict())}, [1, 2, 3])")
-    assert_allclose(level["attachments"], [1, 2, 3] + platform.attachments, rtol=0, atol=1e-15)
+    assert_allclose(
+        level["attachments"], np.add([1, 2, 3], platform.attachments), rtol=0, atol=1e-15
+    )
 
 
 def test_outline_is_the_convex_hull(tmp_path: Path) -> None:
