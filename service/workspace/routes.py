@@ -9,6 +9,7 @@ from starlette.responses import Response
 
 from cdpr.cancel import call_cancellable
 from cdpr.costs import estimate_fk_seconds, estimate_ik_seconds
+from cdpr.types import FloatArray
 from service.keys.deps import ReadPrincipal
 from service.kit.compute import ComputePool, compute_of
 from service.kit.errors import InvalidInput
@@ -50,15 +51,20 @@ async def robot_workspace(
     `quantity=position_error`: the positioning error of `model` at each feasible point
     (`position_error`, m, indexed like `points`, null outside; `summary`: max and RMSE), or
     as PNG a horizontal slice at `z` in mm. `statics` left out is the robot revision's
-    default statics (its physics report's); the answer says which."""
+    default statics (its physics report's); the answer says which. A platform robot is held
+    at `orientation` (roll, pitch, yaw, rad; default zero) at every point, and its
+    positioning map has `orientation_error` (rad) apart from `position_error` (m)."""
     # RobotDep asks for a read token. `statics` left out: the robot revision's default (the
     # answer's `statics` says which).
     query = with_default_statics(query, loaded)
     shape = service.grid_shape(query)
+    orientation = service.orientation_of(loaded.robot, query.orientation)
     # Admitted, bounded by the deadline and stopped if the client leaves (service.kit.compute).
     pool = compute_of(request)
     if query.quantity == "position_error":
-        return await _position_error(loaded, principal, surrogates, query, shape, pool, request)
+        return await _position_error(
+            loaded, principal, surrogates, query, shape, orientation, pool, request
+        )
     methods = query.model_dump(include={"cable_model", "tension_method", "statics"})
     cost = estimate_ik_seconds(
         shape[0] * shape[1] * shape[2], loaded.robot.n_cables, query.cable_model, query.statics
@@ -66,14 +72,26 @@ async def robot_workspace(
     if query.format == "png":
         image = await pool.run(
             lambda stop: call_cancellable(
-                stop, service.workspace_png, loaded.robot, shape, **methods
+                stop,
+                service.workspace_png,
+                loaded.robot,
+                shape,
+                orientation=orientation,
+                **methods,
             ),
             cost=cost,
             request=request,
         )
         return Response(image, media_type="image/png")
     grid = await pool.run(
-        lambda stop: call_cancellable(stop, service.workspace_grid, loaded.robot, shape, **methods),
+        lambda stop: call_cancellable(
+            stop,
+            service.workspace_grid,
+            loaded.robot,
+            shape,
+            orientation=orientation,
+            **methods,
+        ),
         cost=cost,
         request=request,
     )
@@ -86,6 +104,7 @@ async def _position_error(
     surrogates: Surrogates,
     query: WorkspaceQuery,
     shape: tuple[int, int, int],
+    orientation: FloatArray | None,
     pool: ComputePool,
     request: Request,
 ) -> Response:
@@ -114,6 +133,7 @@ async def _position_error(
                 query.model,
                 surrogate=surrogate,
                 z=query.z,
+                orientation=orientation,
                 **methods,
             ),
             cost=cost,
@@ -128,6 +148,7 @@ async def _position_error(
             shape,
             query.model,
             surrogate=surrogate,
+            orientation=orientation,
             **methods,
         ),
         cost=cost,

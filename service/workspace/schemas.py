@@ -11,6 +11,8 @@ from service.models.schemas import SurrogateRef
 from service.robots.defaults import IKMethods
 
 GridCount = Annotated[int, Field(ge=2, le=60)]
+# An angle of an orientation, rad: finite and bounded (any turn is a few multiples of pi).
+Angle = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
 
 
 class WorkspaceGrid(BaseModel):
@@ -49,6 +51,12 @@ class WorkspaceQuery(IKMethods, WorkspaceGrid):
     surrogate: SurrogateRef | None = Field(
         default=None,
         description="With `model=surrogate`: the registered model (`name@alias` or `name/version`)",
+    )
+    orientation: list[Angle] | None = Field(
+        default=None,
+        description="A platform robot's (roll, pitch, yaw), rad, held at every grid point "
+        "(the constant-orientation workspace; `orientation=0.1&orientation=0&orientation=0`); "
+        "default zero. A point-mass robot has none: 422",
     )
     z: (
         Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)] | None
