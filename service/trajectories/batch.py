@@ -15,6 +15,7 @@ from pydantic import ConfigDict, Field
 from sqlalchemy.orm import Session
 
 from cdpr.costs import estimate_fk_seconds, estimate_ik_seconds
+from cdpr.robot import Robot
 from cdpr.trajectory import Path, TrajectoryEvaluation
 from service.db.engine import Database
 from service.db.tables import Job
@@ -142,14 +143,17 @@ def max_nodes(n_cables: int) -> int:
     return min(MAX_BATCH_NODES, MAX_BATCH_NODE_CABLES // max(n_cables, 1))
 
 
-def build_paths(request: TrajectoryBatchRequest, n_cables: int) -> list[Path]:
-    """Every path, built (so bad paths are refused at submission, naming the index)."""
+def build_paths(
+    request: TrajectoryBatchRequest, n_cables: int, robot: Robot | None = None
+) -> list[Path]:
+    """Every path, built (so bad paths are refused at submission, naming the index); with
+    ``robot``, its nodes checked against the poses it takes (``service.build_path``)."""
     paths: list[Path] = []
     total = 0
     limit = max_nodes(n_cables)
     for index in range(len(request.paths)):
         try:
-            path = build_path(single(request, index), limit - total)
+            path = build_path(single(request, index), limit - total, robot)
         except PayloadTooLarge:
             raise PayloadTooLarge(
                 f"the batch has more than {limit} nodes in all, the limit "
@@ -202,7 +206,8 @@ def submit(
     """Check every path and pin the surrogate (so a bad batch is refused now), then store and
     enqueue the ``trajectory_batch`` job."""
     check_position_error(request.position_error, request.surrogate is not None)
-    nodes = sum(path.nodes.shape[0] for path in build_paths(request, loaded.robot.n_cables))
+    robot = loaded.robot
+    nodes = sum(path.nodes.shape[0] for path in build_paths(request, robot.n_cables, robot))
     with db.read_session() as session:
         request, pinned = pin_surrogate(session, principal, request, loaded, surrogates)
     params: dict[str, Any] = {
@@ -248,13 +253,20 @@ CSV_FIELDS = (
 )
 
 
-def csv_header(n_cables: int, position_models: Sequence[str] = ()) -> list[str]:
+def csv_header(
+    n_cables: int, position_models: Sequence[str] = (), pose_size: int = 3
+) -> list[str]:
     """Per-cable fields as ``<field>_<cable>`` (1-based); with positioning error, one
-    ``position_error_<model>`` column (m) per model."""
+    ``position_error_<model>`` column (m) per model. A platform robot's (``pose_size`` 6)
+    nodes add ``roll, pitch, yaw`` (rad) after ``z``, and its positioning error one
+    ``orientation_error_<model>`` column (rad) per model."""
+    pose = ["x", "y", "z"] + (["roll", "pitch", "yaw"] if pose_size == 6 else [])
+    turned = [f"orientation_error_{model}" for model in position_models] if pose_size == 6 else []
     return (
-        ["path", "name", "node", "x", "y", "z", "time", "segment", "in_workspace", "status"]
+        ["path", "name", "node", *pose, "time", "segment", "in_workspace", "status"]
         + [f"{field}_{c + 1}" for field in CSV_FIELDS for c in range(n_cables)]
         + [f"position_error_{model}" for model in position_models]
+        + turned
     )
 
 
@@ -274,6 +286,8 @@ def write_csv_rows(
         result.error,
     ]
     errors = list(result.position_error.values())
+    if result.positioning is not None and path.nodes.shape[1] == 6:
+        errors += [result.positioning.orientation_error[m] for m in result.positioning.models]
     blank = [None] * n_cables
     for node in range(path.nodes.shape[0]):
         time = None if path.time is None else float(path.time[node])
@@ -357,6 +371,7 @@ class ArtifactWriter:
         request: TrajectoryBatchRequest,
         n_cables: int,
         directory: str | None = None,
+        pose_size: int = 3,
     ) -> None:
         self.request, self.robot_id, self.n_cables = request, robot_id, n_cables
         self.files: dict[str, IO[bytes]] = {}
@@ -364,7 +379,7 @@ class ArtifactWriter:
             for name in ARTIFACTS:
                 self.files[name] = tempfile.TemporaryFile(prefix="cdpr-batch-", dir=directory)
             self._csv = csv.writer(_Utf8Sink(self.files["results.csv"]), lineterminator="\n")
-            self._csv.writerow(csv_header(n_cables, request.position_error))
+            self._csv.writerow(csv_header(n_cables, request.position_error, pose_size))
             self.files["results.json"].write(b'{"robot_id":' + dumps(robot_id) + b',"paths":[')
         except BaseException:
             self.close()

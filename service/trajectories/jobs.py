@@ -36,7 +36,7 @@ def evaluate_batch(ctx: JobContext) -> Commit:
             raise JobFailed(f"robot revision {robot_id} no longer exists")
         robot = Robot.from_dict(row.config)
         surrogate = _surrogate(session, ctx.team_id, params, robot)
-    paths = batch.build_paths(request, robot.n_cables)
+    paths = batch.build_paths(request, robot.n_cables, robot)
     names = batch.names(request)
     total = sum(path.nodes.shape[0] for path in paths)
     done = 0
@@ -48,7 +48,11 @@ def evaluate_batch(ctx: JobContext) -> Commit:
         ctx,
         0.0,
         lambda: batch.ArtifactWriter(
-            robot_id, request, robot.n_cables, directory=_as_text(batch.temp_dir(ctx.settings))
+            robot_id,
+            request,
+            robot.n_cables,
+            directory=_as_text(batch.temp_dir(ctx.settings)),
+            pose_size=robot.pose_size,
         ),
     )
     try:

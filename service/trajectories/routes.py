@@ -76,7 +76,7 @@ async def evaluate_trajectory(
     limit = MAX_PLOT_NODES if format == "png" else settings.max_poses
     robot = loaded.robot
     service.check_in_frame(robot, body)
-    path = service.build_path(body, limit)
+    path = service.build_path(body, limit, robot)
     pool = compute_of(request)
     cost = service.estimate_seconds(robot, body, path, surrogate, plot=format == "png")
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import ConfigDict, Field
+from pydantic import AfterValidator, ConfigDict, Field
 
 from service.kit.schemas import (
     MAX_COORDINATE,
@@ -21,6 +21,28 @@ from service.models.schemas import (
 from service.robots.defaults import IKMethods
 
 Length = Annotated[float, Field(allow_inf_nan=False, gt=0, le=MAX_COORDINATE)]
+
+
+def _three_or_six(values: list[float]) -> list[float]:
+    if len(values) not in (3, 6):
+        raise ValueError(
+            f"must be 3 numbers [x, y, z] or 6 [x, y, z, roll, pitch, yaw], got {len(values)}"
+        )
+    return values
+
+
+# A node of a path: a position (any robot; a platform's at zero orientation) or a platform
+# robot's pose with its orientation (rad, R = Rz(yaw) Ry(pitch) Rx(roll)); which the robot
+# takes is checked against it (service.trajectories.service.check_pose_sizes).
+Pose = Annotated[
+    list[Coordinate],
+    Field(
+        min_length=3,
+        max_length=6,
+        description="[x, y, z], m, or a platform robot's [x, y, z, roll, pitch, yaw], m and rad",
+    ),
+    AfterValidator(_three_or_six),
+]
 Rate = Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e6)]
 MAX_PATH_NODES = 200_000
 
@@ -61,8 +83,12 @@ class WaypointsPath(StrictModel):
     ``nodes_per_segment`` pieces (give exactly one)."""
 
     type: Literal["waypoints"] = Field(description="`waypoints`")
-    points: list[Point] = Field(
-        min_length=2, max_length=10_000, description="The waypoints [x, y, z], m, in order"
+    points: list[Pose] = Field(
+        min_length=2,
+        max_length=10_000,
+        description="The waypoints [x, y, z], m, in order; a platform robot's may be "
+        "[x, y, z, roll, pitch, yaw] (all alike), the orientation then turned along the "
+        "shortest rotation between waypoints",
     )
     step: Length | None = Field(
         default=None, description="Cut each segment every `step` m (or give `nodes_per_segment`)"
@@ -86,8 +112,11 @@ class NodesPath(StrictModel):
     """Explicit nodes, optionally with their times (s, increasing)."""
 
     type: Literal["nodes"] = Field(description="`nodes`")
-    nodes: list[Point] = Field(
-        min_length=1, max_length=MAX_PATH_NODES, description="The nodes [x, y, z], m, in order"
+    nodes: list[Pose] = Field(
+        min_length=1,
+        max_length=MAX_PATH_NODES,
+        description="The nodes [x, y, z], m, in order; a platform robot's may be "
+        "[x, y, z, roll, pitch, yaw], m and rad (all alike)",
     )
     time: list[Annotated[float, Field(allow_inf_nan=False, ge=0, le=1e9)]] | None = Field(
         default=None,

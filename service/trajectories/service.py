@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -59,7 +60,7 @@ def check_position_error(
 
 def _refuse_many_pieces(points: Any, step: float, max_nodes: int) -> None:
     """Count first: a tiny step must not build millions of nodes only to refuse them."""
-    lengths = np.linalg.norm(np.diff(np.asarray(points, dtype=float), axis=0), axis=1)
+    lengths = np.linalg.norm(np.diff(np.asarray(points, dtype=float)[:, :3], axis=0), axis=1)
     with np.errstate(over="ignore"):  # a subnormal step: infinitely many pieces
         count = float(np.sum(np.ceil(lengths / step)))
     if not np.isfinite(count) or count > max_nodes:
@@ -69,7 +70,11 @@ def _refuse_many_pieces(points: Any, step: float, max_nodes: int) -> None:
         )
 
 
-def build_path(request: TrajectoryRequest, max_nodes: int) -> Path:
+def build_path(request: TrajectoryRequest, max_nodes: int, robot: Robot | None = None) -> Path:
+    """The request's path; with ``robot``, its nodes checked against the poses the robot takes
+    and a platform robot's positions made 6-number poses at zero orientation."""
+    if robot is not None:
+        check_pose_sizes(robot, request)
     spec = request.path
     if isinstance(spec, WaypointsPath) and spec.step is not None:
         _refuse_many_pieces(spec.points, spec.step, max_nodes)
@@ -100,17 +105,54 @@ def build_path(request: TrajectoryRequest, max_nodes: int) -> Path:
             )
         except ValueError as error:
             raise invalid_from_value_error(error, prefix=("body", "timing")) from None
-    return path
+    return path if robot is None else with_orientation_columns(robot, path)
+
+
+def check_pose_sizes(robot: Robot, request: TrajectoryRequest) -> None:
+    """422 naming the path's `points` or `nodes` when their poses are not what the robot
+    takes: 3 numbers for a point mass; 3 (zero orientation) or 6 for a platform robot, the
+    same for every node."""
+    spec = request.path
+    if isinstance(spec, WaypointsPath):
+        rows, field = spec.points, "points"
+    elif isinstance(spec, NodesPath):
+        rows, field = spec.nodes, "nodes"
+    else:
+        return
+    sizes = {len(row) for row in rows}
+    for index, row in enumerate(rows):
+        if len(row) == 6 and robot.platform is None:
+            raise InvalidInput.at(
+                ("body", "path", field, index),
+                "a point-mass robot's nodes are 3 numbers [x, y, z]; 6 (with an orientation) "
+                "need a robot with a `platform`",
+            )
+        if len(sizes) > 1 and len(row) != len(rows[0]):
+            raise InvalidInput.at(
+                ("body", "path", field, index),
+                f"every node has {len(rows[0])} numbers like the first; this one {len(row)}",
+            )
+
+
+def with_orientation_columns(robot: Robot, path: Path) -> Path:
+    """A platform robot's path of positions as 6-number poses at zero orientation (so the
+    answer's `nodes` carry the orientation); other paths unchanged."""
+    if robot.platform is None or path.nodes.shape[1] == 6:
+        return path
+    nodes = np.hstack([path.nodes, np.zeros((path.nodes.shape[0], 3))])
+    return dataclasses.replace(path, nodes=nodes)
 
 
 def check_in_frame(robot: Robot, request: TrajectoryRequest) -> None:
     """422 naming the path's points when most of them lie outside the robot's frame (before a
-    path in mm is cut into a hundred thousand nodes outside it)."""
+    path in mm is cut into a hundred thousand nodes outside it); first the nodes' sizes
+    (:func:`check_pose_sizes`)."""
+    check_pose_sizes(robot, request)
     spec = request.path
     if isinstance(spec, WaypointsPath):
-        points, field = np.asarray(spec.points, dtype=float), "points"
+        points, field = np.asarray(spec.points, dtype=float)[:, :3], "points"
     elif isinstance(spec, NodesPath):
-        points, field = np.asarray(spec.nodes, dtype=float), "nodes"
+        points, field = np.asarray(spec.nodes, dtype=float)[:, :3], "nodes"
     elif isinstance(spec, EllipsePath):
         c, (a, b) = spec.center, spec.radii
         points = np.array(
@@ -137,7 +179,7 @@ def run(
     robot: Robot, request: TrajectoryRequest, max_nodes: int, surrogate: SagModel | None = None
 ) -> TrajectoryEvaluation:
     check_in_frame(robot, request)
-    return evaluate_path(robot, request, build_path(request, max_nodes), surrogate)
+    return evaluate_path(robot, request, build_path(request, max_nodes, robot), surrogate)
 
 
 # Seconds to render a trajectory plot: fixed, and per node and cable (matplotlib draws a line
@@ -242,16 +284,23 @@ def columns(
 
 
 def position_columns(result: TrajectoryEvaluation) -> dict[str, dict[str, Any]]:
-    """Per model: ``position_error`` (n,), ``offset`` and ``reached`` (n, 3), m, and
-    ``status`` (n,) — arrays for orjson, NaN (null) where the node has none."""
+    """Per model: ``position_error`` (n,), ``offset`` (n, 3), m, ``reached`` (n, 3), or a
+    platform's (n, 6) poses, and ``status`` (n,); a platform's ``orientation_error`` (n,), rad
+    — arrays for orjson, NaN (null) where the node has none."""
     positioning = result.positioning
     assert positioning is not None
+    turned = positioning.orientation_error
     return {
         model: {
             "status": positioning.status[model].tolist(),
             "position_error": np.ascontiguousarray(positioning.error[model]),
             "offset": np.ascontiguousarray(positioning.offset[model]),
             "reached": np.ascontiguousarray(positioning.reached[model]),
+            **(
+                {"orientation_error": np.ascontiguousarray(turned[model])}
+                if model in turned
+                else {}
+            ),
         }
         for model in positioning.models
     }
