@@ -1,4 +1,5 @@
-"""A dataset as CSV: ``split,x,y,z,sag_1..``, streamed one stored chunk at a time."""
+"""A dataset as CSV: ``split,x,y,z,sag_1..`` (a platform robot's dataset adds ``roll,pitch,yaw``
+after ``z``), streamed one stored chunk at a time."""
 
 from __future__ import annotations
 
@@ -8,14 +9,14 @@ import numpy as np
 import orjson
 
 from service.datasets import repository
-from service.datasets.storage import decode_chunk
+from service.datasets.storage import POSITION_NAMES, decode_chunk, input_names
 from service.db.engine import Database
 from service.db.tables import Dataset
 
 
-def csv_header(n_cables: int) -> bytes:
+def csv_header(n_cables: int, inputs: tuple[str, ...] = POSITION_NAMES) -> bytes:
     return (
-        ",".join(["split", "x", "y", "z"] + [f"sag_{j + 1}" for j in range(n_cables)]) + "\n"
+        ",".join(["split", *inputs] + [f"sag_{j + 1}" for j in range(n_cables)]) + "\n"
     ).encode()
 
 
@@ -32,8 +33,9 @@ def csv_rows(split: str, inputs: np.ndarray, targets: np.ndarray) -> bytes:
 def csv_stream(db: Database, dataset: Dataset, splits: tuple[str, ...]) -> Iterator[bytes]:
     """The CSV, one chunk at a time, from a session of its own (the response outlives the
     request's)."""
-    yield csv_header(dataset.n_cables)
+    names = input_names(dataset)
+    yield csv_header(dataset.n_cables, names)
     with db.read_session() as session:
         for split in splits:
             for n_rows, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):
-                yield csv_rows(split, *decode_chunk(n_rows, x, y, dataset.n_cables))
+                yield csv_rows(split, *decode_chunk(n_rows, x, y, dataset.n_cables, len(names)))

@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session
 
 from cdpr import grid
 from cdpr.costs import estimate_ik_seconds
+from cdpr.platform.orientations import resolve_orientation_box
 from cdpr.robot import Robot
 from cdpr.workspace import probe_grid, resolve_box
 from service.datasets import repository
@@ -45,8 +46,32 @@ def sampling_box(robot: Robot, body: DatasetCreate) -> tuple[list[float], list[f
     return low.tolist(), high.tolist()
 
 
+def orientation_box(robot: Robot, body: DatasetCreate) -> dict[str, list[float]] | None:
+    """The request's orientation box, rad: 422 naming `orientation_box` for a point-mass
+    robot, a min above its max, or (with `sampling` `grid`) an angle that varies."""
+    if body.orientation_box is None:
+        return None
+    given = body.orientation_box
+    try:
+        low, high = resolve_orientation_box(robot, (given.min, given.max))  # type: ignore[misc]
+    except ValueError as error:
+        raise InvalidInput.at(("body", "orientation_box"), str(error)) from None
+    if body.sampling == "grid" and np.any(low < high):
+        raise InvalidInput.at(
+            ("body", "orientation_box"),
+            "`orientation_box` varies an angle: `sampling` `grid` holds one orientation "
+            "(give equal bounds), use `uniform` or `sobol`",
+        )
+    return {"min": low.tolist(), "max": high.tolist()}
+
+
 def check_grid(
-    robot: Robot, body: DatasetCreate, low: np.ndarray, high: np.ndarray, total: int
+    robot: Robot,
+    body: DatasetCreate,
+    low: np.ndarray,
+    high: np.ndarray,
+    total: int,
+    orientation: list[float] | None = None,
 ) -> None:
     """422 naming `sampling` if even the largest grid allowed (``grid.cap(total)`` nodes) would
     hold fewer than ``total`` feasible nodes, judged on the core's probe grid
@@ -58,6 +83,7 @@ def check_grid(
         cable_model=body.cable_model,
         tension_method=body.tension_method,
         statics=body.statics,
+        orientation=orientation,
     )
     if not probe.may_suffice:
         raise InvalidInput.at(
@@ -98,16 +124,19 @@ def submit_generation(
     # job's params and the dataset's `physics` say which.
     body = with_default_statics(body, loaded)
     total = body.n_train + body.n_check
-    if total * (3 + robot.n_cables) > MAX_VALUES:
+    width = robot.pose_size + robot.n_cables
+    if total * width > MAX_VALUES:
         raise InvalidInput.at(
             ("body", "n_train"),
             f"`n_train` + `n_check` = {total} points of "
-            f"{robot.n_cables} cables is {total * (3 + robot.n_cables)} "
+            f"{robot.pose_size} inputs and {robot.n_cables} cables is {total * width} "
             f"values; the limit is {MAX_VALUES}",
         )
     low, high = sampling_box(robot, body)
+    angles = orientation_box(robot, body)
     if body.sampling == "grid":
-        check_grid(robot, body, np.asarray(low), np.asarray(high), total)
+        held = None if angles is None else angles["min"]
+        check_grid(robot, body, np.asarray(low), np.asarray(high), total, held)
     seed = body.seed if body.seed is not None else secrets.randbits(63)
     dataset_id = new_id()
     params = DatasetParams.build(
@@ -120,6 +149,8 @@ def submit_generation(
         cable_model=body.cable_model,
         tension_method=body.tension_method,
         statics=body.statics,
+        orientation_box=angles,
+        pose_size=robot.pose_size,
     )
     spec = params.spec()
     name = body.name or default_name(body, seed)

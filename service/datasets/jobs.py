@@ -75,6 +75,7 @@ def sample_arrays(
     n_train, n_check = params.n_train, params.n_check
     total = n_train + n_check
     box = (params.workspace_box.min, params.workspace_box.max)
+    angles = params.orientation_box
     points: list[np.ndarray] = []
     sags: list[np.ndarray] = []
     solved = 0
@@ -90,6 +91,7 @@ def sample_arrays(
             statics=params.statics,
             fields=("sag_length",),
             progress=progress,
+            orientation_box=None if angles is None else (angles.min, angles.max),
         ):
             points.append(chunk.points)
             sags.append(chunk.columns["sag_length"])

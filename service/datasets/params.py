@@ -12,7 +12,8 @@ from service.kit.schemas import CableModel, Statics, TensionMethod
 
 
 class SampledBox(BaseModel):
-    """The box the points are drawn in, m (min < max on every axis, checked at submission)."""
+    """The box the points are drawn in, m (min < max on every axis, checked at submission), or
+    the orientations', rad (min <= max)."""
 
     model_config = ConfigDict(frozen=True)
 
@@ -34,6 +35,17 @@ class DatasetParams(JobParams):
     tension_method: TensionMethod
     statics: Statics
     target: str = "sag_length"
+    # A platform robot's: the orientations drawn (None: zero), and the stored inputs' width
+    # (6: x, y, z, roll, pitch, yaw).
+    orientation_box: SampledBox | None = None
+    pose_size: int = 3
+
+    def stored(self) -> dict[str, Any]:
+        """The stored document; a point mass's names no orientation (as before platforms)."""
+        stored = super().stored()
+        if self.pose_size == 3:
+            del stored["orientation_box"], stored["pose_size"]
+        return stored
 
     def spec(self) -> dict[str, Any]:
         """The dataset's stored ``spec``: the parameters but the dataset's id."""

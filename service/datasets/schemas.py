@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from service.kit.schemas import (
+    MAX_COORDINATE,
     ITEMS_DESCRIPTION,
     LIMIT_DESCRIPTION,
     OFFSET_DESCRIPTION,
@@ -34,6 +35,22 @@ MAX_TRAIN = 4_000_000
 MAX_CHECK = 1_000_000
 MAX_VALUES = 40_000_000  # points x (3 + cables): bounds the worker's memory for many cables
 MAX_SEED = 2**63 - 1
+
+
+Angle = Annotated[
+    float, Field(strict=True, allow_inf_nan=False, ge=-MAX_COORDINATE, le=MAX_COORDINATE)
+]
+Angles = Annotated[
+    list[Angle], Field(min_length=3, max_length=3, description="[roll, pitch, yaw], rad")
+]
+
+
+class OrientationBox(StrictModel):
+    """Bounds of a platform's (roll, pitch, yaw), rad: `min` <= `max` on every angle (equal
+    bounds hold that angle)."""
+
+    min: Angles = Field(description="Lower bounds [roll, pitch, yaw], rad")
+    max: Angles = Field(description="Upper bounds [roll, pitch, yaw], rad")
 
 
 class DatasetCreate(IKMethods, StrictModel):
@@ -88,6 +105,13 @@ class DatasetCreate(IKMethods, StrictModel):
     workspace_box: WorkspaceBox | None = Field(
         default=None, description="Sampling box, m; default: the robot's `workspace_box`"
     )
+    orientation_box: OrientationBox | None = Field(
+        default=None,
+        description="A platform robot's orientations, drawn with the positions (`uniform`, "
+        "`sobol`; `grid` takes only equal bounds, one orientation held); default: zero "
+        "orientation. The points are then 6 numbers [x, y, z, roll, pitch, yaw]. A point-mass "
+        "robot has none: 422",
+    )
 
 
 class DatasetSubmitted(BaseModel):
@@ -98,9 +122,9 @@ class DatasetSubmitted(BaseModel):
 
 
 class InputStats(BaseModel):
-    min: float = Field(description="Smallest coordinate, m")
-    max: float = Field(description="Largest coordinate, m")
-    mean: float = Field(description="Mean coordinate, m")
+    min: float = Field(description="Smallest coordinate, m (an angle: rad)")
+    max: float = Field(description="Largest coordinate, m (an angle: rad)")
+    mean: float = Field(description="Mean coordinate, m (an angle: rad)")
 
 
 class SagStats(BaseModel):
@@ -113,7 +137,10 @@ class SagStats(BaseModel):
 
 class SplitSummary(BaseModel):
     n: int = Field(description="Points in the split")
-    inputs: dict[str, InputStats] | None = Field(description="`x`, `y`, `z`; null if n = 0")
+    inputs: dict[str, InputStats] | None = Field(
+        description="`x`, `y`, `z` (and `roll`, `pitch`, `yaw`, rad, for a platform robot's "
+        "dataset); null if n = 0"
+    )
     sag: list[SagStats] | None = Field(description="Per cable, m; null if n = 0")
     outside_workspace_box: int | None = Field(
         description="Points outside the robot's `workspace_box` (null: the robot has none)"

@@ -1,7 +1,8 @@
 """Storing a dataset's arrays in chunks and reading them back.
 
 Stored layout: each split (``train``, ``check``) is cut into chunks of at most
-:data:`CHUNK_ROWS` rows; a chunk holds the inputs (rows x 3) and the targets (rows x cables) as
+:data:`CHUNK_ROWS` rows; a chunk holds the inputs (rows x 3 positions, or rows x 6 poses of a
+platform robot's dataset: :func:`input_names`) and the targets (rows x cables) as
 float64 little-endian C-order bytes. The checksum is the SHA-256 of every chunk's inputs then
 targets bytes, train chunks before check chunks, each split in row order.
 """
@@ -29,10 +30,19 @@ FLOAT = np.dtype("<f8")
 
 Box = tuple[np.ndarray, np.ndarray] | None
 
+POSITION_NAMES = ("x", "y", "z")
+POSE_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def input_names(dataset: Dataset) -> tuple[str, ...]:
+    """The stored input columns: x, y, z, and roll, pitch, yaw (rad) for a dataset generated
+    for a platform robot (its spec's ``pose_size`` 6)."""
+    return POSE_NAMES if (dataset.spec or {}).get("pose_size") == 6 else POSITION_NAMES
+
 
 @dataclass(frozen=True)
 class Arrays:
-    """Inputs (n, 3) m and targets (n, cables) m of both splits."""
+    """Inputs (n, 3) m, or (n, 6) m and rad, and targets (n, cables) m of both splits."""
 
     X_train: np.ndarray
     Y_train: np.ndarray
@@ -42,8 +52,11 @@ class Arrays:
 
 def _split_summary(inputs: np.ndarray, targets: np.ndarray, box: Box) -> dict[str, Any]:
     outside = None
+    positions = inputs[:, :3]
     if box is not None:
-        outside = int(np.count_nonzero(np.any((inputs < box[0]) | (inputs > box[1]), axis=1)))
+        outside = int(
+            np.count_nonzero(np.any((positions < box[0]) | (positions > box[1]), axis=1))
+        )
     if inputs.shape[0] == 0:
         return {"n": 0, "inputs": None, "sag": None, "outside_workspace_box": outside}
     low, high, mean = inputs.min(axis=0), inputs.max(axis=0), inputs.mean(axis=0)
@@ -61,7 +74,7 @@ def _split_summary(inputs: np.ndarray, targets: np.ndarray, box: Box) -> dict[st
         "n": int(inputs.shape[0]),
         "inputs": {
             axis: {"min": float(low[i]), "max": float(high[i]), "mean": float(mean[i])}
-            for i, axis in enumerate("xyz")
+            for i, axis in enumerate(POSE_NAMES[: inputs.shape[1]])
         },
         "sag": sag,
         "outside_workspace_box": outside,
@@ -110,12 +123,12 @@ def store(
 
 
 def decode_chunk(
-    n_rows: int, inputs: bytes, targets: bytes, n_cables: int
+    n_rows: int, inputs: bytes, targets: bytes, n_cables: int, n_inputs: int = 3
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A stored chunk's inputs (rows, 3) and targets (rows, cables), read-only views of the
-    little-endian float64 bytes."""
+    """A stored chunk's inputs (rows, n_inputs) and targets (rows, cables), read-only views of
+    the little-endian float64 bytes."""
     return (
-        np.frombuffer(inputs, dtype=FLOAT).reshape(n_rows, 3),
+        np.frombuffer(inputs, dtype=FLOAT).reshape(n_rows, n_inputs),
         np.frombuffer(targets, dtype=FLOAT).reshape(n_rows, n_cables),
     )
 
@@ -123,21 +136,21 @@ def decode_chunk(
 def split_chunks(
     session: Session, dataset: Dataset, split: str
 ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """(inputs (rows, 3), targets (rows, cables)) float64 of each stored chunk of one split, in
+    """(inputs (rows, 3 or 6), targets (rows, cables)) float64 of each stored chunk of one split, in
     row order, read one at a time (memory: one chunk)."""
     for n_rows, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):
-        inputs, targets = decode_chunk(n_rows, x, y, dataset.n_cables)
+        inputs, targets = decode_chunk(n_rows, x, y, dataset.n_cables, len(input_names(dataset)))
         yield inputs.astype(np.float64), targets.astype(np.float64)
 
 
 def _split_arrays(session: Session, dataset: Dataset, split: str) -> tuple[np.ndarray, np.ndarray]:
     inputs, targets = [], []
     for n_rows, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):
-        block_x, block_y = decode_chunk(n_rows, x, y, dataset.n_cables)
+        block_x, block_y = decode_chunk(n_rows, x, y, dataset.n_cables, len(input_names(dataset)))
         inputs.append(block_x)
         targets.append(block_y)
     if not inputs:
-        return np.empty((0, 3)), np.empty((0, dataset.n_cables))
+        return np.empty((0, len(input_names(dataset)))), np.empty((0, dataset.n_cables))
     return (
         np.concatenate(inputs).astype(np.float64, copy=False),
         np.concatenate(targets).astype(np.float64, copy=False),
@@ -156,7 +169,7 @@ def _ready_row(session: Session, dataset_id: str) -> Dataset:
 def load_arrays(
     session: Session, dataset_id: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(X_train, Y_train, X_check, Y_check)`` of a ready dataset, float64: X (n, 3) m,
+    """``(X_train, Y_train, X_check, Y_check)`` of a ready dataset, float64: X (n, 3) m (a platform's (n, 6), m and rad),
     Y (n, cables) sag in m; the check arrays may have 0 rows. (No team check: call
     ``service.datasets.reading.get_ready`` first.)"""
     dataset = _ready_row(session, dataset_id)
@@ -181,7 +194,7 @@ def sample_split(
     inputs, targets = [], []
     offset = 0
     for count, x, y in repository.chunks(session, dataset_id=dataset.id, split=split):
-        block_x, block_y = decode_chunk(count, x, y, dataset.n_cables)
+        block_x, block_y = decode_chunk(count, x, y, dataset.n_cables, len(input_names(dataset)))
         if chosen is not None:
             lo, hi = np.searchsorted(chosen, [offset, offset + count])
             rows = chosen[lo:hi] - offset
@@ -190,5 +203,5 @@ def sample_split(
         targets.append(block_y.astype(np.float64))
         offset += count
     if not inputs:
-        return np.empty((0, 3)), np.empty((0, dataset.n_cables)), n_rows
+        return np.empty((0, len(input_names(dataset)))), np.empty((0, dataset.n_cables)), n_rows
     return np.concatenate(inputs), np.concatenate(targets), n_rows
