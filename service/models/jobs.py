@@ -33,6 +33,7 @@ from service.models.registry import (
     register_version,
 )
 from service.models.schemas import AnfisSettings
+from service.models.training import fitted_settings
 
 
 def _mean(values: np.ndarray) -> float:
@@ -56,9 +57,12 @@ class Fitted:
 def resolve_target(target: str, physics: dict[str, Any] | None, robot: Robot | None) -> str:
     """``anfis.target`` made definite: ``auto`` is ``horizontal_force`` for catenary data (or
     measured data, whose cable model is unknown) of a known robot whose cables weigh
-    something, ``sag`` otherwise (straight or weightless cables have no catenary to invert)."""
+    something, ``sag`` otherwise (straight or weightless cables have no catenary to invert;
+    a platform robot's data: the core fits 6-number poses on the ``sag`` target only)."""
     if target != "auto":
         return target
+    if robot is not None and robot.platform is not None:
+        return "sag"
     cable_model = (physics or {}).get("cable_model")
     catenary = robot is not None and bool(np.all(robot.weight_per_length > 0))
     return "horizontal_force" if catenary and cable_model != "straight" else "sag"
@@ -112,7 +116,7 @@ def train(ctx: JobContext) -> Commit:
                 # before the limit was lowered, or by an API process with another setting),
                 # before the data are loaded.
                 problem = memory.memory_problem(
-                    settings,
+                    fitted_settings(settings, dataset),
                     n_train=int(dataset.n_train),
                     n_check=int(dataset.n_check),
                     n_outputs=int(dataset.n_cables),

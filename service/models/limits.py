@@ -47,6 +47,18 @@ def _count(value: Any) -> int:
     return len(value) if isinstance(value, list) else -1
 
 
+def input_count(columns: Any) -> int | None:
+    """The inputs of a model reading ``columns`` of the pose (None: x, y, z): 3, or 3 to 6
+    for a platform robot's model (x, y, z and increasing angle columns among 3, 4, 5); None
+    for columns no surrogate reads."""
+    if columns is None:
+        return N_INPUTS
+    chosen = [int(c) for c in columns] if isinstance(columns, list | tuple) else []
+    angles = chosen[N_INPUTS:]
+    valid = chosen[:N_INPUTS] == [0, 1, 2] and angles == sorted(set(angles))
+    return len(chosen) if valid and all(3 <= c <= 5 for c in angles) else None
+
+
 def document_problem(document: Any) -> str | None:
     """Why a stored parameters document (``ANFIS.to_dict`` without history) cannot be used,
     judged on its list lengths only (nothing is built), or None."""
@@ -54,8 +66,11 @@ def document_problem(document: Any) -> str | None:
         return "its parameters are not a JSON object"
     premise, rules = document.get("premise"), document.get("rules")
     consequents = document.get("consequents")
-    if _count(premise) != N_INPUTS:
-        return f"it has {_count(premise)} inputs; a sag surrogate has {N_INPUTS} (x, y, z)"
+    n_inputs = input_count(document.get("input_columns"))
+    if n_inputs is None:
+        return "its `input_columns` are not x, y, z and increasing angle columns (3 to 5)"
+    if _count(premise) != n_inputs:
+        return f"it has {_count(premise)} inputs; a sag surrogate of them has {n_inputs}"
     n_rules = _count(rules)
     if not 1 <= n_rules <= MAX_RULES:
         return f"it has {n_rules} rules; at most {MAX_RULES} (the training limit)"
@@ -77,8 +92,9 @@ def document_problem(document: Any) -> str | None:
 def model_problem(model: ANFIS) -> str | None:
     """Why a built model cannot be used (sizes, ranges, predictions over its own input
     range), or None."""
-    if model.n_features_in_ != N_INPUTS:
-        return f"it has {model.n_features_in_} inputs; a sag surrogate has {N_INPUTS}"
+    n_inputs = input_count(model.input_columns_)
+    if n_inputs is None or model.n_features_in_ != n_inputs:
+        return f"it has {model.n_features_in_} inputs; a sag surrogate of them has {n_inputs}"
     if model.n_rules_ > MAX_RULES:
         return f"it has {model.n_rules_} rules; at most {MAX_RULES} (the training limit)"
     counts = [int(p.shape[1]) for p in model.premise_]
@@ -89,11 +105,11 @@ def model_problem(model: ANFIS) -> str | None:
         )
     inputs, outputs = np.asarray(model.input_range_), np.asarray(model.output_range_)
     if (
-        inputs.shape != (N_INPUTS, 2)
+        inputs.shape != (n_inputs, 2)
         or not np.isfinite(inputs).all()
         or np.any(inputs[:, 0] >= inputs[:, 1])
     ):
-        return f"its input ranges must be {N_INPUTS} finite [low high], low < high"
+        return f"its input ranges must be {n_inputs} finite [low high], low < high"
     if (
         outputs.shape != (model.n_outputs_, 2)
         or not np.isfinite(outputs).all()
@@ -104,12 +120,13 @@ def model_problem(model: ANFIS) -> str | None:
 
 
 def probes(low: ArrayLike, high: ArrayLike) -> FloatArray:
-    """(27, 3) points of a box: a 3 x 3 x 3 grid from ``low`` to ``high``."""
+    """(27, 3) points of a box: a 3 x 3 x 3 grid from ``low`` to ``high`` (3^d, d) for a box
+    of d inputs."""
     axes = [
         np.linspace(a, b, PROBES_PER_AXIS)
         for a, b in zip(np.asarray(low, dtype=float), np.asarray(high, dtype=float), strict=True)
     ]
-    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, N_INPUTS)
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(axes))
 
 
 def prediction_problem(model: ANFIS, low: ArrayLike, high: ArrayLike, where: str) -> str | None:
@@ -152,8 +169,13 @@ def prediction_rows(model: ANFIS, budget: int | None = None) -> int:
 
 
 def predict(model: ANFIS, X: ArrayLike) -> FloatArray:
-    """``model.predict(X)`` as (n, outputs), block by block (:func:`prediction_rows`)."""
+    """``model.predict(X)`` as (n, outputs), block by block (:func:`prediction_rows`). X is
+    the model's inputs, or a platform robot's 6-number poses (n, 6), of which a model with
+    ``input_columns_`` reads its columns."""
     points = np.asarray(X, dtype=np.float64)
+    columns = model.input_columns_
+    if columns is not None and points.ndim == 2 and points.shape[1] == 6:
+        points = points[:, list(columns)]
     rows = prediction_rows(model)
     if points.ndim != 2 or points.shape[0] <= rows:
         out = np.asarray(model.predict(points), dtype=np.float64)
@@ -171,6 +193,11 @@ class Blocked:
 
     def __init__(self, model: ANFIS) -> None:
         self.model = model
+
+    @property
+    def input_columns_(self) -> tuple[int, ...] | None:
+        """The pose columns the model reads (``cdpr.surrogate.model_inputs``)."""
+        return self.model.input_columns_
 
     def predict(self, X: ArrayLike) -> FloatArray:
         return predict(self.model, X)

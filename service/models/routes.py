@@ -284,7 +284,8 @@ def export_version(
     """Download a version: `json`, the parameters document (`cdpr.anfis.ANFIS.from_dict` reads
     it) with the version's `physics` (`X-Checksum-SHA256` is the version's `checksum`, of the
     document without `physics`), or `fis`, a zip of one MATLAB .fis
-    file per cable (inputs `x`, `y`, `z`, outputs `sag_1`…, ranges in m)."""
+    file per cable (inputs `x`, `y`, `z`, and a platform model's angles by name: `roll`,
+    `pitch`, `yaw`, rad; outputs `sag_1`…, ranges in m)."""
     _, row = reading.get_version(session, principal, name, version)
     stem = f"{name}-v{version}"
     if format == "fis":

@@ -34,6 +34,7 @@ from cdpr.forward import forward_kinematics
 from cdpr.grid import grid_points, shape_for
 from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
+from cdpr.platform.pose import robot_poses
 from cdpr.surrogate import predict_sag
 from cdpr.types import FloatArray
 from service.datasets import repository as datasets_repository
@@ -66,7 +67,10 @@ def effector_errors(
     robot: Robot, poses: FloatArray, model: Any, methods: dict[str, str]
 ) -> dict[str, FloatArray]:
     """Per model (``surrogate``, ``straight``, ``exact``): the positioning error (n,) m at
-    ``poses`` (n, 3); NaN where the exact solve rejects the pose or no equilibrium is found."""
+    ``poses`` (n, 3), or a platform robot's (n, 3 or 6): the distance of the position (the
+    orientation's error is not scored); NaN where the exact solve rejects the pose or no
+    equilibrium is found."""
+    poses = robot_poses(robot, poses)
     with np.errstate(all="ignore"):
         ik = inverse_kinematics(
             robot,
@@ -87,7 +91,7 @@ def effector_errors(
             rows = np.flatnonzero(ik.ok & np.all(np.isfinite(paid), axis=1))
             if rows.size:
                 fk = forward_kinematics(robot, paid[rows], initial_poses=poses[rows])
-                offset = fk.poses - poses[rows]
+                offset = fk.poses[:, :3] - poses[rows, :3]
                 error[rows] = np.where(fk.ok, np.sqrt(np.sum(offset * offset, axis=1)), np.nan)
             out[name] = error
     return out

@@ -44,13 +44,19 @@ class Surrogate:
     physics: dict[str, Any] | None = None  # of its dataset (VersionPhysics), None: unknown
 
     def predict(self, X: ArrayLike) -> NDArray[np.float64]:
-        """Sag per cable, (n, m) m, for positions X (n, 3) m, predicted in blocks of bounded
-        memory (:func:`service.models.limits.predict`)."""
+        """Sag per cable, (n, m) m, for positions X (n, 3) m (a platform model's inputs: its
+        pose columns), predicted in blocks of bounded memory
+        (:func:`service.models.limits.predict`)."""
         return limits.predict(self.model, X)
 
     def in_domain(self, X: ArrayLike) -> NDArray[np.bool_]:
         """(n,) True where a position lies inside the box of the model's training inputs."""
         return self.model.in_domain(X)
+
+    @property
+    def input_columns_(self) -> tuple[int, ...] | None:
+        """The pose columns the model reads (``cdpr.surrogate.model_inputs``); None: x, y, z."""
+        return self.model.input_columns_
 
 
 class SurrogateCache:
@@ -85,6 +91,25 @@ class SurrogateCache:
 
 def _problem(kind: type[ServiceError], message: str, error_type: str) -> ServiceError:
     return kind.at(("body", "surrogate"), message, error_type=error_type)
+
+
+def shape_problem(model: ANFIS, robot: Robot) -> str | None:
+    """Why ``model`` cannot predict ``robot``'s sag, or None: one output per cable, and inputs
+    x, y, z (a platform robot's model may add the angles its data varied)."""
+    columns = model.input_columns_
+    inputs = "x, y, z" if columns is None else f"pose columns {list(columns)}"
+    takes = (
+        model.n_features_in_ == 3
+        if columns is None
+        else robot.platform is not None and len(columns) == model.n_features_in_
+    )
+    if takes and model.n_outputs_ == robot.n_cables:
+        return None
+    needs = "x, y, z (and, for a platform robot, angles)"
+    return (
+        f"has {model.n_features_in_} inputs ({inputs}) and {model.n_outputs_} outputs; robot "
+        f"{robot.name!r} needs {needs} and {robot.n_cables} outputs (one per cable)"
+    )
 
 
 def load(
@@ -143,13 +168,10 @@ def load(
             ) from None
         if cache is not None:
             cache.put(key, version_id, model)
-    if model.n_features_in_ != 3 or model.n_outputs_ != robot.n_cables:
+    problem = shape_problem(model, robot)
+    if problem is not None:
         raise _problem(
-            InvalidInput,
-            f"`surrogate` {reference!r} has {model.n_features_in_} "
-            f"inputs and {model.n_outputs_} outputs; robot {robot.name!r} needs 3 "
-            f"inputs and {robot.n_cables} outputs (one per cable)",
-            "wrong_shape",
+            InvalidInput, f"`surrogate` {reference!r} {problem}", "wrong_shape"
         )
     return Surrogate(
         reference=reference,

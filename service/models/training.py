@@ -8,7 +8,9 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
+from cdpr.surrogate import ANGLE_MFS
 from service.datasets import reading as datasets
+from service.datasets.storage import input_names
 from service.db.engine import Database
 from service.db.tables import Dataset, Job, ModelVersion, RobotRevision
 from service.jobs import service as jobs
@@ -65,10 +67,41 @@ def check_dataset_robot(
         )
 
 
+def check_pose_target(anfis: AnfisSettings, dataset: Dataset) -> None:
+    """422 naming `anfis.target`: a platform robot's dataset (6-number poses) is fitted on the
+    `sag` target only (`auto` picks it); its `mfs_per_input` is one count (x, y, z; each
+    varied angle gets the core's ANGLE_MFS)."""
+    if len(input_names(dataset)) != 6:
+        return
+    if anfis.target == "horizontal_force":
+        raise InvalidInput.at(
+            ("body", "anfis", "target"),
+            "`anfis.target` 'horizontal_force' projects onto a point mass's statics: a "
+            "platform robot's dataset is fitted on 'sag' (or 'auto')",
+        )
+    if not isinstance(anfis.mfs_per_input, int):
+        raise InvalidInput.at(
+            ("body", "anfis", "mfs_per_input"),
+            "`anfis.mfs_per_input` of a platform robot's dataset is one count (per position "
+            f"coordinate; each varied angle gets {ANGLE_MFS})",
+        )
+
+
+def fitted_settings(anfis: AnfisSettings, dataset: Dataset) -> AnfisSettings:
+    """The settings as the fit sees them: a platform dataset's count per input spelled out
+    (x, y, z, then ANGLE_MFS per angle its orientation box varies), for the memory estimate."""
+    box = (dataset.spec or {}).get("orientation_box")
+    if len(input_names(dataset)) != 6 or box is None or not isinstance(anfis.mfs_per_input, int):
+        return anfis
+    varied = sum(low < high for low, high in zip(box["min"], box["max"], strict=True))
+    mfs = [anfis.mfs_per_input] * 3 + [ANGLE_MFS] * varied
+    return anfis.model_copy(update={"mfs_per_input": mfs})
+
+
 def check_training_memory(settings: Settings, anfis: AnfisSettings, dataset: Dataset) -> None:
     """422 naming `anfis.mfs_per_input` if the fit would need more than the setting allows."""
     problem = memory.memory_problem(
-        anfis,
+        fitted_settings(anfis, dataset),
         n_train=int(dataset.n_train),
         n_check=int(dataset.n_check),
         n_outputs=int(dataset.n_cables),
@@ -89,6 +122,7 @@ def submit_training(
         robots.require_active(robot.name, robot.archived_at)
         dataset, making = training_dataset(session, principal, body.dataset_id, robot)
         check_model_robot(session, principal, body.name, robot.name)
+        check_pose_target(body.anfis, dataset)
         check_training_memory(settings, body.anfis, dataset)
     params = TrainingParams.build(
         robot_id=robot.id,
