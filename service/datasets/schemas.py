@@ -7,9 +7,9 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from service.kit.schemas import (
-    MAX_COORDINATE,
     ITEMS_DESCRIPTION,
     LIMIT_DESCRIPTION,
+    MAX_COORDINATE,
     OFFSET_DESCRIPTION,
     TOTAL_DESCRIPTION,
     CableModel,

@@ -54,9 +54,7 @@ def _split_summary(inputs: np.ndarray, targets: np.ndarray, box: Box) -> dict[st
     outside = None
     positions = inputs[:, :3]
     if box is not None:
-        outside = int(
-            np.count_nonzero(np.any((positions < box[0]) | (positions > box[1]), axis=1))
-        )
+        outside = int(np.count_nonzero(np.any((positions < box[0]) | (positions > box[1]), axis=1)))
     if inputs.shape[0] == 0:
         return {"n": 0, "inputs": None, "sag": None, "outside_workspace_box": outside}
     low, high, mean = inputs.min(axis=0), inputs.max(axis=0), inputs.mean(axis=0)
@@ -169,9 +167,9 @@ def _ready_row(session: Session, dataset_id: str) -> Dataset:
 def load_arrays(
     session: Session, dataset_id: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(X_train, Y_train, X_check, Y_check)`` of a ready dataset, float64: X (n, 3) m (a platform's (n, 6), m and rad),
-    Y (n, cables) sag in m; the check arrays may have 0 rows. (No team check: call
-    ``service.datasets.reading.get_ready`` first.)"""
+    """``(X_train, Y_train, X_check, Y_check)`` of a ready dataset, float64: X (n, 3) m (a
+    platform's (n, 6), m and rad), Y (n, cables) sag in m; the check arrays may have 0 rows.
+    (No team check: call ``service.datasets.reading.get_ready`` first.)"""
     dataset = _ready_row(session, dataset_id)
     X_train, Y_train = _split_arrays(session, dataset, "train")
     X_check, Y_check = _split_arrays(session, dataset, "check")

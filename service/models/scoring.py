@@ -32,9 +32,9 @@ from cdpr import trajectory
 from cdpr.anfis import ANFIS
 from cdpr.forward import forward_kinematics
 from cdpr.grid import grid_points, shape_for
+from cdpr.platform.pose import robot_poses
 from cdpr.robot import Robot
 from cdpr.statics import inverse_kinematics
-from cdpr.platform.pose import robot_poses
 from cdpr.surrogate import predict_sag
 from cdpr.types import FloatArray
 from service.datasets import repository as datasets_repository

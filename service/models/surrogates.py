@@ -170,9 +170,7 @@ def load(
             cache.put(key, version_id, model)
     problem = shape_problem(model, robot)
     if problem is not None:
-        raise _problem(
-            InvalidInput, f"`surrogate` {reference!r} {problem}", "wrong_shape"
-        )
+        raise _problem(InvalidInput, f"`surrogate` {reference!r} {problem}", "wrong_shape")
     return Surrogate(
         reference=reference,
         name=name,

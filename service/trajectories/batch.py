@@ -253,9 +253,7 @@ CSV_FIELDS = (
 )
 
 
-def csv_header(
-    n_cables: int, position_models: Sequence[str] = (), pose_size: int = 3
-) -> list[str]:
+def csv_header(n_cables: int, position_models: Sequence[str] = (), pose_size: int = 3) -> list[str]:
     """Per-cable fields as ``<field>_<cable>`` (1-based); with positioning error, one
     ``position_error_<model>`` column (m) per model. A platform robot's (``pose_size`` 6)
     nodes add ``roll, pitch, yaw`` (rad) after ``z``, and its positioning error one

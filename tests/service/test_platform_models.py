@@ -34,9 +34,7 @@ def _platform_dataset(client: TestClient, team: Team, job_queue: JobQueue) -> tu
 
 
 def _nan(column: list[Any]) -> np.ndarray:
-    return np.array(
-        [[np.nan if v is None else v for v in row] for row in column], dtype=float
-    )
+    return np.array([[np.nan if v is None else v for v in row] for row in column], dtype=float)
 
 
 def test_training_scoring_and_prediction(

@@ -51,9 +51,7 @@ def test_constant_orientation_grid(client: TestClient, team: Team, cogiro_url: s
     assert level["feasible"] == is_feasible(robot, points, cable_model="straight").tolist()
 
 
-def test_orientation_refused(
-    client: TestClient, team: Team, cogiro_url: str
-) -> None:
+def test_orientation_refused(client: TestClient, team: Team, cogiro_url: str) -> None:
     read = team.headers("read")
     short = client.get(cogiro_url, params={"orientation": [0.1, 0.2]}, headers=read)
     assert_problem(short, 422, field="orientation")
@@ -62,9 +60,7 @@ def test_orientation_refused(
         f"/api/v1/robots/{paper['id']}/workspace", params={"orientation": [0, 0, 0]}, headers=read
     )
     assert_problem(point_mass, 422, field="orientation")
-    tilted_png = client.get(
-        cogiro_url, params={"format": "png", "orientation": TILT}, headers=read
-    )
+    tilted_png = client.get(cogiro_url, params={"format": "png", "orientation": TILT}, headers=read)
     assert_problem(tilted_png, 422, field="orientation")
 
 
@@ -93,8 +89,6 @@ def test_positioning_map_reports_orientation_error(
     assert np.nanmax(turned) > 0  # straight chords of sagging cables turn the platform too
     summary = body["summary"]
     assert {"max", "rmse", "orientation_max", "orientation_rmse"} <= set(summary)
-    image = client.get(
-        cogiro_url, params={**params, "format": "png"}, headers=team.headers("read")
-    )
+    image = client.get(cogiro_url, params={**params, "format": "png"}, headers=team.headers("read"))
     assert image.status_code == 200, image.text
     assert image.content.startswith(b"\x89PNG\r\n\x1a\n")
