@@ -1,10 +1,13 @@
-"""``cdpr-sag trajectories evaluate``: a path (a closed curve, or waypoints from a CSV file)
-evaluated node by node on a running service's robot, optionally against a surrogate and with
+"""``cdpr-sag trajectories evaluate``: a path (a closed curve, or waypoints from a CSV file:
+x, y, z, or a platform robot's x, y, z, roll, pitch, yaw) evaluated node by node on a running
+service's robot, optionally against a surrogate and with
 the positioning error of the cable models; a summary printed, a CSV of the nodes or a PNG plot
 written."""
 
 from __future__ import annotations
 
+import csv
+import io
 import math
 from pathlib import Path
 from typing import Annotated, Any
@@ -13,7 +16,7 @@ import typer
 
 from cdpr_cli.client import RobotOption, ServiceOption, TokenOption, service_client
 from cdpr_cli.options import CableModelOption, StaticsOption, TensionMethodOption
-from cdpr_cli.solve import read_poses_csv, write_table
+from cdpr_cli.solve import write_table
 
 app = typer.Typer(
     help="Trajectories on the service: evaluate a path node by node (CSV or PNG out).",
@@ -24,6 +27,8 @@ app = typer.Typer(
 SEED_CENTER = (0.0, 0.0, 1.0)
 SEED_RADII = (2.8, 1.5)
 PER_CABLE = ("cable_length", "sag_length", "tension_effector", "sag_predicted")
+POSITION = ("x", "y", "z")
+ORIENTATION = ("roll", "pitch", "yaw")
 
 
 def numbers(text: str, count: int, option: str) -> list[float]:
@@ -36,6 +41,38 @@ def numbers(text: str, count: int, option: str) -> list[float]:
             f"{count} numbers separated by commas, got {text!r}", param_hint=option
         )
     return values
+
+
+def read_waypoints_csv(path: Path) -> list[list[float]]:
+    """Rows ``x,y,z`` or a platform robot's ``x,y,z,roll,pitch,yaw`` (m, rad). A header naming
+    x, y and z (and roll, pitch, yaw) picks those columns, other columns ignored; without one,
+    every row is 3 or 6 numbers, all alike."""
+    rows = list(csv.reader(io.StringIO(path.read_text(encoding="utf-8-sig"))))
+    rows = [row for row in rows if any(cell.strip() for cell in row)]
+    if not rows:
+        raise typer.BadParameter(f"{path} holds no waypoint", param_hint="--waypoints")
+    header = [cell.strip().lower() for cell in rows[0]]
+    columns: list[int] | None = None
+    start = 0
+    if set(POSITION) <= set(header):
+        names = POSITION + (ORIENTATION if set(ORIENTATION) <= set(header) else ())
+        columns, start = [header.index(name) for name in names], 1
+    points: list[list[float]] = []
+    for number, row in enumerate(rows[start:], start=start + 1):
+        cells = row if columns is None else [row[i] if i < len(row) else "" for i in columns]
+        where = f"{path}, line {number}"
+        if columns is not None:
+            count = len(columns)
+        else:  # 3 or 6 numbers; another count is refused as not the 3 of a position
+            count = len(cells) if len(cells) in (3, 6) else 3
+        values = numbers(",".join(cell.strip() for cell in cells), count, where)
+        if points and len(values) != len(points[0]):
+            raise typer.BadParameter(
+                f"{len(values)} numbers; the first waypoint has {len(points[0])}",
+                param_hint=where,
+            )
+        points.append(values)
+    return points
 
 
 def closed_curve_in(box: dict[str, list[float]] | None) -> tuple[list[float], list[float]]:
@@ -96,9 +133,11 @@ def summary_lines(answer: dict[str, Any]) -> list[str]:
         if summary.get(key) is not None:
             lines.append(f"{text}: {_mm(summary[key])}")
     for model, stats in (summary.get("position_error") or {}).items():
+        turned = stats.get("orientation_max")
         lines.append(
             f"positioning error of {model}: max {_mm(stats.get('max'))}, "
             f"RMSE {_mm(stats.get('rmse'))}"
+            + (f"; orientation max {turned:.3g} rad" if isinstance(turned, int | float) else "")
         )
     lines += [f"note: {hint}" for hint in hint_texts(answer)]
     return lines
@@ -120,18 +159,22 @@ def hint_texts(answer: dict[str, Any]) -> list[str]:
 
 
 def write_nodes_csv(answer: dict[str, Any], target: Path) -> None:
-    """One row per node: x, y, z, status (and reason), in_workspace, the per-cable columns and
-    the positioning error of each model (m)."""
+    """One row per node: x, y, z (a platform's roll, pitch, yaw too), status (and reason),
+    in_workspace, the per-cable columns and the positioning error of each model (m; a
+    platform's orientation error too, rad)."""
     nodes = answer["nodes"]
+    pose = POSITION + (ORIENTATION if nodes and len(nodes[0]) == 6 else ())
     n_cables = max((len(row) for row in answer.get("cable_length") or [] if row), default=0)
     fields = [name for name in PER_CABLE if answer.get(name) is not None]
     models = list((answer.get("position_error") or {}).keys())
     reasons = answer.get("reason")
-    header = ["node", "x", "y", "z", "status"]
+    header = ["node", *pose, "status"]
     header += ["reason"] if reasons is not None else []
     header += ["in_workspace"]
     header += [f"{name}_{cable + 1}" for name in fields for cable in range(n_cables)]
     header += [f"position_error_{model}" for model in models]
+    turned = [m for m in models if "orientation_error" in answer["position_error"][m]]
+    header += [f"orientation_error_{model}" for model in turned]
     rows: list[list[Any]] = []
     for index, point in enumerate(nodes):
         row: list[Any] = [index, *point, answer["status"][index]]
@@ -143,6 +186,8 @@ def write_nodes_csv(answer: dict[str, Any], target: Path) -> None:
             row += values if values is not None else [None] * n_cables
         for model in models:
             row.append(answer["position_error"][model]["position_error"][index])
+        for model in turned:
+            row.append(answer["position_error"][model]["orientation_error"][index])
         rows.append(row)
     write_table(target, header, rows, f"{len(nodes)} nodes")
 
@@ -160,7 +205,8 @@ def evaluate(
     waypoints: Annotated[
         Path | None,
         typer.Option(
-            help="CSV of waypoints x,y,z in m (a header naming x, y, z is used)",
+            help="CSV of waypoints x,y,z in m, or a platform robot's x,y,z,roll,pitch,yaw "
+            "(m, rad; a header naming the columns is used)",
             exists=True,
             dir_okay=False,
         ),
@@ -241,7 +287,7 @@ def evaluate(
             }
         else:
             assert waypoints is not None
-            points = read_poses_csv(waypoints)
+            points = read_waypoints_csv(waypoints)
             if len(points) < 2:
                 raise typer.BadParameter(
                     f"{waypoints} holds {len(points)} point(s); a path needs 2 or more",
