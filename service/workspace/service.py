@@ -119,8 +119,8 @@ def _position_map(
     *,
     tension_method: str,
     statics: str,
-    surrogate: SagModel | None,
-    orientation: FloatArray | None,
+    surrogate: SagModel | None = None,
+    orientation: FloatArray | None = None,
 ) -> Any:
     from cdpr.positioning import workspace_map
 
@@ -186,23 +186,14 @@ def position_error_png(
     shape: tuple[int, int, int],
     model: str,
     *,
-    tension_method: str,
-    statics: str,
-    surrogate: SagModel | None = None,
     z: float | None = None,
-    orientation: FloatArray | None = None,
+    **options: Any,
 ) -> bytes:
+    """The heatmap of :func:`position_error_grid`'s map (``options``: its keywords) at the
+    grid layer nearest ``z``."""
     from cdpr import plots
 
-    found = _position_map(
-        robot,
-        shape,
-        model,
-        tension_method=tension_method,
-        statics=statics,
-        surrogate=surrogate,
-        orientation=orientation,
-    )
+    found = _position_map(robot, shape, model, **options)
     # The heatmap reads the grid's positions: a platform's poses without their angles.
     found = dataclasses.replace(found, points=found.points[:, :3])
     return plots.to_png(plots.position_error_map(found, model, z=z))

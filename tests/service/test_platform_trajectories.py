@@ -53,6 +53,13 @@ def test_six_number_waypoints(client: TestClient, team: Team) -> None:
     assert_allclose(_array(errors["orientation_error"]), turned, rtol=1e-9)
     assert np.all(np.isfinite(turned)) and np.all(turned > 0)
     assert np.array(errors["reached"]).shape == (6, 6)
+    image = client.post(
+        EVALUATE.format(robot_id),
+        json=body,
+        params={"format": "png", "plot": "position_error"},
+        headers=team.headers("read"),
+    )
+    assert image.status_code == 200 and image.content.startswith(b"\x89PNG\r\n\x1a\n")
 
 
 def test_positions_of_a_platform_are_at_zero_orientation(client: TestClient, team: Team) -> None:
