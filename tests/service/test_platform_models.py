@@ -84,6 +84,22 @@ def test_training_scoring_and_prediction(
     )
     assert "orientation_error" in got["position_error"]["surrogate"]
 
+    mapped = client.get(
+        f"/api/v1/robots/{robot_id}/workspace",
+        params={
+            "quantity": "position_error",
+            "model": "surrogate",
+            "surrogate": "cogiro-sag",
+            "nx": 3,
+            "ny": 2,
+            "nz": 2,
+            "orientation": [0.02, 0.0, 0.05],
+        },
+        headers=read,
+    )
+    assert mapped.status_code == 200, mapped.text
+    assert any(v is not None for v in mapped.json()["orientation_error"])
+
     solved = client.post(
         f"/api/v1/robots/{robot_id}/ik",
         json={"poses": [[0.0, 0.0, 1.5], [0.5, 0.2, 2.0]], "surrogate": "cogiro-sag"},
