@@ -36,7 +36,7 @@ def evaluate_batch(ctx: JobContext) -> Commit:
             raise JobFailed(f"robot revision {robot_id} no longer exists")
         robot = Robot.from_dict(row.config)
         surrogate = _surrogate(session, ctx.team_id, params, robot)
-    paths = batch.build_paths(request, robot.n_cables)
+    paths = batch.build_paths(request, robot.n_cables, robot)
     names = batch.names(request)
     total = sum(path.nodes.shape[0] for path in paths)
     done = 0
