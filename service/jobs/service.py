@@ -30,7 +30,7 @@ def submit(
     principal: Principal,
     *,
     kind: str,
-    params: JobParams | dict[str, Any],
+    params: JobParams,
     prepare: Prepare | None = None,
     depends_on: str | None = None,
     estimated_seconds: float | None = None,
@@ -45,10 +45,9 @@ def submit(
     The team's quota on queued work is checked in the same transaction (:func:`check_quota`):
     beyond it the job is not stored and the answer is 429.
 
-    ``params`` are the kind's typed parameters (validated when they were built); a plain
-    dict is stored as it is.
+    ``params`` are the kind's typed parameters (validated when they were built).
     """
-    stored = params.stored() if isinstance(params, JobParams) else dict(params)
+    stored = params.stored()
     with db.write() as session:
         check_quota(session, settings, principal.team_id, estimated_seconds)
         job = repository.create(

@@ -9,10 +9,9 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path as FilePath
-from typing import IO, Annotated, Any
+from typing import IO, Any
 
 import numpy as np
-from pydantic import ConfigDict, Field
 from sqlalchemy.orm import Session
 
 from cdpr.costs import estimate_fk_seconds, estimate_ik_seconds
@@ -26,104 +25,24 @@ from service.jobs.queue import Enqueue
 from service.kit import storage
 from service.kit.errors import PayloadTooLarge, field_name
 from service.kit.responses import dumps
-from service.kit.schemas import PlainName, StrictModel
 from service.kit.security import Principal
 from service.kit.settings import Settings
-from service.models.schemas import (
-    ALLOW_PHYSICS_MISMATCH_DESCRIPTION,
-    SURROGATE_DESCRIPTION,
-    SurrogateRef,
-)
 from service.models.surrogates import Surrogates, with_surrogate_physics
-from service.robots.defaults import IKMethods, with_default_statics
+from service.robots.defaults import with_default_statics
 from service.robots.service import LoadedRobot
+from service.trajectories.params import PinnedSurrogate, TrajectoryBatchParams
 from service.trajectories.schemas import (
-    POSITION_ERROR_DESCRIPTION,
-    PathSpec,
-    PositionModel,
-    Timing,
+    TrajectoryBatchRequest,
     TrajectoryRequest,
 )
 from service.trajectories.service import build_path, check_position_error
 
 logger = logging.getLogger("service.trajectories")
-MAX_BATCH_PATHS = 1000
 # Results are stored as one CSV and one JSON artifact of about 120 bytes each per node and
 # cable: 2,000,000 node-cables (500,000 nodes of 4 cables) make about 0.5 GB in all.
 MAX_BATCH_NODES = 500_000
 MAX_BATCH_NODE_CABLES = 2_000_000
 ARTIFACTS = {"results.json": "application/json", "results.csv": "text/csv"}
-
-
-class BatchPath(StrictModel):
-    name: PlainName | None = Field(
-        default=None,
-        max_length=128,
-        description="Shown in the results (default: `path-<index>`); no control characters",
-    )
-    path: PathSpec = Field(
-        description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "
-        "`type`), as for `trajectories/evaluate`"
-    )
-    timing: Timing | None = Field(
-        default=None,
-        description="Times the path along its arc "
-        "length (replacing any `time` of `nodes`); null: untimed "
-        "unless `nodes` carry `time`",
-    )
-
-
-class TrajectoryBatchRequest(IKMethods, StrictModel):
-    """Paths evaluated with the same methods (and surrogate) in one background job."""
-
-    model_config = ConfigDict(
-        json_schema_extra={
-            "examples": [
-                {
-                    "paths": [
-                        {"name": "seed ellipse", "path": {"type": "ellipse"}},
-                        {
-                            "name": "table II",
-                            "path": {"type": "table_ii", "step": 0.05},
-                            "timing": {"speed": 0.5},
-                        },
-                        {
-                            "path": {
-                                "type": "waypoints",
-                                "points": [[0, 0, 1], [2, 1, 1.5]],
-                                "nodes_per_segment": 50,
-                            }
-                        },
-                    ],
-                    "tension_method": "lp",
-                    "surrogate": "paper-sag@production",
-                    "position_error": ["straight", "surrogate"],
-                },
-            ]
-        }
-    )
-
-    paths: list[BatchPath] = Field(
-        min_length=1,
-        max_length=MAX_BATCH_PATHS,
-        description="1 to 1,000 paths (at most 500,000 nodes in all, and 2,000,000 nodes x cables)",
-    )
-    surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
-    allow_physics_mismatch: bool = Field(
-        default=False, description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION
-    )
-    jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = Field(
-        default=None,
-        description="N; default: per path and cable, ten times the median change "
-        "along the path, and at least 1 % of the tension range",
-    )
-    position_error: list[PositionModel] = Field(
-        default_factory=list,
-        max_length=4,
-        description=POSITION_ERROR_DESCRIPTION + ". In "
-        "`results.csv`: a `position_error_<model>` column per model; in `results.json` and "
-        "each summary: as in trajectory evaluation",
-    )
 
 
 def single(request: TrajectoryBatchRequest, index: int) -> TrajectoryRequest:
@@ -182,17 +101,18 @@ def pin_surrogate(
     request: TrajectoryBatchRequest,
     loaded: LoadedRobot,
     surrogates: Surrogates,
-) -> tuple[TrajectoryBatchRequest, dict[str, Any] | None]:
+) -> tuple[TrajectoryBatchRequest, PinnedSurrogate | None]:
     """``name@alias`` resolved now to a version, so that the batch is reproducible, and the
     request with the surrogate's methods where it leaves them out (422 where it sets one
     differently, unless ``allow_physics_mismatch``), and with the robot revision's default
     statics where neither the request nor the surrogate sets it (stored in the job's params)."""
     if request.surrogate is None:
         return with_default_statics(request, loaded), None
-    found = surrogates.load(session, principal, request.surrogate, loaded.robot)
+    reference = request.surrogate
+    found = surrogates.load(session, principal, reference, loaded.robot)
     request = with_surrogate_physics(request, found, allow_mismatch=request.allow_physics_mismatch)
     request = with_default_statics(request, loaded, surrogate_physics=found.physics)
-    return request, {"reference": request.surrogate, "name": found.name, "version": found.version}
+    return request, PinnedSurrogate(reference=reference, name=found.name, version=found.version)
 
 
 def submit(
@@ -212,11 +132,7 @@ def submit(
     nodes = sum(path.nodes.shape[0] for path in build_paths(request, robot.n_cables, robot))
     with db.read_session() as session:
         request, pinned = pin_surrogate(session, principal, request, loaded, surrogates)
-    params: dict[str, Any] = {
-        "robot_id": loaded.id,
-        "request": request.model_dump(mode="json"),
-        "surrogate": pinned,
-    }
+    params = TrajectoryBatchParams.build(robot_id=loaded.id, request=request, surrogate=pinned)
     # What the per-team quota on queued work counts (the IK of every node; positioning
     # error adds forward kinematics of each node per model).
     m = loaded.robot.n_cables

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict
 
 from service.jobs.params import JobParams
-from service.trajectories.batch import TrajectoryBatchRequest
+from service.trajectories.schemas import TrajectoryBatchRequest
 
 
 class PinnedSurrogate(BaseModel):

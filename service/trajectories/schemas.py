@@ -9,6 +9,7 @@ from pydantic import AfterValidator, ConfigDict, Field
 from service.kit.schemas import (
     MAX_COORDINATE,
     Coordinate,
+    PlainName,
     Point,
     StrictModel,
     WholeNumber,
@@ -206,3 +207,77 @@ class TrajectoryRequest(IKMethods, StrictModel):
 
 
 __all__ = ["Coordinate", "TrajectoryRequest"]
+
+
+MAX_BATCH_PATHS = 1000
+
+
+class BatchPath(StrictModel):
+    name: PlainName | None = Field(
+        default=None,
+        max_length=128,
+        description="Shown in the results (default: `path-<index>`); no control characters",
+    )
+    path: PathSpec = Field(
+        description="`ellipse`, `waypoints`, `table_ii` or `nodes` (by "
+        "`type`), as for `trajectories/evaluate`"
+    )
+    timing: Timing | None = Field(
+        default=None,
+        description="Times the path along its arc "
+        "length (replacing any `time` of `nodes`); null: untimed "
+        "unless `nodes` carry `time`",
+    )
+
+
+class TrajectoryBatchRequest(IKMethods, StrictModel):
+    """Paths evaluated with the same methods (and surrogate) in one background job."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "paths": [
+                        {"name": "seed ellipse", "path": {"type": "ellipse"}},
+                        {
+                            "name": "table II",
+                            "path": {"type": "table_ii", "step": 0.05},
+                            "timing": {"speed": 0.5},
+                        },
+                        {
+                            "path": {
+                                "type": "waypoints",
+                                "points": [[0, 0, 1], [2, 1, 1.5]],
+                                "nodes_per_segment": 50,
+                            }
+                        },
+                    ],
+                    "tension_method": "lp",
+                    "surrogate": "paper-sag@production",
+                    "position_error": ["straight", "surrogate"],
+                },
+            ]
+        }
+    )
+
+    paths: list[BatchPath] = Field(
+        min_length=1,
+        max_length=MAX_BATCH_PATHS,
+        description="1 to 1,000 paths (at most 500,000 nodes in all, and 2,000,000 nodes x cables)",
+    )
+    surrogate: SurrogateRef | None = Field(default=None, description=SURROGATE_DESCRIPTION)
+    allow_physics_mismatch: bool = Field(
+        default=False, description=ALLOW_PHYSICS_MISMATCH_DESCRIPTION
+    )
+    jump_threshold: Annotated[float, Field(allow_inf_nan=False, gt=0, le=1e9)] | None = Field(
+        default=None,
+        description="N; default: per path and cable, ten times the median change "
+        "along the path, and at least 1 % of the tension range",
+    )
+    position_error: list[PositionModel] = Field(
+        default_factory=list,
+        max_length=4,
+        description=POSITION_ERROR_DESCRIPTION + ". In "
+        "`results.csv`: a `position_error_<model>` column per model; in `results.json` and "
+        "each summary: as in trajectory evaluation",
+    )
