@@ -23,6 +23,7 @@ from cdpr.forward import FKResult
 from cdpr.geometry import ANCHOR_CLEARANCE
 from cdpr.ik_result import IK_CABLE_COLUMNS, IKResult
 from cdpr.platform.geometry import robot_geometry
+from cdpr.platform.pose import attachment_points
 from cdpr.robot import Robot
 from cdpr.types import FloatArray
 
@@ -91,13 +92,17 @@ def outside_box(robot: Robot, poses: FloatArray) -> np.ndarray:
 def lowest_points(robot: Robot, result: IKResult) -> FloatArray:
     """(n, m) z of the lowest point of every cable, m (NaN where the pose is not ``ok``).
 
-    Where the cable leaves P downward (V - w L0 < 0), its lowest point is between the ends,
-    (T_P - H) / w below P (exact for an inextensible catenary, to the stretch for an elastic
-    one); else it is P itself.
+    Where the cable leaves its end B (P, or a platform's attachment point B_i) downward
+    (V - w L0 < 0), its lowest point is between the ends, (T_B - H) / w below B (exact for an
+    inextensible catenary, to the stretch for an elastic one); else it is B itself.
     """
     w = robot.weight_per_length
     Vb = result.vertical_force - w * result.cable_length
-    z = result.poses[:, 2:3]
+    if robot.platform is None:
+        z = result.poses[:, 2:3]
+    else:
+        with np.errstate(invalid="ignore"):
+            z = attachment_points(robot, result.poses)[:, :, 2]
     with np.errstate(invalid="ignore", divide="ignore"):
         dip = (result.tension_effector - result.horizontal_tension) / np.where(w > 0, w, np.inf)
         below = (Vb < 0) & (w > 0)
