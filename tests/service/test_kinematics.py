@@ -46,8 +46,7 @@ def test_method_choices_are_the_cores_with_one_set_of_defaults() -> None:
     from service.kinematics.ik.schemas import IKRequest
     from service.kit.schemas import CableModel, Statics, TensionMethod
     from service.robots.defaults import IKMethods
-    from service.trajectories.schemas import TrajectoryBatchRequest
-    from service.trajectories.schemas import TrajectoryRequest
+    from service.trajectories.schemas import TrajectoryBatchRequest, TrajectoryRequest
     from service.workspace.schemas import WorkspaceQuery
 
     assert set(get_args(CableModel)) == set(CABLE_MODELS)
