@@ -209,6 +209,8 @@ T = TypeVar("T")
 # the request goes on without it if it has not finished by then (a solver call that never
 # returns leaves its thread behind, at most MAX_ABANDONED of them: then none is started).
 BOUNDED_SECONDS = 10.0
+# How long past its deadline bounded() waits for the work to stop by itself.
+GRACE_SECONDS = 0.25
 MAX_ABANDONED = 2
 _abandoned = 0
 _abandoned_lock = threading.Lock()
@@ -249,7 +251,7 @@ def bounded(work: Callable[[], T], *, seconds: float = BOUNDED_SECONDS) -> tuple
 
     thread = threading.Thread(target=run, name="robot-registration-check", daemon=True)
     thread.start()
-    if not done.wait(seconds + 0.5):
+    if not done.wait(seconds + GRACE_SECONDS):
         with _abandoned_lock:
             if not done.is_set():
                 outcome["abandoned"] = True

@@ -24,7 +24,7 @@ from service.kit.errors import (
 from service.kit.pagination import PageParams
 from service.kit.security import Principal
 from service.robots import repository
-from service.robots.report import BOUNDED_SECONDS, bounded, physics_report
+from service.robots.report import BOUNDED_SECONDS, GRACE_SECONDS, bounded, physics_report
 from service.robots.schemas import RobotCreate
 
 _UUID = re.compile(r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$")
@@ -41,8 +41,10 @@ def build_robot(payload: RobotCreate) -> Robot:
 
 def registration_seconds(deadline: float) -> float:
     """How long each of a registration's two computations (the checks, the report) may take
-    within a request of this deadline (s)."""
-    return min(BOUNDED_SECONDS, deadline / 2)
+    within a request of this deadline (s): half of it each, less the 0.25 s grace
+    :func:`service.robots.report.bounded` allows past its deadline, so that both stuck end
+    within the deadline + 0.5 s."""
+    return min(BOUNDED_SECONDS, max(deadline / 2 - GRACE_SECONDS, 0.1))
 
 
 def check_physics(robot: Robot, *, seconds: float = BOUNDED_SECONDS) -> list[dict[str, Any]]:
